@@ -1,0 +1,116 @@
+"""Vectorized plane geometry: angles, frames, polygons and segments.
+
+All functions take numpy arrays that broadcast together and loop over nothing in
+Python; the plain scalar versions live in :mod:`robosquad.reference`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TWO_PI = 2.0 * np.pi
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi)."""
+    return (a + np.pi) % TWO_PI - np.pi
+
+
+def sinc_half(phi: np.ndarray) -> np.ndarray:
+    """sin(phi/2) / (phi/2), continuous at 0 (chord factor of an arc of angle phi)."""
+    h = 0.5 * phi
+    small = np.abs(h) < 1e-8
+    safe = np.where(small, 1.0, h)
+    return np.where(small, 1.0 - h * h / 6.0, np.sin(safe) / safe)
+
+
+def to_frame(dx, dy, c, s):
+    """World vector (dx, dy) in the frame of a robot with heading cos c, sin s."""
+    return c * dx + s * dy, c * dy - s * dx
+
+
+def point_segment_sq(px, py, ax, ay, bx, by):
+    """Squared distance from P to segment AB, and the parameter t of the nearest point."""
+    ex, ey = bx - ax, by - ay
+    ll = ex * ex + ey * ey
+    t = ((px - ax) * ex + (py - ay) * ey) / np.where(ll > 0, ll, 1.0)
+    t = np.clip(np.where(ll > 0, t, 0.0), 0.0, 1.0)
+    qx, qy = ax + t * ex, ay + t * ey
+    return (px - qx) ** 2 + (py - qy) ** 2, qx, qy
+
+
+class Polygons:
+    """Obstacle polygons padded to a common vertex count.
+
+    Padding repeats the first vertex, which adds zero-length sides: they neither
+    change nearest points nor count as crossings.
+    """
+
+    def __init__(self, polygons: list[np.ndarray]):
+        self.count = len(polygons)
+        vmax = max((len(p) for p in polygons), default=3)
+        a = np.zeros((self.count, vmax, 2))
+        for k, p in enumerate(polygons):
+            a[k, : len(p)] = p
+            a[k, len(p) :] = p[0]
+        b = np.concatenate([a[:, 1:], a[:, :1]], axis=1)
+        for k, p in enumerate(polygons):
+            b[k, len(p) - 1] = p[0]
+            b[k, len(p) :] = p[0]
+        self.a, self.b = a, b  # side k of polygon: a[k, v] -> b[k, v]
+        self.vertices = [np.asarray(p, float) for p in polygons]
+        if self.count:
+            self.center = np.array([p.mean(axis=0) for p in polygons])
+            self.radius = np.array(
+                [np.max(np.hypot(*(p - c).T)) for p, c in zip(polygons, self.center, strict=True)]
+            )
+        else:
+            self.center = np.zeros((0, 2))
+            self.radius = np.zeros(0)
+
+    def nearest(self, px, py, k):
+        """Nearest boundary point of polygon ``k[m]`` to point ``(px[m], py[m])``.
+
+        Returns distance to the boundary, the point, and whether P lies inside.
+        """
+        ax, ay = self.a[k, :, 0], self.a[k, :, 1]
+        bx, by = self.b[k, :, 0], self.b[k, :, 1]
+        pxe, pye = px[:, None], py[:, None]
+        d2, qx, qy = point_segment_sq(pxe, pye, ax, ay, bx, by)
+        j = np.argmin(d2, axis=1)
+        rows = np.arange(len(k))
+        inside = self.contains(px, py, k)
+        return np.sqrt(d2[rows, j]), qx[rows, j], qy[rows, j], inside
+
+    def contains(self, px, py, k):
+        """Even-odd rule (crossing number) for point m in polygon k[m]."""
+        ax, ay = self.a[k, :, 0], self.a[k, :, 1]
+        bx, by = self.b[k, :, 0], self.b[k, :, 1]
+        pxe, pye = px[:, None], py[:, None]
+        straddle = (ay > pye) != (by > pye)
+        dy = np.where(straddle, by - ay, 1.0)
+        xcross = ax + (pye - ay) * (bx - ax) / dy
+        hits = straddle & (pxe < xcross)
+        return (np.count_nonzero(hits, axis=1) % 2) == 1
+
+    def blocks(self, px, py, qx, qy, k):
+        """Does polygon k[m] cut the segment P[m] -> Q[m] (or contain an end)?"""
+        ax, ay = self.a[k, :, 0], self.a[k, :, 1]
+        bx, by = self.b[k, :, 0], self.b[k, :, 1]
+        pxe, pye, qxe, qye = px[:, None], py[:, None], qx[:, None], qy[:, None]
+
+        def orient(ux, uy, vx, vy, wx, wy):
+            return (vx - ux) * (wy - uy) - (vy - uy) * (wx - ux)
+
+        o1 = orient(ax, ay, bx, by, pxe, pye)
+        o2 = orient(ax, ay, bx, by, qxe, qye)
+        o3 = orient(pxe, pye, qxe, qye, ax, ay)
+        o4 = orient(pxe, pye, qxe, qye, bx, by)
+        cross = ((o1 * o2) < 0) & ((o3 * o4) < 0)
+        return cross.any(axis=1) | self.contains(px, py, k) | self.contains(qx, qy, k)
+
+
+def regular_polygon(cx: float, cy: float, radius: float, sides: int, rotation: float) -> np.ndarray:
+    """Vertices of a regular n-gon (counter-clockwise), rotation in radians."""
+    ang = rotation + np.arange(sides) * (TWO_PI / sides)
+    return np.stack([cx + radius * np.cos(ang), cy + radius * np.sin(ang)], axis=1)

@@ -1,0 +1,162 @@
+"""What each robot senses, in its own frame (thesis 3.2.3 B, 4.3.1).
+
+Robot sensors give distance d1 and bearing alpha of each leader within range and
+in line of sight; obstacle sensors give distance and bearing of the nearest point
+of every obstacle (and, optionally, every other robot) within range; the compass
+gives the robot's own heading. All with noise drawn from the replica's streams.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import point_segment_sq, to_frame, wrap_angle
+from .neighbors import Layout
+from .team import NoiseLevels, Team
+
+
+def compass(team: Team, theta: np.ndarray, noise: NoiseLevels, streams) -> np.ndarray:
+    """Measured heading: Gaussian error, then quantization to n directions."""
+    h = theta
+    if noise.any("compass_sd"):
+        h = h + noise.compass_sd[:, None] * streams["compass"].take_fixed(team.n)
+    n = team.compass_directions
+    if n:
+        step = 2.0 * np.pi / n
+        h = np.round(h / step) * step
+    return wrap_angle(h)
+
+
+@dataclass
+class LeaderReadings:
+    """Per edge (R, E): true and measured leader distance/bearing, and visibility."""
+
+    d1: np.ndarray
+    alpha: np.ndarray
+    in_range: np.ndarray
+    visible: np.ndarray
+    d1_measured: np.ndarray
+    alpha_measured: np.ndarray
+
+
+def sense_leaders(team: Team, x, y, theta, layout: Layout, noise: NoiseLevels, streams):
+    f, l = team.edge_follower, team.edge_leader
+    E = team.n_edges
+    c, s = np.cos(theta[:, f]), np.sin(theta[:, f])
+    bx, by = to_frame(x[:, l] - x[:, f], y[:, l] - y[:, f], c, s)
+    d1 = np.hypot(bx, by)
+    alpha = np.arctan2(by, bx)
+    in_range = d1 <= team.robot_range
+    occluded = np.zeros_like(in_range)
+    if team.occlusion and E:
+        occluded = line_of_sight_blocked(team, x, y, layout, in_range)
+    visible = in_range & ~occluded
+    if noise.any("robot_distance_sd", "robot_angle_sd"):
+        z = streams["robot_sensor"].take_fixed(2 * E)
+        d1m = np.maximum(d1 + noise.robot_distance_sd[:, None] * z[:, :E], 0.0)
+        am = alpha + noise.robot_angle_sd[:, None] * z[:, E:]
+    else:
+        d1m, am = d1, alpha
+    return LeaderReadings(d1, alpha, in_range, visible, d1m, am)
+
+
+def line_of_sight_blocked(team: Team, x, y, layout: Layout, in_range: np.ndarray) -> np.ndarray:
+    """(R, E): the segment between follower and leader centres is cut by an obstacle
+    polygon or passes within another robot's radius (4.3.2 B, occlusion)."""
+    f, l = team.edge_follower, team.edge_leader
+    R, E = in_range.shape
+    blocked = np.zeros((R, E), dtype=bool)
+    rep, e = np.nonzero(in_range)
+    if len(rep) == 0:
+        return blocked
+    px, py = x[rep, f[e]], y[rep, f[e]]
+    qx, qy = x[rep, l[e]], y[rep, l[e]]
+    mx, my = 0.5 * (px + qx), 0.5 * (py + qy)
+    half = 0.5 * np.hypot(qx - px, qy - py)
+    polys = team.polygons
+    if polys.count:
+        dc = np.hypot(mx[:, None] - polys.center[:, 0], my[:, None] - polys.center[:, 1])
+        m, k = np.nonzero(dc <= half[:, None] + polys.radius + 1e-9)
+        if len(m):
+            hit = polys.blocks(px[m], py[m], qx[m], qy[m], k)
+            blocked[rep[m[hit]], e[m[hit]]] = True
+    rmax = float(team.radius.max())
+    m, k = layout.near_points(rep, mx, my, half + rmax)
+    keep = (k != f[e[m]]) & (k != l[e[m]])
+    m, k = m[keep], k[keep]
+    if len(m):
+        d2, _, _ = point_segment_sq(x[rep[m], k], y[rep[m], k], px[m], py[m], qx[m], qy[m])
+        hit = d2 < team.radius[k] ** 2
+        blocked[rep[m[hit]], e[m[hit]]] = True
+    return blocked
+
+
+@dataclass
+class ObstacleReadings:
+    """Flat list of readings, sorted by (replica, robot, obstacle key).
+
+    Obstacle keys: polygon k -> k, robot j -> K + j. Distances are from the sensing
+    robot's centre to the obstacle's nearest point, bearings in its frame.
+    """
+
+    rep: np.ndarray
+    robot: np.ndarray
+    key: np.ndarray
+    distance: np.ndarray
+    bearing: np.ndarray
+
+
+def sense_obstacles(team: Team, x, y, theta, pairs, noise: NoiseLevels, streams) -> ObstacleReadings:
+    R, N = x.shape
+    K = team.polygons.count
+    rng = team.obstacle_range
+    parts_rep, parts_i, parts_key, parts_d, parts_dx, parts_dy = [], [], [], [], [], []
+    if team.detect_robots:
+        rep, i, j, d = pairs
+        surf = d - team.radius[j]
+        ok = surf <= rng
+        rep, i, j, surf = rep[ok], i[ok], j[ok], surf[ok]
+        parts_rep.append(rep)
+        parts_i.append(i)
+        parts_key.append(K + j)
+        parts_d.append(surf)
+        parts_dx.append(x[rep, j] - x[rep, i])
+        parts_dy.append(y[rep, j] - y[rep, i])
+    if K:
+        polys = team.polygons
+        dc = np.hypot(x[..., None] - polys.center[:, 0], y[..., None] - polys.center[:, 1])
+        rep, i, k = np.nonzero(dc <= rng + polys.radius + 1e-9)
+        px, py = x[rep, i], y[rep, i]
+        dist, qx, qy, inside = polys.nearest(px, py, k)
+        dist = np.where(inside, 0.0, dist)
+        ok = dist <= rng
+        sign = np.where(inside, -1.0, 1.0)  # inside: the obstacle lies away from the exit
+        parts_rep.append(rep[ok])
+        parts_i.append(i[ok])
+        parts_key.append(k[ok])
+        parts_d.append(dist[ok])
+        parts_dx.append((sign * (qx - px))[ok])
+        parts_dy.append((sign * (qy - py))[ok])
+    if not parts_rep:
+        z = np.zeros(0)
+        zi = np.zeros(0, dtype=np.int64)
+        return ObstacleReadings(zi, zi, zi, z, z)
+    rep = np.concatenate(parts_rep)
+    i = np.concatenate(parts_i)
+    key = np.concatenate(parts_key)
+    order = np.argsort((rep * N + i) * (K + N) + key, kind="stable")
+    rep, i, key = rep[order], i[order], key[order]
+    dist = np.concatenate(parts_d)[order]
+    dx = np.concatenate(parts_dx)[order]
+    dy = np.concatenate(parts_dy)[order]
+    c, s = np.cos(theta[rep, i]), np.sin(theta[rep, i])
+    fx, fy = to_frame(dx, dy, c, s)
+    bearing = np.arctan2(fy, fx)
+    if noise.any("obstacle_distance_sd", "obstacle_angle_sd"):
+        counts = np.bincount(rep, minlength=R)
+        z = streams["obstacle_sensor"].take_ragged(2 * counts).reshape(-1, 2)
+        dist = np.maximum(dist + noise.obstacle_distance_sd[rep] * z[:, 0], 0.0)
+        bearing = bearing + noise.obstacle_angle_sd[rep] * z[:, 1]
+    return ObstacleReadings(rep, i, key, dist, bearing)

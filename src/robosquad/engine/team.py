@@ -1,0 +1,260 @@
+"""Compile a validated :class:`~robosquad.scenario.Scenario` into engine arrays.
+
+Angles become radians here; per-robot overrides are resolved; the follow records
+become a flat edge list (one edge per follower-leader pair) so that sensing and
+the keep-formation behaviour run over all edges at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from ..scenario.model import (
+    NgonObstacle,
+    PositionSpeedPath,
+    PositionTimePath,
+    Scenario,
+    SpeedTimePath,
+)
+from .geometry import Polygons, regular_polygon
+
+PATH_NONE, PATH_SPEED_TIME, PATH_POSITION_TIME, PATH_POSITION_SPEED = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class Team:
+    """Everything that stays fixed during a run, as arrays indexed by robot or edge."""
+
+    ids: np.ndarray  # (N,) robot ids, in scenario order
+    dt: float
+    radius: np.ndarray  # (N,) d / 2
+    diameter: np.ndarray
+    mass: np.ndarray
+    max_wheel: np.ndarray
+    max_accel: np.ndarray
+    turn_length: np.ndarray  # l: lateral demand u_y -> turn rate u_y / l
+    k_c: np.ndarray  # K_c of eq. 3.13 per robot
+    # follow edges
+    edge_follower: np.ndarray  # (E,)
+    edge_leader: np.ndarray
+    edge_d2: np.ndarray
+    edge_gamma: np.ndarray
+    edge_weight: np.ndarray
+    has_leaders: np.ndarray  # (N,) bool
+    # goal paths, padded to S segments
+    path_mode: np.ndarray  # (N,) int
+    seg: np.ndarray  # (N, S, 3)
+    seg_count: np.ndarray  # (N,)
+    seg_end_time: np.ndarray  # (N, S) cumulative durations (speed-time), inf padding
+    # world
+    polygons: Polygons
+    # controller scalars
+    f_max: float
+    r_ctrl: float
+    stationary: float
+    w_goal: float
+    w_avoid: float
+    avoid_max: float
+    avoid_influence: float
+    escape_force: float
+    stagnation_ratio: float
+    clear_angle: float
+    goal_tolerance: float
+    robot_range: float
+    occlusion: bool
+    obstacle_range: float
+    detect_robots: bool
+    compass_directions: int
+    # initial state
+    pose0: np.ndarray  # (N, 3)
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.edge_follower)
+
+
+@dataclass
+class NoiseLevels:
+    """Noise parameters, one value per replica (standard deviations, half-widths)."""
+
+    robot_distance_sd: np.ndarray
+    robot_angle_sd: np.ndarray
+    obstacle_distance_sd: np.ndarray
+    obstacle_angle_sd: np.ndarray
+    compass_sd: np.ndarray
+    odometry_distance_sd: np.ndarray
+    odometry_angle_sd: np.ndarray
+    orientation_error: np.ndarray
+    motion_error: np.ndarray
+
+    @classmethod
+    def from_scenario(cls, sc: Scenario, replicas: int = 1) -> NoiseLevels:
+        s = sc.sensing
+        vals = dict(
+            robot_distance_sd=math.sqrt(s.robot.distance_variance),
+            robot_angle_sd=math.sqrt(s.robot.angle_variance),
+            obstacle_distance_sd=math.sqrt(s.obstacle.distance_variance),
+            obstacle_angle_sd=math.sqrt(s.obstacle.angle_variance),
+            compass_sd=math.sqrt(s.compass.variance),
+            odometry_distance_sd=math.sqrt(s.odometry.distance_variance),
+            odometry_angle_sd=math.sqrt(s.odometry.angle_variance),
+            orientation_error=sc.communication.orientation_error,
+            motion_error=sc.actuator.motion_error,
+        )
+        return cls(**{k: np.full(replicas, v, dtype=float) for k, v in vals.items()})
+
+    def replicas(self) -> int:
+        return len(self.robot_distance_sd)
+
+    def any(self, *names: str) -> bool:
+        return any(bool(np.any(getattr(self, n) != 0)) for n in names)
+
+    def copy(self) -> NoiseLevels:
+        return NoiseLevels(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+
+
+@dataclass
+class Switches:
+    """Per-robot switches that may change between steps (the viewer flips them live)."""
+
+    goal: np.ndarray
+    follow: np.ndarray
+    avoid: np.ndarray
+    prediction: np.ndarray
+    communication: np.ndarray
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_scenario(cls, sc: Scenario) -> Switches:
+        sw = [sc.switches_of(r) for r in sc.robots]
+        n = len(sc.robots)
+        return cls(
+            goal=np.array([s.goal for s in sw], dtype=bool),
+            follow=np.array([s.follow for s in sw], dtype=bool),
+            avoid=np.array([s.avoid for s in sw], dtype=bool),
+            prediction=np.full(n, sc.controller.prediction, dtype=bool),
+            communication=np.full(n, sc.communication.enabled, dtype=bool),
+        )
+
+    def copy(self) -> Switches:
+        return Switches(
+            self.goal.copy(), self.follow.copy(), self.avoid.copy(),
+            self.prediction.copy(), self.communication.copy(),
+        )
+
+
+def scenario_polygons(sc: Scenario) -> list[np.ndarray]:
+    polys: list[np.ndarray] = []
+    for ob in sc.world.obstacles:
+        if isinstance(ob, NgonObstacle):
+            g = ob.ngon
+            polys.append(
+                regular_polygon(g.center[0], g.center[1], g.radius, g.sides, math.radians(g.rotation))
+            )
+        else:
+            polys.append(np.array(ob.polygon, dtype=float))
+    if sc.world.walls and sc.world.bounds is not None:
+        x0, y0, x1, y1 = sc.world.bounds
+        t = 1.0  # wall thickness outside the bounds
+        for box in (
+            (x0 - t, y0 - t, x1 + t, y0),
+            (x0 - t, y1, x1 + t, y1 + t),
+            (x0 - t, y0, x0, y1),
+            (x1, y0, x1 + t, y1),
+        ):
+            bx0, by0, bx1, by1 = box
+            polys.append(np.array([[bx0, by0], [bx1, by0], [bx1, by1], [bx0, by1]], dtype=float))
+    return polys
+
+
+def compile_team(sc: Scenario) -> Team:
+    robots = sc.robots
+    n = len(robots)
+    index = {r.id: k for k, r in enumerate(robots)}
+    phys = [sc.physics_of(r) for r in robots]
+    diameter = np.array([p.diameter for p in phys])
+    mass = np.array([p.mass for p in phys])
+    ctrl = sc.controller
+    dt = sc.simulation.dt
+    turn = np.array(
+        [ctrl.turn_length if ctrl.turn_length is not None else p.diameter / 2 for p in phys]
+    )
+    ef, el, d2, gam, w = [], [], [], [], []
+    for k, r in enumerate(robots):
+        for f in r.follow:
+            ef.append(k)
+            el.append(index[f.robot])
+            d2.append(f.distance)
+            gam.append(math.radians(f.angle))
+            w.append(f.weight)
+    smax = max([len(r.path.segments) for r in robots if r.path is not None] + [1])
+    mode = np.zeros(n, dtype=np.int64)
+    seg = np.zeros((n, smax, 3))
+    count = np.zeros(n, dtype=np.int64)
+    end_time = np.full((n, smax), np.inf)
+    for k, r in enumerate(robots):
+        p = r.path
+        if p is None:
+            continue
+        count[k] = len(p.segments)
+        if isinstance(p, SpeedTimePath):
+            mode[k] = PATH_SPEED_TIME
+            for j, s in enumerate(p.segments):
+                seg[k, j] = (s.speed, math.radians(s.turn_rate), s.duration)
+            end_time[k, : count[k]] = np.cumsum(seg[k, : count[k], 2])
+        elif isinstance(p, PositionTimePath):
+            mode[k] = PATH_POSITION_TIME
+            for j, s in enumerate(p.segments):
+                seg[k, j] = (s.to[0], s.to[1], s.time)
+        elif isinstance(p, PositionSpeedPath):
+            mode[k] = PATH_POSITION_SPEED
+            for j, s in enumerate(p.segments):
+                seg[k, j] = (s.to[0], s.to[1], s.speed)
+    pose0 = np.array([(r.pose[0], r.pose[1], math.radians(r.pose[2])) for r in robots])
+    av = ctrl.avoid
+    return Team(
+        ids=np.array([r.id for r in robots], dtype=np.int64),
+        dt=dt,
+        radius=diameter / 2,
+        diameter=diameter,
+        mass=mass,
+        max_wheel=np.array([p.max_wheel_speed for p in phys]),
+        max_accel=np.array([p.max_wheel_acceleration for p in phys]),
+        turn_length=turn,
+        k_c=ctrl.controlled_radius * mass / (ctrl.max_force * dt),
+        edge_follower=np.array(ef, dtype=np.int64),
+        edge_leader=np.array(el, dtype=np.int64),
+        edge_d2=np.array(d2, dtype=float),
+        edge_gamma=np.array(gam, dtype=float),
+        edge_weight=np.array(w, dtype=float),
+        has_leaders=np.array([bool(r.follow) for r in robots]),
+        path_mode=mode,
+        seg=seg,
+        seg_count=count,
+        seg_end_time=end_time,
+        polygons=Polygons(scenario_polygons(sc)),
+        f_max=ctrl.max_force,
+        r_ctrl=ctrl.controlled_radius,
+        stationary=ctrl.stationary_threshold,
+        w_goal=ctrl.weights.goal,
+        w_avoid=ctrl.weights.avoid,
+        avoid_max=av.max_force,
+        avoid_influence=av.influence,
+        escape_force=av.escape_force,
+        stagnation_ratio=av.stagnation_ratio,
+        clear_angle=math.radians(av.clear_angle),
+        goal_tolerance=ctrl.goal.tolerance,
+        robot_range=sc.sensing.robot.range,
+        occlusion=sc.sensing.robot.occlusion,
+        obstacle_range=sc.sensing.obstacle.range,
+        detect_robots=sc.sensing.obstacle.detect_robots,
+        compass_directions=sc.sensing.compass.directions or 0,
+        pose0=pose0,
+    )

@@ -1,0 +1,379 @@
+"""Declarative, validated description of a formation-marching scenario.
+
+Every quantity is in SI units. Conventions for files (and for this model):
+
+* lengths in metres, times in seconds, masses in kilograms, forces in newtons;
+* *geometric* angles (poses, follow angles, turn rates, obstacle rotations) in
+  **degrees** (turn rates in degrees per second); the engine converts to radians;
+* *noise* parameters on angles are in radians (variances in rad^2, uniform
+  half-widths in rad), as the thesis reports them (Tang 1995, ch. 5).
+
+Unknown keys are errors everywhere (``extra="forbid"``). Defaults describe a small
+lab robot (0.3 m disc, 5 kg, 0.5 m/s wheels); see ``docs/scenario.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
+
+SCHEMA_VERSION = 1
+
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Point = tuple[Finite, Finite]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+
+
+# --------------------------------------------------------------------------- simulation
+class SimulationConfig(_Model):
+    """Time base and seed."""
+
+    dt: PositiveFloat = Field(0.1, le=10.0, description="control tick, s")
+    steps: int = Field(600, ge=0, le=10_000_000, description="number of ticks")
+    seed: int = Field(0, ge=0, description="seed of the per-replica SeedSequence")
+
+
+# --------------------------------------------------------------------------- robots
+class RobotPhysics(_Model):
+    """Physical parameters of a robot (thesis 3.2.3): a disc whose wheelbase is its diameter."""
+
+    diameter: PositiveFloat = Field(0.3, le=100.0, description="disc diameter = wheelbase, m")
+    mass: PositiveFloat = Field(5.0, le=1e6, description="mass, kg")
+    max_wheel_speed: PositiveFloat = Field(0.5, le=100.0, description="wheel speed bound, m/s")
+    max_wheel_acceleration: PositiveFloat = Field(
+        2.0, le=1e4, description="wheel acceleration bound, m/s^2"
+    )
+
+
+class RobotPhysicsOverride(_Model):
+    """Per-robot override of :class:`RobotPhysics`; unset fields take the scenario default."""
+
+    diameter: PositiveFloat | None = Field(None, le=100.0)
+    mass: PositiveFloat | None = Field(None, le=1e6)
+    max_wheel_speed: PositiveFloat | None = Field(None, le=100.0)
+    max_wheel_acceleration: PositiveFloat | None = Field(None, le=1e4)
+
+
+class BehaviorSwitches(_Model):
+    """Which behaviours are on (thesis 4.4: goal, follow, avoid can be toggled per robot)."""
+
+    goal: bool = True
+    follow: bool = True
+    avoid: bool = True
+
+
+class BehaviorSwitchesOverride(_Model):
+    goal: bool | None = None
+    follow: bool | None = None
+    avoid: bool | None = None
+
+
+class Follow(_Model):
+    """The thesis' ``Follow`` record (4.3.2): where this robot sits in a leader's frame.
+
+    ``distance`` is d2 and ``angle`` is gamma of eqs. 3.7-3.8: the follower's desired
+    position is ``distance * (cos angle, sin angle)`` in the leader's frame
+    (+x ahead of the leader, +y to its left). ``angle`` in degrees.
+    """
+
+    robot: int = Field(description="id of the leader")
+    distance: NonNegFloat = Field(le=1e6, description="d2, m")
+    angle: Finite = Field(description="gamma, degrees in the leader frame")
+    weight: PositiveFloat = Field(1.0, le=1e6, description="W_i of the weighted mean (3.3)")
+
+
+class SpeedTimeSegment(_Model):
+    speed: Finite = Field(description="linear speed, m/s")
+    turn_rate: Finite = Field(0.0, description="angular speed, deg/s (+ = left)")
+    duration: PositiveFloat = Field(description="s")
+
+
+class PositionTimeSegment(_Model):
+    to: Point = Field(description="goal point in the world frame, m")
+    time: PositiveFloat = Field(description="time allowed for this segment, s")
+
+
+class PositionSpeedSegment(_Model):
+    to: Point = Field(description="goal point in the world frame, m")
+    speed: PositiveFloat = Field(description="cruise speed, m/s")
+
+
+class SpeedTimePath(_Model):
+    """Hold a linear and angular velocity for a duration, then the next segment."""
+
+    mode: Literal["speed-time"]
+    segments: list[SpeedTimeSegment] = Field(min_length=1)
+
+
+class PositionTimePath(_Model):
+    """Reach each point within its time, then the next one."""
+
+    mode: Literal["position-time"]
+    segments: list[PositionTimeSegment] = Field(min_length=1)
+
+
+class PositionSpeedPath(_Model):
+    """Reach each point at a nearly constant speed, then the next one."""
+
+    mode: Literal["position-speed"]
+    segments: list[PositionSpeedSegment] = Field(min_length=1)
+
+
+Path = Annotated[
+    SpeedTimePath | PositionTimePath | PositionSpeedPath, Field(discriminator="mode")
+]
+
+
+class Robot(_Model):
+    id: int = Field(ge=0, description="unique robot id")
+    pose: tuple[Finite, Finite, Finite] = Field(description="x (m), y (m), heading (deg)")
+    follow: list[Follow] = Field(default_factory=list, description="leaders; empty = group leader")
+    path: Path | None = Field(None, description="goal behaviour of a group leader")
+    physics: RobotPhysicsOverride | None = None
+    behaviors: BehaviorSwitchesOverride | None = None
+
+    @model_validator(mode="after")
+    def _no_self_follow(self) -> Robot:
+        for k, f in enumerate(self.follow):
+            if f.robot == self.id:
+                raise ValueError(f"follow[{k}].robot: robot {self.id} cannot follow itself")
+        seen: set[int] = set()
+        for k, f in enumerate(self.follow):
+            if f.robot in seen:
+                raise ValueError(f"follow[{k}].robot: leader {f.robot} is listed twice")
+            seen.add(f.robot)
+        return self
+
+
+# --------------------------------------------------------------------------- sensing
+class RobotSensorConfig(_Model):
+    """Robot sensors (4.3.1): distance d1 and bearing alpha of each leader, Gaussian errors."""
+
+    range: PositiveFloat = Field(5.0, description="m; leaders farther away are invisible")
+    distance_variance: NonNegFloat = Field(0.0, description="m^2")
+    angle_variance: NonNegFloat = Field(0.0, description="rad^2")
+    occlusion: bool = Field(True, description="obstacles and robot bodies block the line of sight")
+
+
+class ObstacleSensorConfig(_Model):
+    """Obstacle sensors (4.3.1): nearest point of every obstacle in range, Gaussian errors."""
+
+    range: PositiveFloat = Field(1.0, description="m, measured from the robot centre")
+    distance_variance: NonNegFloat = Field(0.0, description="m^2")
+    angle_variance: NonNegFloat = Field(0.0, description="rad^2")
+    detect_robots: bool = Field(True, description="other robots count as obstacles")
+
+
+class CompassConfig(_Model):
+    """Heading sensor. ``directions`` quantizes it (n directions; null = continuous)."""
+
+    directions: int | None = Field(None, ge=2, le=1_000_000)
+    variance: NonNegFloat = Field(0.0, description="Gaussian error before quantization, rad^2")
+
+
+class OdometryConfig(_Model):
+    """Dead reckoning of the robot's own motion between ticks (a, b, theta of eq. 3.16)."""
+
+    distance_variance: NonNegFloat = Field(0.0, description="per tick, per axis, m^2")
+    angle_variance: NonNegFloat = Field(0.0, description="per tick, rad^2")
+
+
+class SensingConfig(_Model):
+    robot: RobotSensorConfig = Field(default_factory=RobotSensorConfig)
+    obstacle: ObstacleSensorConfig = Field(default_factory=ObstacleSensorConfig)
+    compass: CompassConfig = Field(default_factory=CompassConfig)
+    odometry: OdometryConfig = Field(default_factory=OdometryConfig)
+
+
+class CommunicationConfig(_Model):
+    """Local communication: a leader sends its compass heading and its speed.
+
+    Off: the follower estimates them from consecutive measurements (eqs. 3.16-3.22).
+    """
+
+    enabled: bool = True
+    orientation_error: NonNegFloat = Field(
+        0.0, le=math.pi, description="half-width of a uniform error on beta, rad"
+    )
+
+
+class ActuatorConfig(_Model):
+    """Force -> wheel speeds (4.3.3) with a uniform motion error."""
+
+    motion_error: NonNegFloat = Field(
+        0.0, le=1.0, description="each wheel's speed is scaled by 1 + U(-e, e)"
+    )
+
+
+# --------------------------------------------------------------------------- controller
+class BehaviorWeights(_Model):
+    """Weights W_i of eq. 4.1. The formation weight is fixed to 1 (thesis 4.3.2)."""
+
+    goal: NonNegFloat = 1.0
+    avoid: NonNegFloat = 1.0
+
+
+class AvoidConfig(_Model):
+    """Repulsive potential field and local-minimum escape (thesis 4.3.2 C, D)."""
+
+    max_force: NonNegFloat = Field(40.0, description="repulsion at contact, N")
+    influence: PositiveFloat = Field(
+        0.5, description="clearance (surface to surface) below which repulsion acts, m"
+    )
+    escape_force: NonNegFloat = Field(15.0, description="injected sideways force, N")
+    stagnation_ratio: NonNegFloat = Field(
+        0.15,
+        le=1.0,
+        description="local minimum when |total| < ratio * |attraction| with repulsion on",
+    )
+    clear_angle: PositiveFloat = Field(
+        75.0, le=180.0, description="escape ends once the obstacle bearing exceeds this, deg"
+    )
+
+
+class GoalConfig(_Model):
+    tolerance: PositiveFloat = Field(0.1, description="a goal point counts as reached within, m")
+
+
+class ControllerConfig(_Model):
+    max_force: PositiveFloat = Field(25.0, description="F_max of eq. 3.11, N")
+    controlled_radius: PositiveFloat = Field(1.0, description="r = d_max of eqs. 3.11, 3.13, m")
+    prediction: bool = Field(True, description="dynamic prediction (eqs. 3.12-3.15)")
+    turn_length: PositiveFloat | None = Field(
+        None,
+        description="lateral velocity demand -> turn rate divisor, m (null = diameter / 2)",
+    )
+    stationary_threshold: NonNegFloat = Field(
+        1e-4, description="estimation: |B - A'| below this means the leader stood still, m"
+    )
+    weights: BehaviorWeights = Field(default_factory=BehaviorWeights)
+    avoid: AvoidConfig = Field(default_factory=AvoidConfig)
+    goal: GoalConfig = Field(default_factory=GoalConfig)
+
+
+# --------------------------------------------------------------------------- world
+class PolygonObstacle(_Model):
+    polygon: list[Point] = Field(min_length=3, description="vertices in the world frame, m")
+
+    @field_validator("polygon")
+    @classmethod
+    def _non_degenerate(cls, v: list[Point]) -> list[Point]:
+        area2 = 0.0
+        for (x0, y0), (x1, y1) in zip(v, v[1:] + v[:1], strict=True):
+            area2 += x0 * y1 - x1 * y0
+        if abs(area2) < 1e-12:
+            raise ValueError("polygon has zero area")
+        return v
+
+
+class NgonSpec(_Model):
+    center: Point
+    radius: PositiveFloat = Field(description="circumradius, m")
+    sides: int = Field(ge=3, le=64)
+    rotation: Finite = Field(0.0, description="deg")
+
+
+class NgonObstacle(_Model):
+    ngon: NgonSpec
+
+
+Obstacle = PolygonObstacle | NgonObstacle
+
+
+class WorldConfig(_Model):
+    bounds: tuple[Finite, Finite, Finite, Finite] | None = Field(
+        None, description="xmin, ymin, xmax, ymax, m (view extent)"
+    )
+    walls: bool = Field(False, description="the bounds are walls (sensed and collided with)")
+    obstacles: list[Obstacle] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _bounds_ordered(self) -> WorldConfig:
+        if self.bounds is not None:
+            x0, y0, x1, y1 = self.bounds
+            if not (x1 > x0 and y1 > y0):
+                raise ValueError("bounds: expected xmin < xmax and ymin < ymax")
+        if self.walls and self.bounds is None:
+            raise ValueError("walls: true needs bounds")
+        return self
+
+
+# --------------------------------------------------------------------------- metrics
+class MetricsConfig(_Model):
+    lost_after: PositiveFloat = Field(
+        5.0, description="formation lost: a follower sees none of its leaders longer than, s"
+    )
+
+
+class FormationConfig(_Model):
+    """Optional explicit formation shape: each robot's slot in the formation frame.
+
+    Without it the shape is derived from the follow records (see ``formation.py``).
+    """
+
+    slots: dict[int, Point]
+
+
+# --------------------------------------------------------------------------- scenario
+class Scenario(_Model):
+    schema_version: Literal[1] = SCHEMA_VERSION
+    name: str = "scenario"
+    description: str = ""
+    simulation: SimulationConfig = Field(default_factory=SimulationConfig)
+    robot: RobotPhysics = Field(default_factory=RobotPhysics)
+    behaviors: BehaviorSwitches = Field(default_factory=BehaviorSwitches)
+    sensing: SensingConfig = Field(default_factory=SensingConfig)
+    communication: CommunicationConfig = Field(default_factory=CommunicationConfig)
+    actuator: ActuatorConfig = Field(default_factory=ActuatorConfig)
+    controller: ControllerConfig = Field(default_factory=ControllerConfig)
+    world: WorldConfig = Field(default_factory=WorldConfig)
+    metrics: MetricsConfig = Field(default_factory=MetricsConfig)
+    formation: FormationConfig | None = None
+    robots: list[Robot] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _graph(self) -> Scenario:
+        from .graph import check_follow_graph
+
+        check_follow_graph(self)
+        if self.formation is not None:
+            ids = {r.id for r in self.robots}
+            missing = sorted(ids - set(self.formation.slots))
+            extra = sorted(set(self.formation.slots) - ids)
+            if missing or extra:
+                raise ValueError(
+                    f"formation.slots: expected one slot per robot; missing {missing}, unknown {extra}"
+                )
+        return self
+
+    # Convenience accessors used by the engine compiler and front ends.
+    @property
+    def robot_ids(self) -> list[int]:
+        return [r.id for r in self.robots]
+
+    def physics_of(self, robot: Robot) -> RobotPhysics:
+        if robot.physics is None:
+            return self.robot
+        data = self.robot.model_dump()
+        data.update({k: v for k, v in robot.physics.model_dump().items() if v is not None})
+        return RobotPhysics(**data)
+
+    def switches_of(self, robot: Robot) -> BehaviorSwitches:
+        if robot.behaviors is None:
+            return self.behaviors
+        data = self.behaviors.model_dump()
+        data.update({k: v for k, v in robot.behaviors.model_dump().items() if v is not None})
+        return BehaviorSwitches(**data)
