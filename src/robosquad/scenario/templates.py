@@ -1,0 +1,505 @@
+"""Formation and follow-graph templates: build the robots of a scenario from a shape.
+
+API summary
+-----------
+Shapes (slots in the formation frame: +x = direction of motion, +y = left; index 0
+is the group leader, indices run roughly front to back; ``spacing`` in metres,
+angles in degrees)::
+
+    shape_slots(name, count=None, *, spacing=1.0, **params) -> np.ndarray  # (n, 2)
+    SHAPES                      # name -> builder; names below (aliases in ALIASES)
+
+    column        count                      single file behind the leader
+    front         count                      line abreast, leader in the middle
+    echelon       count, angle=45, side      diagonal line trailing to one side
+    v             count, angle=45            leader at the apex, arms trailing back
+    j             count, angle=45, hook, side  a V with one short arm
+    inverted-v    count, angle=45            apex at the back, arms reaching forward
+    inverted-j    count, angle=45, hook, side
+    closed-line   count                      a ring, leader at its front
+    branched-v    count, angle=45            a V with a trailing branch from each arm
+    grid          rows, cols (or count+cols) ranks front to back, files left to right
+    pyramid       rows (or count)            rows of 1, 2, 3, ... robots, apex leading
+    triangle      (6 robots)                 the 6-robot triangle of Tang's figure 5
+
+Follow graphs (on indices into the slot array; ``leaders[k]`` = indices robot k
+follows; index 0 and any ``group_leaders`` follow nobody)::
+
+    follow_graph(name, slots, *, group_leaders=(0,), **params) -> list[list[int]]
+    chain         k follows k - 1
+    nearest       k follows the nearest lower-index slot (ties: the shallowest in the
+                  tree so far, then the highest index); a tree
+    two-leader    like nearest, plus the second-nearest lower-index slot when it is
+                  at most ``ratio`` (1.25) times as far
+    complete      k follows every lower index
+    triangle      figure 5: 1, 2 follow 0; 3 follows 1; 4 follows 1 and 2; 5 follows 2
+
+Poses and records::
+
+    initial_poses(slots, origin=(0, 0), heading=0, jitter=0, heading_jitter=0, seed=0)
+        -> list[(x, y, heading_deg)]    # robot 0 starts at ``origin``
+    follow_records(slots, leaders, ids) -> list[list[dict]]   # {robot, distance, angle}
+    build_robots(...) -> list[dict]     # plain-model robot mappings
+
+The scenario-file syntax (``formation: {template: ...}``, ``follow: {template: ...}``)
+is expanded by :func:`robosquad.scenario.expand.expand_scenario`, which calls these.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "ALIASES",
+    "GRAPHS",
+    "SHAPES",
+    "TemplateError",
+    "build_robots",
+    "follow_graph",
+    "follow_records",
+    "initial_poses",
+    "offset_of",
+    "shape_slots",
+]
+
+
+class TemplateError(ValueError):
+    """Bad template parameters. ``field`` names the offending parameter (may be '')."""
+
+    def __init__(self, field: str, message: str):
+        self.field = field
+        super().__init__(message)
+
+
+def _need_count(count: int | None, name: str, minimum: int = 1) -> int:
+    if count is None:
+        raise TemplateError("count", f"shape '{name}' needs 'count' (number of robots)")
+    if isinstance(count, bool) or not isinstance(count, int | np.integer):
+        raise TemplateError("count", f"expected an integer number of robots, got {count!r}")
+    if count < minimum:
+        raise TemplateError("count", f"shape '{name}' needs at least {minimum} robots, got {count}")
+    if count > 1_000_000:
+        raise TemplateError("count", f"at most 1000000 robots, got {count}")
+    return int(count)
+
+
+def _side(side: str) -> float:
+    if side not in ("left", "right"):
+        raise TemplateError("side", f"expected 'left' or 'right', got {side!r}")
+    return 1.0 if side == "left" else -1.0
+
+
+def _angle(angle: float) -> float:
+    if not (0.0 < float(angle) < 90.0):
+        raise TemplateError(
+            "angle", f"expected an arm angle between 0 and 90 degrees, got {angle!r}"
+        )
+    return math.radians(float(angle))
+
+
+# --------------------------------------------------------------------------- shapes
+def _column(n: int, s: float) -> np.ndarray:
+    return np.column_stack([-s * np.arange(n), np.zeros(n)])
+
+
+def _front(n: int, s: float) -> np.ndarray:
+    # 0 in the middle, then alternately left and right: 0, +1, -1, +2, -2, ...
+    k = np.arange(n)
+    rank = (k + 1) // 2
+    sign = np.where(k % 2 == 1, 1.0, -1.0)
+    return np.column_stack([np.zeros(n), sign * rank * s])
+
+
+def _echelon(n: int, s: float, angle: float, side: str) -> np.ndarray:
+    a, sg = _angle(angle), _side(side)
+    k = np.arange(n)
+    return np.column_stack([-k * s * math.cos(a), sg * k * s * math.sin(a)])
+
+
+def _v(n: int, s: float, angle: float, forward: bool = False) -> np.ndarray:
+    a = _angle(angle)
+    k = np.arange(n)
+    rank = (k + 1) // 2
+    sign = np.where(k % 2 == 1, 1.0, -1.0)
+    dx = rank * s * math.cos(a) * (1.0 if forward else -1.0)
+    return np.column_stack([dx, sign * rank * s * math.sin(a)])
+
+
+def _j(n: int, s: float, angle: float, hook: int | None, side: str, forward: bool) -> np.ndarray:
+    """Leader at the apex; the short arm (``hook`` robots) on ``side``, the long arm opposite."""
+    a, sg = _angle(angle), _side(side)
+    if hook is None:
+        hook = max(1, (n - 1) // 4) if n > 2 else 0
+    if (
+        isinstance(hook, bool)
+        or not isinstance(hook, int)
+        or hook < 0
+        or (n > 1 and hook > (n - 1) // 2)
+    ):
+        raise TemplateError(
+            "hook", f"expected 0 <= hook <= (count - 1) // 2 = {(n - 1) // 2}, got {hook!r}"
+        )
+    fx = 1.0 if forward else -1.0
+    out = [(0.0, 0.0)]
+    short = 0
+    long_ = 0
+    for k in range(1, n):
+        # alternate while the short arm has room, then fill the long arm
+        if short < hook and k % 2 == 0:
+            short += 1
+            out.append((fx * short * s * math.cos(a), sg * short * s * math.sin(a)))
+        else:
+            long_ += 1
+            out.append((fx * long_ * s * math.cos(a), -sg * long_ * s * math.sin(a)))
+    return np.array(out, dtype=float).reshape(n, 2)
+
+
+def _closed_line(n: int, s: float) -> np.ndarray:
+    if n < 3:
+        return _column(n, s)
+    # ring whose chord between neighbours is the spacing; 0 at the front, then alternately
+    # counter-clockwise and clockwise so that low indices stay near the leader
+    radius = s / (2.0 * math.sin(math.pi / n))
+    k = np.arange(n)
+    pos = np.where(k % 2 == 1, (k + 1) // 2, -((k + 1) // 2)) % n
+    phi = 2.0 * math.pi * pos / n
+    return np.column_stack([radius * (np.cos(phi) - 1.0), radius * np.sin(phi)])
+
+
+def _branched_v(n: int, s: float, angle: float) -> np.ndarray:
+    """A V whose first robot on each arm also heads a branch running straight back."""
+    a = _angle(angle)
+    out = [(0.0, 0.0)]
+    arms = [0, 0, 0, 0]  # outer left, outer right, branch left, branch right
+    k = 1
+    while len(out) < n:
+        arm = (k - 1) % 4
+        # branches start only once both outer arms have their first robot
+        if arm >= 2 and arms[arm - 2] == 0:
+            arm -= 2
+        arms[arm] += 1
+        m = arms[arm]
+        sign = 1.0 if arm % 2 == 0 else -1.0
+        if arm < 2:
+            out.append((-m * s * math.cos(a), sign * m * s * math.sin(a)))
+        else:
+            root = (-s * math.cos(a), sign * s * math.sin(a))
+            out.append((root[0] - m * s, root[1]))
+        k += 1
+    return np.array(out, dtype=float)
+
+
+def _grid(rows: int | None, cols: int | None, count: int | None, s: float) -> np.ndarray:
+    if cols is None:
+        raise TemplateError("cols", "shape 'grid' needs 'cols' (and 'rows' or 'count')")
+    cols = _need_count(cols, "grid")
+    if rows is None and count is None:
+        raise TemplateError("rows", "shape 'grid' needs 'rows' (or 'count')")
+    if count is None:
+        count = _need_count(rows, "grid") * cols
+    n = _need_count(count, "grid")
+    if rows is not None and n > rows * cols:
+        raise TemplateError("count", f"count {n} does not fit in {rows} x {cols}")
+    k = np.arange(n)
+    r, c = k // cols, k % cols
+    return np.column_stack([-r * s, -(c - (cols - 1) / 2.0) * s])
+
+
+def _pyramid(rows: int | None, count: int | None, s: float) -> np.ndarray:
+    if rows is None and count is None:
+        raise TemplateError("rows", "shape 'pyramid' needs 'rows' (or 'count')")
+    if count is None:
+        rows = _need_count(rows, "pyramid")
+        count = rows * (rows + 1) // 2
+    n = _need_count(count, "pyramid")
+    out = []
+    row = 0
+    while len(out) < n:
+        for j in range(row + 1):
+            if len(out) == n:
+                break
+            out.append((-row * s * math.sqrt(3.0) / 2.0, (row / 2.0 - j) * s))
+        row += 1
+    return np.array(out, dtype=float)
+
+
+def _triangle(count: int | None, s: float) -> np.ndarray:
+    if count not in (None, 6):
+        raise TemplateError(
+            "count", f"shape 'triangle' (figure 5) has 6 robots, got count {count!r}"
+        )
+    return _pyramid(3, None, s)
+
+
+SHAPES: dict[str, Callable[..., np.ndarray]] = {
+    "column": lambda count, s, **kw: _column(_need_count(count, "column"), s),
+    "front": lambda count, s, **kw: _front(_need_count(count, "front"), s),
+    "echelon": lambda count, s, angle=45.0, side="right", **kw: _echelon(
+        _need_count(count, "echelon"), s, angle, side
+    ),
+    "v": lambda count, s, angle=45.0, **kw: _v(_need_count(count, "v"), s, angle),
+    "inverted-v": lambda count, s, angle=45.0, **kw: _v(
+        _need_count(count, "inverted-v"), s, angle, forward=True
+    ),
+    "j": lambda count, s, angle=45.0, hook=None, side="left", **kw: _j(
+        _need_count(count, "j"), s, angle, hook, side, forward=False
+    ),
+    "inverted-j": lambda count, s, angle=45.0, hook=None, side="left", **kw: _j(
+        _need_count(count, "inverted-j"), s, angle, hook, side, forward=True
+    ),
+    "closed-line": lambda count, s, **kw: _closed_line(_need_count(count, "closed-line"), s),
+    "branched-v": lambda count, s, angle=45.0, **kw: _branched_v(
+        _need_count(count, "branched-v"), s, angle
+    ),
+    "grid": lambda count, s, rows=None, cols=None, **kw: _grid(rows, cols, count, s),
+    "pyramid": lambda count, s, rows=None, **kw: _pyramid(rows, count, s),
+    "triangle": lambda count, s, **kw: _triangle(count, s),
+}
+
+#: Parameters each shape accepts besides ``count`` and ``spacing``.
+SHAPE_PARAMS: dict[str, tuple[str, ...]] = {
+    "column": (),
+    "front": (),
+    "echelon": ("angle", "side"),
+    "v": ("angle",),
+    "inverted-v": ("angle",),
+    "j": ("angle", "hook", "side"),
+    "inverted-j": ("angle", "hook", "side"),
+    "closed-line": (),
+    "branched-v": ("angle",),
+    "grid": ("rows", "cols"),
+    "pyramid": ("rows",),
+    "triangle": (),
+}
+
+ALIASES = {
+    "line": "front",
+    "row": "front",
+    "abreast": "front",
+    "file": "column",
+    "wedge": "v",
+    "ring": "closed-line",
+    "circle": "closed-line",
+    "fig5": "triangle",
+    "inverted_v": "inverted-v",
+    "inverted_j": "inverted-j",
+    "closed_line": "closed-line",
+    "branched_v": "branched-v",
+    "two_leader": "two-leader",
+    "nearest-slot": "nearest",
+    "tree": "nearest",
+}
+
+
+def canonical(name: str, table: dict[str, Any], what: str) -> str:
+    """Resolve aliases and case; raise :class:`TemplateError` with the closest name."""
+    import difflib
+
+    if not isinstance(name, str):
+        raise TemplateError("template", f"expected a {what} name, got {name!r}")
+    key = name.strip().lower().replace(" ", "-")
+    key = ALIASES.get(key, key)
+    if key in table:
+        return key
+    close = difflib.get_close_matches(key, list(table), n=1)
+    hint = f"; did you mean '{close[0]}'?" if close else ""
+    raise TemplateError(
+        "template", f"unknown {what} {name!r}{hint} (expected one of {', '.join(table)})"
+    )
+
+
+def shape_slots(
+    name: str, count: int | None = None, *, spacing: float = 1.0, **params: Any
+) -> np.ndarray:
+    """Slots of a named shape as an ``(n, 2)`` array; robot 0 (the leader) at the origin."""
+    key = canonical(name, SHAPES, "formation template")
+    unknown = sorted(set(params) - set(SHAPE_PARAMS[key]))
+    if unknown:
+        allowed = ", ".join(("count", "spacing", *SHAPE_PARAMS[key]))
+        raise TemplateError(
+            unknown[0], f"shape '{key}' takes no parameter '{unknown[0]}' (allowed: {allowed})"
+        )
+    if (
+        isinstance(spacing, bool)
+        or not isinstance(spacing, int | float)
+        or not math.isfinite(spacing)
+        or spacing <= 0
+    ):
+        raise TemplateError("spacing", f"expected a positive spacing in metres, got {spacing!r}")
+    slots = SHAPES[key](count, float(spacing), **params)
+    slots = np.asarray(slots, dtype=float).reshape(-1, 2)
+    return slots - slots[0]
+
+
+# --------------------------------------------------------------------------- follow graphs
+def _nearest_lower(slots: np.ndarray, k: int, depth: list[int]) -> list[tuple[float, int]]:
+    """Lower-index robots by distance; among equals the shallowest, then the highest index."""
+    cand = list(range(k))
+    d = np.hypot(*(slots[cand] - slots[k]).T) if cand else np.array([])
+    rows = [(round(float(dist), 9), j) for dist, j in zip(d, cand, strict=True)]
+    return sorted(rows, key=lambda t: (t[0], depth[t[1]], -t[1]))
+
+
+def _graph_chain(slots, heads, **kw):
+    return [[] if k in heads else [k - 1] for k in range(len(slots))]
+
+
+def _graph_nearest(slots, heads, **kw):
+    return _graph_two(slots, heads, ratio=None)
+
+
+def _graph_two(slots, heads, ratio=1.25, **kw):
+    if ratio is not None and (
+        isinstance(ratio, bool) or not isinstance(ratio, int | float) or not ratio >= 1
+    ):
+        raise TemplateError("ratio", f"expected a ratio >= 1, got {ratio!r}")
+    out: list[list[int]] = []
+    depth: list[int] = []
+    for k in range(len(slots)):
+        if k in heads:
+            out.append([])
+            depth.append(0)
+            continue
+        near = _nearest_lower(slots, k, depth)
+        pick = [near[0][1]]
+        if ratio is not None and len(near) > 1 and near[1][0] <= ratio * near[0][0] + 1e-9:
+            pick.append(near[1][1])
+        out.append(pick)
+        depth.append(1 + max(depth[j] for j in pick))
+    return out
+
+
+def _graph_complete(slots, heads, **kw):
+    return [[] if k in heads else list(range(k)) for k in range(len(slots))]
+
+
+def _graph_triangle(slots, heads, **kw):
+    if len(slots) != 6:
+        raise TemplateError("template", f"follow graph 'triangle' needs 6 robots, got {len(slots)}")
+    return [[], [0], [0], [1], [1, 2], [2]]
+
+
+GRAPHS: dict[str, Callable[..., list[list[int]]]] = {
+    "chain": _graph_chain,
+    "nearest": _graph_nearest,
+    "two-leader": _graph_two,
+    "complete": _graph_complete,
+    "triangle": _graph_triangle,
+}
+GRAPH_PARAMS = {
+    "chain": (),
+    "nearest": (),
+    "two-leader": ("ratio",),
+    "complete": (),
+    "triangle": (),
+}
+
+
+def follow_graph(
+    name: str, slots: np.ndarray, *, group_leaders: Sequence[int] = (0,), **params: Any
+) -> list[list[int]]:
+    """Leader indices of each robot under a named follow-graph template.
+
+    Leaders always have lower indices, so the result is acyclic by construction.
+    ``group_leaders`` are indices that follow nobody (index 0 always does).
+    """
+    key = canonical(name, GRAPHS, "follow template")
+    unknown = sorted(set(params) - set(GRAPH_PARAMS[key]))
+    if unknown:
+        raise TemplateError(
+            unknown[0], f"follow template '{key}' takes no parameter '{unknown[0]}'"
+        )
+    n = len(slots)
+    heads = {0}
+    for g in group_leaders:
+        if isinstance(g, bool) or not isinstance(g, int) or not 0 <= g < n:
+            raise TemplateError("group_leaders", f"expected robot indices 0..{n - 1}, got {g!r}")
+        heads.add(int(g))
+    return GRAPHS[key](np.asarray(slots, dtype=float), heads, **params)
+
+
+# --------------------------------------------------------------------------- poses, records
+def initial_poses(
+    slots: np.ndarray,
+    origin: Sequence[float] = (0.0, 0.0),
+    heading: float = 0.0,
+    *,
+    jitter: float = 0.0,
+    heading_jitter: float = 0.0,
+    seed: int = 0,
+) -> list[tuple[float, float, float]]:
+    """World poses ``(x, y, heading_deg)`` placing the formation with robot 0 at ``origin``.
+
+    ``jitter`` (m) and ``heading_jitter`` (deg) are half-widths of uniform perturbations
+    drawn from ``numpy.random.default_rng(seed)``; robot 0 is perturbed too.
+    """
+    slots = np.asarray(slots, dtype=float)
+    h = math.radians(heading)
+    c, s = math.cos(h), math.sin(h)
+    rel = slots - slots[0]
+    xy = np.column_stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]])
+    xy += np.asarray(origin, dtype=float)
+    heads = np.full(len(slots), float(heading))
+    if jitter or heading_jitter:
+        rng = np.random.default_rng(seed)
+        xy += rng.uniform(-jitter, jitter, size=xy.shape) if jitter else 0.0
+        heads += (
+            rng.uniform(-heading_jitter, heading_jitter, size=heads.shape)
+            if heading_jitter
+            else 0.0
+        )
+    return [(_r(x), _r(y), _r(t)) for (x, y), t in zip(xy, heads, strict=True)]
+
+
+def _r(v: float) -> float:
+    """Round away float noise so files read well (nanometre resolution)."""
+    out = round(float(v), 9)
+    return 0.0 if out == 0 else out
+
+
+def offset_of(follower_slot: Sequence[float], leader_slot: Sequence[float]) -> tuple[float, float]:
+    """``(distance m, angle deg)`` of the follower's slot in its leader's frame."""
+    dx = float(follower_slot[0]) - float(leader_slot[0])
+    dy = float(follower_slot[1]) - float(leader_slot[1])
+    return _r(math.hypot(dx, dy)), _r(math.degrees(math.atan2(dy, dx)))
+
+
+def follow_records(
+    slots: np.ndarray, leaders: Sequence[Sequence[int]], ids: Sequence[int] | None = None
+) -> list[list[dict[str, Any]]]:
+    """Follow records ``{robot, distance, angle}`` derived from the slots."""
+    n = len(slots)
+    ids = list(range(n)) if ids is None else list(ids)
+    out = []
+    for k in range(n):
+        recs = []
+        for j in leaders[k]:
+            d, a = offset_of(slots[k], slots[j])
+            recs.append({"robot": int(ids[j]), "distance": d, "angle": a})
+        out.append(recs)
+    return out
+
+
+def build_robots(
+    slots: np.ndarray,
+    leaders: Sequence[Sequence[int]],
+    *,
+    ids: Sequence[int] | None = None,
+    origin: Sequence[float] = (0.0, 0.0),
+    heading: float = 0.0,
+    jitter: float = 0.0,
+    heading_jitter: float = 0.0,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """Plain-model robot mappings (``id``, ``pose``, ``follow``) for a shape and graph."""
+    n = len(slots)
+    ids = list(range(n)) if ids is None else [int(i) for i in ids]
+    poses = initial_poses(
+        slots, origin, heading, jitter=jitter, heading_jitter=heading_jitter, seed=seed
+    )
+    recs = follow_records(slots, leaders, ids)
+    return [{"id": ids[k], "pose": list(poses[k]), "follow": recs[k]} for k in range(n)]
