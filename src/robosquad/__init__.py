@@ -1,7 +1,23 @@
-"""robosquad: decentralized formation marching of differential-drive robots."""
+"""robosquad: decentralized formation marching of differential-drive robots.
 
+Scenario (declarative data) -> engine (vectorized state and step) -> metrics ->
+front ends (CLI, sweeps, viewer). See README.md and docs/.
+"""
+
+from .api import NOISE_FIELDS, Result, Simulation, simulate, simulate_batch, with_overrides
 from .scenario import Scenario, ScenarioError, load_scenario
 
 __version__ = "0.1.0"
 
-__all__ = ["Scenario", "ScenarioError", "__version__", "load_scenario"]
+__all__ = [
+    "NOISE_FIELDS",
+    "Result",
+    "Scenario",
+    "ScenarioError",
+    "Simulation",
+    "__version__",
+    "load_scenario",
+    "simulate",
+    "simulate_batch",
+    "with_overrides",
+]

@@ -161,10 +161,17 @@ def avoid(team: Team, readings, R: int):
     sy = np.bincount(g, weights=fy, minlength=R * N).reshape(R, N)
     nearest = np.full(R * N, np.nan)
     if len(g):
-        order = np.lexsort((readings.distance, g))
-        first = np.ones(len(order), dtype=bool)
-        first[1:] = g[order][1:] != g[order][:-1]
-        sel = order[first]
+        # readings are sorted by robot: the first reading at its robot's minimum
+        # distance is the nearest (ties: the lowest obstacle key)
+        new_group = np.ones(len(g), dtype=bool)
+        new_group[1:] = g[1:] != g[:-1]
+        starts = np.flatnonzero(new_group)
+        low = np.minimum.reduceat(readings.distance, starts)
+        gid = np.cumsum(new_group) - 1
+        at_min = np.flatnonzero(readings.distance == low[gid])
+        first = np.ones(len(at_min), dtype=bool)
+        first[1:] = gid[at_min][1:] != gid[at_min][:-1]
+        sel = at_min[first]
         nearest[g[sel]] = readings.bearing[sel]
     return np.stack([sx, sy], axis=-1), nearest.reshape(R, N)
 

@@ -46,7 +46,7 @@ class Layout:
         rep = a // N
         i = a - rep * N
         j = b - rep * N
-        order = np.argsort(a * N + j, kind="stable")
+        order = np.argsort(a * N + j)  # keys are unique: any sort gives one order
         rep, i, j = rep[order], i[order], j[order]
         xf, yf = self.x.ravel(), self.y.ravel()
         ga, gb = rep * N + i, rep * N + j
@@ -74,3 +74,66 @@ class Layout:
         flat = np.fromiter((g for r in res for g in r), dtype=np.int64, count=int(lens.sum()))
         m = np.repeat(np.arange(len(rep)), lens)
         return m, flat - rep[m] * N
+
+
+class Pairs:
+    """Sorted ordered pairs (rep, i, j, d) within ``radius``, with a per-robot index (CSR)."""
+
+    def __init__(self, rep, i, j, d, radius: float, R: int, N: int):
+        self.radius = radius
+        self.rep, self.i, self.j, self.d = rep, i, j, d
+        counts = np.bincount(self.rep * N + self.i, minlength=R * N)
+        self.start = np.cumsum(counts) - counts  # (R*N,)
+        self.count = counts
+
+    def __iter__(self):
+        return iter((self.rep, self.i, self.j, self.d))
+
+    def of(self, g: np.ndarray):
+        """All pairs of robots ``g`` (global index rep * N + i): (query m, pair index p)."""
+        cnt = self.count[g]
+        total = int(cnt.sum())
+        m = np.repeat(np.arange(len(g)), cnt)
+        first = np.cumsum(cnt) - cnt
+        p = np.repeat(self.start[g], cnt) + (np.arange(total) - np.repeat(first, cnt))
+        return m, p
+
+
+class NeighborCache:
+    """Verlet list: candidate pairs within ``radius + skin``, rebuilt only once some
+    robot has moved more than ``skin / 2`` since the last build.
+
+    Every tick the candidates are filtered with the exact distance, so the pairs
+    are exactly those within ``radius``, in sorted order, whenever the list was
+    built: lone runs and batches see the same pairs bit for bit.
+    """
+
+    def __init__(self, radius: float, skin: float):
+        self.radius = radius
+        self.skin = skin
+        self.layout: Layout | None = None
+        self._cand = None
+        self._x0 = self._y0 = None
+
+    def update(self, x: np.ndarray, y: np.ndarray) -> Pairs:
+        R, N = x.shape
+        if self._cand is None or self._moved(x, y) > 0.5 * self.skin:
+            self.layout = Layout(x, y, self.radius + self.skin)
+            rep, i, j, _ = self.layout.pairs(self.radius + self.skin)
+            self._cand = (rep, i, j, rep * N + i, rep * N + j)
+            self._x0, self._y0 = x.copy(), y.copy()
+        rep, i, j, ga, gb = self._cand
+        xf, yf = x.ravel(), y.ravel()
+        d = np.hypot(xf[gb] - xf[ga], yf[gb] - yf[ga])
+        keep = d <= self.radius
+        return Pairs(rep[keep], i[keep], j[keep], d[keep], self.radius, R, N)
+
+    def _moved(self, x, y) -> float:
+        if x.size == 0:
+            return 0.0
+        return float(np.max(np.hypot(x - self._x0, y - self._y0)))
+
+    def near_points(self, rep, px, py, reach):
+        """Superset of robots within ``reach`` of P now (the tree may be stale by skin/2)."""
+        assert self.layout is not None
+        return self.layout.near_points(rep, px, py, reach + 0.5 * self.skin)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import point_segment_sq, to_frame, wrap_angle
-from .neighbors import Layout
+from .neighbors import NeighborCache
 from .team import NoiseLevels, Team
 
 
@@ -41,7 +41,7 @@ class LeaderReadings:
     alpha_measured: np.ndarray
 
 
-def sense_leaders(team: Team, x, y, theta, layout: Layout, noise: NoiseLevels, streams):
+def sense_leaders(team: Team, x, y, theta, layout: NeighborCache, pairs, noise: NoiseLevels, streams):
     f, l = team.edge_follower, team.edge_leader
     E = team.n_edges
     c, s = np.cos(theta[:, f]), np.sin(theta[:, f])
@@ -51,7 +51,7 @@ def sense_leaders(team: Team, x, y, theta, layout: Layout, noise: NoiseLevels, s
     in_range = d1 <= team.robot_range
     occluded = np.zeros_like(in_range)
     if team.occlusion and E:
-        occluded = line_of_sight_blocked(team, x, y, layout, in_range)
+        occluded = line_of_sight_blocked(team, x, y, layout, pairs, in_range)
     visible = in_range & ~occluded
     if noise.any("robot_distance_sd", "robot_angle_sd"):
         z = streams["robot_sensor"].take_fixed(2 * E)
@@ -62,7 +62,7 @@ def sense_leaders(team: Team, x, y, theta, layout: Layout, noise: NoiseLevels, s
     return LeaderReadings(d1, alpha, in_range, visible, d1m, am)
 
 
-def line_of_sight_blocked(team: Team, x, y, layout: Layout, in_range: np.ndarray) -> np.ndarray:
+def line_of_sight_blocked(team: Team, x, y, layout: NeighborCache, pairs, in_range: np.ndarray) -> np.ndarray:
     """(R, E): the segment between follower and leader centres is cut by an obstacle
     polygon or passes within another robot's radius (4.3.2 B, occlusion)."""
     f, l = team.edge_follower, team.edge_leader
@@ -82,8 +82,23 @@ def line_of_sight_blocked(team: Team, x, y, layout: Layout, in_range: np.ndarray
         if len(m):
             hit = polys.blocks(px[m], py[m], qx[m], qy[m], k)
             blocked[rep[m[hit]], e[m[hit]]] = True
+    # Another robot k can only block the sight line f -> l if it is within
+    # d1 + R_k of f; for such edges the pair list of f holds every candidate.
     rmax = float(team.radius.max())
-    m, k = layout.near_points(rep, mx, my, half + rmax)
+    reach = 2.0 * half + rmax
+    g = rep * x.shape[1] + f[e]
+    short = reach <= pairs.radius
+    ms, ps = pairs.of(g[short])
+    ms = np.flatnonzero(short)[ms]
+    ks = pairs.j[ps]
+    near = pairs.d[ps] < reach[ms]
+    ms, ks = ms[near], ks[near]
+    if (~short).any():
+        long_ = np.flatnonzero(~short)
+        ml, kl = layout.near_points(rep[long_], mx[long_], my[long_], half[long_] + rmax)
+        ms = np.concatenate([ms, long_[ml]])
+        ks = np.concatenate([ks, kl])
+    m, k = ms, ks
     keep = (k != f[e[m]]) & (k != l[e[m]])
     m, k = m[keep], k[keep]
     if len(m):
@@ -146,6 +161,7 @@ def sense_obstacles(team: Team, x, y, theta, pairs, noise: NoiseLevels, streams)
     rep = np.concatenate(parts_rep)
     i = np.concatenate(parts_i)
     key = np.concatenate(parts_key)
+    # two runs, each already sorted: a stable sort merges them in linear time
     order = np.argsort((rep * N + i) * (K + N) + key, kind="stable")
     rep, i, key = rep[order], i[order], key[order]
     dist = np.concatenate(parts_d)[order]

@@ -22,7 +22,7 @@ import numpy as np
 from ..scenario.loader import load_scenario
 from ..scenario.model import Scenario
 from . import actuation, behaviors, collisions, sensing
-from .neighbors import Layout
+from .neighbors import NeighborCache
 from .noise import NoiseStreams
 from .team import NoiseLevels, Switches, Team, compile_team
 
@@ -106,9 +106,14 @@ class Engine:
             raise ValueError(f"noise levels for {self.noise.replicas()} replicas, seeds for {self.R}")
         self.switches = Switches.from_scenario(self.scenario)
         rmax = float(self.team.radius.max())
+        # One neighbour search per tick serves obstacle sensing, contacts and, for
+        # follow edges no longer than typical, occlusion by other robots.
         self._pair_radius = 2.0 * rmax
         if self.team.detect_robots:
             self._pair_radius = max(self._pair_radius, self.team.obstacle_range + rmax)
+        if self.team.occlusion and self.team.n_edges:
+            typical = float(np.quantile(self.team.edge_d2, 0.9)) + 0.5 + rmax
+            self._pair_radius = max(self._pair_radius, min(typical, self.team.robot_range + rmax))
         self.reset()
 
     # ----------------------------------------------------------------- lifecycle
@@ -140,8 +145,8 @@ class Engine:
             step=0,
         )
         self.streams = NoiseStreams(self.seeds)
-        self._layout = Layout(self.state.x, self.state.y, self._pair_radius)
-        self._pairs = self._layout.pairs(self._pair_radius)
+        self._neighbors = NeighborCache(self._pair_radius, skin=0.5)
+        self._pairs = self._neighbors.update(self.state.x, self.state.y)
         self._contacts = collisions.contact_keys(t, self.state.x, self.state.y, self._pairs)
         self.initial_contacts = collisions.count_new(
             R, N, t.polygons.count, (np.zeros(0, np.int64), np.zeros(0, np.int64)), self._contacts
@@ -163,7 +168,7 @@ class Engine:
 
         # 1. sensing
         heading = sensing.compass(t, th, nz, streams)
-        lead = sensing.sense_leaders(t, x, y, th, self._layout, nz, streams)
+        lead = sensing.sense_leaders(t, x, y, th, self._neighbors, self._pairs, nz, streams)
         bx = lead.d1_measured * np.cos(lead.alpha_measured)
         by = lead.d1_measured * np.sin(lead.alpha_measured)
         beta_c, v_c = behaviors.communicated(t, heading, st.v, nz, streams)
@@ -196,8 +201,7 @@ class Engine:
         odo = actuation.odometry(t, true_odo, nz, streams)
 
         # 4. contacts of the new state
-        self._layout = Layout(nx, ny, self._pair_radius)
-        self._pairs = self._layout.pairs(self._pair_radius)
+        self._pairs = self._neighbors.update(nx, ny)
         contacts = collisions.contact_keys(t, nx, ny, self._pairs)
         c_rr, c_ro, now_contacts = collisions.count_new(R, N, t.polygons.count, self._contacts, contacts)
         self._contacts = contacts

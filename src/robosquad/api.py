@@ -1,0 +1,346 @@
+"""Public API: ``simulate``, ``simulate_batch`` and the interactive ``Simulation``.
+
+Sits above the engine and the metrics layer; front ends (CLI, sweeps, viewer)
+use only what this module and :mod:`robosquad.scenario` export.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .engine import Engine, NoiseLevels, Record, StepInfo
+from .metrics import compute_metrics
+from .scenario import Scenario, load_scenario
+from .scenario.formation import formation_slots
+
+#: Scenario fields that may differ between the replicas of one batch (dotted paths).
+NOISE_FIELDS = (
+    "sensing.robot.distance_variance",
+    "sensing.robot.angle_variance",
+    "sensing.obstacle.distance_variance",
+    "sensing.obstacle.angle_variance",
+    "sensing.compass.variance",
+    "sensing.odometry.distance_variance",
+    "sensing.odometry.angle_variance",
+    "communication.orientation_error",
+    "actuator.motion_error",
+)
+
+
+def get_path(data: Mapping[str, Any], dotted: str) -> Any:
+    cur: Any = data
+    for part in dotted.split("."):
+        cur = cur[int(part)] if isinstance(cur, list) else cur[part]
+    return cur
+
+
+def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``a.b.c`` (list items by index: ``robots.3.pose``) in nested plain data."""
+    parts = dotted.split(".")
+    cur: Any = data
+    for part in parts[:-1]:
+        if isinstance(cur, list):
+            cur = cur[int(part)]
+        else:
+            cur = cur.setdefault(part, {})
+    last = parts[-1]
+    if isinstance(cur, list):
+        cur[int(last)] = value
+    else:
+        cur[last] = value
+
+
+def with_overrides(scenario: Scenario | Mapping | str, overrides: Mapping[str, Any]) -> Scenario:
+    """A new validated scenario with dotted-path overrides applied."""
+    sc = load_scenario(scenario)
+    data = sc.model_dump(mode="json", exclude_none=False)
+    data = _strip_none(data)
+    for k, v in overrides.items():
+        set_path(data, k, v)
+    return load_scenario(data)
+
+
+def _strip_none(data: Any) -> Any:
+    if isinstance(data, dict):
+        return {k: _strip_none(v) for k, v in data.items() if v is not None}
+    if isinstance(data, list):
+        return [_strip_none(v) for v in data]
+    return data
+
+
+@dataclass
+class Result:
+    """One run. ``trajectory`` is (steps + 1, robots, 3): x, y, theta (world, radians)."""
+
+    scenario: Scenario
+    seed: int
+    robot_ids: list[int]
+    trajectory: np.ndarray
+    velocities: np.ndarray  # (steps + 1, robots, 2): v (m/s), omega (rad/s)
+    wheel_speeds: np.ndarray  # (steps + 1, robots, 2): left, right (m/s)
+    sees_leader: np.ndarray  # (steps + 1, robots)
+    collisions_robot: np.ndarray  # (steps + 1,) contacts that began at each step
+    collisions_obstacle: np.ndarray
+    contacts: np.ndarray
+    formation: np.ndarray  # (robots, 2) slot of each robot in the formation frame
+    metrics: dict = field(default_factory=dict)
+
+    @property
+    def dt(self) -> float:
+        return self.scenario.simulation.dt
+
+    @property
+    def steps(self) -> int:
+        return self.trajectory.shape[0] - 1
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.arange(self.steps + 1) * self.dt
+
+    def formation_by_id(self) -> dict[int, list[float]]:
+        return {int(i): [float(a), float(b)] for i, (a, b) in zip(self.robot_ids, self.formation, strict=True)}
+
+
+def _metrics_for(sc: Scenario, slots, pose, rec: Record, r: int) -> dict:
+    followers = np.array([bool(rb.follow) for rb in sc.robots])
+    leader = next(k for k, rb in enumerate(sc.robots) if not rb.follow)
+    return compute_metrics(
+        pose,
+        slots,
+        dt=sc.simulation.dt,
+        followers=followers,
+        leader=leader,
+        sees_leader=rec.sees_leader[:, r],
+        collisions_robot=rec.collisions_robot[:, r],
+        collisions_obstacle=rec.collisions_obstacle[:, r],
+        lost_after=sc.metrics.lost_after,
+    )
+
+
+def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
+    out = []
+    slots = formation_slots(engine.scenario)
+    for r, seed in enumerate(engine.seeds):
+        pose = rec.pose[:, r]
+        res = Result(
+            scenario=scenarios[r],
+            seed=seed,
+            robot_ids=[int(i) for i in engine.team.ids],
+            trajectory=pose,
+            velocities=rec.velocity[:, r],
+            wheel_speeds=rec.wheels[:, r],
+            sees_leader=rec.sees_leader[:, r],
+            collisions_robot=rec.collisions_robot[:, r],
+            collisions_obstacle=rec.collisions_obstacle[:, r],
+            contacts=rec.contacts[:, r],
+            formation=slots,
+        )
+        res.metrics = _metrics_for(engine.scenario, slots, pose, rec, r)
+        out.append(res)
+    return out
+
+
+def simulate(
+    scenario: Scenario | Mapping | str,
+    *,
+    seed: int | None = None,
+    steps: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Result:
+    """Run one scenario and return its trajectory and metrics.
+
+    ``seed`` and ``steps`` default to the scenario's ``simulation`` section.
+    """
+    sc = load_scenario(scenario)
+    seed = sc.simulation.seed if seed is None else int(seed)
+    engine = Engine(sc, seeds=[seed])
+    rec = engine.run(steps, progress=progress)
+    assert rec is not None
+    return _results(engine, rec, [sc])[0]
+
+
+def batch_noise(scenario: Scenario, noise: Sequence[Mapping[str, float]]) -> tuple[NoiseLevels, list[Scenario]]:
+    """Per-replica noise levels from dotted-path overrides of :data:`NOISE_FIELDS`."""
+    scs = []
+    for k, ov in enumerate(noise):
+        bad = sorted(set(ov) - set(NOISE_FIELDS))
+        if bad:
+            raise ValueError(
+                f"noise[{k}]: only noise fields may differ between replicas, not {bad}; "
+                f"allowed: {', '.join(NOISE_FIELDS)}"
+            )
+        scs.append(with_overrides(scenario, ov) if ov else scenario)
+    levels = [NoiseLevels.from_scenario(s, 1) for s in scs]
+    merged = NoiseLevels(
+        **{
+            f: np.concatenate([getattr(lv, f) for lv in levels])
+            for f in NoiseLevels.__dataclass_fields__
+        }
+    )
+    return merged, scs
+
+
+def simulate_batch(
+    scenario: Scenario | Mapping | str,
+    seeds: Sequence[int],
+    *,
+    noise: Sequence[Mapping[str, float]] | None = None,
+    steps: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Result]:
+    """Run R replicas of one scenario in one vectorized engine.
+
+    Replica r uses ``seeds[r]`` and, if given, the noise overrides ``noise[r]``
+    (dotted paths from :data:`NOISE_FIELDS`). Each result equals, bit for bit, the
+    lone :func:`simulate` of the same scenario, overrides and seed.
+    """
+    sc = load_scenario(scenario)
+    seeds = [int(s) for s in seeds]
+    if noise is None:
+        levels, scs = None, [sc] * len(seeds)
+    else:
+        if len(noise) != len(seeds):
+            raise ValueError(f"noise has {len(noise)} entries, seeds {len(seeds)}")
+        levels, scs = batch_noise(sc, noise)
+    engine = Engine(sc, seeds=seeds, noise=levels)
+    rec = engine.run(steps, progress=progress)
+    assert rec is not None
+    return _results(engine, rec, scs)
+
+
+class Simulation:
+    """Interactive, step-by-step simulation of one scenario (one replica).
+
+    >>> sim = Simulation("examples/fig10_column_prediction.yaml", seed=1)  # doctest: +SKIP
+    >>> info = sim.step(); sim.pose.shape  # doctest: +SKIP
+    (3, 3)
+
+    Behaviour switches (``goal``, ``follow``, ``avoid``, ``prediction``,
+    ``communication``) are per-robot boolean arrays that may change between steps:
+    ``sim.set_switch("avoid", False, robots=[2])``. Noise levels likewise:
+    ``sim.set_noise(robot_distance_sd=0.05)``.
+    """
+
+    SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
+
+    def __init__(self, scenario: Scenario | Mapping | str, seed: int | None = None):
+        self.scenario = load_scenario(scenario)
+        self.seed = self.scenario.simulation.seed if seed is None else int(seed)
+        self._engine = Engine(self.scenario, seeds=[self.seed])
+        self.formation = formation_slots(self.scenario)
+        self.robot_ids = [int(i) for i in self._engine.team.ids]
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        """Back to the initial poses; the switches and noise levels are kept."""
+        if seed is not None:
+            self.seed = int(seed)
+        self._engine.reset([self.seed])
+        return self.pose
+
+    def step(self, n: int = 1) -> StepInfo:
+        info = None
+        for _ in range(n):
+            info = self._engine.step()
+        assert info is not None
+        return info
+
+    # ---- read-only views of the state
+    @property
+    def time(self) -> float:
+        return self._engine.time
+
+    @property
+    def steps_done(self) -> int:
+        return self._engine.state.step
+
+    @property
+    def state(self):
+        """The engine state (arrays with a leading replica axis of length 1), a copy."""
+        return self._engine.state.copy()
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(N, 3) x, y, theta."""
+        return self._engine.state.pose[0].copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        s = self._engine.state
+        return np.stack([s.v[0], s.omega[0]], axis=-1)
+
+    @property
+    def wheel_speeds(self) -> np.ndarray:
+        s = self._engine.state
+        return np.stack([s.wheel_left[0], s.wheel_right[0]], axis=-1)
+
+    @property
+    def last_info(self) -> StepInfo | None:
+        return self._engine.last_info
+
+    @property
+    def edges(self) -> list[tuple[int, int]]:
+        """Follow edges as (follower index, leader index), in engine edge order."""
+        t = self._engine.team
+        return [(int(a), int(b)) for a, b in zip(t.edge_follower, t.edge_leader, strict=True)]
+
+    @property
+    def polygons(self) -> list[np.ndarray]:
+        return [p.copy() for p in self._engine.team.polygons.vertices]
+
+    @property
+    def sensor_ranges(self) -> tuple[float, float]:
+        t = self._engine.team
+        return t.robot_range, t.obstacle_range
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self._engine.team.radius.copy()
+
+    # ---- switches and noise
+    def switch(self, name: str) -> np.ndarray:
+        if name not in self.SWITCHES:
+            raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
+        return getattr(self._engine.switches, name).copy()
+
+    def set_switch(self, name: str, on: bool, robots: Sequence[int] | None = None) -> None:
+        """Turn a behaviour on/off for the given robot *ids* (all when None)."""
+        if name not in self.SWITCHES:
+            raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
+        arr = getattr(self._engine.switches, name)
+        if robots is None:
+            arr[:] = bool(on)
+            return
+        index = {rid: k for k, rid in enumerate(self.robot_ids)}
+        for rid in robots:
+            if rid not in index:
+                raise KeyError(f"unknown robot id {rid}")
+            arr[index[rid]] = bool(on)
+
+    @property
+    def noise(self) -> dict[str, float]:
+        nz = self._engine.noise
+        return {f: float(getattr(nz, f)[0]) for f in NoiseLevels.__dataclass_fields__}
+
+    def set_noise(self, **levels: float) -> None:
+        """Set noise levels (standard deviations / half-widths, see ``NoiseLevels``)."""
+        nz = self._engine.noise
+        for k, v in levels.items():
+            if k not in NoiseLevels.__dataclass_fields__:
+                raise KeyError(f"unknown noise level {k!r}; expected one of {list(NoiseLevels.__dataclass_fields__)}")
+            v = float(v)
+            if not np.isfinite(v) or v < 0:
+                raise ValueError(f"{k}: expected a finite number >= 0, got {v}")
+            getattr(nz, k)[:] = v
+
+    def run(self, steps: int | None = None) -> Result:
+        """Run from the current state for ``steps`` ticks and return a :class:`Result`
+        covering those ticks (its first row is the current state)."""
+        rec = self._engine.run(steps)
+        assert rec is not None
+        sc = copy.deepcopy(self.scenario)
+        return _results(self._engine, rec, [sc])[0]

@@ -1,0 +1,207 @@
+"""Engine benchmark: robot-steps per second (``python -m robosquad.bench``).
+
+Configurations (issue "Simulation core", section 7):
+
+* a wedge-shaped team of N = 10, 100, 1000, 10000 robots on a 1 m lattice in which
+  every follower but the first row's second robot has two leaders, with sensor
+  noise, actuator noise and communication on, robots sensing each other as
+  obstacles; K = 0 or K = 20 hexagonal obstacles whose size scales with the
+  team's area;
+* R = 1, 100, 1000 replicas of the 6-robot grid (two leaders per follower, noise on);
+* the scalar reference implementation at N = 10, 100, 1000 (K = 0), for the ratio.
+
+Figures, not assertions: the numbers depend on the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .engine import Engine
+from .scenario import load_scenario
+
+
+def lattice_team(n: int, obstacles: int = 0, seed: int = 0) -> dict:
+    """N robots on a 1 m lattice, cols ~ sqrt(N); robot (r, c) follows (r-1, c) and a
+    neighbour of it; row 0 follows along the row. Robot 0 leads straight ahead (+x)."""
+    cols = max(1, math.ceil(math.sqrt(n)))
+    robots = []
+    for k in range(n):
+        r, c = divmod(k, cols)
+        # rows stack behind the first one (-x); columns go sideways (+y)
+        pose = [-float(r), float(c), 0.0]
+        follow = []
+        if k == 0:
+            robots.append(
+                {
+                    "id": 0,
+                    "pose": pose,
+                    "path": {"mode": "speed-time", "segments": [{"speed": 0.2, "duration": 1e6}]},
+                }
+            )
+            continue
+        if r == 0:
+            follow.append((k - 1, 1.0, 90.0))  # to the left of the previous one
+            if c >= 2:
+                follow.append((k - 2, 2.0, 90.0))
+        else:
+            up = k - cols
+            follow.append((up, 1.0, 180.0))
+            side = up + 1 if c == 0 else up - 1
+            dy = float(c - (side % cols))
+            follow.append((side, math.hypot(1.0, dy), math.degrees(math.atan2(dy, -1.0))))
+        robots.append(
+            {
+                "id": k,
+                "pose": pose,
+                "follow": [{"robot": a, "distance": d, "angle": g} for a, d, g in follow],
+            }
+        )
+    rows = math.ceil(n / cols)
+    world: dict = {"obstacles": []}
+    if obstacles:
+        rng = np.random.default_rng(seed)
+        area = rows * cols
+        size = 0.05 * math.sqrt(area)
+        for _ in range(obstacles):
+            cx = float(rng.uniform(-rows, rows + 20))
+            cy = float(rng.uniform(-1, cols + 1))
+            world["obstacles"].append(
+                {"ngon": {"center": [cx, cy], "radius": max(size, 0.2), "sides": 6}}
+            )
+    return {
+        "schema_version": 1,
+        "name": f"bench-lattice-{n}",
+        "simulation": {"dt": 0.1, "steps": 100, "seed": seed},
+        "sensing": {
+            "robot": {"range": 3.0, "distance_variance": 1e-4, "angle_variance": 1e-4},
+            "obstacle": {"range": 1.0, "distance_variance": 1e-4, "angle_variance": 1e-4},
+        },
+        "communication": {"enabled": True, "orientation_error": 0.01},
+        "actuator": {"motion_error": 0.02},
+        "world": world,
+        "robots": robots,
+    }
+
+
+def grid6() -> dict:
+    """The thesis' 6-robot grid (2 rows x 3), each follower with two leaders."""
+    sc = lattice_team(6)
+    return sc
+
+
+def _time_engine(sc: dict, replicas: int, steps: int) -> float:
+    engine = Engine(load_scenario(sc), seeds=list(range(replicas)))
+    engine.step()  # warm-up: buffers, first layout
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        engine.step()
+    return time.perf_counter() - t0
+
+
+def _time_reference(sc: dict, steps: int) -> float | None:
+    try:
+        from .reference import ReferenceSimulation
+    except ImportError:  # pragma: no cover - the oracle ships with the package
+        return None
+    ref = ReferenceSimulation(load_scenario(sc), seed=0)
+    ref.step()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        ref.step()
+    return time.perf_counter() - t0
+
+
+def _steps_for(work: int, lo: int, hi: int, budget: float = 3e6) -> int:
+    return int(max(lo, min(hi, budget // max(work, 1))))
+
+
+def run(quick: bool = False) -> dict:
+    sizes = [10, 100, 1000] if quick else [10, 100, 1000, 10000]
+    out: dict = {"engine": [], "reference": [], "machine": _machine()}
+    for n in sizes:
+        for k in (0, 20):
+            sc = lattice_team(n, k)
+            steps = _steps_for(n, 3 if quick else 10, 300 if not quick else 30)
+            dt = _time_engine(sc, 1, steps)
+            out["engine"].append(
+                {"robots": n, "replicas": 1, "obstacles": k, "steps": steps,
+                 "robot_steps_per_s": n * steps / dt}
+            )
+            _print_row("engine", n, 1, k, n * steps / dt)
+    for r in [1, 100] if quick else [1, 100, 1000]:
+        steps = _steps_for(6 * r, 3 if quick else 10, 300 if not quick else 30)
+        dt = _time_engine(grid6(), r, steps)
+        out["engine"].append(
+            {"robots": 6, "replicas": r, "obstacles": 0, "steps": steps,
+             "robot_steps_per_s": 6 * r * steps / dt}
+        )
+        _print_row("engine", 6, r, 0, 6 * r * steps / dt)
+    for n in [10, 100] if quick else [10, 100, 1000]:
+        steps = {10: 100, 100: 20, 1000: 2}[n]
+        dt = _time_reference(lattice_team(n, 0), steps)
+        if dt is None:
+            break
+        out["reference"].append(
+            {"robots": n, "replicas": 1, "obstacles": 0, "steps": steps,
+             "robot_steps_per_s": n * steps / dt}
+        )
+        _print_row("reference", n, 1, 0, n * steps / dt)
+    eng = {(e["robots"], e["obstacles"], e["replicas"]): e["robot_steps_per_s"] for e in out["engine"]}
+    for ref in out["reference"]:
+        key = (ref["robots"], 0, 1)
+        if key in eng:
+            ratio = eng[key] / ref["robot_steps_per_s"]
+            ref["engine_speedup"] = ratio
+            print(f"  engine / reference at N={ref['robots']}: {ratio:,.0f}x")
+    return out
+
+
+def _machine() -> dict:
+    return {
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "cpus": os.cpu_count(),
+        "platform": platform.platform(),
+    }
+
+
+def _print_row(kind: str, n: int, r: int, k: int, rate: float) -> None:
+    print(f"{kind:<10} N={n:>6} R={r:>5} K={k:>3}  {rate:>14,.0f} robot-steps/s", flush=True)
+
+
+def _write_json_atomic(path: Path, data: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        json.dump(data, fh, indent=2)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="robosquad bench", description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="smaller sizes, fewer steps")
+    p.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    out = run(quick=args.quick)
+    out["seconds"] = time.perf_counter() - t0
+    print(f"total {out['seconds']:.1f} s")
+    if args.json:
+        _write_json_atomic(Path(args.json), out)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

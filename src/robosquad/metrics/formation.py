@@ -1,0 +1,55 @@
+"""Formation error (thesis 5.2, eq. 5.1) and the leader-referenced error.
+
+The desired formation is a rigid frame centred on the group centroid and turned
+to the group's direction of motion, the centroid's displacement between two
+consecutive measurements. When the centroid has not moved, the last direction is
+kept; before any motion it is the mean of the initial headings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+STILL = 1e-12  # m: a centroid displacement below this carries no direction
+
+
+def motion_directions(pose: np.ndarray) -> np.ndarray:
+    """(T,) direction of the group's motion at measurements 1..T, from ``pose`` (T+1, N, 3)."""
+    c = pose[..., :2].mean(axis=1)
+    d = np.diff(c, axis=0)
+    moved = np.hypot(d[:, 0], d[:, 1]) > STILL
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    h0 = pose[0, :, 2]
+    start = float(np.arctan2(np.sin(h0).mean(), np.cos(h0).mean()))
+    # carry the last valid direction forward over still steps
+    idx = np.where(moved, np.arange(len(ang)), -1)
+    idx = np.maximum.accumulate(idx) if len(idx) else idx
+    return np.where(idx >= 0, ang[np.maximum(idx, 0)], start)
+
+
+def instantaneous_errors(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
+    """E_it: (T, N) distance of each robot from its slot at measurements 1..T."""
+    phi = motion_directions(pose)
+    c = pose[1:, :, :2].mean(axis=1)  # (T, 2)
+    cs, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    wx = c[:, 0:1] + cs * slots[:, 0] - sn * slots[:, 1]
+    wy = c[:, 1:2] + sn * slots[:, 0] + cs * slots[:, 1]
+    return np.hypot(pose[1:, :, 0] - wx, pose[1:, :, 1] - wy)
+
+
+def average_formation_error(pose: np.ndarray, slots: np.ndarray) -> float:
+    """E_ave = (1 / (n m)) sum_t sum_i E_it (eq. 5.1), m."""
+    e = instantaneous_errors(pose, slots)
+    return float(e.mean()) if e.size else 0.0
+
+
+def leader_referenced_errors(pose: np.ndarray, slots: np.ndarray, leader: int) -> np.ndarray:
+    """(T, N): distance of each robot from its slot placed on the group leader's pose
+    (Parker 1993's leader-referenced measure; zero for the leader itself)."""
+    p = pose[1:]
+    lx, ly, lt = p[:, leader, 0:1], p[:, leader, 1:2], p[:, leader, 2:3]
+    rel = slots - slots[leader]
+    cs, sn = np.cos(lt), np.sin(lt)
+    wx = lx + cs * rel[:, 0] - sn * rel[:, 1]
+    wy = ly + sn * rel[:, 0] + cs * rel[:, 1]
+    return np.hypot(p[..., 0] - wx, p[..., 1] - wy)
