@@ -1,0 +1,119 @@
+"""Scalar plane geometry for the reference tick: one point, one segment, one polygon.
+
+Everything here works on Python floats with :mod:`math`; there is no numpy. The
+formulas are written out so that each one can be checked by hand against the
+engine's vectorized versions (``robosquad.engine.geometry``).
+"""
+
+from __future__ import annotations
+
+import math
+
+TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped into [-pi, pi)."""
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+def chord_factor(phi: float) -> float:
+    """sin(phi / 2) / (phi / 2): chord length of an arc over its arc length.
+
+    Below |phi / 2| = 1e-8 the series 1 - h^2 / 6 replaces the quotient (the
+    engine switches at the same point).
+    """
+    h = 0.5 * phi
+    if abs(h) < 1e-8:
+        return 1.0 - h * h / 6.0
+    return math.sin(h) / h
+
+
+def world_to_robot(dx: float, dy: float, heading: float) -> tuple[float, float]:
+    """A world-frame vector expressed in the frame of a robot with the given heading."""
+    c = math.cos(heading)
+    s = math.sin(heading)
+    return c * dx + s * dy, c * dy - s * dx
+
+
+def segment_nearest(
+    px: float, py: float, ax: float, ay: float, bx: float, by: float
+) -> tuple[float, float, float]:
+    """Squared distance from P to the segment A-B, and the nearest point on it."""
+    ex = bx - ax
+    ey = by - ay
+    length_sq = ex * ex + ey * ey
+    if length_sq > 0:
+        t = ((px - ax) * ex + (py - ay) * ey) / length_sq
+    else:
+        t = 0.0
+    t = min(max(t, 0.0), 1.0)
+    qx = ax + t * ex
+    qy = ay + t * ey
+    return (px - qx) ** 2 + (py - qy) ** 2, qx, qy
+
+
+def sides(polygon: list[tuple[float, float]]):
+    """The closed polygon's sides as ((ax, ay), (bx, by)), last vertex back to the first."""
+    n = len(polygon)
+    for v in range(n):
+        yield polygon[v], polygon[(v + 1) % n]
+
+
+def inside_polygon(px: float, py: float, polygon: list[tuple[float, float]]) -> bool:
+    """Even-odd rule: count the sides that a ray from P toward +x crosses."""
+    crossings = 0
+    for (ax, ay), (bx, by) in sides(polygon):
+        if (ay > py) != (by > py):
+            x_at = ax + (py - ay) * (bx - ax) / (by - ay)
+            if px < x_at:
+                crossings += 1
+    return crossings % 2 == 1
+
+
+def polygon_nearest(
+    px: float, py: float, polygon: list[tuple[float, float]]
+) -> tuple[float, float, float, bool]:
+    """Distance from P to the polygon's boundary, the boundary point, and whether P is inside.
+
+    Among sides at the same distance the first one (in vertex order) wins.
+    """
+    best = math.inf
+    qx = qy = 0.0
+    for (ax, ay), (bx, by) in sides(polygon):
+        d2, cx, cy = segment_nearest(px, py, ax, ay, bx, by)
+        if d2 < best:
+            best, qx, qy = d2, cx, cy
+    return math.sqrt(best), qx, qy, inside_polygon(px, py, polygon)
+
+
+def _turn(ux: float, uy: float, vx: float, vy: float, wx: float, wy: float) -> float:
+    """Twice the signed area of the triangle U, V, W (> 0: W lies left of U->V)."""
+    return (vx - ux) * (wy - uy) - (vy - uy) * (wx - ux)
+
+
+def polygon_blocks(
+    px: float, py: float, qx: float, qy: float, polygon: list[tuple[float, float]]
+) -> bool:
+    """Does the polygon cut the sight line P-Q (a proper crossing of one of its sides),
+    or contain one of its ends?"""
+    for (ax, ay), (bx, by) in sides(polygon):
+        o1 = _turn(ax, ay, bx, by, px, py)
+        o2 = _turn(ax, ay, bx, by, qx, qy)
+        o3 = _turn(px, py, qx, qy, ax, ay)
+        o4 = _turn(px, py, qx, qy, bx, by)
+        if o1 * o2 < 0 and o3 * o4 < 0:
+            return True
+    return inside_polygon(px, py, polygon) or inside_polygon(qx, qy, polygon)
+
+
+def regular_polygon(
+    cx: float, cy: float, radius: float, n_sides: int, rotation: float
+) -> list[tuple[float, float]]:
+    """Counter-clockwise vertices of a regular polygon; ``rotation`` in radians."""
+    step = TWO_PI / n_sides
+    out = []
+    for k in range(n_sides):
+        ang = rotation + k * step
+        out.append((cx + radius * math.cos(ang), cy + radius * math.sin(ang)))
+    return out

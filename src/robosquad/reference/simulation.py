@@ -1,0 +1,614 @@
+"""The reference tick: one replica, one robot / edge / obstacle at a time.
+
+The order of work inside :meth:`ReferenceSimulation.step` is the engine's:
+
+1. sense from the pose at the start of the tick: compass, leaders (range and
+   occlusion, then noise), obstacles (polygons and other robots, then noise);
+2. leader heading and speed (communicated or estimated), keep formation per
+   edge, weighted mean per follower, goal, avoid, local-minimum escape, sum;
+3. wheel speeds, arc integration, odometry of the tick;
+4. contacts of the new poses, counted.
+
+Random numbers are read one scalar at a time from the replica's per-source
+generators (:func:`robosquad.engine.noise.source_generators`), in this order per
+tick: compass, robot sensor, communication, obstacle sensor, actuator, odometry.
+A source is read only when its noise level is non-zero.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..engine.noise import source_generators
+from ..scenario import Scenario, load_scenario
+from .geometry import (
+    chord_factor,
+    polygon_blocks,
+    polygon_nearest,
+    segment_nearest,
+    world_to_robot,
+    wrap_angle,
+)
+from .world import World, read_world
+
+
+@dataclass
+class RobotState:
+    x: float
+    y: float
+    theta: float
+    v: float = 0.0
+    omega: float = 0.0
+    wheel_left: float = 0.0
+    wheel_right: float = 0.0
+    held_force: tuple[float, float] = (0.0, 0.0)  # last formation force (occlusion, 4.3.2 B)
+    odometry: tuple[float, float, float] = (0.0, 0.0, 0.0)  # measured a, b, theta of last tick
+    escape_side: float = 0.0  # -1 right, +1 left, 0 not escaping
+    seg_index: int = 0
+    seg_start: float = 0.0
+
+
+@dataclass
+class EdgeState:
+    prev_meas: tuple[float, float] = (0.0, 0.0)  # last visible measurement B (follower frame)
+    prev_valid: bool = False  # the leader was visible at the previous tick
+    beta_memory: float = 0.0  # last estimated beta
+
+
+@dataclass
+class Reading:
+    """One obstacle-sensor reading of robot ``robot``: nearest point of obstacle ``key``."""
+
+    robot: int
+    key: int  # polygon k -> k, robot j -> K + j
+    distance: float
+    bearing: float
+
+
+@dataclass
+class TickInfo:
+    """What one reference tick computed (for the tests and for debugging)."""
+
+    in_range: list[bool]
+    visible: list[bool]
+    blocked_by_polygon: list[bool]
+    blocked_by_robot: list[bool]
+    sees_leader: list[bool]
+    total_force: list[tuple[float, float]]
+    escape_side: list[float]
+    readings: list[Reading]
+    collisions_robot: int
+    collisions_obstacle: int
+    contacts: int
+
+
+@dataclass
+class ReferenceRecord:
+    """A reference run, leading axis steps + 1 (row 0 is the initial state)."""
+
+    pose: np.ndarray  # (T+1, N, 3)
+    velocity: np.ndarray  # (T+1, N, 2)
+    wheels: np.ndarray  # (T+1, N, 2)
+    total_force: np.ndarray  # (T+1, N, 2), row 0 zero
+    sees_leader: np.ndarray  # (T+1, N)
+    visible: np.ndarray  # (T+1, E), row 0 False
+    blocked_by_polygon: np.ndarray  # (T+1, E)
+    blocked_by_robot: np.ndarray  # (T+1, E)
+    escape_side: np.ndarray  # (T+1, N)
+    collisions_robot: np.ndarray  # (T+1,)
+    collisions_obstacle: np.ndarray
+    contacts: np.ndarray
+    infos: list[TickInfo] = field(default_factory=list)
+
+
+class ReferenceSimulation:
+    """Plain per-robot implementation of one engine replica.
+
+    ``scenario`` is anything :func:`robosquad.scenario.load_scenario` accepts;
+    noise levels come from the scenario (apply per-replica overrides to the
+    scenario first, e.g. with :func:`robosquad.with_overrides`).
+    """
+
+    def __init__(self, scenario: Scenario | Mapping[str, Any] | str, seed: int | None = None):
+        self.scenario = load_scenario(scenario)
+        self.world: World = read_world(self.scenario)
+        self.seed = self.scenario.simulation.seed if seed is None else int(seed)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        w = self.world
+        self.robots = [RobotState(*r.pose) for r in w.robots]
+        self.edges = [EdgeState() for _ in w.edges]
+        self.gens = source_generators(self.seed)
+        self.step_count = 0
+        self.contact_set = self._contacts()
+        self.initial_contacts = len(self.contact_set[0]) + len(self.contact_set[1])
+
+    @property
+    def n(self) -> int:
+        return len(self.world.robots)
+
+    def pose(self) -> np.ndarray:
+        return np.array([(r.x, r.y, r.theta) for r in self.robots], dtype=float)
+
+    # ------------------------------------------------------------------ noise
+    def _normal(self, source: str) -> float:
+        return float(self.gens[source].standard_normal())
+
+    def _uniform(self, source: str) -> float:
+        """Uniform on [-1, 1), as 2 U[0, 1) - 1."""
+        return 2.0 * float(self.gens[source].random()) - 1.0
+
+    # ------------------------------------------------------------------ sensing
+    def _compass(self) -> list[float]:
+        """Measured headings: Gaussian error, then quantization to n directions."""
+        w = self.world
+        nz = w.noise
+        out = []
+        noisy = [r.theta for r in self.robots]
+        if nz.compass_sd != 0:
+            for i in range(self.n):
+                noisy[i] = noisy[i] + nz.compass_sd * self._normal("compass")
+        for i in range(self.n):
+            h = noisy[i]
+            if w.compass_directions:
+                quantum = 2.0 * math.pi / w.compass_directions
+                h = round(h / quantum) * quantum  # half-way cases to even, like numpy
+            out.append(wrap_angle(h))
+        return out
+
+    def _sight_blocked(self, f: int, leader: int) -> tuple[bool, bool]:
+        """(by a polygon, by another robot's body) for the sight line follower -> leader."""
+        w = self.world
+        rs = self.robots
+        px, py = rs[f].x, rs[f].y
+        qx, qy = rs[leader].x, rs[leader].y
+        by_polygon = False
+        for poly in w.polygons:
+            if polygon_blocks(px, py, qx, qy, poly):
+                by_polygon = True
+                break
+        by_robot = False
+        for k in range(self.n):
+            if k == f or k == leader:
+                continue
+            d2, _, _ = segment_nearest(rs[k].x, rs[k].y, px, py, qx, qy)
+            if d2 < w.robots[k].radius ** 2:
+                by_robot = True
+                break
+        return by_polygon, by_robot
+
+    def _sense_leaders(self):
+        """Per edge: measured (d1, alpha) and visibility (thesis 4.3.1, 4.3.2 B)."""
+        w = self.world
+        rs = self.robots
+        d1s, alphas, in_range, visible, by_poly, by_robot = [], [], [], [], [], []
+        for e in w.edges:
+            fol, lead = rs[e.follower], rs[e.leader]
+            bx, by = world_to_robot(lead.x - fol.x, lead.y - fol.y, fol.theta)
+            d1 = math.hypot(bx, by)  # d1 of eqs. 3.3-3.4
+            alpha = math.atan2(by, bx)  # alpha of eqs. 3.3-3.4
+            near = d1 <= w.robot_range
+            bp = br = False
+            if near and w.occlusion:
+                bp, br = self._sight_blocked(e.follower, e.leader)
+            d1s.append(d1)
+            alphas.append(alpha)
+            in_range.append(near)
+            visible.append(near and not (bp or br))
+            by_poly.append(bp)
+            by_robot.append(br)
+        nz = w.noise
+        if nz.robot_distance_sd != 0 or nz.robot_angle_sd != 0:
+            n_e = len(w.edges)
+            dist_z = [self._normal("robot_sensor") for _ in range(n_e)]
+            ang_z = [self._normal("robot_sensor") for _ in range(n_e)]
+            for k in range(n_e):
+                d1s[k] = max(d1s[k] + nz.robot_distance_sd * dist_z[k], 0.0)
+                alphas[k] = alphas[k] + nz.robot_angle_sd * ang_z[k]
+        return d1s, alphas, in_range, visible, by_poly, by_robot
+
+    def _sense_obstacles(self) -> list[Reading]:
+        """Nearest point of every polygon and (optionally) every other robot in range."""
+        w = self.world
+        rs = self.robots
+        K = len(w.polygons)
+        rng = w.obstacle_range
+        readings: list[tuple[Reading, float, float]] = []  # with the world vector to the point
+        for i in range(self.n):
+            me = rs[i]
+            for k, poly in enumerate(w.polygons):
+                dist, qx, qy, inside = polygon_nearest(me.x, me.y, poly)
+                if inside:
+                    # inside an obstacle: distance 0, and the obstacle is taken to lie on
+                    # the far side of the nearest exit (repulsion then pushes out)
+                    dist = 0.0
+                    vx, vy = -(qx - me.x), -(qy - me.y)
+                else:
+                    vx, vy = qx - me.x, qy - me.y
+                if dist <= rng:
+                    readings.append((Reading(i, k, dist, 0.0), vx, vy))
+            if w.detect_robots:
+                for j in range(self.n):
+                    if j == i:
+                        continue
+                    vx, vy = rs[j].x - me.x, rs[j].y - me.y
+                    surface = math.hypot(vx, vy) - w.robots[j].radius
+                    if surface <= rng:
+                        readings.append((Reading(i, K + j, surface, 0.0), vx, vy))
+        # polygon keys come before robot keys for each robot already
+        out = []
+        for rd, vx, vy in readings:
+            fx, fy = world_to_robot(vx, vy, rs[rd.robot].theta)
+            rd.bearing = math.atan2(fy, fx)
+            out.append(rd)
+        nz = w.noise
+        if nz.obstacle_distance_sd != 0 or nz.obstacle_angle_sd != 0:
+            for rd in out:
+                zd = self._normal("obstacle_sensor")
+                za = self._normal("obstacle_sensor")
+                rd.distance = max(rd.distance + nz.obstacle_distance_sd * zd, 0.0)
+                rd.bearing = rd.bearing + nz.obstacle_angle_sd * za
+        return out
+
+    # ------------------------------------------------------------------ behaviours
+    def _communicated(self, heading: list[float]) -> tuple[list[float], list[float]]:
+        """beta from the two compass headings (plus uniform error) and the leader's speed."""
+        w = self.world
+        betas = []
+        for e in w.edges:
+            betas.append(heading[e.leader] - heading[e.follower])
+        if w.noise.orientation_error != 0:
+            for k in range(len(betas)):
+                betas[k] = betas[k] + w.noise.orientation_error * self._uniform("communication")
+        betas = [wrap_angle(b) for b in betas]
+        speeds = [self.robots[e.leader].v for e in w.edges]
+        return betas, speeds
+
+    def _estimated(self, bx: list[float], by: list[float], visible: list[bool]):
+        """Leader heading and speed from consecutive measurements (eqs. 3.16-3.22)."""
+        w = self.world
+        betas, speeds = [], []
+        for k, e in enumerate(w.edges):
+            mem = self.edges[k]
+            a, b, th = self.robots[e.follower].odometry  # follower's own motion (3.16)
+            c, s = math.cos(th), math.sin(th)
+            x1, y1 = mem.prev_meas  # A, in the previous frame {1}
+            x1p = x1 * c + y1 * s - (a * c + b * s)  # eq. 3.19
+            y1p = -x1 * s + y1 * c + (a * s - b * c)  # eq. 3.20
+            dx, dy = bx[k] - x1p, by[k] - y1p
+            moved = math.hypot(dx, dy)
+            if visible[k] and mem.prev_valid and moved > w.stationary:
+                betas.append(math.atan2(dy, dx))  # eq. 3.21 (atan2, not arctan)
+                speeds.append(moved / w.dt)  # eq. 3.22 with the erratum fixed: / dt
+            else:
+                # standing still (or no previous fix): the leader's world heading is
+                # unchanged, so beta turns by the follower's own rotation
+                betas.append(wrap_angle(mem.beta_memory - th))
+                speeds.append(0.0)
+        return betas, speeds
+
+    def _goal(self, i: int, now: float) -> tuple[float, float]:
+        """Goal force of a group leader (4.3.2 A), robot frame; updates segment bookkeeping."""
+        w = self.world
+        spec = w.robots[i]
+        st = self.robots[i]
+        ux = uy = 0.0
+        if spec.path_mode == "speed-time":
+            k = sum(1 for end in spec.segment_ends if end <= now)
+            if k < len(spec.segments):
+                v, omega, _ = spec.segments[k]
+                ux = v
+                uy = spec.turn_length * omega  # the actuator turns u_y / l back into omega
+        elif spec.path_mode in ("position-time", "position-speed"):
+            n_seg = len(spec.segments)
+            if st.seg_index < n_seg:
+                gx, gy, _ = spec.segments[st.seg_index]
+                if math.hypot(gx - st.x, gy - st.y) < w.goal_tolerance:
+                    st.seg_index += 1
+                    st.seg_start = now
+            if st.seg_index < n_seg:
+                gx, gy, p3 = spec.segments[st.seg_index]
+                dx, dy = gx - st.x, gy - st.y
+                dist = math.hypot(dx, dy)
+                if spec.path_mode == "position-time":
+                    left = p3 - (now - st.seg_start)
+                    speed = dist / max(left, w.dt)
+                else:
+                    speed = min(p3, dist / w.dt)
+                if dist > 0:
+                    fx, fy = world_to_robot(dx, dy, st.theta)
+                    ux = speed * fx / dist
+                    uy = speed * fy / dist
+        gain = spec.mass / w.dt  # a velocity demand u needs the force m u / dt
+        gfx, gfy = gain * ux, gain * uy
+        mag = math.hypot(gfx, gfy)
+        if mag > w.f_max:
+            cap = w.f_max / mag
+            gfx, gfy = gfx * cap, gfy * cap
+        return gfx, gfy
+
+    def _avoid(self, i: int, readings: list[Reading]) -> tuple[float, float, float | None]:
+        """Summed repulsion of robot i's readings (4.3.2 C) and the nearest one's bearing."""
+        w = self.world
+        radius = w.robots[i].radius
+        sx = sy = 0.0
+        nearest_d = math.inf
+        nearest_b: float | None = None
+        for rd in readings:
+            if rd.robot != i:
+                continue
+            clearance = rd.distance - radius
+            mag = w.avoid_max * min(max(1.0 - clearance / w.avoid_influence, 0.0), 1.0)
+            sx += -mag * math.cos(rd.bearing)
+            sy += -mag * math.sin(rd.bearing)
+            if rd.distance < nearest_d:  # first reading wins a tie (key order)
+                nearest_d = rd.distance
+                nearest_b = rd.bearing
+        return sx, sy, nearest_b
+
+    def _escape(self, i, attraction, repulsion, nearest_bearing, avoid_on):
+        """Local-minimum escape (4.3.2 D): a sideways push, latched until clear."""
+        w = self.world
+        st = self.robots[i]
+        side = st.escape_side
+        has = nearest_bearing is not None
+        nb = nearest_bearing if has else 0.0
+        if side != 0 and (not has or abs(nb) >= w.clear_angle):
+            side = 0.0  # released: nothing sensed, or the obstacle is well off the heading
+        a = math.hypot(attraction[0], attraction[1])
+        rep = math.hypot(repulsion[0], repulsion[1])
+        tx, ty = attraction[0] + repulsion[0], attraction[1] + repulsion[1]
+        total = math.hypot(tx, ty)
+        stuck = (
+            side == 0 and avoid_on and has and rep > 0 and a > 0
+            and total < w.stagnation_ratio * a
+        )
+        if stuck:
+            # turn away from the obstacle: right if it lies left of the attraction
+            cross = attraction[0] * math.sin(nb) - attraction[1] * math.cos(nb)
+            side = -1.0 if cross > 0 else 1.0
+        if not avoid_on:
+            side = 0.0
+        if a > 0:
+            ux, uy = attraction[0] / a, attraction[1] / a
+        else:
+            ux, uy = 1.0, 0.0
+        mag = side * w.escape_force
+        return (mag * -uy, mag * ux), side
+
+    # ------------------------------------------------------------------ actuation
+    def _wheels(self, i: int, force: tuple[float, float]) -> tuple[float, float]:
+        """Force -> wheel speeds: velocity demand, saturation, acceleration, motion error."""
+        w = self.world
+        spec = w.robots[i]
+        st = self.robots[i]
+        k = w.dt / spec.mass
+        ux, uy = force[0] * k, force[1] * k  # u = F dt / m
+        v = ux
+        omega = uy / spec.turn_length  # no sideways motion: lateral demand becomes a turn
+        half = 0.5 * spec.diameter
+        wl = v - omega * half
+        wr = v + omega * half
+        peak = max(abs(wl), abs(wr))
+        if peak > spec.max_wheel:  # both wheels scaled together: the turn radius is kept
+            scale = spec.max_wheel / peak
+            wl, wr = wl * scale, wr * scale
+        dv = spec.max_accel * w.dt
+        wl = min(max(wl, st.wheel_left - dv), st.wheel_left + dv)
+        wr = min(max(wr, st.wheel_right - dv), st.wheel_right + dv)
+        return wl, wr
+
+    def _motion_error(self, wheels: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        w = self.world
+        e = w.noise.motion_error
+        out = []
+        for i, (wl, wr) in enumerate(wheels):
+            if e != 0:
+                zl = self._uniform("actuator")
+                zr = self._uniform("actuator")
+                wl = wl * (1.0 + e * zl)
+                wr = wr * (1.0 + e * zr)
+            m = w.robots[i].max_wheel
+            out.append((min(max(wl, -m), m), min(max(wr, -m), m)))
+        return out
+
+    def _move(self, i: int, wl: float, wr: float):
+        """Exact motion at constant (v, omega) over one tick: an arc. Returns the new
+        pose, (v, omega) and the true (a, b, phi) in the start frame."""
+        w = self.world
+        st = self.robots[i]
+        v = 0.5 * (wl + wr)
+        omega = (wr - wl) / w.robots[i].diameter
+        phi = omega * w.dt
+        chord = v * w.dt * chord_factor(phi)
+        mid = st.theta + 0.5 * phi
+        x = st.x + chord * math.cos(mid)
+        y = st.y + chord * math.sin(mid)
+        theta = wrap_angle(st.theta + phi)
+        a = chord * math.cos(0.5 * phi)
+        b = chord * math.sin(0.5 * phi)
+        return x, y, theta, v, omega, (a, b, phi)
+
+    # ------------------------------------------------------------------ contacts
+    def _contacts(self) -> tuple[set[tuple[int, int]], set[tuple[int, int]]]:
+        """Pairs touching now: robot-robot (i < j) and robot-polygon (i, k)."""
+        w = self.world
+        rs = self.robots
+        rr: set[tuple[int, int]] = set()
+        ro: set[tuple[int, int]] = set()
+        for i in range(self.n):
+            for j in range(i + 1, self.n):
+                d = math.hypot(rs[j].x - rs[i].x, rs[j].y - rs[i].y)
+                if d < w.robots[i].radius + w.robots[j].radius:
+                    rr.add((i, j))
+            for k, poly in enumerate(w.polygons):
+                dist, _, _, inside = polygon_nearest(rs[i].x, rs[i].y, poly)
+                if inside or dist < w.robots[i].radius:
+                    ro.add((i, k))
+        return rr, ro
+
+    # ------------------------------------------------------------------ one tick
+    def step(self) -> TickInfo:
+        w = self.world
+        rs = self.robots
+        n = self.n
+        now = self.step_count * w.dt
+
+        # 1. sensing (all from the poses at the start of the tick)
+        heading = self._compass()
+        d1, alpha, in_range, visible, by_poly, by_robot = self._sense_leaders()
+        bx = [d1[k] * math.cos(alpha[k]) for k in range(len(w.edges))]  # a = d1 cos alpha (3.3)
+        by = [d1[k] * math.sin(alpha[k]) for k in range(len(w.edges))]  # b = d1 sin alpha (3.4)
+        beta_c, v_c = self._communicated(heading)
+        beta_e, v_e = self._estimated(bx, by, visible)
+        readings = self._sense_obstacles()
+
+        # 2. behaviours, per edge then per robot
+        edge_force = []
+        for k, e in enumerate(w.edges):
+            if w.communication:
+                beta, v_lead = beta_c[k], v_c[k]
+            else:
+                beta, v_lead = beta_e[k], v_e[k]
+            d_c = w.robots[e.follower].k_c * v_lead if w.prediction else 0.0  # eq. 3.12
+            px = e.d2 * math.cos(beta + e.gamma) + bx[k] + d_c * math.cos(beta)  # 3.7 / 3.14
+            py = e.d2 * math.sin(beta + e.gamma) + by[k] + d_c * math.sin(beta)  # 3.8 / 3.15
+            d3 = math.hypot(px, py)  # eq. 3.9
+            # eq. 3.11 along psi = atan2(py, px) (3.10): F_max d3 / r inside r, F_max outside
+            scale = w.f_max / max(d3, w.r_ctrl)
+            edge_force.append((px * scale, py * scale))
+
+        new_held, seen_list, totals, sides = [], [], [], []
+        for i in range(n):
+            spec = w.robots[i]
+            st = rs[i]
+            # eq. 3.3 (weighted mean over the visible leaders, normalized by sum W_i)
+            wsum = nx = ny = 0.0
+            for k, e in enumerate(w.edges):
+                if e.follower != i:
+                    continue
+                wk = e.weight if visible[k] else 0.0
+                wsum += wk
+                nx += wk * edge_force[k][0]
+                ny += wk * edge_force[k][1]
+            seen = wsum > 0
+            form = (nx / wsum, ny / wsum) if seen else st.held_force  # occluded: hold
+            new_held.append(form if seen else st.held_force)
+            seen_list.append(seen)
+            if spec.follow_on and spec.has_leaders:
+                form_used = form
+            else:
+                form_used = (0.0, 0.0)
+            gfx, gfy = self._goal(i, now)
+            goal_used = (w.w_goal * gfx, w.w_goal * gfy) if spec.goal_on else (0.0, 0.0)
+            afx, afy, nearest = self._avoid(i, readings)
+            avoid_used = (w.w_avoid * afx, w.w_avoid * afy) if spec.avoid_on else (0.0, 0.0)
+            attraction = (form_used[0] + goal_used[0], form_used[1] + goal_used[1])
+            esc, side = self._escape(i, attraction, avoid_used, nearest, spec.avoid_on)
+            # eq. 4.1: weighted sum of the behaviours, formation weight 1
+            tx = attraction[0] + avoid_used[0] + esc[0]
+            ty = attraction[1] + avoid_used[1] + esc[1]
+            totals.append((tx, ty))
+            sides.append(side)
+
+        # 3. actuation and motion
+        wheels = [self._wheels(i, totals[i]) for i in range(n)]
+        wheels = self._motion_error(wheels)
+        moves = [self._move(i, wl, wr) for i, (wl, wr) in enumerate(wheels)]
+        nz = w.noise
+        odo_noise = nz.odometry_distance_sd != 0 or nz.odometry_angle_sd != 0
+        for i in range(n):
+            x, y, theta, v, omega, (a, b, phi) = moves[i]
+            if odo_noise:
+                a = a + nz.odometry_distance_sd * self._normal("odometry")
+                b = b + nz.odometry_distance_sd * self._normal("odometry")
+                phi = phi + nz.odometry_angle_sd * self._normal("odometry")
+            st = rs[i]
+            st.x, st.y, st.theta, st.v, st.omega = x, y, theta, v, omega
+            st.wheel_left, st.wheel_right = wheels[i]
+            st.held_force = new_held[i]
+            st.odometry = (a, b, phi)
+            st.escape_side = sides[i]
+        for k in range(len(w.edges)):
+            mem = self.edges[k]
+            if visible[k]:
+                mem.prev_meas = (bx[k], by[k])
+            mem.prev_valid = visible[k]
+            mem.beta_memory = beta_e[k]
+
+        # 4. contacts of the new poses
+        rr, ro = self._contacts()
+        old_rr, old_ro = self.contact_set
+        self.contact_set = (rr, ro)
+        self.step_count += 1
+        return TickInfo(
+            in_range=in_range,
+            visible=visible,
+            blocked_by_polygon=by_poly,
+            blocked_by_robot=by_robot,
+            sees_leader=[seen_list[i] or not w.robots[i].has_leaders for i in range(n)],
+            total_force=totals,
+            escape_side=sides,
+            readings=readings,
+            collisions_robot=len(rr - old_rr),
+            collisions_obstacle=len(ro - old_ro),
+            contacts=len(rr) + len(ro),
+        )
+
+    # ------------------------------------------------------------------ a run
+    def run(self, steps: int | None = None, keep_infos: bool = False) -> ReferenceRecord:
+        steps = self.scenario.simulation.steps if steps is None else int(steps)
+        n, n_e = self.n, len(self.world.edges)
+        T = steps + 1
+        rec = ReferenceRecord(
+            pose=np.zeros((T, n, 3)),
+            velocity=np.zeros((T, n, 2)),
+            wheels=np.zeros((T, n, 2)),
+            total_force=np.zeros((T, n, 2)),
+            sees_leader=np.ones((T, n), dtype=bool),
+            visible=np.zeros((T, n_e), dtype=bool),
+            blocked_by_polygon=np.zeros((T, n_e), dtype=bool),
+            blocked_by_robot=np.zeros((T, n_e), dtype=bool),
+            escape_side=np.zeros((T, n)),
+            collisions_robot=np.zeros(T, dtype=np.int64),
+            collisions_obstacle=np.zeros(T, dtype=np.int64),
+            contacts=np.zeros(T, dtype=np.int64),
+        )
+        self._store(rec, 0)
+        rec.contacts[0] = len(self.contact_set[0]) + len(self.contact_set[1])
+        for t in range(1, T):
+            info = self.step()
+            self._store(rec, t)
+            rec.total_force[t] = info.total_force if n else 0.0
+            rec.sees_leader[t] = info.sees_leader
+            if n_e:
+                rec.visible[t] = info.visible
+                rec.blocked_by_polygon[t] = info.blocked_by_polygon
+                rec.blocked_by_robot[t] = info.blocked_by_robot
+            rec.collisions_robot[t] = info.collisions_robot
+            rec.collisions_obstacle[t] = info.collisions_obstacle
+            rec.contacts[t] = info.contacts
+            if keep_infos:
+                rec.infos.append(info)
+        return rec
+
+    def _store(self, rec: ReferenceRecord, t: int) -> None:
+        rs = self.robots
+        rec.pose[t] = [(r.x, r.y, r.theta) for r in rs]
+        rec.velocity[t] = [(r.v, r.omega) for r in rs]
+        rec.wheels[t] = [(r.wheel_left, r.wheel_right) for r in rs]
+        rec.escape_side[t] = [r.escape_side for r in rs]
+
+
+def run_reference(
+    scenario: Scenario | Mapping[str, Any] | str, seed: int | None = None, steps: int | None = None
+) -> ReferenceRecord:
+    """Convenience: one reference run."""
+    return ReferenceSimulation(scenario, seed).run(steps)

@@ -1,0 +1,209 @@
+"""Read a scenario into plain Python records for the reference tick.
+
+This deliberately does not use ``robosquad.engine.team``: constants are taken
+from the scenario model directly (degrees become radians here), so that a slip in
+the engine's compiler shows up as a mismatch instead of being shared.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ..scenario.model import (
+    NgonObstacle,
+    PositionSpeedPath,
+    PositionTimePath,
+    Scenario,
+    SpeedTimePath,
+)
+from .geometry import regular_polygon
+
+WALL_THICKNESS = 1.0  # walls are boxes of this thickness just outside the bounds
+
+
+@dataclass
+class RobotSpec:
+    """Constants of one robot (SI units, radians)."""
+
+    index: int
+    id: int
+    pose: tuple[float, float, float]
+    radius: float
+    diameter: float
+    mass: float
+    max_wheel: float
+    max_accel: float
+    turn_length: float
+    k_c: float  # eq. 3.13: K_c = d_max m / (F_max dt)
+    has_leaders: bool
+    goal_on: bool
+    follow_on: bool
+    avoid_on: bool
+    path_mode: str | None  # "speed-time", "position-time", "position-speed" or None
+    segments: list[tuple[float, float, float]] = field(default_factory=list)
+    segment_ends: list[float] = field(default_factory=list)  # speed-time: cumulative, s
+
+
+@dataclass
+class EdgeSpec:
+    """One follow record: ``follower`` keeps its slot (d2, gamma) in ``leader``'s frame."""
+
+    follower: int  # robot index (scenario order)
+    leader: int
+    d2: float
+    gamma: float  # radians
+    weight: float
+
+
+@dataclass
+class Noise:
+    """Standard deviations (from the variances) and uniform half-widths."""
+
+    robot_distance_sd: float
+    robot_angle_sd: float
+    obstacle_distance_sd: float
+    obstacle_angle_sd: float
+    compass_sd: float
+    odometry_distance_sd: float
+    odometry_angle_sd: float
+    orientation_error: float
+    motion_error: float
+
+
+@dataclass
+class World:
+    dt: float
+    robots: list[RobotSpec]
+    edges: list[EdgeSpec]
+    polygons: list[list[tuple[float, float]]]
+    noise: Noise
+    # controller
+    f_max: float
+    r_ctrl: float
+    prediction: bool
+    communication: bool
+    stationary: float
+    w_goal: float
+    w_avoid: float
+    avoid_max: float
+    avoid_influence: float
+    escape_force: float
+    stagnation_ratio: float
+    clear_angle: float
+    goal_tolerance: float
+    # sensing
+    robot_range: float
+    occlusion: bool
+    obstacle_range: float
+    detect_robots: bool
+    compass_directions: int  # 0: continuous
+
+
+def _polygons(sc: Scenario) -> list[list[tuple[float, float]]]:
+    out: list[list[tuple[float, float]]] = []
+    for ob in sc.world.obstacles:
+        if isinstance(ob, NgonObstacle):
+            g = ob.ngon
+            out.append(
+                regular_polygon(
+                    float(g.center[0]), float(g.center[1]), g.radius, g.sides,
+                    math.radians(g.rotation),
+                )
+            )
+        else:
+            out.append([(float(px), float(py)) for px, py in ob.polygon])
+    if sc.world.walls and sc.world.bounds is not None:
+        x0, y0, x1, y1 = sc.world.bounds
+        t = WALL_THICKNESS
+        for bx0, by0, bx1, by1 in (
+            (x0 - t, y0 - t, x1 + t, y0),  # bottom
+            (x0 - t, y1, x1 + t, y1 + t),  # top
+            (x0 - t, y0, x0, y1),  # left
+            (x1, y0, x1 + t, y1),  # right
+        ):
+            out.append([(bx0, by0), (bx1, by0), (bx1, by1), (bx0, by1)])
+    return out
+
+
+def read_world(sc: Scenario) -> World:
+    ctrl = sc.controller
+    dt = sc.simulation.dt
+    index = {r.id: k for k, r in enumerate(sc.robots)}
+    robots: list[RobotSpec] = []
+    edges: list[EdgeSpec] = []
+    for k, r in enumerate(sc.robots):
+        ph = sc.physics_of(r)
+        sw = sc.switches_of(r)
+        turn = ctrl.turn_length if ctrl.turn_length is not None else ph.diameter / 2
+        spec = RobotSpec(
+            index=k,
+            id=r.id,
+            pose=(float(r.pose[0]), float(r.pose[1]), math.radians(r.pose[2])),
+            radius=ph.diameter / 2,
+            diameter=ph.diameter,
+            mass=ph.mass,
+            max_wheel=ph.max_wheel_speed,
+            max_accel=ph.max_wheel_acceleration,
+            turn_length=turn,
+            k_c=ctrl.controlled_radius * ph.mass / (ctrl.max_force * dt),  # eq. 3.13
+            has_leaders=bool(r.follow),
+            goal_on=sw.goal,
+            follow_on=sw.follow,
+            avoid_on=sw.avoid,
+            path_mode=None if r.path is None else r.path.mode,
+        )
+        p = r.path
+        if isinstance(p, SpeedTimePath):
+            end = 0.0
+            for s in p.segments:
+                spec.segments.append((s.speed, math.radians(s.turn_rate), s.duration))
+                end += s.duration
+                spec.segment_ends.append(end)
+        elif isinstance(p, PositionTimePath):
+            spec.segments = [(float(s.to[0]), float(s.to[1]), s.time) for s in p.segments]
+        elif isinstance(p, PositionSpeedPath):
+            spec.segments = [(float(s.to[0]), float(s.to[1]), s.speed) for s in p.segments]
+        robots.append(spec)
+        for f in r.follow:
+            edges.append(
+                EdgeSpec(k, index[f.robot], f.distance, math.radians(f.angle), f.weight)
+            )
+    s = sc.sensing
+    noise = Noise(
+        robot_distance_sd=math.sqrt(s.robot.distance_variance),
+        robot_angle_sd=math.sqrt(s.robot.angle_variance),
+        obstacle_distance_sd=math.sqrt(s.obstacle.distance_variance),
+        obstacle_angle_sd=math.sqrt(s.obstacle.angle_variance),
+        compass_sd=math.sqrt(s.compass.variance),
+        odometry_distance_sd=math.sqrt(s.odometry.distance_variance),
+        odometry_angle_sd=math.sqrt(s.odometry.angle_variance),
+        orientation_error=sc.communication.orientation_error,
+        motion_error=sc.actuator.motion_error,
+    )
+    av = ctrl.avoid
+    return World(
+        dt=dt,
+        robots=robots,
+        edges=edges,
+        polygons=_polygons(sc),
+        noise=noise,
+        f_max=ctrl.max_force,
+        r_ctrl=ctrl.controlled_radius,
+        prediction=ctrl.prediction,
+        communication=sc.communication.enabled,
+        stationary=ctrl.stationary_threshold,
+        w_goal=ctrl.weights.goal,
+        w_avoid=ctrl.weights.avoid,
+        avoid_max=av.max_force,
+        avoid_influence=av.influence,
+        escape_force=av.escape_force,
+        stagnation_ratio=av.stagnation_ratio,
+        clear_angle=math.radians(av.clear_angle),
+        goal_tolerance=ctrl.goal.tolerance,
+        robot_range=s.robot.range,
+        occlusion=s.robot.occlusion,
+        obstacle_range=s.obstacle.range,
+        detect_robots=s.obstacle.detect_robots,
+        compass_directions=s.compass.directions or 0,
+    )
