@@ -1,0 +1,208 @@
+"""``robosquad sweep``, ``robosquad results`` and ``robosquad reproduce``."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+
+err = Console(stderr=True)
+out = Console()
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("runs"),
+        TimeElapsedColumn(),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=err,
+        transient=False,
+    )
+
+
+def sweep_command(
+    spec: Annotated[Path, typer.Argument(help="sweep spec (YAML)")],
+    out_dir: Annotated[Path, typer.Option("--out", help="output folder (results.sqlite goes here)")],
+    workers: Annotated[int | None, typer.Option(help="parallel workers (default: all cores)")] = None,
+    executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address (default: start a LocalCluster)")
+    ] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="skip runs already stored")] = False,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="print the plan, run nothing")] = False,
+) -> None:
+    """Run every point x replicate of a sweep spec; results go to OUT/results.sqlite."""
+    from ..sweep import SweepError, StoreError, load_sweep, plan_sweep, run_sweep
+    from ..sweep.executors import default_workers
+
+    if executor not in ("local", "dask"):
+        err.print(f"[red]--executor: expected 'local' or 'dask', got {executor!r}")
+        raise typer.Exit(2)
+    if workers is not None and workers < 1:
+        err.print(f"[red]--workers: expected a positive number, got {workers}")
+        raise typer.Exit(2)
+    try:
+        sw = load_sweep(spec)
+    except SweepError as exc:
+        err.print(str(exc), markup=False, highlight=False)
+        raise typer.Exit(2) from None
+    if dry_run:
+        from ..sweep import describe_plan
+
+        try:
+            plan = plan_sweep(sw, out_dir, resume=True, workers=workers or default_workers())
+        except StoreError as exc:
+            err.print(f"[red]{exc}", highlight=False)
+            raise typer.Exit(2) from None
+        out.print_json(json.dumps(describe_plan(plan)))
+        return
+    with _progress() as bar:
+        task = bar.add_task(sw.spec.name, total=len(sw.runs))
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        try:
+            res = run_sweep(
+                sw, out_dir, workers=workers, executor=executor, scheduler=scheduler,
+                resume=resume, progress=progress,
+            )
+        except StoreError as exc:
+            err.print(f"[red]{exc}", highlight=False)
+            raise typer.Exit(2) from None
+    stored = res.skipped + res.new
+    if res.interrupted:
+        err.print(
+            f"interrupted: {stored} of {res.total} runs stored in {out_dir}; "
+            f"continue with `robosquad sweep {spec} --out {out_dir} --resume`"
+        )
+        raise typer.Exit(130)
+    err.print(
+        f"{res.new} runs done, {res.skipped} already stored, {res.total} in all; "
+        f"{res.seconds:.1f} s -> {out_dir / 'results.sqlite'}"
+    )
+
+
+SUMMARY_METRICS = ("average_formation_error", "max_formation_error", "roughness", "collisions_total")
+
+
+def _fmt(v: object) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return str(v)
+        return f"{v:.4g}"
+    return str(v)
+
+
+def results_command(
+    out_dir: Annotated[Path, typer.Argument(help="a sweep's output folder (or its results.sqlite)")],
+    csv: Annotated[Path | None, typer.Option("--csv", help="write every run to this CSV file")] = None,
+    parquet: Annotated[Path | None, typer.Option("--parquet", help="write every run to a Parquet file")] = None,
+    limit: Annotated[int, typer.Option(help="at most this many rows in the printed table")] = 50,
+    metrics: Annotated[
+        str | None, typer.Option(help="comma-separated metric columns to show (default: the main ones)")
+    ] = None,
+) -> None:
+    """Summarize a sweep: mean (and sd) of each metric per parameter point."""
+    from ..sweep import StoreError, export_csv, export_parquet, summarize
+
+    try:
+        pcols, mcols, groups = summarize(out_dir)
+    except StoreError as exc:
+        err.print(f"[red]{exc}", highlight=False)
+        raise typer.Exit(2) from None
+    n_runs = sum(g["n"] for g in groups)
+    table = Table(title=f"{out_dir}: {n_runs} runs, {len(groups)} points")
+    table.add_column("base")
+    for c in pcols:
+        table.add_column(".".join(c.removeprefix("param:").split(".")[-2:]))
+    table.add_column("n", justify="right")
+    wanted = [m.strip() for m in metrics.split(",")] if metrics else list(SUMMARY_METRICS)
+    shown = [c for c in wanted if c in mcols and c != "formation_lost"]
+    for c in shown:
+        table.add_column(c, justify="right")
+    if "formation_lost" in mcols:
+        table.add_column("lost", justify="right")
+    for g in groups[:limit]:
+        cells = [g["base"], *(_fmt(g[c]) for c in pcols), str(g["n"])]
+        for c in shown:
+            sd = g.get(c + ":std")
+            cells.append(_fmt(g[c]) + ("" if not sd else f" ± {_fmt(sd)}"))
+        if "formation_lost" in mcols:
+            cells.append(f"{100 * g['lost_fraction']:.0f}%")
+        table.add_row(*cells)
+    out.print(table)
+    if len(groups) > limit:
+        out.print(f"... {len(groups) - limit} more points (use --csv for all)")
+    if csv is not None:
+        n = export_csv(out_dir, csv)
+        err.print(f"{n} runs -> {csv}")
+    if parquet is not None:
+        n = export_parquet(out_dir, parquet)
+        err.print(f"{n} runs -> {parquet}")
+
+
+def reproduce_command(
+    figure: Annotated[str, typer.Argument(help="fig10, fig23, fig24, fig25, fig27, fig29, fig31 or all")],
+    out_dir: Annotated[Path, typer.Option("--out", help="output folder")],
+    quick: Annotated[bool, typer.Option("--quick", help="coarse grids, few seeds (for CI)")] = False,
+    workers: Annotated[int | None, typer.Option(help="parallel workers (default: all cores)")] = None,
+    executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
+    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address")] = None,
+) -> None:
+    """Reproduce a figure of Tang (1995) chapter 5: OUT/FIGURE/summary.json and FIGURE.png."""
+    from ..experiments import FIGURES, reproduce
+
+    names = list(FIGURES) if figure == "all" else [figure]
+    if figure != "all" and figure not in FIGURES:
+        err.print(f"[red]unknown figure {figure!r}; expected one of {', '.join(FIGURES)} or all")
+        raise typer.Exit(2)
+    t0 = time.perf_counter()
+    with _progress() as bar:
+        task = bar.add_task("reproduce " + figure, total=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        summary = reproduce(
+            names, out_dir, quick=quick, workers=workers, executor=executor, scheduler=scheduler,
+            progress=progress, report=(figure == "all"),
+        )
+    for name in names:
+        err.print(f"{name}: {out_dir / name / 'summary.json'}, {out_dir / name / (name + '.png')}")
+    if figure == "all":
+        err.print(f"report: {out_dir / 'report.md'}")
+    err.print(f"{summary['runs']} runs in {time.perf_counter() - t0:.1f} s")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("sweep")(sweep_command)
+    app.command("results")(results_command)
+    app.command("reproduce")(reproduce_command)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    _app = typer.Typer(add_completion=False)
+    register(_app)
+    sys.exit(_app())

@@ -1,0 +1,163 @@
+"""Where batches run: in this process, in a local process pool, or on a Dask cluster.
+
+Every executor takes the same :class:`~.batches.Batch` objects and yields
+``(batch, rows)`` as batches finish (in completion order). A batch's rows depend
+only on the batch, so every executor gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import uuid
+from collections.abc import Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any
+
+from .batches import Batch, run_batch
+
+
+def default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C is the parent's business: it stops the pool and keeps what is stored.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class InlineExecutor:
+    """Run batches one after the other in this process (``--workers 1``)."""
+
+    name = "inline"
+
+    def __init__(self) -> None:
+        self.workers = 1
+
+    def __enter__(self) -> InlineExecutor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def run(self, batches: Sequence[Batch]) -> Iterator[tuple[Batch, list[dict[str, Any]]]]:
+        for b in batches:
+            yield b, run_batch(b)
+
+
+class LocalExecutor:
+    """A pool of ``workers`` processes (spawned fresh, so no state leaks from the parent)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or default_workers()
+        self._pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> LocalExecutor:
+        self._pool = ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint
+        )
+        return self
+
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        assert self._pool is not None
+        if exc_type is None:
+            self._pool.shutdown(wait=True)
+        else:
+            # interrupted or failed: drop queued batches and stop the workers now
+            procs = list(getattr(self._pool, "_processes", {}).values())
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                if p.is_alive():
+                    p.terminate()
+        self._pool = None
+
+    def run(self, batches: Sequence[Batch]) -> Iterator[tuple[Batch, list[dict[str, Any]]]]:
+        assert self._pool is not None, "use the executor as a context manager"
+        # keep a bounded number of batches in flight so an interrupt wastes little
+        pending: dict[Future, Batch] = {}
+        it = iter(batches)
+        limit = 2 * self.workers
+        for b in it:
+            pending[self._pool.submit(run_batch, b)] = b
+            if len(pending) >= limit:
+                break
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                b = pending.pop(fut)
+                yield b, fut.result()
+                nxt = next(it, None)
+                if nxt is not None:
+                    pending[self._pool.submit(run_batch, nxt)] = nxt
+
+
+class DaskExecutor:
+    """Send batches to a ``dask.distributed`` scheduler at ``address``, or to a
+    ``LocalCluster`` of ``workers`` single-threaded workers started here."""
+
+    name = "dask"
+
+    def __init__(self, address: str | None = None, workers: int | None = None, *, processes: bool = True):
+        self.address = address
+        self.workers = workers or default_workers()
+        self.processes = processes
+        self._cluster: Any = None
+        self._client: Any = None
+
+    def __enter__(self) -> DaskExecutor:
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:  # pragma: no cover - dependency declared in pyproject
+            raise RuntimeError("the Dask executor needs `dask[distributed]` installed") from exc
+        if self.address:
+            self._client = Client(self.address)
+        else:
+            self._cluster = LocalCluster(
+                n_workers=self.workers,
+                threads_per_worker=1,
+                processes=self.processes,
+                dashboard_address=None,
+            )
+            self._client = Client(self._cluster)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self._client = self._cluster = None
+
+    def run(self, batches: Sequence[Batch]) -> Iterator[tuple[Batch, list[dict[str, Any]]]]:
+        from distributed import as_completed
+
+        assert self._client is not None, "use the executor as a context manager"
+        futures = {}
+        for b in batches:
+            fut = self._client.submit(run_batch, b, pure=False, key=f"robosquad-batch-{uuid.uuid4().hex}")
+            futures[fut.key] = (fut, b)
+        try:
+            for fut in as_completed([f for f, _ in futures.values()]):
+                yield futures[fut.key][1], fut.result()
+        finally:
+            for fut, _ in futures.values():
+                if not fut.done():
+                    fut.cancel()
+
+
+def make_executor(kind: str = "local", workers: int | None = None, scheduler: str | None = None, **kw: Any):
+    if kind == "dask":
+        return DaskExecutor(scheduler, workers, **kw)
+    if kind == "local":
+        if workers == 1:
+            return InlineExecutor()
+        return LocalExecutor(workers)
+    if kind == "inline":
+        return InlineExecutor()
+    raise ValueError(f"unknown executor {kind!r}; expected 'local' or 'dask'")

@@ -1,0 +1,111 @@
+"""Read a sweep's results back: per-point summaries and CSV / Parquet exports."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .store import FIXED_COLUMNS, read_runs
+
+
+def flat_rows(out: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
+    """One dict per run: fixed columns, each parameter as ``param:<path>`` and the metrics."""
+    cols, rows = read_runs(out)
+    metric_cols = [c for c in cols if c not in FIXED_COLUMNS]
+    param_keys: list[str] = []
+    dicts = []
+    for row in rows:
+        d = dict(zip(cols, row, strict=True))
+        params = json.loads(d["params"])
+        for k in params:
+            if k not in param_keys:
+                param_keys.append(k)
+        d["_params"] = params
+        dicts.append(d)
+    param_keys.sort()
+    header = ["run_id", "base", "replicate", "seed", *(f"param:{k}" for k in param_keys), *metric_cols]
+    flat = []
+    for d in dicts:
+        f = {c: d[c] for c in ("run_id", "base", "replicate", "seed")}
+        for k in param_keys:
+            f[f"param:{k}"] = d["_params"].get(k)
+        for c in metric_cols:
+            f[c] = d[c]
+        flat.append(f)
+    return header, flat
+
+
+def summarize(out: str | Path) -> tuple[list[str], list[str], list[dict[str, Any]]]:
+    """Group runs by (base, parameters): (parameter columns, metric columns, groups)
+    with ``n`` and the mean and standard deviation of each numeric metric."""
+    header, rows = flat_rows(out)
+    pcols = [c for c in header if c.startswith("param:")]
+    mcols = [c for c in header[4 + len(pcols) :] if c != "per_robot_formation_error"]
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for r in rows:
+        key = (r["base"], *(json.dumps(r[c]) for c in pcols))
+        groups.setdefault(key, []).append(r)
+    out_rows = []
+    for _key, members in groups.items():
+        g: dict[str, Any] = {"base": members[0]["base"], "n": len(members)}
+        for c in pcols:
+            g[c] = members[0][c]
+        for c in mcols:
+            vals = [m[c] for m in members if isinstance(m[c], int | float) and math.isfinite(m[c])]
+            g[c] = _mean(vals)
+            g[c + ":std"] = _std(vals)
+            if c == "formation_lost":
+                g["lost_fraction"] = sum(m[c] is not None for m in members) / len(members)
+        out_rows.append(g)
+    return pcols, mcols, out_rows
+
+
+def _mean(v: Sequence[float]) -> float | None:
+    return sum(v) / len(v) if v else None
+
+
+def _std(v: Sequence[float]) -> float | None:
+    if len(v) < 2:
+        return 0.0 if v else None
+    m = sum(v) / len(v)
+    return math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1))
+
+
+def export_csv(out: str | Path, path: str | Path) -> int:
+    header, rows = flat_rows(out)
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    with p.open("w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=header)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    return len(rows)
+
+
+def export_parquet(out: str | Path, path: str | Path) -> int:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    header, rows = flat_rows(out)
+    columns = {}
+    for c in header:
+        vals = [r[c] for r in rows]
+        if all(v is None or isinstance(v, bool) for v in vals):
+            kind = pa.bool_()
+        elif all(v is None or (isinstance(v, int) and not isinstance(v, bool)) for v in vals):
+            kind = pa.int64()
+        elif all(v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in vals):
+            kind = pa.float64()
+        else:
+            kind = pa.string()
+            vals = [None if v is None else (v if isinstance(v, str) else json.dumps(v)) for v in vals]
+        columns[c] = pa.array(vals, type=kind)
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(pa.table(columns), p)
+    return len(rows)

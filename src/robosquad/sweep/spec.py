@@ -1,0 +1,344 @@
+"""Sweep specifications: a YAML file, validated, expanded into individual runs.
+
+A spec names one or more *base* scenarios, a grid (and/or an explicit list) of
+overrides on dotted scenario paths, a number of replicates and the metrics to
+keep. :func:`expand` turns it into :class:`Run` records, each with a stable,
+content-derived ``run_id`` and a seed derived from ``base_seed`` and that id
+(see :func:`derive_seed`). Nothing here runs a simulation.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from ..api import NOISE_FIELDS, with_overrides
+from ..scenario import Scenario, ScenarioError, load_scenario
+from ..scenario.loader import _check_finite, describe_errors, read_yaml
+
+#: Metrics a sweep can keep: name -> SQL column type. Dotted names address nested
+#: metrics (``collisions.total``); in the table the dot becomes an underscore.
+METRICS: dict[str, str] = {
+    "average_formation_error": "REAL",
+    "max_formation_error": "REAL",
+    "leader_referenced_error": "REAL",
+    "roughness": "REAL",
+    "collisions.robot_robot": "INTEGER",
+    "collisions.robot_obstacle": "INTEGER",
+    "collisions.total": "INTEGER",
+    "formation_lost": "REAL",
+    "per_robot_formation_error": "TEXT",
+}
+DEFAULT_METRICS = [m for m in METRICS if m != "per_robot_formation_error"]
+
+
+def column_name(metric: str) -> str:
+    return metric.replace(".", "_")
+
+
+def canonical_metric(name: str) -> str | None:
+    """``collisions_total`` and ``collisions.total`` both name ``collisions.total``."""
+    if name in METRICS:
+        return name
+    for m in METRICS:
+        if column_name(m) == name:
+            return m
+    return None
+
+
+class SweepError(ScenarioError):
+    """Invalid sweep input; ``str(err)`` names the spec file and each bad field's path."""
+
+    def __init__(self, source: str, problems: list[str]):
+        self.source = source
+        self.problems = problems
+        lines = "\n".join(f"  {p}" for p in problems)
+        ValueError.__init__(self, f"{source}: invalid sweep spec\n{lines}")
+
+
+# --------------------------------------------------------------------------- the model
+class Linspace(BaseModel):
+    """``{start: 0, stop: 0.1, num: 11}``: evenly spaced values, both ends included."""
+
+    model_config = ConfigDict(extra="forbid")
+    start: float = Field(allow_inf_nan=False)
+    stop: float = Field(allow_inf_nan=False)
+    num: int = Field(ge=1, le=100_000)
+
+    def values(self) -> list[float]:
+        if self.num == 1:
+            return [self.start]
+        step = (self.stop - self.start) / (self.num - 1)
+        return [_tidy(self.start + k * step) for k in range(self.num)]
+
+
+def _tidy(v: float) -> float:
+    """Round away float noise (0.30000000000000004 -> 0.3) so ids stay readable."""
+    return float(f"{v:.12g}")
+
+
+class SweepSpec(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = "sweep"
+    description: str = ""
+    base: str | dict[str, Any] | None = Field(
+        None, description="one base scenario: a file (relative to the spec) or a mapping"
+    )
+    bases: dict[str, str | dict[str, Any]] | None = Field(
+        None, description="several base scenarios by name"
+    )
+    grid: dict[str, list[Any] | Linspace] = Field(
+        default_factory=dict, description="dotted path -> values; the cartesian product"
+    )
+    runs: list[dict[str, Any]] = Field(
+        default_factory=list,
+        description="explicit parameter points (dotted path -> value), each crossed with the grid",
+    )
+    replicates: int = Field(1, ge=1, le=1_000_000, description="seeds per parameter point")
+    base_seed: int = Field(0, ge=0, description="root of the per-run seed derivation")
+    seed_scheme: Literal["per-run", "common"] = Field(
+        "per-run",
+        description="per-run: seed from the whole run id; common: from base name and "
+        "replicate only (common random numbers across parameter points)",
+    )
+    steps: int | None = Field(None, ge=1, le=10_000_000, description="override the scenarios' steps")
+    metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
+    batch_size: int = Field(
+        128, ge=1, le=100_000, description="at most this many replicas per engine batch"
+    )
+
+    @field_validator("metrics")
+    @classmethod
+    def _known_metrics(cls, v: list[str]) -> list[str]:
+        out: list[str] = []
+        for k, name in enumerate(v):
+            m = canonical_metric(name)
+            if m is None:
+                raise ValueError(
+                    f"metrics[{k}]: unknown metric {name!r}; expected one of {', '.join(METRICS)}"
+                )
+            if m not in out:
+                out.append(m)
+        if "average_formation_error" not in out:
+            out.insert(0, "average_formation_error")
+        return out
+
+    @field_validator("grid")
+    @classmethod
+    def _grid_values(cls, v: dict[str, Any]) -> dict[str, Any]:
+        for key, values in v.items():
+            vals = values.values() if isinstance(values, Linspace) else values
+            if len(vals) == 0:
+                raise ValueError(f"grid.{key}: expected at least one value")
+        return v
+
+    @model_validator(mode="after")
+    def _one_kind_of_base(self) -> SweepSpec:
+        if (self.base is None) == (self.bases is None):
+            raise ValueError("give exactly one of 'base' (one scenario) or 'bases' (name -> scenario)")
+        if self.bases is not None and not self.bases:
+            raise ValueError("bases: expected at least one scenario")
+        for k, point in enumerate(self.runs):
+            overlap = sorted(set(point) & set(self.grid))
+            if overlap:
+                raise ValueError(f"runs[{k}]: {overlap} also in grid; give each path in one place")
+        return self
+
+    def grid_values(self) -> dict[str, list[Any]]:
+        return {
+            k: (v.values() if isinstance(v, Linspace) else [_norm(x) for x in v])
+            for k, v in self.grid.items()
+        }
+
+
+def _norm(x: Any) -> Any:
+    return _tidy(x) if isinstance(x, float) else x
+
+
+# --------------------------------------------------------------------------- runs
+@dataclass(frozen=True)
+class Run:
+    """One simulation of a sweep."""
+
+    run_id: str
+    base: str
+    params: dict[str, Any]  # dotted path -> value (grid point and explicit run merged)
+    replicate: int
+    seed: int
+
+    @property
+    def params_json(self) -> str:
+        return json.dumps(self.params, sort_keys=True, separators=(",", ":"))
+
+
+def params_token(params: Mapping[str, Any]) -> str:
+    """Canonical text of a parameter point: ``a.b=0.1,c.d=true`` (keys sorted)."""
+    return ",".join(f"{k}={json.dumps(params[k], separators=(',', ':'))}" for k in sorted(params))
+
+
+def make_run_id(base: str, params: Mapping[str, Any], replicate: int) -> str:
+    """``base|path=value,...|r<replicate>``: a content-derived id, stable across spec edits
+    (reordering the grid or adding values never renames an existing run)."""
+    return f"{base}|{params_token(params)}|r{replicate}"
+
+
+def derive_seed(base_seed: int, key: str) -> int:
+    """63-bit seed: the first 8 bytes of SHA-256 of ``"<base_seed>/<key>"``, shifted right once.
+
+    ``key`` is the run id (``seed_scheme: per-run``) or ``"<base>|r<replicate>"``
+    (``seed_scheme: common``).
+    """
+    digest = hashlib.sha256(f"{base_seed}/{key}".encode()).digest()
+    return int.from_bytes(digest[:8], "big") >> 1
+
+
+@dataclass
+class ExpandedSweep:
+    spec: SweepSpec
+    source: str
+    scenarios: dict[str, Scenario]  # base name -> validated base scenario
+    runs: list[Run]
+
+    @property
+    def metrics(self) -> list[str]:
+        return self.spec.metrics
+
+
+def _points(spec: SweepSpec) -> list[dict[str, Any]]:
+    grid = spec.grid_values()
+    keys = list(grid)
+    combos = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*grid.values())]
+    explicit = [{k: _norm(v) for k, v in p.items()} for p in spec.runs] or [{}]
+    return [{**e, **g} for e in explicit for g in combos]
+
+
+def _load_base(ref: str | Mapping[str, Any], root: Path, where: str, source: str) -> Scenario:
+    try:
+        if isinstance(ref, str):
+            p = Path(ref)
+            if not p.is_absolute():
+                p = root / p
+            return load_scenario(p)
+        return load_scenario(dict(ref))
+    except ScenarioError as exc:
+        raise SweepError(source, [f"{where}: {line}" for line in str(exc).splitlines()]) from None
+
+
+def _check_overrides(
+    scenarios: Mapping[str, Scenario], spec: SweepSpec, points: Sequence[dict[str, Any]], source: str
+) -> None:
+    """Each path/value alone, then each whole point, against every base scenario."""
+    problems: list[str] = []
+    single: dict[str, list[tuple[str, Any]]] = {}
+    for key, vals in spec.grid_values().items():
+        single[key] = [(f"grid.{key}", v) for v in vals]
+    for k, p in enumerate(spec.runs):
+        for key, v in p.items():
+            single.setdefault(key, []).append((f"runs[{k}].{key}", v))
+    for key, entries in single.items():
+        if not key or any(part == "" for part in key.split(".")):
+            problems.append(f"{entries[0][0]}: not a dotted scenario path")
+            continue
+        for name, sc in scenarios.items():
+            seen: set[str] = set()
+            for where, v in entries:
+                tag = json.dumps(v, sort_keys=True, default=str)
+                if tag in seen:
+                    continue
+                seen.add(tag)
+                err = _override_error(sc, {key: v})
+                if err:
+                    problems.append(f"{where}: {err} (base {name!r}, value {v!r})")
+                    break
+    if problems:
+        raise SweepError(source, problems)
+    for p in points:
+        for name, sc in scenarios.items():
+            err = _override_error(sc, p)
+            if err:
+                raise SweepError(source, [f"point {params_token(p)}: {err} (base {name!r})"])
+
+
+def _override_error(sc: Scenario, overrides: Mapping[str, Any]) -> str | None:
+    try:
+        with_overrides(sc, overrides)
+    except ScenarioError as exc:
+        return "; ".join(p for p in exc.problems)
+    except (KeyError, IndexError, ValueError, TypeError) as exc:
+        return f"cannot apply override: {exc!r}"
+    return None
+
+
+def expand(spec: SweepSpec, *, root: str | os.PathLike[str] = ".", source: str = "<spec>") -> ExpandedSweep:
+    """Validate the base scenarios and every override, and list the runs in spec order
+    (bases, then explicit points x grid points in row-major order, then replicates)."""
+    root = Path(root)
+    if spec.bases is not None:
+        scenarios = {
+            name: _load_base(ref, root, f"bases.{name}", source) for name, ref in spec.bases.items()
+        }
+    else:
+        assert spec.base is not None
+        ref = spec.base
+        name = Path(ref).stem if isinstance(ref, str) else str(ref.get("name", "base"))
+        scenarios = {name: _load_base(ref, root, "base", source)}
+    points = _points(spec)
+    _check_overrides(scenarios, spec, points, source)
+    runs: list[Run] = []
+    for name in scenarios:
+        for p in points:
+            for r in range(spec.replicates):
+                rid = make_run_id(name, p, r)
+                key = rid if spec.seed_scheme == "per-run" else f"{name}|r{r}"
+                runs.append(Run(rid, name, dict(p), r, derive_seed(spec.base_seed, key)))
+    ids = [r.run_id for r in runs]
+    if len(set(ids)) != len(ids):  # pragma: no cover - points are distinct by construction
+        raise SweepError(source, ["two parameter points give the same run id"])
+    return ExpandedSweep(spec, source, scenarios, runs)
+
+
+def parse_spec(data: Any, source: str = "<spec>") -> SweepSpec:
+    if not isinstance(data, Mapping):
+        kind = "empty document" if data is None else type(data).__name__
+        raise SweepError(source, [f"expected a mapping at the top level, got {kind}"])
+    bad = _check_finite(data)
+    if bad:
+        raise SweepError(source, bad)
+    try:
+        return SweepSpec.model_validate(dict(data))
+    except ValidationError as exc:
+        raise SweepError(source, describe_errors(exc, SweepSpec)) from None
+
+
+def load_sweep(source: str | os.PathLike[str] | Mapping[str, Any], root: str | None = None) -> ExpandedSweep:
+    """Read, validate and expand a sweep spec (a YAML file or a mapping).
+
+    Relative scenario paths resolve against the spec file's folder (or ``root``).
+    Raises :class:`SweepError` naming the file and the field path of each problem.
+    """
+    if isinstance(source, Mapping):
+        return expand(parse_spec(source), root=root or ".", source="<spec>")
+    try:
+        data = read_yaml(source)
+    except ScenarioError as exc:
+        raise SweepError(str(source), exc.problems) from None
+    spec = parse_spec(data, str(source))
+    return expand(spec, root=root or Path(source).parent, source=str(source))
+
+
+def is_noise_field(path: str) -> bool:
+    return path in NOISE_FIELDS
+
+
+def finite(x: Any) -> bool:
+    return isinstance(x, int | float) and math.isfinite(x)

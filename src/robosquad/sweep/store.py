@@ -1,0 +1,110 @@
+"""SQLite results store: ``DIR/results.sqlite``, table ``runs``.
+
+One row per finished run: ``run_id TEXT PRIMARY KEY``, ``base``, ``replicate``,
+``seed``, ``params`` (JSON of the dotted overrides) and one column per kept metric
+(dots become underscores: ``collisions.total`` -> ``collisions_total``). Rows are
+written one batch per transaction, so a crash, SIGKILL or Ctrl-C loses at most the
+batches still running, never a stored one; ``INSERT OR IGNORE`` on the primary key
+means a run is never stored twice. Table ``sweep_meta`` keeps the spec.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+from .spec import METRICS, column_name
+
+DB_NAME = "results.sqlite"
+FIXED_COLUMNS = ("run_id", "base", "replicate", "seed", "params")
+
+
+class StoreError(RuntimeError):
+    pass
+
+
+class ResultStore:
+    def __init__(self, path: str | Path, metrics: Sequence[str], *, create: bool = True):
+        self.path = Path(path)
+        self.metrics = list(metrics)
+        self.columns = [*FIXED_COLUMNS, *(column_name(m) for m in self.metrics)]
+        if create:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.conn = sqlite3.connect(self.path, timeout=30.0)
+        self.conn.execute("PRAGMA synchronous=FULL")
+        self._ensure_schema()
+
+    @classmethod
+    def in_dir(cls, out: str | Path, metrics: Sequence[str]) -> ResultStore:
+        return cls(Path(out) / DB_NAME, metrics)
+
+    def _ensure_schema(self) -> None:
+        cols = ", ".join(f"{column_name(m)} {METRICS[m]}" for m in self.metrics)
+        with self.conn:
+            self.conn.execute(
+                "CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, base TEXT NOT NULL, "
+                f"replicate INTEGER NOT NULL, seed INTEGER NOT NULL, params TEXT NOT NULL, {cols})"
+            )
+            self.conn.execute("CREATE TABLE IF NOT EXISTS sweep_meta (key TEXT PRIMARY KEY, value TEXT)")
+        have = [r[1] for r in self.conn.execute("PRAGMA table_info(runs)")]
+        missing = [c for c in self.columns if c not in have]
+        if missing:
+            raise StoreError(
+                f"{self.path}: table runs lacks columns {missing}; it was written by a sweep "
+                "keeping other metrics (use another --out, or the same metrics)"
+            )
+
+    # ------------------------------------------------------------------ meta
+    def get_meta(self, key: str) -> str | None:
+        row = self.conn.execute("SELECT value FROM sweep_meta WHERE key = ?", (key,)).fetchone()
+        return None if row is None else row[0]
+
+    def set_meta(self, key: str, value: Any) -> None:
+        text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+        with self.conn:
+            self.conn.execute("INSERT OR REPLACE INTO sweep_meta (key, value) VALUES (?, ?)", (key, text))
+
+    # ------------------------------------------------------------------ runs
+    def done_ids(self) -> set[str]:
+        return {r[0] for r in self.conn.execute("SELECT run_id FROM runs")}
+
+    def count(self) -> int:
+        return int(self.conn.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+
+    def insert(self, rows: Iterable[dict[str, Any]]) -> int:
+        """Store rows in one transaction; returns how many were new."""
+        marks = ", ".join("?" for _ in self.columns)
+        sql = f"INSERT OR IGNORE INTO runs ({', '.join(self.columns)}) VALUES ({marks})"
+        data = [tuple(row[c] for c in self.columns) for row in rows]
+        with self.conn:
+            before = self.conn.total_changes
+            self.conn.executemany(sql, data)
+            return self.conn.total_changes - before
+
+    def close(self) -> None:
+        self.conn.close()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_runs(out: str | Path) -> tuple[list[str], list[tuple]]:
+    """(column names, rows ordered by run_id) of ``DIR/results.sqlite``."""
+    path = Path(out)
+    if path.is_dir():
+        path = path / DB_NAME
+    if not path.exists():
+        raise StoreError(f"{path}: no results database (run `robosquad sweep SPEC --out DIR` first)")
+    conn = sqlite3.connect(path)
+    try:
+        cur = conn.execute("SELECT * FROM runs ORDER BY run_id")
+        cols = [d[0] for d in cur.description]
+        return cols, cur.fetchall()
+    finally:
+        conn.close()
