@@ -182,13 +182,17 @@ def escape(team: Team, attraction, repulsion, nearest_bearing, side, avoid_on):
     A robot stagnates when repulsion is on and the total force is below
     ``stagnation_ratio`` times the attraction. It then picks a side, away from the
     nearest obstacle (the side of the attraction opposite to it), and adds a force
-    perpendicular to the attraction toward that side, until the nearest obstacle's
-    bearing is at least ``clear_angle`` off its heading (or none is sensed).
+    perpendicular to the attraction toward that side, until the direction it is
+    drawn to (the attraction, not the body heading: a differential-drive robot turns
+    in place at once, so its heading clears long before its path does) is at least
+    ``clear_angle`` off the nearest obstacle's bearing, or no obstacle is sensed.
     """
     has = ~np.isnan(nearest_bearing)
     nb = np.where(has, nearest_bearing, 0.0)
-    side = np.where((side != 0) & (~has | (np.abs(nb) >= team.clear_angle)), 0.0, side)
     a = np.hypot(attraction[..., 0], attraction[..., 1])
+    pull = np.arctan2(attraction[..., 1], attraction[..., 0])
+    clear = ~has | (a == 0) | (np.abs(wrap_angle(pull - nb)) >= team.clear_angle)
+    side = np.where((side != 0) & clear, 0.0, side)
     rep_mag = np.hypot(repulsion[..., 0], repulsion[..., 1])
     total = attraction + repulsion
     tmag = np.hypot(total[..., 0], total[..., 1])

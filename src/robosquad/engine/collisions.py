@@ -21,8 +21,10 @@ def contact_keys(team: Team, x, y, pairs):
     K = team.polygons.count
     if K:
         polys = team.polygons
-        dc = np.hypot(x[..., None] - polys.center[:, 0], y[..., None] - polys.center[:, 1])
-        r2, i2, k = np.nonzero(dc < team.radius[:, None] + polys.radius + 1e-9)
+        ddx = x[..., None] - polys.center[:, 0]
+        ddy = y[..., None] - polys.center[:, 1]
+        lim = team.radius[:, None] + polys.radius + 1e-9
+        r2, i2, k = np.nonzero(ddx * ddx + ddy * ddy < lim * lim)
         dist, _, _, inside = polys.nearest(x[r2, i2], y[r2, i2], k)
         hit = inside | (dist < team.radius[i2])
         ro = (r2[hit] * N + i2[hit]) * K + k[hit]

@@ -35,7 +35,7 @@ class Layout:
         if self.dense:
             dx = self.x[:, None, :] - self.x[:, :, None]
             dy = self.y[:, None, :] - self.y[:, :, None]
-            d = np.hypot(dx, dy)
+            d = np.sqrt(dx * dx + dy * dy)
             mask = d <= radius
             mask[:, np.arange(N), np.arange(N)] = False
             rep, i, j = np.nonzero(mask)
@@ -50,7 +50,9 @@ class Layout:
         rep, i, j = rep[order], i[order], j[order]
         xf, yf = self.x.ravel(), self.y.ravel()
         ga, gb = rep * N + i, rep * N + j
-        d = np.hypot(xf[gb] - xf[ga], yf[gb] - yf[ga])
+        dx = xf[gb] - xf[ga]
+        dy = yf[gb] - yf[ga]
+        d = np.sqrt(dx * dx + dy * dy)
         keep = d <= radius
         return rep[keep], i[keep], j[keep], d[keep]
 
@@ -124,9 +126,11 @@ class NeighborCache:
             self._x0, self._y0 = x.copy(), y.copy()
         rep, i, j, ga, gb = self._cand
         xf, yf = x.ravel(), y.ravel()
-        d = np.hypot(xf[gb] - xf[ga], yf[gb] - yf[ga])
-        keep = d <= self.radius
-        return Pairs(rep[keep], i[keep], j[keep], d[keep], self.radius, R, N)
+        dx = xf[gb] - xf[ga]
+        dy = yf[gb] - yf[ga]
+        d2 = dx * dx + dy * dy
+        keep = np.flatnonzero(d2 <= self.radius * self.radius)
+        return Pairs(rep[keep], i[keep], j[keep], np.sqrt(d2[keep]), self.radius, R, N)
 
     def _moved(self, x, y) -> float:
         if x.size == 0:

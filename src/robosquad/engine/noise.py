@@ -75,10 +75,14 @@ class Stream:
         counts = counts.astype(np.int64)
         self._refill(counts)
         total = int(counts.sum())
+        if len(self.gens) == 1:
+            p = int(self.pos[0])
+            self.pos += counts
+            return self.buf[0, p : p + total]
         rep = np.repeat(np.arange(len(self.gens)), counts)
         starts = np.cumsum(counts) - counts
         offs = np.arange(total) - np.repeat(starts, counts)
-        out = self.buf[rep, self.pos[rep] + offs]
+        out = np.take(self.buf.ravel(), rep * self.buf.shape[1] + self.pos[rep] + offs)
         self.pos += counts
         return out
 

@@ -77,8 +77,10 @@ def line_of_sight_blocked(team: Team, x, y, layout: NeighborCache, pairs, in_ran
     half = 0.5 * np.hypot(qx - px, qy - py)
     polys = team.polygons
     if polys.count:
-        dc = np.hypot(mx[:, None] - polys.center[:, 0], my[:, None] - polys.center[:, 1])
-        m, k = np.nonzero(dc <= half[:, None] + polys.radius + 1e-9)
+        ddx = mx[:, None] - polys.center[:, 0]
+        ddy = my[:, None] - polys.center[:, 1]
+        lim = half[:, None] + polys.radius + 1e-9
+        m, k = np.nonzero(ddx * ddx + ddy * ddy <= lim * lim)
         if len(m):
             hit = polys.blocks(px[m], py[m], qx[m], qy[m], k)
             blocked[rep[m[hit]], e[m[hit]]] = True
@@ -141,8 +143,10 @@ def sense_obstacles(team: Team, x, y, theta, pairs, noise: NoiseLevels, streams)
         parts_dy.append(y[rep, j] - y[rep, i])
     if K:
         polys = team.polygons
-        dc = np.hypot(x[..., None] - polys.center[:, 0], y[..., None] - polys.center[:, 1])
-        rep, i, k = np.nonzero(dc <= rng + polys.radius + 1e-9)
+        ddx = x[..., None] - polys.center[:, 0]
+        ddy = y[..., None] - polys.center[:, 1]
+        lim = rng + polys.radius + 1e-9
+        rep, i, k = np.nonzero(ddx * ddx + ddy * ddy <= lim * lim)
         px, py = x[rep, i], y[rep, i]
         dist, qx, qy, inside = polys.nearest(px, py, k)
         dist = np.where(inside, 0.0, dist)

@@ -1,0 +1,61 @@
+"""Small scenario builders shared by the engine tests (plain mappings, as a YAML file holds)."""
+
+from __future__ import annotations
+
+
+def column(speed=0.2, prediction=True, steps=600, communication=True, noise=0.0, n=3, **extra):
+    """Leader 0 drives straight along +x; robot k follows robot k-1 at 1 m behind."""
+    robots = [
+        {
+            "id": 0,
+            "pose": [0.0, 0.0, 0.0],
+            "path": {"mode": "speed-time", "segments": [{"speed": speed, "duration": 1e5}]},
+        }
+    ]
+    for k in range(1, n):
+        robots.append(
+            {
+                "id": k,
+                "pose": [-float(k), 0.0, 0.0],
+                "follow": [{"robot": k - 1, "distance": 1.0, "angle": 180.0}],
+            }
+        )
+    sc = {
+        "schema_version": 1,
+        "simulation": {"dt": 0.1, "steps": steps, "seed": 1},
+        "controller": {"prediction": prediction},
+        "communication": {"enabled": communication},
+        "sensing": {"robot": {"distance_variance": noise, "angle_variance": noise}},
+        "robots": robots,
+    }
+    for k, v in extra.items():
+        sc[k] = v
+    return sc
+
+
+def grid6(path=None, steps=400, noise=0.0, communication=True):
+    """2 x 3 grid, robot 0 leads; 1 and 2 follow 0; 3, 4, 5 follow the robot ahead and 0/1/2."""
+    path = path or {"mode": "speed-time", "segments": [{"speed": 0.2, "duration": 1e5}]}
+    slots = {0: (0, 0), 1: (0, 1), 2: (0, -1), 3: (-1, 0), 4: (-1, 1), 5: (-1, -1)}
+    import math
+
+    def rel(a, b):
+        dx, dy = slots[a][0] - slots[b][0], slots[a][1] - slots[b][1]
+        return {"robot": b, "distance": math.hypot(dx, dy), "angle": math.degrees(math.atan2(dy, dx))}
+
+    follow = {1: [0], 2: [0], 3: [0, 1], 4: [1, 3], 5: [2, 3]}
+    robots = []
+    for i, (x, y) in slots.items():
+        r = {"id": i, "pose": [float(x), float(y), 0.0]}
+        if i == 0:
+            r["path"] = path
+        else:
+            r["follow"] = [rel(i, b) for b in follow[i]]
+        robots.append(r)
+    return {
+        "schema_version": 1,
+        "simulation": {"dt": 0.1, "steps": steps, "seed": 0},
+        "communication": {"enabled": communication},
+        "sensing": {"robot": {"distance_variance": noise, "angle_variance": noise}},
+        "robots": robots,
+    }
