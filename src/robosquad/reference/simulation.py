@@ -68,6 +68,7 @@ class Reading:
     key: int  # polygon k -> k, robot j -> K + j
     distance: float
     bearing: float
+    inside: bool = False  # the robot's centre lies inside this polygon
 
 
 @dataclass
@@ -103,6 +104,8 @@ class ReferenceRecord:
     collisions_robot: np.ndarray  # (T+1,)
     collisions_obstacle: np.ndarray
     contacts: np.ndarray
+    readings: np.ndarray  # (T+1,) obstacle-sensor readings taken during each tick
+    inside_readings: np.ndarray  # (T+1,) of those, readings from inside a polygon
     infos: list[TickInfo] = field(default_factory=list)
 
 
@@ -233,7 +236,7 @@ class ReferenceSimulation:
                 else:
                     vx, vy = qx - me.x, qy - me.y
                 if dist <= rng:
-                    readings.append((Reading(i, k, dist, 0.0), vx, vy))
+                    readings.append((Reading(i, k, dist, 0.0, inside), vx, vy))
             if w.detect_robots:
                 for j in range(self.n):
                     if j == i:
@@ -360,9 +363,16 @@ class ReferenceSimulation:
         side = st.escape_side
         has = nearest_bearing is not None
         nb = nearest_bearing if has else 0.0
-        if side != 0 and (not has or abs(nb) >= w.clear_angle):
-            side = 0.0  # released: nothing sensed, or the obstacle is well off the heading
         a = math.hypot(attraction[0], attraction[1])
+        if side != 0:
+            # released once nothing is sensed, nothing attracts, or the direction the
+            # robot is drawn to (not its body heading) is clear_angle off the obstacle
+            if not has or a == 0:
+                side = 0.0
+            else:
+                pull = math.atan2(attraction[1], attraction[0])
+                if abs(wrap_angle(pull - nb)) >= w.clear_angle:
+                    side = 0.0
         rep = math.hypot(repulsion[0], repulsion[1])
         tx, ty = attraction[0] + repulsion[0], attraction[1] + repulsion[1]
         total = math.hypot(tx, ty)
@@ -580,6 +590,8 @@ class ReferenceSimulation:
             collisions_robot=np.zeros(T, dtype=np.int64),
             collisions_obstacle=np.zeros(T, dtype=np.int64),
             contacts=np.zeros(T, dtype=np.int64),
+            readings=np.zeros(T, dtype=np.int64),
+            inside_readings=np.zeros(T, dtype=np.int64),
         )
         self._store(rec, 0)
         rec.contacts[0] = len(self.contact_set[0]) + len(self.contact_set[1])
@@ -595,6 +607,8 @@ class ReferenceSimulation:
             rec.collisions_robot[t] = info.collisions_robot
             rec.collisions_obstacle[t] = info.collisions_obstacle
             rec.contacts[t] = info.contacts
+            rec.readings[t] = len(info.readings)
+            rec.inside_readings[t] = sum(1 for rd in info.readings if rd.inside)
             if keep_infos:
                 rec.infos.append(info)
         return rec
