@@ -11,7 +11,6 @@ never reaching the code it covers.
 from __future__ import annotations
 
 import copy
-import math
 
 import numpy as np
 import pytest
@@ -444,3 +443,115 @@ def test_path_modes(mode):
         first = np.array(paths[mode]["segments"][0]["to"])
         assert np.hypot(*(ref.pose[:, 0, :2] - first).T).min() < 0.1
         assert np.hypot(*(ref.pose[-1, 0, :2] - first)) > 1.0
+
+
+# --------------------------------------------------------------------------- batches
+BATCH_NOISE = [
+    {},
+    {"sensing.robot.distance_variance": 0.002, "sensing.robot.angle_variance": 0.001},
+    {"sensing.obstacle.distance_variance": 1e-3, "sensing.obstacle.angle_variance": 1e-3,
+     "actuator.motion_error": 0.05},
+    {"sensing.compass.variance": 1e-3, "communication.orientation_error": 0.05,
+     "sensing.odometry.distance_variance": 1e-6, "sensing.odometry.angle_variance": 1e-6,
+     "sensing.robot.distance_variance": 1e-4},
+]
+
+
+@pytest.mark.parametrize("communication", [True, False], ids=["communicated", "estimated"])
+def test_batch_replicas_match_reference_with_their_seeds(communication):
+    """simulate_batch with per-replica seeds and noise: every replica is the reference
+    run of the scenario with that replica's overrides and seed."""
+    sc = robosquad.load_scenario(grid6(
+        f"batch-{communication}",
+        weights=(2.0, 1.0),
+        communication={"enabled": communication},
+        sensing={"compass": {"directions": 32}},
+        world={"obstacles": [
+            {"ngon": {"center": [3.8, 0.2], "radius": 0.25, "sides": 6}},
+        ]},
+    ))
+    seeds = [3, 17, 17, 91]  # a repeated seed with other noise must still differ
+    steps = 120
+    results = robosquad.simulate_batch(sc, seeds, noise=BATCH_NOISE, steps=steps)
+    levels, _ = robosquad.api.batch_noise(sc, BATCH_NOISE)
+    eng = engine_trace(sc, seeds, steps, noise=levels)
+    finals, seen_obstacle = [], []
+    for r, (seed, ov) in enumerate(zip(seeds, BATCH_NOISE, strict=True)):
+        sc_r = robosquad.with_overrides(sc, ov) if ov else sc
+        ref = ReferenceSimulation(sc_r, seed).run(steps)
+        assert_same(eng, r, ref, f"replica {r}")
+        res = results[r]
+        assert res.seed == seed
+        assert np.abs(res.trajectory[..., :2] - ref.pose[..., :2]).max() <= TOL
+        assert np.abs(wrap(res.trajectory[..., 2] - ref.pose[..., 2])).max() <= TOL
+        assert np.abs(res.wheel_speeds - ref.wheels).max() <= TOL
+        assert np.array_equal(res.collisions_robot, ref.collisions_robot)
+        assert np.array_equal(res.collisions_obstacle, ref.collisions_obstacle)
+        finals.append(ref.pose[-1])
+        seen_obstacle.append(ref.polygon_readings.sum())
+    # the replicas are really different runs, and some saw the obstacle
+    for a in range(len(finals)):
+        for b in range(a):
+            assert np.abs(finals[a] - finals[b]).max() > 1e-6
+    assert min(seen_obstacle) > 0
+
+
+# --------------------------------------------------------------------------- neighbour paths
+def big_grid(rows: int, cols: int = 6, s: float = 0.7):
+    """rows x cols grid marching +x past two obstacles; each robot follows the one ahead
+    of it (and the one two ahead, through it, from the third row on)."""
+    robots = []
+
+    def rid(r, c):
+        return r * cols + c
+
+    for r in range(rows):
+        for c in range(cols):
+            y = (c - (cols - 1) / 2) * s
+            x = -r * s
+            rob = {"id": rid(r, c), "pose": [x + 0.03 * ((r + c) % 3 - 1), y, 0.0]}
+            if r == 0:
+                if c == 0:
+                    rob["path"] = {"mode": "speed-time", "segments": [
+                        {"speed": 0.3, "duration": 2.0},
+                        {"speed": 0.3, "turn_rate": 10.0, "duration": 10.0}]}
+                else:
+                    rob["follow"] = [{"robot": rid(0, c - 1), "distance": s, "angle": -90.0}]
+            else:
+                rob["follow"] = [{"robot": rid(r - 1, c), "distance": s, "angle": 180.0}]
+                if r >= 2:
+                    rob["follow"].append(
+                        {"robot": rid(r - 2, c), "distance": 2 * s, "angle": 180.0,
+                         "weight": 0.5})
+            robots.append(rob)
+    return {
+        "name": f"grid-{rows}x{cols}",
+        "simulation": {"dt": 0.1, "steps": 30},
+        "sensing": {"robot": {"distance_variance": 1e-4, "angle_variance": 1e-4},
+                    "obstacle": {"distance_variance": 1e-4, "angle_variance": 1e-4}},
+        "world": {"obstacles": [
+            {"ngon": {"center": [1.2, 2.6], "radius": 0.4, "sides": 5}},
+            {"polygon": [[0.5, -2.6], [1.4, -2.6], [1.4, -2.2], [0.5, -2.2]]},
+        ]},
+        "robots": robots,
+    }
+
+
+@pytest.mark.parametrize("rows", [8, 10], ids=["dense-48", "kdtree-60"])
+def test_neighbor_search_paths(rows):
+    sc = robosquad.load_scenario(big_grid(rows))
+    n = len(sc.robots)
+    assert (n <= DENSE_MAX) == (rows == 8)
+    seeds = [5, 6]
+    noise = [{}, {"actuator.motion_error": 0.05, "sensing.obstacle.distance_variance": 4e-4}]
+    steps = 30
+    levels, _ = robosquad.api.batch_noise(sc, noise)
+    eng = engine_trace(sc, seeds, steps, noise=levels)
+    for r in range(2):
+        sc_r = robosquad.with_overrides(sc, noise[r]) if noise[r] else sc
+        ref = ReferenceSimulation(sc_r, seeds[r]).run(steps)
+        assert_same(eng, r, ref, f"{n} robots, replica {r}")
+        # robots see each other as obstacles, and rows hide the robots two rows ahead
+        assert ref.readings[1:].min() > n
+        assert ref.blocked_by_robot.any()
+    assert np.abs(ref.pose[-1, :, :2] - ref.pose[0, :, :2]).max() > 0.5

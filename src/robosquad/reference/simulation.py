@@ -106,6 +106,7 @@ class ReferenceRecord:
     contacts: np.ndarray
     readings: np.ndarray  # (T+1,) obstacle-sensor readings taken during each tick
     inside_readings: np.ndarray  # (T+1,) of those, readings from inside a polygon
+    polygon_readings: np.ndarray  # (T+1,) of those, readings of polygons (not robots)
     infos: list[TickInfo] = field(default_factory=list)
 
 
@@ -592,6 +593,7 @@ class ReferenceSimulation:
             contacts=np.zeros(T, dtype=np.int64),
             readings=np.zeros(T, dtype=np.int64),
             inside_readings=np.zeros(T, dtype=np.int64),
+            polygon_readings=np.zeros(T, dtype=np.int64),
         )
         self._store(rec, 0)
         rec.contacts[0] = len(self.contact_set[0]) + len(self.contact_set[1])
@@ -609,6 +611,8 @@ class ReferenceSimulation:
             rec.contacts[t] = info.contacts
             rec.readings[t] = len(info.readings)
             rec.inside_readings[t] = sum(1 for rd in info.readings if rd.inside)
+            n_poly = len(self.world.polygons)
+            rec.polygon_readings[t] = sum(1 for rd in info.readings if rd.key < n_poly)
             if keep_infos:
                 rec.infos.append(info)
         return rec
