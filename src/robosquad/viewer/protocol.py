@@ -1,0 +1,229 @@
+"""Wire protocol between the viewer page and the server.
+
+Page -> server: small JSON text messages, each validated by :data:`ClientMessage`
+(a pydantic discriminated union on ``type``; unknown types or fields, wrong types,
+out-of-range values and anything over :data:`MAX_MESSAGE_BYTES` get an ``error``
+reply). Server -> page: JSON text messages for everything but the per-frame state,
+which travels as one little-endian binary frame (:func:`encode_frame`).
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+
+MAX_MESSAGE_BYTES = 16 * 1024
+MAX_STEP = 10_000
+MAX_SPEED = 100_000.0
+BEHAVIOURS = ("goal", "follow", "avoid")
+SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
+NOISE_LEVELS = (
+    "robot_distance_sd",
+    "robot_angle_sd",
+    "obstacle_distance_sd",
+    "obstacle_angle_sd",
+    "compass_sd",
+    "odometry_distance_sd",
+    "odometry_angle_sd",
+    "orientation_error",
+    "motion_error",
+)
+NoiseName = Literal[NOISE_LEVELS]  # type: ignore[valid-type]
+Level = Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)]
+RobotId = Annotated[int, Field(ge=0, le=2**31)]
+
+
+class _Msg(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Start(_Msg):
+    type: Literal["start"]
+
+
+class Pause(_Msg):
+    type: Literal["pause"]
+
+
+class Step(_Msg):
+    type: Literal["step"]
+    n: int = Field(1, ge=1, le=MAX_STEP)
+
+
+class Reset(_Msg):
+    type: Literal["reset"]
+    seed: int | None = Field(None, ge=0, le=2**63 - 1)
+
+
+class Speed(_Msg):
+    """Steps per second; ``null`` runs as fast as the machine allows."""
+
+    type: Literal["speed"]
+    steps_per_second: float | None = Field(..., gt=0.0, le=MAX_SPEED, allow_inf_nan=False)
+
+
+class Switch(_Msg):
+    """Turn a switch on/off for the given robot ids (all robots when ``robots`` is null)."""
+
+    type: Literal["switch"]
+    name: Literal[SWITCHES]  # type: ignore[valid-type]
+    on: bool
+    robots: list[RobotId] | None = Field(None, max_length=100_000)
+
+
+class Noise(_Msg):
+    type: Literal["noise"]
+    levels: dict[NoiseName, Level] = Field(min_length=1)
+
+
+class Debug(_Msg):
+    """Whether this page's frames carry the debug arrays (forces, points, visibility)."""
+
+    type: Literal["debug"]
+    on: bool
+
+
+class Select(_Msg):
+    """Ask for a live detail message about one robot (null: none)."""
+
+    type: Literal["select"]
+    robot: RobotId | None
+
+
+class Load(_Msg):
+    """Load a shipped example by name, or the command-line scenario (``name`` = ``""``)."""
+
+    type: Literal["load"]
+    name: str = Field(max_length=200)
+
+
+class Ack(_Msg):
+    """The page has drawn the last frame: the server may send the next one."""
+
+    type: Literal["ack"]
+
+
+class Hello(_Msg):
+    type: Literal["hello"]
+
+
+ClientMessage = TypeAdapter(
+    Annotated[
+        Start | Pause | Step | Reset | Speed | Switch | Noise | Debug | Select | Load | Ack | Hello,
+        Field(discriminator="type"),
+    ]
+)
+
+
+def parse_message(raw: str | bytes | None) -> tuple[BaseModel | None, str | None]:
+    """(message, None) or (None, reason) for a raw websocket payload."""
+    if raw is None:
+        return None, "empty message"
+    if isinstance(raw, bytes | bytearray):
+        return None, "binary messages are not accepted; send JSON text"
+    size = len(raw.encode("utf-8", "replace"))
+    if size > MAX_MESSAGE_BYTES:
+        return None, f"message too large ({size} bytes > {MAX_MESSAGE_BYTES})"
+    try:
+        return ClientMessage.validate_json(raw), None
+    except ValueError as exc:  # pydantic.ValidationError is a ValueError
+        errors = getattr(exc, "errors", None)
+        if callable(errors):
+            parts = []
+            for e in errors()[:5]:
+                loc = ".".join(str(p) for p in e.get("loc", ()))
+                parts.append(f"{loc}: {e.get('msg')}" if loc else str(e.get("msg")))
+            return None, "invalid message: " + "; ".join(parts)
+        return None, f"invalid message: {exc}"
+
+
+# ----------------------------------------------------------------------------- frames
+FRAME_KIND = 1
+FLAG_DEBUG = 1
+FLAG_RUNNING = 2
+HEADER = struct.Struct("<BBHIdfIIf")  # kind, flags, epoch, step, time, error, N, E, rate
+FORCE_ORDER = ("formation", "goal", "avoid", "escape", "total")
+
+
+def _pad4(b: bytes) -> bytes:
+    return b + b"\0" * (-len(b) % 4)
+
+
+def encode_frame(
+    *,
+    step: int,
+    time: float,
+    error: float,
+    pose: np.ndarray,
+    running: bool,
+    rate: float,
+    epoch: int = 0,
+    info=None,
+) -> bytes:
+    """One binary frame. Layout (little-endian; every block starts 4-byte aligned):
+
+    header ``<B kind, B flags, H epoch, I step, d time, f error, I N, I E, f steps/s>`` (32 bytes),
+    ``float32[N, 3]`` pose (x, y, theta). With ``flags & 1`` (debug) follow
+    ``float32[5, N, 2]`` forces in the robot frame (formation, goal, avoid, escape,
+    total), ``float32[2, E, 2]`` desired and predicted points in the follower frame,
+    ``uint8[E]`` leader visible, ``uint8[E]`` leader in range, ``uint8[N]`` sees a
+    leader (each padded to 4 bytes).
+    """
+    n = int(pose.shape[0])
+    e = int(info.leader_visible.shape[1]) if info is not None else 0
+    flags = (FLAG_DEBUG if info is not None else 0) | (FLAG_RUNNING if running else 0)
+    parts = [
+        HEADER.pack(
+            FRAME_KIND,
+            flags,
+            int(epoch) % 65536,
+            int(step),
+            float(time),
+            float(error),
+            n,
+            e,
+            float(rate),
+        ),
+        np.ascontiguousarray(pose, dtype="<f4").tobytes(),
+    ]
+    if info is not None:
+        forces = np.stack([getattr(info, f + "_force")[0] for f in FORCE_ORDER])
+        parts.append(np.ascontiguousarray(forces, dtype="<f4").tobytes())
+        pts = np.stack([info.desired_point[0], info.predicted_point[0]])
+        parts.append(np.ascontiguousarray(pts, dtype="<f4").tobytes())
+        parts.append(_pad4(info.leader_visible[0].astype(np.uint8).tobytes()))
+        parts.append(_pad4(info.leader_in_range[0].astype(np.uint8).tobytes()))
+        parts.append(_pad4(info.sees_leader[0].astype(np.uint8).tobytes()))
+    return b"".join(parts)
+
+
+def decode_frame(buf: bytes) -> dict:
+    """Inverse of :func:`encode_frame` (tests and tools)."""
+    kind, flags, epoch, step, time, error, n, e, rate = HEADER.unpack_from(buf, 0)
+    off = HEADER.size
+    out: dict = {
+        "kind": kind,
+        "epoch": epoch,
+        "step": step,
+        "time": time,
+        "error": error,
+        "n": n,
+        "e": e,
+        "rate": rate,
+        "running": bool(flags & FLAG_RUNNING),
+        "debug": bool(flags & FLAG_DEBUG),
+    }
+    out["pose"] = np.frombuffer(buf, "<f4", n * 3, off).reshape(n, 3)
+    off += n * 12
+    if flags & FLAG_DEBUG:
+        out["forces"] = np.frombuffer(buf, "<f4", 5 * n * 2, off).reshape(5, n, 2)
+        off += 5 * n * 8
+        out["points"] = np.frombuffer(buf, "<f4", 2 * e * 2, off).reshape(2, e, 2)
+        off += 2 * e * 8
+        for key, count in (("visible", e), ("in_range", e), ("sees", n)):
+            out[key] = np.frombuffer(buf, np.uint8, count, off).astype(bool)
+            off += count + (-count % 4)
+    return out
