@@ -1,0 +1,110 @@
+"""The ``robosquad`` command line (typer).
+
+Layout
+------
+Each command group lives in its own module under ``robosquad.cli`` and exposes
+``register(app: typer.Typer) -> None``, which adds its commands to the app.
+:data:`COMMAND_MODULES` below is the one list of those modules: a new group adds
+one line there (``"robosquad.cli.sweep"``, ``"robosquad.cli.view"``, ...).
+
+Shared helpers (scenario loading with ``--set`` overrides, example lookup, atomic
+writes, error reporting) are in :mod:`robosquad.cli.common`.
+
+Extension point for exports
+---------------------------
+``robosquad run`` already accepts ``--gif``, ``--mp4`` and ``--html``. When any of
+them is given, ``run`` imports ``robosquad.cli.exports`` and calls
+``write_exports(result, out_dir, flags) -> list[pathlib.Path]`` after writing its
+own files, where ``flags`` is a dict ``{"gif": bool, "mp4": bool, "html": bool}``
+and ``result`` the :class:`robosquad.api.Result`; the returned paths are listed.
+Without that module the flags fail with exit status 2 and a clear message.
+
+Exit status
+-----------
+0 on success; 2 for invalid input (bad scenario, bad option, missing file) with a
+message that names the file and field and never a traceback; 1 for other errors
+(a traceback is printed only with ``ROBOSQUAD_DEBUG=1``); 130 on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+
+import click
+import typer
+
+#: Modules that register commands; order is the order of ``robosquad --help``.
+COMMAND_MODULES: list[str] = [
+    "robosquad.cli.run",
+    "robosquad.cli.check",
+    "robosquad.cli.examples",
+    "robosquad.cli.demo",
+    "robosquad.cli.bench",
+    "robosquad.cli.sweep",
+]
+
+app = typer.Typer(
+    name="robosquad",
+    help="Formation marching of differential-drive robots (after Tang 1995).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+@app.callback()
+def _root() -> None:
+    """Formation marching of differential-drive robots (after Tang 1995).
+
+    Run `robosquad COMMAND --help` for the options of each command.
+    """
+
+
+def _register_all() -> None:
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(app)
+
+
+_register_all()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``robosquad`` script; returns the exit status."""
+    from ..scenario.loader import ScenarioError
+    from .common import CliError, err
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    command = typer.main.get_command(app)
+    try:
+        rv = command.main(args=args, prog_name="robosquad", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        return int(exc.exit_code)
+    except click.exceptions.Abort:
+        err.print("aborted")
+        return 130
+    except click.ClickException as exc:  # usage errors: unknown option, missing argument
+        exc.show()
+        return 2
+    except ScenarioError as exc:
+        err.print(f"error: {exc}", markup=False, highlight=False)
+        return 2
+    except CliError as exc:
+        err.print(f"error: {exc}", markup=False, highlight=False)
+        return exc.code
+    except KeyboardInterrupt:
+        err.print("interrupted")
+        return 130
+    except Exception as exc:  # noqa: BLE001 - last resort: one line, no traceback
+        if os.environ.get("ROBOSQUAD_DEBUG"):
+            raise
+        err.print(f"internal error: {type(exc).__name__}: {exc}", markup=False, highlight=False)
+        err.print("(set ROBOSQUAD_DEBUG=1 for a traceback)")
+        return 1
+    return rv if isinstance(rv, int) else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

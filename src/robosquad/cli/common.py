@@ -1,0 +1,199 @@
+"""Helpers shared by the command modules: loading, overrides, atomic writes, errors."""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import json
+import os
+import re
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+from rich.console import Console
+
+from ..scenario.loader import ScenarioError, read_yaml, validate_mapping
+from ..scenario.model import Scenario
+
+err = Console(stderr=True, highlight=False)
+out = Console(highlight=False)
+
+
+class CliError(Exception):
+    """A user error: printed as one message, exit status ``code`` (2 by default)."""
+
+    def __init__(self, message: str, code: int = 2):
+        self.code = code
+        super().__init__(message)
+
+
+# --------------------------------------------------------------------------- scenarios
+def resolve_scenario_path(arg: str | os.PathLike[str]) -> Path:
+    """A scenario file path, or the name of a shipped example (``fig10_column_prediction``)."""
+    p = Path(arg)
+    if p.exists():
+        return p
+    from .examples import example_path, list_examples
+
+    found = example_path(str(arg))
+    if found is not None:
+        return found
+    names = [e.name for e in list_examples()]
+    close = difflib.get_close_matches(Path(str(arg)).stem, names, n=1)
+    hint = f"; did you mean the example '{close[0]}'?" if close else ""
+    raise ScenarioError(str(p), [f"file not found (and no shipped example of that name){hint}"])
+
+
+def parse_set(items: Sequence[str]) -> dict[str, Any]:
+    """``["a.b=1", "robots[2].pose=[0, 1, 90]"]`` -> ``{"a.b": 1, "robots.2.pose": [0, 1, 90]}``.
+
+    Values are parsed as YAML (numbers, booleans, lists, null); ``robots[2]`` and
+    ``robots.2`` are the same path.
+    """
+    outd: dict[str, Any] = {}
+    for item in items:
+        if "=" not in item:
+            raise CliError(f"--set {item!r}: expected dotted.path=value")
+        key, raw = item.split("=", 1)
+        key = re.sub(r"\[(\d+)\]", r".\1", key.strip()).strip(".")
+        if not key or not re.fullmatch(r"[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*", key):
+            raise CliError(f"--set {item!r}: bad path {key!r}; expected e.g. controller.prediction")
+        try:
+            value = yaml.safe_load(raw) if raw.strip() else ""
+        except yaml.YAMLError:
+            value = raw
+        outd[key] = value
+    return outd
+
+
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """Set dotted paths in plain data (lists by index); missing mappings are created."""
+    data = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        cur: Any = data
+        for depth, part in enumerate(parts):
+            last = depth == len(parts) - 1
+            where = ".".join(parts[: depth + 1])
+            if isinstance(cur, list):
+                if not part.isdigit():
+                    raise CliError(
+                        f"--set {dotted}: {'.'.join(parts[:depth])} is a list; expected an index"
+                    )
+                k = int(part)
+                if k >= len(cur):
+                    raise CliError(
+                        f"--set {dotted}: {'.'.join(parts[:depth])} has {len(cur)} items, "
+                        f"no index {k}"
+                    )
+                if last:
+                    cur[k] = value
+                else:
+                    cur = cur[k]
+            elif isinstance(cur, dict):
+                key: Any = part
+                if part.isdigit() and part not in cur and int(part) in cur:
+                    key = int(part)  # e.g. formation.slots.3
+                if last:
+                    cur[key] = value
+                else:
+                    if key not in cur or cur[key] is None:
+                        cur[key] = {}
+                    cur = cur[key]
+            else:
+                raise CliError(
+                    f"--set {dotted}: {where} is inside a value ({cur!r}), not a section"
+                )
+    return data
+
+
+def load_for_cli(
+    scenario: str | os.PathLike[str],
+    sets: Sequence[str] = (),
+    *,
+    seed: int | None = None,
+    steps: int | None = None,
+) -> tuple[Scenario, Path, dict[str, Any]]:
+    """Load a scenario file with ``--set`` overrides (applied to the file's own data,
+    before template expansion) and ``--seed``/``--steps``; returns (scenario, path, overrides)."""
+    path = resolve_scenario_path(scenario)
+    data = read_yaml(path)
+    if not isinstance(data, dict):
+        validate_mapping(data, str(path), require_version=True)  # raises the right message
+    overrides = parse_set(sets)
+    if seed is not None:
+        if seed < 0:
+            raise CliError(f"--seed: expected an integer >= 0, got {seed}")
+        overrides["simulation.seed"] = seed
+    if steps is not None:
+        if steps < 0:
+            raise CliError(f"--steps: expected an integer >= 0, got {steps}")
+        overrides["simulation.steps"] = steps
+    source = str(path)
+    if sets:
+        source += " (with --set " + ", ".join(sets) + ")"
+    if overrides:
+        data = apply_overrides(data, overrides)
+    sc = validate_mapping(data, source, require_version=True)
+    return sc, path, overrides
+
+
+# --------------------------------------------------------------------------- files
+def atomic_write_bytes(path: Path, data: bytes) -> Path:
+    """Write to a temporary file in the same folder, then ``os.replace`` it into place."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def atomic_write_text(path: Path, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path: Path, obj: Any) -> Path:
+    return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def atomic_write_with(path: Path, writer: Callable[[Path], None]) -> Path:
+    """Let ``writer(tmp_path)`` produce the file (e.g. matplotlib, pyarrow), then move it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        writer(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def ensure_out_dir(out_dir: Path) -> Path:
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CliError(f"--out {out_dir}: exists and is not a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--out {out_dir}: cannot create folder ({exc.strerror})") from None
+    return out_dir

@@ -1,0 +1,236 @@
+"""Static pictures: run snapshots (in the manner of Tang's figs. 9, 10, 17, 18, 29)
+and the initial layout with the follow graph. Matplotlib with the Agg backend."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..scenario.model import Scenario
+from ..scenario.paths import path_points
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _polygons(sc: Scenario) -> list[np.ndarray]:
+    from ..engine.team import scenario_polygons
+
+    return scenario_polygons(sc)
+
+
+def _colors(n: int):
+    plt = _pyplot()
+    if n <= 10:
+        cmap = plt.get_cmap("tab10")
+        return [cmap(k) for k in range(n)]
+    cmap = plt.get_cmap("viridis")
+    return [cmap(k / max(1, n - 1)) for k in range(n)]
+
+
+def _draw_world(ax, sc: Scenario) -> None:
+    from matplotlib.patches import Polygon, Rectangle
+
+    for poly in _polygons(sc):
+        ax.add_patch(
+            Polygon(poly, closed=True, facecolor="0.55", edgecolor="0.25", lw=0.8, zorder=1)
+        )
+    if sc.world.bounds is not None:
+        x0, y0, x1, y1 = sc.world.bounds
+        ax.add_patch(
+            Rectangle(
+                (x0, y0),
+                x1 - x0,
+                y1 - y0,
+                fill=False,
+                ls="-" if sc.world.walls else ":",
+                edgecolor="0.3",
+                lw=1.0,
+                zorder=1,
+            )
+        )
+
+
+def _draw_paths(ax, sc: Scenario) -> None:
+    for r in sc.robots:
+        if r.path is not None:
+            pts = path_points(r.path, r.pose)
+            ax.plot(
+                pts[:, 0],
+                pts[:, 1],
+                ls="--",
+                color="0.4",
+                lw=0.9,
+                zorder=2,
+                label="leader path" if r is sc.robots[0] else None,
+            )
+
+
+def _draw_robots(
+    ax, pose: np.ndarray, radii: np.ndarray, colors, alpha: float, labels=None
+) -> None:
+    from matplotlib.collections import EllipseCollection, LineCollection
+
+    xy = pose[:, :2]
+    ax.add_collection(
+        EllipseCollection(
+            2 * radii,
+            2 * radii,
+            np.zeros(len(radii)),
+            units="xy",
+            offsets=xy,
+            offset_transform=ax.transData,
+            facecolors=colors,
+            edgecolors="k",
+            linewidths=0.5,
+            alpha=alpha,
+            zorder=4,
+        )
+    )
+    tip = xy + radii[:, None] * np.column_stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])])
+    ax.add_collection(
+        LineCollection(
+            np.stack([xy, tip], axis=1), colors="k", linewidths=0.9, alpha=alpha, zorder=5
+        )
+    )
+    if labels is not None:
+        for (x, y), lab in zip(xy, labels, strict=True):
+            ax.text(x, y, str(lab), fontsize=6, ha="center", va="center", zorder=6, color="w")
+
+
+def _fit(ax, sc: Scenario, pts: np.ndarray, margin: float = 1.0) -> None:
+    if sc.world.bounds is not None:
+        x0, y0, x1, y1 = sc.world.bounds
+    else:
+        allpts = [pts]
+        for poly in _polygons(sc):
+            allpts.append(poly)
+        a = np.concatenate(allpts)
+        x0, y0 = a.min(axis=0) - margin
+        x1, y1 = a.max(axis=0) + margin
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+
+
+def snapshot_steps(steps: int, count: int = 4) -> list[int]:
+    """``count`` steps evenly spread over the run, first and last included."""
+    if steps <= 0:
+        return [0]
+    count = max(2, count)
+    return sorted({int(round(k * steps / (count - 1))) for k in range(count)})
+
+
+def save_snapshot(
+    path: Path,
+    sc: Scenario,
+    trajectory: np.ndarray,
+    *,
+    dt: float,
+    steps: Sequence[int] | None = None,
+    title: str = "",
+) -> None:
+    """Obstacles, leader paths, robot tracks and the robots at a few steps, one picture."""
+    plt = _pyplot()
+    T = trajectory.shape[0] - 1
+    n = trajectory.shape[1]
+    steps = snapshot_steps(T) if steps is None else [s for s in steps if 0 <= s <= T]
+    radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
+    colors = _colors(n)
+    pts = trajectory[:, :, :2].reshape(-1, 2)
+    span = np.ptp(pts, axis=0) if len(pts) else np.ones(2)
+    aspect = (span[0] + 2) / max(span[1] + 2, 1e-6)
+    w = 9.0
+    h = float(np.clip(w / max(aspect, 1e-6), 3.5, 11.0))
+    fig, ax = plt.subplots(figsize=(w, h), dpi=110)
+    _draw_world(ax, sc)
+    _draw_paths(ax, sc)
+    if n <= 60:
+        for k in range(n):
+            ax.plot(
+                trajectory[:, k, 0],
+                trajectory[:, k, 1],
+                color=colors[k],
+                lw=0.7,
+                alpha=0.8,
+                zorder=3,
+            )
+    leaders = [k for k, r in enumerate(sc.robots) if not r.follow]
+    for j, s in enumerate(steps):
+        alpha = 0.35 + 0.65 * (j + 1) / len(steps)
+        labels = [r.id for r in sc.robots] if n <= 30 and s == steps[-1] else None
+        _draw_robots(ax, trajectory[s], radii, colors, alpha, labels)
+        lk = leaders[0] if leaders else 0
+        x, y = trajectory[s, lk, :2]
+        ax.annotate(
+            f"step {s}\n{s * dt:.1f} s",
+            (x, y),
+            xytext=(6, 8),
+            textcoords="offset points",
+            fontsize=7,
+            color="0.15",
+            zorder=7,
+        )
+    _fit(ax, sc, pts)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.set_title(title or sc.name, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, format="png", bbox_inches="tight")
+    plt.close(fig)
+
+
+def save_layout(path: Path, sc: Scenario, title: str = "") -> None:
+    """The initial poses with arrows from each follower to each of its leaders."""
+    plt = _pyplot()
+    n = len(sc.robots)
+    pose = np.array([[r.pose[0], r.pose[1], math.radians(r.pose[2])] for r in sc.robots])
+    radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
+    index = {r.id: k for k, r in enumerate(sc.robots)}
+    span = np.ptp(pose[:, :2], axis=0) + 2
+    w = 8.0
+    h = float(np.clip(w * span[1] / max(span[0], 1e-6), 3.5, 10.0))
+    fig, ax = plt.subplots(figsize=(w, h), dpi=110)
+    _draw_world(ax, sc)
+    _draw_paths(ax, sc)
+    colors = ["tab:red" if not r.follow else "tab:blue" for r in sc.robots]
+    big = n > 200
+    for k, r in enumerate(sc.robots):
+        for f in r.follow:
+            j = index[f.robot]
+            ax.annotate(
+                "",
+                xy=pose[j, :2],
+                xytext=pose[k, :2],
+                arrowprops={
+                    "arrowstyle": "-|>",
+                    "color": "0.3",
+                    "lw": 0.4 if big else 0.9,
+                    "shrinkA": 0 if big else 6,
+                    "shrinkB": 0 if big else 6,
+                    "mutation_scale": 4 if big else 9,
+                },
+                zorder=3,
+            )
+    _draw_robots(ax, pose, radii, colors, 0.9, [r.id for r in sc.robots] if n <= 60 else None)
+    _fit(ax, sc, pose[:, :2], margin=1.5)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, lw=0.3, alpha=0.5)
+    ax.set_title(
+        title or f"{sc.name}: initial layout (red: group leaders; arrows: follower -> leader)",
+        fontsize=9,
+    )
+    fig.tight_layout()
+    fig.savefig(path, format="png", bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,268 @@
+"""``robosquad run``: simulate a scenario file and write its outputs.
+
+Outputs in ``--out DIR`` (each written atomically: temporary file + ``os.replace``):
+
+* ``metrics.json``: scenario, seed, steps, dt, robots, robot_ids, the headline
+  metrics of :func:`robosquad.api.simulate` and ``formation`` (slot of each robot id);
+* ``trajectory.csv`` (or ``.parquet`` with ``--format parquet``, ``both`` for both):
+  ``step,time,robot,x,y,theta,v,omega,left_wheel,right_wheel`` (world frame, radians);
+* ``snapshot.png``: obstacles, paths, tracks and the robots at a few steps;
+* ``scenario.resolved.yaml``: the expanded scenario with every default, the seed and
+  steps used; ``robosquad run DIR/scenario.resolved.yaml`` repeats the run exactly.
+
+Exports (``--gif/--mp4/--html``) go through ``robosquad.cli.exports.write_exports``;
+see :mod:`robosquad.cli`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import io
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from .common import (
+    CliError,
+    atomic_write_json,
+    atomic_write_text,
+    atomic_write_with,
+    ensure_out_dir,
+    err,
+    load_for_cli,
+    out,
+)
+
+TRAJECTORY_COLUMNS = (
+    "step",
+    "time",
+    "robot",
+    "x",
+    "y",
+    "theta",
+    "v",
+    "omega",
+    "left_wheel",
+    "right_wheel",
+)
+FORMATS = ("csv", "parquet", "both")
+#: runs with at least this many robot-steps show a progress bar
+PROGRESS_THRESHOLD = 20_000
+
+
+def trajectory_table(result) -> dict[str, np.ndarray]:
+    """Columns of the long-format trajectory table (one row per step and robot)."""
+    T1, N, _ = result.trajectory.shape
+    steps = np.repeat(np.arange(T1), N)
+    return {
+        "step": steps,
+        "time": steps * result.dt,
+        "robot": np.tile(np.asarray(result.robot_ids, dtype=np.int64), T1),
+        "x": result.trajectory[:, :, 0].ravel(),
+        "y": result.trajectory[:, :, 1].ravel(),
+        "theta": result.trajectory[:, :, 2].ravel(),
+        "v": result.velocities[:, :, 0].ravel(),
+        "omega": result.velocities[:, :, 1].ravel(),
+        "left_wheel": result.wheel_speeds[:, :, 0].ravel(),
+        "right_wheel": result.wheel_speeds[:, :, 1].ravel(),
+    }
+
+
+def write_csv(path: Path, result) -> Path:
+    cols = trajectory_table(result)
+    buf = io.StringIO()
+    buf.write(",".join(TRAJECTORY_COLUMNS) + "\n")
+    ints = np.column_stack([cols["step"], cols["robot"]])
+    floats = np.column_stack([cols[c] for c in TRAJECTORY_COLUMNS if c not in ("step", "robot")])
+    # repr-precision floats so the file holds the exact trajectory
+    body = np.column_stack(
+        [ints[:, 0].astype(object), floats[:, 0], ints[:, 1].astype(object), floats[:, 1:]]
+    )
+    fmt = ["%d", "%.17g", "%d"] + ["%.17g"] * (len(TRAJECTORY_COLUMNS) - 3)
+    np.savetxt(buf, body, fmt=fmt, delimiter=",")
+    return atomic_write_text(path, buf.getvalue())
+
+
+def write_parquet(path: Path, result) -> Path:
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise CliError("--format parquet needs pyarrow (pip install pyarrow)") from None
+    cols = trajectory_table(result)
+    table = pa.table({c: cols[c] for c in TRAJECTORY_COLUMNS})
+    return atomic_write_with(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def metrics_document(result, scenario_file: str, overrides: dict[str, Any], seconds: float) -> dict:
+    sc = result.scenario
+    doc = {
+        "scenario": sc.name,
+        "scenario_file": scenario_file,
+        "seed": int(result.seed),
+        "steps": int(result.steps),
+        "dt": float(result.dt),
+        "robots": len(result.robot_ids),
+        "robot_ids": [int(i) for i in result.robot_ids],
+    }
+    doc.update(result.metrics)
+    doc["formation"] = {str(k): v for k, v in result.formation_by_id().items()}
+    doc["overrides"] = overrides
+    doc["wall_seconds"] = round(seconds, 3)
+    return doc
+
+
+def run_scenario(
+    scenario: str,
+    out_dir: Path,
+    *,
+    seed: int | None = None,
+    steps: int | None = None,
+    sets: list[str] | None = None,
+    fmt: str = "csv",
+    snapshot: bool = True,
+    progress: bool | None = None,
+    exports: dict[str, bool] | None = None,
+) -> tuple[dict, list[Path]]:
+    """Everything ``robosquad run`` does; returns (metrics document, written paths)."""
+    from ..api import simulate
+    from ..scenario.loader import dump_scenario
+    from .plots import save_snapshot
+
+    if fmt not in FORMATS:
+        raise CliError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    sc, path, overrides = load_for_cli(scenario, sets or [], seed=seed, steps=steps)
+    out_dir = ensure_out_dir(out_dir)
+    n_steps = sc.simulation.steps
+    work = n_steps * len(sc.robots)
+    show = (work >= PROGRESS_THRESHOLD) if progress is None else progress
+    t0 = time.perf_counter()
+    if show:
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
+
+        with Progress(
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("steps"),
+            TimeRemainingColumn(),
+            console=err,
+            transient=True,
+        ) as bar:
+            task = bar.add_task(sc.name, total=n_steps)
+            every = max(1, n_steps // 200)
+
+            def tick(done: int, total: int) -> None:
+                if done % every == 0 or done == total:
+                    bar.update(task, completed=done)
+
+            result = simulate(sc, progress=tick)
+    else:
+        result = simulate(sc)
+    seconds = time.perf_counter() - t0
+    written: list[Path] = []
+    doc = metrics_document(result, str(path), overrides, seconds)
+    header = (
+        f"robosquad resolved scenario: {path}"
+        + (f" with {overrides}" if overrides else "")
+        + f"\nre-run: robosquad run {out_dir / 'scenario.resolved.yaml'} --out DIR"
+    )
+    written.append(atomic_write_text(out_dir / "scenario.resolved.yaml", dump_scenario(sc, header)))
+    if fmt in ("csv", "both"):
+        written.append(write_csv(out_dir / "trajectory.csv", result))
+    if fmt in ("parquet", "both"):
+        written.append(write_parquet(out_dir / "trajectory.parquet", result))
+    if snapshot:
+        e_ave = result.metrics["average_formation_error"]
+        title = f"{sc.name}: E_ave = {e_ave:.3f} m, seed {result.seed}"
+        written.append(
+            atomic_write_with(
+                out_dir / "snapshot.png",
+                lambda tmp: save_snapshot(tmp, sc, result.trajectory, dt=result.dt, title=title),
+            )
+        )
+    if exports and any(exports.values()):
+        try:
+            mod = importlib.import_module("robosquad.cli.exports")
+        except ModuleNotFoundError:
+            raise CliError(
+                "--gif/--mp4/--html: exports are not available in this installation "
+                "(robosquad.cli.exports is missing)"
+            ) from None
+        written.extend(Path(p) for p in mod.write_exports(result, out_dir, dict(exports)))
+    # metrics.json last: its presence means the run's outputs are complete
+    written.append(atomic_write_json(out_dir / "metrics.json", doc))
+    return doc, written
+
+
+def run_command(
+    scenario: Annotated[
+        str, typer.Argument(help="scenario YAML file, or the name of a shipped example")
+    ],
+    out_dir: Annotated[
+        Path, typer.Option("--out", "-o", help="output folder (created if needed)")
+    ] = Path("out/run"),
+    seed: Annotated[int | None, typer.Option(help="random seed (default: simulation.seed)")] = None,
+    steps: Annotated[
+        int | None, typer.Option(help="number of ticks (default: simulation.steps)")
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="override a field: dotted.path=value (YAML value); repeatable"),
+    ] = None,
+    fmt: Annotated[
+        str, typer.Option("--format", help="trajectory file: csv, parquet or both")
+    ] = "csv",
+    snapshot: Annotated[bool, typer.Option(help="write snapshot.png")] = True,
+    progress: Annotated[
+        bool | None, typer.Option(help="progress bar (default: on for long runs)")
+    ] = None,
+    gif: Annotated[
+        bool, typer.Option("--gif", help="also write an animated GIF (viewer exports)")
+    ] = False,
+    mp4: Annotated[
+        bool, typer.Option("--mp4", help="also write an MP4 video (viewer exports)")
+    ] = False,
+    html: Annotated[
+        bool, typer.Option("--html", help="also write a self-contained HTML replay")
+    ] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print nothing on success")] = False,
+) -> None:
+    """Simulate SCENARIO and write metrics.json, trajectory.csv, snapshot.png and
+    scenario.resolved.yaml to --out."""
+    doc, written = run_scenario(
+        scenario,
+        out_dir,
+        seed=seed,
+        steps=steps,
+        sets=set_ or [],
+        fmt=fmt,
+        snapshot=snapshot,
+        progress=progress,
+        exports={"gif": gif, "mp4": mp4, "html": html},
+    )
+    if not quiet:
+        fl = doc["formation_lost"]
+        lost = "no" if fl is None else f"at {fl:.1f} s"
+        out.print(
+            f"{doc['scenario']}: {doc['robots']} robots, {doc['steps']} steps, seed {doc['seed']}: "
+            f"E_ave = {doc['average_formation_error']:.4f} m, "
+            f"collisions {doc['collisions']['total']}, "
+            f"formation lost {lost} "
+            f"({doc['wall_seconds']:.1f} s)"
+        )
+        for p in written:
+            out.print(f"  {p}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("run")(run_command)
