@@ -243,7 +243,10 @@ class ReferenceSimulation:
                     if j == i:
                         continue
                     vx, vy = rs[j].x - me.x, rs[j].y - me.y
-                    surface = math.hypot(vx, vy) - w.robots[j].radius
+                    # nearest point of robot j's disc; 0 once our centre is inside it
+                    # (as for polygons). The engine leaves this negative unless obstacle
+                    # noise is on - see docs/reference.md, "Known differences".
+                    surface = max(math.hypot(vx, vy) - w.robots[j].radius, 0.0)
                     if surface <= rng:
                         readings.append((Reading(i, K + j, surface, 0.0), vx, vy))
         # polygon keys come before robot keys for each robot already
