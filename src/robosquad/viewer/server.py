@@ -562,11 +562,16 @@ def serve(
     config: ViewerConfig | None = None,
     examples: Mapping[str, str | Path] | None = None,
     announce=print,
+    check: bool = True,
 ) -> None:
-    """Run the viewer in the foreground until interrupted (Ctrl-C)."""
+    """Run the viewer in the foreground until interrupted (Ctrl-C).
+
+    ``check``: warn (``RuntimeWarning``) when ``host`` is not a loopback address.
+    """
     import uvicorn
 
-    check_host(host)
+    if check:
+        check_host(host)
     viewer = ViewerServer(scenario, seed=seed, config=config, examples=examples, host=host)
     sock = bind_socket(host, port)
     url = url_of(sock, host)

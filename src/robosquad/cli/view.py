@@ -1,0 +1,61 @@
+"""``robosquad view``: the interactive web viewer (see docs/viewer.md)."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from .common import CliError, err, out, resolve_scenario_path
+
+
+def view_command(
+    scenario: Annotated[
+        str, typer.Argument(help="scenario YAML file, or the name of a shipped example")
+    ],
+    host: Annotated[
+        str, typer.Option(help="address to bind; anything but loopback is reachable by others")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option(help="TCP port (0: any free port)", min=0, max=65535)] = 0,
+    browser: Annotated[
+        bool, typer.Option("--browser/--no-browser", help="open the page in a web browser")
+    ] = True,
+    config: Annotated[
+        Path | None, typer.Option("--config", help="viewer settings (YAML; see docs/viewer.md)")
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="random seed (default: simulation.seed)")] = None,
+) -> None:
+    """Run SCENARIO live in a local web page: start, pause, step, switch behaviours, set
+    noise, inspect robots. Prints the URL; Ctrl-C stops the server."""
+    from ..scenario import load_scenario
+    from ..viewer import load_viewer_config, serve
+
+    path = resolve_scenario_path(scenario)
+    load_scenario(path)  # a bad file is an error here, before any server starts
+    cfg = load_viewer_config(config)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        from ..viewer.server import check_host
+
+        check_host(host)
+    for w in caught:
+        err.print(f"warning: {w.message}", markup=False)
+    try:
+        serve(
+            str(path),
+            host=host,
+            port=port,
+            open_browser=browser,
+            seed=seed,
+            config=cfg,
+            announce=lambda line: out.print(line, markup=False, soft_wrap=True),
+            check=False,
+        )
+    except OSError as exc:
+        raise CliError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+
+
+def register(app: typer.Typer) -> None:
+    app.command("view")(view_command)
