@@ -43,6 +43,7 @@ COMMAND_MODULES: list[str] = [
     "robosquad.cli.demo",
     "robosquad.cli.bench",
     "robosquad.cli.sweep",
+    "robosquad.cli.view",
 ]
 
 app = typer.Typer(
