@@ -32,8 +32,27 @@ import importlib
 import os
 import sys
 
-import click
 import typer
+
+try:  # recent typer releases carry their own copy of click
+    from typer._click import exceptions as _cx
+except ImportError:  # pragma: no cover - older typer on top of click
+    from click import exceptions as _cx
+
+_EXIT: tuple[type[BaseException], ...] = tuple(
+    {typer.Exit, *(getattr(_cx, "Exit", typer.Exit),)}
+)
+_ABORT: tuple[type[BaseException], ...] = tuple(
+    {typer.Abort, *(getattr(_cx, "Abort", typer.Abort),)}
+)
+try:
+    import click as _click
+
+    _EXIT = tuple({*_EXIT, _click.exceptions.Exit})
+    _ABORT = tuple({*_ABORT, _click.exceptions.Abort})
+    _USAGE: tuple[type[Exception], ...] = tuple({_cx.ClickException, _click.ClickException})
+except ImportError:  # pragma: no cover
+    _USAGE = (_cx.ClickException,)
 
 #: Modules that register commands; order is the order of ``robosquad --help``.
 COMMAND_MODULES: list[str] = [
@@ -81,14 +100,14 @@ def main(argv: list[str] | None = None) -> int:
     command = typer.main.get_command(app)
     try:
         rv = command.main(args=args, prog_name="robosquad", standalone_mode=False)
-    except click.exceptions.Exit as exc:
-        return int(exc.exit_code)
-    except click.exceptions.Abort:
+    except _EXIT as exc:
+        return int(getattr(exc, "exit_code", 0) or 0)
+    except _ABORT:
         err.print("aborted")
         return 130
-    except click.ClickException as exc:  # usage errors: unknown option, missing argument
+    except _USAGE as exc:  # usage errors: unknown option, missing argument
         exc.show()
-        return 2
+        return int(getattr(exc, "exit_code", 2) or 2)
     except ScenarioError as exc:
         err.print(f"error: {exc}", markup=False, highlight=False)
         return 2

@@ -18,8 +18,8 @@ from rich.console import Console
 from ..scenario.loader import ScenarioError, read_yaml, validate_mapping
 from ..scenario.model import Scenario
 
-err = Console(stderr=True, highlight=False)
-out = Console(highlight=False)
+err = Console(stderr=True, highlight=False, soft_wrap=True)
+out = Console(highlight=False, soft_wrap=True)
 
 
 class CliError(Exception):

@@ -237,8 +237,12 @@ def run_command(
     ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print nothing on success")] = False,
 ) -> None:
-    """Simulate SCENARIO and write metrics.json, trajectory.csv, snapshot.png and
-    scenario.resolved.yaml to --out."""
+    """Simulate SCENARIO; write metrics, trajectory, snapshot and resolved scenario to --out.
+
+    Files: metrics.json, trajectory.csv (--format parquet/both), snapshot.png and
+    scenario.resolved.yaml, which re-runs identically. --set applies to the file's own
+    keys before templates are expanded (e.g. --set formation.count=12).
+    """
     doc, written = run_scenario(
         scenario,
         out_dir,

@@ -1,0 +1,5 @@
+# expect: formation.count
+# expect: at most 1000000
+schema_version: 1
+formation: {template: column, count: 100000000}
+follow: {template: chain}

@@ -1,0 +1,1 @@
+# expect: got an empty document

@@ -1,0 +1,112 @@
+"""A corpus of malformed scenario files: each must fail with exit status 2 and a
+message naming the file and the field. The expected substrings are the
+``# expect:`` lines at the top of each file."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from robosquad.cli import main
+from robosquad.scenario import ScenarioError, load_scenario
+
+CORPUS = Path(__file__).parent / "data" / "malformed"
+FILES = sorted(CORPUS.glob("*.yaml"))
+ROBOSQUAD = Path(sys.executable).with_name("robosquad")
+
+
+def expectations(path: Path) -> list[str]:
+    return [
+        line.split("expect:", 1)[1].strip()
+        for line in path.read_text(encoding="utf-8").splitlines()
+        if line.startswith("# expect:")
+    ]
+
+
+def test_corpus_is_large_and_annotated():
+    assert len(FILES) >= 30
+    for f in FILES:
+        assert expectations(f), f"{f.name} has no '# expect:' line"
+
+
+@pytest.mark.parametrize("path", FILES, ids=[f.stem for f in FILES])
+def test_validate_exits_2_and_names_the_field(path, capsys):
+    rc = main(["validate", str(path)])
+    captured = capsys.readouterr()
+    assert rc == 2
+    assert str(path) in captured.err
+    for want in expectations(path):
+        assert want in captured.err, f"{path.name}: {want!r} not in:\n{captured.err}"
+    assert "Traceback" not in captured.err + captured.out
+
+
+@pytest.mark.parametrize("path", FILES[:6], ids=[f.stem for f in FILES[:6]])
+def test_run_reports_the_same(path, capsys, tmp_path):
+    rc = main(["run", str(path), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert expectations(path)[0] in err
+    assert not (tmp_path / "o" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("path", FILES, ids=[f.stem for f in FILES])
+def test_library_raises_scenario_error(path):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert info.value.source == str(path)
+    assert info.value.problems
+
+
+def test_missing_file(capsys, tmp_path):
+    missing = tmp_path / "nope.yaml"
+    rc = main(["run", str(missing), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert f"{missing}: invalid scenario" in err and "file not found" in err
+
+
+def test_missing_file_suggests_example(capsys):
+    rc = main(["validate", "fig10_column_predicton"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "did you mean the example 'fig10_column_prediction'" in err
+
+
+def test_directory_instead_of_file(capsys, tmp_path):
+    rc = main(["validate", str(tmp_path)])
+    assert rc == 2
+    assert "expected a YAML file, got a directory" in capsys.readouterr().err
+
+
+def test_bad_set_override(capsys, tmp_path):
+    ex = "fig10_column_prediction"
+    rc = main(["run", ex, "--set", "controller.max_force=-3", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "controller.max_force" in err and "--set controller.max_force=-3" in err
+    rc = main(["run", ex, "--set", "novalue", "--out", str(tmp_path)])
+    assert rc == 2
+    assert "expected dotted.path=value" in capsys.readouterr().err
+    rc = main(["run", ex, "--set", "robots.7.pose=[0, 0, 0]", "--out", str(tmp_path)])
+    assert rc == 2
+    assert "no index 7" in capsys.readouterr().err
+
+
+def test_real_entry_point_exit_status(tmp_path):
+    """Through the installed console script: status 2, message on stderr, no traceback."""
+    cases = [CORPUS / "unknown_leader.yaml", CORPUS / "not_yaml.yaml", tmp_path / "missing.yaml"]
+    for path in cases:
+        proc = subprocess.run(
+            [str(ROBOSQUAD), "validate", str(path)], capture_output=True, text=True, timeout=60
+        )
+        assert proc.returncode == 2, proc.stderr
+        assert str(path) in proc.stderr
+        assert "Traceback" not in proc.stderr
+    proc = subprocess.run(
+        [str(ROBOSQUAD), "run", "--no-such-option"], capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 2
+    assert "No such option" in proc.stderr
