@@ -16,6 +16,16 @@ def wrap_angle(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % TWO_PI - np.pi
 
 
+def bearing(fx: np.ndarray, fy: np.ndarray) -> np.ndarray:
+    """Angle of a vector in a robot frame; straight ahead (0) for the zero vector.
+
+    atan2 of signed zeros gives 0 or +-pi depending on rounding signs, which would
+    make coincident robots see each other ahead in one frame and behind in another.
+    """
+    zero = (fx == 0) & (fy == 0)
+    return np.where(zero, 0.0, np.arctan2(fy, fx))
+
+
 def sinc_half(phi: np.ndarray) -> np.ndarray:
     """sin(phi/2) / (phi/2), continuous at 0 (chord factor of an arc of angle phi)."""
     h = 0.5 * phi

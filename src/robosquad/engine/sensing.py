@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import point_segment_sq, to_frame, wrap_angle
+from .geometry import bearing, point_segment_sq, to_frame, wrap_angle
 from .neighbors import NeighborCache
 from .team import NoiseLevels, Team
 
@@ -47,7 +47,7 @@ def sense_leaders(team: Team, x, y, theta, layout: NeighborCache, pairs, noise: 
     c, s = np.cos(theta[:, f]), np.sin(theta[:, f])
     bx, by = to_frame(x[:, l] - x[:, f], y[:, l] - y[:, f], c, s)
     d1 = np.hypot(bx, by)
-    alpha = np.arctan2(by, bx)
+    alpha = bearing(bx, by)
     in_range = d1 <= team.robot_range
     occluded = np.zeros_like(in_range)
     if team.occlusion and E:
@@ -173,10 +173,10 @@ def sense_obstacles(team: Team, x, y, theta, pairs, noise: NoiseLevels, streams)
     dy = np.concatenate(parts_dy)[order]
     c, s = np.cos(theta[rep, i]), np.sin(theta[rep, i])
     fx, fy = to_frame(dx, dy, c, s)
-    bearing = np.arctan2(fy, fx)
+    bearing_ = bearing(fx, fy)
     if noise.any("obstacle_distance_sd", "obstacle_angle_sd"):
         counts = np.bincount(rep, minlength=R)
         z = streams["obstacle_sensor"].take_ragged(2 * counts).reshape(-1, 2)
         dist = np.maximum(dist + noise.obstacle_distance_sd[rep] * z[:, 0], 0.0)
-        bearing = bearing + noise.obstacle_angle_sd[rep] * z[:, 1]
-    return ObstacleReadings(rep, i, key, dist, bearing)
+        bearing_ = bearing_ + noise.obstacle_angle_sd[rep] * z[:, 1]
+    return ObstacleReadings(rep, i, key, dist, bearing_)
