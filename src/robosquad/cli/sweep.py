@@ -41,8 +41,12 @@ def _progress() -> Progress:
 
 def sweep_command(
     spec: Annotated[Path, typer.Argument(help="sweep spec (YAML)")],
-    out_dir: Annotated[Path, typer.Option("--out", help="output folder (results.sqlite goes here)")],
-    workers: Annotated[int | None, typer.Option(help="parallel workers (default: all cores)")] = None,
+    out_dir: Annotated[
+        Path, typer.Option("--out", help="output folder (results.sqlite goes here)")
+    ],
+    workers: Annotated[
+        int | None, typer.Option(help="parallel workers (default: all cores)")
+    ] = None,
     executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
     scheduler: Annotated[
         str | None, typer.Option(help="Dask scheduler address (default: start a LocalCluster)")
@@ -51,7 +55,7 @@ def sweep_command(
     dry_run: Annotated[bool, typer.Option("--dry-run", help="print the plan, run nothing")] = False,
 ) -> None:
     """Run every point x replicate of a sweep spec; results go to OUT/results.sqlite."""
-    from ..sweep import SweepError, StoreError, load_sweep, plan_sweep, run_sweep
+    from ..sweep import StoreError, SweepError, load_sweep, plan_sweep, run_sweep
     from ..sweep.executors import default_workers
 
     if executor not in ("local", "dask"):
@@ -83,8 +87,13 @@ def sweep_command(
 
         try:
             res = run_sweep(
-                sw, out_dir, workers=workers, executor=executor, scheduler=scheduler,
-                resume=resume, progress=progress,
+                sw,
+                out_dir,
+                workers=workers,
+                executor=executor,
+                scheduler=scheduler,
+                resume=resume,
+                progress=progress,
             )
         except StoreError as exc:
             err.print(f"[red]{exc}", highlight=False)
@@ -102,7 +111,12 @@ def sweep_command(
     )
 
 
-SUMMARY_METRICS = ("average_formation_error", "max_formation_error", "roughness", "collisions_total")
+SUMMARY_METRICS = (
+    "average_formation_error",
+    "max_formation_error",
+    "roughness",
+    "collisions_total",
+)
 
 
 def _fmt(v: object) -> str:
@@ -116,12 +130,19 @@ def _fmt(v: object) -> str:
 
 
 def results_command(
-    out_dir: Annotated[Path, typer.Argument(help="a sweep's output folder (or its results.sqlite)")],
-    csv: Annotated[Path | None, typer.Option("--csv", help="write every run to this CSV file")] = None,
-    parquet: Annotated[Path | None, typer.Option("--parquet", help="write every run to a Parquet file")] = None,
+    out_dir: Annotated[
+        Path, typer.Argument(help="a sweep's output folder (or its results.sqlite)")
+    ],
+    csv: Annotated[
+        Path | None, typer.Option("--csv", help="write every run to this CSV file")
+    ] = None,
+    parquet: Annotated[
+        Path | None, typer.Option("--parquet", help="write every run to a Parquet file")
+    ] = None,
     limit: Annotated[int, typer.Option(help="at most this many rows in the printed table")] = 50,
     metrics: Annotated[
-        str | None, typer.Option(help="comma-separated metric columns to show (default: the main ones)")
+        str | None,
+        typer.Option(help="comma-separated metric columns to show (default: the main ones)"),
     ] = None,
 ) -> None:
     """Summarize a sweep: mean (and sd) of each metric per parameter point."""
@@ -164,10 +185,16 @@ def results_command(
 
 
 def reproduce_command(
-    figure: Annotated[str, typer.Argument(help="fig10, fig23, fig24, fig25, fig27, fig29, fig31 or all")],
+    figure: Annotated[
+        str, typer.Argument(help="fig10, fig23, fig24, fig25, fig27, fig29, fig31 or all")
+    ],
     out_dir: Annotated[Path, typer.Option("--out", help="output folder")],
-    quick: Annotated[bool, typer.Option("--quick", help="coarse grids, few seeds (for CI)")] = False,
-    workers: Annotated[int | None, typer.Option(help="parallel workers (default: all cores)")] = None,
+    quick: Annotated[
+        bool, typer.Option("--quick", help="coarse grids, few seeds (for CI)")
+    ] = False,
+    workers: Annotated[
+        int | None, typer.Option(help="parallel workers (default: all cores)")
+    ] = None,
     executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
     scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address")] = None,
 ) -> None:
@@ -186,8 +213,14 @@ def reproduce_command(
             bar.update(task, completed=done, total=total)
 
         summary = reproduce(
-            names, out_dir, quick=quick, workers=workers, executor=executor, scheduler=scheduler,
-            progress=progress, report=(figure == "all"),
+            names,
+            out_dir,
+            quick=quick,
+            workers=workers,
+            executor=executor,
+            scheduler=scheduler,
+            progress=progress,
+            report=(figure == "all"),
         )
     for name in names:
         err.print(f"{name}: {out_dir / name / 'summary.json'}, {out_dir / name / (name + '.png')}")

@@ -6,7 +6,9 @@ import typer
 
 from ..cli.sweep import register
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help="robosquad sweeps and reproductions")
+app = typer.Typer(
+    add_completion=False, no_args_is_help=True, help="robosquad sweeps and reproductions"
+)
 register(app)
 
 if __name__ == "__main__":

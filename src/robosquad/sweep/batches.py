@@ -31,8 +31,11 @@ class Batch:
     scenario: dict[str, Any]
     steps: int | None
     metrics: list[str]
-    runs: list[dict[str, Any]] = field(default_factory=list)  # run_id, base, replicate, seed, params, noise
+    runs: list[dict[str, Any]] = field(
+        default_factory=list
+    )  # run_id, base, replicate, seed, params, noise
     tag: str = ""  # free label for the caller (e.g. which figure a batch belongs to)
+    trajectories: bool = False  # also return each run's trajectory and formation slots
 
     def __len__(self) -> int:
         return len(self.runs)
@@ -80,7 +83,13 @@ def make_batches(
         per = math.ceil(len(members) / n_chunks)
         for c in range(n_chunks):
             chunk = members[c * per : (c + 1) * per]
-            b = Batch(key=f"{key}#{c}", scenario=scen_cache[key], steps=spec.steps, metrics=list(spec.metrics), tag=tag)
+            b = Batch(
+                key=f"{key}#{c}",
+                scenario=scen_cache[key],
+                steps=spec.steps,
+                metrics=list(spec.metrics),
+                tag=tag,
+            )
             for run, noise in chunk:
                 b.runs.append(
                     {
@@ -119,5 +128,8 @@ def run_batch(batch: Batch) -> list[dict[str, Any]]:
         row = {k: r[k] for k in ("run_id", "base", "replicate", "seed", "params")}
         for m in batch.metrics:
             row[column_name(m)] = metric_value(res.metrics, m)
+        if batch.trajectories:
+            row["trajectory"] = res.trajectory
+            row["formation"] = res.formation
         rows.append(row)
     return rows

@@ -103,7 +103,9 @@ class DaskExecutor:
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, workers: int | None = None, *, processes: bool = True):
+    def __init__(
+        self, address: str | None = None, workers: int | None = None, *, processes: bool = True
+    ):
         self.address = address
         self.workers = workers or default_workers()
         self.processes = processes
@@ -140,7 +142,9 @@ class DaskExecutor:
         assert self._client is not None, "use the executor as a context manager"
         futures = {}
         for b in batches:
-            fut = self._client.submit(run_batch, b, pure=False, key=f"robosquad-batch-{uuid.uuid4().hex}")
+            fut = self._client.submit(
+                run_batch, b, pure=False, key=f"robosquad-batch-{uuid.uuid4().hex}"
+            )
             futures[fut.key] = (fut, b)
         try:
             for fut in as_completed([f for f, _ in futures.values()]):
@@ -151,7 +155,9 @@ class DaskExecutor:
                     fut.cancel()
 
 
-def make_executor(kind: str = "local", workers: int | None = None, scheduler: str | None = None, **kw: Any):
+def make_executor(
+    kind: str = "local", workers: int | None = None, scheduler: str | None = None, **kw: Any
+):
     if kind == "dask":
         return DaskExecutor(scheduler, workers, **kw)
     if kind == "local":

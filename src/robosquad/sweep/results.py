@@ -27,7 +27,14 @@ def flat_rows(out: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
         d["_params"] = params
         dicts.append(d)
     param_keys.sort()
-    header = ["run_id", "base", "replicate", "seed", *(f"param:{k}" for k in param_keys), *metric_cols]
+    header = [
+        "run_id",
+        "base",
+        "replicate",
+        "seed",
+        *(f"param:{k}" for k in param_keys),
+        *metric_cols,
+    ]
     flat = []
     for d in dicts:
         f = {c: d[c] for c in ("run_id", "base", "replicate", "seed")}
@@ -99,11 +106,15 @@ def export_parquet(out: str | Path, path: str | Path) -> int:
             kind = pa.bool_()
         elif all(v is None or (isinstance(v, int) and not isinstance(v, bool)) for v in vals):
             kind = pa.int64()
-        elif all(v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in vals):
+        elif all(
+            v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in vals
+        ):
             kind = pa.float64()
         else:
             kind = pa.string()
-            vals = [None if v is None else (v if isinstance(v, str) else json.dumps(v)) for v in vals]
+            vals = [
+                None if v is None else (v if isinstance(v, str) else json.dumps(v)) for v in vals
+            ]
         columns[c] = pa.array(vals, type=kind)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)

@@ -108,6 +108,7 @@ def describe_plan(plan: SweepPlan) -> dict:
         "explicit_points": len(sw.spec.runs),
         "replicates": sw.spec.replicates,
         "first_runs": [
-            {"run_id": r.run_id, "seed": r.seed, "params": json.loads(r.params_json)} for r in plan.todo[:5]
+            {"run_id": r.run_id, "seed": r.seed, "params": json.loads(r.params_json)}
+            for r in plan.todo[:5]
         ],
     }

@@ -108,10 +108,12 @@ class SweepSpec(BaseModel):
     base_seed: int = Field(0, ge=0, description="root of the per-run seed derivation")
     seed_scheme: Literal["per-run", "common"] = Field(
         "per-run",
-        description="per-run: seed from the whole run id; common: from base name and "
-        "replicate only (common random numbers across parameter points)",
+        description="per-run: seed from the whole run id; common: from the replicate "
+        "index only (common random numbers across parameter points and bases)",
     )
-    steps: int | None = Field(None, ge=1, le=10_000_000, description="override the scenarios' steps")
+    steps: int | None = Field(
+        None, ge=1, le=10_000_000, description="override the scenarios' steps"
+    )
     metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
     batch_size: int = Field(
         128, ge=1, le=100_000, description="at most this many replicas per engine batch"
@@ -145,7 +147,9 @@ class SweepSpec(BaseModel):
     @model_validator(mode="after")
     def _one_kind_of_base(self) -> SweepSpec:
         if (self.base is None) == (self.bases is None):
-            raise ValueError("give exactly one of 'base' (one scenario) or 'bases' (name -> scenario)")
+            raise ValueError(
+                "give exactly one of 'base' (one scenario) or 'bases' (name -> scenario)"
+            )
         if self.bases is not None and not self.bases:
             raise ValueError("bases: expected at least one scenario")
         for k, point in enumerate(self.runs):
@@ -195,8 +199,8 @@ def make_run_id(base: str, params: Mapping[str, Any], replicate: int) -> str:
 def derive_seed(base_seed: int, key: str) -> int:
     """63-bit seed: the first 8 bytes of SHA-256 of ``"<base_seed>/<key>"``, shifted right once.
 
-    ``key`` is the run id (``seed_scheme: per-run``) or ``"<base>|r<replicate>"``
-    (``seed_scheme: common``).
+    ``key`` is the run id (``seed_scheme: per-run``) or ``"r<replicate>"``
+    (``seed_scheme: common``: the same seeds at every point and base).
     """
     digest = hashlib.sha256(f"{base_seed}/{key}".encode()).digest()
     return int.from_bytes(digest[:8], "big") >> 1
@@ -235,7 +239,10 @@ def _load_base(ref: str | Mapping[str, Any], root: Path, where: str, source: str
 
 
 def _check_overrides(
-    scenarios: Mapping[str, Scenario], spec: SweepSpec, points: Sequence[dict[str, Any]], source: str
+    scenarios: Mapping[str, Scenario],
+    spec: SweepSpec,
+    points: Sequence[dict[str, Any]],
+    source: str,
 ) -> None:
     """Each path/value alone, then each whole point, against every base scenario."""
     problems: list[str] = []
@@ -262,6 +269,8 @@ def _check_overrides(
                     break
     if problems:
         raise SweepError(source, problems)
+    if all(k in NOISE_FIELDS for p in points for k in p):
+        return  # independent scalar noise levels: checking each value alone is enough
     for p in points:
         for name, sc in scenarios.items():
             err = _override_error(sc, p)
@@ -279,7 +288,9 @@ def _override_error(sc: Scenario, overrides: Mapping[str, Any]) -> str | None:
     return None
 
 
-def expand(spec: SweepSpec, *, root: str | os.PathLike[str] = ".", source: str = "<spec>") -> ExpandedSweep:
+def expand(
+    spec: SweepSpec, *, root: str | os.PathLike[str] = ".", source: str = "<spec>"
+) -> ExpandedSweep:
     """Validate the base scenarios and every override, and list the runs in spec order
     (bases, then explicit points x grid points in row-major order, then replicates)."""
     root = Path(root)
@@ -299,7 +310,7 @@ def expand(spec: SweepSpec, *, root: str | os.PathLike[str] = ".", source: str =
         for p in points:
             for r in range(spec.replicates):
                 rid = make_run_id(name, p, r)
-                key = rid if spec.seed_scheme == "per-run" else f"{name}|r{r}"
+                key = rid if spec.seed_scheme == "per-run" else f"r{r}"
                 runs.append(Run(rid, name, dict(p), r, derive_seed(spec.base_seed, key)))
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):  # pragma: no cover - points are distinct by construction
@@ -320,7 +331,9 @@ def parse_spec(data: Any, source: str = "<spec>") -> SweepSpec:
         raise SweepError(source, describe_errors(exc, SweepSpec)) from None
 
 
-def load_sweep(source: str | os.PathLike[str] | Mapping[str, Any], root: str | None = None) -> ExpandedSweep:
+def load_sweep(
+    source: str | os.PathLike[str] | Mapping[str, Any], root: str | None = None
+) -> ExpandedSweep:
     """Read, validate and expand a sweep spec (a YAML file or a mapping).
 
     Relative scenario paths resolve against the spec file's folder (or ``root``).

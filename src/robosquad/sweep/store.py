@@ -48,7 +48,9 @@ class ResultStore:
                 "CREATE TABLE IF NOT EXISTS runs (run_id TEXT PRIMARY KEY, base TEXT NOT NULL, "
                 f"replicate INTEGER NOT NULL, seed INTEGER NOT NULL, params TEXT NOT NULL, {cols})"
             )
-            self.conn.execute("CREATE TABLE IF NOT EXISTS sweep_meta (key TEXT PRIMARY KEY, value TEXT)")
+            self.conn.execute(
+                "CREATE TABLE IF NOT EXISTS sweep_meta (key TEXT PRIMARY KEY, value TEXT)"
+            )
         have = [r[1] for r in self.conn.execute("PRAGMA table_info(runs)")]
         missing = [c for c in self.columns if c not in have]
         if missing:
@@ -65,7 +67,9 @@ class ResultStore:
     def set_meta(self, key: str, value: Any) -> None:
         text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
         with self.conn:
-            self.conn.execute("INSERT OR REPLACE INTO sweep_meta (key, value) VALUES (?, ?)", (key, text))
+            self.conn.execute(
+                "INSERT OR REPLACE INTO sweep_meta (key, value) VALUES (?, ?)", (key, text)
+            )
 
     # ------------------------------------------------------------------ runs
     def done_ids(self) -> set[str]:
@@ -100,7 +104,9 @@ def read_runs(out: str | Path) -> tuple[list[str], list[tuple]]:
     if path.is_dir():
         path = path / DB_NAME
     if not path.exists():
-        raise StoreError(f"{path}: no results database (run `robosquad sweep SPEC --out DIR` first)")
+        raise StoreError(
+            f"{path}: no results database (run `robosquad sweep SPEC --out DIR` first)"
+        )
     conn = sqlite3.connect(path)
     try:
         cur = conn.execute("SELECT * FROM runs ORDER BY run_id")
