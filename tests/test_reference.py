@@ -555,3 +555,125 @@ def test_neighbor_search_paths(rows):
         assert ref.readings[1:].min() > n
         assert ref.blocked_by_robot.any()
     assert np.abs(ref.pose[-1, :, :2] - ref.pose[0, :, :2]).max() > 0.5
+
+
+# --------------------------------------------------------------------------- lockstep fuzz
+def random_scenario(rng: np.random.Generator) -> dict:
+    """A random small scenario touching most options (paths, DAG following, overrides,
+    polygons, walls, every noise source, switches, compass, turn length)."""
+    u = rng.uniform
+    n = int(rng.integers(3, 9))
+    robots = []
+    for i in range(n):
+        rob = {"id": 2 * i + 1, "pose": [u(-3, 3), u(-3, 3), u(-180, 180)]}
+        if i > 0 and rng.random() < 0.85:
+            leaders = rng.choice(i, size=int(rng.integers(1, min(3, i) + 1)), replace=False)
+            rob["follow"] = [{"robot": 2 * int(j) + 1, "distance": u(0.4, 2.5),
+                              "angle": u(-180, 180), "weight": u(0.2, 4)} for j in leaders]
+        else:
+            mode = ["speed-time", "position-time", "position-speed"][int(rng.integers(3))]
+            k = int(rng.integers(1, 4))
+            if mode == "speed-time":
+                segs = [{"speed": u(-0.1, 0.4), "turn_rate": u(-30, 30), "duration": u(1, 5)}
+                        for _ in range(k)]
+            elif mode == "position-time":
+                segs = [{"to": [u(-4, 4), u(-4, 4)], "time": u(2, 12)} for _ in range(k)]
+            else:
+                segs = [{"to": [u(-4, 4), u(-4, 4)], "speed": u(0.1, 0.5)} for _ in range(k)]
+            rob["path"] = {"mode": mode, "segments": segs}
+        if rng.random() < 0.25:
+            rob["physics"] = {"diameter": u(0.2, 0.5), "mass": u(2, 8)}
+        if rng.random() < 0.25:
+            rob["behaviors"] = {["goal", "follow", "avoid"][int(rng.integers(3))]: False}
+        robots.append(rob)
+    obstacles = []
+    for _ in range(int(rng.integers(1, 5))):
+        if rng.random() < 0.5:
+            obstacles.append({"ngon": {"center": [u(-4, 4), u(-4, 4)], "radius": u(0.15, 0.8),
+                                       "sides": int(rng.integers(3, 9)), "rotation": u(0, 360)}})
+        else:
+            x0, y0, w, h = u(-4, 4), u(-4, 4), u(0.2, 1.2), u(0.2, 1.2)
+            obstacles.append({"polygon": [[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]]})
+
+    def some(v):
+        return v if rng.random() < 0.5 else 0.0
+
+    return {
+        "name": "random",
+        "simulation": {"dt": float(rng.choice([0.05, 0.1])), "steps": 60},
+        "robots": robots,
+        "world": {"obstacles": obstacles, "bounds": [-6, -6, 6, 6],
+                  "walls": bool(rng.random() < 0.5)},
+        "sensing": {
+            "robot": {"range": u(1.5, 5), "distance_variance": some(u(0, 0.005)),
+                      "angle_variance": some(u(0, 0.005))},
+            # robots as obstacles are covered by the designed cases above; here they are
+            # left out so that no random case hinges on the overlap difference noted in
+            # docs/reference.md ("Known differences")
+            "obstacle": {"range": u(0.5, 1.5), "distance_variance": some(u(0, 0.005)),
+                         "angle_variance": some(u(0, 0.005)), "detect_robots": False},
+            "compass": {"directions": [None, 8, 36][int(rng.integers(3))],
+                        "variance": some(1e-3)},
+            "odometry": {"distance_variance": some(1e-5), "angle_variance": some(1e-5)},
+        },
+        "communication": {"enabled": bool(rng.random() < 0.5), "orientation_error": some(0.05)},
+        "actuator": {"motion_error": some(u(0, 0.15))},
+        "controller": {"prediction": bool(rng.random() < 0.6),
+                       "turn_length": None if rng.random() < 0.5 else u(0.1, 0.6),
+                       "weights": {"goal": u(0.5, 1.5), "avoid": u(0.3, 1.5)},
+                       "avoid": {"stagnation_ratio": u(0.05, 0.4), "clear_angle": u(30, 100)}},
+    }
+
+
+def sync_reference(sim: ReferenceSimulation, eng: Engine, r: int = 0) -> None:
+    """Put the engine's state of replica r into the reference (random streams stay as
+    they are: both have read the same number of values so far)."""
+    s = eng.state
+    for i, st in enumerate(sim.robots):
+        st.x, st.y, st.theta = float(s.x[r, i]), float(s.y[r, i]), float(s.theta[r, i])
+        st.v, st.omega = float(s.v[r, i]), float(s.omega[r, i])
+        st.wheel_left, st.wheel_right = float(s.wheel_left[r, i]), float(s.wheel_right[r, i])
+        st.held_force = (float(s.held_force[r, i, 0]), float(s.held_force[r, i, 1]))
+        st.odometry = tuple(float(v) for v in s.odometry[r, i])
+        st.escape_side = float(s.escape_side[r, i])
+        st.seg_index, st.seg_start = int(s.seg_index[r, i]), float(s.seg_start[r, i])
+    for k, em in enumerate(sim.edges):
+        em.prev_meas = (float(s.prev_meas[r, k, 0]), float(s.prev_meas[r, k, 1]))
+        em.prev_valid = bool(s.prev_valid[r, k])
+        em.beta_memory = float(s.beta_memory[r, k])
+    sim.contact_set = sim._contacts()
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_random_scenarios_tick_by_tick(case):
+    """One tick at a time from the engine's own state: ulp-level differences between
+    numpy and math cannot grow, so every tick must agree closely, in any scenario."""
+    rng = np.random.default_rng(1000 + case)
+    sc = robosquad.load_scenario(random_scenario(rng))
+    seed = int(rng.integers(1000))
+    eng = Engine(sc, seeds=[seed])
+    sim = ReferenceSimulation(sc, seed)
+    fired = {"visible": 0, "hidden": 0, "readings": 0, "moved": 0.0}
+    for t in range(60):
+        sync_reference(sim, eng)
+        info = eng.step()
+        ri = sim.step()
+        s = eng.state
+        where = f"case {case}, tick {t}"
+        assert np.array_equal(info.leader_visible[0], np.array(ri.visible, dtype=bool)), where
+        assert np.array_equal(info.sees_leader[0], np.array(ri.sees_leader)), where
+        assert np.abs(info.total_force[0] - np.array(ri.total_force)).max() <= 1e-7, where
+        assert np.array_equal(s.escape_side[0], np.array(ri.escape_side)), where
+        assert np.abs(s.pose[0, :, :2] - sim.pose()[:, :2]).max() <= TOL, where
+        assert np.abs(wrap(s.pose[0, :, 2] - sim.pose()[:, 2])).max() <= TOL, where
+        wheels = np.array([(q.wheel_left, q.wheel_right) for q in sim.robots])
+        assert np.abs(np.stack([s.wheel_left[0], s.wheel_right[0]], -1) - wheels).max() <= TOL
+        assert (int(info.collisions_robot[0]), int(info.collisions_obstacle[0]),
+                int(info.contacts[0])) == (ri.collisions_robot, ri.collisions_obstacle,
+                                           ri.contacts), where
+        fired["visible"] += sum(ri.visible)
+        fired["hidden"] += sum(a and not b for a, b in zip(ri.in_range, ri.visible, strict=True))
+        fired["readings"] += len(ri.readings)
+    fired["moved"] = float(np.abs(sim.pose()[:, :2] - np.array(
+        [r.pose[:2] for r in sim.world.robots])).max())
+    assert fired["visible"] > 0 and fired["moved"] > 0.2, fired
