@@ -81,9 +81,10 @@ class Layout:
 class Pairs:
     """Sorted ordered pairs (rep, i, j, d) within ``radius``, with a per-robot index (CSR)."""
 
-    def __init__(self, rep, i, j, d, radius: float, R: int, N: int):
+    def __init__(self, rep, i, j, d, dx, dy, radius: float, R: int, N: int):
         self.radius = radius
         self.rep, self.i, self.j, self.d = rep, i, j, d
+        self.dx, self.dy = dx, dy  # position of j minus position of i
         counts = np.bincount(self.rep * N + self.i, minlength=R * N)
         self.start = np.cumsum(counts) - counts  # (R*N,)
         self.count = counts
@@ -130,7 +131,9 @@ class NeighborCache:
         dy = yf[gb] - yf[ga]
         d2 = dx * dx + dy * dy
         keep = np.flatnonzero(d2 <= self.radius * self.radius)
-        return Pairs(rep[keep], i[keep], j[keep], np.sqrt(d2[keep]), self.radius, R, N)
+        return Pairs(
+            rep[keep], i[keep], j[keep], np.sqrt(d2[keep]), dx[keep], dy[keep], self.radius, R, N
+        )
 
     def _moved(self, x, y) -> float:
         if x.size == 0:

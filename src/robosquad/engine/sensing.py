@@ -85,28 +85,36 @@ def line_of_sight_blocked(team: Team, x, y, layout: NeighborCache, pairs, in_ran
             hit = polys.blocks(px[m], py[m], qx[m], qy[m], k)
             blocked[rep[m[hit]], e[m[hit]]] = True
     # Another robot k can only block the sight line f -> l if it is within
-    # d1 + R_k of f; for such edges the pair list of f holds every candidate.
+    # d1 + R_k of f; for edges up to the pair radius, f's pair list holds every
+    # candidate together with its offset from f, so no positions are gathered.
     rmax = float(team.radius.max())
-    reach = 2.0 * half + rmax
-    g = rep * x.shape[1] + f[e]
-    short = reach <= pairs.radius
-    ms, ps = pairs.of(g[short])
-    ms = np.flatnonzero(short)[ms]
+    ex, ey = qx - px, qy - py
+    length = 2.0 * half
+    safe = np.where(length > 0, length, 1.0)
+    ux = np.where(length > 0, ex / safe, 1.0)
+    uy = np.where(length > 0, ey / safe, 0.0)
+    short = length + rmax <= pairs.radius
+    idx = np.flatnonzero(short)
+    ms, ps = pairs.of(rep[idx] * x.shape[1] + f[e[idx]])
+    ms = idx[ms]
     ks = pairs.j[ps]
-    near = pairs.d[ps] < reach[ms]
-    ms, ks = ms[near], ks[near]
-    if (~short).any():
-        long_ = np.flatnonzero(~short)
-        ml, kl = layout.near_points(rep[long_], mx[long_], my[long_], half[long_] + rmax)
-        ms = np.concatenate([ms, long_[ml]])
-        ks = np.concatenate([ks, kl])
-    m, k = ms, ks
-    keep = (k != f[e[m]]) & (k != l[e[m]])
-    m, k = m[keep], k[keep]
-    if len(m):
-        d2, _, _ = point_segment_sq(x[rep[m], k], y[rep[m], k], px[m], py[m], qx[m], qy[m])
-        hit = d2 < team.radius[k] ** 2
-        blocked[rep[m[hit]], e[m[hit]]] = True
+    rx, ry = pairs.dx[ps], pairs.dy[ps]
+    along = rx * ux[ms] + ry * uy[ms]
+    perp = ry * ux[ms] - rx * uy[ms]
+    t = np.clip(along, 0.0, length[ms])
+    d2 = (along - t) ** 2 + perp * perp
+    hit = (d2 < team.radius[ks] ** 2) & (ks != l[e[ms]])
+    blocked[rep[ms[hit]], e[ms[hit]]] = True
+    if not short.all():
+        lg = np.flatnonzero(~short)
+        m, k = layout.near_points(rep[lg], mx[lg], my[lg], half[lg] + rmax)
+        m = lg[m]
+        keep = (k != f[e[m]]) & (k != l[e[m]])
+        m, k = m[keep], k[keep]
+        if len(m):
+            d2, _, _ = point_segment_sq(x[rep[m], k], y[rep[m], k], px[m], py[m], qx[m], qy[m])
+            hit = d2 < team.radius[k] ** 2
+            blocked[rep[m[hit]], e[m[hit]]] = True
     return blocked
 
 
@@ -131,7 +139,7 @@ def sense_obstacles(team: Team, x, y, theta, pairs, noise: NoiseLevels, streams)
     rng = team.obstacle_range
     parts_rep, parts_i, parts_key, parts_d, parts_dx, parts_dy = [], [], [], [], [], []
     if team.detect_robots:
-        rep, i, j, d = pairs
+        rep, i, j, d = pairs.rep, pairs.i, pairs.j, pairs.d
         surf = d - team.radius[j]
         ok = surf <= rng
         rep, i, j, surf = rep[ok], i[ok], j[ok], surf[ok]
@@ -139,8 +147,8 @@ def sense_obstacles(team: Team, x, y, theta, pairs, noise: NoiseLevels, streams)
         parts_i.append(i)
         parts_key.append(K + j)
         parts_d.append(surf)
-        parts_dx.append(x[rep, j] - x[rep, i])
-        parts_dy.append(y[rep, j] - y[rep, i])
+        parts_dx.append(pairs.dx[ok])
+        parts_dy.append(pairs.dy[ok])
     if K:
         polys = team.polygons
         ddx = x[..., None] - polys.center[:, 0]
