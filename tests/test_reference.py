@@ -222,6 +222,11 @@ def test_estimation_without_noise_tracks_the_leader():
     ref, _ = check(sc, seed=0)
     # followers must end up following (not standing still)
     assert np.hypot(*(ref.pose[-1, 2, :2] - ref.pose[0, 2, :2])) > 2.0
+    infos = ReferenceSimulation(sc, 0).run(150, keep_infos=True).infos
+    speeds = np.array([info.leader_speed for info in infos])  # (T, E)
+    assert (speeds[0] == 0).all()  # no previous fix: taken as standing still
+    # on the move: |B - A'| / dt recovers the leader's 0.3 m/s (eq. 3.22 with / dt)
+    assert abs(np.median(speeds[20:50, 0]) - 0.3) < 0.02
 
 
 @pytest.mark.parametrize("prediction", [True, False], ids=["prediction", "no-prediction"])

@@ -80,6 +80,8 @@ class TickInfo:
     blocked_by_polygon: list[bool]
     blocked_by_robot: list[bool]
     sees_leader: list[bool]
+    leader_beta: list[float]  # per edge: beta used (communicated or estimated)
+    leader_speed: list[float]  # per edge: v_l used
     total_force: list[tuple[float, float]]
     escape_side: list[float]
     readings: list[Reading]
@@ -485,12 +487,14 @@ class ReferenceSimulation:
         readings = self._sense_obstacles()
 
         # 2. behaviours, per edge then per robot
-        edge_force = []
+        edge_force, used_beta, used_speed = [], [], []
         for k, e in enumerate(w.edges):
             if w.communication:
                 beta, v_lead = beta_c[k], v_c[k]
             else:
                 beta, v_lead = beta_e[k], v_e[k]
+            used_beta.append(beta)
+            used_speed.append(v_lead)
             d_c = w.robots[e.follower].k_c * v_lead if w.prediction else 0.0  # eq. 3.12
             px = e.d2 * math.cos(beta + e.gamma) + bx[k] + d_c * math.cos(beta)  # 3.7 / 3.14
             py = e.d2 * math.sin(beta + e.gamma) + by[k] + d_c * math.sin(beta)  # 3.8 / 3.15
@@ -568,6 +572,8 @@ class ReferenceSimulation:
             blocked_by_polygon=by_poly,
             blocked_by_robot=by_robot,
             sees_leader=[seen_list[i] or not w.robots[i].has_leaders for i in range(n)],
+            leader_beta=used_beta,
+            leader_speed=used_speed,
             total_force=totals,
             escape_side=sides,
             readings=readings,
