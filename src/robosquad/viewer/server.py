@@ -113,7 +113,7 @@ class ViewerServer:
         self._credit = 0.0
         self._rate_window: deque[tuple[float, int]] = deque(maxlen=240)
         self._task: asyncio.Task | None = None
-        self._frame_cache: dict[bool, bytes] = {}
+        self._frame_cache: dict[tuple[bool, bool], bytes] = {}
         self.messages_handled = 0
         self.errors_sent = 0
         self._load(scenario, CLI_NAME)
@@ -171,7 +171,8 @@ class ViewerServer:
 
     def frame(self, debug: bool) -> bytes:
         debug = debug and self.last_info is not None
-        cached = self._frame_cache.get(debug)
+        key = (debug, self.running)
+        cached = self._frame_cache.get(key)
         if cached is not None:
             return cached
         with self._lock:
@@ -189,7 +190,7 @@ class ViewerServer:
             ms = (time.perf_counter() - t0) * 1000
             s = self.stats["serialize_ms"]
             self.stats["serialize_ms"] = ms if s == 0 else 0.9 * s + 0.1 * ms
-        self._frame_cache[debug] = data
+        self._frame_cache[key] = data
         return data
 
     # ------------------------------------------------------------------ messages out

@@ -19,7 +19,7 @@ const NOISE_LABELS = {
 
 const V = {
   // everything a test (or a curious user in the console) may want to look at
-  connected: false, scene: null, state: null, frame: null, robot: null, selected: null,
+  connected: false, running: false, scene: null, state: null, frame: null, robot: null, selected: null,
   view: { cx: 0, cy: 0, scale: 40 }, themeName: "colour", theme: null, config: null,
   showPaths: false, debug: false, showIds: true,
   fps: 0, draws: 0, drawMs: 0, framesReceived: 0, frameBytes: 0, errors: [],
@@ -85,6 +85,7 @@ function onScene(s) {
 
 function onState(st) {
   V.state = st;
+  V.running = st.running;
   for (const name of ["goal", "follow", "avoid", "prediction", "communication"]) {
     const arr = st.switches[name], box = $("sw-" + name);
     const on = arr.filter((x) => x).length;
@@ -124,6 +125,7 @@ function onFrame(buf) {
   const prev = V.frame;
   if (prev && prev.epoch !== epoch) { resetTrails(); }
   V.frame = f;
+  V.running = f.running;
   if (V.needFit) { V.needFit = false; fit(); }
   V.framesReceived++; V.frameBytes = buf.byteLength;
   if (!prev || prev.step !== f.step || prev.epoch !== epoch) { recordTrail(f); recordChart(f); }
@@ -163,20 +165,24 @@ function drawChart() {
   const th = V.theme, w = chartCanvas.width, h = chartCanvas.height;
   cctx.fillStyle = th.background; cctx.fillRect(0, 0, w, h);
   if (!chart || chart.t.length < 2) return;
-  let emax = 1e-6;
-  for (const v of chart.e) if (v > emax) emax = v;
+  // scale to the 98th percentile so that one outlier (the first steps, before the
+  // group's direction of motion settles) does not flatten the curve; peaks are clipped
+  const sorted = Float64Array.from(chart.e).sort();
+  const emax = Math.max(1e-6, sorted[Math.floor(0.98 * (sorted.length - 1))] * 1.1);
+  const peak = sorted[sorted.length - 1];
   const t0 = chart.t[0], t1 = chart.t[chart.t.length - 1], span = Math.max(t1 - t0, 1e-9);
   cctx.strokeStyle = th.grid; cctx.lineWidth = 1; cctx.beginPath();
   for (let k = 1; k < 4; k++) { const y = h - 14 - (k / 4) * (h - 24); cctx.moveTo(0, y); cctx.lineTo(w, y); }
   cctx.stroke();
   cctx.strokeStyle = th.chart; cctx.lineWidth = 1.5; cctx.beginPath();
   for (let k = 0; k < chart.t.length; k++) {
-    const x = ((chart.t[k] - t0) / span) * (w - 4) + 2, y = h - 14 - (chart.e[k] / emax) * (h - 24);
+    const x = ((chart.t[k] - t0) / span) * (w - 4) + 2;
+    const y = h - 14 - (Math.min(chart.e[k], emax) / emax) * (h - 24);
     if (k === 0) cctx.moveTo(x, y); else cctx.lineTo(x, y);
   }
   cctx.stroke();
   cctx.fillStyle = th.text; cctx.font = "10px monospace";
-  cctx.fillText("max " + emax.toFixed(3) + " m", 4, 10);
+  cctx.fillText("top " + emax.toFixed(3) + " m" + (peak > emax ? " (peak " + peak.toFixed(2) + ")" : ""), 4, 10);
   cctx.fillText("now " + chart.e[chart.e.length - 1].toFixed(3) + " m", w - 90, 10);
   cctx.fillText(t0.toFixed(1) + " s", 2, h - 2);
   cctx.fillText(t1.toFixed(1) + " s", w - 50, h - 2);
@@ -615,9 +621,9 @@ function pick(ev) {
 window.addEventListener("keydown", (ev) => {
   if (ev.target instanceof HTMLInputElement || ev.target instanceof HTMLSelectElement) return;
   if (ev.ctrlKey || ev.metaKey || ev.altKey) return;
-  const key = ev.key, pstep = V.config ? V.config.pan_step : 80, running = V.frame && V.frame.running;
+  const key = ev.key, pstep = V.config ? V.config.pan_step : 80;
   const actions = {
-    " ": () => send({ type: running ? "pause" : "start" }),
+    " ": () => { send({ type: V.running ? "pause" : "start" }); V.running = !V.running; },
     s: () => send({ type: "step", n: 1 }), S: () => send({ type: "step", n: 10 }),
     r: () => send({ type: "reset" }),
     "+": () => $("zoom-in").click(), "=": () => $("zoom-in").click(), "-": () => $("zoom-out").click(),
