@@ -97,6 +97,8 @@ def line_of_sight_blocked(team: Team, x, y, layout: NeighborCache, pairs, in_ran
     idx = np.flatnonzero(short)
     ms, ps = pairs.of(rep[idx] * x.shape[1] + f[e[idx]])
     ms = idx[ms]
+    near = np.flatnonzero(pairs.d[ps] < length[ms] + rmax)  # cheap cut before the exact test
+    ms, ps = ms[near], ps[near]
     ks = pairs.j[ps]
     rx, ry = pairs.dx[ps], pairs.dy[ps]
     along = rx * ux[ms] + ry * uy[ms]

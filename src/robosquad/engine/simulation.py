@@ -112,7 +112,7 @@ class Engine:
         if self.team.detect_robots:
             self._pair_radius = max(self._pair_radius, self.team.obstacle_range + rmax)
         if self.team.occlusion and self.team.n_edges:
-            typical = float(np.quantile(self.team.edge_d2, 0.9)) + 0.5 + rmax
+            typical = float(np.quantile(self.team.edge_d2, 0.9)) + 0.3 + rmax
             self._pair_radius = max(self._pair_radius, min(typical, self.team.robot_range + rmax))
         self.reset()
 
