@@ -336,12 +336,18 @@ def shape_slots(
 
 
 # --------------------------------------------------------------------------- follow graphs
-def _nearest_lower(slots: np.ndarray, k: int, depth: list[int]) -> list[tuple[float, int]]:
-    """Lower-index robots by distance; among equals the shallowest, then the highest index."""
-    cand = list(range(k))
-    d = np.hypot(*(slots[cand] - slots[k]).T) if cand else np.array([])
-    rows = [(round(float(dist), 9), j) for dist, j in zip(d, cand, strict=True)]
-    return sorted(rows, key=lambda t: (t[0], depth[t[1]], -t[1]))
+def _nearest_lower(
+    slots: np.ndarray, k: int, depth: list[int], want: int = 2
+) -> list[tuple[float, int]]:
+    """The ``want`` nearest lower-index robots as (distance, index); among equal
+    distances the shallowest in the tree so far, then the highest index."""
+    if k == 0:
+        return []
+    d = np.round(np.hypot(*(slots[:k] - slots[k]).T), 9)
+    dep = np.asarray(depth[:k])
+    idx = np.arange(k)
+    order = np.lexsort((-idx, dep, d))[:want]
+    return [(float(d[j]), int(j)) for j in order]
 
 
 def _graph_chain(slots, heads, **kw):
