@@ -289,6 +289,7 @@ class ReferenceSimulation:
             a, b, th = self.robots[e.follower].odometry  # follower's own motion (3.16)
             c, s = math.cos(th), math.sin(th)
             x1, y1 = mem.prev_meas  # A, in the previous frame {1}
+            # A' = Rot(-theta) Trans(-a, -b) A (3.16, with 3.17-3.18 multiplied out):
             x1p = x1 * c + y1 * s - (a * c + b * s)  # eq. 3.19
             y1p = -x1 * s + y1 * c + (a * s - b * c)  # eq. 3.20
             dx, dy = bx[k] - x1p, by[k] - y1p
@@ -480,8 +481,8 @@ class ReferenceSimulation:
         # 1. sensing (all from the poses at the start of the tick)
         heading = self._compass()
         d1, alpha, in_range, visible, by_poly, by_robot = self._sense_leaders()
-        bx = [d1[k] * math.cos(alpha[k]) for k in range(len(w.edges))]  # a = d1 cos alpha (3.3)
-        by = [d1[k] * math.sin(alpha[k]) for k in range(len(w.edges))]  # b = d1 sin alpha (3.4)
+        bx = [d1[k] * math.cos(alpha[k]) for k in range(len(w.edges))]  # a = d1 cos alpha, eq. 3.3
+        by = [d1[k] * math.sin(alpha[k]) for k in range(len(w.edges))]  # b = d1 sin alpha, eq. 3.4
         beta_c, v_c = self._communicated(heading)
         beta_e, v_e = self._estimated(bx, by, visible)
         readings = self._sense_obstacles()
@@ -507,7 +508,8 @@ class ReferenceSimulation:
         for i in range(n):
             spec = w.robots[i]
             st = rs[i]
-            # eq. 3.3 (weighted mean over the visible leaders, normalized by sum W_i)
+            # section 3.3, multiple neighbour following (unnumbered equation there):
+            # F_f = sum(W_i F_i) / sum(W_i) over the visible leaders
             wsum = nx = ny = 0.0
             for k, e in enumerate(w.edges):
                 if e.follower != i:
