@@ -169,6 +169,17 @@ class ViewerServer:
                 self.running = False
                 self.stop_at = None
 
+    async def _step_many(self, n: int) -> None:
+        """n steps in slices of about 30 ms, letting other messages and frames through."""
+        sim = self.sim
+        while n > 0 and self.sim is sim and not self.running:
+            step_s = max(self.stats["step_ms"], 0.01) / 1000
+            k = max(1, min(n, int(0.03 / step_s)))
+            self.advance(k)
+            n -= k
+            if n:
+                await asyncio.sleep(0)
+
     def frame(self, debug: bool) -> bytes:
         debug = debug and self.last_info is not None
         key = (debug, self.running)
@@ -308,7 +319,7 @@ class ViewerServer:
             self.running = False
         elif kind == "step":
             self.running = False
-            await asyncio.to_thread(self.advance, msg.n) if msg.n > 50 else self.advance(msg.n)
+            await self._step_many(msg.n)
         elif kind == "reset":
             with self._lock:
                 self.running = False
