@@ -143,7 +143,9 @@ def save_snapshot(
     plt = _pyplot()
     T = trajectory.shape[0] - 1
     n = trajectory.shape[1]
-    steps = snapshot_steps(T) if steps is None else [s for s in steps if 0 <= s <= T]
+    if steps is None:
+        steps = snapshot_steps(T, 4 if n <= 60 else 2)
+    steps = [s for s in steps if 0 <= s <= T]
     radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
     colors = _colors(n)
     pts = trajectory[:, :, :2].reshape(-1, 2)
@@ -174,7 +176,7 @@ def save_snapshot(
         ax.annotate(
             f"step {s}\n{s * dt:.1f} s",
             (x, y),
-            xytext=(6, 8),
+            xytext=(6, 8) if j % 2 == 0 else (6, -20),
             textcoords="offset points",
             fontsize=7,
             color="0.15",

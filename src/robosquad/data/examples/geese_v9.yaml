@@ -3,7 +3,7 @@
 schema_version: 1
 name: geese_v9
 description: V of 9 (geese), each robot follows the one ahead on its arm, position-time path
-simulation: {dt: 0.1, steps: 735, seed: 0}
+simulation: {dt: 0.1, steps: 720, seed: 0}
 formation: {template: v, count: 9, spacing: 1.0, angle: 40}
 follow: {template: nearest}
 robots:
