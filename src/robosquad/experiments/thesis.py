@@ -49,6 +49,7 @@ LEADER_SPEED = 0.4  # m/s
 #: Scenario sections shared by every reproduction (values = the model's defaults,
 #: written out so the parameter set is visible in one place and in the output files).
 BASE: dict[str, Any] = {
+    "schema_version": 1,
     "simulation": {"dt": 0.1, "seed": 0},
     "robot": {"diameter": 0.3, "mass": 5.0, "max_wheel_speed": 0.5, "max_wheel_acceleration": 2.0},
     "sensing": {

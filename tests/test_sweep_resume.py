@@ -1,0 +1,106 @@
+"""A sweep killed with SIGKILL mid-way and resumed loses nothing and duplicates nothing."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+from robosquad.sweep import load_sweep, read_runs, run_sweep
+
+D = "sensing.robot.distance_variance"
+
+
+def _spec(tmp_path: Path) -> Path:
+    base = {
+        "schema_version": 1,
+        "name": "col3",
+        "simulation": {"steps": 80},
+        "robots": [
+            {
+                "id": 0,
+                "pose": [0, 0, 0],
+                "path": {"mode": "speed-time", "segments": [{"speed": 0.3, "duration": 100}]},
+            },
+            {"id": 1, "pose": [-1, 0, 0], "follow": [{"robot": 0, "distance": 1, "angle": 180}]},
+            {"id": 2, "pose": [-2, 0, 0], "follow": [{"robot": 1, "distance": 1, "angle": 180}]},
+        ],
+    }
+    (tmp_path / "base.yaml").write_text(yaml.safe_dump(base))
+    spec = {
+        "name": "killme",
+        "base": "base.yaml",
+        "grid": {D: [0.0, 0.01, 0.02, 0.03], "controller.prediction": [True, False]},
+        "replicates": 5,
+        "batch_size": 2,  # 20 small batches: the kill lands between commits
+    }
+    p = tmp_path / "spec.yaml"
+    p.write_text(yaml.safe_dump(spec))
+    return p
+
+
+def _count(db: Path) -> int:
+    try:
+        con = sqlite3.connect(db, timeout=5)
+        try:
+            return int(con.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+        finally:
+            con.close()
+    except sqlite3.OperationalError:
+        return 0
+
+
+def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
+    spec = _spec(tmp_path)
+    total = len(load_sweep(spec).runs)
+    assert total == 40
+    killed = tmp_path / "killed"
+    cmd = [
+        sys.executable,
+        "-m",
+        "robosquad.sweep",
+        "sweep",
+        str(spec),
+        "--out",
+        str(killed),
+        "--workers",
+        "1",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
+    db = killed / "results.sqlite"
+    deadline = time.monotonic() + 90
+    try:
+        while _count(db) < 4:
+            assert proc.poll() is None, "the sweep finished before it could be killed"
+            assert time.monotonic() < deadline, "no progress"
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:  # pragma: no cover
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == -signal.SIGKILL
+    stored = _count(db)
+    assert 4 <= stored < total  # killed mid-way; what was committed is there
+    assert stored % 2 == 0  # whole batches only
+
+    res = run_sweep(load_sweep(spec), killed, workers=1, resume=True)
+    assert res.skipped == stored and res.new == total - stored
+    again = run_sweep(load_sweep(spec), killed, workers=1, resume=True)
+    assert again.new == 0 and again.skipped == total
+
+    clean = tmp_path / "clean"
+    run_sweep(load_sweep(spec), clean, workers=1)
+    cols_k, rows_k = read_runs(killed)
+    cols_c, rows_c = read_runs(clean)
+    assert cols_k == cols_c
+    assert len(rows_k) == total and len({r[0] for r in rows_k}) == total
+    assert rows_k == rows_c  # same ids, seeds, params and bit-identical metrics
