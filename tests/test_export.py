@@ -83,11 +83,15 @@ def test_html_is_self_contained_and_replays(result, tmp_path):
         page.dispatch_event("#scrub", "input")
         assert page.evaluate("window.replay.frame") == 30
         assert "step 30" in page.text_content("#time")
-        page.select_option("#speed", "10")
+        page.select_option("#speed", "2")  # 20 frames a second: 1.5 s to the end
         page.click("#play")
-        page.wait_for_function("() => window.replay.frame > 33")
+        page.wait_for_function("() => window.replay.frame > 31")
         page.click("#play")
         assert page.evaluate("window.replay.playing") is False
+        stopped = page.evaluate("window.replay.frame")
+        assert 31 < stopped < 60
+        page.wait_for_timeout(200)
+        assert page.evaluate("window.replay.frame") == stopped
         ARTIFACTS.mkdir(exist_ok=True)
         page.screenshot(path=str(ARTIFACTS / "replay-html.png"))
         assert page.errors == []
