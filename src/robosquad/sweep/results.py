@@ -68,7 +68,17 @@ def summarize(out: str | Path) -> tuple[list[str], list[str], list[dict[str, Any
             if c == "formation_lost":
                 g["lost_fraction"] = sum(m[c] is not None for m in members) / len(members)
         out_rows.append(g)
+    out_rows.sort(key=lambda g: (g["base"], *(_order(g[c]) for c in pcols)))
     return pcols, mcols, out_rows
+
+
+def _order(v: Any) -> tuple:
+    """Sort key for mixed parameter values: numbers by value, then everything else as text."""
+    if isinstance(v, bool):
+        return (1, int(v), "")
+    if isinstance(v, int | float):
+        return (0, float(v), "")
+    return (2, 0.0, json.dumps(v, sort_keys=True))
 
 
 def _mean(v: Sequence[float]) -> float | None:
