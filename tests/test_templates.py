@@ -226,7 +226,7 @@ def test_template_scenario_expands_to_plain_model():
         "robots": [{"id": 0, "path": {"template": "1", "length": 10}}],
     }
     plain = expand_scenario(data)
-    assert "follow" not in plain and "template" not in plain["formation"]
+    assert "follow" not in plain and "formation" not in plain  # derivable from the records
     assert data["formation"]["template"] == "grid"  # input untouched
     sc = load_scenario(data)
     assert len(sc.robots) == 6 and sc.robots[0].pose == (5.0, 5.0, 90.0)
@@ -273,3 +273,19 @@ def test_plain_file_path_template(tmp_path):
     sc = load_scenario(f)
     assert sc.robots[0].path.mode == "speed-time"
     assert sc.robots[0].path.segments[0].duration == pytest.approx(10.0)
+
+
+def test_slots_written_when_records_do_not_fix_the_shape():
+    two_heads = {
+        "formation": {"template": "front", "count": 4, "jitter": 0.05},
+        "follow": {"template": "nearest", "group_leaders": [0, 3]},
+        "robots": [
+            {"id": 0, "path": {"template": "1", "length": 5}},
+            {"id": 3, "path": {"template": "1", "length": 5}},
+        ],
+    }
+    sc = load_scenario(two_heads)
+    assert sc.formation is not None and set(sc.formation.slots) == {0, 1, 2, 3}
+    slots = formation_slots(sc)
+    want = shape_slots("front", 4)
+    np.testing.assert_allclose(slots, want - want.mean(axis=0), atol=1e-9)

@@ -451,13 +451,20 @@ def expand_scenario(data: Mapping[str, Any]) -> dict[str, Any]:
                     robot[key] = v
         robots.append(robot)
     _expand_paths(robots, where)
-    centred = slots - slots.mean(axis=0)
-    data["formation"] = {
-        "slots": {
-            rid: [float(round(x, 9)), float(round(y, 9))]
-            for rid, (x, y) in zip(ids, centred, strict=True)
+    # The model derives the shape from the follow records when there is one group
+    # leader; write the slots only when they say more (given one by one, or several
+    # group leaders whose relative placement the records do not fix).
+    heads = sum(1 for r in robots if not r["follow"])
+    if explicit_ids is not None or heads > 1:
+        centred = slots - slots.mean(axis=0)
+        data["formation"] = {
+            "slots": {
+                rid: [float(round(x, 9)), float(round(y, 9))]
+                for rid, (x, y) in zip(ids, centred, strict=True)
+            }
         }
-    }
+    else:
+        data.pop("formation", None)
     data.pop("follow", None)
     data["robots"] = robots
     return data
