@@ -110,3 +110,15 @@ def test_real_entry_point_exit_status(tmp_path):
     )
     assert proc.returncode == 2
     assert "No such option" in proc.stderr
+
+
+def test_validate_many_reports_every_bad_file(capsys):
+    good = Path(__file__).resolve().parents[1] / "examples" / "fig05_triangle.yaml"
+    bad = [CORPUS / "cycle.yaml", CORPUS / "nan_value.yaml"]
+    rc = main(["validate", str(good), *map(str, bad)])
+    captured = capsys.readouterr()
+    assert rc == 2
+    assert f"{good}: ok" in captured.out
+    for b in bad:
+        assert f"{b}: invalid scenario" in captured.err
+    assert "2 of 3 scenario files are invalid" in captured.err

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from .common import atomic_write_with, load_for_cli, out
+from .common import atomic_write_with, err, load_for_cli, out
 
 
 def validate_command(
@@ -19,8 +19,16 @@ def validate_command(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print nothing when valid")] = False,
 ) -> None:
     """Check scenario files; exit 2 with the file, field and problem if one is invalid."""
+    from ..scenario.loader import ScenarioError
+
+    failed = 0
     for s in scenarios:
-        sc, path, _ = load_for_cli(s, set_ or [])
+        try:
+            sc, path, _ = load_for_cli(s, set_ or [])
+        except ScenarioError as exc:
+            failed += 1
+            err.print(f"error: {exc}", markup=False, highlight=False)
+            continue
         if not quiet:
             leaders = sum(1 for r in sc.robots if not r.follow)
             edges = sum(len(r.follow) for r in sc.robots)
@@ -30,6 +38,10 @@ def validate_command(
                 soft_wrap=True,
                 markup=False,
             )
+    if failed:
+        if len(scenarios) > 1:
+            err.print(f"{failed} of {len(scenarios)} scenario files are invalid")
+        raise typer.Exit(2)
 
 
 def show_command(

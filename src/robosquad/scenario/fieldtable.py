@@ -40,7 +40,7 @@ EXTRA_NOTES = {
     "world.obstacles": "each item is either `polygon: ...` or `ngon: {...}`",
     "world.obstacles[].ngon": "regular polygon",
     "sensing.compass.directions": "directions the compass resolves (null = continuous)",
-    "formation": "explicit shape; the template syntax writes it for you",
+    "formation": "explicit shape (optional: derived from the follow records otherwise)",
     "robots": "one entry per robot (template syntax: optional per-robot additions)",
     "robots[].path.segments (speed-time)": "hold speed and turn rate for a duration, in order",
     "robots[].path.segments (position-time)": "reach each point within its time, in order",
