@@ -104,11 +104,24 @@ def _draw_robots(
     )
     if labels is not None:
         for (x, y), lab in zip(xy, labels, strict=True):
-            ax.text(x, y, str(lab), fontsize=6, ha="center", va="center", zorder=6, color="w")
+            ax.text(
+                x,
+                y,
+                str(lab),
+                fontsize=7,
+                ha="center",
+                va="center",
+                zorder=6,
+                color="w",
+                fontweight="bold",
+            )
 
 
-def _fit(ax, sc: Scenario, pts: np.ndarray, margin: float = 1.0) -> None:
-    if sc.world.bounds is not None:
+def _fit(ax, sc: Scenario, pts: np.ndarray, margin: float = 1.0, world: bool = True) -> None:
+    if not world:
+        x0, y0 = pts.min(axis=0) - margin
+        x1, y1 = pts.max(axis=0) + margin
+    elif sc.world.bounds is not None:
         x0, y0, x1, y1 = sc.world.bounds
     else:
         allpts = [pts]
@@ -210,22 +223,27 @@ def save_layout(path: Path, sc: Scenario, title: str = "") -> None:
     for k, r in enumerate(sc.robots):
         for f in r.follow:
             j = index[f.robot]
+            a, b = pose[k, :2], pose[j, :2]
+            gap = float(np.hypot(*(b - a)))
+            if gap > 1e-9:  # from rim to rim, so the head is not hidden under a disc
+                u = (b - a) / gap
+                a, b = a + u * radii[k], b - u * radii[j] * 1.05
             ax.annotate(
                 "",
-                xy=pose[j, :2],
-                xytext=pose[k, :2],
+                xy=b,
+                xytext=a,
                 arrowprops={
                     "arrowstyle": "-|>",
-                    "color": "0.3",
-                    "lw": 0.4 if big else 0.9,
-                    "shrinkA": 0 if big else 6,
-                    "shrinkB": 0 if big else 6,
-                    "mutation_scale": 4 if big else 9,
+                    "color": "0.15",
+                    "lw": 0.4 if big else 1.0,
+                    "shrinkA": 0,
+                    "shrinkB": 0,
+                    "mutation_scale": 4 if big else 12,
                 },
-                zorder=3,
+                zorder=6,
             )
     _draw_robots(ax, pose, radii, colors, 0.9, [r.id for r in sc.robots] if n <= 60 else None)
-    _fit(ax, sc, pose[:, :2], margin=1.5)
+    _fit(ax, sc, pose[:, :2], margin=1.5, world=False)  # the robots, not the whole world
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(True, lw=0.3, alpha=0.5)
