@@ -122,3 +122,59 @@ def test_validate_many_reports_every_bad_file(capsys):
     for b in bad:
         assert f"{b}: invalid scenario" in captured.err
     assert "2 of 3 scenario files are invalid" in captured.err
+
+
+# --------------------------------------------------------------------------- fuzzing
+def _leaves(data, path=()):
+    if isinstance(data, dict):
+        for k, v in data.items():
+            yield from _leaves(v, (*path, k))
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            yield from _leaves(v, (*path, i))
+    yield path
+
+
+def _replace(data, path, value):
+    import copy
+
+    data = copy.deepcopy(data)
+    if not path:
+        return value
+    cur = data
+    for p in path[:-1]:
+        cur = cur[p]
+    cur[path[-1]] = value
+    return data
+
+
+JUNK = [None, "x", -1, 0, 1e12, -1e-9, [], {}, [1, 2], {"a": 1}, True, float("nan"), "8"]
+
+
+def test_mutated_examples_fail_only_with_scenario_errors():
+    """Any leaf of a real file replaced by junk: it loads, or it raises ScenarioError."""
+    import yaml
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    root = Path(__file__).resolve().parents[1] / "examples"
+    sources = [
+        yaml.safe_load(p.read_text()) for p in sorted(root.glob("*.yaml")) if "swarm" not in p.name
+    ]
+    outcomes = {"ok": 0, "error": 0}
+
+    @settings(max_examples=150, deadline=None, derandomize=True)
+    @given(st.integers(0, 10_000), st.integers(0, 10_000), st.sampled_from(JUNK))
+    def check(i, j, junk):
+        data = sources[i % len(sources)]
+        paths = list(_leaves(data))
+        mutated = _replace(data, paths[j % len(paths)], junk)
+        try:
+            load_scenario(mutated, require_version=True)
+            outcomes["ok"] += 1
+        except ScenarioError as exc:
+            assert exc.problems and all(isinstance(p, str) and p for p in exc.problems)
+            outcomes["error"] += 1
+
+    check()
+    assert outcomes["error"] > 50

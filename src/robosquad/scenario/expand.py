@@ -192,7 +192,7 @@ def _graph(follow: Any, slots: np.ndarray, ids: list[int]) -> list[list[int]]:
         )
     head_idx = []
     for j, h in enumerate(heads):
-        if h not in index:
+        if not _is_int(h) or h not in index:
             raise ExpansionError(
                 [f"follow.group_leaders[{j}]: unknown robot id {h!r}; expected one of {ids[:20]}"]
             )
@@ -247,7 +247,7 @@ def _graph(follow: Any, slots: np.ndarray, ids: list[int]) -> list[list[int]]:
         if not isinstance(ls, list):
             raise ExpansionError([f"follow.edges.{f}: expected a list of leader ids (got {ls!r})"])
         for leader in ls:
-            if leader not in index:
+            if not _is_int(leader) or leader not in index:
                 raise ExpansionError(
                     [f"follow.edges.{f}: unknown leader id {leader!r}; expected one of {ids[:20]}"]
                 )
@@ -331,7 +331,7 @@ def _check_follow_override(
             raise ExpansionError([f"{where}: expected {{robot: id}} (got {rec!r})"])
         rec = dict(rec)
         leader = rec.get("robot")
-        if leader not in index:
+        if not _is_int(leader) or leader not in index:
             raise ExpansionError(
                 [f"{where}.robot: unknown robot id {leader!r}; expected one of {list(index)[:20]}"]
             )

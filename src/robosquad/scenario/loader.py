@@ -357,6 +357,12 @@ def validate_mapping(
         plain = expand_scenario(data)
     except ExpansionError as exc:
         raise ScenarioError(source, exc.problems) from None
+    except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
+        # a value of a template section has a shape no check above anticipated
+        section = "formation/follow/path template"
+        raise ScenarioError(
+            source, [f"{section}: invalid value ({type(exc).__name__}: {exc})"]
+        ) from None
     try:
         sc = model.model_validate(plain)
     except ValidationError as exc:
@@ -382,7 +388,8 @@ def load_scenario(
     """
     if isinstance(source, Scenario):
         return source
-    if isinstance(source, Mapping):
+    if isinstance(source, Mapping) or not isinstance(source, str | os.PathLike):
+        # plain data (anything that is not a path) is checked as a document
         return validate_mapping(source, require_version=bool(require_version))
     data = read_yaml(source)
     need = True if require_version is None else require_version

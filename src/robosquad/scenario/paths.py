@@ -251,8 +251,9 @@ def waypoints(
     if times is None:
         times = [1.0] + [math.dist(a, b) / speed for a, b in zip(pts, pts[1:], strict=False)]
         times = [max(t, 1e-3) for t in times]
-    if len(times) != len(pts):
-        raise TemplateError("times", f"expected {len(pts)} times (one per point), got {len(times)}")
+    if not isinstance(times, list | tuple) or len(times) != len(pts):
+        got = len(times) if isinstance(times, list | tuple) else repr(times)
+        raise TemplateError("times", f"expected {len(pts)} times (one per point), got {got}")
     return {
         "mode": mode,
         "segments": [

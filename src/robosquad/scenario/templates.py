@@ -75,26 +75,30 @@ class TemplateError(ValueError):
         super().__init__(message)
 
 
-def _need_count(count: int | None, name: str, minimum: int = 1) -> int:
+def _need_count(count: int | None, name: str, minimum: int = 1, field: str = "count") -> int:
+    what = "number of robots" if field == "count" else field
     if count is None:
-        raise TemplateError("count", f"shape '{name}' needs 'count' (number of robots)")
+        raise TemplateError(field, f"shape '{name}' needs '{field}' ({what})")
     if isinstance(count, bool) or not isinstance(count, int | np.integer):
-        raise TemplateError("count", f"expected an integer number of robots, got {count!r}")
+        raise TemplateError(field, f"expected an integer {what}, got {count!r}")
     if count < minimum:
-        raise TemplateError("count", f"shape '{name}' needs at least {minimum} robots, got {count}")
+        raise TemplateError(
+            field, f"shape '{name}' needs {field} of at least {minimum}, got {count}"
+        )
     if count > 1_000_000:
-        raise TemplateError("count", f"at most 1000000 robots, got {count}")
+        raise TemplateError(field, f"at most 1000000 robots, got {field} {count}")
     return int(count)
 
 
 def _side(side: str) -> float:
-    if side not in ("left", "right"):
+    if not isinstance(side, str) or side not in ("left", "right"):
         raise TemplateError("side", f"expected 'left' or 'right', got {side!r}")
     return 1.0 if side == "left" else -1.0
 
 
 def _angle(angle: float) -> float:
-    if not (0.0 < float(angle) < 90.0):
+    ok = isinstance(angle, int | float) and not isinstance(angle, bool)
+    if not ok or not (0.0 < float(angle) < 90.0):
         raise TemplateError(
             "angle", f"expected an arm angle between 0 and 90 degrees, got {angle!r}"
         )
@@ -196,11 +200,13 @@ def _branched_v(n: int, s: float, angle: float) -> np.ndarray:
 def _grid(rows: int | None, cols: int | None, count: int | None, s: float) -> np.ndarray:
     if cols is None:
         raise TemplateError("cols", "shape 'grid' needs 'cols' (and 'rows' or 'count')")
-    cols = _need_count(cols, "grid")
+    cols = _need_count(cols, "grid", field="cols")
     if rows is None and count is None:
         raise TemplateError("rows", "shape 'grid' needs 'rows' (or 'count')")
+    if rows is not None:
+        rows = _need_count(rows, "grid", field="rows")
     if count is None:
-        count = _need_count(rows, "grid") * cols
+        count = rows * cols
     n = _need_count(count, "grid")
     if rows is not None and n > rows * cols:
         raise TemplateError("count", f"count {n} does not fit in {rows} x {cols}")
@@ -213,7 +219,7 @@ def _pyramid(rows: int | None, count: int | None, s: float) -> np.ndarray:
     if rows is None and count is None:
         raise TemplateError("rows", "shape 'pyramid' needs 'rows' (or 'count')")
     if count is None:
-        rows = _need_count(rows, "pyramid")
+        rows = _need_count(rows, "pyramid", field="rows")
         count = rows * (rows + 1) // 2
     n = _need_count(count, "pyramid")
     out = []
