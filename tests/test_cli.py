@@ -149,6 +149,7 @@ def test_resolved_scenario_reruns_identically(tmp_path, capsys):
 
 def test_csv_holds_exact_values_and_parquet_agrees(tmp_path, capsys):
     import pyarrow.parquet as pa
+
     out_dir = tmp_path / "o"
     run_ok(
         [
@@ -284,3 +285,40 @@ def test_console_script_end_to_end(tmp_path):
         timeout=60,
     )
     assert proc.returncode == 0 and "validate" in proc.stdout
+
+
+def test_snapshot_steps_option(tmp_path, capsys):
+    from robosquad.cli.run import parse_snapshots
+
+    assert parse_snapshots("0,172,351,598", 600) == [0, 172, 351, 598]
+    assert parse_snapshots("3", 600) == [0, 300, 600]
+    assert parse_snapshots(None, 600) is None
+    run_ok(
+        [
+            "run",
+            "fig10_column_prediction",
+            "--out",
+            str(tmp_path),
+            "--steps",
+            "40",
+            "--snapshots",
+            "0,20,40",
+            "-q",
+        ],
+        capsys,
+    )
+    assert (tmp_path / "snapshot.png").stat().st_size > 1000
+    for bad, msg in (("0,41", "steps must lie in 0..40"), ("many", "expected a count")):
+        rc = main(
+            [
+                "run",
+                "fig10_column_prediction",
+                "--out",
+                str(tmp_path),
+                "--steps",
+                "40",
+                "--snapshots",
+                bad,
+            ]
+        )
+        assert rc == 2 and msg in capsys.readouterr().err

@@ -97,6 +97,31 @@ def write_parquet(path: Path, result) -> Path:
     return atomic_write_with(path, lambda tmp: pq.write_table(table, tmp))
 
 
+def parse_snapshots(spec: str | None, steps: int) -> list[int] | None:
+    """``"4"`` -> 4 evenly spread steps; ``"0,172,351,598"`` -> those steps; None -> default."""
+    if spec is None:
+        return None
+    from .plots import snapshot_steps
+
+    text = str(spec).strip()
+    try:
+        if "," in text:
+            wanted = [int(v) for v in text.split(",") if v.strip()]
+        else:
+            count = int(text)
+            if count < 1:
+                raise ValueError
+            return snapshot_steps(steps, count) if count > 1 else [steps]
+    except ValueError:
+        raise CliError(
+            f"--snapshots {spec!r}: expected a count (4) or comma-separated steps (0,172,351,598)"
+        ) from None
+    bad = [v for v in wanted if not 0 <= v <= steps]
+    if bad or not wanted:
+        raise CliError(f"--snapshots: steps must lie in 0..{steps}, got {bad or wanted}")
+    return sorted(set(wanted))
+
+
 def metrics_document(result, scenario_file: str, overrides: dict[str, Any], seconds: float) -> dict:
     sc = result.scenario
     doc = {
@@ -126,6 +151,7 @@ def run_scenario(
     snapshot: bool = True,
     progress: bool | None = None,
     exports: dict[str, bool] | None = None,
+    snapshots: str | None = None,
 ) -> tuple[dict, list[Path]]:
     """Everything ``robosquad run`` does; returns (metrics document, written paths)."""
     from ..api import simulate
@@ -135,6 +161,7 @@ def run_scenario(
     if fmt not in FORMATS:
         raise CliError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     sc, path, overrides = load_for_cli(scenario, sets or [], seed=seed, steps=steps)
+    snap_steps = parse_snapshots(snapshots, sc.simulation.steps)
     out_dir = ensure_out_dir(out_dir)
     n_steps = sc.simulation.steps
     work = n_steps * len(sc.robots)
@@ -187,7 +214,9 @@ def run_scenario(
         written.append(
             atomic_write_with(
                 out_dir / "snapshot.png",
-                lambda tmp: save_snapshot(tmp, sc, result.trajectory, dt=result.dt, title=title),
+                lambda tmp: save_snapshot(
+                    tmp, sc, result.trajectory, dt=result.dt, title=title, steps=snap_steps
+                ),
             )
         )
     if exports and any(exports.values()):
@@ -223,6 +252,13 @@ def run_command(
         str, typer.Option("--format", help="trajectory file: csv, parquet or both")
     ] = "csv",
     snapshot: Annotated[bool, typer.Option(help="write snapshot.png")] = True,
+    snapshots: Annotated[
+        str | None,
+        typer.Option(
+            "--snapshots",
+            help="robots drawn at N evenly spread steps, or at listed steps: 0,172,351,598",
+        ),
+    ] = None,
     progress: Annotated[
         bool | None, typer.Option(help="progress bar (default: on for long runs)")
     ] = None,
@@ -253,6 +289,7 @@ def run_command(
         snapshot=snapshot,
         progress=progress,
         exports={"gif": gif, "mp4": mp4, "html": html},
+        snapshots=snapshots,
     )
     if not quiet:
         fl = doc["formation_lost"]
