@@ -35,7 +35,8 @@ case they must agree with the shape (to 1 mm and 0.1 degree at the slot).
 A ``path`` anywhere may itself be a template (``{template: "L", leg1: 10, ...}``,
 see :mod:`robosquad.scenario.paths`); it is expanded from that robot's start pose.
 
-:func:`expand_scenario` does all of this and returns a plain mapping for
+:func:`thesis_scenario` builds the thesis' groups A-C on its "1"/"L"/"8" paths in
+this syntax. :func:`expand_scenario` does all of this and returns a plain mapping for
 :class:`~robosquad.scenario.model.Scenario`; front ends (sweeps, viewer) call it, or
 :func:`~robosquad.scenario.loader.load_scenario`, which calls it.
 """
@@ -50,10 +51,11 @@ from typing import Any
 
 import numpy as np
 
-from .paths import expand_path
+from .paths import THESIS_PATHS, expand_path, path_duration
 from .templates import (
     SHAPE_PARAMS,
     SHAPES,
+    THESIS_GROUPS,
     TemplateError,
     canonical,
     follow_graph,
@@ -467,4 +469,47 @@ def expand_scenario(data: Mapping[str, Any]) -> dict[str, Any]:
         data.pop("formation", None)
     data.pop("follow", None)
     data["robots"] = robots
+    return data
+
+
+def thesis_scenario(
+    group: str,
+    path: str,
+    *,
+    follow: str | Mapping[str, Any] = "nearest",
+    mode: str = "speed-time",
+    dt: float = 0.1,
+    name: str | None = None,
+    **sections: Any,
+) -> dict[str, Any]:
+    """A template-form scenario mapping for one of the thesis' groups on one of its paths.
+
+    ``group`` is "A", "B" or "C" (:data:`~.templates.THESIS_GROUPS`), ``path`` is "1",
+    "L" or "8" (:data:`~.paths.THESIS_PATHS`); ``follow`` a follow template name or a
+    ``follow:`` section (e.g. ``{"edges": ...}``). ``steps`` is set so the run ends just
+    before the leader reaches the end of its path (a stopped leader has no direction
+    of motion for the metric). Extra keyword arguments are top-level sections
+    (``sensing={...}``, ``communication={...}``) merged in as given.
+    """
+    g, p = str(group).upper(), str(path).upper()
+    if g not in THESIS_GROUPS:
+        raise ExpansionError([f"group: expected one of {', '.join(THESIS_GROUPS)}, got {group!r}"])
+    if p not in THESIS_PATHS:
+        raise ExpansionError([f"path: expected one of {', '.join(THESIS_PATHS)}, got {path!r}"])
+    spec = dict(THESIS_PATHS[p], mode=mode)
+    expanded = expand_path(spec, (0.0, 0.0, 0.0))
+    steps = max(1, int(path_duration(expanded, (0.0, 0.0, 0.0)) / dt) - 10)
+    data: dict[str, Any] = {
+        "schema_version": 1,
+        "name": name or f"group{g}_{p}",
+        "simulation": {"dt": dt, "steps": steps, "seed": 0},
+        "formation": dict(THESIS_GROUPS[g]),
+        "follow": {"template": follow} if isinstance(follow, str) else dict(follow),
+        "robots": [{"id": 0, "path": spec}],
+    }
+    for key, value in sections.items():
+        if isinstance(value, Mapping) and isinstance(data.get(key), dict):
+            data[key] = {**data[key], **value}
+        else:
+            data[key] = value
     return data

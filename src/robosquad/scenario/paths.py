@@ -16,6 +16,11 @@ Lengths in metres, speeds in m/s, angles in degrees (+ = left / counter-clockwis
     expand_path(spec, start) -> dict    # ``{template: "L", ...}`` as written in files
     path_points(path, start, step=0.1) -> np.ndarray   # (k, 2) polyline, for drawing
     path_length(path, start) -> float
+    path_duration(path, start) -> float   # seconds the leader needs
+
+``THESIS_PATHS["1" | "L" | "8"]`` are the sizes the shipped examples use: gentle
+compared with the thesis' groups, so the noise-free formation error stays small
+("1": 20 m; "L": 10 m arms, corner radius 4 m; "8": loops of radius 5 m).
 
 Templates accepted by :func:`expand_path` (``template:`` key, case-insensitive):
 ``"1"``/``straight``/``line``, ``"L"``, ``turn``, ``"8"``/``eight``/``figure-eight``,
@@ -35,10 +40,12 @@ from .templates import TemplateError
 
 __all__ = [
     "MODES",
+    "THESIS_PATHS",
     "PATH_TEMPLATES",
     "expand_path",
     "figure_eight",
     "l_path",
+    "path_duration",
     "path_length",
     "path_points",
     "straight",
@@ -277,6 +284,13 @@ PATH_TEMPLATES = {
 }
 _COMMON = ("template", "mode", "speed", "arc_step")
 
+#: The thesis' paths (fig. 20) as ``path:`` template sections, sized for groups A-C.
+THESIS_PATHS: dict[str, dict[str, Any]] = {
+    "1": {"template": "1", "length": 20.0, "speed": 0.3},
+    "L": {"template": "L", "leg1": 10.0, "leg2": 10.0, "radius": 4.0, "side": "left", "speed": 0.3},
+    "8": {"template": "8", "radius": 5.0, "speed": 0.3},
+}
+
 
 def expand_path(spec: Mapping[str, Any], start: Pose = (0.0, 0.0, 0.0)) -> dict:
     """Expand a ``{template: ..., ...}`` path mapping into a plain model path.
@@ -379,3 +393,16 @@ def path_points(path: Any, start: Pose, step: float = 0.1) -> np.ndarray:
 def path_length(path: Any, start: Pose) -> float:
     pts = path_points(path, start)
     return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+
+
+def path_duration(path: Any, start: Pose) -> float:
+    """Seconds the leader needs for a model path (position-speed: length / speed)."""
+    mode = _get(path, "mode")
+    segs = list(_get(path, "segments"))
+    if mode == "speed-time":
+        return float(sum(float(_get(s, "duration")) for s in segs))
+    if mode == "position-time":
+        return float(sum(float(_get(s, "time")) for s in segs))
+    pts = path_points(path, start)
+    legs = np.hypot(*np.diff(pts, axis=0).T)
+    return float(sum(leg / float(_get(s, "speed")) for leg, s in zip(legs, segs, strict=True)))

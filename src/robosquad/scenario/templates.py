@@ -41,6 +41,10 @@ Poses and records::
     follow_records(slots, leaders, ids) -> list[list[dict]]   # {robot, distance, angle}
     build_robots(...) -> list[dict]     # plain-model robot mappings
 
+Thesis groups (ch. 5) as ``formation:`` sections: ``THESIS_GROUPS["A" | "B" | "C"]``
+(line of 3, grid of 6 as 3 ranks x 2 files, pyramid of 10); see also
+:func:`robosquad.scenario.expand.thesis_scenario`.
+
 The scenario-file syntax (``formation: {template: ...}``, ``follow: {template: ...}``)
 is expanded by :func:`robosquad.scenario.expand.expand_scenario`, which calls these.
 """
@@ -55,6 +59,7 @@ import numpy as np
 
 __all__ = [
     "ALIASES",
+    "THESIS_GROUPS",
     "GRAPHS",
     "SHAPES",
     "TemplateError",
@@ -280,6 +285,13 @@ SHAPE_PARAMS: dict[str, tuple[str, ...]] = {
     "grid": ("rows", "cols"),
     "pyramid": ("rows",),
     "triangle": (),
+}
+
+#: The thesis' experiment groups (figs. 19, 22) as ``formation:`` template sections.
+THESIS_GROUPS: dict[str, dict[str, Any]] = {
+    "A": {"template": "front", "count": 3, "spacing": 1.0},
+    "B": {"template": "grid", "rows": 3, "cols": 2, "spacing": 1.0},
+    "C": {"template": "pyramid", "rows": 4, "spacing": 1.0},
 }
 
 ALIASES = {
