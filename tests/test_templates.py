@@ -289,3 +289,23 @@ def test_slots_written_when_records_do_not_fix_the_shape():
     slots = formation_slots(sc)
     want = shape_slots("front", 4)
     np.testing.assert_allclose(slots, want - want.mean(axis=0), atol=1e-9)
+
+
+def test_thesis_groups_on_thesis_paths():
+    from robosquad.scenario.expand import thesis_scenario
+    from robosquad.scenario.paths import THESIS_PATHS, path_duration
+    from robosquad.scenario.templates import THESIS_GROUPS
+
+    sizes = {"A": 3, "B": 6, "C": 10}
+    for g in THESIS_GROUPS:
+        for p in THESIS_PATHS:
+            data = thesis_scenario(g, p, follow="two-leader", sensing={"robot": {"range": 4.0}})
+            sc = load_scenario(data, require_version=True)
+            assert len(sc.robots) == sizes[g] and sc.sensing.robot.range == 4.0
+            lead = sc.robots[0]
+            t = path_duration(lead.path, lead.pose)
+            assert sc.simulation.steps * sc.simulation.dt < t  # ends before the leader stops
+    pos = thesis_scenario("A", "8", mode="position-speed")
+    assert load_scenario(pos).robots[0].path.mode == "position-speed"
+    with pytest.raises(ValueError, match="group"):
+        thesis_scenario("D", "1")
