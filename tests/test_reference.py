@@ -684,3 +684,43 @@ def test_random_scenarios_tick_by_tick(case):
     fired["moved"] = float(np.abs(sim.pose()[:, :2] - np.array(
         [r.pose[:2] for r in sim.world.robots])).max())
     assert fired["visible"] > 0 and fired["moved"] > 0.2, fired
+
+
+# --------------------------------------------------------------------------- live switches
+def test_interactive_switches_and_noise_changes():
+    """robosquad.Simulation with behaviour switches and noise levels changed between
+    steps (as the viewer does) against the reference given the same changes."""
+    sc = robosquad.load_scenario(grid6(
+        "live",
+        weights=(1.0, 2.0),
+        world={"obstacles": [{"ngon": {"center": [3.8, 0.2], "radius": 0.25, "sides": 6}}]},
+    ))
+    schedule = {
+        20: [("switch", "communication", False, [3, 5])],  # estimation for two robots
+        40: [("switch", "prediction", False, None)],
+        55: [("noise", {"robot_distance_sd": 0.03, "orientation_error": 0.05})],
+        70: [("switch", "avoid", False, [1]), ("switch", "follow", False, [4])],
+        85: [("switch", "follow", True, [4]), ("noise", {"motion_error": 0.1,
+                                                         "odometry_angle_sd": 0.01})],
+        100: [("switch", "goal", False, [0]), ("switch", "communication", True, None)],
+    }
+    live = robosquad.Simulation(sc, seed=8)
+    ref = ReferenceSimulation(sc, 8)
+    for t in range(130):
+        for kind, *args in schedule.get(t, []):
+            if kind == "switch":
+                live.set_switch(*args)
+                ref.set_switch(*args)
+            else:
+                live.set_noise(**args[0])
+                ref.set_noise(**args[0])
+        live.step()
+        ref.step()
+        assert np.abs(live.pose[:, :2] - ref.pose()[:, :2]).max() <= TOL, f"tick {t}"
+        assert np.abs(wrap(live.pose[:, 2] - ref.pose()[:, 2])).max() <= TOL, f"tick {t}"
+        wheels = np.array([(q.wheel_left, q.wheel_right) for q in ref.robots])
+        assert np.abs(live.wheel_speeds - wheels).max() <= TOL, f"tick {t}"
+    # the changes mattered: without them the run ends elsewhere
+    plain = ReferenceSimulation(sc, 8).run(130)
+    assert np.abs(plain.pose[-1] - ref.pose()).max() > 0.05
+    assert not live.switch("goal")[0] and live.switch("communication").all()

@@ -143,6 +143,27 @@ class ReferenceSimulation:
     def pose(self) -> np.ndarray:
         return np.array([(r.x, r.y, r.theta) for r in self.robots], dtype=float)
 
+    # ------------------------------------------------------------------ live changes
+    SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
+
+    def set_switch(self, name: str, on: bool, robots=None) -> None:
+        """Turn a behaviour on or off for the given robot ids (all when None), as
+        :meth:`robosquad.Simulation.set_switch` does between steps."""
+        if name not in self.SWITCHES:
+            raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
+        wanted = None if robots is None else set(robots)
+        for spec in self.world.robots:
+            if wanted is None or spec.id in wanted:
+                setattr(spec, f"{name}_on", bool(on))
+
+    def set_noise(self, **levels: float) -> None:
+        """Change noise levels (standard deviations / half-widths, the engine's
+        ``NoiseLevels`` names) between steps."""
+        for k, v in levels.items():
+            if not hasattr(self.world.noise, k):
+                raise KeyError(f"unknown noise level {k!r}")
+            setattr(self.world.noise, k, float(v))
+
     # ------------------------------------------------------------------ noise
     def _normal(self, source: str) -> float:
         return float(self.gens[source].standard_normal())
@@ -490,13 +511,14 @@ class ReferenceSimulation:
         # 2. behaviours, per edge then per robot
         edge_force, used_beta, used_speed = [], [], []
         for k, e in enumerate(w.edges):
-            if w.communication:
+            follower = w.robots[e.follower]
+            if follower.communication_on:
                 beta, v_lead = beta_c[k], v_c[k]
             else:
                 beta, v_lead = beta_e[k], v_e[k]
             used_beta.append(beta)
             used_speed.append(v_lead)
-            d_c = w.robots[e.follower].k_c * v_lead if w.prediction else 0.0  # eq. 3.12
+            d_c = follower.k_c * v_lead if follower.prediction_on else 0.0  # eq. 3.12
             px = e.d2 * math.cos(beta + e.gamma) + bx[k] + d_c * math.cos(beta)  # 3.7 / 3.14
             py = e.d2 * math.sin(beta + e.gamma) + by[k] + d_c * math.sin(beta)  # 3.8 / 3.15
             d3 = math.hypot(px, py)  # eq. 3.9

@@ -40,6 +40,8 @@ class RobotSpec:
     goal_on: bool
     follow_on: bool
     avoid_on: bool
+    prediction_on: bool  # per robot, for its own follow edges (scenario: one global switch)
+    communication_on: bool
     path_mode: str | None  # "speed-time", "position-time", "position-speed" or None
     segments: list[tuple[float, float, float]] = field(default_factory=list)
     segment_ends: list[float] = field(default_factory=list)  # speed-time: cumulative, s
@@ -151,6 +153,8 @@ def read_world(sc: Scenario) -> World:
             goal_on=sw.goal,
             follow_on=sw.follow,
             avoid_on=sw.avoid,
+            prediction_on=ctrl.prediction,
+            communication_on=sc.communication.enabled,
             path_mode=None if r.path is None else r.path.mode,
         )
         p = r.path
