@@ -87,3 +87,14 @@ def test_formation_lost_after_configured_blind_time():
     t = formation_lost(sees, followers, 0.1, 2.0)
     # ticks 40..59 are 20 ticks = 2.0 s (not longer); tick 60 makes 2.1 s
     assert t == pytest.approx(6.0)
+
+
+def test_settling_drift_after_a_stop_keeps_the_last_direction():
+    # the group moves along +x, then stops; one robot creeps sideways by 1e-5 m per
+    # step: that drift must not turn the formation frame
+    moving = rigid(steps=30, heading=0.0)
+    still = np.repeat(moving[-1:], 30, axis=0)
+    still[:, 1, 1] += 1e-5 * np.arange(1, 31)
+    pose = np.concatenate([moving, still])
+    e = instantaneous_errors(pose, SLOTS)
+    assert e.max() < 1e-3

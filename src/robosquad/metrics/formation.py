@@ -2,15 +2,17 @@
 
 The desired formation is a rigid frame centred on the group centroid and turned
 to the group's direction of motion, the centroid's displacement between two
-consecutive measurements. When the centroid has not moved, the last direction is
-kept; before any motion it is the mean of the initial headings.
+consecutive measurements. When the centroid has (nearly) not moved — less than
+``STILL`` between two measurements, 1 mm/s at 0.1 s ticks — the last direction
+is kept: the residual drift of a group settling after its leader stopped has no
+meaningful direction. Before any motion the direction is the mean initial heading.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-STILL = 1e-12  # m: a centroid displacement below this carries no direction
+STILL = 1e-4  # m: a centroid displacement below this carries no direction
 
 
 def motion_directions(pose: np.ndarray) -> np.ndarray:
