@@ -323,14 +323,16 @@ def test_occlusion_by_obstacle_with_avoid():
 
 
 def test_occlusion_by_robots_short_and_long_sight_lines():
-    """Robot 4 follows robot 3 (1 m) and the head of the column (4 m) through 1-3.
+    """Robot 4 follows robot 3 (1 m) and the head of the column (4 m) through 1-3;
+    robot 3 also follows robot 1 (2 m) through robot 2.
 
     The 4 m edge is longer than the engine's pair radius (it takes the tree path for
-    occlusion candidates); the 1 m edges take the pair-list path."""
+    occlusion candidates); the 1 and 2 m edges take the pair-list path."""
     rob = [{"id": 0, "pose": [0.0, 0.0, 0.0], "path": copy.deepcopy(L_PATH)}]
     for k in range(1, 4):
         rob.append({"id": k, "pose": [-1.0 * k, 0.05 * (-1) ** k, 0.0],
                     "follow": [{"robot": k - 1, "distance": 1.0, "angle": 180.0}]})
+    rob[3]["follow"].append({"robot": 1, "distance": 2.0, "angle": 180.0, "weight": 0.5})
     rob.append({"id": 4, "pose": [-4.0, 0.0, 0.0],
                 "follow": [{"robot": 3, "distance": 1.0, "angle": 180.0},
                            {"robot": 0, "distance": 4.0, "angle": 180.0, "weight": 2.0}]})
@@ -341,9 +343,10 @@ def test_occlusion_by_robots_short_and_long_sight_lines():
     if pair_radius is not None:
         assert pair_radius < 4.0 + float(eng_obj.team.radius.max())  # the long edge is long
     ref, eng = check(sc, seed=0)
-    long_edge = 4  # edges: 1->0, 2->1, 3->2, 4->3, 4->0
+    short_edge, long_edge = 3, 5  # edges: 1->0, 2->1, 3->2, 3->1, 4->3, 4->0
     assert ref.blocked_by_robot[1:, long_edge].sum() > 20, "the column never hid its head"
     assert ref.visible[1:, long_edge].sum() > 0, "the head never reappeared (turn)"
+    assert ref.blocked_by_robot[1:, short_edge].sum() > 20, "robot 2 never hid robot 1 from 3"
     assert not ref.blocked_by_polygon.any()
     occluded = eng["in_range"][:, 0] & ~eng["visible"][:, 0]
     assert np.array_equal(occluded, ref.blocked_by_robot | ref.blocked_by_polygon)
@@ -523,7 +526,7 @@ def big_grid(rows: int, cols: int = 6, s: float = 0.7):
                         {"speed": 0.3, "duration": 2.0},
                         {"speed": 0.3, "turn_rate": 10.0, "duration": 10.0}]}
                 else:
-                    rob["follow"] = [{"robot": rid(0, c - 1), "distance": s, "angle": -90.0}]
+                    rob["follow"] = [{"robot": rid(0, c - 1), "distance": s, "angle": 90.0}]
             else:
                 rob["follow"] = [{"robot": rid(r - 1, c), "distance": s, "angle": 180.0}]
                 if r >= 2:
@@ -724,3 +727,50 @@ def test_interactive_switches_and_noise_changes():
     plain = ReferenceSimulation(sc, 8).run(130)
     assert np.abs(plain.pose[-1] - ref.pose()).max() > 0.05
     assert not live.switch("goal")[0] and live.switch("communication").all()
+
+
+def passing_column(rows: int, length: int):
+    """A standing rows x 6 block, and a column of ``length`` robots driving past its
+    top edge: pairs between the two groups appear as the column moves, so the
+    engine's neighbour lists must be refreshed (a rigidly moving group never needs it)."""
+    sc = big_grid(rows)
+    sc["name"] = f"passing-{rows}x6+{length}"
+    sc["world"] = {"obstacles": []}
+    sc["robots"][0]["path"] = {"mode": "speed-time", "segments": [{"speed": 0.0,
+                                                                    "duration": 100.0}]}
+    for rob in sc["robots"]:
+        rob["behaviors"] = {"avoid": False}  # the block stands; only the column avoids
+    top = 2.5 * 0.7 + 0.75
+    base = len(sc["robots"])
+    for k in range(length):
+        rob = {"id": base + k, "pose": [1.0 + 0.7 * k, top, 180.0]}
+        if k == 0:
+            rob["path"] = {"mode": "speed-time", "segments": [{"speed": 0.4, "duration": 100}]}
+        else:
+            rob["follow"] = [{"robot": base + k - 1, "distance": 0.7, "angle": 180.0}]
+        sc["robots"].append(rob)
+    return sc
+
+
+@pytest.mark.parametrize(("rows", "steps"), [(2, 80), (8, 40)], ids=["dense-16", "kdtree-54"])
+def test_neighbor_lists_follow_relative_motion(rows, steps):
+    sc = robosquad.load_scenario(passing_column(rows, 6 if rows > 2 else 4))
+    n = len(sc.robots)
+    assert (n <= DENSE_MAX) == (rows == 2)
+    eng = engine_trace(sc, [4], steps)
+    sim = ReferenceSimulation(sc, 4)
+    ref = sim.run(steps, keep_infos=True)
+    assert_same(eng, 0, ref, sc.name)
+    # readings between the groups: a column robot sensed by a block robot it started
+    # far from (more than 2.5 m away)
+    start = np.array([r.pose[:2] for r in sc.robots])
+    block = 6 * rows
+    far_pairs = {
+        (i, j) for i in range(block) for j in range(block, n)
+        if np.hypot(*(start[i] - start[j])) > 2.5
+    }
+    K = 0  # no polygons in this scenario
+    late = {(rd.robot, rd.key - K) for info in ref.infos[steps // 2:] for rd in info.readings}
+    assert far_pairs & late, "the column never came near block robots it started far from"
+    # and the column felt them (it avoids; the block does not)
+    assert np.abs(ref.pose[-1, block:, 1] - start[block:, 1]).max() > 0.01
