@@ -373,7 +373,14 @@ def analyse_fig27(plan: FigurePlan, rows) -> dict[str, Any]:
             "average_formation_error": _lists(e),
             "linear_fit_r2": linear_fit(dl, al, e)["r2"],
         }
+    base0 = {g: detail[g]["average_formation_error"][0][0] for g in detail}
+    noise_part = {g: means[g] - base0[g] for g in means}
     return {
+        "noise_free": base0,
+        "reduction_noise_part_two_leader_vs_single": 1.0
+        - noise_part["two_leader"] / noise_part["single"],
+        "reduction_noise_part_complete_vs_two_leader": 1.0
+        - noise_part["complete"] / noise_part["two_leader"],
         "single": means["single"],
         "two_leader": means["two_leader"],
         "complete": means["complete"],
@@ -505,15 +512,15 @@ def analyse_fig10(setup: dict[str, Any], runs) -> dict[str, Any]:
 
 
 def disturbance_and_recovery(res, zone: Sequence[float]) -> dict[str, float]:
-    """Fig 17/18 reading on a fig 29 run: formation error before, inside and after the
-    obstacle field (by the group centroid's x)."""
+    """Fig 17/18 reading on a fig 29 run: formation error before and inside the obstacle
+    field (by the group centroid's x) and over the run's last 5 s."""
     from ..metrics import instantaneous_errors
 
     e = instantaneous_errors(res.trajectory, res.formation).mean(axis=1)
     cx = res.trajectory[1:, :, 0].mean(axis=1)
     before = e[(cx < zone[0]) & (cx > 1.0)]
     inside = e[(cx >= zone[0]) & (cx <= zone[1])]
-    after = e[cx > zone[1] + 1.0]
+    after = e[-int(round(5.0 / res.dt)) :]  # the last 5 s of the run, well past the field
     return {
         "before": float(before.mean()) if before.size else 0.0,
         "inside_mean": float(inside.mean()) if inside.size else 0.0,
@@ -594,8 +601,15 @@ def plot_fig31(summary, path: Path, title: str) -> None:
 def plot_trajectories(panels, path: Path, title: str, obstacles=None) -> None:
     """panels: list of (label, Result)."""
     plt = _plt()
-    fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.5), squeeze=False)
-    for ax, (label, res) in zip(axes[0], panels, strict=True):
+    tr0 = panels[0][1].trajectory
+    span = np.ptp(tr0[..., 0]) / max(1e-9, np.ptp(tr0[..., 1]))
+    if span > 3:  # long and thin: one panel above the other
+        fig, axes = plt.subplots(len(panels), 1, figsize=(11, 2.6 * len(panels)), squeeze=False)
+        axes = axes[:, 0]
+    else:
+        fig, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 4.5), squeeze=False)
+        axes = axes[0]
+    for ax, (label, res) in zip(axes, panels, strict=True):
         tr = res.trajectory
         n = tr.shape[0]
         for k in range(tr.shape[1]):

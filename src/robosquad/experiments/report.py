@@ -146,8 +146,8 @@ def v_fig17(s) -> Verdict:
     return (
         verdict,
         f"single-leader run (fig 29 scene, seed 0): mean E_t before the obstacles {_f(before)} m, peak among them "
-        f"{_f(peak)} m, mean after {_f(after)} m",
-        "peak > 2x before; after <= max(1.5x before, before + 2 cm)",
+        f"{_f(peak)} m, mean over the last 5 s {_f(after)} m",
+        "peak > 2x before; mean over the last 5 s <= max(1.5x before, before + 2 cm)",
         reading,
     )
 
@@ -319,7 +319,9 @@ def v_fig27_two(s) -> Verdict:
         )
     return (
         verdict,
-        f"E_ave single {_f(f['single'])}, two-leader {_f(f['two_leader'])} m: {_pct(r)} lower",
+        f"E_ave single {_f(f['single'])}, two-leader {_f(f['two_leader'])} m: {_pct(r)} lower "
+        f"(noise-free {_f(f['noise_free']['single'])} and {_f(f['noise_free']['two_leader'])} m; "
+        f"of the part above noise-free, {_pct(f['reduction_noise_part_two_leader_vs_single'])} lower)",
         "reduction 15-35% (about 25%); > 5% partly",
         reading,
     )
@@ -348,7 +350,9 @@ def v_fig27_complete(s) -> Verdict:
         )
     return (
         verdict,
-        f"E_ave two-leader {_f(f['two_leader'])}, complete {_f(f['complete'])} m: {_pct(r)} lower",
+        f"E_ave two-leader {_f(f['two_leader'])}, complete {_f(f['complete'])} m: {_pct(r)} lower "
+        f"(noise-free {_f(f['noise_free']['two_leader'])} and {_f(f['noise_free']['complete'])} m; "
+        f"of the part above noise-free, {_pct(f['reduction_noise_part_complete_vs_two_leader'])} lower)",
         "reduction within -5% to +10% (small either way)",
         reading,
     )

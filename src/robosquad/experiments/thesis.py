@@ -28,8 +28,12 @@ Paths (``scenario.paths``), sized so the noise-free error stays small
 * "8": 2 m lead-in, a left then a right circle of radius 4 m (twice the group's
   length), 2 m lead-out.
 
-Each group starts at rest in its exact formation; a run lasts until the group
-leader's path ends plus 5 s (rounded up to whole ticks).
+Each group starts at rest in its exact formation at the origin, heading +x; a
+run lasts exactly as long as the group leader's path (whole ticks). It does not
+go on after the leader stops: the formation metric takes the group's direction
+from the centroid's displacement, and once the group stands still sub-millimetre
+creep turns that direction at random (a noise-free pyramid scored 0.098 m with
+5 s of standing at the end, 0.001 m without).
 """
 
 from __future__ import annotations
@@ -94,10 +98,11 @@ def path_of(name: str, speed: float = LEADER_SPEED, **override: Any) -> dict[str
     return getattr(paths, builder)(speed=speed, **args)
 
 
-def path_duration(path: dict[str, Any]) -> float:
-    if path["mode"] != "speed-time":  # pragma: no cover - every reproduction uses speed-time
-        raise ValueError("only speed-time paths have a duration")
-    return float(sum(s["duration"] for s in path["segments"]))
+def path_duration(path: dict[str, Any], speed: float = LEADER_SPEED) -> float:
+    """Seconds the leader needs for its path (position modes: length / speed)."""
+    if path["mode"] == "speed-time":
+        return float(sum(s["duration"] for s in path["segments"]))
+    return paths.path_length(path, (0.0, 0.0, 0.0)) / speed
 
 
 def leaders_of(graph: str | dict[int, list[int]], slots: np.ndarray) -> list[list[int]]:
@@ -132,7 +137,7 @@ def build_scenario(
     sc = copy.deepcopy(BASE)
     sc["name"] = name
     dt = sc["simulation"]["dt"]
-    sc["simulation"]["steps"] = int(math.floor(path_duration(p) / dt + 1e-9))
+    sc["simulation"]["steps"] = int(math.floor(path_duration(p, speed) / dt + 1e-9))
     sc["robots"] = robots
     if obstacles:
         sc["world"] = {"obstacles": obstacles}

@@ -55,14 +55,18 @@ fig27:
 fig29:
   title: "Grid of 6 on a straight line through obstacles: single vs two-leader following"
   groups:
-    single: {formation: grid6, path: "1", graph: {1: [0], 2: [0], 3: [2], 4: [2], 5: [4]}}
-    two_leader: {formation: grid6, path: "1", graph: {1: [0], 2: [0], 3: [2, 1], 4: [2], 5: [4, 3]}}
+    # the leader drives to the end point (position-speed): after swerving round a post it
+    # comes back to its line, where a speed-time path would keep the new heading
+    single: {formation: grid6, path: {builder: straight, length: 28.0, mode: position-speed},
+             graph: {1: [0], 2: [0], 3: [2], 4: [2], 5: [4]}}
+    two_leader: {formation: grid6, path: {builder: straight, length: 28.0, mode: position-speed},
+                 graph: {1: [0], 2: [0], 3: [2, 1], 4: [2], 5: [4, 3]}}
   obstacles:                        # hexagonal posts across the 1 m wide group's lane (y in [-1, 0])
     - {ngon: {center: [7.0, -0.5], radius: 0.3, sides: 6}}
     - {ngon: {center: [13.0, 0.75], radius: 0.35, sides: 6}}
     - {ngon: {center: [13.0, -1.75], radius: 0.35, sides: 6}}
     - {ngon: {center: [18.0, -1.0], radius: 0.3, sides: 6}}
-  obstacle_zone: [5.0, 20.0]        # x range (m) of the obstacle field, for the fig 17/18 reading
+  obstacle_zone: [5.0, 19.0]        # x range (m) of the obstacle field, for the fig 17/18 reading
   noise: {sensing.robot.distance_variance: 0.001, sensing.robot.angle_variance: 0.001}
   overrides: {}
 
@@ -78,7 +82,9 @@ fig31:
     # C: in between, depth 2 with one diagonal link
     C: {formation: grid6, path: "8", graph: {1: [0], 2: [0], 3: [0], 4: [2], 5: [3]}, max_variance: [0.1, 0.1],
         description: "two levels: 1, 2, 3 <- 0; 4 <- 2; 5 <- 3"}
-    # D: the shallowest, everyone follows the group leader (far leaders, up to 2.24 m)
-    D: {formation: grid6, path: "8", graph: {1: [0], 2: [0], 3: [0], 4: [0], 5: [0]}, max_variance: [0.1, 0.1],
-        description: "star: every robot follows 0"}
+    # D: the shallowest with far leaders. A star (all follow 0) is impossible here: robot 2
+    # stands on the line of sight from 4 to 0 for good, so 4 would never see its leader.
+    # 4 follows 1 and 5 follows 0 instead, across the grid's diagonals (2.24 m).
+    D: {formation: grid6, path: "8", graph: {1: [0], 2: [0], 3: [0], 4: [1], 5: [0]}, max_variance: [0.1, 0.1],
+        description: "shallow, far leaders: 1, 2, 3, 5 <- 0; 4 <- 1"}
   overrides: {}
