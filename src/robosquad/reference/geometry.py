@@ -17,6 +17,14 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % TWO_PI - math.pi
 
 
+def bearing(fx: float, fy: float) -> float:
+    """Direction of a robot-frame vector; 0 (straight ahead) for the zero vector,
+    whatever the signs of its zeros (atan2 would give 0 or +-pi)."""
+    if fx == 0 and fy == 0:
+        return 0.0
+    return math.atan2(fy, fx)
+
+
 def chord_factor(phi: float) -> float:
     """sin(phi / 2) / (phi / 2): chord length of an arc over its arc length.
 

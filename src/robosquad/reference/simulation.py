@@ -27,6 +27,7 @@ import numpy as np
 from ..engine.noise import source_generators
 from ..scenario import Scenario, load_scenario
 from .geometry import (
+    bearing,
     chord_factor,
     polygon_blocks,
     polygon_nearest,
@@ -220,7 +221,7 @@ class ReferenceSimulation:
             fol, lead = rs[e.follower], rs[e.leader]
             bx, by = world_to_robot(lead.x - fol.x, lead.y - fol.y, fol.theta)
             d1 = math.hypot(bx, by)  # d1 of eqs. 3.3-3.4
-            alpha = math.atan2(by, bx)  # alpha of eqs. 3.3-3.4
+            alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
             near = d1 <= w.robot_range
             bp = br = False
             if near and w.occlusion:
@@ -276,7 +277,7 @@ class ReferenceSimulation:
         out = []
         for rd, vx, vy in readings:
             fx, fy = world_to_robot(vx, vy, rs[rd.robot].theta)
-            rd.bearing = math.atan2(fy, fx)
+            rd.bearing = bearing(fx, fy)
             out.append(rd)
         nz = w.noise
         if nz.obstacle_distance_sd != 0 or nz.obstacle_angle_sd != 0:
