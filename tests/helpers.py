@@ -41,7 +41,11 @@ def grid6(path=None, steps=400, noise=0.0, communication=True):
 
     def rel(a, b):
         dx, dy = slots[a][0] - slots[b][0], slots[a][1] - slots[b][1]
-        return {"robot": b, "distance": math.hypot(dx, dy), "angle": math.degrees(math.atan2(dy, dx))}
+        return {
+            "robot": b,
+            "distance": math.hypot(dx, dy),
+            "angle": math.degrees(math.atan2(dy, dx)),
+        }
 
     follow = {1: [0], 2: [0], 3: [0, 1], 4: [1, 3], 5: [2, 3]}
     robots = []

@@ -27,7 +27,11 @@ def test_lag_without_prediction_is_proportional_to_speed(speed):
     # a follower matching the leader's speed v needs d3 = K_c v, K_c = r m / (F_max dt)
     # (eq. 3.13): the steady lag is K_c * v.
     sc = rs.load_scenario(column(speed=speed, prediction=False, steps=900))
-    kc = sc.controller.controlled_radius * sc.robot.mass / (sc.controller.max_force * sc.simulation.dt)
+    kc = (
+        sc.controller.controlled_radius
+        * sc.robot.mass
+        / (sc.controller.max_force * sc.simulation.dt)
+    )
     res = rs.simulate(sc)
     for lag in steady_lags(res):
         assert lag == pytest.approx(kc * speed, rel=0.02)
@@ -75,7 +79,10 @@ def test_estimation_tracks_leader_heading_without_noise():
     sc = column(speed=0.2, prediction=True, communication=False, steps=200, n=2)
     sc["robots"][0]["path"] = {
         "mode": "speed-time",
-        "segments": [{"speed": 0.2, "turn_rate": 0.0, "duration": 5}, {"speed": 0.2, "turn_rate": 6.0, "duration": 100}],
+        "segments": [
+            {"speed": 0.2, "turn_rate": 0.0, "duration": 5},
+            {"speed": 0.2, "turn_rate": 6.0, "duration": 100},
+        ],
     }
     eng = Engine(sc)
     errs = []
@@ -99,11 +106,21 @@ def occlusion_scenario():
         "simulation": {"dt": 0.1, "steps": 160, "seed": 0},
         "behaviors": {"avoid": False},
         "robots": [
-            {"id": 0, "pose": [0, 0, 0],
-             "path": {"mode": "speed-time", "segments": [{"speed": 0.1, "duration": 1e4}]}},
-            {"id": 1, "pose": [-1.5, 0, 0], "follow": [{"robot": 0, "distance": 1.5, "angle": 180}]},
-            {"id": 2, "pose": [0.0, -2.0, 90],
-             "path": {"mode": "speed-time", "segments": [{"speed": 0.4, "duration": 1e4}]}},
+            {
+                "id": 0,
+                "pose": [0, 0, 0],
+                "path": {"mode": "speed-time", "segments": [{"speed": 0.1, "duration": 1e4}]},
+            },
+            {
+                "id": 1,
+                "pose": [-1.5, 0, 0],
+                "follow": [{"robot": 0, "distance": 1.5, "angle": 180}],
+            },
+            {
+                "id": 2,
+                "pose": [0.0, -2.0, 90],
+                "path": {"mode": "speed-time", "segments": [{"speed": 0.4, "duration": 1e4}]},
+            },
         ],
     }
 
@@ -119,7 +136,7 @@ def test_occluded_leader_holds_last_force_then_recovers():
     hidden = np.flatnonzero(~seen)
     assert len(hidden) >= 2, "robot 2 should block the sight line for a while"
     first, last = hidden[0], hidden[-1]
-    assert seen[: first].all() and seen[last + 1 :].all()
+    assert seen[:first].all() and seen[last + 1 :].all()
     held = forces[first - 1]
     for k in hidden:
         np.testing.assert_array_equal(forces[k], held)
@@ -135,9 +152,21 @@ def test_collisions_are_counted():
         "behaviors": {"avoid": False},
         "world": {"obstacles": [{"ngon": {"center": [3.0, 3.0], "radius": 0.5, "sides": 4}}]},
         "robots": [
-            {"id": 0, "pose": [0, 0, 0], "path": {"mode": "speed-time", "segments": [{"speed": 0.3, "duration": 100}]}},
-            {"id": 1, "pose": [3, 0, 180], "path": {"mode": "speed-time", "segments": [{"speed": 0.3, "duration": 100}]}},
-            {"id": 2, "pose": [3, 1, 90], "path": {"mode": "speed-time", "segments": [{"speed": 0.3, "duration": 100}]}},
+            {
+                "id": 0,
+                "pose": [0, 0, 0],
+                "path": {"mode": "speed-time", "segments": [{"speed": 0.3, "duration": 100}]},
+            },
+            {
+                "id": 1,
+                "pose": [3, 0, 180],
+                "path": {"mode": "speed-time", "segments": [{"speed": 0.3, "duration": 100}]},
+            },
+            {
+                "id": 2,
+                "pose": [3, 1, 90],
+                "path": {"mode": "speed-time", "segments": [{"speed": 0.3, "duration": 100}]},
+            },
         ],
     }
     res = rs.simulate(sc)
@@ -151,7 +180,10 @@ def test_avoid_prevents_collision_with_obstacle():
     # position-speed: the leader heads for its goal again after the detour (a
     # speed-time leader would keep the heading the avoidance gave it)
     sc = column(speed=0.2, steps=400, n=1)
-    sc["robots"][0]["path"] = {"mode": "position-speed", "segments": [{"to": [6.0, 0.0], "speed": 0.2}]}
+    sc["robots"][0]["path"] = {
+        "mode": "position-speed",
+        "segments": [{"to": [6.0, 0.0], "speed": 0.2}],
+    }
     sc["world"] = {"obstacles": [{"ngon": {"center": [3.0, 0.3], "radius": 0.4, "sides": 6}}]}
     off = rs.simulate({**sc, "behaviors": {"avoid": False}})
     on = rs.simulate(sc)
@@ -217,7 +249,10 @@ def test_position_time_path_reaches_waypoints_on_time():
 
 def test_position_speed_path_cruises_at_its_speed():
     sc = column(n=1, steps=300)
-    sc["robots"][0]["path"] = {"mode": "position-speed", "segments": [{"to": [6.0, 0.0], "speed": 0.25}]}
+    sc["robots"][0]["path"] = {
+        "mode": "position-speed",
+        "segments": [{"to": [6.0, 0.0], "speed": 0.25}],
+    }
     res = rs.simulate(sc)
     v = res.velocities[:, 0, 0]
     cruise = v[50:200]
@@ -227,7 +262,10 @@ def test_position_speed_path_cruises_at_its_speed():
 
 def test_speed_time_turn_gives_the_commanded_rates():
     sc = column(n=1, steps=200)
-    sc["robots"][0]["path"] = {"mode": "speed-time", "segments": [{"speed": 0.2, "turn_rate": 9.0, "duration": 100}]}
+    sc["robots"][0]["path"] = {
+        "mode": "speed-time",
+        "segments": [{"speed": 0.2, "turn_rate": 9.0, "duration": 100}],
+    }
     res = rs.simulate(sc)
     np.testing.assert_allclose(res.velocities[50:, 0, 0], 0.2, rtol=1e-9)
     np.testing.assert_allclose(res.velocities[50:, 0, 1], math.radians(9.0), rtol=1e-9)
@@ -250,7 +288,11 @@ def test_switches_change_between_steps():
 
 def test_cycle_is_rejected_with_members_named():
     sc = column(n=3)
-    sc["robots"][0] = {"id": 0, "pose": [0, 0, 0], "follow": [{"robot": 2, "distance": 1, "angle": 0}]}
+    sc["robots"][0] = {
+        "id": 0,
+        "pose": [0, 0, 0],
+        "follow": [{"robot": 2, "distance": 1, "angle": 0}],
+    }
     with pytest.raises(rs.ScenarioError) as err:
         rs.load_scenario(sc)
     msg = str(err.value)
@@ -260,7 +302,8 @@ def test_cycle_is_rejected_with_members_named():
 def test_several_group_leaders():
     sc = column(n=3, steps=200)
     sc["robots"][2] = {
-        "id": 2, "pose": [0.0, 2.0, 0.0],
+        "id": 2,
+        "pose": [0.0, 2.0, 0.0],
         "path": {"mode": "speed-time", "segments": [{"speed": 0.2, "duration": 1e4}]},
     }
     res = rs.simulate(sc)
@@ -272,7 +315,10 @@ def test_local_minimum_escape_gets_around_a_symmetric_obstacle():
     # Goal straight behind a symmetric octagon: attraction and repulsion cancel on
     # the axis, a pure potential field stalls there; the escape must take over.
     sc = column(steps=450, n=1)
-    sc["robots"][0]["path"] = {"mode": "position-speed", "segments": [{"to": [6.0, 0.0], "speed": 0.2}]}
+    sc["robots"][0]["path"] = {
+        "mode": "position-speed",
+        "segments": [{"to": [6.0, 0.0], "speed": 0.2}],
+    }
     sc["world"] = {
         "obstacles": [{"ngon": {"center": [3.0, 0.0], "radius": 0.6, "sides": 8, "rotation": 22.5}}]
     }

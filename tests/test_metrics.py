@@ -44,7 +44,9 @@ def test_one_displaced_robot_gives_the_closed_form_error():
     delta = 0.12
     pose[:, 3, 1] += delta
     n = 4
-    assert average_formation_error(pose, SLOTS) == pytest.approx(2 * (n - 1) * delta / n**2, rel=1e-9)
+    assert average_formation_error(pose, SLOTS) == pytest.approx(
+        2 * (n - 1) * delta / n**2, rel=1e-9
+    )
     e = instantaneous_errors(pose, SLOTS)
     assert e.shape == (pose.shape[0] - 1, 4)
 

@@ -63,27 +63,45 @@ def scenarios(draw, allow_coincident=True):
                     ],
                 }
             elif mode == "position-time":
-                r["path"] = {"mode": mode, "segments": [{"to": [draw(coord), draw(coord)], "time": 3.0}]}
+                r["path"] = {
+                    "mode": mode,
+                    "segments": [{"to": [draw(coord), draw(coord)], "time": 3.0}],
+                }
             elif mode == "position-speed":
-                r["path"] = {"mode": mode, "segments": [{"to": [draw(coord), draw(coord)], "speed": 0.3}]}
+                r["path"] = {
+                    "mode": mode,
+                    "segments": [{"to": [draw(coord), draw(coord)], "speed": 0.3}],
+                }
         robots.append(r)
     obstacles = []
     for k in range(draw(st.integers(0, 3))):
         jitter = 0 if allow_coincident else 0.0171 * math.sqrt(k + 5)
         obstacles.append(
-            {"ngon": {"center": [draw(coord) + jitter, draw(coord) - jitter],
-                      "radius": draw(st.sampled_from([0.2, 0.6, 1.5])),
-                      "sides": draw(st.integers(3, 7)), "rotation": 7.3 * k + (0 if allow_coincident else 3.1)}}
+            {
+                "ngon": {
+                    "center": [draw(coord) + jitter, draw(coord) - jitter],
+                    "radius": draw(st.sampled_from([0.2, 0.6, 1.5])),
+                    "sides": draw(st.integers(3, 7)),
+                    "rotation": 7.3 * k + (0 if allow_coincident else 3.1),
+                }
+            }
         )
     var = draw(st.sampled_from([0.0, 0.001, 0.05]))
     return {
         "schema_version": 1,
         "simulation": {"dt": 0.1, "steps": 40, "seed": draw(st.integers(0, 1000))},
         "sensing": {
-            "robot": {"range": draw(st.sampled_from([0.5, 3.0, 10.0])), "distance_variance": var, "angle_variance": var},
+            "robot": {
+                "range": draw(st.sampled_from([0.5, 3.0, 10.0])),
+                "distance_variance": var,
+                "angle_variance": var,
+            },
             "obstacle": {"distance_variance": var / 10, "angle_variance": var / 10},
         },
-        "communication": {"enabled": draw(st.booleans()), "orientation_error": 0.05 * draw(st.integers(0, 1))},
+        "communication": {
+            "enabled": draw(st.booleans()),
+            "orientation_error": 0.05 * draw(st.integers(0, 1)),
+        },
         "actuator": {"motion_error": draw(st.sampled_from([0.0, 0.1]))},
         "controller": {"prediction": draw(st.booleans())},
         "world": {"obstacles": obstacles},
@@ -106,7 +124,12 @@ def test_physics_stays_physical(sc):
     side = -d[..., 0] * np.sin(mid) + d[..., 1] * np.cos(mid)
     assert np.abs(side).max() < 1e-12
     m = res.metrics
-    for key in ("average_formation_error", "max_formation_error", "leader_referenced_error", "roughness"):
+    for key in (
+        "average_formation_error",
+        "max_formation_error",
+        "leader_referenced_error",
+        "roughness",
+    ):
         assert math.isfinite(m[key]) and m[key] >= 0
     assert all(math.isfinite(v) for v in m["per_robot_formation_error"])
     assert m["collisions"]["total"] >= 0
@@ -132,14 +155,22 @@ def moved_scene(sc, angle_deg, shift):
     for ob in sc["world"]["obstacles"]:
         g = ob["ngon"]
         out["world"]["obstacles"].append(
-            {"ngon": {**g, "center": pt(*g["center"]), "rotation": g.get("rotation", 0.0) + angle_deg}}
+            {
+                "ngon": {
+                    **g,
+                    "center": pt(*g["center"]),
+                    "rotation": g.get("rotation", 0.0) + angle_deg,
+                }
+            }
         )
     return out
 
 
 @settings(SETTINGS, max_examples=15)
 @given(
-    scenarios(allow_coincident=False), st.sampled_from([90.0, 33.0, -120.0]), st.tuples(coord, coord)
+    scenarios(allow_coincident=False),
+    st.sampled_from([90.0, 33.0, -120.0]),
+    st.tuples(coord, coord),
 )
 def test_metric_invariant_under_rigid_motion_of_the_scene(sc, angle, shift):
     # Exactly coincident robots are excluded here: their separation is zero in one

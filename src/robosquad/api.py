@@ -103,7 +103,10 @@ class Result:
         return np.arange(self.steps + 1) * self.dt
 
     def formation_by_id(self) -> dict[int, list[float]]:
-        return {int(i): [float(a), float(b)] for i, (a, b) in zip(self.robot_ids, self.formation, strict=True)}
+        return {
+            int(i): [float(a), float(b)]
+            for i, (a, b) in zip(self.robot_ids, self.formation, strict=True)
+        }
 
 
 def _metrics_for(sc: Scenario, slots, pose, rec: Record, r: int) -> dict:
@@ -164,7 +167,9 @@ def simulate(
     return _results(engine, rec, [sc])[0]
 
 
-def batch_noise(scenario: Scenario, noise: Sequence[Mapping[str, float]]) -> tuple[NoiseLevels, list[Scenario]]:
+def batch_noise(
+    scenario: Scenario, noise: Sequence[Mapping[str, float]]
+) -> tuple[NoiseLevels, list[Scenario]]:
     """Per-replica noise levels from dotted-path overrides of :data:`NOISE_FIELDS`."""
     scs = []
     for k, ov in enumerate(noise):
@@ -331,7 +336,10 @@ class Simulation:
         nz = self._engine.noise
         for k, v in levels.items():
             if k not in NoiseLevels.__dataclass_fields__:
-                raise KeyError(f"unknown noise level {k!r}; expected one of {list(NoiseLevels.__dataclass_fields__)}")
+                raise KeyError(
+                    f"unknown noise level {k!r}; "
+                    f"expected one of {list(NoiseLevels.__dataclass_fields__)}"
+                )
             v = float(v)
             if not np.isfinite(v) or v < 0:
                 raise ValueError(f"{k}: expected a finite number >= 0, got {v}")

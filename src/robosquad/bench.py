@@ -16,18 +16,17 @@ Figures, not assertions: the numbers depend on the machine.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import platform
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from .engine import Engine
+from .fileio import atomic_write_json
 from .scenario import load_scenario
 
 
@@ -135,16 +134,26 @@ def run(quick: bool = False) -> dict:
             steps = _steps_for(n, 3 if quick else 10, 300 if not quick else 30)
             dt = _time_engine(sc, 1, steps)
             out["engine"].append(
-                {"robots": n, "replicas": 1, "obstacles": k, "steps": steps,
-                 "robot_steps_per_s": n * steps / dt}
+                {
+                    "robots": n,
+                    "replicas": 1,
+                    "obstacles": k,
+                    "steps": steps,
+                    "robot_steps_per_s": n * steps / dt,
+                }
             )
             _print_row("engine", n, 1, k, n * steps / dt)
     for r in [1, 100] if quick else [1, 100, 1000]:
         steps = _steps_for(6 * r, 3 if quick else 10, 300 if not quick else 30)
         dt = _time_engine(grid6(), r, steps)
         out["engine"].append(
-            {"robots": 6, "replicas": r, "obstacles": 0, "steps": steps,
-             "robot_steps_per_s": 6 * r * steps / dt}
+            {
+                "robots": 6,
+                "replicas": r,
+                "obstacles": 0,
+                "steps": steps,
+                "robot_steps_per_s": 6 * r * steps / dt,
+            }
         )
         _print_row("engine", 6, r, 0, 6 * r * steps / dt)
     for n in [10, 100] if quick else [10, 100, 1000]:
@@ -153,11 +162,18 @@ def run(quick: bool = False) -> dict:
         if dt is None:
             break
         out["reference"].append(
-            {"robots": n, "replicas": 1, "obstacles": 0, "steps": steps,
-             "robot_steps_per_s": n * steps / dt}
+            {
+                "robots": n,
+                "replicas": 1,
+                "obstacles": 0,
+                "steps": steps,
+                "robot_steps_per_s": n * steps / dt,
+            }
         )
         _print_row("reference", n, 1, 0, n * steps / dt)
-    eng = {(e["robots"], e["obstacles"], e["replicas"]): e["robot_steps_per_s"] for e in out["engine"]}
+    eng = {
+        (e["robots"], e["obstacles"], e["replicas"]): e["robot_steps_per_s"] for e in out["engine"]
+    }
     for ref in out["reference"]:
         key = (ref["robots"], 0, 1)
         if key in eng:
@@ -180,15 +196,6 @@ def _print_row(kind: str, n: int, r: int, k: int, rate: float) -> None:
     print(f"{kind:<10} N={n:>6} R={r:>5} K={k:>3}  {rate:>14,.0f} robot-steps/s", flush=True)
 
 
-def _write_json_atomic(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        json.dump(data, fh, indent=2)
-        fh.write("\n")
-    os.replace(tmp, path)
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="robosquad bench", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smaller sizes, fewer steps")
@@ -199,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     out["seconds"] = time.perf_counter() - t0
     print(f"total {out['seconds']:.1f} s")
     if args.json:
-        _write_json_atomic(Path(args.json), out)
+        atomic_write_json(Path(args.json), out)
     return 0
 
 

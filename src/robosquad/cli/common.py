@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import copy
 import difflib
-import json
 import os
 import re
-import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import yaml
 from rich.console import Console
 
+from ..fileio import atomic_write_bytes, atomic_write_json, atomic_write_text, atomic_write_with  # noqa: F401
 from ..scenario.loader import ScenarioError, read_yaml, validate_mapping
 from ..scenario.model import Scenario
 
@@ -142,50 +141,7 @@ def load_for_cli(
 
 
 # --------------------------------------------------------------------------- files
-def atomic_write_bytes(path: Path, data: bytes) -> Path:
-    """Write to a temporary file in the same folder, then ``os.replace`` it into place."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
-
-
-def atomic_write_text(path: Path, text: str) -> Path:
-    return atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def atomic_write_json(path: Path, obj: Any) -> Path:
-    return atomic_write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
-
-
-def atomic_write_with(path: Path, writer: Callable[[Path], None]) -> Path:
-    """Let ``writer(tmp_path)`` produce the file (e.g. matplotlib, pyarrow), then move it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        writer(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+# Atomic writers live in robosquad.fileio (shared with the benchmark and sweeps).
 
 
 def ensure_out_dir(out_dir: Path) -> Path:

@@ -196,7 +196,9 @@ def escape(team: Team, attraction, repulsion, nearest_bearing, side, avoid_on):
     rep_mag = np.hypot(repulsion[..., 0], repulsion[..., 1])
     total = attraction + repulsion
     tmag = np.hypot(total[..., 0], total[..., 1])
-    stuck = (side == 0) & avoid_on & has & (rep_mag > 0) & (a > 0) & (tmag < team.stagnation_ratio * a)
+    stuck = (
+        (side == 0) & avoid_on & has & (rep_mag > 0) & (a > 0) & (tmag < team.stagnation_ratio * a)
+    )
     cross = attraction[..., 0] * np.sin(nb) - attraction[..., 1] * np.cos(nb)
     side = np.where(stuck, np.where(cross > 0, -1.0, 1.0), side)
     side = np.where(avoid_on, side, 0.0)

@@ -31,7 +31,7 @@ class Layout:
 
     def pairs(self, radius: float):
         """Ordered pairs (rep, i, j), i != j, centre distance <= radius, sorted by (rep, i, j)."""
-        R, N = self.R, self.N
+        N = self.N
         if self.dense:
             dx = self.x[:, None, :] - self.x[:, :, None]
             dy = self.y[:, None, :] - self.y[:, :, None]

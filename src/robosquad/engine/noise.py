@@ -21,7 +21,10 @@ NORMAL = {"compass", "robot_sensor", "obstacle_sensor", "odometry"}
 
 def source_generators(seed: int) -> dict[str, np.random.Generator]:
     children = np.random.SeedSequence(seed).spawn(len(SOURCES))
-    return {name: np.random.Generator(np.random.PCG64(ss)) for name, ss in zip(SOURCES, children, strict=True)}
+    return {
+        name: np.random.Generator(np.random.PCG64(ss))
+        for name, ss in zip(SOURCES, children, strict=True)
+    }
 
 
 def draw(gen: np.random.Generator, normal: bool, n: int) -> np.ndarray:
@@ -90,9 +93,7 @@ class Stream:
 class NoiseStreams:
     def __init__(self, seeds: Sequence[int]):
         per = [source_generators(int(s)) for s in seeds]
-        self.streams = {
-            name: Stream([p[name] for p in per], name in NORMAL) for name in SOURCES
-        }
+        self.streams = {name: Stream([p[name] for p in per], name in NORMAL) for name in SOURCES}
 
     def __getitem__(self, name: str) -> Stream:
         return self.streams[name]

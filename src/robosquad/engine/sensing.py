@@ -41,7 +41,9 @@ class LeaderReadings:
     alpha_measured: np.ndarray
 
 
-def sense_leaders(team: Team, x, y, theta, layout: NeighborCache, pairs, noise: NoiseLevels, streams):
+def sense_leaders(
+    team: Team, x, y, theta, layout: NeighborCache, pairs, noise: NoiseLevels, streams
+):
     f, l = team.edge_follower, team.edge_leader
     E = team.n_edges
     c, s = np.cos(theta[:, f]), np.sin(theta[:, f])
@@ -62,7 +64,9 @@ def sense_leaders(team: Team, x, y, theta, layout: NeighborCache, pairs, noise: 
     return LeaderReadings(d1, alpha, in_range, visible, d1m, am)
 
 
-def line_of_sight_blocked(team: Team, x, y, layout: NeighborCache, pairs, in_range: np.ndarray) -> np.ndarray:
+def line_of_sight_blocked(
+    team: Team, x, y, layout: NeighborCache, pairs, in_range: np.ndarray
+) -> np.ndarray:
     """(R, E): the segment between follower and leader centres is cut by an obstacle
     polygon or passes within another robot's radius (4.3.2 B, occlusion)."""
     f, l = team.edge_follower, team.edge_leader
@@ -135,7 +139,9 @@ class ObstacleReadings:
     bearing: np.ndarray
 
 
-def sense_obstacles(team: Team, x, y, theta, pairs, noise: NoiseLevels, streams) -> ObstacleReadings:
+def sense_obstacles(
+    team: Team, x, y, theta, pairs, noise: NoiseLevels, streams
+) -> ObstacleReadings:
     R, N = x.shape
     K = team.polygons.count
     rng = team.obstacle_range

@@ -99,11 +99,13 @@ class Engine:
             seeds = [self.scenario.simulation.seed]
         self.seeds = [int(s) for s in np.atleast_1d(seeds)]
         self.R = len(self.seeds)
-        self.noise = noise.copy() if noise is not None else NoiseLevels.from_scenario(
-            self.scenario, self.R
+        self.noise = (
+            noise.copy() if noise is not None else NoiseLevels.from_scenario(self.scenario, self.R)
         )
         if self.noise.replicas() != self.R:
-            raise ValueError(f"noise levels for {self.noise.replicas()} replicas, seeds for {self.R}")
+            raise ValueError(
+                f"noise levels for {self.noise.replicas()} replicas, seeds for {self.R}"
+            )
         self.switches = Switches.from_scenario(self.scenario)
         rmax = float(self.team.radius.max())
         # One neighbour search per tick serves obstacle sensing, contacts and, for
@@ -203,7 +205,9 @@ class Engine:
         # 4. contacts of the new state
         self._pairs = self._neighbors.update(nx, ny)
         contacts = collisions.contact_keys(t, nx, ny, self._pairs)
-        c_rr, c_ro, now_contacts = collisions.count_new(R, N, t.polygons.count, self._contacts, contacts)
+        c_rr, c_ro, now_contacts = collisions.count_new(
+            R, N, t.polygons.count, self._contacts, contacts
+        )
         self._contacts = contacts
 
         vis = lead.visible

@@ -145,8 +145,11 @@ class Switches:
 
     def copy(self) -> Switches:
         return Switches(
-            self.goal.copy(), self.follow.copy(), self.avoid.copy(),
-            self.prediction.copy(), self.communication.copy(),
+            self.goal.copy(),
+            self.follow.copy(),
+            self.avoid.copy(),
+            self.prediction.copy(),
+            self.communication.copy(),
         )
 
 
@@ -156,7 +159,9 @@ def scenario_polygons(sc: Scenario) -> list[np.ndarray]:
         if isinstance(ob, NgonObstacle):
             g = ob.ngon
             polys.append(
-                regular_polygon(g.center[0], g.center[1], g.radius, g.sides, math.radians(g.rotation))
+                regular_polygon(
+                    g.center[0], g.center[1], g.radius, g.sides, math.radians(g.rotation)
+                )
             )
         else:
             polys.append(np.array(ob.polygon, dtype=float))

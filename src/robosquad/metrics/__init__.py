@@ -42,7 +42,9 @@ def compute_metrics(
     return {
         "average_formation_error": float(e.mean()) if e.size else 0.0,
         "max_formation_error": float(e.max()) if e.size else 0.0,
-        "per_robot_formation_error": [float(v) for v in (e.mean(axis=0) if e.size else np.zeros(pose.shape[1]))],
+        "per_robot_formation_error": [
+            float(v) for v in (e.mean(axis=0) if e.size else np.zeros(pose.shape[1]))
+        ],
         "leader_referenced_error": float(lead[:, fol].mean()) if lead.size and fol.any() else 0.0,
         "roughness": roughness(pose, dt, np.flatnonzero(fol)),
         "collisions": {

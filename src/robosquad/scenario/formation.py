@@ -46,7 +46,9 @@ def formation_slots(scenario: Scenario) -> np.ndarray:
     return slots - slots.mean(axis=0)
 
 
-def follow_offsets_consistent(scenario: Scenario, slots: np.ndarray, tol: float = 1e-6) -> list[str]:
+def follow_offsets_consistent(
+    scenario: Scenario, slots: np.ndarray, tol: float = 1e-6
+) -> list[str]:
     """Follow records that disagree with ``slots`` (empty list when consistent)."""
     index = {rid: k for k, rid in enumerate(scenario.robot_ids)}
     problems = []

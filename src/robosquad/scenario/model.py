@@ -132,9 +132,7 @@ class PositionSpeedPath(_Model):
     segments: list[PositionSpeedSegment] = Field(min_length=1)
 
 
-Path = Annotated[
-    SpeedTimePath | PositionTimePath | PositionSpeedPath, Field(discriminator="mode")
-]
+Path = Annotated[SpeedTimePath | PositionTimePath | PositionSpeedPath, Field(discriminator="mode")]
 
 
 class Robot(_Model):
@@ -355,7 +353,8 @@ class Scenario(_Model):
             extra = sorted(set(self.formation.slots) - ids)
             if missing or extra:
                 raise ValueError(
-                    f"formation.slots: expected one slot per robot; missing {missing}, unknown {extra}"
+                    "formation.slots: expected one slot per robot; "
+                    f"missing {missing}, unknown {extra}"
                 )
         return self
 
