@@ -617,11 +617,9 @@ def random_scenario(rng: np.random.Generator) -> dict:
         "sensing": {
             "robot": {"range": u(1.5, 5), "distance_variance": some(u(0, 0.005)),
                       "angle_variance": some(u(0, 0.005))},
-            # robots as obstacles are covered by the designed cases above; here they are
-            # left out so that no random case hinges on the overlap difference noted in
-            # docs/reference.md ("Known differences")
             "obstacle": {"range": u(0.5, 1.5), "distance_variance": some(u(0, 0.005)),
-                         "angle_variance": some(u(0, 0.005)), "detect_robots": False},
+                         "angle_variance": some(u(0, 0.005)),
+                         "detect_robots": bool(rng.random() < 0.7)},
             "compass": {"directions": [None, 8, 36][int(rng.integers(3))],
                         "variance": some(1e-3)},
             "odometry": {"distance_variance": some(1e-5), "angle_variance": some(1e-5)},
@@ -774,3 +772,23 @@ def test_neighbor_lists_follow_relative_motion(rows, steps):
     assert far_pairs & late, "the column never came near block robots it started far from"
     # and the column felt them (it avoids; the block does not)
     assert np.abs(ref.pose[-1, block:, 1] - start[block:, 1]).max() > 0.01
+
+
+def test_overlapping_robots_read_zero_distance_alone_and_in_a_batch():
+    # A robot whose centre is inside another's disc reads that robot at distance 0
+    # (its nearest point), whether or not obstacle noise is drawn for some replica.
+    sc = {
+        "schema_version": 1,
+        "simulation": {"dt": 0.1, "steps": 20, "seed": 1},
+        "robots": [{"id": 0, "pose": [0, 0, 0]}, {"id": 1, "pose": [0.1, 0, 0]},
+                   {"id": 2, "pose": [0, 0.05, 0]}],
+    }
+    import robosquad as rs
+
+    lone = rs.simulate(sc, seed=1)
+    batch = rs.simulate_batch(
+        sc, [1, 2], noise=[{}, {"sensing.obstacle.distance_variance": 1e-4}]
+    )
+    np.testing.assert_array_equal(lone.trajectory, batch[0].trajectory)
+    ref = ReferenceSimulation(sc, seed=1).run(20)
+    np.testing.assert_allclose(lone.trajectory, ref.pose, atol=1e-9, rtol=0)

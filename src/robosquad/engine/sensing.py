@@ -148,7 +148,7 @@ def sense_obstacles(
     parts_rep, parts_i, parts_key, parts_d, parts_dx, parts_dy = [], [], [], [], [], []
     if team.detect_robots:
         rep, i, j, d = pairs.rep, pairs.i, pairs.j, pairs.d
-        surf = d - team.radius[j]
+        surf = np.maximum(d - team.radius[j], 0.0)  # inside j's disc: its nearest point is 0 away
         ok = surf <= rng
         rep, i, j, surf = rep[ok], i[ok], j[ok], surf[ok]
         parts_rep.append(rep)
