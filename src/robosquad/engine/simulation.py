@@ -26,6 +26,9 @@ from .neighbors import NeighborCache
 from .noise import NoiseStreams
 from .team import NoiseLevels, Switches, Team, compile_team
 
+#: Verlet-list margin (m): the list is rebuilt once a robot has moved half of it.
+NEIGHBOR_SKIN = 0.3
+
 
 @dataclass
 class State:
@@ -147,7 +150,7 @@ class Engine:
             step=0,
         )
         self.streams = NoiseStreams(self.seeds)
-        self._neighbors = NeighborCache(self._pair_radius, skin=0.5)
+        self._neighbors = NeighborCache(self._pair_radius, skin=NEIGHBOR_SKIN)
         self._pairs = self._neighbors.update(self.state.x, self.state.y)
         self._contacts = collisions.contact_keys(t, self.state.x, self.state.y, self._pairs)
         self.initial_contacts = collisions.count_new(
