@@ -264,8 +264,10 @@ def v_fig24_collapse(s) -> Verdict:
     )
     if not all(flags):
         reading += (
-            " Where it is lost at a much lower position error, even a small error amplified by 1/dt "
-            "and K_c is enough; where it is never lost, the grid does not reach the critical level."
+            " Where it is never lost (the pyramid: straight path, grid up to 0.001 m^2 / 0.001 rad^2, a "
+            "position sd of at most 0.045 m), the followers keep sight of their leaders though E_ave still "
+            "grows; the straight path keeps the estimated headings close to the true one. Where it is lost "
+            "well below the displacement per tick, the speed error amplified by 1/dt and K_c is enough."
         )
     return (
         verdict,
@@ -312,10 +314,17 @@ def v_fig27_two(s) -> Verdict:
         "and the two-leader robots damp errors coming down the single chain."
     )
     if verdict != "holds":
+        np_red = f["reduction_noise_part_two_leader_vs_single"]
+        nf = f["noise_free"]
         reading = (
-            "The gain differs from ~25%: only robots 3 and 5 get a second leader, and averaging two "
-            "noisy pulls removes at most 1 - 1/sqrt(2) = 29% of their own sensing error; errors "
-            "inherited from their leaders and the turn distortion of the 8 are not reduced."
+            f"Two-leader following does lower the noise-free error (the turn distortion of the 8, "
+            f"{_f(nf['single'])} -> {_f(nf['two_leader'])} m), but the part that noise adds is "
+            f"{'lower' if np_red > 0 else 'higher'} by {_pct(abs(np_red))}, so the total falls by only "
+            f"{_pct(r)}. Only robots 3 and 5 get a second leader, and that leader is itself a follower "
+            "whose error is correlated with the first leader's (both inherit robot 2's); averaging two "
+            "correlated pulls removes much less than the 1 - 1/sqrt(2) = 29% that independent errors "
+            "would allow. When one of the two is hidden, the combined pull also jumps to the other. "
+            "We have not isolated which of these dominates."
         )
     return (
         verdict,
@@ -338,9 +347,12 @@ def v_fig27_complete(s) -> Verdict:
     if verdict != "holds":
         reading = (
             (
-                "Complete following changes E_ave more than the thesis' 4%: with exact communication, a far "
-                "leader's error is mostly its angle error times the distance, and averaging five leaders "
-                "still cuts independent noise here."
+                "Complete following lowers E_ave far more than the thesis' 4%. Here a hidden leader is "
+                "simply dropped from the weighted mean while the others stay visible, so occlusion costs "
+                "little; with exact communication each leader's error is its own sensing error, which "
+                "averaging over up to five leaders cuts, and robot 5's pull no longer depends on one "
+                "chain. The thesis' explanation (far leaders carry larger angular errors and are hidden "
+                "more often) is real but outweighed in this model."
             )
             if r > 0.10
             else (
@@ -353,7 +365,7 @@ def v_fig27_complete(s) -> Verdict:
         f"E_ave two-leader {_f(f['two_leader'])}, complete {_f(f['complete'])} m: {_pct(r)} lower "
         f"(noise-free {_f(f['noise_free']['two_leader'])} and {_f(f['noise_free']['complete'])} m; "
         f"of the part above noise-free, {_pct(f['reduction_noise_part_complete_vs_two_leader'])} lower)",
-        "reduction within -5% to +10% (small either way)",
+        "reduction within -5% to +10% (small either way); above 10%: partly (lower, but not 'only')",
         reading,
     )
 
@@ -385,7 +397,8 @@ def v_fig31_linear(s) -> Verdict:
         "linear fit R^2 >= 0.9 for every sequence",
         "Errors of single following add along the chain; each link's error grows with the variances."
         if ok
-        else "E_ave bends with the variances (closer to their square root) rather than linearly.",
+        else "The 1 m links of A and B give near-linear surfaces. "
+        + "Links that look across the grid (3 <- 0 diagonally, and in D 4 <- 1 and 5 <- 0) pass between two neighbours; as noise and the turns jiggle those neighbours into the line of sight the leader is hidden (in one C run at angle variance 0.05 robot 3 was blind 8% of the time, for up to 3.8 s; in D robots 4 and 5 were blind 40-46%), and a blind follower keeps its last formation force and drifts. So here occlusion, not depth, dominates once angle noise is present; the thesis names occlusion as a cost of far leaders but saw a much milder effect.",
     )
 
 
@@ -408,9 +421,12 @@ def v_fig31_worst(s) -> Verdict:
             "is turn distortion common to all sequences, which depends on the unreported path size."
         )
     if not ok_seq:
+        bd = seq[deepest]["average_formation_error"] / seq[f["best"]]["average_formation_error"]
         reading = (
-            f"The worst is {f['worst']}, not the deepest ({deepest}): here far links (angle error x "
-            "distance) cost more than depth."
+            f"The worst is {f['worst']}, not the deepest ({deepest}). Between the sequences whose links "
+            f"are all 1 m, the long chain {deepest} is x{_f(bd, 2)} the best (thesis: about x1.7), as depth "
+            "predicts. "
+            + "Links that look across the grid (3 <- 0 diagonally, and in D 4 <- 1 and 5 <- 0) pass between two neighbours; as noise and the turns jiggle those neighbours into the line of sight the leader is hidden (in one C run at angle variance 0.05 robot 3 was blind 8% of the time, for up to 3.8 s; in D robots 4 and 5 were blind 40-46%), and a blind follower keeps its last formation force and drifts. So here occlusion, not depth, dominates once angle noise is present; the thesis names occlusion as a cost of far leaders but saw a much milder effect."
         )
     return (
         verdict,
@@ -436,7 +452,8 @@ def v_fig31_shallow(s) -> Verdict:
         f"{_f(seq[shallow]['mean_leader_distance'], 2)} m): {_f(seq[shallow]['average_formation_error'])} m; "
         f"best {f['best']}",
         "the shallowest sequence is not the one with the lowest E_ave",
-        "Far leaders cost: a fixed angle error displaces the sensed leader in proportion to its distance."
+        "Far leaders cost: a fixed angle error displaces the sensed leader in proportion to its "
+        "distance, and links across the grid are hidden by neighbours more often."
         if ok
         else "Here shallowness wins: the distance penalty of far leaders is smaller than the depth "
         "penalty of chains.",

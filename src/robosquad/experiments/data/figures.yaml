@@ -56,10 +56,11 @@ fig29:
   title: "Grid of 6 on a straight line through obstacles: single vs two-leader following"
   groups:
     # the leader drives to the end point (position-speed): after swerving round a post it
-    # comes back to its line, where a speed-time path would keep the new heading
-    single: {formation: grid6, path: {builder: straight, length: 28.0, mode: position-speed},
+    # comes back to its line, where a speed-time path would keep the new heading.
+    # 40 m: about 50 s past the last post, time for the rear of the group to close up
+    single: {formation: grid6, path: {builder: straight, length: 40.0, mode: position-speed},
              graph: {1: [0], 2: [0], 3: [2], 4: [2], 5: [4]}}
-    two_leader: {formation: grid6, path: {builder: straight, length: 28.0, mode: position-speed},
+    two_leader: {formation: grid6, path: {builder: straight, length: 40.0, mode: position-speed},
                  graph: {1: [0], 2: [0], 3: [2, 1], 4: [2], 5: [4, 3]}}
   obstacles:                        # hexagonal posts across the 1 m wide group's lane (y in [-1, 0])
     - {ngon: {center: [7.0, -0.5], radius: 0.3, sides: 6}}
