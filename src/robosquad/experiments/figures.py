@@ -177,7 +177,8 @@ def run_plans(
     executor: str,
     scheduler: str | None,
     progress: Callable[[int, int], None] | None,
-) -> dict[tuple[str, str], list[dict[str, Any]]]:
+) -> tuple[dict[tuple[str, str], list[dict[str, Any]]], int]:
+    """Run every figure's runs; (rows by (figure, group), runs actually simulated)."""
     nw = workers or default_workers()
     units = _units(plans)
     n_jobs = sum(len(u["jobs"]) for u in units)
@@ -224,7 +225,7 @@ def run_plans(
     if progress:
         progress(0, total)
     if not batches:
-        return rows
+        return rows, 0
     ex = make_executor(executor, nw if executor == "dask" else workers, scheduler)
     with ex:
         for _b, got in ex.run(batches):
@@ -242,7 +243,7 @@ def run_plans(
             done += len(got)
             if progress:
                 progress(done, total)
-    return rows
+    return rows, total
 
 
 # --------------------------------------------------------------------------- analysis helpers
@@ -656,7 +657,7 @@ def reproduce(
     out = Path(out)
     setups = load_setups()
     plans = {n: plan_figure(n, setups, quick) for n in names}
-    rows = run_plans(
+    rows, simulated = run_plans(
         list(plans.values()),
         workers=workers,
         executor=executor,
@@ -726,8 +727,16 @@ def reproduce(
     if report:
         from .report import write_report
 
-        write_report(out / "report.md", summaries, quick=quick, seconds=elapsed, runs=total_runs)
+        write_report(
+            out / "report.md",
+            summaries,
+            quick=quick,
+            seconds=elapsed,
+            runs=total_runs,
+            simulated=simulated,
+        )
     extra["runs"] = total_runs
+    extra["simulated"] = simulated
     extra["seconds"] = elapsed
     extra["seconds_simulating"] = t_runs
     extra["summaries"] = summaries

@@ -285,12 +285,17 @@ def v_fig25(s) -> Verdict:
         a, b, c = (s[f][g]["mean_over_grid"] for f in ("fig23", "fig25", "fig24"))
         worse.append(b > a)
         better.append(b < c)
-        parts.append(f"{g}: grid means fig23 {_f(a)}, fig25 {_f(b)}, fig24 {_f(c)} m")
+        parts.append(
+            f"{g}: grid means fig23 {_f(a)}, fig25 {_f(b)} (+{_pct(b / a - 1)}), fig24 {_f(c)} m"
+        )
     ok = all(worse) and all(better)
     verdict = "holds" if ok else ("partly holds" if any(worse) or any(better) else "does not hold")
     reading = (
-        "A bounded +-0.05 rad heading error tilts every follower's slot a little (about 5 cm at 1 m), "
-        "so E_ave rises a little above fig 23; it is nothing like the unbounded errors of estimation."
+        "A bounded +-0.05 rad error on the communicated orientation turns the follower's slot by at "
+        "most 0.05 rad (5 cm at 1 m, 2.5 cm rms), tiny beside the sensing noise of fig 23's grid (up to "
+        "0.32 m sd), so E_ave is higher but only just: the margin is a few percent at most, and it "
+        "is a margin on paired runs (common seeds), not a visible difference in the surfaces. It is "
+        "nothing like the errors of estimation (fig 24), even at 10x fig 24's noise."
     )
     if not all(worse):
         reading = (
@@ -492,14 +497,21 @@ def verdicts(summaries: dict[str, Any]) -> dict[str, Verdict]:
 
 
 def write_report(
-    path: Path, summaries: dict[str, Any], *, quick: bool, seconds: float, runs: int
+    path: Path,
+    summaries: dict[str, Any],
+    *,
+    quick: bool,
+    seconds: float,
+    runs: int,
+    simulated: int | None = None,
 ) -> None:
     vs = verdicts(summaries)
     lines = [
         "# Tang (1995), chapter 5, reproduced with robosquad",
         "",
         f"Mode: {'--quick (coarse grids, 2 seeds: indicative only)' if quick else 'full (11 x 11 grids, 10 seeds per cell)'}; "
-        f"{runs} runs in {seconds:.0f} s. One parameter set for every figure "
+        f"{runs} runs ({simulated if simulated is not None else runs} simulated: runs shared by "
+        f"several figures are simulated once) in {seconds:.0f} s. One parameter set for every figure "
         "(`robosquad/experiments/thesis.py`, copied to `parameters.yaml`); each figure's setup in "
         "`robosquad/experiments/data/figures.yaml` and its scenarios in `FIGURE/scenarios.yaml`.",
         "",
