@@ -21,10 +21,8 @@ def contact_keys(team: Team, x, y, pairs):
     K = team.polygons.count
     if K:
         polys = team.polygons
-        ddx = x[..., None] - polys.center[:, 0]
-        ddy = y[..., None] - polys.center[:, 1]
-        lim = team.radius[:, None] + polys.radius + 1e-9
-        r2, i2, k = np.nonzero(ddx * ddx + ddy * ddy < lim * lim)
+        m, k = polys.near(x.ravel(), y.ravel(), np.tile(team.radius, R))
+        r2, i2 = np.divmod(m, N)
         dist, _, _, inside = polys.nearest(x[r2, i2], y[r2, i2], k)
         hit = inside | (dist < team.radius[i2])
         ro = (r2[hit] * N + i2[hit]) * K + k[hit]

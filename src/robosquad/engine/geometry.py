@@ -74,9 +74,70 @@ class Polygons:
             self.radius = np.array(
                 [np.max(np.hypot(*(p - c).T)) for p, c in zip(polygons, self.center, strict=True)]
             )
+            self.lo = np.array([p.min(axis=0) for p in polygons])  # bounding boxes
+            self.hi = np.array([p.max(axis=0) for p in polygons])
         else:
             self.center = np.zeros((0, 2))
             self.radius = np.zeros(0)
+            self.lo = self.hi = np.zeros((0, 2))
+        self._grid = None
+
+    def index(self, max_reach: float) -> None:
+        """Bucket the polygons on a uniform grid for queries reaching up to ``max_reach``.
+
+        Each cell lists the polygons whose bounding box, grown by ``max_reach`` and
+        half a cell diagonal, meets it; a query then looks at its own cell only.
+        """
+        if self.count == 0:
+            return
+        lo = self.lo.min(axis=0) - max_reach
+        hi = self.hi.max(axis=0) + max_reach
+        h = max(max_reach, float(np.max(hi - lo)) / 1000.0, 1e-3)
+        shape = np.maximum(np.ceil((hi - lo) / h).astype(np.int64), 1)
+        grow = max_reach + h * 0.7072
+        cells: list[list[int]] = [[] for _ in range(int(shape[0] * shape[1]))]
+        for k in range(self.count):
+            a = np.clip(np.floor((self.lo[k] - grow - lo) / h).astype(np.int64), 0, shape - 1)
+            b = np.clip(np.floor((self.hi[k] + grow - lo) / h).astype(np.int64), 0, shape - 1)
+            for ix in range(a[0], b[0] + 1):
+                for iy in range(a[1], b[1] + 1):
+                    cells[ix * shape[1] + iy].append(k)
+        counts = np.array([len(c) for c in cells], dtype=np.int64)
+        start = np.concatenate([[0], np.cumsum(counts)])
+        flat = np.array([k for c in cells for k in c], dtype=np.int64)
+        self._grid = (lo, h, shape, start, flat, max_reach)
+
+    def near(self, px, py, reach):
+        """Candidates (m, k): the bounding box of polygon k within ``reach[m]`` of P[m].
+
+        A polygon lies inside its bounding box, so this keeps every polygon that is
+        within reach (and a few that are not: callers apply their exact test).
+        """
+        px, py, reach = np.asarray(px), np.asarray(py), np.asarray(reach)
+        if self.count == 0 or len(px) == 0:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        g = self._grid
+        if g is None or float(reach.max()) > g[5] or self.count <= 4:
+            m = np.repeat(np.arange(len(px)), self.count)
+            k = np.tile(np.arange(self.count), len(px))
+        else:
+            lo, h, shape, start, flat, _ = g
+            ix = np.floor((px - lo[0]) / h).astype(np.int64)
+            iy = np.floor((py - lo[1]) / h).astype(np.int64)
+            ok = (ix >= 0) & (ix < shape[0]) & (iy >= 0) & (iy < shape[1])
+            q = np.flatnonzero(ok)
+            cell = ix[q] * shape[1] + iy[q]
+            cnt = start[cell + 1] - start[cell]
+            m = np.repeat(q, cnt)
+            first = np.cumsum(cnt) - cnt
+            k = flat[
+                np.repeat(start[cell], cnt) + (np.arange(int(cnt.sum())) - np.repeat(first, cnt))
+            ]
+        dx = np.maximum(np.maximum(self.lo[k, 0] - px[m], px[m] - self.hi[k, 0]), 0.0)
+        dy = np.maximum(np.maximum(self.lo[k, 1] - py[m], py[m] - self.hi[k, 1]), 0.0)
+        r = reach[m] + 1e-9
+        keep = dx * dx + dy * dy <= r * r
+        return m[keep], k[keep]
 
     def nearest(self, px, py, k):
         """Nearest boundary point of polygon ``k[m]`` to point ``(px[m], py[m])``.

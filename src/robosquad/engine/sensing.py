@@ -81,10 +81,7 @@ def line_of_sight_blocked(
     half = 0.5 * np.hypot(qx - px, qy - py)
     polys = team.polygons
     if polys.count:
-        ddx = mx[:, None] - polys.center[:, 0]
-        ddy = my[:, None] - polys.center[:, 1]
-        lim = half[:, None] + polys.radius + 1e-9
-        m, k = np.nonzero(ddx * ddx + ddy * ddy <= lim * lim)
+        m, k = polys.near(mx, my, half)
         if len(m):
             hit = polys.blocks(px[m], py[m], qx[m], qy[m], k)
             blocked[rep[m[hit]], e[m[hit]]] = True
@@ -159,10 +156,8 @@ def sense_obstacles(
         parts_dy.append(pairs.dy[ok])
     if K:
         polys = team.polygons
-        ddx = x[..., None] - polys.center[:, 0]
-        ddy = y[..., None] - polys.center[:, 1]
-        lim = rng + polys.radius + 1e-9
-        rep, i, k = np.nonzero(ddx * ddx + ddy * ddy <= lim * lim)
+        m, k = polys.near(x.ravel(), y.ravel(), np.full(x.size, rng))
+        rep, i = np.divmod(m, N)
         px, py = x[rep, i], y[rep, i]
         dist, qx, qy, inside = polys.nearest(px, py, k)
         dist = np.where(inside, 0.0, dist)

@@ -223,6 +223,11 @@ def compile_team(sc: Scenario) -> Team:
             for j, s in enumerate(p.segments):
                 seg[k, j] = (s.to[0], s.to[1], s.speed)
     pose0 = np.array([(r.pose[0], r.pose[1], math.radians(r.pose[2])) for r in robots])
+    polygons = Polygons(scenario_polygons(sc))
+    # queries reach at most: half a sight line, the obstacle range, a robot radius
+    polygons.index(
+        max(sc.sensing.robot.range / 2, sc.sensing.obstacle.range, float(diameter.max()) / 2)
+    )
     av = ctrl.avoid
     return Team(
         ids=np.array([r.id for r in robots], dtype=np.int64),
@@ -244,7 +249,7 @@ def compile_team(sc: Scenario) -> Team:
         seg=seg,
         seg_count=count,
         seg_end_time=end_time,
-        polygons=Polygons(scenario_polygons(sc)),
+        polygons=polygons,
         f_max=ctrl.max_force,
         r_ctrl=ctrl.controlled_radius,
         stationary=ctrl.stationary_threshold,
