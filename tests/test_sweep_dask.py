@@ -69,3 +69,15 @@ def test_dask_executor_runs_every_batch_once():
         got = list(ex.run(batches))
     ids = [r["run_id"] for _, rows in got for r in rows]
     assert sorted(ids) == sorted(r.run_id for r in sw.runs)
+
+
+def test_dask_scheduler_address(tmp_path, local_table):
+    """``--scheduler ADDRESS``: connect to a running cluster instead of starting one."""
+    from distributed import LocalCluster
+
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        res = run_sweep(_sweep(), tmp_path, executor="dask", scheduler=cluster.scheduler_address)
+    assert res.new == 24
+    assert read_runs(tmp_path) == local_table
