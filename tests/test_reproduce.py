@@ -109,7 +109,9 @@ def test_fig27_fig29_fig31_keys(out):
         assert {"description", "depth", "mean_leader_distance", "average_formation_error"} <= set(v)
     assert seqs["B"]["depth"] == 5  # the long chain
     assert seqs["D"]["depth"] == min(v["depth"] for v in seqs.values())  # the shallowest ...
-    assert seqs["D"]["mean_leader_distance"] == max(v["mean_leader_distance"] for v in seqs.values())
+    assert seqs["D"]["mean_leader_distance"] == max(
+        v["mean_leader_distance"] for v in seqs.values()
+    )
     assert s31["worst_over_best"] >= 1.0
 
 
