@@ -28,10 +28,10 @@ def formation_lost(sees_leader: np.ndarray, followers: np.ndarray, dt: float, af
     if not followers.any() or sees_leader.shape[0] <= 1:
         return None
     blind = ~sees_leader[1:, followers]  # (T, F)
-    run = np.zeros(blind.shape[1])
-    limit = after / dt
-    for k in range(blind.shape[0]):  # over steps, vectorized over robots
-        run = np.where(blind[k], run + 1, 0)
-        if (run > limit + 1e-9).any():
-            return float((k + 1) * dt)
-    return None
+    # length of the current blind run at each tick: ticks blind so far minus the
+    # count at the last tick the follower saw a leader
+    total = np.cumsum(blind, axis=0)
+    at_sight = np.maximum.accumulate(np.where(blind, 0, total), axis=0)
+    run = total - at_sight
+    over = np.flatnonzero((run > after / dt + 1e-9).any(axis=1))
+    return float((over[0] + 1) * dt) if len(over) else None
