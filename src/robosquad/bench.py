@@ -99,20 +99,23 @@ def grid6() -> dict:
     return sc
 
 
-def _time_engine(sc: dict, replicas: int, steps: int) -> float:
+def _time_engine(sc: dict, replicas: int, steps: int, repeats: int = 1) -> float:
+    """Seconds for ``steps`` ticks: the best of ``repeats`` consecutive blocks (the
+    least disturbed by other load, as timeit reports)."""
     engine = Engine(load_scenario(sc), seeds=list(range(replicas)))
     engine.step()  # warm-up: buffers, first layout
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        engine.step()
-    return time.perf_counter() - t0
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            engine.step()
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
-def _time_reference(sc: dict, steps: int) -> float | None:
-    try:
-        from .reference import ReferenceSimulation
-    except ImportError:  # pragma: no cover - the oracle ships with the package
-        return None
+def _time_reference(sc: dict, steps: int) -> float:
+    from .reference import ReferenceSimulation
+
     ref = ReferenceSimulation(load_scenario(sc), seed=0)
     ref.step()
     t0 = time.perf_counter()
@@ -125,14 +128,14 @@ def _steps_for(work: int, lo: int, hi: int, budget: float = 3e6) -> int:
     return int(max(lo, min(hi, budget // max(work, 1))))
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, repeats: int = 3) -> dict:
     sizes = [10, 100, 1000] if quick else [10, 100, 1000, 10000]
     out: dict = {"engine": [], "reference": [], "machine": _machine()}
     for n in sizes:
         for k in (0, 20):
             sc = lattice_team(n, k)
             steps = _steps_for(n, 3 if quick else 10, 300 if not quick else 30)
-            dt = _time_engine(sc, 1, steps)
+            dt = _time_engine(sc, 1, steps, repeats)
             out["engine"].append(
                 {
                     "robots": n,
@@ -145,7 +148,7 @@ def run(quick: bool = False) -> dict:
             _print_row("engine", n, 1, k, n * steps / dt)
     for r in [1, 100] if quick else [1, 100, 1000]:
         steps = _steps_for(6 * r, 3 if quick else 10, 300 if not quick else 30)
-        dt = _time_engine(grid6(), r, steps)
+        dt = _time_engine(grid6(), r, steps, repeats)
         out["engine"].append(
             {
                 "robots": 6,
@@ -159,8 +162,6 @@ def run(quick: bool = False) -> dict:
     for n in [10, 100] if quick else [10, 100, 1000]:
         steps = {10: 100, 100: 20, 1000: 2}[n]
         dt = _time_reference(lattice_team(n, 0), steps)
-        if dt is None:
-            break
         out["reference"].append(
             {
                 "robots": n,
@@ -200,9 +201,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="robosquad bench", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smaller sizes, fewer steps")
     p.add_argument("--json", metavar="FILE", help="write the figures as JSON")
+    p.add_argument(
+        "--repeats", type=int, default=3, help="timed blocks per engine case; the best counts"
+    )
     args = p.parse_args(argv)
     t0 = time.perf_counter()
-    out = run(quick=args.quick)
+    out = run(quick=args.quick, repeats=1 if args.quick else max(1, args.repeats))
     out["seconds"] = time.perf_counter() - t0
     print(f"total {out['seconds']:.1f} s")
     if args.json:
