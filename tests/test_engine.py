@@ -54,9 +54,9 @@ def test_prediction_cancels_static_lag(speed):
 
 
 def test_noise_free_straight_line_keeps_formation():
-    res = rs.simulate(grid6(steps=600))
-    errs = res.trajectory  # noqa: F841 - keep the trajectory alive for debugging
     from robosquad.metrics import instantaneous_errors
+
+    res = rs.simulate(grid6(steps=600))
 
     e = instantaneous_errors(res.trajectory, res.formation)
     assert e[300:].max() < 0.01  # after the start-up transient, near zero
