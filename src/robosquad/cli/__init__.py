@@ -117,6 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         err.print("interrupted")
         return 130
+    except ImportError as exc:  # an optional dependency (extra) is not installed
+        err.print(f"error: {exc}", markup=False, highlight=False)
+        return 1
     except Exception as exc:  # noqa: BLE001 - last resort: one line, no traceback
         if os.environ.get("ROBOSQUAD_DEBUG"):
             raise

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import atomic_write_with
+from .common import CliError, atomic_write_with
 
 
 def write_exports(result, out_dir: Path, flags: dict[str, bool]) -> list[Path]:
@@ -18,6 +18,15 @@ def write_exports(result, out_dir: Path, flags: dict[str, bool]) -> list[Path]:
         ("mp4", "animation.mp4", export_mp4),
         ("html", "replay.html", export_html),
     ):
-        if flags.get(key):
-            written.append(atomic_write_with(out_dir / name, lambda tmp, fn=fn: fn(result, tmp)))
+        if not flags.get(key):
+            continue
+        if key == "mp4":
+            try:
+                import imageio_ffmpeg  # noqa: F401
+            except ImportError:
+                raise CliError(
+                    "--mp4 needs the ffmpeg that imageio-ffmpeg ships: "
+                    "pip install 'robosquad[video]'"
+                ) from None
+        written.append(atomic_write_with(out_dir / name, lambda tmp, fn=fn: fn(result, tmp)))
     return written

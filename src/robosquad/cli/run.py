@@ -91,7 +91,7 @@ def write_parquet(path: Path, result) -> Path:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
-        raise CliError("--format parquet needs pyarrow (pip install pyarrow)") from None
+        raise CliError("--format parquet needs pyarrow: pip install 'robosquad[parquet]'") from None
     cols = trajectory_table(result)
     table = pa.table({c: cols[c] for c in TRAJECTORY_COLUMNS})
     return atomic_write_with(path, lambda tmp: pq.write_table(table, tmp))

@@ -21,6 +21,8 @@ from rich.progress import (
 )
 from rich.table import Table
 
+from .common import CliError
+
 err = Console(stderr=True)
 out = Console()
 
@@ -180,7 +182,10 @@ def results_command(
         n = export_csv(out_dir, csv)
         err.print(f"{n} runs -> {csv}")
     if parquet is not None:
-        n = export_parquet(out_dir, parquet)
+        try:
+            n = export_parquet(out_dir, parquet)
+        except StoreError as exc:
+            raise CliError(str(exc)) from None
         err.print(f"{n} runs -> {parquet}")
 
 

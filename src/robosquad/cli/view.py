@@ -30,7 +30,14 @@ def view_command(
     """Run SCENARIO live in a local web page: start, pause, step, switch behaviours, set
     noise, inspect robots. Prints the URL; Ctrl-C stops the server."""
     from ..scenario import load_scenario
-    from ..viewer import load_viewer_config, serve
+
+    try:
+        from ..viewer import load_viewer_config, serve
+    except ImportError as exc:
+        raise CliError(
+            f"robosquad view needs the viewer extra ({exc.name} is missing): "
+            "pip install 'robosquad[viewer]'"
+        ) from None
 
     path = resolve_scenario_path(scenario)
     load_scenario(path)  # a bad file is an error here, before any server starts

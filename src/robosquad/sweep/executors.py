@@ -116,7 +116,9 @@ class DaskExecutor:
         try:
             from distributed import Client, LocalCluster
         except ImportError as exc:  # pragma: no cover - dependency declared in pyproject
-            raise RuntimeError("the Dask executor needs `dask[distributed]` installed") from exc
+            raise ImportError(
+                "the Dask executor needs dask.distributed: pip install 'robosquad[cluster]'"
+            ) from exc
         if self.address:
             self._client = Client(self.address)
         else:

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .store import FIXED_COLUMNS, read_runs
+from .store import FIXED_COLUMNS, StoreError, read_runs
 
 
 def flat_rows(out: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
@@ -105,8 +105,11 @@ def export_csv(out: str | Path, path: str | Path) -> int:
 
 
 def export_parquet(out: str | Path, path: str | Path) -> int:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise StoreError("--parquet needs pyarrow: pip install 'robosquad[parquet]'") from None
 
     header, rows = flat_rows(out)
     columns = {}
