@@ -39,7 +39,7 @@ def estimated(team: Team, bx, by, visible, prev, prev_valid, beta_prev, odo):
     """
     f = team.edge_follower
     a, b, th = odo[:, f, 0], odo[:, f, 1], odo[:, f, 2]
-    c, s = np.cos(th), np.sin(th)
+    c, s = np.cos(odo[..., 2])[:, f], np.sin(odo[..., 2])[:, f]  # per robot, then per edge
     ax = prev[..., 0] * c + prev[..., 1] * s - (a * c + b * s)  # 3.19
     ay = -prev[..., 0] * s + prev[..., 1] * c + (a * s - b * c)  # 3.20
     dx, dy = bx - ax, by - ay

@@ -46,7 +46,7 @@ def sense_leaders(
 ):
     f, l = team.edge_follower, team.edge_leader
     E = team.n_edges
-    c, s = np.cos(theta[:, f]), np.sin(theta[:, f])
+    c, s = np.cos(theta)[:, f], np.sin(theta)[:, f]  # per robot, then per edge
     bx, by = to_frame(x[:, l] - x[:, f], y[:, l] - y[:, f], c, s)
     d1 = np.hypot(bx, by)
     alpha = bearing(bx, by)
@@ -106,7 +106,8 @@ def line_of_sight_blocked(
     perp = ry * ux[ms] - rx * uy[ms]
     t = np.clip(along, 0.0, length[ms])
     d2 = (along - t) ** 2 + perp * perp
-    hit = (d2 < team.radius[ks] ** 2) & (ks != l[e[ms]])
+    r2 = team.radius**2
+    hit = (d2 < (r2[0] if team.uniform_radius else r2[ks])) & (ks != l[e[ms]])
     blocked[rep[ms[hit]], e[ms[hit]]] = True
     if not short.all():
         lg = np.flatnonzero(~short)
@@ -144,14 +145,13 @@ def sense_obstacles(
     rng = team.obstacle_range
     parts_rep, parts_i, parts_key, parts_d, parts_dx, parts_dy = [], [], [], [], [], []
     if team.detect_robots:
-        rep, i, j, d = pairs.rep, pairs.i, pairs.j, pairs.d
-        surf = np.maximum(d - team.radius[j], 0.0)  # inside j's disc: its nearest point is 0 away
-        ok = surf <= rng
-        rep, i, j, surf = rep[ok], i[ok], j[ok], surf[ok]
-        parts_rep.append(rep)
-        parts_i.append(i)
-        parts_key.append(K + j)
-        parts_d.append(surf)
+        rj = team.radius[0] if team.uniform_radius else team.radius[pairs.j]
+        surf = np.maximum(pairs.d - rj, 0.0)  # inside j's disc: its nearest point is 0 away
+        ok = np.flatnonzero(surf <= rng)
+        parts_rep.append(pairs.rep[ok])
+        parts_i.append(pairs.i[ok])
+        parts_key.append(K + pairs.j[ok])
+        parts_d.append(surf[ok])
         parts_dx.append(pairs.dx[ok])
         parts_dy.append(pairs.dy[ok])
     if K:
@@ -176,13 +176,15 @@ def sense_obstacles(
     rep = np.concatenate(parts_rep)
     i = np.concatenate(parts_i)
     key = np.concatenate(parts_key)
-    # two runs, each already sorted: a stable sort merges them in linear time
-    order = np.argsort((rep * N + i) * (K + N) + key, kind="stable")
-    rep, i, key = rep[order], i[order], key[order]
-    dist = np.concatenate(parts_d)[order]
-    dx = np.concatenate(parts_dx)[order]
-    dy = np.concatenate(parts_dy)[order]
-    c, s = np.cos(theta[rep, i]), np.sin(theta[rep, i])
+    dist = np.concatenate(parts_d)
+    dx = np.concatenate(parts_dx)
+    dy = np.concatenate(parts_dy)
+    if len(parts_rep) > 1:
+        # two runs, each already sorted: a stable sort merges them in linear time
+        order = np.argsort((rep * N + i) * (K + N) + key, kind="stable")
+        rep, i, key = rep[order], i[order], key[order]
+        dist, dx, dy = dist[order], dx[order], dy[order]
+    c, s = np.cos(theta)[rep, i], np.sin(theta)[rep, i]
     fx, fy = to_frame(dx, dy, c, s)
     bearing_ = bearing(fx, fy)
     if noise.any("obstacle_distance_sd", "obstacle_angle_sd"):

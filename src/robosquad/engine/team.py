@@ -76,6 +76,10 @@ class Team:
         return len(self.ids)
 
     @property
+    def uniform_radius(self) -> bool:
+        return bool(self.radius.size) and bool(self.radius.min() == self.radius.max())
+
+    @property
     def n_edges(self) -> int:
         return len(self.edge_follower)
 
