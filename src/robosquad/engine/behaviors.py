@@ -52,7 +52,8 @@ def estimated(team: Team, bx, by, visible, prev, prev_valid, beta_prev, odo):
 
 
 def keep_formation(team: Team, bx, by, beta, v_leader, predict_edge):
-    """Per-edge force toward the desired point P (eqs. 3.7-3.11, 3.14-3.15).
+    """Per-edge force toward the desired point P (eqs. 3.7-3.11, 3.14-3.15); also P
+    itself and the prediction shift d_c.
 
     P = d2 (cos(beta + gamma), sin(beta + gamma)) + B + d_c (cos beta, sin beta),
     with B = d1 (cos alpha, sin alpha) the leader in the follower frame and
@@ -65,7 +66,7 @@ def keep_formation(team: Team, bx, by, beta, v_leader, predict_edge):
     py = d2 * np.sin(beta + g) + by + dc * np.sin(beta)  # 3.8 / 3.15
     d3 = np.hypot(px, py)  # 3.9
     scale = team.f_max / np.maximum(d3, team.r_ctrl)  # 3.11 along psi = atan2(py, px)
-    return px * scale, py * scale, px, py
+    return px * scale, py * scale, px, py, dc
 
 
 def combine_leaders(team: Team, fx, fy, visible, held):

@@ -76,11 +76,23 @@ class StepInfo:
     avoid_force: np.ndarray
     escape_force: np.ndarray
     total_force: np.ndarray
-    desired_point: np.ndarray  # (R, E, 2) P without prediction, follower frame
-    predicted_point: np.ndarray  # (R, E, 2) P with the prediction shift
+    predicted_point: np.ndarray  # (R, E, 2) P with the prediction shift, follower frame
+    beta: np.ndarray  # (R, E) leader heading relative to the follower, as used
+    prediction_shift: np.ndarray  # (R, E) d_c = K_c v_l (0 where prediction is off)
     collisions_robot: np.ndarray  # (R,) robot-robot contacts that began this tick
     collisions_obstacle: np.ndarray  # (R,)
     contacts: np.ndarray  # (R,) pairs in contact after the tick
+
+    @property
+    def desired_point(self) -> np.ndarray:
+        """(R, E, 2) P without the prediction shift (eqs. 3.7-3.8), follower frame.
+
+        Derived on demand: only the viewer's debug overlay needs it.
+        """
+        d = self.prediction_shift[..., None] * np.stack(
+            [np.cos(self.beta), np.sin(self.beta)], axis=-1
+        )
+        return self.predicted_point - d
 
 
 class Engine:
@@ -187,7 +199,9 @@ class Engine:
         comm = sw.communication[f]
         beta = np.where(comm, beta_c, beta_e)
         v_lead = np.where(comm, v_c, v_e)
-        fx, fy, px, py = behaviors.keep_formation(t, bx, by, beta, v_lead, sw.prediction[f])
+        fx, fy, px, py, pred_shift = behaviors.keep_formation(
+            t, bx, by, beta, v_lead, sw.prediction[f]
+        )
         form, seen = behaviors.combine_leaders(t, fx, fy, lead.visible, st.held_force)
         follow_on = (sw.follow & t.has_leaders)[:, None]
         form_used = np.where(follow_on, form, 0.0)
@@ -232,8 +246,6 @@ class Engine:
             seg_start=seg_start,
             step=st.step + 1,
         )
-        pred_shift = np.where(sw.prediction[f], t.k_c[f] * v_lead, 0.0)
-        desired = np.stack([px - pred_shift * np.cos(beta), py - pred_shift * np.sin(beta)], -1)
         info = StepInfo(
             leader_visible=vis,
             leader_in_range=lead.in_range,
@@ -243,8 +255,9 @@ class Engine:
             avoid_force=avoid_used,
             escape_force=esc_f,
             total_force=total,
-            desired_point=desired,
             predicted_point=np.stack([px, py], axis=-1),
+            beta=beta,
+            prediction_shift=pred_shift,
             collisions_robot=c_rr,
             collisions_obstacle=c_ro,
             contacts=now_contacts,
