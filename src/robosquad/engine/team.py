@@ -8,7 +8,7 @@ the keep-formation behaviour run over all edges at once.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -133,7 +133,6 @@ class Switches:
     avoid: np.ndarray
     prediction: np.ndarray
     communication: np.ndarray
-    extra: dict = field(default_factory=dict)
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> Switches:
