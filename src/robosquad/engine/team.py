@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numpy as np
 
@@ -75,8 +76,9 @@ class Team:
     def n(self) -> int:
         return len(self.ids)
 
-    @property
+    @cached_property
     def uniform_radius(self) -> bool:
+        """All robots have one radius (lets the hot path use a scalar); fixed per run."""
         return bool(self.radius.size) and bool(self.radius.min() == self.radius.max())
 
     @property
