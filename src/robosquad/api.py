@@ -154,14 +154,16 @@ def simulate(
     seed: int | None = None,
     steps: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    threads: int = 1,
 ) -> Result:
     """Run one scenario and return its trajectory and metrics.
 
-    ``seed`` and ``steps`` default to the scenario's ``simulation`` section.
+    ``seed`` and ``steps`` default to the scenario's ``simulation`` section;
+    ``threads`` > 1 runs the compiled tick on that many threads (same result).
     """
     sc = load_scenario(scenario)
     seed = sc.simulation.seed if seed is None else int(seed)
-    engine = Engine(sc, seeds=[seed])
+    engine = Engine(sc, seeds=[seed], threads=threads)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
     return _results(engine, rec, [sc])[0]
@@ -197,6 +199,7 @@ def simulate_batch(
     noise: Sequence[Mapping[str, float]] | None = None,
     steps: int | None = None,
     progress: Callable[[int, int], None] | None = None,
+    threads: int = 1,
 ) -> list[Result]:
     """Run R replicas of one scenario in one vectorized engine.
 
@@ -212,7 +215,7 @@ def simulate_batch(
         if len(noise) != len(seeds):
             raise ValueError(f"noise has {len(noise)} entries, seeds {len(seeds)}")
         levels, scs = batch_noise(sc, noise)
-    engine = Engine(sc, seeds=seeds, noise=levels)
+    engine = Engine(sc, seeds=seeds, noise=levels, threads=threads)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
     return _results(engine, rec, scs)
@@ -233,10 +236,12 @@ class Simulation:
 
     SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
 
-    def __init__(self, scenario: Scenario | Mapping | str, seed: int | None = None):
+    def __init__(
+        self, scenario: Scenario | Mapping | str, seed: int | None = None, *, threads: int = 1
+    ):
         self.scenario = load_scenario(scenario)
         self.seed = self.scenario.simulation.seed if seed is None else int(seed)
-        self._engine = Engine(self.scenario, seeds=[self.seed])
+        self._engine = Engine(self.scenario, seeds=[self.seed], threads=threads)
         self.formation = formation_slots(self.scenario)
         self.robot_ids = [int(i) for i in self._engine.team.ids]
 
@@ -267,6 +272,19 @@ class Simulation:
     def state(self):
         """The engine state (arrays with a leading replica axis of length 1), a copy."""
         return self._engine.state.copy()
+
+    def checkpoint(self):
+        """Everything needed to continue this run later: state, switches, noise levels.
+
+        ``cp.save(path)`` writes it to a file, ``Checkpoint.load(path)`` reads it;
+        :meth:`restore` continues bit-identically to a run that was never stopped.
+        """
+        return self._engine.checkpoint()
+
+    def restore(self, checkpoint) -> None:
+        """Continue from a :meth:`checkpoint` of this scenario (seed included)."""
+        self._engine.restore(checkpoint)
+        self.seed = self._engine.seeds[0]
 
     @property
     def pose(self) -> np.ndarray:
@@ -310,21 +328,23 @@ class Simulation:
     def switch(self, name: str) -> np.ndarray:
         if name not in self.SWITCHES:
             raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
-        return getattr(self._engine.switches, name).copy()
+        return getattr(self._engine.switches, name)
 
     def set_switch(self, name: str, on: bool, robots: Sequence[int] | None = None) -> None:
         """Turn a behaviour on/off for the given robot *ids* (all when None)."""
         if name not in self.SWITCHES:
             raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
-        arr = getattr(self._engine.switches, name)
+        switches = self._engine.switches  # a copy
+        arr = getattr(switches, name)
         if robots is None:
             arr[:] = bool(on)
-            return
-        index = {rid: k for k, rid in enumerate(self.robot_ids)}
-        for rid in robots:
-            if rid not in index:
-                raise KeyError(f"unknown robot id {rid}")
-            arr[index[rid]] = bool(on)
+        else:
+            index = {rid: k for k, rid in enumerate(self.robot_ids)}
+            for rid in robots:
+                if rid not in index:
+                    raise KeyError(f"unknown robot id {rid}")
+                arr[index[rid]] = bool(on)
+        self._engine.set_switches(switches)
 
     @property
     def noise(self) -> dict[str, float]:
@@ -333,7 +353,7 @@ class Simulation:
 
     def set_noise(self, **levels: float) -> None:
         """Set noise levels (standard deviations / half-widths, see ``NoiseLevels``)."""
-        nz = self._engine.noise
+        nz = self._engine.noise  # a copy
         for k, v in levels.items():
             if k not in NoiseLevels.__dataclass_fields__:
                 raise KeyError(
@@ -344,6 +364,7 @@ class Simulation:
             if not np.isfinite(v) or v < 0:
                 raise ValueError(f"{k}: expected a finite number >= 0, got {v}")
             getattr(nz, k)[:] = v
+        self._engine.set_noise(nz)
 
     def run(self, steps: int | None = None) -> Result:
         """Run from the current state for ``steps`` ticks and return a :class:`Result`

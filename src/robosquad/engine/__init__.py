@@ -1,15 +1,26 @@
-"""Engine layer: state, sensing, behaviours, actuation and integration, vectorized."""
+"""Engine layer: state, sensing, controllers, actuation and integration, compiled.
 
-from .simulation import Engine, Record, State, StepInfo
+``step(model, state) -> (state, info)`` is the pure tick; :class:`Engine` keeps a
+model and a state for callers that step a run by hand.
+"""
+
+from .model import Model, compile_model
+from .simulation import Checkpoint, Engine, Record, StepInfo, initial_state, step
+from .state import State
 from .team import NoiseLevels, Switches, Team, compile_team
 
 __all__ = [
+    "Checkpoint",
     "Engine",
+    "Model",
     "NoiseLevels",
     "Record",
     "State",
     "StepInfo",
     "Switches",
     "Team",
+    "compile_model",
     "compile_team",
+    "initial_state",
+    "step",
 ]

@@ -1,67 +1,41 @@
-"""The engine: the state of R replicas x N robots in arrays, one step for all.
+"""The engine: one pure step for R replicas x N robots, and a stateful wrapper.
 
-Order of one tick (every robot, every replica, at once):
+``step(model, state) -> (state, info)`` is a function of a frozen :class:`Model`
+and a :class:`State` that holds everything a tick reads and changes; it never
+modifies its arguments. Order of one tick (every robot, every replica):
 
-1. sense (compass, leaders, obstacles) from the state at the start of the tick;
-2. leader heading/speed, communicated or estimated; keep formation per edge and
-   combine per robot; goal; avoid; local-minimum escape; weighted sum (eq. 4.1);
+1. sense (compass, leaders with range and occlusion, obstacles, the path's
+   demand) from the state at the start of the tick;
+2. the control law(s): a force (or a centre velocity) per robot in its frame;
 3. wheel speeds (bounds, acceleration, motion error); exact arc integration;
    odometry of the tick;
-4. contacts of the new state, counted.
+4. contacts of the new state, counted against the contacts of the old one.
 
-Random numbers come from per-replica streams (:mod:`.noise`) in the order
-compass, robot sensors, communication, obstacle sensors, actuator, odometry.
+When every robot runs the built-in neighbor following the whole tick is one
+compiled call (:func:`robosquad.engine.tick.kernels`); otherwise the tick is
+split at the controller: a compiled sense kernel fills :class:`Percepts`, each
+law computes its robots' commands, a compiled kernel moves the robots.
+
+Random numbers are counter-based (:mod:`.rng`): a draw depends only on the seed,
+the tick, the noise source and the robot, edge or reading it belongs to.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+import hashlib
+import pickle
+from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from ..scenario.loader import load_scenario
+from ..controllers.base import ControllerError, Percepts
 from ..scenario.model import Scenario
-from . import actuation, behaviors, collisions, sensing
-from .neighbors import NeighborCache
-from .noise import NoiseStreams
-from .team import NoiseLevels, Switches, Team, compile_team
-
-#: Verlet-list margin (m): the list is rebuilt once a robot has moved half of it.
-NEIGHBOR_SKIN = 0.3
-
-
-@dataclass
-class State:
-    """Arrays of shape (R, N) unless noted; poses in the world frame (radians)."""
-
-    x: np.ndarray
-    y: np.ndarray
-    theta: np.ndarray
-    v: np.ndarray
-    omega: np.ndarray
-    wheel_left: np.ndarray
-    wheel_right: np.ndarray
-    held_force: np.ndarray  # (R, N, 2) last formation force, robot frame
-    prev_meas: np.ndarray  # (R, E, 2) last leader measurement B, follower frame
-    prev_valid: np.ndarray  # (R, E)
-    beta_memory: np.ndarray  # (R, E) last estimated beta
-    odometry: np.ndarray  # (R, N, 3) measured (a, b, theta) of the last tick
-    escape_side: np.ndarray  # (R, N) -1 right, +1 left, 0 none
-    seg_index: np.ndarray  # (R, N) current goal segment (position modes)
-    seg_start: np.ndarray  # (R, N) time the segment began, s
-    step: int = 0
-
-    def copy(self) -> State:
-        return State(**{f.name: _copy(getattr(self, f.name)) for f in fields(self)})
-
-    @property
-    def pose(self) -> np.ndarray:
-        """(R, N, 3): x, y, theta."""
-        return np.stack([self.x, self.y, self.theta], axis=-1)
-
-
-def _copy(v):
-    return v.copy() if isinstance(v, np.ndarray) else v
+from .model import SWITCH_NAMES, Model, compile_model
+from .rng import seed_keys
+from .state import State
+from .team import NoiseLevels, Switches, Team
+from .tick import kernels
 
 
 @dataclass
@@ -75,197 +49,295 @@ class StepInfo:
     goal_force: np.ndarray
     avoid_force: np.ndarray
     escape_force: np.ndarray
-    total_force: np.ndarray
+    total_force: np.ndarray  # the command as a force (velocity commands converted)
     predicted_point: np.ndarray  # (R, E, 2) P with the prediction shift, follower frame
     beta: np.ndarray  # (R, E) leader heading relative to the follower, as used
     prediction_shift: np.ndarray  # (R, E) d_c = K_c v_l (0 where prediction is off)
+    obstacle_readings: np.ndarray  # (R, N) obstacle-sensor readings taken
     collisions_robot: np.ndarray  # (R,) robot-robot contacts that began this tick
     collisions_obstacle: np.ndarray  # (R,)
     contacts: np.ndarray  # (R,) pairs in contact after the tick
 
     @property
     def desired_point(self) -> np.ndarray:
-        """(R, E, 2) P without the prediction shift (eqs. 3.7-3.8), follower frame.
-
-        Derived on demand: only the viewer's debug overlay needs it.
-        """
+        """(R, E, 2) P without the prediction shift (eqs. 3.7-3.8), follower frame."""
         d = self.prediction_shift[..., None] * np.stack(
             [np.cos(self.beta), np.sin(self.beta)], axis=-1
         )
         return self.predicted_point - d
 
 
+# --------------------------------------------------------------------------- pure functions
+def initial_state(model: Model, seeds) -> State:
+    """The state at tick 0 of replicas seeded with ``seeds``."""
+    t = model.team
+    seeds = [int(s) for s in np.atleast_1d(seeds)]
+    R, N = len(seeds), t.n
+    if R != model.replicas:
+        raise ValueError(f"expected {model.replicas} seeds, got {R}")
+    z = np.zeros((R, N))
+    x = np.tile(t.pose0[:, 0], (R, 1))
+    y = np.tile(t.pose0[:, 1], (R, 1))
+    a = model.arrays
+    rr, ro, _, _, _ = kernels(False)["contacts"](
+        x, y, a["rp"], a["sc"], a["pa"], a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"],
+        a["gshape"], a["gstart"], a["gflat"], np.zeros(0, np.int64), np.zeros(0, np.int64))
+    return State(
+        x=x,
+        y=y,
+        theta=np.tile(t.pose0[:, 2], (R, 1)),
+        v=z.copy(),
+        omega=z.copy(),
+        wheel_left=z.copy(),
+        wheel_right=z.copy(),
+        odometry=np.zeros((R, N, 3)),
+        seg_index=np.zeros((R, N), dtype=np.int64),
+        seg_start=z.copy(),
+        contacts_rr=rr,
+        contacts_ro=ro,
+        keys=seed_keys(seeds),
+        memory={law.name: law.controller.init_memory(R) for law in model.laws},
+        step=0,
+    )
+
+
+def _use_threads(threads: int) -> bool:
+    threads = int(threads)
+    if threads < 1:
+        raise ValueError(f"threads: expected an integer >= 1, got {threads}")
+    if threads > 1:
+        if threads > numba.config.NUMBA_NUM_THREADS:
+            raise ValueError(f"threads: at most {numba.config.NUMBA_NUM_THREADS} here, "
+                             f"got {threads}")
+        numba.set_num_threads(threads)
+        return True
+    return False
+
+
+def step(model: Model, state: State, *, threads: int = 1) -> tuple[State, StepInfo]:
+    """Advance every replica by one tick; returns the new state and what the tick saw.
+
+    Pure: ``model`` and ``state`` are not changed, and the result depends on
+    nothing else (``threads`` changes only the speed, never a bit of the result).
+    """
+    ker = kernels(_use_threads(threads))
+    if model.fused:
+        return _step_fused(ker, model, state)
+    return _step_split(ker, model, state)
+
+
+def _step_fused(ker, model: Model, s: State) -> tuple[State, StepInfo]:
+    a = model.arrays
+    law = model.laws[0].name
+    m = s.memory[law]
+    (x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas, prev_valid, beta_mem,
+     esc, rr, ro, vis, inr, sees, form, goal, avoid, escf, total, pp, beta, shift, nread, c_rr,
+     c_ro, c_now) = ker["tick_fused"](
+        s.step, s.x, s.y, s.theta, s.v, s.omega, s.wheel_left, s.wheel_right, s.odometry,
+        s.seg_index, s.seg_start, m["held_force"], m["prev_meas"], m["prev_valid"],
+        m["beta_memory"], m["escape_side"], s.contacts_rr, s.contacts_ro, a["rp"], a["sc"],
+        model.nz, model.sw, s.keys, a["has_leaders"], a["estart"], a["eleader"], a["ed2"],
+        a["egamma"], a["eweight"], a["mode"], a["seg"], a["seg_count"], a["seg_end"], a["pa"],
+        a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"], a["gshape"], a["gstart"], a["gflat"])
+    new = State(
+        x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,
+        seg_index=seg_idx, seg_start=seg_start, contacts_rr=rr, contacts_ro=ro, keys=s.keys,
+        memory={law: {"held_force": held, "prev_meas": prev_meas, "prev_valid": prev_valid,
+                      "beta_memory": beta_mem, "escape_side": esc}},
+        step=s.step + 1,
+    )
+    info = StepInfo(
+        leader_visible=vis, leader_in_range=inr, sees_leader=sees, formation_force=form,
+        goal_force=goal, avoid_force=avoid, escape_force=escf, total_force=total,
+        predicted_point=pp, beta=beta, prediction_shift=shift, obstacle_readings=nread,
+        collisions_robot=c_rr, collisions_obstacle=c_ro, contacts=c_now,
+    )
+    return new, info
+
+
+def _switch_map(model: Model) -> dict[str, np.ndarray]:
+    return {n: model.sw[:, k].copy() for k, n in enumerate(SWITCH_NAMES)}
+
+
+def _step_split(ker, model: Model, s: State) -> tuple[State, StepInfo]:
+    a = model.arrays
+    t = model.team
+    R, N, E = s.replicas, t.n, t.n_edges
+    want_comm = any("communication" in law.controller.needs for law in model.laws)
+    (heading, d1m, am, inr, vis, beta_c, v_c, goal, seg_idx, seg_start, counts, okey, od, ob,
+     _oin) = ker["sense"](
+        s.step, s.x, s.y, s.theta, s.v, s.seg_index, s.seg_start, a["rp"], a["sc"], model.nz,
+        model.sw, s.keys, a["estart"], a["eleader"], a["mode"], a["seg"], a["seg_count"],
+        a["seg_end"], a["pa"], a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"], a["gshape"],
+        a["gstart"], a["gflat"], want_comm)
+    percepts = Percepts(
+        tick=s.step, time=s.step * t.dt, leader_distance=d1m, leader_bearing=am,
+        leader_visible=vis, leader_in_range=inr, leader_heading=beta_c, leader_speed=v_c,
+        obstacle_start=counts, obstacle_distance=od, obstacle_bearing=ob, obstacle_key=okey,
+        heading=heading, odometry=s.odometry.copy(),
+        velocity=np.stack([s.v, s.omega], axis=-1), goal=goal,
+    )
+    switches = _switch_map(model)
+    force = np.zeros((R, N, 2))
+    memory = {}
+    info = {k: np.zeros((R, N, 2)) for k in
+            ("formation_force", "goal_force", "avoid_force", "escape_force")}
+    info.update(predicted_point=np.zeros((R, E, 2)), beta=np.zeros((R, E)),
+                prediction_shift=np.zeros((R, E)))
+    for law in model.laws:
+        ctrl = law.controller
+        cmd = ctrl.command(percepts.restricted(frozenset(ctrl.needs)), s.memory[law.name],
+                           law.robots, switches)
+        value = np.asarray(cmd.value, dtype=float)
+        if value.shape != (R, N, 2):
+            raise ControllerError(f"law {law.name!r}", f"command of shape {value.shape}, "
+                                  f"expected {(R, N, 2)}")
+        rows = value[:, law.robots]
+        if not np.isfinite(rows).all():
+            raise ControllerError(f"law {law.name!r}", "command is not finite (NaN or inf)")
+        if cmd.kind == "velocity":
+            gain = (t.mass / t.dt)[law.robots]
+            rows = np.stack([gain * rows[..., 0],
+                             gain * t.turn_length[law.robots] * rows[..., 1]], axis=-1)
+        elif cmd.kind != "force":
+            raise ControllerError(f"law {law.name!r}", f"command kind {cmd.kind!r}, expected "
+                                  "'force' or 'velocity'")
+        force[:, law.robots] = rows
+        memory[law.name] = cmd.memory
+        for k, arr in (cmd.info or {}).items():
+            if k in info:
+                if info[k].shape[1] == N:
+                    info[k][:, law.robots] = arr[:, law.robots]
+                else:  # per edge: the edges of its robots
+                    mine = np.isin(t.edge_follower, law.robots)
+                    info[k][:, mine] = arr[:, mine]
+    (x, y, th, v, om, wl, wr, odo, rr, ro, c_rr, c_ro, c_now) = ker["act"](
+        s.step, force, s.x, s.y, s.theta, s.wheel_left, s.wheel_right, a["rp"], a["sc"],
+        model.nz, s.keys, a["pa"], a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"],
+        a["gshape"], a["gstart"], a["gflat"], s.contacts_rr, s.contacts_ro)
+    seen = np.zeros(R * N, dtype=bool)
+    if E:
+        g = (np.arange(R)[:, None] * N + t.edge_follower).ravel()
+        seen = np.bincount(g, weights=vis.ravel(), minlength=R * N) > 0
+    sees = seen.reshape(R, N) | ~t.has_leaders
+    new = State(
+        x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,
+        seg_index=seg_idx, seg_start=seg_start, contacts_rr=rr, contacts_ro=ro, keys=s.keys,
+        memory=memory, step=s.step + 1,
+    )
+    out = StepInfo(
+        leader_visible=vis, leader_in_range=inr, sees_leader=sees, total_force=force,
+        obstacle_readings=np.diff(counts).reshape(R, N), collisions_robot=c_rr,
+        collisions_obstacle=c_ro, contacts=c_now, **info,
+    )
+    return new, out
+
+
+# --------------------------------------------------------------------------- checkpoints
+@dataclass(frozen=True)
+class Checkpoint:
+    """A run's state with its switches, noise levels and seeds, tied to its scenario.
+
+    ``save(path)`` writes it (pickle of plain arrays and the state's npz bytes);
+    :meth:`Engine.restore` continues bit-identically to an uninterrupted run.
+    """
+
+    scenario_digest: str
+    seeds: tuple[int, ...]
+    state: bytes  # State.to_bytes()
+    switches: dict
+    noise: dict
+
+    def save(self, path) -> None:
+        from ..fileio import atomic_write_bytes
+
+        atomic_write_bytes(path, pickle.dumps(self, protocol=pickle.HIGHEST_PROTOCOL))
+
+    @classmethod
+    def load(cls, path) -> Checkpoint:
+        with open(path, "rb") as fh:
+            obj = pickle.load(fh)  # noqa: S301 - a file this program wrote
+        if not isinstance(obj, cls):
+            raise ValueError(f"{path}: not a robosquad checkpoint")
+        return obj
+
+
+def scenario_digest(sc: Scenario) -> str:
+    return hashlib.sha256(sc.model_dump_json().encode()).hexdigest()
+
+
+# --------------------------------------------------------------------------- stateful wrapper
 class Engine:
     """R independent replicas of one scenario, advanced together.
 
     Replica r is seeded with ``seeds[r]`` and may have its own noise levels; its
     trajectory is bit-for-bit that of a lone run with the same seed and noise.
+    ``threads`` > 1 runs the compiled kernels on that many threads (same bits).
     """
 
-    def __init__(
-        self,
-        scenario: Scenario | str | dict,
-        seeds=None,
-        noise: NoiseLevels | None = None,
-    ):
-        self.scenario = load_scenario(scenario)
-        self.team: Team = compile_team(self.scenario)
+    def __init__(self, scenario: Scenario, seeds=None, noise: NoiseLevels | None = None, *,
+                 threads: int = 1):
+        if not isinstance(scenario, Scenario):
+            raise TypeError(
+                f"Engine takes a validated Scenario, not {type(scenario).__name__}; "
+                "read files with robosquad.load_scenario")
+        self.scenario = scenario
         if seeds is None:
-            seeds = [self.scenario.simulation.seed]
+            seeds = [scenario.simulation.seed]
         self.seeds = [int(s) for s in np.atleast_1d(seeds)]
         self.R = len(self.seeds)
-        self.noise = (
-            noise.copy() if noise is not None else NoiseLevels.from_scenario(self.scenario, self.R)
-        )
-        if self.noise.replicas() != self.R:
-            raise ValueError(
-                f"noise levels for {self.noise.replicas()} replicas, seeds for {self.R}"
-            )
-        self.switches = Switches.from_scenario(self.scenario)
-        rmax = float(self.team.radius.max())
-        # One neighbour search per tick serves obstacle sensing, contacts and, for
-        # follow edges no longer than typical, occlusion by other robots.
-        self._pair_radius = 2.0 * rmax
-        if self.team.detect_robots:
-            self._pair_radius = max(self._pair_radius, self.team.obstacle_range + rmax)
-        if self.team.occlusion and self.team.n_edges:
-            typical = float(np.quantile(self.team.edge_d2, 0.9)) + 0.3 + rmax
-            self._pair_radius = max(self._pair_radius, min(typical, self.team.robot_range + rmax))
+        self.threads = int(threads)
+        _use_threads(self.threads)
+        self.model: Model = compile_model(scenario, self.R, noise)
         self.reset()
 
-    # ----------------------------------------------------------------- lifecycle
+    # ---------------------------------------------------------------- views
+    @property
+    def team(self) -> Team:
+        return self.model.team
+
+    @property
+    def switches(self) -> Switches:
+        """The current switches (a copy; change them with :meth:`set_switches`)."""
+        return self.model.switches.copy()
+
+    @property
+    def noise(self) -> NoiseLevels:
+        """The current noise levels (a copy; change them with :meth:`set_noise`)."""
+        return self.model.noise.copy()
+
+    @property
+    def time(self) -> float:
+        return self.state.step * self.team.dt
+
+    @property
+    def initial_contacts(self) -> np.ndarray:
+        """(R,) pairs in contact in the current state (before the next tick)."""
+        return self.state.contacts_now(self.team.n, self.team.polygons.count)
+
+    # ---------------------------------------------------------------- changes
+    def set_switches(self, switches: Switches) -> None:
+        self.model = self.model.with_switches(switches.copy())
+
+    def set_noise(self, noise: NoiseLevels) -> None:
+        self.model = self.model.with_noise(noise.copy())
+
+    # ---------------------------------------------------------------- lifecycle
     def reset(self, seeds=None) -> State:
         if seeds is not None:
             seeds = [int(s) for s in np.atleast_1d(seeds)]
             if len(seeds) != self.R:
                 raise ValueError(f"expected {self.R} seeds, got {len(seeds)}")
             self.seeds = seeds
-        t = self.team
-        R, N, E = self.R, t.n, t.n_edges
-        z = np.zeros((R, N))
-        self.state = State(
-            x=np.tile(t.pose0[:, 0], (R, 1)),
-            y=np.tile(t.pose0[:, 1], (R, 1)),
-            theta=np.tile(t.pose0[:, 2], (R, 1)),
-            v=z.copy(),
-            omega=z.copy(),
-            wheel_left=z.copy(),
-            wheel_right=z.copy(),
-            held_force=np.zeros((R, N, 2)),
-            prev_meas=np.zeros((R, E, 2)),
-            prev_valid=np.zeros((R, E), dtype=bool),
-            beta_memory=np.zeros((R, E)),
-            odometry=np.zeros((R, N, 3)),
-            escape_side=z.copy(),
-            seg_index=np.zeros((R, N), dtype=np.int64),
-            seg_start=z.copy(),
-            step=0,
-        )
-        self.streams = NoiseStreams(self.seeds)
-        self._neighbors = NeighborCache(self._pair_radius, skin=NEIGHBOR_SKIN)
-        self._pairs = self._neighbors.update(self.state.x, self.state.y)
-        self._contacts = collisions.contact_keys(t, self.state.x, self.state.y, self._pairs)
-        self.initial_contacts = collisions.count_new(
-            R, N, t.polygons.count, (np.zeros(0, np.int64), np.zeros(0, np.int64)), self._contacts
-        )[2]
+        self.state = initial_state(self.model, self.seeds)
         self.last_info: StepInfo | None = None
         return self.state
 
-    @property
-    def time(self) -> float:
-        return self.state.step * self.team.dt
-
-    # ----------------------------------------------------------------- one tick
     def step(self) -> StepInfo:
-        t, st, nz, sw = self.team, self.state, self.noise, self.switches
-        streams = self.streams
-        R, N = self.R, t.n
-        now = st.step * t.dt
-        x, y, th = st.x, st.y, st.theta
-
-        # 1. sensing
-        heading = sensing.compass(t, th, nz, streams)
-        lead = sensing.sense_leaders(t, x, y, th, self._neighbors, self._pairs, nz, streams)
-        bx = lead.d1_measured * np.cos(lead.alpha_measured)
-        by = lead.d1_measured * np.sin(lead.alpha_measured)
-        beta_c, v_c = behaviors.communicated(t, heading, st.v, nz, streams)
-        beta_e, v_e = behaviors.estimated(
-            t, bx, by, lead.visible, st.prev_meas, st.prev_valid, st.beta_memory, st.odometry
-        )
-        obstacles = sensing.sense_obstacles(t, x, y, th, self._pairs, nz, streams)
-
-        # 2. behaviours
-        f = t.edge_follower
-        comm = sw.communication[f]
-        beta = np.where(comm, beta_c, beta_e)
-        v_lead = np.where(comm, v_c, v_e)
-        fx, fy, px, py, pred_shift = behaviors.keep_formation(
-            t, bx, by, beta, v_lead, sw.prediction[f]
-        )
-        form, seen = behaviors.combine_leaders(t, fx, fy, lead.visible, st.held_force)
-        follow_on = (sw.follow & t.has_leaders)[:, None]
-        form_used = np.where(follow_on, form, 0.0)
-        goal_f, seg_index, seg_start = behaviors.goal(t, now, x, y, th, st.seg_index, st.seg_start)
-        goal_used = np.where(sw.goal[:, None], t.w_goal * goal_f, 0.0)
-        avoid_f, nearest = behaviors.avoid(t, obstacles, R)
-        avoid_on = np.broadcast_to(sw.avoid, (R, N))
-        avoid_used = np.where(avoid_on[..., None], t.w_avoid * avoid_f, 0.0)
-        attraction = form_used + goal_used
-        esc_f, side = behaviors.escape(t, attraction, avoid_used, nearest, st.escape_side, avoid_on)
-        total = attraction + avoid_used + esc_f  # eq. 4.1, formation weight 1
-
-        # 3. actuation and motion
-        wl, wr = actuation.wheel_speeds(t, total, st.wheel_left, st.wheel_right, nz, streams)
-        nx, ny, nth, v, w, true_odo = actuation.integrate(t, x, y, th, wl, wr)
-        odo = actuation.odometry(t, true_odo, nz, streams)
-
-        # 4. contacts of the new state
-        self._pairs = self._neighbors.update(nx, ny)
-        contacts = collisions.contact_keys(t, nx, ny, self._pairs)
-        c_rr, c_ro, now_contacts = collisions.count_new(
-            R, N, t.polygons.count, self._contacts, contacts
-        )
-        self._contacts = contacts
-
-        vis = lead.visible
-        self.state = State(
-            x=nx,
-            y=ny,
-            theta=nth,
-            v=v,
-            omega=w,
-            wheel_left=wl,
-            wheel_right=wr,
-            held_force=np.where(seen[..., None], form, st.held_force),
-            prev_meas=np.where(vis[..., None], np.stack([bx, by], axis=-1), st.prev_meas),
-            prev_valid=vis,
-            beta_memory=beta_e,
-            odometry=odo,
-            escape_side=side,
-            seg_index=seg_index,
-            seg_start=seg_start,
-            step=st.step + 1,
-        )
-        info = StepInfo(
-            leader_visible=vis,
-            leader_in_range=lead.in_range,
-            sees_leader=seen | ~t.has_leaders,
-            formation_force=form_used,
-            goal_force=goal_used,
-            avoid_force=avoid_used,
-            escape_force=esc_f,
-            total_force=total,
-            predicted_point=np.stack([px, py], axis=-1),
-            beta=beta,
-            prediction_shift=pred_shift,
-            collisions_robot=c_rr,
-            collisions_obstacle=c_ro,
-            contacts=now_contacts,
-        )
+        self.state, info = step(self.model, self.state, threads=self.threads)
         self.last_info = info
         return info
 
-    # ----------------------------------------------------------------- a whole run
     def run(self, steps: int | None = None, *, record: bool = True, progress=None) -> Record | None:
         """Advance ``steps`` ticks (default: the scenario's) and record the trajectory."""
         steps = self.scenario.simulation.steps if steps is None else int(steps)
@@ -278,10 +350,35 @@ class Engine:
                 progress(k + 1, steps)
         return rec
 
+    # ---------------------------------------------------------------- checkpoints
+    def checkpoint(self) -> Checkpoint:
+        sw = self.model.switches
+        nz = self.model.noise
+        return Checkpoint(
+            scenario_digest=scenario_digest(self.scenario),
+            seeds=tuple(self.seeds),
+            state=self.state.to_bytes(),
+            switches={n: getattr(sw, n).copy() for n in SWITCH_NAMES},
+            noise={n: getattr(nz, n).copy() for n in NoiseLevels.__dataclass_fields__},
+        )
+
+    def restore(self, cp: Checkpoint) -> None:
+        if cp.scenario_digest != scenario_digest(self.scenario):
+            raise ValueError("checkpoint: it belongs to another scenario")
+        if len(cp.seeds) != self.R:
+            raise ValueError(f"checkpoint: {len(cp.seeds)} replicas, this engine has {self.R}")
+        self.seeds = list(cp.seeds)
+        self.model = self.model.with_switches(Switches(**{k: v.copy() for k, v in
+                                                          cp.switches.items()}))
+        self.model = self.model.with_noise(NoiseLevels(**{k: v.copy() for k, v in
+                                                          cp.noise.items()}))
+        self.state = State.from_bytes(cp.state)
+        self.last_info = None
+
 
 @dataclass
 class Record:
-    """Per-step arrays of a run: leading axis steps + 1 (row 0 is the initial state)."""
+    """Per-step arrays of a run: leading axis steps + 1 (row 0 is the state it started from)."""
 
     pose: np.ndarray  # (T+1, R, N, 3)
     velocity: np.ndarray  # (T+1, R, N, 2) v, omega
@@ -308,8 +405,9 @@ class Record:
         rec.pose[0] = s.pose
         rec.velocity[0] = np.stack([s.v, s.omega], axis=-1)
         rec.wheels[0] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
-        rec.contacts[0] = engine.initial_contacts
-        rec.collisions_robot[0] = 0
+        rec.contacts[0] = engine.initial_contacts  # of the state the run starts from
+        if engine.last_info is not None:
+            rec.sees_leader[0] = engine.last_info.sees_leader
         return rec
 
     def store(self, k: int, s: State, info: StepInfo) -> None:

@@ -15,7 +15,7 @@ lab robot (0.3 m disc, 5 kg, 0.5 m/s wheels); see ``docs/scenario.md``.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -31,6 +31,8 @@ PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 Point = tuple[Finite, Finite]
+#: a control law's registered name (robosquad.controllers)
+LawName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.:-]+$")]
 
 
 class _Model(BaseModel):
@@ -142,6 +144,9 @@ class Robot(_Model):
     path: Path | None = Field(None, description="goal behaviour of a group leader")
     physics: RobotPhysicsOverride | None = None
     behaviors: BehaviorSwitchesOverride | None = None
+    law: LawName | None = Field(
+        None, description="this robot's control law (default: controller.law)"
+    )
 
     @model_validator(mode="after")
     def _no_self_follow(self) -> Robot:
@@ -260,6 +265,13 @@ class ControllerConfig(_Model):
     weights: BehaviorWeights = Field(default_factory=BehaviorWeights)
     avoid: AvoidConfig = Field(default_factory=AvoidConfig)
     goal: GoalConfig = Field(default_factory=GoalConfig)
+    law: LawName = Field(
+        "neighbor-following",
+        description="control law of every robot without its own (robosquad.controllers)",
+    )
+    laws: dict[LawName, dict[str, Any]] = Field(
+        default_factory=dict, description="parameter block of each law, by law name"
+    )
 
 
 # --------------------------------------------------------------------------- world

@@ -1,0 +1,180 @@
+"""The controller interface: what a control law receives each tick and what it returns.
+
+A control law turns one tick's batched *percepts* (what each robot senses, in its
+own frame, with the scenario's noise already applied) and its own memory into a
+command per robot. Everything is batched over R replicas and N robots (E follow
+edges), so a law written in numpy runs every robot of every replica in one call.
+
+A law declares what it uses (:attr:`Controller.needs`): percepts it does not
+declare are not handed to it (``None``), so a law cannot use information its
+robots do not have without saying so. A law that needs the leaders' heading and
+speed by radio says ``communication = "required"``; the engine then refuses a
+scenario where communication is off for one of its robots.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
+
+import numpy as np
+
+#: the percepts a law may ask for (see :class:`Percepts`)
+PERCEPTS = frozenset(
+    {"leaders", "communication", "obstacles", "compass", "odometry", "velocity", "goal"}
+)
+
+
+class ControllerError(ValueError):
+    """A law cannot run in this scenario; ``str(err)`` names the field and the reason."""
+
+    def __init__(self, field_path: str, message: str):
+        self.field_path = field_path
+        super().__init__(f"{field_path}: {message}")
+
+
+@dataclass(frozen=True)
+class Context:
+    """What stays fixed during a run and a law may read when it is built.
+
+    Per robot (N,): ``mass`` (kg), ``diameter`` (m), ``max_wheel`` (m/s),
+    ``turn_length`` (m; the actuator turns a lateral demand u_y into omega = u_y / l),
+    ``has_leaders``. Per follow edge (E,): ``edge_follower`` and ``edge_leader``
+    (robot indices), the slot ``edge_distance`` (d2, m) and ``edge_angle``
+    (gamma, rad) in the leader's frame, ``edge_weight``. ``dt`` is the tick (s),
+    ``max_force`` the actuator's F_max (N), ``robot_ids`` the scenario ids.
+    """
+
+    robot_ids: np.ndarray
+    dt: float
+    max_force: float
+    mass: np.ndarray
+    diameter: np.ndarray
+    max_wheel: np.ndarray
+    turn_length: np.ndarray
+    has_leaders: np.ndarray
+    edge_follower: np.ndarray
+    edge_leader: np.ndarray
+    edge_distance: np.ndarray
+    edge_angle: np.ndarray
+    edge_weight: np.ndarray
+    #: the engine's packed constants, for compiled built-in laws (others ignore it)
+    engine_arrays: dict | None = None
+
+    @property
+    def n(self) -> int:
+        return len(self.robot_ids)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.edge_follower)
+
+
+@dataclass(frozen=True)
+class Percepts:
+    """One tick's percepts of every robot, arrays over replicas (R) first.
+
+    leaders (per edge, (R, E)): ``leader_distance`` d1 (m) and ``leader_bearing``
+        alpha (rad) as measured, in the follower's frame; ``leader_visible``
+        (in range and in line of sight; a hidden leader's numbers are not to be
+        used) and ``leader_in_range``.
+    communication ((R, E)): ``leader_heading`` beta, the leader's heading relative
+        to the follower's (from both compasses, plus the orientation error) and
+        ``leader_speed`` (m/s); NaN where the follower's communication is off.
+    obstacles: every robot's readings, flat, grouped by replica then robot:
+        those of robot i of replica r are ``obstacle_*[obstacle_start[r*N + i] :
+        obstacle_start[r*N + i + 1]]``, with ``obstacle_distance`` (m, centre to
+        the obstacle's nearest point), ``obstacle_bearing`` (rad, robot frame),
+        ``obstacle_key`` (polygon k -> k, robot j -> K + j, ascending).
+    compass ((R, N)): ``heading``, measured (world frame; quantized if so set).
+    odometry ((R, N, 3)): ``odometry`` the measured (a, b, theta) of the last tick
+        (eq. 3.16's frame change).
+    velocity ((R, N, 2)): ``velocity`` own (v, omega) from the wheel encoders.
+    goal ((R, N, 2)): ``goal`` the group leader's path as a centre-velocity demand
+        (u_x, u_y) in its frame, zero for robots without a path or past its end.
+    """
+
+    tick: int
+    time: float
+    leader_distance: np.ndarray | None = None
+    leader_bearing: np.ndarray | None = None
+    leader_visible: np.ndarray | None = None
+    leader_in_range: np.ndarray | None = None
+    leader_heading: np.ndarray | None = None
+    leader_speed: np.ndarray | None = None
+    obstacle_start: np.ndarray | None = None
+    obstacle_distance: np.ndarray | None = None
+    obstacle_bearing: np.ndarray | None = None
+    obstacle_key: np.ndarray | None = None
+    heading: np.ndarray | None = None
+    odometry: np.ndarray | None = None
+    velocity: np.ndarray | None = None
+    goal: np.ndarray | None = None
+
+    GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
+        "leaders": ("leader_distance", "leader_bearing", "leader_visible", "leader_in_range"),
+        "communication": ("leader_heading", "leader_speed"),
+        "obstacles": ("obstacle_start", "obstacle_distance", "obstacle_bearing", "obstacle_key"),
+        "compass": ("heading",),
+        "odometry": ("odometry",),
+        "velocity": ("velocity",),
+        "goal": ("goal",),
+    }
+
+    def restricted(self, needs: frozenset[str]) -> Percepts:
+        """A copy holding only the declared groups (the others are None)."""
+        keep = {"tick", "time"}
+        for g in needs:
+            keep.update(self.GROUPS[g])
+        return Percepts(**{f.name: getattr(self, f.name) for f in fields(self)
+                           if f.name in keep})
+
+
+@dataclass
+class Command:
+    """A law's output for one tick.
+
+    ``value`` (R, N, 2): a force (N) in each robot's frame when ``kind`` is
+    "force" (the actuator asks for the centre velocity F dt / m), or a centre
+    velocity (v m/s, omega rad/s) when it is "velocity". Rows of robots the law
+    does not drive are ignored. ``memory`` is the law's memory after the tick
+    (arrays; it goes into the engine state, so checkpoints hold it). ``info``
+    may carry (R, N, 2) arrays named like :class:`robosquad.engine.StepInfo`'s
+    force fields (``formation_force``, ...) for the viewer's overlay.
+    """
+
+    value: np.ndarray
+    memory: dict[str, np.ndarray]
+    kind: Literal["force", "velocity"] = "force"
+    info: dict[str, np.ndarray] | None = None
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A control law. Construct with ``cls(context, params)``.
+
+    ``params`` is the scenario's parameter block for the law
+    (``controller.laws.<name>``); validate it in ``__init__`` and raise
+    :class:`ControllerError` (or ``ValueError``) with a clear message.
+    """
+
+    name: ClassVar[str]
+    needs: ClassVar[frozenset[str]]
+    communication: ClassVar[Literal["none", "optional", "required"]]
+
+    def __init__(self, context: Context, params: Mapping[str, Any]) -> None: ...
+
+    def init_memory(self, replicas: int) -> dict[str, np.ndarray]:
+        """The law's memory at the start of a run (arrays with a leading replica axis)."""
+        ...
+
+    def command(
+        self,
+        percepts: Percepts,
+        memory: dict[str, np.ndarray],
+        robots: np.ndarray,
+        switches: Mapping[str, np.ndarray],
+    ) -> Command:
+        """One tick for the robots listed (indices), all replicas at once."""
+        ...

@@ -1,0 +1,80 @@
+"""Tang's neighbor following (thesis ch. 3-4), the default law.
+
+Keep formation toward the desired point of eqs. 3.7-3.11 with dynamic prediction
+(3.12-3.15); leader heading and speed communicated or estimated (3.16-3.22);
+several leaders combined by a weighted mean (3.3); the blind rule (hold the last
+formation force while no leader is visible, 4.3.2 B); goal, avoid obstacle and
+local-minimum escape (4.3.2 A, C, D); all summed by eq. 4.1.
+
+Its arithmetic lives in :func:`robosquad.engine.tick.nf_robot` (compiled), used
+both by the fused tick when every robot runs this law and, through
+:meth:`NeighborFollowing.command`, on the split path beside other laws.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .base import PERCEPTS, Command, Context, ControllerError, Percepts
+
+SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
+
+
+class NeighborFollowing:
+    name: ClassVar[str] = "neighbor-following"
+    needs: ClassVar[frozenset[str]] = PERCEPTS
+    communication: ClassVar[str] = "optional"
+    #: the engine may run it inside the fused compiled tick
+    fused: ClassVar[bool] = True
+
+    def __init__(self, context: Context, params: Mapping[str, Any]):
+        if params:
+            raise ControllerError(
+                "controller.laws.neighbor-following",
+                f"takes no parameters here (they are the controller section's own fields), "
+                f"got {sorted(params)}",
+            )
+        if context.engine_arrays is None:
+            raise ControllerError("controller.law", "neighbor-following needs the engine's "
+                                  "packed constants")
+        self.context = context
+        self.arrays = context.engine_arrays
+
+    def init_memory(self, replicas: int) -> dict[str, np.ndarray]:
+        R, N, E = replicas, self.context.n, self.context.n_edges
+        return {
+            "held_force": np.zeros((R, N, 2)),  # last formation force (blind rule)
+            "prev_meas": np.zeros((R, E, 2)),  # last visible measurement B, follower frame
+            "prev_valid": np.zeros((R, E), dtype=bool),
+            "beta_memory": np.zeros((R, E)),  # last estimated beta
+            "escape_side": np.zeros((R, N)),  # -1 right, +1 left, 0 not escaping
+        }
+
+    def command(self, percepts: Percepts, memory, robots, switches) -> Command:
+        from ..engine.tick import kernels
+
+        a = self.arrays
+        sw = np.ascontiguousarray(np.stack([switches[n] for n in SWITCHES], axis=1),
+                                  dtype=np.bool_)
+        p = percepts
+        R = p.leader_distance.shape[0]
+        goal = p.goal if p.goal is not None else np.zeros((R, self.context.n, 2))
+        out = kernels(False)["control_nf"](
+            p.leader_distance, p.leader_bearing, p.leader_visible, p.leader_heading,
+            p.leader_speed, goal, p.obstacle_start, p.obstacle_distance, p.obstacle_bearing,
+            p.odometry, memory["held_force"], memory["prev_meas"], memory["prev_valid"],
+            memory["beta_memory"], memory["escape_side"], a["rp"], a["sc"], sw,
+            a["has_leaders"], a["estart"], a["ed2"], a["egamma"], a["eweight"],
+            np.ascontiguousarray(robots, dtype=np.int64),
+        )
+        (force, held, prev_meas, prev_valid, beta_mem, esc, _seen, form, goal_f, avoid_f,
+         esc_f, pp, beta, shift) = out
+        mem = {"held_force": held, "prev_meas": prev_meas, "prev_valid": prev_valid,
+               "beta_memory": beta_mem, "escape_side": esc}
+        info = {"formation_force": form, "goal_force": goal_f, "avoid_force": avoid_f,
+                "escape_force": esc_f, "predicted_point": pp, "beta": beta,
+                "prediction_shift": shift}
+        return Command(force, mem, "force", info)

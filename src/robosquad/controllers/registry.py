@@ -1,0 +1,73 @@
+"""The table of control laws by name: built-ins, :func:`register`, and entry points.
+
+Another package adds a law by declaring an entry point in the group
+``robosquad.controllers`` (name = law name, value = ``module:Class``); it is
+loaded the first time a law is looked up.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import entry_points
+
+from .base import PERCEPTS, ControllerError
+
+ENTRY_POINT_GROUP = "robosquad.controllers"
+_LAWS: dict[str, type] = {}
+_entry_points_loaded = False
+
+
+def register(name: str, cls: type, *, replace: bool = False) -> type:
+    """Make ``cls`` available as law ``name`` (scenario: ``controller.law: name``)."""
+    if not isinstance(name, str) or not name:
+        raise ValueError("a law's name must be a non-empty string")
+    for attr in ("needs", "communication", "init_memory", "command"):
+        if not hasattr(cls, attr):
+            raise TypeError(f"law {name!r}: {cls.__name__} has no {attr!r} (see "
+                            "robosquad.controllers.Controller)")
+    bad = set(cls.needs) - PERCEPTS
+    if bad:
+        raise TypeError(f"law {name!r}: unknown percepts {sorted(bad)}; "
+                        f"expected some of {sorted(PERCEPTS)}")
+    if cls.communication not in ("none", "optional", "required"):
+        raise TypeError(f"law {name!r}: communication must be 'none', 'optional' or "
+                        f"'required', not {cls.communication!r}")
+    if name in _LAWS and _LAWS[name] is not cls and not replace:
+        raise ValueError(f"law {name!r} is already registered ({_LAWS[name].__name__}); "
+                         "pass replace=True to override it")
+    _LAWS[name] = cls
+    return cls
+
+
+def unregister(name: str) -> None:
+    _LAWS.pop(name, None)
+
+
+def _load_entry_points() -> None:
+    global _entry_points_loaded
+    if _entry_points_loaded:
+        return
+    _entry_points_loaded = True
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name not in _LAWS:
+            register(ep.name, ep.load())
+
+
+def available() -> list[str]:
+    """Names of the registered laws, sorted."""
+    _load_entry_points()
+    return sorted(_LAWS)
+
+
+def get(name: str, field_path: str = "controller.law") -> type:
+    """The class registered as ``name``; a :class:`ControllerError` naming the field if none."""
+    _load_entry_points()
+    try:
+        return _LAWS[name]
+    except KeyError:
+        import difflib
+
+        close = difflib.get_close_matches(name, list(_LAWS), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ControllerError(
+            field_path, f"unknown law {name!r}{hint}; registered: {', '.join(available())}"
+        ) from None

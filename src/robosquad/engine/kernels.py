@@ -1,0 +1,639 @@
+"""Compiled per-robot stages of one tick (numba, no fastmath, plain libm).
+
+Each function here works on one robot (or one edge) of one replica and reads
+only the state at the start of the tick, so the loops over robots that call them
+may run in any order or on any number of threads with bit-identical results.
+The stage functions are composed in :mod:`.tick` into whole-tick kernels.
+
+Index constants name the columns of the packed model arrays built by
+:mod:`.model`. Equation numbers are the thesis'.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .rng import (
+    ACTUATOR,
+    COMMUNICATION,
+    COMPASS,
+    OBSTACLE_SENSOR,
+    ODOMETRY,
+    ROBOT_SENSOR,
+    normal_pair,
+    uniform_pair,
+)
+
+# robot parameter columns (model.rp)
+RADIUS, DIAMETER, MASS, MAX_WHEEL, MAX_ACCEL, TURN_LENGTH, K_C = range(7)
+# scalar slots (model.sc)
+(
+    DT,
+    F_MAX,
+    R_CTRL,
+    STATIONARY,
+    W_GOAL,
+    W_AVOID,
+    AVOID_MAX,
+    AVOID_INFLUENCE,
+    ESCAPE_FORCE,
+    STAGNATION,
+    CLEAR_ANGLE,
+    GOAL_TOL,
+    ROBOT_RANGE,
+    OBSTACLE_RANGE,
+    OCCLUSION,
+    DETECT_ROBOTS,
+    COMPASS_N,
+    PAIR_RADIUS,
+    R_MAX,
+    POLY_REACH,
+) = range(20)
+N_SCALARS = 20
+# noise columns (model.nz), the order of NoiseLevels' fields
+(
+    NZ_ROBOT_D,
+    NZ_ROBOT_A,
+    NZ_OBST_D,
+    NZ_OBST_A,
+    NZ_COMPASS,
+    NZ_ODO_D,
+    NZ_ODO_A,
+    NZ_ORIENT,
+    NZ_MOTION,
+) = range(9)
+# switch columns (model.sw)
+SW_GOAL, SW_FOLLOW, SW_AVOID, SW_PREDICTION, SW_COMMUNICATION = range(5)
+# path modes
+PATH_NONE, PATH_SPEED_TIME, PATH_POSITION_TIME, PATH_POSITION_SPEED = 0, 1, 2, 3
+
+TWO_PI = 2.0 * math.pi
+#: teams up to this size search neighbours by all pairs, larger ones by a cell grid
+DENSE_MAX = 32
+
+jit = nb.njit(cache=True)
+
+
+# --------------------------------------------------------------------------- geometry
+@jit
+def wrap_angle(a):
+    """Wrap to [-pi, pi)."""
+    return (a + math.pi) % TWO_PI - math.pi
+
+
+@jit
+def bearing(fx, fy):
+    """Angle of a robot-frame vector; 0 (straight ahead) for the zero vector."""
+    if fx == 0.0 and fy == 0.0:
+        return 0.0
+    return math.atan2(fy, fx)
+
+
+@jit
+def chord_factor(phi):
+    """sin(phi/2) / (phi/2), continuous at 0."""
+    h = 0.5 * phi
+    if abs(h) < 1e-8:
+        return 1.0 - h * h / 6.0
+    return math.sin(h) / h
+
+
+@jit
+def segment_dist_sq(px, py, ax, ay, bx, by):
+    """Squared distance from P to segment AB and its nearest point."""
+    ex = bx - ax
+    ey = by - ay
+    ll = ex * ex + ey * ey
+    t = ((px - ax) * ex + (py - ay) * ey) / ll if ll > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    qx = ax + t * ex
+    qy = ay + t * ey
+    return (px - qx) ** 2 + (py - qy) ** 2, qx, qy
+
+
+@jit
+def poly_contains(px, py, pa, pb, k):
+    """Even-odd rule for point P in polygon k (sides pa[k, v] -> pb[k, v])."""
+    inside = False
+    for v in range(pa.shape[1]):
+        ay = pa[k, v, 1]
+        by = pb[k, v, 1]
+        if (ay > py) != (by > py):
+            ax = pa[k, v, 0]
+            x_at = ax + (py - ay) * (pb[k, v, 0] - ax) / (by - ay)
+            if px < x_at:
+                inside = not inside
+    return inside
+
+
+@jit
+def poly_nearest(px, py, pa, pb, k, nv):
+    """Distance from P to polygon k's boundary (first of equal sides wins) and the point."""
+    best = np.inf
+    qx = qy = 0.0
+    for v in range(nv[k]):
+        d2, cx, cy = segment_dist_sq(px, py, pa[k, v, 0], pa[k, v, 1], pb[k, v, 0], pb[k, v, 1])
+        if d2 < best:
+            best = d2
+            qx = cx
+            qy = cy
+    return math.sqrt(best), qx, qy
+
+
+@jit
+def _turn(ux, uy, vx, vy, wx, wy):
+    return (vx - ux) * (wy - uy) - (vy - uy) * (wx - ux)
+
+
+@jit
+def poly_blocks(px, py, qx, qy, pa, pb, k, nv):
+    """Polygon k cuts the segment P-Q (proper crossing of a side) or contains an end."""
+    for v in range(nv[k]):
+        ax, ay, bx, by = pa[k, v, 0], pa[k, v, 1], pb[k, v, 0], pb[k, v, 1]
+        o1 = _turn(ax, ay, bx, by, px, py)
+        o2 = _turn(ax, ay, bx, by, qx, qy)
+        o3 = _turn(px, py, qx, qy, ax, ay)
+        o4 = _turn(px, py, qx, qy, bx, by)
+        if o1 * o2 < 0 and o3 * o4 < 0:
+            return True
+    return poly_contains(px, py, pa, pb, k) or poly_contains(qx, qy, pa, pb, k)
+
+
+@jit
+def poly_candidates(px, py, reach, plo, phi, gmeta, gshape, gstart, gflat, out):
+    """Polygons whose bounding box is within ``reach`` of P, in ascending order, into
+    ``out``; returns their count. Uses the bucket grid when the reach is covered."""
+    K = plo.shape[0]
+    n = 0
+    r2 = (reach + 1e-9) ** 2
+    if K <= 4 or reach > gmeta[3]:
+        for k in range(K):
+            dx = max(max(plo[k, 0] - px, px - phi[k, 0]), 0.0)
+            dy = max(max(plo[k, 1] - py, py - phi[k, 1]), 0.0)
+            if dx * dx + dy * dy <= r2:
+                out[n] = k
+                n += 1
+        return n
+    h = gmeta[2]
+    ix = int(math.floor((px - gmeta[0]) / h))
+    iy = int(math.floor((py - gmeta[1]) / h))
+    if ix < 0 or ix >= gshape[0] or iy < 0 or iy >= gshape[1]:
+        return 0
+    c = ix * gshape[1] + iy
+    for q in range(gstart[c], gstart[c + 1]):
+        k = gflat[q]
+        dx = max(max(plo[k, 0] - px, px - phi[k, 0]), 0.0)
+        dy = max(max(plo[k, 1] - py, py - phi[k, 1]), 0.0)
+        if dx * dx + dy * dy <= r2:
+            out[n] = k
+            n += 1
+    return n
+
+
+# --------------------------------------------------------------------------- neighbour grid
+@jit
+def build_grid(x, y, cell):
+    """Cell grid per replica for neighbour queries (a pure function of positions).
+
+    Returns (meta (R, 3): origin x, y and cell size; shape (R, 3): columns, rows,
+    first cell; start (cells + 1,); order (R * N,): robot indices by cell, each
+    cell in ascending index).
+    """
+    R, N = x.shape
+    meta = np.empty((R, 3))
+    shape = np.empty((R, 3), dtype=np.int64)
+    total = 0
+    for r in range(R):
+        x0 = x[r, 0]
+        x1 = x0
+        y0 = y[r, 0]
+        y1 = y0
+        for i in range(1, N):
+            x0 = min(x0, x[r, i])
+            x1 = max(x1, x[r, i])
+            y0 = min(y0, y[r, i])
+            y1 = max(y1, y[r, i])
+        h = cell
+        cap = 4 * N + 16
+        while True:
+            nx = int((x1 - x0) / h) + 1
+            ny = int((y1 - y0) / h) + 1
+            if nx * ny <= cap:
+                break
+            h *= 2.0
+        meta[r, 0] = x0
+        meta[r, 1] = y0
+        meta[r, 2] = h
+        shape[r, 0] = nx
+        shape[r, 1] = ny
+        shape[r, 2] = total
+        total += nx * ny
+    start = np.zeros(total + 1, dtype=np.int64)
+    cell_of = np.empty(R * N, dtype=np.int64)
+    for r in range(R):
+        x0, y0, h = meta[r, 0], meta[r, 1], meta[r, 2]
+        ny = shape[r, 1]
+        for i in range(N):
+            cx = int((x[r, i] - x0) / h)
+            cy = int((y[r, i] - y0) / h)
+            c = shape[r, 2] + cx * ny + cy
+            cell_of[r * N + i] = c
+            start[c + 1] += 1
+    for c in range(total):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(R * N, dtype=np.int64)
+    for g in range(R * N):
+        c = cell_of[g]
+        order[fill[c]] = g % N if N > 0 else 0
+        fill[c] += 1
+    return meta, shape, start, order
+
+
+@jit
+def _insertion_sort(a, n):
+    for p in range(1, n):
+        v = a[p]
+        q = p - 1
+        while q >= 0 and a[q] > v:
+            a[q + 1] = a[q]
+            q -= 1
+        a[q + 1] = v
+
+
+@jit
+def cells_box(r, ax, ay, bx, by, meta, shape):
+    """Cell index ranges of replica r's grid covering the box [ax, bx] x [ay, by]."""
+    x0, y0, h = meta[r, 0], meta[r, 1], meta[r, 2]
+    nx, ny = shape[r, 0], shape[r, 1]
+    i0 = max(int(math.floor((ax - x0) / h)), 0)
+    i1 = min(int(math.floor((bx - x0) / h)), nx - 1)
+    j0 = max(int(math.floor((ay - y0) / h)), 0)
+    j1 = min(int(math.floor((by - y0) / h)), ny - 1)
+    return i0, i1, j0, j1
+
+
+@jit
+def neighbours(r, i, radius, x, y, meta, shape, start, order, out):
+    """Robots j != i of replica r with centre distance <= radius, ascending, into out.
+
+    Returns the count; -(needed) when ``out`` is too small.
+    """
+    N = x.shape[1]
+    px = x[r, i]
+    py = y[r, i]
+    rr = radius * radius
+    n = 0
+    if N <= DENSE_MAX:
+        for j in range(N):
+            if j != i:
+                dx = x[r, j] - px
+                dy = y[r, j] - py
+                if dx * dx + dy * dy <= rr:
+                    if n < out.shape[0]:
+                        out[n] = j
+                    n += 1
+    else:
+        i0, i1, j0, j1 = cells_box(r, px - radius, py - radius, px + radius, py + radius, meta,
+                                   shape)
+        ny = shape[r, 1]
+        base = shape[r, 2]
+        for ci in range(i0, i1 + 1):
+            for cj in range(j0, j1 + 1):
+                c = base + ci * ny + cj
+                for q in range(start[c], start[c + 1]):
+                    j = order[q]
+                    if j != i:
+                        dx = x[r, j] - px
+                        dy = y[r, j] - py
+                        if dx * dx + dy * dy <= rr:
+                            if n < out.shape[0]:
+                                out[n] = j
+                            n += 1
+        if n <= out.shape[0]:
+            _insertion_sort(out, n)
+    if n > out.shape[0]:
+        return -n
+    return n
+
+
+# --------------------------------------------------------------------------- sensing
+@jit
+def compass(r, i, tick, theta, sc, nz, keys):
+    """Measured heading: Gaussian error, then quantization to n directions."""
+    h = theta[r, i]
+    if nz[r, NZ_COMPASS] != 0.0:
+        z, _ = normal_pair(keys[r], tick, COMPASS, 0, i, 0)
+        h = h + nz[r, NZ_COMPASS] * z
+    n = sc[COMPASS_N]
+    if n > 0:
+        q = TWO_PI / n
+        h = np.rint(h / q) * q  # half-way cases to even, like Python's round
+    return wrap_angle(h)
+
+
+@jit
+def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
+                  meta, shape, start, order, pbuf):
+    """The sight line follower -> leader is cut by a polygon or another robot's body."""
+    N = x.shape[1]
+    px, py = x[r, f], y[r, f]
+    qx, qy = x[r, l], y[r, l]
+    if plo.shape[0]:
+        mx, my = 0.5 * (px + qx), 0.5 * (py + qy)
+        half = 0.5 * math.hypot(qx - px, qy - py)
+        nc = poly_candidates(mx, my, half, plo, phi, gmeta, gshape, gstart, gflat, pbuf)
+        for q in range(nc):
+            if poly_blocks(px, py, qx, qy, pa, pb, pbuf[q], nv):
+                return True
+    rmax = sc[R_MAX]
+    if N <= DENSE_MAX:
+        for k in range(N):
+            if k != f and k != l:
+                d2, _, _ = segment_dist_sq(x[r, k], y[r, k], px, py, qx, qy)
+                if d2 < rp[k, RADIUS] ** 2:
+                    return True
+        return False
+    i0, i1, j0, j1 = cells_box(r, min(px, qx) - rmax, min(py, qy) - rmax, max(px, qx) + rmax,
+                               max(py, qy) + rmax, meta, shape)
+    ny = shape[r, 1]
+    base = shape[r, 2]
+    for ci in range(i0, i1 + 1):
+        for cj in range(j0, j1 + 1):
+            c = base + ci * ny + cj
+            for q in range(start[c], start[c + 1]):
+                k = order[q]
+                if k != f and k != l:
+                    d2, _, _ = segment_dist_sq(x[r, k], y[r, k], px, py, qx, qy)
+                    if d2 < rp[k, RADIUS] ** 2:
+                        return True
+    return False
+
+
+@jit
+def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
+                 gmeta, gshape, gstart, gflat, meta, shape, start, order, pbuf):
+    """One follow edge (4.3.1, 4.3.2 B): measured (d1, alpha), in range, visible."""
+    dx = x[r, l] - x[r, f]
+    dy = y[r, l] - y[r, f]
+    bx = cf * dx + sf * dy
+    by = cf * dy - sf * dx
+    d1 = math.hypot(bx, by)  # d1 of eqs. 3.3-3.4
+    alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
+    near = d1 <= sc[ROBOT_RANGE]
+    vis = near
+    if near and sc[OCCLUSION] != 0.0:
+        vis = not sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape,
+                                gstart, gflat, meta, shape, start, order, pbuf)
+    if nz[r, NZ_ROBOT_D] != 0.0 or nz[r, NZ_ROBOT_A] != 0.0:
+        zd, za = normal_pair(keys[r], tick, ROBOT_SENSOR, 0, e, 0)
+        d1 = max(d1 + nz[r, NZ_ROBOT_D] * zd, 0.0)
+        alpha = alpha + nz[r, NZ_ROBOT_A] * za
+    return d1, alpha, near, vis
+
+
+@jit
+def communicated(r, e, f, l, tick, theta, v, sc, nz, keys):
+    """beta from the two compass headings (+ uniform error), and the leader's speed."""
+    beta = compass(r, l, tick, theta, sc, nz, keys) - compass(r, f, tick, theta, sc, nz, keys)
+    if nz[r, NZ_ORIENT] != 0.0:
+        u, _ = uniform_pair(keys[r], tick, COMMUNICATION, 0, e, 0)
+        beta = beta + nz[r, NZ_ORIENT] * u
+    return wrap_angle(beta), v[r, l]
+
+
+@jit
+def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
+                    gshape, gstart, gflat, nbr, n_nbr, pbuf, out_key, out_d, out_b, out_inside):
+    """Obstacle-sensor readings of robot i (4.3.1): nearest point of every polygon, then
+    of every other robot (``nbr``: its neighbours, ascending), within range.
+
+    Writes into the out_* buffers from 0 and returns the count (key order: polygon k
+    -> k, robot j -> K + j; noise keyed by (robot, key)).
+    """
+    K = plo.shape[0]
+    rng = sc[OBSTACLE_RANGE]
+    px, py = x[r, i], y[r, i]
+    n = 0
+    if K:
+        nc = poly_candidates(px, py, rng, plo, phi, gmeta, gshape, gstart, gflat, pbuf)
+        for q in range(nc):
+            k = pbuf[q]
+            dist, qx, qy = poly_nearest(px, py, pa, pb, k, nv)
+            inside = poly_contains(px, py, pa, pb, k)
+            if inside:
+                # inside: distance 0, the obstacle taken to lie beyond the nearest exit
+                dist = 0.0
+                vx, vy = px - qx, py - qy
+            else:
+                vx, vy = qx - px, qy - py
+            if dist <= rng:
+                out_key[n] = k
+                out_d[n] = dist
+                out_b[n] = bearing(cf * vx + sf * vy, cf * vy - sf * vx)
+                out_inside[n] = inside
+                n += 1
+    if sc[DETECT_ROBOTS] != 0.0:
+        for q in range(n_nbr):
+            j = nbr[q]
+            vx = x[r, j] - px
+            vy = y[r, j] - py
+            # nearest point of j's disc; 0 once our centre is inside it
+            surface = max(math.hypot(vx, vy) - rp[j, RADIUS], 0.0)
+            if surface <= rng:
+                out_key[n] = K + j
+                out_d[n] = surface
+                out_b[n] = bearing(cf * vx + sf * vy, cf * vy - sf * vx)
+                out_inside[n] = False
+                n += 1
+    if nz[r, NZ_OBST_D] != 0.0 or nz[r, NZ_OBST_A] != 0.0:
+        for q in range(n):
+            zd, za = normal_pair(keys[r], tick, OBSTACLE_SENSOR, 0, i, out_key[q])
+            out_d[q] = max(out_d[q] + nz[r, NZ_OBST_D] * zd, 0.0)
+            out_b[q] = out_b[q] + nz[r, NZ_OBST_A] * za
+    return n
+
+
+@jit
+def path_demand(r, i, now, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
+                seg_start):
+    """Velocity demand (u_x, u_y) of a group leader's path (4.3.2 A), robot frame, and the
+    segment bookkeeping after this tick (index, start time).
+
+    speed-time: (v, l omega), which the actuator turns into exactly (v, omega);
+    position-time: toward the point at distance / time left; position-speed: at the
+    cruise speed, slower on arrival. A point counts as reached within the tolerance.
+    """
+    m = mode[i]
+    ux = 0.0
+    uy = 0.0
+    k = seg_idx[r, i]
+    t0 = seg_start[r, i]
+    if m == PATH_SPEED_TIME:
+        j = 0
+        while j < seg_count[i] and seg_end[i, j] <= now:
+            j += 1
+        if j < seg_count[i]:
+            ux = seg[i, j, 0]
+            uy = rp[i, TURN_LENGTH] * seg[i, j, 1]
+    elif m == PATH_POSITION_TIME or m == PATH_POSITION_SPEED:
+        n_seg = seg_count[i]
+        if k < n_seg:
+            if math.hypot(seg[i, k, 0] - x[r, i], seg[i, k, 1] - y[r, i]) < sc[GOAL_TOL]:
+                k += 1
+                t0 = now
+        if k < n_seg:
+            dx = seg[i, k, 0] - x[r, i]
+            dy = seg[i, k, 1] - y[r, i]
+            dist = math.hypot(dx, dy)
+            if m == PATH_POSITION_TIME:
+                left = seg[i, k, 2] - (now - t0)
+                speed = dist / max(left, sc[DT])
+            else:
+                speed = min(seg[i, k, 2], dist / sc[DT])
+            if dist > 0:
+                ux = speed * (cf * dx + sf * dy) / dist
+                uy = speed * (cf * dy - sf * dx) / dist
+    return ux, uy, k, t0
+
+
+# --------------------------------------------------------------------------- behaviours
+@jit
+def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b, th, sc):
+    """Leader heading and speed from two consecutive measurements (eqs. 3.16-3.22)."""
+    c = math.cos(th)
+    s = math.sin(th)
+    x1p = prev_x * c + prev_y * s - (a * c + b * s)  # eq. 3.19
+    y1p = -prev_x * s + prev_y * c + (a * s - b * c)  # eq. 3.20
+    dx = bx - x1p
+    dy = by - y1p
+    moved = math.hypot(dx, dy)
+    if visible and prev_valid and moved > sc[STATIONARY]:
+        return math.atan2(dy, dx), moved / sc[DT]  # 3.21; 3.22 with the missing / dt
+    # standing still: its world heading is unchanged, beta turns by our own rotation
+    return wrap_angle(beta_prev - th), 0.0
+
+
+@jit
+def formation_force(bx, by, beta, v_lead, d2, gamma, k_c, predict, sc):
+    """Force toward the desired point P (3.7-3.11), shifted by d_c = K_c v_l (3.12-3.15)."""
+    dc = k_c * v_lead if predict else 0.0
+    px = d2 * math.cos(beta + gamma) + bx + dc * math.cos(beta)  # 3.7 / 3.14
+    py = d2 * math.sin(beta + gamma) + by + dc * math.sin(beta)  # 3.8 / 3.15
+    d3 = math.hypot(px, py)  # 3.9
+    scale = sc[F_MAX] / max(d3, sc[R_CTRL])  # 3.11 along psi = atan2(py, px) (3.10)
+    return px * scale, py * scale, px, py, dc
+
+
+@jit
+def goal_force(ux, uy, mass, sc):
+    """A velocity demand u needs the force m u / dt, capped at F_max."""
+    gain = mass / sc[DT]
+    fx = gain * ux
+    fy = gain * uy
+    mag = math.hypot(fx, fy)
+    if mag > sc[F_MAX]:
+        cap = sc[F_MAX] / mag
+        fx *= cap
+        fy *= cap
+    return fx, fy
+
+
+@jit
+def avoid_force(dist, bear, start, count, radius, sc):
+    """Sum of repulsions (4.3.2 C) and the nearest reading's bearing (NaN: none)."""
+    sx = 0.0
+    sy = 0.0
+    nd = np.inf
+    nb = np.nan
+    for q in range(start, start + count):
+        clear = dist[q] - radius
+        mag = sc[AVOID_MAX] * min(max(1.0 - clear / sc[AVOID_INFLUENCE], 0.0), 1.0)
+        sx += -mag * math.cos(bear[q])
+        sy += -mag * math.sin(bear[q])
+        if dist[q] < nd:  # first reading wins a tie (key order)
+            nd = dist[q]
+            nb = bear[q]
+    return sx, sy, nb
+
+
+@jit
+def escape(ax, ay, rx, ry, nearest, side, avoid_on, sc):
+    """Local-minimum escape (4.3.2 D): a sideways push, latched until clear."""
+    has = not math.isnan(nearest)
+    nb = nearest if has else 0.0
+    a = math.hypot(ax, ay)
+    if side != 0.0:
+        if not has or a == 0.0:
+            side = 0.0
+        elif abs(wrap_angle(math.atan2(ay, ax) - nb)) >= sc[CLEAR_ANGLE]:
+            side = 0.0
+    rep = math.hypot(rx, ry)
+    total = math.hypot(ax + rx, ay + ry)
+    if side == 0.0 and avoid_on and has and rep > 0 and a > 0 and total < sc[STAGNATION] * a:
+        cross = ax * math.sin(nb) - ay * math.cos(nb)
+        side = -1.0 if cross > 0 else 1.0
+    if not avoid_on:
+        side = 0.0
+    if a > 0:
+        ux, uy = ax / a, ay / a
+    else:
+        ux, uy = 1.0, 0.0
+    mag = side * sc[ESCAPE_FORCE]
+    return mag * -uy, mag * ux, side
+
+
+# --------------------------------------------------------------------------- actuation
+@jit
+def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, rp, sc, nz, keys):
+    """Force -> wheel speeds -> one arc of motion -> odometry (4.3.3, docs/model.md).
+
+    u = F dt / m; v = u_x, omega = u_y / l (no sideways motion); both wheels scaled
+    together to the bound; acceleration limit; motion error; bound again. Returns
+    wl, wr, new x, y, theta, v, omega and the measured odometry (a, b, phi).
+    """
+    dt = sc[DT]
+    k = dt / rp[i, MASS]
+    v = fx * k
+    omega = fy * k / rp[i, TURN_LENGTH]
+    half = 0.5 * rp[i, DIAMETER]
+    wl = v - omega * half
+    wr = v + omega * half
+    mw = rp[i, MAX_WHEEL]
+    peak = max(abs(wl), abs(wr))
+    if peak > mw:
+        scale = mw / peak
+        wl *= scale
+        wr *= scale
+    dv = rp[i, MAX_ACCEL] * dt
+    wl = min(max(wl, wl_prev - dv), wl_prev + dv)
+    wr = min(max(wr, wr_prev - dv), wr_prev + dv)
+    e = nz[r, NZ_MOTION]
+    if e != 0.0:
+        zl, zr = uniform_pair(keys[r], tick, ACTUATOR, 0, i, 0)
+        wl = wl * (1.0 + e * zl)
+        wr = wr * (1.0 + e * zr)
+    wl = min(max(wl, -mw), mw)
+    wr = min(max(wr, -mw), mw)
+    # exact motion at constant (v, omega) over the tick: an arc
+    v = 0.5 * (wl + wr)
+    omega = (wr - wl) / rp[i, DIAMETER]
+    phi = omega * dt
+    chord = v * dt * chord_factor(phi)
+    th = theta[r, i]
+    mid = th + 0.5 * phi
+    nxp = x[r, i] + chord * math.cos(mid)
+    nyp = y[r, i] + chord * math.sin(mid)
+    nth = wrap_angle(th + phi)
+    a = chord * math.cos(0.5 * phi)
+    b = chord * math.sin(0.5 * phi)
+    if nz[r, NZ_ODO_D] != 0.0 or nz[r, NZ_ODO_A] != 0.0:
+        za, zb = normal_pair(keys[r], tick, ODOMETRY, 0, i, 0)
+        zp, _ = normal_pair(keys[r], tick, ODOMETRY, 1, i, 0)
+        a = a + nz[r, NZ_ODO_D] * za
+        b = b + nz[r, NZ_ODO_D] * zb
+        phi = phi + nz[r, NZ_ODO_A] * zp
+    return wl, wr, nxp, nyp, nth, v, omega, a, b, phi

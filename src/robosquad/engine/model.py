@@ -1,0 +1,177 @@
+"""The frozen, compiled model of a run: the team's constants packed for the kernels,
+the behaviour switches, the noise levels of every replica, and the control laws.
+
+A :class:`Model` never changes during a tick. Switches and noise levels may change
+between ticks (the viewer flips them live): :meth:`Model.with_switches` and
+:meth:`Model.with_noise` return a new model that shares everything else.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..scenario.model import Scenario
+from . import kernels as K
+from .team import NoiseLevels, Switches, Team, compile_team
+
+SWITCH_NAMES = ("goal", "follow", "avoid", "prediction", "communication")
+
+
+@dataclass(frozen=True)
+class LawAssignment:
+    """One control law and the robots (indices, ascending) it drives."""
+
+    name: str
+    controller: object
+    robots: np.ndarray
+
+
+@dataclass(frozen=True)
+class Model:
+    team: Team
+    switches: Switches
+    noise: NoiseLevels
+    laws: tuple[LawAssignment, ...]
+    arrays: dict = field(repr=False)  # packed constants for the kernels (see pack())
+    sw: np.ndarray = field(repr=False)  # (N, 5) bool, columns SWITCH_NAMES
+    nz: np.ndarray = field(repr=False)  # (R, 9) noise levels, NoiseLevels' field order
+
+    @property
+    def replicas(self) -> int:
+        return self.nz.shape[0]
+
+    @property
+    def fused(self) -> bool:
+        """Every robot runs the built-in neighbor following: one compiled call per tick."""
+        return len(self.laws) == 1 and getattr(self.laws[0].controller, "fused", False)
+
+    def with_switches(self, switches: Switches) -> Model:
+        return dataclasses.replace(self, switches=switches, sw=pack_switches(switches))
+
+    def with_noise(self, noise: NoiseLevels) -> Model:
+        if noise.replicas() != self.replicas:
+            raise ValueError(f"noise levels for {noise.replicas()} replicas, model has "
+                             f"{self.replicas}")
+        return dataclasses.replace(self, noise=noise, nz=pack_noise(noise))
+
+
+def pack_switches(sw: Switches) -> np.ndarray:
+    return np.ascontiguousarray(np.stack([getattr(sw, n) for n in SWITCH_NAMES], axis=1),
+                                dtype=np.bool_)
+
+
+def pack_noise(nz: NoiseLevels) -> np.ndarray:
+    cols = [f.name for f in dataclasses.fields(NoiseLevels)]
+    return np.ascontiguousarray(np.stack([getattr(nz, c) for c in cols], axis=1), dtype=float)
+
+
+def pack(team: Team) -> dict:
+    """The team's constants as the contiguous arrays the kernels take."""
+    N = team.n
+    rp = np.zeros((N, 7))
+    rp[:, K.RADIUS] = team.radius
+    rp[:, K.DIAMETER] = team.diameter
+    rp[:, K.MASS] = team.mass
+    rp[:, K.MAX_WHEEL] = team.max_wheel
+    rp[:, K.MAX_ACCEL] = team.max_accel
+    rp[:, K.TURN_LENGTH] = team.turn_length
+    rp[:, K.K_C] = team.k_c
+    rmax = float(team.radius.max()) if N else 0.0
+    sc = np.zeros(K.N_SCALARS)
+    sc[K.DT] = team.dt
+    sc[K.F_MAX] = team.f_max
+    sc[K.R_CTRL] = team.r_ctrl
+    sc[K.STATIONARY] = team.stationary
+    sc[K.W_GOAL] = team.w_goal
+    sc[K.W_AVOID] = team.w_avoid
+    sc[K.AVOID_MAX] = team.avoid_max
+    sc[K.AVOID_INFLUENCE] = team.avoid_influence
+    sc[K.ESCAPE_FORCE] = team.escape_force
+    sc[K.STAGNATION] = team.stagnation_ratio
+    sc[K.CLEAR_ANGLE] = team.clear_angle
+    sc[K.GOAL_TOL] = team.goal_tolerance
+    sc[K.ROBOT_RANGE] = team.robot_range
+    sc[K.OBSTACLE_RANGE] = team.obstacle_range
+    sc[K.OCCLUSION] = float(team.occlusion)
+    sc[K.DETECT_ROBOTS] = float(team.detect_robots)
+    sc[K.COMPASS_N] = float(team.compass_directions)
+    sc[K.R_MAX] = rmax
+    # grid cells: the obstacle sensor's reach (robots as obstacles) or a contact
+    sc[K.PAIR_RADIUS] = max(team.obstacle_range + rmax, 2.0 * rmax, 1e-3)
+    polys = team.polygons
+    if polys.count:
+        nv = np.array([len(p) for p in polys.vertices], dtype=np.int64)
+        pa, pb = polys.a, polys.b
+        plo, phi = polys.lo, polys.hi
+        glo, h, shape, start, flat, reach = polys._grid
+        gmeta = np.array([glo[0], glo[1], h, reach], dtype=float)
+        gshape = np.asarray(shape, dtype=np.int64)
+        gstart = np.asarray(start, dtype=np.int64)
+        gflat = np.asarray(flat, dtype=np.int64)
+    else:
+        nv = np.zeros(0, dtype=np.int64)
+        pa = pb = np.zeros((0, 1, 2))
+        plo = phi = np.zeros((0, 2))
+        gmeta = np.zeros(4)
+        gshape = np.ones(2, dtype=np.int64)
+        gstart = np.zeros(2, dtype=np.int64)
+        gflat = np.zeros(0, dtype=np.int64)
+    ef = team.edge_follower
+    if len(ef) and np.any(np.diff(ef) < 0):  # pragma: no cover - compile_team orders them
+        raise ValueError("follow edges must be grouped by follower")
+    estart = np.searchsorted(ef, np.arange(N + 1)).astype(np.int64)
+    c = np.ascontiguousarray
+    return {
+        "rp": c(rp),
+        "sc": c(sc),
+        "has_leaders": c(team.has_leaders, dtype=np.bool_),
+        "estart": c(estart),
+        "efollower": c(ef, dtype=np.int64),
+        "eleader": c(team.edge_leader, dtype=np.int64),
+        "ed2": c(team.edge_d2, dtype=float),
+        "egamma": c(team.edge_gamma, dtype=float),
+        "eweight": c(team.edge_weight, dtype=float),
+        "mode": c(team.path_mode, dtype=np.int64),
+        "seg": c(team.seg, dtype=float),
+        "seg_count": c(team.seg_count, dtype=np.int64),
+        "seg_end": c(team.seg_end_time, dtype=float),
+        "pa": c(pa, dtype=float),
+        "pb": c(pb, dtype=float),
+        "nv": c(nv),
+        "plo": c(plo, dtype=float),
+        "phi": c(phi, dtype=float),
+        "gmeta": c(gmeta),
+        "gshape": c(gshape),
+        "gstart": c(gstart),
+        "gflat": c(gflat),
+    }
+
+
+def compile_model(
+    scenario: Scenario, replicas: int = 1, noise: NoiseLevels | None = None
+) -> Model:
+    """Compile a validated scenario (the engine reads no files)."""
+    from ..controllers import assign_laws  # the controllers live beside the engine
+
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"compile_model takes a validated Scenario, not {type(scenario).__name__}"
+                        "; read files with robosquad.load_scenario")
+    team = compile_team(scenario)
+    noise = noise.copy() if noise is not None else NoiseLevels.from_scenario(scenario, replicas)
+    if noise.replicas() != replicas:
+        raise ValueError(f"noise levels for {noise.replicas()} replicas, seeds for {replicas}")
+    switches = Switches.from_scenario(scenario)
+    arrays = pack(team)
+    laws = assign_laws(scenario, team, arrays)
+    return Model(
+        team=team,
+        switches=switches,
+        noise=noise,
+        laws=laws,
+        arrays=arrays,
+        sw=pack_switches(switches),
+        nz=pack_noise(noise),
+    )

@@ -1,0 +1,521 @@
+"""Whole-tick kernels, composed of the per-robot stages of :mod:`.kernels`.
+
+* :func:`tick_fused` - sense, neighbor following, actuation and contacts of every
+  robot in one compiled call (the built-in controller's fast path);
+* :func:`sense` -> a controller -> :func:`act` - the same tick split at the
+  controller, for plug-in laws (percept arrays in, a force per robot out).
+
+Robots are processed in blocks of :data:`BLOCK`; a block owns its scratch buffers.
+The block loop is a ``prange``: each kernel exists compiled serially and with
+``parallel=True``, and every robot's result depends only on the state at the
+start of the tick, so both give the same bits for any number of threads.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numba as nb
+import numpy as np
+from numba import prange
+
+from .kernels import (
+    DETECT_ROBOTS,
+    MASS,
+    OBSTACLE_RANGE,
+    PAIR_RADIUS,
+    R_MAX,
+    RADIUS,
+    SW_AVOID,
+    SW_COMMUNICATION,
+    SW_FOLLOW,
+    SW_GOAL,
+    SW_PREDICTION,
+    W_AVOID,
+    W_GOAL,
+    K_C,
+    DT,
+    actuate,
+    avoid_force,
+    build_grid,
+    communicated,
+    compass,
+    escape,
+    estimate_leader,
+    formation_force,
+    goal_force,
+    neighbours,
+    path_demand,
+    poly_candidates,
+    poly_contains,
+    poly_nearest,
+    sense_leader,
+    sense_obstacles,
+)
+
+BLOCK = 64
+_SCRATCH = 64
+
+
+
+@nb.njit(cache=True)
+def nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, rs, rn, odo, held, prev_meas,
+             prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egamma,
+             eweight, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, i_form, i_goal,
+             i_avoid, i_esc, i_pp, i_beta, i_shift):
+    """Neighbor following for robot i of replica r: keep formation with prediction and
+    estimation over its leaders (3.7-3.22, 3.3), goal, avoid, escape, summed (4.1).
+    Returns the total force and whether a leader was seen."""
+    a_odo, b_odo, th_odo = odo[r, i, 0], odo[r, i, 1], odo[r, i, 2]
+    comm = sw[i, SW_COMMUNICATION]
+    predict = sw[i, SW_PREDICTION]
+    k_c = rp[i, K_C]
+    wsum = 0.0
+    nx = 0.0
+    ny = 0.0
+    for e in range(estart[i], estart[i + 1]):
+        bx = d1m[r, e] * math.cos(am[r, e])  # a = d1 cos alpha (3.3)
+        by = d1m[r, e] * math.sin(am[r, e])  # b = d1 sin alpha (3.4)
+        beta_e, v_e = estimate_leader(bx, by, vis[r, e], prev_meas[r, e, 0],
+                                      prev_meas[r, e, 1], prev_valid[r, e], beta_mem[r, e],
+                                      a_odo, b_odo, th_odo, sc)
+        if comm:
+            beta = beta_c[r, e]
+            vl = v_c[r, e]
+        else:
+            beta = beta_e
+            vl = v_e
+        fx, fy, px, py, dc = formation_force(bx, by, beta, vl, ed2[e], egamma[e], k_c,
+                                             predict, sc)
+        i_pp[r, e, 0] = px
+        i_pp[r, e, 1] = py
+        i_beta[r, e] = beta
+        i_shift[r, e] = dc
+        if vis[r, e]:
+            o_prev_meas[r, e, 0] = bx
+            o_prev_meas[r, e, 1] = by
+            wk = eweight[e]
+        else:
+            o_prev_meas[r, e, 0] = prev_meas[r, e, 0]
+            o_prev_meas[r, e, 1] = prev_meas[r, e, 1]
+            wk = 0.0
+        o_prev_valid[r, e] = vis[r, e]
+        o_beta_mem[r, e] = beta_e
+        # multiple neighbour following (3.3): sum(W_i F_i) / sum(W_i), visible only
+        wsum += wk
+        nx += wk * fx
+        ny += wk * fy
+    seen = wsum > 0
+    if seen:
+        ffx = nx / wsum
+        ffy = ny / wsum
+    else:  # blind: hold the last formation force (4.3.2 B)
+        ffx = held[r, i, 0]
+        ffy = held[r, i, 1]
+    o_held[r, i, 0] = ffx
+    o_held[r, i, 1] = ffy
+    if not (sw[i, SW_FOLLOW] and has_leaders[i]):
+        ffx = 0.0
+        ffy = 0.0
+    gx = gy = 0.0
+    if sw[i, SW_GOAL]:
+        gx, gy = goal_force(ux, uy, rp[i, MASS], sc)
+        gx *= sc[W_GOAL]
+        gy *= sc[W_GOAL]
+    avoid_on = sw[i, SW_AVOID]
+    avx, avy, nearest = avoid_force(rd, rb, rs, rn, rp[i, RADIUS], sc)
+    if avoid_on:
+        avx *= sc[W_AVOID]
+        avy *= sc[W_AVOID]
+    else:
+        avx = avy = 0.0
+    atx = ffx + gx
+    aty = ffy + gy
+    ex, ey, side = escape(atx, aty, avx, avy, nearest, esc[r, i], avoid_on, sc)
+    o_esc[r, i] = side
+    i_form[r, i, 0] = ffx
+    i_form[r, i, 1] = ffy
+    i_goal[r, i, 0] = gx
+    i_goal[r, i, 1] = gy
+    i_avoid[r, i, 0] = avx
+    i_avoid[r, i, 1] = avy
+    i_esc[r, i, 0] = ex
+    i_esc[r, i, 1] = ey
+    # eq. 4.1: weighted sum of the behaviours, formation weight 1
+    return atx + avx + ex, aty + avy + ey, seen
+
+@nb.njit(cache=True)
+def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, old_rr,
+             old_ro):
+    """Touching pairs of the new poses as sorted keys (robot-robot i < j:
+    (r N + i) N + j; robot-polygon: (r N + i) K + k), and per replica the contacts
+    that began (not in the old keys) and the contacts now."""
+    R, N = x.shape
+    K = plo.shape[0]
+    G = R * N
+    meta, shape, start, order = build_grid(x, y, max(2.0 * sc[R_MAX], 1e-6))
+    n_rr = np.zeros(G + 1, dtype=np.int64)
+    n_ro = np.zeros(G + 1, dtype=np.int64)
+    nb_ = (G + BLOCK - 1) // BLOCK
+    for blk in prange(nb_):
+        buf = np.empty(_SCRATCH, dtype=np.int64)
+        pbuf = np.empty(K + 1, dtype=np.int64)
+        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+            r = g // N
+            i = g - r * N
+            n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
+            if n < 0:
+                buf = np.empty(-n, dtype=np.int64)
+                n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
+            c = 0
+            for q in range(n):
+                j = buf[q]
+                if j > i:
+                    d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
+                    if d < rp[i, RADIUS] + rp[j, RADIUS]:
+                        c += 1
+            n_rr[g + 1] = c
+            c = 0
+            if K:
+                nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
+                                     gshape, gstart, gflat, pbuf)
+                for q in range(nc):
+                    k = pbuf[q]
+                    dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
+                    if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
+                        c += 1
+            n_ro[g + 1] = c
+    for g in range(G):
+        n_rr[g + 1] += n_rr[g]
+        n_ro[g + 1] += n_ro[g]
+    rr = np.empty(n_rr[G], dtype=np.int64)
+    ro = np.empty(n_ro[G], dtype=np.int64)
+    for blk in prange(nb_):
+        buf = np.empty(_SCRATCH, dtype=np.int64)
+        pbuf = np.empty(K + 1, dtype=np.int64)
+        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+            r = g // N
+            i = g - r * N
+            if n_rr[g + 1] > n_rr[g]:
+                n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
+                if n < 0:
+                    buf = np.empty(-n, dtype=np.int64)
+                    n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order,
+                                   buf)
+                p = n_rr[g]
+                for q in range(n):
+                    j = buf[q]
+                    if j > i:
+                        d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
+                        if d < rp[i, RADIUS] + rp[j, RADIUS]:
+                            rr[p] = g * N + j
+                            p += 1
+            if n_ro[g + 1] > n_ro[g]:
+                p = n_ro[g]
+                nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
+                                     gshape, gstart, gflat, pbuf)
+                for q in range(nc):
+                    k = pbuf[q]
+                    dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
+                    if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
+                        ro[p] = g * K + k
+                        p += 1
+    began_rr = np.zeros(R, dtype=np.int64)
+    began_ro = np.zeros(R, dtype=np.int64)
+    now = np.zeros(R, dtype=np.int64)
+    NN = N * N
+    for q in range(rr.shape[0]):
+        r = rr[q] // NN
+        now[r] += 1
+        p = np.searchsorted(old_rr, rr[q])
+        if p >= old_rr.shape[0] or old_rr[p] != rr[q]:
+            began_rr[r] += 1
+    if K:
+        NK = N * K
+        for q in range(ro.shape[0]):
+            r = ro[q] // NK
+            now[r] += 1
+            p = np.searchsorted(old_ro, ro[q])
+            if p >= old_ro.shape[0] or old_ro[p] != ro[q]:
+                began_ro[r] += 1
+    return rr, ro, began_rr, began_ro, now
+
+def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas,
+               prev_valid, beta_mem, esc, old_rr, old_ro, rp, sc, nz, sw, keys, has_leaders,
+               estart, eleader, ed2, egamma, eweight, mode, seg, seg_count, seg_end, pa, pb,
+               nv, plo, phi, gmeta, gshape, gstart, gflat):
+    R, N = x.shape
+    E = ed2.shape[0]
+    K = plo.shape[0]
+    G = R * N
+    now_t = tick * sc[DT]
+    meta, shape, start, order = build_grid(x, y, sc[PAIR_RADIUS])
+    o_x = np.empty((R, N))
+    o_y = np.empty((R, N))
+    o_th = np.empty((R, N))
+    o_v = np.empty((R, N))
+    o_om = np.empty((R, N))
+    o_wl = np.empty((R, N))
+    o_wr = np.empty((R, N))
+    o_odo = np.empty((R, N, 3))
+    o_seg_idx = np.empty((R, N), dtype=np.int64)
+    o_seg_start = np.empty((R, N))
+    o_held = np.empty((R, N, 2))
+    o_prev_meas = np.empty((R, E, 2))
+    o_prev_valid = np.empty((R, E), dtype=np.bool_)
+    o_beta_mem = np.empty((R, E))
+    o_esc = np.empty((R, N))
+    d1m = np.empty((R, E))
+    am = np.empty((R, E))
+    inr = np.empty((R, E), dtype=np.bool_)
+    vis = np.empty((R, E), dtype=np.bool_)
+    beta_c = np.zeros((R, E))
+    v_c = np.zeros((R, E))
+    i_sees = np.empty((R, N), dtype=np.bool_)
+    i_form = np.empty((R, N, 2))
+    i_goal = np.empty((R, N, 2))
+    i_avoid = np.empty((R, N, 2))
+    i_esc = np.empty((R, N, 2))
+    i_total = np.empty((R, N, 2))
+    i_pp = np.empty((R, E, 2))
+    i_beta = np.empty((R, E))
+    i_shift = np.empty((R, E))
+    i_nread = np.empty((R, N), dtype=np.int64)
+    reach = sc[OBSTACLE_RANGE] + sc[R_MAX]
+    detect = sc[DETECT_ROBOTS] != 0.0
+    nb_ = (G + BLOCK - 1) // BLOCK
+    for blk in prange(nb_):
+        nbr = np.empty(_SCRATCH, dtype=np.int64)
+        pbuf = np.empty(K + 1, dtype=np.int64)
+        cap = _SCRATCH + K
+        rk = np.empty(cap, dtype=np.int64)
+        rd = np.empty(cap)
+        rb = np.empty(cap)
+        rin = np.empty(cap, dtype=np.bool_)
+        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+            r = g // N
+            i = g - r * N
+            cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges
+            sf = math.sin(th[r, i])
+            for e in range(estart[i], estart[i + 1]):
+                l = eleader[e]
+                d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
+                    r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
+                    phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, pbuf)
+                if sw[i, SW_COMMUNICATION]:
+                    beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz,
+                                                           keys)
+            ux, uy, o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
+                r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
+                seg_start)
+            n_nbr = 0
+            if detect:
+                n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+                if n_nbr < 0:
+                    nbr = np.empty(-n_nbr, dtype=np.int64)
+                    n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+                if n_nbr + K > rk.shape[0]:
+                    cap = n_nbr + K
+                    rk = np.empty(cap, dtype=np.int64)
+                    rd = np.empty(cap)
+                    rb = np.empty(cap)
+                    rin = np.empty(cap, dtype=np.bool_)
+            nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv,
+                                    plo, phi, gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf,
+                                    rk, rd, rb, rin)
+            i_nread[r, i] = nread
+            tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, 0,
+                                    nread, odo, held, prev_meas, prev_valid, beta_mem, esc,
+                                    rp, sc, sw, has_leaders, estart, ed2, egamma, eweight,
+                                    o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc,
+                                    i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift)
+            i_sees[r, i] = seen or not has_leaders[i]
+            i_total[r, i, 0] = tx
+            i_total[r, i, 1] = ty
+            (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
+             o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
+                r, i, tick, tx, ty, wl[r, i], wr[r, i], x, y, th, rp, sc, nz, keys)
+    rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
+                                         gshape, gstart, gflat, old_rr, old_ro)
+    return (o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx, o_seg_start, o_held,
+            o_prev_meas, o_prev_valid, o_beta_mem, o_esc, rr, ro, vis, inr, i_sees, i_form,
+            i_goal, i_avoid, i_esc, i_total, i_pp, i_beta, i_shift, i_nread, c_rr, c_ro,
+            c_now)
+
+def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, eleader,
+          mode, seg, seg_count, seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
+          want_comm):
+    """Every robot's percepts of this tick (the split path's first half)."""
+    R, N = x.shape
+    E = eleader.shape[0]
+    K = plo.shape[0]
+    G = R * N
+    now_t = tick * sc[DT]
+    meta, shape, start, order = build_grid(x, y, sc[PAIR_RADIUS])
+    heading = np.empty((R, N))
+    d1m = np.empty((R, E))
+    am = np.empty((R, E))
+    inr = np.empty((R, E), dtype=np.bool_)
+    vis = np.empty((R, E), dtype=np.bool_)
+    beta_c = np.full((R, E), np.nan)
+    v_c = np.full((R, E), np.nan)
+    goal = np.empty((R, N, 2))
+    o_seg_idx = np.empty((R, N), dtype=np.int64)
+    o_seg_start = np.empty((R, N))
+    counts = np.zeros(G + 1, dtype=np.int64)
+    reach = sc[OBSTACLE_RANGE] + sc[R_MAX]
+    detect = sc[DETECT_ROBOTS] != 0.0
+    nb_ = (G + BLOCK - 1) // BLOCK
+    from .kernels import compass as _compass  # noqa: F401 (resolved at compile time)
+    for blk in prange(nb_):
+        nbr = np.empty(_SCRATCH, dtype=np.int64)
+        pbuf = np.empty(K + 1, dtype=np.int64)
+        cap = _SCRATCH + K
+        rk = np.empty(cap, dtype=np.int64)
+        rd = np.empty(cap)
+        rb = np.empty(cap)
+        rin = np.empty(cap, dtype=np.bool_)
+        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+            r = g // N
+            i = g - r * N
+            cf = math.cos(th[r, i])
+            sf = math.sin(th[r, i])
+            heading[r, i] = compass(r, i, tick, th, sc, nz, keys)
+            for e in range(estart[i], estart[i + 1]):
+                l = eleader[e]
+                d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
+                    r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
+                    phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, pbuf)
+                if want_comm and sw[i, SW_COMMUNICATION]:
+                    beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz,
+                                                           keys)
+            goal[r, i, 0], goal[r, i, 1], o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
+                r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
+                seg_start)
+            n_nbr = 0
+            if detect:
+                n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+                if n_nbr < 0:
+                    nbr = np.empty(-n_nbr, dtype=np.int64)
+                    n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+                if n_nbr + K > rk.shape[0]:
+                    cap = n_nbr + K
+                    rk = np.empty(cap, dtype=np.int64)
+                    rd = np.empty(cap)
+                    rb = np.empty(cap)
+                    rin = np.empty(cap, dtype=np.bool_)
+            counts[g + 1] = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa,
+                                            pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
+                                            nbr, n_nbr, pbuf, rk, rd, rb, rin)
+    for g in range(G):
+        counts[g + 1] += counts[g]
+    total = counts[G]
+    o_key = np.empty(total, dtype=np.int64)
+    o_d = np.empty(total)
+    o_b = np.empty(total)
+    o_in = np.empty(total, dtype=np.bool_)
+    for blk in prange(nb_):
+        nbr = np.empty(_SCRATCH, dtype=np.int64)
+        pbuf = np.empty(K + 1, dtype=np.int64)
+        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+            if counts[g + 1] == counts[g]:
+                continue
+            r = g // N
+            i = g - r * N
+            cf = math.cos(th[r, i])
+            sf = math.sin(th[r, i])
+            n_nbr = 0
+            if detect:
+                n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+                if n_nbr < 0:
+                    nbr = np.empty(-n_nbr, dtype=np.int64)
+                    n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+            a = counts[g]
+            b = counts[g + 1]
+            sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
+                            phi, gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, o_key[a:b],
+                            o_d[a:b], o_b[a:b], o_in[a:b])
+    return (heading, d1m, am, inr, vis, beta_c, v_c, goal, o_seg_idx, o_seg_start, counts,
+            o_key, o_d, o_b, o_in)
+
+def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev_meas,
+               prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egamma,
+               eweight, robots):
+    """Neighbor following over percept arrays, for the robots listed (split path)."""
+    R, N = held.shape[0], held.shape[1]
+    E = ed2.shape[0]
+    force = np.zeros((R, N, 2))
+    o_held = held.copy()
+    o_prev_meas = prev_meas.copy()
+    o_prev_valid = prev_valid.copy()
+    o_beta_mem = beta_mem.copy()
+    o_esc = esc.copy()
+    seen_out = np.zeros((R, N), dtype=np.bool_)
+    i_form = np.zeros((R, N, 2))
+    i_goal = np.zeros((R, N, 2))
+    i_avoid = np.zeros((R, N, 2))
+    i_esc = np.zeros((R, N, 2))
+    i_pp = np.zeros((R, E, 2))
+    i_beta = np.zeros((R, E))
+    i_shift = np.zeros((R, E))
+    M = robots.shape[0]
+    for q in prange(R * M):
+        r = q // M
+        i = robots[q - r * M]
+        g = r * N + i
+        tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, goal[r, i, 0],
+                                goal[r, i, 1], rd, rb, counts[g], counts[g + 1] - counts[g],
+                                odo, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, sw,
+                                has_leaders, estart, ed2, egamma, eweight, o_held,
+                                o_prev_meas, o_prev_valid, o_beta_mem, o_esc, i_form, i_goal,
+                                i_avoid, i_esc, i_pp, i_beta, i_shift)
+        force[r, i, 0] = tx
+        force[r, i, 1] = ty
+        seen_out[r, i] = seen
+    return (force, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, seen_out, i_form,
+            i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift)
+
+def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
+        gshape, gstart, gflat, old_rr, old_ro):
+    """Wheels, motion and odometry of every robot, then the contacts (second half)."""
+    R, N = x.shape
+    o_x = np.empty((R, N))
+    o_y = np.empty((R, N))
+    o_th = np.empty((R, N))
+    o_v = np.empty((R, N))
+    o_om = np.empty((R, N))
+    o_wl = np.empty((R, N))
+    o_wr = np.empty((R, N))
+    o_odo = np.empty((R, N, 3))
+    for g in prange(R * N):
+        r = g // N
+        i = g - r * N
+        (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
+         o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
+            r, i, tick, force[r, i, 0], force[r, i, 1], wl[r, i], wr[r, i], x, y, th, rp,
+            sc, nz, keys)
+    rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
+                                         gshape, gstart, gflat, old_rr, old_ro)
+    return o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, rr, ro, c_rr, c_ro, c_now
+
+
+def _variant(fn, parallel: bool):
+    """A compiled copy of ``fn``; its own name keeps numba's disk caches apart."""
+    g = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__)
+    g.__qualname__ = fn.__qualname__ + ("_parallel" if parallel else "_serial")
+    g.__module__ = fn.__module__
+    g.__doc__ = fn.__doc__
+    return nb.njit(cache=True, parallel=parallel)(g)
+
+
+_OUTER = {"tick_fused": _tick_fused, "sense": _sense, "control_nf": _control_nf, "act": _act}
+_CACHE: dict[bool, dict] = {}
+
+
+def kernels(parallel: bool = False) -> dict:
+    """The tick kernels, serial or parallel, compiled on first use (cached on disk)."""
+    if parallel not in _CACHE:
+        _CACHE[parallel] = {k: _variant(f, parallel) for k, f in _OUTER.items()}
+        _CACHE[parallel]["contacts"] = contacts
+    return _CACHE[parallel]
