@@ -84,14 +84,14 @@ def test_estimation_tracks_leader_heading_without_noise():
             {"speed": 0.2, "turn_rate": 6.0, "duration": 100},
         ],
     }
-    eng = Engine(sc)
+    eng = Engine(rs.load_scenario(sc))
     errs = []
     for k in range(200):
         eng.step()
         if k >= 5:
             st = eng.state
             true_beta = st.theta[0, 0] - st.theta[0, 1]
-            est = st.beta_memory[0, 0]
+            est = st.memory["neighbor-following"]["beta_memory"][0, 0]
             errs.append(abs(math.remainder(est - true_beta, 2 * math.pi)))
     # the chord of an arc leads the heading by half the turn per tick, and the
     # leader's heading changes while the follower lags: a few degrees at most
@@ -126,7 +126,7 @@ def occlusion_scenario():
 
 
 def test_occluded_leader_holds_last_force_then_recovers():
-    eng = Engine(occlusion_scenario())
+    eng = Engine(rs.load_scenario(occlusion_scenario()))
     seen, forces = [], []
     for _ in range(160):
         info = eng.step()
@@ -322,11 +322,11 @@ def test_local_minimum_escape_gets_around_a_symmetric_obstacle():
     sc["world"] = {
         "obstacles": [{"ngon": {"center": [3.0, 0.0], "radius": 0.6, "sides": 8, "rotation": 22.5}}]
     }
-    eng = Engine(sc)
+    eng = Engine(rs.load_scenario(sc))
     escaping = 0
     for _ in range(450):
         eng.step()
-        escaping += int(eng.state.escape_side[0, 0] != 0)
+        escaping += int(eng.state.memory["neighbor-following"]["escape_side"][0, 0] != 0)
     assert escaping > 0
     assert math.hypot(eng.state.x[0, 0] - 6.0, eng.state.y[0, 0]) < 0.15
     no_escape = {**sc, "controller": {"avoid": {"escape_force": 0.0}}}

@@ -74,7 +74,7 @@ TWO_PI = 2.0 * math.pi
 #: teams up to this size search neighbours by all pairs, larger ones by a cell grid
 DENSE_MAX = 32
 
-jit = nb.njit(cache=True)
+jit = nb.njit(cache=True, _nrt=False)
 
 
 # --------------------------------------------------------------------------- geometry
@@ -194,7 +194,7 @@ def poly_candidates(px, py, reach, plo, phi, gmeta, gshape, gstart, gflat, out):
 
 
 # --------------------------------------------------------------------------- neighbour grid
-@jit
+@nb.njit(cache=True)
 def build_grid(x, y, cell):
     """Cell grid per replica for neighbour queries (a pure function of positions).
 

@@ -59,7 +59,7 @@ _SCRATCH = 64
 
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, _nrt=False)
 def nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, rs, rn, odo, held, prev_meas,
              prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egamma,
              eweight, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, i_form, i_goal,
@@ -241,6 +241,58 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
                 began_ro[r] += 1
     return rr, ro, began_rr, began_ro, now
 
+@nb.njit(cache=True, _nrt=False)
+def fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
+                held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys, has_leaders,
+                estart, eleader, ed2, egamma, eweight, mode, seg, seg_count, seg_end, pa, pb, nv,
+                plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, nbr, pbuf, rk,
+                rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx,
+                o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, d1m, am, inr,
+                vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total, i_pp, i_beta,
+                i_shift, i_nread):
+    """The whole tick of robot g (= r N + i): sense, neighbor following, actuation.
+
+    Compiled without reference counting (it allocates nothing), so the many arrays
+    it is handed cost nothing per call. Returns 0, or the scratch size it needs.
+    """
+    K = plo.shape[0]
+    r = g // N
+    i = g - r * N
+    n_nbr = 0
+    if detect:
+        n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+        if n_nbr < 0:
+            return -n_nbr
+        if n_nbr + K > rk.shape[0]:
+            return n_nbr
+    cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges and readings
+    sf = math.sin(th[r, i])
+    for e in range(estart[i], estart[i + 1]):
+        l = eleader[e]
+        d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
+            r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
+            gshape, gstart, gflat, meta, shape, start, order, pbuf)
+        if sw[i, SW_COMMUNICATION]:
+            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz, keys)
+    ux, uy, o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
+        r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx, seg_start)
+    nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
+                            gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk, rd, rb, rin)
+    i_nread[r, i] = nread
+    tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, 0, nread, odo,
+                            held, prev_meas, prev_valid, beta_mem, esc, rp, sc, sw, has_leaders,
+                            estart, ed2, egamma, eweight, o_held, o_prev_meas, o_prev_valid,
+                            o_beta_mem, o_esc, i_form, i_goal, i_avoid, i_esc, i_pp, i_beta,
+                            i_shift)
+    i_sees[r, i] = seen or not has_leaders[i]
+    i_total[r, i, 0] = tx
+    i_total[r, i, 1] = ty
+    (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
+     o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
+        r, i, tick, tx, ty, wl[r, i], wr[r, i], x, y, th, rp, sc, nz, keys)
+    return 0
+
+
 def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas,
                prev_valid, beta_mem, esc, old_rr, old_ro, rp, sc, nz, sw, keys, has_leaders,
                estart, eleader, ed2, egamma, eweight, mode, seg, seg_count, seg_end, pa, pb,
@@ -288,54 +340,29 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
     for blk in prange(nb_):
         nbr = np.empty(_SCRATCH, dtype=np.int64)
         pbuf = np.empty(K + 1, dtype=np.int64)
-        cap = _SCRATCH + K
-        rk = np.empty(cap, dtype=np.int64)
-        rd = np.empty(cap)
-        rb = np.empty(cap)
-        rin = np.empty(cap, dtype=np.bool_)
+        rk = np.empty(_SCRATCH + K, dtype=np.int64)
+        rd = np.empty(_SCRATCH + K)
+        rb = np.empty(_SCRATCH + K)
+        rin = np.empty(_SCRATCH + K, dtype=np.bool_)
         for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
-            r = g // N
-            i = g - r * N
-            cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges
-            sf = math.sin(th[r, i])
-            for e in range(estart[i], estart[i + 1]):
-                l = eleader[e]
-                d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
-                    r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
-                    phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, pbuf)
-                if sw[i, SW_COMMUNICATION]:
-                    beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz,
-                                                           keys)
-            ux, uy, o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
-                r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
-                seg_start)
-            n_nbr = 0
-            if detect:
-                n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-                if n_nbr < 0:
-                    nbr = np.empty(-n_nbr, dtype=np.int64)
-                    n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-                if n_nbr + K > rk.shape[0]:
-                    cap = n_nbr + K
-                    rk = np.empty(cap, dtype=np.int64)
-                    rd = np.empty(cap)
-                    rb = np.empty(cap)
-                    rin = np.empty(cap, dtype=np.bool_)
-            nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv,
-                                    plo, phi, gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf,
-                                    rk, rd, rb, rin)
-            i_nread[r, i] = nread
-            tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, 0,
-                                    nread, odo, held, prev_meas, prev_valid, beta_mem, esc,
-                                    rp, sc, sw, has_leaders, estart, ed2, egamma, eweight,
-                                    o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc,
-                                    i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift)
-            i_sees[r, i] = seen or not has_leaders[i]
-            i_total[r, i, 0] = tx
-            i_total[r, i, 1] = ty
-            (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
-             o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
-                r, i, tick, tx, ty, wl[r, i], wr[r, i], x, y, th, rp, sc, nz, keys)
+            for _attempt in range(2):
+                need = fused_robot(
+                    g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx,
+                    seg_start, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys,
+                    has_leaders, estart, eleader, ed2, egamma, eweight, mode, seg, seg_count,
+                    seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, meta, shape,
+                    start, order, nbr, pbuf, rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl,
+                    o_wr, o_odo, o_seg_idx, o_seg_start, o_held, o_prev_meas, o_prev_valid,
+                    o_beta_mem, o_esc, d1m, am, inr, vis, beta_c, v_c, i_sees, i_form, i_goal,
+                    i_avoid, i_esc, i_total, i_pp, i_beta, i_shift, i_nread)
+                if need == 0:
+                    break
+                # scratch too small (a crowd): grow it and redo this robot
+                nbr = np.empty(need, dtype=np.int64)
+                rk = np.empty(need + K, dtype=np.int64)
+                rd = np.empty(need + K)
+                rb = np.empty(need + K)
+                rin = np.empty(need + K, dtype=np.bool_)
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro)
     return (o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx, o_seg_start, o_held,
@@ -367,7 +394,6 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     reach = sc[OBSTACLE_RANGE] + sc[R_MAX]
     detect = sc[DETECT_ROBOTS] != 0.0
     nb_ = (G + BLOCK - 1) // BLOCK
-    from .kernels import compass as _compass  # noqa: F401 (resolved at compile time)
     for blk in prange(nb_):
         nbr = np.empty(_SCRATCH, dtype=np.int64)
         pbuf = np.empty(K + 1, dtype=np.int64)
