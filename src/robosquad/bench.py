@@ -8,6 +8,11 @@ Configurations (issue "Simulation core", section 7):
   obstacles; K = 0 or K = 20 hexagonal obstacles whose size scales with the
   team's area;
 * R = 1, 100, 1000 replicas of the 6-robot grid (two leaders per follower, noise on);
+* N = 10,000 and the large replica batches again on 2 threads (same bits, faster);
+* N = 100,000 (1 and 2 threads) and one tick of N = 1,000,000 in a fresh process,
+  with its peak memory;
+* the first tick of a fresh process with an empty and with a filled JIT cache
+  (``cold_start_s``, ``warm_start_s``);
 * the scalar reference implementation at N = 10, 100, 1000 (K = 0), for the ratio.
 
 Figures, not assertions: the numbers depend on the machine.
@@ -99,11 +104,13 @@ def grid6() -> dict:
     return sc
 
 
-def _time_engine(sc: dict, replicas: int, steps: int, repeats: int = 1) -> float:
+def _time_engine(
+    sc: dict, replicas: int, steps: int, repeats: int = 1, threads: int = 1
+) -> float:
     """Seconds for ``steps`` ticks: the best of ``repeats`` consecutive blocks (the
     least disturbed by other load, as timeit reports)."""
-    engine = Engine(load_scenario(sc), seeds=list(range(replicas)))
-    engine.step()  # warm-up: buffers, first layout
+    engine = Engine(load_scenario(sc), seeds=list(range(replicas)), threads=threads)
+    engine.step()  # warm-up: compiled code loaded, first grid
     best = math.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -128,37 +135,106 @@ def _steps_for(work: int, lo: int, hi: int, budget: float = 3e6) -> int:
     return int(max(lo, min(hi, budget // max(work, 1))))
 
 
-def run(quick: bool = False, repeats: int = 3) -> dict:
+def _row(out: dict, n: int, r: int, k: int, steps: int, dt: float, threads: int, **extra) -> None:
+    rate = n * r * steps / dt
+    row = {
+        "robots": n,
+        "replicas": r,
+        "obstacles": k,
+        "threads": threads,
+        "steps": steps,
+        "robot_steps_per_s": rate,
+        "tick_s": dt / steps,
+        **extra,
+    }
+    out["engine"].append(row)
+    _print_row("engine", n, r, k, rate, threads, dt / steps)
+
+
+_CHILD = """
+import json, resource, sys, time
+t0 = time.perf_counter()
+from robosquad.bench import lattice_team
+from robosquad.engine import Engine
+from robosquad.scenario import load_scenario
+n, threads = int(sys.argv[1]), int(sys.argv[2])
+sc = load_scenario(lattice_team(n))
+t1 = time.perf_counter()
+eng = Engine(sc, threads=threads)
+eng.step()
+t2 = time.perf_counter()
+eng.step()
+t3 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "first_tick_s": t2 - t1, "tick_s": t3 - t2,
+                  "total_s": t3 - t0,
+                  "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+"""
+
+
+def _child(n: int, threads: int = 1, cache_dir: str | None = None) -> dict:
+    """Run a few ticks in a fresh interpreter (its own JIT state and peak memory)."""
+    import json
+    import subprocess
+
+    env = dict(os.environ)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    p = subprocess.run(
+        [sys.executable, "-c", _CHILD, str(n), str(threads)],
+        capture_output=True, text=True, env=env, check=True,
+    )
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def cold_start() -> dict:
+    """First tick in a fresh interpreter with an empty JIT cache (compiles everything),
+    then again with the cache it left (loads from disk)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        cold = _child(10, 1, d)
+        warm = _child(10, 1, d)
+    return {"cold_start_s": cold["total_s"], "warm_start_s": warm["total_s"],
+            "cold_first_tick_s": cold["first_tick_s"], "warm_first_tick_s": warm["first_tick_s"]}
+
+
+def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
+    import numba
+
+    two = min(2, numba.config.NUMBA_NUM_THREADS)
     sizes = [10, 100, 1000] if quick else [10, 100, 1000, 10000]
-    out: dict = {"engine": [], "reference": [], "machine": _machine()}
+    out: dict = {"engine": [], "reference": [], "machine": _machine(), "threads": two}
     for n in sizes:
         for k in (0, 20):
             sc = lattice_team(n, k)
             steps = _steps_for(n, 3 if quick else 10, 300 if not quick else 30)
-            dt = _time_engine(sc, 1, steps, repeats)
-            out["engine"].append(
-                {
-                    "robots": n,
-                    "replicas": 1,
-                    "obstacles": k,
-                    "steps": steps,
-                    "robot_steps_per_s": n * steps / dt,
-                }
-            )
-            _print_row("engine", n, 1, k, n * steps / dt)
+            _row(out, n, 1, k, steps, _time_engine(sc, 1, steps, repeats), 1)
+    if two > 1:
+        n = sizes[-1]
+        steps = _steps_for(n, 3 if quick else 10, 300 if not quick else 30)
+        _row(out, n, 1, 0, steps, _time_engine(lattice_team(n), 1, steps, repeats, two), two)
     for r in [1, 100] if quick else [1, 100, 1000]:
         steps = _steps_for(6 * r, 3 if quick else 10, 300 if not quick else 30)
-        dt = _time_engine(grid6(), r, steps, repeats)
-        out["engine"].append(
-            {
-                "robots": 6,
-                "replicas": r,
-                "obstacles": 0,
-                "steps": steps,
-                "robot_steps_per_s": 6 * r * steps / dt,
-            }
-        )
-        _print_row("engine", 6, r, 0, 6 * r * steps / dt)
+        for th in sorted({1, two if r >= 100 else 1}):
+            _row(out, 6, r, 0, steps, _time_engine(grid6(), r, steps, repeats, th), th)
+    if large and not quick:
+        for th in sorted({1, two}):
+            steps = 5
+            _row(out, 100_000, 1, 0, steps,
+                 _time_engine(lattice_team(100_000), 1, steps, repeats, th), th)
+        for th in sorted({1, two}):
+            c = _child(1_000_000, th)
+            out["engine"].append({
+                "robots": 1_000_000, "replicas": 1, "obstacles": 0, "threads": th, "steps": 1,
+                "robot_steps_per_s": 1_000_000 / c["tick_s"], "tick_s": c["tick_s"],
+                "peak_rss_bytes": c["peak_rss_bytes"],
+            })
+            _print_row("engine", 1_000_000, 1, 0, 1_000_000 / c["tick_s"], th, c["tick_s"])
+            print(f"  peak memory of that process: {c['peak_rss_bytes'] / 2**30:.2f} GiB")
+    if not quick:
+        out.update(cold_start())
+        print(f"first tick in a new process: cold JIT cache {out['cold_start_s']:.1f} s, "
+              f"warm {out['warm_start_s']:.1f} s")
     for n in [10, 100] if quick else [10, 100, 1000]:
         steps = {10: 100, 100: 20, 1000: 2}[n]
         dt = _time_reference(lattice_team(n, 0), steps)
@@ -173,7 +249,8 @@ def run(quick: bool = False, repeats: int = 3) -> dict:
         )
         _print_row("reference", n, 1, 0, n * steps / dt)
     eng = {
-        (e["robots"], e["obstacles"], e["replicas"]): e["robot_steps_per_s"] for e in out["engine"]
+        (e["robots"], e["obstacles"], e["replicas"]): e["robot_steps_per_s"]
+        for e in out["engine"] if e["threads"] == 1
     }
     for ref in out["reference"]:
         key = (ref["robots"], 0, 1)
@@ -185,16 +262,24 @@ def run(quick: bool = False, repeats: int = 3) -> dict:
 
 
 def _machine() -> dict:
+    import numba
+
     return {
         "python": platform.python_version(),
         "numpy": np.__version__,
+        "numba": numba.__version__,
+        "numba_threads": numba.config.NUMBA_NUM_THREADS,
         "cpus": os.cpu_count(),
         "platform": platform.platform(),
     }
 
 
-def _print_row(kind: str, n: int, r: int, k: int, rate: float) -> None:
-    print(f"{kind:<10} N={n:>6} R={r:>5} K={k:>3}  {rate:>14,.0f} robot-steps/s", flush=True)
+def _print_row(
+    kind: str, n: int, r: int, k: int, rate: float, threads: int = 1, tick: float | None = None
+) -> None:
+    extra = f"  {tick * 1e6:>12,.1f} us/tick" if tick is not None else ""
+    print(f"{kind:<10} N={n:>7} R={r:>5} K={k:>3} T={threads}  {rate:>14,.0f} robot-steps/s"
+          f"{extra}", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -204,9 +289,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--repeats", type=int, default=3, help="timed blocks per engine case; the best counts"
     )
+    p.add_argument(
+        "--no-large", action="store_true", help="skip N = 100,000 and 1,000,000 robots"
+    )
     args = p.parse_args(argv)
     t0 = time.perf_counter()
-    out = run(quick=args.quick, repeats=1 if args.quick else max(1, args.repeats))
+    out = run(
+        quick=args.quick, repeats=1 if args.quick else max(1, args.repeats),
+        large=not args.no_large,
+    )
     out["seconds"] = time.perf_counter() - t0
     print(f"total {out['seconds']:.1f} s")
     if args.json:

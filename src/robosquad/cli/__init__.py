@@ -21,8 +21,9 @@ Without that module the flags fail with exit status 2 and a clear message.
 
 Exit status
 -----------
-0 on success; 2 for invalid input (bad scenario, bad option, missing file) with a
-message that names the file and field and never a traceback; 1 for other errors
+0 on success; 2 for invalid input (bad scenario, bad option, missing file, a control
+law that cannot run the scenario) with a message that names the file and field and
+never a traceback; 1 for other errors
 (a traceback is printed only with ``ROBOSQUAD_DEBUG=1``); 130 on Ctrl-C.
 """
 
@@ -93,6 +94,7 @@ _register_all()
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``robosquad`` script; returns the exit status."""
+    from ..controllers import ControllerError
     from ..scenario.loader import ScenarioError
     from .common import CliError, err
 
@@ -114,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
     except CliError as exc:
         err.print(f"error: {exc}", markup=False, highlight=False)
         return exc.code
+    except ControllerError as exc:  # a control law refused the scenario (names the field)
+        err.print(f"error: {exc}", markup=False, highlight=False)
+        return 2
     except KeyboardInterrupt:
         err.print("interrupted")
         return 130

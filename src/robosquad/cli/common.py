@@ -137,7 +137,21 @@ def load_for_cli(
     if overrides:
         data = apply_overrides(data, overrides)
     sc = validate_mapping(data, source, require_version=True)
+    check_laws(sc, source)
     return sc, path, overrides
+
+
+def check_laws(sc: Scenario, source: str) -> None:
+    """The scenario's control laws exist, accept their parameter blocks and have the
+    communication they need; else a :class:`ScenarioError` naming ``source`` and the
+    field (``controller.law``, ``robots[k].law``, ``controller.laws.<name>``)."""
+    from ..controllers import ControllerError, assign_laws
+    from ..engine import compile_team
+
+    try:
+        assign_laws(sc, compile_team(sc))
+    except ControllerError as exc:
+        raise ScenarioError(source, [str(exc)]) from None
 
 
 # --------------------------------------------------------------------------- files

@@ -140,6 +140,16 @@ def metrics_document(result, scenario_file: str, overrides: dict[str, Any], seco
     return doc
 
 
+def _simulate(simulate, sc, path: Path, **kw):
+    """``simulate(sc)``; a control law's error during the run names the file (exit 2)."""
+    from ..controllers import ControllerError
+
+    try:
+        return simulate(sc, **kw)
+    except ControllerError as exc:
+        raise CliError(f"{path}: {exc}") from None
+
+
 def run_scenario(
     scenario: str,
     out_dir: Path,
@@ -192,9 +202,9 @@ def run_scenario(
                 if done % every == 0 or done == total:
                     bar.update(task, completed=done)
 
-            result = simulate(sc, progress=tick)
+            result = _simulate(simulate, sc, path, progress=tick)
     else:
-        result = simulate(sc)
+        result = _simulate(simulate, sc, path)
     seconds = time.perf_counter() - t0
     written: list[Path] = []
     doc = metrics_document(result, str(path), overrides, seconds)

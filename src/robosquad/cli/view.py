@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from .common import CliError, err, out, resolve_scenario_path
+from .common import CliError, check_laws, err, out, resolve_scenario_path
 
 
 def view_command(
@@ -40,7 +40,8 @@ def view_command(
         ) from None
 
     path = resolve_scenario_path(scenario)
-    load_scenario(path)  # a bad file is an error here, before any server starts
+    # a bad file is an error here, before any server starts
+    check_laws(load_scenario(path), str(path))
     cfg = load_viewer_config(config)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

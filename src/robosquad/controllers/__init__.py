@@ -57,8 +57,17 @@ def context_of(team, engine_arrays: dict | None = None) -> Context:
 
 def assign_laws(scenario: Scenario, team, engine_arrays: dict | None = None):
     """The laws of a scenario and the robots each drives, checked against what the
-    scenario's robots can sense and send."""
-    from ..engine.model import LawAssignment
+    scenario's robots can sense and send.
+
+    ``team`` is ``robosquad.engine.compile_team(scenario)``; ``engine_arrays`` its
+    packed constants (computed here when not given), which the built-in law needs.
+    Raises :class:`ControllerError` naming the field (``controller.law``,
+    ``robots[k].law``, ``controller.laws.<name>``) when a law cannot run.
+    """
+    from ..engine.model import LawAssignment, pack
+
+    if engine_arrays is None:
+        engine_arrays = pack(team)
 
     default = scenario.controller.law
     chosen: dict[str, list[int]] = {}

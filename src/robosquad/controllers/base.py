@@ -93,6 +93,9 @@ class Percepts:
     velocity ((R, N, 2)): ``velocity`` own (v, omega) from the wheel encoders.
     goal ((R, N, 2)): ``goal`` the group leader's path as a centre-velocity demand
         (u_x, u_y) in its frame, zero for robots without a path or past its end.
+
+    ``replicas`` (R) is always there, like ``tick`` and ``time``, so a law that
+    declares no percepts still knows the shape of its command.
     """
 
     tick: int
@@ -111,6 +114,8 @@ class Percepts:
     odometry: np.ndarray | None = None
     velocity: np.ndarray | None = None
     goal: np.ndarray | None = None
+    #: R; derived from the arrays when not given (see :meth:`replica_count`)
+    replicas: int | None = None
 
     GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
         "leaders": ("leader_distance", "leader_bearing", "leader_visible", "leader_in_range"),
@@ -122,13 +127,25 @@ class Percepts:
         "goal": ("goal",),
     }
 
+    def replica_count(self) -> int:
+        """R, from ``replicas`` or from the shape of a per-replica array."""
+        if self.replicas is not None:
+            return int(self.replicas)
+        for name in ("heading", "velocity", "odometry", "goal", "leader_distance",
+                     "leader_heading"):
+            a = getattr(self, name)
+            if a is not None:
+                return int(np.shape(a)[0])
+        raise ValueError("percepts: the replica count is unknown (no per-replica array)")
+
     def restricted(self, needs: frozenset[str]) -> Percepts:
-        """A copy holding only the declared groups (the others are None)."""
+        """A copy holding only the declared groups (the others are None) and the
+        replica count."""
         keep = {"tick", "time"}
         for g in needs:
             keep.update(self.GROUPS[g])
-        return Percepts(**{f.name: getattr(self, f.name) for f in fields(self)
-                           if f.name in keep})
+        kept = {f.name: getattr(self, f.name) for f in fields(self) if f.name in keep}
+        return Percepts(replicas=self.replica_count(), **kept)
 
 
 @dataclass

@@ -13,6 +13,8 @@ from .base import PERCEPTS, ControllerError
 
 ENTRY_POINT_GROUP = "robosquad.controllers"
 _LAWS: dict[str, type] = {}
+#: entry points that failed to load: law name -> why
+_BROKEN: dict[str, str] = {}
 _entry_points_loaded = False
 
 
@@ -35,21 +37,32 @@ def register(name: str, cls: type, *, replace: bool = False) -> type:
         raise ValueError(f"law {name!r} is already registered ({_LAWS[name].__name__}); "
                          "pass replace=True to override it")
     _LAWS[name] = cls
+    _BROKEN.pop(name, None)
     return cls
 
 
 def unregister(name: str) -> None:
+    """Forget law ``name`` (nothing happens if it is not registered)."""
     _LAWS.pop(name, None)
+    _BROKEN.pop(name, None)
 
 
 def _load_entry_points() -> None:
+    """Register the laws other packages declare. A plug-in that fails to load does not
+    break the others: the failure is reported when its law is asked for."""
     global _entry_points_loaded
     if _entry_points_loaded:
         return
     _entry_points_loaded = True
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name not in _LAWS:
+        if ep.name in _LAWS:
+            continue
+        try:
             register(ep.name, ep.load())
+        except Exception as exc:  # noqa: BLE001 - a third-party package's import error
+            _BROKEN[ep.name] = (f"the entry point {ep.name} = {ep.value!r} (group "
+                                f"{ENTRY_POINT_GROUP!r}) failed to load: "
+                                f"{type(exc).__name__}: {exc}")
 
 
 def available() -> list[str]:
@@ -66,6 +79,8 @@ def get(name: str, field_path: str = "controller.law") -> type:
     except KeyError:
         import difflib
 
+        if name in _BROKEN:
+            raise ControllerError(field_path, _BROKEN[name]) from None
         close = difflib.get_close_matches(name, list(_LAWS), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ControllerError(

@@ -46,7 +46,10 @@ class Model:
     @property
     def fused(self) -> bool:
         """Every robot runs the built-in neighbor following: one compiled call per tick."""
-        return len(self.laws) == 1 and getattr(self.laws[0].controller, "fused", False)
+        from ..controllers.neighbor_following import NeighborFollowing
+
+        # the exact class: a subclass may change what the fused kernel hard-codes
+        return len(self.laws) == 1 and type(self.laws[0].controller) is NeighborFollowing
 
     def with_switches(self, switches: Switches) -> Model:
         return dataclasses.replace(self, switches=switches, sw=pack_switches(switches))
