@@ -6,6 +6,10 @@ the diagnostics that explain a mismatch (leader visibility, total force, escape
 latch). Each case also asserts that the feature it is about actually fired
 (noise drawn, an occlusion, an escape, a contact, ...), so a case cannot pass by
 never reaching the code it covers.
+
+The engine switches from all-pairs neighbour search to a cell grid above
+``robosquad.engine.kernels.DENSE_MAX`` robots per replica; the cases marked
+dense / grid cover both sides. Random scenarios are in ``test_reference_fuzz.py``.
 """
 
 from __future__ import annotations
@@ -17,10 +21,11 @@ import pytest
 
 import robosquad
 from robosquad.engine import Engine
-from robosquad.engine.neighbors import DENSE_MAX
+from robosquad.engine.kernels import DENSE_MAX
 from robosquad.reference import ReferenceSimulation
 
 TOL = 1e-9
+LAW = "neighbor-following"  # the built-in control law's memory in the engine state
 
 
 # --------------------------------------------------------------------------- helpers
@@ -30,7 +35,7 @@ def wrap(a):
 
 def engine_trace(scenario, seeds, steps, noise=None):
     """Step an Engine by hand and keep what the reference also records, (T+1, R, ...)."""
-    eng = Engine(scenario, seeds=seeds, noise=noise)
+    eng = Engine(robosquad.load_scenario(scenario), seeds=seeds, noise=noise)
     R, N, E = eng.R, eng.team.n, eng.team.n_edges
     T = steps + 1
     out = {
@@ -52,7 +57,7 @@ def engine_trace(scenario, seeds, steps, noise=None):
         out["pose"][t] = s.pose
         out["wheels"][t] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
         out["velocity"][t] = np.stack([s.v, s.omega], axis=-1)
-        out["escape_side"][t] = s.escape_side
+        out["escape_side"][t] = s.memory[LAW]["escape_side"]
 
     store(0)
     out["contacts"][0] = eng.initial_contacts
@@ -126,11 +131,8 @@ def check(scenario, seed=0, steps=150):
 
 
 def draws_used(sim: ReferenceSimulation, source: str) -> bool:
-    """Has the reference read from this noise source? (compare with a fresh generator)"""
-    from robosquad.engine.noise import source_generators
-
-    fresh = source_generators(sim.seed)[source]
-    return sim.gens[source].bit_generator.state != fresh.bit_generator.state
+    """Has the reference drawn values from this noise source?"""
+    return sim.draws[source] > 0
 
 
 # --------------------------------------------------------------------------- scenarios
@@ -200,6 +202,9 @@ def test_robot_sensor_noise_communication_prediction():
     sim.run(3)
     assert draws_used(sim, "robot_sensor")
     assert not draws_used(sim, "communication")
+    # and the noise mattered
+    clean = ReferenceSimulation(column("clean"), 7).run(150)
+    assert np.abs(clean.pose[-1] - ref.pose[-1]).max() > 1e-3
 
 
 @pytest.mark.parametrize("communication", [True, False], ids=["communicated", "estimated"])
@@ -212,8 +217,15 @@ def test_communication_versus_estimation(communication):
     ref, eng = check(sc, seed=11)
     sim = ReferenceSimulation(sc, 11)
     sim.run(2)
-    # the communication stream is read whenever its error is non-zero, used or not
-    assert draws_used(sim, "communication")
+    # the orientation error is drawn for the edges of communicating followers only
+    assert draws_used(sim, "communication") == communication
+    # and it matters exactly when it is used (counter-based numbers: an unused source
+    # shifts no other source's numbers)
+    quiet = column("quiet", communication={"enabled": communication},
+                   sensing=sc["sensing"])
+    other = ReferenceSimulation(quiet, 11).run(150)
+    moved = np.abs(other.pose[-1] - ref.pose[-1]).max()
+    assert moved > 1e-4 if communication else moved == 0
 
 
 def test_estimation_without_noise_tracks_the_leader():
@@ -262,6 +274,9 @@ def test_compass_quantization_and_noise():
     sim = ReferenceSimulation(sc, 3)
     sim.run(1)
     assert draws_used(sim, "compass")
+    exact = ReferenceSimulation(column("exact", sensing={"compass": {"directions": 16}}),
+                                3).run(150)
+    assert np.abs(exact.pose[-1] - ref.pose[-1]).max() > 1e-4  # the noise moved a quantum
     # quantization alone (no compass noise) too
     check(column("compass-8", sensing={"compass": {"directions": 8}}), seed=0)
 
@@ -283,6 +298,8 @@ def test_odometry_noise_with_estimation():
     sim = ReferenceSimulation(sc, 4)
     sim.run(1)
     assert draws_used(sim, "odometry")
+    clean = ReferenceSimulation(column("clean", communication={"enabled": False}), 4).run(150)
+    assert np.abs(clean.pose[-1] - ref.pose[-1]).max() > 1e-4
 
 
 # --------------------------------------------------------------------------- occlusion
@@ -322,12 +339,10 @@ def test_occlusion_by_obstacle_with_avoid():
     assert np.abs(ref.total_force[:, 2, 1]).max() > 1.0
 
 
-def test_occlusion_by_robots_short_and_long_sight_lines():
+def occlusion_column(parked: int = 0) -> dict:
     """Robot 4 follows robot 3 (1 m) and the head of the column (4 m) through 1-3;
-    robot 3 also follows robot 1 (2 m) through robot 2.
-
-    The 4 m edge is longer than the engine's pair radius (it takes the tree path for
-    occlusion candidates); the 1 and 2 m edges take the pair-list path."""
+    robot 3 also follows robot 1 (2 m) through robot 2. ``parked`` more robots stand
+    in a row 8 m away (no path, no leaders): they change nothing but the team size."""
     rob = [{"id": 0, "pose": [0.0, 0.0, 0.0], "path": copy.deepcopy(L_PATH)}]
     for k in range(1, 4):
         rob.append({"id": k, "pose": [-1.0 * k, 0.05 * (-1) ** k, 0.0],
@@ -336,12 +351,19 @@ def test_occlusion_by_robots_short_and_long_sight_lines():
     rob.append({"id": 4, "pose": [-4.0, 0.0, 0.0],
                 "follow": [{"robot": 3, "distance": 1.0, "angle": 180.0},
                            {"robot": 0, "distance": 4.0, "angle": 180.0, "weight": 2.0}]})
-    sc = {"name": "occlusion-robots", "simulation": {"dt": 0.1, "steps": 150},
-          "sensing": {"obstacle": {"detect_robots": False}}, "robots": rob}
-    eng_obj = Engine(sc)
-    pair_radius = getattr(eng_obj, "_pair_radius", None)  # engine internals may move
-    if pair_radius is not None:
-        assert pair_radius < 4.0 + float(eng_obj.team.radius.max())  # the long edge is long
+    for k in range(parked):
+        rob.append({"id": 5 + k, "pose": [-6.0 + 0.5 * k, -8.0, 90.0]})
+    return {"name": f"occlusion-robots+{parked}", "simulation": {"dt": 0.1, "steps": 150},
+            "sensing": {"obstacle": {"detect_robots": False}}, "robots": rob}
+
+
+@pytest.mark.parametrize("parked", [0, 31], ids=["dense-5", "grid-36"])
+def test_occlusion_by_robots_short_and_long_sight_lines(parked):
+    """Sight lines of 1, 2 and 4 m cut by the robots between. With 5 robots the engine
+    tests every robot against a sight line; with 36 (parked ones far away) it looks
+    only in the grid cells around the line, several cells long for the 4 m edge."""
+    sc = robosquad.load_scenario(occlusion_column(parked))
+    assert (len(sc.robots) <= DENSE_MAX) == (parked == 0)
     ref, eng = check(sc, seed=0)
     short_edge, long_edge = 3, 5  # edges: 1->0, 2->1, 3->2, 3->1, 4->3, 4->0
     assert ref.blocked_by_robot[1:, long_edge].sum() > 20, "the column never hid its head"
@@ -350,6 +372,11 @@ def test_occlusion_by_robots_short_and_long_sight_lines():
     assert not ref.blocked_by_polygon.any()
     occluded = eng["in_range"][:, 0] & ~eng["visible"][:, 0]
     assert np.array_equal(occluded, ref.blocked_by_robot | ref.blocked_by_polygon)
+    if parked:
+        # the parked robots stood still and the column did exactly what it does alone
+        assert np.array_equal(eng["pose"][:, 0, 5:], eng["pose"][:1, 0, 5:].repeat(151, 0))
+        alone = engine_trace(occlusion_column(0), [0], 150)
+        assert np.array_equal(eng["pose"][:, 0, :5], alone["pose"][:, 0])
 
 
 def test_total_occlusion_holds_the_last_force():
@@ -547,11 +574,11 @@ def big_grid(rows: int, cols: int = 6, s: float = 0.7):
     }
 
 
-@pytest.mark.parametrize("rows", [8, 10], ids=["dense-48", "kdtree-60"])
+@pytest.mark.parametrize("rows", [5, 10], ids=["dense-30", "grid-60"])
 def test_neighbor_search_paths(rows):
     sc = robosquad.load_scenario(big_grid(rows))
     n = len(sc.robots)
-    assert (n <= DENSE_MAX) == (rows == 8)
+    assert (n <= DENSE_MAX) == (rows == 5)
     seeds = [5, 6]
     noise = [{}, {"actuator.motion_error": 0.05, "sensing.obstacle.distance_variance": 4e-4}]
     steps = 30
@@ -565,126 +592,6 @@ def test_neighbor_search_paths(rows):
         assert ref.readings[1:].min() > n
         assert ref.blocked_by_robot.any()
     assert np.abs(ref.pose[-1, :, :2] - ref.pose[0, :, :2]).max() > 0.5
-
-
-# --------------------------------------------------------------------------- lockstep fuzz
-def random_scenario(rng: np.random.Generator) -> dict:
-    """A random small scenario touching most options (paths, DAG following, overrides,
-    polygons, walls, every noise source, switches, compass, turn length)."""
-    u = rng.uniform
-    n = int(rng.integers(3, 9))
-    robots = []
-    for i in range(n):
-        rob = {"id": 2 * i + 1, "pose": [u(-3, 3), u(-3, 3), u(-180, 180)]}
-        if i > 0 and rng.random() < 0.85:
-            leaders = rng.choice(i, size=int(rng.integers(1, min(3, i) + 1)), replace=False)
-            rob["follow"] = [{"robot": 2 * int(j) + 1, "distance": u(0.4, 2.5),
-                              "angle": u(-180, 180), "weight": u(0.2, 4)} for j in leaders]
-        else:
-            mode = ["speed-time", "position-time", "position-speed"][int(rng.integers(3))]
-            k = int(rng.integers(1, 4))
-            if mode == "speed-time":
-                segs = [{"speed": u(-0.1, 0.4), "turn_rate": u(-30, 30), "duration": u(1, 5)}
-                        for _ in range(k)]
-            elif mode == "position-time":
-                segs = [{"to": [u(-4, 4), u(-4, 4)], "time": u(2, 12)} for _ in range(k)]
-            else:
-                segs = [{"to": [u(-4, 4), u(-4, 4)], "speed": u(0.1, 0.5)} for _ in range(k)]
-            rob["path"] = {"mode": mode, "segments": segs}
-        if rng.random() < 0.25:
-            rob["physics"] = {"diameter": u(0.2, 0.5), "mass": u(2, 8)}
-        if rng.random() < 0.25:
-            rob["behaviors"] = {["goal", "follow", "avoid"][int(rng.integers(3))]: False}
-        robots.append(rob)
-    obstacles = []
-    for _ in range(int(rng.integers(1, 5))):
-        if rng.random() < 0.5:
-            obstacles.append({"ngon": {"center": [u(-4, 4), u(-4, 4)], "radius": u(0.15, 0.8),
-                                       "sides": int(rng.integers(3, 9)), "rotation": u(0, 360)}})
-        else:
-            x0, y0, w, h = u(-4, 4), u(-4, 4), u(0.2, 1.2), u(0.2, 1.2)
-            obstacles.append({"polygon": [[x0, y0], [x0 + w, y0], [x0 + w, y0 + h], [x0, y0 + h]]})
-
-    def some(v):
-        return v if rng.random() < 0.5 else 0.0
-
-    return {
-        "name": "random",
-        "simulation": {"dt": float(rng.choice([0.05, 0.1])), "steps": 60},
-        "robots": robots,
-        "world": {"obstacles": obstacles, "bounds": [-6, -6, 6, 6],
-                  "walls": bool(rng.random() < 0.5)},
-        "sensing": {
-            "robot": {"range": u(1.5, 5), "distance_variance": some(u(0, 0.005)),
-                      "angle_variance": some(u(0, 0.005))},
-            "obstacle": {"range": u(0.5, 1.5), "distance_variance": some(u(0, 0.005)),
-                         "angle_variance": some(u(0, 0.005)),
-                         "detect_robots": bool(rng.random() < 0.7)},
-            "compass": {"directions": [None, 8, 36][int(rng.integers(3))],
-                        "variance": some(1e-3)},
-            "odometry": {"distance_variance": some(1e-5), "angle_variance": some(1e-5)},
-        },
-        "communication": {"enabled": bool(rng.random() < 0.5), "orientation_error": some(0.05)},
-        "actuator": {"motion_error": some(u(0, 0.15))},
-        "controller": {"prediction": bool(rng.random() < 0.6),
-                       "turn_length": None if rng.random() < 0.5 else u(0.1, 0.6),
-                       "weights": {"goal": u(0.5, 1.5), "avoid": u(0.3, 1.5)},
-                       "avoid": {"stagnation_ratio": u(0.05, 0.4), "clear_angle": u(30, 100)}},
-    }
-
-
-def sync_reference(sim: ReferenceSimulation, eng: Engine, r: int = 0) -> None:
-    """Put the engine's state of replica r into the reference (random streams stay as
-    they are: both have read the same number of values so far)."""
-    s = eng.state
-    for i, st in enumerate(sim.robots):
-        st.x, st.y, st.theta = float(s.x[r, i]), float(s.y[r, i]), float(s.theta[r, i])
-        st.v, st.omega = float(s.v[r, i]), float(s.omega[r, i])
-        st.wheel_left, st.wheel_right = float(s.wheel_left[r, i]), float(s.wheel_right[r, i])
-        st.held_force = (float(s.held_force[r, i, 0]), float(s.held_force[r, i, 1]))
-        st.odometry = tuple(float(v) for v in s.odometry[r, i])
-        st.escape_side = float(s.escape_side[r, i])
-        st.seg_index, st.seg_start = int(s.seg_index[r, i]), float(s.seg_start[r, i])
-    for k, em in enumerate(sim.edges):
-        em.prev_meas = (float(s.prev_meas[r, k, 0]), float(s.prev_meas[r, k, 1]))
-        em.prev_valid = bool(s.prev_valid[r, k])
-        em.beta_memory = float(s.beta_memory[r, k])
-    sim.contact_set = sim._contacts()
-
-
-@pytest.mark.parametrize("case", range(6))
-def test_random_scenarios_tick_by_tick(case):
-    """One tick at a time from the engine's own state: ulp-level differences between
-    numpy and math cannot grow, so every tick must agree closely, in any scenario."""
-    rng = np.random.default_rng(1000 + case)
-    sc = robosquad.load_scenario(random_scenario(rng))
-    seed = int(rng.integers(1000))
-    eng = Engine(sc, seeds=[seed])
-    sim = ReferenceSimulation(sc, seed)
-    fired = {"visible": 0, "hidden": 0, "readings": 0, "moved": 0.0}
-    for t in range(60):
-        sync_reference(sim, eng)
-        info = eng.step()
-        ri = sim.step()
-        s = eng.state
-        where = f"case {case}, tick {t}"
-        assert np.array_equal(info.leader_visible[0], np.array(ri.visible, dtype=bool)), where
-        assert np.array_equal(info.sees_leader[0], np.array(ri.sees_leader)), where
-        assert np.abs(info.total_force[0] - np.array(ri.total_force)).max() <= 1e-7, where
-        assert np.array_equal(s.escape_side[0], np.array(ri.escape_side)), where
-        assert np.abs(s.pose[0, :, :2] - sim.pose()[:, :2]).max() <= TOL, where
-        assert np.abs(wrap(s.pose[0, :, 2] - sim.pose()[:, 2])).max() <= TOL, where
-        wheels = np.array([(q.wheel_left, q.wheel_right) for q in sim.robots])
-        assert np.abs(np.stack([s.wheel_left[0], s.wheel_right[0]], -1) - wheels).max() <= TOL
-        assert (int(info.collisions_robot[0]), int(info.collisions_obstacle[0]),
-                int(info.contacts[0])) == (ri.collisions_robot, ri.collisions_obstacle,
-                                           ri.contacts), where
-        fired["visible"] += sum(ri.visible)
-        fired["hidden"] += sum(a and not b for a, b in zip(ri.in_range, ri.visible, strict=True))
-        fired["readings"] += len(ri.readings)
-    fired["moved"] = float(np.abs(sim.pose()[:, :2] - np.array(
-        [r.pose[:2] for r in sim.world.robots])).max())
-    assert fired["visible"] > 0 and fired["moved"] > 0.2, fired
 
 
 # --------------------------------------------------------------------------- live switches
@@ -730,7 +637,8 @@ def test_interactive_switches_and_noise_changes():
 def passing_column(rows: int, length: int):
     """A standing rows x 6 block, and a column of ``length`` robots driving past its
     top edge: pairs between the two groups appear as the column moves, so the
-    engine's neighbour lists must be refreshed (a rigidly moving group never needs it)."""
+    engine's neighbour search must follow the current positions (a rigidly moving
+    group would not notice stale neighbours)."""
     sc = big_grid(rows)
     sc["name"] = f"passing-{rows}x6+{length}"
     sc["world"] = {"obstacles": []}
@@ -750,7 +658,7 @@ def passing_column(rows: int, length: int):
     return sc
 
 
-@pytest.mark.parametrize(("rows", "steps"), [(2, 80), (8, 40)], ids=["dense-16", "kdtree-54"])
+@pytest.mark.parametrize(("rows", "steps"), [(2, 80), (8, 40)], ids=["dense-16", "grid-54"])
 def test_neighbor_lists_follow_relative_motion(rows, steps):
     sc = robosquad.load_scenario(passing_column(rows, 6 if rows > 2 else 4))
     n = len(sc.robots)

@@ -2,9 +2,10 @@
 
 It is the test oracle for :class:`robosquad.engine.Engine`: one replica, Python
 loops over robots, follow edges and obstacles, :mod:`math` for every function,
-and the same per-replica random streams read one scalar at a time. Slow on
-purpose and easy to check line by line against the thesis equations (see
-``docs/reference.md``).
+and the same counter-based random numbers (Philox4x32-10 addressed by seed,
+tick, source and robot / edge / reading), computed by its own plain-Python
+generator (:mod:`robosquad.reference.rng`). Slow on purpose and easy to check
+line by line against the thesis equations (see ``docs/reference.md``).
 """
 
 from .simulation import (

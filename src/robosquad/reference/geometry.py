@@ -1,15 +1,29 @@
 """Scalar plane geometry for the reference tick: one point, one segment, one polygon.
 
-Everything here works on Python floats with :mod:`math`; there is no numpy. The
-formulas are written out so that each one can be checked by hand against the
-engine's vectorized versions (``robosquad.engine.geometry``).
+Everything here works on Python floats with :mod:`math`, except :func:`hypot`
+(see there). The formulas are written out so that each one can be checked by
+hand against the engine's compiled versions (``robosquad.engine.kernels``).
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 TWO_PI = 2.0 * math.pi
+
+
+def hypot(x: float, y: float) -> float:
+    """sqrt(x^2 + y^2) as the C library's ``hypot`` computes it.
+
+    That is the function the compiled engine calls (numba lowers ``math.hypot`` to
+    it; ``numpy.hypot`` calls it too). CPython's ``math.hypot`` has its own, more
+    carefully rounded algorithm, which differs from it in the last bit in about
+    0.5% of calls; using the same elementary function keeps the two
+    implementations equal bit for bit, so that any difference is one of logic.
+    """
+    return float(np.hypot(x, y))
 
 
 def wrap_angle(a: float) -> float:
@@ -58,7 +72,11 @@ def segment_nearest(
     t = min(max(t, 0.0), 1.0)
     qx = ax + t * ex
     qy = ay + t * ey
-    return (px - qx) ** 2 + (py - qy) ** 2, qx, qy
+    # squares as products: Python's float ** 2 calls C pow(), which may differ from
+    # the correctly rounded x * x (the engine's) in the last bit
+    dx = px - qx
+    dy = py - qy
+    return dx * dx + dy * dy, qx, qy
 
 
 def sides(polygon: list[tuple[float, float]]):

@@ -9,10 +9,14 @@ The order of work inside :meth:`ReferenceSimulation.step` is the engine's:
 3. wheel speeds, arc integration, odometry of the tick;
 4. contacts of the new poses, counted.
 
-Random numbers are read one scalar at a time from the replica's per-source
-generators (:func:`robosquad.engine.noise.source_generators`), in this order per
-tick: compass, robot sensor, communication, obstacle sensor, actuator, odometry.
-A source is read only when its noise level is non-zero.
+Random numbers are counter-based (:mod:`robosquad.reference.rng`, a plain-Python
+Philox4x32-10 written apart from the engine's compiled one): every value is a
+pure function of (seed, tick, source, sub-draw, index, second index), where the
+tick is the step count at the start of the tick and the indices are scenario
+robot order, follow-edge order and obstacle key. So the order in which this
+file visits robots, edges and readings does not matter; only the address of each
+draw does. A source is drawn only when its noise level is non-zero, and
+``ReferenceSimulation.draws`` counts the values drawn per source.
 """
 
 from __future__ import annotations
@@ -24,11 +28,12 @@ from typing import Any
 
 import numpy as np
 
-from ..engine.noise import source_generators
 from ..scenario import Scenario, load_scenario
+from . import rng as philox
 from .geometry import (
     bearing,
     chord_factor,
+    hypot,
     polygon_blocks,
     polygon_nearest,
     segment_nearest,
@@ -132,7 +137,8 @@ class ReferenceSimulation:
         w = self.world
         self.robots = [RobotState(*r.pose) for r in w.robots]
         self.edges = [EdgeState() for _ in w.edges]
-        self.gens = source_generators(self.seed)
+        self.key = philox.key_of(self.seed)  # Philox key of the seed
+        self.draws: dict[str, int] = dict.fromkeys(philox.SOURCES, 0)  # values drawn
         self.step_count = 0
         self.contact_set = self._contacts()
         self.initial_contacts = len(self.contact_set[0]) + len(self.contact_set[1])
@@ -166,12 +172,18 @@ class ReferenceSimulation:
             setattr(self.world.noise, k, float(v))
 
     # ------------------------------------------------------------------ noise
-    def _normal(self, source: str) -> float:
-        return float(self.gens[source].standard_normal())
+    def _normals(self, source: str, sub: int, index: int, index2: int = 0, used: int = 2):
+        """Two standard normals at this tick's address (source, sub, index, index2);
+        ``used`` of them are counted as drawn."""
+        self.draws[source] += used
+        return philox.normal_pair(self.key, self.step_count, philox.SOURCES[source], sub,
+                                  index, index2)
 
-    def _uniform(self, source: str) -> float:
-        """Uniform on [-1, 1), as 2 U[0, 1) - 1."""
-        return 2.0 * float(self.gens[source].random()) - 1.0
+    def _uniforms(self, source: str, sub: int, index: int, index2: int = 0, used: int = 2):
+        """Two uniforms on [-1, 1) (as 2 U[0, 1) - 1) at this tick's address."""
+        self.draws[source] += used
+        return philox.uniform_pair(self.key, self.step_count, philox.SOURCES[source], sub,
+                                   index, index2)
 
     # ------------------------------------------------------------------ sensing
     def _compass(self) -> list[float]:
@@ -182,7 +194,8 @@ class ReferenceSimulation:
         noisy = [r.theta for r in self.robots]
         if nz.compass_sd != 0:
             for i in range(self.n):
-                noisy[i] = noisy[i] + nz.compass_sd * self._normal("compass")
+                z, _ = self._normals("compass", 0, i, used=1)
+                noisy[i] = noisy[i] + nz.compass_sd * z
         for i in range(self.n):
             h = noisy[i]
             if w.compass_directions:
@@ -207,7 +220,7 @@ class ReferenceSimulation:
             if k == f or k == leader:
                 continue
             d2, _, _ = segment_nearest(rs[k].x, rs[k].y, px, py, qx, qy)
-            if d2 < w.robots[k].radius ** 2:
+            if d2 < w.robots[k].radius * w.robots[k].radius:
                 by_robot = True
                 break
         return by_polygon, by_robot
@@ -220,7 +233,7 @@ class ReferenceSimulation:
         for e in w.edges:
             fol, lead = rs[e.follower], rs[e.leader]
             bx, by = world_to_robot(lead.x - fol.x, lead.y - fol.y, fol.theta)
-            d1 = math.hypot(bx, by)  # d1 of eqs. 3.3-3.4
+            d1 = hypot(bx, by)  # d1 of eqs. 3.3-3.4
             alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
             near = d1 <= w.robot_range
             bp = br = False
@@ -234,12 +247,10 @@ class ReferenceSimulation:
             by_robot.append(br)
         nz = w.noise
         if nz.robot_distance_sd != 0 or nz.robot_angle_sd != 0:
-            n_e = len(w.edges)
-            dist_z = [self._normal("robot_sensor") for _ in range(n_e)]
-            ang_z = [self._normal("robot_sensor") for _ in range(n_e)]
-            for k in range(n_e):
-                d1s[k] = max(d1s[k] + nz.robot_distance_sd * dist_z[k], 0.0)
-                alphas[k] = alphas[k] + nz.robot_angle_sd * ang_z[k]
+            for k in range(len(w.edges)):
+                zd, za = self._normals("robot_sensor", 0, k)
+                d1s[k] = max(d1s[k] + nz.robot_distance_sd * zd, 0.0)
+                alphas[k] = alphas[k] + nz.robot_angle_sd * za
         return d1s, alphas, in_range, visible, by_poly, by_robot
 
     def _sense_obstacles(self) -> list[Reading]:
@@ -268,9 +279,8 @@ class ReferenceSimulation:
                         continue
                     vx, vy = rs[j].x - me.x, rs[j].y - me.y
                     # nearest point of robot j's disc; 0 once our centre is inside it
-                    # (as for polygons). The engine leaves this negative unless obstacle
-                    # noise is on - see docs/reference.md, "Known differences".
-                    surface = max(math.hypot(vx, vy) - w.robots[j].radius, 0.0)
+                    # (as for polygons), with or without noise
+                    surface = max(hypot(vx, vy) - w.robots[j].radius, 0.0)
                     if surface <= rng:
                         readings.append((Reading(i, K + j, surface, 0.0), vx, vy))
         # polygon keys come before robot keys for each robot already
@@ -282,23 +292,26 @@ class ReferenceSimulation:
         nz = w.noise
         if nz.obstacle_distance_sd != 0 or nz.obstacle_angle_sd != 0:
             for rd in out:
-                zd = self._normal("obstacle_sensor")
-                za = self._normal("obstacle_sensor")
+                zd, za = self._normals("obstacle_sensor", 0, rd.robot, rd.key)
                 rd.distance = max(rd.distance + nz.obstacle_distance_sd * zd, 0.0)
                 rd.bearing = rd.bearing + nz.obstacle_angle_sd * za
         return out
 
     # ------------------------------------------------------------------ behaviours
     def _communicated(self, heading: list[float]) -> tuple[list[float], list[float]]:
-        """beta from the two compass headings (plus uniform error) and the leader's speed."""
+        """beta from the two compass headings (plus uniform error) and the leader's speed,
+        for the edges whose follower communicates (the others: unused, 0)."""
         w = self.world
         betas = []
-        for e in w.edges:
-            betas.append(heading[e.leader] - heading[e.follower])
-        if w.noise.orientation_error != 0:
-            for k in range(len(betas)):
-                betas[k] = betas[k] + w.noise.orientation_error * self._uniform("communication")
-        betas = [wrap_angle(b) for b in betas]
+        for k, e in enumerate(w.edges):
+            if not w.robots[e.follower].communication_on:
+                betas.append(0.0)
+                continue
+            beta = heading[e.leader] - heading[e.follower]
+            if w.noise.orientation_error != 0:
+                u, _ = self._uniforms("communication", 0, k, used=1)
+                beta = beta + w.noise.orientation_error * u
+            betas.append(wrap_angle(beta))
         speeds = [self.robots[e.leader].v for e in w.edges]
         return betas, speeds
 
@@ -315,7 +328,7 @@ class ReferenceSimulation:
             x1p = x1 * c + y1 * s - (a * c + b * s)  # eq. 3.19
             y1p = -x1 * s + y1 * c + (a * s - b * c)  # eq. 3.20
             dx, dy = bx[k] - x1p, by[k] - y1p
-            moved = math.hypot(dx, dy)
+            moved = hypot(dx, dy)
             if visible[k] and mem.prev_valid and moved > w.stationary:
                 betas.append(math.atan2(dy, dx))  # eq. 3.21 (atan2, not arctan)
                 speeds.append(moved / w.dt)  # eq. 3.22 with the erratum fixed: / dt
@@ -342,13 +355,13 @@ class ReferenceSimulation:
             n_seg = len(spec.segments)
             if st.seg_index < n_seg:
                 gx, gy, _ = spec.segments[st.seg_index]
-                if math.hypot(gx - st.x, gy - st.y) < w.goal_tolerance:
+                if hypot(gx - st.x, gy - st.y) < w.goal_tolerance:
                     st.seg_index += 1
                     st.seg_start = now
             if st.seg_index < n_seg:
                 gx, gy, p3 = spec.segments[st.seg_index]
                 dx, dy = gx - st.x, gy - st.y
-                dist = math.hypot(dx, dy)
+                dist = hypot(dx, dy)
                 if spec.path_mode == "position-time":
                     left = p3 - (now - st.seg_start)
                     speed = dist / max(left, w.dt)
@@ -360,7 +373,7 @@ class ReferenceSimulation:
                     uy = speed * fy / dist
         gain = spec.mass / w.dt  # a velocity demand u needs the force m u / dt
         gfx, gfy = gain * ux, gain * uy
-        mag = math.hypot(gfx, gfy)
+        mag = hypot(gfx, gfy)
         if mag > w.f_max:
             cap = w.f_max / mag
             gfx, gfy = gfx * cap, gfy * cap
@@ -392,7 +405,7 @@ class ReferenceSimulation:
         side = st.escape_side
         has = nearest_bearing is not None
         nb = nearest_bearing if has else 0.0
-        a = math.hypot(attraction[0], attraction[1])
+        a = hypot(attraction[0], attraction[1])
         if side != 0:
             # released once nothing is sensed, nothing attracts, or the direction the
             # robot is drawn to (not its body heading) is clear_angle off the obstacle
@@ -402,9 +415,9 @@ class ReferenceSimulation:
                 pull = math.atan2(attraction[1], attraction[0])
                 if abs(wrap_angle(pull - nb)) >= w.clear_angle:
                     side = 0.0
-        rep = math.hypot(repulsion[0], repulsion[1])
+        rep = hypot(repulsion[0], repulsion[1])
         tx, ty = attraction[0] + repulsion[0], attraction[1] + repulsion[1]
-        total = math.hypot(tx, ty)
+        total = hypot(tx, ty)
         stuck = (
             side == 0 and avoid_on and has and rep > 0 and a > 0
             and total < w.stagnation_ratio * a
@@ -450,8 +463,7 @@ class ReferenceSimulation:
         out = []
         for i, (wl, wr) in enumerate(wheels):
             if e != 0:
-                zl = self._uniform("actuator")
-                zr = self._uniform("actuator")
+                zl, zr = self._uniforms("actuator", 0, i)
                 wl = wl * (1.0 + e * zl)
                 wr = wr * (1.0 + e * zr)
             m = w.robots[i].max_wheel
@@ -484,7 +496,7 @@ class ReferenceSimulation:
         ro: set[tuple[int, int]] = set()
         for i in range(self.n):
             for j in range(i + 1, self.n):
-                d = math.hypot(rs[j].x - rs[i].x, rs[j].y - rs[i].y)
+                d = hypot(rs[j].x - rs[i].x, rs[j].y - rs[i].y)
                 if d < w.robots[i].radius + w.robots[j].radius:
                     rr.add((i, j))
             for k, poly in enumerate(w.polygons):
@@ -522,7 +534,7 @@ class ReferenceSimulation:
             d_c = follower.k_c * v_lead if follower.prediction_on else 0.0  # eq. 3.12
             px = e.d2 * math.cos(beta + e.gamma) + bx[k] + d_c * math.cos(beta)  # 3.7 / 3.14
             py = e.d2 * math.sin(beta + e.gamma) + by[k] + d_c * math.sin(beta)  # 3.8 / 3.15
-            d3 = math.hypot(px, py)  # eq. 3.9
+            d3 = hypot(px, py)  # eq. 3.9
             # eq. 3.11 along psi = atan2(py, px) (3.10): F_max d3 / r inside r, F_max outside
             scale = w.f_max / max(d3, w.r_ctrl)
             edge_force.append((px * scale, py * scale))
@@ -570,9 +582,11 @@ class ReferenceSimulation:
         for i in range(n):
             x, y, theta, v, omega, (a, b, phi) = moves[i]
             if odo_noise:
-                a = a + nz.odometry_distance_sd * self._normal("odometry")
-                b = b + nz.odometry_distance_sd * self._normal("odometry")
-                phi = phi + nz.odometry_angle_sd * self._normal("odometry")
+                za, zb = self._normals("odometry", 0, i)
+                zphi, _ = self._normals("odometry", 1, i, used=1)
+                a = a + nz.odometry_distance_sd * za
+                b = b + nz.odometry_distance_sd * zb
+                phi = phi + nz.odometry_angle_sd * zphi
             st = rs[i]
             st.x, st.y, st.theta, st.v, st.omega = x, y, theta, v, omega
             st.wheel_left, st.wheel_right = wheels[i]
