@@ -67,7 +67,7 @@ class NeighborFollowing:
             p.leader_speed, goal, p.obstacle_start, p.obstacle_distance, p.obstacle_bearing,
             p.odometry, memory["held_force"], memory["prev_meas"], memory["prev_valid"],
             memory["beta_memory"], memory["escape_side"], a["rp"], a["sc"], sw,
-            a["has_leaders"], a["estart"], a["ed2"], a["egamma"], a["eweight"],
+            a["has_leaders"], a["estart"], a["ed2"], a["egcs"], a["eweight"],
             np.ascontiguousarray(robots, dtype=np.int64),
         )
         (force, held, prev_meas, prev_valid, beta_mem, esc, _seen, form, goal_f, avoid_f,

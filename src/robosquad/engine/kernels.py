@@ -502,10 +502,9 @@ def path_demand(r, i, now, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, 
 
 # --------------------------------------------------------------------------- behaviours
 @jit
-def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b, th, sc):
-    """Leader heading and speed from two consecutive measurements (eqs. 3.16-3.22)."""
-    c = math.cos(th)
-    s = math.sin(th)
+def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b, th, c, s, sc):
+    """Leader heading and speed from two consecutive measurements (eqs. 3.16-3.22);
+    (a, b, th) the follower's odometry, c, s = cos th, sin th."""
     x1p = prev_x * c + prev_y * s - (a * c + b * s)  # eq. 3.19
     y1p = -prev_x * s + prev_y * c + (a * s - b * c)  # eq. 3.20
     dx = bx - x1p
@@ -518,11 +517,19 @@ def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b
 
 
 @jit
-def formation_force(bx, by, beta, v_lead, d2, gamma, k_c, predict, sc):
-    """Force toward the desired point P (3.7-3.11), shifted by d_c = K_c v_l (3.12-3.15)."""
+def formation_force(bx, by, beta, v_lead, d2, cos_g, sin_g, k_c, predict, sc):
+    """Force toward the desired point P (3.7-3.11), shifted by d_c = K_c v_l (3.12-3.15).
+
+    cos(beta + gamma) and sin(beta + gamma) by the angle-sum rule from beta's and the
+    slot's (fixed) cosine and sine: two libm calls per edge instead of four.
+    """
     dc = k_c * v_lead if predict else 0.0
-    px = d2 * math.cos(beta + gamma) + bx + dc * math.cos(beta)  # 3.7 / 3.14
-    py = d2 * math.sin(beta + gamma) + by + dc * math.sin(beta)  # 3.8 / 3.15
+    cb = math.cos(beta)
+    sb = math.sin(beta)
+    cbg = cb * cos_g - sb * sin_g
+    sbg = sb * cos_g + cb * sin_g
+    px = d2 * cbg + bx + dc * cb  # 3.7 / 3.14
+    py = d2 * sbg + by + dc * sb  # 3.8 / 3.15
     d3 = math.hypot(px, py)  # 3.9
     scale = sc[F_MAX] / max(d3, sc[R_CTRL])  # 3.11 along psi = atan2(py, px) (3.10)
     return px * scale, py * scale, px, py, dc
@@ -588,12 +595,13 @@ def escape(ax, ay, rx, ry, nearest, side, avoid_on, sc):
 
 # --------------------------------------------------------------------------- actuation
 @jit
-def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, rp, sc, nz, keys):
+def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, nz, keys):
     """Force -> wheel speeds -> one arc of motion -> odometry (4.3.3, docs/model.md).
 
     u = F dt / m; v = u_x, omega = u_y / l (no sideways motion); both wheels scaled
     together to the bound; acceleration limit; motion error; bound again. Returns
-    wl, wr, new x, y, theta, v, omega and the measured odometry (a, b, phi).
+    wl, wr, new x, y, theta, v, omega and the measured odometry (a, b, phi);
+    cf, sf are cos and sin of the heading at the start of the tick.
     """
     dt = sc[DT]
     k = dt / rp[i, MASS]
@@ -618,18 +626,21 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, rp, sc, nz, keys)
         wr = wr * (1.0 + e * zr)
     wl = min(max(wl, -mw), mw)
     wr = min(max(wr, -mw), mw)
-    # exact motion at constant (v, omega) over the tick: an arc
+    # exact motion at constant (v, omega) over the tick: an arc, whose chord of length
+    # v dt sin(h) / h (h = phi / 2) points along the mid heading theta + h; its cosine
+    # and sine by the angle-sum rule from theta's (cf, sf) and h's
     v = 0.5 * (wl + wr)
     omega = (wr - wl) / rp[i, DIAMETER]
     phi = omega * dt
-    chord = v * dt * chord_factor(phi)
-    th = theta[r, i]
-    mid = th + 0.5 * phi
-    nxp = x[r, i] + chord * math.cos(mid)
-    nyp = y[r, i] + chord * math.sin(mid)
-    nth = wrap_angle(th + phi)
-    a = chord * math.cos(0.5 * phi)
-    b = chord * math.sin(0.5 * phi)
+    h = 0.5 * phi
+    sh = math.sin(h)
+    ch = math.cos(h)
+    chord = v * dt * ((1.0 - h * h / 6.0) if abs(h) < 1e-8 else sh / h)
+    nxp = x[r, i] + chord * (cf * ch - sf * sh)
+    nyp = y[r, i] + chord * (sf * ch + cf * sh)
+    nth = wrap_angle(theta[r, i] + phi)
+    a = chord * ch
+    b = chord * sh
     if nz[r, NZ_ODO_D] != 0.0 or nz[r, NZ_ODO_A] != 0.0:
         za, zb = normal_pair(keys[r], tick, ODOMETRY, 0, i, 0)
         zp, _ = normal_pair(keys[r], tick, ODOMETRY, 1, i, 0)

@@ -9,6 +9,7 @@ between ticks (the viewer flips them live): :meth:`Model.with_switches` and
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -135,7 +136,9 @@ def pack(team: Team) -> dict:
         "efollower": c(ef, dtype=np.int64),
         "eleader": c(team.edge_leader, dtype=np.int64),
         "ed2": c(team.edge_d2, dtype=float),
-        "egamma": c(team.edge_gamma, dtype=float),
+        # the slot angle gamma as (cos, sin), by the C library like every other angle
+        "egcs": c(np.array([[math.cos(g), math.sin(g)] for g in team.edge_gamma],
+                           dtype=float).reshape(-1, 2)),
         "eweight": c(team.edge_weight, dtype=float),
         "mode": c(team.path_mode, dtype=np.int64),
         "seg": c(team.seg, dtype=float),

@@ -137,7 +137,7 @@ def _step_fused(ker, model: Model, s: State) -> tuple[State, StepInfo]:
         s.seg_index, s.seg_start, m["held_force"], m["prev_meas"], m["prev_valid"],
         m["beta_memory"], m["escape_side"], s.contacts_rr, s.contacts_ro, a["rp"], a["sc"],
         model.nz, model.sw, s.keys, a["has_leaders"], a["estart"], a["eleader"], a["ed2"],
-        a["egamma"], a["eweight"], a["mode"], a["seg"], a["seg_count"], a["seg_end"], a["pa"],
+        a["egcs"], a["eweight"], a["mode"], a["seg"], a["seg_count"], a["seg_end"], a["pa"],
         a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"], a["gshape"], a["gstart"], a["gflat"])
     new = State(
         x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,

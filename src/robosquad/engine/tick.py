@@ -61,13 +61,15 @@ _SCRATCH = 64
 
 @nb.njit(cache=True, _nrt=False)
 def nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, rs, rn, odo, held, prev_meas,
-             prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egamma,
+             prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egcs,
              eweight, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, i_form, i_goal,
              i_avoid, i_esc, i_pp, i_beta, i_shift):
     """Neighbor following for robot i of replica r: keep formation with prediction and
     estimation over its leaders (3.7-3.22, 3.3), goal, avoid, escape, summed (4.1).
     Returns the total force and whether a leader was seen."""
     a_odo, b_odo, th_odo = odo[r, i, 0], odo[r, i, 1], odo[r, i, 2]
+    c_odo = math.cos(th_odo)  # once per robot, for all its edges (3.19-3.20)
+    s_odo = math.sin(th_odo)
     comm = sw[i, SW_COMMUNICATION]
     predict = sw[i, SW_PREDICTION]
     k_c = rp[i, K_C]
@@ -79,14 +81,14 @@ def nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, rs, rn, odo, held,
         by = d1m[r, e] * math.sin(am[r, e])  # b = d1 sin alpha (3.4)
         beta_e, v_e = estimate_leader(bx, by, vis[r, e], prev_meas[r, e, 0],
                                       prev_meas[r, e, 1], prev_valid[r, e], beta_mem[r, e],
-                                      a_odo, b_odo, th_odo, sc)
+                                      a_odo, b_odo, th_odo, c_odo, s_odo, sc)
         if comm:
             beta = beta_c[r, e]
             vl = v_c[r, e]
         else:
             beta = beta_e
             vl = v_e
-        fx, fy, px, py, dc = formation_force(bx, by, beta, vl, ed2[e], egamma[e], k_c,
+        fx, fy, px, py, dc = formation_force(bx, by, beta, vl, ed2[e], egcs[e, 0], egcs[e, 1], k_c,
                                              predict, sc)
         i_pp[r, e, 0] = px
         i_pp[r, e, 1] = py
@@ -244,7 +246,7 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
 @nb.njit(cache=True, _nrt=False)
 def fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
                 held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys, has_leaders,
-                estart, eleader, ed2, egamma, eweight, mode, seg, seg_count, seg_end, pa, pb, nv,
+                estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv,
                 plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, nbr, pbuf, rk,
                 rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx,
                 o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, d1m, am, inr,
@@ -281,7 +283,7 @@ def fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_
     i_nread[r, i] = nread
     tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, 0, nread, odo,
                             held, prev_meas, prev_valid, beta_mem, esc, rp, sc, sw, has_leaders,
-                            estart, ed2, egamma, eweight, o_held, o_prev_meas, o_prev_valid,
+                            estart, ed2, egcs, eweight, o_held, o_prev_meas, o_prev_valid,
                             o_beta_mem, o_esc, i_form, i_goal, i_avoid, i_esc, i_pp, i_beta,
                             i_shift)
     i_sees[r, i] = seen or not has_leaders[i]
@@ -289,13 +291,13 @@ def fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_
     i_total[r, i, 1] = ty
     (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
      o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
-        r, i, tick, tx, ty, wl[r, i], wr[r, i], x, y, th, rp, sc, nz, keys)
+        r, i, tick, tx, ty, wl[r, i], wr[r, i], x, y, th, cf, sf, rp, sc, nz, keys)
     return 0
 
 
 def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas,
                prev_valid, beta_mem, esc, old_rr, old_ro, rp, sc, nz, sw, keys, has_leaders,
-               estart, eleader, ed2, egamma, eweight, mode, seg, seg_count, seg_end, pa, pb,
+               estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb,
                nv, plo, phi, gmeta, gshape, gstart, gflat):
     R, N = x.shape
     E = ed2.shape[0]
@@ -349,7 +351,7 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
                 need = fused_robot(
                     g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx,
                     seg_start, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys,
-                    has_leaders, estart, eleader, ed2, egamma, eweight, mode, seg, seg_count,
+                    has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg, seg_count,
                     seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, meta, shape,
                     start, order, nbr, pbuf, rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl,
                     o_wr, o_odo, o_seg_idx, o_seg_start, o_held, o_prev_meas, o_prev_valid,
@@ -466,7 +468,7 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
             o_key, o_d, o_b, o_in)
 
 def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev_meas,
-               prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egamma,
+               prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egcs,
                eweight, robots):
     """Neighbor following over percept arrays, for the robots listed (split path)."""
     R, N = held.shape[0], held.shape[1]
@@ -493,7 +495,7 @@ def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev
         tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, goal[r, i, 0],
                                 goal[r, i, 1], rd, rb, counts[g], counts[g + 1] - counts[g],
                                 odo, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, sw,
-                                has_leaders, estart, ed2, egamma, eweight, o_held,
+                                has_leaders, estart, ed2, egcs, eweight, o_held,
                                 o_prev_meas, o_prev_valid, o_beta_mem, o_esc, i_form, i_goal,
                                 i_avoid, i_esc, i_pp, i_beta, i_shift)
         force[r, i, 0] = tx
@@ -519,8 +521,8 @@ def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, 
         i = g - r * N
         (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
          o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
-            r, i, tick, force[r, i, 0], force[r, i, 1], wl[r, i], wr[r, i], x, y, th, rp,
-            sc, nz, keys)
+            r, i, tick, force[r, i, 0], force[r, i, 1], wl[r, i], wr[r, i], x, y, th,
+            math.cos(th[r, i]), math.sin(th[r, i]), rp, sc, nz, keys)
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro)
     return o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, rr, ro, c_rr, c_ro, c_now

@@ -478,13 +478,16 @@ class ReferenceSimulation:
         v = 0.5 * (wl + wr)
         omega = (wr - wl) / w.robots[i].diameter
         phi = omega * w.dt
+        h = 0.5 * phi  # the chord points along the mid heading theta + h
         chord = v * w.dt * chord_factor(phi)
-        mid = st.theta + 0.5 * phi
-        x = st.x + chord * math.cos(mid)
-        y = st.y + chord * math.sin(mid)
+        # cos(theta + h), sin(theta + h) by the angle-sum rule (the engine's arithmetic)
+        ct, st_ = math.cos(st.theta), math.sin(st.theta)
+        ch, sh = math.cos(h), math.sin(h)
+        x = st.x + chord * (ct * ch - st_ * sh)
+        y = st.y + chord * (st_ * ch + ct * sh)
         theta = wrap_angle(st.theta + phi)
-        a = chord * math.cos(0.5 * phi)
-        b = chord * math.sin(0.5 * phi)
+        a = chord * ch
+        b = chord * sh
         return x, y, theta, v, omega, (a, b, phi)
 
     # ------------------------------------------------------------------ contacts
@@ -532,8 +535,13 @@ class ReferenceSimulation:
             used_beta.append(beta)
             used_speed.append(v_lead)
             d_c = follower.k_c * v_lead if follower.prediction_on else 0.0  # eq. 3.12
-            px = e.d2 * math.cos(beta + e.gamma) + bx[k] + d_c * math.cos(beta)  # 3.7 / 3.14
-            py = e.d2 * math.sin(beta + e.gamma) + by[k] + d_c * math.sin(beta)  # 3.8 / 3.15
+            # cos(beta + gamma), sin(beta + gamma) by the angle-sum rule (as the engine)
+            cb, sb = math.cos(beta), math.sin(beta)
+            cg, sg = math.cos(e.gamma), math.sin(e.gamma)
+            cbg = cb * cg - sb * sg
+            sbg = sb * cg + cb * sg
+            px = e.d2 * cbg + bx[k] + d_c * cb  # 3.7 / 3.14
+            py = e.d2 * sbg + by[k] + d_c * sb  # 3.8 / 3.15
             d3 = hypot(px, py)  # eq. 3.9
             # eq. 3.11 along psi = atan2(py, px) (3.10): F_max d3 / r inside r, F_max outside
             scale = w.f_max / max(d3, w.r_ctrl)
