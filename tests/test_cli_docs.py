@@ -47,3 +47,16 @@ def test_yaml_examples_in_docs_load():
         assert sc.robots
     plain = load_scenario(yaml.safe_load(scenarios[0]))
     assert plain.robots[2].physics.mass == 6.0 and len(plain.world.obstacles) == 2
+
+
+def test_readme_python_example_runs(monkeypatch):
+    """The README's Python block runs as written (from the repository root)."""
+    root = DOCS.parent
+    text = (root / "README.md").read_text(encoding="utf-8")
+    block = re.findall(r"```python\n(.*?)```", text, flags=re.S)[0]
+    monkeypatch.chdir(root)
+    env: dict = {}
+    exec(compile(block, "README.md", "exec"), env)  # noqa: S102 - our own documentation
+    assert env["res"].trajectory.shape[1:] == (3, 3)
+    assert len(env["batch"]) == 100
+    assert env["sim"].steps_done == 51 and env["state"].step == 1
