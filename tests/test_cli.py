@@ -322,3 +322,17 @@ def test_snapshot_steps_option(tmp_path, capsys):
             ]
         )
         assert rc == 2 and msg in capsys.readouterr().err
+
+
+def test_run_threads_gives_the_same_result_and_checks_its_value(tmp_path, capsys):
+    docs = []
+    for th in (1, 2):
+        out = tmp_path / f"t{th}"
+        assert main(["run", "fig18_row_right_turn_obstacles", "--out", str(out), "--steps",
+                     "60", "--threads", str(th), "--no-snapshot", "-q"]) == 0
+        docs.append((out / "trajectory.csv").read_text())
+    assert docs[0] == docs[1]
+    capsys.readouterr()
+    rc = main(["run", "fig18_row_right_turn_obstacles", "--threads", "0", "--out",
+               str(tmp_path / "bad")])
+    assert rc == 2 and "--threads" in capsys.readouterr().err

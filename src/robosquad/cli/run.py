@@ -162,6 +162,7 @@ def run_scenario(
     progress: bool | None = None,
     exports: dict[str, bool] | None = None,
     snapshots: str | None = None,
+    threads: int = 1,
 ) -> tuple[dict, list[Path]]:
     """Everything ``robosquad run`` does; returns (metrics document, written paths)."""
     from ..api import simulate
@@ -170,6 +171,13 @@ def run_scenario(
 
     if fmt not in FORMATS:
         raise CliError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
+    import numba
+
+    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise CliError(
+            f"--threads: expected an integer from 1 to {numba.config.NUMBA_NUM_THREADS}, "
+            f"got {threads}"
+        )
     sc, path, overrides = load_for_cli(scenario, sets or [], seed=seed, steps=steps)
     snap_steps = parse_snapshots(snapshots, sc.simulation.steps)
     out_dir = ensure_out_dir(out_dir)
@@ -202,9 +210,9 @@ def run_scenario(
                 if done % every == 0 or done == total:
                     bar.update(task, completed=done)
 
-            result = _simulate(simulate, sc, path, progress=tick)
+            result = _simulate(simulate, sc, path, progress=tick, threads=threads)
     else:
-        result = _simulate(simulate, sc, path)
+        result = _simulate(simulate, sc, path, threads=threads)
     seconds = time.perf_counter() - t0
     written: list[Path] = []
     doc = metrics_document(result, str(path), overrides, seconds)
@@ -282,6 +290,9 @@ def run_command(
         bool, typer.Option("--html", help="also write a self-contained HTML replay")
     ] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print nothing on success")] = False,
+    threads: Annotated[
+        int, typer.Option(help="threads for the compiled tick (the result is the same)")
+    ] = 1,
 ) -> None:
     """Simulate SCENARIO; write metrics, trajectory, snapshot and resolved scenario to --out.
 
@@ -300,6 +311,7 @@ def run_command(
         progress=progress,
         exports={"gif": gif, "mp4": mp4, "html": html},
         snapshots=snapshots,
+        threads=threads,
     )
     if not quiet:
         fl = doc["formation_lost"]
