@@ -286,22 +286,23 @@ def v_fig25(s) -> Verdict:
         worse.append(b > a)
         better.append(b < c)
         parts.append(
-            f"{g}: grid means fig23 {_f(a)}, fig25 {_f(b)} (+{_pct(b / a - 1)}), fig24 {_f(c)} m"
+            f"{g}: grid means fig23 {_f(a)}, fig25 {_f(b)} ({'+' if b >= a else ''}{_pct(b / a - 1)}), "
+            f"fig24 {_f(c)} m"
         )
     ok = all(worse) and all(better)
     verdict = "holds" if ok else ("partly holds" if any(worse) or any(better) else "does not hold")
     reading = (
         "A bounded +-0.05 rad error on the communicated orientation turns the follower's slot by at "
         "most 0.05 rad (5 cm at 1 m, 2.5 cm rms), tiny beside the sensing noise of fig 23's grid (up to "
-        "0.32 m sd), so E_ave is higher but only just: the margin is a few percent at most, and it "
-        "is a margin on paired runs (common seeds), not a visible difference in the surfaces. It is "
-        "nothing like the errors of estimation (fig 24), even at 10x fig 24's noise."
+        "0.32 m sd), so the margin it adds is a few percent at most, a margin on paired runs (common "
+        "seeds), not a visible difference in the surfaces. It is nothing like the errors of "
+        "estimation (fig 24), even at 10x fig 24's noise."
     )
     if not all(worse):
         reading = (
-            "Where fig 25 is not above fig 23 the orientation error (about 3 cm at 1 m) is small beside "
-            "the sensing noise and within the seed-to-seed spread."
-        ) + (" " + reading if any(worse) else "")
+            "Where fig 25 is not above fig 23 the orientation error is small beside the sensing "
+            "noise and the difference is within the seed-to-seed spread. "
+        ) + reading
     return (
         verdict,
         "; ".join(parts) + " (fig 25 at 10x fig 24's noise)",
@@ -393,6 +394,16 @@ def v_fig29(s) -> Verdict:
     )
 
 
+#: why sequences with links across the grid do worse (a mechanism, not a measurement)
+_CROSS_GRID_OCCLUSION = (
+    "Links that look across the grid (3 <- 0 diagonally, and in D 4 <- 1 and 5 <- 0) pass "
+    "between two neighbours; as noise and the turns jiggle those neighbours into the line of "
+    "sight the leader is hidden, and a blind follower keeps its last formation force and drifts. "
+    "So here occlusion, not depth, dominates once angle noise is present; the thesis names "
+    "occlusion as a cost of far leaders but saw a much milder effect."
+)
+
+
 def v_fig31_linear(s) -> Verdict:
     seq = s["fig31"]["sequences"]
     ok = all(v["linear_fit_r2"] >= 0.9 for v in seq.values())
@@ -403,7 +414,7 @@ def v_fig31_linear(s) -> Verdict:
         "Errors of single following add along the chain; each link's error grows with the variances."
         if ok
         else "The 1 m links of A and B give near-linear surfaces. "
-        + "Links that look across the grid (3 <- 0 diagonally, and in D 4 <- 1 and 5 <- 0) pass between two neighbours; as noise and the turns jiggle those neighbours into the line of sight the leader is hidden (in one C run at angle variance 0.05 robot 3 was blind 8% of the time, for up to 3.8 s; in D robots 4 and 5 were blind 40-46%), and a blind follower keeps its last formation force and drifts. So here occlusion, not depth, dominates once angle noise is present; the thesis names occlusion as a cost of far leaders but saw a much milder effect.",
+        + _CROSS_GRID_OCCLUSION,
     )
 
 
@@ -431,7 +442,7 @@ def v_fig31_worst(s) -> Verdict:
             f"The worst is {f['worst']}, not the deepest ({deepest}). Between the sequences whose links "
             f"are all 1 m, the long chain {deepest} is x{_f(bd, 2)} the best (thesis: about x1.7), as depth "
             "predicts. "
-            + "Links that look across the grid (3 <- 0 diagonally, and in D 4 <- 1 and 5 <- 0) pass between two neighbours; as noise and the turns jiggle those neighbours into the line of sight the leader is hidden (in one C run at angle variance 0.05 robot 3 was blind 8% of the time, for up to 3.8 s; in D robots 4 and 5 were blind 40-46%), and a blind follower keeps its last formation force and drifts. So here occlusion, not depth, dominates once angle noise is present; the thesis names occlusion as a cost of far leaders but saw a much milder effect."
+            + _CROSS_GRID_OCCLUSION
         )
     return (
         verdict,
