@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .engine import Checkpoint, Engine, NoiseLevels, Record, StepInfo
+from .engine import Engine, NoiseLevels, Record, StepInfo
 from .metrics import compute_metrics
 from .scenario import Scenario, load_scenario
 from .scenario.formation import formation_slots

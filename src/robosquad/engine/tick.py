@@ -22,6 +22,8 @@ from numba import prange
 
 from .kernels import (
     DETECT_ROBOTS,
+    DT,
+    K_C,
     MASS,
     OBSTACLE_RANGE,
     PAIR_RADIUS,
@@ -34,8 +36,6 @@ from .kernels import (
     SW_PREDICTION,
     W_AVOID,
     W_GOAL,
-    K_C,
-    DT,
     actuate,
     avoid_force,
     build_grid,
