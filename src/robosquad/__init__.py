@@ -6,13 +6,13 @@ front ends (CLI, sweeps, viewer). See README.md and docs/.
 
 from .api import (
     NOISE_FIELDS,
-    Checkpoint,
     Result,
     Simulation,
     simulate,
     simulate_batch,
     with_overrides,
 )
+from .engine import Checkpoint
 from .scenario import Scenario, ScenarioError, load_scenario
 
 __version__ = "0.1.0"
