@@ -244,7 +244,7 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
     return rr, ro, began_rr, began_ro, now
 
 @nb.njit(cache=True, _nrt=False)
-def fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
+def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
                 held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys, has_leaders,
                 estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv,
                 plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, nbr, pbuf, rk,
@@ -252,12 +252,39 @@ def fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_
                 o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, d1m, am, inr,
                 vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total, i_pp, i_beta,
                 i_shift, i_nread):
-    """The whole tick of robot g (= r N + i): sense, neighbor following, actuation.
+    """The whole tick of robots g0 .. g1 - 1 (g = r N + i): sense, neighbor following,
+    actuation.
 
-    Compiled without reference counting (it allocates nothing), so the many arrays
-    it is handed cost nothing per call. Returns 0, or the scratch size it needs.
+    Compiled without reference counting (it allocates nothing): an array handed to a
+    function from reference-counted code costs an atomic increment and decrement, so
+    the arrays are handed over once per block, not once per robot. Returns (g, 0)
+    when done, or (g, n) when robot g needs scratch buffers of n entries.
     """
     K = plo.shape[0]
+    for g in range(g0, g1):
+        need = _fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx,
+                            seg_start, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz,
+                            sw, keys, has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg,
+                            seg_count, seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart,
+                            gflat, meta, shape, start, order, nbr, pbuf, rk, rd, rb, rin, o_x,
+                            o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx, o_seg_start,
+                            o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, d1m, am, inr,
+                            vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total,
+                            i_pp, i_beta, i_shift, i_nread, K)
+        if need:
+            return g, need
+    return g1, 0
+
+
+@nb.njit(cache=True, _nrt=False)
+def _fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
+                 held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys, has_leaders,
+                 estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv,
+                 plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, nbr, pbuf,
+                 rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx,
+                 o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, d1m, am,
+                 inr, vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total, i_pp,
+                 i_beta, i_shift, i_nread, K):
     r = g // N
     i = g - r * N
     n_nbr = 0
@@ -346,20 +373,20 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
         rd = np.empty(_SCRATCH + K)
         rb = np.empty(_SCRATCH + K)
         rin = np.empty(_SCRATCH + K, dtype=np.bool_)
-        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
-            for _attempt in range(2):
-                need = fused_robot(
-                    g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx,
-                    seg_start, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys,
-                    has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg, seg_count,
-                    seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, meta, shape,
-                    start, order, nbr, pbuf, rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl,
-                    o_wr, o_odo, o_seg_idx, o_seg_start, o_held, o_prev_meas, o_prev_valid,
-                    o_beta_mem, o_esc, d1m, am, inr, vis, beta_c, v_c, i_sees, i_form, i_goal,
-                    i_avoid, i_esc, i_total, i_pp, i_beta, i_shift, i_nread)
-                if need == 0:
-                    break
-                # scratch too small (a crowd): grow it and redo this robot
+        g = blk * BLOCK
+        end = min(G, (blk + 1) * BLOCK)
+        while g < end:
+            g, need = fused_block(
+                g, end, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx,
+                seg_start, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys,
+                has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end,
+                pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order,
+                nbr, pbuf, rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo,
+                o_seg_idx, o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc,
+                d1m, am, inr, vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total,
+                i_pp, i_beta, i_shift, i_nread)
+            if need:
+                # scratch too small (a crowd): grow it, then go on from that robot
                 nbr = np.empty(need, dtype=np.int64)
                 rk = np.empty(need + K, dtype=np.int64)
                 rd = np.empty(need + K)
