@@ -75,6 +75,8 @@ TWO_PI = 2.0 * math.pi
 DENSE_MAX = 32
 
 jit = nb.njit(cache=True, _nrt=False)
+#: per-robot stages, inlined into the block loops (no per-call argument marshalling)
+stage = nb.njit(cache=True, _nrt=False, inline="always")
 
 
 # --------------------------------------------------------------------------- geometry
@@ -373,7 +375,7 @@ def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gs
     return False
 
 
-@jit
+@stage
 def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
                  gmeta, gshape, gstart, gflat, meta, shape, start, order, pbuf):
     """One follow edge (4.3.1, 4.3.2 B): measured (d1, alpha), in range, visible."""
@@ -395,7 +397,7 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
     return d1, alpha, near, vis
 
 
-@jit
+@stage
 def communicated(r, e, f, l, tick, theta, v, sc, nz, keys):
     """beta from the two compass headings (+ uniform error), and the leader's speed."""
     beta = compass(r, l, tick, theta, sc, nz, keys) - compass(r, f, tick, theta, sc, nz, keys)
@@ -405,7 +407,7 @@ def communicated(r, e, f, l, tick, theta, v, sc, nz, keys):
     return wrap_angle(beta), v[r, l]
 
 
-@jit
+@stage
 def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
                     gshape, gstart, gflat, nbr, n_nbr, pbuf, out_key, out_d, out_b, out_inside):
     """Obstacle-sensor readings of robot i (4.3.1): nearest point of every polygon, then
@@ -457,7 +459,7 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
     return n
 
 
-@jit
+@stage
 def path_demand(r, i, now, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
                 seg_start):
     """Velocity demand (u_x, u_y) of a group leader's path (4.3.2 A), robot frame, and the
@@ -594,7 +596,7 @@ def escape(ax, ay, rx, ry, nearest, side, avoid_on, sc):
 
 
 # --------------------------------------------------------------------------- actuation
-@jit
+@stage
 def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, nz, keys):
     """Force -> wheel speeds -> one arc of motion -> odometry (4.3.3, docs/model.md).
 
