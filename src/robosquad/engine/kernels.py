@@ -561,8 +561,9 @@ def avoid_force(dist, bear, start, count, radius, sc):
     for q in range(start, start + count):
         clear = dist[q] - radius
         mag = sc[AVOID_MAX] * min(max(1.0 - clear / sc[AVOID_INFLUENCE], 0.0), 1.0)
-        sx += -mag * math.cos(bear[q])
-        sy += -mag * math.sin(bear[q])
+        if mag != 0.0:  # adding a signed zero changes no sum: skip its cos and sin
+            sx += -mag * math.cos(bear[q])
+            sy += -mag * math.sin(bear[q])
         if dist[q] < nd:  # first reading wins a tie (key order)
             nd = dist[q]
             nb = bear[q]

@@ -262,64 +262,41 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
     """
     K = plo.shape[0]
     for g in range(g0, g1):
-        need = _fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx,
-                            seg_start, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz,
-                            sw, keys, has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg,
-                            seg_count, seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart,
-                            gflat, meta, shape, start, order, nbr, pbuf, rk, rd, rb, rin, o_x,
-                            o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx, o_seg_start,
-                            o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, d1m, am, inr,
-                            vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total,
-                            i_pp, i_beta, i_shift, i_nread, K)
-        if need:
-            return g, need
+        r = g // N
+        i = g - r * N
+        n_nbr = 0
+        if detect:
+            n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+            if n_nbr < 0:
+                return g, -n_nbr
+            if n_nbr + K > rk.shape[0]:
+                return g, n_nbr
+        cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges and readings
+        sf = math.sin(th[r, i])
+        for e in range(estart[i], estart[i + 1]):
+            l = eleader[e]
+            d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
+                r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
+                gshape, gstart, gflat, meta, shape, start, order, pbuf)
+            if sw[i, SW_COMMUNICATION]:
+                beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz, keys)
+        ux, uy, o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
+            r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx, seg_start)
+        nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
+                                gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk, rd, rb, rin)
+        i_nread[r, i] = nread
+        tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, 0, nread, odo,
+                                held, prev_meas, prev_valid, beta_mem, esc, rp, sc, sw, has_leaders,
+                                estart, ed2, egcs, eweight, o_held, o_prev_meas, o_prev_valid,
+                                o_beta_mem, o_esc, i_form, i_goal, i_avoid, i_esc, i_pp, i_beta,
+                                i_shift)
+        i_sees[r, i] = seen or not has_leaders[i]
+        i_total[r, i, 0] = tx
+        i_total[r, i, 1] = ty
+        (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
+         o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
+            r, i, tick, tx, ty, wl[r, i], wr[r, i], x, y, th, cf, sf, rp, sc, nz, keys)
     return g1, 0
-
-
-@nb.njit(cache=True, _nrt=False)
-def _fused_robot(g, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
-                 held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys, has_leaders,
-                 estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv,
-                 plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, nbr, pbuf,
-                 rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx,
-                 o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, d1m, am,
-                 inr, vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total, i_pp,
-                 i_beta, i_shift, i_nread, K):
-    r = g // N
-    i = g - r * N
-    n_nbr = 0
-    if detect:
-        n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-        if n_nbr < 0:
-            return -n_nbr
-        if n_nbr + K > rk.shape[0]:
-            return n_nbr
-    cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges and readings
-    sf = math.sin(th[r, i])
-    for e in range(estart[i], estart[i + 1]):
-        l = eleader[e]
-        d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
-            r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
-            gshape, gstart, gflat, meta, shape, start, order, pbuf)
-        if sw[i, SW_COMMUNICATION]:
-            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz, keys)
-    ux, uy, o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
-        r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx, seg_start)
-    nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
-                            gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk, rd, rb, rin)
-    i_nread[r, i] = nread
-    tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, 0, nread, odo,
-                            held, prev_meas, prev_valid, beta_mem, esc, rp, sc, sw, has_leaders,
-                            estart, ed2, egcs, eweight, o_held, o_prev_meas, o_prev_valid,
-                            o_beta_mem, o_esc, i_form, i_goal, i_avoid, i_esc, i_pp, i_beta,
-                            i_shift)
-    i_sees[r, i] = seen or not has_leaders[i]
-    i_total[r, i, 0] = tx
-    i_total[r, i, 1] = ty
-    (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
-     o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
-        r, i, tick, tx, ty, wl[r, i], wr[r, i], x, y, th, cf, sf, rp, sc, nz, keys)
-    return 0
 
 
 def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas,
