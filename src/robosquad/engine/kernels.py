@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
+from .jit import njit
 from .rng import (
     ACTUATOR,
     COMMUNICATION,
@@ -74,9 +74,9 @@ TWO_PI = 2.0 * math.pi
 #: teams up to this size search neighbours by all pairs, larger ones by a cell grid
 DENSE_MAX = 32
 
-jit = nb.njit(cache=True, _nrt=False)
+jit = njit(_nrt=False)
 #: per-robot stages, inlined into the block loops (no per-call argument marshalling)
-stage = nb.njit(cache=True, _nrt=False, inline="always")
+stage = njit(_nrt=False, inline="always")
 
 
 # --------------------------------------------------------------------------- geometry
@@ -196,7 +196,7 @@ def poly_candidates(px, py, reach, plo, phi, gmeta, gshape, gstart, gflat, out):
 
 
 # --------------------------------------------------------------------------- neighbour grid
-@nb.njit(cache=True)
+@njit()
 def build_grid(x, y, cell):
     """Cell grid per replica for neighbour queries (a pure function of positions).
 

@@ -35,8 +35,9 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
+
+from .jit import njit
 
 COMPASS, ROBOT_SENSOR, COMMUNICATION, OBSTACLE_SENSOR, ACTUATOR, ODOMETRY = 1, 2, 3, 4, 5, 6
 SOURCES = {
@@ -69,7 +70,7 @@ def seed_keys(seeds) -> np.ndarray:
     return np.array([seed_key(s) for s in seeds], dtype=np.uint64).reshape(-1, 2)
 
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def philox(c0, c1, c2, c3, k0, k1):
     """Philox4x32-10 of a counter (c0..c3) under key (k0, k1); all uint64 < 2**32."""
     for _ in range(10):
@@ -88,7 +89,7 @@ def philox(c0, c1, c2, c3, k0, k1):
     return c0, c1, c2, c3
 
 
-@nb.njit(cache=True, inline="always")
+@njit(inline="always")
 def _unit_pair(key, tick, source, sub, index, index2):
     c0 = np.uint64(tick) & _MASK
     c1 = ((np.uint64(source) << np.uint64(24)) | np.uint64(sub)) & _MASK
@@ -100,7 +101,7 @@ def _unit_pair(key, tick, source, sub, index, index2):
     return u, w
 
 
-@nb.njit(cache=True)
+@njit()
 def normal_pair(key, tick, source, sub, index, index2):
     """Two independent standard normals (Box-Muller on one Philox block)."""
     u, w = _unit_pair(key, tick, source, sub, index, index2)
@@ -108,14 +109,14 @@ def normal_pair(key, tick, source, sub, index, index2):
     return r * math.cos(_TWO_PI * w), r * math.sin(_TWO_PI * w)
 
 
-@nb.njit(cache=True)
+@njit()
 def uniform_pair(key, tick, source, sub, index, index2):
     """Two independent uniforms on [-1, 1), as 2 U[0, 1) - 1."""
     u, w = _unit_pair(key, tick, source, sub, index, index2)
     return 2.0 * u - 1.0, 2.0 * w - 1.0
 
 
-@nb.njit(cache=True)
+@njit()
 def philox_block(c0, c1, c2, c3, k0, k1):
     """Philox4x32-10 on plain integers (for the known-answer tests)."""
     return philox(

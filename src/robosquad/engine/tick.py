@@ -14,12 +14,11 @@ start of the tick, so both give the same bits for any number of threads.
 from __future__ import annotations
 
 import math
-import types
 
-import numba as nb
 import numpy as np
 from numba import prange
 
+from .jit import njit, variant
 from .kernels import (
     DETECT_ROBOTS,
     DT,
@@ -59,7 +58,7 @@ _SCRATCH = 64
 
 
 
-@nb.njit(cache=True, _nrt=False)
+@njit(_nrt=False)
 def nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, rs, rn, odo, held, prev_meas,
              prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egcs,
              eweight, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, i_form, i_goal,
@@ -147,7 +146,7 @@ def nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, rs, rn, odo, held,
     # eq. 4.1: weighted sum of the behaviours, formation weight 1
     return atx + avx + ex, aty + avy + ey, seen
 
-@nb.njit(cache=True)
+@njit()
 def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, old_rr,
              old_ro):
     """Touching pairs of the new poses as sorted keys (robot-robot i < j:
@@ -243,7 +242,7 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
                 began_ro[r] += 1
     return rr, ro, began_rr, began_ro, now
 
-@nb.njit(cache=True, _nrt=False)
+@njit(_nrt=False)
 def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
                 held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys, has_leaders,
                 estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv,
@@ -532,15 +531,6 @@ def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, 
     return o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, rr, ro, c_rr, c_ro, c_now
 
 
-def _variant(fn, parallel: bool):
-    """A compiled copy of ``fn``; its own name keeps numba's disk caches apart."""
-    g = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__)
-    g.__qualname__ = fn.__qualname__ + ("_parallel" if parallel else "_serial")
-    g.__module__ = fn.__module__
-    g.__doc__ = fn.__doc__
-    return nb.njit(cache=True, parallel=parallel)(g)
-
-
 _OUTER = {"tick_fused": _tick_fused, "sense": _sense, "control_nf": _control_nf, "act": _act}
 _CACHE: dict[bool, dict] = {}
 
@@ -548,6 +538,6 @@ _CACHE: dict[bool, dict] = {}
 def kernels(parallel: bool = False) -> dict:
     """The tick kernels, serial or parallel, compiled on first use (cached on disk)."""
     if parallel not in _CACHE:
-        _CACHE[parallel] = {k: _variant(f, parallel) for k, f in _OUTER.items()}
+        _CACHE[parallel] = {k: variant(f, parallel) for k, f in _OUTER.items()}
         _CACHE[parallel]["contacts"] = contacts
     return _CACHE[parallel]
