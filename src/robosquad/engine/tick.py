@@ -58,14 +58,23 @@ _SCRATCH = 64
 
 
 
-@njit(_nrt=False)
-def nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, rs, rn, odo, held, prev_meas,
-             prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egcs,
-             eweight, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, i_form, i_goal,
-             i_avoid, i_esc, i_pp, i_beta, i_shift):
+@njit(_nrt=False, inline="always")
+def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
     """Neighbor following for robot i of replica r: keep formation with prediction and
     estimation over its leaders (3.7-3.22, 3.3), goal, avoid, escape, summed (4.1).
-    Returns the total force and whether a leader was seen."""
+    Returns the total force and whether a leader was seen.
+
+    The arrays come in tuples (few arguments, so numba can inline the call):
+    percepts (d1m, am, vis, beta_c, v_c, rd, rb, odo), its readings rd, rb[rs : rs + rn];
+    memory and memory_out (held, prev_meas, prev_valid, beta_mem, esc); static
+    (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight); info (i_form, i_goal,
+    i_avoid, i_esc, i_pp, i_beta, i_shift).
+    """
+    d1m, am, vis, beta_c, v_c, rd, rb, odo = percepts
+    held, prev_meas, prev_valid, beta_mem, esc = memory
+    o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc = memory_out
+    rp, sc, sw, has_leaders, estart, ed2, egcs, eweight = static
+    i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift = info
     a_odo, b_odo, th_odo = odo[r, i, 0], odo[r, i, 1], odo[r, i, 2]
     c_odo = math.cos(th_odo)  # once per robot, for all its edges (3.19-3.20)
     s_odo = math.sin(th_odo)
@@ -284,11 +293,12 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
         nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
                                 gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk, rd, rb, rin)
         i_nread[r, i] = nread
-        tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, ux, uy, rd, rb, 0, nread, odo,
-                                held, prev_meas, prev_valid, beta_mem, esc, rp, sc, sw, has_leaders,
-                                estart, ed2, egcs, eweight, o_held, o_prev_meas, o_prev_valid,
-                                o_beta_mem, o_esc, i_form, i_goal, i_avoid, i_esc, i_pp, i_beta,
-                                i_shift)
+        tx, ty, seen = nf_robot(
+            r, i, ux, uy, 0, nread, (d1m, am, vis, beta_c, v_c, rd, rb, odo),
+            (held, prev_meas, prev_valid, beta_mem, esc),
+            (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc),
+            (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight),
+            (i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift))
         i_sees[r, i] = seen or not has_leaders[i]
         i_total[r, i, 0] = tx
         i_total[r, i, 1] = ty
@@ -470,6 +480,22 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     return (heading, d1m, am, inr, vis, beta_c, v_c, goal, o_seg_idx, o_seg_start, counts,
             o_key, o_d, o_b, o_in)
 
+@njit(_nrt=False)
+def _control_block(q0, q1, robots, N, goal, counts, percepts, memory, memory_out, static, info,
+                   force, seen_out):
+    M = robots.shape[0]
+    for q in range(q0, q1):
+        r = q // M
+        i = robots[q - r * M]
+        g = r * N + i
+        tx, ty, seen = nf_robot(r, i, goal[r, i, 0], goal[r, i, 1], counts[g],
+                                counts[g + 1] - counts[g], percepts, memory, memory_out, static,
+                                info)
+        force[r, i, 0] = tx
+        force[r, i, 1] = ty
+        seen_out[r, i] = seen
+
+
 def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev_meas,
                prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egcs,
                eweight, robots):
@@ -491,19 +517,14 @@ def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev
     i_beta = np.zeros((R, E))
     i_shift = np.zeros((R, E))
     M = robots.shape[0]
-    for q in prange(R * M):
-        r = q // M
-        i = robots[q - r * M]
-        g = r * N + i
-        tx, ty, seen = nf_robot(r, i, d1m, am, vis, beta_c, v_c, goal[r, i, 0],
-                                goal[r, i, 1], rd, rb, counts[g], counts[g + 1] - counts[g],
-                                odo, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, sw,
-                                has_leaders, estart, ed2, egcs, eweight, o_held,
-                                o_prev_meas, o_prev_valid, o_beta_mem, o_esc, i_form, i_goal,
-                                i_avoid, i_esc, i_pp, i_beta, i_shift)
-        force[r, i, 0] = tx
-        force[r, i, 1] = ty
-        seen_out[r, i] = seen
+    nb_ = (R * M + BLOCK - 1) // BLOCK
+    for blk in prange(nb_):
+        _control_block(blk * BLOCK, min(R * M, (blk + 1) * BLOCK), robots, N, goal, counts,
+                       (d1m, am, vis, beta_c, v_c, rd, rb, odo),
+                       (held, prev_meas, prev_valid, beta_mem, esc),
+                       (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc),
+                       (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight),
+                       (i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift), force, seen_out)
     return (force, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, seen_out, i_form,
             i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift)
 
