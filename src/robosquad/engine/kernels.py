@@ -278,7 +278,7 @@ def cells_box(r, ax, ay, bx, by, meta, shape):
     return i0, i1, j0, j1
 
 
-@jit
+@stage
 def neighbours(r, i, radius, x, y, meta, shape, start, order, out):
     """Robots j != i of replica r with centre distance <= radius, ascending, into out.
 
@@ -323,7 +323,7 @@ def neighbours(r, i, radius, x, y, meta, shape, start, order, out):
 
 
 # --------------------------------------------------------------------------- sensing
-@jit
+@stage
 def compass(r, i, tick, theta, sc, nz, keys):
     """Measured heading: Gaussian error, then quantization to n directions."""
     h = theta[r, i]
@@ -337,7 +337,7 @@ def compass(r, i, tick, theta, sc, nz, keys):
     return wrap_angle(h)
 
 
-@jit
+@stage
 def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
                   meta, shape, start, order, pbuf):
     """The sight line follower -> leader is cut by a polygon or another robot's body."""
