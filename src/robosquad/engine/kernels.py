@@ -205,6 +205,9 @@ def build_grid(x, y, cell):
     cell in ascending index).
     """
     R, N = x.shape
+    if N <= DENSE_MAX:  # small teams search all pairs: no grid needed
+        return (np.zeros((R, 3)), np.zeros((R, 3), dtype=np.int64), np.zeros(1, dtype=np.int64),
+                np.zeros(0, dtype=np.int64))
     meta = np.empty((R, 3))
     shape = np.empty((R, 3), dtype=np.int64)
     total = 0
