@@ -9,6 +9,8 @@ Configurations (issue "Simulation core", section 7):
   team's area;
 * R = 1, 100, 1000 replicas of the 6-robot grid (two leaders per follower, noise on);
 * N = 10,000 and the large replica batches again on 2 threads (same bits, faster);
+* N = 10,000 with a control law written in plain numpy (:class:`NumpyPursuit`), which
+  runs the split tick (compiled sensing, the law, compiled actuation);
 * N = 100,000 (1 and 2 threads) and one tick of N = 1,000,000 in a fresh process,
   with its peak memory;
 * the first tick of a fresh process with an empty and with a filled JIT cache
@@ -137,6 +139,7 @@ def _steps_for(work: int, lo: int, hi: int, budget: float = 3e6) -> int:
 
 def _row(out: dict, n: int, r: int, k: int, steps: int, dt: float, threads: int, **extra) -> None:
     rate = n * r * steps / dt
+    extra.setdefault("law", "neighbor-following")
     row = {
         "robots": n,
         "replicas": r,
@@ -149,6 +152,54 @@ def _row(out: dict, n: int, r: int, k: int, steps: int, dt: float, threads: int,
     }
     out["engine"].append(row)
     _print_row("engine", n, r, k, rate, threads, dt / steps)
+
+
+class NumpyPursuit:
+    """A plain-numpy control law for the benchmark's plug-in row: each follower pulls
+    toward the mean of its visible leaders' measured positions, shifted by the slot
+    offset in its own frame (no prediction, no estimation); group leaders follow
+    their paths. It exercises the split tick: sense kernel, a numpy law, act kernel."""
+
+    name = "bench-numpy-pursuit"
+    needs = frozenset({"leaders", "goal"})
+    communication = "none"
+
+    def __init__(self, context, params):
+        self.c = context
+        self.gain = context.mass / context.dt  # a velocity demand u needs m u / dt
+
+    def init_memory(self, replicas):
+        return {}
+
+    def command(self, percepts, memory, robots, switches):
+        from .controllers import Command
+
+        c, p = self.c, percepts
+        R, N = p.goal.shape[0], c.n
+        f = c.edge_follower
+        bx = p.leader_distance * np.cos(p.leader_bearing)
+        by = p.leader_distance * np.sin(p.leader_bearing)
+        tx = bx + c.edge_distance * np.cos(c.edge_angle)
+        ty = by + c.edge_distance * np.sin(c.edge_angle)
+        w = p.leader_visible.astype(float)
+        idx = (np.arange(R)[:, None] * N + f).ravel()
+        den = np.bincount(idx, weights=w.ravel(), minlength=R * N)
+        sx = np.bincount(idx, weights=(w * tx).ravel(), minlength=R * N)
+        sy = np.bincount(idx, weights=(w * ty).ravel(), minlength=R * N)
+        safe = np.where(den > 0, den, 1.0)
+        ux = (sx / safe).reshape(R, N) * 0.5
+        uy = (sy / safe).reshape(R, N) * 0.5
+        ux = np.where(c.has_leaders, ux, p.goal[..., 0])
+        uy = np.where(c.has_leaders, uy, p.goal[..., 1])
+        force = np.stack([self.gain * ux, self.gain * uy], axis=-1)
+        return Command(force, {}, "force")
+
+
+def _register_pursuit() -> None:
+    from .controllers import available, register
+
+    if NumpyPursuit.name not in available():
+        register(NumpyPursuit.name, NumpyPursuit)
 
 
 _CHILD = """
@@ -217,6 +268,13 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
         steps = _steps_for(6 * r, 3 if quick else 10, 300 if not quick else 30)
         for th in sorted({1, two if r >= 100 else 1}):
             _row(out, 6, r, 0, steps, _time_engine(grid6(), r, steps, repeats, th), th)
+    # the split tick: a control law written in numpy, and the built-in law beside nothing
+    _register_pursuit()
+    n = sizes[-1]
+    steps = _steps_for(n, 3 if quick else 10, 300 if not quick else 30)
+    sc = lattice_team(n)
+    sc["controller"] = {"law": NumpyPursuit.name}
+    _row(out, n, 1, 0, steps, _time_engine(sc, 1, steps, repeats), 1, law="numpy plug-in")
     if large and not quick:
         for th in sorted({1, two}):
             steps = 5
