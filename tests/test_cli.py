@@ -15,7 +15,7 @@ import yaml
 
 from robosquad.cli import COMMAND_MODULES, main
 from robosquad.cli.common import atomic_write_text, atomic_write_with
-from robosquad.cli.examples import examples_dir, list_examples
+from robosquad.examples import examples_dir, list_examples
 from robosquad.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

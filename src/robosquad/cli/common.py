@@ -35,7 +35,7 @@ def resolve_scenario_path(arg: str | os.PathLike[str]) -> Path:
     p = Path(arg)
     if p.exists():
         return p
-    from .examples import example_path, list_examples
+    from ..examples import example_path, list_examples
 
     found = example_path(str(arg))
     if found is not None:
