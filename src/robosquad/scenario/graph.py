@@ -7,10 +7,6 @@ without leaders are group leaders; there may be several.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .model import Scenario
 
 
 class FollowGraphError(ValueError):
@@ -77,29 +73,32 @@ def depth(leaders: Mapping[int, Sequence[int]]) -> dict[int, int]:
     return out
 
 
-def check_follow_graph(scenario: Scenario) -> None:
-    """Validate ids, leader references and acyclicity; messages name the field path."""
+def check_follow_graph(
+    ids: Sequence[int], leaders: Sequence[Sequence[int]], has_path: Sequence[bool]
+) -> None:
+    """Validate ids, leader references and acyclicity of robots given in file order
+    (robot k: id ``ids[k]``, leader ids ``leaders[k]``, whether it has a path);
+    messages name the field path."""
     index: dict[int, int] = {}
-    for k, robot in enumerate(scenario.robots):
-        if robot.id in index:
+    for k, rid in enumerate(ids):
+        if rid in index:
             raise FollowGraphError(
-                f"robots[{k}].id: duplicate robot id {robot.id} (also robots[{index[robot.id]}])"
+                f"robots[{k}].id: duplicate robot id {rid} (also robots[{index[rid]}])"
             )
-        index[robot.id] = k
-    for k, robot in enumerate(scenario.robots):
-        for j, f in enumerate(robot.follow):
-            if f.robot not in index:
+        index[rid] = k
+    for k, (rid, ls) in enumerate(zip(ids, leaders, strict=True)):
+        for j, leader in enumerate(ls):
+            if leader not in index:
                 raise FollowGraphError(
-                    f"robots[{k}].follow[{j}].robot: unknown robot id {f.robot}; "
+                    f"robots[{k}].follow[{j}].robot: unknown robot id {leader}; "
                     f"expected one of {sorted(index)}"
                 )
-        if robot.follow and robot.path is not None:
+        if ls and has_path[k]:
             raise FollowGraphError(
-                f"robots[{k}].path: robot {robot.id} follows other robots; "
+                f"robots[{k}].path: robot {rid} follows other robots; "
                 "only group leaders (no follow entries) take a path"
             )
-    leaders = {r.id: [f.robot for f in r.follow] for r in scenario.robots}
-    cycle = find_cycle(leaders)
+    cycle = find_cycle({rid: list(ls) for rid, ls in zip(ids, leaders, strict=True)})
     if cycle is not None:
         chain = " -> ".join(str(c) for c in cycle)
         raise FollowGraphError(

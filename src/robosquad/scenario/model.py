@@ -25,6 +25,8 @@ from pydantic import (
     model_validator,
 )
 
+from .graph import check_follow_graph
+
 SCHEMA_VERSION = 1
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -356,9 +358,11 @@ class Scenario(_Model):
 
     @model_validator(mode="after")
     def _graph(self) -> Scenario:
-        from .graph import check_follow_graph
-
-        check_follow_graph(self)
+        check_follow_graph(
+            [r.id for r in self.robots],
+            [[f.robot for f in r.follow] for r in self.robots],
+            [r.path is not None for r in self.robots],
+        )
         if self.formation is not None:
             ids = {r.id for r in self.robots}
             missing = sorted(ids - set(self.formation.slots))
