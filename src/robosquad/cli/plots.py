@@ -23,9 +23,9 @@ def _pyplot():
 
 
 def _polygons(sc: Scenario) -> list[np.ndarray]:
-    from ..engine.team import scenario_polygons
+    from ..scenario.obstacles import obstacle_polygons
 
-    return scenario_polygons(sc)
+    return obstacle_polygons(sc)
 
 
 def _colors(n: int):

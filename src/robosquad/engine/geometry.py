@@ -179,9 +179,3 @@ class Polygons:
         o4 = orient(pxe, pye, qxe, qye, bx, by)
         cross = ((o1 * o2) < 0) & ((o3 * o4) < 0)
         return cross.any(axis=1) | self.contains(px, py, k) | self.contains(qx, qy, k)
-
-
-def regular_polygon(cx: float, cy: float, radius: float, sides: int, rotation: float) -> np.ndarray:
-    """Vertices of a regular n-gon (counter-clockwise), rotation in radians."""
-    ang = rotation + np.arange(sides) * (TWO_PI / sides)
-    return np.stack([cx + radius * np.cos(ang), cy + radius * np.sin(ang)], axis=1)

@@ -14,13 +14,13 @@ from functools import cached_property
 import numpy as np
 
 from ..scenario.model import (
-    NgonObstacle,
     PositionSpeedPath,
     PositionTimePath,
     Scenario,
     SpeedTimePath,
 )
-from .geometry import Polygons, regular_polygon
+from ..scenario.obstacles import obstacle_polygons
+from .geometry import Polygons
 
 PATH_NONE, PATH_SPEED_TIME, PATH_POSITION_TIME, PATH_POSITION_SPEED = 0, 1, 2, 3
 
@@ -158,32 +158,6 @@ class Switches:
         )
 
 
-def scenario_polygons(sc: Scenario) -> list[np.ndarray]:
-    polys: list[np.ndarray] = []
-    for ob in sc.world.obstacles:
-        if isinstance(ob, NgonObstacle):
-            g = ob.ngon
-            polys.append(
-                regular_polygon(
-                    g.center[0], g.center[1], g.radius, g.sides, math.radians(g.rotation)
-                )
-            )
-        else:
-            polys.append(np.array(ob.polygon, dtype=float))
-    if sc.world.walls and sc.world.bounds is not None:
-        x0, y0, x1, y1 = sc.world.bounds
-        t = 1.0  # wall thickness outside the bounds
-        for box in (
-            (x0 - t, y0 - t, x1 + t, y0),
-            (x0 - t, y1, x1 + t, y1 + t),
-            (x0 - t, y0, x0, y1),
-            (x1, y0, x1 + t, y1),
-        ):
-            bx0, by0, bx1, by1 = box
-            polys.append(np.array([[bx0, by0], [bx1, by0], [bx1, by1], [bx0, by1]], dtype=float))
-    return polys
-
-
 def compile_team(sc: Scenario) -> Team:
     robots = sc.robots
     n = len(robots)
@@ -228,7 +202,7 @@ def compile_team(sc: Scenario) -> Team:
             for j, s in enumerate(p.segments):
                 seg[k, j] = (s.to[0], s.to[1], s.speed)
     pose0 = np.array([(r.pose[0], r.pose[1], math.radians(r.pose[2])) for r in robots])
-    polygons = Polygons(scenario_polygons(sc))
+    polygons = Polygons(obstacle_polygons(sc))
     # queries reach at most: half a sight line, the obstacle range, a robot radius
     polygons.index(
         max(sc.sensing.robot.range / 2, sc.sensing.obstacle.range, float(diameter.max()) / 2)
