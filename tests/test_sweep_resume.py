@@ -64,7 +64,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     cmd = [
         sys.executable,
         "-m",
-        "robosquad.sweep",
+        "robosquad.cli",
         "sweep",
         str(spec),
         "--out",

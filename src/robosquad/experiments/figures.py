@@ -23,9 +23,15 @@ import numpy as np
 import yaml
 
 from ..api import NOISE_FIELDS, with_overrides
-from ..sweep import Batch, expand, make_executor, parse_spec
-from ..sweep.batches import MAX_BATCH_ELEMENTS, split_params
-from ..sweep.executors import default_workers
+from ..sweep import (
+    MAX_BATCH_ELEMENTS,
+    Batch,
+    default_workers,
+    expand,
+    make_executor,
+    parse_spec,
+    split_params,
+)
 from . import thesis as T
 
 TRAJECTORY_FIGURES = ("fig10", "fig29")  # their runs also return trajectories

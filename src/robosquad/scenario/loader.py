@@ -252,17 +252,17 @@ def describe_errors(
     return problems
 
 
-def _check_finite(data: Any, loc: tuple[Any, ...] = ()) -> list[str]:
+def check_finite(data: Any, loc: tuple[Any, ...] = ()) -> list[str]:
     """NaN and inf anywhere in the input are errors (YAML spells them .nan and .inf)."""
     out: list[str] = []
     if isinstance(data, float) and not math.isfinite(data):
         out.append(f"{format_loc(loc) or '<top>'}: expected a finite number (got {data!r})")
     elif isinstance(data, Mapping):
         for k, v in data.items():
-            out += _check_finite(v, (*loc, k))
+            out += check_finite(v, (*loc, k))
     elif isinstance(data, list | tuple):
         for i, v in enumerate(data):
-            out += _check_finite(v, (*loc, i))
+            out += check_finite(v, (*loc, i))
     return out
 
 
@@ -350,7 +350,7 @@ def validate_mapping(
             source,
             [f"schema_version: required in scenario files; add 'schema_version: {SCHEMA_VERSION}'"],
         )
-    bad = _check_finite(data)
+    bad = check_finite(data)
     if bad:
         raise ScenarioError(source, bad)
     try:

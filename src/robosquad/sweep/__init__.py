@@ -4,7 +4,7 @@
 >>> run_sweep(load_sweep("examples/sweeps/grid6_noise.yaml"), "out/grid6")  # doctest: +SKIP
 """
 
-from .batches import Batch, make_batches, run_batch
+from .batches import MAX_BATCH_ELEMENTS, Batch, make_batches, run_batch, split_params
 from .executors import DaskExecutor, InlineExecutor, LocalExecutor, default_workers, make_executor
 from .results import export_csv, export_parquet, flat_rows, summarize
 from .runner import SweepOutcome, SweepPlan, describe_plan, plan_sweep, run_sweep
@@ -25,6 +25,7 @@ from .store import DB_NAME, ResultStore, StoreError, read_runs
 
 __all__ = [
     "DB_NAME",
+    "MAX_BATCH_ELEMENTS",
     "DEFAULT_METRICS",
     "METRICS",
     "Batch",
@@ -54,6 +55,7 @@ __all__ = [
     "plan_sweep",
     "read_runs",
     "run_batch",
+    "split_params",
     "run_sweep",
     "summarize",
 ]

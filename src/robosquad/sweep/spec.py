@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..api import NOISE_FIELDS, with_overrides
 from ..scenario import Scenario, ScenarioError, load_scenario
-from ..scenario.loader import _check_finite, describe_errors, read_yaml
+from ..scenario.loader import check_finite, describe_errors, read_yaml
 
 #: Metrics a sweep can keep: name -> SQL column type. Dotted names address nested
 #: metrics (``collisions.total``); in the table the dot becomes an underscore.
@@ -322,7 +322,7 @@ def parse_spec(data: Any, source: str = "<spec>") -> SweepSpec:
     if not isinstance(data, Mapping):
         kind = "empty document" if data is None else type(data).__name__
         raise SweepError(source, [f"expected a mapping at the top level, got {kind}"])
-    bad = _check_finite(data)
+    bad = check_finite(data)
     if bad:
         raise SweepError(source, bad)
     try:
