@@ -1,7 +1,12 @@
 """Public API: ``simulate``, ``simulate_batch`` and the interactive ``Simulation``.
 
-Sits above the engine and the metrics layer; front ends (CLI, sweeps, viewer)
-use only what this module and :mod:`robosquad.scenario` export.
+Sits above the engine and the metrics layer. The front ends (``cli``, ``sweep``,
+``experiments``, ``viewer``, ``export``) use only this module, the scenario layer
+(:mod:`robosquad.scenario` and its modules), :mod:`robosquad.metrics`,
+:mod:`robosquad.examples`, :mod:`robosquad.fileio`, the registry and errors of
+:mod:`robosquad.controllers`, and each other's package namespaces; never the
+engine, and no underscore name of another package. ``tests/test_layers.py``
+checks this on every import in the source tree.
 """
 
 from __future__ import annotations
@@ -146,6 +151,16 @@ def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list
         res.metrics = _metrics_for(engine.scenario, slots, pose, rec, r)
         out.append(res)
     return out
+
+
+def check_controllers(scenario: Scenario) -> None:
+    """The scenario's control laws exist, accept their parameter blocks and have the
+    communication they need; else :class:`robosquad.controllers.ControllerError`
+    naming the field (``controller.law``, ``robots[k].law``, ``controller.laws.<name>``)."""
+    from .controllers import assign_laws
+    from .engine import compile_team
+
+    assign_laws(scenario, compile_team(scenario))
 
 
 def simulate(

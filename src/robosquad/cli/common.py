@@ -145,11 +145,11 @@ def check_laws(sc: Scenario, source: str) -> None:
     """The scenario's control laws exist, accept their parameter blocks and have the
     communication they need; else a :class:`ScenarioError` naming ``source`` and the
     field (``controller.law``, ``robots[k].law``, ``controller.laws.<name>``)."""
-    from ..controllers import ControllerError, assign_laws
-    from ..engine import compile_team
+    from ..api import check_controllers
+    from ..controllers import ControllerError
 
     try:
-        assign_laws(sc, compile_team(sc))
+        check_controllers(sc)
     except ControllerError as exc:
         raise ScenarioError(source, [str(exc)]) from None
 

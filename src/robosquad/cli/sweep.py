@@ -57,8 +57,7 @@ def sweep_command(
     dry_run: Annotated[bool, typer.Option("--dry-run", help="print the plan, run nothing")] = False,
 ) -> None:
     """Run every point x replicate of a sweep spec; results go to OUT/results.sqlite."""
-    from ..sweep import StoreError, SweepError, load_sweep, plan_sweep, run_sweep
-    from ..sweep.executors import default_workers
+    from ..sweep import StoreError, SweepError, default_workers, load_sweep, plan_sweep, run_sweep
 
     if executor not in ("local", "dask"):
         err.print(f"[red]--executor: expected 'local' or 'dask', got {executor!r}")

@@ -45,7 +45,7 @@ def view_command(
     cfg = load_viewer_config(config)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        from ..viewer.server import check_host
+        from ..viewer import check_host
 
         check_host(host)
     for w in caught:

@@ -6,6 +6,13 @@
 """
 
 from .config import ViewerConfig, load_viewer_config
-from .server import RunningViewer, ViewerServer, serve
+from .server import RunningViewer, ViewerServer, check_host, serve
 
-__all__ = ["RunningViewer", "ViewerConfig", "ViewerServer", "load_viewer_config", "serve"]
+__all__ = [
+    "RunningViewer",
+    "ViewerConfig",
+    "ViewerServer",
+    "check_host",
+    "load_viewer_config",
+    "serve",
+]
