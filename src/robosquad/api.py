@@ -22,6 +22,8 @@ from .engine import Engine, NoiseLevels, Record, StepInfo
 from .metrics import compute_metrics
 from .scenario import Scenario, load_scenario
 from .scenario.formation import formation_slots
+from .scenario.model import SWITCH_NAMES
+from .scenario.overrides import set_dotted
 
 #: Scenario fields that may differ between the replicas of one batch (dotted paths).
 NOISE_FIELDS = (
@@ -37,36 +39,13 @@ NOISE_FIELDS = (
 )
 
 
-def get_path(data: Mapping[str, Any], dotted: str) -> Any:
-    cur: Any = data
-    for part in dotted.split("."):
-        cur = cur[int(part)] if isinstance(cur, list) else cur[part]
-    return cur
-
-
-def set_path(data: dict[str, Any], dotted: str, value: Any) -> None:
-    """Set ``a.b.c`` (list items by index: ``robots.3.pose``) in nested plain data."""
-    parts = dotted.split(".")
-    cur: Any = data
-    for part in parts[:-1]:
-        if isinstance(cur, list):
-            cur = cur[int(part)]
-        else:
-            cur = cur.setdefault(part, {})
-    last = parts[-1]
-    if isinstance(cur, list):
-        cur[int(last)] = value
-    else:
-        cur[last] = value
-
-
 def with_overrides(scenario: Scenario | Mapping | str, overrides: Mapping[str, Any]) -> Scenario:
     """A new validated scenario with dotted-path overrides applied."""
     sc = load_scenario(scenario)
     data = sc.model_dump(mode="json", exclude_none=False)
     data = _strip_none(data)
     for k, v in overrides.items():
-        set_path(data, k, v)
+        set_dotted(data, k, v)
     return load_scenario(data)
 
 
@@ -249,7 +228,7 @@ class Simulation:
     ``sim.set_noise(robot_distance_sd=0.05)``.
     """
 
-    SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
+    SWITCHES = SWITCH_NAMES
 
     def __init__(
         self, scenario: Scenario | Mapping | str, seed: int | None = None, *, threads: int = 1

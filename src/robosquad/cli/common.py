@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import difflib
 import os
 import re
@@ -70,43 +69,13 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
 
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
     """Set dotted paths in plain data (lists by index); missing mappings are created."""
-    data = copy.deepcopy(data)
-    for dotted, value in overrides.items():
-        parts = dotted.split(".")
-        cur: Any = data
-        for depth, part in enumerate(parts):
-            last = depth == len(parts) - 1
-            where = ".".join(parts[: depth + 1])
-            if isinstance(cur, list):
-                if not part.isdigit():
-                    raise CliError(
-                        f"--set {dotted}: {'.'.join(parts[:depth])} is a list; expected an index"
-                    )
-                k = int(part)
-                if k >= len(cur):
-                    raise CliError(
-                        f"--set {dotted}: {'.'.join(parts[:depth])} has {len(cur)} items, "
-                        f"no index {k}"
-                    )
-                if last:
-                    cur[k] = value
-                else:
-                    cur = cur[k]
-            elif isinstance(cur, dict):
-                key: Any = part
-                if part.isdigit() and part not in cur and int(part) in cur:
-                    key = int(part)  # e.g. formation.slots.3
-                if last:
-                    cur[key] = value
-                else:
-                    if key not in cur or cur[key] is None:
-                        cur[key] = {}
-                    cur = cur[key]
-            else:
-                raise CliError(
-                    f"--set {dotted}: {where} is inside a value ({cur!r}), not a section"
-                )
-    return data
+    from ..scenario.overrides import OverrideError
+    from ..scenario.overrides import apply_overrides as apply
+
+    try:
+        return apply(data, overrides)
+    except OverrideError as exc:
+        raise CliError(f"--set {exc}") from None
 
 
 def load_for_cli(

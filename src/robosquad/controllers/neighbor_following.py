@@ -18,9 +18,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..scenario.model import SWITCH_NAMES
 from .base import PERCEPTS, Command, Context, ControllerError, Percepts
-
-SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
 
 
 class NeighborFollowing:
@@ -57,7 +56,7 @@ class NeighborFollowing:
         from ..engine.tick import kernels
 
         a = self.arrays
-        sw = np.ascontiguousarray(np.stack([switches[n] for n in SWITCHES], axis=1),
+        sw = np.ascontiguousarray(np.stack([switches[n] for n in SWITCH_NAMES], axis=1),
                                   dtype=np.bool_)
         p = percepts
         R = p.leader_distance.shape[0]

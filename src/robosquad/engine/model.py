@@ -14,11 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..scenario.model import Scenario
+from ..scenario.model import SWITCH_NAMES, Scenario
 from . import kernels as K
 from .team import NoiseLevels, Switches, Team, compile_team
-
-SWITCH_NAMES = ("goal", "follow", "avoid", "prediction", "communication")
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ import numpy as np
 
 from ..scenario import depth as graph_depth
 from ..scenario import paths, templates
+from ..scenario.overrides import set_dotted
 
 SPACING = 1.0  # m between neighbouring slots
 LEADER_SPEED = 0.4  # m/s
@@ -142,16 +143,8 @@ def build_scenario(
     if obstacles:
         sc["world"] = {"obstacles": obstacles}
     for key, value in (overrides or {}).items():
-        _set(sc, key, value)
+        set_dotted(sc, key, value)
     return sc
-
-
-def _set(data: dict[str, Any], dotted: str, value: Any) -> None:
-    parts = dotted.split(".")
-    cur = data
-    for part in parts[:-1]:
-        cur = cur.setdefault(part, {})
-    cur[parts[-1]] = value
 
 
 def graph_stats(scenario: dict[str, Any]) -> dict[str, float]:

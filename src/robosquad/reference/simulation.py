@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario import Scenario, load_scenario
+from ..scenario.model import SWITCH_NAMES
 from . import rng as philox
 from .geometry import (
     bearing,
@@ -151,7 +152,7 @@ class ReferenceSimulation:
         return np.array([(r.x, r.y, r.theta) for r in self.robots], dtype=float)
 
     # ------------------------------------------------------------------ live changes
-    SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
+    SWITCHES = SWITCH_NAMES
 
     def set_switch(self, name: str, on: bool, robots=None) -> None:
         """Turn a behaviour on or off for the given robot ids (all when None), as

@@ -30,7 +30,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from .expand import ExpansionError, expand_scenario
-from .model import SCHEMA_VERSION, Scenario
+from .model import PATH_MODES, SCHEMA_VERSION, Scenario
 
 __all__ = [
     "ScenarioError",
@@ -46,7 +46,6 @@ __all__ = [
 #: Union tags pydantic puts into error locations; they are not keys of the file.
 _UNION_TAGS = {"speed-time", "position-time", "position-speed", "PolygonObstacle", "NgonObstacle"}
 _FIELD_PREFIX = re.compile(r"^[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*: ")
-_PATH_MODES = ("speed-time", "position-time", "position-speed")
 
 #: What a value of a fixed-length field looks like (shown when its shape is wrong).
 _SHAPES = {
@@ -202,15 +201,15 @@ def describe_errors(
             continue
         if kind == "union_tag_invalid":
             tag = e.get("ctx", {}).get("tag", value)
-            close = difflib.get_close_matches(str(tag), _PATH_MODES, n=1)
+            close = difflib.get_close_matches(str(tag), PATH_MODES, n=1)
             hint = f"; did you mean '{close[0]}'?" if close else ""
             problems.append(
                 f"{path}.mode: unknown path mode {tag!r}{hint} "
-                f"(expected one of {', '.join(_PATH_MODES)})"
+                f"(expected one of {', '.join(PATH_MODES)})"
             )
             continue
         if kind == "union_tag_not_found":
-            problems.append(f"{path}.mode: required (expected one of {', '.join(_PATH_MODES)})")
+            problems.append(f"{path}.mode: required (expected one of {', '.join(PATH_MODES)})")
             continue
         if kind == "missing":
             if loc and isinstance(loc[-1], int):

@@ -392,3 +392,16 @@ class Scenario(_Model):
         data = self.behaviors.model_dump()
         data.update({k: v for k, v in robot.behaviors.model_dump().items() if v is not None})
         return BehaviorSwitches(**data)
+
+
+#: the behaviours a robot may have switched off (thesis 4.4), fields of BehaviorSwitches
+BEHAVIOURS: tuple[str, ...] = tuple(BehaviorSwitches.model_fields)
+#: every per-robot switch the engine honours between ticks: the behaviours, then
+#: dynamic prediction (``controller.prediction``) and communication
+#: (``communication.enabled``)
+SWITCH_NAMES: tuple[str, ...] = (*BEHAVIOURS, "prediction", "communication")
+#: the goal modes of a group leader's path, the ``mode`` tags of the path models
+PATH_MODES: tuple[str, ...] = tuple(
+    cls.model_fields["mode"].annotation.__args__[0]
+    for cls in (SpeedTimePath, PositionTimePath, PositionSpeedPath)
+)

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from .model import PATH_MODES
 from .templates import TemplateError
 
 __all__ = [
@@ -53,7 +54,7 @@ __all__ = [
     "waypoints",
 ]
 
-MODES = ("speed-time", "position-time", "position-speed")
+MODES = PATH_MODES
 Pose = Sequence[float]
 
 

@@ -15,11 +15,12 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
+from ..scenario.model import BEHAVIOURS, SWITCH_NAMES  # noqa: F401 (BEHAVIOURS: protocol API)
+
 MAX_MESSAGE_BYTES = 16 * 1024
 MAX_STEP = 10_000
 MAX_SPEED = 100_000.0
-BEHAVIOURS = ("goal", "follow", "avoid")
-SWITCHES = ("goal", "follow", "avoid", "prediction", "communication")
+SWITCHES = SWITCH_NAMES
 NOISE_LEVELS = (
     "robot_distance_sd",
     "robot_angle_sd",
