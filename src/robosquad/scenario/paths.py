@@ -38,6 +38,7 @@ import numpy as np
 
 from .model import PATH_MODES
 from .templates import TemplateError
+from .templates import round_nm as _r
 
 __all__ = [
     "MODES",
@@ -76,11 +77,6 @@ def _mode(mode: str) -> str:
     if mode not in MODES:
         raise TemplateError("mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
     return mode
-
-
-def _r(v: float) -> float:
-    out = round(float(v), 9)
-    return 0.0 if out == 0 else out
 
 
 # Internal representation: a list of primitives (length m, signed turn deg); length 0

@@ -479,10 +479,13 @@ def initial_poses(
     return [(_r(x), _r(y), _r(t)) for (x, y), t in zip(xy, heads, strict=True)]
 
 
-def _r(v: float) -> float:
-    """Round away float noise so files read well (nanometre resolution)."""
+def round_nm(v: float) -> float:
+    """Round away float noise so files read well (nanometre resolution; no -0.0)."""
     out = round(float(v), 9)
     return 0.0 if out == 0 else out
+
+
+_r = round_nm
 
 
 def offset_of(follower_slot: Sequence[float], leader_slot: Sequence[float]) -> tuple[float, float]:
