@@ -132,7 +132,11 @@ def test_physics_stays_physical(sc):
     ):
         assert math.isfinite(m[key]) and m[key] >= 0
     assert all(math.isfinite(v) for v in m["per_robot_formation_error"])
-    assert m["collisions"]["total"] >= 0
+    c = m["collisions"]
+    # the tally adds up, and matches the per-step contact starts of the trajectory
+    assert c["total"] == c["robot_robot"] + c["robot_obstacle"]
+    assert c["robot_robot"] == int(res.collisions_robot.sum())
+    assert c["robot_obstacle"] == int(res.collisions_obstacle.sum())
 
 
 def moved_scene(sc, angle_deg, shift):

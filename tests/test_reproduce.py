@@ -129,9 +129,12 @@ def test_report_names_every_claim(out):
     for cid, (_fig, claim) in CLAIMS.items():
         assert f"## {cid} " in text
         assert claim in text
-    verdicts = re.findall(r"- Verdict: \*\*(.+?)\*\*", text)
-    assert len(verdicts) == len(CLAIMS)
-    assert set(verdicts) <= {"holds", "partly holds", "does not hold"}  # every claim checked
+    found = dict(re.findall(r"## (\S+) \(fig\d+\).*?- Verdict: \*\*(.+?)\*\*", text, re.S))
+    assert set(found) == set(CLAIMS)
+    assert set(found.values()) <= {"holds", "partly holds", "does not hold"}
+    # fig 10 runs without noise: the lag K_c v without prediction, and none with it,
+    # follow from the model alone, so these two must hold at any size
+    assert found["fig10-lag"] == "holds" and found["fig10-prediction"] == "holds"
     params = json.dumps(parameter_table())
     assert json.dumps(BASE["controller"]["max_force"]) in params
     assert (out / "parameters.yaml").exists()
