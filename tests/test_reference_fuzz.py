@@ -40,6 +40,8 @@ from robosquad.reference import ReferenceSimulation
 
 from .test_reference import LAW, TOL, wrap
 
+pytestmark = pytest.mark.slow  # `make test-fast` leaves these out
+
 BASE = 20_240_000
 N_CASES = 240
 SOURCES = ("compass", "robot_sensor", "communication", "obstacle_sensor", "actuator",

@@ -14,6 +14,8 @@ from robosquad.experiments import FIGURES, reproduce
 from robosquad.experiments.report import CLAIMS
 from robosquad.experiments.thesis import BASE, parameter_table
 
+pytestmark = pytest.mark.slow  # `make test-fast` leaves these out
+
 GROUPS = ("line3_L", "grid6_8", "pyramid10_1")
 
 

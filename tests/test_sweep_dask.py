@@ -6,6 +6,8 @@ import pytest
 
 from robosquad.sweep import DaskExecutor, load_sweep, make_batches, read_runs, run_sweep
 
+pytestmark = pytest.mark.slow  # `make test-fast` leaves these out
+
 D = "sensing.robot.distance_variance"
 A = "sensing.robot.angle_variance"
 

@@ -10,9 +10,12 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import yaml
 
 from robosquad.sweep import load_sweep, read_runs, run_sweep
+
+pytestmark = pytest.mark.slow  # `make test-fast` leaves these out
 
 D = "sensing.robot.distance_variance"
 

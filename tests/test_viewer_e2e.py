@@ -11,6 +11,8 @@ from robosquad.viewer import RunningViewer, ViewerServer
 from robosquad.viewer.examples import shipped_examples
 from tests.test_viewer_support import ARTIFACTS, chromium, column3, grid, write
 
+pytestmark = pytest.mark.slow  # `make test-fast` leaves these out
+
 SCREEN_POS = """(id) => {
   const V = window.viewer, i = V.index.get(id);
   const r = document.getElementById('view').getBoundingClientRect();
