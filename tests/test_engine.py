@@ -1,4 +1,4 @@
-"""Behaviour of the vectorized engine against the thesis' claims and the physics."""
+"""Behavior of the vectorized engine against the thesis' claims and the physics."""
 
 from __future__ import annotations
 

@@ -596,7 +596,7 @@ def test_neighbor_search_paths(rows):
 
 # --------------------------------------------------------------------------- live switches
 def test_interactive_switches_and_noise_changes():
-    """robosquad.Simulation with behaviour switches and noise levels changed between
+    """robosquad.Simulation with behavior switches and noise levels changed between
     steps (as the viewer does) against the reference given the same changes."""
     sc = robosquad.load_scenario(grid6(
         "live",

@@ -222,7 +222,7 @@ class Simulation:
     >>> info = sim.step(); sim.pose.shape  # doctest: +SKIP
     (3, 3)
 
-    Behaviour switches (``goal``, ``follow``, ``avoid``, ``prediction``,
+    Behavior switches (``goal``, ``follow``, ``avoid``, ``prediction``,
     ``communication``) are per-robot boolean arrays that may change between steps:
     ``sim.set_switch("avoid", False, robots=[2])``. Noise levels likewise:
     ``sim.set_noise(robot_distance_sd=0.05)``.
@@ -325,7 +325,7 @@ class Simulation:
         return getattr(self._engine.switches, name)
 
     def set_switch(self, name: str, on: bool, robots: Sequence[int] | None = None) -> None:
-        """Turn a behaviour on/off for the given robot *ids* (all when None)."""
+        """Turn a behavior on/off for the given robot *ids* (all when None)."""
         if name not in self.SWITCHES:
             raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
         switches = self._engine.switches  # a copy

@@ -27,7 +27,7 @@ def view_command(
     ] = None,
     seed: Annotated[int | None, typer.Option(help="random seed (default: simulation.seed)")] = None,
 ) -> None:
-    """Run SCENARIO live in a local web page: start, pause, step, switch behaviours, set
+    """Run SCENARIO live in a local web page: start, pause, step, switch behaviors, set
     noise, inspect robots. Prints the URL; Ctrl-C stops the server."""
     from ..scenario import load_scenario
 

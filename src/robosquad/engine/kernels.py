@@ -505,7 +505,7 @@ def path_demand(r, i, now, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, 
     return ux, uy, k, t0
 
 
-# --------------------------------------------------------------------------- behaviours
+# --------------------------------------------------------------------------- behaviors
 @jit
 def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b, th, c, s, sc):
     """Leader heading and speed from two consecutive measurements (eqs. 3.16-3.22);

@@ -1,5 +1,5 @@
 """The frozen, compiled model of a run: the team's constants packed for the kernels,
-the behaviour switches, the noise levels of every replica, and the control laws.
+the behavior switches, the noise levels of every replica, and the control laws.
 
 A :class:`Model` never changes during a tick. Switches and noise levels may change
 between ticks (the viewer flips them live): :meth:`Model.with_switches` and
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..scenario.model import SWITCH_NAMES, Scenario
-from . import kernels as K
+from . import kernels
 from .team import NoiseLevels, Switches, Team, compile_team
 
 
@@ -74,35 +74,35 @@ def pack(team: Team) -> dict:
     """The team's constants as the contiguous arrays the kernels take."""
     N = team.n
     rp = np.zeros((N, 7))
-    rp[:, K.RADIUS] = team.radius
-    rp[:, K.DIAMETER] = team.diameter
-    rp[:, K.MASS] = team.mass
-    rp[:, K.MAX_WHEEL] = team.max_wheel
-    rp[:, K.MAX_ACCEL] = team.max_accel
-    rp[:, K.TURN_LENGTH] = team.turn_length
-    rp[:, K.K_C] = team.k_c
+    rp[:, kernels.RADIUS] = team.radius
+    rp[:, kernels.DIAMETER] = team.diameter
+    rp[:, kernels.MASS] = team.mass
+    rp[:, kernels.MAX_WHEEL] = team.max_wheel
+    rp[:, kernels.MAX_ACCEL] = team.max_accel
+    rp[:, kernels.TURN_LENGTH] = team.turn_length
+    rp[:, kernels.K_C] = team.k_c
     rmax = float(team.radius.max()) if N else 0.0
-    sc = np.zeros(K.N_SCALARS)
-    sc[K.DT] = team.dt
-    sc[K.F_MAX] = team.f_max
-    sc[K.R_CTRL] = team.r_ctrl
-    sc[K.STATIONARY] = team.stationary
-    sc[K.W_GOAL] = team.w_goal
-    sc[K.W_AVOID] = team.w_avoid
-    sc[K.AVOID_MAX] = team.avoid_max
-    sc[K.AVOID_INFLUENCE] = team.avoid_influence
-    sc[K.ESCAPE_FORCE] = team.escape_force
-    sc[K.STAGNATION] = team.stagnation_ratio
-    sc[K.CLEAR_ANGLE] = team.clear_angle
-    sc[K.GOAL_TOL] = team.goal_tolerance
-    sc[K.ROBOT_RANGE] = team.robot_range
-    sc[K.OBSTACLE_RANGE] = team.obstacle_range
-    sc[K.OCCLUSION] = float(team.occlusion)
-    sc[K.DETECT_ROBOTS] = float(team.detect_robots)
-    sc[K.COMPASS_N] = float(team.compass_directions)
-    sc[K.R_MAX] = rmax
+    sc = np.zeros(kernels.N_SCALARS)
+    sc[kernels.DT] = team.dt
+    sc[kernels.F_MAX] = team.f_max
+    sc[kernels.R_CTRL] = team.r_ctrl
+    sc[kernels.STATIONARY] = team.stationary
+    sc[kernels.W_GOAL] = team.w_goal
+    sc[kernels.W_AVOID] = team.w_avoid
+    sc[kernels.AVOID_MAX] = team.avoid_max
+    sc[kernels.AVOID_INFLUENCE] = team.avoid_influence
+    sc[kernels.ESCAPE_FORCE] = team.escape_force
+    sc[kernels.STAGNATION] = team.stagnation_ratio
+    sc[kernels.CLEAR_ANGLE] = team.clear_angle
+    sc[kernels.GOAL_TOL] = team.goal_tolerance
+    sc[kernels.ROBOT_RANGE] = team.robot_range
+    sc[kernels.OBSTACLE_RANGE] = team.obstacle_range
+    sc[kernels.OCCLUSION] = float(team.occlusion)
+    sc[kernels.DETECT_ROBOTS] = float(team.detect_robots)
+    sc[kernels.COMPASS_N] = float(team.compass_directions)
+    sc[kernels.R_MAX] = rmax
     # grid cells: the obstacle sensor's reach (robots as obstacles) or a contact
-    sc[K.PAIR_RADIUS] = max(team.obstacle_range + rmax, 2.0 * rmax, 1e-3)
+    sc[kernels.PAIR_RADIUS] = max(team.obstacle_range + rmax, 2.0 * rmax, 1e-3)
     polys = team.polygons
     if polys.count:
         nv = np.array([len(p) for p in polys.vertices], dtype=np.int64)

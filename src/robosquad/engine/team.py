@@ -2,7 +2,7 @@
 
 Angles become radians here; per-robot overrides are resolved; the follow records
 become a flat edge list (one edge per follower-leader pair) so that sensing and
-the keep-formation behaviour run over all edges at once.
+the keep-formation behavior run over all edges at once.
 """
 
 from __future__ import annotations

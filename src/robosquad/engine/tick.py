@@ -152,7 +152,7 @@ def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
     i_avoid[r, i, 1] = avy
     i_esc[r, i, 0] = ex
     i_esc[r, i, 1] = ey
-    # eq. 4.1: weighted sum of the behaviours, formation weight 1
+    # eq. 4.1: weighted sum of the behaviors, formation weight 1
     return atx + avx + ex, aty + avy + ey, seen
 
 @njit()

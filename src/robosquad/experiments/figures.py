@@ -32,7 +32,7 @@ from ..sweep import (
     parse_spec,
     split_params,
 )
-from . import thesis as T
+from . import thesis
 
 TRAJECTORY_FIGURES = ("fig10", "fig29")  # their runs also return trajectories
 FIGURES = ("fig10", "fig23", "fig24", "fig25", "fig27", "fig29", "fig31")
@@ -60,18 +60,18 @@ def levels(max_value: float, n: int) -> list[float]:
     return [float(f"{max_value * k / (n - 1):.12g}") for k in range(n)]
 
 
-def _path(spec: Any, speed: float = T.LEADER_SPEED) -> Any:
+def _path(spec: Any, speed: float = thesis.LEADER_SPEED) -> Any:
     if isinstance(spec, dict):
         spec = dict(spec)
         builder = spec.pop("builder")
-        return T.path_of(builder, speed, **spec)
-    return T.path_of(str(spec), speed)
+        return thesis.path_of(builder, speed, **spec)
+    return thesis.path_of(str(spec), speed)
 
 
 def group_scenario(
     fig: str, group: str, g: dict[str, Any], setup: dict[str, Any]
 ) -> dict[str, Any]:
-    return T.build_scenario(
+    return thesis.build_scenario(
         f"{fig}_{group}",
         g["formation"],
         _path(g["path"]),
@@ -104,7 +104,7 @@ def plan_figure(name: str, setups: dict[str, Any], quick: bool) -> FigurePlan:
         for v in setup["speeds"]:
             for pred in (False, True):
                 group = f"v{v}_{'with' if pred else 'without'}"
-                sc = T.build_scenario(
+                sc = thesis.build_scenario(
                     f"fig10_{group}",
                     setup["formation"],
                     _path(setup["path"], speed=v),
@@ -345,10 +345,12 @@ def analyse_variance_figure(plan: FigurePlan, rows) -> dict[str, Any]:
             "seeds_per_cell": len(rr) // max(1, e.size),
         }
         if plan.name == "fig24":
-            lost = _lost_fraction(rr, dl, al, T.SPACING)
+            lost = _lost_fraction(rr, dl, al, thesis.SPACING)
             entry["lost_fraction"] = _lists(lost)
             entry["breakdown"] = _breakdown(dl, al, lost)
-            entry["leader_displacement_per_tick"] = T.LEADER_SPEED * T.BASE["simulation"]["dt"]
+            entry["leader_displacement_per_tick"] = (
+                thesis.LEADER_SPEED * thesis.BASE["simulation"]["dt"]
+            )
         out[group] = entry
     return out
 
@@ -361,7 +363,7 @@ def _breakdown(dl, al, lost) -> dict[str, float] | None:
     for i, d in enumerate(dl):
         for j, a in enumerate(al):
             if lost[i, j] > 0.5:
-                sd = math.sqrt(d + T.SPACING**2 * a)
+                sd = math.sqrt(d + thesis.SPACING**2 * a)
                 if best is None or sd < best["position_error_sd"]:
                     best = {"distance_variance": d, "angle_variance": a, "position_error_sd": sd}
     return best
@@ -424,7 +426,7 @@ def analyse_fig31(plan: FigurePlan, rows) -> dict[str, Any]:
     for group, g in plan.setup["groups"].items():
         dl, al = plan.levels[group]
         e = _grid_means(rows.get((plan.name, group), []), dl, al, "average_formation_error")
-        st = T.graph_stats(plan.scenarios[group])
+        st = thesis.graph_stats(plan.scenarios[group])
         seqs[group] = {
             "description": g.get("description", ""),
             "depth": st["depth"],
@@ -498,15 +500,15 @@ def analyse_fig10(setup: dict[str, Any], runs) -> dict[str, Any]:
     without = [steady_lag(*runs[(v, False)], setup["window"]) for v in speeds]
     with_ = [steady_lag(*runs[(v, True)], setup["window"]) for v in speeds]
     kc = (
-        T.BASE["controller"]["controlled_radius"]
-        * T.BASE["robot"]["mass"]
-        / (T.BASE["controller"]["max_force"] * T.BASE["simulation"]["dt"])
+        thesis.BASE["controller"]["controlled_radius"]
+        * thesis.BASE["robot"]["mass"]
+        / (thesis.BASE["controller"]["max_force"] * thesis.BASE["simulation"]["dt"])
     )
     return {
         "leader_speeds": speeds,
         "lag_without_prediction": without,
         "lag_with_prediction": with_,
-        "spacing": T.SPACING,
+        "spacing": thesis.SPACING,
         "k_c": kc,
         "expected_lag_without_prediction": [kc * v for v in speeds],
         "lag_per_speed_without_prediction": [w / v for w, v in zip(without, speeds, strict=True)],
@@ -726,7 +728,7 @@ def reproduce(
         summaries[n] = s
     (out / "parameters.yaml").parent.mkdir(parents=True, exist_ok=True)
     (out / "parameters.yaml").write_text(
-        yaml.safe_dump(_jsonable(T.parameter_table()), sort_keys=False)
+        yaml.safe_dump(_jsonable(thesis.parameter_table()), sort_keys=False)
     )
     elapsed = time.perf_counter() - t0
     total_runs = sum(p.runs for p in plans.values())

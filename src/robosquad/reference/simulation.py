@@ -155,7 +155,7 @@ class ReferenceSimulation:
     SWITCHES = SWITCH_NAMES
 
     def set_switch(self, name: str, on: bool, robots=None) -> None:
-        """Turn a behaviour on or off for the given robot ids (all when None), as
+        """Turn a behavior on or off for the given robot ids (all when None), as
         :meth:`robosquad.Simulation.set_switch` does between steps."""
         if name not in self.SWITCHES:
             raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
@@ -298,7 +298,7 @@ class ReferenceSimulation:
                 rd.bearing = rd.bearing + nz.obstacle_angle_sd * za
         return out
 
-    # ------------------------------------------------------------------ behaviours
+    # ------------------------------------------------------------------ behaviors
     def _communicated(self, heading: list[float]) -> tuple[list[float], list[float]]:
         """beta from the two compass headings (plus uniform error) and the leader's speed,
         for the edges whose follower communicates (the others: unused, 0)."""
@@ -525,7 +525,7 @@ class ReferenceSimulation:
         beta_e, v_e = self._estimated(bx, by, visible)
         readings = self._sense_obstacles()
 
-        # 2. behaviours, per edge then per robot
+        # 2. behaviors, per edge then per robot
         edge_force, used_beta, used_speed = [], [], []
         for k, e in enumerate(w.edges):
             follower = w.robots[e.follower]
@@ -576,7 +576,7 @@ class ReferenceSimulation:
             avoid_used = (w.w_avoid * afx, w.w_avoid * afy) if spec.avoid_on else (0.0, 0.0)
             attraction = (form_used[0] + goal_used[0], form_used[1] + goal_used[1])
             esc, side = self._escape(i, attraction, avoid_used, nearest, spec.avoid_on)
-            # eq. 4.1: weighted sum of the behaviours, formation weight 1
+            # eq. 4.1: weighted sum of the behaviors, formation weight 1
             tx = attraction[0] + avoid_used[0] + esc[0]
             ty = attraction[1] + avoid_used[1] + esc[1]
             totals.append((tx, ty))

@@ -110,14 +110,14 @@ def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] |
 
 
 def _tag_model(tag: str) -> type[BaseModel] | None:
-    from . import model as m
+    from . import model
 
     return {
-        "speed-time": m.SpeedTimePath,
-        "position-time": m.PositionTimePath,
-        "position-speed": m.PositionSpeedPath,
-        "PolygonObstacle": m.PolygonObstacle,
-        "NgonObstacle": m.NgonObstacle,
+        "speed-time": model.SpeedTimePath,
+        "position-time": model.PositionTimePath,
+        "position-speed": model.PositionSpeedPath,
+        "PolygonObstacle": model.PolygonObstacle,
+        "NgonObstacle": model.NgonObstacle,
     }.get(tag)
 
 

@@ -72,7 +72,7 @@ class RobotPhysicsOverride(_Model):
 
 
 class BehaviorSwitches(_Model):
-    """Which behaviours are on (thesis 4.4: goal, follow, avoid can be toggled per robot)."""
+    """Which behaviors are on (thesis 4.4: goal, follow, avoid can be toggled per robot)."""
 
     goal: bool = True
     follow: bool = True
@@ -143,7 +143,7 @@ class Robot(_Model):
     id: int = Field(ge=0, description="unique robot id")
     pose: tuple[Finite, Finite, Finite] = Field(description="x (m), y (m), heading (deg)")
     follow: list[Follow] = Field(default_factory=list, description="leaders; empty = group leader")
-    path: Path | None = Field(None, description="goal behaviour of a group leader")
+    path: Path | None = Field(None, description="goal behavior of a group leader")
     physics: RobotPhysicsOverride | None = None
     behaviors: BehaviorSwitchesOverride | None = None
     law: LawName | None = Field(
@@ -394,12 +394,12 @@ class Scenario(_Model):
         return BehaviorSwitches(**data)
 
 
-#: the behaviours a robot may have switched off (thesis 4.4), fields of BehaviorSwitches
-BEHAVIOURS: tuple[str, ...] = tuple(BehaviorSwitches.model_fields)
-#: every per-robot switch the engine honours between ticks: the behaviours, then
+#: the behaviors a robot may have switched off (thesis 4.4), fields of BehaviorSwitches
+BEHAVIORS: tuple[str, ...] = tuple(BehaviorSwitches.model_fields)
+#: every per-robot switch the engine honours between ticks: the behaviors, then
 #: dynamic prediction (``controller.prediction``) and communication
 #: (``communication.enabled``)
-SWITCH_NAMES: tuple[str, ...] = (*BEHAVIOURS, "prediction", "communication")
+SWITCH_NAMES: tuple[str, ...] = (*BEHAVIORS, "prediction", "communication")
 #: the goal modes of a group leader's path, the ``mode`` tags of the path models
 PATH_MODES: tuple[str, ...] = tuple(
     cls.model_fields["mode"].annotation.__args__[0]

@@ -15,7 +15,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
-from ..scenario.model import BEHAVIOURS, SWITCH_NAMES  # noqa: F401 (BEHAVIOURS: protocol API)
+from ..scenario.model import BEHAVIORS, SWITCH_NAMES  # noqa: F401 (BEHAVIORS: protocol API)
 
 MAX_MESSAGE_BYTES = 16 * 1024
 MAX_STEP = 10_000

@@ -40,7 +40,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from ..api import Simulation
 from ..metrics import instantaneous_errors
 from ..scenario import Scenario
-from . import protocol as P
+from . import protocol
 from .config import ViewerConfig
 from .examples import shipped_examples
 
@@ -188,7 +188,7 @@ class ViewerServer:
             return cached
         with self._lock:
             t0 = time.perf_counter()
-            data = P.encode_frame(
+            data = protocol.encode_frame(
                 step=self.sim.steps_done,
                 time=self.sim.time,
                 error=self.error,
@@ -226,7 +226,7 @@ class ViewerServer:
             "examples": list(self.examples),
             "cli": self.cli_label,
             "config": self.config.model_dump(mode="json"),
-            "noise_names": list(P.NOISE_LEVELS),
+            "noise_names": list(protocol.NOISE_LEVELS),
         }
 
     def state_message(self) -> dict[str, Any]:
@@ -238,7 +238,7 @@ class ViewerServer:
                 "step": self.sim.steps_done,
                 "time": self.sim.time,
                 "epoch": self.epoch,
-                "switches": {n: self.sim.switch(n).astype(int).tolist() for n in P.SWITCHES},
+                "switches": {n: self.sim.switch(n).astype(int).tolist() for n in protocol.SWITCHES},
                 "noise": self.sim.noise,
                 "stats": dict(self.stats),
             }
@@ -253,7 +253,7 @@ class ViewerServer:
             info = self.last_info
             forces = {}
             if info is not None:
-                for f in P.FORCE_ORDER:
+                for f in protocol.FORCE_ORDER:
                     fx, fy = getattr(info, f + "_force")[0, k]
                     forces[f] = [round(float(fx), 4), round(float(fy), 4)]
             leaders = []
@@ -279,7 +279,7 @@ class ViewerServer:
                 "followers": followers,
                 "group_leader": self.leader_mask[k],
                 "sees_leader": bool(info.sees_leader[0, k]) if info is not None else None,
-                "switches": {n: bool(sim.switch(n)[k]) for n in P.SWITCHES},
+                "switches": {n: bool(sim.switch(n)[k]) for n in protocol.SWITCHES},
             }
 
     async def _broadcast_json(self, data: dict) -> None:
@@ -448,7 +448,7 @@ class ViewerServer:
                 raw = event.get("text")
                 if raw is None:
                     raw = event.get("bytes")
-                msg, err = P.parse_message(raw)
+                msg, err = protocol.parse_message(raw)
                 if err is None:
                     try:
                         await self.handle(c, msg)

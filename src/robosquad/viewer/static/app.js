@@ -417,7 +417,7 @@ function drawDebugOver(f, X, Y, k, th) {
     ctx.moveTo(x - 4, y - 4); ctx.lineTo(x + 4, y + 4); ctx.moveTo(x - 4, y + 4); ctx.lineTo(x + 4, y - 4);
   }
   ctx.stroke();
-  // each behaviour's force, robot frame -> world
+  // each behavior's force, robot frame -> world
   FORCES.forEach((name, q) => {
     ctx.strokeStyle = th[name + "_force"]; ctx.lineWidth = lw(name === "total" ? 2 : 1.5); ctx.beginPath();
     for (let i = 0; i < n; i++) {
