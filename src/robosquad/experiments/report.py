@@ -7,9 +7,12 @@ report next to the verdict): "holds", "partly holds" or "does not hold".
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from . import thesis
 
 GROUPS = ("line3_L", "grid6_8", "pyramid10_1")
 
@@ -73,6 +76,21 @@ def _pct(x: float) -> str:
 
 
 Verdict = tuple[str, str, str, str]  # verdict, measured, rule, reading
+
+
+def _dt_and_k_c() -> tuple[float, float]:
+    """The tick and K_c = r m / (F_max dt) (eq. 3.13) of the one parameter set."""
+    base = thesis.BASE
+    dt = float(base["simulation"]["dt"])
+    ctrl = base["controller"]
+    k_c = ctrl["controlled_radius"] * base["robot"]["mass"] / (ctrl["max_force"] * dt)
+    return dt, k_c
+
+
+def _max_variance(s, fig: str, group: str) -> tuple[float, float]:
+    """The largest (distance, angle) variances of a figure's grid, from what it ran."""
+    entry = s[fig][group]
+    return float(max(entry["distance_variances"])), float(max(entry["angle_variances"]))
 
 
 def _need(s: dict, *figs: str) -> str | None:
@@ -203,11 +221,12 @@ def v_fig24_comp(s) -> Verdict:
         "same order as fig 23."
     )
     if not all(comparable):
+        dt, k_c = _dt_and_k_c()
         reading = (
             "Where E_ave exceeds fig 23's by more than 3x, the estimated speed |B - A'|/dt carries the "
-            "position noise divided by dt (10x at dt = 0.1 s), and prediction multiplies that by K_c = 2 s: "
-            "at these noise levels the formation already falls apart, which the thesis' surfaces "
-            "(which stay bounded) do not show."
+            f"position noise divided by dt ({1 / dt:g}x at dt = {dt:g} s), and prediction "
+            f"multiplies that by K_c = {k_c:g} s: at these noise levels the formation already "
+            "falls apart, which the thesis' surfaces (which stay bounded) do not show."
         )
     return (
         verdict,
@@ -263,11 +282,23 @@ def v_fig24_collapse(s) -> Verdict:
         "two measurements is mostly noise: the estimated heading turns random and the formation is lost."
     )
     if not all(flags):
+        never = [g for g in GROUPS if f[g]["breakdown"] is None]
+        if never:
+            spans = []
+            for g in never:
+                vd, va = _max_variance(s, "fig24", g)
+                sd = math.sqrt(vd + thesis.SPACING**2 * va)
+                spans.append(
+                    f"{g}: grid up to {vd:g} m^2 / {va:g} rad^2, a position sd of at "
+                    f"most {_f(sd, 3)} m"
+                )
+            reading += (
+                f" Where it is never lost ({'; '.join(spans)}), the followers keep sight of their "
+                "leaders though E_ave still grows."
+            )
         reading += (
-            " Where it is never lost (the pyramid: straight path, grid up to 0.001 m^2 / 0.001 rad^2, a "
-            "position sd of at most 0.045 m), the followers keep sight of their leaders though E_ave still "
-            "grows; the straight path keeps the estimated headings close to the true one. Where it is lost "
-            "well below the displacement per tick, the speed error amplified by 1/dt and K_c is enough."
+            " Where it is lost well below the displacement per tick, the speed error amplified by "
+            "1/dt and K_c is enough."
         )
     return (
         verdict,
@@ -291,12 +322,17 @@ def v_fig25(s) -> Verdict:
         )
     ok = all(worse) and all(better)
     verdict = "holds" if ok else ("partly holds" if any(worse) or any(better) else "does not hold")
+    e = float(s["fig25"].get("_meta", {}).get("setup", {}).get("overrides", {}).get(
+        "communication.orientation_error", 0.0))
+    sp = thesis.SPACING
+    sd_max = max(math.sqrt(_max_variance(s, "fig23", g)[0]) for g in GROUPS)
     reading = (
-        "A bounded +-0.05 rad error on the communicated orientation turns the follower's slot by at "
-        "most 0.05 rad (5 cm at 1 m, 2.5 cm rms), tiny beside the sensing noise of fig 23's grid (up to "
-        "0.32 m sd), so the margin it adds is a few percent at most, a margin on paired runs (common "
-        "seeds), not a visible difference in the surfaces. It is nothing like the errors of "
-        "estimation (fig 24), even at 10x fig 24's noise."
+        f"A bounded +-{e:g} rad error on the communicated orientation turns the follower's "
+        f"slot by at most {e:g} rad ({100 * e * sp:g} cm at {sp:g} m, "
+        f"{50 * e * sp:g} cm on average), small beside the sensing noise of fig 23's grids "
+        f"(distance sd up to {_f(sd_max, 2)} m), so the margin it adds is a few percent at most, a "
+        "margin on paired runs (common seeds), not a visible difference in the surfaces. It is "
+        "nothing like the errors of estimation (fig 24)."
     )
     if not all(worse):
         reading = (
