@@ -12,8 +12,8 @@ Robot and controller (the scenario model's defaults, repeated here explicitly)
 * F_max = 25 N, controlled radius r = 1 m, so K_c = r m / (F_max dt) = 2 s;
 * avoid: 40 N at contact, acting below 0.5 m clearance; escape 15 N;
 * robot sensor range 5 m with occlusion; obstacle sensor range 1 m;
-* leader speed 0.3 m/s: the outer robot of a 1 m wide group on the 4 m "8"
-  needs 0.3 * (4 + 1) / 4 = 0.375 m/s, inside the wheel bound.
+* leader speed 0.4 m/s: the outer robot of a 1 m wide group on the 5 m "8"
+  needs 0.4 * (5 + 1) / 5 = 0.48 m/s, just inside the 0.5 m/s wheel bound.
 
 Formations (spacing 1 m between neighbouring slots; ``scenario.templates``)
 ---------------------------------------------------------------------------
@@ -21,12 +21,11 @@ Formations (spacing 1 m between neighbouring slots; ``scenario.templates``)
 * B, ``grid6``: 3 ranks x 2 files, leader front left; ids row by row (fig. 26);
 * C, ``pyramid10``: rows of 1-2-3-4, apex leading.
 
-Paths (``scenario.paths``), sized so the noise-free error stays small
-----------------------------------------------------------------------
-* "1": straight, 30 m (100 s);
-* "L": 12 m, a left turn of radius 3 m, 12 m;
-* "8": 2 m lead-in, a left then a right circle of radius 4 m (twice the group's
-  length), 2 m lead-out.
+Paths (``scenario.paths.THESIS_PATHS``, the one catalogue)
+----------------------------------------------------------
+* "1": straight, 24 m (60 s);
+* "L": 10 m, a left turn of radius 3 m, 10 m;
+* "8": 1 m lead-in, a left then a right circle of radius 5 m, 1 m lead-out.
 
 Each group starts at rest in its exact formation at the origin, heading +x; a
 run lasts exactly as long as the group leader's path (whole ticks). It does not
@@ -48,8 +47,8 @@ from ..scenario import depth as graph_depth
 from ..scenario import paths, templates
 from ..scenario.overrides import set_dotted
 
-SPACING = 1.0  # m between neighbouring slots
-LEADER_SPEED = 0.4  # m/s
+SPACING = templates.THESIS_GROUPS["A"]["spacing"]  # m between neighbouring slots
+LEADER_SPEED = paths.THESIS_LEADER_SPEED  # m/s
 
 #: Scenario sections shared by every reproduction (values = the model's defaults,
 #: written out so the parameter set is visible in one place and in the output files).
@@ -73,37 +72,33 @@ BASE: dict[str, Any] = {
 }
 
 #: Formation shapes: name -> (template, parameters).
-FORMATIONS: dict[str, tuple[str, dict[str, Any]]] = {
-    "line3": ("front", {"count": 3}),
-    "grid6": ("grid", {"rows": 3, "cols": 2}),
-    "pyramid10": ("pyramid", {"rows": 4}),
-    "column3": ("column", {"count": 3}),
+FORMATIONS: dict[str, dict[str, Any]] = {
+    "line3": templates.THESIS_GROUPS["A"],
+    "grid6": templates.THESIS_GROUPS["B"],
+    "pyramid10": templates.THESIS_GROUPS["C"],
+    "column3": {"template": "column", "count": 3, "spacing": SPACING},  # figs. 9-10
 }
 
-#: Paths: name -> builder arguments (speed added from LEADER_SPEED).
-PATHS: dict[str, tuple[str, dict[str, Any]]] = {
-    "1": ("straight", {"length": 24.0}),
-    "L": ("l_path", {"leg1": 10.0, "leg2": 10.0, "radius": 3.0}),
-    "8": ("figure_eight", {"radius": 5.0, "lead_in": 1.0, "lead_out": 1.0}),
-}
+#: Paths: the scenario layer's catalogue of the thesis' paths (template syntax).
+PATHS = paths.THESIS_PATHS
 
 
 def formation_slots(name: str) -> np.ndarray:
-    template, params = FORMATIONS[name]
-    return templates.shape_slots(template, spacing=SPACING, **params)
+    spec = dict(FORMATIONS[name])
+    return templates.shape_slots(spec.pop("template"), **spec)
 
 
 def path_of(name: str, speed: float = LEADER_SPEED, **override: Any) -> dict[str, Any]:
-    builder, params = PATHS[name] if name in PATHS else (name, {})
-    args = {**params, **override}
-    return getattr(paths, builder)(speed=speed, **args)
+    """A thesis path by name ("1", "L", "8"), or a builder of ``scenario.paths`` by name
+    with its arguments (``turn``, ``straight``, ...), at ``speed``."""
+    if name in PATHS:
+        return paths.expand_path({**PATHS[name], "speed": speed, **override})
+    return getattr(paths, name)(speed=speed, **override)
 
 
-def path_duration(path: dict[str, Any], speed: float = LEADER_SPEED) -> float:
-    """Seconds the leader needs for its path (position modes: length / speed)."""
-    if path["mode"] == "speed-time":
-        return float(sum(s["duration"] for s in path["segments"]))
-    return paths.path_length(path, (0.0, 0.0, 0.0)) / speed
+def path_duration(path: dict[str, Any]) -> float:
+    """Seconds the leader needs for its path (the scenario layer's rule)."""
+    return paths.path_duration(path, (0.0, 0.0, 0.0))
 
 
 def leaders_of(graph: str | dict[int, list[int]], slots: np.ndarray) -> list[list[int]]:
@@ -138,7 +133,7 @@ def build_scenario(
     sc = copy.deepcopy(BASE)
     sc["name"] = name
     dt = sc["simulation"]["dt"]
-    sc["simulation"]["steps"] = int(math.floor(path_duration(p, speed) / dt + 1e-9))
+    sc["simulation"]["steps"] = int(math.floor(path_duration(p) / dt + 1e-9))
     sc["robots"] = robots
     if obstacles:
         sc["world"] = {"obstacles": obstacles}
@@ -165,6 +160,6 @@ def parameter_table() -> dict[str, Any]:
         "base": copy.deepcopy(BASE),
         "spacing": SPACING,
         "leader_speed": LEADER_SPEED,
-        "formations": {k: {"template": t, **p} for k, (t, p) in FORMATIONS.items()},
-        "paths": {k: {"builder": b, **p} for k, (b, p) in PATHS.items()},
+        "formations": {k: dict(v) for k, v in FORMATIONS.items()},
+        "paths": {k: dict(v) for k, v in PATHS.items()},
     }

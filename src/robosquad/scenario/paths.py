@@ -18,9 +18,11 @@ Lengths in metres, speeds in m/s, angles in degrees (+ = left / counter-clockwis
     path_length(path, start) -> float
     path_duration(path, start) -> float   # seconds the leader needs
 
-``THESIS_PATHS["1" | "L" | "8"]`` are the sizes the shipped examples use: gentle
-compared with the thesis' groups, so the noise-free formation error stays small
-("1": 20 m; "L": 10 m arms, corner radius 4 m; "8": loops of radius 5 m).
+``THESIS_PATHS["1" | "L" | "8"]`` are the thesis' paths (fig. 20) as the reproductions
+of chapter 5 run them (``robosquad reproduce``; ``thesis_scenario``): "1" 24 m; "L" 10 m
+arms with a left corner of radius 3 m; "8" loops of radius 5 m with 1 m lead-in and
+lead-out; all at :data:`THESIS_LEADER_SPEED`. (The shipped group examples size their
+own paths, more gently, in their files.)
 
 Templates accepted by :func:`expand_path` (``template:`` key, case-insensitive):
 ``"1"``/``straight``/``line``, ``"L"``, ``turn``, ``"8"``/``eight``/``figure-eight``,
@@ -42,6 +44,7 @@ from .templates import round_nm as _r
 
 __all__ = [
     "MODES",
+    "THESIS_LEADER_SPEED",
     "THESIS_PATHS",
     "PATH_TEMPLATES",
     "expand_path",
@@ -281,11 +284,20 @@ PATH_TEMPLATES = {
 }
 _COMMON = ("template", "mode", "speed", "arc_step")
 
-#: The thesis' paths (fig. 20) as ``path:`` template sections, sized for groups A-C.
+#: The group leader's speed in the reproductions of chapter 5, m/s.
+THESIS_LEADER_SPEED = 0.4
+#: The thesis' paths (fig. 20) as ``path:`` template sections, sized for groups A-C: the
+#: one catalogue behind ``thesis_scenario`` and ``robosquad reproduce``.
 THESIS_PATHS: dict[str, dict[str, Any]] = {
-    "1": {"template": "1", "length": 20.0, "speed": 0.3},
-    "L": {"template": "L", "leg1": 10.0, "leg2": 10.0, "radius": 4.0, "side": "left", "speed": 0.3},
-    "8": {"template": "8", "radius": 5.0, "speed": 0.3},
+    "1": {"template": "1", "length": 24.0, "speed": THESIS_LEADER_SPEED},
+    "L": {
+        "template": "L", "leg1": 10.0, "leg2": 10.0, "radius": 3.0, "side": "left",
+        "speed": THESIS_LEADER_SPEED,
+    },
+    "8": {
+        "template": "8", "radius": 5.0, "lead_in": 1.0, "lead_out": 1.0,
+        "speed": THESIS_LEADER_SPEED,
+    },
 }
 
 
