@@ -280,10 +280,16 @@ def test_switches_change_between_steps():
     assert np.any(info.formation_force[0, 1] != 0)
     with pytest.raises(KeyError):
         sim.set_switch("dance", True)
-    sim.set_noise(robot_distance_sd=0.1)
-    assert sim.noise["robot_distance_sd"] == 0.1
-    with pytest.raises(ValueError):
-        sim.set_noise(robot_distance_sd=float("nan"))
+    # noise by scenario field and in its units: a variance of 0.01 m^2 is a 0.1 m sd
+    sim.set_noise({"sensing.robot.distance_variance": 0.01})
+    assert sim.noise["sensing.robot.distance_variance"] == 0.01
+    assert sim._engine.noise.robot_distance_sd[0] == 0.1
+    with pytest.raises(ValueError, match="distance_variance"):
+        sim.set_noise({"sensing.robot.distance_variance": float("nan")})
+    with pytest.raises(ValueError, match="<= 1"):
+        sim.set_noise({"actuator.motion_error": 1.5})
+    with pytest.raises(KeyError, match="unknown noise field"):
+        sim.set_noise({"robot_distance_sd": 0.1})
 
 
 def test_cycle_is_rejected_with_members_named():

@@ -606,10 +606,11 @@ def test_interactive_switches_and_noise_changes():
     schedule = {
         20: [("switch", "communication", False, [3, 5])],  # estimation for two robots
         40: [("switch", "prediction", False, None)],
-        55: [("noise", {"robot_distance_sd": 0.03, "orientation_error": 0.05})],
+        55: [("noise", {"sensing.robot.distance_variance": 0.0009,
+                        "communication.orientation_error": 0.05})],
         70: [("switch", "avoid", False, [1]), ("switch", "follow", False, [4])],
-        85: [("switch", "follow", True, [4]), ("noise", {"motion_error": 0.1,
-                                                         "odometry_angle_sd": 0.01})],
+        85: [("switch", "follow", True, [4]), ("noise", {"actuator.motion_error": 0.1,
+                                                         "sensing.odometry.angle_variance": 1e-4})],
         100: [("switch", "goal", False, [0]), ("switch", "communication", True, None)],
     }
     live = robosquad.Simulation(sc, seed=8)
@@ -620,8 +621,8 @@ def test_interactive_switches_and_noise_changes():
                 live.set_switch(*args)
                 ref.set_switch(*args)
             else:
-                live.set_noise(**args[0])
-                ref.set_noise(**args[0])
+                live.set_noise(args[0])
+                ref.set_noise(args[0])
         live.step()
         ref.step()
         assert np.abs(live.pose[:, :2] - ref.pose()[:, :2]).max() <= TOL, f"tick {t}"

@@ -330,7 +330,7 @@ def run_case(case: int, steps: int | None = None) -> dict:
         levels = NoiseLevels(**{k: np.array([getattr(first, k)[0], second[k]])
                                 for k in NOISE_NAMES})
         sims.append(ReferenceSimulation(sc, seeds[1]))
-        sims[1].set_noise(**second)
+        sims[1].set_noise_levels(**second)
     eng = Engine(sc, seeds=seeds, noise=levels)
     K = len(sims[0].world.polygons)
     fired = dict.fromkeys(
@@ -348,7 +348,7 @@ def run_case(case: int, steps: int | None = None) -> dict:
                 if kind == "switch":
                     sim.set_switch(*args)
                 else:
-                    sim.set_noise(**args[0])
+                    sim.set_noise_levels(**args[0])
             if kind == "switch":
                 apply_switch(eng, *args)
             else:

@@ -114,11 +114,12 @@ def test_simulation_checkpoint_keeps_switches_and_noise():
     a = rs.Simulation(sc, seed=3)
     a.step(40)
     a.set_switch("avoid", False, robots=[2])
-    a.set_noise(robot_angle_sd=0.02)
+    a.set_noise({"sensing.robot.angle_variance": 0.0004})
     cp = a.checkpoint()
     b = rs.Simulation(sc, seed=3)  # default switches and noise
     b.restore(cp)
-    assert not b.switch("avoid")[2] and b.noise["robot_angle_sd"] == 0.02
+    assert not b.switch("avoid")[2]
+    assert b.noise["sensing.robot.angle_variance"] == pytest.approx(0.0004, rel=1e-12)
     ra, rb = a.run(60), b.run(60)
     np.testing.assert_array_equal(ra.trajectory, rb.trajectory)
 

@@ -84,7 +84,9 @@ BAD = [
     ('{"type": "speed", "steps_per_second": -3}', "greater than"),
     ('{"type": "switch", "name": "teleport", "on": true}', "name"),
     ('{"type": "switch", "name": "avoid", "on": true, "robots": [99]}', "unknown robot"),
-    ('{"type": "noise", "levels": {"robot_distance_sd": -1}}', "greater than"),
+    ('{"type": "noise", "levels": {"sensing.robot.distance_variance": -1}}', "greater than"),
+    ('{"type": "noise", "levels": {"robot_distance_sd": 0.1}}', "sensing.robot.distance_variance"),
+    ('{"type": "noise", "levels": {"actuator.motion_error": 2}}', "<= 1"),
     ('{"type": "noise", "levels": {"gremlins": 1}}', "gremlins"),
     ('{"type": "load", "name": "/etc/passwd"}', "unknown example"),
     ('{"type": "load", "name": "../../secret"}', "unknown example"),
@@ -154,9 +156,9 @@ def test_commands_change_the_server_state(running):
             await c.send({"type": "switch", "name": "communication", "on": False})
             st = await c.recv("state")
             assert st["switches"]["communication"] == [0, 0, 0]
-            await c.send({"type": "noise", "levels": {"robot_distance_sd": 0.05}})
+            await c.send({"type": "noise", "levels": {"sensing.robot.distance_variance": 0.0025}})
             st = await c.recv("state")
-            assert st["noise"]["robot_distance_sd"] == pytest.approx(0.05)
+            assert st["noise"]["sensing.robot.distance_variance"] == 0.0025
             await c.send({"type": "select", "robot": 1})
             rob = await c.recv("robot")
             assert rob["id"] == 1 and rob["leaders"][0]["id"] == 0 and "formation" in rob["forces"]
@@ -215,7 +217,7 @@ def test_parse_message_accepts_every_known_command():
         {"type": "speed", "steps_per_second": 12.5},
         {"type": "speed", "steps_per_second": None},
         {"type": "switch", "name": "goal", "on": False},
-        {"type": "noise", "levels": {"motion_error": 0.1}},
+        {"type": "noise", "levels": {"actuator.motion_error": 0.1}},
         {"type": "debug", "on": True},
         {"type": "select", "robot": None},
         {"type": "load", "name": "x"},

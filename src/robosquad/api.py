@@ -23,20 +23,16 @@ from .metrics import compute_metrics
 from .scenario import Scenario, load_scenario
 from .scenario.formation import formation_slots
 from .scenario.model import SWITCH_NAMES
-from .scenario.overrides import set_dotted
-
-#: Scenario fields that may differ between the replicas of one batch (dotted paths).
-NOISE_FIELDS = (
-    "sensing.robot.distance_variance",
-    "sensing.robot.angle_variance",
-    "sensing.obstacle.distance_variance",
-    "sensing.obstacle.angle_variance",
-    "sensing.compass.variance",
-    "sensing.odometry.distance_variance",
-    "sensing.odometry.angle_variance",
-    "communication.orientation_error",
-    "actuator.motion_error",
+from .scenario.noise import NOISE as _NOISE_TABLE
+from .scenario.noise import (
+    NOISE_FIELDS,
+    check_noise,
+    levels_of,
+    noise_value,
+    scenario_value,
+    set_noise_field,
 )
+from .scenario.overrides import set_dotted
 
 
 def with_overrides(scenario: Scenario | Mapping | str, overrides: Mapping[str, Any]) -> Scenario:
@@ -166,8 +162,16 @@ def simulate(
 def batch_noise(
     scenario: Scenario, noise: Sequence[Mapping[str, float]]
 ) -> tuple[NoiseLevels, list[Scenario]]:
-    """Per-replica noise levels from dotted-path overrides of :data:`NOISE_FIELDS`."""
-    scs = []
+    """Per-replica noise levels from dotted-path overrides of :data:`NOISE_FIELDS`.
+
+    Only the nine noise numbers are set (checked against the scenario model's bounds):
+    no template expansion or re-validation per replica. Returns the engine's levels and,
+    per replica, a copy of the scenario with its overrides (what its result records).
+    """
+    base = {p: noise_value(scenario, p) for p in NOISE_FIELDS}
+    cols: dict[str, list[float]] = {f.level: [] for f in _NOISE_TABLE}
+    scs: list[Scenario] = []
+    copies: dict[tuple, Scenario] = {}
     for k, ov in enumerate(noise):
         bad = sorted(set(ov) - set(NOISE_FIELDS))
         if bad:
@@ -175,15 +179,23 @@ def batch_noise(
                 f"noise[{k}]: only noise fields may differ between replicas, not {bad}; "
                 f"allowed: {', '.join(NOISE_FIELDS)}"
             )
-        scs.append(with_overrides(scenario, ov) if ov else scenario)
-    levels = [NoiseLevels.from_scenario(s, 1) for s in scs]
-    merged = NoiseLevels(
-        **{
-            f: np.concatenate([getattr(lv, f) for lv in levels])
-            for f in NoiseLevels.__dataclass_fields__
-        }
-    )
-    return merged, scs
+        try:
+            values = {**base, **{p: check_noise(p, v) for p, v in ov.items()}}
+        except ValueError as exc:
+            raise ValueError(f"noise[{k}]: {exc}") from None
+        for level, v in levels_of(values).items():
+            cols[level].append(v)
+        key = tuple(sorted((p, values[p]) for p in ov))
+        if not ov:
+            copies.setdefault(key, scenario)
+        elif key not in copies:
+            sc = scenario.model_copy(deep=True)
+            for p, v in ov.items():
+                set_noise_field(sc, p, v)
+            copies[key] = sc
+        scs.append(copies[key])
+    levels = NoiseLevels(**{name: np.array(v, dtype=float) for name, v in cols.items()})
+    return levels, scs
 
 
 def simulate_batch(
@@ -224,8 +236,8 @@ class Simulation:
 
     Behavior switches (``goal``, ``follow``, ``avoid``, ``prediction``,
     ``communication``) are per-robot boolean arrays that may change between steps:
-    ``sim.set_switch("avoid", False, robots=[2])``. Noise levels likewise:
-    ``sim.set_noise(robot_distance_sd=0.05)``.
+    ``sim.set_switch("avoid", False, robots=[2])``. Noise levels likewise, by scenario
+    field: ``sim.set_noise({"sensing.robot.distance_variance": 0.0025})``.
     """
 
     SWITCHES = SWITCH_NAMES
@@ -237,6 +249,7 @@ class Simulation:
         self.seed = self.scenario.simulation.seed if seed is None else int(seed)
         self._engine = Engine(self.scenario, seeds=[self.seed], threads=threads)
         self.formation = formation_slots(self.scenario)
+        self._noise_values = {p: noise_value(self.scenario, p) for p in NOISE_FIELDS}
         self.robot_ids = [int(i) for i in self._engine.team.ids]
 
     def reset(self, seed: int | None = None) -> np.ndarray:
@@ -279,6 +292,10 @@ class Simulation:
         """Continue from a :meth:`checkpoint` of this scenario (seed included)."""
         self._engine.restore(checkpoint)
         self.seed = self._engine.seeds[0]
+        nz = self._engine.noise
+        self._noise_values = {
+            f.path: scenario_value(f.path, float(getattr(nz, f.level)[0])) for f in _NOISE_TABLE
+        }
 
     @property
     def pose(self) -> np.ndarray:
@@ -342,23 +359,18 @@ class Simulation:
 
     @property
     def noise(self) -> dict[str, float]:
-        nz = self._engine.noise
-        return {f: float(getattr(nz, f)[0]) for f in NoiseLevels.__dataclass_fields__}
+        """The noise levels now, by scenario field and in its units (variances, half-widths)."""
+        return dict(self._noise_values)
 
-    def set_noise(self, **levels: float) -> None:
-        """Set noise levels (standard deviations / half-widths, see ``NoiseLevels``)."""
+    def set_noise(self, levels: Mapping[str, float]) -> None:
+        """Change noise levels from the next step on, by scenario field and in its units:
+        ``sim.set_noise({"sensing.robot.angle_variance": 0.01})`` (see :data:`NOISE_FIELDS`)."""
         nz = self._engine.noise  # a copy
-        for k, v in levels.items():
-            if k not in NoiseLevels.__dataclass_fields__:
-                raise KeyError(
-                    f"unknown noise level {k!r}; "
-                    f"expected one of {list(NoiseLevels.__dataclass_fields__)}"
-                )
-            v = float(v)
-            if not np.isfinite(v) or v < 0:
-                raise ValueError(f"{k}: expected a finite number >= 0, got {v}")
-            getattr(nz, k)[:] = v
+        checked = {p: check_noise(p, v) for p, v in levels.items()}
+        for name, v in levels_of(checked).items():
+            getattr(nz, name)[:] = v
         self._engine.set_noise(nz)
+        self._noise_values.update(checked)
 
     def run(self, steps: int | None = None) -> Result:
         """Run from the current state for ``steps`` ticks and return a :class:`Result`

@@ -19,6 +19,7 @@ from ..scenario.model import (
     Scenario,
     SpeedTimePath,
 )
+from ..scenario.noise import NOISE_FIELDS, levels_of, noise_value
 from ..scenario.obstacles import obstacle_polygons
 from .geometry import Polygons
 
@@ -102,18 +103,7 @@ class NoiseLevels:
 
     @classmethod
     def from_scenario(cls, sc: Scenario, replicas: int = 1) -> NoiseLevels:
-        s = sc.sensing
-        vals = dict(
-            robot_distance_sd=math.sqrt(s.robot.distance_variance),
-            robot_angle_sd=math.sqrt(s.robot.angle_variance),
-            obstacle_distance_sd=math.sqrt(s.obstacle.distance_variance),
-            obstacle_angle_sd=math.sqrt(s.obstacle.angle_variance),
-            compass_sd=math.sqrt(s.compass.variance),
-            odometry_distance_sd=math.sqrt(s.odometry.distance_variance),
-            odometry_angle_sd=math.sqrt(s.odometry.angle_variance),
-            orientation_error=sc.communication.orientation_error,
-            motion_error=sc.actuator.motion_error,
-        )
+        vals = levels_of({path: noise_value(sc, path) for path in NOISE_FIELDS})
         return cls(**{k: np.full(replicas, v, dtype=float) for k, v in vals.items()})
 
     def replicas(self) -> int:

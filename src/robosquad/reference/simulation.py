@@ -30,6 +30,7 @@ import numpy as np
 
 from ..scenario import Scenario, load_scenario
 from ..scenario.model import SWITCH_NAMES
+from ..scenario.noise import NOISE, check_noise
 from . import rng as philox
 from .geometry import (
     bearing,
@@ -164,9 +165,19 @@ class ReferenceSimulation:
             if wanted is None or spec.id in wanted:
                 setattr(spec, f"{name}_on", bool(on))
 
-    def set_noise(self, **levels: float) -> None:
-        """Change noise levels (standard deviations / half-widths, the engine's
-        ``NoiseLevels`` names) between steps."""
+    def set_noise(self, levels) -> None:
+        """Change noise levels between steps, by scenario field and in its units, as
+        :meth:`robosquad.Simulation.set_noise` does (variances become deviations here)."""
+        for path, v in levels.items():
+            f = next((f for f in NOISE if f.path == path), None)
+            if f is None:
+                raise KeyError(f"unknown noise field {path!r}")
+            value = check_noise(path, v)
+            self.set_noise_levels(**{f.level: math.sqrt(value) if f.variance else value})
+
+    def set_noise_levels(self, **levels: float) -> None:
+        """Change noise levels by the engine's ``NoiseLevels`` names and quantities
+        (standard deviations, half-widths), as ``Engine.set_noise`` takes them."""
         for k, v in levels.items():
             if not hasattr(self.world.noise, k):
                 raise KeyError(f"unknown noise level {k!r}")

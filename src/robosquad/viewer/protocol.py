@@ -15,23 +15,14 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
-from ..scenario.model import BEHAVIORS, SWITCH_NAMES  # noqa: F401 (BEHAVIORS: protocol API)
+from ..scenario.model import SWITCH_NAMES
+from ..scenario.noise import NOISE, NOISE_FIELDS  # noqa: F401 (BEHAVIORS: protocol API)
 
 MAX_MESSAGE_BYTES = 16 * 1024
 MAX_STEP = 10_000
 MAX_SPEED = 100_000.0
 SWITCHES = SWITCH_NAMES
-NOISE_LEVELS = (
-    "robot_distance_sd",
-    "robot_angle_sd",
-    "obstacle_distance_sd",
-    "obstacle_angle_sd",
-    "compass_sd",
-    "odometry_distance_sd",
-    "odometry_angle_sd",
-    "orientation_error",
-    "motion_error",
-)
+NOISE_LEVELS = NOISE_FIELDS  # the scenario's noise fields, in its units
 NoiseName = Literal[NOISE_LEVELS]  # type: ignore[valid-type]
 Level = Annotated[float, Field(ge=0.0, le=10.0, allow_inf_nan=False)]
 RobotId = Annotated[int, Field(ge=0, le=2**31)]

@@ -227,6 +227,11 @@ class ViewerServer:
             "cli": self.cli_label,
             "config": self.config.model_dump(mode="json"),
             "noise_names": list(protocol.NOISE_LEVELS),
+            "noise_fields": [
+                {"name": f.path, "label": f.label, "unit": f.unit,
+                 "max": None if f.maximum == float("inf") else f.maximum}
+                for f in protocol.NOISE
+            ],
         }
 
     def state_message(self) -> dict[str, Any]:
@@ -339,7 +344,7 @@ class ViewerServer:
                 self.sim.set_switch(msg.name, msg.on, robots=robots)
         elif kind == "noise":
             with self._lock:
-                self.sim.set_noise(**msg.levels)
+                self.sim.set_noise(msg.levels)
         elif kind == "debug":
             c.debug = msg.on
             await self._send_frame(c, force=True)

@@ -5,17 +5,6 @@
 const $ = (id) => document.getElementById(id);
 const FORCES = ["formation", "goal", "avoid", "escape", "total"];
 const SENSOR_ALL = 50; // draw every robot's sensor ranges up to this many robots
-const NOISE_LABELS = {
-  robot_distance_sd: "robot distance sd (m)",
-  robot_angle_sd: "robot bearing sd (rad)",
-  obstacle_distance_sd: "obstacle distance sd (m)",
-  obstacle_angle_sd: "obstacle bearing sd (rad)",
-  compass_sd: "compass sd (rad)",
-  odometry_distance_sd: "odometry distance sd (m)",
-  odometry_angle_sd: "odometry angle sd (rad)",
-  orientation_error: "orientation error (rad)",
-  motion_error: "motion error (fraction)",
-};
 
 const V = {
   // everything a test (or a curious user in the console) may want to look at
@@ -66,7 +55,7 @@ function onScene(s) {
     V.showPaths = s.config.show_paths; V.debug = s.config.debug; V.showIds = s.config.show_ids;
     $("show-paths").checked = V.showPaths; $("debug").checked = V.debug; $("show-ids").checked = V.showIds;
     applyTheme();
-    buildNoise(s.noise_names);
+    buildNoise(s.noise_fields);
   }
   $("title").textContent = s.title;
   document.title = "robosquad: " + s.title;
@@ -468,17 +457,21 @@ function setStatus() {
   $("status").dataset.running = f && f.running ? "1" : "0";
 }
 
-function buildNoise(names) {
+function buildNoise(fields) {
+  // the scenario's noise fields, names, units and bounds as the server sends them
   const box = $("noise");
   box.replaceChildren();
-  for (const k of names) {
+  for (const f of fields) {
+    const k = f.name;
+    const top = f.max === null ? 10 : Math.min(10, f.max);
     const lab = document.createElement("label");
-    lab.append(NOISE_LABELS[k] || k);
+    lab.title = k;
+    lab.append(`${f.label} (${f.unit})`);
     const inp = document.createElement("input");
-    Object.assign(inp, { type: "number", min: "0", max: "10", step: "0.01", id: "noise-" + k, value: "0" });
+    Object.assign(inp, { type: "number", min: "0", max: String(top), step: "any", id: "noise-" + k, value: "0" });
     inp.addEventListener("change", () => {
       const v = Number(inp.value);
-      if (!(v >= 0 && v <= 10)) { showError(`${k}: expected a number from 0 to 10`); return; }
+      if (!(v >= 0 && v <= top)) { showError(`${k}: expected a number from 0 to ${top}`); return; }
       send({ type: "noise", levels: { [k]: v } });
     });
     lab.append(inp);
