@@ -24,7 +24,7 @@ def _spec(tmp_path: Path) -> Path:
     base = {
         "schema_version": 1,
         "name": "col3",
-        "simulation": {"steps": 80},
+        "simulation": {"steps": 1000},  # a batch takes a good fraction of a second
         "robots": [
             {
                 "id": 0,
@@ -84,9 +84,16 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
         while _count(db) < 4:
             assert proc.poll() is None, "the sweep finished before it could be killed"
             assert time.monotonic() < deadline, "no progress"
-            time.sleep(0.05)
+            time.sleep(0.02)
+        # hold the database's write lock: the sweep cannot commit another batch, so
+        # the kill lands mid-way whatever the machine's speed
+        lock = sqlite3.connect(db, timeout=30, isolation_level=None)
+        lock.execute("BEGIN EXCLUSIVE")
+        assert proc.poll() is None, "the sweep finished before it could be killed"
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
+        lock.execute("ROLLBACK")
+        lock.close()
     finally:
         if proc.poll() is None:  # pragma: no cover
             os.killpg(proc.pid, signal.SIGKILL)
