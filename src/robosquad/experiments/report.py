@@ -78,6 +78,12 @@ def _pct(x: float) -> str:
 Verdict = tuple[str, str, str, str]  # verdict, measured, rule, reading
 
 
+def _grade(flags) -> str:
+    """One test per group or case: all pass -> holds, some -> partly holds, none -> does not."""
+    flags = list(flags)
+    return "holds" if all(flags) else ("partly holds" if any(flags) else "does not hold")
+
+
 def _dt_and_k_c() -> tuple[float, float]:
     """The tick and K_c = r m / (F_max dt) (eq. 3.13) of the one parameter set."""
     base = thesis.BASE
@@ -213,9 +219,7 @@ def v_fig24_comp(s) -> Verdict:
             f"in fig 23 (x{_f(r, 2)})"
         )
     comparable = [1 / 3 <= r <= 3 for r in ratios]
-    verdict = (
-        "holds" if all(comparable) else ("partly holds" if any(comparable) else "does not hold")
-    )
+    verdict = _grade(comparable)
     reading = (
         "Estimation makes the group far more sensitive: 10-100x less sensing noise gives E_ave of the "
         "same order as fig 23."
@@ -243,7 +247,7 @@ def v_fig24_super(s) -> Verdict:
         c = f[g]["diagonal_curvature"]
         flags.append(c > 0)
         parts.append(f"{g}: diagonal curvature {_f(c, 2)}, linear R^2 {_f(f[g]['linear_fit_r2'])}")
-    verdict = "holds" if all(flags) else ("partly holds" if any(flags) else "does not hold")
+    verdict = _grade(flags)
     reading = (
         "Estimated speed errors feed the prediction shift, which moves the follower, which corrupts the "
         "next odometry-based estimate: errors compound."
@@ -276,7 +280,7 @@ def v_fig24_collapse(s) -> Verdict:
                 f"(position sd {_f(b['position_error_sd'])} m)"
             )
             flags.append(0.25 * step <= b["position_error_sd"] <= 4 * step)
-    verdict = "holds" if all(flags) else ("partly holds" if any(flags) else "does not hold")
+    verdict = _grade(flags)
     reading = (
         "Once the sensed position error reaches the leader's displacement per tick, the difference of "
         "two measurements is mostly noise: the estimated heading turns random and the formation is lost."
