@@ -59,6 +59,24 @@ _SCRATCH = 64
 
 
 @njit(_nrt=False, inline="always")
+def sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, out):
+    """Every follow edge of robot i of replica r (4.3.1, 4.3.2 B): the measured (d1,
+    alpha), in range, visible; and, when wanted and the follower communicates, the
+    leader's heading and speed. The arrays come in tuples (see :func:`nf_robot`)."""
+    (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta, gshape,
+     gstart, gflat) = world
+    meta, shape, start, order = grid
+    d1m, am, inr, vis, beta_c, v_c = out
+    for e in range(estart[i], estart[i + 1]):
+        l = eleader[e]
+        d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
+            r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
+            gshape, gstart, gflat, meta, shape, start, order, pbuf)
+        if want_comm and sw[i, SW_COMMUNICATION]:
+            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz, keys)
+
+
+@njit(_nrt=False, inline="always")
 def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
     """Neighbor following for robot i of replica r: keep formation with prediction and
     estimation over its leaders (3.7-3.22, 3.3), goal, avoid, escape, summed (4.1).
@@ -269,6 +287,10 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
     when done, or (g, n) when robot g needs scratch buffers of n entries.
     """
     K = plo.shape[0]
+    world = (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta,
+             gshape, gstart, gflat)
+    grid = (meta, shape, start, order)
+    edges_out = (d1m, am, inr, vis, beta_c, v_c)
     for g in range(g0, g1):
         r = g // N
         i = g - r * N
@@ -281,13 +303,7 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
                 return g, n_nbr
         cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges and readings
         sf = math.sin(th[r, i])
-        for e in range(estart[i], estart[i + 1]):
-            l = eleader[e]
-            d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
-                r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
-                gshape, gstart, gflat, meta, shape, start, order, pbuf)
-            if sw[i, SW_COMMUNICATION]:
-                beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz, keys)
+        sense_edges(r, i, tick, cf, sf, True, world, grid, pbuf, edges_out)
         ux, uy, o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
             r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx, seg_start)
         nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
@@ -408,6 +424,10 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     counts = np.zeros(G + 1, dtype=np.int64)
     reach = sc[OBSTACLE_RANGE] + sc[R_MAX]
     detect = sc[DETECT_ROBOTS] != 0.0
+    world = (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta,
+             gshape, gstart, gflat)
+    grid = (meta, shape, start, order)
+    edges_out = (d1m, am, inr, vis, beta_c, v_c)
     nb_ = (G + BLOCK - 1) // BLOCK
     for blk in prange(nb_):
         nbr = np.empty(_SCRATCH, dtype=np.int64)
@@ -423,14 +443,7 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
             cf = math.cos(th[r, i])
             sf = math.sin(th[r, i])
             heading[r, i] = compass(r, i, tick, th, sc, nz, keys)
-            for e in range(estart[i], estart[i + 1]):
-                l = eleader[e]
-                d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
-                    r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
-                    phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, pbuf)
-                if want_comm and sw[i, SW_COMMUNICATION]:
-                    beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz,
-                                                           keys)
+            sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, edges_out)
             goal[r, i, 0], goal[r, i, 1], o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
                 r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
                 seg_start)
