@@ -7,8 +7,17 @@
 
 Robots are processed in blocks of :data:`BLOCK`; a block owns its scratch buffers.
 The block loop is a ``prange``: each kernel exists compiled serially and with
-``parallel=True``, and every robot's result depends only on the state at the
-start of the tick, so both give the same bits for any number of threads.
+``parallel=True`` (:func:`kernels`), and every robot's result depends only on the
+state at the start of the tick, so both give the same bits for any number of
+threads.
+
+Why the code is shaped as it is (each measured, see ``docs/benchmarks.md``): the
+per-robot work is compiled without reference counting (``_nrt=False``), because
+numba's atomic reference-count updates on array arguments cost more than the
+arithmetic; arrays reach it once per block (:func:`fused_block`), not once per
+robot; and the stages are inlined into the block loop, their arrays passed in
+tuples where a call would have more than 30 arguments (CPython then passes them
+as ``*args``, which numba cannot inline).
 """
 
 from __future__ import annotations
