@@ -75,8 +75,9 @@ function onScene(s) {
 function onState(st) {
   V.state = st;
   V.running = st.running;
-  for (const name of ["goal", "follow", "avoid", "prediction", "communication"]) {
-    const arr = st.switches[name], box = $("sw-" + name);
+  for (const [name, arr] of Object.entries(st.switches)) {  // the server's switch names
+    const box = $("sw-" + name);
+    if (!box) continue;
     const on = arr.filter((x) => x).length;
     box.checked = on === arr.length;
     box.indeterminate = on > 0 && on < arr.length;
@@ -488,7 +489,7 @@ function showRobot() {
     return;
   }
   $("robot-title").textContent = String(m.id) + (m.group_leader ? " (group leader)" : "");
-  for (const b of ["goal", "follow", "avoid"]) $("rsw-" + b).checked = m.switches[b];
+  for (const [b, on] of Object.entries(m.switches)) { const box = $("rsw-" + b); if (box) box.checked = on; }
   const L = [];
   L.push(`pose   x ${m.pose[0].toFixed(3)} m  y ${m.pose[1].toFixed(3)} m`);
   L.push(`       heading ${m.pose[2].toFixed(1)} deg`);
@@ -566,11 +567,15 @@ $("example").onchange = () => send({ type: "load", name: $("example").value });
 $("theme").onclick = () => { V.themeName = V.themeName === "colour" ? "mono" : "colour"; applyTheme(); };
 $("help-btn").onclick = () => { $("help").hidden = !$("help").hidden; };
 $("help-close").onclick = () => { $("help").hidden = true; };
-for (const name of ["goal", "follow", "avoid", "prediction", "communication"]) {
-  $("sw-" + name).onchange = (ev) => send({ type: "switch", name, on: ev.target.checked });
+// switch boxes: id "sw-NAME" (all robots) and "rsw-NAME" (the selected robot); the names
+// are the scenario's switch names, which the server checks
+for (const box of document.querySelectorAll('input[id^="sw-"]')) {
+  const name = box.id.slice(3);
+  box.onchange = (ev) => send({ type: "switch", name, on: ev.target.checked });
 }
-for (const name of ["goal", "follow", "avoid"]) {
-  $("rsw-" + name).onchange = (ev) => {
+for (const box of document.querySelectorAll('input[id^="rsw-"]')) {
+  const name = box.id.slice(4);
+  box.onchange = (ev) => {
     if (V.selected !== null) send({ type: "switch", name, on: ev.target.checked, robots: [V.selected] });
   };
 }
