@@ -93,7 +93,7 @@ def write(path: Path, data: dict) -> Path:
 def chromium(viewport=(1280, 800)):
     """A Playwright page in Debian's chromium; fails (never skips) if it is missing."""
     assert Path(CHROMIUM).exists(), (
-        f"{CHROMIUM} is missing: install it with `apt-get install -y chromium` (.ci/run does)"
+        f"{CHROMIUM} is missing: install it with `apt-get install -y chromium` (`make test` does)"
     )
     from playwright.sync_api import sync_playwright
 
