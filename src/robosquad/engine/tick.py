@@ -67,6 +67,22 @@ _SCRATCH = 64
 
 
 
+@njit()
+def scratch(n, K):
+    """A block's buffers for n neighbours and their readings (with K polygons):
+    neighbour ids, then reading keys, distances, bearings and inside flags."""
+    return (np.empty(n, dtype=np.int64), np.empty(n + K, dtype=np.int64), np.empty(n + K),
+            np.empty(n + K), np.empty(n + K, dtype=np.bool_))
+
+
+@njit()
+def edge_outputs(R, E, fill):
+    """Per-edge percepts of a tick: measured d1, alpha, in range, visible; communicated
+    heading and speed (``fill`` where a follower does not communicate)."""
+    return (np.empty((R, E)), np.empty((R, E)), np.empty((R, E), dtype=np.bool_),
+            np.empty((R, E), dtype=np.bool_), np.full((R, E), fill), np.full((R, E), fill))
+
+
 @njit(_nrt=False, inline="always")
 def sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, out):
     """Every follow edge of robot i of replica r (4.3.1, 4.3.2 B): the measured (d1,
@@ -358,12 +374,7 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
     o_prev_valid = np.empty((R, E), dtype=np.bool_)
     o_beta_mem = np.empty((R, E))
     o_esc = np.empty((R, N))
-    d1m = np.empty((R, E))
-    am = np.empty((R, E))
-    inr = np.empty((R, E), dtype=np.bool_)
-    vis = np.empty((R, E), dtype=np.bool_)
-    beta_c = np.zeros((R, E))
-    v_c = np.zeros((R, E))
+    d1m, am, inr, vis, beta_c, v_c = edge_outputs(R, E, 0.0)
     i_sees = np.empty((R, N), dtype=np.bool_)
     i_form = np.empty((R, N, 2))
     i_goal = np.empty((R, N, 2))
@@ -378,12 +389,8 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
     detect = sc[DETECT_ROBOTS] != 0.0
     nb_ = (G + BLOCK - 1) // BLOCK
     for blk in prange(nb_):
-        nbr = np.empty(_SCRATCH, dtype=np.int64)
+        nbr, rk, rd, rb, rin = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
-        rk = np.empty(_SCRATCH + K, dtype=np.int64)
-        rd = np.empty(_SCRATCH + K)
-        rb = np.empty(_SCRATCH + K)
-        rin = np.empty(_SCRATCH + K, dtype=np.bool_)
         g = blk * BLOCK
         end = min(G, (blk + 1) * BLOCK)
         while g < end:
@@ -398,11 +405,7 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
                 i_pp, i_beta, i_shift, i_nread)
             if need:
                 # scratch too small (a crowd): grow it, then go on from that robot
-                nbr = np.empty(need, dtype=np.int64)
-                rk = np.empty(need + K, dtype=np.int64)
-                rd = np.empty(need + K)
-                rb = np.empty(need + K)
-                rin = np.empty(need + K, dtype=np.bool_)
+                nbr, rk, rd, rb, rin = scratch(need, K)
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro)
     return (o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx, o_seg_start, o_held,
@@ -421,12 +424,7 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     now_t = tick * sc[DT]
     meta, shape, start, order = build_grid(x, y, sc[PAIR_RADIUS])
     heading = np.empty((R, N))
-    d1m = np.empty((R, E))
-    am = np.empty((R, E))
-    inr = np.empty((R, E), dtype=np.bool_)
-    vis = np.empty((R, E), dtype=np.bool_)
-    beta_c = np.full((R, E), np.nan)
-    v_c = np.full((R, E), np.nan)
+    d1m, am, inr, vis, beta_c, v_c = edge_outputs(R, E, np.nan)
     goal = np.empty((R, N, 2))
     o_seg_idx = np.empty((R, N), dtype=np.int64)
     o_seg_start = np.empty((R, N))
@@ -439,13 +437,8 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     edges_out = (d1m, am, inr, vis, beta_c, v_c)
     nb_ = (G + BLOCK - 1) // BLOCK
     for blk in prange(nb_):
-        nbr = np.empty(_SCRATCH, dtype=np.int64)
+        nbr, rk, rd, rb, rin = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
-        cap = _SCRATCH + K
-        rk = np.empty(cap, dtype=np.int64)
-        rd = np.empty(cap)
-        rb = np.empty(cap)
-        rin = np.empty(cap, dtype=np.bool_)
         for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
             r = g // N
             i = g - r * N
@@ -460,14 +453,8 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
             if detect:
                 n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
                 if n_nbr < 0:
-                    nbr = np.empty(-n_nbr, dtype=np.int64)
+                    nbr, rk, rd, rb, rin = scratch(-n_nbr, K)
                     n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-                if n_nbr + K > rk.shape[0]:
-                    cap = n_nbr + K
-                    rk = np.empty(cap, dtype=np.int64)
-                    rd = np.empty(cap)
-                    rb = np.empty(cap)
-                    rin = np.empty(cap, dtype=np.bool_)
             counts[g + 1] = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa,
                                             pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
                                             nbr, n_nbr, pbuf, rk, rd, rb, rin)
