@@ -570,41 +570,37 @@ def plot_variance(
     plt.close(fig)
 
 
-def plot_fig27(summary, path: Path, title: str) -> None:
+def _plot_cases(cases, path: Path, title: str) -> None:
+    """Bars of E_ave over the grid per case, beside each case's E_ave against the
+    distance variance (averaged over the angle variance). ``cases``: (label, grid
+    mean, distance variances, 2-D E_ave grid)."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    names = ["single", "two_leader", "complete"]
-    a1.bar(names, [summary[n] for n in names], color=["C0", "C1", "C2"])
+    a1.bar([c[0].split(" ")[0] for c in cases], [c[1] for c in cases],
+           color=[f"C{k}" for k in range(len(cases))])
     a1.set_ylabel("E_ave over the grid (m)")
-    for n in names:
-        g = summary["grids"][n]
-        e = np.array(g["average_formation_error"])
-        a2.plot(g["distance_variances"], e.mean(axis=1), "o-", label=n)
+    for label, _mean, dvar, grid in cases:
+        a2.plot(dvar, np.array(grid).mean(axis=1), "o-", label=label)
     a2.set_xlabel("distance variance (m$^2$), averaged over angle variance")
     a2.set_ylabel("E_ave (m)")
     a2.legend()
-    fig.suptitle(f"fig27: {title}", fontsize=10)
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def plot_fig27(summary, path: Path, title: str) -> None:
+    g = summary["grids"]
+    cases = [(n, summary[n], g[n]["distance_variances"], g[n]["average_formation_error"])
+             for n in ("single", "two_leader", "complete")]
+    _plot_cases(cases, path, f"fig27: {title}")
 
 
 def plot_fig31(summary, path: Path, title: str) -> None:
-    plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    seqs = summary["sequences"]
-    a1.bar(list(seqs), [s["average_formation_error"] for s in seqs.values()])
-    a1.set_ylabel("E_ave over the grid (m)")
-    for k, s in seqs.items():
-        e = np.array(s["grid"])
-        a2.plot(s["distance_variances"], e.mean(axis=1), "o-", label=f"{k} (depth {s['depth']})")
-    a2.set_xlabel("distance variance (m$^2$), averaged over angle variance")
-    a2.set_ylabel("E_ave (m)")
-    a2.legend()
-    fig.suptitle(f"fig31: {title}", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+    cases = [(f"{k} (depth {s['depth']})", s["average_formation_error"], s["distance_variances"],
+              s["grid"]) for k, s in summary["sequences"].items()]
+    _plot_cases(cases, path, f"fig31: {title}")
 
 
 def plot_trajectories(panels, path: Path, title: str, obstacles=None) -> None:
