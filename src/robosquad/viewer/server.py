@@ -107,9 +107,12 @@ class ViewerServer:
         self.speed: float | None = self.config.speed
         self.epoch = 0
         self.stats = {"step_ms": 0.0, "serialize_ms": 0.0, "rate": 0.0}
-        self._lock = (
-            threading.RLock()
-        )  # guards the simulation against inspection from other threads
+        # One concurrency model: every change happens on the server's event loop (the
+        # clock and the message handlers are coroutines of one loop, so they never run
+        # at once), and every change to the session (simulation, running, speed, clock
+        # credit) is made holding this lock, so that code on another thread (a test, a
+        # notebook holding a RunningViewer) that takes it sees a consistent session.
+        self._lock = threading.RLock()
         self._credit = 0.0
         self._rate_window: deque[tuple[float, int]] = deque(maxlen=240)
         self._task: asyncio.Task | None = None
@@ -316,14 +319,17 @@ class ViewerServer:
         if kind == "hello":
             await c.send_json(self.scene_message())
         elif kind == "start":
-            if self.stop_at is not None and self.sim.steps_done >= self.stop_at:
-                self.stop_at = None
-            self.running = True
-            self._credit = 0.0
+            with self._lock:
+                if self.stop_at is not None and self.sim.steps_done >= self.stop_at:
+                    self.stop_at = None
+                self.running = True
+                self._credit = 0.0
         elif kind == "pause":
-            self.running = False
+            with self._lock:
+                self.running = False
         elif kind == "step":
-            self.running = False
+            with self._lock:
+                self.running = False
             await self._step_many(msg.n)
         elif kind == "reset":
             with self._lock:
@@ -332,8 +338,9 @@ class ViewerServer:
                 self.stop_at = self.sim.scenario.simulation.steps
                 self._after_reset()
         elif kind == "speed":
-            self.speed = msg.steps_per_second
-            self._credit = 0.0
+            with self._lock:
+                self.speed = msg.steps_per_second
+                self._credit = 0.0
         elif kind == "switch":
             robots = msg.robots
             if robots is not None:
@@ -375,6 +382,24 @@ class ViewerServer:
                 await self._send_frame(other, force=other is c)
 
     # ------------------------------------------------------------------ clock
+    def _tick_clock(self, t0: float, last: float, period: float) -> None:
+        """One frame period's steps: as many as fit in 70% of it (fastest), or the
+        credit the set speed has earned since the last frame."""
+        if self.speed is None:
+            deadline = t0 + 0.7 * period
+            self.advance(1)
+            while self.running and time.perf_counter() < deadline:
+                self.advance(1)
+        else:
+            self._credit += (t0 - last) * self.speed
+            step_s = max(self.stats["step_ms"], 0.01) / 1000
+            cap = max(1, int(0.7 * period / step_s))
+            n = min(int(self._credit), cap)
+            if n:
+                self.advance(n)
+                self._credit -= n
+            self._credit = min(self._credit, max(1.0, self.speed * period))
+
     async def _clock(self) -> None:
         last = time.perf_counter()
         was_running = False
@@ -383,22 +408,11 @@ class ViewerServer:
             t0 = time.perf_counter()
             if self.running:
                 try:
-                    if self.speed is None:
-                        deadline = t0 + 0.7 * period
-                        self.advance(1)
-                        while self.running and time.perf_counter() < deadline:
-                            self.advance(1)
-                    else:
-                        self._credit += (t0 - last) * self.speed
-                        step_s = max(self.stats["step_ms"], 0.01) / 1000
-                        cap = max(1, int(0.7 * period / step_s))
-                        n = min(int(self._credit), cap)
-                        if n:
-                            self.advance(n)
-                            self._credit -= n
-                        self._credit = min(self._credit, max(1.0, self.speed * period))
+                    with self._lock:
+                        self._tick_clock(t0, last, period)
                 except Exception as exc:  # noqa: BLE001 - report it, keep serving
-                    self.running = False
+                    with self._lock:
+                        self.running = False
                     await self._broadcast_json(
                         {"type": "error", "error": f"simulation stopped: {exc}"}
                     )
