@@ -26,6 +26,7 @@ from .rng import (
     normal_pair,
     uniform_pair,
 )
+from .team import PATH_POSITION_SPEED, PATH_POSITION_TIME, PATH_SPEED_TIME
 
 # robot parameter columns (model.rp)
 RADIUS, DIAMETER, MASS, MAX_WHEEL, MAX_ACCEL, TURN_LENGTH, K_C = range(7)
@@ -67,8 +68,6 @@ N_SCALARS = 20
 ) = range(9)
 # switch columns (model.sw)
 SW_GOAL, SW_FOLLOW, SW_AVOID, SW_PREDICTION, SW_COMMUNICATION = range(5)
-# path modes
-PATH_NONE, PATH_SPEED_TIME, PATH_POSITION_TIME, PATH_POSITION_SPEED = 0, 1, 2, 3
 
 TWO_PI = 2.0 * math.pi
 #: teams up to this size search neighbours by all pairs, larger ones by a cell grid

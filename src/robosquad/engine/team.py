@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from functools import cached_property
 
 import numpy as np
 
@@ -76,11 +75,6 @@ class Team:
     @property
     def n(self) -> int:
         return len(self.ids)
-
-    @cached_property
-    def uniform_radius(self) -> bool:
-        """All robots have one radius (lets the hot path use a scalar); fixed per run."""
-        return bool(self.radius.size) and bool(self.radius.min() == self.radius.max())
 
     @property
     def n_edges(self) -> int:
