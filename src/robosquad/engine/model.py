@@ -37,18 +37,12 @@ class Model:
     arrays: dict = field(repr=False)  # packed constants for the kernels (see pack())
     sw: np.ndarray = field(repr=False)  # (N, 5) bool, columns SWITCH_NAMES
     nz: np.ndarray = field(repr=False)  # (R, 9) noise levels, NoiseLevels' field order
+    #: every robot runs the built-in neighbor following: one compiled call per tick
+    fused: bool = False
 
     @property
     def replicas(self) -> int:
         return self.nz.shape[0]
-
-    @property
-    def fused(self) -> bool:
-        """Every robot runs the built-in neighbor following: one compiled call per tick."""
-        from ..controllers.neighbor_following import NeighborFollowing
-
-        # the exact class: a subclass may change what the fused kernel hard-codes
-        return len(self.laws) == 1 and type(self.laws[0].controller) is NeighborFollowing
 
     def with_switches(self, switches: Switches) -> Model:
         return dataclasses.replace(self, switches=switches, sw=pack_switches(switches))
@@ -158,7 +152,7 @@ def compile_model(
     scenario: Scenario, replicas: int = 1, noise: NoiseLevels | None = None
 ) -> Model:
     """Compile a validated scenario (the engine reads no files)."""
-    from ..controllers import assign_laws  # the controllers live beside the engine
+    from ..controllers import NeighborFollowing, assign_laws  # beside the engine
 
     if not isinstance(scenario, Scenario):
         raise TypeError(f"compile_model takes a validated Scenario, not {type(scenario).__name__}"
@@ -178,4 +172,6 @@ def compile_model(
         arrays=arrays,
         sw=pack_switches(switches),
         nz=pack_noise(noise),
+        # the exact class: a subclass may change what the fused kernel hard-codes
+        fused=len(laws) == 1 and type(laws[0].controller) is NeighborFollowing,
     )

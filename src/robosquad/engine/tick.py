@@ -311,7 +311,6 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
     the arrays are handed over once per block, not once per robot. Returns (g, 0)
     when done, or (g, n) when robot g needs scratch buffers of n entries.
     """
-    K = plo.shape[0]
     world = (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta,
              gshape, gstart, gflat)
     grid = (meta, shape, start, order)
@@ -322,10 +321,8 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
         n_nbr = 0
         if detect:
             n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-            if n_nbr < 0:
+            if n_nbr < 0:  # scratch() sizes the readings for the neighbours and K polygons
                 return g, -n_nbr
-            if n_nbr + K > rk.shape[0]:
-                return g, n_nbr
         cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges and readings
         sf = math.sin(th[r, i])
         sense_edges(r, i, tick, cf, sf, True, world, grid, pbuf, edges_out)
