@@ -28,8 +28,10 @@ test: $(STAMP) browser
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
 
+# ruff, then mypy on the packages [tool.mypy] in pyproject.toml names (strict there)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/mypy
 
 bench: $(STAMP)
 	$(PY) -m robosquad.bench --json bench.json
