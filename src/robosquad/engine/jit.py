@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import hashlib
 import types
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar, cast
 
 import numba as nb
 
@@ -21,27 +23,32 @@ SOURCES = ("rng.py", "kernels.py", "tick.py", "jit.py")
 _HERE = Path(__file__).resolve().parent
 DIGEST = hashlib.sha256(b"".join((_HERE / f).read_bytes() for f in SOURCES)).hexdigest()[:12]
 
-
-def _renamed(fn, suffix: str):
-    g = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__,
-                           fn.__closure__)
-    g.__qualname__ = f"{fn.__qualname__}_{suffix}"
-    g.__module__ = fn.__module__
-    g.__doc__ = fn.__doc__
-    return g
+#: a compiled function is typed as the Python function it was compiled from: numba's
+#: dispatcher takes the same arguments (numba has no type information of its own)
+F = TypeVar("F", bound=Callable[..., Any])
 
 
-def njit(**options):
+def _renamed(fn: F, suffix: str) -> F:
+    f = cast(types.FunctionType, fn)  # only plain functions are compiled here
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__, f.__defaults__,
+                           f.__closure__)
+    g.__qualname__ = f"{f.__qualname__}_{suffix}"
+    g.__module__ = f.__module__
+    g.__doc__ = f.__doc__
+    return cast(F, g)
+
+
+def njit(**options: Any) -> Callable[[F], F]:
     """``numba.njit(cache=True, **options)`` under a digest-carrying cache name."""
 
-    def decorate(fn):
-        return nb.njit(cache=True, **options)(_renamed(fn, DIGEST))
+    def decorate(fn: F) -> F:
+        return cast(F, nb.njit(cache=True, **options)(_renamed(fn, DIGEST)))
 
     return decorate
 
 
-def variant(fn, parallel: bool):
+def variant(fn: F, parallel: bool) -> F:
     """A compiled copy of ``fn``, serial or with ``parallel=True``; each its own cache."""
-    return nb.njit(cache=True, parallel=parallel)(
+    return cast(F, nb.njit(cache=True, parallel=parallel)(
         _renamed(fn, ("parallel_" if parallel else "serial_") + DIGEST)
-    )
+    ))

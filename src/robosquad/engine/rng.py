@@ -34,8 +34,10 @@ check both against the Random123 known-answer vectors.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .jit import njit
 
@@ -65,13 +67,15 @@ def seed_key(seed: int) -> tuple[int, int]:
     return k & 0xFFFFFFFF, k >> 32
 
 
-def seed_keys(seeds) -> np.ndarray:
+def seed_keys(seeds: Iterable[int]) -> NDArray[np.uint64]:
     """(R, 2) uint64 array of keys, one row per replica seed."""
     return np.array([seed_key(s) for s in seeds], dtype=np.uint64).reshape(-1, 2)
 
 
 @njit(inline="always")
-def philox(c0, c1, c2, c3, k0, k1):
+def philox(
+    c0: np.uint64, c1: np.uint64, c2: np.uint64, c3: np.uint64, k0: np.uint64, k1: np.uint64
+) -> tuple[np.uint64, np.uint64, np.uint64, np.uint64]:
     """Philox4x32-10 of a counter (c0..c3) under key (k0, k1); all uint64 < 2**32."""
     for _ in range(10):
         p0 = _M0 * c0
@@ -90,7 +94,9 @@ def philox(c0, c1, c2, c3, k0, k1):
 
 
 @njit(inline="always")
-def _unit_pair(key, tick, source, sub, index, index2):
+def _unit_pair(
+    key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
+) -> tuple[float, float]:
     c0 = np.uint64(tick) & _MASK
     c1 = ((np.uint64(source) << np.uint64(24)) | np.uint64(sub)) & _MASK
     c2 = np.uint64(index) & _MASK
@@ -102,7 +108,9 @@ def _unit_pair(key, tick, source, sub, index, index2):
 
 
 @njit()
-def normal_pair(key, tick, source, sub, index, index2):
+def normal_pair(
+    key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
+) -> tuple[float, float]:
     """Two independent standard normals (Box-Muller on one Philox block)."""
     u, w = _unit_pair(key, tick, source, sub, index, index2)
     r = math.sqrt(-2.0 * math.log(1.0 - u))  # 1 - u lies in (0, 1]
@@ -110,14 +118,18 @@ def normal_pair(key, tick, source, sub, index, index2):
 
 
 @njit()
-def uniform_pair(key, tick, source, sub, index, index2):
+def uniform_pair(
+    key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
+) -> tuple[float, float]:
     """Two independent uniforms on [-1, 1), as 2 U[0, 1) - 1."""
     u, w = _unit_pair(key, tick, source, sub, index, index2)
     return 2.0 * u - 1.0, 2.0 * w - 1.0
 
 
 @njit()
-def philox_block(c0, c1, c2, c3, k0, k1):
+def philox_block(
+    c0: int, c1: int, c2: int, c3: int, k0: int, k1: int
+) -> tuple[np.uint64, np.uint64, np.uint64, np.uint64]:
     """Philox4x32-10 on plain integers (for the known-answer tests)."""
     return philox(
         np.uint64(c0), np.uint64(c1), np.uint64(c2), np.uint64(c3), np.uint64(k0), np.uint64(k1)
