@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+Grid = tuple[np.ndarray, float, np.ndarray, np.ndarray, np.ndarray, float]
+
 
 class Polygons:
     """Obstacle polygons padded to a common vertex count.
@@ -16,7 +18,7 @@ class Polygons:
     change nearest points nor count as crossings.
     """
 
-    def __init__(self, polygons: list[np.ndarray]):
+    def __init__(self, polygons: list[np.ndarray]) -> None:
         self.count = len(polygons)
         vmax = max((len(p) for p in polygons), default=3)
         a = np.zeros((self.count, vmax, 2))
@@ -34,7 +36,8 @@ class Polygons:
             self.hi = np.array([p.max(axis=0) for p in polygons])
         else:
             self.lo = self.hi = np.zeros((0, 2))
-        self._grid = None
+        #: (lower corner, cell size, cells per axis, cell starts, polygon ids, reach)
+        self._grid: Grid | None = None
 
     def index(self, max_reach: float) -> None:
         """Bucket the polygons on a uniform grid for queries reaching up to ``max_reach``.

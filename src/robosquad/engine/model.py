@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..controllers.base import Controller
 from ..scenario.model import SWITCH_NAMES, Scenario
 from . import kernels
 from .team import NoiseLevels, Switches, Team, compile_team
@@ -24,7 +25,7 @@ class LawAssignment:
     """One control law and the robots (indices, ascending) it drives."""
 
     name: str
-    controller: object
+    controller: Controller
     robots: np.ndarray
 
 
@@ -34,7 +35,8 @@ class Model:
     switches: Switches
     noise: NoiseLevels
     laws: tuple[LawAssignment, ...]
-    arrays: dict = field(repr=False)  # packed constants for the kernels (see pack())
+    #: packed constants for the kernels (see pack())
+    arrays: dict[str, np.ndarray] = field(repr=False)
     sw: np.ndarray = field(repr=False)  # (N, 5) bool, columns SWITCH_NAMES
     nz: np.ndarray = field(repr=False)  # (R, 9) noise levels, NoiseLevels' field order
     #: every robot runs the built-in neighbor following: one compiled call per tick
@@ -42,7 +44,7 @@ class Model:
 
     @property
     def replicas(self) -> int:
-        return self.nz.shape[0]
+        return int(self.nz.shape[0])
 
     def with_switches(self, switches: Switches) -> Model:
         return dataclasses.replace(self, switches=switches, sw=pack_switches(switches))
@@ -64,7 +66,7 @@ def pack_noise(nz: NoiseLevels) -> np.ndarray:
     return np.ascontiguousarray(np.stack([getattr(nz, c) for c in cols], axis=1), dtype=float)
 
 
-def pack(team: Team) -> dict:
+def pack(team: Team) -> dict[str, np.ndarray]:
     """The team's constants as the contiguous arrays the kernels take."""
     N = team.n
     rp = np.zeros((N, 7))
@@ -99,6 +101,8 @@ def pack(team: Team) -> dict:
     sc[kernels.PAIR_RADIUS] = max(team.obstacle_range + rmax, 2.0 * rmax, 1e-3)
     polys = team.polygons
     if polys.count:
+        if polys._grid is None:  # pragma: no cover - compile_team indexes them
+            raise ValueError("obstacle polygons must be indexed (Polygons.index) first")
         nv = np.array([len(p) for p in polys.vertices], dtype=np.int64)
         pa, pb = polys.a, polys.b
         plo, phi = polys.lo, polys.hi

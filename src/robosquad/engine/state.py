@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import io
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass
@@ -31,11 +33,11 @@ class State:
     contacts_rr: np.ndarray  # sorted keys (r N + i) N + j (i < j) of touching robot pairs
     contacts_ro: np.ndarray  # sorted keys (r N + i) K + k of robots touching polygon k
     keys: np.ndarray  # (R, 2) uint64 Philox key of each replica's seed
-    memory: dict  # law name -> {array name: array}
+    memory: dict[str, dict[str, np.ndarray]]  # law name -> {array name: array}
     step: int = 0
 
     def copy(self) -> State:
-        out = {}
+        out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name == "memory":
@@ -47,7 +49,7 @@ class State:
 
     @property
     def replicas(self) -> int:
-        return self.x.shape[0]
+        return int(self.x.shape[0])
 
     @property
     def pose(self) -> np.ndarray:
@@ -62,11 +64,11 @@ class State:
             now = now + np.bincount(self.contacts_ro // (n_robots * n_polygons), minlength=R)
         return now[:R]
 
-    def select(self, replicas, n_polygons: int) -> State:
+    def select(self, replicas: ArrayLike, n_polygons: int) -> State:
         """The state of some replicas (e.g. one of a batch), renumbered from 0."""
         idx = np.atleast_1d(np.asarray(replicas, dtype=np.int64))
         N = self.x.shape[1]
-        out = {}
+        out: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name == "memory":
@@ -85,7 +87,8 @@ class State:
     # ------------------------------------------------------------------ files
     def to_bytes(self) -> bytes:
         """The state as an ``.npz`` archive (no pickled objects)."""
-        arrays = {}
+        # Any, not ndarray: numpy's stubs would match `**arrays` to savez's bool flag
+        arrays: dict[str, Any] = {}
         for f in fields(self):
             v = getattr(self, f.name)
             if f.name == "memory":
@@ -104,8 +107,8 @@ class State:
     def from_bytes(cls, data: bytes) -> State:
         with np.load(io.BytesIO(data), allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-        memory: dict = {}
-        plain = {}
+        memory: dict[str, dict[str, np.ndarray]] = {}
+        plain: dict[str, Any] = {}
         for k, a in arrays.items():
             if k.startswith("memory/"):
                 _, law, name = k.split("/", 2)
