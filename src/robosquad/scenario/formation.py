@@ -23,7 +23,8 @@ def formation_slots(scenario: Scenario) -> np.ndarray:
     ids = scenario.robot_ids
     if scenario.formation is not None:
         slots = np.array([scenario.formation.slots[i] for i in ids], dtype=float)
-        return slots - slots.mean(axis=0)
+        given: np.ndarray = slots - slots.mean(axis=0)
+        return given
     by_id = {r.id: r for r in scenario.robots}
     leaders = {r.id: [f.robot for f in r.follow] for r in scenario.robots}
     heads = [r for r in scenario.robots if not r.follow]
@@ -43,7 +44,8 @@ def formation_slots(scenario: Scenario) -> np.ndarray:
         g = math.radians(f.angle)
         pos[rid] = (lx + f.distance * math.cos(g), ly + f.distance * math.sin(g))
     slots = np.array([pos[i] for i in ids], dtype=float)
-    return slots - slots.mean(axis=0)
+    derived: np.ndarray = slots - slots.mean(axis=0)
+    return derived
 
 
 def follow_offsets_consistent(

@@ -6,7 +6,7 @@ without leaders are group leaders; there may be several.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 
 class FollowGraphError(ValueError):
@@ -19,7 +19,7 @@ def find_cycle(leaders: Mapping[int, Sequence[int]]) -> list[int] | None:
     for root in leaders:
         if state.get(root):
             continue
-        stack: list[tuple[int, Iterable[int]]] = [(root, iter(leaders.get(root, ())))]
+        stack: list[tuple[int, Iterator[int]]] = [(root, iter(leaders.get(root, ())))]
         path = [root]
         state[root] = 1
         while stack:

@@ -15,7 +15,7 @@ lab robot (0.3 m disc, 5 kg, 0.5 m/s wheels); see ``docs/scenario.md``.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Final, Literal, get_args
 
 from pydantic import (
     BaseModel,
@@ -27,7 +27,7 @@ from pydantic import (
 
 from .graph import check_follow_graph
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION: Final = 1
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -402,6 +402,6 @@ BEHAVIORS: tuple[str, ...] = tuple(BehaviorSwitches.model_fields)
 SWITCH_NAMES: tuple[str, ...] = (*BEHAVIORS, "prediction", "communication")
 #: the goal modes of a group leader's path, the ``mode`` tags of the path models
 PATH_MODES: tuple[str, ...] = tuple(
-    cls.model_fields["mode"].annotation.__args__[0]
+    get_args(cls.model_fields["mode"].annotation)[0]
     for cls in (SpeedTimePath, PositionTimePath, PositionSpeedPath)
 )

@@ -87,7 +87,9 @@ def _mode(mode: str) -> str:
 Prim = tuple[float, float]
 
 
-def _render(prims: list[Prim], speed: float, mode: str, start: Pose, arc_step: float) -> dict:
+def _render(
+    prims: list[Prim], speed: float, mode: str, start: Pose, arc_step: float
+) -> dict[str, Any]:
     mode = _mode(mode)
     speed = _pos("speed", speed)
     if mode == "speed-time":
@@ -153,7 +155,7 @@ def straight(
     mode: str = "speed-time",
     start: Pose = (0, 0, 0),
     arc_step: float = 15.0,
-) -> dict:
+) -> dict[str, Any]:
     """The thesis' "1": a straight line of ``length`` metres."""
     return _render([(_pos("length", length), 0.0)], speed, mode, start, arc_step)
 
@@ -168,7 +170,7 @@ def turn(
     mode: str = "speed-time",
     start: Pose = (0, 0, 0),
     arc_step: float = 15.0,
-) -> dict:
+) -> dict[str, Any]:
     """Straight ``before`` m, an arc of ``angle`` deg (+ left), straight ``after`` m."""
     before = _pos("before", before, allow_zero=True)
     after = _pos("after", after, allow_zero=True)
@@ -191,7 +193,7 @@ def l_path(
     mode: str = "speed-time",
     start: Pose = (0, 0, 0),
     arc_step: float = 15.0,
-) -> dict:
+) -> dict[str, Any]:
     """The thesis' "L": straight, a 90-degree turn to ``side``, straight.
 
     ``leg1``/``leg2`` are the lengths of the two arms measured to the corner of the L
@@ -219,7 +221,7 @@ def figure_eight(
     mode: str = "speed-time",
     start: Pose = (0, 0, 0),
     arc_step: float = 15.0,
-) -> dict:
+) -> dict[str, Any]:
     """The thesis' "8": a full left circle then a full right circle, both of ``radius``."""
     radius = _pos("radius", radius)
     prims = [
@@ -237,7 +239,7 @@ def waypoints(
     *,
     mode: str = "position-speed",
     times: Sequence[float] | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """Visit world ``points`` in order: at ``speed`` (position-speed) or within ``times``
     (position-time; default: each leg's length / speed from the previous point)."""
     mode = _mode(mode)
@@ -301,7 +303,7 @@ THESIS_PATHS: dict[str, dict[str, Any]] = {
 }
 
 
-def expand_path(spec: Mapping[str, Any], start: Pose = (0.0, 0.0, 0.0)) -> dict:
+def expand_path(spec: Mapping[str, Any], start: Pose = (0.0, 0.0, 0.0)) -> dict[str, Any]:
     """Expand a ``{template: ..., ...}`` path mapping into a plain model path.
 
     Raises :class:`TemplateError` whose ``field`` names the bad key.
