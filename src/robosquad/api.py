@@ -89,9 +89,12 @@ class Result:
         }
 
 
-def _metrics_for(sc: Scenario, slots, pose, rec: Record, r: int) -> dict:
+def _metrics_for(sc: Scenario, slots, pose, rec: Record, r: int, radii: np.ndarray) -> dict:
     followers = np.array([bool(rb.follow) for rb in sc.robots])
     leader = next(k for k, rb in enumerate(sc.robots) if not rb.follow)
+    index = {rb.id: k for k, rb in enumerate(sc.robots)}
+    # groups follow each robot's first follow record (the one that places its slot)
+    first_leader = np.array([index[rb.follow[0].robot] if rb.follow else -1 for rb in sc.robots])
     return compute_metrics(
         pose,
         slots,
@@ -102,6 +105,10 @@ def _metrics_for(sc: Scenario, slots, pose, rec: Record, r: int) -> dict:
         collisions_robot=rec.collisions_robot[:, r],
         collisions_obstacle=rec.collisions_obstacle[:, r],
         lost_after=sc.metrics.lost_after,
+        wheels=rec.wheels[:, r],
+        radii=radii,
+        first_leader=first_leader,
+        robot_ids=[rb.id for rb in sc.robots],
     )
 
 
@@ -123,7 +130,7 @@ def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list
             contacts=rec.contacts[:, r],
             formation=slots,
         )
-        res.metrics = _metrics_for(engine.scenario, slots, pose, rec, r)
+        res.metrics = _metrics_for(engine.scenario, slots, pose, rec, r, engine.team.radius)
         out.append(res)
     return out
 

@@ -2,25 +2,60 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 
+from .comparison import (
+    SETTLE_FRACTION,
+    blind_runs,
+    control_efforts,
+    formation_lost_time,
+    formation_spacing,
+    min_surface_distance,
+    path_lengths,
+    settling_time,
+)
 from .formation import (
     average_formation_error,
     instantaneous_errors,
     leader_referenced_errors,
     motion_directions,
 )
+from .groups import group_errors, group_labels, group_summary
 from .motion import formation_lost, roughness
 
 __all__ = [
+    "SETTLE_FRACTION",
     "average_formation_error",
+    "blind_runs",
     "compute_metrics",
+    "control_efforts",
     "formation_lost",
+    "formation_lost_time",
+    "formation_spacing",
+    "group_errors",
+    "group_labels",
+    "group_summary",
     "instantaneous_errors",
     "leader_referenced_errors",
+    "min_surface_distance",
     "motion_directions",
+    "path_lengths",
     "roughness",
+    "settling_time",
 ]
+
+
+def _num(x) -> float | None:
+    """A float for JSON: NaN (undefined) becomes None."""
+    v = float(x)
+    return None if math.isnan(v) else v
+
+
+def _nums(a) -> list[float | None]:
+    return [_num(v) for v in np.asarray(a, dtype=float).reshape(-1)]
 
 
 def compute_metrics(
@@ -34,11 +69,47 @@ def compute_metrics(
     collisions_robot: np.ndarray,
     collisions_obstacle: np.ndarray,
     lost_after: float,
+    wheels: np.ndarray | None = None,
+    radii: np.ndarray | None = None,
+    first_leader: np.ndarray | None = None,
+    robot_ids: Sequence[int] | None = None,
+    settle_threshold: float | None = None,
 ) -> dict:
-    """All headline metrics of one run as plain Python numbers (JSON-ready)."""
+    """All headline metrics of one run as plain Python numbers (JSON-ready).
+
+    ``first_leader`` (N,): index of the robot named in each robot's first follow record,
+    -1 for group leaders (default: every robot in one group). ``settle_threshold`` (m)
+    defaults to :data:`SETTLE_FRACTION` times :func:`formation_spacing`. The metrics of
+    ``wheels`` (control effort) and ``radii`` (surface distance) are null when those
+    arrays are not given. Undefined values (never settled, a lone robot) are null.
+    """
+    n = pose.shape[1]
     e = instantaneous_errors(pose, slots)
     lead = leader_referenced_errors(pose, slots, leader)
     fol = np.asarray(followers, dtype=bool)
+    ids = list(range(n)) if robot_ids is None else [int(i) for i in robot_ids]
+    labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
+    gs = group_summary(group_errors(pose, slots, labels), labels)
+    thr = settle_threshold
+    if thr is None:
+        thr = SETTLE_FRACTION * formation_spacing(slots)
+    team_step = e.mean(axis=1) if e.size else np.zeros(e.shape[0])
+    group_settle = settling_time(gs["per_step"].T, dt, thr)
+    lengths = path_lengths(pose)
+    groups = []
+    for g, k in enumerate(gs["leaders"]):
+        members = np.flatnonzero(gs["group"] == g)
+        groups.append(
+            {
+                "leader": ids[int(k)],
+                "robots": [ids[int(i)] for i in members],
+                "average_formation_error": float(gs["average"][g]),
+                "max_formation_error": float(gs["max"][g]),
+                "per_robot_formation_error": _nums(gs["per_robot"][members]),
+                "settling_time": _num(group_settle[g]),
+            }
+        )
+    effort = None if wheels is None else control_efforts(wheels)
     return {
         "average_formation_error": float(e.mean()) if e.size else 0.0,
         "max_formation_error": float(e.max()) if e.size else 0.0,
@@ -53,4 +124,14 @@ def compute_metrics(
             "total": int(collisions_robot.sum() + collisions_obstacle.sum()),
         },
         "formation_lost": formation_lost(sees_leader, fol, dt, lost_after),
+        "formation_lost_time": float(formation_lost_time(sees_leader, fol, dt, lost_after)),
+        "group_formation_error": float(gs["overall"]),
+        "groups": groups,
+        "settling_threshold": _num(thr) if math.isfinite(thr) else None,
+        "settling_time": _num(settling_time(team_step, dt, thr)),
+        "min_surface_distance": None if radii is None else _num(min_surface_distance(pose, radii)),
+        "path_length": float(lengths.mean()) if n else 0.0,
+        "per_robot_path_length": _nums(lengths),
+        "control_effort": None if effort is None else (float(effort.mean()) if n else 0.0),
+        "per_robot_control_effort": None if effort is None else _nums(effort),
     }

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .comparison import blind_runs
+
 
 def roughness(pose: np.ndarray, dt: float, robots: np.ndarray | None = None) -> float:
     """RMS jerk of the robots' centres, m/s^3 (lower is smoother).
@@ -27,11 +29,6 @@ def formation_lost(sees_leader: np.ndarray, followers: np.ndarray, dt: float, af
     ``after`` seconds, or None. ``sees_leader`` is (T+1, N), row k = tick k."""
     if not followers.any() or sees_leader.shape[0] <= 1:
         return None
-    blind = ~sees_leader[1:, followers]  # (T, F)
-    # length of the current blind run at each tick: ticks blind so far minus the
-    # count at the last tick the follower saw a leader
-    total = np.cumsum(blind, axis=0)
-    at_sight = np.maximum.accumulate(np.where(blind, 0, total), axis=0)
-    run = total - at_sight
+    run = blind_runs(sees_leader, followers)
     over = np.flatnonzero((run > after / dt + 1e-9).any(axis=1))
     return float((over[0] + 1) * dt) if len(over) else None

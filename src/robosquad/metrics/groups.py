@@ -1,0 +1,134 @@
+"""Per-group formation error: eq. 5.1 applied to each group leader's own group.
+
+A scenario may hold several group leaders (robots with no follow record), each
+marching its own sub-formation. Measured against the centroid of the whole team, two
+groups that each keep their shape perfectly still score an error as soon as they move
+apart or in different directions; measured per group they score zero.
+
+*Groups.* Each follower belongs to the group of the leader named in its **first**
+follow record, recursively up to a group leader; this is also the record that places
+its slot when the shape is derived (``scenario.formation``). A robot that follows robots
+of two groups is therefore counted once, in the group of its first leader, and the
+groups partition the team.
+
+Every function takes arrays with optional leading batch axes (replicas): ``pose`` is
+``(..., T+1, N, 3)``, and results keep those axes in front, so a batch of R runs costs
+one vectorized call rather than R.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .formation import STILL
+
+
+def group_labels(first_leader: np.ndarray) -> np.ndarray:
+    """(N,) index of each robot's group leader.
+
+    ``first_leader[i]`` is the index of the robot named by robot ``i``'s first follow
+    record, or a negative number for a group leader. Raises ``ValueError`` when a chain
+    of first leaders does not end in a group leader (a cycle or an index out of range).
+    """
+    up = np.asarray(first_leader, dtype=np.intp).reshape(-1)
+    n = up.shape[0]
+    if n and (up >= n).any():
+        raise ValueError(f"first_leader: indices must be below {n} (robots) or negative")
+    root = up < 0
+    lab = np.where(root, np.arange(n), up)
+    # pointer doubling: after k rounds every robot points 2**k links up its chain, so
+    # bit_length(n) + 1 rounds resolve any chain of at most n robots
+    for _ in range(int(n).bit_length() + 1):
+        lab = lab[lab]
+    if n and not root[lab].all():
+        bad = int(np.flatnonzero(~root[lab])[0])
+        raise ValueError(
+            f"first_leader: robot index {bad} is on a chain of first leaders that never "
+            "reaches a group leader (a cycle)"
+        )
+    return lab
+
+
+def _membership(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(group leader indices (G,), group of each robot (N,) in 0..G-1, one-hot (N, G))."""
+    leaders, inv = np.unique(np.asarray(labels), return_inverse=True)
+    inv = inv.reshape(-1)
+    member = np.zeros((inv.shape[0], leaders.shape[0]))
+    member[np.arange(inv.shape[0]), inv] = 1.0
+    return leaders, inv, member
+
+
+def group_errors(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """E^g_it: (..., T, N) distance of each robot from its slot in its own group's frame.
+
+    The frame of eq. 5.1 with everything restricted to the robot's group: origin on the
+    group's centroid, +x along the group centroid's displacement since the previous
+    measurement (kept while it moves less than ``STILL``; the members' mean initial
+    heading before any motion), slots taken relative to the centroid of the group's
+    slots. With a single group this is :func:`robosquad.metrics.instantaneous_errors`.
+    """
+    pose = np.asarray(pose, dtype=float)
+    slots = np.asarray(slots, dtype=float)
+    _, inv, member = _membership(labels)
+    count = member.sum(axis=0)  # (G,)
+    xy = pose[..., :2]
+    c = np.einsum("...ni,ng->...gi", xy, member) / count[:, None]  # (..., T+1, G, 2)
+    d = np.diff(c, axis=-3)  # (..., T, G, 2)
+    moved = np.hypot(d[..., 0], d[..., 1]) > STILL
+    ang = np.arctan2(d[..., 1], d[..., 0])  # (..., T, G)
+    h0 = pose[..., 0, :, 2]  # (..., N)
+    start = np.arctan2(np.sin(h0) @ member, np.cos(h0) @ member)  # (..., G)
+    steps = ang.shape[-2]
+    idx = np.where(moved, np.arange(steps)[:, None], -1)
+    if steps:
+        idx = np.maximum.accumulate(idx, axis=-2)
+    held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
+    phi = np.where(idx >= 0, held, start[..., None, :])  # (..., T, G)
+    rel = slots - ((member.T @ slots) / count[:, None])[inv]  # (N, 2)
+    ph = phi[..., inv]  # (..., T, N)
+    cr = c[..., 1:, :, :][..., inv, :]  # (..., T, N, 2)
+    cs, sn = np.cos(ph), np.sin(ph)
+    wx = cr[..., 0] + cs * rel[:, 0] - sn * rel[:, 1]
+    wy = cr[..., 1] + sn * rel[:, 0] + cs * rel[:, 1]
+    return np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy)
+
+
+def group_summary(e: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-group statistics of errors ``e`` (..., T, N) (from :func:`group_errors`).
+
+    Returns arrays, batch axes in front: ``leaders`` (G,) and ``group`` (N,) (robot ->
+    0..G-1), ``per_robot`` (..., N) time means, ``average`` (..., G) each group's
+    E_ave (eq. 5.1 over its members), ``max`` (..., G), ``per_step`` (..., T, G) the
+    members' mean at each measurement, and ``overall`` (...) the mean over all robots
+    and steps, which is the robot-count weighted mean of ``average``.
+    """
+    leaders, inv, member = _membership(labels)
+    count = member.sum(axis=0)
+    n_steps = e.shape[-2]
+    if n_steps == 0:
+        batch = e.shape[:-2]
+        zeros = np.zeros(batch + (len(leaders),))
+        return {
+            "leaders": leaders,
+            "group": inv,
+            "per_robot": np.zeros(batch + (len(inv),)),
+            "average": zeros,
+            "max": zeros.copy(),
+            "per_step": np.zeros(batch + (0, len(leaders))),
+            "overall": np.zeros(batch),
+        }
+    per_robot = e.mean(axis=-2)
+    per_step = (e @ member) / count
+    # groups' maxima in one reduction: robots sorted by group, split at group starts
+    order = np.argsort(inv, kind="stable")
+    starts = np.searchsorted(inv[order], np.arange(len(leaders)))
+    peak = np.maximum.reduceat(e.max(axis=-2)[..., order], starts, axis=-1)
+    return {
+        "leaders": leaders,
+        "group": inv,
+        "per_robot": per_robot,
+        "average": per_step.mean(axis=-2),
+        "max": peak,
+        "per_step": per_step,
+        "overall": per_robot.mean(axis=-1),
+    }
