@@ -6,6 +6,7 @@ import asyncio
 import json
 import subprocess
 import sys
+import threading
 import time
 import warnings
 
@@ -17,8 +18,15 @@ import websockets
 from robosquad.api import Simulation
 from robosquad.scenario.loader import ScenarioError
 from robosquad.viewer import RunningViewer, ViewerConfig, ViewerServer, load_viewer_config
-from robosquad.viewer.protocol import MAX_MESSAGE_BYTES, decode_frame, encode_frame, parse_message
-from robosquad.viewer.server import WS_MAX_BYTES, check_host
+from robosquad.viewer.app import HANDLERS, Page
+from robosquad.viewer.launcher import WS_MAX_BYTES, check_host
+from robosquad.viewer.protocol import (
+    MAX_MESSAGE_BYTES,
+    MESSAGE_TYPES,
+    decode_frame,
+    encode_frame,
+    parse_message,
+)
 from tests.test_viewer_support import column3, write
 
 
@@ -114,9 +122,13 @@ def test_bad_messages_get_error_replies_and_the_server_keeps_running(running):
             assert scene["ids"] == [0, 1, 2]
 
     before = viewer.errors_sent
+    steps_before = viewer.session.sim.steps_done
+    avoid_before = viewer.session.sim.switch("avoid").tolist()
     run(main())
     assert viewer.errors_sent - before == len(BAD)
-    assert viewer.sim.steps_done >= 0  # the simulation is untouched
+    # the refused steps, loads and switches left the simulation as it was
+    assert viewer.session.sim.steps_done == steps_before
+    assert viewer.session.sim.switch("avoid").tolist() == avoid_before
     assert running.thread.is_alive()
 
 
@@ -130,7 +142,7 @@ def test_message_beyond_the_websocket_limit_closes_only_that_connection(running)
             assert info.value.rcvd is not None and info.value.rcvd.code == 1009
         async with websockets.connect(ws_url(running)) as ws:  # a new page is served
             scene = await Client(ws).recv("scene")
-            assert scene["title"] == running.viewer.sim.scenario.name
+            assert scene["title"] == running.viewer.session.sim.scenario.name
 
     run(main())
     assert running.thread.is_alive()
@@ -147,12 +159,12 @@ def test_commands_change_the_server_state(running):
             await c.recv("scene")
             await c.send({"type": "step", "n": 5})
             f = await c.frame_at(5)
-            assert viewer.sim.steps_done == 5
-            np.testing.assert_allclose(f["pose"], viewer.sim.pose, atol=1e-5)
+            assert viewer.session.sim.steps_done == 5
+            np.testing.assert_allclose(f["pose"], viewer.session.sim.pose, atol=1e-5)
             await c.send({"type": "switch", "name": "avoid", "on": False, "robots": [2]})
             st = await c.recv("state")
             assert st["switches"]["avoid"] == [1, 1, 0]
-            assert viewer.sim.switch("avoid").tolist() == [True, True, False]
+            assert viewer.session.sim.switch("avoid").tolist() == [True, True, False]
             await c.send({"type": "switch", "name": "communication", "on": False})
             st = await c.recv("state")
             assert st["switches"]["communication"] == [0, 0, 0]
@@ -168,7 +180,7 @@ def test_commands_change_the_server_state(running):
             await c.send({"type": "speed", "steps_per_second": None})
             await c.send({"type": "start"})
             deadline = time.monotonic() + 10
-            while viewer.sim.steps_done < 40:
+            while viewer.session.sim.steps_done < 40:
                 await c.recv("frame")
                 assert time.monotonic() < deadline
             await c.send({"type": "pause"})
@@ -176,13 +188,13 @@ def test_commands_change_the_server_state(running):
             assert st["running"] is False
             await c.send({"type": "reset"})
             f = await c.frame_at(0)
-            assert viewer.sim.steps_done == 0
+            assert viewer.session.sim.steps_done == 0
             # switches and noise survive a reset
-            assert viewer.sim.switch("avoid").tolist() == [True, True, False]
+            assert viewer.session.sim.switch("avoid").tolist() == [True, True, False]
             await c.send({"type": "load", "name": "other"})
             scene = await c.recv("scene")
             assert scene["name"] == "other" and scene["title"] == "other"
-            assert viewer.current == "other" and viewer.sim.scenario.name == "other"
+            assert viewer.session.current == "other" and viewer.session.sim.scenario.name == "other"
             await c.send({"type": "load", "name": ""})
             scene = await c.recv("scene")
             assert scene["title"] == "column3"
@@ -342,3 +354,169 @@ def test_view_command_warns_for_other_hosts_and_rejects_bad_files(tmp_path):
         proc.terminate()
         _, err = proc.communicate(timeout=10)
     assert "warning" in err and "0.0.0.0" in err
+
+
+# ----------------------------------------------------------------------------- the clock
+ACK = parse_message('{"type": "ack"}')[0]
+
+
+class FakeClock:
+    """Time that moves only when the test moves it."""
+
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+class Sink:
+    """A page's socket that keeps what the server sends it."""
+
+    def __init__(self) -> None:
+        self.frames: list[dict] = []
+        self.json: list[dict] = []
+
+    async def send_bytes(self, data: bytes) -> None:
+        self.frames.append(decode_frame(data))
+
+    async def send_json(self, data: dict) -> None:
+        self.json.append(data)
+
+
+class Horizon(Exception):
+    pass
+
+
+def clocked_server(tmp_path, *, speed, max_fps):
+    """A server on a fake clock, its simulation long enough never to stop on its own."""
+    cfg = ViewerConfig(speed=speed, max_fps=max_fps)
+    clock = FakeClock()
+    viewer = ViewerServer(column3(steps=100_000), examples={}, config=cfg, clock=clock)
+    return viewer, clock
+
+
+def run_clock_for(viewer, clock, seconds, *, acks=True) -> Sink:
+    """Run the server's own clock loop, with one page, for ``seconds`` of fake time:
+    its sleep moves the fake clock instead of waiting. With ``acks`` the page
+    acknowledges every frame before the next period (it draws each one in time)."""
+    sink = Sink()
+    page = Page(sink)
+
+    async def sleep(delay):
+        if acks:
+            for _ in range(page.in_flight):
+                await viewer.handle(page, ACK)
+        if clock.t + delay > seconds:
+            raise Horizon
+        clock.t += delay
+        await asyncio.sleep(0)
+
+    async def main():
+        viewer.pages.add(page)
+        with pytest.raises(Horizon):
+            await viewer.run_clock(sleep=sleep)
+
+    run(main())
+    return sink
+
+
+# 64 frames/s and speeds that are multiples of 1/2 step per period keep every time and
+# credit exact in binary floating point, so the counts below are exact.
+def test_the_clock_steps_at_the_set_speed_and_sends_a_frame_per_new_step(tmp_path):
+    viewer, clock = clocked_server(tmp_path, speed=32, max_fps=64)
+    viewer.session.start()
+    sink = run_clock_for(viewer, clock, 2.0)
+    # 32 steps/s for 2 s of clock time; frames: the first state, then one per step
+    assert viewer.session.sim.steps_done == 64
+    assert [f["step"] for f in sink.frames] == list(range(65))
+    assert viewer.session.stats.rate == 32.0  # steps over the last second of clock time
+    assert sink.frames[-1]["rate"] == 32.0 and sink.frames[-1]["running"]
+
+
+def test_the_clock_sends_at_most_max_fps_frames_while_stepping_faster(tmp_path):
+    viewer, clock = clocked_server(tmp_path, speed=200, max_fps=64)
+    viewer.session.start()
+    sink = run_clock_for(viewer, clock, 2.0)
+    assert viewer.session.sim.steps_done == 400  # 200 steps/s x 2 s
+    # periods at t = 0, 1/64, ..., 2: one frame each, every one a newer state
+    steps = [f["step"] for f in sink.frames]
+    assert len(steps) == 1 + 64 * 2
+    assert steps[0] == 0 and steps[-1] == 400
+    assert all(3 <= b - a <= 4 for a, b in zip(steps, steps[1:], strict=False))
+
+
+def test_a_page_that_does_not_acknowledge_gets_two_frames_a_second(tmp_path):
+    viewer, clock = clocked_server(tmp_path, speed=200, max_fps=64)
+    viewer.session.start()
+    sink = run_clock_for(viewer, clock, 2.0, acks=False)
+    # two frames in flight at t = 0 and 1/64; the ack timeout (1 s) lets two more go at
+    # t = 1 + 1/64 and 1 + 2/64; the simulation does not wait for the page
+    assert [f["step"] for f in sink.frames] == [0, 3, 203, 206]
+    assert viewer.session.sim.steps_done == 400
+
+
+def test_the_default_frame_rate_paces_a_set_speed_within_one_step(tmp_path):
+    viewer, clock = clocked_server(tmp_path, speed=30, max_fps=60)
+    viewer.session.start()
+    sink = run_clock_for(viewer, clock, 2.0)
+    # 1/60 s is not exact in binary: rounding may move one step across the horizon
+    assert abs(viewer.session.sim.steps_done - 60) <= 1
+    assert [f["step"] for f in sink.frames] == list(range(viewer.session.sim.steps_done + 1))
+
+
+def test_as_fast_as_it_goes_still_sends_one_frame_per_period(tmp_path):
+    viewer, clock = clocked_server(tmp_path, speed=None, max_fps=64)
+    viewer.session.start()
+    sink = run_clock_for(viewer, clock, 3 / 64)
+    steps = [f["step"] for f in sink.frames]
+    assert len(steps) == 4  # periods at t = 0, 1/64, 2/64, 3/64
+    assert steps[0] > 0 and all(b > a for a, b in zip(steps, steps[1:], strict=False))
+    assert steps[-1] == viewer.session.sim.steps_done
+
+
+def test_a_paused_session_takes_no_steps_and_sends_one_frame(tmp_path):
+    viewer, clock = clocked_server(tmp_path, speed=200, max_fps=64)
+    sink = run_clock_for(viewer, clock, 1.0)
+    assert viewer.session.sim.steps_done == 0
+    assert [f["step"] for f in sink.frames] == [0]
+
+
+def test_every_page_message_type_has_a_handler():
+    assert set(HANDLERS) == set(MESSAGE_TYPES)
+
+
+CHANGES = [
+    ({"type": "step", "n": 3}, lambda s: s.sim.steps_done == 3),
+    ({"type": "start"}, lambda s: s.running),
+    ({"type": "pause"}, lambda s: not s.running),
+    ({"type": "speed", "steps_per_second": 7}, lambda s: s.speed == 7),
+    ({"type": "switch", "name": "goal", "on": False}, lambda s: not s.sim.switch("goal").any()),
+    ({"type": "noise", "levels": {"actuator.motion_error": 0.2}},
+     lambda s: s.sim.noise["actuator.motion_error"] == 0.2),
+    ({"type": "reset"}, lambda s: s.sim.steps_done == 0),
+    ({"type": "load", "name": "other"}, lambda s: s.current == "other"),
+]
+
+
+def test_commands_change_the_session_only_under_its_lock(tmp_path):
+    """One concurrency model: while another thread holds the session's lock, no
+    command changes the session; each goes through once the lock is free."""
+    other = write(tmp_path / "other.yaml", column3(name="other"))
+    viewer = ViewerServer(column3(), examples={"other": other})
+    session = viewer.session
+    for raw, changed in CHANGES:
+        msg, err = parse_message(json.dumps(raw))
+        assert err is None
+        page = Page(Sink())
+        viewer.pages.add(page)
+        worker = threading.Thread(target=lambda m=msg, p=page: run(viewer.handle(p, m)))
+        with session.lock:
+            before = session.state_message()
+            worker.start()
+            worker.join(timeout=0.1)
+            assert worker.is_alive(), raw  # waiting for the lock
+            assert session.state_message() == before, raw
+        worker.join(timeout=30)
+        assert not worker.is_alive() and changed(session), raw
+        viewer.pages.discard(page)

@@ -9,8 +9,10 @@ which travels as one little-endian binary frame (:func:`encode_frame`).
 
 from __future__ import annotations
 
+import functools
+import operator
 import struct
-from typing import Annotated, Literal
+from typing import Annotated, Literal, get_args
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
@@ -102,11 +104,13 @@ class Hello(_Msg):
     type: Literal["hello"]
 
 
+#: every message a page may send
+MESSAGES = (Start, Pause, Step, Reset, Speed, Switch, Noise, Debug, Select, Load, Ack, Hello)
+#: their ``type`` tags, in the same order
+MESSAGE_TYPES = tuple(get_args(m.model_fields["type"].annotation)[0] for m in MESSAGES)
+
 ClientMessage = TypeAdapter(
-    Annotated[
-        Start | Pause | Step | Reset | Speed | Switch | Noise | Debug | Select | Load | Ack | Hello,
-        Field(discriminator="type"),
-    ]
+    Annotated[functools.reduce(operator.or_, MESSAGES), Field(discriminator="type")]
 )
 
 

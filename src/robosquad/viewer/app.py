@@ -1,0 +1,374 @@
+"""The viewer's web application: pages, the message dispatch table and the clock loop.
+
+:class:`ViewerServer` holds one :class:`~robosquad.viewer.session.Session` and the
+pages connected to it. Its clock loop (:meth:`ViewerServer.run_clock`) advances the
+session at the requested speed and sends each page a binary frame
+(:func:`~robosquad.viewer.protocol.encode_frame`) at most ``max_fps`` times a second,
+and only while the page has fewer than two frames unacknowledged, so a slow page never
+builds a backlog. Commands from pages are validated JSON messages
+(:mod:`robosquad.viewer.protocol`), each handled by the function :data:`HANDLERS` holds
+for its type; a bad one gets an ``error`` reply.
+
+Everything here runs on one event loop: the clock loop and the handlers are coroutines
+of it and never run at once, and changes to the session go through its methods, which
+take the session's lock.
+
+Only the package's ``static`` folder is served; a page may load only the shipped
+examples (by name) and the scenario given on the command line.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import time
+from collections.abc import Awaitable, Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+from starlette.applications import Starlette
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from ..scenario import Scenario
+from . import protocol
+from .config import ViewerConfig
+from .examples import shipped_examples
+from .session import Clock, Session
+
+STATIC = Path(__file__).with_name("static")
+LOOPBACK = {"127.0.0.1", "localhost", "::1"}
+CLI_NAME = ""  # the name under which the page asks for the command-line scenario
+MAX_IN_FLIGHT = 2  # frames a page may have unacknowledged
+#: seconds after which a page that acknowledged nothing gets frames again (a lost ack
+#: must not freeze it for good)
+ACK_TIMEOUT_S = 1.0
+
+CSP = (
+    "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+    "connect-src 'self'; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"
+)
+
+
+@dataclass(eq=False)
+class Page:
+    """One connected page and what the server remembers about it."""
+
+    ws: Any  # a starlette WebSocket, or anything with async send_json / send_bytes
+    debug: bool = False
+    selected: int | None = None
+    in_flight: int = 0  # frames sent and not yet acknowledged
+    last_send: float = -math.inf  # clock time of the last frame sent
+    sent_step: int = -1
+    sent_epoch: int = -1
+    # a JSON reply and a clock frame must not interleave on the one socket
+    lock: asyncio.Lock = field(default_factory=asyncio.Lock)
+
+    async def send_json(self, data: dict) -> None:
+        async with self.lock:
+            await self.ws.send_json(data)
+
+    async def send_bytes(self, data: bytes) -> None:
+        async with self.lock:
+            await self.ws.send_bytes(data)
+
+
+#: message type -> handler(server, page, message); a handler returns True when it
+#: changed the session, and then every page gets the new state and a frame
+Handler = Callable[["ViewerServer", Page, Any], Awaitable[bool]]
+HANDLERS: dict[str, Handler] = {}
+
+
+def _handles(kind: str):
+    def register(fn: Handler) -> Handler:
+        if kind not in protocol.MESSAGE_TYPES:
+            raise ValueError(f"no page message has type {kind!r}")
+        HANDLERS[kind] = fn
+        return fn
+
+    return register
+
+
+class ViewerServer:
+    """The viewer application around one scenario.
+
+    ``scenario`` is the command-line scenario (a path, mapping or Scenario);
+    ``examples`` maps names to the shipped example files the page may load
+    (default: :func:`~robosquad.viewer.examples.shipped_examples`); ``clock`` is the
+    session's source of time (default ``time.perf_counter``; tests pass a fake one).
+    The Starlette application is :attr:`app`.
+    """
+
+    def __init__(
+        self,
+        scenario: str | Path | Mapping | Scenario,
+        *,
+        seed: int | None = None,
+        config: ViewerConfig | None = None,
+        examples: Mapping[str, str | Path] | None = None,
+        host: str = "127.0.0.1",
+        clock: Clock = time.perf_counter,
+    ):
+        self.config = config or ViewerConfig()
+        self.examples = {
+            str(k): Path(v)
+            for k, v in (shipped_examples() if examples is None else examples).items()
+        }
+        self.cli_source = scenario
+        self.cli_label = Path(scenario).name if isinstance(scenario, str | Path) else "scenario"
+        self.host = host
+        self.session = Session(scenario, CLI_NAME, seed=seed, speed=self.config.speed, clock=clock)
+        self.pages: set[Page] = set()
+        self.messages_handled = 0
+        self.errors_sent = 0
+        self.app = self._make_app()
+
+    # ------------------------------------------------------------------ messages out
+    def scene_message(self) -> dict[str, Any]:
+        return {
+            "type": "scene",
+            **self.session.scene(),
+            "examples": list(self.examples),
+            "cli": self.cli_label,
+            "config": self.config.model_dump(mode="json"),
+            "noise_names": list(protocol.NOISE_LEVELS),
+            "noise_fields": [
+                {"name": f.path, "label": f.label, "unit": f.unit,
+                 "max": None if f.maximum == float("inf") else f.maximum}
+                for f in protocol.NOISE
+            ],
+        }
+
+    async def _broadcast_json(self, data: dict) -> None:
+        for p in list(self.pages):
+            with contextlib.suppress(Exception):
+                await p.send_json(data)
+
+    async def send_frame(self, page: Page, force: bool = False) -> None:
+        """Send the page the current frame, unless it has it already or has too many
+        unacknowledged (``force``: send anyway, as the reply to its own command)."""
+        s = self.session
+        now = s.clock()
+        recent = now - page.last_send < ACK_TIMEOUT_S
+        if not force and page.in_flight >= MAX_IN_FLIGHT and recent:
+            return
+        if not force and page.sent_step == s.sim.steps_done and page.sent_epoch == s.epoch:
+            return
+        data = s.frame(page.debug)
+        page.in_flight = page.in_flight + 1 if recent else 1
+        page.last_send = now
+        page.sent_step, page.sent_epoch = s.sim.steps_done, s.epoch
+        await page.send_bytes(data)
+        if page.selected is not None and page.selected in s.index_of:
+            await page.send_json(s.robot_message(page.selected))
+
+    # ------------------------------------------------------------------ messages in
+    async def handle(self, page: Page, msg) -> None:
+        """Dispatch one validated message; ValueError or KeyError mean a bad request."""
+        self.messages_handled += 1
+        if await HANDLERS[msg.type](self, page, msg):
+            await self._broadcast_json(self.session.state_message())
+            for other in list(self.pages):
+                with contextlib.suppress(Exception):
+                    await self.send_frame(other, force=other is page)
+
+    @_handles("ack")
+    async def _ack(self, page: Page, msg) -> bool:
+        page.in_flight = max(0, page.in_flight - 1)
+        return False
+
+    @_handles("hello")
+    async def _hello(self, page: Page, msg) -> bool:
+        await page.send_json(self.scene_message())
+        await page.send_json(self.session.state_message())
+        await self.send_frame(page, force=True)
+        return False
+
+    @_handles("start")
+    async def _start(self, page: Page, msg) -> bool:
+        self.session.start()
+        return True
+
+    @_handles("pause")
+    async def _pause(self, page: Page, msg) -> bool:
+        self.session.pause()
+        return True
+
+    @_handles("step")
+    async def _step(self, page: Page, msg) -> bool:
+        self.session.pause()
+        for _ in self.session.slices(msg.n):
+            await asyncio.sleep(0)  # let other pages' messages and frames through
+        return True
+
+    @_handles("reset")
+    async def _reset(self, page: Page, msg) -> bool:
+        self.session.reset(msg.seed)
+        return True
+
+    @_handles("speed")
+    async def _speed(self, page: Page, msg) -> bool:
+        self.session.set_speed(msg.steps_per_second)
+        return True
+
+    @_handles("switch")
+    async def _switch(self, page: Page, msg) -> bool:
+        self.session.set_switch(msg.name, msg.on, msg.robots)
+        return True
+
+    @_handles("noise")
+    async def _noise(self, page: Page, msg) -> bool:
+        self.session.set_noise(msg.levels)
+        return True
+
+    @_handles("debug")
+    async def _debug(self, page: Page, msg) -> bool:
+        page.debug = msg.on
+        await self.send_frame(page, force=True)
+        return False
+
+    @_handles("select")
+    async def _select(self, page: Page, msg) -> bool:
+        if msg.robot is not None:
+            self.session.check_robot(msg.robot)
+        page.selected = msg.robot
+        if msg.robot is not None:
+            await page.send_json(self.session.robot_message(msg.robot))
+        return False
+
+    @_handles("load")
+    async def _load(self, page: Page, msg) -> bool:
+        if msg.name == CLI_NAME:
+            source = self.cli_source
+        elif msg.name in self.examples:
+            source = self.examples[msg.name]
+        else:
+            raise ValueError(
+                f"unknown example {msg.name!r}; the page may load: {list(self.examples)}"
+            )
+        self.session.load(source, msg.name)
+        for other in self.pages:
+            other.selected = None  # robot ids of the old scenario mean nothing now
+        await self._broadcast_json(self.scene_message())
+        return True
+
+    # ------------------------------------------------------------------ clock
+    async def run_clock(self, sleep: Callable[[float], Awaitable[Any]] = asyncio.sleep) -> None:
+        """The server's clock: once a frame period, let the session step, then offer
+        every page the new frame. Runs until cancelled; ``sleep`` waits between
+        periods (tests pass one that advances a fake clock instead)."""
+        s = self.session
+        was_running = False
+        while True:
+            period = 1.0 / self.config.max_fps
+            t0 = s.clock()
+            try:
+                s.tick(t0, period)
+            except Exception as exc:  # noqa: BLE001 - report it, keep serving
+                s.pause()
+                await self._broadcast_json({"type": "error", "error": f"simulation stopped: {exc}"})
+            if was_running != s.running:
+                await self._broadcast_json(s.state_message())
+                was_running = s.running
+            for p in list(self.pages):
+                try:
+                    await self.send_frame(p)
+                except Exception:  # noqa: BLE001 - a page that went away
+                    self.pages.discard(p)
+            await sleep(max(0.001, period - (s.clock() - t0)))
+
+    # ------------------------------------------------------------------ web app
+    def snapshot(self) -> dict[str, Any]:
+        """Read-only summary of the server's state (``/status``; tools and tests)."""
+        st = self.session.state_message()
+        st.update(
+            name=self.session.current,
+            title=self.session.sim.scenario.name,
+            robots=len(self.session.sim.robot_ids),
+            clients=len(self.pages),
+            messages=self.messages_handled,
+            errors=self.errors_sent,
+        )
+        return st
+
+    async def _index(self, request: Request):
+        return FileResponse(STATIC / "index.html", headers=_headers())
+
+    async def _status(self, request: Request):
+        return JSONResponse(self.snapshot(), headers=_headers())
+
+    async def _ws(self, ws: WebSocket) -> None:
+        origin = ws.headers.get("origin")
+        host = ws.headers.get("host", "")
+        if origin is not None and urlsplit(origin).netloc != host:
+            await ws.close(code=1008)  # another site's page must not drive the viewer
+            return
+        await ws.accept()
+        page = Page(ws, debug=self.config.debug)
+        self.pages.add(page)
+        try:
+            await page.send_json(self.scene_message())
+            await page.send_json(self.session.state_message())
+            await self.send_frame(page, force=True)
+            while True:
+                event = await ws.receive()
+                if event["type"] == "websocket.disconnect":
+                    break
+                raw = event.get("text")
+                if raw is None:
+                    raw = event.get("bytes")
+                msg, err = protocol.parse_message(raw)
+                if err is None:
+                    try:
+                        await self.handle(page, msg)
+                    except (ValueError, KeyError) as exc:
+                        err = str(exc.args[0]) if exc.args else str(exc)
+                    except Exception as exc:  # noqa: BLE001 - keep serving
+                        err = f"{type(exc).__name__}: {exc}"
+                if err is not None:
+                    self.errors_sent += 1
+                    await page.send_json({"type": "error", "error": err})
+        except WebSocketDisconnect:
+            pass
+        finally:
+            self.pages.discard(page)
+
+    @contextlib.asynccontextmanager
+    async def _lifespan(self, app):
+        task = asyncio.create_task(self.run_clock())
+        try:
+            yield
+        finally:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await task
+
+    def _make_app(self) -> Starlette:
+        allowed = ["*"] if self.host not in LOOPBACK else ["127.0.0.1", "localhost", "[::1]", "::1"]
+        return Starlette(
+            routes=[
+                Route("/", self._index),
+                Route("/status", self._status),
+                WebSocketRoute("/ws", self._ws),
+                Mount("/static", app=StaticFiles(directory=STATIC), name="static"),
+            ],
+            middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=allowed)],
+            lifespan=self._lifespan,
+        )
+
+
+def _headers() -> dict[str, str]:
+    return {
+        "Content-Security-Policy": CSP,
+        "X-Content-Type-Options": "nosniff",
+        "Cache-Control": "no-store",
+        "Referrer-Policy": "no-referrer",
+    }
