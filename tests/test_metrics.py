@@ -2,17 +2,31 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from robosquad.api import simulate
+from robosquad.scenario import load_scenario
+
 from robosquad.metrics import (
     average_formation_error,
+    compute_metrics,
+    control_efforts,
     formation_lost,
+    formation_lost_time,
+    group_errors,
+    group_labels,
+    group_summary,
     instantaneous_errors,
     leader_referenced_errors,
+    min_surface_distance,
+    path_lengths,
     roughness,
+    settling_time,
 )
 
 SLOTS = np.array([[1.0, 0.0], [0.0, 0.5], [0.0, -0.5], [-1.0, 0.0]])
@@ -100,3 +114,253 @@ def test_settling_drift_after_a_stop_keeps_the_last_direction():
     pose = np.concatenate([moving, still])
     e = instantaneous_errors(pose, SLOTS)
     assert e.max() < 1e-3
+
+
+# ---------------------------------------------------------------- groups (issue 9)
+
+
+def march(slots, heading, speed=0.2, steps=40, dt=0.1, origin=(0.0, 0.0)):
+    """``slots`` (already centred) translating rigidly along ``heading``."""
+    t = np.arange(steps + 1) * dt
+    c, s = math.cos(heading), math.sin(heading)
+    centre = np.array(origin) + np.outer(t * speed, [c, s])
+    pos = centre[:, None, :] + slots @ np.array([[c, -s], [s, c]]).T
+    return np.concatenate([pos, np.full(pos.shape[:2] + (1,), heading)], axis=-1)
+
+
+def test_group_labels_follow_first_records_up_to_a_group_leader():
+    # 0 and 3 lead; 1 -> 0, 2 -> 1, 4 -> 3, 5 -> 2 (its first record; it may follow 4 too)
+    labels = group_labels(np.array([-1, 0, 1, -1, 3, 2]))
+    assert labels.tolist() == [0, 0, 0, 3, 3, 0]
+    # a chain as long as the team resolves
+    chain = group_labels(np.r_[-1, np.arange(99)])
+    assert (chain == 0).all()
+    with pytest.raises(ValueError, match="cycle"):
+        group_labels(np.array([-1, 2, 1]))
+
+
+def test_two_groups_holding_formation_have_zero_group_error_but_not_team_error():
+    a = np.array([[0.5, 0.0], [-0.5, 0.5], [-0.5, -0.5]])
+    b = np.array([[0.0, 0.6], [0.0, -0.6]])
+    ga = march(a, heading=0.0, origin=(0.0, 2.0))
+    gb = march(b, heading=1.2, origin=(0.0, -2.0))
+    pose = np.concatenate([ga, gb], axis=1)
+    # the team's slots: each group's shape, side by side, about the team centroid
+    team = np.concatenate([a + [0.0, 2.0], b + [0.0, -2.0]])
+    team = team - team.mean(axis=0)
+    labels = np.array([0, 0, 0, 3, 3])
+    eg = group_errors(pose, team, labels)
+    assert np.abs(eg).max() < 1e-12
+    # the two groups part ways: the whole-team frame cannot fit both
+    assert average_formation_error(pose, team) > 0.1
+    m = _metrics(pose, team, first_leader=np.array([-1, 0, 0, -1, 3]))
+    assert [g["robots"] for g in m["groups"]] == [[0, 1, 2], [3, 4]]
+    assert [g["leader"] for g in m["groups"]] == [0, 3]
+    assert max(g["max_formation_error"] for g in m["groups"]) < 1e-12
+    assert m["group_formation_error"] < 1e-12 < m["average_formation_error"]
+
+
+def test_one_group_gives_the_team_error():
+    rng = np.random.default_rng(3)
+    pose = rigid(heading=0.4)
+    pose[..., :2] += rng.normal(0, 0.03, pose[..., :2].shape)
+    np.testing.assert_allclose(
+        group_errors(pose, SLOTS, np.zeros(4, dtype=int)),
+        instantaneous_errors(pose, SLOTS),
+        atol=1e-12,
+    )
+
+
+def test_group_summary_by_hand():
+    # T = 2 measurements, robots 0 and 1 in group 0, robot 2 alone in group 2
+    e = np.array([[1.0, 3.0, 10.0], [2.0, 6.0, 0.0]])
+    s = group_summary(e, np.array([0, 0, 2]))
+    assert s["leaders"].tolist() == [0, 2]
+    assert s["average"].tolist() == [3.0, 5.0]  # (1+3+2+6)/4, (10+0)/2
+    assert s["max"].tolist() == [6.0, 10.0]
+    assert s["per_step"].tolist() == [[2.0, 10.0], [4.0, 0.0]]
+    assert s["per_robot"].tolist() == [1.5, 4.5, 5.0]
+    assert s["overall"] == pytest.approx(22 / 6)
+
+
+def test_group_errors_of_a_batch_equal_the_runs_one_by_one():
+    rng = np.random.default_rng(5)
+    runs = np.stack([rigid(heading=h) for h in (0.0, 0.5, -1.0)])
+    runs[..., :2] += rng.normal(0, 0.05, runs[..., :2].shape)
+    labels = np.array([0, 0, 2, 2])
+    batch = group_errors(runs, SLOTS, labels)
+    for r in range(3):
+        np.testing.assert_allclose(batch[r], group_errors(runs[r], SLOTS, labels), atol=1e-14)
+    assert group_summary(batch, labels)["average"].shape == (3, 2)
+
+
+# ------------------------------------------------------ comparison measures (issue 9)
+
+
+def test_settling_time_of_a_step_and_of_a_run_that_never_settles():
+    dt = 0.1
+    step = np.r_[np.full(30, 0.5), np.full(20, 0.01)]  # measurements 1..50
+    assert settling_time(step, dt, 0.05) == pytest.approx(3.0)  # last one above: 30
+    assert settling_time(np.full(10, 0.01), dt, 0.05) == 0.0
+    assert math.isnan(settling_time(np.r_[np.zeros(5), 1.0], dt, 0.05))
+    # a late spike resets it; a value equal to the threshold is not below it
+    spike = step.copy()
+    spike[44] = 0.05
+    assert settling_time(spike, dt, 0.05) == pytest.approx(4.5)
+    both = settling_time(np.stack([step, spike]), dt, 0.05)
+    np.testing.assert_allclose(both, [3.0, 4.5])
+
+
+def test_min_surface_distance_of_two_robots_approaching():
+    steps = 50
+    pose = np.zeros((steps + 1, 2, 3))
+    x = np.r_[np.linspace(2.0, 0.5, 26), np.linspace(0.5, 2.0, 26)[1:]]
+    pose[:, 1, 0] = x  # robot 1 comes to 0.5 m of robot 0 and leaves
+    radii = np.array([0.15, 0.2])
+    assert min_surface_distance(pose, radii) == pytest.approx(0.5 - 0.35)
+    pose[:, 1, 0] = x - 0.3  # now the centres come 0.2 m apart: 0.15 m overlap
+    assert min_surface_distance(pose, radii) == pytest.approx(-0.15)
+    assert math.isnan(min_surface_distance(pose[:, :1], radii[:1]))
+
+
+def test_min_surface_distance_equals_checking_every_pair_at_every_step():
+    rng = np.random.default_rng(7)
+    # random walks long enough to span several blocks, in a batch of 5 runs
+    pose = np.cumsum(rng.normal(0, 0.05, (5, 70, 9, 3)), axis=1)
+    pose[..., :2] += rng.uniform(-2, 2, (5, 1, 9, 2))
+    radii = rng.uniform(0.1, 0.3, 9)
+    i, j = np.triu_indices(9, 1)
+    d = pose[..., i, :2] - pose[..., j, :2]
+    brute = (np.hypot(d[..., 0], d[..., 1]) - radii[i] - radii[j]).min(axis=(-2, -1))
+    np.testing.assert_allclose(min_surface_distance(pose, radii), brute, rtol=0, atol=1e-12)
+
+
+def test_path_length_of_constant_speed_and_of_a_square():
+    dt, v, steps = 0.1, 0.3, 40
+    assert path_lengths(rigid(steps=steps, speed=v, dt=dt)) == pytest.approx(
+        np.full(4, v * steps * dt)
+    )
+    corners = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], dtype=float)
+    pts = np.concatenate([np.linspace(a, b, 5)[:-1] for a, b in zip(corners, corners[1:])])
+    pose = np.zeros((len(pts) + 1, 1, 3))
+    pose[:-1, 0, :2] = pts
+    assert path_lengths(pose)[0] == pytest.approx(4.0)
+
+
+def test_control_effort_counts_every_change_of_wheel_speed():
+    w = np.zeros((21, 2, 2))
+    w[1:, :, :] = np.r_[0.1, 0.2, np.full(18, 0.3)][:, None, None]  # 0 -> 0.3 m/s
+    w[10:13, 1, 0] = 0.0  # robot 1 stops its left wheel for 3 ticks and restarts
+    effort = control_efforts(w)
+    # from rest to 0.3 on both wheels is 0.6; the stop and restart add 0.3 + 0.3
+    np.testing.assert_allclose(effort, [0.6, 1.2])
+
+
+def test_formation_lost_time_counts_the_ticks_lost_once():
+    sees = np.ones((101, 3), dtype=bool)
+    followers = np.array([False, True, True])
+    assert formation_lost_time(sees, followers, 0.1, 2.0) == 0.0
+    sees[40:80, 2] = False  # blind ticks 40..79: over 2 s from tick 60 to 79
+    assert formation_lost_time(sees, followers, 0.1, 2.0) == pytest.approx(2.0)
+    sees[50:75, 1] = False  # robot 1 over 2 s at ticks 70..74, inside the same stretch
+    assert formation_lost_time(sees, followers, 0.1, 2.0) == pytest.approx(2.0)
+    assert formation_lost(sees, followers, 0.1, 2.0) == pytest.approx(6.0)
+
+
+def _metrics(pose, slots, **kw):
+    n = pose.shape[1]
+    steps = pose.shape[0]
+    base = dict(
+        dt=0.1,
+        followers=np.arange(n) > 0,
+        leader=0,
+        sees_leader=np.ones((steps, n), dtype=bool),
+        collisions_robot=np.zeros(steps, dtype=int),
+        collisions_obstacle=np.zeros(steps, dtype=int),
+        lost_after=5.0,
+        wheels=np.zeros((steps, n, 2)),
+        radii=np.full(n, 0.15),
+    )
+    base.update(kw)
+    return compute_metrics(pose, slots, **base)
+
+
+def test_compute_metrics_is_json_ready_with_nulls_for_undefined_values():
+    pose = rigid(heading=0.0)
+    pose[-1, 3, 1] += 0.5  # a jump at the last measurement: never settles
+    m = _metrics(pose, SLOTS)
+    json.dumps(m, allow_nan=False)
+    assert m["settling_time"] is None
+    # default band: 0.1 of the smallest slot distance (robots 1 and 2, 1 m apart)
+    assert m["settling_threshold"] == pytest.approx(0.1)
+    assert _metrics(rigid(), SLOTS)["settling_time"] == 0.0
+    lone = _metrics(rigid()[:, :1], SLOTS[:1] * 0, followers=np.array([False]))
+    json.dumps(lone, allow_nan=False)
+    assert lone["min_surface_distance"] is None and lone["settling_time"] == 0.0
+
+
+# ------------------------------------------------------------------ end to end (issue 9)
+
+FIG29 = Path(__file__).resolve().parents[1] / "examples" / "fig29_grid6_obstacles_two_leader.yaml"
+
+
+def _check_groups(m, ids):
+    groups = m["groups"]
+    members = [i for g in groups for i in g["robots"]]
+    assert sorted(members) == sorted(ids)  # the groups partition the team
+    n = len(ids)
+    # every robot's mean error is one number of its group; over the team, the robot-count
+    # weighted mean of the groups' E_ave is the mean of those per-robot numbers
+    per_robot = [e for g in groups for e in g["per_robot_formation_error"]]
+    weighted = sum(len(g["robots"]) * g["average_formation_error"] for g in groups) / n
+    assert weighted == pytest.approx(sum(per_robot) / n, rel=1e-12)
+    assert m["group_formation_error"] == pytest.approx(weighted, rel=1e-12)
+    for g in groups:
+        assert g["max_formation_error"] >= max(g["per_robot_formation_error"])
+        assert len(g["per_robot_formation_error"]) == len(g["robots"])
+
+
+def test_fig29_metrics_end_to_end():
+    res = simulate(FIG29, steps=300)
+    m = res.metrics
+    json.dumps(m, allow_nan=False)
+    _check_groups(m, res.robot_ids)
+    # one group leader: the group is the team and its error eq. 5.1's
+    (g,) = m["groups"]
+    assert g["leader"] == 0
+    assert g["average_formation_error"] == pytest.approx(m["average_formation_error"], rel=1e-12)
+    np.testing.assert_allclose(g["per_robot_formation_error"], m["per_robot_formation_error"])
+    assert g["settling_time"] == m["settling_time"]
+    # no robot-robot contact was recorded, so the discs never touched; on a 1 m grid of
+    # 0.3 m robots the gap cannot exceed 0.7 m
+    assert m["collisions"]["robot_robot"] == 0
+    assert 0 < m["min_surface_distance"] < 0.7
+    # the leader heads straight for its goal at 0.3 m/s: 300 ticks of 0.1 s cover at
+    # most 9 m, and it starts from rest with the acceleration limit
+    leader_path = m["per_robot_path_length"][0]
+    assert 8.0 < leader_path <= 9.0 + 1e-9
+    assert m["control_effort"] >= 0.6 - 1e-9  # every robot gets both wheels to ~0.3 m/s
+    assert m["formation_lost_time"] == 0.0 and m["formation_lost"] is None
+
+
+def test_two_group_leaders_end_to_end():
+    # fig. 29's grid split in two files: 1 leads its own file on a parallel lane and
+    # 3, 5 follow it first (3 also keeps an eye on 2, 5 on 4, as in two-leader following)
+    data = load_scenario(FIG29).model_dump(mode="json", exclude_none=True)
+    robots = {r["id"]: r for r in data["robots"]}
+    robots[1]["follow"] = []
+    robots[1]["path"] = {"mode": "position-speed", "segments": [{"to": [24.0, -1.0], "speed": 0.3}]}
+    robots[3]["follow"] = [
+        {"robot": 1, "distance": 1.0, "angle": 180.0},
+        {"robot": 2, "distance": 1.0, "angle": -90.0},
+    ]
+    robots[5]["follow"] = [
+        {"robot": 3, "distance": 1.0, "angle": 180.0},
+        {"robot": 4, "distance": 1.0, "angle": -90.0},
+    ]
+    data["simulation"]["steps"] = 300
+    res = simulate(data)
+    m = res.metrics
+    json.dumps(m, allow_nan=False)
+    _check_groups(m, res.robot_ids)
+    assert [(g["leader"], g["robots"]) for g in m["groups"]] == [(0, [0, 2, 4]), (1, [1, 3, 5])]
