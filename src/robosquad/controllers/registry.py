@@ -9,16 +9,16 @@ from __future__ import annotations
 
 from importlib.metadata import entry_points
 
-from .base import PERCEPTS, ControllerError
+from .base import PERCEPTS, Controller, ControllerError
 
 ENTRY_POINT_GROUP = "robosquad.controllers"
-_LAWS: dict[str, type] = {}
+_LAWS: dict[str, type[Controller]] = {}
 #: entry points that failed to load: law name -> why
 _BROKEN: dict[str, str] = {}
 _entry_points_loaded = False
 
 
-def register(name: str, cls: type, *, replace: bool = False) -> type:
+def register(name: str, cls: type[Controller], *, replace: bool = False) -> type[Controller]:
     """Make ``cls`` available as law ``name`` (scenario: ``controller.law: name``)."""
     if not isinstance(name, str) or not name:
         raise ValueError("a law's name must be a non-empty string")
@@ -71,7 +71,7 @@ def available() -> list[str]:
     return sorted(_LAWS)
 
 
-def get(name: str, field_path: str = "controller.law") -> type:
+def get(name: str, field_path: str = "controller.law") -> type[Controller]:
     """The class registered as ``name``; a :class:`ControllerError` naming the field if none."""
     _load_entry_points()
     try:
