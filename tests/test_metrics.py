@@ -10,8 +10,6 @@ import numpy as np
 import pytest
 
 from robosquad.api import simulate
-from robosquad.scenario import load_scenario
-
 from robosquad.metrics import (
     average_formation_error,
     compute_metrics,
@@ -28,6 +26,7 @@ from robosquad.metrics import (
     roughness,
     settling_time,
 )
+from robosquad.scenario import load_scenario
 
 SLOTS = np.array([[1.0, 0.0], [0.0, 0.5], [0.0, -0.5], [-1.0, 0.0]])
 SLOTS = SLOTS - SLOTS.mean(axis=0)
@@ -241,7 +240,8 @@ def test_path_length_of_constant_speed_and_of_a_square():
         np.full(4, v * steps * dt)
     )
     corners = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 0]], dtype=float)
-    pts = np.concatenate([np.linspace(a, b, 5)[:-1] for a, b in zip(corners, corners[1:])])
+    sides = zip(corners[:-1], corners[1:], strict=True)
+    pts = np.concatenate([np.linspace(a, b, 5)[:-1] for a, b in sides])
     pose = np.zeros((len(pts) + 1, 1, 3))
     pose[:-1, 0, :2] = pts
     assert path_lengths(pose)[0] == pytest.approx(4.0)
