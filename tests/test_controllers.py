@@ -508,7 +508,8 @@ def test_controller_protocol_is_runtime_checkable(docs_law):
     assert isinstance(docs_law["SlotTracker"](ctx, {}), Controller)
     assert not isinstance(object(), Controller)
     assert NeighborFollowing.communication == "optional"
-    assert NeighborFollowing.needs == robosquad.controllers.PERCEPTS
+    # every percept group but the neighbour readings, which only the baselines use
+    assert NeighborFollowing.needs == robosquad.controllers.PERCEPTS - {"neighbors"}
     mem = nf.init_memory(3)
     assert all(a.shape[0] == 3 for a in mem.values())
     assert robosquad.controllers.get(NF) is NeighborFollowing

@@ -8,14 +8,23 @@ See ``docs/controllers.md`` for writing one.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..scenario.model import Scenario
 from .base import PERCEPTS, Command, Context, Controller, ControllerError, Percepts
+from .baselines import BASELINES
 from .neighbor_following import NeighborFollowing
 from .registry import ENTRY_POINT_GROUP, available, get, register, unregister
 
+if TYPE_CHECKING:  # the engine imports this package: its types only for the checker
+    from ..engine.model import LawAssignment
+    from ..engine.team import Team
+
 register(NeighborFollowing.name, NeighborFollowing)
+for _law in BASELINES:
+    register(_law.name, _law)
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -35,7 +44,7 @@ __all__ = [
 ]
 
 
-def context_of(team, engine_arrays: dict | None = None) -> Context:
+def context_of(team: Team, engine_arrays: dict[str, np.ndarray] | None = None) -> Context:
     """The :class:`Context` of a compiled team (``robosquad.engine.Team``)."""
     return Context(
         robot_ids=team.ids.copy(),
@@ -51,11 +60,18 @@ def context_of(team, engine_arrays: dict | None = None) -> Context:
         edge_distance=team.edge_d2.copy(),
         edge_angle=team.edge_gamma.copy(),
         edge_weight=team.edge_weight.copy(),
+        slots=team.slots.copy(),
+        group_leader=team.group_leader.copy(),
+        k_c=team.k_c.copy(),
+        control_radius=team.r_ctrl,
+        robot_range=team.robot_range,
         engine_arrays=engine_arrays,
     )
 
 
-def assign_laws(scenario: Scenario, team, engine_arrays: dict | None = None):
+def assign_laws(
+    scenario: Scenario, team: Team, engine_arrays: dict[str, np.ndarray] | None = None
+) -> tuple[LawAssignment, ...]:
     """The laws of a scenario and the robots each drives, checked against what the
     scenario's robots can sense and send.
 

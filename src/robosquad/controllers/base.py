@@ -22,7 +22,8 @@ import numpy as np
 
 #: the percepts a law may ask for (see :class:`Percepts`)
 PERCEPTS = frozenset(
-    {"leaders", "communication", "obstacles", "compass", "odometry", "velocity", "goal"}
+    {"leaders", "neighbors", "communication", "obstacles", "compass", "odometry", "velocity",
+     "goal"}
 )
 
 
@@ -40,7 +41,8 @@ class Context:
 
     Per robot (N,): ``mass`` (kg), ``diameter`` (m), ``max_wheel`` (m/s),
     ``turn_length`` (m; the actuator turns a lateral demand u_y into omega = u_y / l),
-    ``has_leaders``. Per follow edge (E,): ``edge_follower`` and ``edge_leader``
+    ``has_leaders``, ``slots``, ``group_leader``, ``k_c``. Per follow edge (E,):
+    ``edge_follower`` and ``edge_leader``
     (robot indices), the slot ``edge_distance`` (d2, m) and ``edge_angle``
     (gamma, rad) in the leader's frame, ``edge_weight``. ``dt`` is the tick (s),
     ``max_force`` the actuator's F_max (N), ``robot_ids`` the scenario ids.
@@ -59,8 +61,20 @@ class Context:
     edge_distance: np.ndarray
     edge_angle: np.ndarray
     edge_weight: np.ndarray
+    #: (N, 2) each robot's slot in the formation frame (+x the direction of motion,
+    #: origin the slots' centroid; :func:`robosquad.scenario.formation.formation_slots`)
+    slots: np.ndarray | None = None
+    #: (N,) the group leader each robot's first follow records lead back to (itself
+    #: for a group leader)
+    group_leader: np.ndarray | None = None
+    #: (N,) K_c of eq. 3.13, s: the steady lag per unit speed of the force map (3.11)
+    k_c: np.ndarray | None = None
+    #: r of eq. 3.11, m: the force is F_max beyond it, proportional inside it
+    control_radius: float = 0.0
+    #: the robot sensor's range (``sensing.robot.range``), m
+    robot_range: float = float("inf")
     #: the engine's packed constants, for compiled built-in laws (others ignore it)
-    engine_arrays: dict | None = None
+    engine_arrays: dict[str, np.ndarray] | None = None
 
     @property
     def n(self) -> int:
@@ -79,6 +93,15 @@ class Percepts:
         alpha (rad) as measured, in the follower's frame; ``leader_visible``
         (in range and in line of sight; a hidden leader's numbers are not to be
         used) and ``leader_in_range``.
+    neighbors (flat, grouped by replica then robot, like the obstacle readings):
+        every other robot within the robot sensor's range and (with occlusion on)
+        in line of sight; those of robot i of replica r are ``neighbor_*[
+        neighbor_start[r*N + i] : neighbor_start[r*N + i + 1]]``, ascending by
+        ``neighbor_index`` (the robot index j), with ``neighbor_distance`` (m,
+        centre to centre) and ``neighbor_bearing`` (rad, robot frame) measured with
+        the robot-sensor noise; and, by radio, ``neighbor_heading`` (j's heading
+        relative to i's) and ``neighbor_speed`` (m/s), NaN where i's communication
+        is off or the law did not declare ``communication``.
     communication ((R, E)): ``leader_heading`` beta, the leader's heading relative
         to the follower's (from both compasses, plus the orientation error) and
         ``leader_speed`` (m/s); NaN where the follower's communication is off.
@@ -110,6 +133,12 @@ class Percepts:
     obstacle_distance: np.ndarray | None = None
     obstacle_bearing: np.ndarray | None = None
     obstacle_key: np.ndarray | None = None
+    neighbor_start: np.ndarray | None = None
+    neighbor_index: np.ndarray | None = None
+    neighbor_distance: np.ndarray | None = None
+    neighbor_bearing: np.ndarray | None = None
+    neighbor_heading: np.ndarray | None = None
+    neighbor_speed: np.ndarray | None = None
     heading: np.ndarray | None = None
     odometry: np.ndarray | None = None
     velocity: np.ndarray | None = None
@@ -119,6 +148,8 @@ class Percepts:
 
     GROUPS: ClassVar[dict[str, tuple[str, ...]]] = {
         "leaders": ("leader_distance", "leader_bearing", "leader_visible", "leader_in_range"),
+        "neighbors": ("neighbor_start", "neighbor_index", "neighbor_distance",
+                      "neighbor_bearing", "neighbor_heading", "neighbor_speed"),
         "communication": ("leader_heading", "leader_speed"),
         "obstacles": ("obstacle_start", "obstacle_distance", "obstacle_bearing", "obstacle_key"),
         "compass": ("heading",),
@@ -145,6 +176,11 @@ class Percepts:
         for g in needs:
             keep.update(self.GROUPS[g])
         kept = {f.name: getattr(self, f.name) for f in fields(self) if f.name in keep}
+        if "neighbors" in needs and "communication" not in needs:
+            # the radio part of the neighbour readings belongs to the communication group
+            for name in ("neighbor_heading", "neighbor_speed"):
+                if kept.get(name) is not None:
+                    kept[name] = np.full_like(kept[name], np.nan)
         return Percepts(replicas=self.replica_count(), **kept)
 
 

@@ -14,7 +14,7 @@ both by the fused tick when every robot runs this law and, through
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -24,12 +24,12 @@ from .base import PERCEPTS, Command, Context, ControllerError, Percepts
 
 class NeighborFollowing:
     name: ClassVar[str] = "neighbor-following"
-    needs: ClassVar[frozenset[str]] = PERCEPTS
-    communication: ClassVar[str] = "optional"
+    needs: ClassVar[frozenset[str]] = PERCEPTS - {"neighbors"}
+    communication: ClassVar[Literal["none", "optional", "required"]] = "optional"
     #: the engine may run it inside the fused compiled tick
     fused: ClassVar[bool] = True
 
-    def __init__(self, context: Context, params: Mapping[str, Any]):
+    def __init__(self, context: Context, params: Mapping[str, Any]) -> None:
         if params:
             raise ControllerError(
                 "controller.laws.neighbor-following",
@@ -52,14 +52,20 @@ class NeighborFollowing:
             "escape_side": np.zeros((R, N)),  # -1 right, +1 left, 0 not escaping
         }
 
-    def command(self, percepts: Percepts, memory, robots, switches) -> Command:
+    def command(
+        self,
+        percepts: Percepts,
+        memory: dict[str, np.ndarray],
+        robots: np.ndarray,
+        switches: Mapping[str, np.ndarray],
+    ) -> Command:
         from ..engine.tick import kernels
 
         a = self.arrays
         sw = np.ascontiguousarray(np.stack([switches[n] for n in SWITCH_NAMES], axis=1),
                                   dtype=np.bool_)
         p = percepts
-        R = p.leader_distance.shape[0]
+        R = p.replica_count()  # the leaders' arrays' first axis: this law needs them
         goal = p.goal if p.goal is not None else np.zeros((R, self.context.n, 2))
         out = kernels(False)["control_nf"](
             p.leader_distance, p.leader_bearing, p.leader_visible, p.leader_heading,

@@ -410,6 +410,35 @@ def communicated(r, e, f, l, tick, theta, v, sc, nz, keys):
 
 
 @stage
+def neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys):
+    """Robot j as robot i's robot sensor measures it (the ``neighbors`` percepts):
+    centre distance and bearing in i's frame, with the robot-sensor noise drawn at
+    (robot_sensor, sub 1, i, j), apart from the follow edges' draws (sub 0)."""
+    dx = x[r, j] - x[r, i]
+    dy = y[r, j] - y[r, i]
+    bx = cf * dx + sf * dy
+    by = cf * dy - sf * dx
+    d = math.hypot(bx, by)
+    b = bearing(bx, by)
+    if nz[r, NZ_ROBOT_D] != 0.0 or nz[r, NZ_ROBOT_A] != 0.0:
+        zd, za = normal_pair(keys[r], tick, ROBOT_SENSOR, 1, i, j)
+        d = max(d + nz[r, NZ_ROBOT_D] * zd, 0.0)
+        b = b + nz[r, NZ_ROBOT_A] * za
+    return d, b
+
+
+@stage
+def neighbour_communicated(r, i, j, tick, theta, v, sc, nz, keys):
+    """Robot j's heading relative to robot i's (both compasses, plus the orientation
+    error drawn at (communication, sub 1, i, j)) and j's speed, by radio."""
+    beta = compass(r, j, tick, theta, sc, nz, keys) - compass(r, i, tick, theta, sc, nz, keys)
+    if nz[r, NZ_ORIENT] != 0.0:
+        u, _ = uniform_pair(keys[r], tick, COMMUNICATION, 1, i, j)
+        beta = beta + nz[r, NZ_ORIENT] * u
+    return wrap_angle(beta), v[r, j]
+
+
+@stage
 def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
                     gshape, gstart, gflat, nbr, n_nbr, pbuf, out_key, out_d, out_b, out_inside):
     """Obstacle-sensor readings of robot i (4.3.1): nearest point of every polygon, then

@@ -164,18 +164,23 @@ def _step_split(ker, model: Model, s: State) -> tuple[State, StepInfo]:
     t = model.team
     R, N, E = s.replicas, t.n, t.n_edges
     want_comm = any("communication" in law.controller.needs for law in model.laws)
+    want_nbrs = any("neighbors" in law.controller.needs for law in model.laws)
     (heading, d1m, am, inr, vis, beta_c, v_c, goal, seg_idx, seg_start, counts, okey, od, ob,
-     _oin) = ker["sense"](
+     _oin, n_start, n_j, n_d, n_b, n_h, n_v) = ker["sense"](
         s.step, s.x, s.y, s.theta, s.v, s.seg_index, s.seg_start, a["rp"], a["sc"], model.nz,
         model.sw, s.keys, a["estart"], a["eleader"], a["mode"], a["seg"], a["seg_count"],
         a["seg_end"], a["pa"], a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"], a["gshape"],
-        a["gstart"], a["gflat"], want_comm)
+        a["gstart"], a["gflat"], want_comm, want_nbrs)
+    nbrs = {}
+    if want_nbrs:
+        nbrs = dict(neighbor_start=n_start, neighbor_index=n_j, neighbor_distance=n_d,
+                    neighbor_bearing=n_b, neighbor_heading=n_h, neighbor_speed=n_v)
     percepts = Percepts(
         tick=s.step, time=s.step * t.dt, leader_distance=d1m, leader_bearing=am,
         leader_visible=vis, leader_in_range=inr, leader_heading=beta_c, leader_speed=v_c,
         obstacle_start=counts, obstacle_distance=od, obstacle_bearing=ob, obstacle_key=okey,
         heading=heading, odometry=s.odometry.copy(),
-        velocity=np.stack([s.v, s.omega], axis=-1), goal=goal,
+        velocity=np.stack([s.v, s.omega], axis=-1), goal=goal, replicas=R, **nbrs,
     )
     switches = _switch_map(model)
     force = np.zeros((R, N, 2))

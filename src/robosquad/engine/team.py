@@ -12,6 +12,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..scenario.formation import formation_slots
 from ..scenario.model import (
     PositionSpeedPath,
     PositionTimePath,
@@ -45,6 +46,8 @@ class Team:
     edge_gamma: np.ndarray
     edge_weight: np.ndarray
     has_leaders: np.ndarray  # (N,) bool
+    slots: np.ndarray  # (N, 2) formation slots (scenario.formation.formation_slots)
+    group_leader: np.ndarray  # (N,) index of the group leader the first follow records reach
     # goal paths, padded to S segments
     path_mode: np.ndarray  # (N,) int
     seg: np.ndarray  # (N, S, 3)
@@ -142,6 +145,20 @@ class Switches:
         )
 
 
+def _group_leaders(sc: Scenario) -> np.ndarray:
+    """(N,) for each robot the group leader reached by following first follow records
+    (the graph is acyclic, checked by the scenario layer)."""
+    index = {r.id: k for k, r in enumerate(sc.robots)}
+    first = [index[r.follow[0].robot] if r.follow else k for k, r in enumerate(sc.robots)]
+    out = np.arange(len(first), dtype=np.int64)
+    for k in range(len(first)):
+        j = k
+        while first[j] != j:
+            j = first[j]
+        out[k] = j
+    return out
+
+
 def compile_team(sc: Scenario) -> Team:
     robots = sc.robots
     n = len(robots)
@@ -174,17 +191,17 @@ def compile_team(sc: Scenario) -> Team:
         count[k] = len(p.segments)
         if isinstance(p, SpeedTimePath):
             mode[k] = PATH_SPEED_TIME
-            for j, s in enumerate(p.segments):
-                seg[k, j] = (s.speed, math.radians(s.turn_rate), s.duration)
+            for j, st in enumerate(p.segments):
+                seg[k, j] = (st.speed, math.radians(st.turn_rate), st.duration)
             end_time[k, : count[k]] = np.cumsum(seg[k, : count[k], 2])
         elif isinstance(p, PositionTimePath):
             mode[k] = PATH_POSITION_TIME
-            for j, s in enumerate(p.segments):
-                seg[k, j] = (s.to[0], s.to[1], s.time)
+            for j, pt in enumerate(p.segments):
+                seg[k, j] = (pt.to[0], pt.to[1], pt.time)
         elif isinstance(p, PositionSpeedPath):
             mode[k] = PATH_POSITION_SPEED
-            for j, s in enumerate(p.segments):
-                seg[k, j] = (s.to[0], s.to[1], s.speed)
+            for j, ps in enumerate(p.segments):
+                seg[k, j] = (ps.to[0], ps.to[1], ps.speed)
     pose0 = np.array([(r.pose[0], r.pose[1], math.radians(r.pose[2])) for r in robots])
     polygons = Polygons(obstacle_polygons(sc))
     # queries reach at most: half a sight line, the obstacle range, a robot radius
@@ -208,6 +225,8 @@ def compile_team(sc: Scenario) -> Team:
         edge_gamma=np.array(gam, dtype=float),
         edge_weight=np.array(w, dtype=float),
         has_leaders=np.array([bool(r.follow) for r in robots]),
+        slots=formation_slots(sc),
+        group_leader=_group_leaders(sc),
         path_mode=mode,
         seg=seg,
         seg_count=count,

@@ -34,9 +34,11 @@ from .kernels import (
     K_C,
     MASS,
     OBSTACLE_RANGE,
+    OCCLUSION,
     PAIR_RADIUS,
     R_MAX,
     RADIUS,
+    ROBOT_RANGE,
     SW_AVOID,
     SW_COMMUNICATION,
     SW_FOLLOW,
@@ -53,6 +55,8 @@ from .kernels import (
     estimate_leader,
     formation_force,
     goal_force,
+    neighbour_communicated,
+    neighbour_reading,
     neighbours,
     path_demand,
     poly_candidates,
@@ -60,6 +64,7 @@ from .kernels import (
     poly_nearest,
     sense_leader,
     sense_obstacles,
+    sight_blocked,
 )
 
 BLOCK = 64
@@ -99,6 +104,37 @@ def sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, out):
             gshape, gstart, gflat, meta, shape, start, order, pbuf)
         if want_comm and sw[i, SW_COMMUNICATION]:
             beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz, keys)
+
+
+@njit(_nrt=False, inline="always")
+def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr, n_nbr, out):
+    """The ``neighbors`` percepts of robot i of replica r: every other robot within
+    sensor range and (with occlusion on) in line of sight, ascending, written into
+    the ``out`` arrays from 0 (index, d, bearing, heading, speed); returns the count.
+    ``out`` None-like (zero-length) arrays: count only."""
+    (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta, gshape,
+     gstart, gflat) = world
+    meta, shape, start, order = grid
+    o_j, o_d, o_b, o_h, o_v = out
+    fill_out = o_j.shape[0] > 0
+    comm = want_comm and sw[i, SW_COMMUNICATION]
+    n = 0
+    for q in range(n_nbr):
+        j = nbr[q]
+        if sc[OCCLUSION] != 0.0 and sight_blocked(r, i, j, x, y, rp, sc, pa, pb, nv, plo, phi,
+                                                  gmeta, gshape, gstart, gflat, meta, shape,
+                                                  start, order, pbuf):
+            continue
+        if fill_out:
+            o_j[n] = j
+            o_d[n], o_b[n] = neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys)
+            if comm:
+                o_h[n], o_v[n] = neighbour_communicated(r, i, j, tick, th, v, sc, nz, keys)
+            else:
+                o_h[n] = fill
+                o_v[n] = fill
+        n += 1
+    return n
 
 
 @njit(_nrt=False, inline="always")
@@ -168,6 +204,21 @@ def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
         ffy = held[r, i, 1]
     o_held[r, i, 0] = ffx
     o_held[r, i, 1] = ffy
+    tx, ty, o_esc[r, i] = combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, esc[r, i],
+                                            rp, sc, sw, has_leaders,
+                                            (i_form, i_goal, i_avoid, i_esc))
+    return tx, ty, seen
+
+
+@njit(_nrt=False, inline="always")
+def combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, side, rp, sc, sw, has_leaders,
+                      info):
+    """Formation force (ffx, ffy) plus goal, avoid obstacle and local-minimum escape
+    (4.3.2 A, C, D), summed by eq. 4.1 with the formation weight 1. Shared by every
+    control law that keeps formation by a force (the built-in one and the baselines).
+    Returns the total force and the escape side after this tick; writes the four
+    behavior forces into ``info`` (i_form, i_goal, i_avoid, i_esc)."""
+    i_form, i_goal, i_avoid, i_esc = info
     if not (sw[i, SW_FOLLOW] and has_leaders[i]):
         ffx = 0.0
         ffy = 0.0
@@ -185,8 +236,7 @@ def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
         avx = avy = 0.0
     atx = ffx + gx
     aty = ffy + gy
-    ex, ey, side = escape(atx, aty, avx, avy, nearest, esc[r, i], avoid_on, sc)
-    o_esc[r, i] = side
+    ex, ey, side = escape(atx, aty, avx, avy, nearest, side, avoid_on, sc)
     i_form[r, i, 0] = ffx
     i_form[r, i, 1] = ffy
     i_goal[r, i, 0] = gx
@@ -196,7 +246,7 @@ def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
     i_esc[r, i, 0] = ex
     i_esc[r, i, 1] = ey
     # eq. 4.1: weighted sum of the behaviors, formation weight 1
-    return atx + avx + ex, aty + avy + ey, seen
+    return atx + avx + ex, aty + avy + ey, side
 
 @njit()
 def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, old_rr,
@@ -412,8 +462,9 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
 
 def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, eleader,
           mode, seg, seg_count, seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
-          want_comm):
-    """Every robot's percepts of this tick (the split path's first half)."""
+          want_comm, want_nbrs):
+    """Every robot's percepts of this tick (the split path's first half); the
+    ``neighbors`` group only when ``want_nbrs`` (else its arrays are empty)."""
     R, N = x.shape
     E = eleader.shape[0]
     K = plo.shape[0]
@@ -483,8 +534,52 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
             sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
                             phi, gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, o_key[a:b],
                             o_d[a:b], o_b[a:b], o_in[a:b])
+    n_start = np.zeros(G + 1, dtype=np.int64)
+    none_i = np.empty(0, dtype=np.int64)
+    none_f = np.empty(0)
+    if want_nbrs:
+        # two passes, as for the obstacle readings: count, then fill each robot's slice
+        for blk in prange(nb_):
+            nbr = np.empty(_SCRATCH, dtype=np.int64)
+            pbuf = np.empty(K + 1, dtype=np.int64)
+            for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+                r = g // N
+                i = g - r * N
+                n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
+                if n_c < 0:
+                    nbr = np.empty(-n_c, dtype=np.int64)
+                    n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
+                n_start[g + 1] = sense_neighbors(r, i, tick, 0.0, 0.0, want_comm, np.nan, world,
+                                                 grid, pbuf, nbr, n_c,
+                                                 (none_i, none_f, none_f, none_f, none_f))
+        for g in range(G):
+            n_start[g + 1] += n_start[g]
+    total_n = n_start[G]
+    n_j = np.empty(total_n, dtype=np.int64)
+    n_d = np.empty(total_n)
+    n_b = np.empty(total_n)
+    n_h = np.empty(total_n)
+    n_v = np.empty(total_n)
+    if want_nbrs:
+        for blk in prange(nb_):
+            nbr = np.empty(_SCRATCH, dtype=np.int64)
+            pbuf = np.empty(K + 1, dtype=np.int64)
+            for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+                a = n_start[g]
+                b = n_start[g + 1]
+                if a == b:
+                    continue
+                r = g // N
+                i = g - r * N
+                n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
+                if n_c < 0:
+                    nbr = np.empty(-n_c, dtype=np.int64)
+                    n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
+                sense_neighbors(r, i, tick, math.cos(th[r, i]), math.sin(th[r, i]), want_comm,
+                                np.nan, world, grid, pbuf, nbr, n_c,
+                                (n_j[a:b], n_d[a:b], n_b[a:b], n_h[a:b], n_v[a:b]))
     return (heading, d1m, am, inr, vis, beta_c, v_c, goal, o_seg_idx, o_seg_start, counts,
-            o_key, o_d, o_b, o_in)
+            o_key, o_d, o_b, o_in, n_start, n_j, n_d, n_b, n_h, n_v)
 
 @njit(_nrt=False)
 def _control_block(q0, q1, robots, N, goal, counts, percepts, memory, memory_out, static, info,
@@ -534,6 +629,31 @@ def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev
     return (force, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, seen_out, i_form,
             i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift)
 
+def _behaviors(formation, goal, counts, rd, rb, esc, rp, sc, sw, has_leaders, robots):
+    """:func:`combine_behaviors` for the robots listed, over all replicas: a law's
+    formation forces (R, N, 2) in, the total forces, the new escape sides and the
+    four behavior forces out (rows of other robots zero; escape sides kept)."""
+    R, N = esc.shape
+    force = np.zeros((R, N, 2))
+    o_esc = esc.copy()
+    i_form = np.zeros((R, N, 2))
+    i_goal = np.zeros((R, N, 2))
+    i_avoid = np.zeros((R, N, 2))
+    i_esc = np.zeros((R, N, 2))
+    M = robots.shape[0]
+    for q in prange(R * M):
+        r = q // M
+        i = robots[q - r * M]
+        g = r * N + i
+        tx, ty, o_esc[r, i] = combine_behaviors(
+            r, i, formation[r, i, 0], formation[r, i, 1], goal[r, i, 0], goal[r, i, 1], rd, rb,
+            counts[g], counts[g + 1] - counts[g], esc[r, i], rp, sc, sw, has_leaders,
+            (i_form, i_goal, i_avoid, i_esc))
+        force[r, i, 0] = tx
+        force[r, i, 1] = ty
+    return force, o_esc, i_form, i_goal, i_avoid, i_esc
+
+
 def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
         gshape, gstart, gflat, old_rr, old_ro):
     """Wheels, motion and odometry of every robot, then the contacts (second half)."""
@@ -558,7 +678,8 @@ def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, 
     return o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, rr, ro, c_rr, c_ro, c_now
 
 
-_OUTER = {"tick_fused": _tick_fused, "sense": _sense, "control_nf": _control_nf, "act": _act}
+_OUTER = {"tick_fused": _tick_fused, "sense": _sense, "control_nf": _control_nf,
+          "behaviors": _behaviors, "act": _act}
 _CACHE: dict[bool, dict] = {}
 
 

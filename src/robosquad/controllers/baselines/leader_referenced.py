@@ -1,0 +1,34 @@
+"""Leader-referenced formation keeping (Balch and Arkin 1998).
+
+Every follower keeps its slot relative to its *group leader*, which it must sense
+itself (within the robot sensor's range and, with occlusion on, in line of
+sight); intermediate robots play no part. The leader's heading and speed come by
+radio (the slot frame and the feed-forward); without communication the follower
+takes its own heading as the formation's and has no feed-forward.
+
+    P = B_L - R(phi) (s_L - s_i) + K_c v_L        (phi = mean of beta_L and 0)
+
+See :mod:`.common` for the force map, the blind rule and the other behaviors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import ClassVar
+
+import numpy as np
+
+from ..base import Percepts
+from .common import Readings, SlotLaw, slot_tracking
+
+
+class LeaderReferenced(SlotLaw):
+    name: ClassVar[str] = "leader-referenced"
+
+    def desired(self, percepts: Percepts, switches: Mapping[str, np.ndarray],
+                ) -> tuple[np.ndarray, np.ndarray]:
+        ctx = self.ctx
+        assert ctx.group_leader is not None
+        rd = Readings(percepts, ctx.n)
+        mask = (rd.j == ctx.group_leader[rd.i]) & (rd.i != rd.j)
+        return slot_tracking(ctx, rd, mask, switches)
