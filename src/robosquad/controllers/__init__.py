@@ -10,8 +10,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from ..scenario.model import Scenario
@@ -19,10 +17,6 @@ from .base import PERCEPTS, Command, Context, Controller, ControllerError, Perce
 from .baselines import BASELINES
 from .neighbor_following import NeighborFollowing
 from .registry import ENTRY_POINT_GROUP, available, get, register, unregister
-
-if TYPE_CHECKING:  # the engine imports this package: its types only for the checker
-    from ..engine.model import LawAssignment
-    from ..engine.team import Team
 
 if TYPE_CHECKING:  # the engine imports this package: its types only for the checker
     from ..engine.model import LawAssignment
