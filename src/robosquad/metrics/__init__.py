@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any, SupportsFloat
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .comparison import (
     SETTLE_FRACTION,
@@ -48,13 +50,13 @@ __all__ = [
 ]
 
 
-def _num(x) -> float | None:
+def _num(x: SupportsFloat) -> float | None:
     """A float for JSON: NaN (undefined) becomes None."""
     v = float(x)
     return None if math.isnan(v) else v
 
 
-def _nums(a) -> list[float | None]:
+def _nums(a: ArrayLike) -> list[float | None]:
     return [_num(v) for v in np.asarray(a, dtype=float).reshape(-1)]
 
 
@@ -74,7 +76,7 @@ def compute_metrics(
     first_leader: np.ndarray | None = None,
     robot_ids: Sequence[int] | None = None,
     settle_threshold: float | None = None,
-) -> dict:
+) -> dict[str, Any]:
     """All headline metrics of one run as plain Python numbers (JSON-ready).
 
     ``first_leader`` (N,): index of the robot named in each robot's first follow record,

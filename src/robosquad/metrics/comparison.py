@@ -88,7 +88,8 @@ def min_surface_distance(pose: np.ndarray, radii: np.ndarray) -> np.ndarray:
             dd = blk[rr, :, i[pp]] - blk[rr, :, j[pp]]  # (C, L, 2)
             gap = np.hypot(dd[..., 0], dd[..., 1]).min(axis=-1) - reach[pp]
             np.minimum.at(best, rr, gap)
-    return best.reshape(batch)
+    shaped: np.ndarray = best.reshape(batch)
+    return shaped
 
 
 def path_lengths(pose: np.ndarray) -> np.ndarray:
@@ -99,7 +100,8 @@ def path_lengths(pose: np.ndarray) -> np.ndarray:
     (4e-4 at a 0.1 s tick turning 90 deg/s), which this ignores.
     """
     d = np.diff(np.asarray(pose, dtype=float)[..., :2], axis=-3)
-    return np.hypot(d[..., 0], d[..., 1]).sum(axis=-2)
+    lengths: np.ndarray = np.hypot(d[..., 0], d[..., 1]).sum(axis=-2)
+    return lengths
 
 
 def control_efforts(wheels: np.ndarray) -> np.ndarray:
@@ -111,7 +113,9 @@ def control_efforts(wheels: np.ndarray) -> np.ndarray:
     N, 2)), whatever the tick. Starting from rest and cruising at ``v`` costs ``2 v``;
     every stop, start, turn and wobble adds to it.
     """
-    return np.abs(np.diff(np.asarray(wheels, dtype=float), axis=-3)).sum(axis=(-3, -1))
+    effort: np.ndarray = np.abs(np.diff(np.asarray(wheels, dtype=float), axis=-3)).sum(
+        axis=(-3, -1))
+    return effort
 
 
 def blind_runs(sees_leader: np.ndarray, followers: np.ndarray) -> np.ndarray:
@@ -139,4 +143,5 @@ def formation_lost_time(
     if not fol.any() or sees.shape[-2] <= 1:
         return np.zeros(sees.shape[:-2])
     over = (blind_runs(sees, fol) > after / dt + 1e-9).any(axis=-1)
-    return over.sum(axis=-1) * dt
+    lost: np.ndarray = over.sum(axis=-1) * dt
+    return lost

@@ -36,7 +36,8 @@ def instantaneous_errors(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
     cs, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
     wx = c[:, 0:1] + cs * slots[:, 0] - sn * slots[:, 1]
     wy = c[:, 1:2] + sn * slots[:, 0] + cs * slots[:, 1]
-    return np.hypot(pose[1:, :, 0] - wx, pose[1:, :, 1] - wy)
+    errors: np.ndarray = np.hypot(pose[1:, :, 0] - wx, pose[1:, :, 1] - wy)
+    return errors
 
 
 def average_formation_error(pose: np.ndarray, slots: np.ndarray) -> float:
@@ -54,4 +55,5 @@ def leader_referenced_errors(pose: np.ndarray, slots: np.ndarray, leader: int) -
     cs, sn = np.cos(lt), np.sin(lt)
     wx = lx + cs * rel[:, 0] - sn * rel[:, 1]
     wy = ly + sn * rel[:, 0] + cs * rel[:, 1]
-    return np.hypot(p[..., 0] - wx, p[..., 1] - wy)
+    errors: np.ndarray = np.hypot(p[..., 0] - wx, p[..., 1] - wy)
+    return errors

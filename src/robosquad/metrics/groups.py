@@ -90,7 +90,8 @@ def group_errors(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray) -> np.
     cs, sn = np.cos(ph), np.sin(ph)
     wx = cr[..., 0] + cs * rel[:, 0] - sn * rel[:, 1]
     wy = cr[..., 1] + sn * rel[:, 0] + cs * rel[:, 1]
-    return np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy)
+    errors: np.ndarray = np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy)
+    return errors
 
 
 def group_summary(e: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:

@@ -24,7 +24,9 @@ def roughness(pose: np.ndarray, dt: float, robots: np.ndarray | None = None) -> 
     return float(np.sqrt(np.mean(np.sum(j * j, axis=-1))))
 
 
-def formation_lost(sees_leader: np.ndarray, followers: np.ndarray, dt: float, after: float):
+def formation_lost(
+    sees_leader: np.ndarray, followers: np.ndarray, dt: float, after: float
+) -> float | None:
     """Time (s) at which some follower has seen none of its leaders for longer than
     ``after`` seconds, or None. ``sees_leader`` is (T+1, N), row k = tick k."""
     if not followers.any() or sees_leader.shape[0] <= 1:
