@@ -364,3 +364,29 @@ def test_two_group_leaders_end_to_end():
     json.dumps(m, allow_nan=False)
     _check_groups(m, res.robot_ids)
     assert [(g["leader"], g["robots"]) for g in m["groups"]] == [(0, [0, 2, 4]), (1, [1, 3, 5])]
+
+
+def test_a_sweep_stores_and_summarizes_the_comparison_measures(tmp_path):
+    from robosquad.sweep import load_sweep, run_sweep, summarize
+
+    kept = [
+        "average_formation_error",
+        "group_formation_error",
+        "settling_time",
+        "min_surface_distance",
+        "path_length",
+        "control_effort",
+        "formation_lost_time",
+    ]
+    base = load_scenario(FIG29).model_dump(mode="json", exclude_none=True)
+    sw = load_sweep({"base": base, "steps": 60, "replicates": 2, "metrics": kept})
+    run_sweep(sw, tmp_path, workers=1)
+    _, mcols, (point,) = summarize(tmp_path)
+    assert set(kept) <= set(mcols) and point["n"] == 2
+    alone = simulate(base, steps=60).metrics  # noise-free: every seed gives this run
+    for name in ("group_formation_error", "min_surface_distance", "path_length"):
+        assert point[name] == pytest.approx(alone[name], rel=1e-12)
+        assert point[name + ":std"] == pytest.approx(0.0, abs=1e-12)
+    # 60 ticks from rest: still accelerating into formation; settled or not, the
+    # fraction says which share of the runs the settling mean leaves out
+    assert point["unsettled_fraction"] == (0.0 if alone["settling_time"] is not None else 1.0)

@@ -67,6 +67,8 @@ def summarize(out: str | Path) -> tuple[list[str], list[str], list[dict[str, Any
             g[c + ":std"] = _std(vals)
             if c == "formation_lost":
                 g["lost_fraction"] = sum(m[c] is not None for m in members) / len(members)
+            if c == "settling_time":  # the mean covers the settled runs only
+                g["unsettled_fraction"] = sum(m[c] is None for m in members) / len(members)
         out_rows.append(g)
     out_rows.sort(key=lambda g: (g["base"], *(_order(g[c]) for c in pcols)))
     return pcols, mcols, out_rows

@@ -37,8 +37,25 @@ METRICS: dict[str, str] = {
     "collisions.total": "INTEGER",
     "formation_lost": "REAL",
     "per_robot_formation_error": "TEXT",
+    "formation_lost_time": "REAL",
+    "group_formation_error": "REAL",
+    "settling_time": "REAL",
+    "min_surface_distance": "REAL",
+    "path_length": "REAL",
+    "control_effort": "REAL",
 }
-DEFAULT_METRICS = [m for m in METRICS if m != "per_robot_formation_error"]
+#: kept when a spec lists none: the metrics sweeps kept before the comparison measures
+#: were added, so that --resume on an older database finds its columns
+DEFAULT_METRICS = [
+    "average_formation_error",
+    "max_formation_error",
+    "leader_referenced_error",
+    "roughness",
+    "collisions.robot_robot",
+    "collisions.robot_obstacle",
+    "collisions.total",
+    "formation_lost",
+]
 
 
 def column_name(metric: str) -> str:
