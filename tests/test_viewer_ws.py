@@ -27,7 +27,7 @@ from robosquad.viewer.protocol import (
     encode_frame,
     parse_message,
 )
-from tests.test_viewer_support import column3, write
+from tests.test_viewer_support import column3, grid, write
 
 
 @pytest.fixture(scope="module")
@@ -396,12 +396,12 @@ def clocked_server(tmp_path, *, speed, max_fps):
     return viewer, clock
 
 
-def run_clock_for(viewer, clock, seconds, *, acks=True) -> Sink:
+def run_clock_for(viewer, clock, seconds, *, acks=True, debug=False) -> Sink:
     """Run the server's own clock loop, with one page, for ``seconds`` of fake time:
     its sleep moves the fake clock instead of waiting. With ``acks`` the page
     acknowledges every frame before the next period (it draws each one in time)."""
     sink = Sink()
-    page = Page(sink)
+    page = Page(sink, debug=debug)
 
     async def sleep(delay):
         if acks:
@@ -444,6 +444,25 @@ def test_the_clock_sends_at_most_max_fps_frames_while_stepping_faster(tmp_path):
     assert len(steps) == 1 + 64 * 2
     assert steps[0] == 0 and steps[-1] == 400
     assert all(3 <= b - a <= 4 for a, b in zip(steps, steps[1:], strict=False))
+
+
+def test_a_thousand_robots_get_a_frame_per_step_at_30_steps_per_second():
+    """What the page's frame-rate floor used to check by the wall clock, exactly: at 30
+    steps/s (about 32 here, to keep times exact) a page on the debug overlay gets every
+    step of 1,000 robots, forces and points included."""
+    clock = FakeClock()
+    cfg = ViewerConfig(speed=32, max_fps=64)
+    viewer = ViewerServer(grid(), examples={}, config=cfg, clock=clock)
+    viewer.session.start()
+    sink = run_clock_for(viewer, clock, 0.5, debug=True)
+    assert [f["step"] for f in sink.frames] == list(range(17))  # 32 steps/s x 0.5 s
+    assert all(f["n"] == 1000 for f in sink.frames)
+    # step 0 has no step info yet, so its frame cannot carry the debug arrays
+    assert not sink.frames[0]["debug"]
+    assert all(
+        f["debug"] and f["e"] == 999 and f["forces"].shape == (5, 1000, 2) for f in sink.frames[1:]
+    )
+    np.testing.assert_allclose(sink.frames[-1]["pose"], viewer.session.sim.pose, atol=1e-4)
 
 
 def test_a_page_that_does_not_acknowledge_gets_two_frames_a_second(tmp_path):
