@@ -9,7 +9,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "robosquad"
 
 BASE = {"scenario", "fileio", "examples"}
-FRONT = {"cli", "sweep", "experiments", "viewer", "export"}
+FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare"}
 #: package (first name under robosquad) -> packages it may import from
 ALLOWED = {
     "scenario": {"fileio"},
@@ -23,6 +23,7 @@ ALLOWED = {
     "sweep": BASE | {"api", "metrics", "controllers"},
     "experiments": BASE | {"api", "metrics", "controllers", "sweep"},
     "viewer": BASE | {"api", "metrics", "controllers"},
+    "compare": BASE | {"api", "metrics", "controllers", "sweep"},
     "export": BASE | {"api", "metrics"},
     "cli": BASE | {"api", "metrics", "controllers", "bench"} | FRONT,
     "bench": BASE | {"engine", "reference", "controllers"},  # measures the engine itself

@@ -63,6 +63,7 @@ COMMAND_MODULES: list[str] = [
     "robosquad.cli.demo",
     "robosquad.cli.bench",
     "robosquad.cli.sweep",
+    "robosquad.cli.compare",
     "robosquad.cli.view",
 ]
 

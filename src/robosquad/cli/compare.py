@@ -1,0 +1,92 @@
+"""``robosquad compare SPEC --out DIR``: controllers side by side on common seeds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from .common import err, out
+
+
+def compare_command(
+    spec: Annotated[Path, typer.Argument(help="comparison spec (YAML)")],
+    out_dir: Annotated[Path, typer.Option("--out", help="output folder")],
+    workers: Annotated[
+        int | None, typer.Option(help="parallel workers (default: all cores)")
+    ] = None,
+    executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
+    scheduler: Annotated[
+        str | None, typer.Option(help="Dask scheduler address (default: start a LocalCluster)")
+    ] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="skip runs already stored")] = False,
+    dry_run: Annotated[
+        bool, typer.Option("--dry-run", help="print the plan, run nothing")
+    ] = False,
+) -> None:
+    """Run every controller of SPEC on the same scenarios and seeds; write report.md,
+    comparison.sqlite, CSV tables and figures to OUT."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..compare import CompareError, load_compare, run_compare, stored_runs
+    from ..sweep import StoreError
+
+    if executor not in ("local", "dask"):
+        err.print(f"--executor: expected 'local' or 'dask', got {executor!r}", markup=False)
+        raise typer.Exit(2)
+    if workers is not None and workers < 1:
+        err.print(f"--workers: expected a positive number, got {workers}", markup=False)
+        raise typer.Exit(2)
+    try:
+        plan = load_compare(spec)
+    except CompareError as exc:
+        err.print(str(exc), markup=False)
+        raise typer.Exit(2) from None
+    if dry_run:
+        try:
+            stored = stored_runs(plan, out_dir)
+        except StoreError as exc:
+            err.print(str(exc), markup=False)
+            raise typer.Exit(2) from None
+        out.print_json(json.dumps({
+            "name": plan.spec.name,
+            "controllers": list(plan.spec.controllers),
+            "reference": plan.spec.reference_name,
+            "scenarios": plan.scenario_names,
+            "noise_levels": plan.spec.noise.levels,
+            "communication": plan.spec.comm_values,
+            "seeds": plan.seeds,
+            "runs": plan.runs,
+            "stored": stored,
+            "sweeps": len(plan.sweeps),
+            "skipped": [vars(s) for s in plan.skipped],
+        }))
+        return
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("runs"), TimeElapsedColumn(), console=err) as bar:
+        task = bar.add_task(plan.spec.name, total=plan.runs)
+        try:
+            res = run_compare(
+                plan, out_dir, workers=workers, executor=executor, scheduler=scheduler,
+                resume=resume,
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
+            )
+        except StoreError as exc:
+            err.print(str(exc), markup=False)
+            raise typer.Exit(2) from None
+    if res.interrupted:
+        err.print(
+            f"interrupted: {res.skipped + res.new} of {res.total} runs stored in {out_dir}; "
+            f"continue with `robosquad compare {spec} --out {out_dir} --resume`", markup=False
+        )
+        raise typer.Exit(130)
+    err.print(f"{res.new} runs done, {res.skipped} already stored, {res.total} in all; "
+              f"{res.seconds:.1f} s", markup=False)
+    for f in res.files:
+        out.print(f"  {f}", markup=False)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("compare")(compare_command)
