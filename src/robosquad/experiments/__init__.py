@@ -1,9 +1,12 @@
 """Reproductions of Tang (1995), chapter 5 (``robosquad reproduce``).
 
 :mod:`.thesis` holds the one parameter set; ``data/figures.yaml`` each figure's setup;
-:mod:`.figures` runs and analyses them; :mod:`.report` writes ``report.md``.
+:mod:`.figure` what a figure is; :mod:`.figures` the registry, one module per figure
+(plan, analysis, plot, claims); :mod:`.runs` merges their runs into one sweep;
+:mod:`.driver` drives it all; :mod:`.report` writes ``report.md``.
 """
 
-from .figures import FIGURES, reproduce
+from .driver import reproduce
+from .figures import FIGURES, REGISTRY
 
-__all__ = ["FIGURES", "reproduce"]
+__all__ = ["FIGURES", "REGISTRY", "reproduce"]

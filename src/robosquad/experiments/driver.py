@@ -1,0 +1,96 @@
+"""``robosquad reproduce``: plan every requested figure, run all their runs as one
+sweep, then analyse, plot and (for ``all``) grade each.
+
+All runs of all requested figures are merged (:mod:`.runs`) and cut into batches by
+the sweep layer, which go to one executor largest first, so the workers stay busy
+from the first batch to the last. Runs of a figure use common random numbers
+(``seed_scheme: common``): replicate r has the same seed in every cell and every
+group of that figure, which makes surfaces and comparisons smoother without
+favouring any setting.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ..fileio import atomic_write_text
+from . import thesis
+from .analysis import jsonable
+from .figure import load_setups
+from .figures import FIGURES, REGISTRY
+from .runs import run_plans
+
+
+def reproduce(
+    names: Sequence[str],
+    out: str | Path,
+    *,
+    quick: bool = False,
+    workers: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    report: bool = False,
+) -> dict[str, Any]:
+    """Reproduce the named figures into ``out/<fig>/``; with ``report``, ``out/report.md``."""
+    for n in names:
+        if n not in REGISTRY:
+            raise ValueError(f"unknown figure {n!r}; expected one of {', '.join(FIGURES)}")
+    t0 = time.perf_counter()
+    out = Path(out)
+    setups = load_setups()
+    figures = [REGISTRY[n] for n in names]
+    plans = {f.id: f.plan(setups, quick) for f in figures}
+    results, simulated = run_plans(
+        plans.values(),
+        trajectories={f.id for f in figures if f.trajectories},
+        workers=workers,
+        executor=executor,
+        scheduler=scheduler,
+        progress=progress,
+    )
+    t_runs = time.perf_counter() - t0
+    summaries: dict[str, Any] = {}
+    for f in figures:
+        d = out / f.id
+        d.mkdir(parents=True, exist_ok=True)
+        numbers = f.analyse(results[f.id])
+        f.plot(results[f.id], numbers, d / f"{f.id}.png")
+        s = jsonable(numbers)
+        s["_meta"] = {"quick": quick, "runs": plans[f.id].runs, "setup": setups[f.id]}
+        atomic_write_text(d / "summary.json", json.dumps(s, indent=1, sort_keys=False))
+        atomic_write_text(
+            d / "scenarios.yaml",
+            yaml.safe_dump(jsonable(copy.deepcopy(plans[f.id].scenarios)), sort_keys=False),
+        )
+        summaries[f.id] = s
+    atomic_write_text(
+        out / "parameters.yaml", yaml.safe_dump(jsonable(thesis.parameter_table()), sort_keys=False)
+    )
+    elapsed = time.perf_counter() - t0
+    total_runs = sum(p.runs for p in plans.values())
+    if report:
+        from .report import write_report
+
+        write_report(
+            out / "report.md",
+            summaries,
+            quick=quick,
+            seconds=elapsed,
+            runs=total_runs,
+            simulated=simulated,
+        )
+    return {
+        "runs": total_runs,
+        "simulated": simulated,
+        "seconds": elapsed,
+        "seconds_simulating": t_runs,
+        "summaries": summaries,
+    }
