@@ -23,15 +23,20 @@ the tick, the noise source and the robot, edge or reading it belongs to.
 from __future__ import annotations
 
 import hashlib
+import os
 import pickle
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numba
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..controllers.base import ControllerError, Percepts
-from ..scenario.model import Scenario
-from .model import SWITCH_NAMES, Model, compile_model
+from ..scenario.model import SWITCH_NAMES, Scenario
+from .model import Model, compile_model
 from .rng import seed_keys
 from .state import State
 from .team import NoiseLevels, Switches, Team
@@ -64,11 +69,12 @@ class StepInfo:
         d = self.prediction_shift[..., None] * np.stack(
             [np.cos(self.beta), np.sin(self.beta)], axis=-1
         )
-        return self.predicted_point - d
+        point: np.ndarray = self.predicted_point - d
+        return point
 
 
 # --------------------------------------------------------------------------- pure functions
-def initial_state(model: Model, seeds) -> State:
+def initial_state(model: Model, seeds: ArrayLike) -> State:
     """The state at tick 0 of replicas seeded with ``seeds``."""
     t = model.team
     seeds = [int(s) for s in np.atleast_1d(seeds)]
@@ -106,9 +112,10 @@ def _use_threads(threads: int) -> bool:
     if threads < 1:
         raise ValueError(f"threads: expected an integer >= 1, got {threads}")
     if threads > 1:
-        if threads > numba.config.NUMBA_NUM_THREADS:
-            raise ValueError(f"threads: at most {numba.config.NUMBA_NUM_THREADS} here, "
-                             f"got {threads}")
+        # numba sets this attribute at run time, so the checker cannot see it
+        most = int(vars(numba.config)["NUMBA_NUM_THREADS"])
+        if threads > most:
+            raise ValueError(f"threads: at most {most} here, got {threads}")
         numba.set_num_threads(threads)
         return True
     return False
@@ -126,7 +133,9 @@ def step(model: Model, state: State, *, threads: int = 1) -> tuple[State, StepIn
     return _step_split(ker, model, state)
 
 
-def _step_fused(ker, model: Model, s: State) -> tuple[State, StepInfo]:
+def _step_fused(
+    ker: dict[str, Callable[..., Any]], model: Model, s: State
+) -> tuple[State, StepInfo]:
     a = model.arrays
     law = model.laws[0].name
     m = s.memory[law]
@@ -159,7 +168,9 @@ def _switch_map(model: Model) -> dict[str, np.ndarray]:
     return {n: model.sw[:, k].copy() for k, n in enumerate(SWITCH_NAMES)}
 
 
-def _step_split(ker, model: Model, s: State) -> tuple[State, StepInfo]:
+def _step_split(
+    ker: dict[str, Callable[..., Any]], model: Model, s: State
+) -> tuple[State, StepInfo]:
     a = model.arrays
     t = model.team
     R, N, E = s.replicas, t.n, t.n_edges
@@ -250,16 +261,16 @@ class Checkpoint:
     scenario_digest: str
     seeds: tuple[int, ...]
     state: bytes  # State.to_bytes()
-    switches: dict
-    noise: dict
+    switches: dict[str, np.ndarray]
+    noise: dict[str, np.ndarray]
 
-    def save(self, path) -> None:
+    def save(self, path: str | os.PathLike[str]) -> None:
         from ..fileio import atomic_write_bytes
 
-        atomic_write_bytes(path, pickle.dumps(self, protocol=pickle.HIGHEST_PROTOCOL))
+        atomic_write_bytes(Path(path), pickle.dumps(self, protocol=pickle.HIGHEST_PROTOCOL))
 
     @classmethod
-    def load(cls, path) -> Checkpoint:
+    def load(cls, path: str | os.PathLike[str]) -> Checkpoint:
         with open(path, "rb") as fh:
             obj = pickle.load(fh)  # noqa: S301 - a file this program wrote
         if not isinstance(obj, cls):
@@ -280,8 +291,8 @@ class Engine:
     ``threads`` > 1 runs the compiled kernels on that many threads (same bits).
     """
 
-    def __init__(self, scenario: Scenario, seeds=None, noise: NoiseLevels | None = None, *,
-                 threads: int = 1):
+    def __init__(self, scenario: Scenario, seeds: ArrayLike | None = None,
+                 noise: NoiseLevels | None = None, *, threads: int = 1) -> None:
         if not isinstance(scenario, Scenario):
             raise TypeError(
                 f"Engine takes a validated Scenario, not {type(scenario).__name__}; "
@@ -328,12 +339,12 @@ class Engine:
         self.model = self.model.with_noise(noise.copy())
 
     # ---------------------------------------------------------------- lifecycle
-    def reset(self, seeds=None) -> State:
+    def reset(self, seeds: ArrayLike | None = None) -> State:
         if seeds is not None:
-            seeds = [int(s) for s in np.atleast_1d(seeds)]
-            if len(seeds) != self.R:
-                raise ValueError(f"expected {self.R} seeds, got {len(seeds)}")
-            self.seeds = seeds
+            given = [int(s) for s in np.atleast_1d(seeds)]
+            if len(given) != self.R:
+                raise ValueError(f"expected {self.R} seeds, got {len(given)}")
+            self.seeds = given
         self.state = initial_state(self.model, self.seeds)
         self.last_info: StepInfo | None = None
         return self.state
@@ -343,7 +354,8 @@ class Engine:
         self.last_info = info
         return info
 
-    def run(self, steps: int | None = None, *, record: bool = True, progress=None) -> Record | None:
+    def run(self, steps: int | None = None, *, record: bool = True,
+            progress: Callable[[int, int], object] | None = None) -> Record | None:
         """Advance ``steps`` ticks (default: the scenario's) and record the trajectory."""
         steps = self.scenario.simulation.steps if steps is None else int(steps)
         rec = Record.allocate(self, steps) if record else None
