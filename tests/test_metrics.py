@@ -390,3 +390,20 @@ def test_a_sweep_stores_and_summarizes_the_comparison_measures(tmp_path):
     # 60 ticks from rest: still accelerating into formation; settled or not, the
     # fraction says which share of the runs the settling mean leaves out
     assert point["unsettled_fraction"] == (0.0 if alone["settling_time"] is not None else 1.0)
+
+
+def test_model_doc_metrics_example_runs(monkeypatch, capsys):
+    """docs/model.md's example of the comparison measures runs as written."""
+    import re
+
+    root = FIG29.parents[1]
+    text = (root / "docs" / "model.md").read_text(encoding="utf-8")
+    (block,) = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    monkeypatch.chdir(root)
+    env: dict = {}
+    exec(compile(block, "docs/model.md", "exec"), env)  # noqa: S102 - our own documentation
+    m = env["m"]
+    assert capsys.readouterr().out.startswith("[(0, [0, 2, 4]), (1, [1, 3, 5])]")
+    # two files, each led on its own lane: the team frame also charges the files'
+    # drift relative to each other (no follow link holds it), the group frames do not
+    assert m["group_formation_error"] < m["average_formation_error"]
