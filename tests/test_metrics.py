@@ -405,5 +405,5 @@ def test_model_doc_metrics_example_runs(monkeypatch, capsys):
     m = env["m"]
     assert capsys.readouterr().out.startswith("[(0, [0, 2, 4]), (1, [1, 3, 5])]")
     # two files, each led on its own lane: the team frame also charges the files'
-    # drift relative to each other (no follow link holds it), the group frames do not
+    # drift relative to each other (only 3's and 5's second records tie them), groups do not
     assert m["group_formation_error"] < m["average_formation_error"]
