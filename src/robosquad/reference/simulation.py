@@ -32,6 +32,14 @@ from ..scenario import Scenario, load_scenario
 from ..scenario.model import SWITCH_NAMES
 from ..scenario.noise import NOISE, check_noise
 from . import rng as philox
+from .baselines import (
+    BASELINE_LAWS,
+    SLOT_LAWS,
+    BaselineSetup,
+    NeighborReading,
+    neighbor_referenced,
+    slot_rule,
+)
 from .geometry import (
     bearing,
     chord_factor,
@@ -131,6 +139,11 @@ class ReferenceSimulation:
     def __init__(self, scenario: Scenario | Mapping[str, Any] | str, seed: int | None = None):
         self.scenario = load_scenario(scenario)
         self.world: World = read_world(self.scenario)
+        self.laws = BaselineSetup.of(self.scenario)
+        unknown = sorted(set(self.laws.law) - {"neighbor-following", *BASELINE_LAWS})
+        if unknown:
+            raise ValueError(f"the reference implements neighbor-following and the baselines "
+                             f"{list(BASELINE_LAWS)}, not {unknown}")
         self.seed = self.scenario.simulation.seed if seed is None else int(seed)
         self.reset()
 
@@ -265,6 +278,43 @@ class ReferenceSimulation:
                 alphas[k] = alphas[k] + nz.robot_angle_sd * za
         return d1s, alphas, in_range, visible, by_poly, by_robot
 
+    def _sense_neighbors(self, heading: list[float]) -> list[list[NeighborReading]]:
+        """Per robot, every other robot within the robot sensor's range and (with
+        occlusion on) in line of sight, ascending: measured distance and bearing
+        (robot-sensor noise at sub-draw 1, address (i, j)), and by radio j's heading
+        relative to i's (orientation error at (communication, 1, i, j)) and speed."""
+        w = self.world
+        rs = self.robots
+        nz = w.noise
+        out = []
+        for i in range(self.n):
+            me = rs[i]
+            mine = []
+            for j in range(self.n):
+                if j == i:
+                    continue
+                dx, dy = rs[j].x - me.x, rs[j].y - me.y
+                if dx * dx + dy * dy > w.robot_range * w.robot_range:
+                    continue
+                if w.occlusion and any(self._sight_blocked(i, j)):
+                    continue
+                bx, by = world_to_robot(dx, dy, me.theta)
+                d, b = hypot(bx, by), bearing(bx, by)
+                if nz.robot_distance_sd != 0 or nz.robot_angle_sd != 0:
+                    zd, za = self._normals("robot_sensor", 1, i, j)
+                    d = max(d + nz.robot_distance_sd * zd, 0.0)
+                    b = b + nz.robot_angle_sd * za
+                h = v = None
+                if w.robots[i].communication_on:
+                    h = heading[j] - heading[i]
+                    if nz.orientation_error != 0:
+                        u, _ = self._uniforms("communication", 1, i, j, used=1)
+                        h = h + nz.orientation_error * u
+                    h, v = wrap_angle(h), rs[j].v
+                mine.append(NeighborReading(j, d, b, h, v))
+            out.append(mine)
+        return out
+
     def _sense_obstacles(self) -> list[Reading]:
         """Nearest point of every polygon and (optionally) every other robot in range."""
         w = self.world
@@ -350,6 +400,27 @@ class ReferenceSimulation:
                 betas.append(wrap_angle(mem.beta_memory - th))
                 speeds.append(0.0)
         return betas, speeds
+
+    def _baseline_force(self, i, law, neighbors, d1, alpha, visible, beta_c):
+        """A baseline's formation force of robot i and whether it saw whom it tracks:
+        its desired displacement P through the force map (3.11), else (blind, 4.3.2 B)
+        the held force."""
+        w = self.world
+        spec = w.robots[i]
+        if law == "neighbor-referenced":
+            first = [k for k, e in enumerate(w.edges) if e.follower == i][:1]
+            if not first or not visible[first[0]]:
+                return self.robots[i].held_force, False
+            k = first[0]
+            e = w.edges[k]
+            beta = beta_c[k] if spec.communication_on else None
+            p = neighbor_referenced(d1[k], alpha[k], beta, e.d2, e.gamma)
+        else:
+            p, seen = slot_rule(self.laws, law, i, neighbors[i], spec.k_c, spec.prediction_on)
+            if not seen:
+                return self.robots[i].held_force, False
+        scale = w.f_max / max(hypot(p[0], p[1]), w.r_ctrl)  # eq. 3.11
+        return (p[0] * scale, p[1] * scale), True
 
     def _goal(self, i: int, now: float) -> tuple[float, float]:
         """Goal force of a group leader (4.3.2 A), robot frame; updates segment bookkeeping."""
@@ -535,6 +606,8 @@ class ReferenceSimulation:
         beta_c, v_c = self._communicated(heading)
         beta_e, v_e = self._estimated(bx, by, visible)
         readings = self._sense_obstacles()
+        neighbors = (self._sense_neighbors(heading)
+                     if any(law in SLOT_LAWS for law in self.laws.law) else None)
 
         # 2. behaviors, per edge then per robot
         edge_force, used_beta, used_speed = [], [], []
@@ -575,7 +648,12 @@ class ReferenceSimulation:
                 ny += wk * edge_force[k][1]
             seen = wsum > 0
             form = (nx / wsum, ny / wsum) if seen else st.held_force  # occluded: hold
-            new_held.append(form if seen else st.held_force)
+            tracked = seen
+            law = self.laws.law[i]
+            if law in BASELINE_LAWS:  # sees_leader stays a fact about the follow records
+                form, tracked = self._baseline_force(i, law, neighbors, d1, alpha, visible,
+                                                     beta_c)
+            new_held.append(form if tracked else st.held_force)
             seen_list.append(seen)
             if spec.follow_on and spec.has_leaders:
                 form_used = form
