@@ -39,7 +39,9 @@ from ...scenario.model import SWITCH_NAMES
 from ..base import Command, Context, ControllerError, Percepts
 
 
-def check_params(name: str, params: Mapping[str, Any], defaults: Mapping[str, Any]) -> dict:
+def check_params(
+    name: str, params: Mapping[str, Any], defaults: Mapping[str, Any]
+) -> dict[str, Any]:
     """``defaults`` updated from ``params``; unknown keys are refused naming the field."""
     unknown = sorted(set(params) - set(defaults))
     if unknown:
@@ -146,14 +148,16 @@ def feed_forward(ctx: Context, rd: Readings, comm: np.ndarray,
 def same_group(ctx: Context, rd: Readings) -> np.ndarray:
     """Readings of robots in the reader's own group (the robots know who is who)."""
     assert ctx.group_leader is not None
-    return ctx.group_leader[rd.j] == ctx.group_leader[rd.i]
+    same: np.ndarray = ctx.group_leader[rd.j] == ctx.group_leader[rd.i]
+    return same
 
 
 def force_map(ctx: Context, p: np.ndarray) -> np.ndarray:
     """Eq. 3.11 along P: F_max |P| / r inside the controlled radius r, F_max outside."""
     mag = np.hypot(p[..., 0], p[..., 1])
     scale = ctx.max_force / np.maximum(mag, ctx.control_radius)
-    return p * scale[..., None]
+    force: np.ndarray = p * scale[..., None]
+    return force
 
 
 class SlotLaw:
