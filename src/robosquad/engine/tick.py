@@ -23,6 +23,8 @@ as ``*args``, which numba cannot inline).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numba import prange
@@ -678,12 +680,13 @@ def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, 
     return o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, rr, ro, c_rr, c_ro, c_now
 
 
-_OUTER = {"tick_fused": _tick_fused, "sense": _sense, "control_nf": _control_nf,
-          "behaviors": _behaviors, "act": _act}
-_CACHE: dict[bool, dict] = {}
+_OUTER: dict[str, Callable[..., Any]] = {
+    "tick_fused": _tick_fused, "sense": _sense, "control_nf": _control_nf,
+    "behaviors": _behaviors, "act": _act}
+_CACHE: dict[bool, dict[str, Callable[..., Any]]] = {}
 
 
-def kernels(parallel: bool = False) -> dict:
+def kernels(parallel: bool = False) -> dict[str, Callable[..., Any]]:
     """The tick kernels, serial or parallel, compiled on first use (cached on disk)."""
     if parallel not in _CACHE:
         _CACHE[parallel] = {k: variant(f, parallel) for k, f in _OUTER.items()}
