@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import asyncio
 import json
+import re
 import subprocess
 import sys
 import threading
 import time
 import warnings
+from pathlib import Path
 
 import httpx
 import numpy as np
@@ -539,3 +541,12 @@ def test_commands_change_the_session_only_under_its_lock(tmp_path):
         worker.join(timeout=30)
         assert not worker.is_alive() and changed(session), raw
         viewer.pages.discard(page)
+
+
+def test_the_manual_clock_example_in_the_docs_runs(capsys):
+    """docs/viewer.md's contributor example runs as written and prints what it says."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "viewer.md").read_text("utf-8")
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S) if "ManualClock" in b]
+    assert len(blocks) == 1
+    exec(compile(blocks[0], "docs/viewer.md", "exec"), {})  # noqa: S102 - our own documentation
+    assert capsys.readouterr().out.split() == ["32"]  # 1 s at 32 steps/s
