@@ -250,12 +250,13 @@ def test_only_the_static_folder_is_served(running):
         assert page.status_code == 200 and "robosquad viewer" in page.text
         assert "default-src 'none'" in page.headers["content-security-policy"]
         assert h.get(base + "/static/app.js").status_code == 200
+        # app.py and api.py exist just outside static/, so only confinement makes these 404
         for bad in (
-            "/static/../server.py",
-            "/static/%2e%2e/server.py",
-            "/static/..%2fserver.py",
+            "/static/../app.py",
+            "/static/%2e%2e/app.py",
+            "/static/..%2fapp.py",
             "/static//etc/passwd",
-            "/server.py",
+            "/app.py",
             "/etc/passwd",
             "/static/nope.js",
             "/static/%2e%2e/%2e%2e/api.py",
