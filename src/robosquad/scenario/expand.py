@@ -1,4 +1,4 @@
-"""Expand the template syntax of scenario files into the plain scenario model.
+"""The template syntax of scenario files: its pydantic models and its expansion.
 
 A file may describe its robots one by one (the plain model: every follower lists
 its ``follow`` records with distance and angle), or declare a shape and a follow
@@ -27,33 +27,62 @@ Instead of ``template`` the shape may be given slot by slot:
 ``formation: {slots: {0: [0, 0], 1: [-1, 0]}}`` (formation frame, +x ahead, +y
 left); with a ``follow`` section the robots are then derived from those slots.
 
-Per-robot entries may set ``path``, ``physics``, ``behaviors``, ``pose`` (override
-the derived start pose) and ``follow``: a list of leader records whose ``distance``
-and ``angle`` may be omitted (derived from the shape) or given explicitly, in which
-case they must agree with the shape (to 1 mm and 0.1 degree at the slot).
+Per-robot entries may set ``path``, ``physics``, ``behaviors``, ``law``, ``pose``
+(override the derived start pose) and ``follow``: a list of leader records whose
+``distance`` and ``angle`` may be omitted (derived from the shape) or given
+explicitly, in which case they must agree with the shape (to 1 mm at the slot).
 
 A ``path`` anywhere may itself be a template (``{template: "L", leg1: 10, ...}``,
 see :mod:`robosquad.scenario.paths`); it is expanded from that robot's start pose.
 
+Two steps, kept apart:
+
+* :class:`ScenarioFile` validates the file as written. The sections are pydantic
+  models (one per family of shapes, the slot form, the follow section, the
+  per-robot entries), so types, ranges and unknown keys are pydantic's errors at
+  the file's own field paths; ``mode="before"`` validators read the short forms
+  (``follow: chain``, ``edges: [[1, 0], ...]``, a leader given by its id). Its
+  ``mode="after"`` validator checks what no single section can: ids against the
+  shape's size, the follow graph (unknown ids, orphans, cycles), and explicit
+  offsets against the slots.
+* :func:`expand_scenario` then only does geometry: it places the slots, derives the
+  follow records and start poses, expands path templates, and returns a plain
+  mapping for :class:`~robosquad.scenario.model.Scenario`.
+
 :func:`thesis_scenario` builds the thesis' groups A-C on its "1"/"L"/"8" paths in
-this syntax. :func:`expand_scenario` does all of this and returns a plain mapping for
-:class:`~robosquad.scenario.model.Scenario`; front ends (sweeps, viewer) call it, or
-:func:`~robosquad.scenario.loader.load_scenario`, which calls it.
+this syntax. Front ends (sweeps, viewer) call :func:`expand_scenario`, or
+:func:`~robosquad.scenario.loader.load_scenario`, which calls it and renders every
+:class:`pydantic.ValidationError` as ``field.path: message`` lines.
 """
 
 from __future__ import annotations
 
 import copy
-import difflib
 import math
 from collections.abc import Mapping
-from typing import Any
+from dataclasses import dataclass
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Field,
+    PrivateAttr,
+    Tag,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
 
+from .graph import find_cycle
+from .model import BehaviorSwitchesOverride, LawName, Path, RobotPhysicsOverride
 from .paths import THESIS_PATHS, expand_path, path_duration
 from .templates import (
-    SHAPE_PARAMS,
+    GRAPHS,
     SHAPES,
     THESIS_GROUPS,
     TemplateError,
@@ -65,411 +94,662 @@ from .templates import (
     shape_slots,
 )
 
+__all__ = [
+    "FollowSection",
+    "FollowSpec",
+    "RobotEntry",
+    "ScenarioFile",
+    "SlotsShape",
+    "expand_scenario",
+    "thesis_scenario",
+]
+
 #: keys of ``formation:`` that place the shape in the world rather than describe it
 PLACEMENT_KEYS = ("origin", "heading", "jitter", "heading_jitter", "jitter_seed", "ids")
-ROBOT_EXTRA_KEYS = ("id", "pose", "follow", "path", "physics", "behaviors")
-FOLLOW_KEYS = ("template", "edges", "group_leaders", "ratio")
-TOL_DISTANCE = 1e-3  # m
+TOL_DISTANCE = 1e-3  # m: an explicit offset may miss its slot by this much
 
 
-class ExpansionError(ValueError):
-    """A template section is wrong; ``problems`` are ``"field.path: message"`` lines."""
+# --------------------------------------------------------------------------- value types
+def _integer(v: Any) -> Any:
+    # YAML 1.0 or a bool would pass pydantic's lax int; neither is a count or an id
+    if isinstance(v, bool) or not isinstance(v, int | np.integer):
+        raise ValueError(f"expected an integer, got {v!r}")
+    return int(v)
 
-    def __init__(self, problems: list[str]):
-        self.problems = problems
-        super().__init__("; ".join(problems))
+
+def _number(v: Any) -> Any:
+    # a quoted "1.5" or a bool would pass pydantic's lax float; a file means neither
+    if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
+        raise ValueError(f"expected a number, got {v!r}")
+    return v
 
 
-def uses_templates(data: Mapping[str, Any]) -> bool:
-    """True when the mapping uses the template syntax (shape/follow sections or path templates)."""
-    form = data.get("formation")
-    if isinstance(form, Mapping) and "template" in form:
-        return True
-    if "follow" in data:
-        return True
-    robots = data.get("robots")
-    if isinstance(robots, list):
-        return any(
-            isinstance(r, Mapping)
-            and isinstance(r.get("path"), Mapping)
-            and "template" in r["path"]
-            for r in robots
+Int = Annotated[int, BeforeValidator(_integer)]
+Real = Annotated[float, BeforeValidator(_number), Field(allow_inf_nan=False)]
+NonNeg = Annotated[Real, Field(ge=0)]
+RobotId = Annotated[Int, Field(ge=0)]
+#: a key of ``slots:`` or ``edges:``; YAML gives ints, JSON-like mappings strings
+KeyId = Annotated[int, Field(ge=0)]
+Count = Annotated[Int, Field(ge=1, le=1_000_000)]
+ArmAngle = Annotated[Real, Field(gt=0, lt=90)]
+Side = Literal["left", "right"]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+# --------------------------------------------------------------------------- formation
+class _Placed(_Section):
+    """Where the shape starts in the world (all shapes and the slot form)."""
+
+    origin: tuple[Real, Real] = Field(
+        (0.0, 0.0), description="world position of the first robot at the start, m"
+    )
+    heading: Real = Field(0.0, description="initial heading of the whole formation, deg")
+    jitter: NonNeg = Field(0.0, description="uniform half-width on initial x and y, m")
+    heading_jitter: NonNeg = Field(0.0, description="uniform half-width on initial headings, deg")
+    jitter_seed: Annotated[Int, Field(ge=0)] = Field(0, description="seed of the jitter")
+
+
+class _Shape(_Placed):
+    """A named shape; subclasses add the parameters of their family of shapes."""
+
+    template: str = Field(description="shape name (robosquad.scenario.templates)")
+    spacing: Annotated[Real, Field(gt=0)] = Field(1.0, description="m between neighbouring slots")
+    ids: list[RobotId] | None = Field(None, description="robot ids in slot order")
+
+    def slots(self) -> np.ndarray:
+        """The shape's slots, ``(n, 2)`` in the formation frame; slot 0 at the origin."""
+        skip = {"template", "spacing", "count", *PLACEMENT_KEYS}
+        # unset parameters are left out so that the builders' defaults apply
+        params = {k: v for k, v in self if k not in skip and v is not None}
+        return shape_slots(
+            self.template, getattr(self, "count", None), spacing=self.spacing, **params
         )
-    return False
 
 
-def _unknown(key: str, allowed: list[str] | tuple[str, ...], where: str) -> str:
-    close = difflib.get_close_matches(str(key), list(allowed), n=1)
-    hint = f"; did you mean '{close[0]}'?" if close else ""
-    return f"{where}.{key}: unknown key{hint} (allowed: {', '.join(allowed)})"
+class LineShape(_Shape):
+    template: Literal["column", "front", "closed-line"]
+    count: Count = Field(description="number of robots")
 
 
-def _is_num(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+class ArmShape(_Shape):
+    template: Literal["v", "inverted-v", "branched-v"]
+    count: Count = Field(description="number of robots")
+    angle: ArmAngle | None = Field(None, description="arm angle from the direction of motion, deg")
 
 
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
+class EchelonShape(_Shape):
+    template: Literal["echelon"]
+    count: Count = Field(description="number of robots")
+    angle: ArmAngle | None = Field(None, description="arm angle from the direction of motion, deg")
+    side: Side | None = Field(None, description="side the line trails to (default right)")
 
 
-def _shape(form: Mapping[str, Any]) -> tuple[np.ndarray, list[int] | None]:
-    """Slots (n, 2) and explicit ids (from ``slots`` keys) of the ``formation`` section."""
-    if "template" in form:
-        try:
-            key = canonical(form["template"], SHAPES, "formation template")
-        except TemplateError as exc:
-            raise ExpansionError([f"formation.template: {exc}"]) from None
-        allowed = ["template", "count", "spacing", *SHAPE_PARAMS[key], *PLACEMENT_KEYS]
-        bad = [_unknown(k, allowed, "formation") for k in form if k not in allowed]
-        if bad:
-            raise ExpansionError(bad)
-        params = {k: form[k] for k in SHAPE_PARAMS[key] if k in form}
-        try:
-            slots = shape_slots(key, form.get("count"), spacing=form.get("spacing", 1.0), **params)
-        except TemplateError as exc:
-            raise ExpansionError([f"formation.{exc.field or 'template'}: {exc}"]) from None
-        return slots, None
-    allowed = ["slots", *PLACEMENT_KEYS]
-    bad = [_unknown(k, allowed, "formation") for k in form if k not in allowed]
-    if bad:
-        raise ExpansionError(bad)
-    raw = form.get("slots")
-    if not isinstance(raw, Mapping) or not raw:
-        raise ExpansionError(
-            ["formation: expected 'template: <shape>' or a non-empty 'slots: {id: [x, y]}' mapping"]
-        )
-    ids, pts = [], []
-    for rid, xy in raw.items():
-        try:
-            rid_i = int(rid)
-        except (TypeError, ValueError):
-            raise ExpansionError([f"formation.slots.{rid}: expected an integer robot id"]) from None
-        ok = isinstance(xy, list | tuple) and len(xy) == 2 and all(_is_num(v) for v in xy)
-        if not ok:
-            raise ExpansionError([f"formation.slots.{rid}: expected [x, y] in metres (got {xy!r})"])
-        ids.append(rid_i)
-        pts.append([float(xy[0]), float(xy[1])])
-    return np.asarray(pts, dtype=float), ids
+class HookShape(_Shape):
+    template: Literal["j", "inverted-j"]
+    count: Count = Field(description="number of robots")
+    angle: ArmAngle | None = Field(None, description="arm angle from the direction of motion, deg")
+    hook: Annotated[Int, Field(ge=0)] | None = Field(None, description="robots on the short arm")
+    side: Side | None = Field(None, description="side of the short arm (default left)")
 
-
-def _ids(form: Mapping[str, Any], n: int, explicit: list[int] | None) -> list[int]:
-    if explicit is not None:
-        if "ids" in form:
-            raise ExpansionError(
-                ["formation.ids: not allowed with 'slots' (the slot keys are the ids)"]
+    @model_validator(mode="after")
+    def _hook_fits(self) -> HookShape:
+        room = (self.count - 1) // 2
+        if self.hook is not None and self.count > 1 and self.hook > room:
+            raise ValueError(
+                f"hook: expected 0 <= hook <= (count - 1) // 2 = {room}, got {self.hook}"
             )
-        return explicit
-    ids = form.get("ids")
-    if ids is None:
-        return list(range(n))
-    if not isinstance(ids, list) or not all(_is_int(i) and i >= 0 for i in ids):
-        raise ExpansionError([f"formation.ids: expected a list of integer ids >= 0 (got {ids!r})"])
-    if len(ids) != n:
-        raise ExpansionError([f"formation.ids: expected {n} ids (one per slot), got {len(ids)}"])
-    if len(set(ids)) != n:
+        return self
+
+
+class GridShape(_Shape):
+    template: Literal["grid"]
+    cols: Count = Field(description="files, left to right")
+    rows: Count | None = Field(None, description="ranks, front to back")
+    count: Count | None = Field(None, description="number of robots (default rows x cols)")
+
+    @model_validator(mode="after")
+    def _fits(self) -> GridShape:
+        if self.rows is None and self.count is None:
+            raise ValueError("rows: shape 'grid' needs 'rows' (or 'count')")
+        if self.rows is not None and self.count is not None and self.count > self.rows * self.cols:
+            raise ValueError(f"count: count {self.count} does not fit in {self.rows} x {self.cols}")
+        return self
+
+
+class PyramidShape(_Shape):
+    template: Literal["pyramid"]
+    rows: Count | None = Field(None, description="rows of 1, 2, 3, ... robots")
+    count: Count | None = Field(None, description="number of robots (default a full pyramid)")
+
+    @model_validator(mode="after")
+    def _sized(self) -> PyramidShape:
+        if self.rows is None and self.count is None:
+            raise ValueError("rows: shape 'pyramid' needs 'rows' (or 'count')")
+        return self
+
+
+class TriangleShape(_Shape):
+    template: Literal["triangle"]
+    count: Int | None = Field(None, description="6 (the triangle of the thesis' figure 5)")
+
+    @field_validator("count")
+    @classmethod
+    def _six(cls, v: int | None) -> int | None:
+        if v is not None and v != 6:
+            raise ValueError(f"shape 'triangle' (figure 5) has 6 robots, got count {v}")
+        return v
+
+
+class SlotsShape(_Placed):
+    """The shape slot by slot: ``{robot id: [x, y]}`` in the formation frame."""
+
+    slots: dict[KeyId, tuple[Real, Real]] = Field(
+        min_length=1, description="robot id -> [x, y] in the formation frame, m"
+    )
+    ids: list[RobotId] | None = None
+
+    @field_validator("ids")
+    @classmethod
+    def _no_ids(cls, v: list[int] | None) -> list[int] | None:
+        if v is not None:
+            raise ValueError("not allowed with 'slots' (the slot keys are the ids)")
+        return v
+
+
+_SHAPE_FAMILIES: tuple[type[_Shape], ...] = (
+    LineShape,
+    ArmShape,
+    EchelonShape,
+    HookShape,
+    GridShape,
+    PyramidShape,
+    TriangleShape,
+)
+#: shape name -> the union tag of its model
+_SHAPE_TAG: dict[str, str] = {
+    name: family.__name__
+    for family in _SHAPE_FAMILIES
+    for name in family.model_fields["template"].annotation.__args__  # type: ignore[union-attr]
+}
+if set(_SHAPE_TAG) != set(SHAPES):  # pragma: no cover - a shape added without its model
+    raise RuntimeError(
+        f"shape models and builders disagree: {sorted(set(SHAPES) ^ set(_SHAPE_TAG))}"
+    )
+
+
+def _formation_kind(v: Any) -> str | None:
+    if isinstance(v, BaseModel):
+        return type(v).__name__
+    if isinstance(v, Mapping):
+        if "template" in v:
+            return _SHAPE_TAG.get(v["template"])
+        if "slots" in v:
+            return "SlotsShape"
+    return None
+
+
+Formation = Annotated[
+    Annotated[LineShape, Tag("LineShape")]
+    | Annotated[ArmShape, Tag("ArmShape")]
+    | Annotated[EchelonShape, Tag("EchelonShape")]
+    | Annotated[HookShape, Tag("HookShape")]
+    | Annotated[GridShape, Tag("GridShape")]
+    | Annotated[PyramidShape, Tag("PyramidShape")]
+    | Annotated[TriangleShape, Tag("TriangleShape")]
+    | Annotated[SlotsShape, Tag("SlotsShape")],
+    Discriminator(
+        _formation_kind,
+        custom_error_type="variant_unknown",
+        custom_error_message="expected 'template: <shape>' or a non-empty 'slots: {id: [x, y]}' "
+        "mapping",
+    ),
+]
+
+
+# --------------------------------------------------------------------------- follow
+def _edges_kind(v: Any) -> str | None:
+    if isinstance(v, Mapping):
+        return "mapping"
+    if isinstance(v, list | tuple):
+        return "pairs"
+    return None
+
+
+def _as_list(v: Any) -> Any:
+    # ``1: 0`` is short for ``1: [0]``
+    return [v] if isinstance(v, int | np.integer) and not isinstance(v, bool) else v
+
+
+Edges = Annotated[
+    Annotated[dict[KeyId, Annotated[list[RobotId], BeforeValidator(_as_list)]], Tag("mapping")]
+    | Annotated[list[tuple[RobotId, RobotId]], Tag("pairs")],
+    Discriminator(
+        _edges_kind,
+        custom_error_type="variant_unknown",
+        custom_error_message="expected {follower: [leaders]} or [[follower, leader], ...]",
+    ),
+]
+
+
+class FollowSection(_Section):
+    """``follow:`` -- a follow-graph template or explicit edges, by robot id."""
+
+    template: str | None = Field(None, description="follow-graph template name")
+    edges: Edges | None = Field(None, description="{follower: [leaders]} or [[follower, leader]]")
+    group_leaders: list[RobotId] | None = Field(
+        None, min_length=1, description="ids that follow nobody (default: the first robot)"
+    )
+    ratio: Annotated[Real, Field(ge=1)] | None = Field(
+        None, description="two-leader: keep a second leader up to ratio x as far"
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _short_form(cls, v: Any) -> Any:
+        if isinstance(v, str):
+            return {"template": v}
+        if not isinstance(v, Mapping | BaseModel):
+            raise ValueError(
+                "expected a follow template name or a mapping with 'template' or 'edges', "
+                f"got {v!r}"
+            )
+        return v
+
+    @field_validator("template")
+    @classmethod
+    def _known_template(cls, v: str | None) -> str | None:
+        if v is None:
+            return v
+        try:
+            return canonical(v, GRAPHS, "follow template")
+        except TemplateError as exc:
+            raise ValueError(str(exc)) from None
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> FollowSection:
+        if (self.template is None) == (self.edges is None):
+            raise ValueError("expected exactly one of 'template' or 'edges'")
+        if self.ratio is not None and self.template != "two-leader":
+            raise ValueError("ratio: only used with 'template: two-leader'")
+        return self
+
+
+# --------------------------------------------------------------------------- robots
+class FollowSpec(_Section):
+    """A leader record of a per-robot entry; ``distance`` and ``angle`` may be derived."""
+
+    robot: RobotId = Field(description="id of the leader")
+    distance: Annotated[NonNeg, Field(le=1e6)] | None = Field(None, description="d2, m")
+    angle: Real | None = Field(None, description="gamma, degrees in the leader frame")
+    weight: Annotated[Real, Field(gt=0, le=1e6)] | None = Field(
+        None, description="W_i of the weighted mean (3.3)"
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _short_form(cls, v: Any) -> Any:
+        if isinstance(v, int | np.integer) and not isinstance(v, bool):
+            return {"robot": v}
+        if not isinstance(v, Mapping | BaseModel):
+            raise ValueError(f"expected a leader id or {{robot: id, ...}}, got {v!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _both_or_neither(self) -> FollowSpec:
+        if (self.distance is None) != (self.angle is None):
+            raise ValueError("give both 'distance' and 'angle', or neither")
+        return self
+
+
+def _path_kind(v: Any) -> str:
+    return "template" if isinstance(v, Mapping) and "template" in v else "plain"
+
+
+def _check_path_template(spec: dict[str, Any]) -> dict[str, Any]:
+    """A path template's parameters, checked by expanding it from the origin once."""
+    try:
+        # the start pose moves the points but never decides whether the template is valid
+        expand_path(spec, (0.0, 0.0, 0.0))
+    except TemplateError as exc:
+        raise ValueError(f"{exc.field}: {exc}" if exc.field else str(exc)) from None
+    return spec
+
+
+PathEntry = Annotated[
+    Annotated[dict[str, Any], AfterValidator(_check_path_template), Tag("template")]
+    | Annotated[Path, Tag("plain")],
+    Discriminator(_path_kind),
+]
+
+
+class RobotEntry(_Section):
+    """An entry of ``robots:`` as written: a plain robot, or additions to a derived one."""
+
+    id: RobotId = Field(description="which robot this entry is for")
+    pose: tuple[Real, Real, Real] | None = Field(None, description="x (m), y (m), heading (deg)")
+    follow: list[FollowSpec] | None = Field(None, description="leader records")
+    path: PathEntry | None = Field(None, description="goal behavior of a group leader")
+    physics: RobotPhysicsOverride | None = None
+    behaviors: BehaviorSwitchesOverride | None = None
+    law: LawName | None = None
+
+
+# --------------------------------------------------------------------------- the file
+@dataclass(frozen=True)
+class Layout:
+    """What the checks of a template-form file derived: the geometry's inputs."""
+
+    slots: np.ndarray  # (n, 2), formation frame, in slot order
+    ids: list[int]  # robot id of each slot
+    leaders: list[list[int]]  # slot indices each robot follows, from the follow section
+    explicit: bool  # the slots were given one by one
+
+
+def _problems(lines: list[str]) -> PydanticCustomError:
+    """Several located problems at once (the loader prints one line each)."""
+    return PydanticCustomError(
+        "template_problems", "{first}", {"first": lines[0], "problems": tuple(lines)}
+    )
+
+
+def _expected(ids: list[int]) -> str:
+    return f"expected one of {ids[:20]}" + (" ..." if len(ids) > 20 else "")
+
+
+class ScenarioFile(BaseModel):
+    """A scenario file as written: the template sections as models, the rest passed on.
+
+    Sections other than ``formation``, ``follow`` and ``robots`` are validated by
+    :class:`~robosquad.scenario.model.Scenario` after the expansion (unchanged, so
+    their field paths are the file's).
+    """
+
+    model_config = ConfigDict(extra="allow")
+
+    formation: Formation | None = None
+    follow: FollowSection | None = None
+    robots: list[RobotEntry] | None = None
+    _layout: Layout | None = PrivateAttr(None)
+
+    @field_validator("formation", mode="before")
+    @classmethod
+    def _known_shape(cls, v: Any) -> Any:
+        if isinstance(v, Mapping) and "template" in v:
+            try:
+                return {**v, "template": canonical(v["template"], SHAPES, "formation template")}
+            except TemplateError as exc:
+                raise ValueError(f"template: {exc}") from None
+        return v
+
+    @property
+    def layout(self) -> Layout | None:
+        """Slots, ids and follow graph of a template-form file; None for the plain form."""
+        return self._layout
+
+    @model_validator(mode="after")
+    def _cross_check(self) -> ScenarioFile:
+        if "follow" in self.model_fields_set and self.formation is None:
+            raise ValueError(
+                "follow: a follow-graph section needs a 'formation' section (template or slots)"
+            )
+        if not (isinstance(self.formation, _Shape) or "follow" in self.model_fields_set):
+            return self  # the plain form: the Scenario model checks the robots
+        assert self.formation is not None
+        slots, ids = self._slots_and_ids(self.formation)
+        leaders = self._follow_graph(slots, ids)
+        self._check_entries(slots, ids, leaders)
+        self._layout = Layout(slots, ids, leaders, isinstance(self.formation, SlotsShape))
+        return self
+
+    @staticmethod
+    def _slots_and_ids(form: _Shape | SlotsShape) -> tuple[np.ndarray, list[int]]:
+        if isinstance(form, SlotsShape):
+            pts = np.array([list(xy) for xy in form.slots.values()], dtype=float)
+            return pts.reshape(-1, 2), list(form.slots)
+        try:
+            slots = form.slots()
+        except TemplateError as exc:  # the models admit only what the builders accept
+            raise _problems([f"formation.{exc.field or 'template'}: {exc}"]) from None
+        n = len(slots)
+        if form.ids is None:
+            return slots, list(range(n))
+        ids = list(form.ids)
+        if len(ids) != n:
+            raise _problems([f"formation.ids: expected {n} ids (one per slot), got {len(ids)}"])
         dup = sorted({i for i in ids if ids.count(i) > 1})
-        raise ExpansionError([f"formation.ids: duplicate ids {dup}"])
-    return [int(i) for i in ids]
+        if dup:
+            raise _problems([f"formation.ids: duplicate ids {dup}"])
+        return slots, ids
 
-
-def _graph(follow: Any, slots: np.ndarray, ids: list[int]) -> list[list[int]]:
-    """Leader indices per robot from the ``follow`` section (template or edges)."""
-    n = len(ids)
-    index = {rid: k for k, rid in enumerate(ids)}
-    if follow is None:
-        follow = {"template": "nearest"}
-    if isinstance(follow, str):
-        follow = {"template": follow}
-    if not isinstance(follow, Mapping):
-        raise ExpansionError(
-            [f"follow: expected a mapping with 'template' or 'edges' (got {follow!r})"]
-        )
-    bad = [_unknown(k, FOLLOW_KEYS, "follow") for k in follow if k not in FOLLOW_KEYS]
-    if bad:
-        raise ExpansionError(bad)
-    heads = follow.get("group_leaders", [ids[0]])
-    if not isinstance(heads, list) or not heads:
-        raise ExpansionError(
-            [f"follow.group_leaders: expected a non-empty list of robot ids (got {heads!r})"]
-        )
-    head_idx = []
-    for j, h in enumerate(heads):
-        if not _is_int(h) or h not in index:
-            raise ExpansionError(
-                [f"follow.group_leaders[{j}]: unknown robot id {h!r}; expected one of {ids[:20]}"]
-            )
-        head_idx.append(index[h])
-    if ("template" in follow) == ("edges" in follow):
-        raise ExpansionError(["follow: expected exactly one of 'template' or 'edges'"])
-    if "template" in follow:
-        if index[ids[0]] not in head_idx or ids[0] not in heads:
-            raise ExpansionError(
-                [
-                    f"follow.group_leaders: with a template the first robot ({ids[0]}) "
-                    "leads the group"
-                ]
-            )
-        params = {"ratio": follow["ratio"]} if "ratio" in follow else {}
-        try:
-            return follow_graph(follow["template"], slots, group_leaders=head_idx, **params)
-        except TemplateError as exc:
-            raise ExpansionError([f"follow.{exc.field or 'template'}: {exc}"]) from None
-    if "ratio" in follow:
-        raise ExpansionError(["follow.ratio: only used with 'template: two-leader'"])
-    edges = follow["edges"]
-    leaders: list[list[int]] = [[] for _ in range(n)]
-    if isinstance(edges, Mapping):
-        items = list(edges.items())
-    elif isinstance(edges, list):
-        items = []
-        for j, e in enumerate(edges):
-            if not (isinstance(e, list) and len(e) == 2):
-                raise ExpansionError(
-                    [f"follow.edges[{j}]: expected [follower, leader] (got {e!r})"]
-                )
-            items.append((e[0], [e[1]]))
-    else:
-        raise ExpansionError(
-            [
-                "follow.edges: expected {follower: [leaders]} or [[follower, leader], ...] "
-                f"(got {edges!r})"
-            ]
-        )
-    for f, ls in items:
-        try:
-            fi = int(f)
-        except (TypeError, ValueError):
-            fi = None
-        if fi not in index:
-            raise ExpansionError(
-                [f"follow.edges.{f}: unknown robot id {f!r}; expected one of {ids[:20]}"]
-            )
-        if _is_int(ls):
-            ls = [ls]
-        if not isinstance(ls, list):
-            raise ExpansionError([f"follow.edges.{f}: expected a list of leader ids (got {ls!r})"])
-        for leader in ls:
-            if not _is_int(leader) or leader not in index:
-                raise ExpansionError(
-                    [f"follow.edges.{f}: unknown leader id {leader!r}; expected one of {ids[:20]}"]
-                )
-            if index[leader] not in leaders[index[fi]]:
-                leaders[index[fi]].append(index[leader])
-    orphans = [ids[k] for k in range(n) if not leaders[k] and k not in head_idx]
-    if orphans:
-        shown = ", ".join(map(str, orphans[:10])) + (" ..." if len(orphans) > 10 else "")
-        raise ExpansionError(
-            [
-                f"follow.edges: robots {shown} have no leader; give them edges or list them in "
-                "follow.group_leaders"
-            ]
-        )
-    for h in head_idx:
-        if leaders[h]:
-            raise ExpansionError(
-                [
-                    f"follow.edges.{ids[h]}: robot {ids[h]} is a group leader "
-                    "(follow.group_leaders) "
-                    "and cannot follow others"
-                ]
-            )
-    return leaders
-
-
-def _robot_extras(data: Mapping[str, Any], ids: list[int]) -> dict[int, tuple[int, dict]]:
-    robots = data.get("robots", [])
-    if robots is None:
-        robots = []
-    if not isinstance(robots, list):
-        raise ExpansionError(
-            [f"robots: expected a list of per-robot entries (got {type(robots).__name__})"]
-        )
-    out: dict[int, tuple[int, dict]] = {}
-    for k, r in enumerate(robots):
-        if not isinstance(r, Mapping):
-            raise ExpansionError([f"robots[{k}]: expected a mapping with 'id' (got {r!r})"])
+    def _follow_graph(self, slots: np.ndarray, ids: list[int]) -> list[list[int]]:
+        """Leader slot indices of each robot, from the follow section."""
+        follow = self.follow or FollowSection(template="nearest")
+        index = {rid: k for k, rid in enumerate(ids)}
+        heads = follow.group_leaders or [ids[0]]
         bad = [
-            _unknown(key, ROBOT_EXTRA_KEYS, f"robots[{k}]")
-            for key in r
-            if key not in ROBOT_EXTRA_KEYS
+            f"follow.group_leaders[{j}]: unknown robot id {h}; {_expected(ids)}"
+            for j, h in enumerate(heads)
+            if h not in index
         ]
         if bad:
-            raise ExpansionError(bad)
-        rid = r.get("id")
-        if rid is None:
-            raise ExpansionError(
-                [f"robots[{k}].id: required (which robot of the formation this entry is for)"]
-            )
-        if rid not in ids:
-            raise ExpansionError(
-                [
-                    f"robots[{k}].id: no robot {rid!r} in the formation; expected one of {ids[:20]}"
-                    + (" ..." if len(ids) > 20 else "")
-                ]
-            )
-        if rid in out:
-            raise ExpansionError(
-                [f"robots[{k}].id: robot {rid} has two entries (also robots[{out[rid][0]}])"]
-            )
-        out[rid] = (k, dict(r))
-    return out
-
-
-def _check_follow_override(
-    k: int, rid: int, recs: Any, slots: np.ndarray, index: dict[int, int]
-) -> list[dict]:
-    """Complete (or check) explicit follow records of a robot against the shape."""
-    if not isinstance(recs, list):
-        raise ExpansionError(
-            [f"robots[{k}].follow: expected a list of leader records (got {recs!r})"]
-        )
-    out = []
-    me = slots[index[rid]]
-    for j, rec in enumerate(recs):
-        where = f"robots[{k}].follow[{j}]"
-        if _is_int(rec):
-            rec = {"robot": rec}
-        if not isinstance(rec, Mapping):
-            raise ExpansionError([f"{where}: expected {{robot: id}} (got {rec!r})"])
-        rec = dict(rec)
-        leader = rec.get("robot")
-        if not _is_int(leader) or leader not in index:
-            raise ExpansionError(
-                [f"{where}.robot: unknown robot id {leader!r}; expected one of {list(index)[:20]}"]
-            )
-        d, a = offset_of(me, slots[index[leader]])
-        given_d, given_a = rec.get("distance"), rec.get("angle")
-        if given_d is None and given_a is None:
-            rec["distance"], rec["angle"] = d, a
-        elif given_d is None or given_a is None:
-            raise ExpansionError([f"{where}: give both 'distance' and 'angle', or neither"])
-        else:
-            if not (_is_num(given_d) and _is_num(given_a)):
-                raise ExpansionError([f"{where}: distance and angle must be numbers"])
-            g = math.radians(given_a)
-            want = slots[index[leader]] + given_d * np.array([math.cos(g), math.sin(g)])
-            err = float(np.hypot(*(want - me)))
-            if err > TOL_DISTANCE:
-                raise ExpansionError(
+            raise _problems(bad)
+        head_idx = [index[h] for h in heads]
+        if follow.template is not None:
+            if ids[0] not in heads:
+                raise _problems(
                     [
-                        f"{where}: distance {given_d} m at angle {given_a} deg puts robot {rid} "
-                        f"{err:.3g} m from its slot; the shape wants distance {d} m, angle {a} deg"
+                        f"follow.group_leaders: with a template the first robot ({ids[0]}) "
+                        "leads the group"
                     ]
                 )
+            if follow.template == "triangle" and len(ids) != 6:
+                raise _problems(
+                    [f"follow.template: follow graph 'triangle' needs 6 robots, got {len(ids)}"]
+                )
+            params = {"ratio": follow.ratio} if follow.ratio is not None else {}
+            try:
+                return follow_graph(follow.template, slots, group_leaders=head_idx, **params)
+            except TemplateError as exc:
+                raise _problems([f"follow.{exc.field or 'template'}: {exc}"]) from None
+        return self._edge_graph(follow, ids, index, head_idx)
+
+    @staticmethod
+    def _edge_graph(
+        follow: FollowSection, ids: list[int], index: dict[int, int], head_idx: list[int]
+    ) -> list[list[int]]:
+        edges = follow.edges
+        if isinstance(edges, dict):
+            items = [(f"follow.edges.{f}", f, ls) for f, ls in edges.items()]
+        else:
+            assert edges is not None
+            items = [(f"follow.edges[{j}]", f, [ld]) for j, (f, ld) in enumerate(edges)]
+        leaders: list[list[int]] = [[] for _ in ids]
+        bad: list[str] = []
+        for where, f, ls in items:
+            if f not in index:
+                bad.append(f"{where}: unknown robot id {f}; {_expected(ids)}")
+                continue
+            for ld in ls:
+                if ld not in index:
+                    bad.append(f"{where}: unknown leader id {ld}; {_expected(ids)}")
+                elif ld == f:
+                    bad.append(f"{where}: robot {f} cannot follow itself")
+                elif index[ld] not in leaders[index[f]]:
+                    leaders[index[f]].append(index[ld])
+            if index[f] in head_idx and leaders[index[f]]:
+                bad.append(
+                    f"{where}: robot {f} is a group leader (follow.group_leaders) "
+                    "and cannot follow others"
+                )
+        if bad:
+            raise _problems(bad)
+        orphans = [ids[k] for k in range(len(ids)) if not leaders[k] and k not in head_idx]
+        if orphans:
+            shown = ", ".join(map(str, orphans[:10])) + (" ..." if len(orphans) > 10 else "")
+            raise _problems(
+                [
+                    f"follow.edges: robots {shown} have no leader; give them edges or list them "
+                    "in follow.group_leaders"
+                ]
+            )
+        return leaders
+
+    def _check_entries(self, slots: np.ndarray, ids: list[int], leaders: list[list[int]]) -> None:
+        """Per-robot entries: known and unique ids, leaders, offsets that fit the shape."""
+        index = {rid: k for k, rid in enumerate(ids)}
+        seen: dict[int, int] = {}
+        bad: list[str] = []
+        final = {rid: [ids[j] for j in leaders[k]] for k, rid in enumerate(ids)}
+        overridden: dict[int, int] = {}
+        for k, entry in enumerate(self.robots or []):
+            where = f"robots[{k}]"
+            if entry.id not in index:
+                bad.append(f"{where}.id: no robot {entry.id} in the formation; {_expected(ids)}")
+                continue
+            if entry.id in seen:
+                bad.append(
+                    f"{where}.id: robot {entry.id} has two entries (also robots[{seen[entry.id]}])"
+                )
+                continue
+            seen[entry.id] = k
+            if entry.follow is not None:
+                bad += _check_records(where, entry.id, entry.follow, slots, index)
+                final[entry.id] = [spec.robot for spec in entry.follow]
+                overridden[entry.id] = k
+            if entry.path is not None and final[entry.id]:
+                bad.append(
+                    f"{where}.path: robot {entry.id} follows other robots; only group leaders "
+                    "(no follow entries) take a path"
+                )
+        if bad:
+            raise _problems(bad)
+        cycle = find_cycle(final)
+        if cycle is not None:
+            chain = " -> ".join(map(str, cycle))
+            mine = [overridden[r] for r in cycle if r in overridden]
+            where = f"robots[{min(mine)}].follow" if mine else "follow.edges"
+            raise _problems(
+                [
+                    f"{where}: the follow graph must be a partial order, but robots "
+                    f"{sorted(set(cycle))} form a cycle ({chain}, read 'follows')"
+                ]
+            )
+
+
+def _check_records(
+    where: str, rid: int, specs: list[FollowSpec], slots: np.ndarray, index: dict[int, int]
+) -> list[str]:
+    """Leaders of an explicit ``follow`` list exist, differ, and any offset fits the shape."""
+    bad: list[str] = []
+    me = slots[index[rid]]
+    listed: set[int] = set()
+    for j, spec in enumerate(specs):
+        at = f"{where}.follow[{j}]"
+        if spec.robot not in index:
+            bad.append(f"{at}.robot: unknown robot id {spec.robot}; {_expected(list(index))}")
+            continue
+        if spec.robot == rid:
+            bad.append(f"{at}.robot: robot {rid} cannot follow itself")
+            continue
+        if spec.robot in listed:
+            bad.append(f"{at}.robot: leader {spec.robot} is listed twice")
+            continue
+        listed.add(spec.robot)
+        if spec.distance is None or spec.angle is None:
+            continue
+        # eqs. 3.7-3.8: the record puts the follower at distance * (cos, sin)(angle)
+        # from its leader in the leader's frame, which at the start is the formation frame
+        lead = slots[index[spec.robot]]
+        g = math.radians(spec.angle)
+        want = lead + spec.distance * np.array([math.cos(g), math.sin(g)])
+        err = float(np.hypot(*(want - me)))
+        if err > TOL_DISTANCE:
+            d, a = offset_of(me, lead)
+            bad.append(
+                f"{at}: distance {spec.distance} m at angle {spec.angle} deg puts robot {rid} "
+                f"{err:.3g} m from its slot; the shape wants distance {d} m, angle {a} deg"
+            )
+    return bad
+
+
+# --------------------------------------------------------------------------- expansion
+def _expand_path(robot: dict[str, Any]) -> None:
+    path = robot.get("path")
+    if isinstance(path, Mapping) and "template" in path:
+        pose = robot.get("pose", (0.0, 0.0, 0.0))
+        robot["path"] = expand_path(path, tuple(float(v) for v in pose))
+
+
+def _completed(raw: list[Any], rid: int, slots: np.ndarray, index: dict[int, int]) -> list[dict]:
+    """An explicit ``follow`` list as plain records: missing offsets derived from the slots."""
+    out = []
+    for rec in raw:
+        rec = {"robot": rec} if not isinstance(rec, Mapping) else dict(rec)
+        if rec.get("distance") is None and rec.get("angle") is None:
+            rec["distance"], rec["angle"] = offset_of(slots[index[rid]], slots[index[rec["robot"]]])
         out.append(rec)
     return out
-
-
-def _expand_paths(robots: list[dict], where: dict[int, str]) -> None:
-    for r in robots:
-        p = r.get("path")
-        if isinstance(p, Mapping) and "template" in p:
-            pose = r.get("pose", (0.0, 0.0, 0.0))
-            try:
-                start = tuple(float(v) for v in pose)
-                if len(start) != 3:
-                    raise ValueError
-            except (TypeError, ValueError):
-                raise ExpansionError(
-                    [
-                        f"{where.get(r.get('id'), 'robots')}.pose: expected [x, y, heading] "
-                        f"(got {pose!r})"
-                    ]
-                ) from None
-            try:
-                r["path"] = expand_path(p, start)
-            except TemplateError as exc:
-                field = f".{exc.field}" if exc.field else ""
-                raise ExpansionError(
-                    [f"{where.get(r.get('id'), 'robots')}.path{field}: {exc}"]
-                ) from None
 
 
 def expand_scenario(data: Mapping[str, Any]) -> dict[str, Any]:
     """Return a plain-model mapping: templates expanded, the input left untouched.
 
-    Raises :class:`ExpansionError` (lines ``field.path: message``).
+    Raises :class:`pydantic.ValidationError` of :class:`ScenarioFile` (the loader
+    renders it as ``field.path: message`` lines).
     """
-    data = copy.deepcopy(dict(data))
-    form = data.get("formation")
-    shape_mode = isinstance(form, Mapping) and ("template" in form or "follow" in data)
-    if not shape_mode:
-        if "follow" in data:
-            raise ExpansionError(
-                ["follow: a follow-graph section needs a 'formation' section (template or slots)"]
-            )
-        robots = data.get("robots")
-        if isinstance(robots, list):
-            where = {}
-            for k, r in enumerate(robots):
-                if isinstance(r, Mapping):
-                    where.setdefault(r.get("id"), f"robots[{k}]")
-            good = [r for r in robots if isinstance(r, dict)]
-            _expand_paths(good, where)
-        return data
+    parsed = ScenarioFile.model_validate(data)
+    out = copy.deepcopy(dict(data))
+    layout = parsed.layout
+    if layout is None:
+        robots = out.get("robots")
+        for r in robots if isinstance(robots, list) else []:
+            _expand_path(r)
+        return out
 
-    assert isinstance(form, Mapping)
-    slots, explicit_ids = _shape(form)
-    n = len(slots)
-    if n == 0:
-        raise ExpansionError(["formation: the shape has no robots"])
-    ids = _ids(form, n, explicit_ids)
-    index = {rid: k for k, rid in enumerate(ids)}
-    leaders = _graph(data.get("follow"), slots, ids)
-    origin = form.get("origin", [0.0, 0.0])
-    if not (
-        isinstance(origin, list | tuple) and len(origin) == 2 and all(_is_num(v) for v in origin)
-    ):
-        raise ExpansionError([f"formation.origin: expected [x, y] in metres (got {origin!r})"])
-    for key in ("heading", "jitter", "heading_jitter"):
-        v = form.get(key, 0.0)
-        if not _is_num(v) or (key != "heading" and v < 0):
-            want = "a finite number" if key == "heading" else "a number >= 0"
-            raise ExpansionError([f"formation.{key}: expected {want} (got {v!r})"])
-    seed = form.get("jitter_seed", 0)
-    if not _is_int(seed) or seed < 0:
-        raise ExpansionError([f"formation.jitter_seed: expected an integer >= 0 (got {seed!r})"])
+    form = parsed.formation
+    assert form is not None
+    index = {rid: k for k, rid in enumerate(layout.ids)}
     poses = initial_poses(
-        slots,
-        origin,
-        float(form.get("heading", 0.0)),
-        jitter=float(form.get("jitter", 0.0)),
-        heading_jitter=float(form.get("heading_jitter", 0.0)),
-        seed=seed,
+        layout.slots,
+        form.origin,
+        form.heading,
+        jitter=form.jitter,
+        heading_jitter=form.heading_jitter,
+        seed=form.jitter_seed,
     )
-    recs = follow_records(slots, leaders, ids)
-    extras = _robot_extras(data, ids)
-    robots: list[dict] = []
-    where: dict[int, str] = {}
-    for k, rid in enumerate(ids):
+    recs = follow_records(layout.slots, layout.leaders, layout.ids)
+    raw_entries = out.get("robots") or []
+    entries = {entry.id: raw_entries[k] for k, entry in enumerate(parsed.robots or [])}
+    robots: list[dict[str, Any]] = []
+    for k, rid in enumerate(layout.ids):
         robot: dict[str, Any] = {"id": rid, "pose": list(poses[k]), "follow": recs[k]}
-        if rid in extras:
-            pos, extra = extras[rid]
-            where[rid] = f"robots[{pos}]"
-            for key, v in extra.items():
-                if key == "follow":
-                    robot["follow"] = _check_follow_override(pos, rid, v, slots, index)
-                elif key != "id":
-                    robot[key] = v
+        for key, v in entries.get(rid, {}).items():
+            if key == "follow":
+                robot["follow"] = _completed(v, rid, layout.slots, index)
+            elif key != "id":
+                robot[key] = v
+        _expand_path(robot)
         robots.append(robot)
-    _expand_paths(robots, where)
     # The model derives the shape from the follow records when there is one group
     # leader; write the slots only when they say more (given one by one, or several
     # group leaders whose relative placement the records do not fix).
     heads = sum(1 for r in robots if not r["follow"])
-    if explicit_ids is not None or heads > 1:
-        centred = slots - slots.mean(axis=0)
-        data["formation"] = {
+    if layout.explicit or heads > 1:
+        centred = layout.slots - layout.slots.mean(axis=0)
+        out["formation"] = {
             "slots": {
                 rid: [float(round(x, 9)), float(round(y, 9))]
-                for rid, (x, y) in zip(ids, centred, strict=True)
+                for rid, (x, y) in zip(layout.ids, centred, strict=True)
             }
         }
     else:
-        data.pop("formation", None)
-    data.pop("follow", None)
-    data["robots"] = robots
-    return data
+        out.pop("formation", None)
+    out.pop("follow", None)
+    out["robots"] = robots
+    return out
 
 
 def thesis_scenario(
@@ -493,9 +773,9 @@ def thesis_scenario(
     """
     g, p = str(group).upper(), str(path).upper()
     if g not in THESIS_GROUPS:
-        raise ExpansionError([f"group: expected one of {', '.join(THESIS_GROUPS)}, got {group!r}"])
+        raise ValueError(f"group: expected one of {', '.join(THESIS_GROUPS)}, got {group!r}")
     if p not in THESIS_PATHS:
-        raise ExpansionError([f"path: expected one of {', '.join(THESIS_PATHS)}, got {path!r}"])
+        raise ValueError(f"path: expected one of {', '.join(THESIS_PATHS)}, got {path!r}")
     spec = dict(THESIS_PATHS[p], mode=mode)
     expanded = expand_path(spec, (0.0, 0.0, 0.0))
     steps = max(1, int(path_duration(expanded, (0.0, 0.0, 0.0)) / dt) - 10)

@@ -21,16 +21,19 @@ import difflib
 import math
 import os
 import re
+import types
 import typing
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, Tag, ValidationError
+from pydantic.fields import FieldInfo
 
-from .expand import ExpansionError, expand_scenario
-from .model import PATH_MODES, SCHEMA_VERSION, Scenario
+from .expand import ScenarioFile, expand_scenario
+from .model import SCHEMA_VERSION, Scenario
 
 __all__ = [
     "ScenarioError",
@@ -43,17 +46,21 @@ __all__ = [
     "validate_mapping",
 ]
 
-#: Union tags pydantic puts into error locations; they are not keys of the file.
-_UNION_TAGS = {"speed-time", "position-time", "position-speed", "PolygonObstacle", "NgonObstacle"}
-_FIELD_PREFIX = re.compile(r"^[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)*: ")
+#: a validator's message that names its own field, relative to where it sits
+#: (``hook: ...`` from the formation section) or from the top (``robots[3].path: ...``)
+_FIELD_PREFIX = re.compile(r"^[A-Za-z_]\w*(\[\d+\]|\.\w+)*: ")
 
-#: What a value of a fixed-length field looks like (shown when its shape is wrong).
+#: What a value of a fixed-length field looks like (shown when its shape is wrong),
+#: by the name of the field that holds it.
 _SHAPES = {
     "pose": "[x (m), y (m), heading (deg)]",
     "to": "[x, y] in metres",
     "center": "[x, y] in metres",
+    "origin": "[x, y] in metres",
+    "slots": "[x, y] in metres",
     "bounds": "[xmin, ymin, xmax, ymax] in metres",
     "polygon": "a list of at least 3 [x, y] vertices in metres",
+    "edges": "[follower, leader]",
 }
 
 
@@ -78,51 +85,129 @@ def format_loc(loc: tuple[Any, ...]) -> str:
     return out
 
 
-def _unwrap(annotation: Any) -> Any:
-    args = typing.get_args(annotation)
-    if typing.get_origin(annotation) is typing.Annotated:
-        return _unwrap(args[0])
-    for a in args:
-        inner = _unwrap(a)
-        if isinstance(inner, type) and issubclass(inner, BaseModel):
-            return inner
-    return annotation
+# --------------------------------------------------------------------------- error locations
+def _is_model(t: Any) -> bool:
+    return isinstance(t, type) and issubclass(t, BaseModel)
 
 
-def _model_at(model: type[BaseModel], loc: tuple[Any, ...]) -> type[BaseModel] | None:
-    """Walk the model types along ``loc`` (raw pydantic loc) to the model owning the last key."""
-    current: Any = model
+def _is_union(t: Any) -> bool:
+    return typing.get_origin(t) in (typing.Union, types.UnionType)
+
+
+def _strip(t: Any) -> Any:
+    """The annotation without ``Annotated`` metadata and ``| None``."""
+    while True:
+        if typing.get_origin(t) is typing.Annotated:
+            t = typing.get_args(t)[0]
+        elif _is_union(t):
+            args = [a for a in typing.get_args(t) if a is not type(None)]
+            if len(args) != 1:
+                return t
+            t = args[0]
+        else:
+            return t
+
+
+def _tags(member: Any) -> set[Any]:
+    """The names pydantic may give a union member in an error location: its ``Tag``,
+    the values of its ``Literal`` fields (a discriminator), or its model's name."""
+    tags: set[Any] = set()
+    if typing.get_origin(member) is typing.Annotated:
+        tags |= {m.tag for m in typing.get_args(member)[1:] if isinstance(m, Tag)}
+    inner = _strip(member)
+    if _is_model(inner):
+        tags.add(inner.__name__)
+        for f in inner.model_fields.values():
+            if typing.get_origin(f.annotation) is Literal:
+                tags |= set(typing.get_args(f.annotation))
+    return tags
+
+
+def _field(model: type[BaseModel], key: Any) -> tuple[str, FieldInfo] | None:
+    for name, info in model.model_fields.items():
+        if key in (info.alias, name):
+            return name, info
+    return None
+
+
+def _keys(model: type[BaseModel]) -> list[str]:
+    return [info.alias or name for name, info in model.model_fields.items()]
+
+
+@dataclass
+class _Where:
+    """An error location decoded against the model: the file's path and the types there."""
+
+    path: str = ""
+    owner: type[BaseModel] | None = None  # the model of the last key on the way
+    info: FieldInfo | None = None  # that key's field (None: not a field of the model)
+    name: str = ""  # that key, as the file spells it
+    target: Any = Any  # the annotation at the location
+    key: bool = False  # the error is about a mapping's key, not its value
+
+
+def _locate(root: type[BaseModel], loc: tuple[Any, ...]) -> _Where:
+    """Walk ``loc`` through the annotations from ``root``.
+
+    Union tags are dropped (they are not keys of the file), mapping keys are written
+    ``.key`` and list or tuple positions ``[i]``.
+    """
+    w = _Where()
+    t: Any = root
+    key_type: Any = Any
     for part in loc:
-        if isinstance(part, int):
+        if part == "[key]":  # pydantic's marker after a mapping key that failed
+            w.key, t = True, key_type
             continue
-        if part in _UNION_TAGS:
-            tagged = _tag_model(str(part))
-            if tagged is not None:
-                current = tagged
+        t = _strip(t)
+        if _is_union(t):
+            hit = [m for m in typing.get_args(t) if part in _tags(m)]
+            if hit:
+                t = hit[0]
+                continue
+            t = Any
+        if _is_model(t) and isinstance(part, str):
+            found = _field(t, part)
+            w.owner, w.name = t, part
+            w.info = found[1] if found else None
+            w.path += ("." if w.path else "") + part
+            t = found[1].annotation if found else Any
             continue
-        if not (isinstance(current, type) and issubclass(current, BaseModel)):
-            return None
-        field = current.model_fields.get(str(part))
-        if field is None:
-            return None
-        current = _unwrap(field.annotation)
-    return current if isinstance(current, type) and issubclass(current, BaseModel) else None
+        origin, args = typing.get_origin(t), typing.get_args(t)
+        if origin in (dict, Mapping):
+            w.path += f".{part}"
+            key_type, t = (args[0], args[1]) if args else (Any, Any)
+        elif origin is tuple and isinstance(part, int):
+            w.path += f"[{part}]"
+            if len(args) == 2 and args[1] is Ellipsis:
+                t = args[0]
+            else:
+                t = args[part] if part < len(args) else Any
+        elif isinstance(part, int):
+            w.path += f"[{part}]"
+            t = args[0] if origin in (list, set, frozenset) and args else Any
+        else:
+            w.path += ("." if w.path else "") + str(part)
+            t = Any
+    w.target = t
+    return w
 
 
-def _tag_model(tag: str) -> type[BaseModel] | None:
-    from . import model
-
-    return {
-        "speed-time": model.SpeedTimePath,
-        "position-time": model.PositionTimePath,
-        "position-speed": model.PositionSpeedPath,
-        "PolygonObstacle": model.PolygonObstacle,
-        "NgonObstacle": model.NgonObstacle,
-    }.get(tag)
+def _is_tuple(t: Any) -> bool:
+    return typing.get_origin(_strip(t)) is tuple
 
 
-def _clean_loc(loc: tuple[Any, ...]) -> tuple[Any, ...]:
-    return tuple(p for p in loc if p not in _UNION_TAGS)
+def _member_tags(t: Any) -> list[str]:
+    """Discriminator values of the members of the union at ``t`` (for 'expected one of')."""
+    t = _strip(t)
+    out: list[str] = []
+    for m in typing.get_args(t) if _is_union(t) else ():
+        inner = _strip(m)
+        if _is_model(inner):
+            for f in inner.model_fields.values():
+                if typing.get_origin(f.annotation) is Literal:
+                    out += [str(a) for a in typing.get_args(f.annotation)]
+    return out
 
 
 def _shown(value: Any) -> str:
@@ -135,119 +220,100 @@ def _rephrase(msg: str) -> str:
         msg = msg[len("Value error, ") :]
     for word in ("greater", "less"):
         msg = msg.replace(f"Input should be {word}", f"expected a value {word}")
+    # the mapping a section should be, whatever model class pydantic names
+    msg = re.sub(r"^Input should be a valid dictionary\b.*$", "expected a mapping", msg)
     if msg.startswith("Input should be "):
         msg = "expected " + msg[len("Input should be ") :]
     msg = msg.replace("List should have", "expected a list with")
+    msg = msg.replace("Dictionary should have", "expected a mapping with")
     msg = msg.replace("Tuple should have", "expected")
-    return msg
+    return re.sub(r" after validation, not (\d+)$", r" (got \1)", msg)
 
 
-def _obstacle_filter(errors: list[dict], data: Any) -> list[dict]:
-    """For the obstacle union keep only the errors of the variant the input looks like."""
-    out = []
-    for e in errors:
-        loc = tuple(e["loc"])
-        if len(loc) >= 4 and loc[:2] == ("world", "obstacles") and loc[3] in _UNION_TAGS:
-            item = None
-            try:
-                item = data["world"]["obstacles"][loc[2]]
-            except (KeyError, IndexError, TypeError):
-                pass
-            if isinstance(item, Mapping):
-                wanted = "NgonObstacle" if "ngon" in item else "PolygonObstacle"
-                if "ngon" not in item and "polygon" not in item:
-                    wanted = ""
-                if not wanted:
-                    key = f"world.obstacles[{loc[2]}]"
-                    if not any(x.get("_key") == key for x in out):
-                        keys = ", ".join(map(str, item)) or "nothing"
-                        out.append(
-                            {
-                                "_key": key,
-                                "_text": f"{key}: expected an obstacle 'polygon: [[x, y], ...]' or "
-                                f"'ngon: {{center, radius, sides}}' (got keys {keys})",
-                            }
-                        )
-                    continue
-                if loc[3] != wanted:
-                    continue
-        out.append(e)
-    return out
+def _join(path: str, msg: str) -> str:
+    """``path: msg``; a message that starts with a field path extends ``path``."""
+    if not path:
+        return msg
+    if _FIELD_PREFIX.match(msg):
+        head = re.split(r"[.\[:]", msg, maxsplit=1)[0]
+        root_field = re.split(r"[.\[]", path, maxsplit=1)[0]
+        return msg if head == root_field else f"{path}.{msg}"
+    return f"{path}: {msg}"
 
 
-def describe_errors(
-    err: ValidationError, root: type[BaseModel] = Scenario, data: Any = None
-) -> list[str]:
-    """One readable line per pydantic error: path, expectation, bad value, suggestion."""
-    problems: list[str] = []
-    for e in _obstacle_filter(err.errors(), data):
-        if "_text" in e:
-            problems.append(e["_text"])
-            continue
-        raw_loc = tuple(e["loc"])
-        loc = _clean_loc(raw_loc)
-        path = format_loc(loc)
-        kind = e["type"]
-        value = e.get("input")
-        if kind == "extra_forbidden":
-            owner = _model_at(root, raw_loc[:-1])
-            hint = ""
-            if owner is not None:
-                close = difflib.get_close_matches(str(loc[-1]), list(owner.model_fields), n=1)
-                if close:
-                    hint = f"; did you mean '{close[0]}'?"
-                hint += f" (allowed: {', '.join(owner.model_fields)})"
-            problems.append(f"{path}: unknown key{hint}")
-            continue
-        if kind == "union_tag_invalid":
-            tag = e.get("ctx", {}).get("tag", value)
-            close = difflib.get_close_matches(str(tag), PATH_MODES, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            problems.append(
-                f"{path}.mode: unknown path mode {tag!r}{hint} "
-                f"(expected one of {', '.join(PATH_MODES)})"
+def _describe(e: Any, root: type[BaseModel]) -> list[str]:
+    loc = tuple(e["loc"])
+    w = _locate(root, loc)
+    path, kind, value = w.path, e["type"], e.get("input")
+    ctx = e.get("ctx") or {}
+    if "problems" in ctx:  # several located problems from one validator
+        return [_join(path, p) for p in ctx["problems"]]
+    if kind == "extra_forbidden":
+        hint = ""
+        if w.owner is not None:
+            allowed = _keys(w.owner)
+            close = difflib.get_close_matches(str(w.name), allowed, n=1)
+            hint = (
+                f"; did you mean '{close[0]}'?" if close else ""
+            ) + f" (allowed: {', '.join(allowed)})"
+        return [f"{path}: unknown key{hint}"]
+    if kind == "union_tag_invalid":
+        disc = str(ctx.get("discriminator", "")).strip("'")
+        tag = ctx.get("tag", value)
+        expected = [s.strip().strip("'") for s in str(ctx.get("expected_tags", "")).split(",")]
+        close = difflib.get_close_matches(str(tag), expected, n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        what = f"{w.name} {disc}" if w.name else disc
+        return [
+            _join(
+                path,
+                f"{disc}: unknown {what} {tag!r}{hint} (expected one of {', '.join(expected)})",
             )
-            continue
-        if kind == "union_tag_not_found":
-            problems.append(f"{path}.mode: required (expected one of {', '.join(PATH_MODES)})")
-            continue
-        if kind == "missing":
-            if loc and isinstance(loc[-1], int):
-                parent = format_loc(loc[:-1])
-                name = next((p for p in reversed(loc[:-1]) if isinstance(p, str)), "")
-                want = _SHAPES.get(name, "more values")
-                problems.append(f"{parent}: too few values; expected {want}")
-            else:
-                problems.append(f"{path}: required field is missing")
-            continue
-        if kind == "too_long" and loc:
-            name = next((p for p in reversed(loc) if isinstance(p, str)), "")
-            if name in _SHAPES and name != "polygon":
-                problems.append(
-                    f"{path}: too many values; expected {_SHAPES[name]} (got {_shown(value)})"
-                )
-                continue
-        msg = _rephrase(e["msg"])
-        shown = ""
-        if not isinstance(value, dict | list) and kind not in ("value_error", "assertion_error"):
-            shown = f" (got {_shown(value)})"
-        if kind in ("tuple_type", "list_type") and loc:
-            name = next((p for p in reversed(loc) if isinstance(p, str)), "")
-            if name in _SHAPES:
-                msg = f"expected {_SHAPES[name]}"
-        if kind == "literal_error" and loc == ("schema_version",):
-            msg = (
-                f"unsupported schema version; this robosquad reads schema_version: {SCHEMA_VERSION}"
-            )
-        named = _FIELD_PREFIX.match(msg) if kind == "value_error" else None
-        if not path:
-            problems.append(f"{msg}{shown}")
-        elif named:  # a model validator that names its own field, relative or absolute
-            head = re.split(r"[.\[]", msg, maxsplit=1)[0]
-            root_field = re.split(r"[.\[]", path, maxsplit=1)[0]
-            problems.append(msg if head == root_field else f"{path}.{msg}")
+        ]
+    if kind == "union_tag_not_found":
+        disc = str(ctx.get("discriminator", "")).strip("'")
+        return [
+            _join(path, f"{disc}: required (expected one of {', '.join(_member_tags(w.target))})")
+        ]
+    if kind == "variant_unknown":  # a callable discriminator found no variant
+        if isinstance(value, Mapping):
+            got = f"keys {', '.join(map(str, value))}" if value else "an empty mapping"
         else:
-            problems.append(f"{path}: {msg}{shown}")
+            got = _shown(value)
+        return [_join(path, f"{e['msg']} (got {got})")]
+    if kind == "missing":
+        if loc and isinstance(loc[-1], int):
+            parent = _locate(root, loc[:-1])
+            want = _SHAPES.get(parent.name, "more values")
+            return [f"{parent.path}: too few values; expected {want} (got {_shown(value)})"]
+        what = f" ({w.info.description})" if w.info is not None and w.info.description else ""
+        return [f"{path}: required field is missing{what}"]
+    if kind == "too_long" and _is_tuple(w.target) and w.name in _SHAPES:
+        return [f"{path}: too many values; expected {_SHAPES[w.name]} (got {_shown(value)})"]
+    msg = _rephrase(e["msg"])
+    shown = ""
+    if not isinstance(value, dict | list) and kind not in ("value_error", "assertion_error"):
+        shown = f" (got {_shown(value)})"
+    elif kind.endswith("_type"):  # a whole section of the wrong kind: name the kind only
+        shown = " (got a mapping)" if isinstance(value, dict) else " (got a list)"
+    if kind in ("tuple_type", "list_type") and _is_tuple(w.target) and w.name in _SHAPES:
+        msg = f"expected {_SHAPES[w.name]}"
+    if kind == "literal_error" and loc == ("schema_version",):
+        msg = f"unsupported schema version; this robosquad reads schema_version: {SCHEMA_VERSION}"
+    if w.key:
+        msg = f"invalid key; {msg}"
+    if kind == "value_error":
+        return [_join(path, msg)]
+    return [f"{path}: {msg}{shown}" if path else f"{msg}{shown}"]
+
+
+def describe_errors(err: ValidationError, root: type[BaseModel] = Scenario) -> list[str]:
+    """One readable line per pydantic error of a ``root`` model: the field path as the
+    file spells it, what was expected, the bad value, and for a misspelt key the
+    closest valid one."""
+    problems: list[str] = []
+    for e in err.errors():
+        problems += _describe(e, root)
     return problems
 
 
@@ -354,8 +420,8 @@ def validate_mapping(
         raise ScenarioError(source, bad)
     try:
         plain = expand_scenario(data)
-    except ExpansionError as exc:
-        raise ScenarioError(source, exc.problems) from None
+    except ValidationError as exc:
+        raise ScenarioError(source, describe_errors(exc, ScenarioFile)) from None
     except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
         # a value of a template section has a shape no check above anticipated
         section = "formation/follow/path template"
@@ -365,7 +431,7 @@ def validate_mapping(
     try:
         sc = model.model_validate(plain)
     except ValidationError as exc:
-        raise ScenarioError(source, describe_errors(exc, model, plain)) from None
+        raise ScenarioError(source, describe_errors(exc, model)) from None
     if isinstance(sc, Scenario):
         slot_problems = _check_slots(sc)
         if slot_problems:

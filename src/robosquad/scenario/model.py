@@ -15,12 +15,15 @@ lab robot (0.3 m disc, 5 kg, 0.5 m/s wheels); see ``docs/scenario.md``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Annotated, Any, Final, Literal, get_args
 
 from pydantic import (
     BaseModel,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     field_validator,
     model_validator,
 )
@@ -302,7 +305,24 @@ class NgonObstacle(_Model):
     ngon: NgonSpec
 
 
-Obstacle = PolygonObstacle | NgonObstacle
+def _obstacle_kind(v: Any) -> str | None:
+    # a tagged union, so that a bad obstacle gets the errors of the kind it looks like
+    if isinstance(v, PolygonObstacle | NgonObstacle):
+        return "ngon" if isinstance(v, NgonObstacle) else "polygon"
+    if isinstance(v, Mapping):
+        return "ngon" if "ngon" in v else "polygon" if "polygon" in v else None
+    return None
+
+
+Obstacle = Annotated[
+    Annotated[PolygonObstacle, Tag("polygon")] | Annotated[NgonObstacle, Tag("ngon")],
+    Discriminator(
+        _obstacle_kind,
+        custom_error_type="variant_unknown",
+        custom_error_message="expected an obstacle 'polygon: [[x, y], ...]' or "
+        "'ngon: {center, radius, sides}'",
+    ),
+]
 
 
 class WorldConfig(_Model):
