@@ -12,6 +12,7 @@ import pytest
 from robosquad.api import simulate
 from robosquad.metrics import (
     average_formation_error,
+    comparison_measures,
     compute_metrics,
     control_efforts,
     formation_lost,
@@ -407,3 +408,24 @@ def test_model_doc_metrics_example_runs(monkeypatch, capsys):
     # two files, each led on its own lane: the team frame also charges the files'
     # drift relative to each other (only 3's and 5's second records tie them), groups do not
     assert m["group_formation_error"] < m["average_formation_error"]
+
+
+def test_comparison_measures_of_a_batch_equal_each_runs_metrics():
+    rng = np.random.default_rng(11)
+    runs = np.stack([rigid(heading=h) for h in (0.0, 0.8, 2.0)])
+    runs[..., :2] += rng.normal(0, 0.04, runs[..., :2].shape)
+    runs[2, -1, 3, 1] += 1.0  # the last run ends off its slot: never settles
+    steps = runs.shape[1]
+    wheels = rng.uniform(0, 0.3, (3, steps, 4, 2))
+    sees = rng.random((3, steps, 4)) > 0.02
+    first = np.array([-1, 0, 0, 1])
+    common = dict(followers=np.arange(4) > 0, lost_after=0.2, first_leader=first)
+    batch = comparison_measures(
+        runs, SLOTS, dt=0.1, wheels=wheels, radii=np.full(4, 0.15), sees_leader=sees, **common
+    )
+    for r in range(3):
+        m = _metrics(runs[r], SLOTS, wheels=wheels[r], sees_leader=sees[r], **common)
+        for name, values in batch.items():
+            want = np.nan if m[name] is None else m[name]
+            assert values[r] == pytest.approx(want, rel=1e-12, abs=1e-15, nan_ok=True), name
+    assert np.isnan(batch["settling_time"][2])

@@ -12,6 +12,7 @@ from numpy.typing import ArrayLike
 from .comparison import (
     SETTLE_FRACTION,
     blind_runs,
+    comparison_measures,
     control_efforts,
     formation_lost_time,
     formation_spacing,
@@ -32,6 +33,7 @@ __all__ = [
     "SETTLE_FRACTION",
     "average_formation_error",
     "blind_runs",
+    "comparison_measures",
     "compute_metrics",
     "control_efforts",
     "formation_lost",

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .groups import group_errors, group_labels, group_summary
+
 #: default settling band: this fraction of the formation spacing (the smallest distance
 #: between two slots); 0.1 of a 1 m grid is 0.1 m, a third of a 0.3 m robot
 SETTLE_FRACTION = 0.1
@@ -114,7 +116,8 @@ def control_efforts(wheels: np.ndarray) -> np.ndarray:
     every stop, start, turn and wobble adds to it.
     """
     effort: np.ndarray = np.abs(np.diff(np.asarray(wheels, dtype=float), axis=-3)).sum(
-        axis=(-3, -1))
+        axis=(-3, -1)
+    )
     return effort
 
 
@@ -145,3 +148,43 @@ def formation_lost_time(
     over = (blind_runs(sees, fol) > after / dt + 1e-9).any(axis=-1)
     lost: np.ndarray = over.sum(axis=-1) * dt
     return lost
+
+
+def comparison_measures(
+    pose: np.ndarray,
+    slots: np.ndarray,
+    *,
+    dt: float,
+    wheels: np.ndarray,
+    radii: np.ndarray,
+    sees_leader: np.ndarray,
+    followers: np.ndarray,
+    lost_after: float,
+    first_leader: np.ndarray | None = None,
+    settle_threshold: float | None = None,
+) -> dict[str, np.ndarray]:
+    """The scalar comparison measures of a batch of runs of one team, as arrays.
+
+    ``pose`` (R, T+1, N, 3), ``wheels`` (R, T+1, N, 2), ``sees_leader`` (R, T+1, N): runs
+    on the leading axis (``Record`` arrays with their replica axis moved first). Each
+    entry is an (R,) array equal, run by run and up to rounding (the centroids are summed
+    in another order), to the number of the same name in
+    :func:`robosquad.metrics.compute_metrics` (NaN where that one is null).
+    """
+    n = pose.shape[-2]
+    labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
+    thr = settle_threshold
+    if thr is None:
+        thr = SETTLE_FRACTION * formation_spacing(slots)
+    gs = group_summary(group_errors(pose, slots, labels), labels)
+    one = np.zeros(n, dtype=np.intp)
+    team = group_summary(group_errors(pose, slots, one), one)
+    return {
+        "average_formation_error": team["overall"],
+        "group_formation_error": gs["overall"],
+        "settling_time": settling_time(team["per_step"][..., 0], dt, thr),
+        "min_surface_distance": min_surface_distance(pose, radii),
+        "path_length": path_lengths(pose).mean(axis=-1),
+        "control_effort": control_efforts(wheels).mean(axis=-1),
+        "formation_lost_time": formation_lost_time(sees_leader, followers, dt, lost_after),
+    }
