@@ -73,10 +73,8 @@ def plot_noise(a: Analysis, path: Path) -> Path:
         ax.grid(alpha=0.3)
     for k in range(len(a.scenarios), rows * cols):
         axes[k // cols][k % cols].set_visible(False)
-    handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(4, max(1, len(labels))),
-               fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.04 + 0.025 * math.ceil(len(labels) / 4), 1, 1))
+    axes[0][0].legend(fontsize=7)  # one key for all panels: the lines are the same
+    fig.tight_layout()
     return _save(fig, path)
 
 

@@ -1,0 +1,253 @@
+"""`robosquad compare`: spec validation, common seeds, paired intervals, outputs, resume."""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+import sqlite3
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import robosquad.controllers as controllers
+from robosquad.api import simulate, with_overrides
+from robosquad.cli import main as cli_main
+from robosquad.compare import CompareError, interval, load_compare
+from robosquad.scenario.expand import thesis_scenario
+from robosquad.sweep import derive_seed
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TWO = """
+name: two
+controllers:
+  prediction: {law: neighbor-following}
+  no-prediction:
+    law: neighbor-following
+    overrides: {controller.prediction: false}
+scenarios:
+  thesis: {groups: [A], paths: [L]}
+noise: {levels: [0.0, 0.004]}
+communication: [on, off]
+replicates: 2
+base_seed: 7
+steps: 80
+"""
+
+
+def write(tmp_path: Path, body: str, name: str = "spec.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(body), encoding="utf-8")
+    return p
+
+
+def rows(db: Path, table: str) -> list[dict]:
+    conn = sqlite3.connect(db)
+    conn.row_factory = sqlite3.Row
+    try:
+        return [dict(r) for r in conn.execute(f"SELECT * FROM {table}")]
+    finally:
+        conn.close()
+
+
+@pytest.fixture(scope="module")
+def two_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("compare")
+    spec = write(tmp, TWO)
+    out = tmp / "out"
+    assert cli_main(["compare", str(spec), "--out", str(out), "--workers", "1"]) == 0
+    return spec, out
+
+
+# --------------------------------------------------------------------------- intervals
+def test_t_interval_matches_the_textbook_value():
+    # 1..5: mean 3, sd sqrt(2.5), t(0.975, 4) = 2.7764451 (printed tables)
+    iv = interval([1, 2, 3, 4, 5])
+    half = 2.7764451 * math.sqrt(2.5) / math.sqrt(5)
+    assert iv.n == 5 and iv.mean == 3.0
+    assert iv.lo == pytest.approx(3 - half, abs=1e-6) and iv.hi == pytest.approx(3 + half, abs=1e-6)
+    assert iv.excludes_zero
+
+
+def test_interval_edge_cases_and_bootstrap():
+    assert interval([0.2]).lo is None and interval([0.2]).mean == 0.2
+    assert interval([math.nan, math.nan]).mean is None
+    flat = interval([0.5, 0.5, 0.5], method="bootstrap", seed=3)
+    assert flat.lo == flat.hi == 0.5
+    x = np.linspace(-1.0, 3.0, 9)
+    a = interval(x, method="bootstrap", seed=11)
+    b = interval(x, method="bootstrap", seed=11)
+    assert a == b  # seeded: the same numbers every time
+    assert a.lo < a.mean < a.hi
+    t = interval(x)
+    assert a.hi - a.lo < 1.5 * (t.hi - t.lo)  # same order of width as the t interval
+
+
+# --------------------------------------------------------------------------- a run
+def test_two_controllers_two_seeds_run_with_common_seeds(two_run):
+    spec, out = two_run
+    for name in ("comparison.sqlite", "comparison.csv", "summary.csv", "differences.csv",
+                 "report.md", "eave_vs_noise.png", "boxplots_noise0.png", "boxplots_noise1.png",
+                 "results.sqlite"):
+        assert (out / name).stat().st_size > 0, name
+    runs = rows(out / "comparison.sqlite", "runs")
+    assert len(runs) == 2 * 1 * 2 * 2 * 2
+    # common random numbers: replicate r has the documented seed in every cell
+    for r in runs:
+        assert r["seed"] == derive_seed(7, f"r{r['replicate']}")
+    # a stored run is the same simulation as a direct one with the same settings
+    pick = next(r for r in runs if r["controller"] == "no-prediction" and r["noise"] == 0.004
+                and r["communication"] == 0 and r["replicate"] == 1)
+    sc = with_overrides(thesis_scenario("A", "L"), {
+        "controller.law": "neighbor-following", "controller.prediction": False,
+        "communication.enabled": False, "sensing.robot.distance_variance": 0.004,
+        "sensing.robot.angle_variance": 0.004, "simulation.steps": 80,
+        "simulation.seed": pick["seed"],
+    })
+    direct = simulate(sc).metrics
+    assert pick["average_formation_error"] == direct["average_formation_error"]
+    assert pick["collisions_total"] == direct["collisions"]["total"]
+
+
+def test_differences_are_paired_by_seed(two_run):
+    _, out = two_run
+    runs = rows(out / "comparison.sqlite", "runs")
+    diffs = rows(out / "comparison.sqlite", "differences")
+    e = [d for d in diffs if d["metric"] == "average_formation_error"]
+    assert len(e) == 4  # one per (noise, communication) for the one non-reference controller
+    for d in e:
+        def at(c, r, d=d):
+            return next(x["average_formation_error"] for x in runs
+                        if x["controller"] == c and x["noise"] == d["noise"]
+                        and x["communication"] == d["communication"] and x["replicate"] == r)
+        pairs = [at("no-prediction", r) - at("prediction", r) for r in (0, 1)]
+        assert d["reference"] == "prediction" and d["n"] == 2
+        assert d["mean"] == pytest.approx(sum(pairs) / 2, rel=1e-12)
+        # two seeds: half width = t(0.975, 1) * |d0 - d1| / 2, t(0.975, 1) = 12.7062047
+        half = 12.7062047 * abs(pairs[0] - pairs[1]) / 2
+        assert d["hi"] - d["mean"] == pytest.approx(half, rel=1e-6, abs=1e-12)
+        want = "lower" if d["hi"] < 0 else "higher" if d["lo"] > 0 else "unclear"
+        assert d["verdict"] == want
+
+
+def test_report_numbers_come_from_the_tables(two_run):
+    _, out = two_run
+    text = (out / "report.md").read_text(encoding="utf-8")
+    assert "## groupA_L" in text and "## Summary" in text
+    diffs = [d for d in rows(out / "comparison.sqlite", "differences")
+             if d["metric"] == "average_formation_error"]
+    lower = sum(d["verdict"] == "lower" for d in diffs)
+    higher = sum(d["verdict"] == "higher" for d in diffs)
+    m = re.search(r"no-prediction against prediction: .* below zero \(lower error\) in (\d+) of "
+                  r"(\d+) settings, above zero in (\d+)", text)
+    assert m and (int(m[1]), int(m[2]), int(m[3])) == (lower, len(diffs), higher)
+    # the scenario table has one row per (controller, communication, noise)
+    table = [ln for ln in text.split("## groupA_L", 1)[1].splitlines() if ln.startswith("| ")]
+    assert len(table) == 1 + 2 * 2 * 2
+    summary = list(csv.DictReader((out / "summary.csv").open(encoding="utf-8")))
+    first = next(s for s in summary if s["controller"] == "prediction" and s["noise"] == "0.0"
+                 and s["communication"] == "True")
+    shown = float(f"{float(first['average_formation_error:mean']):.4g}")
+    assert f"| prediction | on | 0 | {shown:.4g}" in text
+
+
+def test_same_spec_same_bytes_and_resume(two_run, tmp_path):
+    spec, out = two_run
+    again = tmp_path / "again"
+    assert cli_main(["compare", str(spec), "--out", str(again), "--workers", "1"]) == 0
+    for name in ("comparison.csv", "differences.csv", "report.md"):
+        assert (again / name).read_bytes() == (out / name).read_bytes(), name
+    # a folder with runs needs --resume; with it nothing runs again
+    assert cli_main(["compare", str(spec), "--out", str(again), "--workers", "1"]) == 2
+    assert cli_main(["compare", str(spec), "--out", str(again), "--workers", "1", "--resume"]) == 0
+    assert len(rows(again / "results.sqlite", "runs")) == 16
+    assert (again / "report.md").read_bytes() == (out / "report.md").read_bytes()
+
+
+# --------------------------------------------------------------------------- validation
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (("{law: neighbor-following}", "{law: neighbour-following}"),
+         ["controllers.prediction.law: unknown law 'neighbour-following'",
+          "did you mean 'neighbor-following'"]),
+        (("replicates: 2", "replicate: 2"), ["replicate: unknown key; did you mean 'replicates'"]),
+        (("levels: [0.0, 0.004]", "levels: [0.0, -0.1]"), ["noise.levels", ">= 0"]),
+        (("noise: {levels", "noise: {fields: [sensing.robot.range], levels"),
+         ["noise.fields", "unknown noise field 'sensing.robot.range'"]),
+        (("groups: [A]", "groups: [D]"), ["scenarios.thesis.groups", "expected one of A, B, C"]),
+        (("{controller.prediction: false}", "{controller.predicton: false}"),
+         ["controllers.no-prediction.overrides", "predicton", "did you mean 'prediction'"]),
+        (("{controller.prediction: false}", "{communication.enabled: false}"),
+         ["controllers.no-prediction.overrides", "set by the comparison itself"]),
+        (("base_seed: 7", "base_seed: 7\nreference: nobody"), ["reference: 'nobody' is not"]),
+        (("{controller.prediction: false}", "{}"), ["controllers", "must differ"]),
+        (("communication: [on, off]", "communication: [on, on]"), ["communication", "repeat"]),
+    ],
+)
+def test_bad_specs_name_the_file_and_field(tmp_path, capsys, edit, expected):
+    spec = write(tmp_path, TWO.replace(*edit))
+    assert cli_main(["compare", str(spec), "--out", str(tmp_path / "o")]) == 2
+    msg = capsys.readouterr().err
+    assert str(spec) in msg and "invalid comparison spec" in msg
+    for part in expected:
+        assert part in msg, (part, msg)
+    assert "Traceback" not in msg and not (tmp_path / "o").exists()
+
+
+def test_missing_spec_and_bad_options(tmp_path, capsys):
+    assert cli_main(["compare", str(tmp_path / "nope.yaml"), "--out", str(tmp_path)]) == 2
+    assert "file not found" in capsys.readouterr().err
+    spec = write(tmp_path, TWO)
+    assert cli_main(["compare", str(spec), "--out", str(tmp_path), "--executor", "mpi"]) == 2
+    assert cli_main(["compare", str(spec), "--out", str(tmp_path), "--workers", "0"]) == 2
+
+
+class _NeedsRadio:
+    """A stand-in law that cannot run without communication (velocity = path demand)."""
+
+    needs = frozenset({"goal"})
+    communication = "required"
+
+    def __init__(self, context, params):
+        self.n = context.n
+
+    def init_memory(self, replicas):
+        return {}
+
+    def command(self, percepts, memory, robots, switches):
+        return controllers.Command(np.zeros((percepts.replicas, self.n, 2)), {}, kind="velocity")
+
+
+def test_a_law_that_needs_communication_is_left_out_without_it(tmp_path, capsys):
+    controllers.register("test-needs-radio", _NeedsRadio, replace=True)
+    try:
+        body = TWO.replace("  prediction: {law: neighbor-following}",
+                           "  prediction: {law: neighbor-following}\n"
+                           "  radio: {law: test-needs-radio}")
+        plan = load_compare(write(tmp_path, body))
+        assert {(s.controller, s.communication) for s in plan.skipped} == {("radio", False)}
+        assert "needs communication" in plan.skipped[0].reason
+        # 3 controllers x 2 noise x 2 seeds with communication on, 2 without the radio law
+        assert plan.runs == 3 * 2 * 2 + 2 * 2 * 2
+        cells = {(c.controller, c.communication) for c in plan.cells.values()}
+        assert ("radio", False) not in cells and ("radio", True) in cells
+        # the same spec with communication off only leaves the law nothing: an error
+        only_off = write(tmp_path, body.replace("[on, off]", "[off]"), "off.yaml")
+        plan = load_compare(only_off)
+        assert [s.controller for s in plan.skipped] == ["radio"]
+    finally:
+        controllers.unregister("test-needs-radio")
+    with pytest.raises(CompareError, match=r"controllers.radio.law: unknown law"):
+        load_compare(write(tmp_path, body, "again.yaml"))
+
+
+def test_dry_run_prints_the_plan(tmp_path, capsys):
+    spec = write(tmp_path, TWO)
+    assert cli_main(["compare", str(spec), "--out", str(tmp_path / "o"), "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert '"runs": 16' in text and str(derive_seed(7, "r0")) in text
+    assert not (tmp_path / "o").exists()
