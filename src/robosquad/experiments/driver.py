@@ -64,7 +64,7 @@ def reproduce(
         numbers = f.analyse(results[f.id])
         f.plot(results[f.id], numbers, d / f"{f.id}.png")
         s = jsonable(numbers)
-        s["_meta"] = {"quick": quick, "runs": plans[f.id].runs, "setup": setups[f.id]}
+        s["_meta"] = {"quick": quick, "runs": plans[f.id].runs, "setup": plans[f.id].setup}
         atomic_write_text(d / "summary.json", json.dumps(s, indent=1, sort_keys=False))
         atomic_write_text(
             d / "scenarios.yaml",

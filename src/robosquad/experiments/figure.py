@@ -172,12 +172,10 @@ def factor_span(values) -> str:
     return f"{lo:.3g}x" if f"{lo:.3g}" == f"{hi:.3g}" else f"{lo:.3g}-{hi:.3g}x"
 
 
-def noise_factor(s: Summaries, fig: str, other: str) -> str:
-    """How many times ``other``'s largest sensing variances are ``fig``'s, over the
-    groups (both axes scale alike in every setup, so the distance axis speaks for both)."""
-    return factor_span(
-        max_variance(s, other, g)[0] / max_variance(s, fig, g)[0] for g in groups_of(s, fig)
-    )
+def noise_factor(s: Summaries, low: str, high: str, groups) -> str:
+    """How many times ``high``'s largest sensing variances are ``low``'s, over ``groups``
+    (both axes scale alike in every setup, so the distance axis speaks for both)."""
+    return factor_span(max_variance(s, high, g)[0] / max_variance(s, low, g)[0] for g in groups)
 
 
 # --------------------------------------------------------------------------- the figure

@@ -16,8 +16,14 @@ from ..fileio import atomic_write_text
 from .figure import Verdict
 from .figures import claims
 
-#: claim id -> (figure, the thesis' claim in a line), in the report's order
-CLAIMS: dict[str, tuple[str, str]] = {c.id: (fig, c.thesis) for fig, c in claims()}
+
+def claim_table() -> dict[str, tuple[str, str]]:
+    """Claim id -> (figure, the thesis' claim in a line), in the report's order."""
+    return {c.id: (fig, c.thesis) for fig, c in claims()}
+
+
+#: the registry's claims when this module was imported (see :func:`claim_table`)
+CLAIMS = claim_table()
 
 
 def verdicts(summaries: dict[str, Any]) -> dict[str, Verdict]:
@@ -78,10 +84,11 @@ def write_report(
         "| claim | thesis | verdict |",
         "|---|---|---|",
     ]
-    for cid, (_fig, claim) in CLAIMS.items():
+    table = claim_table()
+    for cid, (_fig, claim) in table.items():
         lines.append(f"| {cid} | {claim} | **{vs[cid].verdict}** |")
     lines.append("")
-    for cid, (fig, claim) in CLAIMS.items():
+    for cid, (fig, claim) in table.items():
         verdict, measured, rule, reading = vs[cid]
         lines += [
             f"## {cid} ({fig})",

@@ -75,9 +75,10 @@ def check_comparable(s) -> Verdict:
         ratios.append(r)
         parts.append(f"{g}: {fmt(mine)} m at its max vs {fmt(theirs)} m in fig 23 (x{fmt(r, 2)})")
     comparable = [1 / COMPARABLE <= r <= COMPARABLE for r in ratios]
+    less = noise_factor(s, ID, "fig23", groups_of(s, ID))
     reading = (
-        f"Estimation makes the group far more sensitive: {noise_factor(s, ID, 'fig23')} less "
-        "sensing noise gives E_ave of the same order as fig 23."
+        f"Estimation makes the group far more sensitive: {less} less sensing noise gives E_ave "
+        "of the same order as fig 23."
     )
     if not all(comparable):
         dt = float(thesis.BASE["simulation"]["dt"])

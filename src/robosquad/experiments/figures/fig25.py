@@ -66,7 +66,7 @@ def check_between(s) -> Verdict:
         ) + reading
     return Verdict(
         grade(worse + better),
-        "; ".join(parts) + f" (fig 25 at {noise_factor(s, 'fig24', ID)} fig 24's noise)",
+        "; ".join(parts) + f" (fig 25 at {noise_factor(s, 'fig24', ID, groups)} fig 24's noise)",
         "fig25 grid mean > fig23's and < fig24's in every group",
         reading,
     )
