@@ -38,6 +38,9 @@ def running(tmp_path_factory):
     cli = write(d / "column.yaml", column3())
     other = write(d / "other.yaml", column3(name="other", steps=50))
     viewer = ViewerServer(cli, examples={"other": other})
+    # compile the engine now: a cold JIT cache would otherwise eat the replies' timeouts
+    viewer.session.advance(1)
+    viewer.session.reset()
     with RunningViewer(viewer) as rv:
         yield rv
 
