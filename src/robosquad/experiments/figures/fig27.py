@@ -11,6 +11,7 @@ from ..analysis import grid_means, linear_fit, lists
 from ..figure import Claim, Figure, FigureRuns, Verdict, change, fmt, join_and, pct, plan_groups
 
 ID = "fig27"
+THESIS_TWO_LEADER, THESIS_COMPLETE = 0.25, 0.04  # the thesis' reductions
 TWO_LEADER_BAND = (0.15, 0.35)  # "~25% lower"
 TWO_LEADER_PARTLY = 0.05  # lower by more than this, but outside the band: partly
 COMPLETE_BAND = (-0.05, 0.10)  # "only ~4% lower": small either way
@@ -97,7 +98,8 @@ def check_two_leader(s) -> Verdict:
         f"E_ave single {fmt(f['single'])}, two-leader {fmt(f['two_leader'])} m: {pct(r)} lower "
         f"(noise-free {fmt(f['noise_free']['single'])} and {fmt(f['noise_free']['two_leader'])} m; "
         f"of the part above noise-free, {change(f['reduction_noise_part_two_leader_vs_single'])})",
-        f"reduction {100 * lo:g}-{100 * hi:g}% (about 25%); > {100 * TWO_LEADER_PARTLY:g}% partly",
+        f"reduction {100 * lo:g}-{100 * hi:g}% (about {100 * THESIS_TWO_LEADER:g}%); "
+        f"> {100 * TWO_LEADER_PARTLY:g}% partly",
         reading,
     )
 
@@ -113,7 +115,8 @@ def check_complete(s) -> Verdict:
     )
     if verdict != "holds":
         reading = (
-            f"Complete following lowers E_ave far more than the thesis' 4% ({pct(r)} here). Here a "
+            f"Complete following lowers E_ave far more than the thesis' "
+            f"{100 * THESIS_COMPLETE:g}% ({pct(r)} here). Here a "
             "hidden leader is simply dropped from the weighted mean while the others stay "
             "visible, so occlusion costs little; with exact communication each leader's error is "
             "its own sensing error, which averaging over several leaders cuts, and no follower's "
