@@ -58,6 +58,9 @@ def test_page_drives_the_server(tmp_path, examples):
     ARTIFACTS.mkdir(exist_ok=True)
     cli = write(tmp_path / "column.yaml", column3())
     viewer = ViewerServer(cli, examples=examples)
+    # compile the engine before the page's timed waits (a cold JIT cache takes a while)
+    viewer.session.advance(1)
+    viewer.session.reset()
     sim = lambda: viewer.session.sim  # noqa: E731 - the current simulation (load replaces it)
     with RunningViewer(viewer) as rv, chromium() as page:
         page.goto(rv.url)
