@@ -683,7 +683,9 @@ def _expand_path(robot: dict[str, Any]) -> None:
         robot["path"] = expand_path(path, tuple(float(v) for v in pose))
 
 
-def _completed(raw: list[Any], rid: int, slots: np.ndarray, index: dict[int, int]) -> list[dict]:
+def _completed(
+    raw: list[Any], rid: int, slots: np.ndarray, index: dict[int, int]
+) -> list[dict[str, Any]]:
     """An explicit ``follow`` list as plain records: missing offsets derived from the slots."""
     out = []
     for rec in raw:
@@ -704,8 +706,8 @@ def expand_scenario(data: Mapping[str, Any]) -> dict[str, Any]:
     out = copy.deepcopy(dict(data))
     layout = parsed.layout
     if layout is None:
-        robots = out.get("robots")
-        for r in robots if isinstance(robots, list) else []:
+        listed = out.get("robots")
+        for r in listed if isinstance(listed, list) else []:
             _expand_path(r)
         return out
 

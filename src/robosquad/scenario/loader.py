@@ -335,7 +335,9 @@ class _UniqueKeyLoader(yaml.SafeLoader):
     """SafeLoader that rejects duplicate keys in a mapping (YAML would keep the last)."""
 
 
-def _construct_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False):
+def _construct_mapping(
+    loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False
+) -> dict[Any, Any]:
     seen: dict[Any, Any] = {}
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=deep)
@@ -474,7 +476,7 @@ class _Dumper(yaml.SafeDumper):
     pass
 
 
-def _short_lists(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
+def _short_lists(dumper: yaml.SafeDumper, data: list[Any]) -> yaml.Node:
     flow = len(data) <= 4 and all(
         isinstance(v, int | float) and not isinstance(v, bool) for v in data
     )

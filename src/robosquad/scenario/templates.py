@@ -210,8 +210,8 @@ def _grid(rows: int | None, cols: int | None, count: int | None, s: float) -> np
         raise TemplateError("rows", "shape 'grid' needs 'rows' (or 'count')")
     if rows is not None:
         rows = _need_count(rows, "grid", field="rows")
-    if count is None:
-        count = rows * cols
+        if count is None:
+            count = rows * cols
     n = _need_count(count, "grid")
     if rows is not None and n > rows * cols:
         raise TemplateError("count", f"count {n} does not fit in {rows} x {cols}")
@@ -227,7 +227,7 @@ def _pyramid(rows: int | None, count: int | None, s: float) -> np.ndarray:
         rows = _need_count(rows, "pyramid", field="rows")
         count = rows * (rows + 1) // 2
     n = _need_count(count, "pyramid")
-    out = []
+    out: list[tuple[float, float]] = []
     row = 0
     while len(out) < n:
         for j in range(row + 1):
@@ -350,7 +350,8 @@ def shape_slots(
         raise TemplateError("spacing", f"expected a positive spacing in metres, got {spacing!r}")
     slots = SHAPES[key](count, float(spacing), **params)
     slots = np.asarray(slots, dtype=float).reshape(-1, 2)
-    return slots - slots[0]
+    placed: np.ndarray = slots - slots[0]
+    return placed
 
 
 # --------------------------------------------------------------------------- follow graphs
@@ -368,15 +369,17 @@ def _nearest_lower(
     return [(float(d[j]), int(j)) for j in order]
 
 
-def _graph_chain(slots, heads, **kw):
+def _graph_chain(slots: np.ndarray, heads: set[int], **kw: Any) -> list[list[int]]:
     return [[] if k in heads else [k - 1] for k in range(len(slots))]
 
 
-def _graph_nearest(slots, heads, **kw):
+def _graph_nearest(slots: np.ndarray, heads: set[int], **kw: Any) -> list[list[int]]:
     return _graph_two(slots, heads, ratio=None)
 
 
-def _graph_two(slots, heads, ratio=1.25, **kw):
+def _graph_two(
+    slots: np.ndarray, heads: set[int], ratio: float | None = 1.25, **kw: Any
+) -> list[list[int]]:
     if ratio is not None and (
         isinstance(ratio, bool) or not isinstance(ratio, int | float) or not ratio >= 1
     ):
@@ -397,11 +400,11 @@ def _graph_two(slots, heads, ratio=1.25, **kw):
     return out
 
 
-def _graph_complete(slots, heads, **kw):
+def _graph_complete(slots: np.ndarray, heads: set[int], **kw: Any) -> list[list[int]]:
     return [[] if k in heads else list(range(k)) for k in range(len(slots))]
 
 
-def _graph_triangle(slots, heads, **kw):
+def _graph_triangle(slots: np.ndarray, heads: set[int], **kw: Any) -> list[list[int]]:
     if len(slots) != 6:
         raise TemplateError("template", f"follow graph 'triangle' needs 6 robots, got {len(slots)}")
     return [[], [0], [0], [1], [1, 2], [2]]
