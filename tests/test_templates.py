@@ -309,3 +309,132 @@ def test_thesis_groups_on_thesis_paths():
     assert load_scenario(pos).robots[0].path.mode == "position-speed"
     with pytest.raises(ValueError, match="group"):
         thesis_scenario("D", "1")
+
+
+# --------------------------------------------------------------------------- template models
+def _problems(data):
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(data)
+    return info.value.problems
+
+
+COLUMN3 = {"template": "column", "count": 3}
+
+
+def test_file_model_gives_the_layout():
+    from robosquad.scenario.expand import GridShape, ScenarioFile
+
+    parsed = ScenarioFile.model_validate(
+        {"formation": {"template": "Grid", "rows": 3, "cols": 2}, "follow": "two-leader"}
+    )
+    # the alias and case are resolved before the shape model is chosen
+    assert isinstance(parsed.formation, GridShape) and parsed.formation.template == "grid"
+    layout = parsed.layout
+    assert layout is not None and layout.ids == [0, 1, 2, 3, 4, 5]
+    np.testing.assert_allclose(layout.slots, shape_slots("grid", rows=3, cols=2))
+    assert layout.leaders == follow_graph("two-leader", layout.slots)
+    # the plain form has no layout: the Scenario model checks its robots
+    plain = ScenarioFile.model_validate({"robots": [{"id": 0, "pose": [0, 0, 0]}]})
+    assert plain.layout is None
+
+
+def test_entry_errors_name_the_entry_not_the_expanded_robot():
+    """The entry is robots[0] of the file even though it is for robot 2."""
+    base = {"formation": COLUMN3, "follow": {"template": "chain"}}
+    cases = {
+        "robots[0].physics.mass: expected a value greater than 0": {"physics": {"mass": -1}},
+        "robots[0].follow[0].weight: expected a value greater than 0": {
+            "follow": [{"robot": 1, "weight": -1}]
+        },
+        "robots[0].follow[0].robot: robot 2 cannot follow itself": {"follow": [{"robot": 2}]},
+        "robots[0].path: robot 2 follows other robots": {"path": {"template": "1", "length": 3}},
+        "robots[0].follow[1].robot: leader 1 is listed twice": {"follow": [1, {"robot": 1}]},
+    }
+    for want, extra in cases.items():
+        problems = _problems(dict(base, robots=[{"id": 2, **extra}]))
+        assert any(p.startswith(want) for p in problems), (want, problems)
+
+
+def test_edge_errors_name_the_edge():
+    def edges(e):
+        return _problems({"formation": COLUMN3, "follow": {"edges": e}})
+
+    assert edges([[1, 0], [2, 7]]) == [
+        "follow.edges[1]: unknown leader id 7; expected one of [0, 1, 2]"
+    ]
+    assert edges({1: [1], 2: [1]}) == ["follow.edges.1: robot 1 cannot follow itself"]
+    # every unknown id at once, each at its own key
+    assert edges({1: [5], 2: [6]}) == [
+        "follow.edges.1: unknown leader id 5; expected one of [0, 1, 2]",
+        "follow.edges.2: unknown leader id 6; expected one of [0, 1, 2]",
+    ]
+    (cycle,) = edges({1: [2], 2: [1]})
+    assert cycle.startswith("follow.edges: the follow graph must be a partial order")
+    assert edges({1: "0", 2: [1]}) == ["follow.edges.1: expected a valid list (got '0')"]
+    # ``1: 0`` is short for ``1: [0]``
+    sc = load_scenario({"formation": COLUMN3, "follow": {"edges": {1: 0, 2: 1}}})
+    assert [[f.robot for f in r.follow] for r in sc.robots] == [[], [0], [1]]
+
+
+def test_shape_models_check_their_own_parameters():
+    def form(**kw):
+        return _problems({"formation": kw, "follow": "nearest"})
+
+    (angle,) = form(template="grid", rows=2, cols=2, angle=30)
+    # a grid has no arm angle; the keys it does take are listed
+    assert angle.startswith("formation.angle: unknown key") and "rows" in angle
+    assert "side" not in angle
+    assert form(template="column", count=True) == ["formation.count: expected an integer, got True"]
+    assert form(template="column") == [
+        "formation.count: required field is missing (number of robots)"
+    ]
+    assert form(template="j", count=5, hook=3) == [
+        "formation.hook: expected 0 <= hook <= (count - 1) // 2 = 2, got 3"
+    ]
+    assert form(template="grid", rows=2, cols=2, count=5) == [
+        "formation.count: count 5 does not fit in 2 x 2"
+    ]
+    assert form(slots={"a": [0, 0]})[0].startswith("formation.slots.a: invalid key")
+    assert form(slots={0: [0, 0]}, ids=[0]) == [
+        "formation.ids: not allowed with 'slots' (the slot keys are the ids)"
+    ]
+    assert form(template="v", count=5, angle=90) == [
+        "formation.angle: expected a value less than 90 (got 90)"
+    ]
+
+
+def test_law_in_a_per_robot_entry():
+    data = {
+        "formation": COLUMN3,
+        "follow": "chain",
+        "robots": [{"id": 1, "law": "neighbor-following"}],
+    }
+    assert [r.law for r in load_scenario(data).robots] == [None, "neighbor-following", None]
+
+
+def test_messages_never_name_model_classes():
+    """Error text speaks the file's terms: no pydantic class name leaks into it."""
+    import inspect
+
+    from pydantic import BaseModel
+
+    from robosquad.scenario import expand, model
+
+    names = {
+        n
+        for mod in (expand, model)
+        for n, obj in vars(mod).items()
+        if inspect.isclass(obj) and issubclass(obj, BaseModel) and obj is not BaseModel
+    }
+    assert {"GridShape", "FollowSection", "PolygonObstacle"} <= names
+    bad = [
+        {"formation": 5, "follow": "chain"},
+        {"formation": {"template": "grid", "rows": 2, "cols": 2}, "follow": 5},
+        {"formation": COLUMN3, "follow": "chain", "robots": [3]},
+        {"formation": COLUMN3, "follow": "chain", "robots": [{"id": 0, "physics": 5}]},
+        {"robots": [{"id": 0, "pose": [0, 0, 0]}], "world": {"obstacles": [5, {"circle": 1}]}},
+        {"robots": [{"id": 0, "pose": [0, 0, 0], "path": {"segments": []}}]},
+    ]
+    for data in bad:
+        for p in _problems(data):
+            assert not any(n in p for n in names), p
