@@ -3,12 +3,17 @@
 Pipeline (:func:`load_scenario`): read the YAML (file errors, YAML syntax errors
 with line and column) -> require a top-level mapping -> require ``schema_version``
 (files only; mappings built in code may omit it) -> reject NaN/inf anywhere ->
-expand the template syntax (:mod:`.expand`) -> validate against the pydantic model
--> check explicit formation slots against the follow records.
+validate the file as written and expand its template syntax (:mod:`.expand`) ->
+validate the result against the :class:`~.model.Scenario` model -> check explicit
+formation slots against the follow records.
 
 Every failure raises :class:`ScenarioError`, whose message names the source (file),
 then one line per problem: the field path (``robots[3].follow[0].robot``), what
-was expected, the bad value, and for a misspelt key the closest valid one.
+was expected, the bad value, and for a misspelt key the closest valid one. One
+formatter, :func:`describe_errors`, renders the pydantic errors of any model (the
+file model, the scenario, sweep specs, viewer settings): it decodes each error
+location by walking that model's annotations, so union tags are dropped, mapping
+keys read ``.key`` and list positions ``[i]``, whatever the classes are called.
 
 :func:`scenario_to_data` / :func:`dump_scenario` give the fully resolved scenario
 (every default filled in) as plain data / YAML text that loads back to an equal
