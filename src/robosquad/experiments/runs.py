@@ -119,6 +119,6 @@ def run_plans(
             # batches finish in any order; plan order makes every sum over seeds the same
             order = {run.run_id: k for k, run in enumerate(sw.runs)}
             got = rows.get((p.name, group), [])
-            per_group[group] = sorted(got, key=lambda r, o=order: o[r["run_id"]])
+            per_group[group] = sorted(got, key=lambda r: order[r["run_id"]])
         out[p.name] = FigureRuns(p, per_group)
     return out, total

@@ -13,7 +13,17 @@ from typing import Any
 import numpy as np
 
 from .. import plots, thesis
-from ..figure import Claim, Figure, FigurePlan, FigureRuns, Verdict, fmt, path_spec, sweep_of
+from ..figure import (
+    Claim,
+    Figure,
+    FigurePlan,
+    FigureRuns,
+    Traj,
+    Verdict,
+    fmt,
+    path_spec,
+    sweep_of,
+)
 
 ID = "fig10"
 #: lag ratio / speed ratio band that counts as proportional, and the smallest lag that
@@ -46,7 +56,7 @@ def plan(setups: dict[str, Any], quick: bool) -> FigurePlan:
     return p
 
 
-def steady_lag(sc: dict[str, Any], res, window: float) -> float:
+def steady_lag(sc: dict[str, Any], res: Traj, window: float) -> float:
     """Mean distance (m) by which the followers trail their desired point along the
     leader's heading, over the last ``window`` seconds (the final straight)."""
     traj = res.trajectory
@@ -69,7 +79,7 @@ def steady_lag(sc: dict[str, Any], res, window: float) -> float:
     return float(np.mean(lags))
 
 
-def _runs(fr: FigureRuns) -> dict:
+def _runs(fr: FigureRuns) -> dict[tuple[float, bool], tuple[dict[str, Any], Traj]]:
     return {
         (v, pred): (fr.plan.scenarios[_group(v, pred)], fr.lone(_group(v, pred)))
         for v in fr.setup["speeds"]

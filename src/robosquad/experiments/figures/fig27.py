@@ -22,8 +22,8 @@ def plan(setups: dict[str, Any], quick: bool):
 
 
 def analyse(fr: FigureRuns) -> dict[str, Any]:
-    means = {}
-    detail = {}
+    means: dict[str, float] = {}
+    detail: dict[str, dict[str, Any]] = {}
     for group in fr.setup["groups"]:
         dl, al = fr.plan.levels[group]
         e = grid_means(fr.group(group), dl, al, "average_formation_error")

@@ -38,7 +38,8 @@ def analyse(fr: FigureRuns) -> dict[str, Any]:
             "angle_variances": al,
         }
     vals = {k: v["average_formation_error"] for k, v in seqs.items()}
-    worst, best = max(vals, key=vals.get), min(vals, key=vals.get)
+    worst = max(vals, key=lambda k: vals[k])
+    best = min(vals, key=lambda k: vals[k])
     return {
         "sequences": seqs,
         "worst": worst,
