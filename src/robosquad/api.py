@@ -386,3 +386,92 @@ class Simulation:
         assert rec is not None
         sc = copy.deepcopy(self.scenario)
         return _results(self._engine, rec, [sc])[0]
+
+
+class BatchSimulation:
+    """R replicas of one scenario advanced tick by tick together (the engine's replica
+    axis), for front ends that drive a batch interactively (``robosquad.envs``).
+
+    Replica r uses ``seeds[r]`` and, if given, the noise overrides ``noise[r]`` (as in
+    :func:`simulate_batch`); each replica's ticks are bit for bit those of a lone
+    :class:`Simulation` with the same seed and noise.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario | Mapping | str,
+        seeds: Sequence[int],
+        *,
+        noise: Sequence[Mapping[str, float]] | None = None,
+        threads: int = 1,
+    ):
+        self.scenario = load_scenario(scenario)
+        seeds = [int(s) for s in seeds]
+        levels = None
+        if noise is not None:
+            if len(noise) != len(seeds):
+                raise ValueError(f"noise has {len(noise)} entries, seeds {len(seeds)}")
+            levels, _ = batch_noise(self.scenario, noise)
+        self._engine = Engine(self.scenario, seeds=seeds, noise=levels, threads=threads)
+        self.formation = formation_slots(self.scenario)
+        self.robot_ids = [int(i) for i in self._engine.team.ids]
+
+    @property
+    def replicas(self) -> int:
+        return self._engine.R
+
+    @property
+    def seeds(self) -> list[int]:
+        return list(self._engine.seeds)
+
+    def reset(self, seeds: Sequence[int] | None = None) -> np.ndarray:
+        """Back to the initial poses (with new seeds, one per replica, if given)."""
+        self._engine.reset(None if seeds is None else [int(s) for s in seeds])
+        return self.pose
+
+    def step(self) -> StepInfo:
+        """One tick of every replica."""
+        return self._engine.step()
+
+    @property
+    def steps_done(self) -> int:
+        return self._engine.state.step
+
+    @property
+    def time(self) -> float:
+        return self._engine.time
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(R, N, 3) x, y, theta (world frame, radians)."""
+        return self._engine.state.pose.copy()
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """(R, N, 2) v (m/s), omega (rad/s)."""
+        s = self._engine.state
+        return np.stack([s.v, s.omega], axis=-1)
+
+    @property
+    def last_info(self) -> StepInfo | None:
+        return self._engine.last_info
+
+    def switch(self, name: str) -> np.ndarray:
+        """The (N,) behavior switch ``name`` (a copy)."""
+        if name not in SWITCH_NAMES:
+            raise KeyError(f"unknown switch {name!r}; expected one of {SWITCH_NAMES}")
+        return getattr(self._engine.switches, name)
+
+    @property
+    def edges(self) -> list[tuple[int, int]]:
+        """Follow edges as (follower index, leader index), in engine edge order."""
+        t = self._engine.team
+        return [(int(a), int(b)) for a, b in zip(t.edge_follower, t.edge_leader, strict=True)]
+
+    @property
+    def polygons(self) -> list[np.ndarray]:
+        return [p.copy() for p in self._engine.team.polygons.vertices]
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self._engine.team.radius.copy()
