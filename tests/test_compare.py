@@ -237,8 +237,9 @@ def test_a_law_that_needs_communication_is_left_out_without_it(tmp_path, capsys)
         assert ("radio", False) not in cells and ("radio", True) in cells
         # the same spec with communication off only leaves the law nothing: an error
         only_off = write(tmp_path, body.replace("[on, off]", "[off]"), "off.yaml")
-        plan = load_compare(only_off)
-        assert [s.controller for s in plan.skipped] == ["radio"]
+        with pytest.raises(CompareError, match=r"controllers.radio: runs none of the scenarios: "
+                           r".*needs communication"):
+            load_compare(only_off)
     finally:
         controllers.unregister("test-needs-radio")
     with pytest.raises(CompareError, match=r"controllers.radio.law: unknown law"):

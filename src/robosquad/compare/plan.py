@@ -4,8 +4,10 @@ Every (controller, noise level, communication) triple becomes an explicit sweep
 point; the scenarios are the sweep's bases; ``seed_scheme: common`` gives
 replicate r the same seed in every run (common random numbers, so a difference
 between two controllers is not blurred by different noise draws). A law that
-needs communication is left out of the points with communication off (and said
-so in the report) instead of failing the whole comparison.
+refuses a scenario or a communication setting (it needs the radio, or a rigid
+graph the formation does not have) is left out of those cells, and the report
+says so, instead of failing the whole comparison; scenarios that run different
+sets of points get separate sweeps into the same store.
 """
 
 from __future__ import annotations
@@ -135,13 +137,17 @@ def plan_compare(spec: CompareSpec, root: Path | str = ".", source: str = "<spec
                     break
                 if why is None:
                     ok.append((cname, on))
-                elif not on and _refusal(sc, {**point, "communication.enabled": True}) is None:
-                    skipped.append(Skipped(cname, sname, on, why))
                 else:
-                    # params or a law that cannot run this scenario at all: the spec is wrong
-                    problems.append(f"controllers.{cname}: {why} (scenario {sname!r})")
-                    break
+                    skipped.append(Skipped(cname, sname, on, why))
         runnable[sname] = ok
+    # a law may refuse some scenarios (a rigid graph needs a 2-D formation, a law may
+    # need the radio): those cells are left out and reported; refusing every scenario
+    # means the entry itself is wrong (a bad parameter block, say)
+    for cname in spec.controllers:
+        named = any(p.startswith(f"controllers.{cname}") for p in problems)
+        if not named and not any(c == cname for ok in runnable.values() for c, _ in ok):
+            why = next((s.reason for s in skipped if s.controller == cname), "")
+            problems.append(f"controllers.{cname}: runs none of the scenarios: {why}")
     if problems:
         raise CompareError(source, list(dict.fromkeys(problems)))
     # scenarios that run the same points share one sweep (one set of explicit points)

@@ -153,12 +153,15 @@ def summary_sentences(plan: ComparePlan, a: Analysis) -> list[str]:
                 parts.append(f"{c} in {k} of {n} runs")
         out.append("The formation was lost by " + "; ".join(parts) + "." if parts
                    else "No run of any controller lost the formation.")
-    if plan.skipped:
-        pairs = sorted({(s.controller, s.communication) for s in plan.skipped})
-        for c, on in pairs:
-            scen = sorted({s.scenario for s in plan.skipped if s.controller == c})
-            out.append(f"{c} did not run with communication {onoff(on)} on {len(scen)} "
-                       f"scenario(s): {next(s.reason for s in plan.skipped if s.controller == c)}")
+    cells = len(a.scenarios) * len(a.communication)
+    for c in a.controllers:
+        mine = [s for s in plan.skipped if s.controller == c]
+        if mine:
+            scen = list(dict.fromkeys(s.scenario for s in mine))
+            out.append(
+                f"{c} could not run {len(mine)} of {cells} (scenario, communication) "
+                f"combinations, on {', '.join(scen)} (see \"Not run\")."
+            )
     return out
 
 
@@ -264,6 +267,15 @@ def render(plan: ComparePlan, a: Analysis) -> str:
         "",
         *overview_tables(a),
     ]
+    if plan.skipped:
+        lines += ["## Not run", "", "What each law said when it refused a scenario:", ""]
+        lines += _table(
+            ["controller", "scenario", "communication", "reason"],
+            [[s.controller, s.scenario, onoff(s.communication), s.reason.replace("|", "/")]
+             for s in plan.skipped],
+            right_from=4,
+        )
+        lines.append("")
     for s in a.scenarios:
         lines += [f"## {s}", ""]
         sentence = scenario_sentence(a, s)
