@@ -109,16 +109,16 @@ def sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, out):
 
 
 @njit(_nrt=False, inline="always")
-def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr, n_nbr, out):
+def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr, n_nbr, base,
+                    out):
     """The ``neighbors`` percepts of robot i of replica r: every other robot within
     sensor range and (with occlusion on) in line of sight, ascending, written into
-    the ``out`` arrays from 0 (index, d, bearing, heading, speed); returns the count.
-    ``out`` None-like (zero-length) arrays: count only."""
+    the ``out`` arrays from ``base`` (index, d, bearing, heading, speed); returns the
+    count. ``nbr[:n_nbr]`` are the robots within range, ascending."""
     (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta, gshape,
      gstart, gflat) = world
     meta, shape, start, order = grid
     o_j, o_d, o_b, o_h, o_v = out
-    fill_out = o_j.shape[0] > 0
     comm = want_comm and sw[i, SW_COMMUNICATION]
     n = 0
     for q in range(n_nbr):
@@ -127,16 +127,40 @@ def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr,
                                                   gmeta, gshape, gstart, gflat, meta, shape,
                                                   start, order, pbuf):
             continue
-        if fill_out:
-            o_j[n] = j
-            o_d[n], o_b[n] = neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys)
-            if comm:
-                o_h[n], o_v[n] = neighbour_communicated(r, i, j, tick, th, v, sc, nz, keys)
-            else:
-                o_h[n] = fill
-                o_v[n] = fill
+        q = base + n
+        o_j[q] = j
+        o_d[q], o_b[q] = neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys)
+        if comm:
+            o_h[q], o_v[q] = neighbour_communicated(r, i, j, tick, th, v, sc, nz, keys)
+        else:
+            o_h[q] = fill
+            o_v[q] = fill
         n += 1
     return n
+
+
+@njit(_nrt=False)
+def neighbors_block(g0, g1, N, tick, want_comm, world, grid, pbuf, nbr, c_start, n_count, out):
+    """:func:`sense_neighbors` of robots g0 .. g1 - 1 into their candidate slots
+    ``c_start[g] ..``, counts into ``n_count[g + 1]``. Compiled without reference
+    counting, the arrays handed over once per block (see :func:`fused_block`).
+    Returns (g, 0) when done, or (g, n) when robot g needs ``nbr`` of n entries."""
+    x, y, th = world[0], world[1], world[2]
+    sc = world[5]
+    meta, shape, start, order = grid
+    for g in range(g0, g1):
+        a = c_start[g]
+        b = c_start[g + 1]
+        if a == b:
+            continue
+        if nbr.shape[0] < b - a:
+            return g, b - a
+        r = g // N
+        i = g - r * N
+        n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
+        n_count[g + 1] = sense_neighbors(r, i, tick, math.cos(th[r, i]), math.sin(th[r, i]),
+                                         want_comm, np.nan, world, grid, pbuf, nbr, n_c, a, out)
+    return g1, 0
 
 
 @njit(_nrt=False, inline="always")
@@ -537,23 +561,37 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
                             phi, gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, o_key[a:b],
                             o_d[a:b], o_b[a:b], o_in[a:b])
     n_start = np.zeros(G + 1, dtype=np.int64)
-    none_i = np.empty(0, dtype=np.int64)
-    none_f = np.empty(0)
+    c_start = np.zeros(G + 1, dtype=np.int64)
+    rng_r = sc[ROBOT_RANGE]
     if want_nbrs:
-        # two passes, as for the obstacle readings: count, then fill each robot's slice
+        # the robots in range bound each robot's readings: count them (cheap), then
+        # sense into those slots (sight lines checked once) and pack the visible ones
+        for blk in prange(nb_):
+            nbr = np.empty(_SCRATCH, dtype=np.int64)
+            for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+                r = g // N
+                n_c = neighbours(r, g - r * N, rng_r, x, y, meta, shape, start, order, nbr)
+                c_start[g + 1] = n_c if n_c >= 0 else -n_c
+        for g in range(G):
+            c_start[g + 1] += c_start[g]
+    total_c = c_start[G]
+    c_j = np.empty(total_c, dtype=np.int64)
+    c_d = np.empty(total_c)
+    c_b = np.empty(total_c)
+    c_h = np.empty(total_c)
+    c_v = np.empty(total_c)
+    if want_nbrs:
+        out_c = (c_j, c_d, c_b, c_h, c_v)
         for blk in prange(nb_):
             nbr = np.empty(_SCRATCH, dtype=np.int64)
             pbuf = np.empty(K + 1, dtype=np.int64)
-            for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
-                r = g // N
-                i = g - r * N
-                n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
-                if n_c < 0:
-                    nbr = np.empty(-n_c, dtype=np.int64)
-                    n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
-                n_start[g + 1] = sense_neighbors(r, i, tick, 0.0, 0.0, want_comm, np.nan, world,
-                                                 grid, pbuf, nbr, n_c,
-                                                 (none_i, none_f, none_f, none_f, none_f))
+            g = blk * BLOCK
+            end = min(G, (blk + 1) * BLOCK)
+            while g < end:
+                g, need = neighbors_block(g, end, N, tick, want_comm, world, grid, pbuf, nbr,
+                                          c_start, n_start, out_c)
+                if need:
+                    nbr = np.empty(need, dtype=np.int64)
         for g in range(G):
             n_start[g + 1] += n_start[g]
     total_n = n_start[G]
@@ -562,24 +600,15 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     n_b = np.empty(total_n)
     n_h = np.empty(total_n)
     n_v = np.empty(total_n)
-    if want_nbrs:
-        for blk in prange(nb_):
-            nbr = np.empty(_SCRATCH, dtype=np.int64)
-            pbuf = np.empty(K + 1, dtype=np.int64)
-            for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
-                a = n_start[g]
-                b = n_start[g + 1]
-                if a == b:
-                    continue
-                r = g // N
-                i = g - r * N
-                n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
-                if n_c < 0:
-                    nbr = np.empty(-n_c, dtype=np.int64)
-                    n_c = neighbours(r, i, sc[ROBOT_RANGE], x, y, meta, shape, start, order, nbr)
-                sense_neighbors(r, i, tick, math.cos(th[r, i]), math.sin(th[r, i]), want_comm,
-                                np.nan, world, grid, pbuf, nbr, n_c,
-                                (n_j[a:b], n_d[a:b], n_b[a:b], n_h[a:b], n_v[a:b]))
+    for g in prange(G):
+        a = c_start[g]
+        o = n_start[g]
+        for q in range(n_start[g + 1] - o):
+            n_j[o + q] = c_j[a + q]
+            n_d[o + q] = c_d[a + q]
+            n_b[o + q] = c_b[a + q]
+            n_h[o + q] = c_h[a + q]
+            n_v[o + q] = c_v[a + q]
     return (heading, d1m, am, inr, vis, beta_c, v_c, goal, o_seg_idx, o_seg_start, counts,
             o_key, o_d, o_b, o_in, n_start, n_j, n_d, n_b, n_h, n_v)
 
