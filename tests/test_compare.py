@@ -252,3 +252,41 @@ def test_dry_run_prints_the_plan(tmp_path, capsys):
     text = capsys.readouterr().out
     assert '"runs": 16' in text and str(derive_seed(7, "r0")) in text
     assert not (tmp_path / "o").exists()
+
+
+# --------------------------------------------------------------------------- docs, examples
+DOC = ROOT / "docs" / "compare.md"
+
+
+def test_the_spec_reference_in_the_docs_validates():
+    import yaml
+
+    from robosquad.compare import parse_compare, plan_compare
+
+    block = re.findall(r"```yaml\n(.*?)```", DOC.read_text(encoding="utf-8"), flags=re.S)[0]
+    spec = parse_compare(yaml.safe_load(block), "docs/compare.md")
+    plan = plan_compare(spec, ROOT, "docs/compare.md")
+    assert plan.runs == 2 * 1 * 2 * 2 * 2 and plan.spec.reference_name == "prediction"
+
+
+def test_the_python_example_in_the_docs_runs(tmp_path, monkeypatch):
+    block = re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), flags=re.S)[0]
+    (tmp_path / "examples").symlink_to(ROOT / "examples")
+    monkeypatch.chdir(tmp_path)
+    env: dict = {}
+    exec(compile(block, "docs/compare.md", "exec"), env)  # noqa: S102 - our own documentation
+    first = env["outcome"].analysis.differences[0]
+    assert first["controller"] == "no-prediction" and first["reference"] == "prediction"
+    assert (tmp_path / "out" / "tiny" / "report.md").exists()
+
+
+def test_the_shipped_comparison_lists_every_registered_law():
+    plan = load_compare(ROOT / "examples" / "compare" / "controllers.yaml")
+    laws = {e.law for e in plan.spec.controllers.values()}
+    assert laws == set(controllers.available())
+    assert set(plan.scenario_names) == {f"group{g}_{p}" for g in "ABC" for p in ("1", "L", "8")}
+    assert plan.spec.noise.levels == [0.0, 0.002, 0.01] and plan.spec.comm_values == [True, False]
+    # every law runs every cell except the ones it refused, which the report lists
+    full = len(laws) * 9 * 3 * 2 * plan.spec.replicates
+    refused = len(plan.skipped) * 3 * plan.spec.replicates
+    assert plan.runs == full - refused
