@@ -1,0 +1,35 @@
+"""Following-sequence design (``robosquad design``, thesis 3.4 and fig. 30).
+
+Given a formation and the sensor range: :mod:`.candidates` enumerates or searches
+follow graphs and rejects unusable links, :mod:`.predict` ranks them by a model of how
+sensing noise propagates down a graph, :mod:`.validate` simulates candidates through
+:mod:`robosquad.api` with common seeds, :mod:`.report` and :mod:`.plot` write the
+results. The model and its measured rank correlations: ``docs/design.md``.
+"""
+
+from .candidates import DesignError, Formation, Graph, check_graph, describe, usable_leaders
+from .core import Candidate, Options, run_design, thesis_sequences
+from .predict import COEFFICIENTS, Coefficients, predicted_error
+from .source import from_scenario, from_template, resolve
+from .validate import calibrate, candidate_scenario
+
+__all__ = [
+    "COEFFICIENTS",
+    "Candidate",
+    "Coefficients",
+    "DesignError",
+    "Formation",
+    "Graph",
+    "Options",
+    "calibrate",
+    "candidate_scenario",
+    "check_graph",
+    "describe",
+    "from_scenario",
+    "from_template",
+    "predicted_error",
+    "resolve",
+    "run_design",
+    "thesis_sequences",
+    "usable_leaders",
+]

@@ -1,0 +1,240 @@
+"""``design``: enumerate or search follow graphs, rank them by the predicted error,
+and check the ranking by simulating the top candidates and a few random ones."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..scenario.templates import THESIS_GROUPS, TemplateError, follow_graph, shape_slots
+from .candidates import (
+    DesignError,
+    Formation,
+    Graph,
+    check_graph,
+    describe,
+    enumerate_graphs,
+    graph_from_leaders,
+    graph_stats,
+    improve,
+    sample_graphs,
+    search_space_size,
+    usable_leaders,
+)
+from .predict import COEFFICIENTS, Coefficients, predicted_error
+from .validate import NOISE_A, NOISE_D, leader_path, simulate_candidates
+
+#: named graphs always considered when they are usable (scenario.templates)
+TEMPLATE_GRAPHS = ("nearest", "two-leader", "chain", "complete")
+
+
+@dataclass
+class Options:
+    """Knobs of a design run (the CLI's options; defaults documented in docs/design.md)."""
+
+    max_leaders: int = 2
+    exhaustive_limit: int = 300_000  # leader assignments; above it: sampling + local search
+    samples: int = 3000
+    local_starts: int = 5
+    top: int = 10
+    random: int = 14
+    seeds: int = 16
+    base_seed: int = 1995
+    seed: int = 0  # of the sampling and of the random picks
+    path: str | None = None
+    steps: int | None = None
+    distance_variance: float = 0.01
+    angle_variance: float = 0.01
+    coefficients: Coefficients = COEFFICIENTS
+
+    def check(self) -> None:
+        ints = {"max_leaders": 1, "exhaustive_limit": 0, "samples": 0, "local_starts": 0,
+                "top": 1, "random": 0, "seeds": 1, "base_seed": 0, "seed": 0}
+        for name, low in ints.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise DesignError(f"--{name.replace('_', '-')}",
+                                  f"expected an integer >= {low}, got {v!r}")
+        if self.steps is not None and (not isinstance(self.steps, int) or self.steps < 1):
+            raise DesignError("--steps", f"expected an integer >= 1, got {self.steps!r}")
+        for name in ("distance_variance", "angle_variance"):
+            v = getattr(self, name)
+            if not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
+                raise DesignError(f"--{name.replace('_', '-')}",
+                                  f"expected a variance >= 0, got {v!r}")
+        if self.distance_variance == 0 and self.angle_variance == 0:
+            raise DesignError("--distance-variance",
+                              "with no sensing noise every graph predicts zero error; "
+                              "give --distance-variance or --angle-variance > 0")
+
+    @property
+    def noise(self) -> dict[str, float]:
+        return {NOISE_D: float(self.distance_variance), NOISE_A: float(self.angle_variance)}
+
+
+@dataclass
+class Candidate:
+    graph: Graph
+    predicted: float
+    stats: dict[str, float]
+    origin: str  # "enumerated", "sampled", "local search", a template or thesis name
+    predicted_rank: int = 0
+    simulated: dict[str, float] | None = None
+    simulated_rank: int | None = None
+    picked: str = ""  # why it was simulated: "top", "random", "thesis"
+    labels: list[str] = field(default_factory=list)
+
+
+def thesis_sequences(form: Formation) -> dict[str, Graph]:
+    """The four single-following sequences of fig. 30 (the reproduction's catalogue,
+    ``robosquad reproduce`` fig31), when the formation is the thesis' grid of 6."""
+    grid = THESIS_GROUPS["B"]
+    spec = dict(grid)
+    slots = shape_slots(spec.pop("template"), **spec)
+    same = (
+        form.n == len(slots)
+        and form.leader == 0
+        and np.allclose(form.slots - form.slots[0], slots - slots[0], atol=1e-9)
+    )
+    if not same:
+        return {}
+    groups = _fig31_groups()
+    return {f"fig30 {k}": graph_from_leaders(form, g["graph"]) for k, g in groups.items()}
+
+
+def _fig31_groups() -> dict[str, Any]:
+    """fig 31's groups from the reproductions' data file (the one catalogue of the
+    sequences; read as data, so the design does not depend on the experiments' code)."""
+    from importlib import resources
+
+    import yaml
+
+    text = resources.files("robosquad.experiments").joinpath("data/figures.yaml").read_text()
+    return yaml.safe_load(text)["fig31"]["groups"]
+
+
+def _template_graphs(form: Formation, max_leaders: int) -> dict[str, Graph]:
+    if form.leader != 0:
+        return {}
+    out = {}
+    for name in TEMPLATE_GRAPHS:
+        try:
+            g = graph_from_leaders(form, dict(enumerate(follow_graph(name, form.slots))))
+        except TemplateError:
+            continue
+        if max(len(ls) for ls in g) <= max_leaders and not check_graph(form, g):
+            out[f"template {name}"] = g
+    return out
+
+
+def run_design(
+    form: Formation,
+    opts: Options | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Search, rank and validate; returns everything the report and the plot need."""
+    opts = opts or Options()
+    opts.check()
+    usable = usable_leaders(form)
+    stranded = [form.ids[i] for i, ls in usable.items() if not ls]
+    if stranded:
+        raise DesignError(
+            "sensing.robot.range",
+            f"robots {stranded} have no robot within range {form.sensor_range:g} m and in "
+            "sight at the start; no follow graph can include them",
+        )
+    noise, coeffs = opts.noise, opts.coefficients
+
+    def score(g: Graph) -> float:
+        return predicted_error(form, g, noise, coeffs)
+
+    space = search_space_size(form, opts.max_leaders)
+    found: dict[Graph, str] = {}
+    if space <= opts.exhaustive_limit:
+        method = "exhaustive"
+        for g in enumerate_graphs(form, opts.max_leaders):
+            found[g] = "enumerated"
+    else:
+        method = "sampled + local search"
+        rng = np.random.default_rng(opts.seed)
+        for g in sample_graphs(form, opts.max_leaders, opts.samples, rng):
+            found.setdefault(g, "sampled")
+    extra = {**_template_graphs(form, opts.max_leaders), **thesis_sequences(form)}
+    for label, g in extra.items():
+        found.setdefault(g, label)
+    if method != "exhaustive":
+        starts = sorted(found, key=lambda g: (score(g), g))[: opts.local_starts]
+        for s in starts:
+            for g in improve(form, s, score, opts.max_leaders):
+                found.setdefault(g, "local search")
+    cands = [
+        Candidate(g, score(g), graph_stats(form, g), origin) for g, origin in found.items()
+    ]
+    cands.sort(key=lambda c: (c.predicted, c.graph))
+    for r, c in enumerate(cands, 1):
+        c.predicted_rank = r
+    by_graph = {c.graph: c for c in cands}
+    for label, g in extra.items():
+        by_graph[g].labels.append(label)
+
+    # the top of the ranking, then random others (uniform, fixed seed), then the thesis'
+    top = cands[: opts.top]
+    for c in top:
+        c.picked = "top"
+    rest = cands[opts.top:]
+    rng = np.random.default_rng([opts.seed, 1])
+    k = min(opts.random, len(rest))
+    for idx in sorted(rng.choice(len(rest), size=k, replace=False).tolist()) if k else []:
+        rest[idx].picked = "random"
+    for g in thesis_sequences(form).values():
+        if not by_graph[g].picked:
+            by_graph[g].picked = "thesis"
+    chosen = [c for c in cands if c.picked]
+    path = leader_path(form, opts.path)
+    seeds = list(range(opts.base_seed, opts.base_seed + opts.seeds))
+
+    def tick(done: int, total: int) -> None:
+        if progress is not None:
+            progress("simulate", done, total)
+
+    sims = simulate_candidates(
+        form, [c.graph for c in chosen], path=path, noise=noise, seeds=seeds,
+        steps=opts.steps, progress=tick,
+    )
+    for c, s in zip(chosen, sims, strict=True):
+        c.simulated = s
+    ranked = sorted(chosen, key=lambda c: (c.simulated["mean"], c.graph))  # type: ignore[index]
+    for r, c in enumerate(ranked, 1):
+        c.simulated_rank = r
+    return {
+        "formation": form,
+        "options": opts,
+        "method": method,
+        "search_space": space,
+        "candidates": cands,
+        "validated": chosen,
+        "correlation": spearman(chosen, picks=("top", "random")),
+        "correlation_all": spearman(chosen),
+        "best": ranked[0],
+        "path": path,
+        "seeds": seeds,
+        "describe": lambda g: describe(form, g),
+    }
+
+
+def spearman(cands: list[Candidate], picks: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """Spearman rank correlation of predicted and simulated E_ave (scipy.stats.spearmanr)."""
+    from scipy.stats import spearmanr
+
+    use = [c for c in cands if picks is None or c.picked in picks]
+    if len(use) < 3:
+        return {"n": len(use), "rho": None, "p_value": None}
+    res = spearmanr([c.predicted for c in use], [c.simulated["mean"] for c in use])
+    return {"n": len(use), "rho": float(res.statistic), "p_value": float(res.pvalue)}
+
+
+def noise_of(mapping: Mapping[str, float]) -> tuple[float, float]:
+    return float(mapping.get(NOISE_D, 0.0)), float(mapping.get(NOISE_A, 0.0))

@@ -1,0 +1,109 @@
+"""Predicted formation error of a follow graph: how sensing noise propagates down it.
+
+The model (derivation in ``docs/design.md``)
+-------------------------------------------
+A follower aims at its leader's measured position plus its slot offset (eqs. 3.7-3.8).
+With communication on, the offset's direction (``beta``) is exact, so the error of the
+aim point is the error of the measured leader position ``d1 (cos alpha, sin alpha)``.
+Linearized about the slot, a distance error moves it along the link (unit vector
+``u``), a bearing error across it by ``d1`` times the angle: the per-link covariance is
+
+    S_ij = var_d u u^T + L_ij^2 var_a u' u'^T           (u' = u turned by 90 degrees)
+
+with ``L_ij`` the leader distance. A robot with ``k`` leaders averages their forces
+(section 3.3): its aim point is the mean of ``k`` such independent measurements, whose
+covariance is ``(1/k^2) sum_j S_ij``, plus the mean of its leaders' own slot errors.
+The closed loop passes white sensing noise with a gain ``g_a`` and a leader's error,
+already smoothed, with a gain ``rho_a`` per axis ``a`` (along and across the direction
+of motion), so the slot errors ``x`` of one axis obey
+
+    x = rho_a W x + b,     cov(b) = g_a diag(D_a),     W_ij = 1/k_i for j a leader of i
+
+and ``cov(x) = M diag(g_a D_a) M^T`` with ``M = (I - rho_a W)^-1`` (finite: W is
+nilpotent on an acyclic graph). Depth enters through the powers of ``W`` in ``M``,
+leader distance through ``L^2`` in ``D``, the number of leaders through ``1/k``. The
+metric measures errors from the group's centroid (eq. 5.1), so the prediction takes
+``C cov(x) C`` with the centring matrix ``C`` and reports
+
+    E_pred = kappa * mean_i sqrt(var_i,along + var_i,across)
+
+The coefficients (``kappa``, ``rho``, the across/along gain ratio) were fitted on
+simulations of other formations than those the design reports on; see
+:data:`COEFFICIENTS` and ``docs/design.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from .candidates import Formation, Graph
+
+
+@dataclass(frozen=True)
+class Coefficients:
+    """The model's free numbers (``docs/design.md`` says how they were fitted)."""
+
+    kappa: float  # scale: metres of E_ave per unit of the model's standard deviation
+    rho: float  # gain on the error of a leader abreast or ahead of its follower
+    rho_behind: float  # the same for a leader behind its follower
+    noise_behind: float  # sensing-noise gain of a link to a leader behind / ahead
+
+
+#: fitted by :func:`robosquad.design.calibrate` (see docs/design.md for the runs)
+COEFFICIENTS = Coefficients(kappa=0.50, rho=1.0, rho_behind=1.6, noise_behind=2.0)
+
+
+def link_covariance(
+    follower: np.ndarray, leader: np.ndarray, distance_variance: float, angle_variance: float
+) -> np.ndarray:
+    """``S_ij``: covariance of the sensed leader position in the formation frame."""
+    d = np.asarray(follower, float) - np.asarray(leader, float)
+    length = float(np.hypot(*d))
+    if length == 0.0:
+        return np.diag([distance_variance, distance_variance])
+    u = d / length
+    w = np.array([-u[1], u[0]])
+    return distance_variance * np.outer(u, u) + length**2 * angle_variance * np.outer(w, w)
+
+
+def slot_variances(
+    form: Formation,
+    graph: Graph,
+    noise: Mapping[str, float],
+    coeffs: Coefficients = COEFFICIENTS,
+) -> np.ndarray:
+    """``(n, 2)`` predicted variance of each robot's error from its slot, along and
+    across the direction of motion, relative to the group centroid."""
+    n = form.n
+    var_d = float(noise.get("sensing.robot.distance_variance", 0.0))
+    var_a = float(noise.get("sensing.robot.angle_variance", 0.0))
+    W = np.zeros((n, n))
+    D = np.zeros((n, 2))
+    for i, leaders in enumerate(graph):
+        k = len(leaders)
+        for j in leaders:
+            behind = form.slots[j][0] < form.slots[i][0] - 1e-9
+            W[i, j] = (coeffs.rho_behind if behind else coeffs.rho) / k
+            S = link_covariance(form.slots[i], form.slots[j], var_d, var_a)
+            D[i] += (coeffs.noise_behind if behind else 1.0) * np.diag(S) / k**2
+    C = np.eye(n) - 1.0 / n
+    M = np.linalg.inv(np.eye(n) - W)
+    out = np.zeros((n, 2))
+    for axis in range(2):
+        cov = C @ M @ np.diag(D[:, axis]) @ M.T @ C
+        out[:, axis] = np.clip(np.diag(cov), 0.0, None)
+    return out
+
+
+def predicted_error(
+    form: Formation,
+    graph: Graph,
+    noise: Mapping[str, float],
+    coeffs: Coefficients = COEFFICIENTS,
+) -> float:
+    """Predicted ``E_ave`` (m, eq. 5.1) of the graph under the given sensor noise."""
+    v = slot_variances(form, graph, noise, coeffs)
+    return float(coeffs.kappa * np.mean(np.sqrt(v.sum(axis=1))))

@@ -1,0 +1,183 @@
+"""Simulating candidates through the public API, and fitting the model's coefficients.
+
+Every candidate of one design runs with the same seeds, noise, path and steps (common
+random numbers: replica r of every candidate draws from the same seed), so differences
+in ``E_ave`` come from the graphs, not from luck.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..api import simulate_batch
+from ..scenario.paths import THESIS_PATHS, expand_path, path_duration
+from ..scenario.templates import TemplateError, build_robots
+from .candidates import DesignError, Formation, Graph
+
+NOISE_D = "sensing.robot.distance_variance"
+NOISE_A = "sensing.robot.angle_variance"
+
+
+def leader_path(form: Formation, path: str | None) -> dict[str, Any]:
+    """The group leader's path: a thesis path by name ("1", "L", "8"), else the
+    formation's own (a scenario file's), else the straight "1"."""
+    if path is None and form.path is not None:
+        return copy.deepcopy(form.path)
+    name = "1" if path is None else str(path)
+    if name not in THESIS_PATHS:
+        raise DesignError(
+            "--path", f"unknown path {name!r}; expected one of {', '.join(THESIS_PATHS)}"
+        )
+    try:
+        return expand_path(THESIS_PATHS[name])
+    except TemplateError as exc:  # pragma: no cover - the catalogue is valid
+        raise DesignError("--path", str(exc)) from None
+
+
+def candidate_scenario(
+    form: Formation,
+    graph: Graph,
+    *,
+    path: dict[str, Any],
+    noise: Mapping[str, float],
+    steps: int | None = None,
+    name: str = "design",
+    description: str = "",
+) -> dict[str, Any]:
+    """A plain scenario mapping: the formation's settings, every robot on its slot
+    (the group leader at the origin heading +x), the graph's follow records, the path."""
+    sc = copy.deepcopy(form.base)
+    sc["schema_version"] = 1
+    sc["name"] = name
+    if description:
+        sc["description"] = description
+    robots = build_robots(form.slots, [list(ls) for ls in graph], ids=form.ids,
+                          origin=(0.0, 0.0))
+    # build_robots puts slot 0 at the origin; shift so that the group leader is there
+    lx, ly = form.slots[form.leader] - form.slots[0]
+    for r in robots:
+        r["pose"] = [round(r["pose"][0] - lx, 9) + 0.0, round(r["pose"][1] - ly, 9) + 0.0,
+                     r["pose"][2]]
+        if not r["follow"]:
+            del r["follow"]
+    robots[form.leader]["path"] = copy.deepcopy(path)
+    sc["robots"] = robots
+    sim = sc.setdefault("simulation", {})
+    dt = float(sim.get("dt", 0.1))
+    if steps is None:
+        steps = int(math.floor(path_duration(path, (0.0, 0.0, 0.0)) / dt + 1e-9))
+    sim["steps"] = int(steps)
+    sens = sc.setdefault("sensing", {}).setdefault("robot", {})
+    sens["range"] = float(form.sensor_range)
+    sens["distance_variance"] = float(noise.get(NOISE_D, 0.0))
+    sens["angle_variance"] = float(noise.get(NOISE_A, 0.0))
+    sc.setdefault("robot", {})["diameter"] = float(form.diameter)
+    return sc
+
+
+def simulate_candidates(
+    form: Formation,
+    graphs: Sequence[Graph],
+    *,
+    path: dict[str, Any],
+    noise: Mapping[str, float],
+    seeds: Sequence[int],
+    steps: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict[str, float]]:
+    """Mean and standard error of ``E_ave`` (eq. 5.1) of each graph over ``seeds``."""
+    out = []
+    for k, g in enumerate(graphs):
+        sc = candidate_scenario(form, g, path=path, noise=noise, steps=steps)
+        runs = simulate_batch(sc, seeds=list(seeds))
+        e = np.array([r.metrics["average_formation_error"] for r in runs], dtype=float)
+        lost = sum(r.metrics["formation_lost"] is not None for r in runs)
+        out.append({
+            "mean": float(e.mean()),
+            "sem": float(e.std(ddof=1) / math.sqrt(len(e))) if len(e) > 1 else 0.0,
+            "formation_lost_runs": int(lost),
+        })
+        if progress is not None:
+            progress(k + 1, len(graphs))
+    return out
+
+
+# --------------------------------------------------------------------------- calibration
+#: the runs the coefficients of ``predict.COEFFICIENTS`` were fitted on: formations the
+#: design does not report on (docs/design.md), their own seeds, the straight "1"
+CALIBRATION = {
+    "formations": [
+        {"template": "grid", "rows": 4, "cols": 2, "spacing": 1.0},
+        {"template": "v", "count": 7, "spacing": 1.0},
+    ],
+    "candidates": 60,
+    "max_leaders": 2,
+    "seeds": list(range(500, 516)),
+    "noise": {NOISE_D: 0.01, NOISE_A: 0.01},
+    "sample_seed": 0,
+    "grid": {
+        "rho": [0.8, 1.0, 1.2, 1.4, 1.6, 1.8, 2.0],
+        "rho_behind": [0.8, 1.2, 1.6, 2.0, 2.4, 2.8, 3.2, 3.6],
+        "noise_behind": [1.0, 2.0, 4.0, 8.0],
+    },
+}
+
+
+def calibrate(progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Refit the coefficients on the :data:`CALIBRATION` runs.
+
+    ``rho``, ``rho_behind`` and ``noise_behind`` maximise the mean Spearman correlation
+    of predicted and simulated ``E_ave`` over the calibration formations (a grid search:
+    the ranking is what the design uses, and a rank criterion is not pulled by the few
+    candidates whose formation breaks up); ``kappa`` is then the median ratio of
+    simulated to (unscaled) predicted error. Takes a few minutes on two cores.
+    """
+    from scipy.stats import spearmanr
+
+    from .candidates import sample_graphs
+    from .predict import Coefficients, predicted_error
+    from .source import from_template
+
+    cal = CALIBRATION
+    sets = []
+    for spec in cal["formations"]:
+        form = from_template(spec)
+        rng = np.random.default_rng(cal["sample_seed"])
+        graphs = sample_graphs(form, cal["max_leaders"], cal["candidates"], rng)
+        sims = simulate_candidates(
+            form, graphs, path=leader_path(form, "1"), noise=cal["noise"], seeds=cal["seeds"],
+            progress=progress,
+        )
+        sets.append((form, graphs, np.array([s["mean"] for s in sims])))
+    best: tuple[float, Coefficients] | None = None
+    g = cal["grid"]
+    for rho in g["rho"]:
+        for rb in g["rho_behind"]:
+            for nb in g["noise_behind"]:
+                c = Coefficients(1.0, rho, rb, nb)
+                rs = []
+                for form, graphs, e in sets:
+                    p = [predicted_error(form, x, cal["noise"], c) for x in graphs]
+                    rs.append(float(spearmanr(p, e).statistic))
+                score = float(np.mean(rs))
+                if best is None or score > best[0] + 1e-12:
+                    best = (score, c)
+    assert best is not None
+    c = best[1]
+    ratios = [
+        e[k] / predicted_error(form, x, cal["noise"], c)
+        for form, graphs, e in sets
+        for k, x in enumerate(graphs)
+    ]
+    kappa = float(np.median(ratios))
+    return {
+        "coefficients": {"kappa": round(kappa, 3), "rho": c.rho, "rho_behind": c.rho_behind,
+                         "noise_behind": c.noise_behind},
+        "mean_spearman": best[0],
+        "runs": len(ratios) * len(cal["seeds"]),
+    }
