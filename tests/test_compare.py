@@ -186,6 +186,8 @@ def test_same_spec_same_bytes_and_resume(two_run, tmp_path):
         (("base_seed: 7", "base_seed: 7\nreference: nobody"), ["reference: 'nobody' is not"]),
         (("{controller.prediction: false}", "{}"), ["controllers", "must differ"]),
         (("communication: [on, off]", "communication: [on, on]"), ["communication", "repeat"]),
+        (("{law: neighbor-following}", "{law: consensus, params: {gian: 2}}"),
+         ["controllers.prediction.params", "gian", "runs none of the scenarios"]),
     ],
 )
 def test_bad_specs_name_the_file_and_field(tmp_path, capsys, edit, expected):
@@ -237,8 +239,8 @@ def test_a_law_that_needs_communication_is_left_out_without_it(tmp_path, capsys)
         assert ("radio", False) not in cells and ("radio", True) in cells
         # the same spec with communication off only leaves the law nothing: an error
         only_off = write(tmp_path, body.replace("[on, off]", "[off]"), "off.yaml")
-        with pytest.raises(CompareError, match=r"controllers.radio: runs none of the scenarios: "
-                           r".*needs communication"):
+        with pytest.raises(CompareError, match=r"controllers.radio.law: law 'test-needs-radio' "
+                           r"needs communication.*runs none of the scenarios"):
             load_compare(only_off)
     finally:
         controllers.unregister("test-needs-radio")

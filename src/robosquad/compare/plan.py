@@ -99,6 +99,14 @@ def _refusal(sc: Scenario, point: Mapping[str, Any]) -> str | None:
     return None
 
 
+def _entry_field(name: str, law: str, message: str) -> str:
+    """A law's message about scenario fields, re-addressed to the spec's entry."""
+    for path, mine in ((f"controller.laws.{law}", "params"), ("controller.law", "law")):
+        if message.startswith(path):
+            return f"controllers.{name}.{mine}{message[len(path):]}"
+    return f"controllers.{name}: {message}"
+
+
 def plan_compare(spec: CompareSpec, root: Path | str = ".", source: str = "<spec>") -> ComparePlan:
     """Check the controllers against every scenario and expand the comparison into sweeps."""
     root = Path(root)
@@ -112,8 +120,8 @@ def plan_compare(spec: CompareSpec, root: Path | str = ".", source: str = "<spec
         raise CompareError(source, problems)
     refs = scenario_refs(spec, root, source)
     scenarios = {
-        n: _load(r, f"scenarios.{'files.' + n if n in spec.scenarios.files else 'thesis'} ({n})",
-                 source)
+        n: _load(r, f"scenarios.files.{n}" if n in spec.scenarios.files
+                 else f"scenarios.thesis ({n})", source)
         for n, r in refs.items()
     }
     # which (controller, communication) pairs each scenario can run
@@ -147,7 +155,8 @@ def plan_compare(spec: CompareSpec, root: Path | str = ".", source: str = "<spec
         named = any(p.startswith(f"controllers.{cname}") for p in problems)
         if not named and not any(c == cname for ok in runnable.values() for c, _ in ok):
             why = next((s.reason for s in skipped if s.controller == cname), "")
-            problems.append(f"controllers.{cname}: runs none of the scenarios: {why}")
+            problems.append(_entry_field(cname, spec.controllers[cname].law, why)
+                            + " (so it runs none of the scenarios)")
     if problems:
         raise CompareError(source, list(dict.fromkeys(problems)))
     # scenarios that run the same points share one sweep (one set of explicit points)
