@@ -25,6 +25,12 @@ LABELS = {
     "collisions.robot_obstacle": "robot-obstacle collisions",
     "collisions.total": "collisions",
     "formation_lost": "lost",
+    "formation_lost_time": "time lost (s)",
+    "group_formation_error": "group error (m)",
+    "settling_time": "settling time (s)",
+    "min_surface_distance": "min gap (m)",
+    "path_length": "path length (m)",
+    "control_effort": "control effort (m/s)",
 }
 
 
@@ -284,7 +290,9 @@ def render(plan: ComparePlan, a: Analysis) -> str:
         lines += [*scenario_table(a, s), ""]
     lines += [
         "Columns: mean over the seeds (± standard deviation for E_ave); Δ: mean paired "
-        "difference [interval]; lost: share of runs whose formation was lost.",
+        "difference [interval]; lost: share of runs whose formation was lost."
+        + (" A metric that can be empty (settling time: never settled) is averaged over "
+           "the runs that have it." if "settling_time" in a.metrics else ""),
         "",
     ]
     return "\n".join(lines)

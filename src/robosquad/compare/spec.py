@@ -22,7 +22,7 @@ from ..scenario import ScenarioError
 from ..scenario.loader import check_finite, describe_errors, read_yaml
 from ..scenario.paths import THESIS_PATHS
 from ..scenario.templates import THESIS_GROUPS
-from ..sweep import DEFAULT_METRICS, METRICS
+from ..sweep import METRICS
 
 #: names become part of run ids (``base|path=value|r0``) and file names
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
@@ -46,6 +46,11 @@ class CompareError(ScenarioError):
 def metric_column(metric: str) -> str:
     """The sweep store's column of a metric (a dot becomes an underscore)."""
     return metric.replace(".", "_")
+
+
+def numeric_metrics() -> list[str]:
+    """Every metric of the sweep layer stored as a number (lists as JSON text left out)."""
+    return [m for m, kind in METRICS.items() if kind in ("REAL", "INTEGER")]
 
 
 def _metric_name(name: str) -> str | None:
@@ -189,7 +194,10 @@ class CompareSpec(BaseModel):
     steps: int | None = Field(
         None, ge=1, le=10_000_000, description="override every scenario's steps"
     )
-    metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
+    metrics: list[str] = Field(
+        default_factory=lambda: numeric_metrics(),
+        description="sweep metrics to keep (default: every one that is a number)",
+    )
     interval: Literal["t", "bootstrap"] = "t"
     confidence: float = Field(0.95, gt=0.0, lt=1.0)
     bootstrap_samples: int = Field(2000, ge=100, le=1_000_000)
