@@ -25,6 +25,7 @@ ALLOWED = {
     "viewer": BASE | {"api", "metrics", "controllers"},
     "compare": BASE | {"api", "metrics", "controllers", "sweep"},
     "export": BASE | {"api", "metrics"},
+    "envs": BASE | {"api", "metrics", "controllers"},
     "cli": BASE | {"api", "metrics", "controllers", "bench"} | FRONT,
     "bench": BASE | {"engine", "reference", "controllers"},  # measures the engine itself
     "__init__": {"api", "scenario", "engine"},

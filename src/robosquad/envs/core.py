@@ -163,11 +163,18 @@ class Driver:
         return self._receive()
 
     def advance(self, actions: np.ndarray) -> np.ndarray:
-        """One tick with the agents' actions (R, A, 2), clipped to :attr:`bounds`."""
+        """One tick with the agents' actions (R, A, 2).
+
+        Not clipped to :attr:`bounds`: the actuator saturates a larger command as it
+        does any (both wheels scaled together), which is also what the robot's built-in
+        law relies on (its formation and avoid forces add up beyond the bound near
+        obstacles); every outcome of such a command is also reached from inside the
+        bounds, so a policy loses nothing by keeping to them.
+        """
         if self._holder[0] is None:
             raise RuntimeError("call reset() before step()")
         value = np.zeros((self.replicas, self.context.n, 2))
-        value[:, self.agents] = np.clip(actions, -self.bounds, self.bounds)
+        value[:, self.agents] = actions
         self.exchange.to_law.put(value)
         return self._receive()
 
@@ -253,11 +260,11 @@ def rewards(driver: Driver, actions: np.ndarray, *, collision_penalty: float,
             effort_penalty: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(R, A) reward of the tick just done and its parts: ``-slot_error -
     collision_penalty * in_contact - effort_penalty * effort``, effort the mean square
-    of the action as a fraction of its bound (0 to 1)."""
+    of the action as a fraction of its bound (1 at the bound in both components)."""
     pose = driver.pose()
     err = driver.slot_error(pose)
     contact = driver.in_contact(pose)
-    frac = np.clip(actions, -driver.bounds, driver.bounds) / driver.bounds
+    frac = actions / driver.bounds
     effort = 0.5 * (frac ** 2).sum(-1)
     r = -err - collision_penalty * contact - effort_penalty * effort
     return r, {"slot_error": err, "in_contact": contact, "effort": effort}
