@@ -1,19 +1,74 @@
-"""Atomic file writing: nothing finished is ever half-written.
+"""Atomic file writing (nothing finished is ever half-written) and bounded reading.
 
 Each writer produces a temporary file in the target's folder and moves it into
 place with ``os.replace`` (atomic on POSIX and Windows). The file gets the
 permissions an ordinary ``open`` would give (0666 less the umask), not the 0600
 that :func:`tempfile.mkstemp` uses.
+
+:func:`read_bounded` reads input files (scenarios, specs, settings) with a size
+limit, from regular files only, so that ``/dev/zero`` or a FIFO given as a
+scenario is refused at once instead of exhausting memory or blocking forever.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import stat
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+#: the largest input file read, bytes (scenarios, sweep and compare specs, viewer settings)
+MAX_INPUT_BYTES = 16 * 1024 * 1024
+
+
+class InputFileError(ValueError):
+    """An input file that cannot be read as one (missing, not a regular file, too large)."""
+
+
+def read_bounded(path: str | os.PathLike[str], limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of the regular file ``path``, refusing anything over ``limit`` bytes.
+
+    The file is opened non-blocking so that a FIFO (whose open would wait for a
+    writer) is seen and refused by ``fstat``; the size is checked both before and
+    while reading, because a file may grow after ``fstat`` and ``/proc`` files
+    report size 0.
+    """
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise InputFileError("file not found") from None
+    except IsADirectoryError:
+        raise InputFileError("expected a file, got a directory") from None
+    except OSError as exc:
+        raise InputFileError(f"cannot read file: {exc.strerror or exc}") from None
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise InputFileError("expected a file, got a directory")
+        if not stat.S_ISREG(st.st_mode):
+            raise InputFileError("expected a regular file (not a device, FIFO or socket)")
+        if st.st_size > limit:
+            raise InputFileError(f"file is {st.st_size} bytes; at most {limit} bytes are read")
+        chunks: list[bytes] = []
+        got = 0
+        while got <= limit:
+            try:
+                chunk = os.read(fd, min(1 << 20, limit + 1 - got))
+            except OSError as exc:
+                raise InputFileError(f"cannot read file: {exc.strerror or exc}") from None
+            if not chunk:
+                break
+            chunks.append(chunk)
+            got += len(chunk)
+        if got > limit:
+            raise InputFileError(f"file is larger than {limit} bytes, the most that is read")
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
 
 
 def _default_mode() -> int:

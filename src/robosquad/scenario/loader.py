@@ -26,6 +26,7 @@ import difflib
 import math
 import os
 import re
+import sys
 import types
 import typing
 from collections.abc import Mapping
@@ -37,6 +38,7 @@ import yaml
 from pydantic import BaseModel, Tag, ValidationError
 from pydantic.fields import FieldInfo
 
+from ..fileio import InputFileError, read_bounded
 from .expand import ScenarioFile, expand_scenario
 from .model import SCHEMA_VERSION, Scenario
 
@@ -46,6 +48,7 @@ __all__ = [
     "dump_scenario",
     "format_loc",
     "load_scenario",
+    "parse_yaml",
     "read_yaml",
     "scenario_to_data",
     "validate_mapping",
@@ -336,8 +339,67 @@ def check_finite(data: Any, loc: tuple[Any, ...] = ()) -> list[str]:
     return out
 
 
+#: the most YAML nodes a document may hold, each alias counted at the full size of
+#: what it repeats (so that a few hundred bytes of nested aliases cannot expand to
+#: billions of values when the document is walked)
+MAX_YAML_NODES = 1_000_000
+#: the deepest nesting of mappings and lists in a document
+MAX_YAML_DEPTH = 64
+
+# YAML 1.1 reads ``1e300`` (an exponent without a dot) as a string; files mean a number
+_EXP_FLOAT = re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
+
+
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader that rejects duplicate keys in a mapping (YAML would keep the last)."""
+    """SafeLoader with the limits of :data:`MAX_YAML_NODES` and :data:`MAX_YAML_DEPTH`
+    checked while the document is composed (before any value is built), duplicate
+    keys refused (YAML would keep the last), merge keys (``<<: *defaults``) and
+    exponent floats (``1e-3``) read the way users write them."""
+
+    def __init__(self, stream: Any) -> None:
+        super().__init__(stream)
+        self._depth = 0
+        self._sizes: dict[int, int] = {}
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            target = self.anchors.get(event.anchor)
+            if target is not None and id(target) not in self._sizes:
+                raise yaml.composer.ComposerError(
+                    None,
+                    None,
+                    f"alias *{event.anchor} refers to a node that contains it "
+                    "(a self-referencing alias)",
+                    event.start_mark,
+                )
+        self._depth += 1
+        if self._depth > MAX_YAML_DEPTH:
+            raise yaml.composer.ComposerError(
+                None,
+                None,
+                f"mappings and lists nested deeper than {MAX_YAML_DEPTH} levels",
+                self.peek_event().start_mark,
+            )
+        node = super().compose_node(parent, index)
+        self._depth -= 1
+        key = id(node)
+        if key not in self._sizes:
+            size = 1
+            if isinstance(node, yaml.SequenceNode):
+                size += sum(self._sizes[id(c)] for c in node.value)
+            elif isinstance(node, yaml.MappingNode):
+                size += sum(self._sizes[id(k)] + self._sizes[id(v)] for k, v in node.value)
+            if size > MAX_YAML_NODES:
+                raise yaml.composer.ComposerError(
+                    None,
+                    None,
+                    f"the document expands to more than {MAX_YAML_NODES} values "
+                    "(counting each alias at the size of what it repeats)",
+                    node.start_mark,
+                )
+            self._sizes[key] = size
+        return node
 
 
 def _construct_mapping(
@@ -345,11 +407,18 @@ def _construct_mapping(
 ) -> dict[Any, Any]:
     seen: dict[Any, Any] = {}
     for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue  # merged keys may be overridden by the mapping's own
         key = loader.construct_object(key_node, deep=deep)
         try:
             dup = key in seen
         except TypeError:
-            dup = False
+            raise yaml.constructor.ConstructorError(
+                "while constructing a mapping",
+                node.start_mark,
+                f"a key must be a scalar (text or number), got a {type(key).__name__}",
+                key_node.start_mark,
+            ) from None
         if dup:
             raise yaml.constructor.ConstructorError(
                 "while constructing a mapping",
@@ -362,19 +431,11 @@ def _construct_mapping(
 
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+_UniqueKeyLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXP_FLOAT, list("-+0123456789"))
 
 
-def read_yaml(path: str | os.PathLike[str]) -> Any:
-    """Parse a YAML file; :class:`ScenarioError` for a missing/unreadable file or bad YAML."""
-    p = Path(path)
-    if not p.exists():
-        raise ScenarioError(str(p), ["file not found"])
-    if p.is_dir():
-        raise ScenarioError(str(p), ["expected a YAML file, got a directory"])
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(str(p), [f"cannot read file: {exc}"]) from None
+def parse_yaml(text: str | bytes, source: str = "<text>") -> Any:
+    """Parse YAML text with the limits and readings of :func:`read_yaml`."""
     try:
         return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
@@ -383,7 +444,35 @@ def read_yaml(path: str | os.PathLike[str]) -> Any:
         if mark is not None:
             where = f" at line {mark.line + 1}, column {mark.column + 1}"
         problem = getattr(exc, "problem", None) or str(exc)
-        raise ScenarioError(str(p), [f"not valid YAML{where}: {problem}"]) from None
+        raise ScenarioError(source, [f"not valid YAML{where}: {problem}"]) from None
+    except ValueError:  # an integer longer than Python converts from text
+        limit = sys.get_int_max_str_digits()
+        raise ScenarioError(
+            source, [f"not valid YAML: an integer with more than {limit} digits"]
+        ) from None
+    except RecursionError:  # pragma: no cover - the depth limit comes first
+        raise ScenarioError(source, ["not valid YAML: nested too deeply"]) from None
+
+
+def read_yaml(path: str | os.PathLike[str]) -> Any:
+    """Parse a YAML file; :class:`ScenarioError` for a missing/unreadable file or bad YAML.
+
+    At most :data:`~robosquad.fileio.MAX_INPUT_BYTES` are read, from a regular file
+    only; a document may hold at most :data:`MAX_YAML_NODES` values (aliases counted
+    at full size) nested at most :data:`MAX_YAML_DEPTH` deep.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise ScenarioError(str(p), ["expected a YAML file, got a directory"])
+    try:
+        raw = read_bounded(p)
+    except InputFileError as exc:
+        raise ScenarioError(str(p), [str(exc)]) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(str(p), [f"cannot read file: not UTF-8 text ({exc.reason})"]) from None
+    return parse_yaml(text, str(p))
 
 
 def _check_slots(sc: Scenario) -> list[str]:
