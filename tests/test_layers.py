@@ -9,7 +9,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "robosquad"
 
 BASE = {"scenario", "fileio", "examples"}
-FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare"}
+FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare", "design"}
 #: package (first name under robosquad) -> packages it may import from
 ALLOWED = {
     "scenario": {"fileio"},
@@ -25,6 +25,7 @@ ALLOWED = {
     "viewer": BASE | {"api", "metrics", "controllers"},
     "compare": BASE | {"api", "metrics", "controllers", "sweep"},
     "export": BASE | {"api", "metrics"},
+    "design": BASE | {"api", "metrics", "controllers"},
     "envs": BASE | {"api", "metrics", "controllers"},
     "cli": BASE | {"api", "metrics", "controllers", "bench"} | FRONT,
     "bench": BASE | {"engine", "reference", "controllers"},  # measures the engine itself

@@ -65,6 +65,7 @@ COMMAND_MODULES: list[str] = [
     "robosquad.cli.sweep",
     "robosquad.cli.compare",
     "robosquad.cli.view",
+    "robosquad.cli.design",
 ]
 
 app = typer.Typer(

@@ -10,6 +10,7 @@ results. The model and its measured rank correlations: ``docs/design.md``.
 from .candidates import DesignError, Formation, Graph, check_graph, describe, usable_leaders
 from .core import Candidate, Options, run_design, thesis_sequences
 from .predict import COEFFICIENTS, Coefficients, predicted_error
+from .report import summary, table, write_outputs
 from .source import from_scenario, from_template, resolve
 from .validate import calibrate, candidate_scenario
 
@@ -30,6 +31,9 @@ __all__ = [
     "predicted_error",
     "resolve",
     "run_design",
+    "summary",
+    "table",
     "thesis_sequences",
     "usable_leaders",
+    "write_outputs",
 ]

@@ -53,7 +53,7 @@ class Coefficients:
 
 
 #: fitted by :func:`robosquad.design.calibrate` (see docs/design.md for the runs)
-COEFFICIENTS = Coefficients(kappa=0.50, rho=1.0, rho_behind=1.6, noise_behind=2.0)
+COEFFICIENTS = Coefficients(kappa=0.497, rho=1.2, rho_behind=1.6, noise_behind=1.0)
 
 
 def link_covariance(

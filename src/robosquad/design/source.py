@@ -46,7 +46,8 @@ def from_template(
         slots = shape_slots(tname, **sp)
         key = canonical(tname, SHAPES, "formation template")
     except TemplateError as exc:
-        raise DesignError(f"formation.{exc.field}" if exc.field else "formation", str(exc)) from None
+        where = f"formation.{exc.field}" if exc.field else "formation"
+        raise DesignError(where, str(exc)) from None
     except TypeError as exc:  # a parameter of the wrong kind reached a shape builder
         raise DesignError("formation", str(exc)) from None
     if len(slots) < 2:
@@ -166,4 +167,6 @@ def base_copy(form: Formation) -> dict[str, Any]:
     return copy.deepcopy(form.base)
 
 
-__all__ = ["ScenarioError", "base_copy", "from_scenario", "from_template", "resolve", "thesis_group"]
+__all__ = [
+    "ScenarioError", "base_copy", "from_scenario", "from_template", "resolve", "thesis_group",
+]
