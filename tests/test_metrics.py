@@ -429,3 +429,78 @@ def test_comparison_measures_of_a_batch_equal_each_runs_metrics():
             want = np.nan if m[name] is None else m[name]
             assert values[r] == pytest.approx(want, rel=1e-12, abs=1e-15, nan_ok=True), name
     assert np.isnan(batch["settling_time"][2])
+
+
+# --------------------------------------------------------------------------- a group that stops
+def _formation_track(centres, angles, slots, jitter=None):
+    """Poses (T+1, N, 3) of a perfect formation: slots turned by ``angles`` about the
+    centroid path ``centres`` (plus an optional per-step offset of every robot)."""
+    T1 = len(centres)
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    x = centres[:, 0:1] + c * slots[:, 0] - s * slots[:, 1]
+    y = centres[:, 1:2] + s * slots[:, 0] + c * slots[:, 1]
+    pose = np.stack([x, y, np.repeat(angles[:, None], len(slots), axis=1)], axis=-1)
+    if jitter is not None:
+        pose[..., :2] += jitter
+    assert pose.shape[0] == T1
+    return pose
+
+
+def test_a_group_that_stops_keeps_its_frame():
+    """Cruise along +x at 0.03 m per step, stop, and creep back 0.3 mm per step as the
+    followers settle (more than STILL): the formation is perfect throughout, so E
+    must stay at the creep's size, not jump to twice each slot's distance as a
+    frame turned round would give."""
+    slots = np.array([[1.0, 0.0], [0.0, 0.5], [0.0, -0.5], [-1.0, 0.0]])
+    slots -= slots.mean(axis=0)
+    cruise = [(0.03 * k, 0.0) for k in range(101)]
+    creep = [(3.0 - 3e-4 * k, 0.0) for k in range(1, 51)]
+    centres = np.array(cruise + creep)
+    pose = _formation_track(centres, np.zeros(len(centres)), slots)
+    e = instantaneous_errors(pose, slots)
+    assert e.max() < 1e-9  # the creep is a rigid shift: the centroid frame follows it
+    # the old rule (any displacement above STILL sets the direction) turns the frame
+    # round: a check that the case really exercises the rule
+    d = np.diff(centres, axis=0)
+    assert (np.hypot(d[:, 0], d[:, 1])[100:] > 1e-4).all() and (d[100:, 0] < 0).all()
+
+
+def test_a_group_that_pivots_in_place_and_goes_on():
+    """Cruise +x, stop, turn the whole formation 90 degrees about its centroid over 30
+    steps, then cruise +y: E is zero while cruising either way, and during the pivot
+    it is the rotation's chord (the frame stays on the old direction)."""
+    slots = np.array([[0.5, 0.0], [-0.5, 0.0], [0.0, 0.8]])
+    slots -= slots.mean(axis=0)
+    go = [(0.03 * k, 0.0) for k in range(60)]
+    pivot = [(0.03 * 59, 0.0)] * 30
+    on = [(0.03 * 59, 0.03 * k) for k in range(1, 60)]
+    centres = np.array(go + pivot + on)
+    angles = np.concatenate([np.zeros(60), np.linspace(0, np.pi / 2, 31)[1:],
+                             np.full(59, np.pi / 2)])
+    pose = _formation_track(centres, angles, slots)
+    e = instantaneous_errors(pose, slots)  # rows are measurements 1..T
+    assert e[:59].max() < 1e-12
+    assert e[90:].max() < 1e-12  # cruising +y: the frame turned with the travel
+    r = np.hypot(slots[:, 0], slots[:, 1])
+    turned = angles[60:90]
+    np.testing.assert_allclose(e[59:89], 2 * r * np.abs(np.sin(turned[:, None] / 2)),
+                               atol=1e-12)
+    # the same frame under a rigid motion of the whole scene
+    th = 0.7
+    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    moved = pose.copy()
+    moved[..., :2] = pose[..., :2] @ rot.T + np.array([5.0, -2.0])
+    moved[..., 2] += th
+    np.testing.assert_allclose(instantaneous_errors(moved, slots), e, atol=1e-9)
+
+
+def test_group_errors_share_the_frame_rule():
+    slots = np.array([[1.0, 0.0], [0.0, 0.5], [0.0, -0.5], [-1.0, 0.0]])
+    slots -= slots.mean(axis=0)
+    centres = np.array([(0.03 * k, 0.0) for k in range(101)]
+                       + [(3.0 - 3e-4 * k, 0.0) for k in range(1, 51)])
+    pose = _formation_track(centres, np.zeros(len(centres)), slots)
+    from robosquad.metrics.groups import group_errors
+
+    np.testing.assert_allclose(group_errors(pose, slots, np.zeros(4, dtype=int)),
+                               instantaneous_errors(pose, slots), atol=1e-12)

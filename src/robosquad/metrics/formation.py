@@ -2,10 +2,16 @@
 
 The desired formation is a rigid frame centred on the group centroid and turned
 to the group's direction of motion, the centroid's displacement between two
-consecutive measurements. When the centroid has (nearly) not moved — less than
-``STILL`` between two measurements, 1 mm/s at 0.1 s ticks — the last direction
-is kept: the residual drift of a group settling after its leader stopped has no
-meaningful direction. Before any motion the direction is the mean initial heading.
+consecutive measurements. The direction is updated only while the group is
+really travelling: when the centroid moves less than ``CRUISE_FRACTION`` (a
+fifth) of its cruise displacement (the 90th percentile of its displacements over
+the run), or less than ``STILL`` (0.1 mm, 1 mm/s at 0.1 s ticks), the last
+direction is kept. A group that stops (its followers settle by millimetres, the
+centroid creeps backwards) or pivots in place has no meaningful direction of
+motion; without this rule a perfect formation that stopped would score about
+twice each slot's distance, its frame turned round. Before any motion the
+direction is the mean initial heading. Speeds are invariant under rigid motions,
+so the metric stays so.
 """
 
 from __future__ import annotations
@@ -13,13 +19,26 @@ from __future__ import annotations
 import numpy as np
 
 STILL = 1e-4  # m: a centroid displacement below this carries no direction
+#: a displacement below this fraction of the cruise displacement carries none either
+CRUISE_FRACTION = 0.2
+CRUISE_PERCENTILE = 90.0
+
+
+def travelling(step: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Whether each centroid displacement magnitude ``step`` (along ``axis``, the
+    measurements) counts as travel: above ``STILL`` and above ``CRUISE_FRACTION`` of
+    the run's cruise displacement (its ``CRUISE_PERCENTILE``-th percentile)."""
+    if step.shape[axis] == 0:
+        return step > STILL
+    cruise = np.percentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
+    return (step > STILL) & (step > CRUISE_FRACTION * cruise)
 
 
 def motion_directions(pose: np.ndarray) -> np.ndarray:
     """(T,) direction of the group's motion at measurements 1..T, from ``pose`` (T+1, N, 3)."""
     c = pose[..., :2].mean(axis=1)
     d = np.diff(c, axis=0)
-    moved = np.hypot(d[:, 0], d[:, 1]) > STILL
+    moved = travelling(np.hypot(d[:, 0], d[:, 1]))
     ang = np.arctan2(d[:, 1], d[:, 0])
     h0 = pose[0, :, 2]
     start = float(np.arctan2(np.sin(h0).mean(), np.cos(h0).mean()))

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .formation import STILL
+from .formation import travelling
 
 
 def group_labels(first_leader: np.ndarray) -> np.ndarray:
@@ -63,7 +63,8 @@ def group_errors(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray) -> np.
 
     The frame of eq. 5.1 with everything restricted to the robot's group: origin on the
     group's centroid, +x along the group centroid's displacement since the previous
-    measurement (kept while it moves less than ``STILL``; the members' mean initial
+    measurement (kept while it is not travelling, :func:`.formation.travelling`; the
+    members' mean initial
     heading before any motion), slots taken relative to the centroid of the group's
     slots. With a single group this is :func:`robosquad.metrics.instantaneous_errors`.
     """
@@ -74,7 +75,7 @@ def group_errors(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray) -> np.
     xy = pose[..., :2]
     c = np.einsum("...ni,ng->...gi", xy, member) / count[:, None]  # (..., T+1, G, 2)
     d = np.diff(c, axis=-3)  # (..., T, G, 2)
-    moved = np.hypot(d[..., 0], d[..., 1]) > STILL
+    moved = travelling(np.hypot(d[..., 0], d[..., 1]), axis=-2)
     ang = np.arctan2(d[..., 1], d[..., 0])  # (..., T, G)
     h0 = pose[..., 0, :, 2]  # (..., N)
     start = np.arctan2(np.sin(h0) @ member, np.cos(h0) @ member)  # (..., G)
