@@ -147,6 +147,7 @@ def run_design(
             "sight at the start; no follow graph can include them",
         )
     noise, coeffs = opts.noise, opts.coefficients
+    path = leader_path(form, opts.path)
 
     def score(g: Graph) -> float:
         return predicted_error(form, g, noise, coeffs)
@@ -163,6 +164,10 @@ def run_design(
         for g in sample_graphs(form, opts.max_leaders, opts.samples, rng):
             found.setdefault(g, "sampled")
     extra = {**_template_graphs(form, opts.max_leaders), **thesis_sequences(form)}
+    # a thesis sequence may break this run's rules (a shorter --range): say so, skip it
+    rejected = {label: check_graph(form, g) for label, g in extra.items()}
+    rejected = {label: why for label, why in rejected.items() if why}
+    extra = {label: g for label, g in extra.items() if label not in rejected}
     for label, g in extra.items():
         found.setdefault(g, label)
     if method != "exhaustive":
@@ -189,11 +194,10 @@ def run_design(
     k = min(opts.random, len(rest))
     for idx in sorted(rng.choice(len(rest), size=k, replace=False).tolist()) if k else []:
         rest[idx].picked = "random"
-    for g in thesis_sequences(form).values():
-        if not by_graph[g].picked:
+    for label, g in extra.items():
+        if label.startswith("fig30") and not by_graph[g].picked:
             by_graph[g].picked = "thesis"
     chosen = [c for c in cands if c.picked]
-    path = leader_path(form, opts.path)
     seeds = list(range(opts.base_seed, opts.base_seed + opts.seeds))
 
     def tick(done: int, total: int) -> None:
@@ -214,6 +218,7 @@ def run_design(
         "options": opts,
         "method": method,
         "search_space": space,
+        "rejected": rejected,
         "candidates": cands,
         "validated": chosen,
         "correlation": spearman(chosen, picks=("top", "random")),

@@ -1,0 +1,159 @@
+"""``robosquad design``: candidate graphs obey the follow-graph rules and the sensing
+geometry, the model's simple cases match hand calculation, the command writes a
+scenario that ``robosquad run`` accepts, and bad input exits 2 naming the field."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from robosquad.cli import main
+from robosquad.design import (
+    COEFFICIENTS,
+    Options,
+    check_graph,
+    from_template,
+    predicted_error,
+    resolve,
+    run_design,
+    thesis_sequences,
+    usable_leaders,
+)
+from robosquad.design.candidates import enumerate_graphs, sample_graphs
+from robosquad.scenario import load_scenario, topological_order
+
+NOISE = {"sensing.robot.distance_variance": 0.01, "sensing.robot.angle_variance": 0.01}
+QUICK = {"top": 3, "random": 2, "seeds": 2, "steps": 80}
+
+
+def _blocked(p, a, b, radius):
+    """Own geometry: does the disc at p cut the segment a-b (closest point strictly inside)?"""
+    p, a, b = (np.asarray(v, float) for v in (p, a, b))
+    t = min(max(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0), 1.0)
+    return math.dist(p, a + t * (b - a)) < radius
+
+
+def _assert_usable(form, graph):
+    leaders = {i: list(ls) for i, ls in enumerate(graph)}
+    topological_order(leaders)  # raises on a cycle
+    assert graph[form.leader] == ()
+    for i, ls in enumerate(graph):
+        if i != form.leader:
+            assert ls, f"robot {i} has no leader"
+        for j in ls:
+            assert math.dist(form.slots[i], form.slots[j]) <= form.sensor_range + 1e-9
+            for k in range(form.n):
+                if k not in (i, j):
+                    assert not _blocked(form.slots[k], form.slots[i], form.slots[j],
+                                        form.diameter / 2)
+
+
+def test_design_on_a_small_formation_returns_a_usable_acyclic_graph():
+    form = from_template({"template": "grid", "rows": 3, "cols": 2, "spacing": 1.0},
+                         sensor_range=2.0)
+    res = run_design(form, Options(**QUICK))
+    _assert_usable(form, res["best"].graph)
+    for c in res["candidates"]:
+        _assert_usable(form, c.graph)
+    # 4 behind 2 behind 0 in one file: 2's disc sits on the line of sight from 4 to 0,
+    # and the 2.24 m diagonal from 5 to 0 is beyond the 2 m range
+    assert all(0 not in c.graph[4] and 0 not in c.graph[5] for c in res["candidates"])
+    assert sum(c.picked in ("top", "random") for c in res["validated"]) == 5
+    assert res["correlation"]["n"] == 5
+    # fig 30's D uses the 2.24 m diagonal 5 -> 0: out of range here, so it is set aside
+    assert "fig30 D" in res["rejected"] and "fig30 A" not in res["rejected"]
+
+
+def test_occlusion_and_range_decide_the_usable_leaders():
+    column = from_template({"template": "column", "count": 3})  # 0 ahead of 1 ahead of 2
+    assert usable_leaders(column) == {1: [0, 2], 2: [1]}
+    short = from_template({"template": "front", "count": 5}, sensor_range=1.5)
+    for i, ls in usable_leaders(short).items():
+        assert all(abs(short.slots[i][1] - short.slots[j][1]) <= 1.5 for j in ls)
+
+
+def test_exhaustive_single_following_counts_the_spanning_trees():
+    # 2 x 2 grid: every pair sees each other, so the single-following graphs rooted at the
+    # leader are the spanning arborescences of the complete digraph: n^(n-2) = 16 (Cayley)
+    form = from_template({"template": "grid", "rows": 2, "cols": 2})
+    trees = list(enumerate_graphs(form, 1))
+    assert len(trees) == 16 == len(set(trees))
+    assert all(not check_graph(form, g) for g in trees)
+
+
+def test_sampling_is_deterministic_and_valid():
+    form = resolve("pyramid10")
+    a = sample_graphs(form, 2, 200, np.random.default_rng(7))
+    b = sample_graphs(form, 2, 200, np.random.default_rng(7))
+    assert a == b and len(a) == 200
+    assert all(not check_graph(form, g) for g in a)
+
+
+def test_prediction_of_one_link_matches_hand_calculation():
+    # two robots 1.5 m apart: the follower's aim error has variance var_d along the link
+    # and L^2 var_a across it; measured from the centroid each robot carries half of it
+    form = from_template({"template": "column", "count": 2, "spacing": 1.5})
+    var_d, var_a = 0.01, 0.04
+    e = predicted_error(form, ((), (0,)), {"sensing.robot.distance_variance": var_d,
+                                           "sensing.robot.angle_variance": var_a})
+    want = COEFFICIENTS.kappa * math.sqrt(var_d + 1.5**2 * var_a) / 2
+    assert e == pytest.approx(want, rel=1e-12)
+
+
+def test_two_leaders_average_their_noise():
+    # front of 3 seen from a robot behind: following both front robots averages two
+    # independent measurements, so the aim error must be below following either alone
+    form = from_template({"template": "grid", "rows": 2, "cols": 2})
+    one = predicted_error(form, ((), (0,), (0,), (1,)), NOISE)
+    two = predicted_error(form, ((), (0,), (0,), (0, 1)), NOISE)
+    assert two < one
+
+
+def test_thesis_sequences_are_usable_on_the_grid_of_6():
+    form = resolve("B")
+    seqs = thesis_sequences(form)
+    assert sorted(seqs) == ["fig30 A", "fig30 B", "fig30 C", "fig30 D"]
+    for g in seqs.values():
+        assert not check_graph(form, g)
+        assert all(len(ls) <= 1 for ls in g)  # single following
+    assert thesis_sequences(resolve("pyramid10")) == {}
+
+
+def test_cli_writes_a_scenario_that_run_accepts(tmp_path, capsys):
+    out = tmp_path / "d"
+    rc = main(["design", "grid", "--param", "rows=2", "--param", "cols=2", "--out", str(out),
+               "--top", "3", "--random", "2", "--seeds", "2", "--steps", "60", "--no-plot"])
+    assert rc == 0, capsys.readouterr().err
+    text = capsys.readouterr().out
+    assert "Spearman" in text
+    summary = json.loads((out / "design.json").read_text())
+    assert summary["search"]["method"] == "exhaustive"
+    assert len(summary["validated"]) == 5
+    sc = load_scenario(out / "best.yaml")
+    leaders = {str(r.id): [f.robot for f in r.follow] for r in sc.robots if r.follow}
+    assert leaders == summary["best"]["leaders"]
+    assert main(["run", str(out / "best.yaml"), "--out", str(tmp_path / "r"), "--steps", "20",
+                 "--no-snapshot", "-q"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("args", "field"),
+    [
+        (["nosuchshape"], "FORMATION"),
+        (["grid", "--param", "rows=-1", "--param", "cols=2"], "formation.rows"),
+        (["grid6", "--max-leaders", "0"], "--max-leaders"),
+        (["grid6", "--range", "0.5"], "sensing.robot.range"),
+        (["grid6", "--path", "Z"], "--path"),
+        (["grid6", "--distance-variance", "0", "--angle-variance", "0"], "--distance-variance"),
+        (["grid6", "--param", "oops"], "--param"),
+    ],
+)
+def test_bad_input_exits_2_naming_the_field(args, field, tmp_path, capsys):
+    rc = main(["design", *args, "--out", str(tmp_path / "x"), "--seeds", "1", "--top", "1",
+               "--random", "0", "--steps", "5", "--no-plot"])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert field in err and "Traceback" not in err
