@@ -1,0 +1,66 @@
+"""Parameter tuning (``robosquad tune SPEC --out DIR``).
+
+A spec names scenario fields (dotted paths) with bounds, an objective (a metric,
+optionally plus weighted extras such as collisions and roughness), scenarios and
+training / held-out seeds. :func:`load_tune` validates it; :func:`run_tune` runs an
+optuna study (TPE or CMA-ES) stored in ``DIR/study.sqlite`` (resumable after a
+kill), each trial a batch of replicas through :mod:`robosquad.sweep`'s executors,
+and writes report.md, best.json, trials.csv, history.png and the tuned scenarios.
+See ``docs/tuning.md``.
+
+>>> from robosquad.tune import load_tune, run_tune  # doctest: +SKIP
+>>> run_tune(load_tune("examples/tune/grid6_eight.yaml"), "out/tune")  # doctest: +SKIP
+"""
+
+from .objective import Evaluation, EvaluationError, collect, evaluate, make_batches
+from .report import Interval, t_interval
+from .runner import (
+    DB_NAME,
+    FinalResults,
+    TuneOutcome,
+    TuneStoreError,
+    final_results,
+    make_sampler,
+    open_study,
+    run_tune,
+    storage_url,
+)
+from .spec import (
+    OBJECTIVE_METRICS,
+    Objective,
+    Parameter,
+    TuneError,
+    TunePlan,
+    TuneSpec,
+    load_tune,
+    parse_tune,
+    plan_tune,
+)
+
+__all__ = [
+    "DB_NAME",
+    "OBJECTIVE_METRICS",
+    "Evaluation",
+    "EvaluationError",
+    "FinalResults",
+    "Interval",
+    "Objective",
+    "Parameter",
+    "TuneError",
+    "TuneOutcome",
+    "TunePlan",
+    "TuneSpec",
+    "TuneStoreError",
+    "collect",
+    "evaluate",
+    "final_results",
+    "load_tune",
+    "make_batches",
+    "make_sampler",
+    "open_study",
+    "parse_tune",
+    "plan_tune",
+    "run_tune",
+    "storage_url",
+    "t_interval",
+]

@@ -1,0 +1,239 @@
+"""Run a tuning study: optuna with its SQLite storage in DIR, trials one after another.
+
+Determinism rule (what makes ``--resume`` give the trials of an uninterrupted run):
+
+* trials run one at a time, each after the previous one was told its value, so the
+  history a trial's parameters are drawn from is the same in every run;
+* trial n is drawn by a sampler built afresh for it, seeded with
+  ``derive_seed(sampler.seed, "trial/<n>")``; nothing carries over in memory from
+  one trial to the next, so a process that starts at trial n draws what a process
+  that ran trials 0 .. n-1 itself would have drawn;
+* a trial that was running when the process stopped (SIGKILL, a crash, Ctrl-C) is
+  still marked RUNNING in the storage; ``--resume`` evaluates it again with the
+  parameters it was given and tells it its value under its own number. (A process
+  killed in the milliseconds between creating a trial and drawing its last
+  parameter leaves it incomplete: the missing parameters are drawn then, and with
+  TPE they may differ from those of an uninterrupted run.)
+
+A trial's value depends only on its parameters and the training seeds
+(:mod:`.objective`). The runs of one trial are spread over the executor's workers;
+trials are never run side by side, which would make the history depend on timing.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..sweep import derive_seed, make_executor
+from .objective import Evaluation, EvaluationError, evaluate
+from .spec import TunePlan, params_of
+
+DB_NAME = "study.sqlite"
+SPEC_ATTR = "robosquad:spec"
+ProgressFn = Callable[[int, int, float | None], None]  # (trials done, trials, best value)
+
+
+class TuneStoreError(RuntimeError):
+    """The output folder holds a study that this run may not continue."""
+
+
+def _optuna() -> Any:
+    try:
+        import optuna
+    except ImportError as exc:  # pragma: no cover - dependency declared in pyproject
+        raise ImportError("robosquad tune needs optuna: pip install 'robosquad[tune]'") from exc
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
+
+
+def storage_url(out: str | Path) -> str:
+    return f"sqlite:///{(Path(out) / DB_NAME).resolve()}"
+
+
+def make_sampler(plan: TunePlan, number: int) -> Any:
+    """The sampler that draws trial ``number`` (see the determinism rule above)."""
+    optuna = _optuna()
+    s = plan.spec.sampler
+    seed = derive_seed(s.seed, f"trial/{number}") % (2**32)  # numpy's seed range
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # experimental-feature notices
+        if s.kind == "cmaes":
+            return optuna.samplers.CmaEsSampler(
+                seed=seed, n_startup_trials=s.startup_trials, warn_independent_sampling=False
+            )
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=s.startup_trials)
+
+
+def open_study(plan: TunePlan, out: str | Path, *, resume: bool, create: bool = True) -> Any:
+    """The study of ``plan`` in ``out/study.sqlite``. Without ``resume`` a storage that
+    already holds trials is refused; with it, a study of another spec is refused."""
+    optuna = _optuna()
+    db = Path(out) / DB_NAME
+    if not db.exists() and not create:
+        return None
+    db.parent.mkdir(parents=True, exist_ok=True)
+    storage = optuna.storages.RDBStorage(
+        storage_url(out), engine_kwargs={"connect_args": {"timeout": 30}}
+    )
+    names = [s.study_name for s in optuna.get_all_study_summaries(storage)]
+    key = json.dumps(plan.spec.study_key(), sort_keys=True)
+    if plan.spec.name in names:
+        study = optuna.load_study(study_name=plan.spec.name, storage=storage)
+        stored = study.user_attrs.get(SPEC_ATTR)
+        if study.trials and not resume:
+            raise TuneStoreError(
+                f"{db} already holds {len(study.trials)} trials of study {plan.spec.name!r}; "
+                "pass --resume to continue it or choose another --out"
+            )
+        if stored is not None and stored != key:
+            old = json.loads(stored)
+            new = plan.spec.study_key()
+            diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
+            raise TuneStoreError(
+                f"{db}: study {plan.spec.name!r} was made by a spec that differs in "
+                f"{', '.join(diff)}; only 'trials' may change on --resume (choose another --out)"
+            )
+        return study
+    if not create:
+        return None
+    study = optuna.create_study(
+        study_name=plan.spec.name, storage=storage, direction="minimize",
+        sampler=make_sampler(plan, 0),
+    )
+    study.set_user_attr(SPEC_ATTR, key)
+    return study
+
+
+@dataclass
+class TuneOutcome:
+    trials: int  # finished trials in the study (complete or failed)
+    new: int  # evaluated by this call (a resumed one included)
+    seconds: float
+    interrupted: bool = False
+    results: Any = None  # a report.TuneResults when the study finished
+    files: list[Path] = field(default_factory=list)
+
+
+def finished(study: Any) -> list[Any]:
+    optuna = _optuna()
+    done = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.FAIL,
+            optuna.trial.TrialState.PRUNED)
+    return study.get_trials(deepcopy=False, states=done)
+
+
+def _best_value(study: Any) -> float | None:
+    optuna = _optuna()
+    vals = [t.value for t in study.get_trials(deepcopy=False,
+                                              states=(optuna.trial.TrialState.COMPLETE,))]
+    return min(vals) if vals else None
+
+
+def _run_trial(study: Any, plan: TunePlan, trial: Any, executor: Any) -> None:
+    """Draw the trial's parameters (or read those it has), evaluate, tell."""
+    optuna = _optuna()
+    values: dict[str, Any] = {}
+    for path, par in plan.parameters.items():
+        if par.type == "int":
+            values[path] = trial.suggest_int(path, int(par.low), int(par.high), log=par.log)
+        else:
+            values[path] = trial.suggest_float(path, par.low, par.high, log=par.log)
+    params = params_of(plan.spec, values)
+    t0 = time.perf_counter()
+    try:
+        ev = evaluate(plan, params, plan.train_seeds, executor)
+    except EvaluationError as exc:
+        trial.set_user_attr("error", str(exc))
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        return
+    trial.set_user_attr("per_seed", [float(x) for x in ev.per_seed])
+    trial.set_user_attr("metrics", ev.metric_means())
+    trial.set_user_attr("seconds", round(time.perf_counter() - t0, 3))
+    study.tell(trial, ev.score)
+
+
+def run_tune(
+    plan: TunePlan,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: ProgressFn | None = None,
+    dask_processes: bool = True,
+    report: bool = True,
+) -> TuneOutcome:
+    """Run the trials ``out/study.sqlite`` lacks, then (``report``) score the best
+    parameters and the defaults on the held-out seeds and write every output.
+    KeyboardInterrupt stops the trial in progress; it is run again on ``--resume``."""
+    optuna = _optuna()
+    t0 = time.perf_counter()
+    out = Path(out)
+    study = open_study(plan, out, resume=resume)
+    total = plan.spec.trials
+    kw = {"processes": dask_processes} if executor == "dask" else {}
+    ex = make_executor(executor, workers, scheduler, **kw)
+    new = 0
+    try:
+        with ex:
+            # trials left RUNNING by a process that stopped: evaluate them again
+            for frozen in study.get_trials(deepcopy=False,
+                                           states=(optuna.trial.TrialState.RUNNING,)):
+                study.sampler = make_sampler(plan, frozen.number)
+                trial = optuna.trial.Trial(study, frozen._trial_id)
+                _run_trial(study, plan, trial, ex)
+                new += 1
+                if progress:
+                    progress(len(finished(study)), total, _best_value(study))
+            if progress:
+                progress(len(finished(study)), total, _best_value(study))
+            while len(finished(study)) < total:
+                number = len(study.get_trials(deepcopy=False))
+                study.sampler = make_sampler(plan, number)
+                trial = study.ask()
+                assert trial.number == number, "another process adds trials to this study"
+                _run_trial(study, plan, trial, ex)
+                new += 1
+                if progress:
+                    progress(len(finished(study)), total, _best_value(study))
+            if not report:
+                return TuneOutcome(len(finished(study)), new, time.perf_counter() - t0)
+            results = final_results(plan, study, ex)
+    except KeyboardInterrupt:
+        return TuneOutcome(len(finished(study)), new, time.perf_counter() - t0, True)
+    from .report import write_outputs
+
+    files = write_outputs(plan, study, results, out)
+    return TuneOutcome(len(finished(study)), new, time.perf_counter() - t0, False, results, files)
+
+
+@dataclass
+class FinalResults:
+    best_number: int | None
+    best_params: dict[str, Any]
+    best_train: Evaluation | None  # the best trial's runs on the training seeds
+    best_held_out: Evaluation | None
+    defaults_train: Evaluation
+    defaults_held_out: Evaluation
+
+
+def final_results(plan: TunePlan, study: Any, executor: Any) -> FinalResults:
+    """The defaults on both seed sets and the best trial on the held-out seeds (its
+    training runs are evaluated again, which gives its stored value bit for bit)."""
+    optuna = _optuna()
+    complete = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    d_train = evaluate(plan, {}, plan.train_seeds, executor)
+    d_held = evaluate(plan, {}, plan.held_out_seeds, executor)
+    if not complete:
+        return FinalResults(None, {}, None, None, d_train, d_held)
+    best = min(complete, key=lambda t: (t.value, t.number))
+    params = params_of(plan.spec, best.params)
+    b_train = evaluate(plan, params, plan.train_seeds, executor)
+    b_held = evaluate(plan, params, plan.held_out_seeds, executor)
+    return FinalResults(best.number, params, b_train, b_held, d_train, d_held)
