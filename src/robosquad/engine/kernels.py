@@ -633,7 +633,12 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, n
     """Force -> wheel speeds -> one arc of motion -> odometry (4.3.3, docs/model.md).
 
     u = F dt / m; v = u_x, omega = u_y / l (no sideways motion); both wheels scaled
-    together to the bound; acceleration limit; motion error; bound again. Returns
+    together to the bound; motion error; bound again; then the acceleration limit on
+    the change from the previous tick, both wheels' changes scaled together. Scaling
+    the change as a whole keeps the ratio of the change in v to the change in omega
+    (from rest: the commanded turn radius), where clipping each wheel alone would
+    bend the path (a 90 degree speed-time turn ended at 93); limiting last means
+    neither the error nor the bound can break the acceleration limit. Returns
     wl, wr, new x, y, theta, v, omega and the measured odometry (a, b, phi);
     cf, sf are cos and sin of the heading at the start of the tick.
     """
@@ -650,14 +655,25 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, n
         scale = mw / peak
         wl *= scale
         wr *= scale
-    dv = rp[i, MAX_ACCEL] * dt
-    wl = min(max(wl, wl_prev - dv), wl_prev + dv)
-    wr = min(max(wr, wr_prev - dv), wr_prev + dv)
     e = nz[r, NZ_MOTION]
     if e != 0.0:
         zl, zr = uniform_pair(keys[r], tick, ACTUATOR, 0, i, 0)
         wl = wl * (1.0 + e * zl)
         wr = wr * (1.0 + e * zr)
+        peak = max(abs(wl), abs(wr))
+        if peak > mw:
+            scale = mw / peak
+            wl *= scale
+            wr *= scale
+    dl = wl - wl_prev
+    dr = wr - wr_prev
+    dv = rp[i, MAX_ACCEL] * dt
+    step = max(abs(dl), abs(dr))
+    if step > dv:
+        s = dv / step
+        wl = wl_prev + dl * s
+        wr = wr_prev + dr * s
+    # the last rounding of a step between two in-bound speeds may land an ulp outside
     wl = min(max(wl, -mw), mw)
     wr = min(max(wr, -mw), mw)
     # exact motion at constant (v, omega) over the tick: an arc, whose chord of length

@@ -520,36 +520,37 @@ class ReferenceSimulation:
 
     # ------------------------------------------------------------------ actuation
     def _wheels(self, i: int, force: tuple[float, float]) -> tuple[float, float]:
-        """Force -> wheel speeds: velocity demand, saturation, acceleration, motion error."""
+        """Force -> demanded wheel speeds: velocity demand and saturation (4.3.3)."""
         w = self.world
         spec = w.robots[i]
-        st = self.robots[i]
         k = w.dt / spec.mass
         ux, uy = force[0] * k, force[1] * k  # u = F dt / m
         v = ux
         omega = uy / spec.turn_length  # no sideways motion: lateral demand becomes a turn
         half = 0.5 * spec.diameter
-        wl = v - omega * half
-        wr = v + omega * half
-        peak = max(abs(wl), abs(wr))
-        if peak > spec.max_wheel:  # both wheels scaled together: the turn radius is kept
-            scale = spec.max_wheel / peak
-            wl, wr = wl * scale, wr * scale
-        dv = spec.max_accel * w.dt
-        wl = min(max(wl, st.wheel_left - dv), st.wheel_left + dv)
-        wr = min(max(wr, st.wheel_right - dv), st.wheel_right + dv)
-        return wl, wr
+        return _saturate(v - omega * half, v + omega * half, spec.max_wheel)
 
     def _motion_error(self, wheels: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        """Demanded wheels -> wheel speeds: motion error, bound again, then the
+        acceleration limit on the change (both wheels' changes scaled together, so the
+        change keeps its direction in (v, omega); limited last, so the error cannot
+        break the bound)."""
         w = self.world
         e = w.noise.motion_error
         out = []
         for i, (wl, wr) in enumerate(wheels):
+            spec = w.robots[i]
+            m = spec.max_wheel
             if e != 0:
                 zl, zr = self._uniforms("actuator", 0, i)
-                wl = wl * (1.0 + e * zl)
-                wr = wr * (1.0 + e * zr)
-            m = w.robots[i].max_wheel
+                wl, wr = _saturate(wl * (1.0 + e * zl), wr * (1.0 + e * zr), m)
+            st = self.robots[i]
+            dl, dr = wl - st.wheel_left, wr - st.wheel_right
+            dv = spec.max_accel * w.dt
+            step = max(abs(dl), abs(dr))
+            if step > dv:
+                s = dv / step
+                wl, wr = st.wheel_left + dl * s, st.wheel_right + dr * s
             out.append((min(max(wl, -m), m), min(max(wr, -m), m)))
         return out
 
@@ -769,6 +770,15 @@ class ReferenceSimulation:
         rec.velocity[t] = [(r.v, r.omega) for r in rs]
         rec.wheels[t] = [(r.wheel_left, r.wheel_right) for r in rs]
         rec.escape_side[t] = [r.escape_side for r in rs]
+
+
+def _saturate(wl: float, wr: float, bound: float) -> tuple[float, float]:
+    """Both wheels scaled together to the bound: the turn radius is kept."""
+    peak = max(abs(wl), abs(wr))
+    if peak > bound:
+        scale = bound / peak
+        return wl * scale, wr * scale
+    return wl, wr
 
 
 def run_reference(
