@@ -9,7 +9,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "robosquad"
 
 BASE = {"scenario", "fileio", "examples"}
-FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare", "design"}
+FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare", "design", "tune"}
 #: package (first name under robosquad) -> packages it may import from
 ALLOWED = {
     "scenario": {"fileio"},
@@ -24,6 +24,7 @@ ALLOWED = {
     "experiments": BASE | {"api", "metrics", "controllers", "sweep"},
     "viewer": BASE | {"api", "metrics", "controllers"},
     "compare": BASE | {"api", "metrics", "controllers", "sweep"},
+    "tune": BASE | {"api", "metrics", "controllers", "sweep"},
     "export": BASE | {"api", "metrics"},
     "design": BASE | {"api", "metrics", "controllers"},
     "envs": BASE | {"api", "metrics", "controllers"},

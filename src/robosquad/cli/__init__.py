@@ -64,6 +64,7 @@ COMMAND_MODULES: list[str] = [
     "robosquad.cli.bench",
     "robosquad.cli.sweep",
     "robosquad.cli.compare",
+    "robosquad.cli.tune",
     "robosquad.cli.view",
     "robosquad.cli.design",
 ]
