@@ -10,6 +10,12 @@ Every quantity is in SI units. Conventions for files (and for this model):
 
 Unknown keys are errors everywhere (``extra="forbid"``). Defaults describe a small
 lab robot (0.3 m disc, 5 kg, 0.5 m/s wheels); see ``docs/scenario.md``.
+
+Numbers are never booleans (``steps: true`` is an error, not one step), and every
+quantity the run computes with has a range that keeps the arithmetic finite: world
+coordinates within +-1e7 m (:data:`MAX_COORD`), ids below 2**31, forces, lengths
+and speeds bounded away from 0 where the engine divides by them (``docs/scenario.md``,
+"Limits"). So ``validate`` and ``run`` agree: what validates runs without overflow.
 """
 
 from __future__ import annotations
@@ -19,7 +25,9 @@ from collections.abc import Mapping
 from typing import Annotated, Any, Final, Literal, get_args
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Discriminator,
     Field,
@@ -32,10 +40,47 @@ from .graph import check_follow_graph
 
 SCHEMA_VERSION: Final = 1
 
-PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Point = tuple[Finite, Finite]
+#: world coordinates (poses, goal points, obstacle vertices, bounds) lie within +-this, m
+MAX_COORD: Final = 1e7
+#: robot ids are below this (they are stored as 32-bit integers in outputs)
+MAX_ROBOT_ID: Final = 2**31 - 1
+#: the largest seed (a signed 64-bit integer: sweep stores and JSON keep it exactly)
+MAX_SEED: Final = 2**63 - 1
+
+
+def _not_bool(v: Any) -> Any:
+    # pydantic reads True as 1 and False as 0; a file that writes a bool means no number
+    if isinstance(v, bool):
+        raise ValueError(f"expected a number, got {v!r}")
+    return v
+
+
+NoBool = BeforeValidator(_not_bool)
+
+
+def AtLeast(lo: float) -> AfterValidator:  # noqa: N802 - reads as a constraint
+    """A positive quantity's smallest usable value: the engine divides by it, and
+    below ``lo`` the quotient overflows (checked after ``> 0``, whose message stays)."""
+
+    def check(v: float) -> float:
+        if v < lo:
+            raise ValueError(f"expected a value of at least {lo:g} (got {v!r})")
+        return v
+
+    return AfterValidator(check)
+
+
+PositiveFloat = Annotated[float, NoBool, Field(gt=0, allow_inf_nan=False)]
+NonNegFloat = Annotated[float, NoBool, Field(ge=0, allow_inf_nan=False)]
+Finite = Annotated[float, NoBool, Field(allow_inf_nan=False)]
+#: an integer that is not a bool
+Int = Annotated[int, NoBool]
+#: a world coordinate, m
+Coord = Annotated[Finite, Field(ge=-MAX_COORD, le=MAX_COORD)]
+#: an angle in degrees (headings, follow angles); wider values lose all precision
+Degrees = Annotated[Finite, Field(ge=-1e6, le=1e6)]
+RobotId = Annotated[Int, Field(ge=0, le=MAX_ROBOT_ID)]
+Point = tuple[Coord, Coord]
 #: a control law's registered name (robosquad.controllers)
 LawName = Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.:-]+$")]
 
@@ -48,19 +93,23 @@ class _Model(BaseModel):
 class SimulationConfig(_Model):
     """Time base and seed."""
 
-    dt: PositiveFloat = Field(0.1, le=10.0, description="control tick, s")
-    steps: int = Field(600, ge=0, le=10_000_000, description="number of ticks")
-    seed: int = Field(0, ge=0, description="seed of the per-replica SeedSequence")
+    dt: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(0.1, le=10.0, description="control tick, s")
+    steps: Int = Field(600, ge=0, le=10_000_000, description="number of ticks")
+    seed: Int = Field(0, ge=0, le=MAX_SEED, description="seed of the per-replica SeedSequence")
 
 
 # --------------------------------------------------------------------------- robots
 class RobotPhysics(_Model):
     """Physical parameters of a robot (thesis 3.2.3): a disc whose wheelbase is its diameter."""
 
-    diameter: PositiveFloat = Field(0.3, le=100.0, description="disc diameter = wheelbase, m")
-    mass: PositiveFloat = Field(5.0, le=1e6, description="mass, kg")
-    max_wheel_speed: PositiveFloat = Field(0.5, le=100.0, description="wheel speed bound, m/s")
-    max_wheel_acceleration: PositiveFloat = Field(
+    diameter: Annotated[PositiveFloat, AtLeast(1e-4)] = Field(
+        0.3, le=100.0, description="disc diameter = wheelbase, m"
+    )
+    mass: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(5.0, le=1e6, description="mass, kg")
+    max_wheel_speed: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(
+        0.5, le=100.0, description="wheel speed bound, m/s"
+    )
+    max_wheel_acceleration: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(
         2.0, le=1e4, description="wheel acceleration bound, m/s^2"
     )
 
@@ -68,10 +117,10 @@ class RobotPhysics(_Model):
 class RobotPhysicsOverride(_Model):
     """Per-robot override of :class:`RobotPhysics`; unset fields take the scenario default."""
 
-    diameter: PositiveFloat | None = Field(None, le=100.0)
-    mass: PositiveFloat | None = Field(None, le=1e6)
-    max_wheel_speed: PositiveFloat | None = Field(None, le=100.0)
-    max_wheel_acceleration: PositiveFloat | None = Field(None, le=1e4)
+    diameter: Annotated[PositiveFloat, AtLeast(1e-4)] | None = Field(None, le=100.0)
+    mass: Annotated[PositiveFloat, AtLeast(1e-6)] | None = Field(None, le=1e6)
+    max_wheel_speed: Annotated[PositiveFloat, AtLeast(1e-6)] | None = Field(None, le=100.0)
+    max_wheel_acceleration: Annotated[PositiveFloat, AtLeast(1e-6)] | None = Field(None, le=1e4)
 
 
 class BehaviorSwitches(_Model):
@@ -96,55 +145,57 @@ class Follow(_Model):
     (+x ahead of the leader, +y to its left). ``angle`` in degrees.
     """
 
-    robot: int = Field(description="id of the leader")
+    robot: RobotId = Field(description="id of the leader")
     distance: NonNegFloat = Field(le=1e6, description="d2, m")
-    angle: Finite = Field(description="gamma, degrees in the leader frame")
+    angle: Degrees = Field(description="gamma, degrees in the leader frame")
     weight: PositiveFloat = Field(1.0, le=1e6, description="W_i of the weighted mean (3.3)")
 
 
 class SpeedTimeSegment(_Model):
-    speed: Finite = Field(description="linear speed, m/s")
-    turn_rate: Finite = Field(0.0, description="angular speed, deg/s (+ = left)")
-    duration: PositiveFloat = Field(description="s")
+    speed: Finite = Field(ge=-1e3, le=1e3, description="linear speed, m/s")
+    turn_rate: Finite = Field(0.0, ge=-1e6, le=1e6, description="angular speed, deg/s (+ = left)")
+    duration: PositiveFloat = Field(le=1e8, description="s")
 
 
 class PositionTimeSegment(_Model):
     to: Point = Field(description="goal point in the world frame, m")
-    time: PositiveFloat = Field(description="time allowed for this segment, s")
+    time: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(
+        le=1e8, description="time allowed for this segment, s"
+    )
 
 
 class PositionSpeedSegment(_Model):
     to: Point = Field(description="goal point in the world frame, m")
-    speed: PositiveFloat = Field(description="cruise speed, m/s")
+    speed: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(le=1e3, description="cruise speed, m/s")
 
 
 class SpeedTimePath(_Model):
     """Hold a linear and angular velocity for a duration, then the next segment."""
 
     mode: Literal["speed-time"]
-    segments: list[SpeedTimeSegment] = Field(min_length=1)
+    segments: list[SpeedTimeSegment] = Field(min_length=1, max_length=100_000)
 
 
 class PositionTimePath(_Model):
     """Reach each point within its time, then the next one."""
 
     mode: Literal["position-time"]
-    segments: list[PositionTimeSegment] = Field(min_length=1)
+    segments: list[PositionTimeSegment] = Field(min_length=1, max_length=100_000)
 
 
 class PositionSpeedPath(_Model):
     """Reach each point at a nearly constant speed, then the next one."""
 
     mode: Literal["position-speed"]
-    segments: list[PositionSpeedSegment] = Field(min_length=1)
+    segments: list[PositionSpeedSegment] = Field(min_length=1, max_length=100_000)
 
 
 Path = Annotated[SpeedTimePath | PositionTimePath | PositionSpeedPath, Field(discriminator="mode")]
 
 
 class Robot(_Model):
-    id: int = Field(ge=0, description="unique robot id")
-    pose: tuple[Finite, Finite, Finite] = Field(description="x (m), y (m), heading (deg)")
+    id: RobotId = Field(description="unique robot id")
+    pose: tuple[Coord, Coord, Degrees] = Field(description="x (m), y (m), heading (deg)")
     follow: list[Follow] = Field(default_factory=list, description="leaders; empty = group leader")
     path: Path | None = Field(None, description="goal behavior of a group leader")
     physics: RobotPhysicsOverride | None = None
@@ -170,33 +221,35 @@ class Robot(_Model):
 class RobotSensorConfig(_Model):
     """Robot sensors (4.3.1): distance d1 and bearing alpha of each leader, Gaussian errors."""
 
-    range: PositiveFloat = Field(5.0, description="m; leaders farther away are invisible")
-    distance_variance: NonNegFloat = Field(0.0, description="m^2")
-    angle_variance: NonNegFloat = Field(0.0, description="rad^2")
+    range: PositiveFloat = Field(5.0, le=1e6, description="m; leaders farther away are invisible")
+    distance_variance: NonNegFloat = Field(0.0, le=1e6, description="m^2")
+    angle_variance: NonNegFloat = Field(0.0, le=1e6, description="rad^2")
     occlusion: bool = Field(True, description="obstacles and robot bodies block the line of sight")
 
 
 class ObstacleSensorConfig(_Model):
     """Obstacle sensors (4.3.1): nearest point of every obstacle in range, Gaussian errors."""
 
-    range: PositiveFloat = Field(1.0, description="m, measured from the robot centre")
-    distance_variance: NonNegFloat = Field(0.0, description="m^2")
-    angle_variance: NonNegFloat = Field(0.0, description="rad^2")
+    range: PositiveFloat = Field(1.0, le=1e6, description="m, measured from the robot centre")
+    distance_variance: NonNegFloat = Field(0.0, le=1e6, description="m^2")
+    angle_variance: NonNegFloat = Field(0.0, le=1e6, description="rad^2")
     detect_robots: bool = Field(True, description="other robots count as obstacles")
 
 
 class CompassConfig(_Model):
     """Heading sensor. ``directions`` quantizes it (n directions; null = continuous)."""
 
-    directions: int | None = Field(None, ge=2, le=1_000_000)
-    variance: NonNegFloat = Field(0.0, description="Gaussian error before quantization, rad^2")
+    directions: Int | None = Field(None, ge=2, le=1_000_000)
+    variance: NonNegFloat = Field(
+        0.0, le=1e6, description="Gaussian error before quantization, rad^2"
+    )
 
 
 class OdometryConfig(_Model):
     """Dead reckoning of the robot's own motion between ticks (a, b, theta of eq. 3.16)."""
 
-    distance_variance: NonNegFloat = Field(0.0, description="per tick, per axis, m^2")
-    angle_variance: NonNegFloat = Field(0.0, description="per tick, rad^2")
+    distance_variance: NonNegFloat = Field(0.0, le=1e6, description="per tick, per axis, m^2")
+    angle_variance: NonNegFloat = Field(0.0, le=1e6, description="per tick, rad^2")
 
 
 class SensingConfig(_Model):
@@ -230,18 +283,20 @@ class ActuatorConfig(_Model):
 class BehaviorWeights(_Model):
     """Weights W_i of eq. 4.1. The formation weight is fixed to 1 (thesis 4.3.2)."""
 
-    goal: NonNegFloat = 1.0
-    avoid: NonNegFloat = 1.0
+    goal: NonNegFloat = Field(1.0, le=1e6)
+    avoid: NonNegFloat = Field(1.0, le=1e6)
 
 
 class AvoidConfig(_Model):
     """Repulsive potential field and local-minimum escape (thesis 4.3.2 C, D)."""
 
-    max_force: NonNegFloat = Field(40.0, description="repulsion at contact, N")
-    influence: PositiveFloat = Field(
-        0.5, description="clearance (surface to surface) below which repulsion acts, m"
+    max_force: NonNegFloat = Field(40.0, le=1e9, description="repulsion at contact, N")
+    influence: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(
+        0.5,
+        le=1e6,
+        description="clearance (surface to surface) below which repulsion acts, m",
     )
-    escape_force: NonNegFloat = Field(15.0, description="injected sideways force, N")
+    escape_force: NonNegFloat = Field(15.0, le=1e9, description="injected sideways force, N")
     stagnation_ratio: NonNegFloat = Field(
         0.15,
         le=1.0,
@@ -253,20 +308,53 @@ class AvoidConfig(_Model):
 
 
 class GoalConfig(_Model):
-    tolerance: PositiveFloat = Field(0.1, description="a goal point counts as reached within, m")
+    tolerance: Annotated[PositiveFloat, AtLeast(1e-9)] = Field(
+        0.1, le=1e6, description="a goal point counts as reached within, m"
+    )
+
+
+#: what a follower does while it sees none of its leaders (thesis 4.3.2 B)
+BLIND_RULES = ("hold", "hold-world", "dead-reckon")
+
+
+class EstimationConfig(_Model):
+    """Estimating a leader's heading and speed from its sightings (eqs. 3.16-3.22)."""
+
+    window: Int = Field(
+        1, ge=1, le=50,
+        description="past sightings in the estimate: 1 = the thesis' two-point form "
+        "(eqs. 3.21-3.22); k > 1 = a least-squares line through the last k + 1, each moved "
+        "into the current frame by odometry (eqs. 3.19-3.20)",
+    )
 
 
 class ControllerConfig(_Model):
-    max_force: PositiveFloat = Field(25.0, description="F_max of eq. 3.11, N")
-    controlled_radius: PositiveFloat = Field(1.0, description="r = d_max of eqs. 3.11, 3.13, m")
+    max_force: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(
+        25.0, le=1e9, description="F_max of eq. 3.11, N"
+    )
+    controlled_radius: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(
+        1.0, le=1e6, description="r = d_max of eqs. 3.11, 3.13, m"
+    )
     prediction: bool = Field(True, description="dynamic prediction (eqs. 3.12-3.15)")
-    turn_length: PositiveFloat | None = Field(
+    turn_length: Annotated[PositiveFloat, AtLeast(1e-6)] | None = Field(
         None,
+        le=1e6,
         description="lateral velocity demand -> turn rate divisor, m (null = diameter / 2)",
     )
     stationary_threshold: NonNegFloat = Field(
-        1e-4, description="estimation: |B - A'| below this means the leader stood still, m"
+        1e-4, le=1e6, description="estimation: |B - A'| below this means the leader stood still, m"
     )
+    blind: Literal["hold", "hold-world", "dead-reckon"] = Field(
+        "hold",
+        description="with no leader in sight (4.3.2 B): hold = keep the last formation force "
+        "in the body frame; hold-world = keep it fixed in the compass frame; dead-reckon = "
+        "move the hidden leaders' last positions by odometry and their last motion, for at "
+        "most blind_timeout, then stop following",
+    )
+    blind_timeout: PositiveFloat = Field(
+        10.0, le=1e6, description="dead-reckon: the longest a follower steers blind, s"
+    )
+    estimation: EstimationConfig = Field(default_factory=EstimationConfig)
     weights: BehaviorWeights = Field(default_factory=BehaviorWeights)
     avoid: AvoidConfig = Field(default_factory=AvoidConfig)
     goal: GoalConfig = Field(default_factory=GoalConfig)
@@ -281,7 +369,9 @@ class ControllerConfig(_Model):
 
 # --------------------------------------------------------------------------- world
 class PolygonObstacle(_Model):
-    polygon: list[Point] = Field(min_length=3, description="vertices in the world frame, m")
+    polygon: list[Point] = Field(
+        min_length=3, max_length=100_000, description="vertices in the world frame, m"
+    )
 
     @field_validator("polygon")
     @classmethod
@@ -296,9 +386,11 @@ class PolygonObstacle(_Model):
 
 class NgonSpec(_Model):
     center: Point
-    radius: PositiveFloat = Field(description="circumradius, m")
-    sides: int = Field(ge=3, le=64)
-    rotation: Finite = Field(0.0, description="deg")
+    radius: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(
+        le=MAX_COORD, description="circumradius, m"
+    )
+    sides: Int = Field(ge=3, le=64)
+    rotation: Degrees = Field(0.0, description="deg")
 
 
 class NgonObstacle(_Model):
@@ -326,7 +418,7 @@ Obstacle = Annotated[
 
 
 class WorldConfig(_Model):
-    bounds: tuple[Finite, Finite, Finite, Finite] | None = Field(
+    bounds: tuple[Coord, Coord, Coord, Coord] | None = Field(
         None, description="xmin, ymin, xmax, ymax, m (view extent)"
     )
     walls: bool = Field(False, description="the bounds are walls (sensed and collided with)")
@@ -346,7 +438,9 @@ class WorldConfig(_Model):
 # --------------------------------------------------------------------------- metrics
 class MetricsConfig(_Model):
     lost_after: PositiveFloat = Field(
-        5.0, description="formation lost: a follower sees none of its leaders longer than, s"
+        5.0,
+        le=1e9,
+        description="formation lost: a follower sees none of its leaders longer than, s",
     )
 
 
@@ -356,12 +450,12 @@ class FormationConfig(_Model):
     Without it the shape is derived from the follow records (see ``formation.py``).
     """
 
-    slots: dict[int, Point]
+    slots: dict[Annotated[int, Field(ge=0, le=MAX_ROBOT_ID)], Point]
 
 
 # --------------------------------------------------------------------------- scenario
 class Scenario(_Model):
-    schema_version: Literal[1] = SCHEMA_VERSION
+    schema_version: Annotated[Literal[1], NoBool] = SCHEMA_VERSION
     name: str = "scenario"
     description: str = ""
     simulation: SimulationConfig = Field(default_factory=SimulationConfig)

@@ -60,6 +60,10 @@ __all__ = [
 
 MODES = PATH_MODES
 Pose = Sequence[float]
+#: the finest chord of an arc, degrees (a 360-degree arc becomes at most 36,000 chords)
+MIN_ARC_STEP = 0.01
+#: the most points :func:`path_points` returns; longer paths are sampled more coarsely
+MAX_PATH_POINTS = 100_000
 
 
 def _pos(name: str, v: Any, *, allow_zero: bool = False) -> float:
@@ -118,8 +122,18 @@ def _render(
     return {"mode": mode, "segments": segs}
 
 
+def _arc_step(v: Any) -> float:
+    step = _pos("arc_step", v)
+    if not MIN_ARC_STEP <= step <= 180.0:
+        raise TemplateError(
+            "arc_step", f"expected {MIN_ARC_STEP} to 180 degrees per chord, got {v!r}"
+        )
+    return step
+
+
 def _points_of(prims: list[Prim], start: Pose, arc_step: float) -> list[np.ndarray]:
     """Chord end points (world) for the primitives; arcs split into <= arc_step degrees."""
+    arc_step = _arc_step(arc_step)
     x, y, h = float(start[0]), float(start[1]), math.radians(float(start[2]))
     out = []
     for length, ang in prims:
@@ -333,7 +347,7 @@ def expand_path(spec: Mapping[str, Any], start: Pose = (0.0, 0.0, 0.0)) -> dict[
     kw = {k: spec[k] for k in params if k in spec}
     common: dict[str, Any] = {"speed": spec.get("speed", 0.3)}
     if "arc_step" in spec:
-        common["arc_step"] = _pos("arc_step", spec["arc_step"])
+        common["arc_step"] = _arc_step(spec["arc_step"])
     mode = spec.get("mode", "position-speed" if kind == "waypoints" else "speed-time")
     try:
         if kind == "straight":
@@ -373,12 +387,23 @@ def path_points(path: Any, start: Pose, step: float = 0.1) -> np.ndarray:
     """The intended path as an ``(k, 2)`` polyline from ``start`` (a model path or mapping).
 
     Speed-time paths are integrated exactly (arcs sampled every ``step`` metres);
-    position paths are the straight legs between their points.
+    position paths are the straight legs between their points. At most
+    :data:`MAX_PATH_POINTS` points come back: the arcs of a longer path are sampled
+    more coarsely, so that drawing any valid path takes bounded memory.
     """
     mode = _get(path, "mode")
     x, y, h = float(start[0]), float(start[1]), math.radians(float(start[2]))
     pts = [(x, y)]
-    for seg in _get(path, "segments"):
+    segments = list(_get(path, "segments"))
+    if mode == "speed-time":
+        arcs = [
+            (abs(float(_get(s, "speed"))) * float(_get(s, "duration")), bool(_get(s, "turn_rate")))
+            for s in segments
+        ]
+        wanted = sum(math.ceil(d / step) if w else 1 for d, w in arcs)
+        if wanted > MAX_PATH_POINTS - 1 - len(arcs):
+            step *= wanted / max(1, MAX_PATH_POINTS - 1 - 2 * len(arcs))
+    for seg in segments:
         if mode == "speed-time":
             v, w, dur = (
                 float(_get(seg, "speed")),

@@ -369,6 +369,81 @@ def _nearest_lower(
     return [(float(d[j]), int(j)) for j in order]
 
 
+#: formations up to this size search their nearest lower-index slots by brute force
+#: (O(n^2) time, n <= 4096); larger ones through k-d trees (O(n log^2 n))
+BRUTE_FORCE_MAX = 4096
+#: the most follow records the 'complete' template may produce (n (n - 1) / 2)
+MAX_COMPLETE_RECORDS = 1_000_000
+_BATCH = 512  # rows whose candidates are found together
+_PROBE = 8  # neighbours asked of each tree per row (more than 2 to see distance ties)
+
+
+def _rounded_distance(slots: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    # the exact expression of _nearest_lower, so both searches rank by the same numbers
+    diff = slots[cols] - slots[rows]
+    out: np.ndarray = np.round(np.hypot(diff[..., 0], diff[..., 1]), 9)
+    return out
+
+
+def _lower_ties(slots: np.ndarray, want: int = 2) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For every k, the lower-index slots j whose rounded distance is at most the
+    ``want``-th smallest (so every slot :func:`_nearest_lower` could pick, ties
+    included) as (rounded distances, indices).
+
+    The slots below k are covered by k-d trees over blocks of sizes that are powers
+    of two times :data:`_BATCH` (a binary counter of blocks, each rebuilt only when
+    two of one size merge), plus the rows of k's own batch, searched directly. A
+    row whose probes cannot rule out a tie beyond the probed neighbours falls back
+    to the full search.
+    """
+    from scipy.spatial import cKDTree
+
+    n = len(slots)
+    out: list[tuple[np.ndarray, np.ndarray]] = []
+    blocks: list[tuple[int, int, Any]] = []  # (start, end, tree over slots[start:end])
+    for a in range(0, n, _BATCH):
+        b = min(n, a + _BATCH)
+        rows = np.arange(a, b)
+        pts = slots[a:b]
+        cand: list[np.ndarray] = []
+        full_reach: list[np.ndarray] = []  # per block: distance of its last probe, if full
+        for start, end, tree in blocks:
+            m = min(_PROBE, end - start)
+            dist, idx = tree.query(pts, k=m)
+            dist, idx = dist.reshape(len(rows), m), idx.reshape(len(rows), m)
+            cand.append(idx + start)
+            if m == _PROBE:
+                full_reach.append(dist[:, -1])
+        # own batch: j < k within [a, b)
+        own = np.broadcast_to(rows, (len(rows), len(rows)))
+        d_own = _rounded_distance(slots, rows[:, None], own)
+        d_own = np.where(own < rows[:, None], d_own, np.inf)
+        cand_d = [_rounded_distance(slots, rows[:, None], c) for c in cand]
+        all_idx = np.concatenate([*cand, own], axis=1)
+        all_d = np.concatenate([*cand_d, d_own], axis=1)
+        kth = min(want, all_d.shape[1]) - 1
+        t = np.partition(all_d, kth, axis=1)[:, kth]
+        margin = 1e-9 + np.abs(t) * 1e-12
+        unsure = np.zeros(len(rows), dtype=bool)
+        for reach in full_reach:
+            unsure |= reach <= t + margin
+        for r, k in enumerate(rows):
+            if unsure[r] or not np.isfinite(t[r]):
+                d = np.round(np.hypot(*(slots[:k] - slots[k]).T), 9)
+                j = np.arange(k)
+                keep = d <= (d[np.argsort(d)[min(want, k) - 1]] if k else 0.0)
+                out.append((d[keep], j[keep]))
+                continue
+            keep = all_d[r] <= t[r]
+            out.append((all_d[r][keep], all_idx[r][keep]))
+        # the batch joins the blocks; equal sizes merge (a binary counter)
+        blocks.append((a, b, cKDTree(slots[a:b])))
+        while len(blocks) > 1 and blocks[-1][1] - blocks[-1][0] == blocks[-2][1] - blocks[-2][0]:
+            (s0, _, _), (_, e1, _) = blocks[-2], blocks[-1]
+            blocks[-2:] = [(s0, e1, cKDTree(slots[s0:e1]))]
+    return out
+
+
 def _graph_chain(slots: np.ndarray, heads: set[int], **kw: Any) -> list[list[int]]:
     return [[] if k in heads else [k - 1] for k in range(len(slots))]
 
@@ -386,21 +461,37 @@ def _graph_two(
         raise TemplateError("ratio", f"expected a ratio >= 1, got {ratio!r}")
     out: list[list[int]] = []
     depth: list[int] = []
+    ties = _lower_ties(slots) if len(slots) > BRUTE_FORCE_MAX else None
+    dep = np.zeros(len(slots), dtype=np.int64)  # depth as an array, for the tree search
     for k in range(len(slots)):
         if k in heads:
             out.append([])
             depth.append(0)
             continue
-        near = _nearest_lower(slots, k, depth)
+        if ties is None:
+            near = _nearest_lower(slots, k, depth)
+        else:  # the same order as _nearest_lower, over the slots that can come first
+            d, idx = ties[k]
+            order = np.lexsort((-idx, dep[idx], d))[:2]
+            near = [(float(d[j]), int(idx[j])) for j in order]
         pick = [near[0][1]]
         if ratio is not None and len(near) > 1 and near[1][0] <= ratio * near[0][0] + 1e-9:
             pick.append(near[1][1])
         out.append(pick)
         depth.append(1 + max(depth[j] for j in pick))
+        dep[k] = depth[-1]
     return out
 
 
 def _graph_complete(slots: np.ndarray, heads: set[int], **kw: Any) -> list[list[int]]:
+    n = len(slots)
+    if n * (n - 1) // 2 > MAX_COMPLETE_RECORDS:
+        raise TemplateError(
+            "template",
+            f"follow graph 'complete' on {n} robots gives {n * (n - 1) // 2} follow records; "
+            f"at most {MAX_COMPLETE_RECORDS} (about {int((2 * MAX_COMPLETE_RECORDS) ** 0.5)} "
+            "robots): use 'nearest' or 'two-leader' for large formations",
+        )
     return [[] if k in heads else list(range(k)) for k in range(len(slots))]
 
 
