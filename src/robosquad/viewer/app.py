@@ -42,6 +42,7 @@ from ..scenario import Scenario
 from . import protocol
 from .config import ViewerConfig
 from .examples import shipped_examples
+from .metrics_stream import MetricsFeed
 from .session import Clock, Session
 
 STATIC = Path(__file__).with_name("static")
@@ -125,7 +126,11 @@ class ViewerServer:
         self.cli_source = scenario
         self.cli_label = Path(scenario).name if isinstance(scenario, str | Path) else "scenario"
         self.host = host
-        self.session = Session(scenario, CLI_NAME, seed=seed, speed=self.config.speed, clock=clock)
+        self.session = Session(
+            scenario, CLI_NAME, seed=seed, speed=self.config.speed, clock=clock,
+            chart_points=self.config.chart_points,
+        )
+        self.metrics = MetricsFeed(self.config.metrics_hz)
         self.pages: set[Page] = set()
         self.messages_handled = 0
         self.errors_sent = 0
@@ -169,6 +174,8 @@ class ViewerServer:
         await page.send_bytes(data)
         if page.selected is not None and page.selected in s.index_of:
             await page.send_json(s.robot_message(page.selected))
+        if force or self.metrics.due(page, now, s.sim.steps_done, s.epoch):
+            await page.send_json(s.metrics_message(self.metrics, page, page.selected, now))
 
     # ------------------------------------------------------------------ messages in
     async def handle(self, page: Page, msg) -> None:

@@ -103,6 +103,9 @@ class ViewerConfig(BaseModel):
     force_scale: float = Field(0.04, gt=0, le=100, description="debug arrows: metres per newton")
     path_points: int = Field(60_000, ge=100, le=2_000_000, description="path samples kept in all")
     chart_points: int = Field(600, ge=10, le=100_000, description="samples in the error chart")
+    metrics_hz: float = Field(
+        10.0, ge=0.5, le=60, description="most metrics-panel messages per second to a page"
+    )
     show_paths: bool = False
     debug: bool = False
     show_ids: bool = True

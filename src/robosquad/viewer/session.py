@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from ..api import Simulation
-from ..metrics import instantaneous_errors
 from ..scenario import Scenario
 from . import protocol
+from .metrics_stream import LiveMetrics
 
 #: seconds, increasing; time.perf_counter unless a test gives another
 Clock = Callable[[], float]
@@ -93,8 +93,10 @@ class Session:
         seed: int | None = None,
         speed: float | None = None,
         clock: Clock = time.perf_counter,
+        chart_points: int = 600,
     ):
         self.clock = clock
+        self.chart_points = chart_points
         self.seed = seed
         self.lock = threading.RLock()
         self.running = False
@@ -119,6 +121,7 @@ class Session:
             self.leader_mask = [not r.follow for r in sim.scenario.robots]
             self.stop_at: int | None = sim.scenario.simulation.steps
             self.index_of = {rid: k for k, rid in enumerate(sim.robot_ids)}
+            self.live = _live_metrics(sim, self.chart_points)
             self._new_epoch()
 
     def reset(self, seed: int | None = None) -> None:
@@ -133,7 +136,7 @@ class Session:
         # pages drop frames of an older epoch, so a frame in flight from before the
         # reset cannot be drawn over the new start
         self.epoch = (self.epoch + 1) % 65536
-        self.prev_pose = self.sim.pose
+        self.live.reset(self.sim.pose, len(self.sim.edges))
         self.error = 0.0
         self.last_info = None
         self._credit = 0.0
@@ -175,16 +178,16 @@ class Session:
 
     # ------------------------------------------------------------------ stepping
     def advance(self, n: int) -> None:
-        """Advance the simulation n steps and update the formation error (thesis §5.2)."""
+        """Advance the simulation n steps, updating the live metrics after each one
+        (the formation error of eq. 5.1 among them, :mod:`.metrics_stream`)."""
         with self.lock:
             t0 = self.clock()
             info = None
+            dt = self.sim.scenario.simulation.dt
             for _ in range(n):
                 info = self.sim.step()
-            pose = self.sim.pose
-            e = instantaneous_errors(np.stack([self.prev_pose, pose]), self.sim.formation)
-            self.error = float(e.mean()) if e.size else 0.0
-            self.prev_pose = pose
+                self.live.update(self.sim.pose, info, self.sim.time, dt)
+            self.error = self.live.error
             self.last_info = info
             self._frames.clear()
             now = self.clock()
@@ -305,6 +308,14 @@ class Session:
                 "stats": self.stats.as_dict(),
             }
 
+    def metrics_message(self, feed, page, selected: int | None, now: float) -> dict[str, Any]:
+        """The page's next live-metrics message (:class:`.metrics_stream.MetricsFeed`)."""
+        with self.lock:
+            sel = None
+            if selected is not None and selected in self.index_of:
+                sel = (selected, self.index_of[selected])
+            return feed.message(page, self.live, self.epoch, now, sel)
+
     def robot_message(self, rid: int) -> dict[str, Any]:
         """Live details of one robot: pose, speeds, forces, leaders and their visibility."""
         with self.lock:
@@ -342,4 +353,15 @@ class Session:
                 "group_leader": self.leader_mask[k],
                 "sees_leader": bool(info.sees_leader[0, k]) if info is not None else None,
                 "switches": {n: bool(sim.switch(n)[k]) for n in protocol.SWITCHES},
+                **self.live.robot(k),
             }
+
+
+def _live_metrics(sim: Simulation, points: int) -> LiveMetrics:
+    """The live metrics of a simulation: groups by first follow record, as the run
+    command's metrics (``robosquad.api``) take them."""
+    robots = sim.scenario.robots
+    index = {r.id: k for k, r in enumerate(robots)}
+    first = np.array([index[r.follow[0].robot] if r.follow else -1 for r in robots])
+    followers = np.array([bool(r.follow) for r in robots])
+    return LiveMetrics(sim.formation, first, followers, sim.robot_ids, points=points)

@@ -42,7 +42,67 @@ function onJson(m) {
   if (m.type === "scene") onScene(m);
   else if (m.type === "state") onState(m);
   else if (m.type === "robot") { V.robot = m; showRobot(); }
+  else if (m.type === "metrics") onMetrics(m);
   else if (m.type === "error") showError(m.error);
+  else if (window.editor) window.editor.onJson(m);
+}
+
+// ------------------------------------------------------------------ live metrics
+// Every number here comes from the server (robosquad/viewer/metrics_stream.py); the
+// page only keeps the decimated series it is sent and draws it.
+const metricsCanvas = $("metrics-chart"), mctx = metricsCanvas.getContext("2d");
+const GROUP_COLOURS = ["#c05621", "#2f855a", "#805ad5", "#d53f8c", "#dd6b20", "#319795", "#718096", "#b7791f"];
+V.metrics = null; V.series = [];
+function onMetrics(m) {
+  if (m.series.replace) V.series = m.series.points.slice();
+  else for (const p of m.series.points) V.series.push(p);
+  V.metrics = m;
+  V.metricsDirty = true;
+}
+
+function showMetrics() {
+  const m = V.metrics;
+  if (!m) return;
+  const dash = (v) => (v === null || v === undefined ? "-" : String(v));
+  const L = [];
+  L.push(`E(t) ${m.error.toFixed(4)} m   E_ave ${m.average.toFixed(4)} m`);
+  L.push(`step ${m.step}, chart: 1 point per ${m.series.stride} step(s)`);
+  const c = m.collisions;
+  L.push(`collisions ${c.total} (robot ${c.robot_robot}, obstacle ${c.robot_obstacle}), contacts now ${c.contacts}`);
+  const v = m.visible;
+  L.push(`followers seeing a leader ${dash(v.followers_seeing)} / ${v.followers}`);
+  L.push(`edges: leader visible ${dash(v.edges_visible)}, in range ${dash(v.edges_in_range)} / ${v.edges}`);
+  if (m.groups.length > 1) {
+    L.push("groups (leader: E(t), E_ave, seeing):");
+    m.groups.forEach((g) => L.push(`  ${String(g.leader).padEnd(5)} ${g.error.toFixed(4)} ${g.average.toFixed(4)}  ${dash(g.seeing)}/${g.followers}  (${g.robots} robots)`));
+    if (m.groups_total > m.groups.length) L.push(`  and ${m.groups_total - m.groups.length} more groups`);
+  }
+  if (m.selected) L.push(`robot ${m.selected.id}: error ${m.selected.error.toFixed(4)} m (group frame ${m.selected.group_error.toFixed(4)}), mean ${m.selected.average_error.toFixed(4)}`);
+  $("metrics").textContent = L.join("\n");
+  $("metrics").dataset.step = m.step;
+}
+
+function drawMetrics() {
+  const th = V.theme, w = metricsCanvas.width, h = metricsCanvas.height, S = V.series, m = V.metrics;
+  mctx.fillStyle = th.background; mctx.fillRect(0, 0, w, h);
+  if (!m || S.length < 2) return;
+  const ng = S[0].length - 4;
+  let top = 1e-9;
+  for (const p of S) for (let j = 2; j < p.length; j++) if (j !== 3) top = Math.max(top, p[j]);
+  top = Math.max(top, m.average) * 1.1;
+  const t0 = S[0][1], t1 = S[S.length - 1][1], X = (t) => ((t - t0) / Math.max(t1 - t0, 1e-9)) * (w - 4) + 2;
+  const Y = (e) => h - 2 - (e / top) * (h - 14);
+  const line = (j, colour, width) => {
+    mctx.strokeStyle = colour; mctx.lineWidth = width; mctx.beginPath();
+    S.forEach((p, i) => (i ? mctx.lineTo(X(p[1]), Y(p[j])) : mctx.moveTo(X(p[1]), Y(p[j]))));
+    mctx.stroke();
+  };
+  if (ng > 1) for (let g = 0; g < ng; g++) line(4 + g, GROUP_COLOURS[g % GROUP_COLOURS.length], 1);
+  line(2, th.chart, 2);
+  mctx.setLineDash([4, 3]); mctx.strokeStyle = th.text; mctx.lineWidth = 1; mctx.beginPath();
+  mctx.moveTo(0, Y(m.average)); mctx.lineTo(w, Y(m.average)); mctx.stroke(); mctx.setLineDash([]);
+  mctx.fillStyle = th.text; mctx.font = "10px sans-serif";
+  mctx.fillText(`${top.toFixed(3)} m`, 3, 10);
 }
 
 function onScene(s) {
@@ -437,6 +497,7 @@ function loop(now) {
   }
   if (dirty && V.theme) { draw(); dirty = false; drawsN++; V.drawCount++; }
   if (chart && chart.dirty && V.theme && V.rafCount % 6 === 0) drawChart();
+  if (V.metricsDirty && V.theme && V.rafCount % 6 === 3) { V.metricsDirty = false; drawMetrics(); showMetrics(); }
   if (now - statusT >= 250) { statusT = now; setStatus(); }
   requestAnimationFrame(loop);
 }
