@@ -157,8 +157,10 @@ def test_report_numbers_come_from_the_tables(two_run):
 def test_same_spec_same_bytes_and_resume(two_run, tmp_path):
     spec, out = two_run
     again = tmp_path / "again"
-    assert cli_main(["compare", str(spec), "--out", str(again), "--workers", "1"]) == 0
-    for name in ("comparison.csv", "differences.csv", "report.md"):
+    # another number of workers (a process pool, other batches): the same outputs
+    assert cli_main(["compare", str(spec), "--out", str(again), "--workers", "2"]) == 0
+    for name in ("comparison.csv", "summary.csv", "differences.csv", "report.md",
+                 "eave_vs_noise.png", "boxplots_noise1.png"):
         assert (again / name).read_bytes() == (out / name).read_bytes(), name
     # a folder with runs needs --resume; with it nothing runs again
     assert cli_main(["compare", str(spec), "--out", str(again), "--workers", "1"]) == 2
@@ -282,10 +284,14 @@ def test_the_python_example_in_the_docs_runs(tmp_path, monkeypatch):
     assert (tmp_path / "out" / "tiny" / "report.md").exists()
 
 
-def test_the_shipped_comparison_lists_every_registered_law():
+SEVEN = {"neighbor-following", "leader-referenced", "unit-center", "neighbor-referenced",
+         "local-center", "consensus", "distance-rigid"}  # Tang's law and the six baselines
+
+
+def test_the_shipped_comparison_runs_tangs_law_and_the_six_baselines():
     plan = load_compare(ROOT / "examples" / "compare" / "controllers.yaml")
     laws = {e.law for e in plan.spec.controllers.values()}
-    assert laws == set(controllers.available())
+    assert laws == SEVEN and laws <= set(controllers.available())
     assert set(plan.scenario_names) == {f"group{g}_{p}" for g in "ABC" for p in ("1", "L", "8")}
     assert plan.spec.noise.levels == [0.0, 0.002, 0.01] and plan.spec.comm_values == [True, False]
     # every law runs every cell except the ones it refused, which the report lists
