@@ -1,6 +1,7 @@
-# Tang's neighbor following and the six baseline laws on the thesis' groups A, B, C (line of 3, grid of 6,
-# pyramid of 10) and paths "1", "L", "8", at three sensor-noise levels, with and
-# without communication, on the same seeds (common random numbers).
+# Tang's neighbor following and the six baseline laws on the thesis' groups A, B, C
+# (line of 3, grid of 6, pyramid of 10) and paths "1", "L", "8", at three
+# sensor-noise levels, with and without communication, on the same seeds
+# (common random numbers).
 #   robosquad compare examples/compare/controllers.yaml --out out/compare
 # docs/compare.md shows this comparison's overview table and how long it took.
 name: controllers
