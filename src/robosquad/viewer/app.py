@@ -39,7 +39,7 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from ..scenario import Scenario
-from . import protocol
+from . import editor, protocol
 from .config import ViewerConfig
 from .examples import shipped_examples
 from .metrics_stream import MetricsFeed
@@ -52,6 +52,11 @@ MAX_IN_FLIGHT = 2  # frames a page may have unacknowledged
 #: seconds after which a page that acknowledged nothing gets frames again (a lost ack
 #: must not freeze it for good)
 ACK_TIMEOUT_S = 1.0
+
+#: what runs while an editor started empty has nothing to run yet
+PLACEHOLDER: dict[str, Any] = {
+    "name": "empty", "simulation": {"steps": 0}, "robots": [{"id": 0, "pose": [0, 0, 0]}],
+}
 
 CSP = (
     "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
@@ -98,6 +103,11 @@ def _handles(kind: str):
     return register
 
 
+# the editor's commands (robosquad.viewer.editor) share the dispatch table
+for _kind, _fn in editor.HANDLERS.items():
+    _handles(_kind)(_fn)
+
+
 class ViewerServer:
     """The viewer application around one scenario.
 
@@ -117,8 +127,15 @@ class ViewerServer:
         examples: Mapping[str, str | Path] | None = None,
         host: str = "127.0.0.1",
         clock: Clock = time.perf_counter,
+        workspace: str | Path | None = None,
+        edit: bool = False,
     ):
         self.config = config or ViewerConfig()
+        # no scenario: the page starts in the editor on an empty draft, over a
+        # one-robot placeholder simulation
+        self.edit_start = edit or scenario is None
+        if scenario is None:
+            scenario = PLACEHOLDER
         self.examples = {
             str(k): Path(v)
             for k, v in (shipped_examples() if examples is None else examples).items()
@@ -131,6 +148,10 @@ class ViewerServer:
             chart_points=self.config.chart_points,
         )
         self.metrics = MetricsFeed(self.config.metrics_hz)
+        self.editor = editor.Editor(
+            editor.Workspace(Path.cwd() if workspace is None else workspace),
+            None if scenario is PLACEHOLDER else editor.document_of(self.session.sim.scenario),
+        )
         self.pages: set[Page] = set()
         self.messages_handled = 0
         self.errors_sent = 0
@@ -336,7 +357,7 @@ class ViewerServer:
                 if err is None:
                     try:
                         await self.handle(page, msg)
-                    except (ValueError, KeyError) as exc:
+                    except (ValueError, KeyError) as exc:  # EditError, ScenarioError too
                         err = str(exc.args[0]) if exc.args else str(exc)
                     except Exception as exc:  # noqa: BLE001 - keep serving
                         err = f"{type(exc).__name__}: {exc}"

@@ -12,12 +12,12 @@ from __future__ import annotations
 import functools
 import operator
 import struct
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Any, Literal, get_args
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
-from ..scenario.model import SWITCH_NAMES
+from ..scenario.model import PATH_MODES, SWITCH_NAMES
 from ..scenario.noise import NOISE, NOISE_FIELDS  # noqa: F401 (BEHAVIORS: protocol API)
 
 MAX_MESSAGE_BYTES = 16 * 1024
@@ -104,8 +104,89 @@ class Hello(_Msg):
     type: Literal["hello"]
 
 
+# ----------------------------------------------------------------------------- editor
+FieldPath = Annotated[str, Field(min_length=1, max_length=300)]
+Coord = Annotated[float, Field(allow_inf_nan=False, ge=-1e6, le=1e6)]
+
+
+class EditOp(_Msg):
+    """One change of the draft: ``set`` a value at a field path, ``delete`` it, or
+    ``insert`` into a list (``robots[3]``; a list's own path appends)."""
+
+    op: Literal["set", "delete", "insert"]
+    path: FieldPath
+    value: Any = None
+
+
+class Edit(_Msg):
+    """Changes applied together, or not at all."""
+
+    type: Literal["edit"]
+    ops: list[EditOp] = Field(min_length=1, max_length=500)
+
+
+class EditGet(_Msg):
+    """Ask for the editor's set-up (schema, templates) and the draft."""
+
+    type: Literal["edit_get"]
+
+
+class EditOpen(_Msg):
+    """Open a draft: the running scenario, an empty one, a shipped example, the
+    command-line scenario or a YAML file under the workspace (by relative name)."""
+
+    type: Literal["edit_open"]
+    source: Literal["current", "empty", "example", "cli", "file"]
+    name: str = Field("", max_length=500)
+
+
+class EditPath(_Msg):
+    """A group leader's path through drawn points (none: remove the path)."""
+
+    type: Literal["edit_path"]
+    robot: int = Field(ge=0, le=2**31)
+    mode: Literal[PATH_MODES]  # type: ignore[valid-type]
+    speed: float = Field(gt=0, le=100, allow_inf_nan=False)
+    points: list[tuple[Coord, Coord]] = Field(max_length=1000)
+
+
+class EditTemplate(_Msg):
+    """Place the robots as a formation template linked by a follow-graph template."""
+
+    type: Literal["edit_template"]
+    formation: str = Field(max_length=50)
+    follow: str = Field(max_length=50)
+    spacing: float = Field(gt=0, le=1000, allow_inf_nan=False)
+    count: int | None = Field(None, ge=1, le=10_000)
+
+
+class EditSave(_Msg):
+    """Save the draft as YAML under the workspace (a relative file name)."""
+
+    type: Literal["edit_save"]
+    path: str = Field(max_length=500)
+    overwrite: bool = False
+
+
+class EditRun(_Msg):
+    """Replace the live simulation by the draft."""
+
+    type: Literal["edit_run"]
+
+
+class EditFiles(_Msg):
+    """List the YAML files under the workspace."""
+
+    type: Literal["edit_files"]
+
+
+EDIT_MESSAGES = (Edit, EditGet, EditOpen, EditPath, EditTemplate, EditSave, EditRun, EditFiles)
+
 #: every message a page may send
-MESSAGES = (Start, Pause, Step, Reset, Speed, Switch, Noise, Debug, Select, Load, Ack, Hello)
+MESSAGES = (
+    Start, Pause, Step, Reset, Speed, Switch, Noise, Debug, Select, Load, Ack, Hello,
+    *EDIT_MESSAGES,
+)
 #: their ``type`` tags, in the same order
 MESSAGE_TYPES = tuple(get_args(m.model_fields["type"].annotation)[0] for m in MESSAGES)
 
