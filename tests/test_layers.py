@@ -28,6 +28,7 @@ ALLOWED = {
     "export": BASE | {"api", "metrics"},
     "design": BASE | {"api", "metrics", "controllers"},
     "envs": BASE | {"api", "metrics", "controllers"},
+    "data": {"__init__", "envs"},  # the shipped example scripts, written as a user would
     "cli": BASE | {"api", "metrics", "controllers", "bench"} | FRONT,
     "bench": BASE | {"engine", "reference", "controllers"},  # measures the engine itself
     "__init__": {"api", "scenario", "engine"},
