@@ -19,15 +19,21 @@ from collections.abc import Mapping
 from typing import Any
 
 from .observation import ObservationLayout, build_observation, percepts_from_observation
+from .policy import FEATURES, PolicyLaw, features, load_policy, save_policy
 
 __all__ = [
+    "FEATURES",
     "FormationEnv",
     "FormationParallelEnv",
     "FormationVectorEnv",
     "ObservationLayout",
+    "PolicyLaw",
     "build_observation",
+    "features",
+    "load_policy",
     "make",
     "percepts_from_observation",
+    "save_policy",
 ]
 
 _LAZY = {"FormationParallelEnv": ".parallel", "FormationEnv": ".single",

@@ -27,8 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import robosquad as rs
-from robosquad.envs import FormationVectorEnv
-from robosquad.envs.policy import FEATURES, features, save_policy
+from robosquad.envs import FEATURES, FormationVectorEnv, features, save_policy
 
 HERE = Path(__file__).resolve().parent
 TASK = HERE / "grid6_eight_noise.yaml"
