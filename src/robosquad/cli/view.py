@@ -13,8 +13,10 @@ from .common import CliError, check_laws, err, out, resolve_scenario_path
 
 def view_command(
     scenario: Annotated[
-        str, typer.Argument(help="scenario YAML file, or the name of a shipped example")
-    ],
+        str | None,
+        typer.Argument(help="scenario YAML file, or the name of a shipped example "
+                       "(none: start the editor on an empty scenario)"),
+    ] = None,
     host: Annotated[
         str, typer.Option(help="address to bind; anything but loopback is reachable by others")
     ] = "127.0.0.1",
@@ -26,6 +28,14 @@ def view_command(
         Path | None, typer.Option("--config", help="viewer settings (YAML; see docs/viewer.md)")
     ] = None,
     seed: Annotated[int | None, typer.Option(help="random seed (default: simulation.seed)")] = None,
+    edit: Annotated[
+        bool, typer.Option("--edit", help="open the page in the scenario editor")
+    ] = False,
+    workspace: Annotated[
+        Path | None,
+        typer.Option(help="the only folder the editor saves to and opens from "
+                     "(default: the current folder)"),
+    ] = None,
 ) -> None:
     """Run SCENARIO live in a local web page: start, pause, step, switch behaviors, set
     noise, inspect robots. Prints the URL; Ctrl-C stops the server."""
@@ -39,9 +49,14 @@ def view_command(
             "pip install 'robosquad[viewer]'"
         ) from None
 
-    path = resolve_scenario_path(scenario)
-    # a bad file is an error here, before any server starts
-    check_laws(load_scenario(path), str(path))
+    path = None
+    if scenario is not None:
+        path = resolve_scenario_path(scenario)
+        # a bad file is an error here, before any server starts
+        check_laws(load_scenario(path), str(path))
+    ws = Path.cwd() if workspace is None else workspace
+    if not ws.is_dir():
+        raise CliError(f"--workspace {ws}: expected an existing folder")
     cfg = load_viewer_config(config)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -52,7 +67,7 @@ def view_command(
         err.print(f"warning: {w.message}", markup=False)
     try:
         serve(
-            str(path),
+            None if path is None else str(path),
             host=host,
             port=port,
             open_browser=browser,
@@ -60,6 +75,8 @@ def view_command(
             config=cfg,
             announce=lambda line: out.print(line, markup=False, soft_wrap=True),
             check=False,
+            workspace=ws,
+            edit=edit,
         )
     except OSError as exc:
         raise CliError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None

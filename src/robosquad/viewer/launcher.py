@@ -101,14 +101,21 @@ def serve(
     examples: Mapping[str, str | Path] | None = None,
     announce=print,
     check: bool = True,
+    workspace: str | Path | None = None,
+    edit: bool = False,
 ) -> None:
     """Run the viewer in the foreground until interrupted (Ctrl-C).
 
     ``check``: warn (``RuntimeWarning``) when ``host`` is not a loopback address.
+    ``workspace``: the folder the editor may save to (default: the current folder);
+    ``edit``: the page opens in the editor (always so without a scenario).
     """
     if check:
         check_host(host)
-    viewer = ViewerServer(scenario, seed=seed, config=config, examples=examples, host=host)
+    viewer = ViewerServer(
+        scenario, seed=seed, config=config, examples=examples, host=host,
+        workspace=workspace, edit=edit,
+    )
     sock = bind_socket(host, port)
     url = url_of(sock, host)
     announce(f"robosquad viewer: {url}  (Ctrl-C to stop)")

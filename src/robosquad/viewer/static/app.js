@@ -130,6 +130,8 @@ function onScene(s) {
   V.needFit = true;
   fit();
   send({ type: "debug", on: V.debug });
+  if (first) send({ type: "edit_get" });
+  if (s.name && !s.examples.includes(s.name)) { sel.add(new Option("editor draft", s.name)); sel.value = s.name; }
 }
 
 function onState(st) {
@@ -495,7 +497,7 @@ function loop(now) {
     V.fps = (fpsN * 1000) / (now - fpsT0); V.draws = (drawsN * 1000) / (now - fpsT0);
     fpsT0 = now; fpsN = 0; drawsN = 0; setStatus();
   }
-  if (dirty && V.theme) { draw(); dirty = false; drawsN++; V.drawCount++; }
+  if (dirty && V.theme) { if (V.editing) editorDraw(); else draw(); dirty = false; drawsN++; V.drawCount++; }
   if (chart && chart.dirty && V.theme && V.rafCount % 6 === 0) drawChart();
   if (V.metricsDirty && V.theme && V.rafCount % 6 === 3) { V.metricsDirty = false; drawMetrics(); showMetrics(); }
   if (now - statusT >= 250) { statusT = now; setStatus(); }
@@ -624,7 +626,7 @@ $("speed-max").onchange = () => ($("speed-max").checked ? send({ type: "speed", 
 $("zoom-in").onclick = () => zoom(V.config ? V.config.zoom_step : 1.25);
 $("zoom-out").onclick = () => zoom(1 / (V.config ? V.config.zoom_step : 1.25));
 $("fit").onclick = fit;
-$("example").onchange = () => send({ type: "load", name: $("example").value });
+$("example").onchange = () => { if ($("example").value !== "@editor") send({ type: "load", name: $("example").value }); };
 $("theme").onclick = () => { V.themeName = V.themeName === "colour" ? "mono" : "colour"; applyTheme(); };
 $("help-btn").onclick = () => { $("help").hidden = !$("help").hidden; };
 $("help-close").onclick = () => { $("help").hidden = true; };
@@ -645,17 +647,21 @@ $("debug").onchange = (ev) => { V.debug = ev.target.checked; send({ type: "debug
 $("show-ids").onchange = (ev) => { V.showIds = ev.target.checked; dirty = true; };
 
 let drag = null;
-canvas.addEventListener("mousedown", (ev) => { drag = { x: ev.clientX, y: ev.clientY, moved: 0 }; canvas.classList.add("dragging"); });
+canvas.addEventListener("mousedown", (ev) => {
+  if (V.editing && window.editor && window.editor.mouseDown(ev)) return;
+  drag = { x: ev.clientX, y: ev.clientY, moved: 0 }; canvas.classList.add("dragging"); });
 window.addEventListener("mousemove", (ev) => {
+  if (V.editing && window.editor && window.editor.mouseMove(ev)) return;
   if (!drag) return;
   const dx = ev.clientX - drag.x, dy = ev.clientY - drag.y;
   drag.moved += Math.abs(dx) + Math.abs(dy); drag.x = ev.clientX; drag.y = ev.clientY;
   pan(dx, dy);
 });
 window.addEventListener("mouseup", (ev) => {
+  if (V.editing && window.editor && window.editor.mouseUp(ev)) return;
   if (!drag) return;
   const click = drag.moved < 4; drag = null; canvas.classList.remove("dragging");
-  if (click && ev.target === canvas) pick(ev);
+  if (click && ev.target === canvas && !V.editing) pick(ev);
 });
 canvas.addEventListener("wheel", (ev) => {
   ev.preventDefault();
@@ -680,6 +686,7 @@ function pick(ev) {
 window.addEventListener("keydown", (ev) => {
   if (ev.target instanceof HTMLInputElement || ev.target instanceof HTMLSelectElement) return;
   if (ev.ctrlKey || ev.metaKey || ev.altKey) return;
+  if (V.editing && window.editor && window.editor.key(ev)) { ev.preventDefault(); return; }
   const key = ev.key, pstep = V.config ? V.config.pan_step : 80;
   const actions = {
     " ": () => { send({ type: V.running ? "pause" : "start" }); V.running = !V.running; },
@@ -696,6 +703,7 @@ window.addEventListener("keydown", (ev) => {
     G: () => toggleSelected("goal"), O: () => toggleSelected("follow"), A: () => toggleSelected("avoid"),
     n: () => toggleAll("prediction"), c: () => toggleAll("communication"),
     p: () => $("show-paths").click(), d: () => $("debug").click(), i: () => $("show-ids").click(),
+    e: () => $("edit-btn").click(),
     t: () => $("theme").click(), h: () => $("help-btn").click(), "?": () => $("help-btn").click(),
     Escape: () => { $("help").hidden = true; if (V.selected !== null) select(null); },
   };
