@@ -150,12 +150,19 @@ def _group_leaders(sc: Scenario) -> np.ndarray:
     (the graph is acyclic, checked by the scenario layer)."""
     index = {r.id: k for k, r in enumerate(sc.robots)}
     first = [index[r.follow[0].robot] if r.follow else k for k, r in enumerate(sc.robots)]
-    out = np.arange(len(first), dtype=np.int64)
+    out = np.full(len(first), -1, dtype=np.int64)
     for k in range(len(first)):
+        # walk up to a robot whose head is known, then label the whole walk: each
+        # robot is visited once (a long column would otherwise cost O(n^2))
+        walk = []
         j = k
-        while first[j] != j:
+        while out[j] < 0 and first[j] != j:
+            walk.append(j)
             j = first[j]
-        out[k] = j
+        head = out[j] if out[j] >= 0 else j
+        out[j] = head
+        for w in walk:
+            out[w] = head
     return out
 
 
