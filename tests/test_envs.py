@@ -340,3 +340,15 @@ def test_training_example_quick_run(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert out.exists() and out.with_suffix(".json").exists()
     assert "neighbor-following" in proc.stdout and "policy" in proc.stdout
+
+
+@pytest.mark.parametrize("doc", ["envs.md", "learning.md"])
+def test_docs_python_examples_run(doc, monkeypatch):
+    import re
+
+    text = (ROOT / "docs" / doc).read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    monkeypatch.chdir(ROOT)
+    for block in blocks:
+        exec(compile(block, doc, "exec"), {})  # noqa: S102 - our own documentation
