@@ -18,6 +18,7 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
+from ..engine.kernels import EST_WINDOW
 from ..scenario.model import SWITCH_NAMES
 from .base import PERCEPTS, Command, Context, ControllerError, Percepts
 
@@ -42,14 +43,27 @@ class NeighborFollowing:
         self.context = context
         self.arrays = context.engine_arrays
 
+    #: the memory arrays, in the order the compiled kernels take and return them
+    MEMORY = ("held_force", "prev_meas", "prev_valid", "beta_memory", "escape_side",
+              "reckoned", "blind_ticks", "held_heading", "history", "history_count")
+
     def init_memory(self, replicas: int) -> dict[str, np.ndarray]:
         R, N, E = replicas, self.context.n, self.context.n_edges
+        window = int(self.arrays["sc"][EST_WINDOW])
         return {
             "held_force": np.zeros((R, N, 2)),  # last formation force (blind rule)
             "prev_meas": np.zeros((R, E, 2)),  # last visible measurement B, follower frame
             "prev_valid": np.zeros((R, E), dtype=bool),
             "beta_memory": np.zeros((R, E)),  # last estimated beta
             "escape_side": np.zeros((R, N)),  # -1 right, +1 left, 0 not escaping
+            # dead-reckon: each leader as last seen or reckoned: x, y (own frame), beta,
+            # speed, 1 once it has been seen
+            "reckoned": np.zeros((R, E, 5)),
+            "blind_ticks": np.zeros((R, N)),  # ticks since a leader was last seen
+            "held_heading": np.zeros((R, N)),  # compass heading when the force was held
+            # estimation window: the last sightings (x, y, tick), own frame, and how many
+            "history": np.zeros((R, E, window, 3)),
+            "history_count": np.zeros((R, E), dtype=np.int64),
         }
 
     def command(
@@ -68,17 +82,16 @@ class NeighborFollowing:
         R = p.replica_count()  # the leaders' arrays' first axis: this law needs them
         goal = p.goal if p.goal is not None else np.zeros((R, self.context.n, 2))
         out = kernels(False)["control_nf"](
-            p.leader_distance, p.leader_bearing, p.leader_visible, p.leader_heading,
-            p.leader_speed, goal, p.obstacle_start, p.obstacle_distance, p.obstacle_bearing,
-            p.odometry, memory["held_force"], memory["prev_meas"], memory["prev_valid"],
-            memory["beta_memory"], memory["escape_side"], a["rp"], a["sc"], sw,
-            a["has_leaders"], a["estart"], a["ed2"], a["egcs"], a["eweight"],
+            p.tick, p.leader_distance, p.leader_bearing, p.leader_visible, p.leader_heading,
+            p.leader_speed, goal, p.heading, p.obstacle_start, p.obstacle_distance,
+            p.obstacle_bearing, p.odometry, *(memory[k] for k in self.MEMORY), a["rp"],
+            a["sc"], sw, a["has_leaders"], a["estart"], a["ed2"], a["egcs"], a["eweight"],
             np.ascontiguousarray(robots, dtype=np.int64),
         )
-        (force, held, prev_meas, prev_valid, beta_mem, esc, _seen, form, goal_f, avoid_f,
-         esc_f, pp, beta, shift) = out
-        mem = {"held_force": held, "prev_meas": prev_meas, "prev_valid": prev_valid,
-               "beta_memory": beta_mem, "escape_side": esc}
+        (force, held, prev_meas, prev_valid, beta_mem, esc, blind, _seen, form, goal_f,
+         avoid_f, esc_f, pp, beta, shift) = out
+        mem = dict(zip(self.MEMORY, (held, prev_meas, prev_valid, beta_mem, esc, *blind),
+                       strict=True))
         info = {"formation_force": form, "goal_force": goal_f, "avoid_force": avoid_f,
                 "escape_force": esc_f, "predicted_point": pp, "beta": beta,
                 "prediction_shift": shift}

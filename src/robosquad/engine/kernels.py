@@ -52,8 +52,13 @@ RADIUS, DIAMETER, MASS, MAX_WHEEL, MAX_ACCEL, TURN_LENGTH, K_C = range(7)
     PAIR_RADIUS,
     R_MAX,
     POLY_REACH,
-) = range(20)
-N_SCALARS = 20
+    BLIND_MODE,
+    BLIND_TICKS,
+    EST_WINDOW,
+) = range(23)
+N_SCALARS = 23
+# blind rules (sc[BLIND_MODE]), in the order of scenario.model.BLIND_RULES
+BLIND_HOLD, BLIND_HOLD_WORLD, BLIND_DEAD_RECKON = range(3)
 # noise columns (model.nz), the order of NoiseLevels' fields
 (
     NZ_ROBOT_D,
@@ -546,6 +551,73 @@ def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b
     if visible and prev_valid and moved > sc[STATIONARY]:
         return math.atan2(dy, dx), moved / sc[DT]  # 3.21; 3.22 with the missing / dt
     # standing still: its world heading is unchanged, beta turns by our own rotation
+    return wrap_angle(beta_prev - th), 0.0
+
+
+@jit
+def to_current_frame(px, py, a, b, c, s):
+    """A point of the previous tick's frame in the current one, the robot having moved
+    by the odometry (a, b, theta), c, s = cos theta, sin theta (eqs. 3.19-3.20)."""
+    return px * c + py * s - (a * c + b * s), -px * s + py * c + (a * s - b * c)
+
+
+@jit
+def estimate_window(r, e, bx, by, visible, hist, count, o_hist, o_count, tick, beta_prev, a, b,
+                    th, c, s, sc):
+    """Leader heading and speed from a least-squares line through its last sightings
+    (the thesis' "two or more" measurements, 3.16-3.22 generalized): the stored ones
+    moved into the current frame by odometry (3.19-3.20), plus this one when visible;
+    the slope of x(t), y(t) is the leader's velocity in the current frame. Keeps the
+    last ``hist.shape[2]`` sightings for the next tick."""
+    W = hist.shape[2]
+    n = count[r, e]
+    keep = n
+    if visible:
+        keep = min(n + 1, W)
+    skip = n + (1 if visible else 0) - keep  # the oldest are dropped
+    q = 0
+    st = 0.0
+    sx = 0.0
+    sy = 0.0
+    for k in range(n):
+        x1, y1 = to_current_frame(hist[r, e, k, 0], hist[r, e, k, 1], a, b, c, s)
+        if k >= skip:
+            o_hist[r, e, q, 0] = x1
+            o_hist[r, e, q, 1] = y1
+            o_hist[r, e, q, 2] = hist[r, e, k, 2]
+            q += 1
+    if visible:
+        o_hist[r, e, q, 0] = bx
+        o_hist[r, e, q, 1] = by
+        o_hist[r, e, q, 2] = tick
+        q += 1
+    o_count[r, e] = q
+    for k in range(q, W):
+        o_hist[r, e, k, 0] = 0.0
+        o_hist[r, e, k, 1] = 0.0
+        o_hist[r, e, k, 2] = 0.0
+    if not visible or q < 2:
+        return wrap_angle(beta_prev - th), 0.0
+    for k in range(q):
+        st += o_hist[r, e, k, 2]
+        sx += o_hist[r, e, k, 0]
+        sy += o_hist[r, e, k, 1]
+    mt = st / q
+    mx = sx / q
+    my = sy / q
+    stt = 0.0
+    stx = 0.0
+    sty = 0.0
+    for k in range(q):
+        dt_k = o_hist[r, e, k, 2] - mt
+        stt += dt_k * dt_k
+        stx += dt_k * (o_hist[r, e, k, 0] - mx)
+        sty += dt_k * (o_hist[r, e, k, 1] - my)
+    vx = stx / stt  # per tick
+    vy = sty / stt
+    step = math.hypot(vx, vy)
+    if step > sc[STATIONARY]:
+        return math.atan2(vy, vx), step / sc[DT]
     return wrap_angle(beta_prev - th), 0.0
 
 

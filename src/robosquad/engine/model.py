@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..controllers.base import Controller
-from ..scenario.model import SWITCH_NAMES, Scenario
+from ..scenario.model import BLIND_RULES, SWITCH_NAMES, Scenario
 from . import kernels
 from .team import NoiseLevels, Switches, Team, compile_team
 
@@ -97,6 +97,10 @@ def pack(team: Team) -> dict[str, np.ndarray]:
     sc[kernels.DETECT_ROBOTS] = float(team.detect_robots)
     sc[kernels.COMPASS_N] = float(team.compass_directions)
     sc[kernels.R_MAX] = rmax
+    sc[kernels.BLIND_MODE] = float(BLIND_RULES.index(team.blind))
+    # a follower may steer blind for this many ticks (dead-reckon)
+    sc[kernels.BLIND_TICKS] = float(round(team.blind_timeout / team.dt))
+    sc[kernels.EST_WINDOW] = float(team.estimation_window)
     # grid cells: the obstacle sensor's reach (robots as obstacles) or a contact
     sc[kernels.PAIR_RADIUS] = max(team.obstacle_range + rmax, 2.0 * rmax, 1e-3)
     polys = team.polygons

@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..controllers.base import ControllerError, Percepts
+from ..controllers.neighbor_following import NeighborFollowing
 from ..scenario.model import SWITCH_NAMES, Scenario
 from .model import Model, compile_model
 from .rng import seed_keys
@@ -140,19 +141,20 @@ def _step_fused(
     law = model.laws[0].name
     m = s.memory[law]
     (x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas, prev_valid, beta_mem,
-     esc, rr, ro, vis, inr, sees, form, goal, avoid, escf, total, pp, beta, shift, nread, c_rr,
-     c_ro, c_now) = ker["tick_fused"](
+     esc, blind, rr, ro, vis, inr, sees, form, goal, avoid, escf, total, pp, beta, shift, nread,
+     c_rr, c_ro, c_now) = ker["tick_fused"](
         s.step, s.x, s.y, s.theta, s.v, s.omega, s.wheel_left, s.wheel_right, s.odometry,
-        s.seg_index, s.seg_start, m["held_force"], m["prev_meas"], m["prev_valid"],
-        m["beta_memory"], m["escape_side"], s.contacts_rr, s.contacts_ro, a["rp"], a["sc"],
+        s.seg_index, s.seg_start, *(m[k] for k in NeighborFollowing.MEMORY), s.contacts_rr,
+        s.contacts_ro, a["rp"], a["sc"],
         model.nz, model.sw, s.keys, a["has_leaders"], a["estart"], a["eleader"], a["ed2"],
         a["egcs"], a["eweight"], a["mode"], a["seg"], a["seg_count"], a["seg_end"], a["pa"],
         a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"], a["gshape"], a["gstart"], a["gflat"])
     new = State(
         x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,
         seg_index=seg_idx, seg_start=seg_start, contacts_rr=rr, contacts_ro=ro, keys=s.keys,
-        memory={law: {"held_force": held, "prev_meas": prev_meas, "prev_valid": prev_valid,
-                      "beta_memory": beta_mem, "escape_side": esc}},
+        memory={law: dict(zip(NeighborFollowing.MEMORY,
+                              (held, prev_meas, prev_valid, beta_mem, esc, *blind),
+                              strict=True))},
         step=s.step + 1,
     )
     info = StepInfo(

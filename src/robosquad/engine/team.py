@@ -59,6 +59,9 @@ class Team:
     f_max: float
     r_ctrl: float
     stationary: float
+    blind: str  # scenario.model.BLIND_RULES
+    blind_timeout: float
+    estimation_window: int
     w_goal: float
     w_avoid: float
     avoid_max: float
@@ -242,6 +245,9 @@ def compile_team(sc: Scenario) -> Team:
         f_max=ctrl.max_force,
         r_ctrl=ctrl.controlled_radius,
         stationary=ctrl.stationary_threshold,
+        blind=ctrl.blind,
+        blind_timeout=ctrl.blind_timeout,
+        estimation_window=ctrl.estimation.window,
         w_goal=ctrl.weights.goal,
         w_avoid=ctrl.weights.avoid,
         avoid_max=av.max_force,

@@ -31,8 +31,14 @@ from numba import prange
 
 from .jit import njit, variant
 from .kernels import (
+    BLIND_DEAD_RECKON,
+    BLIND_HOLD,
+    BLIND_HOLD_WORLD,
+    BLIND_MODE,
+    BLIND_TICKS,
     DETECT_ROBOTS,
     DT,
+    EST_WINDOW,
     K_C,
     MASS,
     OBSTACLE_RANGE,
@@ -55,6 +61,7 @@ from .kernels import (
     compass,
     escape,
     estimate_leader,
+    estimate_window,
     formation_force,
     goal_force,
     neighbour_communicated,
@@ -67,6 +74,8 @@ from .kernels import (
     sense_leader,
     sense_obstacles,
     sight_blocked,
+    to_current_frame,
+    wrap_angle,
 )
 
 BLOCK = 64
@@ -88,6 +97,13 @@ def edge_outputs(R, E, fill):
     heading and speed (``fill`` where a follower does not communicate)."""
     return (np.empty((R, E)), np.empty((R, E)), np.empty((R, E), dtype=np.bool_),
             np.empty((R, E), dtype=np.bool_), np.full((R, E), fill), np.full((R, E), fill))
+
+
+@njit()
+def blind_outputs(reck, blind_t, held_hd, hist, hist_n):
+    """The blind rule's and the window estimator's memory after a tick, starting as
+    copies of the memory before it (robots and edges not touched keep theirs)."""
+    return reck.copy(), blind_t.copy(), held_hd.copy(), hist.copy(), hist_n.copy()
 
 
 @njit(_nrt=False, inline="always")
@@ -164,20 +180,25 @@ def neighbors_block(g0, g1, N, tick, want_comm, world, grid, pbuf, nbr, c_start,
 
 
 @njit(_nrt=False, inline="always")
-def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
+def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, blind_mem,
+             blind_out, static, info):
     """Neighbor following for robot i of replica r: keep formation with prediction and
-    estimation over its leaders (3.7-3.22, 3.3), goal, avoid, escape, summed (4.1).
-    Returns the total force and whether a leader was seen.
+    estimation over its leaders (3.7-3.22, 3.3), the blind rule (4.3.2 B), goal, avoid,
+    escape, summed (4.1). Returns the total force and whether a leader was seen.
 
     The arrays come in tuples (few arguments, so numba can inline the call):
     percepts (d1m, am, vis, beta_c, v_c, rd, rb, odo), its readings rd, rb[rs : rs + rn];
-    memory and memory_out (held, prev_meas, prev_valid, beta_mem, esc); static
+    memory and memory_out (held, prev_meas, prev_valid, beta_mem, esc); blind_mem and
+    blind_out (reckoned, blind_ticks, held_heading, history, history_count); static
     (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight); info (i_form, i_goal,
-    i_avoid, i_esc, i_pp, i_beta, i_shift).
+    i_avoid, i_esc, i_pp, i_beta, i_shift). ``heading`` is the robot's compass reading
+    (used by the hold-world rule only).
     """
     d1m, am, vis, beta_c, v_c, rd, rb, odo = percepts
     held, prev_meas, prev_valid, beta_mem, esc = memory
     o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc = memory_out
+    reck, blind_t, held_hd, hist, hist_n = blind_mem
+    o_reck, o_blind_t, o_held_hd, o_hist, o_hist_n = blind_out
     rp, sc, sw, has_leaders, estart, ed2, egcs, eweight = static
     i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift = info
     a_odo, b_odo, th_odo = odo[r, i, 0], odo[r, i, 1], odo[r, i, 2]
@@ -186,15 +207,25 @@ def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
     comm = sw[i, SW_COMMUNICATION]
     predict = sw[i, SW_PREDICTION]
     k_c = rp[i, K_C]
+    mode = sc[BLIND_MODE]
+    window = sc[EST_WINDOW] > 1.0
     wsum = 0.0
     nx = 0.0
     ny = 0.0
+    wsum_r = 0.0  # the same over the dead-reckoned leaders (used only when blind)
+    rx = 0.0
+    ry = 0.0
     for e in range(estart[i], estart[i + 1]):
         bx = d1m[r, e] * math.cos(am[r, e])  # a = d1 cos alpha (3.3)
         by = d1m[r, e] * math.sin(am[r, e])  # b = d1 sin alpha (3.4)
-        beta_e, v_e = estimate_leader(bx, by, vis[r, e], prev_meas[r, e, 0],
-                                      prev_meas[r, e, 1], prev_valid[r, e], beta_mem[r, e],
-                                      a_odo, b_odo, th_odo, c_odo, s_odo, sc)
+        if window:
+            beta_e, v_e = estimate_window(r, e, bx, by, vis[r, e], hist, hist_n, o_hist,
+                                          o_hist_n, tick, beta_mem[r, e], a_odo, b_odo, th_odo,
+                                          c_odo, s_odo, sc)
+        else:
+            beta_e, v_e = estimate_leader(bx, by, vis[r, e], prev_meas[r, e, 0],
+                                          prev_meas[r, e, 1], prev_valid[r, e], beta_mem[r, e],
+                                          a_odo, b_odo, th_odo, c_odo, s_odo, sc)
         if comm:
             beta = beta_c[r, e]
             vl = v_c[r, e]
@@ -221,15 +252,65 @@ def nf_robot(r, i, ux, uy, rs, rn, percepts, memory, memory_out, static, info):
         wsum += wk
         nx += wk * fx
         ny += wk * fy
+        if mode == BLIND_DEAD_RECKON:
+            if vis[r, e]:  # the leader as last seen, and how it moved then
+                o_reck[r, e, 0] = bx
+                o_reck[r, e, 1] = by
+                o_reck[r, e, 2] = beta
+                o_reck[r, e, 3] = vl
+                o_reck[r, e, 4] = 1.0
+            elif reck[r, e, 4] != 0.0:
+                # hidden: its last position moved into this frame by our own odometry
+                # (3.19-3.20), then on along its heading at its speed for one tick;
+                # by radio (if on) the heading and speed are today's
+                qx, qy = to_current_frame(reck[r, e, 0], reck[r, e, 1], a_odo, b_odo, c_odo,
+                                          s_odo)
+                if comm:
+                    bd = beta
+                    vd = vl
+                else:
+                    bd = wrap_angle(reck[r, e, 2] - th_odo)
+                    vd = reck[r, e, 3]
+                o_reck[r, e, 0] = qx + vd * sc[DT] * math.cos(bd)
+                o_reck[r, e, 1] = qy + vd * sc[DT] * math.sin(bd)
+                o_reck[r, e, 2] = bd
+                o_reck[r, e, 3] = vd
+                o_reck[r, e, 4] = 1.0
+                gx_, gy_, _, _, _ = formation_force(o_reck[r, e, 0], o_reck[r, e, 1], bd, vd,
+                                                    ed2[e], egcs[e, 0], egcs[e, 1], k_c,
+                                                    predict, sc)
+                wsum_r += eweight[e]
+                rx += eweight[e] * gx_
+                ry += eweight[e] * gy_
+            # else: never seen, nothing to reckon from (o_reck starts as a copy)
     seen = wsum > 0
     if seen:
         ffx = nx / wsum
         ffy = ny / wsum
-    else:  # blind: hold the last formation force (4.3.2 B)
-        ffx = held[r, i, 0]
-        ffy = held[r, i, 1]
-    o_held[r, i, 0] = ffx
-    o_held[r, i, 1] = ffy
+        o_held[r, i, 0] = ffx
+        o_held[r, i, 1] = ffy
+        if mode == BLIND_HOLD_WORLD:  # the only rule that reads it
+            o_held_hd[r, i] = heading
+        o_blind_t[r, i] = 0.0
+    else:  # blind (4.3.2 B)
+        o_held[r, i, 0] = held[r, i, 0]
+        o_held[r, i, 1] = held[r, i, 1]
+        o_blind_t[r, i] = blind_t[r, i] + 1.0
+        if mode == BLIND_HOLD:  # the last formation force, as the body frame had it
+            ffx = held[r, i, 0]
+            ffy = held[r, i, 1]
+        elif mode == BLIND_HOLD_WORLD:  # the same force, fixed in the compass frame
+            turn = held_hd[r, i] - heading
+            ct = math.cos(turn)
+            st = math.sin(turn)
+            ffx = ct * held[r, i, 0] - st * held[r, i, 1]
+            ffy = st * held[r, i, 0] + ct * held[r, i, 1]
+        elif wsum_r > 0 and o_blind_t[r, i] <= sc[BLIND_TICKS]:  # toward the reckoned leaders
+            ffx = rx / wsum_r
+            ffy = ry / wsum_r
+        else:  # reckoned too long, or nothing to reckon from: stop following
+            ffx = 0.0
+            ffy = 0.0
     tx, ty, o_esc[r, i] = combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, esc[r, i],
                                             rp, sc, sw, has_leaders,
                                             (i_form, i_goal, i_avoid, i_esc))
@@ -372,11 +453,12 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
 
 @njit(_nrt=False)
 def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
-                held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys, has_leaders,
-                estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv,
-                plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order, nbr, pbuf, rk,
-                rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx,
-                o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, d1m, am, inr,
+                held, prev_meas, prev_valid, beta_mem, esc, blind_mem, rp, sc, nz, sw, keys,
+                has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end,
+                pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order,
+                nbr, pbuf, rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo,
+                o_seg_idx, o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc,
+                blind_out, d1m, am, inr,
                 vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total, i_pp, i_beta,
                 i_shift, i_nread):
     """The whole tick of robots g0 .. g1 - 1 (g = r N + i): sense, neighbor following,
@@ -407,10 +489,13 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
         nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
                                 gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk, rd, rb, rin)
         i_nread[r, i] = nread
+        hd = 0.0
+        if sc[BLIND_MODE] == BLIND_HOLD_WORLD:
+            hd = compass(r, i, tick, th, sc, nz, keys)
         tx, ty, seen = nf_robot(
-            r, i, ux, uy, 0, nread, (d1m, am, vis, beta_c, v_c, rd, rb, odo),
+            r, i, ux, uy, 0, nread, hd, tick, (d1m, am, vis, beta_c, v_c, rd, rb, odo),
             (held, prev_meas, prev_valid, beta_mem, esc),
-            (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc),
+            (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc), blind_mem, blind_out,
             (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight),
             (i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift))
         i_sees[r, i] = seen or not has_leaders[i]
@@ -423,9 +508,9 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
 
 
 def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas,
-               prev_valid, beta_mem, esc, old_rr, old_ro, rp, sc, nz, sw, keys, has_leaders,
-               estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb,
-               nv, plo, phi, gmeta, gshape, gstart, gflat):
+               prev_valid, beta_mem, esc, reck, blind_t, held_hd, hist, hist_n, old_rr, old_ro,
+               rp, sc, nz, sw, keys, has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg,
+               seg_count, seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat):
     R, N = x.shape
     E = ed2.shape[0]
     K = plo.shape[0]
@@ -447,6 +532,8 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
     o_prev_valid = np.empty((R, E), dtype=np.bool_)
     o_beta_mem = np.empty((R, E))
     o_esc = np.empty((R, N))
+    blind_mem = (reck, blind_t, held_hd, hist, hist_n)
+    blind_out = blind_outputs(reck, blind_t, held_hd, hist, hist_n)
     d1m, am, inr, vis, beta_c, v_c = edge_outputs(R, E, 0.0)
     i_sees = np.empty((R, N), dtype=np.bool_)
     i_form = np.empty((R, N, 2))
@@ -469,20 +556,21 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
         while g < end:
             g, need = fused_block(
                 g, end, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo, seg_idx,
-                seg_start, held, prev_meas, prev_valid, beta_mem, esc, rp, sc, nz, sw, keys,
-                has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end,
-                pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, meta, shape, start, order,
-                nbr, pbuf, rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo,
-                o_seg_idx, o_seg_start, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc,
-                d1m, am, inr, vis, beta_c, v_c, i_sees, i_form, i_goal, i_avoid, i_esc, i_total,
-                i_pp, i_beta, i_shift, i_nread)
+                seg_start, held, prev_meas, prev_valid, beta_mem, esc, blind_mem, rp, sc, nz,
+                sw, keys, has_leaders, estart, eleader, ed2, egcs, eweight, mode, seg,
+                seg_count, seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, meta,
+                shape, start, order, nbr, pbuf, rk, rd, rb, rin, o_x, o_y, o_th, o_v, o_om,
+                o_wl, o_wr, o_odo, o_seg_idx, o_seg_start, o_held, o_prev_meas, o_prev_valid,
+                o_beta_mem, o_esc, blind_out, d1m, am, inr, vis, beta_c, v_c, i_sees, i_form,
+                i_goal, i_avoid, i_esc, i_total, i_pp, i_beta, i_shift, i_nread)
             if need:
                 # scratch too small (a crowd): grow it, then go on from that robot
                 nbr, rk, rd, rb, rin = scratch(need, K)
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro)
     return (o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, o_seg_idx, o_seg_start, o_held,
-            o_prev_meas, o_prev_valid, o_beta_mem, o_esc, rr, ro, vis, inr, i_sees, i_form,
+            o_prev_meas, o_prev_valid, o_beta_mem, o_esc, blind_out, rr, ro, vis, inr, i_sees,
+            i_form,
             i_goal, i_avoid, i_esc, i_total, i_pp, i_beta, i_shift, i_nread, c_rr, c_ro,
             c_now)
 
@@ -613,24 +701,24 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
             o_key, o_d, o_b, o_in, n_start, n_j, n_d, n_b, n_h, n_v)
 
 @njit(_nrt=False)
-def _control_block(q0, q1, robots, N, goal, counts, percepts, memory, memory_out, static, info,
-                   force, seen_out):
+def _control_block(q0, q1, robots, N, tick, goal, heading, counts, percepts, memory,
+                   memory_out, blind_mem, blind_out, static, info, force, seen_out):
     M = robots.shape[0]
     for q in range(q0, q1):
         r = q // M
         i = robots[q - r * M]
         g = r * N + i
         tx, ty, seen = nf_robot(r, i, goal[r, i, 0], goal[r, i, 1], counts[g],
-                                counts[g + 1] - counts[g], percepts, memory, memory_out, static,
-                                info)
+                                counts[g + 1] - counts[g], heading[r, i], tick, percepts, memory,
+                                memory_out, blind_mem, blind_out, static, info)
         force[r, i, 0] = tx
         force[r, i, 1] = ty
         seen_out[r, i] = seen
 
 
-def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev_meas,
-               prev_valid, beta_mem, esc, rp, sc, sw, has_leaders, estart, ed2, egcs,
-               eweight, robots):
+def _control_nf(tick, d1m, am, vis, beta_c, v_c, goal, heading, counts, rd, rb, odo, held,
+               prev_meas, prev_valid, beta_mem, esc, reck, blind_t, held_hd, hist, hist_n, rp,
+               sc, sw, has_leaders, estart, ed2, egcs, eweight, robots):
     """Neighbor following over percept arrays, for the robots listed (split path)."""
     R, N = held.shape[0], held.shape[1]
     E = ed2.shape[0]
@@ -640,6 +728,8 @@ def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev
     o_prev_valid = prev_valid.copy()
     o_beta_mem = beta_mem.copy()
     o_esc = esc.copy()
+    blind_mem = (reck, blind_t, held_hd, hist, hist_n)
+    blind_out = blind_outputs(reck, blind_t, held_hd, hist, hist_n)
     seen_out = np.zeros((R, N), dtype=np.bool_)
     i_form = np.zeros((R, N, 2))
     i_goal = np.zeros((R, N, 2))
@@ -651,14 +741,14 @@ def _control_nf(d1m, am, vis, beta_c, v_c, goal, counts, rd, rb, odo, held, prev
     M = robots.shape[0]
     nb_ = (R * M + BLOCK - 1) // BLOCK
     for blk in prange(nb_):
-        _control_block(blk * BLOCK, min(R * M, (blk + 1) * BLOCK), robots, N, goal, counts,
-                       (d1m, am, vis, beta_c, v_c, rd, rb, odo),
+        _control_block(blk * BLOCK, min(R * M, (blk + 1) * BLOCK), robots, N, tick, goal,
+                       heading, counts, (d1m, am, vis, beta_c, v_c, rd, rb, odo),
                        (held, prev_meas, prev_valid, beta_mem, esc),
-                       (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc),
-                       (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight),
+                       (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc), blind_mem,
+                       blind_out, (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight),
                        (i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift), force, seen_out)
-    return (force, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, seen_out, i_form,
-            i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift)
+    return (force, o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, blind_out, seen_out,
+            i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift)
 
 def _behaviors(formation, goal, counts, rd, rb, esc, rp, sc, sw, has_leaders, robots):
     """:func:`combine_behaviors` for the robots listed, over all replicas: a law's

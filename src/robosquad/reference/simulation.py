@@ -67,6 +67,8 @@ class RobotState:
     escape_side: float = 0.0  # -1 right, +1 left, 0 not escaping
     seg_index: int = 0
     seg_start: float = 0.0
+    blind_ticks: int = 0  # ticks since a leader was last seen
+    held_heading: float = 0.0  # compass heading when the force was held (hold-world)
 
 
 @dataclass
@@ -74,6 +76,10 @@ class EdgeState:
     prev_meas: tuple[float, float] = (0.0, 0.0)  # last visible measurement B (follower frame)
     prev_valid: bool = False  # the leader was visible at the previous tick
     beta_memory: float = 0.0  # last estimated beta
+    # estimation window: the last sightings (x, y in the follower's frame, tick)
+    history: list[tuple[float, float, int]] = field(default_factory=list)
+    # dead reckoning: the leader as last seen or reckoned (x, y, beta, speed), or None
+    reckoned: tuple[float, float, float, float] | None = None
 
 
 @dataclass
@@ -380,6 +386,8 @@ class ReferenceSimulation:
     def _estimated(self, bx: list[float], by: list[float], visible: list[bool]):
         """Leader heading and speed from consecutive measurements (eqs. 3.16-3.22)."""
         w = self.world
+        if w.window > 1:
+            return self._estimated_window(bx, by, visible)
         betas, speeds = [], []
         for k, e in enumerate(w.edges):
             mem = self.edges[k]
@@ -401,6 +409,89 @@ class ReferenceSimulation:
                 speeds.append(0.0)
         return betas, speeds
 
+    def _estimated_window(self, bx: list[float], by: list[float], visible: list[bool]):
+        """The thesis' "two or more" measurements: a least-squares line through the
+        last sightings of each leader, each moved into the current frame by the
+        follower's odometry (eqs. 3.19-3.20); its slope is the leader's velocity."""
+        w = self.world
+        betas, speeds = [], []
+        for k, e in enumerate(w.edges):
+            mem = self.edges[k]
+            a, b, th = self.robots[e.follower].odometry
+            c, s = math.cos(th), math.sin(th)
+            points = [(x * c + y * s - (a * c + b * s), -x * s + y * c + (a * s - b * c), t)
+                      for x, y, t in mem.history]
+            if visible[k]:
+                points.append((bx[k], by[k], self.step_count))
+            points = points[-w.window:]
+            mem.history = points  # for the next tick (kept when the leader is hidden)
+            fallback = (wrap_angle(mem.beta_memory - th), 0.0)
+            if not visible[k] or len(points) < 2:
+                betas.append(fallback[0])
+                speeds.append(fallback[1])
+                continue
+            n = len(points)
+            st = sx = sy = 0.0
+            for x, y, t in points:
+                st += t
+                sx += x
+                sy += y
+            mt, mx, my = st / n, sx / n, sy / n
+            stt = stx = sty = 0.0
+            for x, y, t in points:
+                stt += (t - mt) * (t - mt)
+                stx += (t - mt) * (x - mx)
+                sty += (t - mt) * (y - my)
+            vx, vy = stx / stt, sty / stt  # displacement per tick, current frame
+            step = hypot(vx, vy)
+            if step > w.stationary:
+                betas.append(math.atan2(vy, vx))
+                speeds.append(step / w.dt)
+            else:
+                betas.append(fallback[0])
+                speeds.append(fallback[1])
+        return betas, speeds
+
+    def _formation_point_force(self, bx, by, beta, v_lead, e, follower):
+        """Force toward the desired point (3.7-3.11) with d_c = K_c v_l (3.12-3.15)."""
+        w = self.world
+        d_c = follower.k_c * v_lead if follower.prediction_on else 0.0  # eq. 3.12
+        # cos(beta + gamma), sin(beta + gamma) by the angle-sum rule (as the engine)
+        cb, sb = math.cos(beta), math.sin(beta)
+        cg, sg = math.cos(e.gamma), math.sin(e.gamma)
+        cbg = cb * cg - sb * sg
+        sbg = sb * cg + cb * sg
+        px = e.d2 * cbg + bx + d_c * cb  # 3.7 / 3.14
+        py = e.d2 * sbg + by + d_c * sb  # 3.8 / 3.15
+        d3 = hypot(px, py)  # eq. 3.9
+        # eq. 3.11 along psi = atan2(py, px) (3.10): F_max d3 / r inside r, F_max outside
+        scale = w.f_max / max(d3, w.r_ctrl)
+        return px * scale, py * scale
+
+    def _dead_reckon(self, k, e, visible, bx, by, beta, v_lead):
+        """Where the hidden leader of edge k should be (4.3: the robot's "small memory
+        system"): its last position moved into the current frame by the follower's
+        odometry (3.19-3.20), then on for one tick along its heading at its speed
+        (today's by radio, else the last known, turned by the follower's rotation)."""
+        w = self.world
+        mem = self.edges[k]
+        if visible:
+            mem.reckoned = (bx, by, beta, v_lead)
+            return None
+        if mem.reckoned is None:
+            return None
+        x, y, b0, v0 = mem.reckoned
+        a, b, th = self.robots[e.follower].odometry
+        c, s = math.cos(th), math.sin(th)
+        qx, qy = x * c + y * s - (a * c + b * s), -x * s + y * c + (a * s - b * c)
+        if w.robots[e.follower].communication_on:
+            bd, vd = beta, v_lead
+        else:
+            bd, vd = wrap_angle(b0 - th), v0
+        mem.reckoned = (qx + vd * w.dt * math.cos(bd), qy + vd * w.dt * math.sin(bd), bd, vd)
+        return self._formation_point_force(mem.reckoned[0], mem.reckoned[1], bd, vd, e,
+                                           w.robots[e.follower])
+
     def _baseline_force(self, i, law, neighbors, d1, alpha, visible, beta_c):
         """A baseline's formation force of robot i and whether it saw whom it tracks:
         its desired displacement P through the force map (3.11), else (blind, 4.3.2 B)
@@ -421,6 +512,28 @@ class ReferenceSimulation:
                 return self.robots[i].held_force, False
         scale = w.f_max / max(hypot(p[0], p[1]), w.r_ctrl)  # eq. 3.11
         return (p[0] * scale, p[1] * scale), True
+
+    def _blind(self, i, heading, reckoned_force):
+        """The formation force of a follower that sees none of its leaders (4.3.2 B)."""
+        w = self.world
+        st = self.robots[i]
+        if w.blind == "hold":  # the last force, as the body frame had it
+            return st.held_force
+        if w.blind == "hold-world":  # the same force, fixed in the compass frame
+            turn = st.held_heading - heading
+            c, s = math.cos(turn), math.sin(turn)
+            fx, fy = st.held_force
+            return (c * fx - s * fy, s * fx + c * fy)
+        # dead-reckon: the weighted mean over the reckoned leaders, for a while
+        wsum = nx = ny = 0.0
+        for k, e in enumerate(w.edges):
+            if e.follower == i and reckoned_force[k] is not None:
+                wsum += e.weight
+                nx += e.weight * reckoned_force[k][0]
+                ny += e.weight * reckoned_force[k][1]
+        if wsum > 0 and st.blind_ticks + 1 <= w.blind_ticks:
+            return (nx / wsum, ny / wsum)
+        return (0.0, 0.0)  # reckoned too long, or never seen: stop following
 
     def _goal(self, i: int, now: float) -> tuple[float, float]:
         """Goal force of a group leader (4.3.2 A), robot frame; updates segment bookkeeping."""
@@ -611,7 +724,7 @@ class ReferenceSimulation:
                      if any(law in SLOT_LAWS for law in self.laws.law) else None)
 
         # 2. behaviors, per edge then per robot
-        edge_force, used_beta, used_speed = [], [], []
+        edge_force, used_beta, used_speed, reckoned_force = [], [], [], []
         for k, e in enumerate(w.edges):
             follower = w.robots[e.follower]
             if follower.communication_on:
@@ -620,18 +733,11 @@ class ReferenceSimulation:
                 beta, v_lead = beta_e[k], v_e[k]
             used_beta.append(beta)
             used_speed.append(v_lead)
-            d_c = follower.k_c * v_lead if follower.prediction_on else 0.0  # eq. 3.12
-            # cos(beta + gamma), sin(beta + gamma) by the angle-sum rule (as the engine)
-            cb, sb = math.cos(beta), math.sin(beta)
-            cg, sg = math.cos(e.gamma), math.sin(e.gamma)
-            cbg = cb * cg - sb * sg
-            sbg = sb * cg + cb * sg
-            px = e.d2 * cbg + bx[k] + d_c * cb  # 3.7 / 3.14
-            py = e.d2 * sbg + by[k] + d_c * sb  # 3.8 / 3.15
-            d3 = hypot(px, py)  # eq. 3.9
-            # eq. 3.11 along psi = atan2(py, px) (3.10): F_max d3 / r inside r, F_max outside
-            scale = w.f_max / max(d3, w.r_ctrl)
-            edge_force.append((px * scale, py * scale))
+            edge_force.append(self._formation_point_force(bx[k], by[k], beta, v_lead, e,
+                                                          follower))
+            reckoned_force.append(self._dead_reckon(k, e, visible[k], bx[k], by[k], beta,
+                                                    v_lead)
+                                  if w.blind == "dead-reckon" else None)
 
         new_held, seen_list, totals, sides = [], [], [], []
         for i in range(n):
@@ -648,7 +754,8 @@ class ReferenceSimulation:
                 nx += wk * edge_force[k][0]
                 ny += wk * edge_force[k][1]
             seen = wsum > 0
-            form = (nx / wsum, ny / wsum) if seen else st.held_force  # occluded: hold
+            form = (nx / wsum, ny / wsum) if seen else self._blind(i, heading[i],
+                                                                   reckoned_force)
             tracked = seen
             law = self.laws.law[i]
             if law in BASELINE_LAWS:  # sees_leader stays a fact about the follow records
@@ -690,6 +797,12 @@ class ReferenceSimulation:
             st.x, st.y, st.theta, st.v, st.omega = x, y, theta, v, omega
             st.wheel_left, st.wheel_right = wheels[i]
             st.held_force = new_held[i]
+            if seen_list[i]:
+                st.blind_ticks = 0
+                if w.blind == "hold-world":
+                    st.held_heading = heading[i]
+            else:
+                st.blind_ticks += 1
             st.odometry = (a, b, phi)
             st.escape_side = sides[i]
         for k in range(len(w.edges)):

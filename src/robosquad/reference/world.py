@@ -86,6 +86,9 @@ class World:
     prediction: bool
     communication: bool
     stationary: float
+    blind: str  # "hold", "hold-world" or "dead-reckon" (4.3.2 B)
+    blind_ticks: int  # dead-reckon: the most ticks a follower steers blind
+    window: int  # sightings in the leader estimate (1: eqs. 3.21-3.22 as written)
     w_goal: float
     w_avoid: float
     avoid_max: float
@@ -197,6 +200,9 @@ def read_world(sc: Scenario) -> World:
         prediction=ctrl.prediction,
         communication=sc.communication.enabled,
         stationary=ctrl.stationary_threshold,
+        blind=ctrl.blind,
+        blind_ticks=round(ctrl.blind_timeout / dt),
+        window=ctrl.estimation.window,
         w_goal=ctrl.weights.goal,
         w_avoid=ctrl.weights.avoid,
         avoid_max=av.max_force,
