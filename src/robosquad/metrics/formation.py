@@ -31,7 +31,8 @@ def travelling(step: np.ndarray, axis: int = -1) -> np.ndarray:
     if step.shape[axis] == 0:
         return step > STILL
     cruise = np.percentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
-    return (step > STILL) & (step > CRUISE_FRACTION * cruise)
+    moving: np.ndarray = (step > STILL) & (step > CRUISE_FRACTION * cruise)
+    return moving
 
 
 def motion_directions(pose: np.ndarray) -> np.ndarray:

@@ -396,7 +396,7 @@ class _UniqueKeyLoader(yaml.SafeLoader):
                     None,
                     f"the document expands to more than {MAX_YAML_NODES} values "
                     "(counting each alias at the size of what it repeats)",
-                    node.start_mark,
+                    node.start_mark if node is not None else None,
                 )
             self._sizes[key] = size
         return node

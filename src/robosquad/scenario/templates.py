@@ -431,7 +431,7 @@ def _lower_ties(slots: np.ndarray, want: int = 2) -> list[tuple[np.ndarray, np.n
             if unsure[r] or not np.isfinite(t[r]):
                 d = np.round(np.hypot(*(slots[:k] - slots[k]).T), 9)
                 j = np.arange(k)
-                keep = d <= (d[np.argsort(d)[min(want, k) - 1]] if k else 0.0)
+                keep = d <= (d[np.argsort(d)[min(want, int(k)) - 1]] if k else 0.0)
                 out.append((d[keep], j[keep]))
                 continue
             keep = all_d[r] <= t[r]
