@@ -12,15 +12,18 @@ checks this on every import in the source tree.
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .engine import Engine, NoiseLevels, Record, StepInfo
 from .metrics import compute_metrics
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario
+from .scenario import load_scenario as _load_file
 from .scenario.formation import formation_slots
 from .scenario.model import SWITCH_NAMES
 from .scenario.noise import NOISE as _NOISE_TABLE
@@ -33,6 +36,19 @@ from .scenario.noise import (
     set_noise_field,
 )
 from .scenario.overrides import set_dotted
+
+
+def load_scenario(scenario: Scenario | Mapping | str | os.PathLike[str]) -> Scenario:
+    """A validated scenario from a model, a mapping, a YAML path or, as on the command
+    line, the name of a shipped example (``"fig10_column_prediction"``, see
+    :func:`robosquad.examples.list_examples`) when no file of that name exists."""
+    if isinstance(scenario, str | os.PathLike) and not Path(scenario).exists():
+        from .examples import example_path
+
+        found = example_path(os.fspath(scenario))
+        if found is not None:
+            return _load_file(found)
+    return _load_file(scenario)
 
 
 def with_overrides(scenario: Scenario | Mapping | str, overrides: Mapping[str, Any]) -> Scenario:

@@ -1,4 +1,4 @@
-"""``robosquad run --gif/--mp4/--html``: the hook ``run`` calls (see :mod:`robosquad.cli`)."""
+"""``robosquad run --gif/--mp4/--html/--mcap``: the hooks ``run`` calls (:mod:`robosquad.cli`)."""
 
 from __future__ import annotations
 
@@ -30,3 +30,24 @@ def write_exports(result, out_dir: Path, flags: dict[str, bool]) -> list[Path]:
                 ) from None
         written.append(atomic_write_with(out_dir / name, lambda tmp, fn=fn: fn(result, tmp)))
     return written
+
+
+def check_mcap(path: Path) -> None:
+    """Fail before the run, not after it, when the ``ros`` extra is missing or the
+    target is a folder."""
+    if Path(path).is_dir():
+        raise CliError(f"--mcap {path}: is a folder; expected a file name such as run.mcap")
+    try:
+        import mcap  # noqa: F401
+        import mcap_ros2  # noqa: F401
+    except ImportError:
+        raise CliError(
+            "--mcap needs the mcap and mcap-ros2-support packages: pip install 'robosquad[ros]'"
+        ) from None
+
+
+def write_mcap(result, path: Path) -> Path:
+    """The run as ROS 2 messages in an MCAP file (docs/ros.md), written atomically."""
+    from ..export.mcap import export_mcap
+
+    return atomic_write_with(path, lambda tmp: export_mcap(result, tmp))

@@ -11,7 +11,8 @@ Outputs in ``--out DIR`` (each written atomically: temporary file + ``os.replace
   steps used; ``robosquad run DIR/scenario.resolved.yaml`` repeats the run exactly.
 
 Exports (``--gif/--mp4/--html``) go through ``robosquad.cli.exports.write_exports``;
-see :mod:`robosquad.cli`.
+see :mod:`robosquad.cli`. ``--mcap FILE`` writes the run as ROS 2 messages to FILE
+(``robosquad.cli.exports.write_mcap``; the ``ros`` extra, docs/ros.md).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import Annotated, Any
 
 import numpy as np
 import typer
+from rich.markup import escape
 
 from .common import (
     CliError,
@@ -34,7 +36,9 @@ from .common import (
     err,
     load_for_cli,
     out,
+    printable,
 )
+from .outdir import check_memory, parse_memory, staged_outputs
 
 TRAJECTORY_COLUMNS = (
     "step",
@@ -163,12 +167,10 @@ def run_scenario(
     exports: dict[str, bool] | None = None,
     snapshots: str | None = None,
     threads: int = 1,
+    max_memory: str | None = None,
+    mcap: Path | None = None,
 ) -> tuple[dict, list[Path]]:
     """Everything ``robosquad run`` does; returns (metrics document, written paths)."""
-    from ..api import simulate
-    from ..scenario.loader import dump_scenario
-    from .plots import save_snapshot
-
     if fmt not in FORMATS:
         raise CliError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
     import numba
@@ -178,9 +180,33 @@ def run_scenario(
             f"--threads: expected an integer from 1 to {numba.config.NUMBA_NUM_THREADS}, "
             f"got {threads}"
         )
+    if mcap is not None:
+        from .exports import check_mcap
+
+        check_mcap(Path(mcap))
     sc, path, overrides = load_for_cli(scenario, sets or [], seed=seed, steps=steps)
     snap_steps = parse_snapshots(snapshots, sc.simulation.steps)
+    # before anything is allocated or any folder touched: can the run fit?
+    check_memory(len(sc.robots), sc.simulation.steps, fmt, parse_memory(max_memory))
     out_dir = ensure_out_dir(out_dir)
+    with staged_outputs(out_dir) as stage:
+        doc, written = _run_into(
+            sc, path, overrides, stage, out_dir, fmt=fmt, snapshot=snapshot, progress=progress,
+            exports=exports, snap_steps=snap_steps, threads=threads, mcap=mcap,
+        )
+    # the staged files now lie in out_dir under the same names
+    return doc, [out_dir / p.name if p.parent == stage else p for p in written]
+
+
+def _run_into(
+    sc, path, overrides, stage, out_dir, *, fmt, snapshot, progress, exports, snap_steps, threads,
+    mcap=None,
+):
+    """Simulate and write every output into ``stage`` (moved to ``out_dir`` after)."""
+    from ..api import simulate
+    from ..scenario.loader import dump_scenario
+    from .plots import save_snapshot
+
     n_steps = sc.simulation.steps
     work = n_steps * len(sc.robots)
     show = (work >= PROGRESS_THRESHOLD) if progress is None else progress
@@ -203,7 +229,7 @@ def run_scenario(
             console=err,
             transient=True,
         ) as bar:
-            task = bar.add_task(sc.name, total=n_steps)
+            task = bar.add_task(escape(printable(sc.name)), total=n_steps)
             every = max(1, n_steps // 200)
 
             def tick(done: int, total: int) -> None:
@@ -221,17 +247,17 @@ def run_scenario(
         + (f" with {overrides}" if overrides else "")
         + f"\nre-run: robosquad run {out_dir / 'scenario.resolved.yaml'} --out DIR"
     )
-    written.append(atomic_write_text(out_dir / "scenario.resolved.yaml", dump_scenario(sc, header)))
+    written.append(atomic_write_text(stage / "scenario.resolved.yaml", dump_scenario(sc, header)))
     if fmt in ("csv", "both"):
-        written.append(write_csv(out_dir / "trajectory.csv", result))
+        written.append(write_csv(stage / "trajectory.csv", result))
     if fmt in ("parquet", "both"):
-        written.append(write_parquet(out_dir / "trajectory.parquet", result))
+        written.append(write_parquet(stage / "trajectory.parquet", result))
     if snapshot:
         e_ave = result.metrics["average_formation_error"]
         title = f"{sc.name}: E_ave = {e_ave:.3f} m, seed {result.seed}"
         written.append(
             atomic_write_with(
-                out_dir / "snapshot.png",
+                stage / "snapshot.png",
                 lambda tmp: save_snapshot(
                     tmp, sc, result.trajectory, dt=result.dt, title=title, steps=snap_steps
                 ),
@@ -245,9 +271,13 @@ def run_scenario(
                 "--gif/--mp4/--html: exports are not available in this installation "
                 "(robosquad.cli.exports is missing)"
             ) from None
-        written.extend(Path(p) for p in mod.write_exports(result, out_dir, dict(exports)))
+        written.extend(Path(p) for p in mod.write_exports(result, stage, dict(exports)))
+    if mcap is not None:
+        from .exports import write_mcap
+
+        written.append(write_mcap(result, Path(mcap)))
     # metrics.json last: its presence means the run's outputs are complete
-    written.append(atomic_write_json(out_dir / "metrics.json", doc))
+    written.append(atomic_write_json(stage / "metrics.json", doc))
     return doc, written
 
 
@@ -289,7 +319,20 @@ def run_command(
     html: Annotated[
         bool, typer.Option("--html", help="also write a self-contained HTML replay")
     ] = False,
+    mcap: Annotated[
+        Path | None,
+        typer.Option(
+            "--mcap", help="also write ROS 2 messages to this MCAP file (extra ros; docs/ros.md)"
+        ),
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print nothing on success")] = False,
+    max_memory: Annotated[
+        str | None,
+        typer.Option(
+            "--max-memory",
+            help="refuse a run estimated to need more (4G, 512M; default half the machine)",
+        ),
+    ] = None,
     threads: Annotated[
         int, typer.Option(help="threads for the compiled tick (the result is the same)")
     ] = 1,
@@ -311,7 +354,9 @@ def run_command(
         progress=progress,
         exports={"gif": gif, "mp4": mp4, "html": html},
         snapshots=snapshots,
+        max_memory=max_memory,
         threads=threads,
+        mcap=mcap,
     )
     if not quiet:
         fl = doc["formation_lost"]

@@ -1,0 +1,170 @@
+"""MCAP export (robosquad run --mcap, docs/ros.md): every topic decoded by
+mcap-ros2-support's decoder from the schemas in the file, checked against the run."""
+
+from __future__ import annotations
+
+import io
+import math
+from collections import defaultdict
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from mcap_ros2.writer import Writer as Ros2Writer
+
+import robosquad as rs
+from robosquad.cli import main
+from robosquad.export.mcap import MSGDEFS, export_mcap
+from robosquad.metrics import instantaneous_errors
+
+STEPS = 40
+
+
+@pytest.fixture(scope="module")
+def run():
+    return rs.simulate("fig18_row_right_turn_obstacles", steps=STEPS)
+
+
+@pytest.fixture(scope="module")
+def decoded(run, tmp_path_factory):
+    path = tmp_path_factory.mktemp("mcap") / "run.mcap"
+    export_mcap(run, path)
+    topics = defaultdict(list)
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, msg in reader.iter_decoded_messages(log_time_order=True):
+            topics[channel.topic].append((message.log_time, schema.name, msg))
+    return path, topics
+
+
+def _yaw(q) -> float:
+    return 2.0 * math.atan2(q.z, q.w)
+
+
+def test_counts_per_topic(run, decoded):
+    _, topics = decoded
+    n = len(run.robot_ids)
+    names = [f"robot_{i}" for i in run.robot_ids]
+    expected = {"/tf": STEPS + 1, "/obstacles": 1, "/formation/slots": STEPS,
+                "/formation/error": STEPS}
+    for name in names:
+        expected[f"/{name}/odom"] = STEPS + 1
+        expected[f"/{name}/cmd_vel"] = STEPS
+    assert {t: len(m) for t, m in topics.items()} == expected
+    assert len(expected) == 2 * n + 4
+
+
+def test_odometry_and_tf_equal_the_trajectory(run, decoded):
+    _, topics = decoded
+    pose, vel = run.trajectory, run.velocities
+    for j, rid in enumerate(run.robot_ids):
+        odom = topics[f"/robot_{rid}/odom"]
+        for k, (t_ns, schema, msg) in enumerate(odom):
+            assert schema == "nav_msgs/msg/Odometry"
+            assert t_ns == round(k * run.dt * 1e9)  # simulation time
+            assert msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec == t_ns
+            assert (msg.header.frame_id, msg.child_frame_id) == ("world", f"robot_{rid}")
+            p = msg.pose.pose
+            assert (p.position.x, p.position.y) == (pose[k, j, 0], pose[k, j, 1])
+            assert math.isclose(_yaw(p.orientation), pose[k, j, 2], abs_tol=1e-12)
+            assert msg.twist.twist.linear.x == vel[k, j, 0]
+            assert msg.twist.twist.angular.z == vel[k, j, 1]
+        # the last pose, spelled out
+        last = odom[-1][2].pose.pose
+        assert [last.position.x, last.position.y] == pose[-1, j, :2].tolist()
+        cmds = topics[f"/robot_{rid}/cmd_vel"]
+        got = np.array([[m.linear.x, m.angular.z] for _, _, m in cmds])
+        assert np.array_equal(got, vel[1:, j])  # tick k -> k+1, sent at step k
+        assert [t for t, _, _ in cmds] == [t for t, _, _ in odom[:-1]]
+    tf_last = topics["/tf"][-1][2].transforms
+    assert [t.child_frame_id for t in tf_last] == [f"robot_{i}" for i in run.robot_ids]
+    xy = np.array([[t.transform.translation.x, t.transform.translation.y] for t in tf_last])
+    assert np.array_equal(xy, pose[-1, :, :2])
+
+
+def test_markers_and_formation_error(run, decoded):
+    _, topics = decoded
+    (_, schema, obstacles), = topics["/obstacles"]
+    assert schema == "visualization_msgs/msg/MarkerArray"
+    polys = rs.Simulation(run.scenario).polygons
+    strips = [m for m in obstacles.markers if m.ns == "obstacles"]
+    assert len(strips) == len(polys) > 0
+    for m, poly in zip(strips, polys, strict=True):
+        assert m.type == 4  # LINE_STRIP, closed
+        pts = np.array([[p.x, p.y] for p in m.points])
+        assert np.allclose(pts[:-1], poly) and np.array_equal(pts[0], pts[-1])
+    errors = np.array([m.data for _, _, m in topics["/formation/error"]])
+    e = instantaneous_errors(run.trajectory, run.formation).mean(axis=1)
+    assert np.array_equal(errors, e)
+    assert errors.mean() == pytest.approx(run.metrics["average_formation_error"], rel=1e-12)
+    # the slots of the last step sit where the metric puts them: robot j's error is the
+    # distance from robot j to slot j
+    slots = topics["/formation/slots"][-1][2].markers[0]
+    sp = np.array([[p.x, p.y] for p in slots.points])
+    dist = np.hypot(*(run.trajectory[-1, :, :2] - sp).T)
+    e_last = instantaneous_errors(run.trajectory, run.formation)[-1]
+    assert np.allclose(dist, e_last, atol=1e-12)
+
+
+def test_packing_matches_mcap_ros2_encoder(run, decoded):
+    """Our CDR bytes equal those of mcap-ros2-support's writer for the same messages."""
+    path, topics = decoded
+    raw = {}
+    with open(path, "rb") as fh:
+        for _, channel, message in make_reader(fh).iter_messages():
+            raw.setdefault(channel.topic, []).append(message.data)
+    buf = io.BytesIO()
+    w = Ros2Writer(buf)
+    schemas = {n: w.register_msgdef(n, t) for n, t in MSGDEFS.items()}
+    cases = {
+        "/robot_0/odom": "nav_msgs/msg/Odometry",
+        "/robot_0/cmd_vel": "geometry_msgs/msg/Twist",
+        "/tf": "tf2_msgs/msg/TFMessage",
+        "/obstacles": "visualization_msgs/msg/MarkerArray",
+        "/formation/slots": "visualization_msgs/msg/MarkerArray",
+        "/formation/error": "std_msgs/msg/Float64",
+    }
+    for topic, name in cases.items():
+        msg = topics[topic][-1][2]
+        w.write_message(topic, schemas[name], _plain(msg), log_time=0)
+    w.finish()
+    buf.seek(0)
+    theirs = {ch.topic: m.data for _, ch, m in make_reader(buf).iter_messages()}
+    for topic in cases:
+        assert raw[topic][-1] == theirs[topic], topic
+
+
+def _plain(msg):
+    """A decoded message as the dicts and lists the mcap-ros2 writer takes."""
+    if isinstance(msg, list):
+        return [_plain(v) for v in msg]
+    if isinstance(msg, bytes | bytearray | str | int | float | bool) or msg is None:
+        return msg
+    return {k: _plain(getattr(msg, k)) for k in msg.__slots__}
+
+
+def test_same_run_same_bytes(run, decoded, tmp_path):
+    path, _ = decoded
+    again = tmp_path / "again.mcap"
+    export_mcap(run, again)
+    assert again.read_bytes() == path.read_bytes()
+
+
+def test_cli_run_writes_mcap(tmp_path, capsys):
+    target = tmp_path / "logs" / "run.mcap"
+    rc = main(["run", "fig10_column_prediction", "--steps", "5", "--out", str(tmp_path / "o"),
+               "--no-snapshot", "--mcap", str(target)])
+    assert rc == 0
+    assert str(target) in capsys.readouterr().out
+    with open(target, "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None and summary.statistics.message_count == 3 * (6 + 5) + 6 + 1 + 5 + 5
+    assert not list(target.parent.glob(".run.*"))  # no temporary file left behind
+
+
+def test_cli_mcap_into_a_folder_is_refused(tmp_path, capsys):
+    rc = main(["run", "fig10_column_prediction", "--steps", "2", "--out", str(tmp_path / "o"),
+               "--no-snapshot", "--mcap", str(tmp_path)])
+    assert rc == 2
+    assert "--mcap" in capsys.readouterr().err
