@@ -16,8 +16,30 @@ from ..fileio import atomic_write_bytes, atomic_write_json, atomic_write_text, a
 from ..scenario.loader import ScenarioError, read_yaml, validate_mapping
 from ..scenario.model import Scenario
 
-err = Console(stderr=True, highlight=False, soft_wrap=True)
-out = Console(highlight=False, soft_wrap=True)
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
+
+
+def printable(text: str) -> str:
+    """``text`` with terminal control characters (escape sequences, bells, carriage
+    returns) shown as ``\\xNN``: names and paths from files or the command line are
+    printed as they are spelled, never obeyed by the terminal."""
+    return _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", text)
+
+
+class _PlainConsole(Console):
+    """A console that prints text literally: no Rich markup (``--out 'x[/]y'`` is a
+    folder name, not a closing tag) and no control characters."""
+
+    def print(self, *objects: Any, **kwargs: Any) -> None:  # type: ignore[override]
+        kwargs.setdefault("markup", False)
+        kwargs.setdefault("highlight", False)
+        super().print(
+            *(printable(o) if isinstance(o, str) else o for o in objects), **kwargs
+        )
+
+
+err = _PlainConsole(stderr=True, highlight=False, soft_wrap=True)
+out = _PlainConsole(highlight=False, soft_wrap=True)
 
 
 class CliError(Exception):

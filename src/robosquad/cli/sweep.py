@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -20,11 +20,9 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 from rich.table import Table
+from rich.text import Text
 
-from .common import CliError
-
-err = Console(stderr=True)
-out = Console()
+from .common import CliError, err, out, printable
 
 
 def _progress() -> Progress:
@@ -60,10 +58,10 @@ def sweep_command(
     from ..sweep import StoreError, SweepError, default_workers, load_sweep, plan_sweep, run_sweep
 
     if executor not in ("local", "dask"):
-        err.print(f"[red]--executor: expected 'local' or 'dask', got {executor!r}")
+        err.print(f"--executor: expected 'local' or 'dask', got {executor!r}")
         raise typer.Exit(2)
     if workers is not None and workers < 1:
-        err.print(f"[red]--workers: expected a positive number, got {workers}")
+        err.print(f"--workers: expected a positive number, got {workers}")
         raise typer.Exit(2)
     try:
         sw = load_sweep(spec)
@@ -76,12 +74,12 @@ def sweep_command(
         try:
             plan = plan_sweep(sw, out_dir, resume=True, workers=workers or default_workers())
         except StoreError as exc:
-            err.print(f"[red]{exc}", highlight=False)
+            err.print(f"{exc}", highlight=False)
             raise typer.Exit(2) from None
         out.print_json(json.dumps(describe_plan(plan)))
         return
     with _progress() as bar:
-        task = bar.add_task(sw.spec.name, total=len(sw.runs))
+        task = bar.add_task(escape(printable(sw.spec.name)), total=len(sw.runs))
 
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
@@ -97,7 +95,7 @@ def sweep_command(
                 progress=progress,
             )
         except StoreError as exc:
-            err.print(f"[red]{exc}", highlight=False)
+            err.print(f"{exc}", highlight=False)
             raise typer.Exit(2) from None
     stored = res.skipped + res.new
     if res.interrupted:
@@ -152,13 +150,16 @@ def results_command(
     try:
         pcols, mcols, groups = summarize(out_dir)
     except StoreError as exc:
-        err.print(f"[red]{exc}", highlight=False)
+        err.print(f"{exc}", highlight=False)
         raise typer.Exit(2) from None
     n_runs = sum(g["n"] for g in groups)
-    table = Table(title=f"{out_dir}: {n_runs} runs, {len(groups)} points")
+    def cell(text: str) -> Text:  # names from the store are shown as spelled
+        return Text(printable(text))
+
+    table = Table(title=cell(f"{out_dir}: {n_runs} runs, {len(groups)} points"))
     table.add_column("base")
     for c in pcols:
-        table.add_column(".".join(c.removeprefix("param:").split(".")[-2:]))
+        table.add_column(cell(".".join(c.removeprefix("param:").split(".")[-2:])))
     table.add_column("n", justify="right")
     wanted = [m.strip() for m in metrics.split(",")] if metrics else list(SUMMARY_METRICS)
     shown = [c for c in wanted if c in mcols and c != "formation_lost"]
@@ -173,7 +174,7 @@ def results_command(
             cells.append(_fmt(g[c]) + ("" if not sd else f" ± {_fmt(sd)}"))
         if "formation_lost" in mcols:
             cells.append(f"{100 * g['lost_fraction']:.0f}%")
-        table.add_row(*cells)
+        table.add_row(*(cell(c) for c in cells))
     out.print(table)
     if len(groups) > limit:
         out.print(f"... {len(groups) - limit} more points (use --csv for all)")
@@ -207,7 +208,7 @@ def reproduce_command(
 
     names = list(FIGURES) if figure == "all" else [figure]
     if figure != "all" and figure not in FIGURES:
-        err.print(f"[red]unknown figure {figure!r}; expected one of {', '.join(FIGURES)} or all")
+        err.print(f"unknown figure {figure!r}; expected one of {', '.join(FIGURES)} or all")
         raise typer.Exit(2)
     t0 = time.perf_counter()
     with _progress() as bar:
