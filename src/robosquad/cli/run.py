@@ -11,7 +11,8 @@ Outputs in ``--out DIR`` (each written atomically: temporary file + ``os.replace
   steps used; ``robosquad run DIR/scenario.resolved.yaml`` repeats the run exactly.
 
 Exports (``--gif/--mp4/--html``) go through ``robosquad.cli.exports.write_exports``;
-see :mod:`robosquad.cli`.
+see :mod:`robosquad.cli`. ``--mcap FILE`` writes the run as ROS 2 messages to FILE
+(``robosquad.cli.exports.write_mcap``; the ``ros`` extra, docs/ros.md).
 """
 
 from __future__ import annotations
@@ -167,6 +168,7 @@ def run_scenario(
     snapshots: str | None = None,
     threads: int = 1,
     max_memory: str | None = None,
+    mcap: Path | None = None,
 ) -> tuple[dict, list[Path]]:
     """Everything ``robosquad run`` does; returns (metrics document, written paths)."""
     if fmt not in FORMATS:
@@ -178,6 +180,10 @@ def run_scenario(
             f"--threads: expected an integer from 1 to {numba.config.NUMBA_NUM_THREADS}, "
             f"got {threads}"
         )
+    if mcap is not None:
+        from .exports import check_mcap
+
+        check_mcap(Path(mcap))
     sc, path, overrides = load_for_cli(scenario, sets or [], seed=seed, steps=steps)
     snap_steps = parse_snapshots(snapshots, sc.simulation.steps)
     # before anything is allocated or any folder touched: can the run fit?
@@ -186,14 +192,15 @@ def run_scenario(
     with staged_outputs(out_dir) as stage:
         doc, written = _run_into(
             sc, path, overrides, stage, out_dir, fmt=fmt, snapshot=snapshot, progress=progress,
-            exports=exports, snap_steps=snap_steps, threads=threads,
+            exports=exports, snap_steps=snap_steps, threads=threads, mcap=mcap,
         )
     # the staged files now lie in out_dir under the same names
     return doc, [out_dir / p.name if p.parent == stage else p for p in written]
 
 
 def _run_into(
-    sc, path, overrides, stage, out_dir, *, fmt, snapshot, progress, exports, snap_steps, threads
+    sc, path, overrides, stage, out_dir, *, fmt, snapshot, progress, exports, snap_steps, threads,
+    mcap=None,
 ):
     """Simulate and write every output into ``stage`` (moved to ``out_dir`` after)."""
     from ..api import simulate
@@ -265,6 +272,10 @@ def _run_into(
                 "(robosquad.cli.exports is missing)"
             ) from None
         written.extend(Path(p) for p in mod.write_exports(result, stage, dict(exports)))
+    if mcap is not None:
+        from .exports import write_mcap
+
+        written.append(write_mcap(result, Path(mcap)))
     # metrics.json last: its presence means the run's outputs are complete
     written.append(atomic_write_json(stage / "metrics.json", doc))
     return doc, written
@@ -308,6 +319,12 @@ def run_command(
     html: Annotated[
         bool, typer.Option("--html", help="also write a self-contained HTML replay")
     ] = False,
+    mcap: Annotated[
+        Path | None,
+        typer.Option(
+            "--mcap", help="also write ROS 2 messages to this MCAP file (extra ros; docs/ros.md)"
+        ),
+    ] = None,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print nothing on success")] = False,
     max_memory: Annotated[
         str | None,
@@ -339,6 +356,7 @@ def run_command(
         snapshots=snapshots,
         max_memory=max_memory,
         threads=threads,
+        mcap=mcap,
     )
     if not quiet:
         fl = doc["formation_lost"]
