@@ -107,7 +107,7 @@ def apply_op(doc: dict[str, Any], op: Mapping[str, Any]) -> None:
     parts = parse_path(path)
     node: Any = doc
     for k in parts[:-1]:
-        node = _child(node, k, path, create=kind == "set")
+        node = _child(node, k, path, create=kind in ("set", "insert"))
     last = parts[-1]
     if kind == "set":
         if isinstance(node, list):
