@@ -117,22 +117,38 @@ def _draw_robots(
             )
 
 
-def _fit(ax, sc: Scenario, pts: np.ndarray, margin: float = 1.0, world: bool = True) -> None:
-    if not world:
-        x0, y0 = pts.min(axis=0) - margin
-        x1, y1 = pts.max(axis=0) + margin
-    elif sc.world.bounds is not None:
-        x0, y0, x1, y1 = sc.world.bounds
-    else:
-        allpts = [pts]
-        for poly in _polygons(sc):
-            allpts.append(poly)
-        a = np.concatenate(allpts)
-        x0, y0 = a.min(axis=0) - margin
-        x1, y1 = a.max(axis=0) + margin
+def extent(sc: Scenario, pts: np.ndarray, margin: float = 1.0) -> tuple[float, ...]:
+    """The box around everything drawn: ``pts`` (robots, tracks), the obstacles, the
+    leaders' paths and ``world.bounds`` (the whole box, so walls and open space show)."""
+    allpts = [np.asarray(pts, dtype=float).reshape(-1, 2), *_polygons(sc)]
+    for r in sc.robots:
+        if r.path is not None:
+            allpts.append(path_points(r.path, r.pose))
+    a = np.concatenate(allpts)
+    x0, y0 = a.min(axis=0) - margin
+    x1, y1 = a.max(axis=0) + margin
+    if sc.world.bounds is not None:
+        bx0, by0, bx1, by1 = sc.world.bounds
+        x0, y0 = min(x0, bx0 - 0.2), min(y0, by0 - 0.2)
+        x1, y1 = max(x1, bx1 + 0.2), max(y1, by1 + 0.2)
+    return float(x0), float(y0), float(x1), float(y1)
+
+
+def _figure(box: tuple[float, ...], width: float, lo: float, hi: float):
+    x0, y0, x1, y1 = box
+    h = float(np.clip(width * (y1 - y0) / max(x1 - x0, 1e-6), lo, hi))
+    return _pyplot().subplots(figsize=(width, h), dpi=110)
+
+
+def _fit(ax, box: tuple[float, ...]) -> None:
+    x0, y0, x1, y1 = box
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
+
+
+#: above this many robots the snapshot draws no tracks (the picture says so)
+MAX_TRACKED = 60
 
 
 def snapshot_steps(steps: int, count: int = 4) -> list[int]:
@@ -157,19 +173,20 @@ def save_snapshot(
     T = trajectory.shape[0] - 1
     n = trajectory.shape[1]
     if steps is None:
-        steps = snapshot_steps(T, 4 if n <= 60 else 2)
+        steps = snapshot_steps(T, 4 if n <= MAX_TRACKED else 2)
     steps = [s for s in steps if 0 <= s <= T]
     radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
     colors = _colors(n)
     pts = trajectory[:, :, :2].reshape(-1, 2)
-    span = np.ptp(pts, axis=0) if len(pts) else np.ones(2)
-    aspect = (span[0] + 2) / max(span[1] + 2, 1e-6)
-    w = 9.0
-    h = float(np.clip(w / max(aspect, 1e-6), 3.5, 11.0))
-    fig, ax = plt.subplots(figsize=(w, h), dpi=110)
+    box = extent(sc, pts)
+    fig, ax = _figure(box, 9.0, 3.5, 11.0)
     _draw_world(ax, sc)
     _draw_paths(ax, sc)
-    if n <= 60:
+    if n > MAX_TRACKED:
+        ax.text(0.01, 0.01, f"tracks not drawn above {MAX_TRACKED} robots ({n} here)",
+                transform=ax.transAxes, fontsize=7, color="0.3", ha="left", va="bottom",
+                zorder=8)
+    else:
         for k in range(n):
             ax.plot(
                 trajectory[:, k, 0],
@@ -195,7 +212,7 @@ def save_snapshot(
             color="0.15",
             zorder=7,
         )
-    _fit(ax, sc, pts)
+    _fit(ax, box)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(True, lw=0.3, alpha=0.5)
@@ -212,10 +229,8 @@ def save_layout(path: Path, sc: Scenario, title: str = "") -> None:
     pose = np.array([[r.pose[0], r.pose[1], math.radians(r.pose[2])] for r in sc.robots])
     radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
     index = {r.id: k for k, r in enumerate(sc.robots)}
-    span = np.ptp(pose[:, :2], axis=0) + 2
-    w = 8.0
-    h = float(np.clip(w * span[1] / max(span[0], 1e-6), 3.5, 10.0))
-    fig, ax = plt.subplots(figsize=(w, h), dpi=110)
+    box = extent(sc, pose[:, :2], margin=1.5)
+    fig, ax = _figure(box, 8.0, 3.5, 10.0)
     _draw_world(ax, sc)
     _draw_paths(ax, sc)
     colors = ["tab:red" if not r.follow else "tab:blue" for r in sc.robots]
@@ -243,7 +258,7 @@ def save_layout(path: Path, sc: Scenario, title: str = "") -> None:
                 zorder=6,
             )
     _draw_robots(ax, pose, radii, colors, 0.9, [r.id for r in sc.robots] if n <= 60 else None)
-    _fit(ax, sc, pose[:, :2], margin=1.5, world=False)  # the robots, not the whole world
+    _fit(ax, box)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(True, lw=0.3, alpha=0.5)
