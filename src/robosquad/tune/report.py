@@ -119,6 +119,9 @@ def plot_history(plan: TunePlan, study: Any, res: FinalResults, path: Path) -> P
         ax.step(xs, np.minimum.accumulate(ys), where="post", lw=1.8, label="best so far")
     ax.axhline(res.defaults_train.score, ls="--", color="grey", lw=1.2,
                label=f"defaults ({fmt(res.defaults_train.score)})")
+    vals = [*ys, res.defaults_train.score]
+    if min(vals) > 0 and max(vals) > 5 * min(vals):
+        ax.set_yscale("log")  # a few poor early trials would flatten the rest
     ax.set_xlabel("trial")
     ax.set_ylabel(f"objective ({len(plan.train_seeds)} training seeds)")
     ax.set_title(f"{plan.spec.name}: {plan.spec.sampler.kind} optimization history")
