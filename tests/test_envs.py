@@ -56,7 +56,7 @@ def test_agents_spaces_and_bounds_follow_the_scenario():
     box = env.action_space("robot_3")
     np.testing.assert_allclose(box.high, [25.0, 25.0])
     # one follow record, four obstacle slots, five own numbers
-    assert env.observation_space("robot_1").shape == (1 * 11 + 4 * 3 + 5,)
+    assert env.observation_space("robot_1").shape == (1 * 11 + 4 * 3 + 6,)
     assert env.observation_space("robot_1") is env.observation_space("robot_1")
     env.close()
 
@@ -195,7 +195,7 @@ def test_vector_env_replicas_equal_lone_envs_and_autoreset_next_step():
     R, T = 3, 12
     vec = envs.make(GRID, api="vector", num_envs=R, max_steps=T, overrides=NOISY)
     obs, info = vec.reset(seed=20)
-    assert obs.shape == (R, 5, 28) and list(info["seed"]) == [20, 21, 22]
+    assert obs.shape == (R, 5, 29) and list(info["seed"]) == [20, 21, 22]
     rng = np.random.default_rng(0)
     actions = rng.uniform(-25, 25, size=(T, R, 5, 2))
     rows = [obs]
@@ -233,9 +233,11 @@ def test_policy_law_in_simulate_equals_the_policy_in_the_env(tmp_path):
     env = envs.FormationEnv(GRID, max_steps=60, overrides=NOISY)
     w = tmp_path / "p.npz"
     _weights(w, env.layout)
-    sc = rs.with_overrides(GRID, {**NOISY, "controller.law": "policy",
-                                  "controller.laws.policy.weights": str(w),
-                                  "robots[0].law": "neighbor-following"})
+    data = rs.with_overrides(GRID, {**NOISY, "controller.law": "policy",
+                                    "controller.laws.policy.weights": str(w)}).model_dump(
+        mode="json", exclude_none=True)
+    data["robots"][0]["law"] = "neighbor-following"  # the leader as in the environment
+    sc = rs.load_scenario(data)
     law = PolicyLaw(env.task.driver.context, {"weights": str(w)})
     obs, _ = env.reset(seed=4)
     for _ in range(60):
@@ -246,21 +248,24 @@ def test_policy_law_in_simulate_equals_the_policy_in_the_env(tmp_path):
 
 
 def test_policy_of_another_observation_size_is_refused(tmp_path):
-    env = envs.FormationEnv(GRID, max_steps=5, obstacle_slots=2)  # 22 numbers, not 28
-    w = tmp_path / "small.npz"
+    # trained where every follower has one leader (29 numbers); the two-leader grid's
+    # followers have up to two follow records (40 numbers)
+    env = envs.FormationEnv(GRID, max_steps=5)
+    w = tmp_path / "one_leader.npz"
     _weights(w, env.layout)
     env.close()
+    two = str(ROOT / "examples/fig29_grid6_obstacles_two_leader.yaml")
     sc = {"controller.law": "policy", "controller.laws.policy.weights": str(w)}
     with pytest.raises(ControllerError) as err:
-        rs.simulate(rs.with_overrides(GRID, sc), steps=1)
+        rs.simulate(rs.with_overrides(two, sc), steps=1)
     assert err.value.field_path == "controller.laws.policy.weights"
-    assert "22 numbers" in str(err.value) and "28 numbers" in str(err.value)
+    assert "29 numbers" in str(err.value) and "40 numbers" in str(err.value)
     # the command line: file, field and reason, exit status 2, no traceback
-    text = (ROOT / "examples/groupB_grid6_eight.yaml").read_text(encoding="utf-8")
-    text = text.replace("follow: {template: nearest}", "follow: {template: nearest}\n"
-                        f"controller: {{law: policy, laws: {{policy: {{weights: '{w}'}}}}}}")
+    text = Path(two).read_text(encoding="utf-8")
+    assert "\ncontroller:" not in text
     bad = tmp_path / "bad_policy.yaml"
-    bad.write_text(text, encoding="utf-8")
+    bad.write_text(text + f"controller: {{law: policy, laws: {{policy: {{weights: '{w}'}}}}}}\n",
+                   encoding="utf-8")
     proc = subprocess.run([sys.executable, "-m", "robosquad.cli", "validate", str(bad)],
                           capture_output=True, text=True, cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr

@@ -18,8 +18,10 @@ by :class:`ObservationLayout`:
 * ``obstacle_slots`` obstacle blocks ``present, distance, bearing``: the nearest
   readings of the obstacle sensor (other robots included when the scenario says so),
   kept in the sensor's own order (ascending key), zero-padded;
-* ``v, omega`` (wheel encoders) and the odometry ``a, b, theta`` of the last tick
-  (the frame change of eq. 3.16, which the estimator of eqs. 3.16-3.22 needs).
+* ``v, omega`` (wheel encoders), the odometry ``a, b, theta`` of the last tick
+  (the frame change of eq. 3.16, which the estimator of eqs. 3.16-3.22 needs) and the
+  compass ``heading`` (the robot's own heading as its compass reads it, quantized where
+  the scenario says so; the built-in law's blind rule uses it).
 
 All numbers are float64 and copied unchanged from the percepts, so
 :func:`percepts_from_observation` rebuilds the percepts exactly (the test that the
@@ -37,9 +39,10 @@ from ..controllers import Context, Percepts
 RECORD_FIELDS = ("present", "visible", "in_range", "d1", "alpha", "comm", "beta", "v_l",
                  "d2", "gamma", "weight")
 OBSTACLE_FIELDS = ("present", "distance", "bearing")
-OWN_FIELDS = ("v", "omega", "odo_a", "odo_b", "odo_theta")
+OWN_FIELDS = ("v", "omega", "odo_a", "odo_b", "odo_theta", "heading")
 #: the percept groups an observation is built from
-OBSERVATION_NEEDS = frozenset({"leaders", "communication", "obstacles", "velocity", "odometry"})
+OBSERVATION_NEEDS = frozenset({"leaders", "communication", "obstacles", "velocity", "odometry",
+                               "compass"})
 ACTION_KINDS = ("force", "velocity")
 
 
@@ -110,7 +113,8 @@ def build_observation(p: Percepts, ctx: Context, layout: ObservationLayout) -> n
     obs = np.zeros((R, A, K, len(OBSTACLE_FIELDS)))
     if K:
         _nearest_obstacles(p, ctx.n, layout.agents, K, obs)
-    own = np.concatenate([p.velocity[:, layout.agents], p.odometry[:, layout.agents]], axis=-1)
+    own = np.concatenate([p.velocity[:, layout.agents], p.odometry[:, layout.agents],
+                          p.heading[:, layout.agents, None]], axis=-1)
     return np.concatenate([rec.reshape(R, A, -1), obs.reshape(R, A, -1), own], axis=-1)
 
 
@@ -178,14 +182,17 @@ def percepts_from_observation(obs: np.ndarray, ctx: Context, layout: Observation
     o_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     velocity = np.zeros((R, N, 2))
     odometry = np.zeros((R, N, 3))
+    heading = np.zeros((R, N))
     velocity[:, layout.agents] = own[..., :2]
     odometry[:, layout.agents] = own[..., 2:5]
+    heading[:, layout.agents] = own[..., 5]
     return Percepts(
         tick=tick, time=time, leader_distance=d1, leader_bearing=alpha, leader_visible=vis,
         leader_in_range=inr, leader_heading=beta, leader_speed=speed,
         obstacle_start=o_start, obstacle_distance=dist[present], obstacle_bearing=bear[present],
         obstacle_key=np.zeros(int(o_start[-1]), dtype=np.int64),
-        velocity=velocity, odometry=odometry, goal=np.zeros((R, N, 2)), replicas=R,
+        heading=heading, velocity=velocity, odometry=odometry, goal=np.zeros((R, N, 2)),
+        replicas=R,
     )
 
 

@@ -63,9 +63,11 @@ class Renderer:
                 plt.ion()
                 self._fig.show()
             else:
+                from matplotlib.backends.backend_agg import FigureCanvasAgg
                 from matplotlib.figure import Figure
 
                 self._fig = Figure(figsize=(self.size / 100, self.size / 100), dpi=100)
+                FigureCanvasAgg(self._fig)  # off-screen: frames without a display
         return self._fig
 
     def draw(self, pose: np.ndarray, agents: np.ndarray, time: float) -> np.ndarray | None:
