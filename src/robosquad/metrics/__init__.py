@@ -27,6 +27,7 @@ from .formation import (
     motion_directions,
 )
 from .groups import group_errors, group_labels, group_summary
+from .lag import slot_lags
 from .motion import formation_lost, roughness
 
 __all__ = [
@@ -49,6 +50,7 @@ __all__ = [
     "path_lengths",
     "roughness",
     "settling_time",
+    "slot_lags",
 ]
 
 
@@ -121,6 +123,9 @@ def compute_metrics(
             float(v) for v in (e.mean(axis=0) if e.size else np.zeros(pose.shape[1]))
         ],
         "leader_referenced_error": float(lead[:, fol].mean()) if lead.size and fol.any() else 0.0,
+        "slot_lag": (
+            float(slot_lags(pose, slots, leader)[:, fol].mean()) if lead.size and fol.any() else 0.0
+        ),
         "roughness": roughness(pose, dt, np.flatnonzero(fol)),
         "collisions": {
             "robot_robot": int(collisions_robot.sum()),

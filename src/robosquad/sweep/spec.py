@@ -31,6 +31,7 @@ METRICS: dict[str, str] = {
     "average_formation_error": "REAL",
     "max_formation_error": "REAL",
     "leader_referenced_error": "REAL",
+    "slot_lag": "REAL",
     "roughness": "REAL",
     "collisions.robot_robot": "INTEGER",
     "collisions.robot_obstacle": "INTEGER",
