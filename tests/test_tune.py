@@ -365,3 +365,50 @@ def test_sigkill_then_resume_gives_the_uninterrupted_trials(tmp_path):
     _, want = trials_of(clean)
     assert [t for t in got if t[1] == "COMPLETE"] == want
     assert (killed / "best.json").read_text() == (clean / "best.json").read_text()
+
+
+# --------------------------------------------------------------------------- docs
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "tuning.md"
+
+
+def test_the_spec_reference_in_the_docs_validates():
+    import re
+
+    text = DOC.read_text(encoding="utf-8")
+    block = next(b for b in re.findall(r"```yaml\n(.*?)```", text, flags=re.S)
+                 if b.startswith("name:"))
+    # the reference's scenario path is written as seen from examples/tune/
+    plan = load_tune(yaml.safe_load(block), root=str(ROOT / "examples" / "tune"))
+    assert list(plan.parameters) == ["controller.max_force", "controller.controlled_radius",
+                                     "controller.avoid.max_force"]
+    assert plan.parameters["controller.avoid.max_force"].type == "int"
+    assert len(plan.train_seeds) == 6 and len(plan.held_out_seeds) == 16
+
+
+@pytest.mark.slow
+def test_the_python_example_in_the_docs_runs(tmp_path, monkeypatch):
+    import re
+
+    text = DOC.read_text(encoding="utf-8")
+    block = re.findall(r"```python\n(.*?)```", text, flags=re.S)[0]
+    block = block.replace('"out/tune_short"', repr(str(tmp_path / "short")))
+    monkeypatch.chdir(ROOT)
+    env: dict = {}
+    exec(compile(block, "docs/tuning.md", "exec"), env)  # noqa: S102 - our own documentation
+    res = env["res"]
+    assert res.trials == 10 and set(res.results.best_params) == set(env["plan"].parameters)
+    assert (tmp_path / "short" / "report.md").exists()
+
+
+@pytest.mark.slow
+def test_a_process_pool_gives_the_inline_values_bit_for_bit():
+    from robosquad.sweep import make_executor
+
+    plan = load_tune(spec_data(seeds={"train": 4, "held_out": 1}))
+    params = {"controller.max_force": 44.0, "controller.controlled_radius": 0.7}
+    with make_executor("local", 1) as ex:
+        inline = evaluate(plan, params, plan.train_seeds, ex)
+    with make_executor("local", 2) as ex:
+        pooled = evaluate(plan, params, plan.train_seeds, ex)
+    assert pooled.per_seed.tobytes() == inline.per_seed.tobytes()
