@@ -1,0 +1,173 @@
+"""Warnings for setups that validate but cannot work as written.
+
+A valid scenario may still ask for the impossible: a leader's path faster than its
+wheels allow (the actuator caps it without a word, docs/model.md "From force to
+wheels"), robots that start inside an obstacle or overlapping each other (contacts
+from step 0, counted as collisions), or a follower that starts farther from every
+one of its leaders than the robot sensor reaches (it sees nobody until the others
+come close). None of these is an error: the run is well defined, and some
+experiments want exactly that. :func:`scenario_warnings` says so in words that
+name the field; the command line prints them on stderr and ``robosquad run`` keeps
+them in ``metrics.json`` under ``warnings``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+import numpy as np
+
+from .model import PositionSpeedPath, PositionTimePath, Scenario, SpeedTimePath
+from .obstacles import obstacle_polygons
+
+#: at most this many warnings of one kind are spelled out; the rest are counted
+MAX_PER_KIND = 5
+
+
+def _capped(items: list[str], what: str) -> list[str]:
+    if len(items) <= MAX_PER_KIND:
+        return items
+    rest = len(items) - MAX_PER_KIND
+    return [*items[:MAX_PER_KIND], f"... and {rest} more {what}"]
+
+
+def path_speed_warnings(sc: Scenario) -> list[str]:
+    """Path segments whose speed needs a wheel faster than ``max_wheel_speed``.
+
+    A speed-time segment (v, omega) needs wheels ``|v| + |omega| d / 2`` (the wheel
+    speeds ``v -+ omega d / 2`` of 4.3.3); a position-speed segment its cruise speed; a
+    position-time segment the length of its leg over its time.
+    """
+    out = []
+    for k, r in enumerate(sc.robots):
+        p = r.path
+        if p is None:
+            continue
+        phys = sc.physics_of(r)
+        bound = phys.max_wheel_speed
+        need: list[tuple[float, str]] = []  # per segment: wheel speed needed, its words
+        if isinstance(p, SpeedTimePath):
+            for st in p.segments:
+                w = math.radians(st.turn_rate)
+                need.append((abs(st.speed) + abs(w) * phys.diameter / 2,
+                             f"speed {st.speed:g} m/s at {st.turn_rate:g} deg/s"))
+        elif isinstance(p, PositionSpeedPath):
+            need = [(ps.speed, f"speed {ps.speed:g} m/s") for ps in p.segments]
+        else:
+            assert isinstance(p, PositionTimePath)
+            x, y = float(r.pose[0]), float(r.pose[1])
+            for pt in p.segments:
+                leg = math.hypot(pt.to[0] - x, pt.to[1] - y)
+                need.append((leg / pt.time, f"{leg:.3g} m in {pt.time:g} s"))
+                x, y = float(pt.to[0]), float(pt.to[1])
+        for j, (speed, what) in enumerate(need):
+            if speed > bound * (1 + 1e-9):
+                out.append(
+                    f"robots[{k}].path.segments[{j}]: {what} needs a wheel speed of "
+                    f"{speed:.3g} m/s, more than max_wheel_speed {bound:g} m/s; robot {r.id} "
+                    "will be slower than its path"
+                )
+    return _capped(out, "path segments too fast for the wheels")
+
+
+def _segment_distance(px: np.ndarray, py: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Distance of each point to the polygon's boundary."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    ab = b - a
+    length2 = np.maximum((ab**2).sum(axis=1), 1e-300)
+    dx = px[:, None] - a[None, :, 0]
+    dy = py[:, None] - a[None, :, 1]
+    t = np.clip((dx * ab[None, :, 0] + dy * ab[None, :, 1]) / length2[None, :], 0.0, 1.0)
+    ex = dx - t * ab[None, :, 0]
+    ey = dy - t * ab[None, :, 1]
+    dist: np.ndarray = np.sqrt(ex**2 + ey**2).min(axis=1)
+    return dist
+
+
+def _inside(px: np.ndarray, py: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd rule: whether each point lies inside the polygon."""
+    inside = np.zeros(len(px), dtype=bool)
+    n = len(poly)
+    for i in range(n):
+        x0, y0 = poly[i]
+        x1, y1 = poly[(i + 1) % n]
+        crosses = (y0 > py) != (y1 > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xc = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
+        inside ^= crosses & (px < xc)
+    return inside
+
+
+def start_overlap_warnings(sc: Scenario) -> list[str]:
+    """Robots whose disc starts inside or across an obstacle polygon (walls included),
+    and pairs of robots whose discs overlap at the start."""
+    if not sc.robots:
+        return []
+    xy = np.array([[r.pose[0], r.pose[1]] for r in sc.robots], dtype=float)
+    radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
+    ids = [r.id for r in sc.robots]
+    n_file = len(sc.world.obstacles)
+    in_poly = []
+    for m, poly in enumerate(obstacle_polygons(sc)):
+        inside = _inside(xy[:, 0], xy[:, 1], poly)
+        touching = inside | (_segment_distance(xy[:, 0], xy[:, 1], poly) < radii)
+        name = f"world.obstacles[{m}]" if m < n_file else "a wall of world.bounds"
+        for k in np.flatnonzero(touching):
+            how = "inside" if inside[k] else "overlapping"
+            in_poly.append(f"robots[{k}] (id {ids[k]}) starts {how} {name}")
+    pairs = []
+    # pairs within one cell or a neighbouring one of a grid as wide as the largest
+    # diameter: every overlapping pair, without comparing all N^2
+    cell = max(2.0 * float(radii.max()), 1e-9)
+    keys = np.floor(xy / cell).astype(np.int64)
+    grid: dict[tuple[int, int], list[int]] = defaultdict(list)
+    for idx, key in enumerate(keys.tolist()):
+        grid[(key[0], key[1])].append(idx)
+    for (cx, cy), members in grid.items():
+        near = [
+            j for dx in (-1, 0, 1) for dy in (-1, 0, 1) for j in grid.get((cx + dx, cy + dy), ())
+        ]
+        near_a = np.array(near)
+        for i in members:
+            others = near_a[near_a > i]
+            if not len(others):
+                continue
+            gap = np.hypot(*(xy[others] - xy[i]).T)
+            for j in others[gap < radii[i] + radii[others]]:
+                pairs.append(
+                    f"robots[{i}] (id {ids[i]}) and robots[{j}] (id {ids[j]}) start overlapping"
+                )
+    pairs.sort()
+    return _capped(in_poly, "robots starting in obstacles") + _capped(
+        pairs, "overlapping pairs"
+    )
+
+
+def sensor_range_warnings(sc: Scenario) -> list[str]:
+    """Followers that start beyond ``sensing.robot.range`` of every one of their leaders."""
+    index = {r.id: k for k, r in enumerate(sc.robots)}
+    reach = sc.sensing.robot.range
+    out = []
+    for k, r in enumerate(sc.robots):
+        if not r.follow:
+            continue
+        gaps = [
+            math.hypot(sc.robots[index[f.robot]].pose[0] - r.pose[0],
+                       sc.robots[index[f.robot]].pose[1] - r.pose[1])
+            for f in r.follow
+        ]
+        if min(gaps) > reach:
+            leaders = ", ".join(str(f.robot) for f in r.follow)
+            out.append(
+                f"robots[{k}].follow: robot {r.id} starts {min(gaps):.3g} m from its nearest "
+                f"leader (of {leaders}), beyond sensing.robot.range {reach:g} m; it sees no "
+                "leader at the start"
+            )
+    return _capped(out, "followers out of sensor range")
+
+
+def scenario_warnings(sc: Scenario) -> list[str]:
+    """Every warning for ``sc``, in the order: path speeds, overlaps, sensor range."""
+    return path_speed_warnings(sc) + start_overlap_warnings(sc) + sensor_range_warnings(sc)
