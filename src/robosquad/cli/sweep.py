@@ -53,6 +53,10 @@ def sweep_command(
     ] = None,
     resume: Annotated[bool, typer.Option("--resume", help="skip runs already stored")] = False,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="print the plan, run nothing")] = False,
+    max_runs: Annotated[
+        int | None,
+        typer.Option("--max-runs", help="refuse specs with more runs than this (default 100000)"),
+    ] = None,
 ) -> None:
     """Run every point x replicate of a sweep spec; results go to OUT/results.sqlite."""
     from ..sweep import StoreError, SweepError, default_workers, load_sweep, plan_sweep, run_sweep
@@ -63,8 +67,11 @@ def sweep_command(
     if workers is not None and workers < 1:
         err.print(f"--workers: expected a positive number, got {workers}")
         raise typer.Exit(2)
+    if max_runs is not None and max_runs < 1:
+        err.print(f"--max-runs: expected a positive number, got {max_runs}")
+        raise typer.Exit(2)
     try:
-        sw = load_sweep(spec)
+        sw = load_sweep(spec, max_runs=max_runs)
     except SweepError as exc:
         err.print(str(exc), markup=False, highlight=False)
         raise typer.Exit(2) from None

@@ -30,6 +30,40 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+#: how often a worker checks that the process that started it is still alive, s
+PARENT_POLL_S = 0.5
+
+
+def _worker_init(parent: int) -> None:
+    """A pool worker: ignore Ctrl-C, and exit as soon as the sweep process is gone.
+
+    SIGKILL or SIGTERM of the parent would otherwise leave the workers (and, through
+    them, multiprocessing's resource tracker) running as orphans. On Linux the kernel
+    kills the worker with its parent (``PR_SET_PDEATHSIG``); everywhere a daemon
+    thread also watches the parent id, which changes when the worker is orphaned.
+    """
+    import threading
+
+    _ignore_sigint()
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent:
+                os._exit(1)
+            threading.Event().wait(PARENT_POLL_S)
+
+    threading.Thread(target=watch, name="robosquad-parent-watch", daemon=True).start()
+
+
 class InlineExecutor:
     """Run batches one after the other in this process (``--workers 1``)."""
 
@@ -60,7 +94,10 @@ class LocalExecutor:
 
     def __enter__(self) -> LocalExecutor:
         self._pool = ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=mp.get_context("spawn"), initializer=_ignore_sigint
+            max_workers=self.workers,
+            mp_context=mp.get_context("spawn"),
+            initializer=_worker_init,
+            initargs=(os.getpid(),),
         )
         return self
 

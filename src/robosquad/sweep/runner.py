@@ -1,12 +1,20 @@
-"""Run a sweep: expand, skip stored runs, batch, execute, store as batches finish."""
+"""Run a sweep: expand, skip stored runs, batch, execute, store as batches finish.
+
+A store remembers a fingerprint of what decides each run's numbers (see
+:func:`sweep_fingerprint`); ``--resume`` against a store whose fingerprint differs
+is refused, naming what changed, since run ids alone (base name, parameters,
+replicate) cannot tell an old run from a new one.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .batches import Batch, make_batches
 from .executors import make_executor
@@ -38,17 +46,64 @@ class SweepOutcome:
 ProgressFn = Callable[[int, int], None]  # (runs done so far incl. skipped, total)
 
 
+def sweep_fingerprint(sweep: ExpandedSweep) -> dict[str, Any]:
+    """What decides the numbers of a run with a given id: the steps override, the
+    seed derivation, each base scenario (resolved, hashed) and the robosquad version."""
+    from .. import __version__
+    from ..scenario.loader import scenario_to_data
+
+    def digest(sc: Any) -> str:
+        text = json.dumps(scenario_to_data(sc), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+    spec = sweep.spec
+    return {
+        "robosquad": __version__,
+        "steps": spec.steps,
+        "base_seed": spec.base_seed,
+        "seed_scheme": spec.seed_scheme,
+        "bases": {name: digest(sc) for name, sc in sweep.scenarios.items()},
+    }
+
+
+def fingerprint_changes(stored: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """One line per difference between a store's fingerprint and the sweep's."""
+    out: list[str] = []
+    for key in ("robosquad", "steps", "base_seed", "seed_scheme"):
+        if stored.get(key) != now.get(key):
+            what = "robosquad version" if key == "robosquad" else key
+            out.append(f"{what}: {stored.get(key)!r} in the store, {now.get(key)!r} now")
+    old, new = stored.get("bases", {}), now.get("bases", {})
+    for name in sorted(set(old) & set(new)):
+        if old[name] != new[name]:
+            out.append(f"base scenario {name!r}: its contents changed")
+    return out
+
+
 def plan_sweep(sweep: ExpandedSweep, out: str | Path, *, resume: bool, workers: int) -> SweepPlan:
     db = Path(out) / DB_NAME
     done: set[str] = set()
     if db.exists():
         with ResultStore(db, sweep.metrics, create=False) as store:
             done = store.done_ids()
+            stored_print = store.get_meta("fingerprint")
         if done and not resume:
             raise StoreError(
                 f"{db} already holds {len(done)} runs; pass --resume to continue that sweep "
                 "or choose another --out"
             )
+        if done and stored_print is not None:
+            try:
+                previous = json.loads(stored_print)
+            except ValueError:
+                previous = {}
+            changes = fingerprint_changes(previous, sweep_fingerprint(sweep))
+            if changes:
+                raise StoreError(
+                    f"{db}: cannot resume, the stored runs were made with other settings "
+                    "(resuming would mix old and new runs); choose another --out\n  "
+                    + "\n  ".join(changes)
+                )
     todo = [r for r in sweep.runs if r.run_id not in done]
     stored = len(sweep.runs) - len(todo)
     return SweepPlan(sweep, stored, todo, make_batches(sweep, todo, workers=workers))
@@ -79,6 +134,8 @@ def run_sweep(
         if store.get_meta("spec") is None:
             store.set_meta("spec", sweep.spec.model_dump(mode="json"))
             store.set_meta("source", sweep.source)
+        if store.get_meta("fingerprint") is None:
+            store.set_meta("fingerprint", sweep_fingerprint(sweep))
         interrupted = False
         try:
             with ex:

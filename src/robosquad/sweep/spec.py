@@ -19,7 +19,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from ..api import NOISE_FIELDS, with_overrides
 from ..scenario import Scenario, ScenarioError, load_scenario
@@ -90,7 +98,7 @@ class Linspace(BaseModel):
     model_config = ConfigDict(extra="forbid")
     start: float = Field(allow_inf_nan=False)
     stop: float = Field(allow_inf_nan=False)
-    num: int = Field(ge=1, le=100_000)
+    num: StrictInt = Field(ge=1, le=100_000)
 
     def values(self) -> list[float]:
         if self.num == 1:
@@ -122,14 +130,16 @@ class SweepSpec(BaseModel):
         default_factory=list,
         description="explicit parameter points (dotted path -> value), each crossed with the grid",
     )
-    replicates: int = Field(1, ge=1, le=1_000_000, description="seeds per parameter point")
-    base_seed: int = Field(0, ge=0, description="root of the per-run seed derivation")
+    replicates: StrictInt = Field(1, ge=1, le=1_000_000, description="seeds per parameter point")
+    base_seed: StrictInt = Field(
+        0, ge=0, le=2**63 - 1, description="root of the per-run seed derivation"
+    )
     seed_scheme: Literal["per-run", "common"] = Field(
         "per-run",
         description="per-run: seed from the whole run id; common: from the replicate "
         "index only (common random numbers across parameter points and bases)",
     )
-    steps: int | None = Field(
+    steps: StrictInt | None = Field(
         None, ge=1, le=10_000_000, description="override the scenarios' steps"
     )
     metrics: list[str] = Field(default_factory=lambda: list(DEFAULT_METRICS))
@@ -306,11 +316,54 @@ def _override_error(sc: Scenario, overrides: Mapping[str, Any]) -> str | None:
     return None
 
 
+#: the most runs a sweep may plan unless ``max_runs`` (``--max-runs``) raises it
+MAX_RUNS = 100_000
+
+
+def count_runs(spec: SweepSpec) -> int:
+    """How many runs ``spec`` asks for, counted without building any of them."""
+    bases = len(spec.bases) if spec.bases is not None else 1
+    n = bases * max(1, len(spec.runs)) * spec.replicates
+    for vals in spec.grid.values():
+        n *= vals.num if isinstance(vals, Linspace) else len(vals)
+    return n
+
+
+def check_run_count(spec: SweepSpec, max_runs: int | None, source: str) -> None:
+    """Refuse a spec whose grid x points x bases x replicates exceed ``max_runs``."""
+    limit = MAX_RUNS if max_runs is None else max_runs
+    n = count_runs(spec)
+    if n > limit:
+        sizes = [f"{len(spec.bases) if spec.bases is not None else 1} base(s)"]
+        if spec.runs:
+            sizes.append(f"{len(spec.runs)} explicit points")
+        sizes += [
+            f"grid.{k} {v.num if isinstance(v, Linspace) else len(v)}" for k, v in spec.grid.items()
+        ]
+        sizes.append(f"replicates {spec.replicates}")
+        raise SweepError(
+            source,
+            [
+                f"the spec asks for {n} runs ({' x '.join(sizes)}), more than the limit of "
+                f"{limit}; shrink the grid or raise the limit with --max-runs"
+            ],
+        )
+
+
 def expand(
-    spec: SweepSpec, *, root: str | os.PathLike[str] = ".", source: str = "<spec>"
+    spec: SweepSpec,
+    *,
+    root: str | os.PathLike[str] = ".",
+    source: str = "<spec>",
+    max_runs: int | None = None,
 ) -> ExpandedSweep:
     """Validate the base scenarios and every override, and list the runs in spec order
-    (bases, then explicit points x grid points in row-major order, then replicates)."""
+    (bases, then explicit points x grid points in row-major order, then replicates).
+
+    The runs are counted first and refused above ``max_runs`` (default
+    :data:`MAX_RUNS`), before any base is loaded or any run built.
+    """
+    check_run_count(spec, max_runs, source)
     root = Path(root)
     if spec.bases is not None:
         scenarios = {
@@ -350,21 +403,25 @@ def parse_spec(data: Any, source: str = "<spec>") -> SweepSpec:
 
 
 def load_sweep(
-    source: str | os.PathLike[str] | Mapping[str, Any], root: str | None = None
+    source: str | os.PathLike[str] | Mapping[str, Any],
+    root: str | None = None,
+    *,
+    max_runs: int | None = None,
 ) -> ExpandedSweep:
     """Read, validate and expand a sweep spec (a YAML file or a mapping).
 
     Relative scenario paths resolve against the spec file's folder (or ``root``).
-    Raises :class:`SweepError` naming the file and the field path of each problem.
+    Raises :class:`SweepError` naming the file and the field path of each problem,
+    or the run count when it exceeds ``max_runs`` (default :data:`MAX_RUNS`).
     """
     if isinstance(source, Mapping):
-        return expand(parse_spec(source), root=root or ".", source="<spec>")
+        return expand(parse_spec(source), root=root or ".", source="<spec>", max_runs=max_runs)
     try:
         data = read_yaml(source)
     except ScenarioError as exc:
         raise SweepError(str(source), exc.problems) from None
     spec = parse_spec(data, str(source))
-    return expand(spec, root=root or Path(source).parent, source=str(source))
+    return expand(spec, root=root or Path(source).parent, source=str(source), max_runs=max_runs)
 
 
 def is_noise_field(path: str) -> bool:

@@ -26,6 +26,11 @@ class StoreError(RuntimeError):
     pass
 
 
+def _unreadable(path: Path, exc: Exception) -> str:
+    # corrupt, truncated, or another program's database: say so instead of a traceback
+    return f"{path}: not a readable robosquad results database ({exc})"
+
+
 class ResultStore:
     def __init__(self, path: str | Path, metrics: Sequence[str], *, create: bool = True):
         self.path = Path(path)
@@ -33,9 +38,16 @@ class ResultStore:
         self.columns = [*FIXED_COLUMNS, *(column_name(m) for m in self.metrics)]
         if create:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.conn = sqlite3.connect(self.path, timeout=30.0)
-        self.conn.execute("PRAGMA synchronous=FULL")
-        self._ensure_schema()
+        try:
+            self.conn = sqlite3.connect(self.path, timeout=30.0)
+        except sqlite3.Error as exc:
+            raise StoreError(f"{self.path}: cannot open the results database ({exc})") from None
+        try:
+            self.conn.execute("PRAGMA synchronous=FULL")
+            self._ensure_schema()
+        except sqlite3.DatabaseError as exc:
+            self.conn.close()
+            raise StoreError(_unreadable(self.path, exc)) from None
 
     @classmethod
     def in_dir(cls, out: str | Path, metrics: Sequence[str]) -> ResultStore:
@@ -107,10 +119,17 @@ def read_runs(out: str | Path) -> tuple[list[str], list[tuple]]:
         raise StoreError(
             f"{path}: no results database (run `robosquad sweep SPEC --out DIR` first)"
         )
-    conn = sqlite3.connect(path)
+    if not path.is_file():
+        raise StoreError(f"{path}: expected a results.sqlite file")
+    try:
+        conn = sqlite3.connect(path.resolve().as_uri() + "?mode=ro", uri=True)
+    except sqlite3.Error as exc:
+        raise StoreError(_unreadable(path, exc)) from None
     try:
         cur = conn.execute("SELECT * FROM runs ORDER BY run_id")
         cols = [d[0] for d in cur.description]
         return cols, cur.fetchall()
+    except sqlite3.DatabaseError as exc:
+        raise StoreError(_unreadable(path, exc)) from None
     finally:
         conn.close()
