@@ -412,3 +412,14 @@ def test_a_process_pool_gives_the_inline_values_bit_for_bit():
     with make_executor("local", 2) as ex:
         pooled = evaluate(plan, params, plan.train_seeds, ex)
     assert pooled.per_seed.tobytes() == inline.per_seed.tobytes()
+
+
+@pytest.mark.slow
+def test_dask_gives_the_trials_of_the_inline_executor(tmp_path):
+    plan = load_tune(spec_data(trials=2))
+    run_tune(plan, tmp_path / "inline", workers=1)
+    run_tune(load_tune(spec_data(trials=2)), tmp_path / "dask", workers=2, executor="dask",
+             dask_processes=False)
+    assert trials_of(tmp_path / "dask")[1] == trials_of(tmp_path / "inline")[1]
+    assert (tmp_path / "dask" / "best.json").read_text() == (
+        tmp_path / "inline" / "best.json").read_text()
