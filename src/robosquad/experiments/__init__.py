@@ -8,5 +8,6 @@
 
 from .driver import reproduce
 from .figures import FIGURES, REGISTRY
+from .thesis import REGIMES
 
-__all__ = ["FIGURES", "REGISTRY", "reproduce"]
+__all__ = ["FIGURES", "REGIMES", "REGISTRY", "reproduce"]

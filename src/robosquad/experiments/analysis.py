@@ -112,3 +112,10 @@ def surface(rows: list[dict[str, Any]], dl: list[float], al: list[float]) -> dic
         "at_max_noise": float(e[-1, -1]),
         "seeds_per_cell": len(rows) // max(1, e.size),
     }
+
+
+def mean_of(rows: list[dict[str, Any]], col: str) -> float | None:
+    """Plain mean of ``col`` over the rows that have it (None when none has): the lag
+    diagnostic of every figure's summary is the mean of its runs' ``slot_lag``."""
+    vals = [float(r[col]) for r in rows if r.get(col) is not None]
+    return float(np.mean(vals)) if vals else None

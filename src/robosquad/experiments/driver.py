@@ -22,7 +22,7 @@ import yaml
 
 from ..fileio import atomic_write_text
 from . import thesis
-from .analysis import jsonable
+from .analysis import jsonable, mean_of
 from .figure import load_setups
 from .figures import FIGURES, REGISTRY
 from .runs import run_plans
@@ -38,14 +38,24 @@ def reproduce(
     scheduler: str | None = None,
     progress: Callable[[int, int], None] | None = None,
     report: bool = False,
+    regime: str | thesis.ParameterSet = "default",
+    sizes: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Reproduce the named figures into ``out/<fig>/``; with ``report``, ``out/report.md``."""
+    """Reproduce the named figures into ``out/<fig>/``; with ``report``, ``out/report.md``.
+
+    ``regime``: ``"default"`` (the set chosen by the headroom rule), ``"saturated"`` (the
+    set before it) or any :class:`~.thesis.ParameterSet`. ``sizes`` replaces the grid
+    levels and seeds of the chosen mode (``{"levels": n, "seeds": k}``)."""
+    params = thesis.regime(regime) if isinstance(regime, str) else regime
     for n in names:
         if n not in REGISTRY:
             raise ValueError(f"unknown figure {n!r}; expected one of {', '.join(FIGURES)}")
     t0 = time.perf_counter()
     out = Path(out)
     setups = load_setups()
+    setups["parameters"] = params
+    if sizes:
+        setups["quick" if quick else "full"] = dict(sizes)
     figures = [REGISTRY[n] for n in names]
     plans = {f.id: f.plan(setups, quick) for f in figures}
     results, simulated = run_plans(
@@ -64,7 +74,22 @@ def reproduce(
         numbers = f.analyse(results[f.id])
         f.plot(results[f.id], numbers, d / f"{f.id}.png")
         s = jsonable(numbers)
-        s["_meta"] = {"quick": quick, "runs": plans[f.id].runs, "setup": plans[f.id].setup}
+        # the lag diagnostic: mean over each group's runs of the followers' lag (m)
+        # behind their leader-referenced slots; the same measure in every figure
+        s["slot_lag"] = {
+            g: mean_of(rows, "slot_lag") for g, rows in results[f.id].rows.items()
+        }
+        s["_meta"] = {
+            "quick": quick,
+            "runs": plans[f.id].runs,
+            "setup": plans[f.id].setup,
+            "parameters": {
+                **params.describe(),
+                "headroom": {
+                    g: thesis.headroom_ratio(sc) for g, sc in plans[f.id].scenarios.items()
+                },
+            },
+        }
         atomic_write_text(d / "summary.json", json.dumps(s, indent=1, sort_keys=False))
         atomic_write_text(
             d / "scenarios.yaml",
@@ -72,7 +97,8 @@ def reproduce(
         )
         summaries[f.id] = s
     atomic_write_text(
-        out / "parameters.yaml", yaml.safe_dump(jsonable(thesis.parameter_table()), sort_keys=False)
+        out / "parameters.yaml",
+        yaml.safe_dump(jsonable(thesis.parameter_table(params)), sort_keys=False),
     )
     elapsed = time.perf_counter() - t0
     total_runs = sum(p.runs for p in plans.values())
@@ -86,6 +112,7 @@ def reproduce(
             seconds=elapsed,
             runs=total_runs,
             simulated=simulated,
+            params=params,
         )
     return {
         "runs": total_runs,

@@ -37,6 +37,7 @@ METRICS = [
     "collisions.robot_obstacle",
     "collisions.total",
     "formation_lost",
+    "slot_lag",
 ]
 
 
@@ -231,6 +232,7 @@ def plan_groups(name: str, setups: dict[str, Any], quick: bool) -> FigurePlan:
     grid (``max_variance``) or one noise point (the figure's ``noise``)."""
     setup = setups[name]
     size = setups["quick" if quick else "full"]
+    params = thesis.params_of(setups)
     plan = FigurePlan(name, setup, quick)
     overrides = dict(setup.get("overrides") or {})
     # noise overrides vary per run in the engine; everything else shapes the scenario
@@ -240,10 +242,11 @@ def plan_groups(name: str, setups: dict[str, Any], quick: bool) -> FigurePlan:
         sc = thesis.build_scenario(
             f"{name}_{group}",
             g["formation"],
-            path_spec(g["path"]),
+            path_spec(g["path"], params.leader_speed),
             g["graph"],
             overrides=structural,
             obstacles=setup.get("obstacles"),
+            params=params,
         )
         plan.scenarios[group] = sc
         points: dict[str, Any] = {}

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from ..fileio import atomic_write_text
+from . import thesis
 from .figure import Verdict
 from .figures import claims
 
@@ -57,6 +58,35 @@ def _mode(quick: bool, summaries: dict[str, Any]) -> str:
     return f"full ({grid})" if grid else "full"
 
 
+def _regime_line(params: thesis.ParameterSet, summaries: dict[str, Any]) -> str:
+    """Which parameter set ran, how it was chosen, and how close it came to its caps."""
+    worst = max(
+        (r for s in summaries.values()
+         for r in s.get("_meta", {}).get("parameters", {}).get("headroom", {}).values()),
+        default=None,
+    )
+    b = params.base
+    sets = (
+        f"F_max {b['controller']['max_force']:g} N, r {b['controller']['controlled_radius']:g} m, "
+        f"wheels <= {b['robot']['max_wheel_speed']:g} m/s (K_c {params.k_c:g} s, speed cap "
+        f"{params.speed_cap:g} m/s), leader {params.leader_speed:g} m/s"
+    )
+    why = (
+        f"chosen by the headroom rule stated before its first run (the fastest wheel's required "
+        f"speed at most {100 * thesis.HEADROOM:g}% of the speed cap on every scenario)"
+        if params.name == "default"
+        else "the parameter set of every reproduction before the headroom rule (--regime saturated)"
+        if params.name == "saturated"
+        else "a setting of the sensitivity study"
+    )
+    need = (
+        f"; the most demanding scenario needs {100 * worst:.0f}% of the cap"
+        if worst is not None
+        else ""
+    )
+    return f"Regime: **{params.name}**, {why}: {sets}{need}."
+
+
 def write_report(
     path: Path,
     summaries: dict[str, Any],
@@ -65,6 +95,7 @@ def write_report(
     seconds: float,
     runs: int,
     simulated: int | None = None,
+    params: thesis.ParameterSet = thesis.DEFAULT,
 ) -> None:
     vs = verdicts(summaries)
     tally = {v: sum(1 for x in vs.values() if x.verdict == v)
@@ -78,6 +109,8 @@ def write_report(
         f"several figures are simulated once) in {seconds:.0f} s. One parameter set for every figure "
         "(`robosquad/experiments/thesis.py`, copied to `parameters.yaml`); each figure's setup in "
         "`robosquad/experiments/data/figures.yaml` and its scenarios in `FIGURE/scenarios.yaml`.",
+        "",
+        _regime_line(params, summaries),
         "",
         f"Verdicts over the {len(vs)} claims: {counts}.",
         "",

@@ -40,6 +40,7 @@ def _group(v: float, pred: bool) -> str:
 
 def plan(setups: dict[str, Any], quick: bool) -> FigurePlan:
     setup = setups[ID]
+    params = thesis.params_of(setups)
     p = FigurePlan(ID, setup, quick)
     for v in setup["speeds"]:
         for pred in (False, True):
@@ -50,6 +51,7 @@ def plan(setups: dict[str, Any], quick: bool) -> FigurePlan:
                 path_spec(setup["path"], speed=v),
                 setup["graph"],
                 overrides={"controller.prediction": pred},
+                params=params,
             )
             p.scenarios[group] = sc
             p.sweeps[group] = sweep_of(f"{ID}/{group}", sc, 1, setups["base_seed"])
@@ -87,9 +89,9 @@ def _runs(fr: FigureRuns) -> dict[tuple[float, bool], tuple[dict[str, Any], Traj
     }
 
 
-def k_c() -> float:
-    """K_c = r m / (F_max dt), eq. 3.13, of the one parameter set."""
-    base = thesis.BASE
+def k_c(sc: dict[str, Any] | None = None) -> float:
+    """K_c = r m / (F_max dt), eq. 3.13, of a scenario (default: the default regime's)."""
+    base = thesis.BASE if sc is None else sc
     ctrl = base["controller"]
     return ctrl["controlled_radius"] * base["robot"]["mass"] / (
         ctrl["max_force"] * base["simulation"]["dt"]
@@ -102,7 +104,7 @@ def analyse(fr: FigureRuns) -> dict[str, Any]:
     speeds = list(setup["speeds"])
     without = [steady_lag(*runs[(v, False)], setup["window"]) for v in speeds]
     with_ = [steady_lag(*runs[(v, True)], setup["window"]) for v in speeds]
-    kc = k_c()
+    kc = k_c(next(iter(fr.plan.scenarios.values())))
     return {
         "leader_speeds": speeds,
         "lag_without_prediction": without,

@@ -21,7 +21,6 @@ from ..figure import (
     noise_factor,
     plan_groups,
 )
-from .fig10 import k_c
 
 ID = "fig24"
 COMPARABLE = 3.0  # "comparable": within this factor of fig 23's E_ave
@@ -56,8 +55,9 @@ def analyse(fr: FigureRuns) -> dict[str, Any]:
         lost = lost_fraction(fr.group(g), dl, al, thesis.SPACING)
         entry["lost_fraction"] = lists(lost)
         entry["breakdown"] = breakdown(dl, al, lost)
+        sc = fr.plan.scenarios[g]
         entry["leader_displacement_per_tick"] = (
-            thesis.LEADER_SPEED * thesis.BASE["simulation"]["dt"]
+            float(sc["robots"][0]["path"]["segments"][0]["speed"]) * sc["simulation"]["dt"]
         )
         out[g] = entry
     return out
@@ -81,11 +81,12 @@ def check_comparable(s) -> Verdict:
         "of the same order as fig 23."
     )
     if not all(comparable):
-        dt = float(thesis.BASE["simulation"]["dt"])
+        par = s[ID].get("_meta", {}).get("parameters") or thesis.DEFAULT.describe()
+        dt, kc = float(par["dt"]), float(par["k_c"])
         reading = (
             f"Where E_ave exceeds fig 23's by more than {COMPARABLE:g}x, the estimated speed "
             f"|B - A'|/dt carries the position noise divided by dt ({1 / dt:g}x at dt = {dt:g} s), "
-            f"and prediction multiplies that by K_c = {k_c():g} s: at these noise levels the "
+            f"and prediction multiplies that by K_c = {kc:g} s: at these noise levels the "
             "formation already falls apart, which the thesis' surfaces (which stay bounded) do "
             "not show."
         )

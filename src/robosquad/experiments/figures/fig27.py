@@ -36,8 +36,12 @@ def analyse(fr: FigureRuns) -> dict[str, Any]:
         }
     base0 = {g: detail[g]["average_formation_error"][0][0] for g in detail}
     noise_part = {g: means[g] - base0[g] for g in means}
+    quad = {g: quadrature_part(means[g], base0[g]) for g in means}
     return {
         "noise_free": base0,
+        "quadrature_noise_part": quad,
+        "reduction_quadrature_two_leader_vs_single": 1.0 - quad["two_leader"] / quad["single"],
+        "reduction_quadrature_complete_vs_two_leader": 1.0 - quad["complete"] / quad["two_leader"],
         "reduction_noise_part_two_leader_vs_single": 1.0
         - noise_part["two_leader"] / noise_part["single"],
         "reduction_noise_part_complete_vs_two_leader": 1.0
@@ -49,6 +53,13 @@ def analyse(fr: FigureRuns) -> dict[str, Any]:
         "reduction_complete_vs_two_leader": 1.0 - means["complete"] / means["two_leader"],
         "grids": detail,
     }
+
+
+def quadrature_part(e: float, e0: float) -> float:
+    """sqrt(E^2 - E0^2): the part of E_ave that noise adds if it is independent of the
+    noise-free error (independent errors add in quadrature, not linearly); 0 when E is
+    not above E0."""
+    return math.sqrt(max(e * e - e0 * e0, 0.0))
 
 
 def plot(fr: FigureRuns, numbers: dict[str, Any], path: Path) -> None:
@@ -64,6 +75,11 @@ def _second_leaders(s) -> list[int]:
     one = {int(k): v for k, v in groups["single"]["graph"].items()}
     two = {int(k): v for k, v in groups["two_leader"]["graph"].items()}
     return sorted(k for k, ls in two.items() if len(ls) > len(one.get(k, [])))
+
+
+def _quad(f, key: str) -> str:
+    """", of the quadrature part sqrt(E^2 - E0^2), x% lower" when the summary has it."""
+    return f", of the quadrature part sqrt(E^2 - E0^2), {change(f[key])}" if key in f else ""
 
 
 def check_two_leader(s) -> Verdict:
@@ -97,7 +113,9 @@ def check_two_leader(s) -> Verdict:
         verdict,
         f"E_ave single {fmt(f['single'])}, two-leader {fmt(f['two_leader'])} m: {pct(r)} lower "
         f"(noise-free {fmt(f['noise_free']['single'])} and {fmt(f['noise_free']['two_leader'])} m; "
-        f"of the part above noise-free, {change(f['reduction_noise_part_two_leader_vs_single'])})",
+        f"of the part above noise-free E - E0, "
+        f"{change(f['reduction_noise_part_two_leader_vs_single'])}"
+        f"{_quad(f, 'reduction_quadrature_two_leader_vs_single')})",
         f"reduction {100 * lo:g}-{100 * hi:g}% (about {100 * THESIS_TWO_LEADER:g}%); "
         f"> {100 * TWO_LEADER_PARTLY:g}% partly",
         reading,
@@ -131,8 +149,9 @@ def check_complete(s) -> Verdict:
         verdict,
         f"E_ave two-leader {fmt(f['two_leader'])}, complete {fmt(f['complete'])} m: {pct(r)} lower "
         f"(noise-free {fmt(f['noise_free']['two_leader'])} and {fmt(f['noise_free']['complete'])} "
-        f"m; of the part above noise-free, "
-        f"{change(f['reduction_noise_part_complete_vs_two_leader'])})",
+        f"m; of the part above noise-free E - E0, "
+        f"{change(f['reduction_noise_part_complete_vs_two_leader'])}"
+        f"{_quad(f, 'reduction_quadrature_complete_vs_two_leader')})",
         f"reduction within {100 * lo:g}% to +{100 * hi:g}% (small either way); above "
         f"{100 * hi:g}%: partly (lower, but not 'only')",
         reading,
