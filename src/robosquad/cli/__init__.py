@@ -79,8 +79,24 @@ app = typer.Typer(
 )
 
 
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            v = version("robosquad")
+        except PackageNotFoundError:  # pragma: no cover - run from a source tree
+            v = "(version unknown: not installed)"
+        typer.echo(f"robosquad {v}")
+        raise typer.Exit(0)
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    show_version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="print the version and exit"
+    ),
+) -> None:
     """Formation marching of differential-drive robots (after Tang 1995).
 
     Run `robosquad COMMAND --help` for the options of each command.
@@ -95,11 +111,24 @@ def _register_all() -> None:
 _register_all()
 
 
+def _loaded_class(module: str, name: str):
+    """A callable giving ``(cls,)`` once ``module`` is imported, ``()`` before."""
+
+    def get() -> tuple[type[BaseException], ...]:
+        mod = sys.modules.get(module)
+        return (getattr(mod, name),) if mod is not None else ()
+
+    return get
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``robosquad`` script; returns the exit status."""
-    from ..controllers import ControllerError
-    from ..scenario.loader import ScenarioError
     from .common import CliError, err
+
+    # the error classes of layers a command may never have loaded: looked up, not
+    # imported, so that `robosquad --help` does not load pydantic and numba for them
+    scenario_error = _loaded_class("robosquad.scenario.loader", "ScenarioError")
+    controller_error = _loaded_class("robosquad.controllers.base", "ControllerError")
 
     args = sys.argv[1:] if argv is None else list(argv)
     command = typer.main.get_command(app)
@@ -113,15 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     except _USAGE as exc:  # usage errors: unknown option, missing argument
         exc.show()
         return int(getattr(exc, "exit_code", 2) or 2)
-    except ScenarioError as exc:
-        err.print(f"error: {exc}", markup=False, highlight=False)
-        return 2
     except CliError as exc:
         err.print(f"error: {exc}", markup=False, highlight=False)
         return exc.code
-    except ControllerError as exc:  # a control law refused the scenario (names the field)
-        err.print(f"error: {exc}", markup=False, highlight=False)
-        return 2
     except KeyboardInterrupt:
         err.print("interrupted")
         return 130
@@ -129,6 +152,10 @@ def main(argv: list[str] | None = None) -> int:
         err.print(f"error: {exc}", markup=False, highlight=False)
         return 1
     except Exception as exc:  # noqa: BLE001 - last resort: one line, no traceback
+        # a bad scenario, or a control law that refused it (both name the field)
+        if isinstance(exc, scenario_error() + controller_error()):
+            err.print(f"error: {exc}", markup=False, highlight=False)
+            return 2
         if os.environ.get("ROBOSQUAD_DEBUG"):
             raise
         err.print(f"internal error: {type(exc).__name__}: {exc}", markup=False, highlight=False)

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from .common import atomic_write_with, err, load_for_cli, out
+from .common import atomic_write_with, err, load_for_cli, out, warn_scenario
 
 
 def validate_command(
@@ -29,6 +29,7 @@ def validate_command(
             failed += 1
             err.print(f"error: {exc}", markup=False, highlight=False)
             continue
+        warn_scenario(sc, path)  # on stderr, even with --quiet: the file is valid all the same
         if not quiet:
             leaders = sum(1 for r in sc.robots if not r.follow)
             edges = sum(len(r.follow) for r in sc.robots)

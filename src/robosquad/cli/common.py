@@ -7,14 +7,15 @@ import os
 import re
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 from rich.console import Console
 
 from ..fileio import atomic_write_bytes, atomic_write_json, atomic_write_text, atomic_write_with  # noqa: F401
-from ..scenario.loader import ScenarioError, read_yaml, validate_mapping
-from ..scenario.model import Scenario
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..scenario.model import Scenario
 
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 
@@ -53,6 +54,8 @@ class CliError(Exception):
 # --------------------------------------------------------------------------- scenarios
 def resolve_scenario_path(arg: str | os.PathLike[str]) -> Path:
     """A scenario file path, or the name of a shipped example (``fig10_column_prediction``)."""
+    from ..scenario.loader import ScenarioError
+
     p = Path(arg)
     if p.exists():
         return p
@@ -109,6 +112,8 @@ def load_for_cli(
 ) -> tuple[Scenario, Path, dict[str, Any]]:
     """Load a scenario file with ``--set`` overrides (applied to the file's own data,
     before template expansion) and ``--seed``/``--steps``; returns (scenario, path, overrides)."""
+    from ..scenario.loader import read_yaml, validate_mapping
+
     path = resolve_scenario_path(scenario)
     data = read_yaml(path)
     if not isinstance(data, dict):
@@ -132,12 +137,24 @@ def load_for_cli(
     return sc, path, overrides
 
 
+def warn_scenario(sc: Scenario, source: str | os.PathLike[str]) -> list[str]:
+    """Print the scenario's warnings (:mod:`robosquad.scenario.feasibility`) on stderr,
+    one ``warning: FILE: ...`` line each, and return them (without the file name)."""
+    from ..scenario.feasibility import scenario_warnings
+
+    found = scenario_warnings(sc)
+    for w in found:
+        err.print(f"warning: {source}: {w}", markup=False, highlight=False)
+    return found
+
+
 def check_laws(sc: Scenario, source: str) -> None:
     """The scenario's control laws exist, accept their parameter blocks and have the
     communication they need; else a :class:`ScenarioError` naming ``source`` and the
     field (``controller.law``, ``robots[k].law``, ``controller.laws.<name>``)."""
     from ..api import check_controllers
     from ..controllers import ControllerError
+    from ..scenario.loader import ScenarioError
 
     try:
         check_controllers(sc)

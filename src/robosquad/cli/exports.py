@@ -48,6 +48,6 @@ def check_mcap(path: Path) -> None:
 
 def write_mcap(result, path: Path) -> Path:
     """The run as ROS 2 messages in an MCAP file (docs/ros.md), written atomically."""
-    from ..export.mcap import export_mcap
+    from ..export import export_mcap
 
     return atomic_write_with(path, lambda tmp: export_mcap(result, tmp))

@@ -21,9 +21,8 @@ import importlib
 import io
 import time
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
-import numpy as np
 import typer
 from rich.markup import escape
 
@@ -37,8 +36,12 @@ from .common import (
     load_for_cli,
     out,
     printable,
+    warn_scenario,
 )
 from .outdir import check_memory, parse_memory, staged_outputs
+
+if TYPE_CHECKING:  # pragma: no cover
+    import numpy as np
 
 TRAJECTORY_COLUMNS = (
     "step",
@@ -59,6 +62,8 @@ PROGRESS_THRESHOLD = 20_000
 
 def trajectory_table(result) -> dict[str, np.ndarray]:
     """Columns of the long-format trajectory table (one row per step and robot)."""
+    import numpy as np  # here, not at the top: `robosquad --help` does not need it
+
     T1, N, _ = result.trajectory.shape
     steps = np.repeat(np.arange(T1), N)
     return {
@@ -76,6 +81,8 @@ def trajectory_table(result) -> dict[str, np.ndarray]:
 
 
 def write_csv(path: Path, result) -> Path:
+    import numpy as np
+
     cols = trajectory_table(result)
     buf = io.StringIO()
     buf.write(",".join(TRAJECTORY_COLUMNS) + "\n")
@@ -126,7 +133,10 @@ def parse_snapshots(spec: str | None, steps: int) -> list[int] | None:
     return sorted(set(wanted))
 
 
-def metrics_document(result, scenario_file: str, overrides: dict[str, Any], seconds: float) -> dict:
+def metrics_document(
+    result, scenario_file: str, overrides: dict[str, Any], seconds: float,
+    warnings: list[str] | None = None,
+) -> dict:
     sc = result.scenario
     doc = {
         "scenario": sc.name,
@@ -141,6 +151,8 @@ def metrics_document(result, scenario_file: str, overrides: dict[str, Any], seco
     doc["formation"] = {str(k): v for k, v in result.formation_by_id().items()}
     doc["overrides"] = overrides
     doc["wall_seconds"] = round(seconds, 3)
+    # what validation let through but the run could not do as written (feasibility)
+    doc["warnings"] = list(warnings or [])
     return doc
 
 
@@ -185,6 +197,7 @@ def run_scenario(
 
         check_mcap(Path(mcap))
     sc, path, overrides = load_for_cli(scenario, sets or [], seed=seed, steps=steps)
+    warnings = warn_scenario(sc, path)
     snap_steps = parse_snapshots(snapshots, sc.simulation.steps)
     # before anything is allocated or any folder touched: can the run fit?
     check_memory(len(sc.robots), sc.simulation.steps, fmt, parse_memory(max_memory))
@@ -193,6 +206,7 @@ def run_scenario(
         doc, written = _run_into(
             sc, path, overrides, stage, out_dir, fmt=fmt, snapshot=snapshot, progress=progress,
             exports=exports, snap_steps=snap_steps, threads=threads, mcap=mcap,
+            warnings=warnings,
         )
     # the staged files now lie in out_dir under the same names
     return doc, [out_dir / p.name if p.parent == stage else p for p in written]
@@ -200,7 +214,7 @@ def run_scenario(
 
 def _run_into(
     sc, path, overrides, stage, out_dir, *, fmt, snapshot, progress, exports, snap_steps, threads,
-    mcap=None,
+    mcap=None, warnings=None,
 ):
     """Simulate and write every output into ``stage`` (moved to ``out_dir`` after)."""
     from ..api import simulate
@@ -241,7 +255,7 @@ def _run_into(
         result = _simulate(simulate, sc, path, threads=threads)
     seconds = time.perf_counter() - t0
     written: list[Path] = []
-    doc = metrics_document(result, str(path), overrides, seconds)
+    doc = metrics_document(result, str(path), overrides, seconds, warnings)
     header = (
         f"robosquad resolved scenario: {path}"
         + (f" with {overrides}" if overrides else "")

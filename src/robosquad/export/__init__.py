@@ -9,15 +9,25 @@
 GIF and MP4 are drawn with matplotlib's animation writers (Pillow for GIF; for MP4
 the ``ffmpeg`` binary that the ``imageio-ffmpeg`` package ships). The HTML file
 holds the trajectory and a small player (play, pause, scrub, speed, paths) inline:
-it loads nothing from anywhere and needs no server.
+it loads nothing from anywhere and needs no server. ``export_mcap`` writes the run as
+ROS 2 messages in an MCAP file (the ``ros`` extra; docs/ros.md).
 """
 
 from __future__ import annotations
 
 from .animate import ExportInfo, export_gif, export_mp4, frame_indices
 from .html import export_html
+from .mcap import export_mcap
 
-__all__ = ["ExportInfo", "export_all", "export_gif", "export_html", "export_mp4", "frame_indices"]
+__all__ = [
+    "ExportInfo",
+    "export_all",
+    "export_gif",
+    "export_html",
+    "export_mcap",
+    "export_mp4",
+    "frame_indices",
+]
 
 
 def export_all(result, out_dir, *, gif=False, mp4=False, html=False, stem="animation", **kw):
