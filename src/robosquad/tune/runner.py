@@ -97,7 +97,8 @@ def open_study(plan: TunePlan, out: str | Path, *, resume: bool, create: bool = 
             diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
             raise TuneStoreError(
                 f"{db}: study {plan.spec.name!r} was made by a spec that differs in "
-                f"{', '.join(diff)}; only 'trials' may change on --resume (choose another --out)"
+                f"{', '.join(diff)}; only trials, description and batch_size may change on "
+                "--resume (choose another --out)"
             )
         return study
     if not create:

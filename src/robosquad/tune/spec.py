@@ -242,10 +242,11 @@ class TuneSpec(BaseModel):
         return dict(self.scenarios)
 
     def study_key(self) -> dict[str, Any]:
-        """What makes two specs the same study: everything but the number of trials and
-        the labels (so ``trials: 200`` and ``--resume`` continue a finished study)."""
+        """What makes two specs the same study: everything but the number of trials, the
+        description and the batch size, which change no value (so ``trials: 200`` and
+        ``--resume`` continue a finished study)."""
         data = self.model_dump(mode="json")
-        for k in ("trials", "description"):
+        for k in ("trials", "description", "batch_size"):
             data.pop(k, None)
         return data
 
