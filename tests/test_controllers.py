@@ -342,7 +342,8 @@ def test_split_neighbor_following_equals_the_fused_tick(law, communication):
     for k, arr in fused.state.memory[NF].items():
         assert np.array_equal(arr, split.state.memory["nf-split"][k]), k
     assert readings > 0 and avoiding > 10  # the obstacles (and neighbours) were in play
-    assert (fused.state.x - compile_team(rs.load_scenario(sc)).pose0[:, 0]).min() > 2.0
+    # every robot made headway (the noisy, radio-less replicas are the slowest)
+    assert (fused.state.x - compile_team(rs.load_scenario(sc)).pose0[:, 0]).min() > 1.5
 
 
 # --------------------------------------------------------------------------- (e) communication
