@@ -167,3 +167,13 @@ def test_version(capsys):
 
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"robosquad {version('robosquad')}"
+
+
+def test_cli_doc_sample_line_is_what_the_run_prints():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "cli.md").read_text(encoding="utf-8")
+    (line,) = [ln for ln in doc.splitlines() if ln.startswith("fig10_column_prediction: 3 robots")]
+    m = rs.simulate("fig10_column_prediction").metrics
+    assert f"E_ave = {m['average_formation_error']:.4f} m" in line
+    assert f"collisions {m['collisions']['total']}," in line
