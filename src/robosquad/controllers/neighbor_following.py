@@ -18,7 +18,6 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
-from ..engine.kernels import EST_WINDOW
 from ..scenario.model import SWITCH_NAMES
 from .base import PERCEPTS, Command, Context, ControllerError, Percepts
 
@@ -48,6 +47,8 @@ class NeighborFollowing:
               "reckoned", "blind_ticks", "held_heading", "history", "history_count")
 
     def init_memory(self, replicas: int) -> dict[str, np.ndarray]:
+        from ..engine.kernels import EST_WINDOW  # the engine imports this module
+
         R, N, E = replicas, self.context.n, self.context.n_edges
         window = int(self.arrays["sc"][EST_WINDOW])
         return {

@@ -35,7 +35,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..controllers.base import ControllerError, Percepts
-from ..controllers.neighbor_following import NeighborFollowing
 from ..scenario.model import SWITCH_NAMES, Scenario
 from .model import Model, compile_model
 from .rng import seed_keys
@@ -140,11 +139,13 @@ def _step_fused(
     a = model.arrays
     law = model.laws[0].name
     m = s.memory[law]
+    # the fused tick runs the built-in law itself; its memory, in the kernels' order
+    memory_names = model.laws[0].controller.MEMORY  # type: ignore[attr-defined]
     (x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas, prev_valid, beta_mem,
      esc, blind, rr, ro, vis, inr, sees, form, goal, avoid, escf, total, pp, beta, shift, nread,
      c_rr, c_ro, c_now) = ker["tick_fused"](
         s.step, s.x, s.y, s.theta, s.v, s.omega, s.wheel_left, s.wheel_right, s.odometry,
-        s.seg_index, s.seg_start, *(m[k] for k in NeighborFollowing.MEMORY), s.contacts_rr,
+        s.seg_index, s.seg_start, *(m[k] for k in memory_names), s.contacts_rr,
         s.contacts_ro, a["rp"], a["sc"],
         model.nz, model.sw, s.keys, a["has_leaders"], a["estart"], a["eleader"], a["ed2"],
         a["egcs"], a["eweight"], a["mode"], a["seg"], a["seg_count"], a["seg_end"], a["pa"],
@@ -152,7 +153,7 @@ def _step_fused(
     new = State(
         x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,
         seg_index=seg_idx, seg_start=seg_start, contacts_rr=rr, contacts_ro=ro, keys=s.keys,
-        memory={law: dict(zip(NeighborFollowing.MEMORY,
+        memory={law: dict(zip(memory_names,
                               (held, prev_meas, prev_valid, beta_mem, esc, *blind),
                               strict=True))},
         step=s.step + 1,
