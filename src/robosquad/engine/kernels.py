@@ -28,8 +28,11 @@ from .rng import (
 )
 from .team import PATH_POSITION_SPEED, PATH_POSITION_TIME, PATH_SPEED_TIME
 
-# robot parameter columns (model.rp)
-RADIUS, DIAMETER, MASS, MAX_WHEEL, MAX_ACCEL, TURN_LENGTH, K_C = range(7)
+# robot parameter columns (model.rp); PRESENT and ACTIVE are 1.0 or 0.0, changed only
+# by events between ticks (engine.events): an absent robot is not in the world (not
+# sensed, no obstacle, no contacts), an inactive one does not move and sends nothing
+RADIUS, DIAMETER, MASS, MAX_WHEEL, MAX_ACCEL, TURN_LENGTH, K_C, PRESENT, ACTIVE = range(9)
+N_ROBOT_PARAMS = 9
 # scalar slots (model.sc)
 (
     DT,
@@ -361,7 +364,7 @@ def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gs
     rmax = sc[R_MAX]
     if N <= DENSE_MAX:
         for k in range(N):
-            if k != f and k != l:
+            if k != f and k != l and rp[k, PRESENT] != 0.0:
                 d2, _, _ = segment_dist_sq(x[r, k], y[r, k], px, py, qx, qy)
                 if d2 < rp[k, RADIUS] ** 2:
                     return True
@@ -375,7 +378,7 @@ def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gs
             c = base + ci * ny + cj
             for q in range(start[c], start[c + 1]):
                 k = order[q]
-                if k != f and k != l:
+                if k != f and k != l and rp[k, PRESENT] != 0.0:
                     d2, _, _ = segment_dist_sq(x[r, k], y[r, k], px, py, qx, qy)
                     if d2 < rp[k, RADIUS] ** 2:
                         return True
@@ -392,7 +395,9 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
     by = cf * dy - sf * dx
     d1 = math.hypot(bx, by)  # d1 of eqs. 3.3-3.4
     alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
-    near = d1 <= sc[ROBOT_RANGE]
+    # a dormant edge (leader = follower, see engine.events) or an absent leader is
+    # never in sight
+    near = d1 <= sc[ROBOT_RANGE] and l != f and rp[l, PRESENT] != 0.0
     vis = near
     if near and sc[OCCLUSION] != 0.0:
         vis = not sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape,
@@ -405,8 +410,11 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
 
 
 @stage
-def communicated(r, e, f, l, tick, theta, v, sc, nz, keys):
-    """beta from the two compass headings (+ uniform error), and the leader's speed."""
+def communicated(r, e, f, l, tick, theta, v, rp, sc, nz, keys):
+    """beta from the two compass headings (+ uniform error), and the leader's speed;
+    NaN for both when the leader's radio is silent (failed or absent)."""
+    if rp[l, ACTIVE] == 0.0 or l == f:
+        return np.nan, np.nan
     beta = compass(r, l, tick, theta, sc, nz, keys) - compass(r, f, tick, theta, sc, nz, keys)
     if nz[r, NZ_ORIENT] != 0.0:
         u, _ = uniform_pair(keys[r], tick, COMMUNICATION, 0, e, 0)
@@ -433,9 +441,12 @@ def neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys):
 
 
 @stage
-def neighbour_communicated(r, i, j, tick, theta, v, sc, nz, keys):
+def neighbour_communicated(r, i, j, tick, theta, v, rp, sc, nz, keys):
     """Robot j's heading relative to robot i's (both compasses, plus the orientation
-    error drawn at (communication, sub 1, i, j)) and j's speed, by radio."""
+    error drawn at (communication, sub 1, i, j)) and j's speed, by radio (NaN when
+    j's radio is silent)."""
+    if rp[j, ACTIVE] == 0.0:
+        return np.nan, np.nan
     beta = compass(r, j, tick, theta, sc, nz, keys) - compass(r, i, tick, theta, sc, nz, keys)
     if nz[r, NZ_ORIENT] != 0.0:
         u, _ = uniform_pair(keys[r], tick, COMMUNICATION, 1, i, j)
@@ -477,6 +488,8 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
     if sc[DETECT_ROBOTS] != 0.0:
         for q in range(n_nbr):
             j = nbr[q]
+            if rp[j, PRESENT] == 0.0:
+                continue
             vx = x[r, j] - px
             vy = y[r, j] - py
             # nearest point of j's disc; 0 once our centre is inside it
@@ -714,6 +727,9 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, n
     wl, wr, new x, y, theta, v, omega and the measured odometry (a, b, phi);
     cf, sf are cos and sin of the heading at the start of the tick.
     """
+    if rp[i, ACTIVE] == 0.0:
+        # failed or not yet joined: the wheels are stopped at once and it stays put
+        return 0.0, 0.0, x[r, i], y[r, i], theta[r, i], 0.0, 0.0, 0.0, 0.0, 0.0
     dt = sc[DT]
     k = dt / rp[i, MASS]
     v = fx * k

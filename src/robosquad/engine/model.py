@@ -17,6 +17,7 @@ import numpy as np
 from ..controllers.base import Controller
 from ..scenario.model import BLIND_RULES, SWITCH_NAMES, Scenario
 from . import kernels
+from .navigation import Navigation, initial_navigation
 from .team import NoiseLevels, Switches, Team, compile_team
 
 
@@ -41,6 +42,8 @@ class Model:
     nz: np.ndarray = field(repr=False)  # (R, 9) noise levels, NoiseLevels' field order
     #: every robot runs the built-in neighbor following: one compiled call per tick
     fused: bool = False
+    #: goal leaders' plans and what each replica's leader knows (engine.navigation)
+    nav: Navigation | None = None
 
     @property
     def replicas(self) -> int:
@@ -69,7 +72,7 @@ def pack_noise(nz: NoiseLevels) -> np.ndarray:
 def pack(team: Team) -> dict[str, np.ndarray]:
     """The team's constants as the contiguous arrays the kernels take."""
     N = team.n
-    rp = np.zeros((N, 7))
+    rp = np.zeros((N, kernels.N_ROBOT_PARAMS))
     rp[:, kernels.RADIUS] = team.radius
     rp[:, kernels.DIAMETER] = team.diameter
     rp[:, kernels.MASS] = team.mass
@@ -77,6 +80,10 @@ def pack(team: Team) -> dict[str, np.ndarray]:
     rp[:, kernels.MAX_ACCEL] = team.max_accel
     rp[:, kernels.TURN_LENGTH] = team.turn_length
     rp[:, kernels.K_C] = team.k_c
+    # every robot is in the world and working until an event says otherwise, except
+    # those that join later (engine.events)
+    rp[:, kernels.PRESENT] = ~team.joins_later
+    rp[:, kernels.ACTIVE] = ~team.joins_later
     rmax = float(team.radius.max()) if N else 0.0
     sc = np.zeros(kernels.N_SCALARS)
     sc[kernels.DT] = team.dt
@@ -182,4 +189,5 @@ def compile_model(
         nz=pack_noise(noise),
         # the exact class: a subclass may change what the fused kernel hard-codes
         fused=len(laws) == 1 and type(laws[0].controller) is NeighborFollowing,
+        nav=initial_navigation(scenario, replicas),
     )

@@ -36,10 +36,13 @@ from numpy.typing import ArrayLike
 
 from ..controllers.base import ControllerError, Percepts
 from ..scenario.model import SWITCH_NAMES, Scenario
+from ..scenario.events import event_tick
 from .model import Model, compile_model
+from .navigation import between_ticks
 from .rng import seed_keys
 from .state import State
 from .team import NoiseLevels, Switches, Team
+from .kernels import ACTIVE
 from .tick import kernels
 
 
@@ -238,7 +241,7 @@ def _step_split(
     if E:
         g = (np.arange(R)[:, None] * N + t.edge_follower).ravel()
         seen = np.bincount(g, weights=vis.ravel(), minlength=R * N) > 0
-    sees = seen.reshape(R, N) | ~t.has_leaders
+    sees = seen.reshape(R, N) | ~t.has_leaders | (a["rp"][:, ACTIVE] == 0.0)
     new = State(
         x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,
         seg_index=seg_idx, seg_start=seg_start, contacts_rr=rr, contacts_ro=ro, keys=s.keys,
@@ -266,6 +269,10 @@ class Checkpoint:
     state: bytes  # State.to_bytes()
     switches: dict[str, np.ndarray]
     noise: dict[str, np.ndarray]
+    #: events applied so far, in order, as (tick, event data); the scenario's own
+    #: first ``events_done`` of them (in time order) among them
+    events: tuple[tuple[int, dict[str, Any]], ...] = ()
+    events_done: int = 0
 
     def save(self, path: str | os.PathLike[str]) -> None:
         from ..fileio import atomic_write_bytes
@@ -308,6 +315,11 @@ class Engine:
         self.threads = int(threads)
         _use_threads(self.threads)
         self.model: Model = compile_model(scenario, self.R, noise)
+        self._compiled = self.model
+        # the scenario's events in time order (ties in file order), with their ticks
+        order = sorted(range(len(scenario.events)), key=lambda k: scenario.events[k].at)
+        self.scheduled = [(event_tick(scenario.events[k].at, scenario.simulation.dt),
+                           scenario.events[k]) for k in order]
         self.reset()
 
     # ---------------------------------------------------------------- views
@@ -348,12 +360,35 @@ class Engine:
             if len(given) != self.R:
                 raise ValueError(f"expected {self.R} seeds, got {len(given)}")
             self.seeds = given
+        self.model = self._compiled
         self.state = initial_state(self.model, self.seeds)
         self.last_info: StepInfo | None = None
+        self.event_log: list[tuple[int, dict[str, Any]]] = []
+        self._next_event = 0
         return self.state
 
+    def apply(self, event: Any) -> None:
+        """Apply an event now, before the next tick (:func:`.events.apply_event`);
+        recorded in :attr:`event_log` with the tick it preceded."""
+        from .events import apply_event, as_event
+
+        ev = as_event(event)
+        self.model, self.state = apply_event(self.model, self.state, ev)
+        self.event_log.append((self.state.step, ev.model_dump(mode="json", exclude_none=True)))
+
+    def _due(self) -> None:
+        while (self._next_event < len(self.scheduled)
+               and self.scheduled[self._next_event][0] <= self.state.step):
+            ev = self.scheduled[self._next_event][1]
+            self._next_event += 1
+            self.apply(ev)
+
     def step(self) -> StepInfo:
+        if self._next_event < len(self.scheduled):
+            self._due()
         self.state, info = step(self.model, self.state, threads=self.threads)
+        if self.model.nav is not None:  # goal leaders replan and pace between ticks
+            self.model, self.state = between_ticks(self.model, self.state, info)
         self.last_info = info
         return info
 
@@ -380,6 +415,8 @@ class Engine:
             state=self.state.to_bytes(),
             switches={n: getattr(sw, n).copy() for n in SWITCH_NAMES},
             noise={n: getattr(nz, n).copy() for n in NoiseLevels.__dataclass_fields__},
+            events=tuple(self.event_log),
+            events_done=self._next_event,
         )
 
     def restore(self, cp: Checkpoint) -> None:
@@ -388,6 +425,16 @@ class Engine:
         if len(cp.seeds) != self.R:
             raise ValueError(f"checkpoint: {len(cp.seeds)} replicas, this engine has {self.R}")
         self.seeds = list(cp.seeds)
+        from .events import apply_event
+
+        # the model after the checkpoint's events (their model part reads no state)
+        model = self._compiled
+        probe = initial_state(model, self.seeds)
+        for _, ev in getattr(cp, "events", ()):
+            model, probe = apply_event(model, probe, ev)
+        self.model = model
+        self.event_log = list(getattr(cp, "events", ()))
+        self._next_event = int(getattr(cp, "events_done", 0))
         self.model = self.model.with_switches(Switches(**{k: v.copy() for k, v in
                                                           cp.switches.items()}))
         self.model = self.model.with_noise(NoiseLevels(**{k: v.copy() for k, v in

@@ -8,10 +8,12 @@ the keep-formation behavior run over all edges at once.
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass, fields
 
 import numpy as np
 
+from ..scenario.events import joining_robots
 from ..scenario.formation import formation_slots
 from ..scenario.model import (
     PositionSpeedPath,
@@ -22,6 +24,7 @@ from ..scenario.model import (
 from ..scenario.noise import NOISE_FIELDS, levels_of, noise_value
 from ..scenario.obstacles import obstacle_polygons
 from .geometry import Polygons
+from .navigation import goal_rows
 
 PATH_NONE, PATH_SPEED_TIME, PATH_POSITION_TIME, PATH_POSITION_SPEED = 0, 1, 2, 3
 
@@ -77,6 +80,10 @@ class Team:
     compass_directions: int
     # initial state
     pose0: np.ndarray  # (N, 3)
+    #: (N,) bool: absent until a ``join`` event (scenario.events)
+    joins_later: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
+    #: controller.repair: what a fail event does to the follow graph (engine.events)
+    repair: str = "none"
 
     @property
     def n(self) -> int:
@@ -182,6 +189,7 @@ def compile_team(sc: Scenario) -> Team:
         [ctrl.turn_length if ctrl.turn_length is not None else p.diameter / 2 for p in phys]
     )
     ef, el, d2, gam, w = [], [], [], [], []
+    slots_of = _edge_slots(sc)
     for k, r in enumerate(robots):
         for f in r.follow:
             ef.append(k)
@@ -189,7 +197,17 @@ def compile_team(sc: Scenario) -> Team:
             d2.append(f.distance)
             gam.append(math.radians(f.angle))
             w.append(f.weight)
-    smax = max([len(r.path.segments) for r in robots if r.path is not None] + [1])
+        for _ in range(slots_of[k] - len(r.follow)):
+            # a dormant edge (leader = follower) that a formation event may fill
+            ef.append(k)
+            el.append(k)
+            d2.append(0.0)
+            gam.append(0.0)
+            w.append(1.0)
+    # goal paths are planned here into position-speed rows (engine.navigation)
+    planned = goal_rows(sc)
+    smax = max([len(r.path.segments) for r in robots if r.path is not None]
+               + [len(v) for v in planned.values()] + [1])
     mode = np.zeros(n, dtype=np.int64)
     seg = np.zeros((n, smax, 3))
     count = np.zeros(n, dtype=np.int64)
@@ -212,7 +230,12 @@ def compile_team(sc: Scenario) -> Team:
             mode[k] = PATH_POSITION_SPEED
             for j, ps in enumerate(p.segments):
                 seg[k, j] = (ps.to[0], ps.to[1], ps.speed)
+        elif k in planned:
+            mode[k] = PATH_POSITION_SPEED
+            count[k] = len(planned[k])
+            seg[k, : count[k]] = planned[k]
     pose0 = np.array([(r.pose[0], r.pose[1], math.radians(r.pose[2])) for r in robots])
+    later = joining_robots(sc.events)
     polygons = Polygons(obstacle_polygons(sc))
     # queries reach at most: half a sight line, the obstacle range, a robot radius
     polygons.index(
@@ -262,4 +285,19 @@ def compile_team(sc: Scenario) -> Team:
         detect_robots=sc.sensing.obstacle.detect_robots,
         compass_directions=sc.sensing.compass.directions or 0,
         pose0=pose0,
+        joins_later=np.array([r.id in later for r in robots], dtype=bool),
+        repair=ctrl.repair,
     )
+
+
+def _edge_slots(sc: Scenario) -> list[int]:
+    """Follow edges per robot: its records, or more when a ``formation`` event gives
+    it more (the edge arrays keep one size for the whole run)."""
+    index = {r.id: k for k, r in enumerate(sc.robots)}
+    out = [len(r.follow) for r in sc.robots]
+    for ev in sc.events:
+        if ev.formation is not None:
+            for rid, recs in ev.formation.follow.items():
+                k = index[rid]
+                out[k] = max(out[k], len(recs))
+    return out

@@ -39,11 +39,13 @@ from .kernels import (
     DETECT_ROBOTS,
     DT,
     EST_WINDOW,
+    ACTIVE,
     K_C,
     MASS,
     OBSTACLE_RANGE,
     OCCLUSION,
     PAIR_RADIUS,
+    PRESENT,
     R_MAX,
     RADIUS,
     ROBOT_RANGE,
@@ -121,7 +123,7 @@ def sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, out):
             r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
             gshape, gstart, gflat, meta, shape, start, order, pbuf)
         if want_comm and sw[i, SW_COMMUNICATION]:
-            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, sc, nz, keys)
+            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, rp, sc, nz, keys)
 
 
 @njit(_nrt=False, inline="always")
@@ -139,6 +141,8 @@ def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr,
     n = 0
     for q in range(n_nbr):
         j = nbr[q]
+        if rp[j, PRESENT] == 0.0:
+            continue
         if sc[OCCLUSION] != 0.0 and sight_blocked(r, i, j, x, y, rp, sc, pa, pb, nv, plo, phi,
                                                   gmeta, gshape, gstart, gflat, meta, shape,
                                                   start, order, pbuf):
@@ -147,7 +151,7 @@ def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr,
         o_j[q] = j
         o_d[q], o_b[q] = neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys)
         if comm:
-            o_h[q], o_v[q] = neighbour_communicated(r, i, j, tick, th, v, sc, nz, keys)
+            o_h[q], o_v[q] = neighbour_communicated(r, i, j, tick, th, v, rp, sc, nz, keys)
         else:
             o_h[q] = fill
             o_v[q] = fill
@@ -226,7 +230,9 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
             beta_e, v_e = estimate_leader(bx, by, vis[r, e], prev_meas[r, e, 0],
                                           prev_meas[r, e, 1], prev_valid[r, e], beta_mem[r, e],
                                           a_odo, b_odo, th_odo, c_odo, s_odo, sc)
-        if comm:
+        # a silent radio (NaN: the leader failed) leaves the follower its own estimate
+        comm_e = comm and beta_c[r, e] == beta_c[r, e]
+        if comm_e:
             beta = beta_c[r, e]
             vl = v_c[r, e]
         else:
@@ -265,7 +271,7 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
                 # by radio (if on) the heading and speed are today's
                 qx, qy = to_current_frame(reck[r, e, 0], reck[r, e, 1], a_odo, b_odo, c_odo,
                                           s_odo)
-                if comm:
+                if comm_e:
                     bd = beta
                     vd = vl
                 else:
@@ -379,15 +385,16 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
                 buf = np.empty(-n, dtype=np.int64)
                 n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
             c = 0
-            for q in range(n):
+            here = rp[i, PRESENT] != 0.0
+            for q in range(n if here else 0):
                 j = buf[q]
-                if j > i:
+                if j > i and rp[j, PRESENT] != 0.0:
                     d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
                     if d < rp[i, RADIUS] + rp[j, RADIUS]:
                         c += 1
             n_rr[g + 1] = c
             c = 0
-            if K:
+            if K and here:
                 nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
                                      gshape, gstart, gflat, pbuf)
                 for q in range(nc):
@@ -416,7 +423,7 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
                 p = n_rr[g]
                 for q in range(n):
                     j = buf[q]
-                    if j > i:
+                    if j > i and rp[j, PRESENT] != 0.0:
                         d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
                         if d < rp[i, RADIUS] + rp[j, RADIUS]:
                             rr[p] = g * N + j
@@ -498,7 +505,7 @@ def fused_block(g0, g1, N, tick, now_t, reach, detect, x, y, th, v, wl, wr, odo,
             (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc), blind_mem, blind_out,
             (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight),
             (i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift))
-        i_sees[r, i] = seen or not has_leaders[i]
+        i_sees[r, i] = seen or not has_leaders[i] or rp[i, ACTIVE] == 0.0
         i_total[r, i, 0] = tx
         i_total[r, i, 1] = ty
         (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],

@@ -36,6 +36,7 @@ from pydantic import (
     model_validator,
 )
 
+from .events import Event, check_events
 from .graph import check_follow_graph
 
 SCHEMA_VERSION: Final = 1
@@ -190,7 +191,69 @@ class PositionSpeedPath(_Model):
     segments: list[PositionSpeedSegment] = Field(min_length=1, max_length=100_000)
 
 
-Path = Annotated[SpeedTimePath | PositionTimePath | PositionSpeedPath, Field(discriminator="mode")]
+class GoalSegment(_Model):
+    to: Point = Field(description="goal in the world frame, m")
+    speed: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(le=1e3, description="cruise speed, m/s")
+
+
+class SlowDown(_Model):
+    """The leader waits for its group (docs/model.md, "Slowing down for the group")."""
+
+    distance: PositiveFloat = Field(
+        1.0, le=1e6, description="slow down once a follower reports more than this from its "
+        "desired point (or sees none of its leaders), m")
+    resume: NonNegFloat = Field(
+        0.5, le=1e6, description="full speed again once every follower is within this, m")
+    factor: Annotated[PositiveFloat, AtLeast(1e-3)] = Field(
+        0.5, le=1.0, description="the slowed cruise speed as a fraction of the goal's speed")
+
+    @model_validator(mode="after")
+    def _hysteresis(self) -> SlowDown:
+        if self.resume > self.distance:
+            raise ValueError(f"resume: expected at most distance ({self.distance:g} m), "
+                             f"got {self.resume:g}")
+        return self
+
+
+class GoalPath(_Model):
+    """Reach each goal in turn along a path the leader plans itself (docs/model.md,
+    "Goal-directed navigation"): around the obstacles it knows, grown by its group's
+    half-width."""
+
+    mode: Literal["goal"]
+    segments: list[GoalSegment] = Field(
+        min_length=1, max_length=10_000, description="goals, visited in order")
+    clearance: NonNegFloat | None = Field(
+        None, le=1e6, description="how far the planned path keeps from obstacles, m "
+        "(null = the group's lateral half-width + margin)")
+    margin: NonNegFloat = Field(0.2, le=1e6, description="added to the half-width, m")
+    known: Literal["all", "none"] | list[Annotated[Int, Field(ge=0)]] = Field(
+        "all", description="the obstacles (indices into world.obstacles) the leader knows "
+        "from the start; walls are always known")
+    replan: bool = Field(True, description="replan when an obstacle seen on the way blocks it")
+    sight: PositiveFloat | None = Field(
+        None, le=1e6, description="distance at which the leader sees an obstacle it did not "
+        "know, m (null = sensing.obstacle.range)")
+    slow_down: SlowDown | None = Field(
+        default_factory=SlowDown, description="wait for followers that fall behind (null = off)")
+
+
+def _goal_shorthand(v: Any) -> Any:
+    # `path: {goal: {to, speed}}` or `path: {goal: [{to, speed}, ...], ...}` reads as a
+    # goal path, the way the mode is named in prose
+    if isinstance(v, Mapping) and "goal" in v and "mode" not in v:
+        rest = {k: x for k, x in v.items() if k != "goal"}
+        goals = v["goal"]
+        return {"mode": "goal", "segments": goals if isinstance(goals, list) else [goals],
+                **rest}
+    return v
+
+
+Path = Annotated[
+    SpeedTimePath | PositionTimePath | PositionSpeedPath | GoalPath,
+    Field(discriminator="mode"),
+    BeforeValidator(_goal_shorthand),
+]
 
 
 class Robot(_Model):
@@ -355,6 +418,11 @@ class ControllerConfig(_Model):
         10.0, le=1e6, description="dead-reckon: the longest a follower steers blind, s"
     )
     estimation: EstimationConfig = Field(default_factory=EstimationConfig)
+    repair: Literal["none", "adopt"] = Field(
+        "none",
+        description="follow-graph repair when a robot fails: none | adopt (docs/model.md, "
+        "'Repair')",
+    )
     weights: BehaviorWeights = Field(default_factory=BehaviorWeights)
     avoid: AvoidConfig = Field(default_factory=AvoidConfig)
     goal: GoalConfig = Field(default_factory=GoalConfig)
@@ -469,6 +537,10 @@ class Scenario(_Model):
     metrics: MetricsConfig = Field(default_factory=MetricsConfig)
     formation: FormationConfig | None = None
     robots: list[Robot] = Field(min_length=1)
+    events: list[Event] = Field(
+        default_factory=list, max_length=100_000,
+        description="timed events: {at: s, <action>: ...} (docs/scenario.md, 'Events')",
+    )
 
     @model_validator(mode="after")
     def _graph(self) -> Scenario:
@@ -486,6 +558,10 @@ class Scenario(_Model):
                     "formation.slots: expected one slot per robot; "
                     f"missing {missing}, unknown {extra}"
                 )
+        if self.events:
+            problems = check_events(self)
+            if problems:
+                raise ValueError("; ".join(problems))
         return self
 
     # Convenience accessors used by the engine compiler and front ends.

@@ -1,0 +1,352 @@
+"""Events between ticks: a pure ``(model, state, event) -> (model, state)``.
+
+The tick (:func:`robosquad.engine.step`) stays a function of a frozen model and a
+state; what an event changes is written into new copies of both, so the run that
+receives an event is as deterministic as one without. Every replica gets the same
+event (a scenario's events are the same for all its seeds).
+
+What lives where:
+
+* robot presence and failure: columns ``PRESENT`` and ``ACTIVE`` of the model's robot
+  parameters (``arrays["rp"]``), read by the compiled kernels (an absent robot is not
+  sensed, blocks no sight line and touches nothing; an inactive one keeps its pose,
+  its wheels at 0, and its radio is silent, so its followers estimate);
+* the follow graph: the edge arrays (leader, d2, gamma, weight) of the team and of
+  the packed arrays, one size for the whole run: an edge whose leader is its own
+  follower is *dormant* (never in sight);
+* a group leader's path: the padded segment arrays (``mode``, ``seg``...), and the
+  segment bookkeeping (``seg_index``, ``seg_start``) in the state.
+
+:func:`apply_event` never reads the state to change the model, so a checkpoint
+restores the model by replaying the events it lists (``Engine.restore``).
+
+Repair (``controller.repair``, docs/model.md "Repair") runs inside a ``fail``
+event, in numpy: it is rare and changes only edge rows.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ..scenario.events import Event, action_of
+from ..scenario.noise import NOISE, engine_level
+from . import kernels
+from .model import Model
+from .state import State
+from .team import PATH_NONE, PATH_POSITION_SPEED, PATH_POSITION_TIME, PATH_SPEED_TIME
+
+__all__ = ["EDGE_MEMORY", "apply_event", "as_event", "dormant", "repair_edges"]
+
+#: the built-in law's memories kept per follow edge (reset when an edge changes leader)
+EDGE_MEMORY = ("prev_meas", "prev_valid", "beta_memory", "reckoned", "history",
+               "history_count")
+_LEVEL = {f.path: f.level for f in NOISE}
+
+
+def as_event(event: Event | Mapping[str, Any]) -> Event:
+    """A validated event (a mapping is validated like a scenario's ``events`` item)."""
+    if isinstance(event, Event):
+        return event
+    return Event.model_validate(dict(event))
+
+
+def dormant(model: Model) -> np.ndarray:
+    """(E,) edges that follow nobody (leader = follower)."""
+    t = model.team
+    return np.asarray(t.edge_leader == t.edge_follower)
+
+
+class _Edit:
+    """Copies of the arrays an event may change, put back into a new model and state."""
+
+    def __init__(self, model: Model, state: State):
+        self.model = model
+        self.state = state
+        t = model.team
+        self.rp = model.arrays["rp"].copy()
+        self.leader = t.edge_leader.copy()
+        self.d2 = t.edge_d2.copy()
+        self.gamma = t.edge_gamma.copy()
+        self.weight = t.edge_weight.copy()
+        self.mode = t.path_mode.copy()
+        self.seg = t.seg.copy()
+        self.seg_count = t.seg_count.copy()
+        self.seg_end = t.seg_end_time.copy()
+        self.changed_edges: set[int] = set()
+        self.reset_robots: set[int] = set()
+
+    def index(self, ids: list[int] | None) -> np.ndarray:
+        t = self.model.team
+        if ids is None:
+            return np.arange(t.n)
+        where = {int(r): k for k, r in enumerate(t.ids)}
+        return np.array([where[int(r)] for r in ids], dtype=np.int64)
+
+    def edges_of(self, k: int) -> range:
+        e = self.model.arrays["estart"]
+        return range(int(e[k]), int(e[k + 1]))
+
+    def set_edge(self, e: int, leader: int, d2: float, gamma: float, weight: float) -> None:
+        self.leader[e], self.d2[e], self.gamma[e], self.weight[e] = leader, d2, gamma, weight
+        self.changed_edges.add(e)
+
+    def set_path(self, k: int, mode: int, rows: np.ndarray, ends: np.ndarray) -> None:
+        S = max(self.seg.shape[1], len(rows))
+        if S > self.seg.shape[1]:  # a longer path: pad every robot's arrays to it
+            pad = S - self.seg.shape[1]
+            self.seg = np.concatenate([self.seg, np.zeros((len(self.seg), pad, 3))], axis=1)
+            self.seg_end = np.concatenate(
+                [self.seg_end, np.full((len(self.seg_end), pad), np.inf)], axis=1)
+        self.mode[k] = mode
+        self.seg[k] = 0.0
+        self.seg[k, : len(rows)] = rows
+        self.seg_count[k] = len(rows)
+        self.seg_end[k] = np.inf
+        self.seg_end[k, : len(ends)] = ends
+
+    def finish(self) -> tuple[Model, State]:
+        m, s = self.model, self.state
+        t = m.team
+        has = np.zeros(t.n, dtype=bool)
+        live = self.leader != t.edge_follower
+        has[t.edge_follower[live]] = True
+        team = dataclasses.replace(
+            t, edge_leader=self.leader, edge_d2=self.d2, edge_gamma=self.gamma,
+            edge_weight=self.weight, has_leaders=has, path_mode=self.mode, seg=self.seg,
+            seg_count=self.seg_count, seg_end_time=self.seg_end)
+        c = np.ascontiguousarray
+        arrays = dict(m.arrays)
+        arrays.update(
+            rp=c(self.rp), has_leaders=c(has), eleader=c(self.leader, dtype=np.int64),
+            ed2=c(self.d2, dtype=float), eweight=c(self.weight, dtype=float),
+            egcs=c(np.array([[math.cos(g), math.sin(g)] for g in self.gamma],
+                            dtype=float).reshape(-1, 2)),
+            mode=c(self.mode, dtype=np.int64), seg=c(self.seg, dtype=float),
+            seg_count=c(self.seg_count, dtype=np.int64), seg_end=c(self.seg_end, dtype=float))
+        laws = []
+        for law in m.laws:
+            ctrl = copy.copy(law.controller)  # the law reads the arrays it was built with
+            if hasattr(ctrl, "arrays"):
+                ctrl.arrays = arrays
+            laws.append(dataclasses.replace(law, controller=ctrl))
+        model = dataclasses.replace(m, team=team, arrays=arrays, laws=tuple(laws))
+        if self.changed_edges or self.reset_robots:
+            s = s.copy()
+            _reset_memory(model, s, sorted(self.changed_edges), sorted(self.reset_robots))
+        return model, s
+
+
+def _reset_memory(model: Model, s: State, edges: list[int], robots: list[int]) -> None:
+    """A new edge starts as a fresh one (no previous sighting, nothing reckoned); a
+    robot that (re)appears starts with fresh per-robot memory as well."""
+    t = model.team
+    for law in model.laws:
+        mem = s.memory.get(law.name)
+        if mem is None:
+            continue
+        fresh = law.controller.init_memory(s.replicas)
+        mine = [e for e in edges if np.isin(t.edge_follower[e], law.robots)]
+        for name, arr in mem.items():
+            if name not in fresh:
+                continue
+            if name in EDGE_MEMORY and arr.ndim >= 2 and arr.shape[1] == t.n_edges:
+                arr[:, mine] = fresh[name][:, mine]
+            elif name not in EDGE_MEMORY and arr.ndim >= 2 and arr.shape[1] == t.n:
+                arr[:, robots] = fresh[name][:, robots]
+        for e in robots:  # and the edges of a robot that reappears
+            rows = [q for q in range(len(t.edge_follower)) if t.edge_follower[q] == e]
+            for name, arr in mem.items():
+                if name in EDGE_MEMORY and name in fresh and arr.shape[1] == t.n_edges:
+                    arr[:, rows] = fresh[name][:, rows]
+
+
+def _path_rows(path: Any, start: float) -> tuple[int, np.ndarray, np.ndarray]:
+    """A validated path as (mode, segment rows, speed-time end times from ``start``)."""
+    from pydantic import TypeAdapter
+
+    from ..scenario.model import Path
+
+    p = TypeAdapter(Path).validate_python(path)
+    if p.mode == "speed-time":
+        rows = np.array([(s.speed, math.radians(s.turn_rate), s.duration) for s in p.segments])
+        return PATH_SPEED_TIME, rows, start + np.cumsum(rows[:, 2])
+    mode = PATH_POSITION_TIME if p.mode == "position-time" else PATH_POSITION_SPEED
+    last = "time" if p.mode == "position-time" else "speed"
+    rows = np.array([(s.to[0], s.to[1], getattr(s, last)) for s in p.segments])
+    return mode, rows, np.zeros(0)
+
+
+def _slot(e: int, ed: _Edit) -> np.ndarray:
+    return np.array([ed.d2[e] * math.cos(ed.gamma[e]), ed.d2[e] * math.sin(ed.gamma[e])])
+
+
+def repair_edges(ed: _Edit, failed_now: np.ndarray) -> dict[int, int]:
+    """The ``adopt`` rule, in place on ``ed``; returns {failed group leader: successor}.
+
+    1. A failed group leader is succeeded by its first follower (the follower of the
+       first edge, in file order, that names it and is itself working): the successor
+       takes over its path and segment bookkeeping and stops following.
+    2. A working follower drops its edges to failed robots. If none is left, its first
+       edge adopts the failed leader's own first leader, at the composed offset (slot
+       in the failed leader's frame plus the failed leader's slot in its leader's),
+       walking further up while that one failed too; reaching a failed group leader
+       it follows the successor at its slot minus the successor's. The new leader is
+       an ancestor of the follower (or the successor, now a root), so the graph stays
+       acyclic.
+    """
+    t = ed.model.team
+    N = t.n
+    failed = ed.rp[:, kernels.ACTIVE] == 0.0
+    follower = t.edge_follower
+    live = ed.leader != follower
+    first_live = {}
+    for e in range(len(follower)):
+        if live[e] and int(follower[e]) not in first_live:
+            first_live[int(follower[e])] = e
+    succ: dict[int, tuple[int, np.ndarray]] = {}
+    for L in np.flatnonzero(failed_now):
+        L = int(L)
+        if L in first_live:
+            continue  # a follower: its followers adopt its leader below
+        cands = [e for e in range(len(follower))
+                 if live[e] and ed.leader[e] == L and not failed[follower[e]]]
+        if not cands:
+            continue
+        e0 = min(cands)
+        S = int(follower[e0])
+        succ[L] = (S, _slot(e0, ed))
+        ed.set_path(S, int(ed.mode[L]), ed.seg[L, : ed.seg_count[L]].copy(),
+                    ed.seg_end[L, : ed.seg_count[L]].copy())
+        ed.mode[L] = PATH_NONE
+        for e in ed.edges_of(S):
+            if ed.leader[e] != S:
+                ed.set_edge(e, S, 0.0, 0.0, ed.weight[e])
+    for f in range(N):
+        if failed[f]:
+            continue
+        mine = [e for e in ed.edges_of(f) if ed.leader[e] != f]
+        if not mine:
+            continue
+        alive = [e for e in mine if not failed[ed.leader[e]]]
+        if alive and len(alive) == len(mine):
+            continue
+        if not alive:
+            e0 = mine[0]
+            s = _slot(e0, ed)
+            cur = int(ed.leader[e0])
+            target = -1
+            for _ in range(N + 1):  # at most N robots above it (acyclic)
+                if not failed[cur]:
+                    target = cur
+                    break
+                up = [e for e in ed.edges_of(cur) if ed.leader[e] != cur]
+                if up:
+                    s = s + _slot(up[0], ed)
+                    cur = int(ed.leader[up[0]])
+                elif cur in succ:
+                    S, sS = succ[cur]
+                    if S == f:
+                        break
+                    s = s - sS
+                    target = S
+                    break
+                else:
+                    break
+            if target >= 0:
+                ed.set_edge(e0, target, float(math.hypot(s[0], s[1])),
+                            float(math.atan2(s[1], s[0])), ed.weight[e0])
+                mine = mine[1:]
+        for e in mine:
+            if failed[ed.leader[e]]:
+                ed.set_edge(e, f, 0.0, 0.0, ed.weight[e])
+    return {L: S for L, (S, _) in succ.items()}
+
+
+def apply_event(model: Model, state: State, event: Event | Mapping[str, Any]) -> tuple[
+        Model, State]:
+    """The model and state after ``event`` (neither argument is changed).
+
+    The model's part depends only on the model and the event, never on the state.
+    """
+    ev = as_event(event)
+    name, act = action_of(ev)
+    if name in ("switch", "communication"):
+        sw = model.switches.copy()
+        which = act.name if name == "switch" else "communication"
+        ed = _Edit(model, state)
+        getattr(sw, which)[ed.index(act.robots)] = bool(act.on)
+        return model.with_switches(sw), state
+    if name == "noise":
+        nz = model.noise.copy()
+        for path, v in act.items():
+            getattr(nz, _LEVEL[path])[:] = engine_level(path, float(v))
+        return model.with_noise(nz), state
+    ed = _Edit(model, state)
+    s = state
+    if name == "fail":
+        idx = ed.index(act.robots)
+        now = np.zeros(model.team.n, dtype=bool)
+        now[idx] = ed.rp[idx, kernels.ACTIVE] != 0.0
+        ed.rp[idx, kernels.ACTIVE] = 0.0
+        if act.mode == "vanish":
+            ed.rp[idx, kernels.PRESENT] = 0.0
+        succ: dict[int, int] = {}
+        if model.team.repair == "adopt":
+            succ = repair_edges(ed, now)
+        new_model, s = ed.finish()
+        s = s.copy() if s is state else s
+        for arr in (s.v, s.omega, s.wheel_left, s.wheel_right):
+            arr[:, idx] = 0.0
+        for L, S in succ.items():  # the successor goes on where its leader was
+            s.seg_index[:, S] = s.seg_index[:, L]
+            s.seg_start[:, S] = s.seg_start[:, L]
+            goal = new_model.switches.copy()
+            goal.goal[S] = goal.goal[L]
+            new_model = new_model.with_switches(goal)
+        return new_model, s
+    if name == "join":
+        (k,) = ed.index([act.robot])
+        ed.rp[k, kernels.ACTIVE] = 1.0
+        ed.rp[k, kernels.PRESENT] = 1.0
+        ed.reset_robots.add(int(k))
+        new_model, s = ed.finish()
+        s = s.copy() if s is state else s
+        if act.pose is not None:
+            s.x[:, k], s.y[:, k] = act.pose[0], act.pose[1]
+            s.theta[:, k] = math.radians(act.pose[2])
+        for arr in (s.v, s.omega, s.wheel_left, s.wheel_right):
+            arr[:, k] = 0.0
+        s.odometry[:, k] = 0.0
+        return new_model, s
+    if name == "path":
+        (k,) = ed.index([act.robot])
+        mode, rows, ends = _path_rows(act.path, state.step * model.team.dt)
+        ed.set_path(int(k), mode, rows, ends)
+        new_model, s = ed.finish()
+        s = s.copy()
+        s.seg_index[:, k] = 0
+        s.seg_start[:, k] = state.step * model.team.dt
+        return new_model, s
+    if name == "formation":
+        ids = {int(r): q for q, r in enumerate(model.team.ids)}
+        for rid, recs in act.follow.items():
+            k = ids[int(rid)]
+            slots = list(ed.edges_of(k))
+            if len(recs) > len(slots):  # pragma: no cover - compile_team pads for them
+                raise ValueError(f"robot {rid}: {len(recs)} follow records, room for "
+                                 f"{len(slots)} (formation events after compiling?)")
+            for q, e in enumerate(slots):
+                if q < len(recs):
+                    r = recs[q]
+                    ed.set_edge(e, ids[r.robot], r.distance, math.radians(r.angle), r.weight)
+                else:
+                    ed.set_edge(e, k, 0.0, 0.0, 1.0)
+            ed.mode[k] = PATH_NONE  # a follower keeps no path of its own
+        return ed.finish()
+    raise ValueError(f"unknown event action {name!r}")  # pragma: no cover - validated

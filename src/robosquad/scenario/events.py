@@ -1,0 +1,236 @@
+"""Timed events of a scenario (``events:``): what changes between two ticks.
+
+Each event is ``{at: seconds, <action>: {...}}`` with exactly one action. An event
+takes effect before the first tick whose start time ``k dt`` is at or after ``at``
+(:func:`event_tick`); events due at the same tick apply in file order. The engine
+applies them with :func:`robosquad.engine.events.apply_event`, the reference with its
+own scalar copy; ``docs/scenario.md`` ("Events") says what each action does.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from .noise import NOISE_FIELDS, check_noise
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .model import Scenario
+
+__all__ = ["ACTIONS", "Event", "action_of", "check_events", "event_tick", "joining_robots"]
+
+_Id = Annotated[int, Field(ge=0, le=2**31 - 1, strict=True)]
+_Ids = Annotated[list[_Id], Field(min_length=1, max_length=1_000_000)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class FailAction(_Model):
+    """Robots that fail. ``stop``: the robot stays where it is as an obstacle (sensed,
+    collided with), its wheels stop and its radio goes silent. ``vanish``: it leaves
+    the world (not sensed, no obstacle, no contacts)."""
+
+    robots: _Ids = Field(description="ids of the robots that fail")
+    mode: Literal["stop", "vanish"] = Field("stop", description="stop | vanish")
+
+
+class SwitchAction(_Model):
+    """A behavior switch, as ``Simulation.set_switch`` sets it."""
+
+    name: Literal["goal", "follow", "avoid", "prediction", "communication"] = Field(
+        description="goal | follow | avoid | prediction | communication")
+    on: bool = Field(description="the new value")
+    robots: _Ids | None = Field(None, description="ids; all robots when left out")
+
+
+class CommunicationAction(_Model):
+    """Radio on or off (the ``communication`` switch; off: followers estimate)."""
+
+    on: bool = Field(description="the new value")
+    robots: _Ids | None = Field(None, description="ids; all robots when left out")
+
+
+class JoinAction(_Model):
+    """A robot declared in ``robots`` that is absent (not sensed, no obstacle, does not
+    move) from the start until this event, then appears with its declared follow
+    records and path."""
+
+    robot: _Id = Field(description="id of the joining robot")
+    pose: tuple[float, float, float] | None = Field(
+        None, description="x (m), y (m), heading (deg) where it appears; default: its pose")
+
+    @field_validator("pose")
+    @classmethod
+    def _finite(cls, v: tuple[float, float, float] | None) -> tuple[float, float, float] | None:
+        if v is not None:
+            for c in v:
+                if not math.isfinite(c) or abs(c) > 1e7:
+                    raise ValueError("expected finite coordinates within +-1e7")
+        return v
+
+
+class PathAction(_Model):
+    """A new goal path for a group leader (its segments start again from the first)."""
+
+    robot: _Id = Field(description="id of the group leader")
+    path: dict[str, Any] = Field(description="a path, as robots[].path takes it")
+
+    @field_validator("path")
+    @classmethod
+    def _path(cls, v: dict[str, Any]) -> dict[str, Any]:
+        from pydantic import TypeAdapter
+
+        from .model import Path
+
+        return TypeAdapter(Path).validate_python(v).model_dump(mode="json")
+
+
+class FollowRecord(_Model):
+    robot: _Id = Field(description="id of the leader")
+    distance: float = Field(ge=0, le=1e6, allow_inf_nan=False, description="d2, m")
+    angle: float = Field(ge=-1e6, le=1e6, allow_inf_nan=False, description="gamma, deg")
+    weight: float = Field(1.0, gt=0, le=1e6, allow_inf_nan=False, description="W_i")
+
+
+class FormationAction(_Model):
+    """New follow records for the robots listed (the others keep theirs): the new
+    slots and follow graph; the followers move to their new slots."""
+
+    follow: dict[Annotated[int, Field(ge=0, le=2**31 - 1)], list[FollowRecord]] = Field(
+        min_length=1, description="robot id -> its new follow records (at least one each)")
+
+    @field_validator("follow")
+    @classmethod
+    def _records(cls, v: dict[int, list[FollowRecord]]) -> dict[int, list[FollowRecord]]:
+        for rid, recs in v.items():
+            if not recs:
+                raise ValueError(f"{rid}: expected at least one follow record")
+            leaders = [r.robot for r in recs]
+            if rid in leaders:
+                raise ValueError(f"{rid}: robot {rid} cannot follow itself")
+            if len(set(leaders)) != len(leaders):
+                raise ValueError(f"{rid}: a leader is listed twice")
+        return v
+
+
+class Event(_Model):
+    """One timed event: ``at`` and exactly one action."""
+
+    at: float = Field(ge=0, le=1e9, allow_inf_nan=False, description="time, s")
+    fail: FailAction | None = None
+    switch: SwitchAction | None = None
+    communication: CommunicationAction | None = None
+    noise: dict[str, float] | None = Field(
+        None, description="noise fields by dotted scenario path -> new value (scenario units)")
+    join: JoinAction | None = None
+    path: PathAction | None = None
+    formation: FormationAction | None = None
+
+    @field_validator("at", mode="before")
+    @classmethod
+    def _no_bool(cls, v: Any) -> Any:
+        if isinstance(v, bool):
+            raise ValueError(f"expected a number, got {v!r}")
+        return v
+
+    @field_validator("noise")
+    @classmethod
+    def _noise(cls, v: dict[str, float] | None) -> dict[str, float] | None:
+        if v is None:
+            return v
+        if not v:
+            raise ValueError("expected at least one noise field")
+        for path, value in v.items():
+            if path not in NOISE_FIELDS:
+                raise ValueError(f"{path}: unknown noise field; expected one of "
+                                 f"{', '.join(NOISE_FIELDS)}")
+            check_noise(path, value)
+        return v
+
+    @model_validator(mode="after")
+    def _one_action(self) -> Event:
+        given = [a for a in ACTIONS if getattr(self, a) is not None]
+        if len(given) != 1:
+            raise ValueError(f"expected exactly one action of {', '.join(ACTIONS)}; "
+                             f"got {', '.join(given) if given else 'none'}")
+        return self
+
+
+#: the action keys of an event, in the order the documentation lists them
+ACTIONS: tuple[str, ...] = ("fail", "switch", "communication", "noise", "join", "path",
+                            "formation")
+
+
+def action_of(event: Event) -> tuple[str, Any]:
+    """(action key, its value) of an event."""
+    for a in ACTIONS:
+        v = getattr(event, a)
+        if v is not None:
+            return a, v
+    raise ValueError("event without an action")  # pragma: no cover - validated
+
+
+def event_tick(at: float, dt: float) -> int:
+    """The tick before which an event at time ``at`` applies: the first k with
+    ``k dt >= at`` (a relative 1e-9 forgives ``at`` written in decimal)."""
+    return max(0, math.ceil(at / dt - 1e-9))
+
+
+def joining_robots(events: Sequence[Event]) -> set[int]:
+    """Ids of the robots absent until a ``join`` event."""
+    return {e.join.robot for e in events if e.join is not None}
+
+
+def check_events(sc: Scenario) -> list[str]:
+    """Problems of the events against the scenario's robots (field paths, expectations)."""
+    from .graph import find_cycle
+
+    ids = [r.id for r in sc.robots]
+    known = set(ids)
+    problems: list[str] = []
+
+    def unknown(where: str, rid: int) -> None:
+        problems.append(f"{where}: unknown robot id {rid}; expected one of {sorted(known)}")
+
+    joined: set[int] = set()
+    leaders = {r.id: [f.robot for f in r.follow] for r in sc.robots}
+    order = sorted(range(len(sc.events)), key=lambda k: sc.events[k].at)
+    for k in order:
+        ev = sc.events[k]
+        where = f"events[{k}]"
+        name, act = action_of(ev)
+        if name in ("fail", "switch", "communication"):
+            for j, rid in enumerate(act.robots or []):
+                if rid not in known:
+                    unknown(f"{where}.{name}.robots[{j}]", rid)
+        elif name in ("join", "path"):
+            if act.robot not in known:
+                unknown(f"{where}.{name}.robot", act.robot)
+            elif name == "join":
+                if act.robot in joined:
+                    problems.append(f"{where}.join.robot: robot {act.robot} joins twice")
+                joined.add(act.robot)
+            elif leaders.get(act.robot):
+                problems.append(f"{where}.path.robot: robot {act.robot} follows other robots "
+                                "then; only a group leader takes a path")
+        elif name == "formation":
+            for rid, recs in act.follow.items():
+                if rid not in known:
+                    unknown(f"{where}.formation.follow.{rid}", rid)
+                    continue
+                for j, rec in enumerate(recs):
+                    if rec.robot not in known:
+                        unknown(f"{where}.formation.follow.{rid}[{j}].robot", rec.robot)
+                leaders[rid] = [rec.robot for rec in recs]
+            cycle = find_cycle(leaders)
+            if cycle is not None:
+                chain = " -> ".join(str(c) for c in cycle)
+                problems.append(f"{where}.formation.follow: the new follow graph must be a "
+                                f"partial order, but robots form a cycle ({chain}, read "
+                                "'follows')")
+    return problems
