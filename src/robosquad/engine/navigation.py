@@ -1,0 +1,156 @@
+"""Goal paths in the engine: planned waypoints in the position-speed tables, replanned
+and slowed down between ticks (docs/model.md, "Goal-directed navigation").
+
+The compiled tick knows nothing of goals: a leader with a ``goal`` path follows
+position-speed rows like any other. Each plan is stored twice in that robot's rows, at
+the goal speeds and at the slowed speeds (a "block" and its twin), each ending in a park
+row that asks for no motion. Between ticks :func:`between_ticks`, a pure function of the
+model, the state and the tick's :class:`~robosquad.engine.simulation.StepInfo`, may
+
+* replan: a replica's leader has seen an obstacle it did not know that cuts the rest of
+  its plan; the new plan (and its twin) is appended to the rows and that replica's
+  ``seg_index`` jumps to it. Replicas share the rows and differ only in where they point;
+* slow down or speed up: the replica's ``seg_index`` moves to the same waypoint of the
+  twin block.
+
+So the tick stays pure and compiled, and a replica's run stays that of a lone run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..scenario.model import GoalPath, Scenario
+from ..scenario.navigation import GoalSetup, Plan, blocks, first_plan, follower_lag, goal_setups
+
+if TYPE_CHECKING:
+    from .model import Model
+    from .simulation import StepInfo
+    from .state import State
+
+__all__ = ["Block", "Navigation", "between_ticks", "goal_rows", "initial_navigation"]
+
+
+@dataclass(frozen=True)
+class Block:
+    """One plan in a leader's rows: rows ``start`` to ``start + len(plan.points)`` (the
+    last one its park row), at the slowed speeds or not; ``twin`` is the other copy."""
+
+    start: int
+    plan: Plan
+    slowed: bool
+    twin: int
+
+    def holds(self, k: int) -> bool:
+        return self.start <= k <= self.start + len(self.plan.points)
+
+
+@dataclass(frozen=True)
+class Navigation:
+    """Every goal leader's setup, its blocks, and what each replica's leader knows."""
+
+    setups: tuple[GoalSetup, ...]
+    blocks: tuple[tuple[Block, ...], ...]  # per setup
+    known: tuple[tuple[frozenset[int], ...], ...]  # per setup, per replica
+
+
+def _plans(sc: Scenario) -> list[tuple[GoalSetup, Plan]]:
+    return [(s, first_plan(s, sc.robots[s.index].pose, s.index)) for s in goal_setups(sc)]
+
+
+def goal_rows(sc: Scenario) -> dict[int, np.ndarray]:
+    """Robot index -> its first plan's position-speed rows (the block, then its twin)."""
+    return {s.index: np.concatenate([s.rows(p, False), s.rows(p, True)])
+            for s, p in _plans(sc)}
+
+
+def initial_navigation(sc: Scenario, replicas: int) -> Navigation | None:
+    """The navigation bookkeeping at tick 0 (None without goal paths)."""
+    if not any(isinstance(r.path, GoalPath) for r in sc.robots):
+        return None
+    plans = _plans(sc)
+    blocks_ = []
+    for _, p in plans:
+        m = len(p.points) + 1
+        blocks_.append((Block(0, p, False, m), Block(m, p, True, 0)))
+    return Navigation(
+        setups=tuple(s for s, _ in plans),
+        blocks=tuple(blocks_),
+        known=tuple((s.known0,) * replicas for s, _ in plans),
+    )
+
+
+def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, State]:
+    """Replans and speed changes of the goal leaders after a tick (pure: new objects)."""
+    nav: Navigation | None = getattr(model, "nav", None)
+    if nav is None:
+        return model, state
+    team = model.team
+    now = state.step * team.dt
+    seg_index = state.seg_index.copy()
+    seg_start = state.seg_start.copy()
+    all_blocks = [list(b) for b in nav.blocks]
+    known = [list(k) for k in nav.known]
+    added: dict[int, list[np.ndarray]] = {}  # robot -> rows appended this time
+    counts = team.seg_count.copy()
+    desired = info.desired_point
+    for si, setup in enumerate(nav.setups):
+        i = setup.index
+        for r in range(state.replicas):
+            k = int(seg_index[r, i])
+            b = next(b for b in all_blocks[si] if b.holds(k))
+            off = k - b.start
+            if off >= len(b.plan.points):
+                continue  # at its park row: the last goal is reached
+            x, y = float(state.x[r, i]), float(state.y[r, i])
+            seen = setup.newly_seen(known[si][r], x, y)
+            if seen:
+                known[si][r] = known[si][r] | seen
+                rest = b.plan.points[off:]
+                if setup.replan and blocks(rest, (x, y), setup.region(seen)):
+                    p = setup.route((x, y), b.plan.goal_of[off], known[si][r])
+                    m = len(p.points) + 1
+                    start = int(counts[i])
+                    full = Block(start, p, False, start + m)
+                    slow = Block(start + m, p, True, start)
+                    all_blocks[si] += [full, slow]
+                    added.setdefault(i, []).extend([setup.rows(p, False), setup.rows(p, True)])
+                    counts[i] += 2 * m
+                    b, off = (slow if b.slowed else full), 0
+                    seg_start[r, i] = now
+            lags = follower_lag(desired[r], info.leader_visible[r], team.edge_follower,
+                                setup.followers)
+            if setup.slowed_next(b.slowed, lags) != b.slowed:
+                b = next(t for t in all_blocks[si] if t.start == b.twin)
+            seg_index[r, i] = b.start + off
+    new_nav = Navigation(nav.setups, tuple(tuple(b) for b in all_blocks),
+                         tuple(tuple(k) for k in known))
+    if added:
+        model = _with_rows(model, added, counts)
+    model = dataclasses.replace(model, nav=new_nav)  # type: ignore[call-arg]
+    return model, dataclasses.replace(state, seg_index=seg_index, seg_start=seg_start)
+
+
+def _with_rows(model: Model, added: dict[int, list[np.ndarray]], counts: np.ndarray) -> Model:
+    """The model with rows appended to some robots' position-speed tables."""
+    team = model.team
+    n, s_old, _ = team.seg.shape
+    s_new = max(s_old, int(counts.max()))
+    seg = np.zeros((n, s_new, 3))
+    seg[:, :s_old] = team.seg
+    end = np.full((n, s_new), np.inf)
+    end[:, :s_old] = team.seg_end_time
+    for i, rows in added.items():
+        block = np.concatenate(rows)
+        lo = int(team.seg_count[i])
+        seg[i, lo:lo + len(block)] = block
+    team = dataclasses.replace(team, seg=seg, seg_count=counts, seg_end_time=end)
+    arrays = dict(model.arrays)
+    arrays["seg"] = np.ascontiguousarray(seg)
+    arrays["seg_count"] = np.ascontiguousarray(counts, dtype=np.int64)
+    arrays["seg_end"] = np.ascontiguousarray(end)
+    return dataclasses.replace(model, team=team, arrays=arrays)
