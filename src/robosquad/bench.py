@@ -152,6 +152,8 @@ def _row(out: dict, n: int, r: int, k: int, steps: int, dt: float, threads: int,
     }
     out["engine"].append(row)
     _print_row("engine", n, r, k, rate, threads, dt / steps)
+    if row["law"] != "neighbor-following":
+        print(f"  (law {row['law']})", flush=True)
 
 
 class NumpyPursuit:
@@ -275,6 +277,14 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
     sc = lattice_team(n)
     sc["controller"] = {"law": NumpyPursuit.name}
     _row(out, n, 1, 0, steps, _time_engine(sc, 1, steps, repeats), 1, law="numpy plug-in")
+    # a baseline law: it senses every robot in range with occlusion (the neighbors
+    # percepts), which costs far more than the follow edges alone
+    n = 1000
+    steps = _steps_for(n, 3, 30 if quick else 100)
+    for law in ("neighbor-referenced", "consensus"):
+        sc = lattice_team(n)
+        sc["controller"] = {"law": law}
+        _row(out, n, 1, 0, steps, _time_engine(sc, 1, steps, repeats), 1, law=law)
     if large and not quick:
         for th in sorted({1, two}):
             steps = 5
@@ -308,7 +318,8 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
         _print_row("reference", n, 1, 0, n * steps / dt)
     eng = {
         (e["robots"], e["obstacles"], e["replicas"]): e["robot_steps_per_s"]
-        for e in out["engine"] if e["threads"] == 1
+        for e in out["engine"]
+        if e["threads"] == 1 and e.get("law", "neighbor-following") == "neighbor-following"
     }
     for ref in out["reference"]:
         key = (ref["robots"], 0, 1)
