@@ -31,6 +31,7 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
+    StrictBool,
     Tag,
     field_validator,
     model_validator,
@@ -127,15 +128,15 @@ class RobotPhysicsOverride(_Model):
 class BehaviorSwitches(_Model):
     """Which behaviors are on (thesis 4.4: goal, follow, avoid can be toggled per robot)."""
 
-    goal: bool = True
-    follow: bool = True
-    avoid: bool = True
+    goal: StrictBool = True
+    follow: StrictBool = True
+    avoid: StrictBool = True
 
 
 class BehaviorSwitchesOverride(_Model):
-    goal: bool | None = None
-    follow: bool | None = None
-    avoid: bool | None = None
+    goal: StrictBool | None = None
+    follow: StrictBool | None = None
+    avoid: StrictBool | None = None
 
 
 class Follow(_Model):
@@ -230,7 +231,9 @@ class GoalPath(_Model):
     known: Literal["all", "none"] | list[Annotated[Int, Field(ge=0)]] = Field(
         "all", description="the obstacles (indices into world.obstacles) the leader knows "
         "from the start; walls are always known")
-    replan: bool = Field(True, description="replan when an obstacle seen on the way blocks it")
+    replan: StrictBool = Field(
+        True, description="replan when an obstacle seen on the way blocks it"
+    )
     sight: PositiveFloat | None = Field(
         None, le=1e6, description="distance at which the leader sees an obstacle it did not "
         "know, m (null = sensing.obstacle.range)")
@@ -287,7 +290,9 @@ class RobotSensorConfig(_Model):
     range: PositiveFloat = Field(5.0, le=1e6, description="m; leaders farther away are invisible")
     distance_variance: NonNegFloat = Field(0.0, le=1e6, description="m^2")
     angle_variance: NonNegFloat = Field(0.0, le=1e6, description="rad^2")
-    occlusion: bool = Field(True, description="obstacles and robot bodies block the line of sight")
+    occlusion: StrictBool = Field(
+        True, description="obstacles and robot bodies block the line of sight"
+    )
 
 
 class ObstacleSensorConfig(_Model):
@@ -296,7 +301,7 @@ class ObstacleSensorConfig(_Model):
     range: PositiveFloat = Field(1.0, le=1e6, description="m, measured from the robot centre")
     distance_variance: NonNegFloat = Field(0.0, le=1e6, description="m^2")
     angle_variance: NonNegFloat = Field(0.0, le=1e6, description="rad^2")
-    detect_robots: bool = Field(True, description="other robots count as obstacles")
+    detect_robots: StrictBool = Field(True, description="other robots count as obstacles")
 
 
 class CompassConfig(_Model):
@@ -328,7 +333,7 @@ class CommunicationConfig(_Model):
     Off: the follower estimates them from consecutive measurements (eqs. 3.16-3.22).
     """
 
-    enabled: bool = True
+    enabled: StrictBool = True
     orientation_error: NonNegFloat = Field(
         0.0, le=math.pi, description="half-width of a uniform error on beta, rad"
     )
@@ -398,7 +403,7 @@ class ControllerConfig(_Model):
     controlled_radius: Annotated[PositiveFloat, AtLeast(1e-6)] = Field(
         1.0, le=1e6, description="r = d_max of eqs. 3.11, 3.13, m"
     )
-    prediction: bool = Field(True, description="dynamic prediction (eqs. 3.12-3.15)")
+    prediction: StrictBool = Field(True, description="dynamic prediction (eqs. 3.12-3.15)")
     turn_length: Annotated[PositiveFloat, AtLeast(1e-6)] | None = Field(
         None,
         le=1e6,
@@ -489,7 +494,7 @@ class WorldConfig(_Model):
     bounds: tuple[Coord, Coord, Coord, Coord] | None = Field(
         None, description="xmin, ymin, xmax, ymax, m (view extent)"
     )
-    walls: bool = Field(False, description="the bounds are walls (sensed and collided with)")
+    walls: StrictBool = Field(False, description="the bounds are walls (sensed and collided with)")
     obstacles: list[Obstacle] = Field(default_factory=list)
 
     @model_validator(mode="after")
