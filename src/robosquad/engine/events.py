@@ -175,7 +175,8 @@ def _path_rows(path: Any, start: float) -> tuple[int, np.ndarray, np.ndarray]:
     p = TypeAdapter(Path).validate_python(path)
     if p.mode == "speed-time":
         rows = np.array([(s.speed, math.radians(s.turn_rate), s.duration) for s in p.segments])
-        return PATH_SPEED_TIME, rows, start + np.cumsum(rows[:, 2])
+        # the ends added one after the other from the start (as the reference does)
+        return PATH_SPEED_TIME, rows, np.cumsum(np.concatenate([[start], rows[:, 2]]))[1:]
     mode = PATH_POSITION_TIME if p.mode == "position-time" else PATH_POSITION_SPEED
     last = "time" if p.mode == "position-time" else "speed"
     rows = np.array([(s.to[0], s.to[1], getattr(s, last)) for s in p.segments])

@@ -29,7 +29,9 @@ from typing import Any
 import numpy as np
 
 from ..scenario import Scenario, load_scenario
+from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES
+from ..scenario.navigation import blocks, first_plan, follower_lag, goal_setups
 from ..scenario.noise import NOISE, check_noise
 from . import rng as philox
 from .baselines import (
@@ -162,7 +164,55 @@ class ReferenceSimulation:
         self.draws: dict[str, int] = dict.fromkeys(philox.SOURCES, 0)  # values drawn
         self.step_count = 0
         self.contact_set = self._contacts()
+        evs = self.scenario.events
+        self._scheduled = [evs[k] for k in sorted(range(len(evs)), key=lambda k: evs[k].at)]
+        self._next_event = 0
         self.initial_contacts = len(self.contact_set[0]) + len(self.contact_set[1])
+        self._reset_navigation()
+
+    def _reset_navigation(self) -> None:
+        """Goal leaders start on their first plans, at full speed, knowing what the
+        scenario says they know (scenario.navigation; the engine: engine.navigation)."""
+        self.nav = []
+        for setup in goal_setups(self.scenario):
+            p = first_plan(setup, self.scenario.robots[setup.index].pose, setup.index)
+            self.world.robots[setup.index].segments = [tuple(map(float, row))
+                                                       for row in setup.rows(p, False)]
+            self.nav.append({"setup": setup, "plan": p, "slowed": False,
+                             "known": setup.known0})
+
+    def _navigate(self, bx, by, beta, visible) -> None:
+        """Between ticks: a goal leader replans when an obstacle it just saw cuts the rest
+        of its plan, and slows down or speeds up by what its followers report."""
+        w = self.world
+        now = self.step_count * w.dt
+        desired = np.zeros((len(w.edges), 2))
+        for k, e in enumerate(w.edges):
+            c = math.cos(beta[k] + e.gamma)
+            s = math.sin(beta[k] + e.gamma)
+            desired[k] = (e.d2 * c + bx[k], e.d2 * s + by[k])  # P of eqs. 3.7-3.8
+        follower_of = np.array([e.follower for e in w.edges], dtype=np.int64)
+        seen_edges = np.array(visible, dtype=bool)
+        for nv in self.nav:
+            setup = nv["setup"]
+            i = setup.index
+            st = self.robots[i]
+            spec = w.robots[i]
+            p = nv["plan"]
+            if st.seg_index >= len(p.points):
+                continue  # the last goal is reached
+            seen = setup.newly_seen(nv["known"], st.x, st.y)
+            if seen:
+                nv["known"] = nv["known"] | seen
+                rest = p.points[st.seg_index:]
+                if setup.replan and blocks(rest, (st.x, st.y), setup.region(seen)):
+                    p = setup.route((st.x, st.y), p.goal_of[st.seg_index], nv["known"])
+                    nv["plan"] = p
+                    st.seg_index = 0
+                    st.seg_start = now
+            lags = follower_lag(desired, seen_edges, follower_of, setup.followers)
+            nv["slowed"] = setup.slowed_next(nv["slowed"], lags)
+            spec.segments = [tuple(map(float, row)) for row in setup.rows(p, nv["slowed"])]
 
     @property
     def n(self) -> int:
@@ -248,7 +298,7 @@ class ReferenceSimulation:
                 break
         by_robot = False
         for k in range(self.n):
-            if k == f or k == leader:
+            if k == f or k == leader or not w.robots[k].present:
                 continue
             d2, _, _ = segment_nearest(rs[k].x, rs[k].y, px, py, qx, qy)
             if d2 < w.robots[k].radius * w.robots[k].radius:
@@ -266,7 +316,9 @@ class ReferenceSimulation:
             bx, by = world_to_robot(lead.x - fol.x, lead.y - fol.y, fol.theta)
             d1 = hypot(bx, by)  # d1 of eqs. 3.3-3.4
             alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
-            near = d1 <= w.robot_range
+            # a dormant edge (follows its own follower) or an absent leader: never seen
+            near = (d1 <= w.robot_range and e.leader != e.follower
+                    and w.robots[e.leader].present)
             bp = br = False
             if near and w.occlusion:
                 bp, br = self._sight_blocked(e.follower, e.leader)
@@ -297,7 +349,7 @@ class ReferenceSimulation:
             me = rs[i]
             mine = []
             for j in range(self.n):
-                if j == i:
+                if j == i or not w.robots[j].present:
                     continue
                 dx, dy = rs[j].x - me.x, rs[j].y - me.y
                 if dx * dx + dy * dy > w.robot_range * w.robot_range:
@@ -311,7 +363,9 @@ class ReferenceSimulation:
                     d = max(d + nz.robot_distance_sd * zd, 0.0)
                     b = b + nz.robot_angle_sd * za
                 h = v = None
-                if w.robots[i].communication_on:
+                if w.robots[i].communication_on and not w.robots[j].active:
+                    h = v = math.nan  # j's radio is silent
+                elif w.robots[i].communication_on:
                     h = heading[j] - heading[i]
                     if nz.orientation_error != 0:
                         u, _ = self._uniforms("communication", 1, i, j, used=1)
@@ -343,7 +397,7 @@ class ReferenceSimulation:
                     readings.append((Reading(i, k, dist, 0.0, inside), vx, vy))
             if w.detect_robots:
                 for j in range(self.n):
-                    if j == i:
+                    if j == i or not w.robots[j].present:
                         continue
                     vx, vy = rs[j].x - me.x, rs[j].y - me.y
                     # nearest point of robot j's disc; 0 once our centre is inside it
@@ -375,12 +429,17 @@ class ReferenceSimulation:
             if not w.robots[e.follower].communication_on:
                 betas.append(0.0)
                 continue
+            if not w.robots[e.leader].active or e.leader == e.follower:
+                betas.append(math.nan)  # a silent radio: the follower must estimate
+                continue
             beta = heading[e.leader] - heading[e.follower]
             if w.noise.orientation_error != 0:
                 u, _ = self._uniforms("communication", 0, k, used=1)
                 beta = beta + w.noise.orientation_error * u
             betas.append(wrap_angle(beta))
-        speeds = [self.robots[e.leader].v for e in w.edges]
+        speeds = [self.robots[e.leader].v
+                  if w.robots[e.leader].active and e.leader != e.follower else math.nan
+                  for e in w.edges]
         return betas, speeds
 
     def _estimated(self, bx: list[float], by: list[float], visible: list[bool]):
@@ -484,7 +543,7 @@ class ReferenceSimulation:
         a, b, th = self.robots[e.follower].odometry
         c, s = math.cos(th), math.sin(th)
         qx, qy = x * c + y * s - (a * c + b * s), -x * s + y * c + (a * s - b * c)
-        if w.robots[e.follower].communication_on:
+        if w.robots[e.follower].communication_on and not math.isnan(self._beta_c[k]):
             bd, vd = beta, v_lead
         else:
             bd, vd = wrap_angle(b0 - th), v0
@@ -695,7 +754,11 @@ class ReferenceSimulation:
         rr: set[tuple[int, int]] = set()
         ro: set[tuple[int, int]] = set()
         for i in range(self.n):
+            if not w.robots[i].present:
+                continue  # absent: touches nothing
             for j in range(i + 1, self.n):
+                if not w.robots[j].present:
+                    continue
                 d = hypot(rs[j].x - rs[i].x, rs[j].y - rs[i].y)
                 if d < w.robots[i].radius + w.robots[j].radius:
                     rr.add((i, j))
@@ -706,7 +769,21 @@ class ReferenceSimulation:
         return rr, ro
 
     # ------------------------------------------------------------------ one tick
+    def apply(self, event) -> None:
+        """Apply an event now, before the next tick (:mod:`robosquad.reference.events`)."""
+        from .events import apply_event
+
+        apply_event(self, event)
+
+    def _due_events(self) -> None:
+        dt = self.world.dt
+        while (self._next_event < len(self._scheduled)
+               and event_tick(self._scheduled[self._next_event].at, dt) <= self.step_count):
+            self._next_event += 1
+            self.apply(self._scheduled[self._next_event - 1])
+
     def step(self) -> TickInfo:
+        self._due_events()
         w = self.world
         rs = self.robots
         n = self.n
@@ -718,6 +795,7 @@ class ReferenceSimulation:
         bx = [d1[k] * math.cos(alpha[k]) for k in range(len(w.edges))]  # a = d1 cos alpha, eq. 3.3
         by = [d1[k] * math.sin(alpha[k]) for k in range(len(w.edges))]  # b = d1 sin alpha, eq. 3.4
         beta_c, v_c = self._communicated(heading)
+        self._beta_c = beta_c
         beta_e, v_e = self._estimated(bx, by, visible)
         readings = self._sense_obstacles()
         neighbors = (self._sense_neighbors(heading)
@@ -727,7 +805,7 @@ class ReferenceSimulation:
         edge_force, used_beta, used_speed, reckoned_force = [], [], [], []
         for k, e in enumerate(w.edges):
             follower = w.robots[e.follower]
-            if follower.communication_on:
+            if follower.communication_on and not math.isnan(beta_c[k]):
                 beta, v_lead = beta_c[k], v_c[k]
             else:
                 beta, v_lead = beta_e[k], v_e[k]
@@ -782,12 +860,17 @@ class ReferenceSimulation:
         # 3. actuation and motion
         wheels = [self._wheels(i, totals[i]) for i in range(n)]
         wheels = self._motion_error(wheels)
-        moves = [self._move(i, wl, wr) for i, (wl, wr) in enumerate(wheels)]
+        for i in range(n):
+            if not w.robots[i].active:  # failed or not yet joined: stopped at once
+                wheels[i] = (0.0, 0.0)
+        moves = [self._move(i, wl, wr) if w.robots[i].active
+                 else (rs[i].x, rs[i].y, rs[i].theta, 0.0, 0.0, (0.0, 0.0, 0.0))
+                 for i, (wl, wr) in enumerate(wheels)]
         nz = w.noise
         odo_noise = nz.odometry_distance_sd != 0 or nz.odometry_angle_sd != 0
         for i in range(n):
             x, y, theta, v, omega, (a, b, phi) = moves[i]
-            if odo_noise:
+            if odo_noise and w.robots[i].active:
                 za, zb = self._normals("odometry", 0, i)
                 zphi, _ = self._normals("odometry", 1, i, used=1)
                 a = a + nz.odometry_distance_sd * za
@@ -817,12 +900,15 @@ class ReferenceSimulation:
         old_rr, old_ro = self.contact_set
         self.contact_set = (rr, ro)
         self.step_count += 1
+        if self.nav:
+            self._navigate(bx, by, used_beta, visible)
         return TickInfo(
             in_range=in_range,
             visible=visible,
             blocked_by_polygon=by_poly,
             blocked_by_robot=by_robot,
-            sees_leader=[seen_list[i] or not w.robots[i].has_leaders for i in range(n)],
+            sees_leader=[seen_list[i] or not w.robots[i].has_leaders or not w.robots[i].active
+                         for i in range(n)],
             leader_beta=used_beta,
             leader_speed=used_speed,
             total_force=totals,

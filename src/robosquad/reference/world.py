@@ -11,12 +11,14 @@ import math
 from dataclasses import dataclass, field
 
 from ..scenario.model import (
+    GoalPath,
     NgonObstacle,
     PositionSpeedPath,
     PositionTimePath,
     Scenario,
     SpeedTimePath,
 )
+from ..scenario.navigation import first_plan, goal_setups
 from .geometry import regular_polygon
 
 WALL_THICKNESS = 1.0  # walls are boxes of this thickness just outside the bounds
@@ -45,6 +47,8 @@ class RobotSpec:
     path_mode: str | None  # "speed-time", "position-time", "position-speed" or None
     segments: list[tuple[float, float, float]] = field(default_factory=list)
     segment_ends: list[float] = field(default_factory=list)  # speed-time: cumulative, s
+    present: bool = True  # in the world (an event may take it out or bring it in)
+    active: bool = True  # moves and sends (False once failed, or before it joins)
 
 
 @dataclass
@@ -103,6 +107,7 @@ class World:
     obstacle_range: float
     detect_robots: bool
     compass_directions: int  # 0: continuous
+    repair: str = "none"  # controller.repair
 
 
 def _polygons(sc: Scenario) -> list[list[tuple[float, float]]]:
@@ -135,6 +140,7 @@ def read_world(sc: Scenario) -> World:
     ctrl = sc.controller
     dt = sc.simulation.dt
     index = {r.id: k for k, r in enumerate(sc.robots)}
+    later = {ev.join.robot for ev in sc.events if ev.join is not None}
     robots: list[RobotSpec] = []
     edges: list[EdgeSpec] = []
     for k, r in enumerate(sc.robots):
@@ -159,6 +165,8 @@ def read_world(sc: Scenario) -> World:
             prediction_on=ctrl.prediction,
             communication_on=sc.communication.enabled,
             path_mode=None if r.path is None else r.path.mode,
+            present=r.id not in later,
+            active=r.id not in later,
         )
         p = r.path
         if isinstance(p, SpeedTimePath):
@@ -171,11 +179,23 @@ def read_world(sc: Scenario) -> World:
             spec.segments = [(float(s.to[0]), float(s.to[1]), s.time) for s in p.segments]
         elif isinstance(p, PositionSpeedPath):
             spec.segments = [(float(s.to[0]), float(s.to[1]), s.speed) for s in p.segments]
+        elif isinstance(p, GoalPath):
+            # the leader's own plan, as position-speed rows (scenario.navigation)
+            spec.path_mode = "position-speed"
+            setup = next(g for g in goal_setups(sc) if g.index == k)
+            rows = setup.rows(first_plan(setup, r.pose, k), False)
+            spec.segments = [(float(a), float(b), float(c)) for a, b, c in rows]
         robots.append(spec)
         for f in r.follow:
             edges.append(
                 EdgeSpec(k, index[f.robot], f.distance, math.radians(f.angle), f.weight)
             )
+        # room for the most follow records a formation event gives this robot: an
+        # edge that follows its own follower is dormant (never in sight)
+        most = max([len(r.follow)] + [len(ev.formation.follow.get(r.id, ()))
+                                      for ev in sc.events if ev.formation is not None])
+        for _ in range(most - len(r.follow)):
+            edges.append(EdgeSpec(k, k, 0.0, 0.0, 1.0))
     s = sc.sensing
     noise = Noise(
         robot_distance_sd=math.sqrt(s.robot.distance_variance),
@@ -216,4 +236,5 @@ def read_world(sc: Scenario) -> World:
         obstacle_range=s.obstacle.range,
         detect_robots=s.obstacle.detect_robots,
         compass_directions=s.compass.directions or 0,
+        repair=ctrl.repair,
     )

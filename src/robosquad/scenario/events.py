@@ -75,7 +75,9 @@ class JoinAction(_Model):
 
 
 class PathAction(_Model):
-    """A new goal path for a group leader (its segments start again from the first)."""
+    """A new goal path for a robot, meant for a group leader (the path starts from its
+    first segment at the event's tick). Not checked against the follow graph: a
+    successor (``controller.repair``) may be a follower when the file is read."""
 
     robot: _Id = Field(description="id of the group leader")
     path: dict[str, Any] = Field(description="a path, as robots[].path takes it")
@@ -215,9 +217,6 @@ def check_events(sc: Scenario) -> list[str]:
                 if act.robot in joined:
                     problems.append(f"{where}.join.robot: robot {act.robot} joins twice")
                 joined.add(act.robot)
-            elif leaders.get(act.robot):
-                problems.append(f"{where}.path.robot: robot {act.robot} follows other robots "
-                                "then; only a group leader takes a path")
         elif name == "formation":
             for rid, recs in act.follow.items():
                 if rid not in known:
