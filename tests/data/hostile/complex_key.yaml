@@ -1,0 +1,8 @@
+# expect: a key must be a scalar
+schema_version: 1
+simulation:
+  ? [dt, steps]
+  : 1
+robots:
+  - {id: 0, pose: [0, 0, 0], path: {mode: speed-time, segments: [{speed: 0.3, duration: 5}]}}
+  - {id: 1, pose: [-1, 0, 0], follow: [{robot: 0, distance: 1, angle: 180}]}

@@ -1,0 +1,9 @@
+# command: sweep
+# expect: more than the limit
+# expect: replicates 1000000
+name: many
+base:
+  schema_version: 1
+  simulation: {steps: 3}
+  robots: [{id: 0, pose: [0, 0, 0]}]
+replicates: 1000000
