@@ -198,7 +198,11 @@ def results_command(
 
 def reproduce_command(
     figure: Annotated[
-        str, typer.Argument(help="fig10, fig23, fig24, fig25, fig27, fig29, fig31 or all")
+        str,
+        typer.Argument(
+            help="fig10, fig23, fig24, fig25, fig27, fig29, fig31, all, or sensitivity (every "
+            "claim over the thesis' unreported choices)"
+        ),
     ],
     out_dir: Annotated[Path, typer.Option("--out", help="output folder")],
     quick: Annotated[
@@ -209,14 +213,39 @@ def reproduce_command(
     ] = None,
     executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
     scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address")] = None,
+    regime: Annotated[
+        str,
+        typer.Option(help="default (chosen by the headroom rule) or saturated (the set before)"),
+    ] = "default",
 ) -> None:
     """Reproduce a figure of Tang (1995) chapter 5: OUT/FIGURE/summary.json and FIGURE.png."""
-    from ..experiments import FIGURES, reproduce
+    from ..experiments import FIGURES, REGIMES, reproduce
 
-    names = list(FIGURES) if figure == "all" else [figure]
-    if figure != "all" and figure not in FIGURES:
-        err.print(f"unknown figure {figure!r}; expected one of {', '.join(FIGURES)} or all")
+    names = list(FIGURES) if figure in ("all", "sensitivity") else [figure]
+    if figure not in ("all", "sensitivity") and figure not in FIGURES:
+        err.print(
+            f"unknown figure {figure!r}; expected one of {', '.join(FIGURES)}, all or sensitivity"
+        )
         raise typer.Exit(2)
+    if regime not in REGIMES:
+        err.print(f"--regime: unknown regime {regime!r}; expected one of {', '.join(REGIMES)}")
+        raise typer.Exit(2)
+    if figure == "sensitivity":
+        from ..experiments.sensitivity import run_sensitivity
+
+        if regime != "default":
+            err.print("--regime: the sensitivity study varies the regime itself; leave it out")
+            raise typer.Exit(2)
+        t0 = time.perf_counter()
+        with _progress() as bar:
+            task = bar.add_task("sensitivity", total=None)
+            info = run_sensitivity(
+                out_dir, quick=quick, workers=workers, executor=executor, scheduler=scheduler,
+                progress=lambda done, total: bar.update(task, completed=done, total=total),
+            )
+        err.print(f"report: {out_dir / 'report.md'}, {out_dir / 'sensitivity.json'}")
+        err.print(f"{info['runs']} runs in {time.perf_counter() - t0:.1f} s")
+        return
     t0 = time.perf_counter()
     with _progress() as bar:
         task = bar.add_task("reproduce " + figure, total=None)
@@ -233,6 +262,7 @@ def reproduce_command(
             scheduler=scheduler,
             progress=progress,
             report=(figure == "all"),
+            regime=regime,
         )
     for name in names:
         err.print(f"{name}: {out_dir / name / 'summary.json'}, {out_dir / name / (name + '.png')}")
