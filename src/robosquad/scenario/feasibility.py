@@ -18,7 +18,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from .model import PositionSpeedPath, PositionTimePath, Scenario, SpeedTimePath
+from .model import GoalPath, PositionSpeedPath, PositionTimePath, Scenario, SpeedTimePath
 from .obstacles import obstacle_polygons
 
 #: at most this many warnings of one kind are spelled out; the rest are counted
@@ -37,7 +37,7 @@ def path_speed_warnings(sc: Scenario) -> list[str]:
 
     A speed-time segment (v, omega) needs wheels ``|v| + |omega| d / 2`` (the wheel
     speeds ``v -+ omega d / 2`` of 4.3.3); a position-speed segment its cruise speed; a
-    position-time segment the length of its leg over its time.
+    position-time segment the length of its leg over its time; a goal its speed.
     """
     out = []
     for k, r in enumerate(sc.robots):
@@ -52,7 +52,7 @@ def path_speed_warnings(sc: Scenario) -> list[str]:
                 w = math.radians(st.turn_rate)
                 need.append((abs(st.speed) + abs(w) * phys.diameter / 2,
                              f"speed {st.speed:g} m/s at {st.turn_rate:g} deg/s"))
-        elif isinstance(p, PositionSpeedPath):
+        elif isinstance(p, PositionSpeedPath | GoalPath):
             need = [(ps.speed, f"speed {ps.speed:g} m/s") for ps in p.segments]
         else:
             assert isinstance(p, PositionTimePath)

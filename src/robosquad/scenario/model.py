@@ -567,6 +567,12 @@ class Scenario(_Model):
             problems = check_events(self)
             if problems:
                 raise ValueError("; ".join(problems))
+        if any(isinstance(r.path, GoalPath) for r in self.robots):
+            from .navigation import check_goal_paths  # shapely, only for goal paths
+
+            problems = check_goal_paths(self)
+            if problems:
+                raise ValueError("; ".join(problems))
         return self
 
     # Convenience accessors used by the engine compiler and front ends.

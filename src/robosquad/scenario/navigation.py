@@ -87,17 +87,16 @@ def _convex_vertices(region: BaseGeometry) -> np.ndarray:
         if part.is_empty or not isinstance(part, Polygon):
             continue
         part = orient(part, sign=1.0)  # exterior counter-clockwise, holes clockwise
-        for ring, hole in [(part.exterior, False)] + [(r, True) for r in part.interiors]:
+        for ring in [part.exterior, *part.interiors]:
             v = np.asarray(ring.coords)[:-1]
             if len(v) < 3:
                 continue
             prev, nxt = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
             cross = ((v[:, 0] - prev[:, 0]) * (nxt[:, 1] - v[:, 1])
                      - (v[:, 1] - prev[:, 1]) * (nxt[:, 0] - v[:, 0]))
-            # exterior counter-clockwise: a left turn is a corner of the obstacle; holes
-            # run clockwise, so there free space lies on the other side
-            keep = cross < 0 if hole else cross > 0
-            out.append(v[keep])
+            # oriented so that the obstacle lies on the left of every ring (holes run
+            # clockwise): a left turn is a corner that juts into free space
+            out.append(v[cross > 0])
     return np.concatenate(out) if out else np.zeros((0, 2))
 
 
@@ -367,4 +366,21 @@ def follower_lag(points: np.ndarray, visible: np.ndarray, follower_of: np.ndarra
     for f in followers:
         mine = (follower_of == f) & visible
         out.append(float(d3[mine].max()) if mine.any() else math.inf)
+    return out
+
+
+def check_goal_paths(sc: Scenario) -> list[str]:
+    """Problems of the goal paths, by field path: a goal no way leads to, within the
+    clearance of an obstacle, or an unknown obstacle index (the scenario's validator
+    calls this, so that ``validate`` and ``run`` agree)."""
+    try:
+        setups = goal_setups(sc)
+    except PlanningError as exc:
+        return [str(exc)]
+    out = []
+    for s in setups:
+        try:
+            first_plan(s, sc.robots[s.index].pose, s.index)
+        except PlanningError as exc:
+            out.append(str(exc))
     return out
