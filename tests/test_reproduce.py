@@ -314,7 +314,7 @@ def test_fig27_reduction_that_is_an_increase_reads_higher():
         "_meta": {"setup": load_setups()["fig27"]},
     }
     v = fig27.check_two_leader({"fig27": f})
-    assert "of the part above noise-free, 10.0% higher" in v.measured
+    assert "of the part above noise-free E - E0, 10.0% higher" in v.measured
     assert "Only robots 3 and 5 get a second leader" in v.reading  # fig 26's erratum graph
     assert v.verdict == "does not hold"  # 5% is not more than 5%
 

@@ -1,0 +1,322 @@
+"""Issue 10: the headroom rule and the two regimes, the slot-lag diagnostic, fig 27's
+quadrature part, the verdict rules on made-up numbers (each rule gives each of its
+verdicts for some input) and ``robosquad reproduce sensitivity``."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from robosquad.cli import main as cli_main
+from robosquad.experiments import reproduce, thesis
+from robosquad.experiments import sensitivity as S
+from robosquad.experiments.figure import load_setups
+from robosquad.experiments.figures import REGISTRY, claims
+from robosquad.experiments.figures.fig27 import quadrature_part
+from robosquad.metrics import slot_lags
+
+
+# --------------------------------------------------------------------------- the rule
+def _all_scenarios(params):
+    setups = load_setups()
+    setups["parameters"] = params
+    for fid, fig in REGISTRY.items():
+        for g, sc in fig.plan(setups, True).scenarios.items():
+            yield fid, g, sc
+
+
+def test_required_speeds_by_hand():
+    """The line of 3 on the "L" (left turn of radius 3 m at 0.4 m/s): the robot 1 m to the
+    right drives a 4 m radius, 0.4 * 4/3 m/s, its outer wheel 0.15 m further out at the
+    turn rate 0.4/3 rad/s. The column of fig 10 on its 2 m turn: the last robot, 2 m
+    behind the leader, moves at 0.4 * sqrt(2^2 + 2^2) / 2 m/s."""
+    sc = thesis.build_scenario("t", "line3", "L")
+    got = thesis.required_speeds(sc)
+    assert got["robot"] == pytest.approx(0.4 * 4 / 3, rel=1e-6)
+    assert got["wheel"] == pytest.approx(0.4 * 4 / 3 + 0.4 / 3 * 0.15, rel=1e-6)
+    col = thesis.build_scenario(
+        "c", "column3", thesis.path_of("turn", before=8.0, angle=90.0, radius=2.0, after=12.0),
+        {1: [0], 2: [1]})
+    assert thesis.required_speeds(col)["robot"] == pytest.approx(0.4 * math.sqrt(8) / 2, rel=1e-6)
+    # the default regime's cap is min(1 m/s wheels, 50 N * 0.1 s / 5 kg) = 1 m/s
+    assert thesis.headroom_ratio(sc) == pytest.approx(got["wheel"] / 1.0)
+
+
+def test_the_default_regime_is_the_first_candidate_that_satisfies_the_rule_everywhere():
+    def ok(scale):
+        return all(thesis.headroom_ratio(sc) <= thesis.HEADROOM
+                   for _f, _g, sc in _all_scenarios(thesis.ParameterSet("c", scale)))
+
+    verdict = {s: ok(s) for s in thesis.CANDIDATE_SCALES}
+    first = next(s for s in thesis.CANDIDATE_SCALES if verdict[s])
+    assert first == thesis.DEFAULT_SCALE == thesis.DEFAULT.scale
+    assert not verdict[thesis.SATURATED.scale]  # the old set breaks the rule
+    worst = max((thesis.headroom_ratio(sc), f, g) for f, g, sc in _all_scenarios(thesis.DEFAULT))
+    assert worst[0] <= thesis.HEADROOM, worst
+
+
+def test_regimes_keep_the_gain_and_k_c_and_move_only_the_caps():
+    d, s = thesis.DEFAULT, thesis.SATURATED
+    assert d.k_c == s.k_c == pytest.approx(2.0)
+    for p in (d, s):
+        c = p.base["controller"]
+        assert c["max_force"] / c["controlled_radius"] == pytest.approx(25.0)
+    assert (s.speed_cap, d.speed_cap) == pytest.approx((0.5, 1.0))
+    assert s.base == thesis.SATURATED_BASE and d.base == thesis.BASE
+    with pytest.raises(ValueError, match="unknown regime 'fast'"):
+        thesis.regime("fast")
+
+
+def test_saturated_regime_writes_the_old_set(tmp_path):
+    reproduce(["fig10"], tmp_path, quick=True, workers=1, regime="saturated")
+    s = json.loads((tmp_path / "fig10" / "summary.json").read_text())
+    assert s["_meta"]["parameters"]["name"] == "saturated"
+    assert s["_meta"]["parameters"]["speed_cap"] == pytest.approx(0.5)
+    assert max(s["_meta"]["parameters"]["headroom"].values()) > thesis.HEADROOM
+    assert set(s["slot_lag"]) == {"v0.2_without", "v0.2_with", "v0.4_without", "v0.4_with"}
+    # without prediction robot 1 settles K_c v behind its slot and robot 2 K_c v behind
+    # robot 1's, 2 K_c v behind its own: 1.5 K_c v (0.6 m at 0.2 m/s) on average once
+    # settled, less while starting from rest; with prediction next to nothing
+    lag = s["slot_lag"]["v0.2_without"]
+    assert 0.3 < lag < 1.5 * 2.0 * 0.2 + 0.01
+    assert abs(s["slot_lag"]["v0.2_with"]) < 0.05
+    import yaml
+
+    scs = yaml.safe_load((tmp_path / "fig10" / "scenarios.yaml").read_text())
+    assert {sc["controller"]["max_force"] for sc in scs.values()} == {25.0}
+    assert {sc["robot"]["max_wheel_speed"] for sc in scs.values()} == {0.5}
+
+
+# --------------------------------------------------------------------------- diagnostics
+def test_slot_lag_is_the_along_track_shortfall_behind_the_leader_referenced_slot():
+    slots = np.array([[0.0, 0.0], [-1.0, 0.0], [-1.0, -1.0]])
+    pose = np.zeros((2, 3, 3))
+    th = math.pi / 2  # the leader heads +y
+    pose[1, 0] = [5.0, 5.0, th]
+    pose[1, 1] = [5.0, 5.0 - 1.3, th]  # 0.3 m behind its slot
+    pose[1, 2] = [5.0 + 1.0 + 0.2, 5.0 - 1.0 + 0.1, th]  # 0.2 m off to the side, 0.1 m ahead
+    lag = slot_lags(pose, slots, 0)
+    assert lag[0] == pytest.approx([0.0, 0.3, -0.1])
+
+
+def test_quadrature_part():
+    assert quadrature_part(0.5, 0.3) == pytest.approx(0.4)  # 3-4-5
+    assert quadrature_part(0.2, 0.3) == 0.0
+
+
+# --------------------------------------------------------------------------- verdict rules
+G3 = ("line3_L", "grid6_8", "pyramid10_1")
+
+
+def _meta(fig, **extra):
+    return {"_meta": {"setup": load_setups()[fig], **extra}}
+
+
+def _surf(r2=0.95, slope=1.0, nf=0.1, top=0.3, curv=0.2, mean=0.2, vmax=0.1, breakdown=None):
+    return {"linear_fit_r2": r2, "linear_fit": {"slope_distance": slope, "slope_angle": slope},
+            "noise_free": nf, "at_max_noise": top, "diagonal_curvature": curv,
+            "mean_over_grid": mean, "distance_variances": [0.0, vmax],
+            "angle_variances": [0.0, vmax], "breakdown": breakdown,
+            "leader_displacement_per_tick": 0.04}
+
+
+def _fig(fig, per_group):
+    return {**{g: per_group[k] for k, g in enumerate(G3)}, **_meta(fig)}
+
+
+def s10(lag_wo, lag_w):
+    return {"fig10": {"leader_speeds": [0.2, 0.4], "lag_without_prediction": lag_wo,
+                      "lag_with_prediction": lag_w, "k_c": 2.0}}
+
+
+def s17(before, peak, after):
+    return {"fig29": {"disturbance": {"single": {"before": before, "inside_peak": peak,
+                                                 "after": after}}}}
+
+
+def s23(*r2):
+    return {"fig23": _fig("fig23", [_surf(r2=x) for x in r2])}
+
+
+def s24(ratios=(1, 1, 1), curv=(0.1, 0.1, 0.1), bd=(0.04, 0.04, 0.04)):
+    f23 = _fig("fig23", [_surf(top=0.3) for _ in G3])
+    f24 = _fig("fig24", [_surf(top=0.3 * r, curv=c, vmax=0.01,
+                               breakdown=None if b is None else {
+                                   "distance_variance": b * b, "angle_variance": 0.0,
+                                   "position_error_sd": b})
+                         for r, c, b in zip(ratios, curv, bd, strict=True)])
+    f24["_meta"]["parameters"] = thesis.DEFAULT.describe()
+    return {"fig23": f23, "fig24": f24}
+
+
+def s25(f25_means, f24_means):
+    return {"fig23": _fig("fig23", [_surf(mean=0.2) for _ in G3]),
+            "fig24": _fig("fig24", [_surf(mean=m, vmax=0.01) for m in f24_means]),
+            "fig25": _fig("fig25", [_surf(mean=m) for m in f25_means])}
+
+
+def s27(single, two, complete):
+    nf = {"single": 0.1, "two_leader": 0.08, "complete": 0.06}
+    e = {"single": single, "two_leader": two, "complete": complete}
+    f = {**e, "noise_free": nf,
+         "reduction_two_leader_vs_single": 1 - two / single,
+         "reduction_complete_vs_two_leader": 1 - complete / two,
+         "reduction_noise_part_two_leader_vs_single": 1 - (two - 0.08) / (single - 0.1),
+         "reduction_noise_part_complete_vs_two_leader": 1 - (complete - 0.06) / (two - 0.08),
+         **_meta("fig27")}
+    return {"fig27": f}
+
+
+def s29(rough_single, rough_two):
+    mk = lambda r: {"roughness": r, "average_formation_error": 0.1, "collisions": 0.0}  # noqa: E731
+    return {"fig29": {"single": mk(rough_single), "two_leader": mk(rough_two)}}
+
+
+def s31(e, r2=(0.95,) * 4):
+    setup = load_setups()["fig31"]
+    depth = {"A": 3, "B": 5, "C": 2, "D": 2}
+    dist = {"A": 1.0, "B": 1.0, "C": 1.08, "D": 1.58}
+    seq = {k: {"depth": depth[k], "mean_leader_distance": dist[k], "average_formation_error": v,
+               "linear_fit_r2": r} for (k, v), r in zip(e.items(), r2, strict=True)}
+    worst, best = max(e, key=e.get), min(e, key=e.get)
+    return {"fig31": {"sequences": seq, "worst": worst, "best": best,
+                      "worst_over_best": e[worst] / e[best], "_meta": {"setup": setup}}}
+
+
+E31 = {"A": 0.3, "B": 0.5, "C": 0.35, "D": 0.4}  # B (deepest) worst, x1.67
+CASES = [
+    ("fig10-lag", s10([0.4, 0.8], [0, 0]), "holds"),
+    ("fig10-lag", s10([0.4, 0.45], [0, 0]), "does not hold"),
+    ("fig10-prediction", s10([0.4, 0.8], [1e-4, -1e-4]), "holds"),
+    ("fig10-prediction", s10([0.4, 0.8], [0.1, 0.1]), "does not hold"),
+    ("fig17-obstacles", s17(0.01, 0.5, 0.015), "holds"),
+    ("fig17-obstacles", s17(0.01, 0.5, 0.4), "partly holds"),
+    ("fig17-obstacles", s17(0.01, 0.015, 0.4), "does not hold"),
+    ("fig23-linear", s23(0.95, 0.95, 0.95), "holds"),
+    ("fig23-linear", s23(0.95, 0.5, 0.95), "partly holds"),
+    ("fig23-linear", s23(0.5, 0.5, 0.5), "does not hold"),
+    ("fig24-comparable", s24(ratios=(1, 2, 0.5)), "holds"),
+    ("fig24-comparable", s24(ratios=(1, 7, 1)), "partly holds"),
+    ("fig24-comparable", s24(ratios=(5, 7, 0.1)), "does not hold"),
+    ("fig24-superlinear", s24(curv=(0.1, 0.2, 0.3)), "holds"),
+    ("fig24-superlinear", s24(curv=(0.1, -0.2, 0.3)), "partly holds"),
+    ("fig24-superlinear", s24(curv=(-0.1, -0.2, 0.0)), "does not hold"),
+    ("fig24-collapse", s24(bd=(0.04, 0.1, 0.02)), "holds"),
+    ("fig24-collapse", s24(bd=(0.04, None, 0.5)), "partly holds"),
+    ("fig24-collapse", s24(bd=(0.001, None, 0.5)), "does not hold"),
+    ("fig25-between", s25((0.21, 0.22, 0.23), (1.0, 1.0, 1.0)), "holds"),
+    ("fig25-between", s25((0.19, 0.22, 0.23), (1.0, 1.0, 1.0)), "partly holds"),
+    ("fig25-between", s25((0.19, 0.19, 0.19), (0.1, 0.1, 0.1)), "does not hold"),
+    ("fig27-two-leader", s27(0.4, 0.3, 0.29), "holds"),
+    ("fig27-two-leader", s27(0.4, 0.36, 0.35), "partly holds"),
+    ("fig27-two-leader", s27(0.4, 0.39, 0.38), "does not hold"),
+    ("fig27-complete", s27(0.4, 0.3, 0.29), "holds"),
+    ("fig27-complete", s27(0.4, 0.3, 0.2), "partly holds"),
+    ("fig27-complete", s27(0.4, 0.3, 0.4), "does not hold"),
+    ("fig29-smooth", s29(4.0, 3.0), "holds"),
+    ("fig29-smooth", s29(3.0, 4.0), "does not hold"),
+    ("fig31-linear", s31(E31), "holds"),
+    ("fig31-linear", s31(E31, (0.95, 0.5, 0.95, 0.95)), "partly holds"),
+    ("fig31-linear", s31(E31, (0.5,) * 4), "does not hold"),
+    ("fig31-worst", s31(E31), "holds"),
+    ("fig31-worst", s31({"A": 0.3, "B": 0.35, "C": 0.31, "D": 0.32}), "partly holds"),
+    ("fig31-worst", s31({"A": 0.3, "B": 0.35, "C": 0.31, "D": 2.0}), "does not hold"),
+    ("fig31-shallow", s31(E31), "holds"),
+    ("fig31-shallow", s31({"A": 0.3, "B": 0.5, "C": 0.35, "D": 0.2}), "does not hold"),
+]
+CHECKS = {c.id: c.check for _fig, c in claims()}
+BINARY = {"fig10-lag", "fig10-prediction", "fig29-smooth", "fig31-shallow"}
+
+
+@pytest.mark.parametrize(("cid", "summaries", "expected"), CASES,
+                         ids=[f"{c}-{e}" for c, _s, e in CASES])
+def test_each_rule_on_made_up_numbers(cid, summaries, expected):
+    v = CHECKS[cid](summaries)
+    assert v.verdict == expected, v
+    assert v.measured and v.rule
+
+
+def test_every_rule_is_shown_giving_each_of_its_verdicts():
+    shown: dict[str, set[str]] = {}
+    for cid, _s, e in CASES:
+        shown.setdefault(cid, set()).add(e)
+    assert set(shown) == set(CHECKS)
+    for cid, vs in shown.items():
+        want = {"holds", "does not hold"} | (set() if cid in BINARY else {"partly holds"})
+        assert vs == want, cid
+
+
+def test_fig27_reports_the_quadrature_part_beside_e_minus_e0():
+    s = s27(0.4, 0.3, 0.29)
+    f = s["fig27"]
+    q = {g: quadrature_part(f[g], f["noise_free"][g]) for g in ("single", "two_leader")}
+    f["reduction_quadrature_two_leader_vs_single"] = 1 - q["two_leader"] / q["single"]
+    f["reduction_quadrature_complete_vs_two_leader"] = 0.0
+    v = CHECKS["fig27-two-leader"](s)
+    want = f"{100 * (1 - q['two_leader'] / q['single']):.1f}% lower"
+    assert f"of the quadrature part sqrt(E^2 - E0^2), {want}" in v.measured
+
+
+# --------------------------------------------------------------------------- the design
+def test_every_setting_changes_exactly_one_choice_of_the_default():
+    ref = S.SETTINGS[0]
+    assert ref.factor == "default" and ref.params.scale == thesis.DEFAULT_SCALE
+    assert not ref.params.overrides
+    seen = {}
+    for st in S.SETTINGS[1:]:
+        changed = (st.params.scale != ref.params.scale) + len(st.params.overrides)
+        assert changed == 1, st.name
+        seen.setdefault(st.factor, set()).add(st.level)
+    # levels per factor, the default's included: 3, 3, 3, 2, 2
+    assert {f: len(v) + 1 for f, v in seen.items()} == {
+        "headroom": 3, "turn_length": 3, "blind": 3, "window": 2, "range": 2}
+    blind = {st.params.overrides.get("controller.blind") for st in S.SETTINGS
+             if st.factor in ("blind", "default")}
+    assert blind == {None, "hold-world", "dead-reckon"}  # None = the default, hold
+    sat = next(st for st in S.SETTINGS if st.name == "headroom_x1")
+    assert sat.params.base == thesis.SATURATED.base
+
+
+def _cells(verdicts, keys=None):
+    names = [st.name for st in S.SETTINGS]
+    keys = keys or [0.1] * len(names)
+    return {n: {"verdict": v, "key": k} for n, v, k in zip(names, verdicts, keys, strict=True)}
+
+
+def test_robustness_lines_come_from_the_verdicts():
+    n = len(S.SETTINGS)
+    same = _cells(["holds"] * n, [0.1 * k for k in range(n)])
+    assert S.robustness("x", same) == (
+        f"robust: holds in all {n} settings that test it (key number 0.000 to 0.800)")
+    mixed = ["holds"] * n
+    mixed[[st.name for st in S.SETTINGS].index("blind_dead-reckon")] = "does not hold"
+    mixed[[st.name for st in S.SETTINGS].index("range_1.5")] = "not checked"
+    line = S.robustness("x", _cells(mixed))
+    assert line.startswith("holds by default; decided by blind (dead-reckon: does not hold)")
+    assert "not moved by headroom, turn_length, window" in line
+
+
+def test_sensitivity_writes_its_table_and_json(tmp_path):
+    """Two settings of the design on fig 10 alone (noise-free, four short runs each)."""
+    sets = tuple(replace(st, figures=("fig10",)) for st in S.SETTINGS[:2])
+    res = S.run_sensitivity(tmp_path, quick=True, workers=1, settings=sets)
+    text = (tmp_path / "report.md").read_text()
+    assert "| claim | default | headroom_x1 |" in text
+    assert "| fig10-lag | holds (1.00) | holds (1.00) |" in text  # K_c v at both speeds
+    assert "| fig23-linear | - | - |" in text
+    got = json.loads((tmp_path / "sensitivity.json").read_text())
+    assert got["claims"]["fig10-lag"]["default"]["verdict"] == "holds"
+    assert res["readings"]["fig23-linear"] == "not checked in any setting"
+    assert (tmp_path / "default" / "report.md").exists()
+
+
+def test_cli_regime_and_sensitivity_errors(tmp_path, capsys):
+    assert cli_main(["reproduce", "fig10", "--out", str(tmp_path), "--regime", "fast"]) == 2
+    assert "--regime: unknown regime 'fast'" in capsys.readouterr().err
+    assert cli_main(["reproduce", "sensitivity", "--out", str(tmp_path),
+                     "--regime", "saturated"]) == 2
+    assert not any(tmp_path.iterdir())
