@@ -282,6 +282,17 @@ class Simulation:
         self._engine.reset([self.seed])
         return self.pose
 
+    def apply(self, event: Mapping[str, Any]) -> None:
+        """Apply a scenario event now, before the next step: ``{"fail": {"robots": [4],
+        "mode": "stop"}}`` and the other actions of ``events:`` (docs/scenario.md,
+        "Events"); ``at`` may be left out. Recorded in :attr:`events_applied`."""
+        self._engine.apply(_event_now(event, self.time))
+
+    @property
+    def events_applied(self) -> list[tuple[int, dict[str, Any]]]:
+        """(tick, event) of every event applied so far, the scenario's and by hand."""
+        return list(self._engine.event_log)
+
     def step(self, n: int = 1) -> StepInfo:
         info = None
         for _ in range(n):
@@ -445,6 +456,10 @@ class BatchSimulation:
         self._engine.reset(None if seeds is None else [int(s) for s in seeds])
         return self.pose
 
+    def apply(self, event: Mapping[str, Any]) -> None:
+        """Apply a scenario event to every replica now (as :meth:`Simulation.apply`)."""
+        self._engine.apply(_event_now(event, self.time))
+
     def step(self) -> StepInfo:
         """One tick of every replica."""
         return self._engine.step()
@@ -491,3 +506,13 @@ class BatchSimulation:
     @property
     def radii(self) -> np.ndarray:
         return self._engine.team.radius.copy()
+
+
+def _event_now(event: Mapping[str, Any], now: float) -> dict[str, Any]:
+    """An event for ``apply``: ``at`` is the current time unless given."""
+    if not isinstance(event, Mapping):
+        raise TypeError(f"an event is a mapping like a scenario's events item, not "
+                        f"{type(event).__name__}")
+    data = dict(event)
+    data.setdefault("at", now)
+    return data

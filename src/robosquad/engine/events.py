@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario.events import Event, action_of
+from ..scenario.graph import find_cycle
 from ..scenario.noise import NOISE, engine_level
 from . import kernels
 from .model import Model
@@ -51,9 +52,16 @@ _LEVEL = {f.path: f.level for f in NOISE}
 
 def as_event(event: Event | Mapping[str, Any]) -> Event:
     """A validated event (a mapping is validated like a scenario's ``events`` item)."""
+    from pydantic import ValidationError
+
+    from ..scenario.loader import describe_errors
+
     if isinstance(event, Event):
         return event
-    return Event.model_validate(dict(event))
+    try:
+        return Event.model_validate(dict(event))
+    except ValidationError as err:
+        raise ValueError("event: " + "; ".join(describe_errors(err, Event))) from None
 
 
 def dormant(model: Model) -> np.ndarray:
@@ -86,6 +94,10 @@ class _Edit:
         if ids is None:
             return np.arange(t.n)
         where = {int(r): k for k, r in enumerate(t.ids)}
+        bad = [int(r) for r in ids if int(r) not in where]
+        if bad:
+            raise ValueError(f"event: unknown robot id {bad[0]}; expected one of "
+                             f"{sorted(where)}")
         return np.array([where[int(r)] for r in ids], dtype=np.int64)
 
     def edges_of(self, k: int) -> range:
@@ -336,12 +348,14 @@ def apply_event(model: Model, state: State, event: Event | Mapping[str, Any]) ->
         return new_model, s
     if name == "formation":
         ids = {int(r): q for q, r in enumerate(model.team.ids)}
+        ed.index([*act.follow, *(r.robot for recs in act.follow.values() for r in recs)])
         for rid, recs in act.follow.items():
             k = ids[int(rid)]
             slots = list(ed.edges_of(k))
-            if len(recs) > len(slots):  # pragma: no cover - compile_team pads for them
-                raise ValueError(f"robot {rid}: {len(recs)} follow records, room for "
-                                 f"{len(slots)} (formation events after compiling?)")
+            if len(recs) > len(slots):  # the scenario's own events have room (padded)
+                raise ValueError(f"event: formation.follow.{rid}: {len(recs)} follow records,"
+                                 f" but the run has room for {len(slots)} (a formation event "
+                                 "of the scenario may give a robot more)")
             for q, e in enumerate(slots):
                 if q < len(recs):
                     r = recs[q]
@@ -349,5 +363,14 @@ def apply_event(model: Model, state: State, event: Event | Mapping[str, Any]) ->
                 else:
                     ed.set_edge(e, k, 0.0, 0.0, 1.0)
             ed.mode[k] = PATH_NONE  # a follower keeps no path of its own
+        t = model.team
+        graph: dict[int, list[int]] = {int(i): [] for i in t.ids}
+        for f, lead in zip(t.edge_follower, ed.leader, strict=True):
+            if f != lead:
+                graph[int(t.ids[f])].append(int(t.ids[lead]))
+        cycle = find_cycle(graph)
+        if cycle is not None:
+            raise ValueError("event: formation.follow: the follow graph would have a cycle ("
+                             + " -> ".join(str(c) for c in cycle) + ", read 'follows')")
         return ed.finish()
     raise ValueError(f"unknown event action {name!r}")  # pragma: no cover - validated

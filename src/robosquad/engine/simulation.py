@@ -22,6 +22,7 @@ the tick, the noise source and the robot, edge or reading it belongs to.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import pickle
@@ -35,14 +36,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..controllers.base import ControllerError, Percepts
-from ..scenario.model import SWITCH_NAMES, Scenario
 from ..scenario.events import event_tick
+from ..scenario.model import SWITCH_NAMES, Scenario
+from .kernels import ACTIVE
 from .model import Model, compile_model
 from .navigation import between_ticks
 from .rng import seed_keys
 from .state import State
 from .team import NoiseLevels, Switches, Team
-from .kernels import ACTIVE
 from .tick import kernels
 
 
@@ -360,7 +361,11 @@ class Engine:
             if len(given) != self.R:
                 raise ValueError(f"expected {self.R} seeds, got {len(given)}")
             self.seeds = given
-        self.model = self._compiled
+        if getattr(self, "event_log", None):
+            # undo what the events did to the team, keep the switches and noise levels
+            m = self.model
+            self.model = dataclasses.replace(self._compiled, switches=m.switches, sw=m.sw,
+                                             noise=m.noise, nz=m.nz)
         self.state = initial_state(self.model, self.seeds)
         self.last_info: StepInfo | None = None
         self.event_log: list[tuple[int, dict[str, Any]]] = []

@@ -7,8 +7,8 @@ the keep-formation behavior run over all edges at once.
 
 from __future__ import annotations
 
-import math
 import dataclasses
+import math
 from dataclasses import dataclass, fields
 
 import numpy as np

@@ -31,6 +31,7 @@ from numba import prange
 
 from .jit import njit, variant
 from .kernels import (
+    ACTIVE,
     BLIND_DEAD_RECKON,
     BLIND_HOLD,
     BLIND_HOLD_WORLD,
@@ -39,7 +40,6 @@ from .kernels import (
     DETECT_ROBOTS,
     DT,
     EST_WINDOW,
-    ACTIVE,
     K_C,
     MASS,
     OBSTACLE_RANGE,
