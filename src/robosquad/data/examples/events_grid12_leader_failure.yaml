@@ -1,0 +1,19 @@
+# A grid of 12 marching straight ahead; the group leader (id 0) fails at 20 s and
+# stays where it stopped, as an obstacle. With controller.repair: adopt its first
+# follower (robot 1) takes over its path and the other robots that followed robot 0
+# follow robot 1 at their old slot minus robot 1's; with repair: none every robot
+# stops (docs/model.md, "Repair").
+schema_version: 1
+name: events_grid12_leader_failure
+simulation: {steps: 600}
+controller: {repair: adopt}
+formation: {template: grid, rows: 4, cols: 3, spacing: 1.0}
+# each rank follows the robot ahead in its file; the front rank follows robot 0
+follow: {edges: {1: [0], 2: [1], 3: [0], 4: [1], 5: [2], 6: [3], 7: [4], 8: [5], 9: [6],
+                 10: [7], 11: [8]}}
+robots:
+  - id: 0
+    path: {template: "1", length: 30, speed: 0.3}
+events:
+  - at: 20
+    fail: {robots: [0], mode: stop}
