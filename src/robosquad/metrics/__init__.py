@@ -105,6 +105,7 @@ def compute_metrics(
     groups = []
     for g, k in enumerate(gs["leaders"]):
         members = np.flatnonzero(gs["group"] == g)
+        in_group = gs["group"] == g
         groups.append(
             {
                 "leader": ids[int(k)],
@@ -113,6 +114,11 @@ def compute_metrics(
                 "max_formation_error": float(gs["max"][g]),
                 "per_robot_formation_error": _nums(gs["per_robot"][members]),
                 "settling_time": _num(group_settle[g]),
+                # the whole-team numbers below restricted to this group's followers
+                "roughness": roughness(pose, dt, members[fol[members]]),
+                "formation_lost": formation_lost(sees_leader, fol & in_group, dt, lost_after),
+                "formation_lost_time": float(
+                    formation_lost_time(sees_leader, fol & in_group, dt, lost_after)),
             }
         )
     effort = None if wheels is None else control_efforts(wheels)

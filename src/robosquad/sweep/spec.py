@@ -52,6 +52,9 @@ METRICS: dict[str, str] = {
     "min_surface_distance": "REAL",
     "path_length": "REAL",
     "control_effort": "REAL",
+    # one JSON list per run: each group's leader, robots, E_ave, max, per robot,
+    # roughness and formation lost (docs/sweeps.md, "Several groups")
+    "groups": "TEXT",
 }
 #: kept when a spec lists none: the metrics sweeps kept before the comparison measures
 #: were added, so that --resume on an older database finds its columns
