@@ -419,14 +419,16 @@ def test_printed_text_has_no_control_characters():
 
 
 # --------------------------------------------------------------------------- sweeps
-def _sweep_spec(tmp_path: Path, steps: int, base_seed: int = 0, replicates: int = 2) -> Path:
+def _sweep_spec(
+    tmp_path: Path, steps: int, base_seed: int = 0, replicates: int = 2, grid: dict | None = None
+) -> Path:
     spec = tmp_path / "spec.yaml"
     spec.write_text(
         yaml.safe_dump(
             {
                 "name": "tiny",
                 "base": "base.yaml",
-                "grid": {"sensing.robot.distance_variance": [0.0, 0.01]},
+                "grid": grid or {"sensing.robot.distance_variance": [0.0, 0.01]},
                 "replicates": replicates,
                 "base_seed": base_seed,
                 "steps": steps,
@@ -518,7 +520,10 @@ def _alive(pid: int) -> bool:
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_sweep_workers_exit_with_their_parent(tmp_path, sig):
     (tmp_path / "base.yaml").write_text(SMALL.read_text())
-    spec = _sweep_spec(tmp_path, steps=50_000, replicates=8)
+    # structural points run as separate batches, so both workers get one
+    spec = _sweep_spec(
+        tmp_path, steps=200_000, grid={"controller.max_force": [20.0, 22.0, 24.0, 26.0]}
+    )
     proc = subprocess.Popen(
         [
             sys.executable,
