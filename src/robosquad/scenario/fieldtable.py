@@ -35,7 +35,7 @@ EXTRA_NOTES = {
     "formation.slots": "robot id -> [x, y] slot in the formation frame, m",
     "robots[].physics": "per-robot override of `robot` (same fields)",
     "robots[].behaviors": "per-robot override of `behaviors` (same fields)",
-    "robots[].path.mode": "speed-time, position-time or position-speed",
+    "robots[].path.mode": "speed-time, position-time, position-speed or goal",
     "world.obstacles[].ngon.center": "centre in the world frame, m",
     "world.obstacles": "each item is either `polygon: ...` or `ngon: {...}`",
     "world.obstacles[].ngon": "regular polygon",
@@ -45,12 +45,16 @@ EXTRA_NOTES = {
     "robots[].path.segments (speed-time)": "hold speed and turn rate for a duration, in order",
     "robots[].path.segments (position-time)": "reach each point within its time, in order",
     "robots[].path.segments (position-speed)": "reach each point at the cruise speed, in order",
+    "robots[].path.segments (goal)": "goals, reached in order along a planned way "
+    "(`goal: {to, speed}` or `goal: [...]` is shorthand)",
+    "robots[].path.known (goal)": "all, none, or a list of indices into world.obstacles",
     "world.obstacles[].ngon.sides": "number of sides",
 }
 _TAGS = {
     "SpeedTimePath": "speed-time",
     "PositionTimePath": "position-time",
     "PositionSpeedPath": "position-speed",
+    "GoalPath": "goal",
 }
 _SKIP_OVERRIDES = {"RobotPhysicsOverride", "BehaviorSwitchesOverride"}
 

@@ -228,7 +228,7 @@ class GoalPath(_Model):
         None, le=1e6, description="how far the planned path keeps from obstacles, m "
         "(null = the group's lateral half-width + margin)")
     margin: NonNegFloat = Field(0.2, le=1e6, description="added to the half-width, m")
-    known: Literal["all", "none"] | list[Annotated[Int, Field(ge=0)]] = Field(
+    known: Literal["all", "none"] | list[int] = Field(
         "all", description="the obstacles (indices into world.obstacles) the leader knows "
         "from the start; walls are always known")
     replan: StrictBool = Field(

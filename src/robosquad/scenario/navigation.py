@@ -319,7 +319,7 @@ def goal_setups(sc: Scenario) -> list[GoalSetup]:
         elif p.known == "none":
             known = walls
         else:
-            bad = [j for j in p.known if j >= n_file]
+            bad = [j for j in p.known if isinstance(j, bool) or not 0 <= j < n_file]
             if bad:
                 raise PlanningError(f"robots[{k}].path.known", f"obstacle {bad[0]} does not "
                                     f"exist (world.obstacles has {n_file})")
