@@ -124,14 +124,15 @@ class Event(_Model):
     """One timed event: ``at`` and exactly one action."""
 
     at: float = Field(ge=0, le=1e9, allow_inf_nan=False, description="time, s")
-    fail: FailAction | None = None
-    switch: SwitchAction | None = None
-    communication: CommunicationAction | None = None
+    fail: FailAction | None = Field(None, description="robots fail (stop or vanish)")
+    switch: SwitchAction | None = Field(None, description="set a behavior switch")
+    communication: CommunicationAction | None = Field(None, description="radio on or off")
     noise: dict[str, float] | None = Field(
         None, description="noise fields by dotted scenario path -> new value (scenario units)")
-    join: JoinAction | None = None
-    path: PathAction | None = None
-    formation: FormationAction | None = None
+    join: JoinAction | None = Field(None, description="a robot absent until now appears")
+    path: PathAction | None = Field(None, description="replace a robot's goal path")
+    formation: FormationAction | None = Field(
+        None, description="new follow records (slots and follow graph) for some robots")
 
     @field_validator("at", mode="before")
     @classmethod
