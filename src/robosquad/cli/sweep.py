@@ -231,7 +231,7 @@ def reproduce_command(
         err.print(f"--regime: unknown regime {regime!r}; expected one of {', '.join(REGIMES)}")
         raise typer.Exit(2)
     if figure == "sensitivity":
-        from ..experiments.sensitivity import run_sensitivity
+        from ..experiments import run_sensitivity
 
         if regime != "default":
             err.print("--regime: the sensitivity study varies the regime itself; leave it out")

@@ -3,11 +3,13 @@
 :mod:`.thesis` holds the one parameter set; ``data/figures.yaml`` each figure's setup;
 :mod:`.figure` what a figure is; :mod:`.figures` the registry, one module per figure
 (plan, analysis, plot, claims); :mod:`.runs` merges their runs into one sweep;
-:mod:`.driver` drives it all; :mod:`.report` writes ``report.md``.
+:mod:`.driver` drives it all; :mod:`.report` writes ``report.md``; :mod:`.sensitivity`
+reruns every claim over the thesis' unreported choices.
 """
 
 from .driver import reproduce
 from .figures import FIGURES, REGISTRY
+from .sensitivity import run_sensitivity
 from .thesis import REGIMES
 
-__all__ = ["FIGURES", "REGIMES", "REGISTRY", "reproduce"]
+__all__ = ["FIGURES", "REGIMES", "REGISTRY", "reproduce", "run_sensitivity"]
