@@ -61,3 +61,15 @@ def test_sweep_store_keeps_the_groups_as_json():
     stored = json.loads(metric_value(m, "groups"))
     assert [g["leader"] for g in stored] == [0, 10]
     assert stored[1]["average_formation_error"] == m["groups"][1]["average_formation_error"]
+
+
+def test_snapshot_colours_robots_by_group():
+    from robosquad.cli.plots import _robot_colors
+    from robosquad.scenario import load_scenario
+
+    sc = load_scenario(crossing())
+    colors = _robot_colors(sc, len(sc.robots))
+    # robots 0, 1, 2 are group A, 10, 11, 12 group B (scenario order)
+    assert colors[0] == colors[1] == colors[2]
+    assert colors[3] == colors[4] == colors[5]
+    assert colors[0] != colors[3]

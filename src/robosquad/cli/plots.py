@@ -37,6 +37,19 @@ def _colors(n: int):
     return [cmap(k / max(1, n - 1)) for k in range(n)]
 
 
+def _robot_colors(sc: Scenario, n: int):
+    """One colour per robot; with several group leaders one colour per group, so that
+    the groups tell apart (shades of it would not survive the small discs)."""
+    from ..scenario.navigation import group_leaders
+
+    heads = group_leaders(sc)
+    order = sorted(set(heads))
+    if len(order) < 2:
+        return _colors(n)
+    palette = _colors(len(order))
+    return [palette[order.index(h)] for h in heads]
+
+
 def _draw_world(ax, sc: Scenario) -> None:
     from matplotlib.patches import Polygon, Rectangle
 
@@ -176,7 +189,7 @@ def save_snapshot(
         steps = snapshot_steps(T, 4 if n <= MAX_TRACKED else 2)
     steps = [s for s in steps if 0 <= s <= T]
     radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
-    colors = _colors(n)
+    colors = _robot_colors(sc, n)
     pts = trajectory[:, :, :2].reshape(-1, 2)
     box = extent(sc, pts)
     fig, ax = _figure(box, 9.0, 3.5, 11.0)

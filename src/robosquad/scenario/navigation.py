@@ -40,7 +40,8 @@ from shapely.ops import nearest_points
 if TYPE_CHECKING:
     from .model import Scenario
 
-__all__ = ["Plan", "PlanningError", "blocks", "grow", "half_width", "plan", "plan_route"]
+__all__ = ["Plan", "PlanningError", "blocks", "grow", "group_leaders", "half_width", "plan",
+           "plan_route"]
 
 #: a segment may run along the grown region's boundary; its interior is this much smaller
 _EPS = 1e-7
@@ -282,8 +283,9 @@ class GoalSetup:
         return worst > self.slow_resume
 
 
-def _groups(sc: Scenario) -> list[int]:
-    """For each robot the group leader its first follow records lead to."""
+def group_leaders(sc: Scenario) -> list[int]:
+    """For each robot the index of the group leader its first follow records lead to
+    (the groups of the metrics, ``robosquad.metrics.groups``)."""
     index = {r.id: k for k, r in enumerate(sc.robots)}
     head = []
     for k in range(len(sc.robots)):
@@ -307,7 +309,7 @@ def goal_setups(sc: Scenario) -> list[GoalSetup]:
     n_file = len(sc.world.obstacles)
     walls = frozenset(range(n_file, len(polys)))
     slots = formation_slots(sc)
-    group = np.asarray(_groups(sc))
+    group = np.asarray(group_leaders(sc))
     radius = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
     out = []
     for k, r in enumerate(sc.robots):
