@@ -181,7 +181,7 @@ def test_formation_event_moves_followers_to_new_slots():
     t = e.team
     live = t.edge_leader != t.edge_follower
     assert sorted(zip(t.edge_follower[live & (t.edge_follower == 5)],
-                      t.edge_leader[live & (t.edge_follower == 5)])) == [(5, 4)]
+                      t.edge_leader[live & (t.edge_follower == 5)], strict=True)) == [(5, 4)]
     x4, y4, th4 = rec.pose[-1, 0, 4]
     want = np.array([x4 - 2.0 * math.cos(th4), y4 - 2.0 * math.sin(th4)])
     assert np.linalg.norm(rec.pose[-1, 0, 5, :2] - want) < 0.2
@@ -289,3 +289,28 @@ def test_reset_undoes_the_events():
     e.reset()
     b = e.run(30)
     assert np.array_equal(a.pose, b.pose)
+
+
+# --------------------------------------------------------------------------- viewer
+def test_viewer_event_message_applies_and_the_timeline_lists_the_events():
+    from robosquad.viewer import app as viewer_app
+    from robosquad.viewer.protocol import parse_message
+    from robosquad.viewer.session import Session
+
+    msg, err = parse_message('{"type": "event", "event": {"fail": {"robots": [4]}}}')
+    assert err is None and msg.type == "event"
+    assert "event" in viewer_app.HANDLERS
+    _, err = parse_message('{"type": "event", "event": {}}')
+    assert err is not None
+    s = Session("examples/events_grid12_failure.yaml", "events_grid12_failure")
+    assert s.scene()["events"] == [{"at": 20.0, "action": "fail"}]
+    assert s.state_message()["events_applied"] == []
+    s.advance(5)
+    s.apply_event({"fail": {"robots": [3], "mode": "vanish"}})
+    s.advance(1)
+    st = s.state_message()
+    assert st["events_applied"] == [[5, "fail"]]
+    # the edges after the repair: robot 6 followed 3, now it follows 0 (3's leader)
+    assert [6, 0] in st["edges"]
+    with pytest.raises(ValueError, match="unknown robot id 99"):
+        s.apply_event({"fail": {"robots": [99]}})

@@ -252,6 +252,11 @@ class ViewerServer:
         self.session.set_switch(msg.name, msg.on, msg.robots)
         return True
 
+    @_handles("event")
+    async def _event(self, page: Page, msg) -> bool:
+        self.session.apply_event(msg.event)
+        return True
+
     @_handles("noise")
     async def _noise(self, page: Page, msg) -> bool:
         self.session.set_noise(msg.levels)

@@ -73,6 +73,14 @@ class Noise(_Msg):
     levels: dict[NoiseName, Level] = Field(min_length=1)
 
 
+class ApplyEvent(_Msg):
+    """Apply a scenario event now (``{"fail": {"robots": [4]}}``, docs/scenario.md
+    "Events"); the engine validates it and names the field of a bad one."""
+
+    type: Literal["event"]
+    event: dict[str, Any] = Field(min_length=1, max_length=2)
+
+
 class Debug(_Msg):
     """Whether this page's frames carry the debug arrays (forces, points, visibility)."""
 
@@ -184,7 +192,8 @@ EDIT_MESSAGES = (Edit, EditGet, EditOpen, EditPath, EditTemplate, EditSave, Edit
 
 #: every message a page may send
 MESSAGES = (
-    Start, Pause, Step, Reset, Speed, Switch, Noise, Debug, Select, Load, Ack, Hello,
+    Start, Pause, Step, Reset, Speed, Switch, Noise, ApplyEvent, Debug, Select, Load, Ack,
+    Hello,
     *EDIT_MESSAGES,
 )
 #: their ``type`` tags, in the same order

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..api import Simulation
 from ..scenario import Scenario
+from ..scenario.events import ACTIONS
 from . import protocol
 from .metrics_stream import LiveMetrics
 
@@ -172,6 +173,11 @@ class Session:
         with self.lock:
             self.sim.set_switch(name, on, robots=robots)
 
+    def apply_event(self, event: Mapping[str, Any]) -> None:
+        """A scenario event, applied before the next step (``Simulation.apply``)."""
+        with self.lock:
+            self.sim.apply(dict(event))
+
     def set_noise(self, levels: Mapping[str, float]) -> None:
         with self.lock:
             self.sim.set_noise(dict(levels))
@@ -292,6 +298,10 @@ class Session:
                 "ranges": list(sim.sensor_ranges),
                 "dt": sc.simulation.dt,
                 "steps": sc.simulation.steps,
+                # the scenario's events for the page's timeline: time and action
+                "events": [{"at": ev.at, "action": next(a for a in ACTIONS
+                                                          if getattr(ev, a) is not None)}
+                           for ev in sc.events],
             }
 
     def state_message(self) -> dict[str, Any]:
@@ -306,6 +316,11 @@ class Session:
                 "switches": {n: self.sim.switch(n).astype(int).tolist() for n in protocol.SWITCHES},
                 "noise": self.sim.noise,
                 "stats": self.stats.as_dict(),
+                # events applied so far (tick, action); with the follow edges they left
+                "events_applied": [[k, next(a for a in ev if a != "at")]
+                                   for k, ev in self.sim.events_applied],
+                **({"edges": [list(e) for e in self.sim.edges]}
+                   if self.sim.events_applied else {}),
             }
 
     def metrics_message(self, feed, page, selected: int | None, now: float) -> dict[str, Any]:

@@ -117,6 +117,7 @@ function onScene(s) {
     applyTheme();
     buildNoise(s.noise_fields);
   }
+  buildTimeline(s);
   $("title").textContent = s.title;
   document.title = "robosquad: " + s.title;
   const sel = $("example");
@@ -134,8 +135,41 @@ function onScene(s) {
   if (s.name && !s.examples.includes(s.name)) { sel.add(new Option("editor draft", s.name)); sel.value = s.name; }
 }
 
+// the scenario's events as marks on a bar from 0 to the run's length; a mark turns
+// solid once the event was applied, a cursor shows the current time
+function buildTimeline(s) {
+  const box = $("timeline"), evs = s.events || [];
+  $("events-section").hidden = evs.length === 0;
+  box.replaceChildren();
+  const span = Math.max(s.steps * s.dt, ...evs.map((e) => e.at), s.dt);
+  evs.forEach((e, k) => {
+    const m = document.createElement("span");
+    m.className = "tl-mark"; m.id = "tl-" + k;
+    m.style.left = (100 * e.at / span) + "%";
+    m.title = `${e.at} s: ${e.action}`;
+    box.appendChild(m);
+  });
+  const cur = document.createElement("span");
+  cur.className = "tl-now"; cur.id = "tl-now";
+  box.appendChild(cur);
+  V.timelineSpan = span;
+  $("events-list").textContent = evs.map((e) => `${e.at} s ${e.action}`).join(" · ");
+}
+
+function updateTimeline(st) {
+  const cur = $("tl-now");
+  if (!cur || !V.scene) return;
+  cur.style.left = Math.min(100, 100 * st.time / V.timelineSpan) + "%";
+  (V.scene.events || []).forEach((e, k) => {
+    const m = $("tl-" + k);
+    if (m) m.classList.toggle("done", st.time >= e.at - 1e-9);
+  });
+  if (st.edges) V.scene.edges = st.edges;  // repair or a formation event moved them
+}
+
 function onState(st) {
   V.state = st;
+  updateTimeline(st);
   V.running = st.running;
   for (const [name, arr] of Object.entries(st.switches)) {  // the server's switch names
     const box = $("sw-" + name);
