@@ -37,6 +37,78 @@ from .scenario.noise import (
 )
 from .scenario.overrides import set_dotted
 
+# --------------------------------------------------------------------------- arguments
+#: the largest seed (as the scenario's simulation.seed)
+MAX_SEED = 2**63 - 1
+#: the most ticks one call may record (as the scenario's simulation.steps)
+MAX_STEPS = 10_000_000
+#: bytes a recorded tick holds per robot and replica (pose, velocity, wheel speeds
+#: as float64, with the engine's per-tick records about twice that)
+_RECORD_BYTES = 120
+#: share of the machine's memory a call's record may take
+_RECORD_FRACTION = 0.5
+
+
+def _integer(name: str, v: Any) -> int:
+    """``v`` as an int, refusing bools, floats (even 2.0: a count is never a float)
+    and text, with a message that names the argument."""
+    if isinstance(v, bool | np.bool_) or not isinstance(v, int | np.integer):
+        raise TypeError(f"{name}: expected an integer, got {v!r}")
+    return int(v)
+
+
+def _seed_arg(name: str, v: Any) -> int:
+    seed = _integer(name, v)
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"{name}: expected an integer from 0 to 2**63 - 1, got {seed}")
+    return seed
+
+
+def _seeds_arg(seeds: Any) -> list[int]:
+    if isinstance(seeds, str | bytes) or not isinstance(seeds, Sequence | np.ndarray):
+        raise TypeError(f"seeds: expected a sequence of integers, got {seeds!r}")
+    out = [_seed_arg(f"seeds[{k}]", s) for k, s in enumerate(seeds)]
+    if not out:
+        raise ValueError("seeds: expected at least one seed")
+    return out
+
+
+def _threads_arg(v: Any) -> int:
+    n = _integer("threads", v)
+    if n < 1:
+        raise ValueError(f"threads: expected an integer >= 1, got {n}")
+    return n
+
+
+def _steps_arg(v: Any, robots: int, replicas: int = 1, name: str = "steps") -> int | None:
+    """``steps`` checked before the engine allocates its record: an integer from 0 to
+    :data:`MAX_STEPS` whose record fits in half the machine's memory."""
+    if v is None:
+        return None
+    n = _integer(name, v)
+    if not 0 <= n <= MAX_STEPS:
+        raise ValueError(f"{name}: expected an integer from 0 to {MAX_STEPS}, got {n}")
+    need = (n + 1) * robots * replicas * _RECORD_BYTES
+    try:
+        limit = int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") * _RECORD_FRACTION)
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        limit = None
+    if limit is not None and need > limit:
+        raise ValueError(
+            f"{name}: {n} ticks of {robots} robots x {replicas} replicas need about "
+            f"{need / 1024**3:.1f} GiB, more than half this machine's memory; "
+            "run fewer steps per call (Simulation.step or run in pieces)"
+        )
+    return n
+
+
+def _switch_arg(on: Any) -> bool:
+    # bool("no") is True: only real booleans say on or off
+    if not isinstance(on, bool | np.bool_):
+        raise TypeError(f"on: expected True or False, got {on!r}")
+    return bool(on)
+
+
 
 def load_scenario(scenario: Scenario | Mapping | str | os.PathLike[str]) -> Scenario:
     """A validated scenario from a model, a mapping, a YAML path or, as on the command
@@ -175,7 +247,9 @@ def simulate(
     ``threads`` > 1 runs the compiled tick on that many threads (same result).
     """
     sc = load_scenario(scenario)
-    seed = sc.simulation.seed if seed is None else int(seed)
+    seed = sc.simulation.seed if seed is None else _seed_arg("seed", seed)
+    steps = _steps_arg(steps, len(sc.robots))
+    threads = _threads_arg(threads)
     engine = Engine(sc, seeds=[seed], threads=threads)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
@@ -237,7 +311,9 @@ def simulate_batch(
     lone :func:`simulate` of the same scenario, overrides and seed.
     """
     sc = load_scenario(scenario)
-    seeds = [int(s) for s in seeds]
+    seeds = _seeds_arg(seeds)
+    steps = _steps_arg(steps, len(sc.robots), len(seeds))
+    threads = _threads_arg(threads)
     if noise is None:
         levels, scs = None, [sc] * len(seeds)
     else:
@@ -269,16 +345,16 @@ class Simulation:
         self, scenario: Scenario | Mapping | str, seed: int | None = None, *, threads: int = 1
     ):
         self.scenario = load_scenario(scenario)
-        self.seed = self.scenario.simulation.seed if seed is None else int(seed)
-        self._engine = Engine(self.scenario, seeds=[self.seed], threads=threads)
+        self.seed = self.scenario.simulation.seed if seed is None else _seed_arg("seed", seed)
+        self._engine = Engine(self.scenario, seeds=[self.seed], threads=_threads_arg(threads))
         self.formation = formation_slots(self.scenario)
         self._noise_values = {p: noise_value(self.scenario, p) for p in NOISE_FIELDS}
         self.robot_ids = [int(i) for i in self._engine.team.ids]
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         """Back to the initial poses; the switches and noise levels are kept."""
-        if seed is not None:
-            self.seed = int(seed)
+        if seed is not None:  # checked before it is kept, so a bad one changes nothing
+            self.seed = _seed_arg("seed", seed)
         self._engine.reset([self.seed])
         return self.pose
 
@@ -294,6 +370,10 @@ class Simulation:
         return list(self._engine.event_log)
 
     def step(self, n: int = 1) -> StepInfo:
+        """``n`` ticks (n >= 1); the information of the last."""
+        n = _integer("n", n)
+        if n < 1:
+            raise ValueError(f"n: expected an integer >= 1 (ticks to advance), got {n}")
         info = None
         for _ in range(n):
             info = self._engine.step()
@@ -379,6 +459,7 @@ class Simulation:
         """Turn a behavior on/off for the given robot *ids* (all when None)."""
         if name not in self.SWITCHES:
             raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
+        on = _switch_arg(on)
         switches = self._engine.switches  # a copy
         arr = getattr(switches, name)
         if robots is None:
@@ -409,6 +490,7 @@ class Simulation:
     def run(self, steps: int | None = None) -> Result:
         """Run from the current state for ``steps`` ticks and return a :class:`Result`
         covering those ticks (its first row is the current state)."""
+        steps = _steps_arg(steps, len(self.robot_ids))
         rec = self._engine.run(steps)
         assert rec is not None
         sc = copy.deepcopy(self.scenario)
@@ -433,7 +515,8 @@ class BatchSimulation:
         threads: int = 1,
     ):
         self.scenario = load_scenario(scenario)
-        seeds = [int(s) for s in seeds]
+        seeds = _seeds_arg(seeds)
+        threads = _threads_arg(threads)
         levels = None
         if noise is not None:
             if len(noise) != len(seeds):
@@ -453,7 +536,11 @@ class BatchSimulation:
 
     def reset(self, seeds: Sequence[int] | None = None) -> np.ndarray:
         """Back to the initial poses (with new seeds, one per replica, if given)."""
-        self._engine.reset(None if seeds is None else [int(s) for s in seeds])
+        if seeds is not None:
+            seeds = _seeds_arg(seeds)
+            if len(seeds) != self.replicas:
+                raise ValueError(f"seeds: expected {self.replicas} seeds, got {len(seeds)}")
+        self._engine.reset(seeds)
         return self.pose
 
     def apply(self, event: Mapping[str, Any]) -> None:

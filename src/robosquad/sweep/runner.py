@@ -49,8 +49,14 @@ ProgressFn = Callable[[int, int], None]  # (runs done so far incl. skipped, tota
 def sweep_fingerprint(sweep: ExpandedSweep) -> dict[str, Any]:
     """What decides the numbers of a run with a given id: the steps override, the
     seed derivation, each base scenario (resolved, hashed) and the robosquad version."""
-    from .. import __version__
+    from importlib.metadata import PackageNotFoundError, version
+
     from ..scenario.loader import scenario_to_data
+
+    try:
+        installed = version("robosquad")
+    except PackageNotFoundError:  # pragma: no cover - run from a source tree
+        installed = "unknown"
 
     def digest(sc: Any) -> str:
         text = json.dumps(scenario_to_data(sc), sort_keys=True, default=str)
@@ -58,7 +64,7 @@ def sweep_fingerprint(sweep: ExpandedSweep) -> dict[str, Any]:
 
     spec = sweep.spec
     return {
-        "robosquad": __version__,
+        "robosquad": installed,
         "steps": spec.steps,
         "base_seed": spec.base_seed,
         "seed_scheme": spec.seed_scheme,
