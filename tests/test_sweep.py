@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import sqlite3
 import textwrap
@@ -270,6 +272,16 @@ def test_results_summary_and_exports(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "6 runs, 2 points" in out
     assert (tmp_path / "c2.csv").read_text() == (tmp_path / "r.csv").read_text()
+    # the summary as CSV on stdout: every point, full column names, never cut to a width
+    assert cli_main(["results", str(tmp_path), "--format", "csv"]) == 0
+    rows = list(csv.reader(io.StringIO(capsys.readouterr().out)))
+    assert rows[0][:3] == ["base", D, "n"]
+    assert {"average_formation_error", "average_formation_error:std",
+            "lost_fraction"} <= set(rows[0])
+    assert len(rows) == 3 and [float(r[1]) for r in rows[1:]] == [0.0, 0.05]
+    k = rows[0].index("average_formation_error")
+    assert float(rows[1][k]) == pytest.approx(groups[0]["average_formation_error"], rel=1e-12)
+    assert cli_main(["results", str(tmp_path), "--format", "xml"]) == 2
 
 
 def test_shipped_example_specs_expand():

@@ -135,6 +135,30 @@ def _fmt(v: object) -> str:
     return str(v)
 
 
+def _summary_csv(pcols, mcols, groups, metrics: str | None) -> None:
+    """The per-point summary as CSV on stdout: every point, parameter columns by their
+    full dotted paths, each metric's mean and standard deviation."""
+    import csv as csv_module
+
+    wanted = [m.strip() for m in metrics.split(",")] if metrics else list(mcols)
+    shown = [c for c in wanted if c in mcols]
+    header = ["base", *(c.removeprefix("param:") for c in pcols), "n"]
+    for c in shown:
+        header += [c, f"{c}:std"]
+    if "formation_lost" in mcols:
+        header.append("lost_fraction")
+    writer = csv_module.writer(sys.stdout, lineterminator="\n")
+    writer.writerow(header)
+    for g in groups:
+        row = [g["base"], *(g[c] for c in pcols), g["n"]]
+        for c in shown:
+            row += [g.get(c), g.get(c + ":std")]
+        if "formation_lost" in mcols:
+            row.append(g.get("lost_fraction"))
+        writer.writerow(["" if v is None else json.dumps(v) if isinstance(v, dict | list)
+                         else v for v in row])
+
+
 def results_command(
     out_dir: Annotated[
         Path, typer.Argument(help="a sweep's output folder (or its results.sqlite)")
@@ -150,15 +174,25 @@ def results_command(
         str | None,
         typer.Option(help="comma-separated metric columns to show (default: the main ones)"),
     ] = None,
+    fmt: Annotated[
+        str,
+        typer.Option("--format", help="table (for a terminal) or csv: every point, full "
+                     "column names, to stdout"),
+    ] = "table",
 ) -> None:
     """Summarize a sweep: mean (and sd) of each metric per parameter point."""
     from ..sweep import StoreError, export_csv, export_parquet, summarize
 
+    if fmt not in ("table", "csv"):
+        raise CliError(f"--format: expected 'table' or 'csv', got {fmt!r}")
     try:
         pcols, mcols, groups = summarize(out_dir)
     except StoreError as exc:
         err.print(f"{exc}", highlight=False)
         raise typer.Exit(2) from None
+    if fmt == "csv":
+        _summary_csv(pcols, mcols, groups, metrics)
+        return
     n_runs = sum(g["n"] for g in groups)
     def cell(text: str) -> Text:  # names from the store are shown as spelled
         return Text(printable(text))
