@@ -9,6 +9,12 @@ builds a backlog. Commands from pages are validated JSON messages
 (:mod:`robosquad.viewer.protocol`), each handled by the function :data:`HANDLERS` holds
 for its type; a bad one gets an ``error`` reply.
 
+Sending never waits for a page: each connected page has its own bounded outbox,
+drained by its own writer task. The clock and the handlers only put messages in
+it; a frame finds no room while an older frame still waits (a page that does not
+read loses frames, never the clock or the other pages), and a page whose outbox
+of replies overflows (:data:`MAX_QUEUED_MESSAGES`) is disconnected.
+
 Everything here runs on one event loop: the clock loop and the handlers are coroutines
 of it and never run at once, and changes to the session go through its methods, which
 take the session's lock.
@@ -21,8 +27,10 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import ipaddress
 import math
 import time
+from collections import deque
 from collections.abc import Awaitable, Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +55,21 @@ from .session import Clock, Session
 
 STATIC = Path(__file__).with_name("static")
 LOOPBACK = {"127.0.0.1", "localhost", "::1"}
+#: frames that may wait in a page's outbox (a newer one is dropped while one waits)
+MAX_QUEUED_FRAMES = 1
+#: JSON replies that may wait in a page's outbox before the page is disconnected
+MAX_QUEUED_MESSAGES = 256
+
+
+def is_loopback(host: str) -> bool:
+    """``localhost`` or any loopback address (127.0.0.0/8, ::1), however written."""
+    name = host.strip().strip("[]").lower()
+    if name == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(name).is_loopback
+    except ValueError:
+        return False
 CLI_NAME = ""  # the name under which the page asks for the command-line scenario
 MAX_IN_FLIGHT = 2  # frames a page may have unacknowledged
 #: seconds after which a page that acknowledged nothing gets frames again (a lost ack
@@ -77,12 +100,72 @@ class Page:
     sent_epoch: int = -1
     # a JSON reply and a clock frame must not interleave on the one socket
     lock: asyncio.Lock = field(default_factory=asyncio.Lock)
+    dropped_frames: int = 0  # frames that found the outbox full
+    gone: bool = False  # the socket failed or the page fell too far behind
+    _outbox: deque = field(default_factory=deque)  # ("json" | "bytes", payload)
+    _wake: asyncio.Event | None = None
+    _writer: asyncio.Task | None = None
+
+    def start_writer(self) -> None:
+        """From now on sends only queue; a task of this page writes to the socket.
+        (Without it, as in tests with stand-in sockets, each send awaits the socket.)"""
+        self._wake = asyncio.Event()
+        self._writer = asyncio.get_running_loop().create_task(self._drain())
+
+    async def stop_writer(self) -> None:
+        if self._writer is not None:
+            self._writer.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await self._writer
+            self._writer = None
+
+    async def _drain(self) -> None:
+        assert self._wake is not None
+        try:
+            while True:
+                while self._outbox:
+                    kind, payload = self._outbox.popleft()
+                    async with self.lock:
+                        if kind == "json":
+                            await self.ws.send_json(payload)
+                        else:
+                            await self.ws.send_bytes(payload)
+                self._wake.clear()
+                await self._wake.wait()
+        except asyncio.CancelledError:
+            raise
+        except Exception:  # noqa: BLE001 - the socket closed: stop writing, quietly
+            self.gone = True
+            self._outbox.clear()
+
+    def _queue(self, kind: str, payload: Any) -> None:
+        if self.gone:
+            return
+        if kind == "bytes":
+            if sum(1 for k, _ in self._outbox if k == "bytes") >= MAX_QUEUED_FRAMES:
+                self.dropped_frames += 1
+                return
+        elif len(self._outbox) >= MAX_QUEUED_MESSAGES:
+            self.gone = True  # it has read nothing for a long while; let it go
+            self._outbox.clear()
+            if self._writer is not None:
+                self._writer.cancel()
+            return
+        self._outbox.append((kind, payload))
+        assert self._wake is not None
+        self._wake.set()
 
     async def send_json(self, data: dict) -> None:
+        if self._writer is not None:
+            self._queue("json", data)
+            return
         async with self.lock:
             await self.ws.send_json(data)
 
     async def send_bytes(self, data: bytes) -> None:
+        if self._writer is not None:
+            self._queue("bytes", data)
+            return
         async with self.lock:
             await self.ws.send_bytes(data)
 
@@ -312,6 +395,9 @@ class ViewerServer:
                 await self._broadcast_json(s.state_message())
                 was_running = s.running
             for p in list(self.pages):
+                if p.gone:
+                    self.pages.discard(p)
+                    continue
                 try:
                     await self.send_frame(p)
                 except Exception:  # noqa: BLE001 - a page that went away
@@ -346,12 +432,13 @@ class ViewerServer:
             return
         await ws.accept()
         page = Page(ws, debug=self.config.debug)
+        page.start_writer()
         self.pages.add(page)
         try:
             await page.send_json(self.scene_message())
             await page.send_json(self.session.state_message())
             await self.send_frame(page, force=True)
-            while True:
+            while not page.gone:
                 event = await ws.receive()
                 if event["type"] == "websocket.disconnect":
                     break
@@ -371,8 +458,11 @@ class ViewerServer:
                     await page.send_json({"type": "error", "error": err})
         except WebSocketDisconnect:
             pass
+        except (RuntimeError, OSError):  # the socket closed under us: nothing to report
+            pass
         finally:
             self.pages.discard(page)
+            await page.stop_writer()
 
     @contextlib.asynccontextmanager
     async def _lifespan(self, app):
@@ -385,17 +475,38 @@ class ViewerServer:
                 await task
 
     def _make_app(self) -> Starlette:
-        allowed = ["*"] if self.host not in LOOPBACK else ["127.0.0.1", "localhost", "[::1]", "::1"]
+        allowed = ["*"]
+        if is_loopback(self.host):  # the Host check holds for any loopback address
+            bound = self.host.strip("[]")
+            allowed = sorted({"127.0.0.1", "localhost", "[::1]", "::1", bound, f"[{bound}]"})
         return Starlette(
             routes=[
                 Route("/", self._index),
                 Route("/status", self._status),
                 WebSocketRoute("/ws", self._ws),
-                Mount("/static", app=StaticFiles(directory=STATIC), name="static"),
+                Mount("/static", app=_with_headers(StaticFiles(directory=STATIC)), name="static"),
             ],
             middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=allowed)],
             lifespan=self._lifespan,
         )
+
+
+def _with_headers(app: Any) -> Any:
+    """The ASGI app with :func:`_headers` added to every HTTP response it starts
+    (the static files get the same CSP and ``nosniff`` as the pages)."""
+    extra = [(k.lower().encode("latin-1"), v.encode("latin-1")) for k, v in _headers().items()]
+
+    async def wrapped(scope: Any, receive: Any, send: Any) -> None:
+        async def send_with(message: Any) -> None:
+            if message["type"] == "http.response.start":
+                names = {k for k, _ in extra}
+                kept = [(k, v) for k, v in message.get("headers", []) if k.lower() not in names]
+                message = {**message, "headers": kept + extra}
+            await send(message)
+
+        await app(scope, receive, send_with if scope["type"] == "http" else send)
+
+    return wrapped
 
 
 def _headers() -> dict[str, str]:

@@ -14,7 +14,7 @@ import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
-from .app import LOOPBACK, ViewerServer
+from .app import ViewerServer, is_loopback
 from .config import ViewerConfig
 
 WS_MAX_BYTES = 1 << 20  # the websocket layer closes the connection above this (1009)
@@ -41,7 +41,7 @@ def url_of(sock: socket.socket, host: str) -> str:
 
 def check_host(host: str) -> None:
     """Warn (``RuntimeWarning``) when ``host`` is not a loopback address."""
-    if host not in LOOPBACK:
+    if not is_loopback(host):
         warnings.warn(
             f"binding the viewer to {host}: anyone who can reach this address can watch and "
             "control the simulation (there is no authentication)",
