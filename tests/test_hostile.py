@@ -848,3 +848,16 @@ def test_host_check_holds_on_any_loopback_address_and_static_files_carry_the_hea
     assert static.status_code == 200
     assert static.headers["x-content-type-options"] == "nosniff"
     assert "default-src 'none'" in static.headers["content-security-policy"]
+
+
+def test_an_alias_bomb_in_set_is_refused(capsys):
+    from robosquad.cli import main
+
+    levels = ["a: &a [x, x, x, x, x, x, x, x, x]"]
+    for prev, name in zip("abcdef", "bcdefg", strict=True):
+        levels.append(f"{name}: &{name} [" + ", ".join([f"*{prev}"] * 9) + "]")
+    bomb = "{" + ", ".join(levels) + "}"
+    t0 = time.monotonic()
+    rc = main(["validate", str(API_SCENARIO), "--set", f"description={bomb}"])
+    assert rc == 2 and time.monotonic() - t0 < 10
+    assert "expands to more than" in capsys.readouterr().err

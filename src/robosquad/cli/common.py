@@ -9,7 +9,6 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import yaml
 from rich.console import Console
 
 from ..fileio import atomic_write_bytes, atomic_write_json, atomic_write_text, atomic_write_with  # noqa: F401
@@ -84,9 +83,13 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
         key = re.sub(r"\[(\d+)\]", r".\1", key.strip()).strip(".")
         if not key or not re.fullmatch(r"[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*", key):
             raise CliError(f"--set {item!r}: bad path {key!r}; expected e.g. controller.prediction")
+        from ..scenario.loader import ScenarioError, YAMLLimitError, parse_yaml
+
         try:
-            value = yaml.safe_load(raw) if raw.strip() else ""
-        except yaml.YAMLError:
+            value = parse_yaml(raw, f"--set {item}") if raw.strip() else ""
+        except YAMLLimitError as exc:  # an alias bomb is refused, not taken as text
+            raise CliError(f"--set {item!r}: {exc.problems[0]}") from None
+        except ScenarioError:
             value = raw
         outd[key] = value
     return outd

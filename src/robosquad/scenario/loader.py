@@ -44,6 +44,7 @@ from .model import SCHEMA_VERSION, Scenario
 
 __all__ = [
     "ScenarioError",
+    "YAMLLimitError",
     "describe_errors",
     "dump_scenario",
     "format_loc",
@@ -350,6 +351,15 @@ MAX_YAML_DEPTH = 64
 _EXP_FLOAT = re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
 
 
+class _LimitExceeded(yaml.composer.ComposerError):
+    """A document over :data:`MAX_YAML_NODES` or :data:`MAX_YAML_DEPTH`, or with a
+    self-referencing alias."""
+
+
+class YAMLLimitError(ScenarioError):
+    """YAML text refused for its size, depth or a self-referencing alias (not its syntax)."""
+
+
 class _UniqueKeyLoader(yaml.SafeLoader):
     """SafeLoader with the limits of :data:`MAX_YAML_NODES` and :data:`MAX_YAML_DEPTH`
     checked while the document is composed (before any value is built), duplicate
@@ -366,7 +376,7 @@ class _UniqueKeyLoader(yaml.SafeLoader):
             event = self.peek_event()
             target = self.anchors.get(event.anchor)
             if target is not None and id(target) not in self._sizes:
-                raise yaml.composer.ComposerError(
+                raise _LimitExceeded(
                     None,
                     None,
                     f"alias *{event.anchor} refers to a node that contains it "
@@ -375,7 +385,7 @@ class _UniqueKeyLoader(yaml.SafeLoader):
                 )
         self._depth += 1
         if self._depth > MAX_YAML_DEPTH:
-            raise yaml.composer.ComposerError(
+            raise _LimitExceeded(
                 None,
                 None,
                 f"mappings and lists nested deeper than {MAX_YAML_DEPTH} levels",
@@ -391,7 +401,7 @@ class _UniqueKeyLoader(yaml.SafeLoader):
             elif isinstance(node, yaml.MappingNode):
                 size += sum(self._sizes[id(k)] + self._sizes[id(v)] for k, v in node.value)
             if size > MAX_YAML_NODES:
-                raise yaml.composer.ComposerError(
+                raise _LimitExceeded(
                     None,
                     None,
                     f"the document expands to more than {MAX_YAML_NODES} values "
@@ -438,6 +448,10 @@ def parse_yaml(text: str | bytes, source: str = "<text>") -> Any:
     """Parse YAML text with the limits and readings of :func:`read_yaml`."""
     try:
         return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except _LimitExceeded as exc:
+        mark = exc.problem_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise YAMLLimitError(source, [f"not valid YAML{where}: {exc.problem}"]) from None
     except yaml.YAMLError as exc:
         where = ""
         mark = getattr(exc, "problem_mark", None)
