@@ -28,10 +28,12 @@ def compare_command(
 ) -> None:
     """Run every controller of SPEC on the same scenarios and seeds; write report.md,
     comparison.sqlite, CSV tables and figures to OUT."""
+    from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from ..compare import CompareError, load_compare, run_compare, stored_runs
     from ..sweep import StoreError
+    from .common import printable
 
     if executor not in ("local", "dask"):
         err.print(f"--executor: expected 'local' or 'dask', got {executor!r}", markup=False)
@@ -66,7 +68,7 @@ def compare_command(
         return
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("runs"), TimeElapsedColumn(), console=err) as bar:
-        task = bar.add_task(plan.spec.name, total=plan.runs)
+        task = bar.add_task(escape(printable(plan.spec.name)), total=plan.runs)
         try:
             res = run_compare(
                 plan, out_dir, workers=workers, executor=executor, scheduler=scheduler,

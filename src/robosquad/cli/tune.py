@@ -33,9 +33,11 @@ def tune_command(
 ) -> None:
     """Minimize SPEC's objective over its parameters (optuna, stored in OUT/study.sqlite);
     write report.md, best.json, trials.csv, history.png and tuned/<scenario>.yaml to OUT."""
+    from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from ..tune import TuneError, TuneStoreError, load_tune, open_study, run_tune
+    from .common import printable
 
     if executor not in ("local", "dask"):
         err.print(f"--executor: expected 'local' or 'dask', got {executor!r}", markup=False)
@@ -79,7 +81,7 @@ def tune_command(
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TextColumn("trials {task.fields[best]}"), TimeElapsedColumn(),
                   console=err) as bar:
-        task = bar.add_task(plan.spec.name, total=plan.spec.trials, best="")
+        task = bar.add_task(escape(printable(plan.spec.name)), total=plan.spec.trials, best="")
 
         def progress(done: int, total: int, best: float | None) -> None:
             shown = "" if best is None else f"(best {best:.4g})"
