@@ -73,3 +73,14 @@ def test_snapshot_colours_robots_by_group():
     assert colors[0] == colors[1] == colors[2]
     assert colors[3] == colors[4] == colors[5]
     assert colors[0] != colors[3]
+
+
+def test_viewer_scene_numbers_the_groups_for_the_page():
+    from robosquad.viewer import Session
+    from robosquad.viewer.config import COLOUR
+
+    scene = Session(crossing(), "crossing").scene()
+    # scenario order 0, 1, 2 (leader 0) then 10, 11, 12 (leader 10)
+    assert scene["groups"] == [0, 0, 0, 1, 1, 1]
+    assert scene["leaders"] == [True, False, False, True, False, False]
+    assert len(set(COLOUR.groups[:2])) == 2  # two groups, two follower colours

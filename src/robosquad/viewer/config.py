@@ -40,8 +40,12 @@ class Theme(BaseModel):
     predicted_point: Colour
     sensor_range: Colour
     chart: Colour
+    #: followers' colours by group, when a scenario has several group leaders
+    groups: list[Colour] = Field(default_factory=lambda: list(GROUP_COLOURS), min_length=1)
 
 
+GROUP_COLOURS = ("#2b6cb0", "#2f855a", "#805ad5", "#b7791f", "#00838f", "#c53030",
+                 "#4c51bf", "#718096")
 COLOUR = Theme(
     background="#f7f7f2",
     grid="#e2e2da",
@@ -83,6 +87,7 @@ MONO = Theme(
     predicted_point="#555555",
     sensor_range="#bbbbbb",
     chart="#000000",
+    groups=["#000000", "#666666", "#999999", "#333333"],
 )
 
 

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from ..api import Simulation
+from ..metrics import group_labels
 from ..scenario import Scenario
 from ..scenario.events import ACTIONS
 from . import protocol
@@ -120,6 +121,7 @@ class Session:
             self.current = name
             self.running = False
             self.leader_mask = [not r.follow for r in sim.scenario.robots]
+            self.group_index = _group_index(sim)
             self.stop_at: int | None = sim.scenario.simulation.steps
             self.index_of = {rid: k for k, rid in enumerate(sim.robot_ids)}
             self.live = _live_metrics(sim, self.chart_points)
@@ -292,6 +294,7 @@ class Session:
                 "ids": sim.robot_ids,
                 "radii": [float(r) for r in sim.radii],
                 "leaders": self.leader_mask,
+                "groups": self.group_index,
                 "edges": [list(e) for e in sim.edges],
                 "polygons": [np.round(p, 4).tolist() for p in sim.polygons],
                 "bounds": list(sc.world.bounds) if sc.world.bounds else None,
@@ -370,6 +373,16 @@ class Session:
                 "switches": {n: bool(sim.switch(n)[k]) for n in protocol.SWITCHES},
                 **self.live.robot(k),
             }
+
+
+def _group_index(sim: Simulation) -> list[int]:
+    """Each robot's group as 0, 1, ... in the order of the group leaders (the group of
+    its first follow record, as the metrics count it): the page colours by it."""
+    robots = sim.scenario.robots
+    index = {r.id: k for k, r in enumerate(robots)}
+    first = np.array([index[r.follow[0].robot] if r.follow else -1 for r in robots])
+    _, dense = np.unique(group_labels(first), return_inverse=True)
+    return [int(g) for g in dense]
 
 
 def _live_metrics(sim: Simulation, points: int) -> LiveMetrics:

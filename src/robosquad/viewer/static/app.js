@@ -354,12 +354,20 @@ function draw() {
   if (V.showPaths && trails && trails.len > 0) drawPaths(W, H, dpr, k, ox, oy, th, P, n);
   const debug = V.debug && f.debug;
   if (debug) drawDebugUnder(f, X, Y, k, th);
-  // robots: discs (group leaders in their own colour) and heading ticks
-  const r = s.radii, lead = s.leaders;
-  for (const pass of [false, true]) {
-    ctx.fillStyle = pass ? th.leader : th.robot; ctx.beginPath();
+  // robots: discs (group leaders in their own colour; followers by group when there
+  // are several groups) and heading ticks
+  const r = s.radii, lead = s.leaders, grp = s.groups || [];
+  const nGroups = grp.length ? Math.max(...grp) + 1 : 1;
+  const passes = [];
+  for (let g = 0; g < nGroups; g++) passes.push([false, g]);
+  passes.push([true, -1]);
+  for (const [pass, g] of passes) {
+    const palette = th.groups && th.groups.length ? th.groups : [th.robot];
+    ctx.fillStyle = pass ? th.leader : nGroups > 1 ? palette[g % palette.length] : th.robot;
+    ctx.beginPath();
     for (let i = 0; i < n; i++) {
       if (lead[i] !== pass) continue;
+      if (!pass && nGroups > 1 && grp[i] !== g) continue;
       const x = X(P[3 * i]), y = Y(P[3 * i + 1]), rr = Math.max(r[i] * k, 1.5);
       if (x < -rr || y < -rr || x > W + rr || y > H + rr) continue;
       if (rr < 3) { ctx.rect(x - rr, y - rr, 2 * rr, 2 * rr); continue; }
