@@ -581,6 +581,78 @@ def _tick_fused(tick, x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, pr
             i_goal, i_avoid, i_esc, i_total, i_pp, i_beta, i_shift, i_nread, c_rr, c_ro,
             c_now)
 
+@njit(_nrt=False)
+def sense_block(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr,
+                pbuf, rk, rd, rb, rin, heading, edges_out, goal_out, counts):
+    """The split path's percepts of robots g0 .. g1 - 1: compass, follow edges, the
+    path's demand, and the number of obstacle readings (into ``counts[g + 1]``).
+    Compiled without reference counting, the arrays handed over once per block (see
+    :func:`fused_block`). Returns (g, 0) when done, or (g, n) when robot g needs
+    scratch buffers of n entries."""
+    x, y, th = world[0], world[1], world[2]
+    rp, sc, nz, keys = world[4], world[5], world[6], world[8]
+    pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat = (
+        world[11], world[12], world[13], world[14], world[15], world[16], world[17],
+        world[18], world[19])
+    meta, shape, start, order = grid
+    mode, seg, seg_count, seg_end, seg_idx, seg_start = paths
+    goal, o_seg_idx, o_seg_start = goal_out
+    for g in range(g0, g1):
+        r = g // N
+        i = g - r * N
+        n_nbr = 0
+        if detect:
+            n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+            if n_nbr < 0:
+                return g, -n_nbr
+        cf = math.cos(th[r, i])
+        sf = math.sin(th[r, i])
+        heading[r, i] = compass(r, i, tick, th, sc, nz, keys)
+        sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, edges_out)
+        goal[r, i, 0], goal[r, i, 1], o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
+            r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
+            seg_start)
+        counts[g + 1] = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv,
+                                        plo, phi, gmeta, gshape, gstart, gflat, nbr, n_nbr,
+                                        pbuf, rk, rd, rb, rin)
+    return g1, 0
+
+
+@njit(_nrt=False)
+def readings_block(g0, g1, N, tick, reach, detect, world, grid, nbr, pbuf, rk, rd, rb, rin,
+                   counts, out):
+    """The obstacle readings of robots g0 .. g1 - 1, sensed into the scratch buffers
+    and copied to their places ``counts[g] ..`` in ``out`` (key, distance, bearing,
+    inside). Returns as :func:`sense_block` does."""
+    x, y, th = world[0], world[1], world[2]
+    rp, sc, nz, keys = world[4], world[5], world[6], world[8]
+    pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat = (
+        world[11], world[12], world[13], world[14], world[15], world[16], world[17],
+        world[18], world[19])
+    meta, shape, start, order = grid
+    o_key, o_d, o_b, o_in = out
+    for g in range(g0, g1):
+        a = counts[g]
+        if counts[g + 1] == a:
+            continue
+        r = g // N
+        i = g - r * N
+        n_nbr = 0
+        if detect:
+            n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+            if n_nbr < 0:
+                return g, -n_nbr
+        n = sense_obstacles(r, i, tick, x, y, math.cos(th[r, i]), math.sin(th[r, i]), rp, sc,
+                            nz, keys, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, nbr,
+                            n_nbr, pbuf, rk, rd, rb, rin)
+        for q in range(n):
+            o_key[a + q] = rk[q]
+            o_d[a + q] = rd[q]
+            o_b[a + q] = rb[q]
+            o_in[a + q] = rin[q]
+    return g1, 0
+
+
 def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, eleader,
           mode, seg, seg_count, seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
           want_comm, want_nbrs):
@@ -604,29 +676,20 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
              gshape, gstart, gflat)
     grid = (meta, shape, start, order)
     edges_out = (d1m, am, inr, vis, beta_c, v_c)
+    paths = (mode, seg, seg_count, seg_end, seg_idx, seg_start)
+    goal_out = (goal, o_seg_idx, o_seg_start)
     nb_ = (G + BLOCK - 1) // BLOCK
     for blk in prange(nb_):
         nbr, rk, rd, rb, rin = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
-        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
-            r = g // N
-            i = g - r * N
-            cf = math.cos(th[r, i])
-            sf = math.sin(th[r, i])
-            heading[r, i] = compass(r, i, tick, th, sc, nz, keys)
-            sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, edges_out)
-            goal[r, i, 0], goal[r, i, 1], o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
-                r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
-                seg_start)
-            n_nbr = 0
-            if detect:
-                n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-                if n_nbr < 0:
-                    nbr, rk, rd, rb, rin = scratch(-n_nbr, K)
-                    n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-            counts[g + 1] = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa,
-                                            pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
-                                            nbr, n_nbr, pbuf, rk, rd, rb, rin)
+        g = blk * BLOCK
+        end = min(G, (blk + 1) * BLOCK)
+        while g < end:
+            g, need = sense_block(g, end, N, tick, now_t, reach, detect, want_comm, world, grid,
+                                  paths, nbr, pbuf, rk, rd, rb, rin, heading, edges_out,
+                                  goal_out, counts)
+            if need:
+                nbr, rk, rd, rb, rin = scratch(need, K)
     for g in range(G):
         counts[g + 1] += counts[g]
     total = counts[G]
@@ -634,27 +697,17 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     o_d = np.empty(total)
     o_b = np.empty(total)
     o_in = np.empty(total, dtype=np.bool_)
+    readings = (o_key, o_d, o_b, o_in)
     for blk in prange(nb_):
-        nbr = np.empty(_SCRATCH, dtype=np.int64)
+        nbr, rk, rd, rb, rin = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
-        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
-            if counts[g + 1] == counts[g]:
-                continue
-            r = g // N
-            i = g - r * N
-            cf = math.cos(th[r, i])
-            sf = math.sin(th[r, i])
-            n_nbr = 0
-            if detect:
-                n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-                if n_nbr < 0:
-                    nbr = np.empty(-n_nbr, dtype=np.int64)
-                    n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
-            a = counts[g]
-            b = counts[g + 1]
-            sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
-                            phi, gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, o_key[a:b],
-                            o_d[a:b], o_b[a:b], o_in[a:b])
+        g = blk * BLOCK
+        end = min(G, (blk + 1) * BLOCK)
+        while g < end:
+            g, need = readings_block(g, end, N, tick, reach, detect, world, grid, nbr, pbuf, rk,
+                                     rd, rb, rin, counts, readings)
+            if need:
+                nbr, rk, rd, rb, rin = scratch(need, K)
     n_start = np.zeros(G + 1, dtype=np.int64)
     c_start = np.zeros(G + 1, dtype=np.int64)
     rng_r = sc[ROBOT_RANGE]
