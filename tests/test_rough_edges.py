@@ -155,10 +155,12 @@ def test_cli_prints_warnings_and_keeps_them_in_metrics(tmp_path, capsys):
     doc = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert doc["warnings"] == ["robots[0] (id 0) and robots[1] (id 1) start overlapping"]
     assert doc["warnings"][0] in err
-    # the contact present at step 0 is in the per-step contact count (a collision is a
-    # contact that begins, docs/model.md, so one already there at the start is none)
+    # the contact present at step 0 is counted: as a contact of row 0, and as a
+    # collision of step 0 (docs/model.md, "Collisions")
     res = rs.simulate(d)
     assert res.contacts[0] == 1
+    assert res.collisions_robot[0] == 1 and res.metrics["collisions"]["robot_robot"] >= 1
+    assert doc["collisions"]["robot_robot"] >= 1
 
 
 # --------------------------------------------------------------------------- cli

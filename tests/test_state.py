@@ -50,6 +50,7 @@ def test_contacts_of_the_first_row_are_those_of_the_current_state():
     sim = rs.Simulation(apart_after_overlap())
     first = sim.run(1)
     assert first.contacts[0] == 1  # they start overlapping (centres 0.1 m apart, d = 0.3 m)
+    assert first.collisions_robot[0] == 1  # and the scenario's start counts it
     sim.step(30)
     gap = np.hypot(*(sim.pose[0, :2] - sim.pose[1, :2]))
     assert gap > 0.3 * 2  # well apart now

@@ -478,6 +478,15 @@ class Record:
         rec.velocity[0] = np.stack([s.v, s.omega], axis=-1)
         rec.wheels[0] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
         rec.contacts[0] = engine.initial_contacts  # of the state the run starts from
+        if s.step == 0:
+            # contacts the scenario starts with count as collisions of step 0 (a run that
+            # goes on from a later state counted them when they began)
+            n, k = engine.team.n, engine.team.polygons.count
+            rec.collisions_robot[0] = np.bincount(s.contacts_rr // max(n * n, 1),
+                                                  minlength=R)[:R]
+            if k:
+                rec.collisions_obstacle[0] = np.bincount(s.contacts_ro // (n * k),
+                                                         minlength=R)[:R]
         if engine.last_info is not None:
             rec.sees_leader[0] = engine.last_info.sees_leader
         return rec
