@@ -241,6 +241,7 @@ def test_path_points_are_bounded():
     assert len(path_points(circle, (0.0, 0.0, 0.0))) == 64
 
 
+@pytest.mark.slow
 def test_nearest_template_scales_and_matches_the_direct_search():
     """The k-d tree search gives exactly the graph of the direct O(n^2) search (its
     oracle here), and 100k robots take seconds."""
