@@ -223,8 +223,8 @@ def repair_edges(ed: _Edit, failed_now: np.ndarray) -> dict[int, int]:
         if live[e] and int(follower[e]) not in first_live:
             first_live[int(follower[e])] = e
     succ: dict[int, tuple[int, np.ndarray]] = {}
-    for L in np.flatnonzero(failed_now):
-        L = int(L)
+    for L_np in np.flatnonzero(failed_now):
+        L = int(L_np)
         if L in first_live:
             continue  # a follower: its followers adopt its leader below
         cands = [e for e in range(len(follower))

@@ -131,7 +131,7 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                          tuple(tuple(k) for k in known))
     if added:
         model = _with_rows(model, added, counts)
-    model = dataclasses.replace(model, nav=new_nav)  # type: ignore[call-arg]
+    model = dataclasses.replace(model, nav=new_nav)
     return model, dataclasses.replace(state, seg_index=seg_index, seg_start=seg_start)
 
 

@@ -106,7 +106,8 @@ def _free_segments(region_inner: BaseGeometry, a: np.ndarray, b: np.ndarray) -> 
     if region_inner.is_empty or len(a) == 0:
         return np.ones(len(a), dtype=bool)
     lines = shapely.linestrings(np.stack([a, b], axis=1))
-    return ~shapely.intersects(region_inner, lines)
+    free: np.ndarray = ~np.asarray(shapely.intersects(region_inner, lines), dtype=bool)
+    return free
 
 
 def _inner(region: BaseGeometry) -> BaseGeometry:
