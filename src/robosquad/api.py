@@ -16,12 +16,10 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .engine import Engine, NoiseLevels, Record, StepInfo
-from .metrics import compute_metrics
 from .scenario import Scenario
 from .scenario import load_scenario as _load_file
 from .scenario.formation import formation_slots
@@ -36,6 +34,9 @@ from .scenario.noise import (
     set_noise_field,
 )
 from .scenario.overrides import set_dotted
+
+if TYPE_CHECKING:  # the engine (numba) is imported when a run needs it, not on import
+    from .engine import Engine, NoiseLevels, Record, StepInfo
 
 # --------------------------------------------------------------------------- arguments
 #: the largest seed (as the scenario's simulation.seed)
@@ -183,6 +184,8 @@ def _metrics_for(sc: Scenario, slots, pose, rec: Record, r: int, radii: np.ndarr
     index = {rb.id: k for k, rb in enumerate(sc.robots)}
     # groups follow each robot's first follow record (the one that places its slot)
     first_leader = np.array([index[rb.follow[0].robot] if rb.follow else -1 for rb in sc.robots])
+    from .metrics import compute_metrics
+
     return compute_metrics(
         pose,
         slots,
@@ -227,7 +230,14 @@ def check_controllers(scenario: Scenario) -> None:
     """The scenario's control laws exist, accept their parameter blocks and have the
     communication they need; else :class:`robosquad.controllers.ControllerError`
     naming the field (``controller.law``, ``robots[k].law``, ``controller.laws.<name>``)."""
-    from .controllers import assign_laws
+    from .controllers import NeighborFollowing, assign_laws, get
+
+    names = {r.law if r.law is not None else scenario.controller.law for r in scenario.robots}
+    if (names == {NeighborFollowing.name} and not scenario.controller.laws
+            and get(NeighborFollowing.name) is NeighborFollowing):
+        # the built-in law takes no parameter block and runs with or without radio:
+        # nothing to check, and no need to compile the team (and import numba) for it
+        return
     from .engine import compile_team
 
     assign_laws(scenario, compile_team(scenario))
@@ -250,6 +260,8 @@ def simulate(
     seed = sc.simulation.seed if seed is None else _seed_arg("seed", seed)
     steps = _steps_arg(steps, len(sc.robots))
     threads = _threads_arg(threads)
+    from .engine import Engine
+
     engine = Engine(sc, seeds=[seed], threads=threads)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
@@ -291,6 +303,8 @@ def batch_noise(
                 set_noise_field(sc, p, v)
             copies[key] = sc
         scs.append(copies[key])
+    from .engine import NoiseLevels
+
     levels = NoiseLevels(**{name: np.array(v, dtype=float) for name, v in cols.items()})
     return levels, scs
 
@@ -320,6 +334,8 @@ def simulate_batch(
         if len(noise) != len(seeds):
             raise ValueError(f"noise has {len(noise)} entries, seeds {len(seeds)}")
         levels, scs = batch_noise(sc, noise)
+    from .engine import Engine
+
     engine = Engine(sc, seeds=seeds, noise=levels, threads=threads)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
@@ -346,6 +362,8 @@ class Simulation:
     ):
         self.scenario = load_scenario(scenario)
         self.seed = self.scenario.simulation.seed if seed is None else _seed_arg("seed", seed)
+        from .engine import Engine
+
         self._engine = Engine(self.scenario, seeds=[self.seed], threads=_threads_arg(threads))
         self.formation = formation_slots(self.scenario)
         self._noise_values = {p: noise_value(self.scenario, p) for p in NOISE_FIELDS}
@@ -522,6 +540,8 @@ class BatchSimulation:
             if len(noise) != len(seeds):
                 raise ValueError(f"noise has {len(noise)} entries, seeds {len(seeds)}")
             levels, _ = batch_noise(self.scenario, noise)
+        from .engine import Engine
+
         self._engine = Engine(self.scenario, seeds=seeds, noise=levels, threads=threads)
         self.formation = formation_slots(self.scenario)
         self.robot_ids = [int(i) for i in self._engine.team.ids]
