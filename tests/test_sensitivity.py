@@ -320,3 +320,95 @@ def test_cli_regime_and_sensitivity_errors(tmp_path, capsys):
     assert cli_main(["reproduce", "sensitivity", "--out", str(tmp_path),
                      "--regime", "saturated"]) == 2
     assert not any(tmp_path.iterdir())
+
+
+# --------------------------------------------------------------------------- merged runs
+TINY = {"levels": 2, "seeds": 1}
+
+
+def _tiny_design():
+    """Three settings on fig 10 (noise-free) and fig 27 (noisy, 2 x 2 cells): the
+    default, the saturated regime, and the default again under another name, whose
+    runs are all the default's and must be simulated once."""
+    figs = ("fig10", "fig27")
+    d, sat = S.SETTINGS[0], S.SETTINGS[1]
+    again = S.Setting("default_again", "turn_length", "0.15 m", thesis.ParameterSet(
+        "default_again", thesis.DEFAULT_SCALE), figs)
+    return (replace(d, figures=figs), replace(sat, figures=figs), again)
+
+
+def test_merged_settings_give_each_setting_its_own_runs_bit_for_bit(tmp_path, monkeypatch):
+    """All settings' runs in one sweep (two workers, batches cut for the whole study)
+    give every setting the same summaries, byte for byte, as reproducing it alone
+    (one worker, its own batches); a setting asking for runs another asks for alike
+    adds nothing to simulate."""
+    monkeypatch.setitem(S.SIZES, "quick", TINY)
+    sets = _tiny_design()
+    merged = S.run_sensitivity(tmp_path / "m", quick=True, workers=2, settings=sets)
+    alone = {}
+    for st in sets:
+        alone[st.name] = reproduce(list(st.figures), tmp_path / "a" / st.name, quick=True,
+                                   workers=1, regime=st.params, sizes=TINY)
+    per_setting = alone["default"]["simulated"]
+    assert merged["simulated"] == 2 * per_setting  # default_again shares every run
+    assert merged["runs"] == sum(a["runs"] for a in alone.values())
+    for st in sets:
+        for fig in st.figures:
+            for name in ("summary.json", "scenarios.yaml"):
+                got = (tmp_path / "m" / st.name / fig / name).read_bytes()
+                want = (tmp_path / "a" / st.name / fig / name).read_bytes()
+                assert got == want, (st.name, fig, name)
+    # same verdicts and key numbers in the two settings that ran the same scenarios,
+    # and the saturated regime really ran something else (fig 27 lags on the 8)
+    c = merged["claims"]["fig27-two-leader"]
+    assert c["default"] == c["default_again"]
+    assert c["headroom_x1"]["key"] != c["default"]["key"]
+
+
+def test_sensitivity_rows_follow_the_design_order(tmp_path, monkeypatch):
+    monkeypatch.setitem(S.SIZES, "quick", TINY)
+    sets = tuple(replace(st, figures=("fig10",)) for st in reversed(S.SETTINGS[:3]))
+    res = S.run_sensitivity(tmp_path, quick=True, workers=1, settings=sets)
+    assert [st["name"] for st in res["settings"]] == [st.name for st in sets]
+    assert list(res["claims"]["fig10-lag"]) == [st.name for st in sets]
+    head = next(ln for ln in (tmp_path / "report.md").read_text().splitlines()
+                if ln.startswith("| claim |"))
+    assert head == "| claim | " + " | ".join(st.name for st in sets) + " |"
+    with pytest.raises(ValueError, match="names must be unique"):
+        S.run_sensitivity(tmp_path / "x", quick=True, workers=1, settings=sets[:1] * 2)
+
+
+# --------------------------------------------------------------------------- report.md
+def test_reproduce_report_includes_a_sensitivity_study_beside_it(tmp_path, monkeypatch):
+    """`reproduce all`'s report.md shows the table and each claim's robustness line
+    when OUT/sensitivity holds a study, or when one is named."""
+    monkeypatch.setitem(S.SIZES, "quick", TINY)
+    sets = tuple(replace(st, figures=("fig10",)) for st in S.SETTINGS[:2])
+    res = S.run_sensitivity(tmp_path / "sensitivity", quick=True, workers=1, settings=sets)
+    reproduce(["fig10"], tmp_path, quick=True, workers=1, report=True)
+    text = (tmp_path / "report.md").read_text()
+    assert "## Sensitivity to the unreported choices" in text
+    assert "From `sensitivity/sensitivity.json`" in text
+    assert "| fig10-lag | holds (1.00) | holds (1.00) |" in text
+    assert f"- Sensitivity: {res['readings']['fig10-lag']}." in text
+    # named explicitly, from anywhere
+    other = tmp_path / "elsewhere"
+    reproduce(["fig10"], other, quick=True, workers=1, report=True,
+              sensitivity=tmp_path / "sensitivity")
+    assert "| fig10-lag | holds (1.00) | holds (1.00) |" in (other / "report.md").read_text()
+    # none found: no section
+    bare = tmp_path / "bare"
+    reproduce(["fig10"], bare, quick=True, workers=1, report=True)
+    assert "Sensitivity" not in (bare / "report.md").read_text()
+
+
+def test_a_bad_sensitivity_file_is_refused_before_any_run(tmp_path):
+    bad = tmp_path / "sensitivity"
+    bad.mkdir()
+    (bad / "sensitivity.json").write_text('{"settings": [], "claims": [], "readings": {}}')
+    with pytest.raises(ValueError, match=r"sensitivity\.json: field 'claims': expected a dict"):
+        reproduce(["fig10"], tmp_path, quick=True, workers=1, report=True)
+    assert not (tmp_path / "fig10").exists()
+    with pytest.raises(ValueError, match="no sensitivity study there"):
+        reproduce(["fig10"], tmp_path / "o", quick=True, workers=1, report=True,
+                  sensitivity=tmp_path / "missing")

@@ -15,6 +15,7 @@ import copy
 import json
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -23,9 +24,49 @@ import yaml
 from ..fileio import atomic_write_text
 from . import thesis
 from .analysis import jsonable, mean_of
-from .figure import load_setups
+from .figure import Figure, FigurePlan, FigureRuns, load_setups
 from .figures import FIGURES, REGISTRY
+from .report import find_sensitivity
 from .runs import run_plans
+
+
+@dataclass
+class Planned:
+    """A reproduction planned but not yet run: its figures, their plans, the parameter
+    set and the mode."""
+
+    figures: list[Figure]
+    plans: dict[str, FigurePlan]
+    params: thesis.ParameterSet
+    quick: bool
+
+    @property
+    def runs(self) -> int:
+        return sum(p.runs for p in self.plans.values())
+
+    @property
+    def trajectories(self) -> set[str]:
+        return {f.id for f in self.figures if f.trajectories}
+
+
+def plan(
+    names: Sequence[str],
+    *,
+    quick: bool = False,
+    regime: str | thesis.ParameterSet = "default",
+    sizes: dict[str, Any] | None = None,
+) -> Planned:
+    """The plans of the named figures under one parameter set (see :func:`reproduce`)."""
+    params = thesis.regime(regime) if isinstance(regime, str) else regime
+    for n in names:
+        if n not in REGISTRY:
+            raise ValueError(f"unknown figure {n!r}; expected one of {', '.join(FIGURES)}")
+    setups = load_setups()
+    setups["parameters"] = params
+    if sizes:
+        setups["quick" if quick else "full"] = dict(sizes)
+    figures = [REGISTRY[n] for n in names]
+    return Planned(figures, {f.id: f.plan(setups, quick) for f in figures}, params, quick)
 
 
 def reproduce(
@@ -40,35 +81,53 @@ def reproduce(
     report: bool = False,
     regime: str | thesis.ParameterSet = "default",
     sizes: dict[str, Any] | None = None,
+    sensitivity: str | Path | None = None,
 ) -> dict[str, Any]:
     """Reproduce the named figures into ``out/<fig>/``; with ``report``, ``out/report.md``.
 
     ``regime``: ``"default"`` (the set chosen by the headroom rule), ``"saturated"`` (the
     set before it) or any :class:`~.thesis.ParameterSet`. ``sizes`` replaces the grid
-    levels and seeds of the chosen mode (``{"levels": n, "seeds": k}``)."""
-    params = thesis.regime(regime) if isinstance(regime, str) else regime
-    for n in names:
-        if n not in REGISTRY:
-            raise ValueError(f"unknown figure {n!r}; expected one of {', '.join(FIGURES)}")
+    levels and seeds of the chosen mode (``{"levels": n, "seeds": k}``).
+    ``sensitivity``: the output folder of a ``reproduce sensitivity`` run whose table
+    ``report.md`` should include (default: ``out/sensitivity`` if it holds one)."""
     t0 = time.perf_counter()
-    out = Path(out)
-    setups = load_setups()
-    setups["parameters"] = params
-    if sizes:
-        setups["quick" if quick else "full"] = dict(sizes)
-    figures = [REGISTRY[n] for n in names]
-    plans = {f.id: f.plan(setups, quick) for f in figures}
+    planned = plan(names, quick=quick, regime=regime, sizes=sizes)
+    # read before the runs, so a bad sensitivity.json stops us before the long part
+    sens = find_sensitivity(out, sensitivity) if report else None
     results, simulated = run_plans(
-        plans.values(),
-        trajectories={f.id for f in figures if f.trajectories},
+        planned.plans.values(),
+        trajectories=planned.trajectories,
         workers=workers,
         executor=executor,
         scheduler=scheduler,
         progress=progress,
     )
-    t_runs = time.perf_counter() - t0
+    return write(planned, results, out, t0=t0, t_runs=time.perf_counter() - t0,
+                 simulated=simulated, report=report, sensitivity=sens)
+
+
+def write(
+    planned: Planned,
+    results: dict[str, FigureRuns],
+    out: str | Path,
+    *,
+    t0: float,
+    t_runs: float,
+    simulated: int,
+    report: bool,
+    sensitivity: dict[str, Any] | None = None,
+    timing_note: str = "",
+) -> dict[str, Any]:
+    """Analyse, plot and write a planned reproduction whose runs are ``results``.
+
+    ``t0`` is when the work began (``time.perf_counter``), ``t_runs`` the seconds spent
+    simulating; ``sensitivity`` a study for the report (:func:`.report.find_sensitivity`);
+    ``timing_note`` is added to the report's time where the runs were shared
+    with other work (the sensitivity study)."""
+    out = Path(out)
+    params, plans, quick = planned.params, planned.plans, planned.quick
     summaries: dict[str, Any] = {}
-    for f in figures:
+    for f in planned.figures:
         d = out / f.id
         d.mkdir(parents=True, exist_ok=True)
         numbers = f.analyse(results[f.id])
@@ -101,7 +160,7 @@ def reproduce(
         yaml.safe_dump(jsonable(thesis.parameter_table(params)), sort_keys=False),
     )
     elapsed = time.perf_counter() - t0
-    total_runs = sum(p.runs for p in plans.values())
+    total_runs = planned.runs
     if report:
         from .report import write_report
 
@@ -113,6 +172,8 @@ def reproduce(
             runs=total_runs,
             simulated=simulated,
             params=params,
+            sensitivity=sensitivity,
+            timing_note=timing_note,
         )
     return {
         "runs": total_runs,

@@ -18,7 +18,9 @@ explored). The factors and their levels (:data:`FACTORS`):
   complete following, so only fig 27 is rerun.
 
 That is 1 + 2 + 2 + 2 + 1 + 1 = 9 settings instead of the 108 of the full product.
-Each is a whole reproduction at a reduced size (:data:`SIZES`), written to
+Each is a whole reproduction at a reduced size (:data:`SIZES`); all are planned
+first and their runs simulated as one merged sweep (:mod:`.runs`), then each is
+analysed and written to
 ``OUT/<setting>/`` with its own ``report.md``; ``OUT/report.md`` has the table claim x
 setting -> verdict and one line per claim saying whether it is robust or which
 choice decides it, and ``OUT/sensitivity.json`` the numbers behind both.
@@ -42,15 +44,14 @@ from typing import Any
 from ..fileio import atomic_write_text
 from . import thesis
 from .analysis import jsonable
-from .driver import reproduce
+from .driver import plan, write
 from .figure import Summaries, fmt
 from .figures import FIGURES
-from .report import claim_table, verdicts
+from .report import claim_table, sensitivity_table, verdicts
+from .runs import run_plan_sets
 
 #: grid levels per axis and seeds per cell of every setting's reproduction
 SIZES = {"full": {"levels": 5, "seeds": 4}, "quick": {"levels": 3, "seeds": 1}}
-SHORT = {"holds": "holds", "partly holds": "partly", "does not hold": "does not",
-         "not checked": "n/a"}
 
 
 @dataclass(frozen=True)
@@ -200,18 +201,7 @@ def robustness(cid: str, cells: dict[str, dict[str, Any]],
 def table(cells_by_claim: dict[str, dict[str, dict[str, Any]]],
           settings: tuple[Setting, ...] = SETTINGS) -> list[str]:
     """The markdown table claim x setting -> verdict (key number)."""
-    head = "| claim | " + " | ".join(st.name for st in settings) + " |"
-    lines = [head, "|---" * (len(settings) + 1) + "|"]
-    for cid, cells in cells_by_claim.items():
-        row = []
-        for st in settings:
-            c = cells[st.name]
-            if c["verdict"] == "not checked":
-                row.append("-")
-            else:
-                row.append(f"{SHORT[c['verdict']]} ({fmt(c['key'], 2)})")
-        lines.append(f"| {cid} | " + " | ".join(row) + " |")
-    return lines
+    return sensitivity_table(cells_by_claim, [st.name for st in settings])
 
 
 def write_report(path: Path, result: dict[str, Any],
@@ -223,7 +213,9 @@ def write_report(path: Path, result: dict[str, Any],
         "",
         f"Mode: {'--quick' if result['quick'] else 'full'}: each setting a whole reproduction at "
         f"{result['size']['levels']} x {result['size']['levels']} grid levels, "
-        f"{result['size']['seeds']} seeds per cell; {result['runs']} runs in "
+        f"{result['size']['seeds']} seeds per cell; {result['runs']} runs asked, "
+        f"{result['simulated']} simulated (the settings' runs are merged into one sweep: a run "
+        f"asked alike by several figures or settings is simulated once), in "
         f"{result['seconds']:.0f} s. One factor at a time around the default regime: every setting "
         "but `default` changes one choice, so a verdict that differs from the default's is that "
         "choice's doing (interactions are not explored). Each setting's own report is in "
@@ -264,29 +256,46 @@ def run_sensitivity(
     settings: tuple[Setting, ...] = SETTINGS,
 ) -> dict[str, Any]:
     """Run every setting's reproduction into ``out/<setting>/`` and write
-    ``out/sensitivity.json`` and ``out/report.md``."""
+    ``out/sensitivity.json`` and ``out/report.md``.
+
+    All settings are planned first and their runs merged into one sweep
+    (:func:`.runs.run_plan_sets`): one worker pool, the largest batches first over the
+    whole study, and a run that several settings ask for alike (same scenario, seed and
+    noise) simulated once. Each setting then gets exactly the rows it would get run
+    alone, in its own plan order. ``progress`` is called with (runs done, runs to
+    simulate)."""
     t0 = time.perf_counter()
     out = Path(out)
     size = SIZES["quick" if quick else "full"]
+    names = [st.name for st in settings]
+    if len(set(names)) != len(names):
+        raise ValueError(f"settings: names must be unique (got {', '.join(names)})")
+    planned = {st.name: plan(list(st.figures), quick=quick, regime=st.params, sizes=size)
+               for st in settings}
+    results, simulated, per_setting = run_plan_sets(
+        {k: p.plans.values() for k, p in planned.items()},
+        trajectories={k: p.trajectories for k, p in planned.items()},
+        workers=workers, executor=executor, scheduler=scheduler, progress=progress)
+    t_runs = time.perf_counter() - t0
     claims = claim_table()
     cells: dict[str, dict[str, dict[str, Any]]] = {cid: {} for cid in claims}
-    runs = 0
-    for k, st in enumerate(settings):
-        info = reproduce(list(st.figures), out / st.name, quick=quick, workers=workers,
-                         executor=executor, scheduler=scheduler, report=True,
-                         regime=st.params, sizes=size)
-        runs += info["runs"]
+    note = (" (simulating: the whole sensitivity study's merged runs, "
+            f"{simulated} simulated for {sum(p.runs for p in planned.values())} asked)")
+    for st in settings:
+        info = write(planned[st.name], results[st.name], out / st.name, t0=t0,
+                     t_runs=t_runs, simulated=per_setting[st.name], report=True,
+                     timing_note=note)
         summ = info["summaries"]
         for cid, v in verdicts(summ).items():
             cells[cid][st.name] = {"verdict": v.verdict, "key": key_number(cid, summ),
                                    "measured": v.measured}
-        if progress:
-            progress(k + 1, len(settings))
     result = {
         "quick": quick,
         "size": size,
-        "runs": runs,
+        "runs": sum(p.runs for p in planned.values()),
+        "simulated": simulated,
         "seconds": time.perf_counter() - t0,
+        "seconds_simulating": t_runs,
         "settings": [{"name": st.name, "factor": st.factor, "level": st.level,
                       "figures": list(st.figures), "overrides": st.overrides,
                       "scale": st.params.scale} for st in settings],
@@ -296,3 +305,4 @@ def run_sensitivity(
     atomic_write_text(out / "sensitivity.json", json.dumps(jsonable(result), indent=1))
     write_report(out / "report.md", result, settings)
     return result
+
