@@ -412,3 +412,19 @@ def test_a_bad_sensitivity_file_is_refused_before_any_run(tmp_path):
     with pytest.raises(ValueError, match="no sensitivity study there"):
         reproduce(["fig10"], tmp_path / "o", quick=True, workers=1, report=True,
                   sensitivity=tmp_path / "missing")
+
+
+def test_cli_sensitivity_option_errors(tmp_path, capsys):
+    """A bad or missing study is a user error (exit 2, the file named), found before
+    any run; --sensitivity belongs to `reproduce all` only."""
+    bad = tmp_path / "s"
+    bad.mkdir()
+    (bad / "sensitivity.json").write_text("{not json")
+    out = tmp_path / "o"
+    assert cli_main(["reproduce", "all", "--quick", "--out", str(out),
+                     "--sensitivity", str(bad)]) == 2
+    msg = capsys.readouterr().err
+    assert "sensitivity.json: not readable as JSON" in msg and "Traceback" not in msg
+    assert not out.exists() or not any(out.iterdir())
+    assert cli_main(["reproduce", "fig10", "--out", str(out), "--sensitivity", str(bad)]) == 2
+    assert "--sensitivity: only for `reproduce all`" in capsys.readouterr().err

@@ -251,9 +251,14 @@ def reproduce_command(
         str,
         typer.Option(help="default (chosen by the headroom rule) or saturated (the set before)"),
     ] = "default",
+    sensitivity: Annotated[
+        Path | None,
+        typer.Option(help="a `reproduce sensitivity` output folder for report.md (default: "
+                     "OUT/sensitivity when it holds one)"),
+    ] = None,
 ) -> None:
     """Reproduce a figure of Tang (1995) chapter 5: OUT/FIGURE/summary.json and FIGURE.png."""
-    from ..experiments import FIGURES, REGIMES, reproduce
+    from ..experiments import FIGURES, REGIMES, SensitivityFileError, reproduce
 
     names = list(FIGURES) if figure in ("all", "sensitivity") else [figure]
     if figure not in ("all", "sensitivity") and figure not in FIGURES:
@@ -263,6 +268,9 @@ def reproduce_command(
         raise typer.Exit(2)
     if regime not in REGIMES:
         err.print(f"--regime: unknown regime {regime!r}; expected one of {', '.join(REGIMES)}")
+        raise typer.Exit(2)
+    if sensitivity is not None and figure != "all":
+        err.print("--sensitivity: only for `reproduce all` (the study goes into its report.md)")
         raise typer.Exit(2)
     if figure == "sensitivity":
         from ..experiments import run_sensitivity
@@ -278,7 +286,8 @@ def reproduce_command(
                 progress=lambda done, total: bar.update(task, completed=done, total=total),
             )
         err.print(f"report: {out_dir / 'report.md'}, {out_dir / 'sensitivity.json'}")
-        err.print(f"{info['runs']} runs in {time.perf_counter() - t0:.1f} s")
+        err.print(f"{info['runs']} runs ({info['simulated']} simulated) in "
+                  f"{time.perf_counter() - t0:.1f} s")
         return
     t0 = time.perf_counter()
     with _progress() as bar:
@@ -287,17 +296,21 @@ def reproduce_command(
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
-        summary = reproduce(
-            names,
-            out_dir,
-            quick=quick,
-            workers=workers,
-            executor=executor,
-            scheduler=scheduler,
-            progress=progress,
-            report=(figure == "all"),
-            regime=regime,
-        )
+        try:
+            summary = reproduce(
+                names,
+                out_dir,
+                quick=quick,
+                workers=workers,
+                executor=executor,
+                scheduler=scheduler,
+                progress=progress,
+                report=(figure == "all"),
+                regime=regime,
+                sensitivity=sensitivity,
+            )
+        except SensitivityFileError as exc:
+            raise CliError(str(exc)) from None
     for name in names:
         err.print(f"{name}: {out_dir / name / 'summary.json'}, {out_dir / name / (name + '.png')}")
     if figure == "all":

@@ -9,7 +9,9 @@ reruns every claim over the thesis' unreported choices.
 
 from .driver import reproduce
 from .figures import FIGURES, REGISTRY
+from .report import SensitivityFileError
 from .sensitivity import run_sensitivity
 from .thesis import REGIMES
 
-__all__ = ["FIGURES", "REGIMES", "REGISTRY", "reproduce", "run_sensitivity"]
+__all__ = ["FIGURES", "REGIMES", "REGISTRY", "SensitivityFileError", "reproduce",
+           "run_sensitivity"]

@@ -64,16 +64,20 @@ def sensitivity_table(cells_by_claim: dict[str, dict[str, dict[str, Any]]],
     return lines
 
 
+class SensitivityFileError(ValueError):
+    """A sensitivity study that ``report.md`` should include is missing or malformed."""
+
+
 def find_sensitivity(out: str | Path, given: str | Path | None) -> dict[str, Any] | None:
     """The sensitivity study ``report.md`` includes: ``given`` (a folder written by
     ``reproduce sensitivity``, or its ``sensitivity.json``), else ``OUT/sensitivity``
     if that holds one, else None. Returns the study's numbers with ``path`` added;
-    raises ValueError naming the file and what is wrong with it."""
+    raises :class:`SensitivityFileError` naming the file and what is wrong with it."""
     if given is not None:
         path = Path(given)
         path = path / "sensitivity.json" if path.is_dir() else path
         if not path.is_file():
-            raise ValueError(f"{path}: no sensitivity study there (expected the folder of "
+            raise SensitivityFileError(f"{path}: no sensitivity study there (expected the folder of "
                              "`robosquad reproduce sensitivity --out DIR` or its sensitivity.json)")
     else:
         path = Path(out) / SENSITIVITY_DIR / "sensitivity.json"
@@ -82,25 +86,25 @@ def find_sensitivity(out: str | Path, given: str | Path | None) -> dict[str, Any
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: not readable as JSON ({exc})") from None
+        raise SensitivityFileError(f"{path}: not readable as JSON ({exc})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: expected a JSON object written by reproduce sensitivity")
+        raise SensitivityFileError(f"{path}: expected a JSON object written by reproduce sensitivity")
     for key, kind in (("settings", list), ("claims", dict), ("readings", dict),
                       ("size", dict), ("quick", bool)):
         if not isinstance(data.get(key), kind):
-            raise ValueError(f"{path}: field {key!r}: expected a {kind.__name__} "
+            raise SensitivityFileError(f"{path}: field {key!r}: expected a {kind.__name__} "
                              "(is this the sensitivity.json of reproduce sensitivity?)")
     for k, st in enumerate(data["settings"]):
         if not isinstance(st, dict) or not isinstance(st.get("name"), str):
-            raise ValueError(f"{path}: field settings[{k}].name: expected a setting's name")
+            raise SensitivityFileError(f"{path}: field settings[{k}].name: expected a setting's name")
     names = [st["name"] for st in data["settings"]]
     for cid, cells in data["claims"].items():
         if not isinstance(cells, dict):
-            raise ValueError(f"{path}: field claims.{cid}: expected setting -> verdict")
+            raise SensitivityFileError(f"{path}: field claims.{cid}: expected setting -> verdict")
         for n, c in cells.items():
             if (n not in names or not isinstance(c, dict) or c.get("verdict") not in SHORT
                     or not (c.get("key") is None or isinstance(c.get("key"), int | float))):
-                raise ValueError(f"{path}: field claims.{cid}.{n}: expected a setting of "
+                raise SensitivityFileError(f"{path}: field claims.{cid}.{n}: expected a setting of "
                                  "`settings` with a verdict and a key number")
     return {**data, "path": str(path)}
 
