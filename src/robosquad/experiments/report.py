@@ -123,7 +123,8 @@ def _sensitivity_lines(sens: dict[str, Any], out: Path) -> list[str]:
         "",
         f"From `{shown}` (`robosquad reproduce sensitivity`, "
         f"{'--quick' if sens['quick'] else 'full'}: {size.get('levels')} x {size.get('levels')} "
-        f"grid levels, {size.get('seeds')} seeds per cell, smaller than this report's runs). One "
+        f"grid levels, {size.get('seeds')} seed{'' if size.get('seeds') == 1 else 's'} per cell, "
+        "its own size). One "
         "factor at a time around the default regime; `default` is the default regime and "
         "`headroom_x1` the saturated one (the old regime), each at the study's size. Verdict "
         "(key number); `-` = not rerun in that setting. Each claim's own section below ends "

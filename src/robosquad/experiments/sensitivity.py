@@ -213,7 +213,7 @@ def write_report(path: Path, result: dict[str, Any],
         "",
         f"Mode: {'--quick' if result['quick'] else 'full'}: each setting a whole reproduction at "
         f"{result['size']['levels']} x {result['size']['levels']} grid levels, "
-        f"{result['size']['seeds']} seeds per cell; {result['runs']} runs asked, "
+        f"{result['size']['seeds']} seed{'' if result['size']['seeds'] == 1 else 's'} per cell; {result['runs']} runs asked, "
         f"{result['simulated']} simulated (the settings' runs are merged into one sweep: a run "
         f"asked alike by several figures or settings is simulated once), in "
         f"{result['seconds']:.0f} s. One factor at a time around the default regime: every setting "
@@ -279,8 +279,10 @@ def run_sensitivity(
     t_runs = time.perf_counter() - t0
     claims = claim_table()
     cells: dict[str, dict[str, dict[str, Any]]] = {cid: {} for cid in claims}
-    note = (" (simulating: the whole sensitivity study's merged runs, "
-            f"{simulated} simulated for {sum(p.runs for p in planned.values())} asked)")
+    # a setting's own time is not separable once its runs share batches with the others'
+    note = (" (counted from the start of the sensitivity study, whose settings' runs were "
+            f"simulated together: {simulated} for {sum(p.runs for p in planned.values())} "
+            "asked)")
     for st in settings:
         info = write(planned[st.name], results[st.name], out / st.name, t0=t0,
                      t_runs=t_runs, simulated=per_setting[st.name], report=True,
