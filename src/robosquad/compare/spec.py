@@ -15,11 +15,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..api import NOISE_FIELDS
 from ..scenario import ScenarioError
-from ..scenario.loader import check_finite, describe_errors, read_yaml
+from ..scenario.loader import read_yaml, validate_document
 from ..scenario.paths import THESIS_PATHS
 from ..scenario.templates import THESIS_GROUPS
 from ..sweep import METRICS
@@ -268,16 +268,10 @@ class CompareSpec(BaseModel):
 
 def parse_compare(data: Any, source: str = "<spec>") -> CompareSpec:
     """Validate plain data as a :class:`CompareSpec`; :class:`CompareError` if it is not one."""
-    if not isinstance(data, Mapping):
-        kind = "empty document" if data is None else type(data).__name__
-        raise CompareError(source, [f"expected a mapping at the top level, got {kind}"])
-    bad = check_finite(data)
-    if bad:
-        raise CompareError(source, bad)
-    try:
-        return CompareSpec.model_validate(dict(data))
-    except ValidationError as exc:
-        raise CompareError(source, describe_errors(exc, CompareSpec)) from None
+    spec = validate_document(CompareSpec, data)
+    if isinstance(spec, list):
+        raise CompareError(source, spec)
+    return spec
 
 
 def read_compare(

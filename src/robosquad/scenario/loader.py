@@ -32,7 +32,7 @@ import typing
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import yaml
 from pydantic import BaseModel, Tag, ValidationError
@@ -41,6 +41,8 @@ from pydantic.fields import FieldInfo
 from ..fileio import InputFileError, read_bounded
 from .expand import ScenarioFile, expand_scenario
 from .model import SCHEMA_VERSION, Scenario
+
+M = TypeVar("M", bound=BaseModel)
 
 __all__ = [
     "ScenarioError",
@@ -324,6 +326,23 @@ def describe_errors(err: ValidationError, root: type[BaseModel] = Scenario) -> l
     for e in err.errors():
         problems += _describe(e, root)
     return problems
+
+
+def validate_document(model: type[M], data: Any) -> M | list[str]:
+    """``data`` (a document read from YAML, or a mapping) validated as ``model``: the
+    model, or the problems as :func:`describe_errors` lines (top level not a mapping,
+    NaN or inf anywhere, then pydantic's errors). For the spec files of the front ends
+    (sweeps, comparisons, tuning), which wrap the lines in their own error type."""
+    if not isinstance(data, Mapping):
+        kind = "empty document" if data is None else type(data).__name__
+        return [f"expected a mapping at the top level, got {kind}"]
+    bad = check_finite(data)
+    if bad:
+        return bad
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as exc:
+        return describe_errors(exc, model)
 
 
 def check_finite(data: Any, loc: tuple[Any, ...] = ()) -> list[str]:

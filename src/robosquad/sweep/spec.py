@@ -24,14 +24,13 @@ from pydantic import (
     ConfigDict,
     Field,
     StrictInt,
-    ValidationError,
     field_validator,
     model_validator,
 )
 
 from ..api import NOISE_FIELDS, with_overrides
 from ..scenario import Scenario, ScenarioError, load_scenario
-from ..scenario.loader import check_finite, describe_errors, read_yaml
+from ..scenario.loader import read_yaml, validate_document
 
 #: Metrics a sweep can keep: name -> SQL column type. Dotted names address nested
 #: metrics (``collisions.total``); in the table the dot becomes an underscore.
@@ -393,16 +392,10 @@ def expand(
 
 
 def parse_spec(data: Any, source: str = "<spec>") -> SweepSpec:
-    if not isinstance(data, Mapping):
-        kind = "empty document" if data is None else type(data).__name__
-        raise SweepError(source, [f"expected a mapping at the top level, got {kind}"])
-    bad = check_finite(data)
-    if bad:
-        raise SweepError(source, bad)
-    try:
-        return SweepSpec.model_validate(dict(data))
-    except ValidationError as exc:
-        raise SweepError(source, describe_errors(exc, SweepSpec)) from None
+    spec = validate_document(SweepSpec, data)
+    if isinstance(spec, list):
+        raise SweepError(source, spec)
+    return spec
 
 
 def load_sweep(

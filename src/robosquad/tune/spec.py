@@ -17,13 +17,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..api import check_controllers, with_overrides
 from ..controllers import ControllerError
 from ..examples import example_path
 from ..scenario import Scenario, ScenarioError, load_scenario
-from ..scenario.loader import check_finite, describe_errors, read_yaml
+from ..scenario.loader import read_yaml, validate_document
 from ..sweep import METRICS, derive_seed
 
 #: scenario names become file names (DIR/tuned/<name>.yaml) and run ids
@@ -373,16 +373,10 @@ def plan_tune(
 
 def parse_tune(data: Any, source: str = "<spec>") -> TuneSpec:
     """Validate plain data as a :class:`TuneSpec`; :class:`TuneError` if it is not one."""
-    if not isinstance(data, Mapping):
-        kind = "empty document" if data is None else type(data).__name__
-        raise TuneError(source, [f"expected a mapping at the top level, got {kind}"])
-    bad = check_finite(data)
-    if bad:
-        raise TuneError(source, bad)
-    try:
-        return TuneSpec.model_validate(dict(data))
-    except ValidationError as exc:
-        raise TuneError(source, describe_errors(exc, TuneSpec)) from None
+    spec = validate_document(TuneSpec, data)
+    if isinstance(spec, list):
+        raise TuneError(source, spec)
+    return spec
 
 
 def load_tune(
