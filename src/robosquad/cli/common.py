@@ -7,8 +7,9 @@ import os
 import re
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
+import typer
 from rich.console import Console
 
 from ..fileio import atomic_write_bytes, atomic_write_json, atomic_write_text, atomic_write_with  # noqa: F401
@@ -48,6 +49,26 @@ class CliError(Exception):
     def __init__(self, message: str, code: int = 2):
         self.code = code
         super().__init__(message)
+
+
+# --------------------------------------------------------------------------- executors
+#: the options of every command that spreads runs over workers (sweep, reproduce,
+#: compare, tune)
+Workers = Annotated[int | None, typer.Option(help="parallel workers (default: all cores)")]
+Executor = Annotated[str, typer.Option(help="local (process pool) or dask")]
+Scheduler = Annotated[
+    str | None, typer.Option(help="Dask scheduler address (default: start a LocalCluster)")
+]
+
+
+def check_executor_options(executor: str, workers: int | None) -> None:
+    """Refuse an unknown executor or a worker count below 1 (exit status 2)."""
+    if executor not in ("local", "dask"):
+        err.print(f"--executor: expected 'local' or 'dask', got {executor!r}", markup=False)
+        raise typer.Exit(2)
+    if workers is not None and workers < 1:
+        err.print(f"--workers: expected a positive number, got {workers}", markup=False)
+        raise typer.Exit(2)
 
 
 # --------------------------------------------------------------------------- scenarios

@@ -8,19 +8,15 @@ from typing import Annotated
 
 import typer
 
-from .common import err, out
+from .common import Executor, Scheduler, Workers, check_executor_options, err, out
 
 
 def compare_command(
     spec: Annotated[Path, typer.Argument(help="comparison spec (YAML)")],
     out_dir: Annotated[Path, typer.Option("--out", help="output folder")],
-    workers: Annotated[
-        int | None, typer.Option(help="parallel workers (default: all cores)")
-    ] = None,
-    executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
-    scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address (default: start a LocalCluster)")
-    ] = None,
+    workers: Workers = None,
+    executor: Executor = "local",
+    scheduler: Scheduler = None,
     resume: Annotated[bool, typer.Option("--resume", help="skip runs already stored")] = False,
     dry_run: Annotated[
         bool, typer.Option("--dry-run", help="print the plan, run nothing")
@@ -35,12 +31,7 @@ def compare_command(
     from ..sweep import StoreError
     from .common import printable
 
-    if executor not in ("local", "dask"):
-        err.print(f"--executor: expected 'local' or 'dask', got {executor!r}", markup=False)
-        raise typer.Exit(2)
-    if workers is not None and workers < 1:
-        err.print(f"--workers: expected a positive number, got {workers}", markup=False)
-        raise typer.Exit(2)
+    check_executor_options(executor, workers)
     try:
         plan = load_compare(spec)
     except CompareError as exc:

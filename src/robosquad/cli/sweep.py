@@ -22,7 +22,16 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
-from .common import CliError, err, out, printable
+from .common import (
+    CliError,
+    Executor,
+    Scheduler,
+    Workers,
+    check_executor_options,
+    err,
+    out,
+    printable,
+)
 
 
 def _progress() -> Progress:
@@ -44,13 +53,9 @@ def sweep_command(
     out_dir: Annotated[
         Path, typer.Option("--out", help="output folder (results.sqlite goes here)")
     ],
-    workers: Annotated[
-        int | None, typer.Option(help="parallel workers (default: all cores)")
-    ] = None,
-    executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
-    scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address (default: start a LocalCluster)")
-    ] = None,
+    workers: Workers = None,
+    executor: Executor = "local",
+    scheduler: Scheduler = None,
     resume: Annotated[bool, typer.Option("--resume", help="skip runs already stored")] = False,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="print the plan, run nothing")] = False,
     max_runs: Annotated[
@@ -61,12 +66,7 @@ def sweep_command(
     """Run every point x replicate of a sweep spec; results go to OUT/results.sqlite."""
     from ..sweep import StoreError, SweepError, default_workers, load_sweep, plan_sweep, run_sweep
 
-    if executor not in ("local", "dask"):
-        err.print(f"--executor: expected 'local' or 'dask', got {executor!r}")
-        raise typer.Exit(2)
-    if workers is not None and workers < 1:
-        err.print(f"--workers: expected a positive number, got {workers}")
-        raise typer.Exit(2)
+    check_executor_options(executor, workers)
     if max_runs is not None and max_runs < 1:
         err.print(f"--max-runs: expected a positive number, got {max_runs}")
         raise typer.Exit(2)
@@ -242,11 +242,9 @@ def reproduce_command(
     quick: Annotated[
         bool, typer.Option("--quick", help="coarse grids, few seeds (for CI)")
     ] = False,
-    workers: Annotated[
-        int | None, typer.Option(help="parallel workers (default: all cores)")
-    ] = None,
-    executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
-    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address")] = None,
+    workers: Workers = None,
+    executor: Executor = "local",
+    scheduler: Scheduler = None,
     regime: Annotated[
         str,
         typer.Option(help="default (chosen by the headroom rule) or saturated (the set before)"),

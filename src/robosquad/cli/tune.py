@@ -8,19 +8,15 @@ from typing import Annotated
 
 import typer
 
-from .common import err, out
+from .common import Executor, Scheduler, Workers, check_executor_options, err, out
 
 
 def tune_command(
     spec: Annotated[Path, typer.Argument(help="tuning spec (YAML)")],
     out_dir: Annotated[Path, typer.Option("--out", help="output folder (holds study.sqlite)")],
-    workers: Annotated[
-        int | None, typer.Option(help="parallel workers for a trial's runs (default: all cores)")
-    ] = None,
-    executor: Annotated[str, typer.Option(help="local (process pool) or dask")] = "local",
-    scheduler: Annotated[
-        str | None, typer.Option(help="Dask scheduler address (default: start a LocalCluster)")
-    ] = None,
+    workers: Workers = None,
+    executor: Executor = "local",
+    scheduler: Scheduler = None,
     resume: Annotated[
         bool, typer.Option("--resume", help="continue the study stored in OUT")
     ] = False,
@@ -39,12 +35,7 @@ def tune_command(
     from ..tune import TuneError, TuneStoreError, load_tune, open_study, run_tune
     from .common import printable
 
-    if executor not in ("local", "dask"):
-        err.print(f"--executor: expected 'local' or 'dask', got {executor!r}", markup=False)
-        raise typer.Exit(2)
-    if workers is not None and workers < 1:
-        err.print(f"--workers: expected a positive number, got {workers}", markup=False)
-        raise typer.Exit(2)
+    check_executor_options(executor, workers)
     if trials is not None and trials < 1:
         err.print(f"--trials: expected a positive number, got {trials}", markup=False)
         raise typer.Exit(2)
