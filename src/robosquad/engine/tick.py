@@ -102,6 +102,14 @@ def edge_outputs(R, E, fill):
 
 
 @njit()
+def neighbor_outputs(n):
+    """Room for n neighbour readings: robot index, distance, bearing, radio heading and
+    speed."""
+    return (np.empty(n, dtype=np.int64), np.empty(n), np.empty(n), np.empty(n),
+            np.empty(n))
+
+
+@njit()
 def blind_outputs(reck, blind_t, held_hd, hist, hist_n):
     """The blind rule's and the window estimator's memory after a tick, starting as
     copies of the memory before it (robots and edges not touched keep theirs)."""
@@ -722,12 +730,7 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
                 c_start[g + 1] = n_c if n_c >= 0 else -n_c
         for g in range(G):
             c_start[g + 1] += c_start[g]
-    total_c = c_start[G]
-    c_j = np.empty(total_c, dtype=np.int64)
-    c_d = np.empty(total_c)
-    c_b = np.empty(total_c)
-    c_h = np.empty(total_c)
-    c_v = np.empty(total_c)
+    c_j, c_d, c_b, c_h, c_v = neighbor_outputs(c_start[G])
     if want_nbrs:
         out_c = (c_j, c_d, c_b, c_h, c_v)
         for blk in prange(nb_):
@@ -742,12 +745,7 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
                     nbr = np.empty(need, dtype=np.int64)
         for g in range(G):
             n_start[g + 1] += n_start[g]
-    total_n = n_start[G]
-    n_j = np.empty(total_n, dtype=np.int64)
-    n_d = np.empty(total_n)
-    n_b = np.empty(total_n)
-    n_h = np.empty(total_n)
-    n_v = np.empty(total_n)
+    n_j, n_d, n_b, n_h, n_v = neighbor_outputs(n_start[G])
     for g in prange(G):
         a = c_start[g]
         o = n_start[g]
