@@ -158,6 +158,14 @@ class Result:
     contacts: np.ndarray
     formation: np.ndarray  # (robots, 2) slot of each robot in the formation frame
     metrics: dict = field(default_factory=dict)
+    #: (steps + 1, robots) robots in the formation at each step: present and active
+    #: (joined, not failed; docs/model.md "Events and repair"); the formation metrics
+    #: count only these. None (a result built by hand) means every robot throughout.
+    in_formation: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.in_formation is None:
+            self.in_formation = np.ones(self.trajectory.shape[:2], dtype=bool)
 
     @property
     def dt(self) -> float:
@@ -200,6 +208,7 @@ def _metrics_for(sc: Scenario, slots, pose, rec: Record, r: int, radii: np.ndarr
         radii=radii,
         first_leader=first_leader,
         robot_ids=[rb.id for rb in sc.robots],
+        in_formation=rec.in_formation[:, r],
     )
 
 
@@ -220,6 +229,7 @@ def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list
             collisions_obstacle=rec.collisions_obstacle[:, r],
             contacts=rec.contacts[:, r],
             formation=slots,
+            in_formation=rec.in_formation[:, r],
         )
         res.metrics = _metrics_for(engine.scenario, slots, pose, rec, r, engine.team.radius)
         out.append(res)

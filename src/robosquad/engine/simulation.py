@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike
 from ..controllers.base import ControllerError, Percepts
 from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES, Scenario
-from .kernels import ACTIVE
+from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
 from .navigation import between_ticks
 from .rng import seed_keys
@@ -405,7 +405,7 @@ class Engine:
         for k in range(steps):
             info = self.step()
             if rec is not None:
-                rec.store(k + 1, self.state, info)
+                rec.store(k + 1, self.state, info, self.model)
             if progress is not None:
                 progress(k + 1, steps)
         return rec
@@ -459,6 +459,10 @@ class Record:
     collisions_robot: np.ndarray  # (T+1, R)
     collisions_obstacle: np.ndarray
     contacts: np.ndarray
+    #: (T+1, R, N) robots in the formation at each step: present and active (joined,
+    #: not failed) during the tick that ended there; row 0 is the model the run starts
+    #: with. The metrics leave the others out (docs/model.md "Events and repair").
+    in_formation: np.ndarray
 
     @classmethod
     def allocate(cls, engine: Engine, steps: int) -> Record:
@@ -472,8 +476,10 @@ class Record:
             collisions_robot=np.zeros((T, R), dtype=np.int64),
             collisions_obstacle=np.zeros((T, R), dtype=np.int64),
             contacts=np.zeros((T, R), dtype=np.int64),
+            in_formation=np.ones((T, R, N), dtype=bool),
         )
         s = engine.state
+        rec.in_formation[0] = in_formation(engine.model)
         rec.pose[0] = s.pose
         rec.velocity[0] = np.stack([s.v, s.omega], axis=-1)
         rec.wheels[0] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
@@ -491,11 +497,23 @@ class Record:
             rec.sees_leader[0] = engine.last_info.sees_leader
         return rec
 
-    def store(self, k: int, s: State, info: StepInfo) -> None:
+    def store(self, k: int, s: State, info: StepInfo, model: Model | None = None) -> None:
+        """Row ``k``: the state after tick ``k``; ``model`` is the one that tick ran
+        with (the events before it applied), which says who was in the formation
+        (left as in the previous row when not given)."""
         self.pose[k] = s.pose
+        self.in_formation[k] = self.in_formation[k - 1] if model is None else in_formation(model)
         self.velocity[k] = np.stack([s.v, s.omega], axis=-1)
         self.wheels[k] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
         self.sees_leader[k] = info.sees_leader
         self.collisions_robot[k] = info.collisions_robot
         self.collisions_obstacle[k] = info.collisions_obstacle
         self.contacts[k] = info.contacts
+
+
+def in_formation(model: Model) -> np.ndarray:
+    """(N,) robots of ``model`` in the formation: present and active. Every replica
+    gets the same events, so one row serves them all (broadcast over replicas)."""
+    rp = model.arrays["rp"]
+    out: np.ndarray = (rp[:, PRESENT] != 0.0) & (rp[:, ACTIVE] != 0.0)
+    return out

@@ -25,6 +25,7 @@ from .formation import (
     instantaneous_errors,
     leader_referenced_errors,
     motion_directions,
+    partial,
 )
 from .groups import group_errors, group_labels, group_summary
 from .lag import slot_lags
@@ -80,6 +81,7 @@ def compute_metrics(
     first_leader: np.ndarray | None = None,
     robot_ids: Sequence[int] | None = None,
     settle_threshold: float | None = None,
+    in_formation: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """All headline metrics of one run as plain Python numbers (JSON-ready).
 
@@ -88,17 +90,46 @@ def compute_metrics(
     defaults to :data:`SETTLE_FRACTION` times :func:`formation_spacing`. The metrics of
     ``wheels`` (control effort) and ``radii`` (surface distance) are null when those
     arrays are not given. Undefined values (never settled, a lone robot) are null.
+
+    ``in_formation`` (T+1, N), the robots in the formation at each step (a result's
+    ``in_formation``; default: all): the formation errors (E_it, E_ave, its maximum, the
+    per-robot and per-group errors, settling) count only the (robot, step) pairs in it,
+    with each step's frame on the robots in it (:mod:`.formation`); a robot never in it
+    has a null per-robot error. ``leader_referenced_error`` and ``slot_lag`` count the
+    followers in the formation while the leader is in it too. Path length, control
+    effort, roughness, collisions and the loss of sight are physical and count every
+    robot. An all-True mask gives the numbers of no mask, bit for bit.
     """
+    if partial(in_formation):
+        assert in_formation is not None
+        mask: np.ndarray | None = np.asarray(in_formation, dtype=bool)
+    else:
+        mask = None
     n = pose.shape[1]
-    e = instantaneous_errors(pose, slots)
+    e = instantaneous_errors(pose, slots, mask)
     lead = leader_referenced_errors(pose, slots, leader)
     fol = np.asarray(followers, dtype=bool)
     ids = list(range(n)) if robot_ids is None else [int(i) for i in robot_ids]
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
-    gs = group_summary(group_errors(pose, slots, labels), labels)
+    gs = group_summary(group_errors(pose, slots, labels, mask), labels)
     thr = settle_threshold
     if thr is None:
         thr = SETTLE_FRACTION * formation_spacing(slots)
+    out = _metrics(e, lead, gs, pose, slots, dt=dt, fol=fol, leader=leader,
+                   sees_leader=sees_leader, collisions_robot=collisions_robot,
+                   collisions_obstacle=collisions_obstacle, lost_after=lost_after,
+                   wheels=wheels, radii=radii, ids=ids, thr=thr)
+    return out if mask is None else _masked(e, lead, mask, gs, pose, slots, leader, fol, thr,
+                                            dt, out)
+
+
+def _metrics(
+    e: np.ndarray, lead: np.ndarray, gs: dict[str, np.ndarray], pose: np.ndarray,
+    slots: np.ndarray, *, dt: float, fol: np.ndarray, leader: int, sees_leader: np.ndarray,
+    collisions_robot: np.ndarray, collisions_obstacle: np.ndarray, lost_after: float,
+    wheels: np.ndarray | None, radii: np.ndarray | None, ids: list[int], thr: float,
+) -> dict[str, Any]:
+    n = pose.shape[1]
     team_step = e.mean(axis=1) if e.size else np.zeros(e.shape[0])
     group_settle = settling_time(gs["per_step"].T, dt, thr)
     lengths = path_lengths(pose)
@@ -110,8 +141,8 @@ def compute_metrics(
             {
                 "leader": ids[int(k)],
                 "robots": [ids[int(i)] for i in members],
-                "average_formation_error": float(gs["average"][g]),
-                "max_formation_error": float(gs["max"][g]),
+                "average_formation_error": _num(gs["average"][g]),
+                "max_formation_error": _num(gs["max"][g]),
                 "per_robot_formation_error": _nums(gs["per_robot"][members]),
                 "settling_time": _num(group_settle[g]),
                 # the whole-team numbers below restricted to this group's followers
@@ -150,3 +181,30 @@ def compute_metrics(
         "control_effort": None if effort is None else (float(effort.mean()) if n else 0.0),
         "per_robot_control_effort": None if effort is None else _nums(effort),
     }
+
+
+def _masked(
+    e: np.ndarray, lead: np.ndarray, mask: np.ndarray, gs: dict[str, np.ndarray],
+    pose: np.ndarray, slots: np.ndarray, leader: int, fol: np.ndarray, thr: float, dt: float,
+    out: dict[str, Any],
+) -> dict[str, Any]:
+    """The formation numbers of ``out`` redone over the (robot, step) pairs in ``mask``
+    (``e`` already NaN outside it; the group entries come from a NaN-aware summary)."""
+    inside = ~np.isnan(e)
+    z = np.where(inside, e, 0.0)
+    count = inside.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):  # nobody in: NaN, then null
+        per_robot = z.sum(axis=0) / count
+        team_step = z.sum(axis=1) / inside.sum(axis=1)
+    total = int(inside.sum())
+    out["average_formation_error"] = float(z.sum() / total) if total else 0.0
+    out["max_formation_error"] = float(e[inside].max()) if total else 0.0
+    out["per_robot_formation_error"] = _nums(per_robot)
+    # leader-referenced pairs: a follower in the formation while the leader is too
+    pairs = mask[1:] & mask[1:, leader : leader + 1] & fol
+    k = int(pairs.sum())
+    out["leader_referenced_error"] = float(lead[pairs].mean()) if k else 0.0
+    out["slot_lag"] = float(slot_lags(pose, slots, leader)[pairs].mean()) if k else 0.0
+    out["group_formation_error"] = _num(gs["overall"])
+    out["settling_time"] = _num(settling_time(team_step, dt, thr))
+    return out

@@ -162,6 +162,7 @@ def comparison_measures(
     lost_after: float,
     first_leader: np.ndarray | None = None,
     settle_threshold: float | None = None,
+    in_formation: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """The scalar comparison measures of a batch of runs of one team, as arrays.
 
@@ -170,15 +171,17 @@ def comparison_measures(
     entry is an (R,) array equal, run by run and up to rounding (the centroids are summed
     in another order), to the number of the same name in
     :func:`robosquad.metrics.compute_metrics` (NaN where that one is null).
+    ``in_formation`` ((R,) T+1, N): the robots in the formation at each step, as there
+    (the formation errors and settling count only them).
     """
     n = pose.shape[-2]
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
     thr = settle_threshold
     if thr is None:
         thr = SETTLE_FRACTION * formation_spacing(slots)
-    gs = group_summary(group_errors(pose, slots, labels), labels)
+    gs = group_summary(group_errors(pose, slots, labels, in_formation), labels)
     one = np.zeros(n, dtype=np.intp)
-    team = group_summary(group_errors(pose, slots, one), one)
+    team = group_summary(group_errors(pose, slots, one, in_formation), one)
     return {
         "average_formation_error": team["overall"],
         "group_formation_error": gs["overall"],

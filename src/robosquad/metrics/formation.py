@@ -12,9 +12,18 @@ motion; without this rule a perfect formation that stopped would score about
 twice each slot's distance, its frame turned round. Before any motion the
 direction is the mean initial heading. Speeds are invariant under rigid motions,
 so the metric stays so.
+
+*Who counts.* A run with events (``fail``, ``join``) records which robots are in the
+formation at each step (``in_formation``, present and active). Given that mask, every
+number here is taken over the robots in the formation at that step only: the centroid,
+the direction of motion (the members' mean displacement since the previous step, over
+the robots in at both steps) and the centroid of their slots; a robot out of it has no
+E_it (NaN). An all-True mask takes the code path without one, bit for bit.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -30,13 +39,30 @@ def travelling(step: np.ndarray, axis: int = -1) -> np.ndarray:
     the run's cruise displacement (its ``CRUISE_PERCENTILE``-th percentile)."""
     if step.shape[axis] == 0:
         return step > STILL
+    if np.isnan(step).any():
+        # NaN: a step with nobody in the formation at both ends, no displacement at all
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a run with no such step
+            cruise = np.nanpercentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
+        return (step > STILL) & (step > CRUISE_FRACTION * cruise)
     cruise = np.percentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
     moving: np.ndarray = (step > STILL) & (step > CRUISE_FRACTION * cruise)
     return moving
 
 
-def motion_directions(pose: np.ndarray) -> np.ndarray:
-    """(T,) direction of the group's motion at measurements 1..T, from ``pose`` (T+1, N, 3)."""
+def partial(mask: np.ndarray | None) -> bool:
+    """Whether ``mask`` (robots in the formation per step) leaves any robot out."""
+    return mask is not None and not bool(np.all(mask))
+
+
+def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """(T,) direction of the group's motion at measurements 1..T, from ``pose`` (T+1, N, 3);
+    ``mask`` (T+1, N): the robots in the formation at each step (default: all)."""
+    if partial(mask):
+        from .groups import masked_frames
+
+        n = pose.shape[-2]
+        return masked_frames(pose, np.zeros((n, 2)), np.zeros(n, dtype=np.intp), mask)[0][..., 0]
     c = pose[..., :2].mean(axis=1)
     d = np.diff(c, axis=0)
     moved = travelling(np.hypot(d[:, 0], d[:, 1]))
@@ -49,8 +75,16 @@ def motion_directions(pose: np.ndarray) -> np.ndarray:
     return np.where(idx >= 0, ang[np.maximum(idx, 0)], start)
 
 
-def instantaneous_errors(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
-    """E_it: (T, N) distance of each robot from its slot at measurements 1..T."""
+def instantaneous_errors(
+    pose: np.ndarray, slots: np.ndarray, mask: np.ndarray | None = None
+) -> np.ndarray:
+    """E_it: (T, N) distance of each robot from its slot at measurements 1..T (eq. 5.1's
+    terms). With ``mask`` (T+1, N) the frame is that of the robots in the formation at
+    each step, about the centroid of their slots, and E_it is NaN for the others."""
+    if partial(mask):
+        from .groups import group_errors
+
+        return group_errors(pose, slots, np.zeros(pose.shape[-2], dtype=np.intp), mask)
     phi = motion_directions(pose)
     c = pose[1:, :, :2].mean(axis=1)  # (T, 2)
     cs, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
@@ -60,9 +94,14 @@ def instantaneous_errors(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
     return errors
 
 
-def average_formation_error(pose: np.ndarray, slots: np.ndarray) -> float:
-    """E_ave = (1 / (n m)) sum_t sum_i E_it (eq. 5.1), m."""
-    e = instantaneous_errors(pose, slots)
+def average_formation_error(
+    pose: np.ndarray, slots: np.ndarray, mask: np.ndarray | None = None
+) -> float:
+    """E_ave = (1 / (n m)) sum_t sum_i E_it (eq. 5.1), m; with ``mask`` the mean over the
+    (robot, step) pairs in the formation (0 when there is none)."""
+    e = instantaneous_errors(pose, slots, mask)
+    if partial(mask):
+        e = e[~np.isnan(e)]
     return float(e.mean()) if e.size else 0.0
 
 

@@ -14,13 +14,19 @@ groups partition the team.
 Every function takes arrays with optional leading batch axes (replicas): ``pose`` is
 ``(..., T+1, N, 3)``, and results keep those axes in front, so a batch of R runs costs
 one vectorized call rather than R.
+
+*Who counts.* ``mask`` (..., T+1, N), the robots in the formation at each step (a run's
+``in_formation``), restricts each group's centroid, direction of motion and slot centroid
+to its members in the formation at that step; E^g_it is NaN for the others and
+:func:`group_summary` leaves NaN out of every mean. Without a mask, or with an all-True
+one, the numbers are those of the code without masks, bit for bit.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .formation import travelling
+from .formation import partial, travelling
 
 
 def group_labels(first_leader: np.ndarray) -> np.ndarray:
@@ -58,7 +64,71 @@ def _membership(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return leaders, inv, member
 
 
-def group_errors(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray) -> np.ndarray:
+def masked_frames(
+    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each group's frame at measurements 1..T counting only the robots in ``mask``.
+
+    Returns ``phi`` (..., T, G) the direction of motion, ``centre`` (..., T, G, 2) the
+    centroid of the members in the formation at that step, ``slot_centre`` (..., T, G, 2)
+    the centroid of their slots (NaN where a group has nobody in). The direction is the
+    mean displacement since the previous step of the members in the formation at both
+    steps (so a robot that stops, vanishes or joins moves no centroid), kept while that is
+    not travelling (:func:`.formation.travelling`, NaN steps not counted); before any
+    motion, the mean initial heading of the members in at step 0 (all members if none).
+    """
+    pose = np.asarray(pose, dtype=float)
+    slots = np.asarray(slots, dtype=float)
+    _, _, member = _membership(labels)
+    m = np.broadcast_to(np.asarray(mask, dtype=bool), pose.shape[:-1]).astype(float)
+    xy = pose[..., :2]
+    w = m[..., None] * member  # (..., T+1, N, G)
+    both = m[..., 1:, :] * m[..., :-1, :]
+    wb = both[..., None] * member  # (..., T, N, G)
+    with np.errstate(invalid="ignore", divide="ignore"):  # an empty group: NaN
+        cnt = w.sum(axis=-2)[..., None]  # (..., T+1, G, 1)
+        centre = np.einsum("...ni,...ng->...gi", xy, w) / cnt
+        slot_centre = np.einsum("ni,...ng->...gi", slots, w) / cnt
+        d = np.einsum("...ni,...ng->...gi", np.diff(xy, axis=-3), wb) / wb.sum(axis=-2)[
+            ..., None]
+    moved = travelling(np.hypot(d[..., 0], d[..., 1]), axis=-2)
+    ang = np.arctan2(d[..., 1], d[..., 0])  # (..., T, G)
+    h0 = pose[..., 0, :, 2]  # (..., N)
+    w0 = w[..., 0, :, :]
+    w0 = np.where(w0.sum(axis=-2, keepdims=True) > 0, w0, member)
+    start = np.arctan2(np.einsum("...n,...ng->...g", np.sin(h0), w0),
+                       np.einsum("...n,...ng->...g", np.cos(h0), w0))
+    steps = ang.shape[-2]
+    idx = np.where(moved, np.arange(steps)[:, None], -1)
+    if steps:
+        idx = np.maximum.accumulate(idx, axis=-2)
+    held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
+    phi = np.where(idx >= 0, held, start[..., None, :])
+    return phi, centre[..., 1:, :, :], slot_centre[..., 1:, :, :]
+
+
+def _masked_errors(
+    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray
+) -> np.ndarray:
+    pose = np.asarray(pose, dtype=float)
+    slots = np.asarray(slots, dtype=float)
+    _, inv, _ = _membership(labels)
+    phi, centre, slot_centre = masked_frames(pose, slots, labels, mask)
+    ph = phi[..., inv]  # (..., T, N)
+    cr = centre[..., inv, :]  # (..., T, N, 2)
+    rel = slots - slot_centre[..., inv, :]
+    cs, sn = np.cos(ph), np.sin(ph)
+    wx = cr[..., 0] + cs * rel[..., 0] - sn * rel[..., 1]
+    wy = cr[..., 1] + sn * rel[..., 0] + cs * rel[..., 1]
+    inside = np.broadcast_to(np.asarray(mask, dtype=bool), pose.shape[:-1])[..., 1:, :]
+    errors: np.ndarray = np.where(
+        inside, np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy), np.nan)
+    return errors
+
+
+def group_errors(
+    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray | None = None
+) -> np.ndarray:
     """E^g_it: (..., T, N) distance of each robot from its slot in its own group's frame.
 
     The frame of eq. 5.1 with everything restricted to the robot's group: origin on the
@@ -67,7 +137,12 @@ def group_errors(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray) -> np.
     members' mean initial
     heading before any motion), slots taken relative to the centroid of the group's
     slots. With a single group this is :func:`robosquad.metrics.instantaneous_errors`.
+    ``mask`` (..., T+1, N): only the robots in the formation at each step count (module
+    docstring); NaN for the others.
     """
+    if partial(mask):
+        assert mask is not None
+        return _masked_errors(pose, slots, labels, mask)
     pose = np.asarray(pose, dtype=float)
     slots = np.asarray(slots, dtype=float)
     _, inv, member = _membership(labels)
@@ -103,7 +178,13 @@ def group_summary(e: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
     E_ave (eq. 5.1 over its members), ``max`` (..., G), ``per_step`` (..., T, G) the
     members' mean at each measurement, and ``overall`` (...) the mean over all robots
     and steps, which is the robot-count weighted mean of ``average``.
+
+    NaN in ``e`` (a robot out of the formation, :func:`group_errors` with a mask) is
+    left out: every mean is over the (robot, step) pairs that have an error, and a
+    robot, step or group with none gets NaN.
     """
+    if np.isnan(e).any():
+        return _summary_without_nan(e, labels)
     leaders, inv, member = _membership(labels)
     count = member.sum(axis=0)
     n_steps = e.shape[-2]
@@ -133,4 +214,30 @@ def group_summary(e: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
         "max": peak,
         "per_step": per_step,
         "overall": per_robot.mean(axis=-1),
+    }
+
+
+def _summary_without_nan(e: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
+    leaders, inv, member = _membership(labels)
+    inside = ~np.isnan(e)
+    z = np.where(inside, e, 0.0)
+    k = inside.astype(float)
+    order = np.argsort(inv, kind="stable")
+    starts = np.searchsorted(inv[order], np.arange(len(leaders)))
+    with np.errstate(invalid="ignore", divide="ignore"):  # 0 / 0: nobody in, NaN
+        per_robot = z.sum(axis=-2) / k.sum(axis=-2)
+        sums, counts = z @ member, k @ member  # (..., T, G)
+        per_step = sums / counts
+        average = sums.sum(axis=-2) / counts.sum(axis=-2)
+        overall = z.sum(axis=(-2, -1)) / k.sum(axis=(-2, -1))
+    top = np.where(inside, e, -np.inf).max(axis=-2)[..., order]
+    peak = np.maximum.reduceat(top, starts, axis=-1)
+    return {
+        "leaders": leaders,
+        "group": inv,
+        "per_robot": per_robot,
+        "average": average,
+        "max": np.where(np.isinf(peak), np.nan, peak),
+        "per_step": per_step,
+        "overall": overall,
     }
