@@ -248,3 +248,19 @@ def test_grid12_failure_error_is_that_of_the_robots_that_carried_on(grid12):
     assert cm["average_formation_error"][0] == pytest.approx(masked, rel=1e-9)
     assert cm["group_formation_error"][0] == pytest.approx(
         res.metrics["group_formation_error"], rel=1e-9)
+
+
+def test_model_doc_example_of_the_mask_runs(monkeypatch, capsys):
+    """docs/model.md's example in "Events and repair" runs and prints what it says."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "docs" / "model.md").read_text(encoding="utf-8")
+    (block,) = re.findall(r"```py\n(.*?)```", text, flags=re.S)
+    monkeypatch.chdir(root)
+    exec(compile(block, "docs/model.md", "exec"), {})  # noqa: S102 - our own documentation
+    out = capsys.readouterr().out.splitlines()
+    promised = [line.split("#")[1].strip() for line in block.splitlines() if "# " in line
+                and line.startswith("print")]
+    assert out == promised
