@@ -38,7 +38,7 @@ from ..scenario.events import Event, action_of
 from ..scenario.graph import find_cycle
 from ..scenario.noise import NOISE, engine_level
 from . import kernels
-from .model import Model
+from .model import Model, packed_weights
 from .state import State
 from .team import PATH_NONE, PATH_POSITION_SPEED, PATH_POSITION_TIME, PATH_SPEED_TIME
 
@@ -100,9 +100,18 @@ class _Edit:
                              f"{sorted(where)}")
         return np.array([where[int(r)] for r in ids], dtype=np.int64)
 
-    def edges_of(self, k: int) -> range:
+    def edges_of(self, k: int) -> list[int]:
+        """Robot k's follow-record edges (its fallback links are not among them)."""
         e = self.model.arrays["estart"]
-        return range(int(e[k]), int(e[k + 1]))
+        prim = self.model.team.primary_edges
+        return [q for q in range(int(e[k]), int(e[k + 1])) if prim[q]]
+
+    def drop_fallbacks(self) -> None:
+        """Make every fallback link dormant: they were composed from the scenario's
+        follow records, which a formation event replaces."""
+        t = self.model.team
+        for e in np.flatnonzero(~t.primary_edges):
+            self.set_edge(int(e), int(t.edge_follower[e]), 0.0, 0.0, self.weight[e])
 
     def set_edge(self, e: int, leader: int, d2: float, gamma: float, weight: float) -> None:
         self.leader[e], self.d2[e], self.gamma[e], self.weight[e] = leader, d2, gamma, weight
@@ -126,7 +135,7 @@ class _Edit:
         m, s = self.model, self.state
         t = m.team
         has = np.zeros(t.n, dtype=bool)
-        live = self.leader != t.edge_follower
+        live = (self.leader != t.edge_follower) & t.primary_edges
         has[t.edge_follower[live]] = True
         team = dataclasses.replace(
             t, edge_leader=self.leader, edge_d2=self.d2, edge_gamma=self.gamma,
@@ -136,7 +145,7 @@ class _Edit:
         arrays = dict(m.arrays)
         arrays.update(
             rp=c(self.rp), has_leaders=c(has), eleader=c(self.leader, dtype=np.int64),
-            ed2=c(self.d2, dtype=float), eweight=c(self.weight, dtype=float),
+            ed2=c(self.d2, dtype=float), eweight=c(packed_weights(team), dtype=float),
             egcs=c(np.array([[math.cos(g), math.sin(g)] for g in self.gamma],
                             dtype=float).reshape(-1, 2)),
             mode=c(self.mode, dtype=np.int64), seg=c(self.seg, dtype=float),
@@ -217,7 +226,7 @@ def repair_edges(ed: _Edit, failed_now: np.ndarray) -> dict[int, int]:
     N = t.n
     failed = ed.rp[:, kernels.ACTIVE] == 0.0
     follower = t.edge_follower
-    live = ed.leader != follower
+    live = (ed.leader != follower) & t.primary_edges
     first_live = {}
     for e in range(len(follower)):
         if live[e] and int(follower[e]) not in first_live:
@@ -363,10 +372,11 @@ def apply_event(model: Model, state: State, event: Event | Mapping[str, Any]) ->
                 else:
                     ed.set_edge(e, k, 0.0, 0.0, 1.0)
             ed.mode[k] = PATH_NONE  # a follower keeps no path of its own
+        ed.drop_fallbacks()
         t = model.team
         graph: dict[int, list[int]] = {int(i): [] for i in t.ids}
-        for f, lead in zip(t.edge_follower, ed.leader, strict=True):
-            if f != lead:
+        for f, lead, prim in zip(t.edge_follower, ed.leader, t.primary_edges, strict=True):
+            if f != lead and prim:
                 graph[int(t.ids[f])].append(int(t.ids[lead]))
         cycle = find_cycle(graph)
         if cycle is not None:

@@ -58,8 +58,9 @@ N_ROBOT_PARAMS = 9
     BLIND_MODE,
     BLIND_TICKS,
     EST_WINDOW,
-) = range(23)
-N_SCALARS = 23
+    REPAIR_TICKS,
+) = range(24)
+N_SCALARS = 24
 # blind rules (sc[BLIND_MODE]), in the order of scenario.model.BLIND_RULES
 BLIND_HOLD, BLIND_HOLD_WORLD, BLIND_DEAD_RECKON = range(3)
 # noise columns (model.nz), the order of NoiseLevels' fields

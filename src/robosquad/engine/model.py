@@ -108,6 +108,9 @@ def pack(team: Team) -> dict[str, np.ndarray]:
     # a follower may steer blind for this many ticks (dead-reckon)
     sc[kernels.BLIND_TICKS] = float(round(team.blind_timeout / team.dt))
     sc[kernels.EST_WINDOW] = float(team.estimation_window)
+    # a follower blind for more ticks than this follows its fallback links (never: inf)
+    sc[kernels.REPAIR_TICKS] = (math.inf if team.repair_after is None
+                                else float(round(team.repair_after / team.dt)))
     # grid cells: the obstacle sensor's reach (robots as obstacles) or a contact
     sc[kernels.PAIR_RADIUS] = max(team.obstacle_range + rmax, 2.0 * rmax, 1e-3)
     polys = team.polygons
@@ -146,7 +149,7 @@ def pack(team: Team) -> dict[str, np.ndarray]:
         # the slot angle gamma as (cos, sin), by the C library like every other angle
         "egcs": c(np.array([[math.cos(g), math.sin(g)] for g in team.edge_gamma],
                            dtype=float).reshape(-1, 2)),
-        "eweight": c(team.edge_weight, dtype=float),
+        "eweight": c(packed_weights(team), dtype=float),
         "mode": c(team.path_mode, dtype=np.int64),
         "seg": c(team.seg, dtype=float),
         "seg_count": c(team.seg_count, dtype=np.int64),
@@ -161,6 +164,16 @@ def pack(team: Team) -> dict[str, np.ndarray]:
         "gstart": c(gstart),
         "gflat": c(gflat),
     }
+
+
+def packed_weights(team: Team) -> np.ndarray:
+    """The edge weights as the kernels take them: a fallback link's weight negated,
+    which is how the per-robot law tells it from a follow record (and keeps it out
+    of the normal sum of eq. 3.3)."""
+    w = np.asarray(team.edge_weight, dtype=float).copy()
+    if len(team.edge_fallback):
+        w[team.edge_fallback] = -w[team.edge_fallback]
+    return w
 
 
 def compile_model(

@@ -122,7 +122,8 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                     counts[i] += 2 * m
                     b, off = (slow if b.slowed else full), 0
                     seg_start[r, i] = now
-            lags = follower_lag(desired[r], info.leader_visible[r], team.edge_follower,
+            lags = follower_lag(desired[r], info.leader_visible[r] & team.primary_edges,
+                                team.edge_follower,
                                 setup.followers)
             if setup.slowed_next(b.slowed, lags) != b.slowed:
                 b = next(t for t in all_blocks[si] if t.start == b.twin)

@@ -241,7 +241,8 @@ def _step_split(
     seen = np.zeros(R * N, dtype=bool)
     if E:
         g = (np.arange(R)[:, None] * N + t.edge_follower).ravel()
-        seen = np.bincount(g, weights=vis.ravel(), minlength=R * N) > 0
+        # sees_leader is about the follow records: fallback links do not count
+        seen = np.bincount(g, weights=(vis & t.primary_edges).ravel(), minlength=R * N) > 0
     sees = seen.reshape(R, N) | ~t.has_leaders | (a["rp"][:, ACTIVE] == 0.0)
     new = State(
         x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,

@@ -84,6 +84,11 @@ class Team:
     joins_later: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
     #: controller.repair: what a fail event does to the follow graph (engine.events)
     repair: str = "none"
+    #: (E,) bool: a fallback link (:func:`fallback_links`), not a follow record; empty
+    #: when the scenario has none (every edge is a follow record)
+    edge_fallback: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
+    #: controller.repair_after, s (None: fallback links are never used)
+    repair_after: float | None = None
 
     @property
     def n(self) -> int:
@@ -92,6 +97,13 @@ class Team:
     @property
     def n_edges(self) -> int:
         return len(self.edge_follower)
+
+    @property
+    def primary_edges(self) -> np.ndarray:
+        """(E,) bool: the edges that are follow records (or dormant room for them)."""
+        if len(self.edge_fallback) == 0:
+            return np.ones(self.n_edges, dtype=bool)
+        return ~self.edge_fallback
 
 
 @dataclass
@@ -188,8 +200,9 @@ def compile_team(sc: Scenario) -> Team:
     turn = np.array(
         [ctrl.turn_length if ctrl.turn_length is not None else p.diameter / 2 for p in phys]
     )
-    ef, el, d2, gam, w = [], [], [], [], []
+    ef, el, d2, gam, w, fb = [], [], [], [], [], []
     slots_of = _edge_slots(sc)
+    links = fallback_links(sc) if ctrl.repair_after is not None else [[] for _ in robots]
     for k, r in enumerate(robots):
         for f in r.follow:
             ef.append(k)
@@ -204,6 +217,15 @@ def compile_team(sc: Scenario) -> Team:
             d2.append(0.0)
             gam.append(0.0)
             w.append(1.0)
+        fb.extend([False] * slots_of[k])
+        for lead, dist, ang, weight in links[k]:
+            # last in the follower's group: the follow records keep their places
+            ef.append(k)
+            el.append(lead)
+            d2.append(dist)
+            gam.append(ang)
+            w.append(weight)
+            fb.append(True)
     # goal paths are planned here into position-speed rows (engine.navigation)
     planned = goal_rows(sc)
     smax = max([len(r.path.segments) for r in robots if r.path is not None]
@@ -287,7 +309,44 @@ def compile_team(sc: Scenario) -> Team:
         pose0=pose0,
         joins_later=np.array([r.id in later for r in robots], dtype=bool),
         repair=ctrl.repair,
+        edge_fallback=np.array(fb, dtype=bool),
+        repair_after=ctrl.repair_after,
     )
+
+
+def fallback_links(sc: Scenario) -> list[list[tuple[int, float, float, float]]]:
+    """Per robot, its fallback links as (leader index, d2, gamma in radians, weight).
+
+    For each follow record (leader L, slot s_f in L's frame, weight W) whose leader
+    follows someone itself, the link goes to L's first leader G at the slot
+    s_f + s_L, L's own slot in G's frame added as a Cartesian point (d2 cos gamma,
+    d2 sin gamma) of eq. 3.5: the composition the ``adopt`` repair uses (docs/model.md,
+    "Events and repair"), exact when the column marches straight. G is skipped when
+    it is already among the robot's leaders or reached by an earlier record. The
+    links point to ancestors only, so following them keeps the graph acyclic.
+    """
+    index = {r.id: k for k, r in enumerate(sc.robots)}
+    out: list[list[tuple[int, float, float, float]]] = []
+    for r in sc.robots:
+        mine = {index[f.robot] for f in r.follow}
+        taken: set[int] = set()
+        links: list[tuple[int, float, float, float]] = []
+        for f in r.follow:
+            lead = sc.robots[index[f.robot]]
+            if not lead.follow:
+                continue
+            up = lead.follow[0]
+            g = index[up.robot]
+            if g in mine or g in taken:
+                continue
+            taken.add(g)
+            x = f.distance * math.cos(math.radians(f.angle)) + up.distance * math.cos(
+                math.radians(up.angle))
+            y = f.distance * math.sin(math.radians(f.angle)) + up.distance * math.sin(
+                math.radians(up.angle))
+            links.append((g, math.hypot(x, y), math.atan2(y, x), f.weight))
+        out.append(links)
+    return out
 
 
 def _edge_slots(sc: Scenario) -> list[int]:

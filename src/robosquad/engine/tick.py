@@ -48,6 +48,7 @@ from .kernels import (
     PRESENT,
     R_MAX,
     RADIUS,
+    REPAIR_TICKS,
     ROBOT_RANGE,
     SW_AVOID,
     SW_COMMUNICATION,
@@ -227,6 +228,9 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
     wsum_r = 0.0  # the same over the dead-reckoned leaders (used only when blind)
     rx = 0.0
     ry = 0.0
+    wsum_f = 0.0  # the same over the visible fallback links (used only when re-attached)
+    fbx = 0.0
+    fby = 0.0
     for e in range(estart[i], estart[i + 1]):
         bx = d1m[r, e] * math.cos(am[r, e])  # a = d1 cos alpha (3.3)
         by = d1m[r, e] * math.sin(am[r, e])  # b = d1 sin alpha (3.4)
@@ -262,6 +266,14 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
             wk = 0.0
         o_prev_valid[r, e] = vis[r, e]
         o_beta_mem[r, e] = beta_e
+        if eweight[e] < 0.0:
+            # a fallback link (packed with its weight negated): measured and estimated
+            # like a follow record, but summed apart and never dead-reckoned
+            if vis[r, e]:
+                wsum_f -= wk
+                fbx -= wk * fx
+                fby -= wk * fy
+            continue
         # multiple neighbour following (3.3): sum(W_i F_i) / sum(W_i), visible only
         wsum += wk
         nx += wk * fx
@@ -310,7 +322,12 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
         o_held[r, i, 0] = held[r, i, 0]
         o_held[r, i, 1] = held[r, i, 1]
         o_blind_t[r, i] = blind_t[r, i] + 1.0
-        if mode == BLIND_HOLD:  # the last formation force, as the body frame had it
+        if wsum_f > 0 and o_blind_t[r, i] > sc[REPAIR_TICKS]:
+            # unseen too long: re-attached to the visible fallback links (eq. 3.3 over
+            # them), until a follow record's leader is seen again
+            ffx = fbx / wsum_f
+            ffy = fby / wsum_f
+        elif mode == BLIND_HOLD:  # the last formation force, as the body frame had it
             ffx = held[r, i, 0]
             ffy = held[r, i, 1]
         elif mode == BLIND_HOLD_WORLD:  # the same force, fixed in the compass frame

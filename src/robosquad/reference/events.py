@@ -53,8 +53,10 @@ def _fresh_edge(sim: ReferenceSimulation, k: int) -> None:
 
 
 def _own_edges(sim: ReferenceSimulation, f: int) -> list[int]:
-    """Robot f's live edges (its leader is another robot), in file order."""
-    return [k for k, e in enumerate(sim.world.edges) if e.follower == f and e.leader != f]
+    """Robot f's live edges (its leader is another robot), in file order; its
+    fallback links are not follow records and are not among them."""
+    return [k for k, e in enumerate(sim.world.edges)
+            if e.follower == f and e.leader != f and not e.fallback]
 
 
 def _offset(e: Any) -> tuple[float, float]:
@@ -71,7 +73,8 @@ def _repair(sim: ReferenceSimulation, newly: list[int]) -> dict[int, int]:
         if _own_edges(sim, lead):
             continue  # not a group leader
         first = next((k for k, e in enumerate(w.edges)
-                      if e.leader == lead and e.leader != e.follower and not down[e.follower]),
+                      if e.leader == lead and e.leader != e.follower and not e.fallback
+                      and not down[e.follower]),
                      None)
         if first is None:
             continue
@@ -181,7 +184,7 @@ def apply_event(sim: ReferenceSimulation, event: Event | Mapping[str, Any]) -> N
         where = {spec.id: spec.index for spec in w.robots}
         for rid, recs in act.follow.items():
             i = where[rid]
-            rows = [k for k, e in enumerate(w.edges) if e.follower == i]
+            rows = [k for k, e in enumerate(w.edges) if e.follower == i and not e.fallback]
             for q, k in enumerate(rows):
                 e = w.edges[k]
                 if q < len(recs):
@@ -192,4 +195,8 @@ def apply_event(sim: ReferenceSimulation, event: Event | Mapping[str, Any]) -> N
                     e.leader, e.d2, e.gamma, e.weight = i, 0.0, 0.0, 1.0
                 _fresh_edge(sim, k)
             w.robots[i].path_mode = None
+        for k, e in enumerate(w.edges):
+            if e.fallback:  # composed from the records this event replaces: retired
+                e.leader, e.d2, e.gamma = e.follower, 0.0, 0.0
+                _fresh_edge(sim, k)
         _update_leaders(sim)

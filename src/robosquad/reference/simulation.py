@@ -192,7 +192,9 @@ class ReferenceSimulation:
             s = math.sin(beta[k] + e.gamma)
             desired[k] = (e.d2 * c + bx[k], e.d2 * s + by[k])  # P of eqs. 3.7-3.8
         follower_of = np.array([e.follower for e in w.edges], dtype=np.int64)
-        seen_edges = np.array(visible, dtype=bool)
+        # what a follower reports is about its follow records, not its fallback links
+        seen_edges = np.array([v and not e.fallback for v, e in zip(visible, w.edges,
+                                                                   strict=True)], dtype=bool)
         for nv in self.nav:
             setup = nv["setup"]
             i = setup.index
@@ -815,7 +817,7 @@ class ReferenceSimulation:
                                                           follower))
             reckoned_force.append(self._dead_reckon(k, e, visible[k], bx[k], by[k], beta,
                                                     v_lead)
-                                  if w.blind == "dead-reckon" else None)
+                                  if w.blind == "dead-reckon" and not e.fallback else None)
 
         new_held, seen_list, totals, sides = [], [], [], []
         for i in range(n):
@@ -824,16 +826,28 @@ class ReferenceSimulation:
             # section 3.3, multiple neighbour following (unnumbered equation there):
             # F_f = sum(W_i F_i) / sum(W_i) over the visible leaders
             wsum = nx = ny = 0.0
+            fsum = fx = fy = 0.0  # the same over the visible fallback links
             for k, e in enumerate(w.edges):
                 if e.follower != i:
                     continue
                 wk = e.weight if visible[k] else 0.0
+                if e.fallback:
+                    fsum += wk
+                    fx += wk * edge_force[k][0]
+                    fy += wk * edge_force[k][1]
+                    continue
                 wsum += wk
                 nx += wk * edge_force[k][0]
                 ny += wk * edge_force[k][1]
             seen = wsum > 0
-            form = (nx / wsum, ny / wsum) if seen else self._blind(i, heading[i],
-                                                                   reckoned_force)
+            if seen:
+                form = (nx / wsum, ny / wsum)
+            elif fsum > 0 and st.blind_ticks + 1 > w.repair_ticks:
+                # no leader seen for longer than controller.repair_after: re-attached
+                # to the grand-leaders in sight, by the same weighted mean (3.3)
+                form = (fx / fsum, fy / fsum)
+            else:
+                form = self._blind(i, heading[i], reckoned_force)
             tracked = seen
             law = self.laws.law[i]
             if law in BASELINE_LAWS:  # sees_leader stays a fact about the follow records

@@ -60,6 +60,8 @@ class EdgeSpec:
     d2: float
     gamma: float  # radians
     weight: float
+    #: a fallback link (controller.repair_after), not one of the follower's records
+    fallback: bool = False
 
 
 @dataclass
@@ -108,6 +110,8 @@ class World:
     detect_robots: bool
     compass_directions: int  # 0: continuous
     repair: str = "none"  # controller.repair
+    #: controller.repair_after in ticks; a follower unseen longer re-attaches (inf: never)
+    repair_ticks: float = math.inf
 
 
 def _polygons(sc: Scenario) -> list[list[tuple[float, float]]]:
@@ -196,6 +200,8 @@ def read_world(sc: Scenario) -> World:
                                       for ev in sc.events if ev.formation is not None])
         for _ in range(most - len(r.follow)):
             edges.append(EdgeSpec(k, k, 0.0, 0.0, 1.0))
+        if ctrl.repair_after is not None:
+            edges.extend(_fallbacks(sc, k, index))
     s = sc.sensing
     noise = Noise(
         robot_distance_sd=math.sqrt(s.robot.distance_variance),
@@ -237,4 +243,30 @@ def read_world(sc: Scenario) -> World:
         detect_robots=s.obstacle.detect_robots,
         compass_directions=s.compass.directions or 0,
         repair=ctrl.repair,
+        repair_ticks=(math.inf if ctrl.repair_after is None
+                      else float(round(ctrl.repair_after / dt))),
     )
+
+
+def _fallbacks(sc: Scenario, k: int, index: dict[int, int]) -> list[EdgeSpec]:
+    """Robot k's fallback links: through each of its leaders that follows someone, to
+    that leader's first leader, at the two slots added as points (the composition of
+    the adopt repair); a grand-leader already led by k, or reached before, is left
+    out."""
+    r = sc.robots[k]
+    leaders = [index[f.robot] for f in r.follow]
+    out: list[EdgeSpec] = []
+    for rec in r.follow:
+        mid = sc.robots[index[rec.robot]]
+        if not mid.follow:
+            continue
+        top = mid.follow[0]
+        g = index[top.robot]
+        if g in leaders or any(e.leader == g for e in out):
+            continue
+        a1, a2 = math.radians(rec.angle), math.radians(top.angle)
+        px = rec.distance * math.cos(a1) + top.distance * math.cos(a2)
+        py = rec.distance * math.sin(a1) + top.distance * math.sin(a2)
+        out.append(EdgeSpec(k, g, math.hypot(px, py), math.atan2(py, px), rec.weight,
+                            fallback=True))
+    return out

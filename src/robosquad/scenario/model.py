@@ -428,6 +428,13 @@ class ControllerConfig(_Model):
         description="follow-graph repair when a robot fails: none | adopt (docs/model.md, "
         "'Repair')",
     )
+    repair_after: PositiveFloat | None = Field(
+        None,
+        le=1e6,
+        description="a follower that has seen none of its leaders for longer than this "
+        "follows its visible fallback links (each leader's own first leader) until one "
+        "is seen again, s (null = never; docs/model.md, 'Events and repair')",
+    )
     weights: BehaviorWeights = Field(default_factory=BehaviorWeights)
     avoid: AvoidConfig = Field(default_factory=AvoidConfig)
     goal: GoalConfig = Field(default_factory=GoalConfig)
@@ -563,6 +570,14 @@ class Scenario(_Model):
                     "formation.slots: expected one slot per robot; "
                     f"missing {missing}, unknown {extra}"
                 )
+        if self.controller.repair_after is not None:
+            # the fallback links are read by the built-in law only (engine.tick)
+            other = [(r.id, r.law or self.controller.law) for r in self.robots
+                     if (r.law or self.controller.law) != "neighbor-following"]
+            if other:
+                raise ValueError(
+                    "controller.repair_after: expected every robot to run the "
+                    f"neighbor-following law (robot {other[0][0]} runs {other[0][1]!r})")
         if self.events:
             problems = check_events(self)
             if problems:
