@@ -264,3 +264,11 @@ def test_model_doc_example_of_the_mask_runs(monkeypatch, capsys):
     promised = [line.split("#")[1].strip() for line in block.splitlines() if "# " in line
                 and line.startswith("print")]
     assert out == promised
+
+
+def test_a_mask_of_the_wrong_shape_is_refused_clearly():
+    pose = perfect(5)
+    with pytest.raises(ValueError, match=r"in_formation: expected shape \(6, 3\)"):
+        instantaneous_errors(pose, SLOTS, np.zeros((5, 3), dtype=bool))
+    with pytest.raises(ValueError, match=r"in_formation: expected shape \(6, 3\)"):
+        compute_metrics(pose, SLOTS, **_plain_args(pose), in_formation=np.ones((6, 2), bool))

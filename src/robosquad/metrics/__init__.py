@@ -100,11 +100,12 @@ def compute_metrics(
     effort, roughness, collisions and the loss of sight are physical and count every
     robot. An all-True mask gives the numbers of no mask, bit for bit.
     """
-    if partial(in_formation):
-        assert in_formation is not None
-        mask: np.ndarray | None = np.asarray(in_formation, dtype=bool)
-    else:
-        mask = None
+    mask = None
+    if in_formation is not None and np.shape(in_formation) != pose.shape[:2]:
+        raise ValueError(f"in_formation: expected shape {pose.shape[:2]} (steps + 1, robots) "
+                         f"like the trajectory, got {np.shape(in_formation)}")
+    if in_formation is not None and partial(in_formation):
+        mask = np.asarray(in_formation, dtype=bool)
     n = pose.shape[1]
     e = instantaneous_errors(pose, slots, mask)
     lead = leader_referenced_errors(pose, slots, leader)

@@ -44,7 +44,8 @@ def travelling(step: np.ndarray, axis: int = -1) -> np.ndarray:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a run with no such step
             cruise = np.nanpercentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
-        return (step > STILL) & (step > CRUISE_FRACTION * cruise)
+        kept: np.ndarray = (step > STILL) & (step > CRUISE_FRACTION * cruise)
+        return kept
     cruise = np.percentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
     moving: np.ndarray = (step > STILL) & (step > CRUISE_FRACTION * cruise)
     return moving
@@ -58,7 +59,7 @@ def partial(mask: np.ndarray | None) -> bool:
 def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
     """(T,) direction of the group's motion at measurements 1..T, from ``pose`` (T+1, N, 3);
     ``mask`` (T+1, N): the robots in the formation at each step (default: all)."""
-    if partial(mask):
+    if mask is not None and partial(mask):
         from .groups import masked_frames
 
         n = pose.shape[-2]

@@ -64,6 +64,17 @@ def _membership(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return leaders, inv, member
 
 
+def _mask_of(mask: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """``mask`` as booleans of the pose's shape less its last axis (runs, steps, robots)."""
+    m = np.asarray(mask, dtype=bool)
+    try:
+        return np.broadcast_to(m, pose.shape[:-1])
+    except ValueError:
+        raise ValueError(
+            f"in_formation: expected shape {pose.shape[:-1]} (steps + 1, robots) like the "
+            f"trajectory, got {m.shape}") from None
+
+
 def masked_frames(
     pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -80,7 +91,7 @@ def masked_frames(
     pose = np.asarray(pose, dtype=float)
     slots = np.asarray(slots, dtype=float)
     _, _, member = _membership(labels)
-    m = np.broadcast_to(np.asarray(mask, dtype=bool), pose.shape[:-1]).astype(float)
+    m = _mask_of(mask, pose).astype(float)
     xy = pose[..., :2]
     w = m[..., None] * member  # (..., T+1, N, G)
     both = m[..., 1:, :] * m[..., :-1, :]
@@ -120,7 +131,7 @@ def _masked_errors(
     cs, sn = np.cos(ph), np.sin(ph)
     wx = cr[..., 0] + cs * rel[..., 0] - sn * rel[..., 1]
     wy = cr[..., 1] + sn * rel[..., 0] + cs * rel[..., 1]
-    inside = np.broadcast_to(np.asarray(mask, dtype=bool), pose.shape[:-1])[..., 1:, :]
+    inside = _mask_of(mask, pose)[..., 1:, :]
     errors: np.ndarray = np.where(
         inside, np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy), np.nan)
     return errors
@@ -140,8 +151,7 @@ def group_errors(
     ``mask`` (..., T+1, N): only the robots in the formation at each step count (module
     docstring); NaN for the others.
     """
-    if partial(mask):
-        assert mask is not None
+    if mask is not None and partial(mask):
         return _masked_errors(pose, slots, labels, mask)
     pose = np.asarray(pose, dtype=float)
     slots = np.asarray(slots, dtype=float)
