@@ -272,3 +272,18 @@ def test_a_mask_of_the_wrong_shape_is_refused_clearly():
         instantaneous_errors(pose, SLOTS, np.zeros((5, 3), dtype=bool))
     with pytest.raises(ValueError, match=r"in_formation: expected shape \(6, 3\)"):
         compute_metrics(pose, SLOTS, **_plain_args(pose), in_formation=np.ones((6, 2), bool))
+
+
+def test_a_run_in_pieces_knows_who_failed_before_it():
+    from robosquad.api import Simulation
+
+    sim = Simulation(grid6([]))
+    first = sim.run(30)
+    sim.apply({"fail": {"robots": [2], "mode": "stop"}})
+    second = sim.run(40)
+    assert first.in_formation.all()
+    # the second piece starts after the failure: robot 2 is out from its row 0 on
+    k = sim.robot_ids.index(2)
+    assert not second.in_formation[:, k].any()
+    assert np.delete(second.in_formation, k, axis=1).all()
+    assert second.metrics["per_robot_formation_error"][k] is None
