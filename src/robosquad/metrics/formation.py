@@ -42,7 +42,8 @@ def travelling(step: np.ndarray, axis: int = -1) -> np.ndarray:
     if np.isnan(step).any():
         # NaN: a step with nobody in the formation at both ends, no displacement at all
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # a run with no such step
+            # a run with nobody in at any two consecutive steps: all NaN, no cruise
+            warnings.simplefilter("ignore", RuntimeWarning)
             cruise = np.nanpercentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
         kept: np.ndarray = (step > STILL) & (step > CRUISE_FRACTION * cruise)
         return kept
