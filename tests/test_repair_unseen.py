@@ -11,10 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
+from robosquad.cli import main
 from robosquad.engine import Engine
 from robosquad.reference import ReferenceSimulation
 from robosquad.scenario import load_scenario
@@ -198,3 +202,25 @@ def test_repair_after_with_another_law_is_refused():
     with pytest.raises(ValueError, match=r"controller\.repair_after: expected every robot "
                                          r"to run the neighbor-following law \(robot 2"):
         load_scenario(d)
+
+
+@pytest.mark.parametrize("value, says", [
+    (0, "expected a value greater than 0"), (True, "expected a number"),
+    (-1.0, "expected a value greater than 0")])
+def test_a_bad_repair_after_is_refused_with_its_field_path(tmp_path, capsys, value, says):
+    d = with_repair(column(n=3), value)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(d), encoding="utf-8")
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and "controller.repair_after" in err and says in err
+    assert "Traceback" not in err
+
+
+def test_the_example_of_docs_model_md_runs(capsys):
+    text = (Path(__file__).parents[1] / "docs" / "model.md").read_text(encoding="utf-8")
+    section = text[text.index("**Re-attaching when unseen**"):]
+    block = re.search(r"```py\n(.*?)```", section, flags=re.S).group(1)
+    exec(compile(block, "docs/model.md", "exec"), {})  # noqa: S102 - our own documentation
+    # the numbers its comment promises: 2 m behind robot 0, robot 1 out of sight
+    assert capsys.readouterr().out.split() == ["2.0", "False"]
