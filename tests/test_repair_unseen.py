@@ -224,3 +224,20 @@ def test_the_example_of_docs_model_md_runs(capsys):
     exec(compile(block, "docs/model.md", "exec"), {})  # noqa: S102 - our own documentation
     # the numbers its comment promises: 2 m behind robot 0, robot 1 out of sight
     assert capsys.readouterr().out.split() == ["2.0", "False"]
+
+
+@pytest.mark.parametrize("repair", ["adopt", "none"])
+def test_engine_equals_reference_on_the_grid_with_adopt_occlusion_and_noise(repair):
+    d = load_scenario("examples/events_grid12_failure.yaml").model_dump(mode="json",
+                                                                        exclude_none=True)
+    d["controller"].update(repair=repair, repair_after=0.5)
+    d["simulation"]["steps"] = 200
+    d["events"][0]["at"] = 5.0
+    d["events"][0]["fail"]["mode"] = "vanish"
+    d["sensing"]["robot"].update(occlusion=True, distance_variance=1e-4)
+    sc = load_scenario(d)
+    e = Engine(sc)
+    assert e.team.edge_fallback.any()
+    rec = e.run()
+    ref = ReferenceSimulation(sc).run()
+    assert np.abs(rec.pose[:, 0] - ref.pose).max() <= 1e-9
