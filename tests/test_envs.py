@@ -11,11 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("gymnasium")
-pytest.importorskip("pettingzoo")
-
-import robosquad as rs  # noqa: E402
-import robosquad.envs as envs  # noqa: E402
+import robosquad as rs
+import robosquad.envs as envs
 from robosquad.controllers import ControllerError, NeighborFollowing, context_of  # noqa: E402
 from robosquad.envs.policy import FEATURES, save_policy  # noqa: E402
 
@@ -357,3 +354,13 @@ def test_docs_python_examples_run(doc, monkeypatch):
     monkeypatch.chdir(ROOT)
     for block in blocks:
         exec(compile(block, doc, "exec"), {})  # noqa: S102 - our own documentation
+
+
+def test_shipped_policy_scenario_validates_from_another_folder(tmp_path, monkeypatch):
+    """Its weights path names the shipped file even when robosquad runs elsewhere."""
+    from robosquad.cli import main
+    from robosquad.examples import examples_dir
+
+    monkeypatch.chdir(tmp_path)
+    path = examples_dir() / "learning" / "grid6_eight_policy.yaml"
+    assert main(["validate", str(path)]) == 0

@@ -9,7 +9,8 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "robosquad"
 
 BASE = {"scenario", "fileio", "examples"}
-FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare", "design", "tune"}
+FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare", "design", "tune",
+         "envs"}
 #: package (first name under robosquad) -> packages it may import from
 ALLOWED = {
     "scenario": {"fileio"},

@@ -112,7 +112,9 @@ def _fig31_groups() -> dict[str, Any]:
 
     import yaml
 
-    text = resources.files("robosquad.experiments").joinpath("data/figures.yaml").read_text()
+    # through the top package: resources.files("robosquad.experiments") would import
+    # the experiments package itself
+    text = resources.files("robosquad").joinpath("experiments/data/figures.yaml").read_text()
     return yaml.safe_load(text)["fig31"]["groups"]
 
 

@@ -156,14 +156,15 @@ def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr,
                                                   gmeta, gshape, gstart, gflat, meta, shape,
                                                   start, order, pbuf):
             continue
-        q = base + n
-        o_j[q] = j
-        o_d[q], o_b[q] = neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys)
+        slot = base + n
+        o_j[slot] = j
+        o_d[slot], o_b[slot] = neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys)
         if comm:
-            o_h[q], o_v[q] = neighbour_communicated(r, i, j, tick, th, v, rp, sc, nz, keys)
+            o_h[slot], o_v[slot] = neighbour_communicated(r, i, j, tick, th, v, rp, sc, nz,
+                                                          keys)
         else:
-            o_h[q] = fill
-            o_v[q] = fill
+            o_h[slot] = fill
+            o_v[slot] = fill
         n += 1
     return n
 

@@ -25,11 +25,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, ClassVar, Literal
 
 import numpy as np
 
 from ..controllers import Command, Context, ControllerError, Percepts, register
+from ..fileio import atomic_write_with
 from .observation import (
     OBSERVATION_NEEDS,
     OBSTACLE_FIELDS,
@@ -85,17 +87,32 @@ def save_policy(path: str | os.PathLike[str], params: Mapping[str, np.ndarray],
     meta = {"format": np.array(FORMAT), "observation_size": np.array(layout.size),
             "obstacle_slots": np.array(layout.obstacle_slots),
             "max_leaders": np.array(layout.max_leaders), "action": np.array(action)}
-    tmp = f"{os.fspath(path)}.tmp-{os.getpid()}"
-    with open(tmp, "wb") as fh:
-        np.savez(fh, **{k: np.asarray(params[k], dtype=float) for k in ("w1", "b1", "w2", "b2")},
-                 **meta)
-    os.replace(tmp, path)
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **{k: np.asarray(params[k], dtype=float)
+                            for k in ("w1", "b1", "w2", "b2")}, **meta)
+
+    atomic_write_with(Path(path), write)
+
+
+def resolve_weights(path: str | os.PathLike[str]) -> str | os.PathLike[str]:
+    """A relative weights path as given when it exists from the current directory;
+    else, when it names a file of the shipped examples (``examples/...``), that file
+    (so the shipped policy scenario runs from anywhere, an installed package too)."""
+    p = Path(path)
+    if p.is_absolute() or p.exists() or not p.parts or p.parts[0] != "examples":
+        return path
+    from ..examples import examples_dir
+
+    shipped = examples_dir().joinpath(*p.parts[1:])
+    return shipped if shipped.exists() else path
 
 
 def load_policy(path: str | os.PathLike[str],
                 field: str = "controller.laws.policy.weights") -> dict[str, Any]:
     """The arrays and settings of a policy file; :class:`ControllerError` naming
     ``field`` when it cannot be read or is not a policy."""
+    path = resolve_weights(path)
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}

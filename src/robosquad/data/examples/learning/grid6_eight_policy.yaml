@@ -1,6 +1,7 @@
 # The same task with the followers on the learned policy (train.py writes policy.npz);
 # the group leader keeps neighbor following, which drives its path as in training.
-# The weights path is relative to the directory robosquad runs in (the repository root).
+# The weights path is relative to the directory robosquad runs in; a path under
+# examples/ that is not there names the shipped file (so this runs from anywhere).
 schema_version: 1
 name: grid6_eight_policy
 description: Grid of 6 on the "8" with noise, followers on the learned policy of examples/learning
