@@ -220,7 +220,7 @@ def test_a_bad_repair_after_is_refused_with_its_field_path(tmp_path, capsys, val
 def test_the_example_of_docs_model_md_runs(capsys):
     text = (Path(__file__).parents[1] / "docs" / "model.md").read_text(encoding="utf-8")
     section = text[text.index("**Re-attaching when unseen**"):]
-    block = re.search(r"```py\n(.*?)```", section, flags=re.S).group(1)
+    block = re.search(r"```python\n(.*?)```", section, flags=re.S).group(1)
     exec(compile(block, "docs/model.md", "exec"), {})  # noqa: S102 - our own documentation
     # the numbers its comment promises: 2 m behind robot 0, robot 1 out of sight
     assert capsys.readouterr().out.split() == ["2.0", "False"]
