@@ -88,6 +88,9 @@ class _Edit:
         self.seg_end = t.seg_end_time.copy()
         self.changed_edges: set[int] = set()
         self.reset_robots: set[int] = set()
+        # computed once: edges_of runs once per robot in a repair
+        self.primary = t.primary_edges
+        self.all_primary = bool(self.primary.all())
 
     def index(self, ids: list[int] | None) -> np.ndarray:
         t = self.model.team
@@ -103,8 +106,9 @@ class _Edit:
     def edges_of(self, k: int) -> list[int]:
         """Robot k's follow-record edges (its fallback links are not among them)."""
         e = self.model.arrays["estart"]
-        prim = self.model.team.primary_edges
-        return [q for q in range(int(e[k]), int(e[k + 1])) if prim[q]]
+        if self.all_primary:  # no fallback links: the whole group (no scan per call)
+            return list(range(int(e[k]), int(e[k + 1])))
+        return [q for q in range(int(e[k]), int(e[k + 1])) if self.primary[q]]
 
     def drop_fallbacks(self) -> None:
         """Make every fallback link dormant: they were composed from the scenario's
@@ -348,6 +352,13 @@ def apply_event(model: Model, state: State, event: Event | Mapping[str, Any]) ->
         return new_model, s
     if name == "path":
         (k,) = ed.index([act.robot])
+        nav = getattr(model, "nav", None)
+        if act.path.get("mode") == "goal" or (
+                nav is not None and any(g.index == int(k) for g in nav.setups)):
+            # as scenario.events.check_events says for files: the plan's bookkeeping
+            # cannot follow a replaced goal path
+            raise ValueError(f"path: robot {act.robot}: an event cannot give or replace a "
+                             "goal path")
         mode, rows, ends = _path_rows(act.path, state.step * model.team.dt)
         ed.set_path(int(k), mode, rows, ends)
         new_model, s = ed.finish()
