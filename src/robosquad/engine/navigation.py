@@ -20,12 +20,20 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..scenario.model import GoalPath, Scenario
-from ..scenario.navigation import GoalSetup, Plan, blocks, first_plan, follower_lag, goal_setups
+from ..scenario.navigation import (
+    GoalSetup,
+    Plan,
+    PlanningError,
+    blocks,
+    first_plan,
+    follower_lag,
+    goal_setups,
+)
 
 if TYPE_CHECKING:
     from .model import Model
@@ -111,8 +119,15 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
             if seen:
                 known[si][r] = known[si][r] | seen
                 rest = b.plan.points[off:]
+                p = None
                 if setup.replan and blocks(rest, (x, y), setup.region(seen)):
-                    p = setup.route((x, y), b.plan.goal_of[off], known[si][r])
+                    try:
+                        p = setup.route((x, y), b.plan.goal_of[off], known[si][r])
+                    except PlanningError:
+                        # no way round what it now knows: it keeps its plan (and its
+                        # avoid behavior meets the obstacle), rather than stopping the run
+                        p = None
+                if p is not None:
                     m = len(p.points) + 1
                     start = int(counts[i])
                     full = Block(start, p, False, start + m)
@@ -155,3 +170,31 @@ def _with_rows(model: Model, added: dict[int, list[np.ndarray]], counts: np.ndar
     arrays["seg_count"] = np.ascontiguousarray(counts, dtype=np.int64)
     arrays["seg_end"] = np.ascontiguousarray(end)
     return dataclasses.replace(model, team=team, arrays=arrays)
+
+
+def path_tables(model: Model) -> dict[str, Any] | None:
+    """What replanning changes in a model (the path tables and the navigation
+    bookkeeping), for a checkpoint; None without goal paths."""
+    if getattr(model, "nav", None) is None:
+        return None
+    t = model.team
+    return {"seg": t.seg.copy(), "seg_count": t.seg_count.copy(),
+            "seg_end_time": t.seg_end_time.copy(), "path_mode": t.path_mode.copy(),
+            "nav": model.nav}
+
+
+def with_path_tables(model: Model, tables: dict[str, Any]) -> Model:
+    """``model`` with the path tables and navigation of :func:`path_tables` put back."""
+    seg = np.asarray(tables["seg"], dtype=float)
+    count = np.asarray(tables["seg_count"], dtype=np.int64)
+    end = np.asarray(tables["seg_end_time"], dtype=float)
+    mode = np.asarray(tables["path_mode"], dtype=np.int64)
+    team = dataclasses.replace(model.team, seg=seg, seg_count=count, seg_end_time=end,
+                               path_mode=mode)
+    arrays = dict(model.arrays)
+    arrays["seg"] = np.ascontiguousarray(seg)
+    arrays["seg_count"] = np.ascontiguousarray(count)
+    arrays["seg_end"] = np.ascontiguousarray(end)
+    arrays["mode"] = np.ascontiguousarray(mode)
+    nav: Navigation | None = tables["nav"]
+    return dataclasses.replace(model, team=team, arrays=arrays, nav=nav)

@@ -40,7 +40,7 @@ from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES, Scenario
 from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
-from .navigation import between_ticks
+from .navigation import between_ticks, path_tables, with_path_tables
 from .rng import seed_keys
 from .state import State
 from .team import NoiseLevels, Switches, Team
@@ -275,6 +275,8 @@ class Checkpoint:
     #: first ``events_done`` of them (in time order) among them
     events: tuple[tuple[int, dict[str, Any]], ...] = ()
     events_done: int = 0
+    #: goal leaders' replanned path tables and navigation (engine.navigation.path_tables)
+    paths: dict[str, Any] | None = None
 
     def save(self, path: str | os.PathLike[str]) -> None:
         from ..fileio import atomic_write_bytes
@@ -362,10 +364,11 @@ class Engine:
             if len(given) != self.R:
                 raise ValueError(f"expected {self.R} seeds, got {len(given)}")
             self.seeds = given
-        if getattr(self, "event_log", None):
-            # undo what the events did to the team, keep the switches and noise levels
+        compiled = getattr(self, "_compiled", None)
+        if compiled is not None and self.model is not compiled:
+            # undo what events and replanning did to the team; keep switches and noise
             m = self.model
-            self.model = dataclasses.replace(self._compiled, switches=m.switches, sw=m.sw,
+            self.model = dataclasses.replace(compiled, switches=m.switches, sw=m.sw,
                                              noise=m.noise, nz=m.nz)
         self.state = initial_state(self.model, self.seeds)
         self.last_info: StepInfo | None = None
@@ -423,6 +426,7 @@ class Engine:
             noise={n: getattr(nz, n).copy() for n in NoiseLevels.__dataclass_fields__},
             events=tuple(self.event_log),
             events_done=self._next_event,
+            paths=path_tables(self.model),
         )
 
     def restore(self, cp: Checkpoint) -> None:
@@ -438,6 +442,9 @@ class Engine:
         probe = initial_state(model, self.seeds)
         for _, ev in getattr(cp, "events", ()):
             model, probe = apply_event(model, probe, ev)
+        paths = getattr(cp, "paths", None)
+        if paths is not None:  # what replanning had changed by then
+            model = with_path_tables(model, paths)
         self.model = model
         self.event_log = list(getattr(cp, "events", ()))
         self._next_event = int(getattr(cp, "events_done", 0))

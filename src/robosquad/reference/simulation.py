@@ -31,7 +31,13 @@ import numpy as np
 from ..scenario import Scenario, load_scenario
 from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES
-from ..scenario.navigation import blocks, first_plan, follower_lag, goal_setups
+from ..scenario.navigation import (
+    PlanningError,
+    blocks,
+    first_plan,
+    follower_lag,
+    goal_setups,
+)
 from ..scenario.noise import NOISE, check_noise
 from . import rng as philox
 from .baselines import (
@@ -208,10 +214,15 @@ class ReferenceSimulation:
                 nv["known"] = nv["known"] | seen
                 rest = p.points[st.seg_index:]
                 if setup.replan and blocks(rest, (st.x, st.y), setup.region(seen)):
-                    p = setup.route((st.x, st.y), p.goal_of[st.seg_index], nv["known"])
-                    nv["plan"] = p
-                    st.seg_index = 0
-                    st.seg_start = now
+                    try:
+                        new = setup.route((st.x, st.y), p.goal_of[st.seg_index], nv["known"])
+                    except PlanningError:  # no way round: keep the plan, as the engine
+                        new = None
+                    if new is not None:
+                        p = new
+                        nv["plan"] = p
+                        st.seg_index = 0
+                        st.seg_start = now
             lags = follower_lag(desired, seen_edges, follower_of, setup.followers)
             nv["slowed"] = setup.slowed_next(nv["slowed"], lags)
             spec.segments = [tuple(map(float, row)) for row in setup.rows(p, nv["slowed"])]

@@ -192,6 +192,7 @@ def joining_robots(events: Sequence[Event]) -> set[int]:
 def check_events(sc: Scenario) -> list[str]:
     """Problems of the events against the scenario's robots (field paths, expectations)."""
     from .graph import find_cycle
+    from .model import GoalPath
 
     ids = [r.id for r in sc.robots]
     known = set(ids)
@@ -214,6 +215,17 @@ def check_events(sc: Scenario) -> list[str]:
         elif name in ("join", "path"):
             if act.robot not in known:
                 unknown(f"{where}.{name}.robot", act.robot)
+            elif name == "path" and isinstance(sc.robots[ids.index(act.robot)].path,
+                                                GoalPath):
+                # a goal path is planned when the scenario is compiled, and its plan's
+                # bookkeeping cannot follow a replaced path between ticks
+                problems.append(f"{where}.path: robot {act.robot} navigates to a goal "
+                                "(robots[].path.goal); an event cannot replace a goal path")
+            elif name == "path" and act.path.get("mode") == "goal":
+                problems.append(f"{where}.path.path: an event cannot give a goal path (it is "
+                                "planned when the scenario is compiled); use a speed-time, "
+                                "position-time or position-speed path, or give the goal in "
+                                "the robot's own path")
             elif name == "join":
                 if act.robot in joined:
                     problems.append(f"{where}.join.robot: robot {act.robot} joins twice")

@@ -1,0 +1,74 @@
+"""Goal navigation across the engine's state changes: replanning that finds no way,
+reset after replanning, checkpoints taken after a replan, and path events (which may
+not touch goal paths). Each expectation is an identity: a reset run equals a fresh
+one, a restored run equals the uninterrupted one."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import robosquad as rs
+from robosquad.engine import Engine
+from robosquad.examples import example_path
+from robosquad.scenario import ScenarioError
+
+FIELD = example_path("goal_grid6_field")
+
+
+def unknown_field(steps: int = 700) -> rs.Scenario:
+    """The field of 30 polygons, none known at the start: the leader learns each one
+    when it comes within sight and replans around it."""
+    sc = rs.load_scenario(FIELD)
+    return rs.with_overrides(sc, {"robots.0.path.known": "none", "simulation.steps": steps})
+
+
+def _blocks(eng: Engine) -> int:
+    return sum(len(b) for b in eng.model.nav.blocks)
+
+
+def test_replans_happen_and_the_run_goes_on():
+    eng = Engine(unknown_field(), seeds=[1])
+    before = _blocks(eng)
+    eng.run(700, record=False)  # used to stop with a PlanningError mid-run
+    assert _blocks(eng) > before  # it did replan
+    assert np.isfinite(eng.state.pose).all()
+
+
+def test_reset_undoes_the_replanning():
+    sc = unknown_field()
+    fresh = Engine(sc, seeds=[1])
+    fresh.run(400, record=False)
+    again = Engine(sc, seeds=[1])
+    again.run(400, record=False)
+    assert _blocks(again) > _blocks(Engine(sc, seeds=[1]))  # it replanned
+    again.reset()
+    again.run(400, record=False)
+    assert np.array_equal(again.state.pose, fresh.state.pose)
+
+
+def test_a_checkpoint_after_a_replan_continues_bit_for_bit(tmp_path):
+    sc = unknown_field()
+    whole = Engine(sc, seeds=[2])
+    whole.run(300, record=False)
+    assert _blocks(whole) > _blocks(Engine(sc, seeds=[2]))
+    cp = whole.checkpoint()
+    cp.save(tmp_path / "cp.pkl")
+    whole.run(300, record=False)
+    other = Engine(sc, seeds=[2])
+    other.restore(type(cp).load(tmp_path / "cp.pkl"))
+    other.run(300, record=False)
+    assert np.array_equal(other.state.pose, whole.state.pose)
+
+
+def test_path_events_may_not_touch_goal_paths():
+    with pytest.raises(ScenarioError, match="cannot replace a goal path"):
+        rs.load_scenario(rs.with_overrides(rs.load_scenario(FIELD), {}).model_dump(
+            mode="json", exclude_none=True) | {"events": [
+                {"at": 5, "path": {"robot": 0, "path": {
+                    "mode": "speed-time", "segments": [{"speed": 0.2, "duration": 5}]}}}]})
+    sim = rs.Simulation(FIELD)
+    with pytest.raises(ValueError, match="goal path"):
+        sim.apply({"path": {"robot": 0, "path": {
+            "mode": "speed-time", "segments": [{"speed": 0.2, "duration": 5}]}}})
+    sim.step(3)  # the refused event left the simulation usable
