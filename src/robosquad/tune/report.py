@@ -12,15 +12,14 @@ import io
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from ..api import with_overrides
 from ..fileio import atomic_write_json, atomic_write_text, atomic_write_with
+from ..metrics.statistics import Interval, interval
 from ..scenario.loader import dump_scenario
 from .objective import Evaluation
 from .runner import FinalResults
@@ -29,23 +28,9 @@ from .spec import TunePlan, seeds_text
 CONFIDENCE = 0.95
 
 
-@dataclass(frozen=True)
-class Interval:
-    n: int
-    mean: float
-    lo: float | None  # None with a single seed
-    hi: float | None
-
-
 def t_interval(x: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE) -> Interval:
-    """Mean of ``x`` and its Student t interval, ``mean +- t_{(1+c)/2, n-1} sd / sqrt(n)``."""
-    v = np.asarray(x, dtype=float)
-    n = int(v.size)
-    mean = float(v.mean())
-    if n < 2:
-        return Interval(n, mean, None, None)
-    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1)) * float(v.std(ddof=1)) / math.sqrt(n)
-    return Interval(n, mean, mean - half, mean + half)
+    """Mean of ``x`` and its Student t interval (the comparisons' :func:`interval`)."""
+    return interval(x, confidence=confidence, method="t")
 
 
 def fmt(x: float | int | None, nd: int = 4) -> str:
