@@ -47,10 +47,18 @@ class NeighborFollowing:
               "reckoned", "blind_ticks", "held_heading", "history", "history_count")
 
     def init_memory(self, replicas: int) -> dict[str, np.ndarray]:
-        from ..engine.kernels import EST_WINDOW  # the engine imports this module
+        from ..engine.kernels import (  # the engine imports this module
+            BLIND_DEAD_RECKON,
+            BLIND_MODE,
+            EST_WINDOW,
+        )
 
         R, N, E = replicas, self.context.n, self.context.n_edges
         window = int(self.arrays["sc"][EST_WINDOW])
+        # the rules' memory is sized to nothing when their rule is off: every tick
+        # copies the memory, and these would be copied unread
+        e_reck = E if self.arrays["sc"][BLIND_MODE] == BLIND_DEAD_RECKON else 0
+        e_hist = E if window > 1 else 0
         return {
             "held_force": np.zeros((R, N, 2)),  # last formation force (blind rule)
             "prev_meas": np.zeros((R, E, 2)),  # last visible measurement B, follower frame
@@ -59,12 +67,12 @@ class NeighborFollowing:
             "escape_side": np.zeros((R, N)),  # -1 right, +1 left, 0 not escaping
             # dead-reckon: each leader as last seen or reckoned: x, y (own frame), beta,
             # speed, 1 once it has been seen
-            "reckoned": np.zeros((R, E, 5)),
+            "reckoned": np.zeros((R, e_reck, 5)),
             "blind_ticks": np.zeros((R, N)),  # ticks since a leader was last seen
             "held_heading": np.zeros((R, N)),  # compass heading when the force was held
             # estimation window: the last sightings (x, y, tick), own frame, and how many
-            "history": np.zeros((R, E, window, 3)),
-            "history_count": np.zeros((R, E), dtype=np.int64),
+            "history": np.zeros((R, e_hist, window, 3)),
+            "history_count": np.zeros((R, e_hist), dtype=np.int64),
         }
 
     def command(
