@@ -399,7 +399,9 @@ def test_model_doc_metrics_example_runs(monkeypatch, capsys):
 
     root = FIG29.parents[1]
     text = (root / "docs" / "model.md").read_text(encoding="utf-8")
-    (block,) = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    # the page has other python blocks (repair_after): this one prints the groups
+    (block,) = [b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S)
+                if "m[\"groups\"]" in b]
     monkeypatch.chdir(root)
     env: dict = {}
     exec(compile(block, "docs/model.md", "exec"), env)  # noqa: S102 - our own documentation

@@ -257,7 +257,8 @@ def test_model_doc_example_of_the_mask_runs(monkeypatch, capsys):
 
     root = Path(__file__).resolve().parents[1]
     text = (root / "docs" / "model.md").read_text(encoding="utf-8")
-    (block,) = re.findall(r"```py\n(.*?)```", text, flags=re.S)
+    (block,) = [b for b in re.findall(r"```py(?:thon)?\n(.*?)```", text, flags=re.S)
+                if "in_formation" in b]
     monkeypatch.chdir(root)
     exec(compile(block, "docs/model.md", "exec"), {})  # noqa: S102 - our own documentation
     out = capsys.readouterr().out.splitlines()
