@@ -44,7 +44,8 @@ from pathlib import Path
 import numpy as np
 
 from ..api import Result
-from ..metrics import instantaneous_errors, motion_directions
+from ..metrics import desired_positions as metric_desired_positions
+from ..metrics import instantaneous_errors
 from .scene import scene_of
 
 __all__ = ["MSGDEFS", "McapInfo", "export_mcap", "robot_name"]
@@ -225,14 +226,7 @@ def _closed(poly: np.ndarray) -> np.ndarray:
 def desired_positions(result: Result) -> np.ndarray:
     """(T, N, 2) slot positions in the world at steps 1..T (thesis 5.2; the frame of
     :func:`robosquad.metrics.instantaneous_errors`)."""
-    pose = result.trajectory
-    slots = np.asarray(result.formation, dtype=float)
-    phi = motion_directions(pose)
-    c = pose[1:, :, :2].mean(axis=1)
-    cs, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
-    wx = c[:, 0:1] + cs * slots[:, 0] - sn * slots[:, 1]
-    wy = c[:, 1:2] + sn * slots[:, 0] + cs * slots[:, 1]
-    return np.stack([wx, wy], axis=-1)
+    return metric_desired_positions(result.trajectory, np.asarray(result.formation, dtype=float))
 
 
 def _odom_template(name: str) -> tuple[bytearray, int, int]:

@@ -22,6 +22,7 @@ from .comparison import (
 )
 from .formation import (
     average_formation_error,
+    desired_positions,
     instantaneous_errors,
     leader_referenced_errors,
     motion_directions,
@@ -48,6 +49,7 @@ __all__ = [
     "leader_referenced_errors",
     "min_surface_distance",
     "motion_directions",
+    "desired_positions",
     "path_lengths",
     "roughness",
     "settling_time",

@@ -87,13 +87,20 @@ def instantaneous_errors(
         from .groups import group_errors
 
         return group_errors(pose, slots, np.zeros(pose.shape[-2], dtype=np.intp), mask)
+    want = desired_positions(pose, slots)
+    errors: np.ndarray = np.hypot(pose[1:, :, 0] - want[..., 0], pose[1:, :, 1] - want[..., 1])
+    return errors
+
+
+def desired_positions(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
+    """(T, N, 2): each robot's slot in the world at measurements 1..T, in the frame of
+    eq. 5.1 (on the group centroid, turned to its direction of motion)."""
     phi = motion_directions(pose)
     c = pose[1:, :, :2].mean(axis=1)  # (T, 2)
     cs, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
     wx = c[:, 0:1] + cs * slots[:, 0] - sn * slots[:, 1]
     wy = c[:, 1:2] + sn * slots[:, 0] + cs * slots[:, 1]
-    errors: np.ndarray = np.hypot(pose[1:, :, 0] - wx, pose[1:, :, 1] - wy)
-    return errors
+    return np.stack([wx, wy], axis=-1)
 
 
 def average_formation_error(
