@@ -63,3 +63,36 @@ def grid6(path=None, steps=400, noise=0.0, communication=True):
         "sensing": {"robot": {"distance_variance": noise, "angle_variance": noise}},
         "robots": robots,
     }
+
+
+def kill_mid_run(cmd, db, count, at_least: int, what: str, timeout: float = 120.0) -> int:
+    """Start ``cmd`` (a robosquad command line) in a new process group, wait until
+    ``count(db)`` reaches ``at_least``, then SIGKILL it while holding the SQLite file's
+    write lock, so that it cannot commit more first, whatever the machine's speed.
+    Returns what was stored by then."""
+    import os
+    import signal
+    import sqlite3
+    import subprocess
+    import time
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.monotonic() + timeout
+    try:
+        while count(db) < at_least:
+            assert proc.poll() is None, f"the {what} finished before it could be killed"
+            assert time.monotonic() < deadline, "no progress"
+            time.sleep(0.02)
+        lock = sqlite3.connect(db, timeout=30, isolation_level=None)
+        lock.execute("BEGIN EXCLUSIVE")
+        assert proc.poll() is None, f"the {what} finished before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        lock.execute("ROLLBACK")
+        lock.close()
+    finally:
+        if proc.poll() is None:  # pragma: no cover
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == -signal.SIGKILL
+    return count(db)

@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import os
-import signal
 import sqlite3
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import yaml
 
 from robosquad.sweep import load_sweep, read_runs, run_sweep
+
+from .helpers import kill_mid_run
 
 pytestmark = pytest.mark.slow  # `make test-fast` leaves these out
 
@@ -75,30 +73,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
         "--workers",
         "1",
     ]
-    proc = subprocess.Popen(
-        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
-    )
-    db = killed / "results.sqlite"
-    deadline = time.monotonic() + 90
-    try:
-        while _count(db) < 4:
-            assert proc.poll() is None, "the sweep finished before it could be killed"
-            assert time.monotonic() < deadline, "no progress"
-            time.sleep(0.02)
-        # hold the database's write lock: the sweep cannot commit another batch, so
-        # the kill lands mid-way whatever the machine's speed
-        lock = sqlite3.connect(db, timeout=30, isolation_level=None)
-        lock.execute("BEGIN EXCLUSIVE")
-        assert proc.poll() is None, "the sweep finished before it could be killed"
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-        lock.execute("ROLLBACK")
-        lock.close()
-    finally:
-        if proc.poll() is None:  # pragma: no cover
-            os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == -signal.SIGKILL
-    stored = _count(db)
+    stored = kill_mid_run(cmd, killed / "results.sqlite", _count, 4, "sweep", 90.0)
     assert 4 <= stored < total  # killed mid-way; what was committed is there
     assert stored % 2 == 0  # whole batches only
 

@@ -5,12 +5,8 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
-import signal
 import sqlite3
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +30,8 @@ from robosquad.tune import (
     storage_url,
 )
 from robosquad.tune.objective import collect
+
+from .helpers import kill_mid_run
 
 D, A = "sensing.robot.distance_variance", "sensing.robot.angle_variance"
 
@@ -333,29 +331,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_trials(tmp_path):
     killed = tmp_path / "killed"
     cmd = [sys.executable, "-m", "robosquad.cli", "tune", str(spec), "--out", str(killed),
            "--workers", "1"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    db = killed / DB_NAME
-    deadline = time.monotonic() + 120
-    try:
-        while _complete(db) < 2:
-            assert proc.poll() is None, "the study finished before it could be killed"
-            assert time.monotonic() < deadline, "no progress"
-            time.sleep(0.02)
-        # hold the storage's write lock: the study cannot commit another trial, so the
-        # kill lands mid-way whatever the machine's speed
-        lock = sqlite3.connect(db, timeout=30, isolation_level=None)
-        lock.execute("BEGIN EXCLUSIVE")
-        assert proc.poll() is None, "the study finished before it could be killed"
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-        lock.execute("ROLLBACK")
-        lock.close()
-    finally:
-        if proc.poll() is None:  # pragma: no cover
-            os.killpg(proc.pid, signal.SIGKILL)
-    assert proc.returncode == -signal.SIGKILL
-    stored = _complete(db)
+    stored = kill_mid_run(cmd, killed / DB_NAME, _complete, 2, "study")
     assert 2 <= stored < 8
     assert cli_main(["tune", str(spec), "--out", str(killed), "--workers", "1",
                      "--resume"]) == 0

@@ -11,7 +11,7 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from ..scenario import Scenario
-from .render import RENDER_MODES, Renderer, check_render_mode
+from .render import RENDER_MODES, Renderer, Rendering, check_render_mode
 from .task import Task
 
 OBS_DTYPE = np.float64
@@ -22,7 +22,7 @@ def observation_box(size: int) -> spaces.Box:
     return spaces.Box(-np.inf, np.inf, shape=(size,), dtype=OBS_DTYPE)
 
 
-class FormationParallelEnv(ParallelEnv):
+class FormationParallelEnv(Rendering, ParallelEnv):
     """Every follower of a scenario is an agent (``robot_<id>``); group leaders drive
     their paths with their own law. See docs/envs.md for the observation, the action,
     the reward, termination and truncation.
@@ -103,21 +103,3 @@ class FormationParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return obs, rew, term, trunc, infos
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            import gymnasium
-
-            gymnasium.logger.warn("render() called without a render_mode; pass "
-                                  "render_mode='rgb_array' or 'human' to the constructor")
-            return None
-        d = self.task.driver
-        if self._renderer is None:
-            self._renderer = Renderer(self.task.scenario, self.render_mode, d._edges,
-                                      d._radii, d._polygons)
-        return self._renderer.draw(d.pose()[0], d.agents, d.sim.time)
-
-    def close(self) -> None:
-        self.task.close()
-        if self._renderer is not None:
-            self._renderer.close()

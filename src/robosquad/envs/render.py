@@ -4,6 +4,8 @@ video of frames shows the motion, not the camera's)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .. import api
@@ -110,3 +112,32 @@ class Renderer:
 
             plt.close(self._fig)
         self._fig = None
+
+
+class Rendering:
+    """``render`` and ``close`` of an environment over a :class:`~.task.Task` (the
+    Gymnasium and PettingZoo classes share them); the class sets ``task``,
+    ``render_mode`` and ``_renderer`` (None)."""
+
+    task: Any
+    render_mode: str | None
+    _renderer: Renderer | None
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode; pass "
+                                  "render_mode='rgb_array' or 'human' to the constructor")
+            return None
+        d = self.task.driver
+        if self._renderer is None:
+            self._renderer = Renderer(self.task.scenario, self.render_mode, d._edges,
+                                      d._radii, d._polygons)
+        return self._renderer.draw(d.pose()[0], d.agents, d.sim.time)
+
+    def close(self) -> None:
+        self.task.close()
+        if self._renderer is not None:
+            self._renderer.close()
+

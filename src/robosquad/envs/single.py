@@ -19,11 +19,11 @@ import numpy as np
 from gymnasium import spaces
 
 from ..scenario import Scenario
-from .render import RENDER_MODES, Renderer, check_render_mode
+from .render import RENDER_MODES, Renderer, Rendering, check_render_mode
 from .task import Task
 
 
-class FormationEnv(gymnasium.Env):
+class FormationEnv(Rendering, gymnasium.Env):
     """The formation task of a scenario as a single-agent Gymnasium environment (see
     docs/envs.md); the options are :class:`robosquad.envs.task.Task`'s."""
 
@@ -60,19 +60,3 @@ class FormationEnv(gymnasium.Env):
             self.render()
         return (out.obs[0], float(out.rewards[0].mean()), bool(out.terminated[0]),
                 bool(out.truncated[0]), info)
-
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode; pass "
-                                  "render_mode='rgb_array' or 'human' to the constructor")
-            return None
-        d = self.task.driver
-        if self._renderer is None:
-            self._renderer = Renderer(self.task.scenario, self.render_mode, d._edges,
-                                      d._radii, d._polygons)
-        return self._renderer.draw(d.pose()[0], d.agents, d.sim.time)
-
-    def close(self) -> None:
-        self.task.close()
-        if self._renderer is not None:
-            self._renderer.close()
