@@ -129,7 +129,8 @@ def blind_runs(sees_leader: np.ndarray, followers: np.ndarray) -> np.ndarray:
     # count at the last tick the follower saw a leader
     total = np.cumsum(blind, axis=-2)
     at_sight = np.maximum.accumulate(np.where(blind, 0, total), axis=-2)
-    return total - at_sight
+    runs: np.ndarray = total - at_sight
+    return runs
 
 
 def formation_lost_time(

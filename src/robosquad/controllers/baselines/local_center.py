@@ -31,7 +31,8 @@ def nearest_k(rd: Readings, candidate: np.ndarray, k: int) -> np.ndarray:
     first = np.searchsorted(g_sorted, g_sorted, side="left")
     rank = np.empty(len(order), dtype=np.int64)
     rank[order] = np.arange(len(order)) - first
-    return candidate & (rank < k)
+    nearest: np.ndarray = candidate & (rank < k)
+    return nearest
 
 
 class LocalCenter(SlotLaw):
