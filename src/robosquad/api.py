@@ -36,7 +36,8 @@ from .scenario.noise import (
 from .scenario.overrides import set_dotted
 
 if TYPE_CHECKING:  # the engine (numba) is imported when a run needs it, not on import
-    from .engine import Engine, NoiseLevels, Record, StepInfo
+    from .controllers import Context
+    from .engine import Engine, NoiseLevels, Record, Sensed, StepInfo
 
 # --------------------------------------------------------------------------- arguments
 #: the largest seed (as the scenario's simulation.seed)
@@ -580,6 +581,39 @@ class BatchSimulation:
     def step(self) -> StepInfo:
         """One tick of every replica."""
         return self._engine.step()
+
+    def sense(self, percepts: Sequence[str] = ()) -> Sensed:
+        """The first half of the next tick (``Engine.sense``): the percepts of every robot
+        (the laws' groups plus ``percepts``) and the laws' commands as forces; finish it
+        with :meth:`act`, which may command some robots otherwise."""
+        return self._engine.sense(frozenset(percepts))
+
+    def act(self, force: np.ndarray | None = None) -> StepInfo:
+        """The second half of the tick :meth:`sense` began: every robot moves under
+        ``force`` (R, N, 2; default the laws' commands)."""
+        return self._engine.act(force)
+
+    @property
+    def context(self) -> Context:
+        """What a control law is told about the team (``robosquad.controllers.Context``)."""
+        from .controllers import context_of
+
+        return context_of(self._engine.team)
+
+    def contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The contacts of the current state (present robots only), as the engine keeps
+        them: robot pairs (P, 3) ``replica, i, j`` (i < j) and robot-polygon contacts
+        (Q, 3) ``replica, robot, polygon``, robot indices in engine order."""
+        s, t = self._engine.state, self._engine.team
+        N, K = t.n, t.polygons.count
+        rr = s.contacts_rr
+        pairs = np.stack([rr // (N * N), (rr // N) % N, rr % N], axis=-1)
+        ro = s.contacts_ro
+        if K:
+            polys = np.stack([ro // (N * K), (ro // K) % N, ro % K], axis=-1)
+        else:
+            polys = np.zeros((0, 3), dtype=np.int64)
+        return pairs.reshape(-1, 3), polys.reshape(-1, 3)
 
     @property
     def steps_done(self) -> int:

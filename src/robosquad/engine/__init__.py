@@ -5,7 +5,7 @@ model and a state for callers that step a run by hand.
 """
 
 from .model import Model, compile_model
-from .simulation import Checkpoint, Engine, Record, StepInfo, initial_state, step
+from .simulation import Checkpoint, Engine, Record, Sensed, StepInfo, initial_state, step
 from .state import State
 from .team import NoiseLevels, Switches, Team, compile_team
 
@@ -15,6 +15,7 @@ __all__ = [
     "Model",
     "NoiseLevels",
     "Record",
+    "Sensed",
     "State",
     "StepInfo",
     "Switches",

@@ -35,7 +35,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..controllers.base import ControllerError, Percepts
+from ..controllers.base import PERCEPTS, ControllerError, Percepts
 from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES, Scenario
 from .kernels import ACTIVE, PRESENT
@@ -175,14 +175,35 @@ def _switch_map(model: Model) -> dict[str, np.ndarray]:
     return {n: model.sw[:, k].copy() for k, n in enumerate(SWITCH_NAMES)}
 
 
-def _step_split(
-    ker: dict[str, Callable[..., Any]], model: Model, s: State
-) -> tuple[State, StepInfo]:
+@dataclass(frozen=True)
+class Sensed:
+    """The first half of a tick (:meth:`Engine.sense`): what every robot sensed and what
+    the scenario's laws command from it. :meth:`Engine.act` finishes the tick.
+
+    ``percepts`` holds every group the engine senses (the laws' needs, plus those asked
+    for); ``force`` (R, N, 2) is the laws' command of every robot as a force in its
+    frame (velocity commands converted, as the engine does); ``info`` the laws' overlay
+    arrays and ``memory`` their memory after the tick.
+    """
+
+    percepts: Percepts
+    force: np.ndarray
+    memory: dict[str, dict[str, np.ndarray]]
+    info: dict[str, np.ndarray]
+    seg_index: np.ndarray
+    seg_start: np.ndarray
+    obstacle_counts: np.ndarray
+
+
+def _sense(ker: dict[str, Callable[..., Any]], model: Model, s: State,
+           extra: frozenset[str] = frozenset()) -> Sensed:
     a = model.arrays
     t = model.team
-    R, N, E = s.replicas, t.n, t.n_edges
-    want_comm = any("communication" in law.controller.needs for law in model.laws)
-    want_nbrs = any("neighbors" in law.controller.needs for law in model.laws)
+    R = s.replicas
+    want_comm = "communication" in extra or any(
+        "communication" in law.controller.needs for law in model.laws)
+    want_nbrs = "neighbors" in extra or any(
+        "neighbors" in law.controller.needs for law in model.laws)
     (heading, d1m, am, inr, vis, beta_c, v_c, goal, seg_idx, seg_start, counts, okey, od, ob,
      _oin, n_start, n_j, n_d, n_b, n_h, n_v) = ker["sense"](
         s.step, s.x, s.y, s.theta, s.v, s.seg_index, s.seg_start, a["rp"], a["sc"], model.nz,
@@ -200,6 +221,15 @@ def _step_split(
         heading=heading, odometry=s.odometry.copy(),
         velocity=np.stack([s.v, s.omega], axis=-1), goal=goal, replicas=R, **nbrs,
     )
+    force, memory, info = _control(model, s, percepts)
+    return Sensed(percepts=percepts, force=force, memory=memory, info=info,
+                  seg_index=seg_idx, seg_start=seg_start, obstacle_counts=counts)
+
+
+def _control(model: Model, s: State, percepts: Percepts
+             ) -> tuple[np.ndarray, dict[str, dict[str, np.ndarray]], dict[str, np.ndarray]]:
+    t = model.team
+    R, N, E = s.replicas, t.n, t.n_edges
     switches = _switch_map(model)
     force = np.zeros((R, N, 2))
     memory = {}
@@ -234,6 +264,17 @@ def _step_split(
                 else:  # per edge: the edges of its robots
                     mine = np.isin(t.edge_follower, law.robots)
                     info[k][:, mine] = arr[:, mine]
+    return force, memory, info
+
+
+def _act(ker: dict[str, Callable[..., Any]], model: Model, s: State, sensed: Sensed,
+         force: np.ndarray) -> tuple[State, StepInfo]:
+    a = model.arrays
+    t = model.team
+    R, N, E = s.replicas, t.n, t.n_edges
+    vis = sensed.percepts.leader_visible
+    inr = sensed.percepts.leader_in_range
+    assert vis is not None and inr is not None
     (x, y, th, v, om, wl, wr, odo, rr, ro, c_rr, c_ro, c_now) = ker["act"](
         s.step, force, s.x, s.y, s.theta, s.wheel_left, s.wheel_right, a["rp"], a["sc"],
         model.nz, s.keys, a["pa"], a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"],
@@ -246,15 +287,22 @@ def _step_split(
     sees = seen.reshape(R, N) | ~t.has_leaders | (a["rp"][:, ACTIVE] == 0.0)
     new = State(
         x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,
-        seg_index=seg_idx, seg_start=seg_start, contacts_rr=rr, contacts_ro=ro, keys=s.keys,
-        memory=memory, step=s.step + 1,
+        seg_index=sensed.seg_index, seg_start=sensed.seg_start, contacts_rr=rr,
+        contacts_ro=ro, keys=s.keys, memory=sensed.memory, step=s.step + 1,
     )
     out = StepInfo(
         leader_visible=vis, leader_in_range=inr, sees_leader=sees, total_force=force,
-        obstacle_readings=np.diff(counts).reshape(R, N), collisions_robot=c_rr,
-        collisions_obstacle=c_ro, contacts=c_now, **info,
+        obstacle_readings=np.diff(sensed.obstacle_counts).reshape(R, N),
+        collisions_robot=c_rr, collisions_obstacle=c_ro, contacts=c_now, **sensed.info,
     )
     return new, out
+
+
+def _step_split(
+    ker: dict[str, Callable[..., Any]], model: Model, s: State
+) -> tuple[State, StepInfo]:
+    sensed = _sense(ker, model, s)
+    return _act(ker, model, s, sensed, sensed.force)
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -371,6 +419,7 @@ class Engine:
             self.model = dataclasses.replace(compiled, switches=m.switches, sw=m.sw,
                                              noise=m.noise, nz=m.nz)
         self.state = initial_state(self.model, self.seeds)
+        self._sensed: Sensed | None = None
         self.last_info: StepInfo | None = None
         self.event_log: list[tuple[int, dict[str, Any]]] = []
         self._next_event = 0
@@ -382,6 +431,7 @@ class Engine:
         from .events import apply_event, as_event
 
         ev = as_event(event)
+        self._sensed = None
         self.model, self.state = apply_event(self.model, self.state, ev)
         self.event_log.append((self.state.step, ev.model_dump(mode="json", exclude_none=True)))
 
@@ -393,13 +443,53 @@ class Engine:
             self.apply(ev)
 
     def step(self) -> StepInfo:
+        self._sensed = None
         if self._next_event < len(self.scheduled):
             self._due()
         self.state, info = step(self.model, self.state, threads=self.threads)
+        return self._finish(info)
+
+    def _finish(self, info: StepInfo) -> StepInfo:
         if self.model.nav is not None:  # goal leaders replan and pace between ticks
             self.model, self.state = between_ticks(self.model, self.state, info)
         self.last_info = info
         return info
+
+    def sense(self, percepts: frozenset[str] = frozenset()) -> Sensed:
+        """The first half of the next tick, for a caller that commands some robots
+        itself: the events due before it applied, every robot sensed (the groups the
+        laws need, plus ``percepts``) and the laws' commands computed. :meth:`act`
+        finishes it; ``sense`` then ``act()`` is bit for bit :meth:`step`."""
+        unknown = sorted(set(percepts) - PERCEPTS)
+        if unknown:
+            raise ValueError(f"percepts: unknown groups {unknown}; expected some of "
+                             f"{sorted(PERCEPTS)}")
+        self._sensed = None
+        if self._next_event < len(self.scheduled):
+            self._due()
+        ker = kernels(_use_threads(self.threads))
+        self._sensed = _sense(ker, self.model, self.state, frozenset(percepts))
+        return self._sensed
+
+    def act(self, force: ArrayLike | None = None) -> StepInfo:
+        """The second half of the tick :meth:`sense` began: the robots move under
+        ``force`` (R, N, 2), every robot's command as a force in its frame (default:
+        the laws' own, ``Sensed.force``); the laws keep the memory they computed."""
+        sensed = getattr(self, "_sensed", None)
+        if sensed is None:
+            raise RuntimeError("act: no tick begun (call sense() first)")
+        if force is None:
+            f = sensed.force
+        else:
+            f = np.ascontiguousarray(force, dtype=float)
+            if f.shape != sensed.force.shape:
+                raise ValueError(f"force: expected shape {sensed.force.shape}, got {f.shape}")
+            if not np.isfinite(f).all():
+                raise ValueError("force: NaN or infinite values")
+        self._sensed = None
+        ker = kernels(_use_threads(self.threads))
+        self.state, info = _act(ker, self.model, self.state, sensed, f)
+        return self._finish(info)
 
     def run(self, steps: int | None = None, *, record: bool = True,
             progress: Callable[[int, int], object] | None = None) -> Record | None:
@@ -453,6 +543,7 @@ class Engine:
         self.model = self.model.with_noise(NoiseLevels(**{k: v.copy() for k, v in
                                                           cp.noise.items()}))
         self.state = State.from_bytes(cp.state)
+        self._sensed = None
         self.last_info = None
 
 
