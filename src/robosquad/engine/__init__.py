@@ -4,8 +4,9 @@
 model and a state for callers that step a run by hand.
 """
 
+from .checkpoint import Checkpoint
 from .model import Model, compile_model
-from .simulation import Checkpoint, Engine, Record, Sensed, StepInfo, initial_state, step
+from .simulation import Engine, Record, Sensed, StepInfo, initial_state, step
 from .state import State
 from .team import NoiseLevels, Switches, Team, compile_team
 

@@ -23,12 +23,8 @@ the tick, the noise source and the robot, edge or reading it belongs to.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import os
-import pickle
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numba
@@ -38,6 +34,7 @@ from numpy.typing import ArrayLike
 from ..controllers.base import PERCEPTS, ControllerError, Percepts
 from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES, Scenario
+from .checkpoint import Checkpoint, check_restorable, scenario_digest
 from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
 from .navigation import between_ticks, path_tables, with_path_tables
@@ -305,45 +302,6 @@ def _step_split(
     return _act(ker, model, s, sensed, sensed.force)
 
 
-# --------------------------------------------------------------------------- checkpoints
-@dataclass(frozen=True)
-class Checkpoint:
-    """A run's state with its switches, noise levels and seeds, tied to its scenario.
-
-    ``save(path)`` writes it (pickle of plain arrays and the state's npz bytes);
-    :meth:`Engine.restore` continues bit-identically to an uninterrupted run.
-    """
-
-    scenario_digest: str
-    seeds: tuple[int, ...]
-    state: bytes  # State.to_bytes()
-    switches: dict[str, np.ndarray]
-    noise: dict[str, np.ndarray]
-    #: events applied so far, in order, as (tick, event data); the scenario's own
-    #: first ``events_done`` of them (in time order) among them
-    events: tuple[tuple[int, dict[str, Any]], ...] = ()
-    events_done: int = 0
-    #: goal leaders' replanned path tables and navigation (engine.navigation.path_tables)
-    paths: dict[str, Any] | None = None
-
-    def save(self, path: str | os.PathLike[str]) -> None:
-        from ..fileio import atomic_write_bytes
-
-        atomic_write_bytes(Path(path), pickle.dumps(self, protocol=pickle.HIGHEST_PROTOCOL))
-
-    @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> Checkpoint:
-        with open(path, "rb") as fh:
-            obj = pickle.load(fh)  # noqa: S301 - a file this program wrote
-        if not isinstance(obj, cls):
-            raise ValueError(f"{path}: not a robosquad checkpoint")
-        return obj
-
-
-def scenario_digest(sc: Scenario) -> str:
-    return hashlib.sha256(sc.model_dump_json().encode()).hexdigest()
-
-
 # --------------------------------------------------------------------------- stateful wrapper
 class Engine:
     """R independent replicas of one scenario, advanced together.
@@ -524,6 +482,7 @@ class Engine:
             raise ValueError("checkpoint: it belongs to another scenario")
         if len(cp.seeds) != self.R:
             raise ValueError(f"checkpoint: {len(cp.seeds)} replicas, this engine has {self.R}")
+        check_restorable(cp, self._compiled, initial_state(self._compiled, list(cp.seeds)))
         self.seeds = list(cp.seeds)
         from .events import apply_event
 

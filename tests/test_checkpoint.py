@@ -1,0 +1,184 @@
+"""Checkpoint files are data: a zip of ``.npy`` arrays and a JSON manifest, nothing of
+which is executed. Crafted files (a pickle whose loading would create a marker file, an
+archive with an array of objects, a truncated or lying archive) are refused with a clear
+error, and the marker never appears."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import pickle
+import zipfile
+
+import numpy as np
+import pytest
+
+import robosquad as rs
+from robosquad.engine import Checkpoint, Engine
+from robosquad.engine.checkpoint import CheckpointError
+
+SCENARIO = {
+    "schema_version": 1,
+    "simulation": {"dt": 0.1, "steps": 20, "seed": 4},
+    "robots": [
+        {"id": 0, "pose": [0, 0, 0],
+         "path": {"mode": "speed-time", "segments": [{"speed": 0.2, "duration": 100}]}},
+        {"id": 1, "pose": [-1, 0, 0], "follow": [{"robot": 0, "distance": 1, "angle": 180}]},
+    ],
+}
+
+
+class _Marker:
+    """Unpickling this creates ``path``: the proof that a loader ran code."""
+
+    def __init__(self, path: str) -> None:
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+@pytest.fixture(scope="module")
+def engine():
+    e = Engine(rs.load_scenario(SCENARIO), seeds=[4])
+    e.run(7, record=False)
+    return e
+
+
+def test_round_trip_continues_bit_for_bit(engine, tmp_path):
+    cp = engine.checkpoint()
+    cp.save(tmp_path / "run.ckpt")
+    with zipfile.ZipFile(tmp_path / "run.ckpt") as z:
+        manifest = json.loads(z.read("manifest.json"))
+        assert all(n.endswith(".npy") for n in z.namelist() if n != "manifest.json")
+    assert manifest["format"] == "robosquad-checkpoint" and manifest["version"] == 1
+    assert manifest["scenario_digest"] == cp.scenario_digest and manifest["seeds"] == [4]
+    # restored from the file and from the object in memory: the same run onwards
+    from_file = Engine(engine.scenario, seeds=[4])
+    from_file.restore(Checkpoint.load(tmp_path / "run.ckpt"))
+    in_memory = Engine(engine.scenario, seeds=[4])
+    in_memory.restore(cp)
+    from_file.run(5, record=False)
+    in_memory.run(5, record=False)
+    assert from_file.state.step == 12
+    np.testing.assert_array_equal(from_file.state.pose, in_memory.state.pose)
+    np.testing.assert_array_equal(from_file.state.keys, in_memory.state.keys)
+
+
+def test_a_pickle_is_refused_and_runs_nothing(tmp_path):
+    marker = tmp_path / "marker"
+    bad = tmp_path / "evil.ckpt"
+    bad.write_bytes(pickle.dumps(_Marker(str(marker))))
+    # the payload is real: unpickling it does create the marker
+    probe = tmp_path / "probe"
+    pickle.loads(pickle.dumps(_Marker(str(probe)))).close()
+    assert probe.exists()
+    with pytest.raises(CheckpointError, match="evil.ckpt: not a robosquad checkpoint.*zip"):
+        Checkpoint.load(bad)
+    assert not marker.exists()
+
+
+def _archive(members: dict[str, bytes], compression=zipfile.ZIP_STORED) -> bytes:
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=compression) as z:
+        for k, v in members.items():
+            z.writestr(k, v)
+    return buf.getvalue()
+
+
+def _members(cp: Checkpoint) -> dict[str, bytes]:
+    with zipfile.ZipFile(io.BytesIO(cp.to_bytes())) as z:
+        return {n: z.read(n) for n in z.namelist()}
+
+
+def _object_npy(marker: str) -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.array([_Marker(marker)], dtype=object), allow_pickle=True)
+    return buf.getvalue()
+
+
+def test_an_array_of_objects_is_refused_and_runs_nothing(engine, tmp_path):
+    marker = tmp_path / "marker"
+    m = _members(engine.checkpoint())
+    m["state/x.npy"] = _object_npy(str(marker))
+    f = tmp_path / "objects.ckpt"
+    f.write_bytes(_archive(m))
+    with pytest.raises(CheckpointError, match="state/x.*Python objects"):
+        Checkpoint.load(f)
+    # np.savez of objects is refused the same way
+    buf = io.BytesIO()
+    np.savez(buf, manifest=np.array([_Marker(str(marker))], dtype=object))
+    f.write_bytes(buf.getvalue())
+    with pytest.raises(CheckpointError, match="not a robosquad checkpoint"):
+        Checkpoint.load(f)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("cut", [10, 200, 0.5, -30])
+def test_a_truncated_file_is_refused(engine, tmp_path, cut):
+    data = engine.checkpoint().to_bytes()
+    n = int(len(data) * cut) if isinstance(cut, float) else cut
+    f = tmp_path / "cut.ckpt"
+    f.write_bytes(data[:n])
+    with pytest.raises(CheckpointError, match="cut.ckpt: not a robosquad checkpoint"):
+        Checkpoint.load(f)
+
+
+def test_a_header_that_claims_a_huge_array_is_refused_before_allocating(engine, tmp_path):
+    m = _members(engine.checkpoint())
+    hdr = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        hdr, {"descr": "<f8", "fortran_order": False, "shape": (10**12,)})
+    m["state/x.npy"] = b"\x93NUMPY\x01\x00" + hdr.getvalue()[8:] + b"\0" * 64
+    f = tmp_path / "huge.ckpt"
+    f.write_bytes(_archive(m))
+    with pytest.raises(CheckpointError, match="state/x.*header says"):
+        Checkpoint.load(f)
+
+
+@pytest.mark.parametrize("edit, match", [
+    (lambda m: m.update(version=2), "version 2"),
+    (lambda m: m.update(format="other"), "format"),
+    (lambda m: m.update(seeds=["1"]), "seeds"),
+    (lambda m: m.update(events_done=99), "events_done"),
+    (lambda m: m["arrays"].append("state/extra"), "missing"),
+])
+def test_a_manifest_that_is_not_ours_is_refused(engine, tmp_path, edit, match):
+    m = _members(engine.checkpoint())
+    man = json.loads(m["manifest.json"])
+    edit(man)
+    m["manifest.json"] = json.dumps(man).encode()
+    f = tmp_path / "m.ckpt"
+    f.write_bytes(_archive(m))
+    with pytest.raises(CheckpointError, match=match):
+        Checkpoint.load(f)
+
+
+def test_compressed_members_are_refused(engine, tmp_path):
+    f = tmp_path / "z.ckpt"
+    f.write_bytes(_archive(_members(engine.checkpoint()), zipfile.ZIP_DEFLATED))
+    with pytest.raises(CheckpointError, match="compressed"):
+        Checkpoint.load(f)
+
+
+def test_arrays_that_do_not_fit_the_scenario_are_refused_before_a_tick(engine, tmp_path):
+    m = _members(engine.checkpoint())
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.zeros((1, 9)))
+    m["state/x.npy"] = buf.getvalue()
+    f = tmp_path / "shape.ckpt"
+    f.write_bytes(_archive(m))
+    cp = Checkpoint.load(f)  # well-formed data ...
+    other = Engine(engine.scenario, seeds=[4])
+    with pytest.raises(CheckpointError, match="state x is float64\\[1, 9\\]"):
+        other.restore(cp)  # ... but not this scenario's
+    assert other.state.step == 0
+
+
+def test_a_directory_or_device_is_refused(tmp_path):
+    with pytest.raises(CheckpointError, match="directory"):
+        Checkpoint.load(tmp_path)
+    if os.path.exists("/dev/zero"):
+        with pytest.raises(CheckpointError, match="regular file"):
+            Checkpoint.load("/dev/zero")
