@@ -178,3 +178,52 @@ def test_mutated_examples_fail_only_with_scenario_errors():
 
     check()
     assert outcomes["error"] > 50
+
+
+# --------------------------------------------------------------------------- YAML 1.2 booleans
+YAML11_WORDS = ["on", "off", "yes", "no", "y", "n", "On", "OFF", "Yes", "NO", "Y", "N"]
+
+
+@pytest.mark.parametrize("word", YAML11_WORDS)
+def test_yaml11_boolean_words_are_text_as_keys_and_values(word):
+    from robosquad.scenario.loader import parse_yaml
+
+    assert parse_yaml(f"{word}: {word}\n") == {word: word}
+    assert parse_yaml(f"[{word}, {{{word}: 1}}]") == [word, {word: 1}]
+
+
+@pytest.mark.parametrize("word, value", [("true", True), ("True", True), ("TRUE", True),
+                                         ("tRuE", True), ("false", False), ("False", False),
+                                         ("FALSE", False), ("fAlSe", False)])
+def test_true_and_false_in_any_case_are_booleans(word, value):
+    from robosquad.scenario.loader import parse_yaml
+
+    assert parse_yaml(f"a: {word}") == {"a": value}
+    assert parse_yaml(f"'{word}': 1") == {word: 1}  # quoted: text
+
+
+def _events_file(tmp_path, events: str) -> Path:
+    f = tmp_path / "events.yaml"
+    f.write_text(
+        "schema_version: 1\nsimulation: {steps: 30}\nrobots:\n"
+        "  - {id: 0, pose: [0, 0, 0], path: {mode: speed-time, segments: "
+        "[{speed: 0.2, duration: 60}]}}\n"
+        "  - {id: 1, pose: [-1, 0, 0], follow: [{robot: 0, distance: 1, angle: 180}]}\n"
+        f"events:\n{events}", encoding="utf-8")
+    return f
+
+
+def test_documented_switch_and_communication_events_load_from_a_file(tmp_path):
+    f = _events_file(tmp_path, "  - {at: 1, switch: {name: follow, on: false}}\n"
+                               "  - {at: 2, communication: {on: false}}\n")
+    sc = load_scenario(f)
+    assert sc.events[0].switch.on is False and sc.events[1].communication.on is False
+
+
+@pytest.mark.parametrize("word", ["off", "no", "n"])
+def test_a_yaml11_word_where_a_boolean_is_meant_is_a_clear_error(tmp_path, word, capsys):
+    f = _events_file(tmp_path, f"  - {{at: 1, switch: {{name: follow, on: {word}}}}}\n")
+    rc = main(["validate", str(f)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert "events[0].switch.on" in err and f"got '{word}'" in err

@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from .noise import NOISE_FIELDS, check_noise
 
@@ -44,14 +44,14 @@ class SwitchAction(_Model):
 
     name: Literal["goal", "follow", "avoid", "prediction", "communication"] = Field(
         description="goal | follow | avoid | prediction | communication")
-    on: bool = Field(description="the new value")
+    on: StrictBool = Field(description="the new value")
     robots: _Ids | None = Field(None, description="ids; all robots when left out")
 
 
 class CommunicationAction(_Model):
     """Radio on or off (the ``communication`` switch; off: followers estimate)."""
 
-    on: bool = Field(description="the new value")
+    on: StrictBool = Field(description="the new value")
     robots: _Ids | None = Field(None, description="ids; all robots when left out")
 
 

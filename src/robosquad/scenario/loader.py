@@ -461,6 +461,16 @@ def _construct_mapping(
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 _UniqueKeyLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXP_FLOAT, list("-+0123456789"))
+# Booleans of YAML 1.2's core schema: only true and false (in any case). PyYAML follows
+# YAML 1.1, where on/off/yes/no/y/n are booleans too, so that the key of
+# ``switch: {name: follow, on: false}`` would read as True; here they stay text.
+_BOOL_TAG = "tag:yaml.org,2002:bool"
+_UniqueKeyLoader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in rules if tag != _BOOL_TAG]
+    for first, rules in _UniqueKeyLoader.yaml_implicit_resolvers.items()
+}
+_UniqueKeyLoader.add_implicit_resolver(
+    _BOOL_TAG, re.compile(r"^(?:[Tt][Rr][Uu][Ee]|[Ff][Aa][Ll][Ss][Ee])$"), list("tTfF"))
 
 
 def parse_yaml(text: str | bytes, source: str = "<text>") -> Any:
