@@ -20,7 +20,7 @@ source          index        draws
 =============== ============ ===================================================
 compass         robot        normal (first of the pair)
 robot_sensor    edge         normals: distance, bearing
-communication   edge         uniform (first of the pair)
+communication   edge         uniform (first of the pair); sub 2: the link's channel (radio)
 obstacle_sensor robot, key   normals: distance, bearing (key: polygon k -> k, robot j -> K + j)
 actuator        robot        uniforms: left, right wheel
 odometry        robot        normals (a, b), then sub 1: normal (theta)
@@ -124,6 +124,14 @@ def uniform_pair(
     """Two independent uniforms on [-1, 1), as 2 U[0, 1) - 1."""
     u, w = _unit_pair(key, tick, source, sub, index, index2)
     return 2.0 * u - 1.0, 2.0 * w - 1.0
+
+
+@njit()
+def unit_pair(
+    key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
+) -> tuple[float, float]:
+    """Two independent uniforms on [0, 1), 53 random bits each."""
+    return _unit_pair(key, tick, source, sub, index, index2)
 
 
 @njit()

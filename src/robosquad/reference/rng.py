@@ -74,3 +74,8 @@ def uniform_pair(key, tick, source, sub, index, index2=0) -> tuple[float, float]
     """Two independent uniforms on [-1, 1), as 2 U[0, 1) - 1."""
     u, w = _units(key, tick, source, sub, index, index2)
     return 2.0 * u - 1.0, 2.0 * w - 1.0
+
+
+def unit_pair(key, tick, source, sub, index, index2=0) -> tuple[float, float]:
+    """Two independent uniforms on [0, 1), 53 random bits each."""
+    return _units(key, tick, source, sub, index, index2)
