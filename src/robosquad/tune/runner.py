@@ -22,7 +22,12 @@ trials are never run side by side, which would make the history depend on timing
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import json
+import os
+import re
+import secrets
 import time
 import warnings
 from collections.abc import Callable
@@ -41,6 +46,62 @@ ProgressFn = Callable[[int, int, float | None], None]  # (trials done, trials, b
 
 class TuneStoreError(RuntimeError):
     """The output folder holds a study that this run may not continue."""
+
+
+#: trial attributes in which optuna's CMA-ES sampler keeps its optimizer, a pickle
+_PICKLED_STATE = re.compile(r"^(?:cma|sepcma|cmawm):optimizer")
+SIGNATURE_ATTR = "robosquad:sampler-state"
+
+
+def sampler_state_guard(study: Any, plan: TunePlan, trial: Any = None) -> None:
+    """Keep optuna from unpickling sampler state that this user's robosquad did not write.
+
+    optuna's CMA-ES sampler stores its optimizer in the study as a pickle and unpickles it
+    for every later trial, so a study file from someone else could run code on
+    ``--resume``. With ``trial``, sign what the sampler stored in it: an HMAC-SHA256, under
+    a key kept in ``$XDG_STATE_HOME/robosquad/tune.key`` (created once, mode 0600), of the
+    study name, the trial number and the stored text. Without, check every trial of the
+    study before a sampler reads any: pickled state without this key's signature is a
+    :class:`TuneStoreError` (with the ``tpe`` sampler, which keeps no pickles, nothing is
+    read and nothing is checked).
+    """
+    if plan.spec.sampler.kind != "cmaes":
+        return
+    home = Path(os.environ.get("XDG_STATE_HOME") or Path.home() / ".local" / "state")
+    key_file = home / "robosquad" / "tune.key"
+    if not key_file.exists():
+        key_file.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            fd = os.open(key_file, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        except FileExistsError:
+            pass
+        else:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(secrets.token_hex(32) + "\n")
+    key = key_file.read_text(encoding="ascii").strip().encode()
+
+    def signature(t: Any) -> str | None:
+        state = {k: v for k, v in t.system_attrs.items() if _PICKLED_STATE.match(k)}
+        if not state:
+            return None
+        text = json.dumps([study.study_name, t.number, state], sort_keys=True)
+        return hmac.new(key, text.encode(), hashlib.sha256).hexdigest()
+
+    if trial is not None:
+        frozen = study._storage.get_trial(trial._trial_id)
+        sig = signature(frozen)
+        if sig is not None:
+            trial.set_user_attr(SIGNATURE_ATTR, sig)
+        return
+    for t in study.get_trials(deepcopy=False):
+        sig = signature(t)
+        if sig is not None and not hmac.compare_digest(
+                str(t.user_attrs.get(SIGNATURE_ATTR, "")), sig):
+            raise TuneStoreError(
+                f"trial {t.number} of study {study.study_name!r} holds CMA-ES sampler state "
+                f"that robosquad did not write with this user's key ({key_file}); optuna "
+                "keeps it as a pickle, which can run code, so the study is not resumed "
+                "(resume only studies you made, or start afresh in another --out)")
 
 
 def _optuna() -> Any:
@@ -100,6 +161,10 @@ def open_study(plan: TunePlan, out: str | Path, *, resume: bool, create: bool = 
                 f"{', '.join(diff)}; only trials, description and batch_size may change on "
                 "--resume (choose another --out)"
             )
+        try:
+            sampler_state_guard(study, plan)
+        except TuneStoreError as exc:
+            raise TuneStoreError(f"{db}: {exc}") from None
         return study
     if not create:
         return None
@@ -144,6 +209,7 @@ def _run_trial(study: Any, plan: TunePlan, trial: Any, executor: Any) -> None:
             values[path] = trial.suggest_int(path, int(par.low), int(par.high), log=par.log)
         else:
             values[path] = trial.suggest_float(path, par.low, par.high, log=par.log)
+    sampler_state_guard(study, plan, trial)  # what the sampler stored while drawing them
     params = params_of(plan.spec, values)
     t0 = time.perf_counter()
     try:
