@@ -84,3 +84,86 @@ def test_viewer_scene_numbers_the_groups_for_the_page():
     assert scene["groups"] == [0, 0, 0, 1, 1, 1]
     assert scene["leaders"] == [True, False, False, True, False, False]
     assert len(set(COLOUR.groups[:2])) == 2  # two groups, two follower colours
+
+
+# --------------------------------------------------------------------------- linear graph passes
+def _random_forest_dag(n, seed):
+    """A random follow DAG on n robots: each follows up to 3 lower-index robots (so it is
+    acyclic), about one in 50 is a group leader; then the indices are shuffled."""
+    rng = np.random.default_rng(seed)
+    leaders = []
+    for k in range(n):
+        if k == 0 or rng.random() < 0.02:
+            leaders.append([])
+        else:
+            m = int(rng.integers(1, 4))
+            leaders.append(sorted(set(rng.integers(0, k, size=m).tolist())))
+    perm = rng.permutation(n)  # robot k becomes perm[k]
+    out = [[] for _ in range(n)]
+    for k, ls in enumerate(leaders):
+        out[perm[k]] = [int(perm[j]) for j in ls]
+    return out
+
+
+def _walk_heads(leaders):
+    heads = []
+    for k in range(len(leaders)):
+        j = k
+        while leaders[j]:
+            j = leaders[j][0]
+        heads.append(j)
+    return heads
+
+
+def test_group_heads_match_walking_every_chain():
+    from robosquad.scenario.graph import group_heads
+
+    for seed in range(5):
+        leaders = _random_forest_dag(400, seed)
+        first = np.array([ls[0] if ls else k for k, ls in enumerate(leaders)])
+        assert group_heads(first).tolist() == _walk_heads(leaders)
+    # a single column of 5000 (depth 4999) takes about 13 pointer-jumping passes
+    col = np.maximum(np.arange(5000) - 1, 0)
+    assert (group_heads(col) == 0).all()
+
+
+def test_leader_table_orders_and_depths_like_the_mapping_functions():
+    from robosquad.scenario.graph import depth, leader_table
+
+    for seed in range(5):
+        leaders = _random_forest_dag(300, seed)
+        ptr = np.cumsum([0] + [len(ls) for ls in leaders])
+        flat = np.array([j for ls in leaders for j in ls], dtype=np.int64)
+        order, dep = leader_table(ptr, flat)
+        pos = np.empty(len(order), dtype=int)
+        pos[order] = np.arange(len(order))
+        assert sorted(order.tolist()) == list(range(300))
+        assert all(pos[j] < pos[k] for k, ls in enumerate(leaders) for j in ls)
+        want = depth(dict(enumerate(leaders)))
+        assert dep.tolist() == [want[k] for k in range(300)]
+
+
+def test_forest_order_puts_every_robot_after_its_first_leader():
+    from robosquad.scenario.graph import forest_order
+
+    leaders = _random_forest_dag(500, 7)
+    first = np.array([ls[0] if ls else k for k, ls in enumerate(leaders)])
+    order = forest_order(first)
+    pos = np.empty(500, dtype=int)
+    pos[order] = np.arange(500)
+    assert sorted(order.tolist()) == list(range(500))
+    assert all(pos[first[k]] < pos[k] for k in range(500) if first[k] != k)
+
+
+def test_cycles_are_refused_by_the_array_passes():
+    import pytest
+
+    from robosquad.scenario.graph import FollowGraphError, forest_order, group_heads, leader_table
+
+    first = np.array([1, 2, 0, 3])  # 0 -> 1 -> 2 -> 0
+    with pytest.raises(FollowGraphError, match="cycle"):
+        group_heads(first)
+    with pytest.raises(FollowGraphError, match="cycle"):
+        forest_order(first)
+    with pytest.raises(FollowGraphError, match="cycle"):
+        leader_table(np.array([0, 1, 2, 3, 3]), np.array([1, 2, 0]))

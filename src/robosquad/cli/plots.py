@@ -40,7 +40,7 @@ def _colors(n: int):
 def _robot_colors(sc: Scenario, n: int):
     """One colour per robot; with several group leaders one colour per group, so that
     the groups tell apart (shades of it would not survive the small discs)."""
-    from ..scenario.navigation import group_leaders
+    from ..scenario.graph import group_leaders
 
     heads = group_leaders(sc)
     order = sorted(set(heads))

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..scenario.events import joining_robots
 from ..scenario.formation import formation_slots
+from ..scenario.graph import first_leaders, group_heads
 from ..scenario.model import (
     PositionSpeedPath,
     PositionTimePath,
@@ -170,22 +171,7 @@ class Switches:
 def _group_leaders(sc: Scenario) -> np.ndarray:
     """(N,) for each robot the group leader reached by following first follow records
     (the graph is acyclic, checked by the scenario layer)."""
-    index = {r.id: k for k, r in enumerate(sc.robots)}
-    first = [index[r.follow[0].robot] if r.follow else k for k, r in enumerate(sc.robots)]
-    out = np.full(len(first), -1, dtype=np.int64)
-    for k in range(len(first)):
-        # walk up to a robot whose head is known, then label the whole walk: each
-        # robot is visited once (a long column would otherwise cost O(n^2))
-        walk = []
-        j = k
-        while out[j] < 0 and first[j] != j:
-            walk.append(j)
-            j = first[j]
-        head = out[j] if out[j] >= 0 else j
-        out[j] = head
-        for w in walk:
-            out[w] = head
-    return out
+    return group_heads(first_leaders(sc))
 
 
 def compile_team(sc: Scenario) -> Team:

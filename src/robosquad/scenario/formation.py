@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .graph import topological_order
+from .graph import first_leaders, forest_order
 from .model import Scenario
 
 
@@ -25,9 +25,8 @@ def formation_slots(scenario: Scenario) -> np.ndarray:
         slots = np.array([scenario.formation.slots[i] for i in ids], dtype=float)
         given: np.ndarray = slots - slots.mean(axis=0)
         return given
-    by_id = {r.id: r for r in scenario.robots}
-    leaders = {r.id: [f.robot for f in r.follow] for r in scenario.robots}
-    heads = [r for r in scenario.robots if not r.follow]
+    robots = scenario.robots
+    heads = [r for r in robots if not r.follow]
     ref = heads[0]
     x0, y0, h0 = ref.pose[0], ref.pose[1], math.radians(ref.pose[2])
     c, s = math.cos(-h0), math.sin(-h0)
@@ -35,14 +34,14 @@ def formation_slots(scenario: Scenario) -> np.ndarray:
     for r in heads:
         dx, dy = r.pose[0] - x0, r.pose[1] - y0
         pos[r.id] = (c * dx - s * dy, s * dx + c * dy)
-    for rid in topological_order(leaders):
-        robot = by_id[rid]
+    for k in forest_order(first_leaders(scenario)).tolist():
+        robot = robots[k]
         if not robot.follow:
             continue
         f = robot.follow[0]
         lx, ly = pos[f.robot]
         g = math.radians(f.angle)
-        pos[rid] = (lx + f.distance * math.cos(g), ly + f.distance * math.sin(g))
+        pos[robot.id] = (lx + f.distance * math.cos(g), ly + f.distance * math.sin(g))
     slots = np.array([pos[i] for i in ids], dtype=float)
     derived: np.ndarray = slots - slots.mean(axis=0)
     return derived

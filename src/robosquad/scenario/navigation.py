@@ -37,10 +37,12 @@ from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 from shapely.ops import nearest_points
 
+from .graph import group_leaders
+
 if TYPE_CHECKING:
     from .model import Scenario
 
-__all__ = ["Plan", "PlanningError", "blocks", "grow", "group_leaders", "half_width", "plan",
+__all__ = ["Plan", "PlanningError", "blocks", "grow", "half_width", "plan",
            "plan_route"]
 
 #: a segment may run along the grown region's boundary; its interior is this much smaller
@@ -282,22 +284,6 @@ class GoalSetup:
         if not slowed:
             return worst > self.slow_distance
         return worst > self.slow_resume
-
-
-def group_leaders(sc: Scenario) -> list[int]:
-    """For each robot the index of the group leader its first follow records lead to
-    (the groups of the metrics, ``robosquad.metrics.groups``)."""
-    index = {r.id: k for k, r in enumerate(sc.robots)}
-    head = []
-    for k in range(len(sc.robots)):
-        j = k
-        for _ in range(len(sc.robots)):
-            r = sc.robots[j]
-            if not r.follow:
-                break
-            j = index[r.follow[0].robot]
-        head.append(j)
-    return head
 
 
 def goal_setups(sc: Scenario) -> list[GoalSetup]:
