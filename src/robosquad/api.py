@@ -187,35 +187,40 @@ class Result:
         }
 
 
-def _metrics_for(sc: Scenario, slots, pose, rec: Record, r: int, radii: np.ndarray) -> dict:
+def _batch_metrics(sc: Scenario, slots, rec: Record, radii: np.ndarray) -> list[dict]:
+    """The metrics of every replica of ``rec``, computed together (metrics.batch_metrics)."""
     followers = np.array([bool(rb.follow) for rb in sc.robots])
     leader = next(k for k, rb in enumerate(sc.robots) if not rb.follow)
     index = {rb.id: k for k, rb in enumerate(sc.robots)}
     # groups follow each robot's first follow record (the one that places its slot)
     first_leader = np.array([index[rb.follow[0].robot] if rb.follow else -1 for rb in sc.robots])
-    from .metrics import compute_metrics
+    from .metrics import batch_metrics
 
-    return compute_metrics(
-        pose,
+    def runs_first(a: np.ndarray) -> np.ndarray:  # (T+1, R, ...) -> (R, T+1, ...)
+        return np.ascontiguousarray(np.moveaxis(a, 1, 0))
+
+    return batch_metrics(
+        runs_first(rec.pose),
         slots,
         dt=sc.simulation.dt,
         followers=followers,
         leader=leader,
-        sees_leader=rec.sees_leader[:, r],
-        collisions_robot=rec.collisions_robot[:, r],
-        collisions_obstacle=rec.collisions_obstacle[:, r],
+        sees_leader=runs_first(rec.sees_leader),
+        collisions_robot=runs_first(rec.collisions_robot),
+        collisions_obstacle=runs_first(rec.collisions_obstacle),
         lost_after=sc.metrics.lost_after,
-        wheels=rec.wheels[:, r],
+        wheels=runs_first(rec.wheels),
         radii=radii,
         first_leader=first_leader,
         robot_ids=[rb.id for rb in sc.robots],
-        in_formation=rec.in_formation[:, r],
+        in_formation=runs_first(rec.in_formation),
     )
 
 
 def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
     out = []
     slots = formation_slots(engine.scenario)
+    metrics = _batch_metrics(engine.scenario, slots, rec, engine.team.radius)
     for r, seed in enumerate(engine.seeds):
         pose = rec.pose[:, r]
         res = Result(
@@ -232,7 +237,7 @@ def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list
             formation=slots,
             in_formation=rec.in_formation[:, r],
         )
-        res.metrics = _metrics_for(engine.scenario, slots, pose, rec, r, engine.team.radius)
+        res.metrics = metrics[r]
         out.append(res)
     return out
 

@@ -9,6 +9,7 @@ from typing import Any, SupportsFloat
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .batch import runs_metrics
 from .comparison import (
     SETTLE_FRACTION,
     blind_runs,
@@ -35,6 +36,7 @@ from .motion import formation_lost, roughness
 __all__ = [
     "SETTLE_FRACTION",
     "average_formation_error",
+    "batch_metrics",
     "blind_runs",
     "comparison_measures",
     "compute_metrics",
@@ -124,6 +126,72 @@ def compute_metrics(
                    wheels=wheels, radii=radii, ids=ids, thr=thr)
     return out if mask is None else _masked(e, lead, mask, gs, pose, slots, leader, fol, thr,
                                             dt, out)
+
+
+def batch_metrics(
+    pose: np.ndarray,
+    slots: np.ndarray,
+    *,
+    dt: float,
+    followers: np.ndarray,
+    leader: int,
+    sees_leader: np.ndarray,
+    collisions_robot: np.ndarray,
+    collisions_obstacle: np.ndarray,
+    lost_after: float,
+    wheels: np.ndarray | None = None,
+    radii: np.ndarray | None = None,
+    first_leader: np.ndarray | None = None,
+    robot_ids: Sequence[int] | None = None,
+    settle_threshold: float | None = None,
+    in_formation: np.ndarray | None = None,
+) -> list[dict[str, Any]]:
+    """:func:`compute_metrics` of each of R runs of one team, computed together.
+
+    The arguments are those of :func:`compute_metrics` with the runs on a leading axis:
+    ``pose`` (R, T+1, N, 3), ``sees_leader`` and ``in_formation`` (R, T+1, N),
+    ``collisions_*`` (R, T+1), ``wheels`` (R, T+1, N, 2); the team's arrays (``slots``,
+    ``followers``, ``radii``, ``first_leader``, ``robot_ids``) are shared. The runs in
+    which every robot is in the formation throughout are measured in array passes over
+    the replica axis (:mod:`.batch`), the others one by one; the numbers agree with
+    :func:`compute_metrics` run by run to rounding (1e-12).
+    """
+    pose = np.asarray(pose, dtype=float)
+    if pose.ndim != 4 or pose.shape[-1] != 3:
+        raise ValueError(f"pose: expected (runs, steps + 1, robots, 3), got {pose.shape}")
+    runs = pose.shape[0]
+    full: np.ndarray = np.ones(runs, dtype=bool)
+    if in_formation is not None:
+        mask = np.asarray(in_formation, dtype=bool)
+        if mask.shape != pose.shape[:3]:
+            raise ValueError(f"in_formation: expected shape {pose.shape[:3]} (runs, steps + 1, "
+                             f"robots) like the trajectories, got {mask.shape}")
+        full = np.asarray(mask.all(axis=(1, 2)))
+    sees = np.asarray(sees_leader, dtype=bool)
+    coll_r, coll_o = np.asarray(collisions_robot), np.asarray(collisions_obstacle)
+    out: list[dict[str, Any]] = [{} for _ in range(runs)]
+    for r in np.flatnonzero(~full).tolist():
+        out[r] = compute_metrics(
+            pose[r], slots, dt=dt, followers=followers, leader=leader, sees_leader=sees[r],
+            collisions_robot=coll_r[r], collisions_obstacle=coll_o[r], lost_after=lost_after,
+            wheels=None if wheels is None else wheels[r], radii=radii,
+            first_leader=first_leader, robot_ids=robot_ids, settle_threshold=settle_threshold,
+            in_formation=None if in_formation is None else in_formation[r])
+    keep = np.flatnonzero(full)
+    if len(keep):
+        pick = keep if len(keep) < runs else slice(None)
+        n = pose.shape[2]
+        rows = runs_metrics(
+            pose[pick], np.asarray(slots, dtype=float), dt=dt,
+            fol=np.asarray(followers, dtype=bool), leader=leader, sees=sees[pick],
+            coll_r=coll_r[pick], coll_o=coll_o[pick], lost_after=lost_after,
+            wheels=None if wheels is None else np.asarray(wheels, dtype=float)[pick],
+            radii=radii, first_leader=first_leader,
+            ids=list(range(n)) if robot_ids is None else [int(i) for i in robot_ids],
+            thr=settle_threshold)
+        for r, row in zip(keep.tolist(), rows, strict=True):
+            out[r] = row
+    return out
 
 
 def _metrics(

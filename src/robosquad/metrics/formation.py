@@ -23,46 +23,22 @@ E_it (NaN). An all-True mask takes the code path without one, bit for bit.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
-STILL = 1e-4  # m: a centroid displacement below this carries no direction
-#: a displacement below this fraction of the cruise displacement carries none either
-CRUISE_FRACTION = 0.2
-CRUISE_PERCENTILE = 90.0
+from .groups import group_errors, masked_frames
+from .travel import CRUISE_FRACTION, CRUISE_PERCENTILE, STILL, partial, travelling
 
-
-def travelling(step: np.ndarray, axis: int = -1) -> np.ndarray:
-    """Whether each centroid displacement magnitude ``step`` (along ``axis``, the
-    measurements) counts as travel: above ``STILL`` and above ``CRUISE_FRACTION`` of
-    the run's cruise displacement (its ``CRUISE_PERCENTILE``-th percentile)."""
-    if step.shape[axis] == 0:
-        return step > STILL
-    if np.isnan(step).any():
-        # NaN: a step with nobody in the formation at both ends, no displacement at all
-        with warnings.catch_warnings():
-            # a run with nobody in at any two consecutive steps: all NaN, no cruise
-            warnings.simplefilter("ignore", RuntimeWarning)
-            cruise = np.nanpercentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
-        kept: np.ndarray = (step > STILL) & (step > CRUISE_FRACTION * cruise)
-        return kept
-    cruise = np.percentile(step, CRUISE_PERCENTILE, axis=axis, keepdims=True)
-    moving: np.ndarray = (step > STILL) & (step > CRUISE_FRACTION * cruise)
-    return moving
-
-
-def partial(mask: np.ndarray | None) -> bool:
-    """Whether ``mask`` (robots in the formation per step) leaves any robot out."""
-    return mask is not None and not bool(np.all(mask))
+__all__ = [
+    "CRUISE_FRACTION", "CRUISE_PERCENTILE", "STILL", "average_formation_error",
+    "desired_positions", "instantaneous_errors", "leader_referenced_errors",
+    "motion_directions", "partial", "travelling",
+]
 
 
 def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
     """(T,) direction of the group's motion at measurements 1..T, from ``pose`` (T+1, N, 3);
     ``mask`` (T+1, N): the robots in the formation at each step (default: all)."""
     if mask is not None and partial(mask):
-        from .groups import masked_frames
-
         n = pose.shape[-2]
         return masked_frames(pose, np.zeros((n, 2)), np.zeros(n, dtype=np.intp), mask)[0][..., 0]
     c = pose[..., :2].mean(axis=1)
@@ -84,8 +60,6 @@ def instantaneous_errors(
     terms). With ``mask`` (T+1, N) the frame is that of the robots in the formation at
     each step, about the centroid of their slots, and E_it is NaN for the others."""
     if partial(mask):
-        from .groups import group_errors
-
         return group_errors(pose, slots, np.zeros(pose.shape[-2], dtype=np.intp), mask)
     want = desired_positions(pose, slots)
     errors: np.ndarray = np.hypot(pose[1:, :, 0] - want[..., 0], pose[1:, :, 1] - want[..., 1])

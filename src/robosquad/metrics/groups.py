@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .formation import partial, travelling
+from .travel import partial, travelling
 
 
 def group_labels(first_leader: np.ndarray) -> np.ndarray:

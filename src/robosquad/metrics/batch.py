@@ -1,0 +1,204 @@
+"""The metrics of a batch of runs of one team, in array passes over the replica axis.
+
+:func:`runs_metrics` returns, run by run, the mappings :func:`robosquad.metrics.
+compute_metrics` gives for each run alone, but every measure is computed once for
+the whole batch over arrays ``(replicas, steps, robots)``: the cost is a fixed number
+of numpy passes whatever the number of replicas, instead of some sixty small calls per
+replica. The expressions are those of the per-run functions with the replica axis in
+front, so the numbers agree with the per-run path to rounding (the tests hold them to
+1e-12; most are the same bits).
+
+:func:`robosquad.metrics.batch_metrics` sends here the runs in which every robot is in
+the formation throughout; a run whose ``in_formation`` mask leaves a robot out (events)
+takes the per-run path, one call each: its frames count other robots at every step.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .comparison import (
+    SETTLE_FRACTION,
+    control_efforts,
+    formation_lost_time,
+    formation_spacing,
+    min_surface_distance,
+    path_lengths,
+    settling_time,
+)
+from .comparison import blind_runs as _blind_runs
+from .groups import group_errors, group_labels, group_summary
+from .travel import travelling
+
+
+def _run_mean(a: np.ndarray, robots_first: bool = False) -> np.ndarray:
+    """(R,) the mean of each run's block ``a[r]`` (steps, robots), in the order numpy
+    sums the per-run array: numpy's sum of one array is pairwise in memory order, and
+    the per-run blocks taken with an index over the robots (``lead[:, followers]``)
+    lie robot by robot in memory (``robots_first``), the others step by step. Along
+    the rows of one (R, M) array numpy would sum across the runs, in another order, so
+    each row is reduced by itself."""
+    block = np.swapaxes(a, -1, -2) if robots_first else a
+    flat = np.ascontiguousarray(block).reshape(a.shape[0], -1)
+    return np.array([row.mean() for row in flat], dtype=float)
+
+
+def _num(x: Any) -> float | None:
+    v = float(x)
+    return None if math.isnan(v) else v
+
+
+def _nums(a: np.ndarray) -> list[float | None]:
+    return [None if math.isnan(v) else v for v in np.asarray(a, dtype=float).ravel().tolist()]
+
+
+def motion_directions_batch(pose: np.ndarray) -> np.ndarray:
+    """(R, T) :func:`.formation.motion_directions` of each run of ``pose`` (R, T+1, N, 3)."""
+    c = pose[..., :2].mean(axis=-2)  # (R, T+1, 2)
+    d = np.diff(c, axis=-2)
+    moved = travelling(np.hypot(d[..., 0], d[..., 1]), axis=-1)
+    ang = np.arctan2(d[..., 1], d[..., 0])  # (R, T)
+    h0 = pose[:, 0, :, 2]
+    start = np.arctan2(np.sin(h0).mean(axis=-1), np.cos(h0).mean(axis=-1))  # (R,)
+    steps = ang.shape[-1]
+    idx = np.where(moved, np.arange(steps), -1)
+    if steps:
+        idx = np.maximum.accumulate(idx, axis=-1)
+    held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-1)
+    out: np.ndarray = np.where(idx >= 0, held, start[:, None])
+    return out
+
+
+def instantaneous_errors_batch(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
+    """(R, T, N) :func:`.formation.instantaneous_errors` of each run (no mask)."""
+    phi = motion_directions_batch(pose)
+    c = pose[:, 1:, :, :2].mean(axis=-2)  # (R, T, 2)
+    cs, sn = np.cos(phi)[..., None], np.sin(phi)[..., None]
+    wx = c[..., 0:1] + cs * slots[:, 0] - sn * slots[:, 1]
+    wy = c[..., 1:2] + sn * slots[:, 0] + cs * slots[:, 1]
+    errors: np.ndarray = np.hypot(pose[:, 1:, :, 0] - wx, pose[:, 1:, :, 1] - wy)
+    return errors
+
+
+def _leader_frame(pose: np.ndarray, slots: np.ndarray, leader: int) -> tuple[np.ndarray, ...]:
+    p = pose[:, 1:]
+    lx, ly, lt = p[..., leader, 0:1], p[..., leader, 1:2], p[..., leader, 2:3]
+    rel = slots - slots[leader]
+    cs, sn = np.cos(lt), np.sin(lt)
+    wx = lx + cs * rel[:, 0] - sn * rel[:, 1]
+    wy = ly + sn * rel[:, 0] + cs * rel[:, 1]
+    return p, wx, wy, cs, sn
+
+
+def _roughness(pose: np.ndarray, dt: float, robots: np.ndarray) -> list[float]:
+    """:func:`.motion.roughness` of each run over ``robots``."""
+    p = pose[:, :, robots, :2]
+    if p.shape[1] < 4 or p.shape[2] == 0:
+        return [0.0] * pose.shape[0]
+    j = np.diff(p, n=3, axis=1) / dt**3
+    out: list[float] = np.sqrt(_run_mean(np.sum(j * j, axis=-1), robots_first=True)).tolist()
+    return out
+
+
+def _lost_at(
+    sees: np.ndarray, fol: np.ndarray, dt: float, after: float
+) -> list[float | None]:
+    """:func:`.motion.formation_lost` of each run."""
+    if not fol.any() or sees.shape[1] <= 1:
+        return [None] * sees.shape[0]
+    over = (_blind_runs(sees, fol) > after / dt + 1e-9).any(axis=-1)  # (R, T)
+    hit: list[bool] = np.asarray(over.any(axis=-1)).tolist()
+    first: list[int] = np.argmax(over, axis=-1).tolist()
+    return [float((k + 1) * dt) if h else None for k, h in zip(first, hit, strict=True)]
+
+
+def runs_metrics(
+    pose: np.ndarray, slots: np.ndarray, *, dt: float, fol: np.ndarray, leader: int,
+    sees: np.ndarray, coll_r: np.ndarray, coll_o: np.ndarray, lost_after: float,
+    wheels: np.ndarray | None, radii: np.ndarray | None, first_leader: np.ndarray | None,
+    ids: list[int], thr: float | None,
+) -> list[dict[str, Any]]:
+    """The mappings of :func:`robosquad.metrics.compute_metrics` for R runs of one team
+    in which every robot is in the formation throughout (``pose`` (R, T+1, N, 3), the
+    other per-run arrays likewise with the runs in front)."""
+    runs, n = pose.shape[0], pose.shape[-2]
+    e = instantaneous_errors_batch(pose, slots)  # (R, T, N)
+    p, wx, wy, cs, sn = _leader_frame(pose, slots, leader)
+    lead = np.hypot(p[..., 0] - wx, p[..., 1] - wy)
+    lag = (wx - p[..., 0]) * cs + (wy - p[..., 1]) * sn
+    labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
+    gs = group_summary(group_errors(pose, slots, labels), labels)
+    if thr is None:
+        thr = SETTLE_FRACTION * formation_spacing(slots)
+    has = e.shape[1] > 0 and n > 0
+    zeros = np.zeros(runs)
+    team_step = e.mean(axis=-1) if has else np.zeros(e.shape[:2])
+    group_settle = settling_time(np.swapaxes(gs["per_step"], -1, -2), dt, thr)  # (R, G)
+    lengths = path_lengths(pose)  # (R, N)
+    ave = _run_mean(e) if has else zeros
+    peak = e.max(axis=(-2, -1)) if has else zeros
+    per_robot = e.mean(axis=-2) if has else np.zeros((runs, n))
+    any_f = bool(fol.any())
+    lead_ave = _run_mean(lead[..., fol], robots_first=True) if has and any_f else zeros
+    lag_ave = _run_mean(lag[..., fol], robots_first=True) if has and any_f else zeros
+    rough = _roughness(pose, dt, np.flatnonzero(fol))
+    lost = _lost_at(sees, fol, dt, lost_after)
+    lost_t = formation_lost_time(sees, fol, dt, lost_after)
+    settle = settling_time(team_step, dt, thr)
+    gap = None if radii is None else min_surface_distance(pose, radii)
+    path = lengths.mean(axis=-1) if n else zeros
+    effort = None if wheels is None else control_efforts(wheels)
+    effort_mean = None if effort is None else (effort.mean(axis=-1) if n else zeros)
+    cr = coll_r.sum(axis=-1).tolist()
+    co = coll_o.sum(axis=-1).tolist()
+    groups = []
+    for g, k in enumerate(gs["leaders"]):
+        in_group = gs["group"] == g
+        members = np.flatnonzero(in_group)
+        groups.append((
+            ids[int(k)], [ids[int(i)] for i in members], members,
+            _roughness(pose, dt, members[fol[members]]),
+            _lost_at(sees, fol & in_group, dt, lost_after),
+            formation_lost_time(sees, fol & in_group, dt, lost_after),
+        ))
+    thr_out = _num(thr) if math.isfinite(thr) else None
+    out = []
+    for r in range(runs):
+        out.append({
+            "average_formation_error": float(ave[r]),
+            "max_formation_error": float(peak[r]),
+            "per_robot_formation_error": per_robot[r].tolist(),
+            "leader_referenced_error": float(lead_ave[r]),
+            "slot_lag": float(lag_ave[r]),
+            "roughness": rough[r],
+            "collisions": {"robot_robot": int(cr[r]), "robot_obstacle": int(co[r]),
+                           "total": int(cr[r] + co[r])},
+            "formation_lost": lost[r],
+            "formation_lost_time": float(lost_t[r]),
+            "group_formation_error": float(gs["overall"][r]),
+            "groups": [
+                {
+                    "leader": lid,
+                    "robots": rids,
+                    "average_formation_error": _num(gs["average"][r, g]),
+                    "max_formation_error": _num(gs["max"][r, g]),
+                    "per_robot_formation_error": _nums(gs["per_robot"][r, members]),
+                    "settling_time": _num(group_settle[r, g]),
+                    "roughness": g_rough[r],
+                    "formation_lost": g_lost[r],
+                    "formation_lost_time": float(g_lost_t[r]),
+                }
+                for g, (lid, rids, members, g_rough, g_lost, g_lost_t) in enumerate(groups)
+            ],
+            "settling_threshold": thr_out,
+            "settling_time": _num(settle[r]),
+            "min_surface_distance": None if gap is None else _num(gap[r]),
+            "path_length": float(path[r]),
+            "per_robot_path_length": _nums(lengths[r]),
+            "control_effort": None if effort_mean is None else float(effort_mean[r]),
+            "per_robot_control_effort": None if effort is None else _nums(effort[r]),
+        })
+    return out

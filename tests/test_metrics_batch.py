@@ -1,0 +1,133 @@
+"""The metrics of a batch in array passes over the replica axis (metrics.batch_metrics)
+against the per-run path (compute_metrics), run by run, to 1e-12."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from robosquad.api import simulate_batch
+from robosquad.bench import grid6, lattice_team
+from robosquad.metrics import batch_metrics, compute_metrics
+from robosquad.scenario import load_scenario
+from robosquad.scenario.formation import formation_slots
+
+
+def _close(a, b, where=""):
+    """Nested metric mappings equal: same keys and nulls, integers exact, floats to 1e-12
+    (absolute, or relative for large values); the count of floats not the same bits."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), where
+        return sum(_close(a[k], b[k], f"{where}.{k}") for k in a)
+    if isinstance(a, list):
+        assert len(a) == len(b), where
+        return sum(_close(x, y, f"{where}[{i}]") for i, (x, y) in enumerate(zip(a, b, strict=True)))
+    if a is None or b is None or isinstance(a, bool | int | str):
+        assert a == b and type(a) is type(b), (where, a, b)
+        return 0
+    if math.isnan(a) or math.isnan(b):
+        assert math.isnan(a) and math.isnan(b), (where, a, b)
+        return 0
+    assert abs(a - b) <= 1e-12 * max(1.0, abs(a)), (where, a, b)
+    return int(a != b)
+
+
+def _per_run(sc, res):
+    """compute_metrics of each result alone, as the per-replica path computes it."""
+    index = {rb.id: k for k, rb in enumerate(sc.robots)}
+    first = np.array([index[rb.follow[0].robot] if rb.follow else -1 for rb in sc.robots])
+    radii = np.array([sc.physics_of(rb).diameter / 2 for rb in sc.robots])
+    return [
+        compute_metrics(
+            r.trajectory, formation_slots(sc), dt=sc.simulation.dt,
+            followers=np.array([bool(rb.follow) for rb in sc.robots]),
+            leader=next(k for k, rb in enumerate(sc.robots) if not rb.follow),
+            sees_leader=r.sees_leader, collisions_robot=r.collisions_robot,
+            collisions_obstacle=r.collisions_obstacle, lost_after=sc.metrics.lost_after,
+            wheels=r.wheel_speeds, radii=radii, first_leader=first, robot_ids=r.robot_ids,
+            in_formation=r.in_formation)
+        for r in res
+    ]
+
+
+def _two_groups():
+    robots = []
+    for lead, y in ((0, 0.0), (10, 6.0)):
+        robots.append({"id": lead, "pose": [0.0, y, 0.0],
+                       "path": {"mode": "speed-time",
+                                "segments": [{"speed": 0.25, "turn_rate": 4.0 if y else 0.0,
+                                              "duration": 100}]}})
+        for k in (1, 2, 3):
+            robots.append({"id": lead + k, "pose": [-1.0 * k, y + 0.3 * (k % 2), 0.0],
+                           "follow": [{"robot": lead + k - 1, "distance": 1.0, "angle": 180}]})
+    return {"schema_version": 1, "simulation": {"steps": 120},
+            "sensing": {"robot": {"distance_variance": 1e-3, "angle_variance": 1e-3}},
+            "robots": robots}
+
+
+@pytest.mark.parametrize("case", ["grid6", "two-groups", "obstacles", "lattice20"])
+def test_a_batch_gives_the_numbers_of_its_runs_one_by_one(case):
+    if case == "grid6":
+        data = grid6()
+    elif case == "lattice20":
+        data = lattice_team(20)  # more robots than numpy's pairwise sums take at once
+    elif case == "two-groups":
+        data = _two_groups()
+    else:
+        data = load_scenario("examples/fig29_grid6_obstacles_two_leader.yaml")
+    sc = load_scenario(data)
+    noise = [{"sensing.robot.angle_variance": 1e-3 * (1 + k % 3)} for k in range(12)]
+    res = simulate_batch(sc, list(range(12)), steps=150, noise=noise)
+    want = _per_run(sc, res)
+    differ = sum(_close(r.metrics, w, f"run {k}") for k, (r, w) in
+                 enumerate(zip(res, want, strict=True)))
+    assert len(res) == 12
+    # beyond the 1e-12 of the contract: the same bits, so that the studies built on
+    # batches (sweeps, reproduce) report what they reported before
+    assert differ == 0
+    # the runs differ from each other: the comparison is not of twelve copies
+    assert len({r.metrics["average_formation_error"] for r in res}) > 1
+
+
+def test_runs_with_robots_out_of_the_formation_take_the_per_run_path():
+    sc = load_scenario("examples/events_grid12_failure.yaml")
+    res = simulate_batch(sc, [3, 4, 5], steps=260)
+    assert not res[0].in_formation.all()  # robot 4 fails at 20 s
+    for r, w in zip(res, _per_run(sc, res), strict=True):
+        assert r.metrics == w  # the same function, so the same bits
+
+
+def test_mixed_batch_puts_each_run_in_its_place():
+    """Some runs all in, some with a robot out: each mapping lands at its own index."""
+    sc = load_scenario(grid6())
+    res = simulate_batch(sc, [0, 1, 2, 3], steps=60)
+    pose = np.stack([r.trajectory for r in res])
+    mask = np.ones(pose.shape[:3], dtype=bool)
+    mask[1, 30:, 4] = False  # robot 4 of run 1 leaves at step 30
+    kw = dict(dt=0.1, followers=np.arange(6) > 0, leader=0,
+              sees_leader=np.stack([r.sees_leader for r in res]),
+              collisions_robot=np.stack([r.collisions_robot for r in res]),
+              collisions_obstacle=np.stack([r.collisions_obstacle for r in res]),
+              lost_after=5.0)
+    slots = formation_slots(sc)
+    got = batch_metrics(pose, slots, in_formation=mask, **kw)
+    for k in range(4):
+        one = compute_metrics(pose[k], slots, in_formation=mask[k],
+                              **{n: (v[k] if n in ("sees_leader", "collisions_robot",
+                                                   "collisions_obstacle") else v)
+                                 for n, v in kw.items()})
+        _close(got[k], one, f"run {k}")
+    assert got[1]["per_robot_formation_error"] != got[0]["per_robot_formation_error"]
+
+
+def test_bad_shapes_are_refused_with_the_argument_named():
+    pose = np.zeros((2, 5, 3, 3))
+    kw = dict(dt=0.1, followers=np.array([False, True, True]), leader=0,
+              sees_leader=np.ones((2, 5, 3), bool), collisions_robot=np.zeros((2, 5), int),
+              collisions_obstacle=np.zeros((2, 5), int), lost_after=5.0)
+    with pytest.raises(ValueError, match="pose: expected"):
+        batch_metrics(pose[0], np.zeros((3, 2)), **kw)
+    with pytest.raises(ValueError, match="in_formation: expected shape"):
+        batch_metrics(pose, np.zeros((3, 2)), in_formation=np.ones((2, 4, 3), bool), **kw)
