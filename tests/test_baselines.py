@@ -20,6 +20,7 @@ from robosquad.controllers import ControllerError, available
 from robosquad.engine import Engine
 from robosquad.metrics import instantaneous_errors
 from robosquad.reference import ReferenceSimulation
+from robosquad.scenario.loader import scenario_to_data
 
 SLOT_LAWS = ["leader-referenced", "unit-center", "local-center", "consensus", "distance-rigid"]
 LAWS = [*SLOT_LAWS, "neighbor-referenced"]
@@ -100,8 +101,9 @@ CASES = [
 def test_engine_matches_the_reference(law, case):
     over = dict(CASES[[c[0] for c in CASES].index(case)][1])
     sc = triangle(law, steps=120, **over)
-    # start off the slots, so that every rule works
-    sc = rs.with_overrides(sc, {"robots.3.pose": [-1.2, 0.9, 25.0],
+    # start off the slots, so that every rule works (robots by index: the resolved data,
+    # not the template document, whose robots list holds only the leader's path)
+    sc = rs.with_overrides(scenario_to_data(sc), {"robots.3.pose": [-1.2, 0.9, 25.0],
                                 "robots.5.pose": [-2.3, -1.6, -30.0]})
     eng = Engine(sc, seeds=[sc.simulation.seed])
     ref = ReferenceSimulation(sc)

@@ -13,7 +13,7 @@ FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare", "design",
          "envs"}
 #: package (first name under robosquad) -> packages it may import from
 ALLOWED = {
-    "scenario": {"fileio"},
+    "scenario": {"fileio", "examples"},
     "fileio": set(),
     "examples": set(),
     "metrics": set(),

@@ -15,13 +15,11 @@ import copy
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .scenario import Scenario
-from .scenario import load_scenario as _load_file
+from .scenario import Scenario, load_scenario
 from .scenario.formation import formation_slots
 from .scenario.model import SWITCH_NAMES
 from .scenario.noise import NOISE as _NOISE_TABLE
@@ -33,7 +31,24 @@ from .scenario.noise import (
     scenario_value,
     set_noise_field,
 )
-from .scenario.overrides import set_dotted
+from .scenario.overrides import with_overrides
+
+#: the scenario loader and the override rule are the scenario layer's, re-exported
+#: here: ``robosquad.load_scenario is robosquad.api.load_scenario``
+__all__ = [
+    "MAX_SEED",
+    "MAX_STEPS",
+    "NOISE_FIELDS",
+    "BatchSimulation",
+    "Result",
+    "Simulation",
+    "batch_noise",
+    "check_controllers",
+    "load_scenario",
+    "simulate",
+    "simulate_batch",
+    "with_overrides",
+]
 
 if TYPE_CHECKING:  # the engine (numba) is imported when a run needs it, not on import
     from .controllers import Context
@@ -110,37 +125,6 @@ def _switch_arg(on: Any) -> bool:
         raise TypeError(f"on: expected True or False, got {on!r}")
     return bool(on)
 
-
-
-def load_scenario(scenario: Scenario | Mapping | str | os.PathLike[str]) -> Scenario:
-    """A validated scenario from a model, a mapping, a YAML path or, as on the command
-    line, the name of a shipped example (``"fig10_column_prediction"``, see
-    :func:`robosquad.examples.list_examples`) when no file of that name exists."""
-    if isinstance(scenario, str | os.PathLike) and not Path(scenario).exists():
-        from .examples import example_path
-
-        found = example_path(os.fspath(scenario))
-        if found is not None:
-            return _load_file(found)
-    return _load_file(scenario)
-
-
-def with_overrides(scenario: Scenario | Mapping | str, overrides: Mapping[str, Any]) -> Scenario:
-    """A new validated scenario with dotted-path overrides applied."""
-    sc = load_scenario(scenario)
-    data = sc.model_dump(mode="json", exclude_none=False)
-    data = _strip_none(data)
-    for k, v in overrides.items():
-        set_dotted(data, k, v)
-    return load_scenario(data)
-
-
-def _strip_none(data: Any) -> Any:
-    if isinstance(data, dict):
-        return {k: _strip_none(v) for k, v in data.items() if v is not None}
-    if isinstance(data, list):
-        return [_strip_none(v) for v in data]
-    return data
 
 
 @dataclass

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
 import os
 import re
 from collections.abc import Sequence
@@ -74,20 +73,9 @@ def check_executor_options(executor: str, workers: int | None) -> None:
 # --------------------------------------------------------------------------- scenarios
 def resolve_scenario_path(arg: str | os.PathLike[str]) -> Path:
     """A scenario file path, or the name of a shipped example (``fig10_column_prediction``)."""
-    from ..scenario.loader import ScenarioError
+    from ..scenario.loader import resolve_scenario_path as resolve
 
-    p = Path(arg)
-    if p.exists():
-        return p
-    from ..examples import example_path, list_examples
-
-    found = example_path(str(arg))
-    if found is not None:
-        return found
-    names = [e.name for e in list_examples()]
-    close = difflib.get_close_matches(Path(str(arg)).stem, names, n=1)
-    hint = f"; did you mean the example '{close[0]}'?" if close else ""
-    raise ScenarioError(str(p), [f"file not found (and no shipped example of that name){hint}"])
+    return resolve(arg)
 
 
 def parse_set(items: Sequence[str]) -> dict[str, Any]:
@@ -116,17 +104,6 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
     return outd
 
 
-def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
-    """Set dotted paths in plain data (lists by index); missing mappings are created."""
-    from ..scenario.overrides import OverrideError
-    from ..scenario.overrides import apply_overrides as apply
-
-    try:
-        return apply(data, overrides)
-    except OverrideError as exc:
-        raise CliError(f"--set {exc}") from None
-
-
 def load_for_cli(
     scenario: str | os.PathLike[str],
     sets: Sequence[str] = (),
@@ -134,14 +111,12 @@ def load_for_cli(
     seed: int | None = None,
     steps: int | None = None,
 ) -> tuple[Scenario, Path, dict[str, Any]]:
-    """Load a scenario file with ``--set`` overrides (applied to the file's own data,
-    before template expansion) and ``--seed``/``--steps``; returns (scenario, path, overrides)."""
-    from ..scenario.loader import read_yaml, validate_mapping
+    """Load a scenario file with ``--set`` overrides and ``--seed``/``--steps``, by the
+    one override rule (:func:`robosquad.scenario.overrides.with_overrides`: set on the
+    file's own data, before template expansion); returns (scenario, path, overrides)."""
+    from ..scenario.overrides import OverrideError, with_overrides
 
     path = resolve_scenario_path(scenario)
-    data = read_yaml(path)
-    if not isinstance(data, dict):
-        validate_mapping(data, str(path), require_version=True)  # raises the right message
     overrides = parse_set(sets)
     if seed is not None:
         if seed < 0:
@@ -154,9 +129,10 @@ def load_for_cli(
     source = str(path)
     if sets:
         source += " (with --set " + ", ".join(sets) + ")"
-    if overrides:
-        data = apply_overrides(data, overrides)
-    sc = validate_mapping(data, source, require_version=True)
+    try:
+        sc = with_overrides(path, overrides, source=source)
+    except OverrideError as exc:
+        raise CliError(f"--set {exc}") from None
     check_laws(sc, source)
     return sc, path, overrides
 

@@ -22,6 +22,7 @@ scenario.
 
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 import os
@@ -29,6 +30,7 @@ import re
 import sys
 import types
 import typing
+import weakref
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +40,7 @@ import yaml
 from pydantic import BaseModel, Tag, ValidationError
 from pydantic.fields import FieldInfo
 
+from ..examples import example_path, list_examples
 from ..fileio import InputFileError, read_bounded
 from .expand import ScenarioFile, expand_scenario
 from .model import SCHEMA_VERSION, Scenario
@@ -53,6 +56,8 @@ __all__ = [
     "load_scenario",
     "parse_yaml",
     "read_yaml",
+    "resolve_scenario_path",
+    "scenario_document",
     "scenario_to_data",
     "validate_mapping",
 ]
@@ -575,7 +580,24 @@ def validate_mapping(
         slot_problems = _check_slots(sc)
         if slot_problems:
             raise ScenarioError(source, slot_problems)
+        _remember_document(sc, data)
     return sc  # type: ignore[return-value]
+
+
+def resolve_scenario_path(arg: str | os.PathLike[str]) -> Path:
+    """A scenario file path, or the name of a shipped example (``fig10_column_prediction``,
+    with or without ``.yaml``) when no file of that name exists; else a
+    :class:`ScenarioError` that says so and names the closest example."""
+    p = Path(arg)
+    if p.exists():
+        return p
+    found = example_path(os.fspath(arg))
+    if found is not None:
+        return found
+    names = [e.name for e in list_examples()]
+    close = difflib.get_close_matches(Path(os.fspath(arg)).stem, names, n=1)
+    hint = f"; did you mean the example '{close[0]}'?" if close else ""
+    raise ScenarioError(str(p), [f"file not found (and no shipped example of that name){hint}"])
 
 
 def load_scenario(
@@ -583,7 +605,10 @@ def load_scenario(
     *,
     require_version: bool | None = None,
 ) -> Scenario:
-    """Return a validated :class:`Scenario` from a YAML file path or a plain mapping.
+    """Return a validated :class:`Scenario` from a YAML file path, the name of a shipped
+    example (``"fig10_column_prediction"``, see :func:`robosquad.examples.list_examples`)
+    when no file of that name exists, or a plain mapping. A :class:`Scenario` is
+    returned as it is.
 
     ``schema_version`` is required in files and optional in mappings unless
     ``require_version`` says otherwise. Template sections are expanded. Raises
@@ -595,9 +620,43 @@ def load_scenario(
     if isinstance(source, Mapping) or not isinstance(source, str | os.PathLike):
         # plain data (anything that is not a path) is checked as a document
         return validate_mapping(source, require_version=bool(require_version))
-    data = read_yaml(source)
+    path = resolve_scenario_path(source)
+    data = read_yaml(path)
     need = True if require_version is None else require_version
-    return validate_mapping(data, str(source), require_version=need)
+    return validate_mapping(data, str(path), require_version=need)
+
+
+# --------------------------------------------------------------------------- documents
+#: id(scenario) -> (the document it was validated from, its resolved data then); an
+#: entry goes when its scenario is collected
+_DOCUMENTS: dict[int, tuple[dict[str, Any], dict[str, Any]]] = {}
+
+
+def _remember_document(sc: Scenario, data: Mapping[str, Any]) -> None:
+    key = id(sc)
+    _DOCUMENTS[key] = (copy.deepcopy(dict(data)), sc.model_dump(mode="json"))
+    weakref.finalize(sc, _DOCUMENTS.pop, key, None)
+
+
+def scenario_document(sc: Scenario) -> dict[str, Any]:
+    """The document ``sc`` was validated from, as written (template sections not
+    expanded), as a fresh copy; or, for a scenario built another way or changed since
+    (its fields assigned), its resolved data (:func:`scenario_to_data`). Validating
+    the result gives a scenario equal to ``sc``: overrides are set on it
+    (:func:`robosquad.scenario.overrides.with_overrides`)."""
+    entry = _DOCUMENTS.get(id(sc))
+    if entry is not None and entry[1] == sc.model_dump(mode="json"):
+        return copy.deepcopy(entry[0])
+    plain: dict[str, Any] = _strip_none(scenario_to_data(sc))
+    return plain
+
+
+def _strip_none(data: Any) -> Any:
+    if isinstance(data, dict):
+        return {k: _strip_none(v) for k, v in data.items() if v is not None}
+    if isinstance(data, list):
+        return [_strip_none(v) for v in data]
+    return data
 
 
 # --------------------------------------------------------------------------- resolved form

@@ -1,13 +1,28 @@
-"""Dotted-path overrides of plain scenario data (``controller.prediction``,
-``robots.3.pose``, ``formation.slots.3``): the one setter every front end uses."""
+"""Dotted-path overrides of scenarios (``controller.prediction``, ``formation.count``,
+``robots.0.pose``): the one rule every front end uses.
+
+An override is set on the scenario's document *as written*, before its template
+sections are expanded, and the document is then validated (and expanded) afresh:
+``formation.count`` grows a template formation, ``follow.template`` changes its
+graph. :func:`with_overrides` does this for the command line's ``--set``, the Python
+API (``robosquad.with_overrides``), sweeps, comparisons and tuning alike. A
+scenario built in code or changed since it was loaded has no document of its own;
+its resolved data stands in (:func:`~robosquad.scenario.loader.scenario_document`).
+"""
 
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["OverrideError", "apply_overrides", "set_dotted"]
+from .loader import read_yaml, resolve_scenario_path, scenario_document, validate_mapping
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .model import Scenario
+
+__all__ = ["OverrideError", "apply_overrides", "set_dotted", "with_overrides"]
 
 
 class OverrideError(ValueError):
@@ -56,3 +71,33 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> di
     for dotted, value in overrides.items():
         set_dotted(out, dotted, value)
     return out
+
+
+def with_overrides(
+    scenario: Scenario | Mapping[str, Any] | str | os.PathLike[str],
+    overrides: Mapping[str, Any],
+    *,
+    source: str | None = None,
+) -> Scenario:
+    """A new validated scenario: ``scenario`` (a scenario, a plain document, a YAML
+    path or a shipped example's name) with every dotted-path override set on its
+    document as written, then validated and expanded.
+
+    A path that does not fit the document raises :class:`OverrideError` (naming the
+    path); an invalid result raises :class:`~robosquad.scenario.ScenarioError`
+    naming ``source`` (default: the file, or ``<mapping>``)."""
+    from .model import Scenario
+
+    if isinstance(scenario, Scenario):
+        data: Any = scenario_document(scenario)
+        label, need = "<scenario>", False
+    elif isinstance(scenario, Mapping) or not isinstance(scenario, str | os.PathLike):
+        data, label, need = scenario, "<mapping>", False
+    else:
+        path = resolve_scenario_path(scenario)
+        data, label, need = read_yaml(path), str(path), True
+    if not isinstance(data, Mapping):
+        validate_mapping(data, label, require_version=need)  # says what it is instead
+    return validate_mapping(
+        apply_overrides(data, overrides), source or label, require_version=need
+    )
