@@ -36,6 +36,11 @@ def view_command(
         typer.Option(help="the only folder the editor saves to and opens from "
                      "(default: the current folder)"),
     ] = None,
+    allow_host: Annotated[
+        list[str] | None,
+        typer.Option("--allow-host", help="another name the page may be opened by "
+                     "(repeatable; this machine's own names are allowed)"),
+    ] = None,
 ) -> None:
     """Run SCENARIO live in a local web page: start, pause, step, switch behaviors, set
     noise, inspect robots. Prints the URL; Ctrl-C stops the server."""
@@ -77,6 +82,7 @@ def view_command(
             check=False,
             workspace=ws,
             edit=edit,
+            allow_hosts=tuple(allow_host or ()),
         )
     except OSError as exc:
         raise CliError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None

@@ -27,24 +27,28 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hmac
 import ipaddress
 import math
+import secrets
+import socket
 import time
 from collections import deque
-from collections.abc import Awaitable, Callable, Mapping
+from collections.abc import Awaitable, Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Any
-from urllib.parse import urlsplit
+from urllib.parse import parse_qs, urlsplit
 
 from starlette.applications import Starlette
 from starlette.middleware import Middleware
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
-from starlette.responses import FileResponse, JSONResponse
+from starlette.responses import FileResponse, JSONResponse, PlainTextResponse
 from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
-from starlette.websockets import WebSocket, WebSocketDisconnect
+from starlette.websockets import WebSocket, WebSocketClose, WebSocketDisconnect
 
 from ..scenario import Scenario
 from . import editor, protocol
@@ -59,6 +63,92 @@ LOOPBACK = {"127.0.0.1", "localhost", "::1"}
 MAX_QUEUED_FRAMES = 1
 #: JSON replies that may wait in a page's outbox before the page is disconnected
 MAX_QUEUED_MESSAGES = 256
+
+
+def allowed_hosts(host: str, extra: Iterable[str] = ()) -> list[str]:
+    """The names a request's ``Host`` (and a websocket's ``Origin``) may carry.
+
+    Loopback names always; for a viewer bound beyond loopback also the bound address
+    (unless a wildcard), this machine's name and the addresses it resolves to, and
+    ``extra`` (``robosquad view --allow-host``). A name that is none of these, such as
+    one an attacker's page rebinds to this machine, is refused.
+    """
+    bound = host.strip().strip("[]").lower()
+    names = {"127.0.0.1", "localhost", "::1", "[::1]"}
+    if bound not in ("0.0.0.0", "::", ""):
+        names |= {bound, f"[{bound}]"} if ":" in bound else {bound}
+    if not is_loopback(host):
+        for name in {socket.gethostname(), socket.getfqdn()}:
+            if name:
+                names.add(name.lower())
+                with contextlib.suppress(OSError):
+                    names.update(socket.gethostbyname_ex(name)[2])
+    for e in extra:
+        e = e.strip().lower()
+        if e:
+            names |= {e, f"[{e.strip('[]')}]"} if ":" in e else {e}
+    return sorted(names)
+
+
+class TokenGate:
+    """ASGI middleware: every HTTP request and websocket must carry the viewer's token,
+    as ``?token=`` in the URL (the page's first request: the reply sets a same-site,
+    HTTP-only cookie that its later requests and its websocket carry), that cookie, or
+    ``Authorization: Bearer``. Anything else gets 403 (a websocket: close 1008)."""
+
+    def __init__(self, app: Any, token: str) -> None:
+        self.app = app
+        self.token = token
+
+    def _cookie_name(self, scope: Any) -> str:
+        server = scope.get("server") or ("", 0)
+        return f"robosquad_view_{server[1]}"
+
+    def _check(self, scope: Any) -> tuple[bool, bool]:
+        """(allowed, came in the URL)."""
+        want = self.token.encode()
+        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+        for t in query.get("token", [])[:1]:
+            if hmac.compare_digest(t.encode(), want):
+                return True, True
+        headers = {k.lower(): v for k, v in scope.get("headers", [])}
+        auth = headers.get(b"authorization", b"").decode("latin-1")
+        if auth.startswith("Bearer ") and hmac.compare_digest(auth[7:].encode(), want):
+            return True, False
+        jar: SimpleCookie = SimpleCookie()
+        with contextlib.suppress(Exception):
+            jar.load(headers.get(b"cookie", b"").decode("latin-1"))
+        c = jar.get(self._cookie_name(scope))
+        if c is not None and hmac.compare_digest(c.value.encode(), want):
+            return True, False
+        return False, False
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] not in ("http", "websocket"):
+            await self.app(scope, receive, send)
+            return
+        ok, in_url = self._check(scope)
+        if not ok:
+            if scope["type"] == "websocket":
+                await WebSocketClose(code=1008)(scope, receive, send)
+            else:
+                await PlainTextResponse(
+                    "this viewer needs the token of the URL that robosquad view printed\n",
+                    status_code=403, headers=_headers())(scope, receive, send)
+            return
+        if not (in_url and scope["type"] == "http"):
+            await self.app(scope, receive, send)
+            return
+        cookie = (f"{self._cookie_name(scope)}={self.token}; Path=/; HttpOnly; "
+                  "SameSite=Strict").encode("latin-1")
+
+        async def send_cookie(message: Any) -> None:
+            if message["type"] == "http.response.start":
+                message = {**message,
+                           "headers": [*message.get("headers", []), (b"set-cookie", cookie)]}
+            await send(message)
+
+        await self.app(scope, receive, send_cookie)
 
 
 def is_loopback(host: str) -> bool:
@@ -212,8 +302,14 @@ class ViewerServer:
         clock: Clock = time.perf_counter,
         workspace: str | Path | None = None,
         edit: bool = False,
+        token: str | None = None,
+        allow_hosts: Iterable[str] = (),
     ):
         self.config = config or ViewerConfig()
+        #: the secret every request must carry (:class:`TokenGate`); bound beyond loopback
+        #: the viewer always has one, on loopback only when one is given
+        self.token = token or (None if is_loopback(host) else secrets.token_urlsafe(24))
+        self.allowed_hosts = allowed_hosts(host, allow_hosts)
         # no scenario: the page starts in the editor on an empty draft, over a
         # one-robot placeholder simulation
         self.edit_start = edit or scenario is None
@@ -427,9 +523,13 @@ class ViewerServer:
     async def _ws(self, ws: WebSocket) -> None:
         origin = ws.headers.get("origin")
         host = ws.headers.get("host", "")
-        if origin is not None and urlsplit(origin).netloc != host:
-            await ws.close(code=1008)  # another site's page must not drive the viewer
-            return
+        # another site's page must not drive the viewer: its Origin must be this Host, and
+        # a name of this viewer's (a rebound name gives a matching Origin and Host)
+        if origin is not None:
+            o = urlsplit(origin)
+            if o.netloc != host or (o.hostname or "").lower() not in self.allowed_hosts:
+                await ws.close(code=1008)
+                return
         await ws.accept()
         page = Page(ws, debug=self.config.debug)
         page.start_writer()
@@ -475,10 +575,9 @@ class ViewerServer:
                 await task
 
     def _make_app(self) -> Starlette:
-        allowed = ["*"]
-        if is_loopback(self.host):  # the Host check holds for any loopback address
-            bound = self.host.strip("[]")
-            allowed = sorted({"127.0.0.1", "localhost", "[::1]", "::1", bound, f"[{bound}]"})
+        middleware = [Middleware(TrustedHostMiddleware, allowed_hosts=self.allowed_hosts)]
+        if self.token is not None:
+            middleware.append(Middleware(TokenGate, token=self.token))
         return Starlette(
             routes=[
                 Route("/", self._index),
@@ -486,7 +585,7 @@ class ViewerServer:
                 WebSocketRoute("/ws", self._ws),
                 Mount("/static", app=_with_headers(StaticFiles(directory=STATIC)), name="static"),
             ],
-            middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=allowed)],
+            middleware=middleware,
             lifespan=self._lifespan,
         )
 

@@ -25,6 +25,7 @@ import os
 import re
 import stat
 import threading
+import unicodedata
 from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -267,7 +268,15 @@ class Workspace:
         if p.is_absolute() or re.match(r"^[A-Za-z]:", name):
             raise EditError(f"{name}: refused, an absolute path; give a name inside the "
                             f"workspace {self.root}")
+        bad = [c for c in name if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")]
+        if bad:
+            raise EditError(f"{ascii(name)}: refused, the name holds control or text-direction "
+                            f"characters ({', '.join(f'U+{ord(c):04X}' for c in bad[:3])})")
         parts = list(p.parts)
+        stems = [*parts[:-1], PurePosixPath(parts[-1]).stem] if parts else []
+        if any(x != x.strip() or not x.strip() for x in [*parts, *stems]):
+            raise EditError(f"{name!r}: refused, a file or folder name that starts or ends "
+                            "with a space (or is only one)")
         if any(part in ("..", ".") or part.startswith("~") for part in parts) or not parts:
             raise EditError(f"{name}: refused, the path leaves the workspace {self.root}")
         if p.suffix.lower() not in (".yaml", ".yml"):

@@ -13,6 +13,7 @@ import time
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
+from urllib.parse import quote
 
 from .app import ViewerServer, is_loopback
 from .config import ViewerConfig
@@ -31,20 +32,23 @@ def bind_socket(host: str, port: int) -> socket.socket:
     return sock
 
 
-def url_of(sock: socket.socket, host: str) -> str:
+def url_of(sock: socket.socket, host: str, token: str | None = None) -> str:
+    """The page's URL; with the viewer's token as ``?token=`` when it has one."""
     port = sock.getsockname()[1]
     shown = f"[{host}]" if ":" in host else host
     if host in ("0.0.0.0", "::"):
         shown = "127.0.0.1"  # a wildcard address is not one a browser can open
-    return f"http://{shown}:{port}/"
+    query = "" if token is None else f"?token={quote(token, safe='')}"
+    return f"http://{shown}:{port}/{query}"
 
 
 def check_host(host: str) -> None:
     """Warn (``RuntimeWarning``) when ``host`` is not a loopback address."""
     if not is_loopback(host):
         warnings.warn(
-            f"binding the viewer to {host}: anyone who can reach this address can watch and "
-            "control the simulation (there is no authentication)",
+            f"binding the viewer to {host}: anyone who can reach this address and has the "
+            "printed URL (its token) can watch and control the simulation and save files "
+            "in the workspace; share the URL only with people you trust",
             RuntimeWarning,
             stacklevel=2,
         )
@@ -63,7 +67,7 @@ class RunningViewer:
     def __init__(self, viewer: ViewerServer, host: str = "127.0.0.1", port: int = 0):
         self.viewer = viewer
         self.sock = bind_socket(host, port)
-        self.url = url_of(self.sock, host)
+        self.url = url_of(self.sock, host, viewer.token)
         self.server = _uvicorn_server(viewer)
         self.thread = threading.Thread(
             target=self.server.run, kwargs={"sockets": [self.sock]}, daemon=True
@@ -103,21 +107,24 @@ def serve(
     check: bool = True,
     workspace: str | Path | None = None,
     edit: bool = False,
+    allow_hosts: tuple[str, ...] = (),
 ) -> None:
     """Run the viewer in the foreground until interrupted (Ctrl-C).
 
     ``check``: warn (``RuntimeWarning``) when ``host`` is not a loopback address.
     ``workspace``: the folder the editor may save to (default: the current folder);
     ``edit``: the page opens in the editor (always so without a scenario).
+    ``allow_hosts``: more names the page may be reached by (``app.allowed_hosts``).
+    Beyond loopback the printed URL carries a secret token (``app.TokenGate``).
     """
     if check:
         check_host(host)
     viewer = ViewerServer(
         scenario, seed=seed, config=config, examples=examples, host=host,
-        workspace=workspace, edit=edit,
+        workspace=workspace, edit=edit, allow_hosts=allow_hosts,
     )
     sock = bind_socket(host, port)
-    url = url_of(sock, host)
+    url = url_of(sock, host, viewer.token)
     announce(f"robosquad viewer: {url}  (Ctrl-C to stop)")
     if open_browser:
         import webbrowser
