@@ -10,9 +10,18 @@ import numpy as np
 import pytest
 
 from robosquad.engine import Engine
+from robosquad.metrics import formation_lost
+from robosquad.metrics.formation import instantaneous_errors
 from robosquad.reference import ReferenceSimulation
 from robosquad.scenario import ScenarioError, load_scenario
-from robosquad.scenario.navigation import PlanningError, first_plan, goal_setups, plan
+from robosquad.scenario.formation import formation_slots
+from robosquad.scenario.navigation import (
+    PlanningError,
+    first_plan,
+    goal_setups,
+    plan,
+    with_approach,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -85,33 +94,86 @@ def test_goal_shorthand_and_errors_by_field():
         load_scenario(_scenario(slow_down={"distance": 0.5, "resume": 1.0}))
 
 
-@pytest.mark.parametrize(("name", "speed", "past"), [
-    ("goal_grid6_field", 0.3, None), ("goal_wedge7_door", 0.25, 10.4)])
-def test_examples_reach_their_goal_without_a_collision(name, speed, past):
-    """Noise-free, the leader reaches its goal within 1.1 x planned length / speed (the
-    factor leaves room for starting up and turning at the waypoints)."""
-    sc = load_scenario(ROOT / "examples" / f"{name}.yaml")
+def _planned_time(setup, plan, start) -> float:
+    """Seconds the plan's rows take at their own speeds (the slowed approach included)."""
+    rows = setup.rows(plan, False)[:-1]
+    pts = np.vstack([np.asarray(start[:2])[None], rows[:, :2]])
+    return float((np.hypot(*np.diff(pts, axis=0).T) / rows[:, 2]).sum())
+
+
+def _arrival(sc, rec, setup):
+    """Final slot error (eq. 5.1, mean over the robots), the leader's distance from its
+    goal after the run, and the time formation was lost (None: never)."""
+    slots = formation_slots(sc)
+    pose = rec.pose[:, 0]
+    err = instantaneous_errors(pose, slots)[-1].mean()
+    off = float(np.hypot(*(pose[-1, 0, :2] - np.array(setup.goals[-1]))))
+    followers = np.array([bool(r.follow) for r in sc.robots])
+    lost = formation_lost(rec.sees_leader[:, 0], followers, sc.simulation.dt,
+                          sc.metrics.lost_after)
+    return err, off, lost
+
+
+GRID9 = {"schema_version": 1, "simulation": {"steps": 900},
+         "formation": {"template": "grid", "rows": 3, "cols": 3, "spacing": 1.0},
+         "follow": {"template": "nearest"},
+         "robots": [{"id": 0, "path": {"goal": [{"to": [8.0, 4.0], "speed": 0.3},
+                                                 {"to": [16.0, 0.0], "speed": 0.3}]}}],
+         "world": {"obstacles": [{"polygon": [[10, -1], [11, -1], [11, 1], [10, 1]]}]}}
+
+
+@pytest.mark.parametrize(("name", "past"), [
+    ("goal_grid6_field", None), ("goal_wedge7_door", 10.4), ("grid9", None)])
+def test_groups_reach_their_goal_and_come_to_rest_in_formation(name, past):
+    """Noise-free, the leader reaches its goal within 1.1 x the time its plan's rows take
+    (room for starting up and turning at the waypoints), passes an intermediate goal
+    without stopping, and the group comes to rest there: the slot error falls to 0.05 m
+    (on the way it is about 0.01-0.06 m), the leader stays within the goal tolerance, no
+    formation loss, no collision."""
+    sc = load_scenario(GRID9 if name == "grid9" else ROOT / "examples" / f"{name}.yaml")
     setup = goal_setups(sc)[0]
     planned = first_plan(setup, sc.robots[0].pose, 0)
-    engine = Engine(sc)
-    rec = engine.run()
+    rec = Engine(sc).run()
     goal = np.array(setup.goals[-1])
     d = np.hypot(*(rec.pose[:, 0, 0, :2] - goal).T)
     reached = np.flatnonzero(d < sc.controller.goal.tolerance)
     assert reached.size, "the leader never reached its goal"
-    assert reached[0] * sc.simulation.dt <= 1.1 * planned.length / speed
+    assert reached[0] * sc.simulation.dt <= 1.1 * _planned_time(setup, planned,
+                                                                  sc.robots[0].pose)
     assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0
+    err, off, lost = _arrival(sc, rec, setup)
+    assert err <= 0.05 and lost is None
+    assert off < sc.controller.goal.tolerance
     if past is not None:  # the whole wedge went through the door
         assert (rec.pose[-1, 0, :, 0] > past).all()
+    if len(setup.goals) > 1:  # the intermediate goal is passed at cruise speed
+        near = np.hypot(*(rec.pose[:, 0, 0, :2] - np.array(setup.goals[0])).T)
+        k = int(np.argmin(near))
+        assert rec.velocity[k, 0, 0, 0] > 0.8 * setup.speeds[0]
+
+
+def test_the_approach_slows_down_in_steps_toward_the_last_goal_only():
+    p = plan((0, 0), (10, 0), [], 0.0)
+    q = with_approach(p, (0, 0), 2.0, steps=4, floor=0.1)
+    assert q.length == p.length and q.points[-1] == (10.0, 0.0)
+    assert [x for x, _ in q.points] == pytest.approx([8.0, 8.5, 9.0, 9.5, 10.0])
+    assert q.factors == pytest.approx((1.0, 1.0, 0.75, 0.5, 0.25))
+    # a leg shorter than the approach starts slowed
+    s = with_approach(plan((9, 0), (10, 0), [], 0.0), (9, 0), 2.0, steps=4, floor=0.1)
+    assert [x for x, _ in s.points] == pytest.approx([9.5, 10.0])
+    assert s.factors == pytest.approx((0.5, 0.25))
 
 
 def test_unknown_obstacle_seen_on_the_way_makes_the_leader_replan():
-    sc = load_scenario(_scenario(known="none"))
+    data = _scenario(known="none")
+    data["simulation"]["steps"] = 600  # it slows down over the last 2 m
+    sc = load_scenario(data)
     engine = Engine(sc)
     rec = engine.run()
     blocks = engine.model.nav.blocks[0]
     assert len(blocks) > 2  # the first plan (and twin) and at least one replan
-    assert blocks[0].plan.points == ((10.0, 0.0),)  # knowing nothing, it went straight
+    first = blocks[0].plan.points  # knowing nothing, it went straight (slowing at the end)
+    assert first[-1] == (10.0, 0.0) and all(y == 0.0 for _, y in first)
     assert np.hypot(*(rec.pose[-1, 0, 0, :2] - (10, 0))) < 0.1
     assert rec.collisions_obstacle.sum() == 0
     ref = ReferenceSimulation(sc).run()
@@ -152,3 +214,40 @@ def test_replicas_replan_on_their_own_and_each_is_its_lone_run():
     lone = Engine(sc, seeds=[4]).run()
     assert np.array_equal(both.pose[:, 1], lone.pose[:, 0])
     assert not np.array_equal(both.pose[:, 0], both.pose[:, 1])
+
+
+def _corner_led_grid9(gap: float) -> dict:
+    """A 3 x 3 grid at 0.8 m spacing led from its front-left corner (1.9 m wide with its
+    0.3 m robots), its goal behind a wall with a ``gap`` centred on the straight line."""
+    return {"schema_version": 1, "simulation": {"steps": 800},
+            "formation": {"template": "grid", "rows": 3, "cols": 3, "spacing": 0.8},
+            "follow": {"template": "nearest"},
+            "robots": [{"id": 0, "path": {"goal": {"to": [16.0, 0.0], "speed": 0.25}}}],
+            "world": {"bounds": [-4, -8, 20, 8], "walls": True, "obstacles": [
+                {"polygon": [[8, -8], [8.4, -8], [8.4, -gap / 2], [8, -gap / 2]]},
+                {"polygon": [[8, gap / 2], [8.4, gap / 2], [8.4, 8], [8, 8]]}]}}
+
+
+def test_the_plan_keeps_clearance_for_the_footprint_not_the_leaders_largest_offset():
+    sc = load_scenario(_corner_led_grid9(2.6))
+    setup = goal_setups(sc)[0]
+    # the footprint: slots 0, -0.8, -1.6 m to the leader's side, widened by 0.15 m radii
+    assert setup.clearance == pytest.approx(1.9 / 2 + 0.2)
+    assert setup.offset == pytest.approx(-0.8)
+    p = first_plan(setup, sc.robots[0].pose, 0)
+    pts = np.array(p.points)
+    # through the gap (the wall grown by 1.15 m: x from 6.85 to 9.55) the leader runs
+    # 0.8 m left of the footprint's centre line, which keeps 1.15 m from the lower side
+    # of the gap: y = 0.65 (the centre at -0.15)
+    inside = (pts[:, 0] >= 8 - 1.15 - 1e-9) & (pts[:, 0] <= 8.4 + 1.15 + 1e-9)
+    assert inside.sum() == 2 and np.allclose(pts[inside, 1], 0.65)
+    with pytest.raises(ScenarioError, match="no way"):
+        load_scenario(_corner_led_grid9(2.2))
+
+
+@pytest.mark.slow
+def test_a_corner_led_grid_passes_a_gap_a_little_wider_than_itself():
+    sc = load_scenario(_corner_led_grid9(2.6))
+    rec = Engine(sc).run()
+    assert (rec.pose[-1, 0, :, 0] > 8.4 + 0.15).all()  # every robot is through
+    assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0

@@ -122,7 +122,8 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                 p = None
                 if setup.replan and blocks(rest, (x, y), setup.region(seen)):
                     try:
-                        p = setup.route((x, y), b.plan.goal_of[off], known[si][r])
+                        p = setup.route((x, y), b.plan.goal_of[off], known[si][r],
+                                        float(state.theta[r, i]))
                     except PlanningError:
                         # no way round what it now knows: it keeps its plan (and its
                         # avoid behavior meets the obstacle), rather than stopping the run

@@ -215,7 +215,8 @@ class ReferenceSimulation:
                 rest = p.points[st.seg_index:]
                 if setup.replan and blocks(rest, (st.x, st.y), setup.region(seen)):
                     try:
-                        new = setup.route((st.x, st.y), p.goal_of[st.seg_index], nv["known"])
+                        new = setup.route((st.x, st.y), p.goal_of[st.seg_index], nv["known"],
+                                          st.theta)
                     except PlanningError:  # no way round: keep the plan, as the engine
                         new = None
                     if new is not None:

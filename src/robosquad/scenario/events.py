@@ -87,7 +87,7 @@ class PathAction(_Model):
     def _path(cls, v: dict[str, Any]) -> dict[str, Any]:
         from pydantic import TypeAdapter
 
-        from .model import Path
+        from .quantities import Path
 
         return TypeAdapter(Path).validate_python(v).model_dump(mode="json")
 
@@ -192,7 +192,7 @@ def joining_robots(events: Sequence[Event]) -> set[int]:
 def check_events(sc: Scenario) -> list[str]:
     """Problems of the events against the scenario's robots (field paths, expectations)."""
     from .graph import find_cycle
-    from .model import GoalPath
+    from .quantities import GoalPath
 
     ids = [r.id for r in sc.robots]
     known = set(ids)

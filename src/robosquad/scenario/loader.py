@@ -538,6 +538,18 @@ def _check_slots(sc: Scenario) -> list[str]:
     ]
 
 
+def _check_goal_paths(sc: Scenario) -> list[str]:
+    """The goal leaders' first plans (a compile step, not part of the model's validation):
+    a goal that no way leads to is reported by its field, as ``run`` would meet it."""
+    from .model import GoalPath
+
+    if not any(isinstance(r.path, GoalPath) for r in sc.robots):
+        return []
+    from .navigation import check_goal_paths  # shapely, only for goal paths
+
+    return check_goal_paths(sc)
+
+
 def validate_mapping(
     data: Any,
     source: str = "<mapping>",
@@ -580,6 +592,9 @@ def validate_mapping(
         slot_problems = _check_slots(sc)
         if slot_problems:
             raise ScenarioError(source, slot_problems)
+        plan_problems = _check_goal_paths(sc)
+        if plan_problems:
+            raise ScenarioError(source, plan_problems)
         _remember_document(sc, data)
     return sc  # type: ignore[return-value]
 

@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import Point, Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 from shapely.ops import nearest_points
@@ -42,13 +42,23 @@ from .graph import group_leaders
 if TYPE_CHECKING:
     from .model import Scenario
 
-__all__ = ["Plan", "PlanningError", "blocks", "grow", "half_width", "plan",
+__all__ = ["Plan", "PlanningError", "blocks", "footprint", "grow", "half_width", "plan",
            "plan_route"]
 
 #: a segment may run along the grown region's boundary; its interior is this much smaller
 _EPS = 1e-7
 #: mitred corners reach at most this many clearances from the polygon (then bevelled)
 _MITRE_LIMIT = 2.0
+#: the approach to the last goal slows down in this many steps, to this fraction at least
+APPROACH_STEPS = 6
+APPROACH_FLOOR = 0.1
+#: up to this many nodes (start, goal, corners) every pair is tested: the exact
+#: visibility graph; above, each node only with its NEAR nearest (then doubled, at most
+#: three times, when that finds no way), and the way found is pulled straight
+EXACT_NODES = 800
+NEAR = 16
+#: segments tested per call of the spatial index (bounds the memory)
+_CHUNK = 100_000
 
 
 class PlanningError(ValueError):
@@ -68,16 +78,56 @@ class Plan:
     points: tuple[tuple[float, float], ...]
     goal_of: tuple[int, ...]
     length: float
+    #: each waypoint's speed as a fraction of its goal's (empty: all 1); the approach
+    #: to the last goal slows down in steps (:func:`with_approach`)
+    factors: tuple[float, ...] = ()
+
+    def factor(self, k: int) -> float:
+        return self.factors[k] if self.factors else 1.0
+
+
+def with_approach(p: Plan, start: Sequence[float], distance: float, steps: int = APPROACH_STEPS,
+                  floor: float = APPROACH_FLOOR) -> Plan:
+    """``p`` with its last leg's final ``distance`` cut into ``steps`` pieces of falling
+    speed: the piece that ends ``d`` before the goal runs at ``max(d_prev / distance,
+    floor)`` of the goal's speed, so the leader comes to rest at its goal smoothly and its
+    followers' prediction shift (``K_c v``, eq. 3.13) shrinks with it."""
+    if distance <= 0 or not p.points:
+        return p
+    goal = np.asarray(p.points[-1])
+    prev = np.asarray(p.points[-2] if len(p.points) > 1 else start[:2], dtype=float)
+    leg = float(np.hypot(*(goal - prev)))
+    if leg <= 0:
+        return p
+    u = (goal - prev) / leg
+    pts = list(p.points[:-1])
+    goal_of = list(p.goal_of[:-1])
+    factors = list(p.factors[:-1]) if p.factors else [1.0] * len(pts)
+    last = p.goal_of[-1]
+    before = 1.0
+    for j in range(steps, 0, -1):
+        d = distance * j / steps  # this piece ends d before the goal
+        if d < leg:
+            q = goal - u * d
+            pts.append((float(q[0]), float(q[1])))
+            goal_of.append(last)
+            factors.append(before)
+        before = max(min(d, leg) / distance, floor)
+    pts.append(p.points[-1])
+    goal_of.append(last)
+    factors.append(before)
+    return Plan(tuple(pts), tuple(goal_of), p.length, tuple(factors))
 
 
 def grow(polygons: Sequence[np.ndarray], clearance: float) -> BaseGeometry:
     """The union of the polygons grown by ``clearance`` (an empty geometry without any)."""
-    shapes = [Polygon(np.asarray(p, dtype=float)).buffer(0) for p in polygons]
-    if clearance > 0:
-        shapes = [s.buffer(clearance, join_style="mitre", mitre_limit=_MITRE_LIMIT)
-                  for s in shapes]
-    if not shapes:
+    if not len(polygons):
         return Polygon()
+    shapes = shapely.buffer(np.array([Polygon(np.asarray(p, dtype=float)) for p in polygons]),
+                            0)
+    if clearance > 0:
+        shapes = shapely.buffer(shapes, clearance, join_style="mitre",
+                                mitre_limit=_MITRE_LIMIT)
     return shapely.union_all(shapes)
 
 
@@ -103,24 +153,39 @@ def _convex_vertices(region: BaseGeometry) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros((0, 2))
 
 
-def _free_segments(region_inner: BaseGeometry, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(len(a),) whether each segment a[k] -> b[k] misses the region's interior."""
-    if region_inner.is_empty or len(a) == 0:
-        return np.ones(len(a), dtype=bool)
-    lines = shapely.linestrings(np.stack([a, b], axis=1))
-    free: np.ndarray = ~np.asarray(shapely.intersects(region_inner, lines), dtype=bool)
-    return free
+class _Index:
+    """The grown region's parts, each shrunk by ``_EPS`` (a segment may run along the
+    boundary), in a spatial index (shapely's STRtree): a segment or point is tested
+    against the few parts whose boxes it meets, not against the whole region."""
+
+    def __init__(self, region: BaseGeometry) -> None:
+        parts = shapely.get_parts(region) if not region.is_empty else np.array([])
+        inner = shapely.buffer(parts, -_EPS) if len(parts) else parts
+        self.parts = inner[~shapely.is_empty(inner)] if len(inner) else inner
+        self.tree = shapely.STRtree(self.parts)
+
+    def free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(len(a),) whether each segment a[k] -> b[k] misses the region's interior."""
+        out = np.ones(len(a), dtype=bool)
+        if len(self.parts) == 0:
+            return out
+        for lo in range(0, len(a), _CHUNK):
+            hi = min(lo + _CHUNK, len(a))
+            lines = shapely.linestrings(np.stack([a[lo:hi], b[lo:hi]], axis=1))
+            hit = self.tree.query(lines, predicate="intersects")[0]
+            out[lo + np.unique(hit)] = False
+        return out
+
+    def contains(self, pt: np.ndarray) -> bool:
+        if len(self.parts) == 0:
+            return False
+        return len(self.tree.query(Point(float(pt[0]), float(pt[1])),
+                                   predicate="intersects")) > 0
 
 
-def _inner(region: BaseGeometry) -> BaseGeometry:
-    inner = region.buffer(-_EPS) if not region.is_empty else region
-    shapely.prepare(inner)
-    return inner
-
-
-def _escape(start: np.ndarray, region: BaseGeometry) -> list[tuple[float, float]]:
+def _escape(start: np.ndarray, region: BaseGeometry, index: _Index) -> list[tuple[float, float]]:
     """A start inside the grown region first steps to its nearest free point."""
-    if region.is_empty or not region.buffer(-_EPS).contains(Point(start)):
+    if region.is_empty or not index.contains(start):
         return []
     q = nearest_points(region.boundary, Point(start))[0]
     # a hair outside, so that the next leg begins in free space
@@ -142,10 +207,10 @@ def plan_route(start: Sequence[float], goals: Sequence[Sequence[float]],
                region: BaseGeometry | None = None) -> Plan:
     """Shortest legs from ``start`` through each goal in turn."""
     region = grow(polygons, clearance) if region is None else region
-    inner = _inner(region)
+    index = _Index(region)
     corners = _convex_vertices(region)
     here = np.asarray(start[:2], dtype=float)
-    pts = _escape(here, region)
+    pts = _escape(here, region, index)
     goal_of = [0] * len(pts)
     length = float(math.dist(here, pts[0])) if pts else 0.0
     if pts:
@@ -153,10 +218,10 @@ def plan_route(start: Sequence[float], goals: Sequence[Sequence[float]],
     for g, goal in enumerate(goals):
         name = fields[g] if fields else f"goals[{g}]"
         target = np.asarray(goal[:2], dtype=float)
-        if not inner.is_empty and inner.contains(Point(target)):
+        if index.contains(target):
             raise PlanningError(name, f"goal {tuple(float(c) for c in target)} lies within "
                                 f"{clearance:g} m (the group's clearance) of an obstacle")
-        leg, leg_len = _shortest(here, target, corners, inner, name)
+        leg, leg_len = _shortest(here, target, corners, index, name)
         pts.extend(leg)
         goal_of.extend([g] * len(leg))
         length += leg_len
@@ -164,16 +229,10 @@ def plan_route(start: Sequence[float], goals: Sequence[Sequence[float]],
     return Plan(tuple(pts), tuple(goal_of), length)
 
 
-def _shortest(a: np.ndarray, b: np.ndarray, corners: np.ndarray, inner: BaseGeometry,
-              name: str) -> tuple[list[tuple[float, float]], float]:
-    if bool(_free_segments(inner, a[None], b[None])[0]):
-        return [(float(b[0]), float(b[1]))], float(np.hypot(*(b - a)))
-    nodes = np.concatenate([a[None], b[None], corners])
-    n = len(nodes)
-    i, j = np.triu_indices(n, k=1)
-    ok = _free_segments(inner, nodes[i], nodes[j])
-    i, j = i[ok], j[ok]
-    w = np.hypot(*(nodes[j] - nodes[i]).T)
+def _dijkstra(n: int, i: np.ndarray, j: np.ndarray, w: np.ndarray) -> tuple[list[float],
+                                                                            list[int]]:
+    """Distances from node 0 and predecessors, stopping at node 1; ties broken by node
+    number, so the path is the same every time."""
     adj: list[list[tuple[float, int]]] = [[] for _ in range(n)]
     for u, v, c in zip(i.tolist(), j.tolist(), w.tolist(), strict=True):
         adj[u].append((c, v))
@@ -194,6 +253,60 @@ def _shortest(a: np.ndarray, b: np.ndarray, corners: np.ndarray, inner: BaseGeom
                 dist[v] = nd
                 prev[v] = u
                 heapq.heappush(heap, (nd, v))
+    return dist, prev
+
+
+def _near_pairs(nodes: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each node with its ``k`` nearest (the start and the goal with ``4 k``), as
+    unique pairs ``i < j``."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(nodes)
+    kk = min(k + 1, len(nodes))
+    _, nb = tree.query(nodes, k=kk)
+    rows = [np.repeat(np.arange(len(nodes)), kk), nb.ravel()]
+    ends = min(4 * k + 1, len(nodes))
+    _, nb2 = tree.query(nodes[:2], k=ends)
+    rows[0] = np.concatenate([rows[0], np.repeat([0, 1], ends)])
+    rows[1] = np.concatenate([rows[1], nb2.ravel()])
+    a = np.minimum(rows[0], rows[1])
+    b = np.maximum(rows[0], rows[1])
+    keep = a != b
+    key = np.unique(a[keep].astype(np.int64) * len(nodes) + b[keep])
+    return key // len(nodes), key % len(nodes)
+
+
+def _pull(path: np.ndarray, index: _Index) -> np.ndarray:
+    """A polyline shortened by going straight to the farthest later vertex in sight."""
+    out = [0]
+    while out[-1] < len(path) - 1:
+        u = out[-1]
+        later = np.arange(u + 1, len(path))
+        ok = index.free(np.repeat(path[u][None], len(later), axis=0), path[later])
+        out.append(int(later[ok].max()) if ok.any() else u + 1)
+    return path[out]
+
+
+def _shortest(a: np.ndarray, b: np.ndarray, corners: np.ndarray, index: _Index,
+              name: str) -> tuple[list[tuple[float, float]], float]:
+    if bool(index.free(a[None], b[None])[0]):
+        return [(float(b[0]), float(b[1]))], float(np.hypot(*(b - a)))
+    nodes = np.concatenate([a[None], b[None], corners])
+    n = len(nodes)
+    exact = n <= EXACT_NODES
+    k = NEAR
+    for _ in range(4):  # a pruned graph may miss a way: more neighbours, a bounded number
+        if exact:
+            i, j = np.triu_indices(n, k=1)
+        else:
+            i, j = _near_pairs(nodes, k)
+        ok = index.free(nodes[i], nodes[j])
+        i, j = i[ok], j[ok]
+        w = np.hypot(*(nodes[j] - nodes[i]).T)
+        dist, prev = _dijkstra(n, i, j, w)
+        if exact or not math.isinf(dist[1]) or k >= n:
+            break
+        k *= 2
     if math.isinf(dist[1]):
         raise PlanningError(name, f"no way from {tuple(float(c) for c in a)} to "
                             f"{tuple(float(c) for c in b)} keeps the group's clearance from the "
@@ -203,7 +316,11 @@ def _shortest(a: np.ndarray, b: np.ndarray, corners: np.ndarray, inner: BaseGeom
     while u != 0:
         path.append((float(nodes[u, 0]), float(nodes[u, 1])))
         u = prev[u]
-    return path[::-1], float(dist[1])
+    if exact:
+        return path[::-1], float(dist[1])
+    pulled = _pull(np.array([tuple(a), *path[::-1]]), index)
+    length = float(np.hypot(*np.diff(pulled, axis=0).T).sum())
+    return [(float(x), float(y)) for x, y in pulled[1:]], length
 
 
 def blocks(points: Sequence[Sequence[float]], start: Sequence[float],
@@ -211,17 +328,84 @@ def blocks(points: Sequence[Sequence[float]], start: Sequence[float],
     """Whether the polyline ``start -> points...`` enters the interior of ``region``."""
     if region.is_empty or not points:
         return False
-    line = LineString([tuple(start[:2]), *[tuple(p[:2]) for p in points]])
-    return bool(line.intersects(_inner(region)))
+    line = np.array([tuple(start[:2]), *[tuple(p[:2]) for p in points]], dtype=float)
+    return not bool(_Index(region).free(line[:-1], line[1:]).all())
+
+
+def footprint(slots: np.ndarray, group: np.ndarray, leader: int,
+              radius: np.ndarray) -> tuple[float, float]:
+    """The group's footprint across its direction of motion, for the slots as they are
+    placed about the leader (the formation frame's +x is the direction of motion): its
+    half-width about its own centre line (members' sideways offsets from the leader's
+    slot, each widened by that member's radius) and where that centre line lies, as a
+    sideways offset from the leader (left positive)."""
+    members = np.flatnonzero(group == leader)
+    lateral = slots[members, 1] - slots[leader, 1]
+    lo = float((lateral - radius[members]).min())
+    hi = float((lateral + radius[members]).max())
+    return 0.5 * (hi - lo), 0.5 * (hi + lo)
 
 
 def half_width(slots: np.ndarray, group: np.ndarray, leader: int, radius: np.ndarray) -> float:
-    """Lateral half-width of a group: the largest sideways offset of a member's slot from
-    the leader's slot (the formation frame's +x is the direction of motion), plus that
-    member's radius."""
-    members = np.flatnonzero(group == leader)
-    lateral = np.abs(slots[members, 1] - slots[leader, 1]) + radius[members]
-    return float(lateral.max())
+    """The footprint's half-width about its own centre line (:func:`footprint`)."""
+    return footprint(slots, group, leader, radius)[0]
+
+
+def _left(d: np.ndarray) -> np.ndarray:
+    return np.array([-d[1], d[0]])
+
+
+def _offset_route(start: Sequence[float], heading: float, goals: Sequence[Sequence[float]],
+                  offset: float, clearance: float, fields: Sequence[str],
+                  region: BaseGeometry) -> Plan:
+    """The leader's way when the footprint's centre line runs ``offset`` to its left: the
+    centre line is planned with the footprint's clearance, from the centre's place at the
+    start to each goal moved by ``offset`` across the leg that arrives there (found by
+    planning twice), and the leader's waypoints lie ``offset`` to the right of the
+    centre's, on both legs at each bend (a bevel: those points stay within ``offset`` of
+    the centre's, so the leader keeps ``clearance - |offset|`` from the obstacles)."""
+    here = np.asarray(start[:2], dtype=float)
+    c0 = here + offset * _left(np.array([math.cos(heading), math.sin(heading)]))
+    tg = [np.asarray(g[:2], dtype=float) for g in goals]
+    shifted = list(tg)
+    p = plan_route(c0, [tuple(q) for q in shifted], [], clearance, fields=fields, region=region)
+    for _ in range(2):  # the leg arriving at each goal gives its shift
+        pts = [c0, *[np.asarray(q) for q in p.points]]
+        arrive = {}
+        for k in range(1, len(pts)):
+            d = pts[k] - pts[k - 1]
+            n = float(np.hypot(*d))
+            if n > 0:
+                arrive[p.goal_of[k - 1]] = d / n
+        moved = [tg[g] + offset * _left(arrive[g]) if g in arrive else tg[g]
+                 for g in range(len(tg))]
+        if all(np.allclose(a, b, atol=1e-9) for a, b in zip(moved, shifted, strict=True)):
+            break
+        shifted = moved
+        p = plan_route(c0, [tuple(q) for q in shifted], [], clearance, fields=fields,
+                       region=region)
+    cpts = [c0, *[np.asarray(q) for q in p.points]]
+    out: list[tuple[float, float]] = []
+    goal_of: list[int] = []
+    for k in range(1, len(cpts)):
+        d = cpts[k] - cpts[k - 1]
+        n = float(np.hypot(*d))
+        if n <= 0:
+            continue
+        side = -offset * _left(d / n)
+        g = p.goal_of[k - 1]
+        # the leader goes from where it stands onto the first leg's end
+        for q in ((cpts[k - 1] + side, cpts[k] + side) if k > 1 else (cpts[k] + side,)):
+            if out and math.dist(out[-1], q) <= 1e-9:
+                continue
+            out.append((float(q[0]), float(q[1])))
+            goal_of.append(g)
+        # a goal is where the leader itself is to be
+        if k == len(cpts) - 1 or p.goal_of[k] != g:
+            out[-1] = (float(tg[g][0]), float(tg[g][1]))
+    length = float(sum(math.dist(a, b) for a, b in zip([tuple(here), *out], out,
+                                                       strict=False)))
+    return Plan(tuple(out), tuple(goal_of), length)
 
 
 # --------------------------------------------------------------------------- goal paths
@@ -246,23 +430,34 @@ class GoalSetup:
     polygons: tuple[np.ndarray, ...]  # every obstacle, walls last (obstacle_polygons)
     known0: frozenset[int]
     followers: tuple[int, ...]  # robot indices of the group, the leader left out
+    approach: float = 0.0  # the leader slows down over this last stretch, m
+    #: the footprint's centre line lies this far to the leader's left (negative: right), m
+    offset: float = 0.0
 
     def region(self, known: frozenset[int]) -> BaseGeometry:
         return grow([self.polygons[k] for k in sorted(known)], self.clearance)
 
-    def route(self, start: Sequence[float], first_goal: int, known: frozenset[int]) -> Plan:
-        """The plan from ``start`` through goals ``first_goal``, ... (goal numbers kept)."""
+    def route(self, start: Sequence[float], first_goal: int, known: frozenset[int],
+              heading: float = 0.0) -> Plan:
+        """The plan from ``start`` (the leader heading ``heading``, radians) through goals
+        ``first_goal``, ... (goal numbers kept), ending in the slowed approach."""
         fields = [f"segments[{g}]" for g in range(first_goal, len(self.goals))]
-        p = plan_route(start, self.goals[first_goal:], [], self.clearance, fields=fields,
-                       region=self.region(known))
-        return Plan(p.points, tuple(g + first_goal for g in p.goal_of), p.length)
+        region = self.region(known)
+        goals = self.goals[first_goal:]
+        if abs(self.offset) <= _EPS:
+            p = plan_route(start, goals, [], self.clearance, fields=fields, region=region)
+        else:
+            p = _offset_route(start, heading, goals, self.offset, self.clearance, fields,
+                              region)
+        p = Plan(p.points, tuple(g + first_goal for g in p.goal_of), p.length)
+        return with_approach(p, start, self.approach)
 
     def rows(self, p: Plan, slowed: bool) -> np.ndarray:
         """The plan as position-speed rows ``(x, y, speed)`` and a final park row."""
         f = self.slow_factor if slowed else 1.0
         out = np.zeros((len(p.points) + 1, 3))
         for k, (pt, g) in enumerate(zip(p.points, p.goal_of, strict=True)):
-            out[k] = (pt[0], pt[1], self.speeds[g] * f)
+            out[k] = (pt[0], pt[1], self.speeds[g] * f * p.factor(k))
         last = self.goals[-1]
         out[-1] = (last[0] + PARK_OFFSET, last[1], 0.0)
         return out
@@ -313,14 +508,17 @@ def goal_setups(sc: Scenario) -> list[GoalSetup]:
                 raise PlanningError(f"robots[{k}].path.known", f"obstacle {bad[0]} does not "
                                     f"exist (world.obstacles has {n_file})")
             known = frozenset(p.known) | walls
-        clearance = (p.clearance if p.clearance is not None
-                     else half_width(slots, group, k, radius) + p.margin)
+        width, offset = footprint(slots, group, k, radius)
+        if p.clearance is not None:  # given: about the leader's own track
+            width, offset = p.clearance, 0.0
+        else:
+            width += p.margin
         sd = p.slow_down
         out.append(GoalSetup(
             index=k,
             goals=tuple((float(g.to[0]), float(g.to[1])) for g in p.segments),
             speeds=tuple(float(g.speed) for g in p.segments),
-            clearance=float(clearance),
+            clearance=float(width),
             sight=float(p.sight if p.sight is not None else sc.sensing.obstacle.range),
             replan=p.replan,
             slow_distance=None if sd is None else sd.distance,
@@ -329,6 +527,8 @@ def goal_setups(sc: Scenario) -> list[GoalSetup]:
             polygons=polys,
             known0=known,
             followers=tuple(int(j) for j in np.flatnonzero(group == k) if j != k),
+            approach=float(p.approach),
+            offset=float(offset),
         ))
     return out
 
@@ -336,7 +536,7 @@ def goal_setups(sc: Scenario) -> list[GoalSetup]:
 def first_plan(setup: GoalSetup, start: Sequence[float], robot: int) -> Plan:
     """The plan at tick 0; a :class:`PlanningError` names the robot's path field."""
     try:
-        return setup.route(start, 0, setup.known0)
+        return setup.route(start, 0, setup.known0, math.radians(start[2]))
     except PlanningError as exc:
         raise PlanningError(f"robots[{robot}].path.{exc.field}", exc.message) from None
 
@@ -360,8 +560,9 @@ def follower_lag(points: np.ndarray, visible: np.ndarray, follower_of: np.ndarra
 
 def check_goal_paths(sc: Scenario) -> list[str]:
     """Problems of the goal paths, by field path: a goal no way leads to, within the
-    clearance of an obstacle, or an unknown obstacle index (the scenario's validator
-    calls this, so that ``validate`` and ``run`` agree)."""
+    clearance of an obstacle, or an unknown obstacle index. The loader calls this after
+    the model's validation (``scenario.loader.validate_mapping``), so that ``validate``
+    and ``run`` agree; the model itself never plans."""
     try:
         setups = goal_setups(sc)
     except PlanningError as exc:

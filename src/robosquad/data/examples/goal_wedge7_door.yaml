@@ -3,14 +3,17 @@
 # only way its group fits: the wall grown by the wedge's half-width (3 ranks x 0.6 m x
 # sin 15 deg + a 0.1 m robot radius + the 0.1 m margin = 0.67 m) leaves a gap of 0.17 m
 # for the leader's path. The door is off the straight line, so the plan bends twice.
-# The wedge is dense (0.4 m between neighbours' rims), so repulsion acts only within
-# 0.25 m: with the default 0.5 m the followers would push their leader along.
+# The wedge is dense: the two robots of its first rank are 0.31 m apart (0.11 m between
+# their rims), so repulsion acts only within 0.1 m. Slots inside each other's avoid
+# influence could not come to rest at the goal: their attraction would balance the
+# repulsion, which the escape behavior reads as a local minimum (docs/model.md,
+# "Arrival").
 schema_version: 1
 name: goal_wedge7_door
 description: Wedge of 7 plans its way through a 1.5 m door in a wall (goal path)
 simulation: {dt: 0.1, steps: 1200, seed: 0}
 robot: {diameter: 0.2}
-controller: {avoid: {influence: 0.25}}
+controller: {avoid: {influence: 0.1}}
 formation: {template: v, count: 7, spacing: 0.6, angle: 15}
 follow: {template: nearest}
 robots:
