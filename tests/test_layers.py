@@ -17,8 +17,10 @@ ALLOWED = {
     "fileio": set(),
     "examples": set(),
     "metrics": set(),
-    "engine": BASE | {"controllers"},
-    "controllers": BASE | {"engine"},
+    # the tick contract (robosquad.law) sits below both; the engine imports no law
+    "law": set(),
+    "engine": BASE | {"law"},
+    "controllers": BASE | {"engine", "law"},
     "reference": {"scenario"},
     "api": BASE | {"engine", "metrics", "controllers"},
     "sweep": BASE | {"api", "metrics", "controllers"},
@@ -97,6 +99,16 @@ def test_every_import_follows_the_layer_rules():
             if deep and other not in OPEN_PACKAGES and frozenset({me, other}) not in SAME_LAYER:
                 problems.append(f"{where}: use the package robosquad.{other}, not its modules")
     assert not problems, "\n".join(problems)
+
+
+def test_the_engine_imports_no_control_law():
+    """The engine meets its laws through robosquad.law only (docs/architecture.md, "The
+    tick contract"): no module of the engine imports robosquad.controllers, at the top
+    or inside a function."""
+    bad = [f"{f.relative_to(SRC.parent)}:{line} imports {target}"
+           for f in sorted((SRC / "engine").rglob("*.py"))
+           for line, target, _ in _imports(f) if _package(target) == "controllers"]
+    assert not bad, "\n".join(bad)
 
 
 def test_the_engine_imports_no_front_end():

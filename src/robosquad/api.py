@@ -19,6 +19,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+# robosquad's own laws, registered by name for the engines built here (an installed
+# robosquad also declares them as entry points; a source tree on sys.path does not)
+from . import controllers as _laws  # noqa: F401
 from .scenario import Scenario, load_scenario
 from .scenario.formation import formation_slots
 from .scenario.model import SWITCH_NAMES

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+# robosquad's own laws, registered by name for the engines measured here
+from . import controllers as _laws  # noqa: F401
 from .engine import Engine
 from .fileio import atomic_write_json
 from .scenario import load_scenario

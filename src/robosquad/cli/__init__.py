@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     # the error classes of layers a command may never have loaded: looked up, not
     # imported, so that `robosquad --help` does not load pydantic and numba for them
     scenario_error = _loaded_class("robosquad.scenario.loader", "ScenarioError")
-    controller_error = _loaded_class("robosquad.controllers.base", "ControllerError")
+    controller_error = _loaded_class("robosquad.law.contract", "ControllerError")
 
     args = sys.argv[1:] if argv is None else list(argv)
     command = typer.main.get_command(app)

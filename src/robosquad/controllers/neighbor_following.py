@@ -18,16 +18,14 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
+from ..law import PERCEPTS, Command, Context, ControllerError, Fused, Percepts
 from ..scenario.model import SWITCH_NAMES
-from .base import PERCEPTS, Command, Context, ControllerError, Percepts
 
 
 class NeighborFollowing:
     name: ClassVar[str] = "neighbor-following"
     needs: ClassVar[frozenset[str]] = PERCEPTS - {"neighbors"}
     communication: ClassVar[Literal["none", "optional", "required"]] = "optional"
-    #: the engine may run it inside the fused compiled tick
-    fused: ClassVar[bool] = True
 
     def __init__(self, context: Context, params: Mapping[str, Any]) -> None:
         if params:
@@ -46,8 +44,15 @@ class NeighborFollowing:
     MEMORY = ("held_force", "prev_meas", "prev_valid", "beta_memory", "escape_side",
               "reckoned", "blind_ticks", "held_heading", "history", "history_count")
 
+    def fused(self) -> Fused:
+        """The offer to run inside the engine's compiled tick (:class:`robosquad.law.Fused`)."""
+        from ..engine.jit import DIGEST
+        from ..engine.tick import nf_robot
+
+        return Fused(robot=nf_robot, memory=self.MEMORY, key=f"neighbor_following_{DIGEST}")
+
     def init_memory(self, replicas: int) -> dict[str, np.ndarray]:
-        from ..engine.kernels import (  # the engine imports this module
+        from ..engine.kernels import (  # compiled: imported when a run starts
             BLIND_DEAD_RECKON,
             BLIND_MODE,
             EST_WINDOW,

@@ -31,7 +31,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..controllers.base import PERCEPTS, ControllerError, Percepts
+from ..law import PERCEPTS, ControllerError, Percepts, fused_offer
 from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES, Scenario
 from .checkpoint import Checkpoint, check_restorable, scenario_digest
@@ -140,8 +140,10 @@ def _step_fused(
     a = model.arrays
     law = model.laws[0].name
     m = s.memory[law]
-    # the fused tick runs the built-in law itself; its memory, in the kernels' order
-    memory_names = model.laws[0].controller.MEMORY  # type: ignore[attr-defined]
+    # the fused tick runs the law's compiled stage itself; its memory, in the stage's order
+    offer = fused_offer(model.laws[0].controller)
+    assert offer is not None  # compile_model fuses only a law that offers its stage
+    memory_names = offer.memory
     (x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas, prev_valid, beta_mem,
      esc, blind, rr, ro, vis, inr, sees, form, goal, avoid, escf, total, pp, beta, shift, nread,
      c_rr, c_ro, c_now) = ker["tick_fused"](

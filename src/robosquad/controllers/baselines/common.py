@@ -35,8 +35,8 @@ from typing import Any, ClassVar, Literal
 
 import numpy as np
 
+from ...law import Command, Context, ControllerError, Percepts
 from ...scenario.model import SWITCH_NAMES
-from ..base import Command, Context, ControllerError, Percepts
 
 
 def check_params(

@@ -24,7 +24,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..base import Context, Percepts
+from ...law import Context, Percepts
 from .common import Readings, SlotLaw, positive, same_group, slot_tracking
 
 

@@ -26,7 +26,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..base import Context, ControllerError, Percepts
+from ...law import Context, ControllerError, Percepts
 from .common import Readings, SlotLaw, feed_forward, positive
 
 GRAPHS = ("range", "follow")

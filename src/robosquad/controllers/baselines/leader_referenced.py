@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..base import Percepts
+from ...law import Percepts
 from .common import Readings, SlotLaw, slot_tracking
 
 

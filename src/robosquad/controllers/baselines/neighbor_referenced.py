@@ -21,7 +21,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..base import Context, Percepts
+from ...law import Context, Percepts
 from .common import SlotLaw
 
 

@@ -1,4 +1,10 @@
-"""The controller interface: what a control law receives each tick and what it returns.
+"""The contract between the engine and its control laws: what a law receives each
+tick (:class:`Percepts`), what it returns (:class:`Command`), what stays fixed
+(:class:`Context`), and the :class:`Controller` protocol itself.
+
+The engine and every law, the built-in neighbor following included, meet here and
+nowhere else: the engine imports no law, and a law imports no more of the engine
+than the compiled stages it may declare (:class:`Fused`).
 
 A control law turns one tick's batched *percepts* (what each robot senses, in its
 own frame, with the scenario's noise already applied) and its own memory into a
@@ -14,7 +20,7 @@ scenario where communication is off for one of its robots.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar, Literal, Protocol, runtime_checkable
 
@@ -73,8 +79,8 @@ class Context:
     control_radius: float = 0.0
     #: the robot sensor's range (``sensing.robot.range``), m
     robot_range: float = float("inf")
-    #: the engine's packed constants, for compiled built-in laws (others ignore it)
-    engine_arrays: dict[str, np.ndarray] | None = None
+    #: the engine's packed constants, for compiled laws (others ignore it)
+    engine_arrays: Any = None
 
     @property
     def n(self) -> int:
@@ -231,3 +237,51 @@ class Controller(Protocol):
     ) -> Command:
         """One tick for the robots listed (indices), all replicas at once."""
         ...
+
+
+@dataclass(frozen=True)
+class Fused:
+    """A compiled law's offer to run inside the engine's compiled tick.
+
+    A law class that states ``fused`` (a ``Fused``, or a method returning one)
+    *in its own class body* (a subclass
+    inherits the arithmetic it may change, so it must state the offer again) lets
+    the engine run the whole tick (sense, this law, act) as one compiled call when
+    every robot runs it. The engine builds that call from the same per-robot sense
+    and act stages as the split tick, and from ``robot``, so both paths give the
+    same bits (``docs/controllers.md``, "A compiled law on the fused tick").
+
+    ``robot`` is a numba function compiled with ``inline="always"`` and
+    ``_nrt=False`` (see :func:`robosquad.engine.jit.njit`) of the signature the
+    engine calls for robot i of replica r::
+
+        robot(r, i, tick, percepts, memory, memory_out, static, info) -> (fx, fy, seen)
+
+    (the tuples are described in ``robosquad.engine.tick``); ``memory`` names the
+    law's memory arrays in the order ``robot`` takes them; ``key`` names the
+    compiled tick in numba's on-disk cache and must change whenever the compiled
+    source of ``robot`` does (a digest of its files, say).
+    """
+
+    robot: Callable[..., Any]
+    memory: tuple[str, ...]
+    key: str
+
+
+def fused_offer(law: object) -> Fused | None:
+    """The :class:`Fused` offer a law's own class states (``fused``, a :class:`Fused` or
+    a method returning one, so that a law may import its compiled parts only when a
+    run starts), or None. An inherited offer does not count (see :class:`Fused`)."""
+    offer = vars(type(law)).get("fused")
+    if callable(offer):
+        offer = offer(law)
+    return offer if isinstance(offer, Fused) else None
+
+
+@dataclass(frozen=True)
+class LawAssignment:
+    """One control law and the robots (indices, ascending) it drives."""
+
+    name: str
+    controller: Controller
+    robots: np.ndarray

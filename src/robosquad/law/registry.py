@@ -1,15 +1,18 @@
-"""The table of control laws by name: built-ins, :func:`register`, and entry points.
+"""The table of control laws by name: :func:`register`, and entry points.
 
-Another package adds a law by declaring an entry point in the group
-``robosquad.controllers`` (name = law name, value = ``module:Class``); it is
-loaded the first time a law is looked up.
+A package adds a law by declaring an entry point in the group
+``robosquad.controllers`` (name = law name, value = ``module:Class``); the entry
+points are loaded the first time a law is looked up that is not registered yet.
+robosquad's own laws are declared so too (``pyproject.toml``), and
+:mod:`robosquad.controllers` registers them when it is imported: the engine finds
+a law by its name here and never imports one.
 """
 
 from __future__ import annotations
 
 from importlib.metadata import entry_points
 
-from .base import PERCEPTS, Controller, ControllerError
+from .contract import PERCEPTS, Controller, ControllerError
 
 ENTRY_POINT_GROUP = "robosquad.controllers"
 _LAWS: dict[str, type[Controller]] = {}
@@ -25,7 +28,7 @@ def register(name: str, cls: type[Controller], *, replace: bool = False) -> type
     for attr in ("needs", "communication", "init_memory", "command"):
         if not hasattr(cls, attr):
             raise TypeError(f"law {name!r}: {cls.__name__} has no {attr!r} (see "
-                            "robosquad.controllers.Controller)")
+                            "robosquad.law.Controller)")
     bad = set(cls.needs) - PERCEPTS
     if bad:
         raise TypeError(f"law {name!r}: unknown percepts {sorted(bad)}; "
@@ -73,7 +76,8 @@ def available() -> list[str]:
 
 def get(name: str, field_path: str = "controller.law") -> type[Controller]:
     """The class registered as ``name``; a :class:`ControllerError` naming the field if none."""
-    _load_entry_points()
+    if name not in _LAWS:
+        _load_entry_points()
     try:
         return _LAWS[name]
     except KeyError:

@@ -1,0 +1,88 @@
+"""The laws of a compiled team: each found by name in the law registry
+(:mod:`robosquad.law`), built with the team's :class:`~robosquad.law.Context`, and
+checked against what the scenario's robots can sense and send.
+
+The engine names no law: the built-in ones are registered like any plug-in.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..law import Context, ControllerError, LawAssignment, get
+from ..scenario.model import Scenario
+from .packed import pack
+from .team import Team
+
+__all__ = ["assign_laws", "context_of"]
+
+
+def context_of(team: Team, engine_arrays: Any = None) -> Context:
+    """The :class:`Context` of a compiled team (``robosquad.engine.Team``)."""
+    return Context(
+        robot_ids=team.ids.copy(),
+        dt=team.dt,
+        max_force=team.f_max,
+        mass=team.mass.copy(),
+        diameter=team.diameter.copy(),
+        max_wheel=team.max_wheel.copy(),
+        turn_length=team.turn_length.copy(),
+        has_leaders=team.has_leaders.copy(),
+        edge_follower=team.edge_follower.copy(),
+        edge_leader=team.edge_leader.copy(),
+        edge_distance=team.edge_d2.copy(),
+        edge_angle=team.edge_gamma.copy(),
+        edge_weight=team.edge_weight.copy(),
+        slots=team.slots.copy(),
+        group_leader=team.group_leader.copy(),
+        k_c=team.k_c.copy(),
+        control_radius=team.r_ctrl,
+        robot_range=team.robot_range,
+        engine_arrays=engine_arrays,
+    )
+
+
+def assign_laws(
+    scenario: Scenario, team: Team, engine_arrays: Any = None
+) -> tuple[LawAssignment, ...]:
+    """The laws of a scenario and the robots each drives, checked against what the
+    scenario's robots can sense and send.
+
+    ``team`` is ``robosquad.engine.compile_team(scenario)``; ``engine_arrays`` its
+    packed constants (computed here when not given), which compiled laws read.
+    Raises :class:`ControllerError` naming the field (``controller.law``,
+    ``robots[k].law``, ``controller.laws.<name>``) when a law cannot run.
+    """
+    if engine_arrays is None:
+        engine_arrays = pack(team)
+
+    default = scenario.controller.law
+    chosen: dict[str, list[int]] = {}
+    where: dict[str, str] = {}
+    for k, rb in enumerate(scenario.robots):
+        name = rb.law if rb.law is not None else default
+        chosen.setdefault(name, []).append(k)
+        where.setdefault(name, f"robots[{k}].law" if rb.law is not None else "controller.law")
+    for name in scenario.controller.laws:
+        get(name, f"controller.laws.{name}")
+    ctx = context_of(team, engine_arrays)
+    out = []
+    for name, robots in chosen.items():
+        cls = get(name, where[name])
+        if cls.communication == "required" and not scenario.communication.enabled:
+            raise ControllerError(
+                where[name],
+                f"law {name!r} needs communication (the leaders' heading and speed by "
+                "radio), but communication.enabled is false",
+            )
+        params = scenario.controller.laws.get(name, {})
+        try:
+            ctrl = cls(ctx, params)
+        except ControllerError:
+            raise
+        except (TypeError, ValueError) as exc:
+            raise ControllerError(f"controller.laws.{name}", str(exc)) from None
+        out.append(LawAssignment(name, ctrl, np.array(robots, dtype=np.int64)))
+    return tuple(out)
