@@ -506,3 +506,84 @@ def test_group_errors_share_the_frame_rule():
 
     np.testing.assert_allclose(group_errors(pose, slots, np.zeros(4, dtype=int)),
                                instantaneous_errors(pose, slots), atol=1e-12)
+
+
+# --------------------------------------------------------------------------- the stop window
+def test_a_slowdown_shorter_than_the_stop_window_is_travel():
+    """A perfect formation turns 45 degrees while its centroid slows to a tenth of its
+    cruise for 4 steps (a swing of a slalom): it never stops, so the frame follows its
+    travel and E is zero throughout; the rule before the window (``stop_steps=1``)
+    froze the frame on those slow steps and scored the turn as error."""
+    from robosquad.metrics.formation import STOP_STEPS
+
+    assert STOP_STEPS > 4
+    slots = np.array([[1.0, 0.0], [0.0, 0.5], [0.0, -0.5], [-1.0, 0.0]])
+    slots -= slots.mean(axis=0)
+    heading = np.concatenate([np.zeros(51), np.radians([10, 20, 30, 40]), np.full(40, np.pi / 4)])
+    speed = np.where((np.arange(len(heading)) > 50) & (np.arange(len(heading)) < 55), 0.003, 0.03)
+    steps = np.stack([speed * np.cos(heading), speed * np.sin(heading)], axis=1)[1:]
+    centres = np.vstack([[0.0, 0.0], np.cumsum(steps, axis=0)])
+    pose = _formation_track(centres, heading, slots)
+    assert instantaneous_errors(pose, slots).max() < 1e-9
+    assert instantaneous_errors(pose, slots, stop_steps=1).max() > 0.1
+
+
+def test_a_stop_in_the_middle_keeps_the_frame_and_travel_resumes():
+    """Cruise +x, stop for 2 s with the centroid creeping back 0.3 mm a step, cruise on:
+    the stop is longer than the window, so the frame stays on +x; the same with the
+    rule off (``stop_steps=0``) turns it round."""
+    slots = np.array([[0.5, 0.0], [-0.5, 0.0], [0.0, 0.8]])
+    slots -= slots.mean(axis=0)
+    go = [(0.03 * k, 0.0) for k in range(50)]
+    back = [(0.03 * 49 - 3e-4 * k, 0.0) for k in range(1, 21)]
+    on = [(0.03 * 49 - 3e-4 * 20 + 0.03 * k, 0.0) for k in range(1, 40)]
+    centres = np.array(go + back + on)
+    pose = _formation_track(centres, np.zeros(len(centres)), slots)
+    assert instantaneous_errors(pose, slots).max() < 1e-9
+    r = np.hypot(slots[:, 0], slots[:, 1])
+    assert instantaneous_errors(pose, slots, stop_steps=0).max() == pytest.approx(2 * r.max())
+
+
+def test_travelling_stop_runs():
+    """The window rule on hand-made displacements: cruise 1.0, slow runs of 3 and 12 in
+    the middle and one at the end; along either axis of a 2-D array alike."""
+    from robosquad.metrics.formation import travelling
+
+    step = np.ones(40)
+    step[5:8] = 0.01  # 3 slow: travel
+    step[15:27] = 0.01  # 12 slow: a stop
+    step[37:] = 0.01  # slow to the end: a stop
+    got = travelling(step, stop_steps=10)
+    want = np.ones(40, dtype=bool)
+    want[15:27] = want[37:] = False
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(travelling(step, stop_steps=1), step > 0.2)
+    np.testing.assert_array_equal(travelling(step, stop_steps=0), step > 1e-4)
+    both = np.stack([step, np.ones(40)])
+    np.testing.assert_array_equal(travelling(both, axis=-1, stop_steps=10)[0], want)
+    np.testing.assert_array_equal(travelling(both.T, axis=0, stop_steps=10)[:, 0], want)
+    assert travelling(both.T, axis=0, stop_steps=10)[:, 1].all()
+
+
+def test_model_doc_frame_rule_example(capsys):
+    """docs/model.md's slalom, stop and pivot run as written and print what its comments
+    say; and what the rule is for: on the stop the window agrees with the rule without it
+    and the frame without a stop rule turns round (several times the error), on the
+    slalom the window changes nothing against no stop rule."""
+    import re
+    import textwrap
+
+    root = FIG29.parents[1]
+    text = (root / "docs" / "model.md").read_text(encoding="utf-8")
+    (block,) = [textwrap.dedent(b) for b in re.findall(r"```python\n(.*?)```", text, flags=re.S)
+                if "stop_steps" in b]
+    exec(compile(block, "docs/model.md", "exec"), {})  # noqa: S102 - our own documentation
+    got = {line.split(" ", 1)[0]: json.loads(line.split(" ", 1)[1])
+           for line in capsys.readouterr().out.splitlines()}
+    promised = {m.group(1): json.loads(m.group(2))
+                for m in re.finditer(r"# (\w+) (\[[^\]]*\])", block)}
+    assert got == promised
+    off, before, window = got["stop"]
+    assert window == before and off > 20 * window
+    off, before, window = got["slalom"]
+    assert window == off and before != off

@@ -314,9 +314,56 @@ def test_fig27_reduction_that_is_an_increase_reads_higher():
         "_meta": {"setup": load_setups()["fig27"]},
     }
     v = fig27.check_two_leader({"fig27": f})
-    assert "of the part above noise-free E - E0, 10.0% higher" in v.measured
+    assert v.measured.startswith(
+        "the part noise adds (E - E0): single -> two-leader 0.200 -> 0.220 m, 10.0% higher; "
+        "in total: E_ave 0.400 -> 0.380 m, 5.0% lower")
     assert "Only robots 3 and 5 get a second leader" in v.reading  # fig 26's erratum graph
     assert v.verdict == "does not hold"  # 5% is not more than 5%
+
+
+def test_fig27_total_that_holds_on_the_turn_distortion_says_so():
+    """Made-up numbers shaped like the default regime's: the total falls 28%, almost all
+    of it the noise-free error (0.124 -> 0.084 m); the part noise adds falls 4.5%."""
+    base = {"distance_variances": [0.0], "angle_variances": [0.0]}
+    f = {
+        "single": 0.146, "two_leader": 0.105, "complete": 0.073,
+        "noise_free": {"single": 0.124, "two_leader": 0.084, "complete": 0.05},
+        "reduction_two_leader_vs_single": 1 - 0.105 / 0.146,
+        "reduction_complete_vs_two_leader": 1 - 0.073 / 0.105,
+        "reduction_noise_part_two_leader_vs_single": 1 - 0.021 / 0.022,
+        "reduction_noise_part_complete_vs_two_leader": 1 - 0.023 / 0.021,
+        "grids": {"single": base, "two_leader": base, "complete": base},
+        "_meta": {"setup": load_setups()["fig27"]},
+    }
+    v = fig27.check_two_leader({"fig27": f})
+    assert v.verdict == "holds"  # the rule reads the total, as fixed before the runs
+    assert v.measured.startswith("the part noise adds (E - E0): single -> two-leader "
+                                 "0.022 -> 0.021 m, 4.5% lower; in total:")
+    assert v.reading.startswith("The part that noise adds, which the thesis' mechanism")
+    assert "97.6% of the total's fall is the noise-free turn distortion" in v.reading
+    assert "holds on the total, but not for the thesis' reason" in v.reading
+    c = fig27.check_complete({"fig27": f})
+    assert c.reading.startswith("The part that noise adds is 9.5% higher with complete following.")
+
+
+def test_fig31_worst_leads_with_the_part_noise_adds():
+    """E - E0 from each sequence's grid: the grid mean minus its noise-free cell."""
+    setup = load_setups()["fig31"]
+    tot = {"A": 0.146, "B": 0.139, "C": 0.087, "D": 0.123}
+    free = {"A": 0.124, "B": 0.107, "C": 0.053, "D": 0.049}
+    depth = {"A": 3, "B": 5, "C": 2, "D": 2}
+    seq = {k: {"depth": depth[k], "mean_leader_distance": 1.0, "average_formation_error": tot[k],
+               "linear_fit_r2": 0.95, "grid": [[free[k], 0.0], [0.0, 0.0]]} for k in tot}
+    s = {"fig31": {"sequences": seq, "worst": "A", "best": "C", "worst_over_best": 0.146 / 0.087,
+                   "_meta": {"setup": setup}}}
+    v = fig31.check_worst(s)
+    assert v.measured.startswith(
+        "the part noise adds (E - E0): A 0.022, B 0.032, C 0.034, D 0.074 m; in total: A (depth 3")
+    assert v.reading.startswith("Counting only what noise adds (E - E0, the thesis' mechanism")
+    assert "the worst is D, x3.36 the best (A)" in v.reading
+    assert "the deepest (B) is x1.45 the best other sequence with only 1 m links (A)" in v.reading
+    assert "In total, the worst is A, not the deepest (B)." in v.reading
+    assert v.verdict == "partly holds"  # the totals: x1.68 in the band, the wrong worst
 
 
 def test_fig31_links_across_the_grid_come_from_the_graphs():

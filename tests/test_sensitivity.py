@@ -428,3 +428,87 @@ def test_cli_sensitivity_option_errors(tmp_path, capsys):
     assert not out.exists() or not any(out.iterdir())
     assert cli_main(["reproduce", "fig10", "--out", str(out), "--sensitivity", str(bad)]) == 2
     assert "--sensitivity: only for `reproduce all`" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- the regime sweep
+def test_regime_scales_run_from_x1_to_x3_in_quarters_keeping_the_gain():
+    from robosquad.experiments import regime as R
+
+    sts = R.settings()
+    assert [st.params.scale for st in sts] == [1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5, 2.75, 3.0]
+    assert [st.name for st in sts][:3] == ["x1", "x1.25", "x1.5"]
+    for st in sts:
+        c = st.params.base["controller"]
+        assert c["max_force"] / c["controlled_radius"] == pytest.approx(25.0)
+        assert st.params.k_c == pytest.approx(2.0)
+        assert st.params.speed_cap == pytest.approx(0.5 * st.params.scale)
+    with pytest.raises(ValueError, match="not a positive number"):
+        R.settings((1.0, -2.0))
+
+
+def test_the_rule_picks_x2_for_any_share_from_half_to_all_of_the_x1_need():
+    """Fig 10's last robot needs 0.4 sqrt(2^2 + 2^2) / 2 + 0.2 x 0.15 = 0.5957 m/s, 119%
+    of the 0.5 m/s cap at x1: x2 is chosen for every share in [59.6%, 119.1%)."""
+    from robosquad.experiments import regime as R
+
+    need = (0.4 * math.hypot(2, 2) / 2 + 0.4 / 2 * 0.15) / 0.5
+    assert R.rule_choice(need, 0.75) == 2.0
+    assert R.rule_choice(need, 0.60) == 2.0
+    assert R.rule_choice(need, 1.19) == 2.0
+    assert R.rule_choice(need, 0.59) == 3.0
+    assert R.rule_choice(need, 1.20) == 1.0
+    assert R.rule_choice(need, 0.30) is None
+
+
+def test_regime_flips_name_the_scales_between_which_a_verdict_changes():
+    from robosquad.experiments import regime as R
+
+    sts = R.settings((1.0, 1.5, 2.0, 2.5))
+    verdicts = ["does not hold", "partly holds", "partly holds", "holds"]
+    cells = {st.name: {"verdict": v, "key": None} for st, v in zip(sts, verdicts, strict=True)}
+    assert R.flips("c", cells, sts) == ("does not hold at x1 -> partly holds at x1.5; "
+                                        "partly holds at x2 -> holds at x2.5")
+    same = {st.name: {"verdict": "holds", "key": 1.0} for st in sts}
+    assert R.flips("c", same, sts) == "holds at every scale (x1 to x2.5)"
+
+
+def test_regime_sweep_writes_its_table_plot_and_json(tmp_path, monkeypatch):
+    """Two scales on fig 10 alone (four short noise-free runs each): the headroom row
+    is the fig 10 need over each cap, by hand 119% and 60%."""
+    from robosquad.experiments import regime as R
+
+    monkeypatch.setitem(S.SIZES, "quick", TINY)
+    res = R.run_regime(tmp_path, quick=True, workers=1, scales=(1.0, 2.0), figures=("fig10",))
+    text = (tmp_path / "report.md").read_text()
+    assert "| headroom (most demanding) | 119% | 60% |" in text
+    assert "| fig10-lag | holds (1.000) | holds (1.000) |" in text
+    assert "x1.59 at 75%, x1.32 at 90%" in text
+    assert "- **fig10-lag** (" in text and "holds at every scale (x1 to x2)" in text
+    got = json.loads((tmp_path / "regime.json").read_text())
+    assert got["claims"]["fig10-prediction"]["x2"]["verdict"] == "holds"
+    assert got["headroom_at_x1"][1].startswith("fig10 v0.4")
+    assert res["implied_scale"]["0.75"] == pytest.approx(got["headroom_at_x1"][0] / 0.75)
+    assert (tmp_path / "regime.png").stat().st_size > 1000
+    assert (tmp_path / "x1" / "report.md").exists() and (tmp_path / "x2" / "fig10").is_dir()
+
+
+def test_cli_regime_refuses_a_regime(tmp_path, capsys):
+    assert cli_main(["reproduce", "regime", "--out", str(tmp_path), "--regime", "saturated"]) == 2
+    assert "the regime study varies the regime itself" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
+# --------------------------------------------------------------------------- the frame rule
+def test_frame_rule_study_recomputes_e_ave_under_the_three_rules():
+    """On fig 10 (the column's runs end with the leader's path, no stop): the window
+    equals no stop rule on every run, and the rows carry all three numbers."""
+    fr = S.frame_rule_sensitivity(1, ("fig10",))
+    assert [r["group"] for r in fr["rows"]] == ["v0.2_without", "v0.2_with", "v0.4_without",
+                                                 "v0.4_with"]  # 2 speeds x prediction off, on
+    for r in fr["rows"]:
+        assert set(r["e_ave"]) == set(S.FRAME_RULES)
+        assert r["e_ave"]["window"] == r["e_ave"]["off"]
+        assert r["window_vs_off"] == 0.0
+    lines = S.frame_rule_lines(fr)
+    assert lines[0] == "## E_ave under the frame rule"
+    assert sum(ln.startswith("| fig10 |") for ln in lines) == len(fr["rows"])

@@ -234,8 +234,9 @@ def reproduce_command(
     figure: Annotated[
         str,
         typer.Argument(
-            help="fig10, fig23, fig24, fig25, fig27, fig29, fig31, all, or sensitivity (every "
-            "claim over the thesis' unreported choices)"
+            help="fig10, fig23, fig24, fig25, fig27, fig29, fig31, all, sensitivity (every "
+            "claim over the thesis' unreported choices) or regime (every claim over the cap "
+            "scale, x1 to x3)"
         ),
     ],
     out_dir: Annotated[Path, typer.Option("--out", help="output folder")],
@@ -258,10 +259,12 @@ def reproduce_command(
     """Reproduce a figure of Tang (1995) chapter 5: OUT/FIGURE/summary.json and FIGURE.png."""
     from ..experiments import FIGURES, REGIMES, SensitivityFileError, reproduce
 
-    names = list(FIGURES) if figure in ("all", "sensitivity") else [figure]
-    if figure not in ("all", "sensitivity") and figure not in FIGURES:
+    studies = ("all", "sensitivity", "regime")
+    names = list(FIGURES) if figure in studies else [figure]
+    if figure not in studies and figure not in FIGURES:
         err.print(
-            f"unknown figure {figure!r}; expected one of {', '.join(FIGURES)}, all or sensitivity"
+            f"unknown figure {figure!r}; expected one of {', '.join(FIGURES)}, all, sensitivity "
+            "or regime"
         )
         raise typer.Exit(2)
     if regime not in REGIMES:
@@ -270,20 +273,22 @@ def reproduce_command(
     if sensitivity is not None and figure != "all":
         err.print("--sensitivity: only for `reproduce all` (the study goes into its report.md)")
         raise typer.Exit(2)
-    if figure == "sensitivity":
-        from ..experiments import run_sensitivity
+    if figure in ("sensitivity", "regime"):
+        from ..experiments import run_regime, run_sensitivity
 
         if regime != "default":
-            err.print("--regime: the sensitivity study varies the regime itself; leave it out")
+            err.print(f"--regime: the {figure} study varies the regime itself; leave it out")
             raise typer.Exit(2)
         t0 = time.perf_counter()
+        study = run_sensitivity if figure == "sensitivity" else run_regime
         with _progress() as bar:
-            task = bar.add_task("sensitivity", total=None)
-            info = run_sensitivity(
+            task = bar.add_task(figure, total=None)
+            info = study(
                 out_dir, quick=quick, workers=workers, executor=executor, scheduler=scheduler,
                 progress=lambda done, total: bar.update(task, completed=done, total=total),
             )
-        err.print(f"report: {out_dir / 'report.md'}, {out_dir / 'sensitivity.json'}")
+        written = "sensitivity.json" if figure == "sensitivity" else "regime.json, regime.png"
+        err.print(f"report: {out_dir / 'report.md'}, {out_dir / written}")
         err.print(f"{info['runs']} runs ({info['simulated']} simulated) in "
                   f"{time.perf_counter() - t0:.1f} s")
         return

@@ -165,12 +165,15 @@ def _regime_line(params: thesis.ParameterSet, summaries: dict[str, Any]) -> str:
         f"{params.speed_cap:g} m/s), leader {params.leader_speed:g} m/s"
     )
     why = (
-        f"chosen by the headroom rule stated before its first run (the fastest wheel's required "
-        f"speed at most {100 * thesis.HEADROOM:g}% of the speed cap on every scenario)"
+        f"chosen by the headroom rule (the fastest wheel's required speed at most "
+        f"{100 * thesis.HEADROOM:g}% of the speed cap on every scenario, over the scales "
+        f"{', '.join(f'x{c:g}' for c in thesis.CANDIDATE_SCALES)}), not blind: the fig 27 result "
+        "under this set was known when the rule was written (`docs/reproduce.md`; "
+        "`robosquad reproduce regime` maps every claim over the scale)"
         if params.name == "default"
         else "the parameter set of every reproduction before the headroom rule (--regime saturated)"
         if params.name == "saturated"
-        else "a setting of the sensitivity study"
+        else "a setting of the sensitivity study or a scale of the regime sweep"
     )
     need = (
         f"; the most demanding scenario needs {100 * worst:.0f}% of the cap"

@@ -241,10 +241,137 @@ def write_report(path: Path, result: dict[str, Any],
     for cid in cells:
         lines.append(f"- **{cid}** ({claims[cid][1]}): {result['readings'][cid]}.")
     lines.append("")
+    if "frame_rule" in result:
+        lines += frame_rule_lines(result["frame_rule"])
     atomic_write_text(path, "\n".join(lines))
 
 
+# --------------------------------------------------------------------------- the frame rule
+#: the frame rules compared (``metrics.formation.travelling``'s ``stop_steps``): none but
+#: ``STILL``, every slow step a stop (the rule before the window), the window (default)
+FRAME_RULES: dict[str, int | None] = {"off": 0, "per step": 1, "window": None}
+
+
+def frame_rule_sensitivity(seeds: int, figures: tuple[str, ...] = FIGURES) -> dict[str, Any]:
+    """E_ave of every figure's default-regime scenarios under the three frame rules
+    (:data:`FRAME_RULES`), noise-free and at the largest noise of the figure's grid (as
+    its setup has it), mean over seeds 0..``seeds``-1. The metric is recomputed on the same
+    trajectories, so the differences are the rule's alone. Figures without a noise grid
+    (fig 10, fig 29) run with their own noise. ``figures``: those to run."""
+    from ..api import simulate_batch
+    from ..metrics.formation import STOP_STEPS, average_formation_error
+    from .figure import A, D
+
+    planned = plan(list(figures), quick=True, regime=thesis.DEFAULT)
+    rows: list[dict[str, Any]] = []
+    seen: dict[str, dict[str, Any]] = {}
+    for fig, fp in planned.plans.items():
+        for group, sc in fp.scenarios.items():
+            levels = fp.levels.get(group)
+            corners = ([("noise-free", {D: 0.0, A: 0.0}),
+                        ("max noise", {D: levels[0][-1], A: levels[1][-1]})]
+                       if levels else [("as set", {})])
+            for label, noise in corners:
+                body = {k: v for k, v in sc.items() if k != "name"}
+                key = json.dumps([body, noise], sort_keys=True, default=str)
+                if key not in seen:
+                    res = simulate_batch(sc, seeds=list(range(seeds)),
+                                         noise=[noise] * seeds if noise else None)
+                    e = {rule: sum(average_formation_error(r.trajectory, r.formation,
+                                                           stop_steps=k) for r in res) / seeds
+                         for rule, k in FRAME_RULES.items()}
+                    seen[key] = e
+                e = seen[key]
+                w = e["window"]
+                rows.append({"figure": fig, "group": group, "noise": label, "e_ave": e,
+                             "window_vs_per_step": w / e["per step"] - 1 if e["per step"] else 0.0,
+                             "window_vs_off": w / e["off"] - 1 if e["off"] else 0.0})
+    worst = max(rows, key=lambda r: abs(r["window_vs_per_step"]))
+    return {"seeds": seeds, "stop_steps": STOP_STEPS, "rows": rows,
+            "largest_window_vs_per_step": {k: worst[k] for k in ("figure", "group", "noise",
+                                                                 "window_vs_per_step")}}
+
+
+def _seeds(n: int) -> str:
+    return "seed 0" if n == 1 else f"seeds 0-{n - 1}, mean"
+
+
+def frame_rule_lines(fr: dict[str, Any]) -> list[str]:
+    """The report's section on the frame rule: a table per figure, group and noise."""
+    lines = [
+        "## E_ave under the frame rule",
+        "",
+        "E_ave (m) of every figure's default-regime scenarios recomputed on the same "
+        f"trajectories ({_seeds(fr['seeds'])}) under three rules for when the "
+        "formation frame keeps its direction (`docs/model.md`): `off` only below 0.1 mm a "
+        "step; `per step` every displacement below a fifth of the cruise one (the rule "
+        f"before the window); `window` (the default) only slow runs of at least "
+        f"{fr['stop_steps']} steps or to the end of the run.",
+        "",
+        "| figure | group | noise | off | per step | window | window / per step - 1 | window / off - 1 |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in fr["rows"]:
+        e = r["e_ave"]
+        lines.append(f"| {r['figure']} | {r['group']} | {r['noise']} | {fmt(e['off'])} | "
+                     f"{fmt(e['per step'])} | {fmt(e['window'])} | "
+                     f"{100 * r['window_vs_per_step']:+.2f}% | {100 * r['window_vs_off']:+.2f}% |")
+    w = fr["largest_window_vs_per_step"]
+    lines += ["", f"Largest change of the window against the rule before it: "
+              f"{100 * w['window_vs_per_step']:+.2f}% ({w['figure']} {w['group']}, {w['noise']}).", ""]
+    return lines
+
+
 # --------------------------------------------------------------------------- the study
+def run_settings(
+    out: Path,
+    settings: tuple[Setting, ...],
+    *,
+    quick: bool,
+    size: dict[str, int],
+    workers: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    study: str = "the sensitivity study",
+) -> dict[str, Any]:
+    """Plan every setting's reproduction at ``size``, simulate all their runs as one
+    merged sweep, and write each into ``out/<setting>/`` with its report; returns the
+    verdict, key number and measured sentence per claim and setting (``claims``), the
+    plans (``planned``) and the run counts. Shared by the sensitivity study and the
+    regime sweep (:mod:`.regime`)."""
+    t0 = time.perf_counter()
+    names = [st.name for st in settings]
+    if len(set(names)) != len(names):
+        raise ValueError(f"settings: names must be unique (got {', '.join(names)})")
+    planned = {st.name: plan(list(st.figures), quick=quick, regime=st.params, sizes=size)
+               for st in settings}
+    results, simulated, per_setting = run_plan_sets(
+        {k: p.plans.values() for k, p in planned.items()},
+        trajectories={k: p.trajectories for k, p in planned.items()},
+        workers=workers, executor=executor, scheduler=scheduler, progress=progress)
+    t_runs = time.perf_counter() - t0
+    claims = claim_table()
+    cells: dict[str, dict[str, dict[str, Any]]] = {cid: {} for cid in claims}
+    summaries: dict[str, Any] = {}
+    # a setting's own time is not separable once its runs share batches with the others'
+    note = (f" (counted from the start of {study}, whose settings' runs were "
+            f"simulated together: {simulated} for {sum(p.runs for p in planned.values())} "
+            "asked)")
+    for st in settings:
+        info = write(planned[st.name], results[st.name], out / st.name, t0=t0,
+                     t_runs=t_runs, simulated=per_setting[st.name], report=True,
+                     timing_note=note)
+        summ = info["summaries"]
+        summaries[st.name] = summ
+        for cid, v in verdicts(summ).items():
+            cells[cid][st.name] = {"verdict": v.verdict, "key": key_number(cid, summ),
+                                   "measured": v.measured}
+    return {"planned": planned, "summaries": summaries, "claims": cells,
+            "runs": sum(p.runs for p in planned.values()), "simulated": simulated,
+            "seconds_simulating": t_runs}
+
+
 def run_sensitivity(
     out: str | Path,
     *,
@@ -267,44 +394,24 @@ def run_sensitivity(
     t0 = time.perf_counter()
     out = Path(out)
     size = SIZES["quick" if quick else "full"]
-    names = [st.name for st in settings]
-    if len(set(names)) != len(names):
-        raise ValueError(f"settings: names must be unique (got {', '.join(names)})")
-    planned = {st.name: plan(list(st.figures), quick=quick, regime=st.params, sizes=size)
-               for st in settings}
-    results, simulated, per_setting = run_plan_sets(
-        {k: p.plans.values() for k, p in planned.items()},
-        trajectories={k: p.trajectories for k, p in planned.items()},
-        workers=workers, executor=executor, scheduler=scheduler, progress=progress)
-    t_runs = time.perf_counter() - t0
-    claims = claim_table()
-    cells: dict[str, dict[str, dict[str, Any]]] = {cid: {} for cid in claims}
-    # a setting's own time is not separable once its runs share batches with the others'
-    note = (" (counted from the start of the sensitivity study, whose settings' runs were "
-            f"simulated together: {simulated} for {sum(p.runs for p in planned.values())} "
-            "asked)")
-    for st in settings:
-        info = write(planned[st.name], results[st.name], out / st.name, t0=t0,
-                     t_runs=t_runs, simulated=per_setting[st.name], report=True,
-                     timing_note=note)
-        summ = info["summaries"]
-        for cid, v in verdicts(summ).items():
-            cells[cid][st.name] = {"verdict": v.verdict, "key": key_number(cid, summ),
-                                   "measured": v.measured}
+    done = run_settings(out, settings, quick=quick, size=size, workers=workers,
+                        executor=executor, scheduler=scheduler, progress=progress)
+    cells = done["claims"]
     result = {
         "quick": quick,
         "size": size,
-        "runs": sum(p.runs for p in planned.values()),
-        "simulated": simulated,
+        "runs": done["runs"],
+        "simulated": done["simulated"],
         "seconds": time.perf_counter() - t0,
-        "seconds_simulating": t_runs,
+        "seconds_simulating": done["seconds_simulating"],
         "settings": [{"name": st.name, "factor": st.factor, "level": st.level,
                       "figures": list(st.figures), "overrides": st.overrides,
                       "scale": st.params.scale} for st in settings],
         "claims": cells,
         "readings": {cid: robustness(cid, cells[cid], settings) for cid in cells},
+        # on the default setting's figures, in the default regime
+        "frame_rule": frame_rule_sensitivity(size["seeds"], settings[0].figures),
     }
     atomic_write_text(out / "sensitivity.json", json.dumps(jsonable(result), indent=1))
     write_report(out / "report.md", result, settings)
     return result
-

@@ -20,8 +20,8 @@ Robot and controller
 * avoid: 40 N at contact, acting below 0.5 m clearance; escape 15 N;
 * robot sensor range 5 m with occlusion; obstacle sensor range 1 m.
 
-The headroom rule (stated before any run of the new regime was looked at)
--------------------------------------------------------------------------
+The headroom rule (not blind: written when the fig 27 result under x2 was known)
+--------------------------------------------------------------------------------
 On every scenario of every figure, the fastest wheel's required speed is at most
 :data:`HEADROOM` (75%) of min(wheel bound, F_max dt / m). Required speeds come from
 the scenario: a robot's slot is rigid in its group leader's frame, so on a leader
@@ -29,7 +29,11 @@ segment of speed v and turn rate w a slot at (x, y) in that frame (x ahead, y to
 the left) moves at |(v - w y, w x)|, and its outer wheel at that plus |w| b / 2
 (b = wheelbase). With the old set the column of fig 10 needs 0.60 m/s on its 2 m
 turn and the outer robot of the line on the "L" 0.55 m/s, above the 0.5 m/s caps:
-any steering there costs speed and the followers fall behind their slots.
+any steering there costs speed and the followers fall behind their slots. The request
+for the rule already quoted fig 27 under x2 (two-leader about 26% below single), and
+over the candidates x1, x2, x3 any share from 60% to 119% picks x2; fig 10, the
+scenario that binds, gives the same numbers bit for bit under all three.
+``robosquad reproduce regime`` (:mod:`.regime`) reruns every claim from x1 to x3.
 
 Formations (spacing 1 m between neighbouring slots; ``scenario.templates``)
 ---------------------------------------------------------------------------

@@ -3,15 +3,19 @@
 The desired formation is a rigid frame centred on the group centroid and turned
 to the group's direction of motion, the centroid's displacement between two
 consecutive measurements. The direction is updated only while the group is
-really travelling: when the centroid moves less than ``CRUISE_FRACTION`` (a
-fifth) of its cruise displacement (the 90th percentile of its displacements over
-the run), or less than ``STILL`` (0.1 mm, 1 mm/s at 0.1 s ticks), the last
-direction is kept. A group that stops (its followers settle by millimetres, the
-centroid creeps backwards) or pivots in place has no meaningful direction of
-motion; without this rule a perfect formation that stopped would score about
-twice each slot's distance, its frame turned round. Before any motion the
-direction is the mean initial heading. Speeds are invariant under rigid motions,
-so the metric stays so.
+really travelling (:func:`travelling`): a displacement below ``STILL`` (0.1 mm,
+1 mm/s at 0.1 s ticks) carries no direction, and the group has stopped where its
+centroid moves less than ``CRUISE_FRACTION`` (a fifth) of its cruise displacement
+(the 90th percentile of its displacements over the run) for at least
+``STOP_STEPS`` consecutive measurements (1 s at 0.1 s ticks), or from some step to
+the end of the run; there the last direction is kept. A shorter slowdown is
+travel (a column weaving through a slalom slows its centroid for a few ticks at
+each swing while every robot keeps going). A group that stops (its followers settle
+by millimetres, the centroid creeps backwards) or pivots in place has no
+meaningful direction of motion; without this rule a perfect formation that
+stopped would score about twice each slot's distance, its frame turned round.
+Before any motion the direction is the mean initial heading. Speeds are invariant
+under rigid motions, so the metric stays so.
 
 *Who counts.* A run with events (``fail``, ``join``) records which robots are in the
 formation at each step (``in_formation``, present and active). Given that mask, every
@@ -26,24 +30,27 @@ from __future__ import annotations
 import numpy as np
 
 from .groups import group_errors, masked_frames
-from .travel import CRUISE_FRACTION, CRUISE_PERCENTILE, STILL, partial, travelling
+from .travel import CRUISE_FRACTION, CRUISE_PERCENTILE, STILL, STOP_STEPS, partial, travelling
 
 __all__ = [
-    "CRUISE_FRACTION", "CRUISE_PERCENTILE", "STILL", "average_formation_error",
+    "CRUISE_FRACTION", "CRUISE_PERCENTILE", "STILL", "STOP_STEPS", "average_formation_error",
     "desired_positions", "instantaneous_errors", "leader_referenced_errors",
     "motion_directions", "partial", "travelling",
 ]
 
 
-def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None, *,
+                      stop_steps: int | None = None) -> np.ndarray:
     """(T,) direction of the group's motion at measurements 1..T, from ``pose`` (T+1, N, 3);
-    ``mask`` (T+1, N): the robots in the formation at each step (default: all)."""
+    ``mask`` (T+1, N): the robots in the formation at each step (default: all);
+    ``stop_steps``: :func:`.travel.travelling`'s (without a mask only; the sensitivity
+    study compares rules with it)."""
     if mask is not None and partial(mask):
         n = pose.shape[-2]
         return masked_frames(pose, np.zeros((n, 2)), np.zeros(n, dtype=np.intp), mask)[0][..., 0]
     c = pose[..., :2].mean(axis=1)
     d = np.diff(c, axis=0)
-    moved = travelling(np.hypot(d[:, 0], d[:, 1]))
+    moved = travelling(np.hypot(d[:, 0], d[:, 1]), stop_steps=stop_steps)
     ang = np.arctan2(d[:, 1], d[:, 0])
     h0 = pose[0, :, 2]
     start = float(np.arctan2(np.sin(h0).mean(), np.cos(h0).mean()))
@@ -54,22 +61,24 @@ def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None) -> np.nd
 
 
 def instantaneous_errors(
-    pose: np.ndarray, slots: np.ndarray, mask: np.ndarray | None = None
+    pose: np.ndarray, slots: np.ndarray, mask: np.ndarray | None = None, *,
+    stop_steps: int | None = None,
 ) -> np.ndarray:
     """E_it: (T, N) distance of each robot from its slot at measurements 1..T (eq. 5.1's
     terms). With ``mask`` (T+1, N) the frame is that of the robots in the formation at
     each step, about the centroid of their slots, and E_it is NaN for the others."""
     if partial(mask):
         return group_errors(pose, slots, np.zeros(pose.shape[-2], dtype=np.intp), mask)
-    want = desired_positions(pose, slots)
+    want = desired_positions(pose, slots, stop_steps=stop_steps)
     errors: np.ndarray = np.hypot(pose[1:, :, 0] - want[..., 0], pose[1:, :, 1] - want[..., 1])
     return errors
 
 
-def desired_positions(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
+def desired_positions(pose: np.ndarray, slots: np.ndarray, *,
+                      stop_steps: int | None = None) -> np.ndarray:
     """(T, N, 2): each robot's slot in the world at measurements 1..T, in the frame of
     eq. 5.1 (on the group centroid, turned to its direction of motion)."""
-    phi = motion_directions(pose)
+    phi = motion_directions(pose, stop_steps=stop_steps)
     c = pose[1:, :, :2].mean(axis=1)  # (T, 2)
     cs, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
     wx = c[:, 0:1] + cs * slots[:, 0] - sn * slots[:, 1]
@@ -78,11 +87,12 @@ def desired_positions(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
 
 
 def average_formation_error(
-    pose: np.ndarray, slots: np.ndarray, mask: np.ndarray | None = None
+    pose: np.ndarray, slots: np.ndarray, mask: np.ndarray | None = None, *,
+    stop_steps: int | None = None,
 ) -> float:
     """E_ave = (1 / (n m)) sum_t sum_i E_it (eq. 5.1), m; with ``mask`` the mean over the
     (robot, step) pairs in the formation (0 when there is none)."""
-    e = instantaneous_errors(pose, slots, mask)
+    e = instantaneous_errors(pose, slots, mask, stop_steps=stop_steps)
     if partial(mask):
         e = e[~np.isnan(e)]
     return float(e.mean()) if e.size else 0.0

@@ -82,6 +82,31 @@ def _quad(f, key: str) -> str:
     return f", of the quadrature part sqrt(E^2 - E0^2), {change(f[key])}" if key in f else ""
 
 
+def _noise_parts(f) -> dict[str, float]:
+    """Per case, the part of E_ave that noise adds: the grid mean minus the noise-free
+    cell (E - E0), the thesis' mechanism (averaging sensing errors) acts on this part."""
+    return {g: f[g] - f["noise_free"][g] for g in ("single", "two_leader", "complete")}
+
+
+def _led_by_noise(f, a: str, b: str, label: str, total: str) -> str:
+    """The measured sentence: the part noise adds first, then the totals."""
+    n = _noise_parts(f)
+    nf = f["noise_free"]
+    return (
+        f"the part noise adds (E - E0): {label} {fmt(n[a])} -> {fmt(n[b])} m, "
+        f"{change(f[f'reduction_noise_part_{total}'])}; in total: E_ave {fmt(f[a])} -> "
+        f"{fmt(f[b])} m, {change(f[f'reduction_{total}'])} (noise-free {fmt(nf[a])} and "
+        f"{fmt(nf[b])} m{_quad(f, f'reduction_quadrature_{total}')})"
+    )
+
+
+def _free_share(f, a: str, b: str) -> float | None:
+    """The share of the total drop from ``a`` to ``b`` that the noise-free error's drop
+    makes up (None when the totals do not differ)."""
+    drop = f[a] - f[b]
+    return (f["noise_free"][a] - f["noise_free"][b]) / drop if drop != 0 else None
+
+
 def check_two_leader(s) -> Verdict:
     f = s[ID]
     r = f["reduction_two_leader_vs_single"]
@@ -91,32 +116,47 @@ def check_two_leader(s) -> Verdict:
     )
     robots = _second_leaders(s)
     who = f"robot{'s' if len(robots) > 1 else ''} {join_and(robots)}"
-    reading = (
-        f"Averaging two leaders' independent sensing errors shrinks the error that reaches {who}, "
-        "and the two-leader robots damp errors coming down the single chain."
-    )
-    if verdict != "holds":
-        np_red = f["reduction_noise_part_two_leader_vs_single"]
-        nf = f["noise_free"]
+    np_red = f["reduction_noise_part_two_leader_vs_single"]
+    nf = f["noise_free"]
+    share = _free_share(f, "single", "two_leader")
+    if lo <= np_red <= hi:
         reading = (
-            f"Two-leader following does lower the noise-free error (the turn distortion of the 8, "
-            f"{fmt(nf['single'])} -> {fmt(nf['two_leader'])} m), but the part that noise adds is "
-            f"{'lower' if np_red >= 0 else 'higher'} by {pct(abs(np_red))}, so the total falls by "
-            f"only {pct(r)}. Only {who} get a second leader, and that leader is itself a follower "
-            "whose error is correlated with the first leader's (both descend from the same "
-            "leaders); averaging two correlated pulls removes much less than the "
+            f"The part that noise adds falls by {pct(np_red)}, as the thesis' mechanism predicts: "
+            f"averaging two leaders' independent sensing errors shrinks the error that reaches "
+            f"{who}, and the two-leader robots damp errors coming down the single chain."
+        )
+    else:
+        lead = (
+            f"The part that noise adds, which the thesis' mechanism (averaging two leaders' "
+            f"sensing errors) acts on, is {change(np_red)}; "
+        )
+        if share is not None and share > 0.5 and r > 0:
+            lead += (
+                f"{pct(share)} of the total's fall is the noise-free turn distortion of the 8 "
+                f"shrinking ({fmt(nf['single'])} -> {fmt(nf['two_leader'])} m). "
+            )
+        else:
+            lead += (
+                f"the noise-free error (the turn distortion of the 8) goes "
+                f"{fmt(nf['single'])} -> {fmt(nf['two_leader'])} m. "
+            )
+        verdict_note = (
+            f"The total falls by {pct(r)}, so the claim holds on the total, but not for the "
+            "thesis' reason. " if verdict == "holds" else f"The total falls by {pct(r)}. "
+        )
+        reading = (
+            lead + verdict_note
+            + f"Only {who} get a second leader, and that leader is itself a follower whose error "
+            "is correlated with the first leader's (both descend from the same leaders); "
+            "averaging two correlated pulls removes much less than the "
             f"1 - 1/sqrt(2) = {1 - 1 / math.sqrt(2):.0%} that independent errors would allow. "
             "When one of the two is hidden, the combined pull also jumps to the other. "
             "We have not isolated which of these dominates."
         )
     return Verdict(
         verdict,
-        f"E_ave single {fmt(f['single'])}, two-leader {fmt(f['two_leader'])} m: {pct(r)} lower "
-        f"(noise-free {fmt(f['noise_free']['single'])} and {fmt(f['noise_free']['two_leader'])} m; "
-        f"of the part above noise-free E - E0, "
-        f"{change(f['reduction_noise_part_two_leader_vs_single'])}"
-        f"{_quad(f, 'reduction_quadrature_two_leader_vs_single')})",
-        f"reduction {100 * lo:g}-{100 * hi:g}% (about {100 * THESIS_TWO_LEADER:g}%); "
+        _led_by_noise(f, "single", "two_leader", "single -> two-leader", "two_leader_vs_single"),
+        f"reduction of the total {100 * lo:g}-{100 * hi:g}% (about {100 * THESIS_TWO_LEADER:g}%); "
         f"> {100 * TWO_LEADER_PARTLY:g}% partly",
         reading,
     )
@@ -127,12 +167,14 @@ def check_complete(s) -> Verdict:
     r = f["reduction_complete_vs_two_leader"]
     lo, hi = COMPLETE_BAND
     verdict = "holds" if lo <= r <= hi else ("partly holds" if r > hi else "does not hold")
-    reading = (
+    np_red = f["reduction_noise_part_complete_vs_two_leader"]
+    lead = f"The part that noise adds is {change(np_red)} with complete following. "
+    reading = lead + (
         "Far leaders add little: the position error they carry grows with distance (angle error x "
         "range) and they are more often occluded."
     )
     if verdict != "holds":
-        reading = (
+        reading = lead + (
             f"Complete following lowers E_ave far more than the thesis' "
             f"{100 * THESIS_COMPLETE:g}% ({pct(r)} here). Here a "
             "hidden leader is simply dropped from the weighted mean while the others stay "
@@ -147,12 +189,9 @@ def check_complete(s) -> Verdict:
         )
     return Verdict(
         verdict,
-        f"E_ave two-leader {fmt(f['two_leader'])}, complete {fmt(f['complete'])} m: {pct(r)} lower "
-        f"(noise-free {fmt(f['noise_free']['two_leader'])} and {fmt(f['noise_free']['complete'])} "
-        f"m; of the part above noise-free E - E0, "
-        f"{change(f['reduction_noise_part_complete_vs_two_leader'])}"
-        f"{_quad(f, 'reduction_quadrature_complete_vs_two_leader')})",
-        f"reduction within {100 * lo:g}% to +{100 * hi:g}% (small either way); above "
+        _led_by_noise(f, "two_leader", "complete", "two-leader -> complete",
+                      "complete_vs_two_leader"),
+        f"reduction of the total within {100 * lo:g}% to +{100 * hi:g}% (small either way); above "
         f"{100 * hi:g}%: partly (lower, but not 'only')",
         reading,
     )

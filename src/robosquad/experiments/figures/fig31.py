@@ -113,6 +113,34 @@ def check_linear(s) -> Verdict:
     )
 
 
+def noise_parts(s) -> dict[str, float] | None:
+    """Per sequence, the part of E_ave that noise adds: the grid mean minus the grid's
+    noise-free cell (E - E0); None when the summary has no grids."""
+    seq = s[ID]["sequences"]
+    if not all("grid" in v for v in seq.values()):
+        return None
+    return {k: v["average_formation_error"] - v["grid"][0][0] for k, v in seq.items()}
+
+
+def _noise_sentence(s, deepest: str) -> str:
+    """What the ordering is when only the part noise adds counts (empty without grids)."""
+    n = noise_parts(s)
+    if n is None:
+        return ""
+    worst, best = max(n, key=lambda k: n[k]), min(n, key=lambda k: n[k])
+    ratio = n[worst] / n[best] if n[best] > 0 else float("inf")
+    others = [k for k in _near_only(s) if k != deepest]
+    near = ""
+    if deepest in _near_only(s) and others:
+        b = min(others, key=lambda k: n[k])
+        if n[b] > 0:
+            near = (f"; the deepest ({deepest}) is x{fmt(n[deepest] / n[b], 2)} the best other "
+                    f"sequence with only {thesis.SPACING:g} m links ({b})")
+    return (f"Counting only what noise adds (E - E0, the thesis' mechanism: each link adds its "
+            f"own sensing error), the worst is {worst}, x{fmt(ratio, 2)} the best ({best})"
+            f"{near}. ")
+
+
 def check_worst(s) -> Verdict:
     f = s[ID]
     seq = f["sequences"]
@@ -121,7 +149,8 @@ def check_worst(s) -> Verdict:
     lo, hi = WORST_BAND
     ok_seq = f["worst"] == deepest
     ok_ratio = lo <= ratio <= hi
-    reading = (
+    lead = _noise_sentence(s, deepest)
+    reading = lead + (
         "Each link of a chain adds its own sensing error, so the deepest sequence accumulates "
         "the most."
     )
@@ -144,11 +173,15 @@ def check_worst(s) -> Verdict:
         else:
             depth = ""
         reading = (
-            f"The worst is {f['worst']}, not the deepest ({deepest}). " + depth + _occlusion(s)
+            lead + f"In total, the worst is {f['worst']}, not the deepest ({deepest}). " + depth
+            + _occlusion(s)
         )
+    n = noise_parts(s)
+    noise = ("the part noise adds (E - E0): " + ", ".join(f"{k} {fmt(v)}" for k, v in n.items())
+             + " m; in total: ") if n is not None else ""
     return Verdict(
         grade([ok_seq, ok_ratio]),
-        "; ".join(
+        noise + "; ".join(
             f"{k} (depth {v['depth']}, mean leader distance "
             f"{fmt(v['mean_leader_distance'], 2)} m): {fmt(v['average_formation_error'])} m"
             for k, v in seq.items()
