@@ -11,13 +11,27 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from ..scenario.events import Event, action_of
 from ..scenario.noise import NOISE
+from .state import EdgeState, RobotState
+from .world import World
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .simulation import ReferenceSimulation
+
+class ReferenceSimulation(Protocol):
+    """What an event reads and changes of a reference run
+    (:class:`robosquad.reference.simulation.ReferenceSimulation`)."""
+
+    world: World
+    robots: list[RobotState]
+    edges: list[EdgeState]
+    step_count: int
+
+    @property
+    def n(self) -> int: ...
+
+    def set_switch(self, name: str, on: bool, robots: Any = None) -> None: ...
 
 __all__ = ["apply_event"]
 
@@ -47,7 +61,6 @@ def _path_lists(path: Any, start: float) -> tuple[str, list[tuple[float, float, 
 
 
 def _fresh_edge(sim: ReferenceSimulation, k: int) -> None:
-    from .simulation import EdgeState
 
     sim.edges[k] = EdgeState()
 
@@ -132,8 +145,6 @@ def _update_leaders(sim: ReferenceSimulation) -> None:
 
 def apply_event(sim: ReferenceSimulation, event: Event | Mapping[str, Any]) -> None:
     """Apply one event to the reference run, between ticks."""
-    from .simulation import RobotState
-
     ev = event if isinstance(event, Event) else Event.model_validate(dict(event))
     name, act = action_of(ev)
     w = sim.world

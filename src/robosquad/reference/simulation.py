@@ -48,6 +48,7 @@ from .baselines import (
     neighbor_referenced,
     slot_rule,
 )
+from .events import apply_event
 from .geometry import (
     bearing,
     chord_factor,
@@ -58,36 +59,8 @@ from .geometry import (
     world_to_robot,
     wrap_angle,
 )
+from .state import EdgeState, RobotState
 from .world import World, read_world
-
-
-@dataclass
-class RobotState:
-    x: float
-    y: float
-    theta: float
-    v: float = 0.0
-    omega: float = 0.0
-    wheel_left: float = 0.0
-    wheel_right: float = 0.0
-    held_force: tuple[float, float] = (0.0, 0.0)  # last formation force (occlusion, 4.3.2 B)
-    odometry: tuple[float, float, float] = (0.0, 0.0, 0.0)  # measured a, b, theta of last tick
-    escape_side: float = 0.0  # -1 right, +1 left, 0 not escaping
-    seg_index: int = 0
-    seg_start: float = 0.0
-    blind_ticks: int = 0  # ticks since a leader was last seen
-    held_heading: float = 0.0  # compass heading when the force was held (hold-world)
-
-
-@dataclass
-class EdgeState:
-    prev_meas: tuple[float, float] = (0.0, 0.0)  # last visible measurement B (follower frame)
-    prev_valid: bool = False  # the leader was visible at the previous tick
-    beta_memory: float = 0.0  # last estimated beta
-    # estimation window: the last sightings (x, y in the follower's frame, tick)
-    history: list[tuple[float, float, int]] = field(default_factory=list)
-    # dead reckoning: the leader as last seen or reckoned (x, y, beta, speed), or None
-    reckoned: tuple[float, float, float, float] | None = None
 
 
 @dataclass
@@ -785,8 +758,6 @@ class ReferenceSimulation:
     # ------------------------------------------------------------------ one tick
     def apply(self, event) -> None:
         """Apply an event now, before the next tick (:mod:`robosquad.reference.events`)."""
-        from .events import apply_event
-
         apply_event(self, event)
 
     def _due_events(self) -> None:
