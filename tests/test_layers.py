@@ -115,3 +115,95 @@ def test_the_engine_imports_no_front_end():
     for f in sorted((SRC / "engine").rglob("*.py")) + sorted((SRC / "controllers").rglob("*.py")):
         for _, target, _ in _imports(f):
             assert _package(target) not in FRONT | {"api"}, (f, target)
+
+
+# --------------------------------------------------------------------------- circles
+#: circles between modules that other work is removing, each by its files (dotted
+#: names under robosquad); this list only shrinks, and a circle not listed fails
+KNOWN_CIRCLES: list[frozenset[str]] = [
+    # the scenario model and its events (the events' type hints name the model)
+    frozenset({"robosquad.scenario.events", "robosquad.scenario.model"}),
+    # the tuner's report and runner
+    frozenset({"robosquad.tune.report", "robosquad.tune.runner"}),
+    # goal navigation types the model and the tick it works between (engine.navigation),
+    # while the team, the model and the tick call it
+    frozenset(f"robosquad.engine.{m}" for m in (
+        "checkpoint", "events", "kernels", "laws", "model", "navigation", "packed",
+        "simulation", "team", "tick")),
+]
+
+
+def _module_of(path: Path) -> str:
+    rel = path.relative_to(SRC.parent).with_suffix("").parts
+    return ".".join(rel[:-1] if rel[-1] == "__init__" else rel)
+
+
+def _module_graph() -> dict[str, set[str]]:
+    """Every module of the source tree -> the modules it imports, at the top, inside
+    functions or for the type checker alike (``from pkg import sub`` imports the
+    submodule ``pkg.sub``; ``from pkg import name`` the package)."""
+    modules = {_module_of(f): f for f in sorted(SRC.rglob("*.py"))}
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for m, f in modules.items():
+        for _, target, names in _imports(f):
+            subs = [f"{target}.{n}" for n in names if f"{target}.{n}" in modules]
+            for t in subs or [target]:
+                if t in modules and t != m:
+                    graph[m].add(t)
+    return graph
+
+
+def _circles(graph: dict[str, set[str]]) -> list[frozenset[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[frozenset[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.add(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(frozenset(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_the_cycle_finder_sees_a_circle_through_a_function_local_import():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert _circles(graph) == [frozenset({"a", "b", "c"})]
+    assert _circles({"a": {"b"}, "b": set()}) == []
+    # the real tree's edges include imports inside functions and for the checker
+    real = _module_graph()
+    assert "robosquad.engine.kernels" in real["robosquad.engine.tick"]
+
+
+def test_no_import_circle_between_modules():
+    """No module imports itself back through others (docs/architecture.md): a circle
+    ties its modules into one, whatever package they sit in."""
+    circles = _circles(_module_graph())
+    new = [sorted(c) for c in circles if c not in KNOWN_CIRCLES]
+    assert not new, "import circles:\n" + "\n".join(" <-> ".join(c) for c in new)
+    gone = [sorted(c) for c in KNOWN_CIRCLES if c not in circles]
+    assert not gone, f"no longer circles, drop them from KNOWN_CIRCLES: {gone}"
