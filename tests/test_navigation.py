@@ -251,3 +251,28 @@ def test_a_corner_led_grid_passes_a_gap_a_little_wider_than_itself():
     rec = Engine(sc).run()
     assert (rec.pose[-1, 0, :, 0] > 8.4 + 0.15).all()  # every robot is through
     assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0
+
+
+def test_the_pruned_graph_for_large_maps_finds_a_way_close_to_the_shortest(monkeypatch):
+    """Forced onto the pruned graph (each node tested against its 2 nearest, then more),
+    the planner still finds a way through the maze: outside the grown walls, no shorter
+    than the exact shortest, and within 5 % of it after pulling it straight."""
+    import robosquad.scenario.navigation as nav
+
+    exact = plan((0, 0), (10, 0), [*BOX, WALL_A, WALL_B], 0.5)
+    monkeypatch.setattr(nav, "EXACT_NODES", 3)
+    monkeypatch.setattr(nav, "NEAR", 2)
+    pruned = plan((0, 0), (10, 0), [*BOX, WALL_A, WALL_B], 0.5)
+    assert pruned.points[-1] == (10.0, 0.0)
+    region = nav.grow([*BOX, WALL_A, WALL_B], 0.5)
+    assert not nav.blocks(pruned.points, (0, 0), region)
+    assert exact.length - 1e-9 <= pruned.length <= 1.05 * exact.length
+
+
+def test_the_benchmark_field_loads_and_plans():
+    from robosquad.bench import triangle_field
+
+    sc = load_scenario(triangle_field(60))
+    assert len(sc.world.obstacles) == 60
+    p = first_plan(goal_setups(sc)[0], sc.robots[0].pose, 0)
+    assert p.points[-1] == pytest.approx(sc.robots[0].path.segments[0].to)

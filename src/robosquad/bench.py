@@ -353,6 +353,64 @@ def _print_row(
           f"{extra}", flush=True)
 
 
+
+# --------------------------------------------------------------------------- the planner
+def triangle_field(n: int, seed: int = 0) -> dict:
+    """One goal leader crossing a square field of ``n`` random triangles (circumradius
+    0.2-0.5 m, about one per 9 m^2), from one corner to the opposite one."""
+    rng = np.random.default_rng(seed)
+    side = 3.0 * math.sqrt(n)
+    centres = rng.uniform(2.0, side - 2.0, (n, 2))
+    turn = rng.uniform(0.0, 2.0 * math.pi, (n, 1)) + np.array([0.0, 2.1, 4.2])
+    radius = rng.uniform(0.2, 0.5, (n, 1))
+    xs = centres[:, :1] + radius * np.cos(turn)
+    ys = centres[:, 1:] + radius * np.sin(turn)
+    obstacles = [{"polygon": np.round(np.stack([x, y], axis=1), 3).tolist()}
+                 for x, y in zip(xs, ys, strict=True)]
+    return {"schema_version": 1, "name": f"triangles_{n}",
+            "robots": [{"id": 0, "pose": [0.5, 0.5, 45.0],
+                        "path": {"goal": {"to": [side - 0.5, side - 0.5], "speed": 0.3}}}],
+            "world": {"obstacles": obstacles}}
+
+
+_PLANNER_CHILD = """
+import json, resource, sys, time
+from robosquad.bench import triangle_field
+from robosquad.scenario import load_scenario
+from robosquad.scenario.navigation import first_plan, goal_setups
+data = triangle_field(int(sys.argv[1]))
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+t0 = time.perf_counter()
+sc = load_scenario(data)      # validates, and plans once (the loader's check)
+t1 = time.perf_counter()
+setup = goal_setups(sc)[0]
+p = first_plan(setup, sc.robots[0].pose, 0)
+t2 = time.perf_counter()
+print(json.dumps({"validate_s": t1 - t0, "plan_s": t2 - t1, "waypoints": len(p.points),
+                  "length_m": p.length, "base_rss_bytes": base,
+                  "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
+"""
+
+
+def planner(sizes: tuple[int, ...] = (1000, 10000)) -> list[dict]:
+    """Planning among ``n`` triangles (:func:`triangle_field`), each in a fresh
+    interpreter: the time ``load_scenario`` takes (it plans once), the time of one more
+    plan, and the process's peak memory (and what it held before loading)."""
+    import json
+    import subprocess
+
+    rows = []
+    for n in sizes:
+        p = subprocess.run([sys.executable, "-c", _PLANNER_CHILD, str(n)],
+                           capture_output=True, text=True, check=True)
+        row = {"polygons": n, **json.loads(p.stdout.strip().splitlines()[-1])}
+        print(f"planner    polygons={n:>6}  validate {row['validate_s']:7.2f} s  plan "
+              f"{row['plan_s']:7.2f} s  peak {row['peak_rss_bytes'] / 2**20:7.0f} MiB "
+              f"(before loading {row['base_rss_bytes'] / 2**20:.0f} MiB)", flush=True)
+        rows.append(row)
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="robosquad bench", description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="smaller sizes, fewer steps")
@@ -363,8 +421,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--no-large", action="store_true", help="skip N = 100,000 and 1,000,000 robots"
     )
+    p.add_argument("--planner", action="store_true",
+                   help="only the goal planner among 1,000 and 10,000 triangles")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
+    if args.planner:
+        rows = planner((1000,) if args.quick else (1000, 10000))
+        if args.json:
+            atomic_write_json(Path(args.json), {"planner": rows, "machine": _machine()})
+        return 0
     out = run(
         quick=args.quick, repeats=1 if args.quick else max(1, args.repeats),
         large=not args.no_large,

@@ -57,6 +57,8 @@ APPROACH_FLOOR = 0.1
 #: three times, when that finds no way), and the way found is pulled straight
 EXACT_NODES = 800
 NEAR = 16
+#: a pruned graph's way is pulled straight over at most this many vertices ahead
+_PULL = 16
 #: segments tested per call of the spatial index (bounds the memory)
 _CHUNK = 100_000
 
@@ -277,11 +279,12 @@ def _near_pairs(nodes: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _pull(path: np.ndarray, index: _Index) -> np.ndarray:
-    """A polyline shortened by going straight to the farthest later vertex in sight."""
+    """A polyline shortened by going straight to the farthest of the next ``_PULL``
+    vertices in sight (a window: a long segment meets many boxes of the index)."""
     out = [0]
     while out[-1] < len(path) - 1:
         u = out[-1]
-        later = np.arange(u + 1, len(path))
+        later = np.arange(u + 1, min(u + 1 + _PULL, len(path)))
         ok = index.free(np.repeat(path[u][None], len(later), axis=0), path[later])
         out.append(int(later[ok].max()) if ok.any() else u + 1)
     return path[out]
