@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from robosquad.bench import lattice_team, main
 from robosquad.scenario import load_scenario
 
@@ -20,6 +22,8 @@ def test_quick_benchmark_writes_the_documented_json(tmp_path, capsys):
         (10, 0), (10, 20), (100, 0), (100, 20), (1000, 0), (1000, 20)
     }
     assert "robot-steps/s" in capsys.readouterr().out
+    batch = data["batch"]
+    assert batch["replicas"] == 100 and batch["call_s"] > 0 and 0 <= batch["metrics_share"] < 1
 
 
 def test_lattice_team_gives_followers_two_leaders():
@@ -28,3 +32,29 @@ def test_lattice_team_gives_followers_two_leaders():
     assert len(followers) == 99
     assert sum(len(r.follow) == 2 for r in followers) >= 97
     assert len(sc.world.obstacles) == 20
+
+
+def test_grid_team_is_the_lattice_from_the_grid_template():
+    from robosquad.bench import grid_team
+
+    sc = load_scenario(grid_team(150))
+    assert len(sc.robots) == 150 and sc.formation is None
+    followers = [r for r in sc.robots if r.follow]
+    assert len(followers) == 149
+    # 12 files of 13 ranks (6 in the last): a second leader within 1.25 x the first,
+    # so the front rank (11 followers) and the first file (12) have one leader each
+    assert sum(len(r.follow) == 2 for r in followers) == 149 - 11 - 12
+    assert sc.sensing.robot.range == lattice_team(150)["sensing"]["robot"]["range"]
+
+
+@pytest.mark.slow
+def test_the_large_build_row_reports_its_stages(capsys):
+    """The million-robot row's child process, at a size that takes seconds."""
+    from robosquad.bench import million_row
+
+    out = {"engine": []}
+    row = million_row(out, 1, n=400)
+    assert row["robots"] == 400 and out["engine"] == [row]
+    assert row["build_s"] == pytest.approx(row["load_s"] + row["engine_s"])
+    assert row["peak_rss_bytes"] > 0 and row["tick_s"] > 0
+    assert "grid template: load + validate" in capsys.readouterr().out

@@ -11,8 +11,10 @@ Configurations (issue "Simulation core", section 7):
 * N = 10,000 and the large replica batches again on 2 threads (same bits, faster);
 * N = 10,000 with a control law written in plain numpy (:class:`NumpyPursuit`), which
   runs the split tick (compiled sensing, the law, compiled actuation);
-* N = 100,000 (1 and 2 threads) and one tick of N = 1,000,000 in a fresh process,
-  with its peak memory;
+* ``simulate_batch`` of the 6-robot grid, 1000 seeds, 200 steps, metrics included,
+  against its ticks alone;
+* N = 100,000 (1 and 2 threads) and N = 1,000,000 from the grid template in a fresh
+  process: load and validation, engine build, one tick, and its peak memory;
 * the first tick of a fresh process with an empty and with a filled JIT cache
   (``cold_start_s``, ``warm_start_s``);
 * the scalar reference implementation at N = 10, 100, 1000 (K = 0), for the ratio.
@@ -100,6 +102,22 @@ def lattice_team(n: int, obstacles: int = 0, seed: int = 0) -> dict:
         "world": world,
         "robots": robots,
     }
+
+
+def grid_team(n: int, seed: int = 0) -> dict:
+    """N robots from the grid template (cols ~ sqrt(N), 1 m apart) with the two-leader
+    follow template and the sensing of :func:`lattice_team`: the million-robot build."""
+    cols = max(1, round(math.sqrt(n)))
+    data = lattice_team(1, seed=seed)
+    data.update(
+        name=f"bench-grid-{n}",
+        formation={"template": "grid", "cols": cols, "count": n, "spacing": 1.0,
+                   "rows": math.ceil(n / cols)},
+        follow={"template": "two-leader"},
+        robots=[{"id": 0, "path": {"mode": "speed-time",
+                                   "segments": [{"speed": 0.2, "duration": 1e6}]}}],
+    )
+    return data
 
 
 def grid6() -> dict:
@@ -209,19 +227,21 @@ def _register_pursuit() -> None:
 _CHILD = """
 import json, resource, sys, time
 t0 = time.perf_counter()
-from robosquad.bench import lattice_team
+from robosquad.bench import grid_team
 from robosquad.engine import Engine
 from robosquad.scenario import load_scenario
 n, threads = int(sys.argv[1]), int(sys.argv[2])
-sc = load_scenario(lattice_team(n))
 t1 = time.perf_counter()
-eng = Engine(sc, threads=threads)
-eng.step()
+sc = load_scenario(grid_team(n))
 t2 = time.perf_counter()
-eng.step()
+eng = Engine(sc, threads=threads)
 t3 = time.perf_counter()
-print(json.dumps({"import_s": t1 - t0, "first_tick_s": t2 - t1, "tick_s": t3 - t2,
-                  "total_s": t3 - t0,
+eng.step()
+t4 = time.perf_counter()
+eng.step()
+t5 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "load_s": t2 - t1, "engine_s": t3 - t2,
+                  "first_tick_s": t4 - t3, "tick_s": t5 - t4, "total_s": t5 - t0,
                   "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
@@ -239,6 +259,58 @@ def _child(n: int, threads: int = 1, cache_dir: str | None = None) -> dict:
         capture_output=True, text=True, env=env, check=True,
     )
     return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def million_row(out: dict, threads: int, n: int = 1_000_000) -> dict:
+    """The million-robot build in a fresh process: the grid template (:func:`grid_team`)
+    loaded and validated, the engine built (and its kernels loaded), one tick; the
+    times of each stage and the peak memory of the process."""
+    c = _child(n, threads)
+    build = c["load_s"] + c["engine_s"]
+    row = {
+        "robots": n, "replicas": 1, "obstacles": 0, "threads": threads, "steps": 1,
+        "robot_steps_per_s": n / c["tick_s"], "tick_s": c["tick_s"],
+        "peak_rss_bytes": c["peak_rss_bytes"], "law": "neighbor-following",
+        "case": "grid template build", "load_s": c["load_s"], "engine_s": c["engine_s"],
+        "first_tick_s": c["first_tick_s"], "build_s": build,
+    }
+    out["engine"].append(row)
+    _print_row("engine", n, 1, 0, n / c["tick_s"], threads, c["tick_s"])
+    print(f"  grid template: load + validate {c['load_s']:.1f} s, engine {c['engine_s']:.1f} s "
+          f"(build {build:.1f} s), first tick {c['first_tick_s']:.2f} s; peak memory "
+          f"{c['peak_rss_bytes'] / 2**30:.2f} GiB", flush=True)
+    return row
+
+
+def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 3) -> dict:
+    """``simulate_batch`` of the 6-robot grid, metrics included, one thread, against
+    the engine's ticks alone for the same replicas (best of ``repeats`` each): the
+    robot-steps per second of the whole call and the share of it that is not ticks
+    (the metrics and the results)."""
+    from .api import simulate_batch
+
+    sc = load_scenario(grid6())
+    seeds = list(range(replicas))
+    simulate_batch(sc, seeds[:2], steps=2)  # compiled code loaded
+    call = ticks = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        simulate_batch(sc, seeds, steps=steps)
+        call = min(call, time.perf_counter() - t0)
+        engine = Engine(sc, seeds=seeds)
+        t0 = time.perf_counter()
+        engine.run(steps)
+        ticks = min(ticks, time.perf_counter() - t0)
+    rate = 6 * replicas * steps / call
+    share = max(0.0, 1.0 - ticks / call)
+    row = {"robots": 6, "replicas": replicas, "steps": steps, "threads": 1,
+           "robot_steps_per_s": rate, "call_s": call, "ticks_s": ticks,
+           "metrics_share": share}
+    out["batch"] = row
+    print(f"batch      simulate_batch(grid of 6, {replicas} seeds, steps={steps}): "
+          f"{rate:>12,.0f} robot-steps/s end to end, {call:.2f} s; ticks {ticks:.2f} s, "
+          f"metrics and results {share:.0%} of the call", flush=True)
+    return row
 
 
 def cold_start() -> dict:
@@ -272,6 +344,7 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
         steps = _steps_for(6 * r, 3 if quick else 10, 300 if not quick else 30)
         for th in sorted({1, two if r >= 100 else 1}):
             _row(out, 6, r, 0, steps, _time_engine(grid6(), r, steps, repeats, th), th)
+    batch_row(out, 100 if quick else 1000, 20 if quick else 200, repeats)
     # the split tick: a control law written in numpy, and the built-in law beside nothing
     _register_pursuit()
     n = sizes[-1]
@@ -293,14 +366,7 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
             _row(out, 100_000, 1, 0, steps,
                  _time_engine(lattice_team(100_000), 1, steps, repeats, th), th)
         for th in sorted({1, two}):
-            c = _child(1_000_000, th)
-            out["engine"].append({
-                "robots": 1_000_000, "replicas": 1, "obstacles": 0, "threads": th, "steps": 1,
-                "robot_steps_per_s": 1_000_000 / c["tick_s"], "tick_s": c["tick_s"],
-                "peak_rss_bytes": c["peak_rss_bytes"],
-            })
-            _print_row("engine", 1_000_000, 1, 0, 1_000_000 / c["tick_s"], th, c["tick_s"])
-            print(f"  peak memory of that process: {c['peak_rss_bytes'] / 2**30:.2f} GiB")
+            million_row(out, th)
     if not quick:
         out.update(cold_start())
         print(f"first tick in a new process: cold JIT cache {out['cold_start_s']:.1f} s, "

@@ -602,7 +602,7 @@ class ScenarioFile(BaseModel):
         index = {rid: k for k, rid in enumerate(ids)}
         seen: dict[int, int] = {}
         bad: list[str] = []
-        final = {rid: [ids[j] for j in leaders[k]] for k, rid in enumerate(ids)}
+        changed: dict[int, list[int]] = {}  # the leaders of the entries that list them
         overridden: dict[int, int] = {}
         for k, entry in enumerate(self.robots or []):
             where = f"robots[{k}]"
@@ -617,15 +617,19 @@ class ScenarioFile(BaseModel):
             seen[entry.id] = k
             if entry.follow is not None:
                 bad += _check_records(where, entry.id, entry.follow, slots, index)
-                final[entry.id] = [spec.robot for spec in entry.follow]
+                changed[entry.id] = [spec.robot for spec in entry.follow]
                 overridden[entry.id] = k
-            if entry.path is not None and final[entry.id]:
+            follows = changed.get(entry.id, leaders[index[entry.id]])
+            if entry.path is not None and follows:
                 bad.append(
                     f"{where}.path: robot {entry.id} follows other robots; only group leaders "
                     "(no follow entries) take a path"
                 )
         if bad:
             raise _problems(bad)
+        if not overridden and (self.follow is None or self.follow.template is not None):
+            return  # a template's leaders come before their followers: no cycle
+        final = {rid: [ids[j] for j in leaders[k]] for k, rid in enumerate(ids)} | changed
         cycle = find_cycle(final)
         if cycle is not None:
             chain = " -> ".join(map(str, cycle))
@@ -678,7 +682,7 @@ def _check_records(
 # --------------------------------------------------------------------------- expansion
 def _expand_path(robot: dict[str, Any]) -> None:
     path = robot.get("path")
-    if isinstance(path, Mapping) and "template" in path:
+    if path is not None and isinstance(path, Mapping) and "template" in path:
         pose = robot.get("pose", (0.0, 0.0, 0.0))
         robot["path"] = expand_path(path, tuple(float(v) for v in pose))
 

@@ -370,12 +370,12 @@ def _nearest_lower(
 
 
 #: formations up to this size search their nearest lower-index slots by brute force
-#: (O(n^2) time, n <= 4096); larger ones through k-d trees (O(n log^2 n))
+#: (O(n^2) time, n <= 4096); larger ones through one k-d tree (O(n log n))
 BRUTE_FORCE_MAX = 4096
 #: the most follow records the 'complete' template may produce (n (n - 1) / 2)
 MAX_COMPLETE_RECORDS = 1_000_000
-_BATCH = 512  # rows whose candidates are found together
-_PROBE = 8  # neighbours asked of each tree per row (more than 2 to see distance ties)
+#: neighbours asked of the tree per slot, then for the slots they did not settle
+_PROBES = (16, 96)
 
 
 def _rounded_distance(slots: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -385,63 +385,69 @@ def _rounded_distance(slots: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> 
     return out
 
 
-def _lower_ties(slots: np.ndarray, want: int = 2) -> list[tuple[np.ndarray, np.ndarray]]:
-    """For every k, the lower-index slots j whose rounded distance is at most the
-    ``want``-th smallest (so every slot :func:`_nearest_lower` could pick, ties
-    included) as (rounded distances, indices).
-
-    The slots below k are covered by k-d trees over blocks of sizes that are powers
-    of two times :data:`_BATCH` (a binary counter of blocks, each rebuilt only when
-    two of one size merge), plus the rows of k's own batch, searched directly. A
-    row whose probes cannot rule out a tie beyond the probed neighbours falls back
-    to the full search.
-    """
+def _settle(
+    slots: np.ndarray, rows: np.ndarray, probe: int, want: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The candidates of ``rows`` among their ``probe`` nearest slots: (sure (M,),
+    keep (M, probe), rounded distances, indices). A row is sure when every lower-index
+    slot that ties the ``want``-th smallest rounded distance is among them: the
+    farthest slot probed lies beyond that distance (by more than the rounding), or
+    every lower-index slot was probed."""
     from scipy.spatial import cKDTree
 
     n = len(slots)
-    out: list[tuple[np.ndarray, np.ndarray]] = []
-    blocks: list[tuple[int, int, Any]] = []  # (start, end, tree over slots[start:end])
-    for a in range(0, n, _BATCH):
-        b = min(n, a + _BATCH)
-        rows = np.arange(a, b)
-        pts = slots[a:b]
-        cand: list[np.ndarray] = []
-        full_reach: list[np.ndarray] = []  # per block: distance of its last probe, if full
-        for start, end, tree in blocks:
-            m = min(_PROBE, end - start)
-            dist, idx = tree.query(pts, k=m)
-            dist, idx = dist.reshape(len(rows), m), idx.reshape(len(rows), m)
-            cand.append(idx + start)
-            if m == _PROBE:
-                full_reach.append(dist[:, -1])
-        # own batch: j < k within [a, b)
-        own = np.broadcast_to(rows, (len(rows), len(rows)))
-        d_own = _rounded_distance(slots, rows[:, None], own)
-        d_own = np.where(own < rows[:, None], d_own, np.inf)
-        cand_d = [_rounded_distance(slots, rows[:, None], c) for c in cand]
-        all_idx = np.concatenate([*cand, own], axis=1)
-        all_d = np.concatenate([*cand_d, d_own], axis=1)
-        kth = min(want, all_d.shape[1]) - 1
-        t = np.partition(all_d, kth, axis=1)[:, kth]
-        margin = 1e-9 + np.abs(t) * 1e-12
-        unsure = np.zeros(len(rows), dtype=bool)
-        for reach in full_reach:
-            unsure |= reach <= t + margin
-        for r, k in enumerate(rows):
-            if unsure[r] or not np.isfinite(t[r]):
-                d = np.round(np.hypot(*(slots[:k] - slots[k]).T), 9)
-                j = np.arange(k)
-                keep = d <= (d[np.argsort(d)[min(want, int(k)) - 1]] if k else 0.0)
-                out.append((d[keep], j[keep]))
-                continue
-            keep = all_d[r] <= t[r]
-            out.append((all_d[r][keep], all_idx[r][keep]))
-        # the batch joins the blocks; equal sizes merge (a binary counter)
-        blocks.append((a, b, cKDTree(slots[a:b])))
-        while len(blocks) > 1 and blocks[-1][1] - blocks[-1][0] == blocks[-2][1] - blocks[-2][0]:
-            (s0, _, _), (_, e1, _) = blocks[-2], blocks[-1]
-            blocks[-2:] = [(s0, e1, cKDTree(slots[s0:e1]))]
-    return out
+    m = min(probe, n)
+    found = cKDTree(slots).query(slots[rows], k=m)
+    dist = np.asarray(found[0], dtype=float).reshape(len(rows), m)
+    idx = np.asarray(found[1], dtype=np.int64).reshape(len(rows), m)
+    valid = idx < rows[:, None]
+    d = np.where(valid, _rounded_distance(slots, rows[:, None], np.minimum(idx, n - 1)), np.inf)
+    count = valid.sum(axis=1)
+    kth = min(want, m) - 1
+    t = np.where(count >= want, np.partition(d, kth, axis=1)[:, kth], np.inf)
+    reach = dist[:, -1]
+    sure = (count == rows) | ((count >= want) & (reach > t + 1e-9 + np.abs(t) * 1e-12))
+    return sure, valid & (d <= t[:, None]), d, idx
+
+
+def _lower_ties(slots: np.ndarray, want: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For every k, the lower-index slots j whose rounded distance is at most the
+    ``want``-th smallest (so every slot :func:`_nearest_lower` could pick, ties
+    included), in compressed rows: ``(ptr (n+1,), distances, indices)``, each row
+    ordered by distance, then by index from the highest.
+
+    One k-d tree over all slots answers each slot's nearest neighbours; a slot whose
+    probe cannot rule out a tie beyond the probed neighbours asks for more, then
+    falls back to the full search over the slots before it.
+    """
+    n = len(slots)
+    rows_d: list[np.ndarray] = []
+    rows_i: list[np.ndarray] = []
+    rows_k: list[np.ndarray] = []
+    todo = np.arange(n)
+    for probe in _PROBES:
+        if not len(todo):
+            break
+        sure, keep, d, idx = _settle(slots, todo, probe, want)
+        r, c = np.nonzero(keep[sure])
+        rows_k.append(todo[sure][r])
+        rows_d.append(d[sure][r, c])
+        rows_i.append(idx[sure][r, c])
+        todo = todo[~sure]
+    for k in todo.tolist():  # the full search, as _nearest_lower's
+        d = np.round(np.hypot(*(slots[:k] - slots[k]).T), 9)
+        j = np.arange(k)
+        keep = d <= d[np.argsort(d)[min(want, k) - 1]]
+        rows_k.append(np.full(int(keep.sum()), k))
+        rows_d.append(d[keep])
+        rows_i.append(j[keep])
+    kk = np.concatenate(rows_k) if rows_k else np.zeros(0, dtype=np.int64)
+    dd = np.concatenate(rows_d) if rows_d else np.zeros(0)
+    ii = np.concatenate(rows_i).astype(np.int64) if rows_i else np.zeros(0, dtype=np.int64)
+    order = np.lexsort((-ii, dd, kk))
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(kk, minlength=n), out=ptr[1:])
+    return ptr, dd[order], ii[order]
 
 
 def _graph_chain(slots: np.ndarray, heads: set[int], **kw: Any) -> list[list[int]]:
@@ -459,27 +465,48 @@ def _graph_two(
         isinstance(ratio, bool) or not isinstance(ratio, int | float) or not ratio >= 1
     ):
         raise TemplateError("ratio", f"expected a ratio >= 1, got {ratio!r}")
+    n = len(slots)
+    if n <= BRUTE_FORCE_MAX:
+        out: list[list[int]] = []
+        depth: list[int] = []
+        for k in range(n):
+            if k in heads:
+                out.append([])
+                depth.append(0)
+                continue
+            near = _nearest_lower(slots, k, depth)
+            pick = [near[0][1]]
+            if ratio is not None and len(near) > 1 and near[1][0] <= ratio * near[0][0] + 1e-9:
+                pick.append(near[1][1])
+            out.append(pick)
+            depth.append(1 + max(depth[j] for j in pick))
+        return out
+    return _graph_two_large(slots, heads, ratio)
+
+
+def _graph_two_large(slots: np.ndarray, heads: set[int], ratio: float | None) -> list[list[int]]:
+    """:func:`_graph_two` over the candidates of :func:`_lower_ties`: the same order
+    as :func:`_nearest_lower` (distance, then the shallowest, then the highest index)."""
+    p, dd, ii = _lower_ties(slots)
+    ptr, dist, idx = p.tolist(), dd.tolist(), ii.tolist()
+    n = len(slots)
     out: list[list[int]] = []
-    depth: list[int] = []
-    ties = _lower_ties(slots) if len(slots) > BRUTE_FORCE_MAX else None
-    dep = np.zeros(len(slots), dtype=np.int64)  # depth as an array, for the tree search
-    for k in range(len(slots)):
+    depth = [0] * n
+    for k in range(n):
         if k in heads:
             out.append([])
-            depth.append(0)
             continue
-        if ties is None:
-            near = _nearest_lower(slots, k, depth)
-        else:  # the same order as _nearest_lower, over the slots that can come first
-            d, idx = ties[k]
-            order = np.lexsort((-idx, dep[idx], d))[:2]
-            near = [(float(d[j]), int(idx[j])) for j in order]
-        pick = [near[0][1]]
-        if ratio is not None and len(near) > 1 and near[1][0] <= ratio * near[0][0] + 1e-9:
-            pick.append(near[1][1])
+        a, b = ptr[k], ptr[k + 1]
+        if b - a == 1 or dist[a] < dist[a + 1] and (b - a == 2 or dist[a + 1] < dist[a + 2]):
+            # no tie decides the first two: the rows are ordered by distance already
+            near = list(range(a, min(b, a + 2)))
+        else:
+            near = sorted(range(a, b), key=lambda i: (dist[i], depth[idx[i]], -idx[i]))[:2]
+        pick = [idx[near[0]]]
+        if ratio is not None and len(near) > 1 and dist[near[1]] <= ratio * dist[near[0]] + 1e-9:
+            pick.append(idx[near[1]])
         out.append(pick)
-        depth.append(1 + max(depth[j] for j in pick))
-        dep[k] = depth[-1]
+        depth[k] = 1 + max(depth[j] for j in pick)
     return out
 
 
@@ -570,7 +597,11 @@ def initial_poses(
             if heading_jitter
             else 0.0
         )
-    return [(_r(x), _r(y), _r(t)) for (x, y), t in zip(xy, heads, strict=True)]
+    # round_nm once per distinct coordinate (a grid has rows + cols of them)
+    vals, inv = np.unique(np.column_stack([xy, heads]).ravel(), return_inverse=True)
+    rounded = [_r(v) for v in vals.tolist()]
+    flat = [rounded[i] for i in inv.tolist()]
+    return list(zip(flat[0::3], flat[1::3], flat[2::3], strict=True))
 
 
 def round_nm(v: float) -> float:
@@ -592,15 +623,32 @@ def offset_of(follower_slot: Sequence[float], leader_slot: Sequence[float]) -> t
 def follow_records(
     slots: np.ndarray, leaders: Sequence[Sequence[int]], ids: Sequence[int] | None = None
 ) -> list[list[dict[str, Any]]]:
-    """Follow records ``{robot, distance, angle}`` derived from the slots."""
+    """Follow records ``{robot, distance, angle}`` derived from the slots.
+
+    Each record is :func:`offset_of` its two slots; the offsets are worked out once per
+    distinct slot difference (a grid of a million robots has a handful), which gives
+    the same numbers since the differences are exact float subtractions either way.
+    """
+    slots = np.asarray(slots, dtype=float)
     n = len(slots)
-    ids = list(range(n)) if ids is None else list(ids)
+    ids = list(range(n)) if ids is None else [int(i) for i in ids]
+    counts = [len(ls) for ls in leaders]
+    f = np.repeat(np.arange(n), counts)
+    lead = np.fromiter((j for ls in leaders for j in ls), dtype=np.int64, count=sum(counts))
+    diff = np.ascontiguousarray(slots[f] - slots[lead])
+    # distinct by their bits: -0.0 and 0.0 give angles of -180 and 180 degrees
+    bits = diff.view(np.int64)
+    uniq, inv = np.unique(bits, axis=0, return_inverse=True) if len(diff) else (bits, f)
+    offsets = [offset_of(u, (0.0, 0.0)) for u in uniq.view(np.float64).tolist()]
+    inv_l, lead_l = np.asarray(inv).reshape(-1).tolist(), lead.tolist()
     out = []
+    e = 0
     for k in range(n):
         recs = []
-        for j in leaders[k]:
-            d, a = offset_of(slots[k], slots[j])
-            recs.append({"robot": int(ids[j]), "distance": d, "angle": a})
+        for _ in range(counts[k]):
+            d, a = offsets[inv_l[e]]
+            recs.append({"robot": ids[lead_l[e]], "distance": d, "angle": a})
+            e += 1
         out.append(recs)
     return out
 
