@@ -144,9 +144,18 @@ def runs_metrics(
     any_f = bool(fol.any())
     lead_ave = _run_mean(lead[..., fol], robots_first=True) if has and any_f else zeros
     lag_ave = _run_mean(lag[..., fol], robots_first=True) if has and any_f else zeros
-    rough = _roughness(pose, dt, np.flatnonzero(fol))
-    lost = _lost_at(sees, fol, dt, lost_after)
-    lost_t = formation_lost_time(sees, fol, dt, lost_after)
+    # the motion measures by set of followers: a lone group's are the team's
+    motion: dict[bytes, tuple[list[float], list[float | None], np.ndarray]] = {}
+
+    def of_followers(which: np.ndarray) -> tuple[list[float], list[float | None], np.ndarray]:
+        key = which.tobytes()
+        if key not in motion:
+            motion[key] = (_roughness(pose, dt, np.flatnonzero(which)),
+                           _lost_at(sees, which, dt, lost_after),
+                           formation_lost_time(sees, which, dt, lost_after))
+        return motion[key]
+
+    rough, lost, lost_t = of_followers(fol)
     settle = settling_time(team_step, dt, thr)
     gap = None if radii is None else min_surface_distance(pose, radii)
     path = lengths.mean(axis=-1) if n else zeros
@@ -160,9 +169,7 @@ def runs_metrics(
         members = np.flatnonzero(in_group)
         groups.append((
             ids[int(k)], [ids[int(i)] for i in members], members,
-            _roughness(pose, dt, members[fol[members]]),
-            _lost_at(sees, fol & in_group, dt, lost_after),
-            formation_lost_time(sees, fol & in_group, dt, lost_after),
+            *of_followers(fol & in_group),
         ))
     thr_out = _num(thr) if math.isfinite(thr) else None
     out = []
