@@ -33,7 +33,8 @@ ALLOWED = {
     "envs": BASE | {"api", "metrics", "controllers"},
     "data": {"__init__", "envs"},  # the shipped example scripts, written as a user would
     "cli": BASE | {"api", "metrics", "controllers", "bench"} | FRONT,
-    "bench": BASE | {"engine", "reference", "controllers"},  # measures the engine itself
+    # measures the engine itself, and the API's batch call with its metrics
+    "bench": BASE | {"engine", "reference", "controllers", "api"},
     "__init__": {"api", "scenario", "engine"},
 }
 #: where any module of the package may be imported; elsewhere only the package itself
