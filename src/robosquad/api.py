@@ -150,6 +150,10 @@ class Result:
     #: (joined, not failed; docs/model.md "Events and repair"); the formation metrics
     #: count only these. None (a result built by hand) means every robot throughout.
     in_formation: np.ndarray | None = None
+    #: the goal leaders' planned routes (docs/model.md, "Goal-directed navigation"):
+    #: ``(robot index, time planned (s), (k, 2) polyline from where it stood)``, the
+    #: first plans then each replan; empty without goal paths
+    routes: list[tuple[int, float, np.ndarray]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if self.in_formation is None:
@@ -205,6 +209,8 @@ def _batch_metrics(sc: Scenario, slots, rec: Record, radii: np.ndarray) -> list[
 
 
 def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
+    from .engine import planned_routes
+
     out = []
     slots = formation_slots(engine.scenario)
     metrics = _batch_metrics(engine.scenario, slots, rec, engine.team.radius)
@@ -223,6 +229,8 @@ def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list
             contacts=rec.contacts[:, r],
             formation=slots,
             in_formation=rec.in_formation[:, r],
+            routes=[(i, t * engine.scenario.simulation.dt, pts)
+                    for i, t, pts in planned_routes(engine.model, r)],
         )
         res.metrics = metrics[r]
         out.append(res)
@@ -460,6 +468,15 @@ class Simulation:
     @property
     def polygons(self) -> list[np.ndarray]:
         return [p.copy() for p in self._engine.team.polygons.vertices]
+
+    def routes(self) -> list[tuple[int, float, np.ndarray]]:
+        """The goal leaders' planned routes so far, as :attr:`Result.routes` has them:
+        ``(robot index, time planned (s), (k, 2) polyline)``, the first plans then each
+        replan (empty without goal paths)."""
+        from .engine import planned_routes
+
+        dt = self.scenario.simulation.dt
+        return [(i, t * dt, pts) for i, t, pts in planned_routes(self._engine.model, 0)]
 
     @property
     def sensor_ranges(self) -> tuple[float, float]:

@@ -73,19 +73,60 @@ def _draw_world(ax, sc: Scenario) -> None:
         )
 
 
-def _draw_paths(ax, sc: Scenario) -> None:
-    for r in sc.robots:
-        if r.path is not None:
-            pts = path_points(r.path, r.pose)
-            ax.plot(
-                pts[:, 0],
-                pts[:, 1],
-                ls="--",
-                color="0.4",
-                lw=0.9,
-                zorder=2,
-                label="leader path" if r is sc.robots[0] else None,
-            )
+Route = tuple[int, float, np.ndarray]  # robot index, time planned (s), (k, 2) polyline
+
+
+def planned_routes(sc: Scenario) -> list[Route]:
+    """The goal leaders' first plans, from where they start (scenario.navigation); empty
+    without goal paths or when one has no way (``validate`` reports that)."""
+    from ..scenario.model import GoalPath
+
+    if not any(isinstance(r.path, GoalPath) for r in sc.robots):
+        return []
+    from ..scenario.navigation import PlanningError, first_plan, goal_setups
+
+    try:
+        out = []
+        for s in goal_setups(sc):
+            pose = sc.robots[s.index].pose
+            p = first_plan(s, pose, s.index)
+            out.append((s.index, 0.0, np.array([pose[:2], *p.points], dtype=float)))
+        return out
+    except PlanningError:
+        return []
+
+
+def _path_lines(sc: Scenario, routes: Sequence[Route] | None) -> list[tuple[np.ndarray, str]]:
+    """What to draw for each leader's path: ``(points, kind)``, kind ``"path"`` (a given
+    path), ``"route"`` (a goal leader's plan at the start) or ``"replan"`` (a later one).
+    A goal path is drawn as planned, around the obstacles, never as the straight line."""
+    from ..scenario.model import GoalPath
+
+    if routes is None:
+        routes = planned_routes(sc)
+    out = []
+    for k, r in enumerate(sc.robots):
+        if r.path is None:
+            continue
+        if isinstance(r.path, GoalPath):
+            mine = [(t, pts) for i, t, pts in routes if i == k]
+            for j, (_, pts) in enumerate(mine):
+                out.append((np.asarray(pts, dtype=float), "route" if j == 0 else "replan"))
+        else:
+            out.append((path_points(r.path, r.pose), "path"))
+    return out
+
+
+def _draw_paths(ax, sc: Scenario, routes: Sequence[Route] | None = None) -> None:
+    labelled: set[str] = set()
+    names = {"path": "leader path", "route": "planned route", "replan": "replanned route"}
+    for pts, kind in _path_lines(sc, routes):
+        style = {"path": ("--", "0.4", 0.9), "route": ("--", "tab:purple", 1.1),
+                 "replan": (":", "tab:purple", 1.0)}[kind]
+        ax.plot(pts[:, 0], pts[:, 1], ls=style[0], color=style[1], lw=style[2], zorder=2,
+                alpha=0.6 if kind == "replan" else 1.0,
+                label=None if kind in labelled else names[kind])
+        labelled.add(kind)
 
 
 def _draw_robots(
@@ -130,13 +171,12 @@ def _draw_robots(
             )
 
 
-def extent(sc: Scenario, pts: np.ndarray, margin: float = 1.0) -> tuple[float, ...]:
+def extent(sc: Scenario, pts: np.ndarray, margin: float = 1.0,
+           routes: Sequence[Route] | None = None) -> tuple[float, ...]:
     """The box around everything drawn: ``pts`` (robots, tracks), the obstacles, the
     leaders' paths and ``world.bounds`` (the whole box, so walls and open space show)."""
     allpts = [np.asarray(pts, dtype=float).reshape(-1, 2), *_polygons(sc)]
-    for r in sc.robots:
-        if r.path is not None:
-            allpts.append(path_points(r.path, r.pose))
+    allpts += [p for p, _ in _path_lines(sc, routes)]
     a = np.concatenate(allpts)
     x0, y0 = a.min(axis=0) - margin
     x1, y1 = a.max(axis=0) + margin
@@ -180,8 +220,11 @@ def save_snapshot(
     dt: float,
     steps: Sequence[int] | None = None,
     title: str = "",
+    routes: Sequence[Route] | None = None,
 ) -> None:
-    """Obstacles, leader paths, robot tracks and the robots at a few steps, one picture."""
+    """Obstacles, leader paths, robot tracks and the robots at a few steps, one picture.
+    Goal leaders' ``routes`` (``Result.routes``: the first plans and each replan) are
+    drawn as planned; without them, the plans at the start."""
     plt = _pyplot()
     T = trajectory.shape[0] - 1
     n = trajectory.shape[1]
@@ -191,10 +234,10 @@ def save_snapshot(
     radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
     colors = _robot_colors(sc, n)
     pts = trajectory[:, :, :2].reshape(-1, 2)
-    box = extent(sc, pts)
+    box = extent(sc, pts, routes=routes)
     fig, ax = _figure(box, 9.0, 3.5, 11.0)
     _draw_world(ax, sc)
-    _draw_paths(ax, sc)
+    _draw_paths(ax, sc, routes)
     if n > MAX_TRACKED:
         ax.text(0.01, 0.01, f"tracks not drawn above {MAX_TRACKED} robots ({n} here)",
                 transform=ax.transAxes, fontsize=7, color="0.3", ha="left", va="bottom",

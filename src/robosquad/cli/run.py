@@ -273,7 +273,8 @@ def _run_into(
             atomic_write_with(
                 stage / "snapshot.png",
                 lambda tmp: save_snapshot(
-                    tmp, sc, result.trajectory, dt=result.dt, title=title, steps=snap_steps
+                    tmp, sc, result.trajectory, dt=result.dt, title=title, steps=snap_steps,
+                    routes=result.routes,
                 ),
             )
         )

@@ -6,6 +6,7 @@ model and a state for callers that step a run by hand.
 
 from .checkpoint import Checkpoint
 from .model import Model, compile_model
+from .navigation import planned_routes
 from .simulation import Engine, Record, Sensed, StepInfo, initial_state, step
 from .state import State
 from .team import NoiseLevels, Switches, Team, compile_team
@@ -24,5 +25,6 @@ __all__ = [
     "compile_model",
     "compile_team",
     "initial_state",
+    "planned_routes",
     "step",
 ]

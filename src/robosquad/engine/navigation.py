@@ -40,7 +40,8 @@ if TYPE_CHECKING:
     from .simulation import StepInfo
     from .state import State
 
-__all__ = ["Block", "Navigation", "between_ticks", "goal_rows", "initial_navigation"]
+__all__ = ["Block", "Navigation", "between_ticks", "goal_rows", "initial_navigation",
+           "planned_routes"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,10 @@ class Block:
     plan: Plan
     slowed: bool
     twin: int
+    #: the tick it was planned at, where the leader stood, the replica it is for (-1: all)
+    tick: int = 0
+    origin: tuple[float, float] = (0.0, 0.0)
+    replica: int = -1
 
     def holds(self, k: int) -> bool:
         return self.start <= k <= self.start + len(self.plan.points)
@@ -82,9 +87,10 @@ def initial_navigation(sc: Scenario, replicas: int) -> Navigation | None:
         return None
     plans = _plans(sc)
     blocks_ = []
-    for _, p in plans:
+    for s, p in plans:
         m = len(p.points) + 1
-        blocks_.append((Block(0, p, False, m), Block(m, p, True, 0)))
+        o = (float(sc.robots[s.index].pose[0]), float(sc.robots[s.index].pose[1]))
+        blocks_.append((Block(0, p, False, m, origin=o), Block(m, p, True, 0, origin=o)))
     return Navigation(
         setups=tuple(s for s, _ in plans),
         blocks=tuple(blocks_),
@@ -131,8 +137,9 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                 if p is not None:
                     m = len(p.points) + 1
                     start = int(counts[i])
-                    full = Block(start, p, False, start + m)
-                    slow = Block(start + m, p, True, start)
+                    tick = int(state.step)
+                    full = Block(start, p, False, start + m, tick, (x, y), r)
+                    slow = Block(start + m, p, True, start, tick, (x, y), r)
                     all_blocks[si] += [full, slow]
                     added.setdefault(i, []).extend([setup.rows(p, False), setup.rows(p, True)])
                     counts[i] += 2 * m
@@ -199,3 +206,20 @@ def with_path_tables(model: Model, tables: dict[str, Any]) -> Model:
     arrays["mode"] = np.ascontiguousarray(mode)
     nav: Navigation | None = tables["nav"]
     return dataclasses.replace(model, team=team, arrays=arrays, nav=nav)
+
+
+def planned_routes(model: Model, replica: int = 0) -> list[tuple[int, int, np.ndarray]]:
+    """Every plan a replica's goal leaders followed, in the order they were made:
+    ``(robot index, tick planned, (k, 2) polyline from where the leader stood)``; the
+    first plans at tick 0, then each replan (for drawing: snapshots and exports)."""
+    nav: Navigation | None = getattr(model, "nav", None)
+    if nav is None:
+        return []
+    out = []
+    for setup, blocks_ in zip(nav.setups, nav.blocks, strict=True):
+        for b in blocks_:
+            if b.slowed or b.replica not in (-1, replica):
+                continue
+            pts = np.array([b.origin, *b.plan.points], dtype=float)
+            out.append((setup.index, b.tick, pts))
+    return out

@@ -80,6 +80,15 @@ def _animation(
     trail = LineCollection([], colors="#90cdf4", linewidths=0.8, zorder=0.5)
     if paths:
         ax.add_collection(trail)
+    # goal leaders' planned routes: the one each follows now dashed, replaced ones dotted
+    routes = list(getattr(result, "routes", []) or [])
+    route_now = LineCollection([], colors="#805ad5", linewidths=1.0, linestyles="--",
+                               zorder=0.6)
+    route_old = LineCollection([], colors="#b794f4", linewidths=0.8, linestyles=":",
+                               zorder=0.55)
+    if routes:
+        ax.add_collection(route_old)
+        ax.add_collection(route_now)
     label = ax.set_title(title or result.scenario.name, fontsize=9)
     name = title or result.scenario.name
 
@@ -93,8 +102,15 @@ def _animation(
             upto = idx[: k + 1]
             segs = np.transpose(traj[upto, :, :2], (1, 0, 2))  # (N, frames so far, 2)
             trail.set_segments(list(segs) if len(upto) > 1 else [])
+        if routes:
+            now = s * result.dt + 1e-9
+            made = [(i, pts) for i, t, pts in routes if t <= now]
+            latest = {i: pts for i, pts in made}  # in the order planned: the last wins
+            route_now.set_segments(list(latest.values()))
+            route_old.set_segments([pts for i, pts in made
+                                    if not any(pts is q for q in latest.values())])
         label.set_text(f"{name}   t = {s * result.dt:.1f} s (step {s})")
-        return discs, heads, trail, label
+        return discs, heads, trail, label, route_now, route_old
 
     anim = FuncAnimation(fig, update, frames=len(idx), blit=False, repeat=False)
     return fig, anim

@@ -43,6 +43,9 @@ def replay_data(result: Result, max_frames: int = 2000) -> dict:
         "edges": [list(e) for e in scene.edges],
         "polygons": [np.round(p, 4).tolist() for p in scene.polygons],
         "bounds": list(scene.bounds),
+        # goal leaders' planned routes: the first plans, then each replan
+        "routes": [{"robot": int(i), "t": float(t), "points": np.round(pts, 4).tolist()}
+                   for i, t, pts in getattr(result, "routes", [])],
         "steps": [int(i) for i in idx],
         "frames": len(idx),
         "robots": int(pose.shape[1]),

@@ -479,6 +479,7 @@ class ViewerServer:
         periods (tests pass one that advances a fake clock instead)."""
         s = self.session
         was_running = False
+        routes_seen = 0
         while True:
             period = 1.0 / self.config.max_fps
             t0 = s.clock()
@@ -487,9 +488,11 @@ class ViewerServer:
             except Exception as exc:  # noqa: BLE001 - report it, keep serving
                 s.pause()
                 await self._broadcast_json({"type": "error", "error": f"simulation stopped: {exc}"})
-            if was_running != s.running:
-                await self._broadcast_json(s.state_message())
+            planned = s.route_count()
+            if was_running != s.running or planned != routes_seen:
+                await self._broadcast_json(s.state_message())  # a replan shows at once
                 was_running = s.running
+                routes_seen = planned
             for p in list(self.pages):
                 if p.gone:
                     self.pages.discard(p)

@@ -324,7 +324,18 @@ class Session:
                                    for k, ev in self.sim.events_applied],
                 **({"edges": [list(e) for e in self.sim.edges]}
                    if self.sim.events_applied else {}),
+                # goal leaders' planned routes: the first plans, then each replan
+                "routes": self.routes_message(),
             }
+
+    def route_count(self) -> int:
+        with self.lock:
+            return len(self.sim.routes())
+
+    def routes_message(self) -> list[dict[str, Any]]:
+        with self.lock:
+            return [{"robot": int(i), "t": float(t), "points": np.round(p, 4).tolist()}
+                    for i, t, p in self.sim.routes()]
 
     def metrics_message(self, feed, page, selected: int | None, now: float) -> dict[str, Any]:
         """The page's next live-metrics message (:class:`.metrics_stream.MetricsFeed`)."""

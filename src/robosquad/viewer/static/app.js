@@ -219,6 +219,22 @@ function onFrame(buf) {
   dirty = true;
 }
 
+// ------------------------------------------------------------------ planned routes
+// goal leaders' plans (state message: robot, time planned, points): the one each leader
+// follows now dashed, those it replaced dotted
+function drawRoutes(X, Y) {
+  const routes = (V.state && V.state.routes) || [];
+  const latest = new Map(); routes.forEach((r) => latest.set(r.robot, r));
+  for (const r of routes) {
+    const cur = latest.get(r.robot) === r;
+    ctx.strokeStyle = cur ? "#805ad5" : "#b794f4"; ctx.lineWidth = cur ? 1.4 : 0.9;
+    ctx.setLineDash(cur ? [6, 4] : [2, 3]); ctx.beginPath();
+    r.points.forEach(([x, y], j) => (j ? ctx.lineTo(X(x), Y(y)) : ctx.moveTo(X(x), Y(y))));
+    ctx.stroke();
+  }
+  ctx.setLineDash([]);
+}
+
 // ------------------------------------------------------------------ paths and chart
 function resetTrails() {
   const n = V.scene ? V.scene.ids.length : 0;
@@ -349,6 +365,7 @@ function draw() {
     ctx.closePath();
   }
   ctx.fill();
+  drawRoutes(X, Y);
   if (!f || f.n !== s.ids.length) return;
   const n = f.n, P = f.pose;
   if (V.showPaths && trails && trails.len > 0) drawPaths(W, H, dpr, k, ox, oy, th, P, n);
