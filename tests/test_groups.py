@@ -8,8 +8,7 @@ import json
 import numpy as np
 
 from robosquad.api import simulate
-from robosquad.sweep.batches import metric_value
-from robosquad.sweep.spec import METRICS
+from robosquad.study import METRICS, metric_value
 
 
 def _column(leader, start, heading, length, followers):

@@ -10,7 +10,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "robosquad"
 
 BASE = {"scenario", "fileio", "examples"}
 FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare", "design", "tune",
-         "envs"}
+         "envs", "study"}
 #: package (first name under robosquad) -> packages it may import from
 ALLOWED = {
     "scenario": {"fileio", "examples"},
@@ -23,11 +23,12 @@ ALLOWED = {
     "controllers": BASE | {"engine", "law"},
     "reference": {"scenario"},
     "api": BASE | {"engine", "metrics", "controllers"},
-    "sweep": BASE | {"api", "metrics", "controllers"},
-    "experiments": BASE | {"api", "metrics", "controllers", "sweep"},
+    "study": BASE | {"api", "metrics", "controllers"},  # the kit the study tools share
+    "sweep": BASE | {"api", "metrics", "controllers", "study"},
+    "experiments": BASE | {"api", "metrics", "controllers", "sweep", "study"},
     "viewer": BASE | {"api", "metrics", "controllers"},
-    "compare": BASE | {"api", "metrics", "controllers", "sweep"},
-    "tune": BASE | {"api", "metrics", "controllers", "sweep"},
+    "compare": BASE | {"api", "metrics", "controllers", "sweep", "study"},
+    "tune": BASE | {"api", "metrics", "controllers", "study"},
     "export": BASE | {"api", "metrics"},
     "design": BASE | {"api", "metrics", "controllers"},
     "envs": BASE | {"api", "metrics", "controllers"},

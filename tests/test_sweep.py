@@ -22,11 +22,11 @@ from robosquad.sweep import (
     export_parquet,
     load_sweep,
     make_batches,
+    make_run_id,
     run_batch,
     run_sweep,
     summarize,
 )
-from robosquad.sweep.spec import make_run_id
 
 D = "sensing.robot.distance_variance"
 A = "sensing.robot.angle_variance"

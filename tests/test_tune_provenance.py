@@ -13,8 +13,7 @@ import pytest
 import yaml
 
 from robosquad.cli import main as cli_main
-from robosquad.tune import DB_NAME, load_tune, run_tune
-from robosquad.tune.runner import TuneStoreError
+from robosquad.tune import DB_NAME, TuneStoreError, load_tune, run_tune
 
 from .test_tune import spec_data, trials_of
 

@@ -22,9 +22,8 @@ from typing import Any
 import numpy as np
 
 from ..metrics.statistics import Interval, interval
-from ..sweep import METRICS, derive_seed
+from ..study import METRICS, column_name, derive_seed
 from .plan import Cell, ComparePlan
-from .spec import metric_column
 
 LOST = "formation_lost"
 
@@ -86,8 +85,8 @@ def analyse(plan: ComparePlan, cols: Sequence[str], rows: Sequence[tuple]) -> An
             "seed": row[index["seed"]],
         }
         for m in spec.metrics:
-            raw = row[index[metric_column(m)]]
-            rec[metric_column(m)] = raw
+            raw = row[index[column_name(m)]]
+            rec[column_name(m)] = raw
             if m in per:
                 per[m][r] = _number(raw)
         runs.append(rec)

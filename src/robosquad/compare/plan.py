@@ -19,8 +19,9 @@ from typing import Any
 
 from ..api import check_controllers, with_overrides
 from ..controllers import ControllerError, get
-from ..scenario import Scenario, ScenarioError, load_scenario
+from ..scenario import Scenario, ScenarioError
 from ..scenario.expand import thesis_scenario
+from ..study import NAME, load_base, scenario_ref
 from ..sweep import ExpandedSweep, SweepError, load_sweep
 from .spec import CompareError, CompareSpec, read_compare
 
@@ -60,12 +61,12 @@ class ComparePlan:
 
 
 def scenario_refs(spec: CompareSpec, root: Path, source: str) -> dict[str, Any]:
-    """name -> scenario mapping (thesis groups x paths) or absolute file path."""
+    """name -> scenario mapping (thesis groups x paths) or absolute file path (a file
+    relative to the spec, or a shipped example's)."""
     refs: dict[str, Any] = {}
     for name, ref in spec.scenarios.files.items():
-        if isinstance(ref, str) and not Path(ref).is_absolute():
-            ref = str((root / ref).resolve())
-        refs[name] = ref
+        found = scenario_ref(ref, root)
+        refs[name] = str(Path(found).resolve()) if isinstance(found, str) else found
     th = spec.scenarios.thesis
     if th is not None:
         for g in th.groups:
@@ -75,20 +76,11 @@ def scenario_refs(spec: CompareSpec, root: Path, source: str) -> dict[str, Any]:
                     raise CompareError(source, [f"scenarios.files.{name}: the name of a thesis "
                                                 "scenario; choose another"])
                 refs[name] = thesis_scenario(g, str(p), follow=th.follow, name=name)
-    from .spec import NAME
-
     for name in refs:
         if not NAME.fullmatch(name):
             raise CompareError(source, [f"scenarios.files.{name}: a name is letters, digits "
                                         "and _ . + - only"])
     return refs
-
-
-def _load(ref: Any, where: str, source: str) -> Scenario:
-    try:
-        return load_scenario(ref)
-    except ScenarioError as exc:
-        raise CompareError(source, [f"{where}: {line}" for line in str(exc).splitlines()]) from None
 
 
 def _refusal(sc: Scenario, point: Mapping[str, Any]) -> str | None:
@@ -120,8 +112,8 @@ def plan_compare(spec: CompareSpec, root: Path | str = ".", source: str = "<spec
         raise CompareError(source, problems)
     refs = scenario_refs(spec, root, source)
     scenarios = {
-        n: _load(r, f"scenarios.files.{n}" if n in spec.scenarios.files
-                 else f"scenarios.thesis ({n})", source)
+        n: load_base(r, root, f"scenarios.files.{n}" if n in spec.scenarios.files
+                     else f"scenarios.thesis ({n})", source, CompareError)
         for n, r in refs.items()
     }
     # which (controller, communication) pairs each scenario can run

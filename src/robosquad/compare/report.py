@@ -1,4 +1,6 @@
-"""``report.md``: the spec, a table per scenario, and a summary computed from the numbers.
+"""A comparison's outputs, each written atomically: ``report.md`` (the spec, a table per
+scenario, and a summary computed from the numbers), comparison.sqlite, the CSV tables
+and the figures.
 
 Every sentence that states a result is built here from the analysis (counts,
 means, intervals); no text about a particular outcome is typed in by hand.
@@ -7,11 +9,16 @@ means, intervals); no text about a particular outcome is typed in by hand.
 from __future__ import annotations
 
 import json
-import math
+from pathlib import Path
 from typing import Any
 
+from ..fileio import atomic_write_text
+from ..study import fmt, markdown_table, write_csv, write_tables
 from .analysis import LOST, Analysis, pooled_mean
 from .plan import Cell, ComparePlan
+from .plots import write_plots
+
+SQLITE = "comparison.sqlite"
 
 E = "average_formation_error"
 
@@ -38,18 +45,6 @@ def label(metric: str) -> str:
     return LABELS.get(metric, metric)
 
 
-def fmt(x: Any, nd: int = 4) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    if isinstance(x, bool):
-        return "on" if x else "off"
-    if isinstance(x, int):
-        return str(x)
-    if x == 0:
-        return "0"
-    return f"{x:.{nd}g}"
-
-
 def signed(x: float | None) -> str:
     return "-" if x is None else ("+" if x > 0 else "") + fmt(x)
 
@@ -64,13 +59,6 @@ def _ci(row: dict[str, Any] | None) -> str:
     if row["lo"] is None:
         return f"{signed(row['mean'])} (one seed)"
     return f"{signed(row['mean'])} [{fmt(row['lo'])}, {fmt(row['hi'])}]"
-
-
-def _table(head: list[str], rows: list[list[str]], right_from: int = 1) -> list[str]:
-    align = ["---" if k < right_from else "---:" for k in range(len(head))]
-    out = ["| " + " | ".join(head) + " |", "|" + "|".join(align) + "|"]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
-    return out
 
 
 # --------------------------------------------------------------------------- sentences
@@ -205,7 +193,7 @@ def overview_tables(a: Analysis) -> list[str]:
         out.append(f"Mean E_ave (m) over the noise levels {', '.join(fmt(x) for x in a.noise)}, "
                    f"{a.replicates} seeds each, communication {onoff(on)}:")
         out.append("")
-        out += _table(["controller", *a.scenarios], rows)
+        out += markdown_table(["controller", *a.scenarios], rows)
         out.append("")
     return out
 
@@ -232,7 +220,7 @@ def scenario_table(a: Analysis, scenario: str) -> list[str]:
                 if LOST in a.metrics:
                     row.append(f"{100 * s['lost_share']:.0f} %")
                 rows.append(row)
-    return _table(head, rows, right_from=2)
+    return markdown_table(head, rows, right_from=2)
 
 
 def controllers_table(plan: ComparePlan) -> list[str]:
@@ -242,7 +230,7 @@ def controllers_table(plan: ComparePlan) -> list[str]:
         ov = ", ".join(f"{k}={json.dumps(v)}" for k, v in e.overrides.items()) or "-"
         rows.append([name, e.law, f"`{params}`" if e.params else params,
                      f"`{ov}`" if e.overrides else ov])
-    return _table(["controller", "law", "params", "overrides"], rows, right_from=4)
+    return markdown_table(["controller", "law", "params", "overrides"], rows, right_from=4)
 
 
 def render(plan: ComparePlan, a: Analysis) -> str:
@@ -275,7 +263,7 @@ def render(plan: ComparePlan, a: Analysis) -> str:
     ]
     if plan.skipped:
         lines += ["## Not run", "", "What each law said when it refused a scenario:", ""]
-        lines += _table(
+        lines += markdown_table(
             ["controller", "scenario", "communication", "reason"],
             [[s.controller, s.scenario, onoff(s.communication), s.reason.replace("|", "/")]
              for s in plan.skipped],
@@ -296,3 +284,31 @@ def render(plan: ComparePlan, a: Analysis) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- files
+def write_sqlite(plan: ComparePlan, a: Analysis, path: Path) -> Path:
+    """Tables runs (one decoded row per run), summary (per cell), differences (paired,
+    per cell and metric), skipped, meta (the spec)."""
+    return write_tables(
+        path,
+        {"runs": a.runs, "summary": a.summary, "differences": a.differences,
+         "skipped": [vars(s) for s in plan.skipped]},
+        [("spec", json.dumps(plan.spec.model_dump(mode="json"), sort_keys=True)),
+         ("source", plan.source),
+         ("seeds", json.dumps(plan.seeds))],
+    )
+
+
+def write_outputs(plan: ComparePlan, a: Analysis, out: Path) -> list[Path]:
+    """comparison.sqlite, the CSV tables, the figures and report.md, each atomically."""
+    out = Path(out)
+    files = [
+        write_sqlite(plan, a, out / SQLITE),
+        write_csv(a.runs, out / "comparison.csv"),
+        write_csv(a.summary, out / "summary.csv"),
+        write_csv(a.differences, out / "differences.csv"),
+    ]
+    files += write_plots(a, out)
+    files.append(atomic_write_text(out / "report.md", render(plan, a)))
+    return files

@@ -1,4 +1,5 @@
-"""Run a planned comparison through the sweep layer and write every output."""
+"""Run a planned comparison through the sweep layer (one store, resumable), then
+analyse it and write every output (:mod:`.report`)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,11 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..sweep import DB_NAME, StoreError, plan_sweep, read_runs, run_sweep
+from ..study import DB_NAME, StoreError, read_runs
+from ..sweep import plan_sweep, run_sweep
 from .analysis import Analysis, analyse
 from .plan import ComparePlan
+from .report import write_outputs
 
 
 @dataclass
@@ -49,8 +52,6 @@ def run_compare(
     ``robosquad sweep`` does; the sweeps after the first always resume, since they
     share the store.
     """
-    from .outputs import write_outputs
-
     t0 = time.perf_counter()
     out = Path(out)
     if not resume:

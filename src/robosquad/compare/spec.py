@@ -10,7 +10,6 @@ spec file and the field path. Nothing here runs a simulation.
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
@@ -18,14 +17,10 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..api import NOISE_FIELDS
-from ..scenario import ScenarioError
-from ..scenario.loader import read_yaml, validate_document
 from ..scenario.paths import THESIS_PATHS
 from ..scenario.templates import THESIS_GROUPS
-from ..sweep import METRICS
-
-#: names become part of run ids (``base|path=value|r0``) and file names
-NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
+from ..study import NAME, NUMERIC_METRICS, SpecError, known_metrics, read_spec
+from ..study import parse_spec as _parse
 
 #: paths a controller entry may not override: the comparison sets them itself
 RESERVED = ("controller.law", "communication.enabled", *NOISE_FIELDS)
@@ -33,31 +28,10 @@ RESERVED = ("controller.law", "communication.enabled", *NOISE_FIELDS)
 DEFAULT_NOISE_FIELDS = ["sensing.robot.distance_variance", "sensing.robot.angle_variance"]
 
 
-class CompareError(ScenarioError):
+class CompareError(SpecError):
     """Invalid comparison input; ``str(err)`` names the spec file and each bad field."""
 
-    def __init__(self, source: str, problems: list[str]):
-        self.source = source
-        self.problems = problems
-        lines = "\n".join(f"  {p}" for p in problems)
-        ValueError.__init__(self, f"{source}: invalid comparison spec\n{lines}")
-
-
-def metric_column(metric: str) -> str:
-    """The sweep store's column of a metric (a dot becomes an underscore)."""
-    return metric.replace(".", "_")
-
-
-def numeric_metrics() -> list[str]:
-    """Every metric of the sweep layer stored as a number (lists as JSON text left out)."""
-    return [m for m, kind in METRICS.items() if kind in ("REAL", "INTEGER")]
-
-
-def _metric_name(name: str) -> str | None:
-    for m in METRICS:
-        if name in (m, metric_column(m)):
-            return m
-    return None
+    what = "comparison spec"
 
 
 class ControllerEntry(BaseModel):
@@ -195,7 +169,7 @@ class CompareSpec(BaseModel):
         None, ge=1, le=10_000_000, description="override every scenario's steps"
     )
     metrics: list[str] = Field(
-        default_factory=lambda: numeric_metrics(),
+        default_factory=lambda: list(NUMERIC_METRICS),
         description="sweep metrics to keep (default: every one that is a number)",
     )
     interval: Literal["t", "bootstrap"] = "t"
@@ -226,18 +200,7 @@ class CompareSpec(BaseModel):
     @field_validator("metrics")
     @classmethod
     def _metrics(cls, v: list[str]) -> list[str]:
-        out: list[str] = []
-        for k, name in enumerate(v):
-            m = _metric_name(name)
-            if m is None:
-                raise ValueError(
-                    f"[{k}]: unknown metric {name!r}; expected one of {', '.join(METRICS)}"
-                )
-            if m not in out:
-                out.append(m)
-        if "average_formation_error" not in out:
-            out.insert(0, "average_formation_error")
-        return out
+        return known_metrics(v)
 
     @model_validator(mode="after")
     def _reference(self) -> CompareSpec:
@@ -268,20 +231,11 @@ class CompareSpec(BaseModel):
 
 def parse_compare(data: Any, source: str = "<spec>") -> CompareSpec:
     """Validate plain data as a :class:`CompareSpec`; :class:`CompareError` if it is not one."""
-    spec = validate_document(CompareSpec, data)
-    if isinstance(spec, list):
-        raise CompareError(source, spec)
-    return spec
+    return _parse(CompareSpec, data, source, CompareError)
 
 
 def read_compare(
     source: str | os.PathLike[str] | Mapping[str, Any],
 ) -> tuple[CompareSpec, str, Path]:
     """(spec, source label, folder that relative scenario files resolve against)."""
-    if isinstance(source, Mapping):
-        return parse_compare(source), "<spec>", Path(".")
-    try:
-        data = read_yaml(source)
-    except ScenarioError as exc:
-        raise CompareError(str(source), exc.problems) from None
-    return parse_compare(data, str(source)), str(source), Path(source).parent
+    return read_spec(CompareSpec, source, CompareError)

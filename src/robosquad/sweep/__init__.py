@@ -1,27 +1,38 @@
-"""Parameter sweeps: specs, batching, executors (local pool, Dask) and the SQLite store.
+"""Parameter sweeps: a grid of scenario overrides x replicates, run into a SQLite store.
+
+Built on the study kit (:mod:`robosquad.study`): :mod:`.spec` (the spec and its
+expansion into runs), :mod:`.plan` (batches, resume), :mod:`.run` (:func:`run_sweep`),
+:mod:`.report` (summaries and exports). The kit's executors, store and run records
+are re-exported here.
 
 >>> from robosquad.sweep import load_sweep, run_sweep  # doctest: +SKIP
 >>> run_sweep(load_sweep("examples/sweeps/grid6_noise.yaml"), "out/grid6")  # doctest: +SKIP
 """
 
-from .batches import MAX_BATCH_ELEMENTS, Batch, make_batches, run_batch, split_params
-from .executors import DaskExecutor, InlineExecutor, LocalExecutor, default_workers, make_executor
-from .results import export_csv, export_parquet, flat_rows, summarize
-from .runner import SweepOutcome, SweepPlan, describe_plan, plan_sweep, run_sweep
-from .spec import (
+from ..study import (
+    DB_NAME,
     DEFAULT_METRICS,
+    MAX_BATCH_ELEMENTS,
     METRICS,
-    ExpandedSweep,
+    Batch,
+    DaskExecutor,
+    InlineExecutor,
+    LocalExecutor,
+    ResultStore,
     Run,
-    SweepError,
-    SweepSpec,
+    StoreError,
+    default_workers,
     derive_seed,
-    expand,
-    load_sweep,
+    make_executor,
     make_run_id,
-    parse_spec,
+    read_runs,
+    run_batch,
+    split_params,
 )
-from .store import DB_NAME, ResultStore, StoreError, read_runs
+from .plan import SweepPlan, describe_plan, make_batches, plan_sweep
+from .report import export_csv, export_parquet, flat_rows, summarize
+from .run import SweepOutcome, run_sweep
+from .spec import ExpandedSweep, SweepError, SweepSpec, expand, load_sweep, parse_spec
 
 __all__ = [
     "DB_NAME",

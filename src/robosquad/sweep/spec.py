@@ -9,10 +9,8 @@ content-derived ``run_id`` and a seed derived from ``base_seed`` and that id
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
-import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -28,69 +26,27 @@ from pydantic import (
     model_validator,
 )
 
-from ..api import NOISE_FIELDS, with_overrides
-from ..scenario import Scenario, ScenarioError, load_scenario
-from ..scenario.loader import read_yaml, validate_document
-
-#: Metrics a sweep can keep: name -> SQL column type. Dotted names address nested
-#: metrics (``collisions.total``); in the table the dot becomes an underscore.
-METRICS: dict[str, str] = {
-    "average_formation_error": "REAL",
-    "max_formation_error": "REAL",
-    "leader_referenced_error": "REAL",
-    "slot_lag": "REAL",
-    "roughness": "REAL",
-    "collisions.robot_robot": "INTEGER",
-    "collisions.robot_obstacle": "INTEGER",
-    "collisions.total": "INTEGER",
-    "formation_lost": "REAL",
-    "per_robot_formation_error": "TEXT",
-    "formation_lost_time": "REAL",
-    "group_formation_error": "REAL",
-    "settling_time": "REAL",
-    "min_surface_distance": "REAL",
-    "path_length": "REAL",
-    "control_effort": "REAL",
-    # one JSON list per run: each group's leader, robots, E_ave, max, per robot,
-    # roughness and formation lost (docs/sweeps.md, "Several groups")
-    "groups": "TEXT",
-}
-#: kept when a spec lists none: the metrics sweeps kept before the comparison measures
-#: were added, so that --resume on an older database finds its columns
-DEFAULT_METRICS = [
-    "average_formation_error",
-    "max_formation_error",
-    "leader_referenced_error",
-    "roughness",
-    "collisions.robot_robot",
-    "collisions.robot_obstacle",
-    "collisions.total",
-    "formation_lost",
-]
+from ..api import NOISE_FIELDS
+from ..scenario import Scenario
+from ..study import (
+    DEFAULT_METRICS,
+    Run,
+    SpecError,
+    derive_seed,
+    known_metrics,
+    load_base,
+    make_run_id,
+    override_problem,
+    params_token,
+    read_spec,
+)
+from ..study import parse_spec as _parse
 
 
-def column_name(metric: str) -> str:
-    return metric.replace(".", "_")
-
-
-def canonical_metric(name: str) -> str | None:
-    """``collisions_total`` and ``collisions.total`` both name ``collisions.total``."""
-    if name in METRICS:
-        return name
-    for m in METRICS:
-        if column_name(m) == name:
-            return m
-    return None
-
-
-class SweepError(ScenarioError):
+class SweepError(SpecError):
     """Invalid sweep input; ``str(err)`` names the spec file and each bad field's path."""
 
-    def __init__(self, source: str, problems: list[str]):
-        self.source = source
-        self.problems = problems
-        lines = "\n".join(f"  {p}" for p in problems)
-        ValueError.__init__(self, f"{source}: invalid sweep spec\n{lines}")
+    what = "sweep spec"
 
 
 # --------------------------------------------------------------------------- the model
@@ -152,18 +108,7 @@ class SweepSpec(BaseModel):
     @field_validator("metrics")
     @classmethod
     def _known_metrics(cls, v: list[str]) -> list[str]:
-        out: list[str] = []
-        for k, name in enumerate(v):
-            m = canonical_metric(name)
-            if m is None:
-                raise ValueError(
-                    f"metrics[{k}]: unknown metric {name!r}; expected one of {', '.join(METRICS)}"
-                )
-            if m not in out:
-                out.append(m)
-        if "average_formation_error" not in out:
-            out.insert(0, "average_formation_error")
-        return out
+        return known_metrics(v)
 
     @field_validator("grid")
     @classmethod
@@ -200,42 +145,6 @@ def _norm(x: Any) -> Any:
 
 
 # --------------------------------------------------------------------------- runs
-@dataclass(frozen=True)
-class Run:
-    """One simulation of a sweep."""
-
-    run_id: str
-    base: str
-    params: dict[str, Any]  # dotted path -> value (grid point and explicit run merged)
-    replicate: int
-    seed: int
-
-    @property
-    def params_json(self) -> str:
-        return json.dumps(self.params, sort_keys=True, separators=(",", ":"))
-
-
-def params_token(params: Mapping[str, Any]) -> str:
-    """Canonical text of a parameter point: ``a.b=0.1,c.d=true`` (keys sorted)."""
-    return ",".join(f"{k}={json.dumps(params[k], separators=(',', ':'))}" for k in sorted(params))
-
-
-def make_run_id(base: str, params: Mapping[str, Any], replicate: int) -> str:
-    """``base|path=value,...|r<replicate>``: a content-derived id, stable across spec edits
-    (reordering the grid or adding values never renames an existing run)."""
-    return f"{base}|{params_token(params)}|r{replicate}"
-
-
-def derive_seed(base_seed: int, key: str) -> int:
-    """63-bit seed: the first 8 bytes of SHA-256 of ``"<base_seed>/<key>"``, shifted right once.
-
-    ``key`` is the run id (``seed_scheme: per-run``) or ``"r<replicate>"``
-    (``seed_scheme: common``: the same seeds at every point and base).
-    """
-    digest = hashlib.sha256(f"{base_seed}/{key}".encode()).digest()
-    return int.from_bytes(digest[:8], "big") >> 1
-
-
 @dataclass
 class ExpandedSweep:
     spec: SweepSpec
@@ -254,18 +163,6 @@ def _points(spec: SweepSpec) -> list[dict[str, Any]]:
     combos = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*grid.values())]
     explicit = [{k: _norm(v) for k, v in p.items()} for p in spec.runs] or [{}]
     return [{**e, **g} for e in explicit for g in combos]
-
-
-def _load_base(ref: str | Mapping[str, Any], root: Path, where: str, source: str) -> Scenario:
-    try:
-        if isinstance(ref, str):
-            p = Path(ref)
-            if not p.is_absolute():
-                p = root / p
-            return load_scenario(p)
-        return load_scenario(dict(ref))
-    except ScenarioError as exc:
-        raise SweepError(source, [f"{where}: {line}" for line in str(exc).splitlines()]) from None
 
 
 def _check_overrides(
@@ -293,7 +190,7 @@ def _check_overrides(
                 if tag in seen:
                     continue
                 seen.add(tag)
-                err = _override_error(sc, {key: v})
+                err = override_problem(sc, {key: v})
                 if err:
                     problems.append(f"{where}: {err} (base {name!r}, value {v!r})")
                     break
@@ -303,19 +200,9 @@ def _check_overrides(
         return  # independent scalar noise levels: checking each value alone is enough
     for p in points:
         for name, sc in scenarios.items():
-            err = _override_error(sc, p)
+            err = override_problem(sc, p)
             if err:
                 raise SweepError(source, [f"point {params_token(p)}: {err} (base {name!r})"])
-
-
-def _override_error(sc: Scenario, overrides: Mapping[str, Any]) -> str | None:
-    try:
-        with_overrides(sc, overrides)
-    except ScenarioError as exc:
-        return "; ".join(p for p in exc.problems)
-    except (KeyError, IndexError, ValueError, TypeError) as exc:
-        return f"cannot apply override: {exc!r}"
-    return None
 
 
 #: the most runs a sweep may plan unless ``max_runs`` (``--max-runs``) raises it
@@ -369,13 +256,14 @@ def expand(
     root = Path(root)
     if spec.bases is not None:
         scenarios = {
-            name: _load_base(ref, root, f"bases.{name}", source) for name, ref in spec.bases.items()
+            name: load_base(ref, root, f"bases.{name}", source, SweepError)
+            for name, ref in spec.bases.items()
         }
     else:
         assert spec.base is not None
         ref = spec.base
         name = Path(ref).stem if isinstance(ref, str) else str(ref.get("name", "base"))
-        scenarios = {name: _load_base(ref, root, "base", source)}
+        scenarios = {name: load_base(ref, root, "base", source, SweepError)}
     points = _points(spec)
     _check_overrides(scenarios, spec, points, source)
     runs: list[Run] = []
@@ -392,10 +280,8 @@ def expand(
 
 
 def parse_spec(data: Any, source: str = "<spec>") -> SweepSpec:
-    spec = validate_document(SweepSpec, data)
-    if isinstance(spec, list):
-        raise SweepError(source, spec)
-    return spec
+    """Validate plain data as a :class:`SweepSpec`; :class:`SweepError` if it is not one."""
+    return _parse(SweepSpec, data, source, SweepError)
 
 
 def load_sweep(
@@ -406,23 +292,10 @@ def load_sweep(
 ) -> ExpandedSweep:
     """Read, validate and expand a sweep spec (a YAML file or a mapping).
 
-    Relative scenario paths resolve against the spec file's folder (or ``root``).
-    Raises :class:`SweepError` naming the file and the field path of each problem,
-    or the run count when it exceeds ``max_runs`` (default :data:`MAX_RUNS`).
+    Relative scenario paths resolve against the spec file's folder (or ``root``); a
+    name that is no file there is looked up among the shipped examples. Raises
+    :class:`SweepError` naming the file and the field path of each problem, or the
+    run count when it exceeds ``max_runs`` (default :data:`MAX_RUNS`).
     """
-    if isinstance(source, Mapping):
-        return expand(parse_spec(source), root=root or ".", source="<spec>", max_runs=max_runs)
-    try:
-        data = read_yaml(source)
-    except ScenarioError as exc:
-        raise SweepError(str(source), exc.problems) from None
-    spec = parse_spec(data, str(source))
-    return expand(spec, root=root or Path(source).parent, source=str(source), max_runs=max_runs)
-
-
-def is_noise_field(path: str) -> bool:
-    return path in NOISE_FIELDS
-
-
-def finite(x: Any) -> bool:
-    return isinstance(x, int | float) and math.isfinite(x)
+    spec, label, folder = read_spec(SweepSpec, source, SweepError)
+    return expand(spec, root=root or folder, source=label, max_runs=max_runs)

@@ -4,19 +4,23 @@ A spec names scenario fields (dotted paths) with bounds, an objective (a metric,
 optionally plus weighted extras such as collisions and roughness), scenarios and
 training / held-out seeds. :func:`load_tune` validates it; :func:`run_tune` runs an
 optuna study (TPE or CMA-ES) stored in ``DIR/study.sqlite`` (resumable after a
-kill), each trial a batch of replicas through :mod:`robosquad.sweep`'s executors,
-and writes report.md, best.json, trials.csv, history.png and the tuned scenarios.
-See ``docs/tuning.md``.
+kill), each trial a batch of replicas through the study kit's executors
+(:mod:`robosquad.study`), and writes report.md, best.json, trials.csv, history.png
+and the tuned scenarios. See ``docs/tuning.md``.
+
+Modules, as in every study front end: :mod:`.spec` (the spec), :mod:`.plan` (its
+scenarios and seeds, checked), :mod:`.objective` (one parameter set's runs and
+score), :mod:`.run` (the optuna study), :mod:`.report` (the outputs).
 
 >>> from robosquad.tune import load_tune, run_tune  # doctest: +SKIP
 >>> run_tune(load_tune("examples/tune/grid6_eight.yaml"), "out/tune")  # doctest: +SKIP
 """
 
 from .objective import Evaluation, EvaluationError, collect, evaluate, make_batches
-from .report import Interval, t_interval
-from .runner import (
+from .plan import TunePlan, load_tune, plan_tune
+from .report import FinalResults, Interval, t_interval
+from .run import (
     DB_NAME,
-    FinalResults,
     TuneOutcome,
     TuneStoreError,
     final_results,
@@ -30,11 +34,8 @@ from .spec import (
     Objective,
     Parameter,
     TuneError,
-    TunePlan,
     TuneSpec,
-    load_tune,
     parse_tune,
-    plan_tune,
 )
 
 __all__ = [

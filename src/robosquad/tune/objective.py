@@ -1,8 +1,8 @@
 """Evaluate one parameter set: every scenario x every seed, in engine batches.
 
-A trial's runs go through the sweep layer (:class:`robosquad.sweep.Batch` and the
-executors' :func:`~robosquad.sweep.run_batch`), so a local pool and a Dask cluster
-give the same rows. The score of a run is
+A trial's runs go through the study kit (:func:`robosquad.study.make_batches` and
+the executors' :func:`~robosquad.study.run_batch`), so a local pool and a Dask
+cluster give the same rows. The score of a run is
 
     s = m + sum_j w_j x_j
 
@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from ..api import with_overrides
-from ..sweep import MAX_BATCH_ELEMENTS, Batch
-from .spec import TunePlan
+from ..study import Batch, Run, column_name
+from ..study import make_batches as _make_batches
+from .plan import TunePlan
 
 
 class EvaluationError(RuntimeError):
@@ -53,10 +53,6 @@ class Evaluation:
         return {s: {m: float(v.mean()) for m, v in per.items()} for s, per in self.values.items()}
 
 
-def _column(metric: str) -> str:
-    return metric.replace(".", "_")
-
-
 def _number(metric: str, raw: Any, duration: float) -> float:
     if metric == "formation_lost":
         return 0.0 if raw is None else 1.0
@@ -68,27 +64,15 @@ def _number(metric: str, raw: Any, duration: float) -> float:
 def make_batches(
     plan: TunePlan, params: Mapping[str, Any], seeds: Sequence[int], *, workers: int = 1
 ) -> list[Batch]:
-    """One batch per scenario and chunk of seeds: at most ``batch_size`` replicas (and
-    the sweep layer's memory budget), and enough chunks to give every worker one."""
+    """The runs of ``params`` on every scenario and seed (run ``<scenario>|r<k>`` at
+    ``seeds[k]``) in the study kit's batches, about one a worker: at most
+    ``batch_size`` replicas and the kit's memory budget."""
     spec = plan.spec
-    metrics = spec.objective.metrics
-    per_scenario = max(1, math.ceil(workers / max(1, len(plan.scenarios))))
-    out: list[Batch] = []
-    for name, base in plan.scenarios.items():
-        sc = with_overrides(base, params) if params else base
-        steps = spec.steps if spec.steps is not None else sc.simulation.steps
-        size = max(1, len(sc.robots)) * (steps + 1)
-        cap = min(spec.batch_size, max(1, MAX_BATCH_ELEMENTS // size))
-        cap = min(cap, max(1, math.ceil(len(seeds) / per_scenario)))
-        data = sc.model_dump(mode="json")
-        for c in range(0, len(seeds), cap):
-            b = Batch(key=f"{name}#{c // cap}", scenario=data, steps=spec.steps,
-                      metrics=list(metrics), tag=name)
-            for k in range(c, min(c + cap, len(seeds))):
-                b.runs.append({"run_id": f"{name}|r{k}", "base": name, "replicate": k,
-                               "seed": int(seeds[k]), "params": "{}", "noise": {}})
-            out.append(b)
-    return out
+    runs = [Run(f"{name}|r{k}", name, dict(params), k, int(seed))
+            for name in plan.scenarios for k, seed in enumerate(seeds)]
+    return _make_batches(plan.scenarios, runs, steps=spec.steps,
+                         metrics=spec.objective.metrics, batch_size=spec.batch_size,
+                         workers=workers, tag="", min_batch=1, per_worker=1)
 
 
 def collect(
@@ -110,7 +94,7 @@ def collect(
         for k in range(len(seeds)):
             row = by_id[f"{name}|r{k}"]
             for m in obj.metrics:
-                per[m][k] = _number(m, row[_column(m)], duration)
+                per[m][k] = _number(m, row[column_name(m)], duration)
         bad = [m for m, v in per.items() if not np.isfinite(v).all()]
         if bad:
             raise EvaluationError(f"scenario {name!r}: no value of {', '.join(bad)} in some runs")
@@ -126,7 +110,7 @@ def evaluate(
     plan: TunePlan, params: Mapping[str, Any], seeds: Sequence[int], executor: Any
 ) -> Evaluation:
     """Run ``params`` (dotted path -> value; {} for the defaults) on every scenario and
-    seed through ``executor`` (a :func:`robosquad.sweep.make_executor`, entered)."""
+    seed through ``executor`` (a :func:`robosquad.study.make_executor`, entered)."""
     batches = make_batches(plan, params, seeds, workers=getattr(executor, "workers", 1))
     rows: list[dict[str, Any]] = []
     for _batch, got in executor.run(batches):

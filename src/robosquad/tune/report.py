@@ -7,11 +7,9 @@ Every sentence of the report that states a result is built here from the numbers
 
 from __future__ import annotations
 
-import csv
-import io
 import json
-import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,11 +19,22 @@ from ..api import with_overrides
 from ..fileio import atomic_write_json, atomic_write_text, atomic_write_with
 from ..metrics.statistics import Interval, interval
 from ..scenario.loader import dump_scenario
+from ..study import fmt, markdown_table, write_csv
 from .objective import Evaluation
-from .runner import FinalResults
-from .spec import TunePlan, seeds_text
+from .plan import TunePlan
+from .spec import seeds_text
 
 CONFIDENCE = 0.95
+
+
+@dataclass
+class FinalResults:
+    best_number: int | None
+    best_params: dict[str, Any]
+    best_train: Evaluation | None  # the best trial's runs on the training seeds
+    best_held_out: Evaluation | None
+    defaults_train: Evaluation
+    defaults_held_out: Evaluation
 
 
 def t_interval(x: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE) -> Interval:
@@ -33,26 +42,10 @@ def t_interval(x: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE) 
     return interval(x, confidence=confidence, method="t")
 
 
-def fmt(x: float | int | None, nd: int = 4) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    if isinstance(x, int) and not isinstance(x, bool):
-        return str(x)
-    if x == 0:
-        return "0"
-    return f"{x:.{nd}g}"
-
-
 def ci_text(iv: Interval) -> str:
     if iv.lo is None:
         return f"{fmt(iv.mean)} (one seed, no interval)"
     return f"{fmt(iv.mean)} [{fmt(iv.lo)}, {fmt(iv.hi)}]"
-
-
-def _table(head: list[str], rows: list[list[str]]) -> list[str]:
-    out = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + ["---:"] * (len(head) - 1))
-           + "|"]
-    return out + ["| " + " | ".join(r) + " |" for r in rows]
 
 
 def objective_text(plan: TunePlan) -> str:
@@ -77,14 +70,7 @@ def trial_rows(plan: TunePlan, study: Any) -> list[dict[str, Any]]:
 
 
 def write_trials_csv(rows: list[dict[str, Any]], path: Path) -> Path:
-    buf = io.StringIO()
-    cols = list(rows[0]) if rows else ["number", "state", "value"]
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: ("" if v is None else (repr(v) if isinstance(v, float) else v))
-                    for k, v in r.items()})
-    return atomic_write_text(path, buf.getvalue())
+    return write_csv(rows, path, columns=None if rows else ["number", "state", "value"])
 
 
 # --------------------------------------------------------------------------- figure
@@ -237,7 +223,7 @@ def render(plan: TunePlan, study: Any, res: FinalResults) -> str:
         rows.append([f"`{p}`", f"{fmt(par.low)} .. {fmt(par.high)}"
                      + (" (log)" if par.log else "") + (" (int)" if par.type == "int" else ""),
                      default, fmt(best) if best is not None else "-"])
-    lines += _table(["parameter", "range", "default", "tuned"], rows)
+    lines += markdown_table(["parameter", "range", "default", "tuned"], rows)
     lines.append("")
     if res.best_held_out is not None:
         lines += ["## Held-out seeds, per scenario", "",
@@ -248,13 +234,13 @@ def render(plan: TunePlan, study: Any, res: FinalResults) -> str:
                 dv = float(res.defaults_held_out.values[name][m].mean())
                 tv = float(res.best_held_out.values[name][m].mean())
                 rows.append([name, m, fmt(dv), fmt(tv)])
-        lines += _table(["scenario", "metric", "defaults", "tuned"], rows)
+        lines += markdown_table(["scenario", "metric", "defaults", "tuned"], rows)
         lines.append("")
     done = sorted((t for t in study.trials if t.value is not None),
                   key=lambda t: (t.value, t.number))[:5]
     if done:
         lines += ["## Best trials", ""]
-        lines += _table(["trial", "value", *(f"`{p}`" for p in spec.parameters)],
+        lines += markdown_table(["trial", "value", *(f"`{p}`" for p in spec.parameters)],
                         [[str(t.number), fmt(t.value),
                           *(fmt(t.params.get(p)) for p in spec.parameters)] for t in done])
         lines.append("")

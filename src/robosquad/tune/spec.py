@@ -1,55 +1,29 @@
 """Tuning specs: which scenario parameters to tune, within which bounds, against what.
 
-A spec is a YAML file validated like a sweep spec (unknown keys with a "did you
-mean", wrong types, out-of-range values), then against the scenarios it names:
-every tuned path is applied at both of its bounds to every scenario, which must
-stay a valid scenario whose control laws accept it, so a misspelt path or a bound
-outside a field's range is reported before anything runs. Every message names the
-spec file and the field path. Nothing here runs a simulation.
+A spec is a YAML file validated like every study spec (unknown keys with a "did you
+mean", wrong types, out-of-range values); :mod:`.plan` then checks it against the
+scenarios it names. Every message names the spec file and the field path.
 """
 
 from __future__ import annotations
 
-import os
-import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from ..api import check_controllers, with_overrides
-from ..controllers import ControllerError
-from ..examples import example_path
-from ..scenario import Scenario, ScenarioError, load_scenario
-from ..scenario.loader import read_yaml, validate_document
-from ..sweep import METRICS, derive_seed
+from ..study import NAME, NUMERIC_METRICS, PATH, SpecError, canonical_metric, derive_seed
+from ..study import parse_spec as _parse
 
-#: scenario names become file names (DIR/tuned/<name>.yaml) and run ids
-NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.+-]*")
-PATH = re.compile(r"[A-Za-z0-9_\-]+(\.[A-Za-z0-9_\-]+)*")
-
-#: metrics an objective may use: the sweep layer's numeric ones (lists are not scores)
-OBJECTIVE_METRICS = [m for m, kind in METRICS.items() if kind in ("REAL", "INTEGER")]
+#: metrics an objective may use: the study kit's numeric ones (lists are not scores)
+OBJECTIVE_METRICS = NUMERIC_METRICS
 
 
-class TuneError(ScenarioError):
+class TuneError(SpecError):
     """Invalid tuning input; ``str(err)`` names the spec file and each bad field's path."""
 
-    def __init__(self, source: str, problems: list[str]):
-        self.source = source
-        self.problems = problems
-        lines = "\n".join(f"  {p}" for p in problems)
-        ValueError.__init__(self, f"{source}: invalid tuning spec\n{lines}")
-
-
-def canonical_metric(name: str) -> str | None:
-    """``collisions_total`` and ``collisions.total`` both name ``collisions.total``."""
-    for m in OBJECTIVE_METRICS:
-        if name in (m, m.replace(".", "_")):
-            return m
-    return None
+    what = "tuning spec"
 
 
 # --------------------------------------------------------------------------- the model
@@ -92,7 +66,7 @@ class Objective(BaseModel):
     @field_validator("metric")
     @classmethod
     def _metric(cls, v: str) -> str:
-        m = canonical_metric(v)
+        m = canonical_metric(v, OBJECTIVE_METRICS)
         if m is None:
             raise ValueError(
                 f"unknown metric {v!r}; expected one of {', '.join(OBJECTIVE_METRICS)}"
@@ -104,7 +78,7 @@ class Objective(BaseModel):
     def _extras(cls, v: dict[str, float]) -> dict[str, float]:
         out: dict[str, float] = {}
         for name, w in v.items():
-            m = canonical_metric(name)
+            m = canonical_metric(name, OBJECTIVE_METRICS)
             if m is None:
                 raise ValueError(
                     f"{name}: unknown metric; expected one of {', '.join(OBJECTIVE_METRICS)}"
@@ -251,150 +225,9 @@ class TuneSpec(BaseModel):
         return data
 
 
-# --------------------------------------------------------------------------- the plan
-@dataclass
-class TunePlan:
-    """A validated spec with its scenarios loaded and its seeds resolved."""
-
-    spec: TuneSpec
-    source: str
-    scenarios: dict[str, Scenario]  # name -> scenario with the spec's overrides applied
-    train_seeds: list[int]
-    held_out_seeds: list[int]
-
-    @property
-    def parameters(self) -> dict[str, Parameter]:
-        return self.spec.parameters
-
-
-def _resolve_ref(ref: str | Mapping[str, Any], root: Path) -> str | dict[str, Any]:
-    if not isinstance(ref, str):
-        return dict(ref)
-    p = Path(ref)
-    if not p.is_absolute():
-        p = root / p
-    if p.exists():
-        return str(p)
-    found = example_path(ref)
-    return str(found) if found is not None else str(p)
-
-
-def _apply_error(sc: Scenario, overrides: Mapping[str, Any]) -> str | None:
-    try:
-        check_controllers(with_overrides(sc, overrides))
-    except ScenarioError as exc:
-        return "; ".join(exc.problems)
-    except ControllerError as exc:
-        return str(exc)
-    except (KeyError, IndexError, ValueError, TypeError) as exc:
-        return f"cannot apply: {exc}"
-    return None
-
-
-def _laws_of(sc: Scenario) -> set[str]:
-    laws = {sc.controller.law}
-    for rb in sc.robots:
-        law = getattr(rb, "law", None)
-        if law:
-            laws.add(law)
-    return laws
-
-
-def _check_parameters(
-    spec: TuneSpec, scenarios: Mapping[str, Scenario], source: str
-) -> None:
-    problems: list[str] = []
-    for path, par in spec.parameters.items():
-        where = f"parameters.{path}"
-        parts = path.split(".")
-        if parts[:2] == ["controller", "laws"] and len(parts) >= 4:
-            law = parts[2]
-            idle = [n for n, sc in scenarios.items() if law not in _laws_of(sc)]
-            if idle:
-                problems.append(
-                    f"{where}: no robot of scenario {idle[0]!r} runs law {law!r}, so the "
-                    "parameter would change nothing (set controller.law in 'overrides')"
-                )
-                continue
-        for name, sc in scenarios.items():
-            bad = None
-            for v in (par.cast(par.low), par.cast(par.high)):
-                err = _apply_error(sc, {path: v})
-                if err:
-                    bad = f"{where}: {err} (scenario {name!r}, value {v!r})"
-                    break
-            if bad:
-                problems.append(bad)
-                break
-    if problems:
-        raise TuneError(source, problems)
-
-
-def plan_tune(
-    spec: TuneSpec, root: str | os.PathLike[str] = ".", source: str = "<spec>"
-) -> TunePlan:
-    """Load the scenarios (with the spec's overrides) and check every tuned path at both
-    of its bounds against each of them."""
-    root = Path(root)
-    refs = spec.scenario_refs()
-    problems: list[str] = []
-    if not refs:
-        raise TuneError(source, ["scenarios: expected at least one scenario"])
-    for name in refs:
-        if not NAME.fullmatch(name):
-            problems.append(f"scenarios.{name}: a name is letters, digits and _ . + - only")
-    if len(refs) != (len(spec.scenarios)):
-        problems.append("scenarios: two files have the same name; give them names (a mapping)")
-    if problems:
-        raise TuneError(source, problems)
-    scenarios: dict[str, Scenario] = {}
-    for name, ref in refs.items():
-        where = f"scenarios.{name}"
-        try:
-            base = load_scenario(_resolve_ref(ref, root))
-        except ScenarioError as exc:
-            lines = [f"{where}: {line}" for line in str(exc).splitlines()]
-            raise TuneError(source, lines) from None
-        if spec.overrides:
-            err = _apply_error(base, spec.overrides)
-            if err:
-                raise TuneError(source, [f"overrides: {err} (scenario {name!r})"])
-            base = with_overrides(base, spec.overrides)
-        else:
-            err = _apply_error(base, {})
-            if err:
-                raise TuneError(source, [f"{where}: {err}"])
-        scenarios[name] = base
-    _check_parameters(spec, scenarios, source)
-    return TunePlan(
-        spec, source, scenarios, spec.seeds.resolve("train"), spec.seeds.resolve("held_out")
-    )
-
-
 def parse_tune(data: Any, source: str = "<spec>") -> TuneSpec:
     """Validate plain data as a :class:`TuneSpec`; :class:`TuneError` if it is not one."""
-    spec = validate_document(TuneSpec, data)
-    if isinstance(spec, list):
-        raise TuneError(source, spec)
-    return spec
-
-
-def load_tune(
-    source: str | os.PathLike[str] | Mapping[str, Any], root: str | None = None
-) -> TunePlan:
-    """Read, validate and plan a tuning spec (a YAML file or a mapping).
-
-    Relative scenario files resolve against the spec's folder (or ``root``); a name
-    that is no file there is looked up among the shipped examples.
-    """
-    if isinstance(source, Mapping):
-        return plan_tune(parse_tune(source), root or ".", "<spec>")
-    try:
-        data = read_yaml(source)
-    except ScenarioError as exc:
-        raise TuneError(str(source), exc.problems) from None
-    spec = parse_tune(data, str(source))
-    return plan_tune(spec, root or Path(source).parent, str(source))
+    return _parse(TuneSpec, data, source, TuneError)
 
 
 def params_of(spec: TuneSpec, values: Mapping[str, Any]) -> dict[str, Any]:

@@ -35,16 +35,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..sweep import derive_seed, make_executor
-from .objective import Evaluation, EvaluationError, evaluate
-from .spec import TunePlan, params_of
+from ..study import StoreError, derive_seed, make_executor
+from .objective import EvaluationError, evaluate
+from .plan import TunePlan
+from .report import FinalResults, write_outputs
+from .spec import params_of
 
 DB_NAME = "study.sqlite"
 SPEC_ATTR = "robosquad:spec"
 ProgressFn = Callable[[int, int, float | None], None]  # (trials done, trials, best value)
 
 
-class TuneStoreError(RuntimeError):
+class TuneStoreError(StoreError):
     """The output folder holds a study that this run may not continue."""
 
 
@@ -274,20 +276,8 @@ def run_tune(
             results = final_results(plan, study, ex)
     except KeyboardInterrupt:
         return TuneOutcome(len(finished(study)), new, time.perf_counter() - t0, True)
-    from .report import write_outputs
-
     files = write_outputs(plan, study, results, out)
     return TuneOutcome(len(finished(study)), new, time.perf_counter() - t0, False, results, files)
-
-
-@dataclass
-class FinalResults:
-    best_number: int | None
-    best_params: dict[str, Any]
-    best_train: Evaluation | None  # the best trial's runs on the training seeds
-    best_held_out: Evaluation | None
-    defaults_train: Evaluation
-    defaults_held_out: Evaluation
 
 
 def final_results(plan: TunePlan, study: Any, executor: Any) -> FinalResults:

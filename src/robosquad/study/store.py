@@ -1,29 +1,42 @@
-"""SQLite results store: ``DIR/results.sqlite``, table ``runs``.
+"""The study kit's SQLite writer: the results store and the analysed snapshot.
 
-One row per finished run: ``run_id TEXT PRIMARY KEY``, ``base``, ``replicate``,
-``seed``, ``params`` (JSON of the dotted overrides) and one column per kept metric
-(dots become underscores: ``collisions.total`` -> ``collisions_total``). Rows are
-written one batch per transaction, so a crash, SIGKILL or Ctrl-C loses at most the
-batches still running, never a stored one; ``INSERT OR IGNORE`` on the primary key
-means a run is never stored twice. Table ``sweep_meta`` keeps the spec.
+:class:`ResultStore` is ``DIR/results.sqlite``, table ``runs``: one row per finished
+run: ``run_id TEXT PRIMARY KEY``, ``base``, ``replicate``, ``seed``, ``params`` (JSON
+of the dotted overrides) and one column per kept metric (dots become underscores:
+``collisions.total`` -> ``collisions_total``). Rows are written one batch per
+transaction, so a crash, SIGKILL or Ctrl-C loses at most the batches still running,
+never a stored one; ``INSERT OR IGNORE`` on the primary key means a run is never
+stored twice. Table ``sweep_meta`` keeps the spec. Sweeps and comparisons store
+their runs here; tuning keeps optuna's own study database.
+
+:func:`write_tables` writes a finished study's analysed tables (a comparison's
+``comparison.sqlite``) in one go, atomically.
 """
 
 from __future__ import annotations
 
 import json
 import sqlite3
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .spec import METRICS, column_name
+from ..fileio import atomic_write_with
+from .errors import StoreError
+from .metric_names import METRICS, column_name
+
+__all__ = ["DB_NAME", "FIXED_COLUMNS", "ResultStore", "StoreError", "read_runs", "write_tables"]
 
 DB_NAME = "results.sqlite"
 FIXED_COLUMNS = ("run_id", "base", "replicate", "seed", "params")
 
 
-class StoreError(RuntimeError):
-    pass
+def _insert(conn: sqlite3.Connection, verb: str, table: str, columns: Sequence[str],
+            rows: Iterable[tuple[Any, ...]]) -> None:
+    """``verb`` (``INSERT``, ``INSERT OR IGNORE``) every row into ``table``'s ``columns``."""
+    names = ", ".join(f'"{c}"' for c in columns)
+    marks = ", ".join("?" for _ in columns)
+    conn.executemany(f'{verb} INTO "{table}" ({names}) VALUES ({marks})', rows)
 
 
 def _unreadable(path: Path, exc: Exception) -> str:
@@ -92,12 +105,10 @@ class ResultStore:
 
     def insert(self, rows: Iterable[dict[str, Any]]) -> int:
         """Store rows in one transaction; returns how many were new."""
-        marks = ", ".join("?" for _ in self.columns)
-        sql = f"INSERT OR IGNORE INTO runs ({', '.join(self.columns)}) VALUES ({marks})"
         data = [tuple(row[c] for c in self.columns) for row in rows]
         with self.conn:
             before = self.conn.total_changes
-            self.conn.executemany(sql, data)
+            _insert(self.conn, "INSERT OR IGNORE", "runs", self.columns, data)
             return self.conn.total_changes - before
 
     def close(self) -> None:
@@ -133,3 +144,52 @@ def read_runs(out: str | Path) -> tuple[list[str], list[tuple]]:
         raise StoreError(_unreadable(path, exc)) from None
     finally:
         conn.close()
+
+
+# --------------------------------------------------------------------------- snapshots
+def _sql_type(values: Sequence[Any]) -> str:
+    kinds = {type(v) for v in values if v is not None}
+    if kinds <= {int, bool}:
+        return "INTEGER"
+    if kinds <= {int, float, bool}:
+        return "REAL"
+    return "TEXT"
+
+
+def _cell(v: Any) -> Any:
+    return int(v) if isinstance(v, bool) else v
+
+
+def _table(conn: sqlite3.Connection, name: str, rows: Sequence[Mapping[str, Any]]) -> None:
+    if not rows:
+        return
+    cols = list(rows[0])
+    for r in rows[1:]:
+        cols += [c for c in r if c not in cols]
+    decl = ", ".join(f'"{c}" {_sql_type([r.get(c) for r in rows])}' for c in cols)
+    conn.execute(f'CREATE TABLE "{name}" ({decl})')
+    _insert(conn, "INSERT", name, cols, [tuple(_cell(r.get(c)) for c in cols) for r in rows])
+
+
+def write_tables(
+    path: str | Path,
+    tables: Mapping[str, Sequence[Mapping[str, Any]]],
+    meta: Sequence[tuple[str, str]],
+) -> Path:
+    """Write ``tables`` (name -> rows as mappings; column types from the values: INTEGER,
+    REAL or TEXT, bools as 0/1; an empty table is left out) and a ``meta`` table of
+    (key, value) text pairs to a new SQLite file at ``path``, atomically."""
+
+    def write(tmp: Path) -> None:
+        tmp.unlink()  # sqlite wants to create the file itself
+        conn = sqlite3.connect(tmp)
+        try:
+            with conn:
+                for name, rows in tables.items():
+                    _table(conn, name, rows)
+                conn.execute("CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT)")
+                conn.executemany("INSERT INTO meta VALUES (?, ?)", list(meta))
+        finally:
+            conn.close()
+
+    return atomic_write_with(Path(path), write)

@@ -1,4 +1,4 @@
-"""Run a sweep: expand, skip stored runs, batch, execute, store as batches finish.
+"""Plan a sweep: its runs cut into engine batches, less those a store already holds.
 
 A store remembers a fingerprint of what decides each run's numbers (see
 :func:`sweep_fingerprint`); ``--resume`` against a store whose fingerprint differs
@@ -10,16 +10,30 @@ from __future__ import annotations
 
 import hashlib
 import json
-import time
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .batches import Batch, make_batches
-from .executors import make_executor
+from ..study import DB_NAME, Batch, ResultStore, Run, StoreError
+from ..study import make_batches as _make_batches
 from .spec import ExpandedSweep
-from .store import DB_NAME, ResultStore, StoreError
+
+
+def make_batches(
+    sweep: ExpandedSweep,
+    runs: Sequence[Run] | None = None,
+    *,
+    workers: int = 1,
+    tag: str = "",
+) -> list[Batch]:
+    """Batches for ``runs`` (default: all of the sweep's), in first-run order
+    (:func:`robosquad.study.make_batches` with the sweep's steps, metrics and batch size)."""
+    spec = sweep.spec
+    return _make_batches(
+        sweep.scenarios, sweep.runs if runs is None else runs, steps=spec.steps,
+        metrics=spec.metrics, batch_size=spec.batch_size, workers=workers, tag=tag,
+    )
 
 
 @dataclass
@@ -32,18 +46,6 @@ class SweepPlan:
     @property
     def total(self) -> int:
         return len(self.sweep.runs)
-
-
-@dataclass
-class SweepOutcome:
-    total: int
-    skipped: int
-    new: int
-    seconds: float
-    interrupted: bool = False
-
-
-ProgressFn = Callable[[int, int], None]  # (runs done so far incl. skipped, total)
 
 
 def sweep_fingerprint(sweep: ExpandedSweep) -> dict[str, Any]:
@@ -113,46 +115,6 @@ def plan_sweep(sweep: ExpandedSweep, out: str | Path, *, resume: bool, workers: 
     todo = [r for r in sweep.runs if r.run_id not in done]
     stored = len(sweep.runs) - len(todo)
     return SweepPlan(sweep, stored, todo, make_batches(sweep, todo, workers=workers))
-
-
-def run_sweep(
-    sweep: ExpandedSweep,
-    out: str | Path,
-    *,
-    workers: int | None = None,
-    executor: str = "local",
-    scheduler: str | None = None,
-    resume: bool = False,
-    progress: ProgressFn | None = None,
-    dask_processes: bool = True,
-) -> SweepOutcome:
-    """Run every run of ``sweep`` not yet in ``out/results.sqlite`` and store each batch's
-    rows as it finishes. KeyboardInterrupt stops the workers; what was stored stays."""
-    t0 = time.perf_counter()
-    kw = {"processes": dask_processes} if executor == "dask" else {}
-    ex = make_executor(executor, workers, scheduler, **kw)
-    plan = plan_sweep(sweep, out, resume=resume, workers=ex.workers)
-    done = plan.stored
-    new = 0
-    if progress:
-        progress(done, plan.total)
-    with ResultStore.in_dir(out, sweep.metrics) as store:
-        if store.get_meta("spec") is None:
-            store.set_meta("spec", sweep.spec.model_dump(mode="json"))
-            store.set_meta("source", sweep.source)
-        if store.get_meta("fingerprint") is None:
-            store.set_meta("fingerprint", sweep_fingerprint(sweep))
-        interrupted = False
-        try:
-            with ex:
-                for _batch, rows in ex.run(plan.batches):
-                    new += store.insert(rows)
-                    done += len(rows)
-                    if progress:
-                        progress(done, plan.total)
-        except KeyboardInterrupt:
-            interrupted = True
-    return SweepOutcome(plan.total, plan.stored, new, time.perf_counter() - t0, interrupted)
 
 
 def describe_plan(plan: SweepPlan) -> dict:

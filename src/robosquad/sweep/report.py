@@ -1,15 +1,14 @@
-"""Read a sweep's results back: per-point summaries and CSV / Parquet exports."""
+"""Report a sweep's results: per-point summaries and CSV / Parquet exports of its store."""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .store import FIXED_COLUMNS, StoreError, read_runs
+from ..study import FIXED_COLUMNS, StoreError, read_runs, write_csv
 
 
 def flat_rows(out: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
@@ -95,14 +94,10 @@ def _std(v: Sequence[float]) -> float | None:
 
 
 def export_csv(out: str | Path, path: str | Path) -> int:
+    """Write every run of the store ``out`` to the CSV file ``path`` (lines end in CRLF,
+    as the csv module writes them); returns how many."""
     header, rows = flat_rows(out)
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    with p.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=header)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    write_csv(rows, path, columns=header, lineterminator="\r\n")
     return len(rows)
 
 

@@ -1,8 +1,9 @@
-"""Where batches run: in this process, in a local process pool, or on a Dask cluster.
+"""Run a study's batches: in this process, in a local process pool, or on a Dask cluster.
 
-Every executor takes the same :class:`~.batches.Batch` objects and yields
-``(batch, rows)`` as batches finish (in completion order). A batch's rows depend
-only on the batch, so every executor gives the same numbers.
+:func:`run_batch` simulates one :class:`~.plan.Batch` into one row per run. Every
+executor takes the same batches and yields ``(batch, rows)`` as batches finish (in
+completion order). A batch's rows depend only on the batch, so every executor gives
+the same numbers.
 """
 
 from __future__ import annotations
@@ -15,7 +16,37 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
-from .batches import Batch, run_batch
+from ..api import simulate_batch
+from .metric_names import column_name, metric_value
+from .plan import Batch
+
+__all__ = [
+    "DaskExecutor",
+    "InlineExecutor",
+    "LocalExecutor",
+    "default_workers",
+    "make_executor",
+    "run_batch",
+]
+
+
+def run_batch(batch: Batch) -> list[dict[str, Any]]:
+    """Simulate one batch; one row (plain data) per run, in batch order."""
+    seeds = [r["seed"] for r in batch.runs]
+    noise = [r["noise"] for r in batch.runs]
+    results = simulate_batch(
+        batch.scenario, seeds, noise=noise if any(noise) else None, steps=batch.steps
+    )
+    rows = []
+    for r, res in zip(batch.runs, results, strict=True):
+        row = {k: r[k] for k in ("run_id", "base", "replicate", "seed", "params")}
+        for m in batch.metrics:
+            row[column_name(m)] = metric_value(res.metrics, m)
+        if batch.trajectories:
+            row["trajectory"] = res.trajectory
+            row["formation"] = res.formation
+        rows.append(row)
+    return rows
 
 
 def default_workers() -> int:
@@ -35,7 +66,7 @@ PARENT_POLL_S = 0.5
 
 
 def _worker_init(parent: int) -> None:
-    """A pool worker: ignore Ctrl-C, and exit as soon as the sweep process is gone.
+    """A pool worker: ignore Ctrl-C, and exit as soon as the study's process is gone.
 
     SIGKILL or SIGTERM of the parent would otherwise leave the workers (and, through
     them, multiprocessing's resource tracker) running as orphans. On Linux the kernel
