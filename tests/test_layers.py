@@ -125,8 +125,6 @@ def test_the_engine_imports_no_front_end():
 KNOWN_CIRCLES: list[frozenset[str]] = [
     # the scenario model and its events (the events' type hints name the model)
     frozenset({"robosquad.scenario.events", "robosquad.scenario.model"}),
-    # the tuner's report and runner
-    frozenset({"robosquad.tune.report", "robosquad.tune.runner"}),
     # goal navigation types the model and the tick it works between (engine.navigation),
     # while the team, the model and the tick call it
     frozenset(f"robosquad.engine.{m}" for m in (
