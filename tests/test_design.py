@@ -157,3 +157,55 @@ def test_bad_input_exits_2_naming_the_field(args, field, tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2
     assert field in err and "Traceback" not in err
+
+
+# --------------------------------------------------------------------------- turns and the top half
+def test_turn_offsets_of_a_chain_by_hand():
+    """A column of 3 in a chain (1 <- 0, 2 <- 1, 1 m apart), copy gain 1: a unit turn
+    rate moves each slot 1 m x 1 rad/s across its link, so the chain's offsets are 0, 1
+    and 2 m across the column; about their centroid 1, 0 and 1."""
+    from dataclasses import replace
+
+    from robosquad.design.predict import turn_offsets
+
+    form = from_template({"template": "column", "count": 3, "spacing": 1.0})
+    got = turn_offsets(form, ((), (0,), (1,)), replace(COEFFICIENTS, rho=1.0, rho_behind=1.0))
+    np.testing.assert_allclose(got, [1.0, 0.0, 1.0], atol=1e-12)
+
+
+def test_the_turn_term_is_zero_on_a_straight_path_and_adds_in_quadrature_on_a_turn():
+    from dataclasses import replace
+
+    from robosquad.design.predict import path_turn_rate, slot_variances, turn_offsets
+    from robosquad.design.validate import leader_path
+
+    form = from_template({"template": "grid", "rows": 3, "cols": 2, "spacing": 1.0})
+    g = thesis_sequences(form)["fig30 A"]
+    straight = leader_path(form, "1")
+    assert path_turn_rate(straight) == 0.0
+    c = replace(COEFFICIENTS, turn=2.0)
+    assert predicted_error(form, g, NOISE, c, 0.0) == predicted_error(form, g, NOISE)
+    # the "8": two circles of radius 5 m at 0.4 m/s (0.08 rad/s, 78.5 s each) between
+    # 1 m lead-in and lead-out (2.5 s each)
+    circle = 2 * math.pi * 5 / 0.4
+    want = 0.08 * math.sqrt(2 * circle / (2 * circle + 5.0))
+    w = path_turn_rate(leader_path(form, "8"))
+    assert w == pytest.approx(want, rel=1e-6)
+    v = slot_variances(form, g, NOISE, c).sum(axis=1)
+    t = 2.0 * w * turn_offsets(form, g, c)
+    assert predicted_error(form, g, NOISE, c, w) == pytest.approx(
+        np.mean(np.sqrt(c.kappa**2 * v + t**2)), rel=1e-12)
+
+
+def test_spearman_over_the_better_half():
+    from types import SimpleNamespace
+
+    from robosquad.design.core import spearman
+
+    # simulated 1..6; predicted ranks the better half (1, 2, 3) backwards, the rest right
+    pred = [3.0, 2.0, 1.0, 4.0, 5.0, 6.0]
+    cands = [SimpleNamespace(predicted=p, simulated={"mean": float(k + 1)}, graph=(k,),
+                             picked="top") for k, p in enumerate(pred)]
+    half = spearman(cands, top_half=True)
+    assert half["n"] == 3 and half["rho"] == pytest.approx(-1.0)
+    assert spearman(cands)["rho"] == pytest.approx(1 - 6 * (4 + 0 + 4) / (6 * 35))

@@ -89,13 +89,15 @@ def design_command(
                         f"{label}: predicted rank {c.predicted_rank} of {len(res['candidates'])}, "
                         f"simulated rank {c.simulated_rank} of {len(res['validated'])}",
                         markup=False)
-    corr = res["correlation"]
+    corr, half = res["correlation"], res["correlation_top_half"]
     rho = "n/a" if corr["rho"] is None else f"{corr['rho']:.3f}"
+    rho_half = "n/a" if half["rho"] is None else f"{half['rho']:.3f}"
     best = res["best"]
     out.print(
         f"{form.name}: {len(res['candidates'])} candidates ({res['method']}), "
         f"{len(res['validated'])} simulated x {opts.seeds} seeds; Spearman(predicted, "
-        f"simulated) = {rho} over {corr['n']} graphs; best E_ave {best.simulated['mean']:.4f} m",
+        f"simulated) = {rho} over {corr['n']} graphs, {rho_half} over the better "
+        f"{half['n']}; best E_ave {best.simulated['mean']:.4f} m",
         markup=False, highlight=False,
     )
     if not quiet:

@@ -12,7 +12,7 @@ from .core import Candidate, Options, run_design, thesis_sequences
 from .predict import COEFFICIENTS, Coefficients, predicted_error
 from .report import summary, table, write_outputs
 from .source import from_scenario, from_template, resolve
-from .validate import calibrate, candidate_scenario
+from .validate import calibrate, candidate_scenario, fit_turn
 
 __all__ = [
     "COEFFICIENTS",
@@ -23,6 +23,7 @@ __all__ = [
     "Graph",
     "Options",
     "calibrate",
+    "fit_turn",
     "candidate_scenario",
     "check_graph",
     "describe",

@@ -24,7 +24,7 @@ from .candidates import (
     search_space_size,
     usable_leaders,
 )
-from .predict import COEFFICIENTS, Coefficients, predicted_error
+from .predict import COEFFICIENTS, Coefficients, path_turn_rate, predicted_error
 from .validate import NOISE_A, NOISE_D, leader_path, simulate_candidates
 
 #: named graphs always considered when they are usable (scenario.templates)
@@ -150,9 +150,10 @@ def run_design(
         )
     noise, coeffs = opts.noise, opts.coefficients
     path = leader_path(form, opts.path)
+    turn_rate = path_turn_rate(path)
 
     def score(g: Graph) -> float:
-        return predicted_error(form, g, noise, coeffs)
+        return predicted_error(form, g, noise, coeffs, turn_rate)
 
     space = search_space_size(form, opts.max_leaders)
     found: dict[Graph, str] = {}
@@ -224,7 +225,9 @@ def run_design(
         "candidates": cands,
         "validated": chosen,
         "correlation": spearman(chosen, picks=("top", "random")),
+        "correlation_top_half": spearman(chosen, picks=("top", "random"), top_half=True),
         "correlation_all": spearman(chosen),
+        "turn_rate": turn_rate,
         "best": ranked[0],
         "path": path,
         "seeds": seeds,
@@ -232,11 +235,16 @@ def run_design(
     }
 
 
-def spearman(cands: list[Candidate], picks: tuple[str, ...] | None = None) -> dict[str, Any]:
-    """Spearman rank correlation of predicted and simulated E_ave (scipy.stats.spearmanr)."""
+def spearman(cands: list[Candidate], picks: tuple[str, ...] | None = None, *,
+             top_half: bool = False) -> dict[str, Any]:
+    """Spearman rank correlation of predicted and simulated E_ave (scipy.stats.spearmanr);
+    ``top_half``: over the better half by simulated E_ave only (how well the model ranks
+    the good graphs, which a design picks from; ceil(n / 2) of them)."""
     from scipy.stats import spearmanr
 
     use = [c for c in cands if picks is None or c.picked in picks]
+    if top_half:
+        use = sorted(use, key=lambda c: (c.simulated["mean"], c.graph))[: (len(use) + 1) // 2]  # type: ignore[index]
     if len(use) < 3:
         return {"n": len(use), "rho": None, "p_value": None}
     res = spearmanr([c.predicted for c in use], [c.simulated["mean"] for c in use])

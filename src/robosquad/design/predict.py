@@ -50,6 +50,7 @@ class Coefficients:
     rho: float  # gain on the error of a leader abreast or ahead of its follower
     rho_behind: float  # the same for a leader behind its follower
     noise_behind: float  # sensing-noise gain of a link to a leader behind / ahead
+    turn: float = 0.0  # s: slot error per (m of leader distance x rad/s of turn rate)
 
 
 #: fitted by :func:`robosquad.design.calibrate` (see docs/design.md for the runs)
@@ -98,12 +99,60 @@ def slot_variances(
     return out
 
 
+def turn_offsets(form: Formation, graph: Graph, coeffs: Coefficients = COEFFICIENTS) -> np.ndarray:
+    """``(n,)`` each robot's noise-free slot error per unit of turn rate (m per rad/s
+    before the ``turn`` gain), relative to the group centroid.
+
+    On a turn of rate ``w`` a follower's slot, rigid in its leader's frame at the offset
+    ``o_ij`` (follower slot minus leader slot), moves at the leader's velocity plus
+    ``w x o_ij``; the leader's velocity is fed forward, the rotation part is not, so
+    the follower trails it by the loop's lag (``turn`` seconds) times ``|w| |o_ij|``,
+    across the link. A robot with ``k`` leaders aims at their mean, and copies its
+    leaders' errors as the noise does (the same ``W``), so the biases obey
+    ``x = W x + b`` with ``b_i = (1/k_i) sum_j perp(o_ij)``; the metric centres them."""
+    n = form.n
+    W = np.zeros((n, n))
+    b = np.zeros((n, 2))
+    for i, leaders in enumerate(graph):
+        k = len(leaders)
+        for j in leaders:
+            behind = form.slots[j][0] < form.slots[i][0] - 1e-9
+            W[i, j] = (coeffs.rho_behind if behind else coeffs.rho) / k
+            o = np.asarray(form.slots[i], float) - np.asarray(form.slots[j], float)
+            b[i] += np.array([-o[1], o[0]]) / k
+    C = np.eye(n) - 1.0 / n
+    x = C @ np.linalg.solve(np.eye(n) - W, b)
+    out: np.ndarray = np.hypot(x[:, 0], x[:, 1])
+    return out
+
+
+def path_turn_rate(path: Mapping | None) -> float:
+    """The root mean square turn rate (rad/s) of a leader path over its duration: the
+    segments' ``turn_rate`` (deg/s) weighted by their ``duration``; 0 for a path without
+    timed turning segments (straight, or position-speed waypoints)."""
+    if not path:
+        return 0.0
+    num = den = 0.0
+    for seg in path.get("segments", []) or []:
+        dur = float(seg.get("duration") or 0.0)
+        w = np.radians(float(seg.get("turn_rate") or 0.0))
+        num += w * w * dur
+        den += dur
+    return float(np.sqrt(num / den)) if den > 0 else 0.0
+
+
 def predicted_error(
     form: Formation,
     graph: Graph,
     noise: Mapping[str, float],
     coeffs: Coefficients = COEFFICIENTS,
+    turn_rate: float = 0.0,
 ) -> float:
-    """Predicted ``E_ave`` (m, eq. 5.1) of the graph under the given sensor noise."""
+    """Predicted ``E_ave`` (m, eq. 5.1) of the graph under the given sensor noise; on a
+    path with RMS turn rate ``turn_rate`` (rad/s, :func:`path_turn_rate`) each robot's
+    noise part and its turn offset (:func:`turn_offsets`) add in quadrature."""
     v = slot_variances(form, graph, noise, coeffs)
-    return float(coeffs.kappa * np.mean(np.sqrt(v.sum(axis=1))))
+    if coeffs.turn == 0.0 or turn_rate == 0.0:
+        return float(coeffs.kappa * np.mean(np.sqrt(v.sum(axis=1))))
+    t = coeffs.turn * turn_rate * turn_offsets(form, graph, coeffs)
+    return float(np.mean(np.sqrt(coeffs.kappa**2 * v.sum(axis=1) + t**2)))

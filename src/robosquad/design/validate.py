@@ -181,3 +181,83 @@ def calibrate(progress: Callable[[int, int], None] | None = None) -> dict[str, A
         "mean_spearman": best[0],
         "runs": len(ratios) * len(cal["seeds"]),
     }
+
+
+# --------------------------------------------------------------------------- the turn term
+#: the runs the turn gain was fitted on (the calibration formations, on the "8") and the
+#: formations it is checked on, which neither its form nor its gain was chosen with
+TURN_FIT = {
+    "fit_formations": {
+        "grid 4 x 2": {"template": "grid", "rows": 4, "cols": 2, "spacing": 1.0},
+        "v of 7": {"template": "v", "count": 7, "spacing": 1.0},
+    },
+    "held_apart": {
+        "grid 3 x 3": {"template": "grid", "rows": 3, "cols": 3, "spacing": 1.0},
+        "grid 4 x 3": {"template": "grid", "rows": 4, "cols": 3, "spacing": 1.0},
+        "j of 7": {"template": "j", "count": 7, "spacing": 1.0},
+    },
+    "candidates": 30,
+    "max_leaders": 2,
+    "sample_seed": 11,
+    "seeds": list(range(700, 708)),
+    "noise": {NOISE_D: 0.01, NOISE_A: 0.01},
+    "path": "8",
+    "grid": [0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0],
+}
+
+
+def _rank_scores(pred: Sequence[float], sim: Sequence[float]) -> dict[str, float]:
+    """Spearman over all graphs and over the better half by simulated E_ave."""
+    from scipy.stats import spearmanr
+
+    p, e = np.asarray(pred, float), np.asarray(sim, float)
+    half = np.argsort(e, kind="stable")[: (len(e) + 1) // 2]
+    return {"all": float(spearmanr(p, e).statistic),
+            "top_half": float(spearmanr(p[half], e[half]).statistic)}
+
+
+def fit_turn(paths: Sequence[str] = ("8", "1"),
+             progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Fit the turn gain of :func:`.predict.turn_offsets` and check it where it was not
+    fitted. ``turn`` maximises the mean Spearman over all sampled graphs of the fit
+    formations on :data:`TURN_FIT`'s path (the other coefficients as fitted before);
+    then every formation, fit and held apart, is scored on each of ``paths`` with the
+    fitted gain and with none (Spearman over all graphs and over the better half).
+    Several minutes on two cores."""
+    from dataclasses import replace
+
+    from .candidates import sample_graphs
+    from .predict import COEFFICIENTS, path_turn_rate, predicted_error
+    from .source import from_template
+
+    cfg = TURN_FIT
+    forms = {**cfg["fit_formations"], **cfg["held_apart"]}
+    sims: dict[tuple[str, str], tuple[Any, list[Graph], list[float], Any]] = {}
+    for pname in dict.fromkeys([cfg["path"], *paths]):
+        for name, spec in forms.items():
+            form = from_template(spec)
+            graphs = sample_graphs(form, cfg["max_leaders"], cfg["candidates"],
+                                   np.random.default_rng(cfg["sample_seed"]))
+            path = leader_path(form, pname)
+            got = simulate_candidates(form, graphs, path=path, noise=cfg["noise"],
+                                      seeds=cfg["seeds"], progress=progress)
+            sims[(pname, name)] = (form, graphs, [s["mean"] for s in got], path)
+
+    def scores(pname: str, name: str, turn: float) -> dict[str, float]:
+        form, graphs, e, path = sims[(pname, name)]
+        c = replace(COEFFICIENTS, turn=turn)
+        w = path_turn_rate(path)
+        return _rank_scores([predicted_error(form, g, cfg["noise"], c, w) for g in graphs], e)
+
+    fit = {t: float(np.mean([scores(cfg["path"], n, t)["all"] for n in cfg["fit_formations"]]))
+           for t in cfg["grid"]}
+    turn = max(cfg["grid"], key=lambda t: (fit[t], -t))
+    return {
+        "turn": turn,
+        "fit_mean_spearman": fit,
+        "scores": {pname: {name: {"fitted": scores(pname, name, turn),
+                                  "without": scores(pname, name, 0.0),
+                                  "held_apart": name in cfg["held_apart"]}
+                           for name in forms}
+                   for pname in paths},
+    }
