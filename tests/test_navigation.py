@@ -238,9 +238,16 @@ def test_the_plan_keeps_clearance_for_the_footprint_not_the_leaders_largest_offs
     pts = np.array(p.points)
     # through the gap (the wall grown by 1.15 m: x from 6.85 to 9.55) the leader runs
     # 0.8 m left of the footprint's centre line, which keeps 1.15 m from the lower side
-    # of the gap: y = 0.65 (the centre at -0.15)
-    inside = (pts[:, 0] >= 8 - 1.15 - 1e-9) & (pts[:, 0] <= 8.4 + 1.15 + 1e-9)
-    assert inside.sum() == 2 and np.allclose(pts[inside, 1], 0.65)
+    # of the gap: y = 0.65 (the centre at -0.15), to 0.01 m (its bend points lie on the
+    # bisectors of the legs' normals)
+    near = (pts[:, 0] > 6.5) & (pts[:, 0] < 9.9)
+    assert near.sum() == 2 and np.allclose(pts[near, 1], 0.65, atol=0.01)
+    # and the leader itself keeps clearance - offset = 0.35 m from the walls
+    import shapely
+
+    line = shapely.LineString([sc.robots[0].pose[:2], *p.points])
+    for ob in sc.world.obstacles:
+        assert line.distance(shapely.Polygon(ob.polygon)) >= 0.35 - 1e-6
     with pytest.raises(ScenarioError, match="no way"):
         load_scenario(_corner_led_grid9(2.2))
 

@@ -365,8 +365,9 @@ def _offset_route(start: Sequence[float], heading: float, goals: Sequence[Sequen
     centre line is planned with the footprint's clearance, from the centre's place at the
     start to each goal moved by ``offset`` across the leg that arrives there (found by
     planning twice), and the leader's waypoints lie ``offset`` to the right of the
-    centre's, on both legs at each bend (a bevel: those points stay within ``offset`` of
-    the centre's, so the leader keeps ``clearance - |offset|`` from the obstacles)."""
+    centre's, along the bisector of the legs' normals at each bend: those points, and so
+    the legs between them, stay within ``offset`` of the centre line, and the leader keeps
+    ``clearance - |offset|`` from the obstacles."""
     here = np.asarray(start[:2], dtype=float)
     c0 = here + offset * _left(np.array([math.cos(heading), math.sin(heading)]))
     tg = [np.asarray(g[:2], dtype=float) for g in goals]
@@ -388,24 +389,34 @@ def _offset_route(start: Sequence[float], heading: float, goals: Sequence[Sequen
         p = plan_route(c0, [tuple(q) for q in shifted], [], clearance, fields=fields,
                        region=region)
     cpts = [c0, *[np.asarray(q) for q in p.points]]
+    legs = [cpts[k] - cpts[k - 1] for k in range(1, len(cpts))]
+    normals = [_left(d / n) if (n := float(np.hypot(*d))) > 0 else None for d in legs]
     out: list[tuple[float, float]] = []
     goal_of: list[int] = []
     for k in range(1, len(cpts)):
-        d = cpts[k] - cpts[k - 1]
-        n = float(np.hypot(*d))
-        if n <= 0:
-            continue
-        side = -offset * _left(d / n)
         g = p.goal_of[k - 1]
-        # the leader goes from where it stands onto the first leg's end
-        for q in ((cpts[k - 1] + side, cpts[k] + side) if k > 1 else (cpts[k] + side,)):
-            if out and math.dist(out[-1], q) <= 1e-9:
+        last = k == len(cpts) - 1 or p.goal_of[k] != g
+        if last:  # a goal is where the leader itself is to be
+            q = tg[g]
+        else:
+            # beside the centre's waypoint along the bisector of the two legs' normals,
+            # ``offset`` from it: the leader's legs then stay within ``offset`` of the
+            # centre line's (one point per bend, so the leader never steps back)
+            n1 = normals[k - 1]
+            n2 = normals[k] if k < len(normals) else None
+            n1 = n2 if n1 is None else n1
+            n2 = n1 if n2 is None else n2
+            if n1 is None or n2 is None:
                 continue
-            out.append((float(q[0]), float(q[1])))
-            goal_of.append(g)
-        # a goal is where the leader itself is to be
-        if k == len(cpts) - 1 or p.goal_of[k] != g:
-            out[-1] = (float(tg[g][0]), float(tg[g][1]))
+            m = n1 + n2
+            mn = float(np.hypot(*m))
+            side = m / mn if mn > 1e-9 else n1
+            q = cpts[k] - offset * side
+        if out and math.dist(out[-1], q) <= 1e-9:
+            goal_of[-1] = g
+            continue
+        out.append((float(q[0]), float(q[1])))
+        goal_of.append(g)
     length = float(sum(math.dist(a, b) for a, b in zip([tuple(here), *out], out,
                                                        strict=False)))
     return Plan(tuple(out), tuple(goal_of), length)
