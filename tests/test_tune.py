@@ -27,7 +27,10 @@ from robosquad.tune import (
     load_tune,
     make_batches,
     run_tune,
+    runs_per_trial,
     storage_url,
+    trials_for_budget,
+    tune_parameters,
 )
 from robosquad.tune.objective import collect
 
@@ -399,3 +402,38 @@ def test_dask_gives_the_trials_of_the_inline_executor(tmp_path):
     assert trials_of(tmp_path / "dask")[1] == trials_of(tmp_path / "inline")[1]
     assert (tmp_path / "dask" / "best.json").read_text() == (
         tmp_path / "inline" / "best.json").read_text()
+
+
+# --------------------------------------------------------------------------- budgets
+def test_a_budget_buys_whole_trials(tmp_path, capsys):
+    plan = load_tune(spec_data(seeds={"train": 3, "held_out": 2}))
+    assert runs_per_trial(plan) == 1 * 3  # one scenario x three training seeds
+    assert trials_for_budget(plan, 3) == 1 and trials_for_budget(plan, 11) == 3
+    with pytest.raises(TuneError, match=r"budget: 2 runs buy no trial; one trial is 3 runs"):
+        trials_for_budget(plan, 2)
+    spec = write_spec(tmp_path, seeds={"train": 3, "held_out": 2})
+    assert cli_main(["tune", str(spec), "--out", str(tmp_path / "o"), "--budget", "11",
+                     "--dry-run"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["trials"] == 3 and shown["runs_per_trial"] == 3
+    assert cli_main(["tune", str(spec), "--out", str(tmp_path / "o"), "--budget", "2"]) == 2
+    assert "--budget: 2 runs buy no trial" in capsys.readouterr().err
+    assert cli_main(["tune", str(spec), "--out", str(tmp_path / "o"), "--budget", "9",
+                     "--trials", "2"]) == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_tuning_in_code_on_a_budget_is_the_spec_files_study(tmp_path):
+    """The same study built from scenario objects with a budget of runs, and from a spec
+    file with that many trials, draws the same parameters and scores them the same."""
+    data = spec_data()
+    run_tune(load_tune(data), tmp_path / "file", workers=1, report=False)
+    sc = load_scenario("groupA_line3_L")
+    rest = {k: v for k, v in data.items() if k not in ("scenarios", "parameters", "trials")}
+    res = tune_parameters({"groupA_line3_L": sc}, data["parameters"], tmp_path / "code",
+                          budget=data["trials"] * 2 + 1, workers=1, report=False, **rest)
+    assert res.trials == data["trials"] == res.new
+    _, from_file = trials_of(tmp_path / "file")
+    _, from_code = trials_of(tmp_path / "code")
+    assert from_code == from_file
+    assert len({t[3] for t in from_code}) == data["trials"]  # three different trials

@@ -23,6 +23,11 @@ def tune_command(
     trials: Annotated[
         int | None, typer.Option(help="override the spec's number of trials")
     ] = None,
+    budget: Annotated[
+        int | None,
+        typer.Option(help="simulations to spend: as many whole trials as they buy "
+                          "(scenarios x training seeds a trial); instead of --trials"),
+    ] = None,
     dry_run: Annotated[
         bool, typer.Option("--dry-run", help="print the plan, run nothing")
     ] = False,
@@ -32,12 +37,23 @@ def tune_command(
     from rich.markup import escape
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from ..tune import TuneError, TuneStoreError, load_tune, open_study, run_tune
+    from ..tune import (
+        TuneError,
+        TuneStoreError,
+        load_tune,
+        open_study,
+        run_tune,
+        runs_per_trial,
+        trials_for_budget,
+    )
     from .common import printable
 
     check_executor_options(executor, workers)
     if trials is not None and trials < 1:
         err.print(f"--trials: expected a positive number, got {trials}", markup=False)
+        raise typer.Exit(2)
+    if trials is not None and budget is not None:
+        err.print("--budget: give --trials or --budget, not both", markup=False)
         raise typer.Exit(2)
     if out_dir.exists() and not out_dir.is_dir():
         err.print(f"--out {out_dir}: exists and is not a folder", markup=False)
@@ -49,6 +65,12 @@ def tune_command(
         raise typer.Exit(2) from None
     if trials is not None:
         plan.spec.trials = trials
+    if budget is not None:
+        try:
+            plan.spec.trials = trials_for_budget(plan, budget)
+        except TuneError as exc:
+            err.print(str(exc).replace("\n  budget: ", "\n  --budget: "), markup=False)
+            raise typer.Exit(2) from None
     if dry_run:
         try:
             study = open_study(plan, out_dir, resume=True, create=False)
@@ -66,7 +88,7 @@ def tune_command(
             "stored_trials": 0 if study is None else len(study.trials),
             "train_seeds": plan.train_seeds,
             "held_out_seeds": plan.held_out_seeds,
-            "runs_per_trial": len(plan.scenarios) * len(plan.train_seeds),
+            "runs_per_trial": runs_per_trial(plan),
         }))
         return
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),

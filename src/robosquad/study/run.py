@@ -226,10 +226,17 @@ class DaskExecutor:
 
 
 def make_executor(
-    kind: str = "local", workers: int | None = None, scheduler: str | None = None, **kw: Any
-):
+    kind: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    *,
+    processes: bool = True,
+) -> InlineExecutor | LocalExecutor | DaskExecutor:
+    """The executor of a study's ``--executor`` (``local``, ``dask``, ``inline``) and
+    ``--workers``; ``processes`` says whether a Dask LocalCluster's workers are processes
+    (threads in tests). Enter it (``with``) before calling ``run``."""
     if kind == "dask":
-        return DaskExecutor(scheduler, workers, **kw)
+        return DaskExecutor(scheduler, workers, processes=processes)
     if kind == "local":
         if workers == 1:
             return InlineExecutor()

@@ -38,8 +38,7 @@ def run_sweep(
     """Run every run of ``sweep`` not yet in ``out/results.sqlite`` and store each batch's
     rows as it finishes. KeyboardInterrupt stops the workers; what was stored stays."""
     t0 = time.perf_counter()
-    kw = {"processes": dask_processes} if executor == "dask" else {}
-    ex = make_executor(executor, workers, scheduler, **kw)
+    ex = make_executor(executor, workers, scheduler, processes=dask_processes)
     plan = plan_sweep(sweep, out, resume=resume, workers=ex.workers)
     done = plan.stored
     new = 0

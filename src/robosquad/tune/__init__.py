@@ -17,7 +17,14 @@ score), :mod:`.run` (the optuna study), :mod:`.report` (the outputs).
 """
 
 from .objective import Evaluation, EvaluationError, collect, evaluate, make_batches
-from .plan import TunePlan, load_tune, plan_tune
+from .plan import (
+    TunePlan,
+    load_tune,
+    plan_parameters,
+    plan_tune,
+    runs_per_trial,
+    trials_for_budget,
+)
 from .report import FinalResults, Interval, t_interval
 from .run import (
     DB_NAME,
@@ -28,6 +35,7 @@ from .run import (
     open_study,
     run_tune,
     storage_url,
+    tune_parameters,
 )
 from .spec import (
     OBJECTIVE_METRICS,
@@ -60,8 +68,12 @@ __all__ = [
     "make_sampler",
     "open_study",
     "parse_tune",
+    "plan_parameters",
     "plan_tune",
     "run_tune",
+    "runs_per_trial",
     "storage_url",
     "t_interval",
+    "trials_for_budget",
+    "tune_parameters",
 ]

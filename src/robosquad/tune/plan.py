@@ -17,7 +17,8 @@ from typing import Any
 
 from ..api import with_overrides
 from ..scenario import Scenario
-from ..study import NAME, load_base, override_problem, read_spec
+from ..scenario.loader import scenario_document
+from ..study import NAME, load_base, override_problem, parse_spec, read_spec
 from .spec import Parameter, TuneError, TuneSpec
 
 
@@ -121,3 +122,50 @@ def load_tune(
     """
     spec, label, folder = read_spec(TuneSpec, source, TuneError)
     return plan_tune(spec, root or folder, label)
+
+
+# --------------------------------------------------------------------------- budgets
+def runs_per_trial(plan: TunePlan) -> int:
+    """The simulations one trial costs: every scenario at every training seed."""
+    return len(plan.scenarios) * len(plan.train_seeds)
+
+
+def trials_for_budget(plan: TunePlan, budget: int) -> int:
+    """How many trials a budget of ``budget`` simulations buys: whole trials only,
+    ``budget // runs_per_trial``; a :class:`TuneError` when it buys none. (The final
+    scoring on the held-out seeds comes on top.)"""
+    per = runs_per_trial(plan)
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < per:
+        raise TuneError(plan.source, [
+            f"budget: {budget!r} runs buy no trial; one trial is {per} runs "
+            f"({len(plan.scenarios)} scenario(s) x {len(plan.train_seeds)} training seeds)"])
+    return budget // per
+
+
+def plan_parameters(
+    scenarios: Mapping[str, Scenario | Mapping[str, Any] | str],
+    parameters: Mapping[str, Mapping[str, Any]],
+    *,
+    budget: int | None = None,
+    source: str = "<tuning>",
+    **spec: Any,
+) -> TunePlan:
+    """A tuning plan built in code, as :func:`load_tune` builds one from a spec file:
+    ``scenarios`` (name -> a scenario, a mapping, a file or a shipped example's name),
+    ``parameters`` (dotted path -> ``{low, high[, log, type]}``) and any other field of
+    a spec (``objective``, ``seeds``, ``sampler``, ``overrides``, ``steps``, ``name``,
+    ``trials``) by keyword. With ``budget``, the number of trials is what that many
+    simulations buy (:func:`trials_for_budget`), so that several studies (a law each,
+    say) get the same budget whatever their scenarios and seeds.
+
+    Every value is checked as in a spec file; a problem is a :class:`TuneError` naming
+    ``source`` and the field."""
+    refs = {name: scenario_document(sc) if isinstance(sc, Scenario) else sc
+            for name, sc in scenarios.items()}
+    data = {**spec, "scenarios": refs, "parameters": dict(parameters)}
+    plan = plan_tune(parse_spec(TuneSpec, data, source, TuneError), ".", source)
+    if budget is not None:
+        if "trials" in spec:
+            raise TuneError(source, ["budget: give trials or a budget, not both"])
+        plan.spec.trials = trials_for_budget(plan, budget)
+    return plan

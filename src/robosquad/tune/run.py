@@ -30,14 +30,14 @@ import re
 import secrets
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..study import StoreError, derive_seed, make_executor
 from .objective import EvaluationError, evaluate
-from .plan import TunePlan
+from .plan import TunePlan, plan_parameters
 from .report import FinalResults, write_outputs
 from .spec import params_of
 
@@ -246,8 +246,7 @@ def run_tune(
     out = Path(out)
     study = open_study(plan, out, resume=resume)
     total = plan.spec.trials
-    kw = {"processes": dask_processes} if executor == "dask" else {}
-    ex = make_executor(executor, workers, scheduler, **kw)
+    ex = make_executor(executor, workers, scheduler, processes=dask_processes)
     new = 0
     try:
         with ex:
@@ -294,3 +293,27 @@ def final_results(plan: TunePlan, study: Any, executor: Any) -> FinalResults:
     b_train = evaluate(plan, params, plan.train_seeds, executor)
     b_held = evaluate(plan, params, plan.held_out_seeds, executor)
     return FinalResults(best.number, params, b_train, b_held, d_train, d_held)
+
+
+def tune_parameters(
+    scenarios: Mapping[str, Any],
+    parameters: Mapping[str, Mapping[str, Any]],
+    out: str | Path,
+    *,
+    budget: int,
+    workers: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    resume: bool = False,
+    progress: ProgressFn | None = None,
+    report: bool = True,
+    **spec: Any,
+) -> TuneOutcome:
+    """Tune ``parameters`` on ``scenarios`` with ``budget`` simulations' worth of trials
+    (:func:`~.plan.plan_parameters`; the other fields of a spec by keyword) into the
+    study ``out/study.sqlite``, then (``report``) score the best parameters and the
+    defaults on the held-out seeds and write the outputs, as ``robosquad tune SPEC
+    --budget RUNS`` does. ``outcome.results.best_params`` holds what was found."""
+    plan = plan_parameters(scenarios, parameters, budget=budget, **spec)
+    return run_tune(plan, out, workers=workers, executor=executor, scheduler=scheduler,
+                    resume=resume, progress=progress, report=report)
