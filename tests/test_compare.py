@@ -292,9 +292,74 @@ def test_the_shipped_comparison_runs_tangs_law_and_the_six_baselines():
     plan = load_compare(ROOT / "examples" / "compare" / "controllers.yaml")
     laws = {e.law for e in plan.spec.controllers.values()}
     assert laws == SEVEN and laws <= set(controllers.available())
+    # neighbor-referenced twice: as Balch and Arkin define it, and with the feed-forward
+    ff = plan.spec.controllers["neighbor-referenced-ff"]
+    assert ff.law == "neighbor-referenced" and ff.params == {"feed_forward": True}
     assert set(plan.scenario_names) == {f"group{g}_{p}" for g in "ABC" for p in ("1", "L", "8")}
     assert plan.spec.noise.levels == [0.0, 0.002, 0.01] and plan.spec.comm_values == [True, False]
     # every law runs every cell except the ones it refused, which the report lists
-    full = len(laws) * 9 * 3 * 2 * plan.spec.replicates
+    full = len(plan.spec.controllers) * 9 * 3 * 2 * plan.spec.replicates
     refused = len(plan.skipped) * 3 * plan.spec.replicates
     assert plan.runs == full - refused
+
+
+# --------------------------------------------------------------------------- equal footing
+def test_neighbor_referenced_feed_forward_removes_the_lag_and_matches_the_reference():
+    """With ``feed_forward`` the neighbour's reported velocity shifts the aim by K_c v,
+    as the other slot laws do: robot 2 of the triangle then settles on its slot instead
+    of K_c v (0.4 m at 0.2 m/s) behind it; the engine equals the scalar reference."""
+    import math
+
+    import numpy as np
+
+    import robosquad as rs
+    from robosquad.engine import Engine
+    from robosquad.reference import ReferenceSimulation
+
+    doc = {
+        "schema_version": 1, "name": "ff", "simulation": {"dt": 0.1, "steps": 400, "seed": 3},
+        "formation": {"template": "triangle", "spacing": 1.0, "ids": [1, 2, 3, 4, 5, 6]},
+        "follow": {"template": "triangle"},
+        "controller": {"law": "neighbor-referenced",
+                       "laws": {"neighbor-referenced": {"feed_forward": True}}},
+        "robots": [{"id": 1, "path": {"mode": "speed-time",
+                                      "segments": [{"speed": 0.2, "duration": 200.0}]}}],
+    }
+    sc = rs.load_scenario(doc)
+    res = rs.simulate(sc)
+    pose = res.trajectory[-1]
+    ids = sc.robot_ids
+    f = sc.robots[ids.index(2)].follow[0]
+    lead = pose[ids.index(f.robot)]
+    g = math.radians(f.angle)
+    slot = lead[:2] + f.distance * np.array([math.cos(lead[2] + g), math.sin(lead[2] + g)])
+    assert np.hypot(*(slot - pose[ids.index(2), :2])) < 0.01  # K_c v = 0.4 m without it
+    noisy = rs.with_overrides(sc, {"sensing.robot.angle_variance": 0.002,
+                                   "communication.orientation_error": 0.05})
+    eng = Engine(noisy, seeds=[3])
+    ref = ReferenceSimulation(noisy)
+    for _ in range(60):
+        eng.step()
+        ref.step()
+    np.testing.assert_allclose(eng.state.pose[0], ref.pose(), rtol=0, atol=1e-9)
+
+
+def test_neighbor_referenced_feed_forward_must_be_a_bool():
+    import pytest
+
+    import robosquad as rs
+    from robosquad.controllers import ControllerError
+    from robosquad.engine import Engine
+
+    doc = {
+        "schema_version": 1, "name": "ff", "simulation": {"dt": 0.1, "steps": 5, "seed": 3},
+        "formation": {"template": "column", "count": 2, "spacing": 1.0},
+        "follow": {"template": "nearest"},
+        "controller": {"law": "neighbor-referenced",
+                       "laws": {"neighbor-referenced": {"feed_forward": "yes"}}},
+        "robots": [{"id": 0, "path": {"mode": "speed-time",
+                                      "segments": [{"speed": 0.2, "duration": 1.0}]}}],
+    }
+    with pytest.raises(ControllerError) as err:
+        Engine(rs.load_scenario(doc))
+    assert err.value.field_path == "controller.laws.neighbor-referenced.feed_forward"

@@ -363,6 +363,8 @@ def test_fig31_worst_leads_with_the_part_noise_adds():
     assert "the worst is D, x3.36 the best (A)" in v.reading
     assert "the deepest (B) is x1.45 the best other sequence with only 1 m links (A)" in v.reading
     assert "In total, the worst is A, not the deepest (B)." in v.reading
+    assert ("B is x0.95 the best of the others (A; thesis: about x1.7), in total not above it"
+            in v.reading)
     assert v.verdict == "partly holds"  # the totals: x1.68 in the band, the wrong worst
 
 

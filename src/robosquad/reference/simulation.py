@@ -538,7 +538,7 @@ class ReferenceSimulation:
         return self._formation_point_force(mem.reckoned[0], mem.reckoned[1], bd, vd, e,
                                            w.robots[e.follower])
 
-    def _baseline_force(self, i, law, neighbors, d1, alpha, visible, beta_c):
+    def _baseline_force(self, i, law, neighbors, d1, alpha, visible, beta_c, v_c):
         """A baseline's formation force of robot i and whether it saw whom it tracks:
         its desired displacement P through the force map (3.11), else (blind, 4.3.2 B)
         the held force."""
@@ -552,6 +552,11 @@ class ReferenceSimulation:
             e = w.edges[k]
             beta = beta_c[k] if spec.communication_on else None
             p = neighbor_referenced(d1[k], alpha[k], beta, e.d2, e.gamma)
+            ff = self.laws.params.get(law, {}).get("feed_forward", False)
+            if ff and spec.prediction_on and beta is not None and not math.isnan(v_c[k]):
+                # the neighbour's reported velocity, K_c v (cos beta, sin beta)
+                p = (p[0] + spec.k_c * v_c[k] * math.cos(beta),
+                     p[1] + spec.k_c * v_c[k] * math.sin(beta))
         else:
             p, seen = slot_rule(self.laws, law, i, neighbors[i], spec.k_c, spec.prediction_on)
             if not seen:
@@ -835,7 +840,7 @@ class ReferenceSimulation:
             law = self.laws.law[i]
             if law in BASELINE_LAWS:  # sees_leader stays a fact about the follow records
                 form, tracked = self._baseline_force(i, law, neighbors, d1, alpha, visible,
-                                                     beta_c)
+                                                     beta_c, v_c)
             new_held.append(form if tracked else st.held_force)
             seen_list.append(seen)
             if spec.follow_on and spec.has_leaders:

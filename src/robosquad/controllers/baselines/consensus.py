@@ -15,6 +15,10 @@ The unicycle mapping is the engine's actuator: the centre-velocity demand
 u = F dt / m gives v = u_x and omega = u_y / l, i.e. the robot steers a point a
 look-ahead distance l ahead of its centre (l = ``controller.turn_length``).
 Parameter: ``gain`` (default 0.5).
+
+What it reads: the ``neighbors`` percepts of its group (measured distance and
+bearing of each robot in range and in sight; by radio their relative headings, for
+the frame phi, and speeds, for the feed-forward v_ff).
 """
 
 from __future__ import annotations

@@ -4,9 +4,9 @@ Ahn 2015, "distance-based").
 
 With V = (1/4) sum over graph edges of (|p_i - p_j|^2 - d_ij^2)^2, the gradient
 flow -dV/dp_i = sum_j (|p_i - p_j|^2 - d_ij^2)(p_j - p_i) needs only each
-neighbour's measured position B_j in the robot's own frame (no common frame, no
-headings). Scaled per edge by 1 / (2 d_ij^2), so that a small error delta along
-an edge asks for a displacement delta along it:
+neighbour's measured position B_j in the robot's own frame (no common frame; the
+gradient itself uses no headings). Scaled per edge by 1 / (2 d_ij^2), so that a
+small error delta along an edge asks for a displacement delta along it:
 
     P = gain * sum_{j in G_i, sensed} (|B_j|^2 - d_ij^2) / (2 d_ij^2) B_j + K_c v_ff
 
@@ -17,6 +17,12 @@ rigid: each group's graph is checked for infinitesimal rigidity (its rigidity
 matrix has rank 2n - 3) and refused otherwise. Distances do not fix the
 formation's orientation or a reflection; the group leader's path and the start
 poses do, so a disturbed formation may settle rotated about its leader.
+
+What it reads: the ``neighbors`` percepts of its graph neighbours in range and in
+sight (measured distance and bearing: B_j) for the gradient, and, by radio
+(``communication``), their relative headings and speeds for the feed-forward
+K_c v_ff only (where the robot's ``prediction`` switch is on and the radio gives
+them; with communication off there is none).
 """
 
 from __future__ import annotations

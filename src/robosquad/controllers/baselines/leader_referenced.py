@@ -9,6 +9,14 @@ takes its own heading as the formation's and has no feed-forward.
     P = B_L - R(phi) (s_L - s_i) + K_c v_L        (phi = mean of beta_L and 0)
 
 See :mod:`.common` for the force map, the blind rule and the other behaviors.
+
+What it reads: the ``neighbors`` percepts (robots of its group in range and, with
+occlusion on, in line of sight: measured distance and bearing, and by radio their
+relative heading and speed), of which it uses only its group leader's. The
+leader's *position* always comes from the robot sensor, never by radio: where the
+leader is out of range or hidden behind other robots the follower is blind and
+holds its last force, so in large or deep formations this law measures the
+sensing assumption as much as the rule (docs/compare.md).
 """
 
 from __future__ import annotations

@@ -10,6 +10,10 @@ with K the (at most) k robots of its group it sees nearest (by measured
 distance; ties by robot index) and k' = |K|. k = 1 is neighbor-referenced
 tracking of the nearest robot; k = N - 1 with the whole group in sight is the
 unit centre without the robot itself. Parameter: ``k`` (default 3).
+
+What it reads: the ``neighbors`` percepts of its group (measured distance and
+bearing, which also pick the k nearest; by radio their relative headings, for the
+frame phi, and speeds, for the feed-forward K_c v_ff).
 """
 
 from __future__ import annotations

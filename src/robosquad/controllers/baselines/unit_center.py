@@ -12,6 +12,10 @@ with V the group's robots it sees (the ``+ 1`` is the robot itself, on its own
 slot by definition). When the whole group is in sight this is the centroid of
 the whole group, as Balch and Arkin define it; in a large formation it is the
 local centroid of what the robot can see (see docs/compare.md).
+
+What it reads: the ``neighbors`` percepts of its group (measured distance and
+bearing of each robot in range and in sight; by radio their relative headings, for
+the frame phi, and speeds, for the feed-forward K_c v_ff).
 """
 
 from __future__ import annotations

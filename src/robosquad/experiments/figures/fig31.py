@@ -168,7 +168,9 @@ def check_worst(s) -> Verdict:
             depth = (
                 f"Between the sequences whose links are all {thesis.SPACING:g} m, the long chain "
                 f"{deepest} is x{fmt(bd, 2)} the best of the others ({best_near}; thesis: about "
-                f"x{THESIS_WORST:g}), as depth predicts. "
+                f"x{THESIS_WORST:g}), "
+                + ("as depth predicts. " if bd > 1 else "in total not above it, as depth would "
+                   "predict. ")
             )
         else:
             depth = ""

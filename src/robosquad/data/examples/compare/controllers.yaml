@@ -1,4 +1,5 @@
-# Tang's neighbor following and the six baseline laws on the thesis' groups A, B, C
+# Tang's neighbor following and the six baseline laws (neighbor-referenced also with
+# the feed-forward the other slot laws have) on the thesis' groups A, B, C
 # (line of 3, grid of 6, pyramid of 10) and paths "1", "L", "8", at three
 # sensor-noise levels, with and without communication, on the same seeds
 # (common random numbers).
@@ -12,6 +13,7 @@ controllers:
   neighbor-following: {law: neighbor-following}
   leader-referenced: {law: leader-referenced}
   neighbor-referenced: {law: neighbor-referenced}
+  neighbor-referenced-ff: {law: neighbor-referenced, params: {feed_forward: true}}
   unit-center: {law: unit-center}
   local-center: {law: local-center, params: {k: 3}}
   consensus: {law: consensus, params: {gain: 0.5}}
