@@ -283,3 +283,21 @@ def test_the_benchmark_field_loads_and_plans():
     assert len(sc.world.obstacles) == 60
     p = first_plan(goal_setups(sc)[0], sc.robots[0].pose, 0)
     assert p.points[-1] == pytest.approx(sc.robots[0].path.segments[0].to)
+
+
+def test_engine_and_reference_agree_on_a_footprint_route_and_the_approach():
+    """A follower beside its leader puts the footprint's centre line off the leader's
+    track: the offset route, its bends and the slowed approach, engine = reference."""
+    data = _scenario()
+    data["robots"][1]["pose"] = [0, -1, 0]
+    data["robots"][1]["follow"] = [{"robot": 0, "distance": 1, "angle": -90}]
+    data["simulation"]["steps"] = 700
+    sc = load_scenario(data)
+    setup = goal_setups(sc)[0]
+    assert setup.offset == pytest.approx(-0.5)
+    plan_ = first_plan(setup, sc.robots[0].pose, 0)
+    assert len(plan_.points) > 7  # it bends round the two walls, then slows down
+    rec = Engine(sc).run()
+    ref = ReferenceSimulation(sc).run()
+    assert np.abs(rec.pose[:, 0] - ref.pose).max() < 1e-9
+    assert np.hypot(*(rec.pose[-1, 0, 0, :2] - (10, 0))) < sc.controller.goal.tolerance
