@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -862,3 +863,115 @@ def test_an_alias_bomb_in_set_is_refused(capsys):
     rc = main(["validate", str(API_SCENARIO), "--set", f"description={bomb}"])
     assert rc == 2 and time.monotonic() - t0 < 10
     assert "expands to more than" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- bounded work (issue 23)
+def _write_yaml(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data), encoding="utf-8")
+    return path
+
+
+def test_path_points_depend_on_the_run_not_on_the_segments_duration():
+    from robosquad.scenario.paths import path_points
+
+    arc = {"mode": "speed-time", "segments": [{"speed": 0.3, "turn_rate": 5.0,
+                                               "duration": 3e7}]}
+    pts = path_points(arc, (0, 0, 0))
+    # one turn round a circle of radius 0.3 / (5 deg/s) = 3.44 m, sampled every 0.1 m,
+    # then the exact end point: about 2 pi 3.44 / 0.1 = 216 points, not 9e7
+    r = 0.3 / np.radians(5.0)
+    assert len(pts) < 300
+    np.testing.assert_allclose(np.hypot(pts[:, 0], pts[:, 1] - r), r, atol=1e-9)
+    h = np.radians(5.0) * 3e7  # the closed-form end pose after every turn
+    np.testing.assert_allclose(pts[-1], [r * np.sin(h), r - r * np.cos(h)], atol=1e-6)
+    # until: as far as the leader gets in a 2 s run
+    short = path_points(arc, (0, 0, 0), until=2.0)
+    np.testing.assert_allclose(np.hypot(*np.diff(short, axis=0).T).sum(), 0.6, rtol=1e-3)
+    line = {"mode": "speed-time", "segments": [{"speed": 0.3, "duration": 3e7}]}
+    assert len(path_points(line, (0, 0, 0), until=2.0)) == 2
+
+
+@pytest.mark.slow
+def test_a_long_arc_in_a_short_run_is_fast_and_small(tmp_path):
+    f = _write_yaml(tmp_path / "arc.yaml", _scenario(
+        simulation={"steps": 20},
+        robots=[
+            {"id": 0, "pose": [0, 0, 0], "path": {"mode": "speed-time", "segments": [
+                {"speed": 0.3, "turn_rate": 0.1, "duration": 3e7}]}},
+            {"id": 1, "pose": [-1, 0, 0], "follow": [{"robot": 0, "distance": 1, "angle": 180}]},
+        ]))
+    proc = cli("run", str(f), "--out", str(tmp_path / "out"), timeout=60)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert (tmp_path / "out" / "snapshot.png").stat().st_size < 1_000_000
+
+
+def _many_events(n: int) -> dict:
+    kinds = [
+        {"switch": {"name": "avoid", "on": False}},
+        {"communication": {"on": True}},
+        {"noise": {"sensing.robot.angle_variance": 0.001}},
+        {"fail": {"robots": [1], "mode": "stop"}},
+        {"formation": {"follow": {1: [{"robot": 0, "distance": 1, "angle": 180}]}}},
+        {"path": {"robot": 0, "path": {"mode": "speed-time",
+                                       "segments": [{"speed": 0.1, "duration": 1}]}}},
+    ]
+    return _scenario(events=[{"at": 0.01 * k, **kinds[k % len(kinds)]} for k in range(n)])
+
+
+@pytest.mark.slow
+def test_a_file_of_many_events_validates_under_the_limits(tmp_path):
+    """20k events of six kinds (1.5 MB) validate under the memory limit and the time
+    limit; the figures of 100k events are a benchmark (docs/benchmarks.md)."""
+    f = tmp_path / "events.yaml"
+    f.write_text(json.dumps(_many_events(20_000)), encoding="utf-8")  # JSON is YAML
+    proc = cli("validate", str(f), timeout=TIMEOUT)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "ok (scenario: 2 robots" in proc.stdout
+
+
+def _no_bigger_than(limit: int):
+    def pre() -> None:
+        _limit_memory()
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit: EFBIG
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return pre
+
+
+@pytest.mark.slow
+def test_an_output_that_does_not_fit_is_exit_2_with_its_path(tmp_path):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env.pop("ROBOSQUAD_DEBUG", None)
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [sys.executable, "-m", "robosquad.cli", "run",
+         str(EXAMPLES / "fig10_column_prediction.yaml"), "--out", str(out), "--steps", "200",
+         "--no-snapshot"],
+        capture_output=True, text=True, timeout=TIMEOUT, preexec_fn=_no_bigger_than(20_000),
+        env=env, cwd=ROOT)
+    text = clean_failure(proc)
+    assert f"--out {out / 'trajectory.csv'}: cannot write (File too large)" in text
+    assert not (out / "metrics.json").exists()
+    assert [p.name for p in out.iterdir() if not p.name.startswith(".")] == []
+
+
+@pytest.mark.parametrize("err, why", [(28, "No space left on device"),
+                                      (30, "Read-only file system")])
+def test_a_full_disk_or_read_only_folder_is_exit_2_with_the_path(tmp_path, monkeypatch,
+                                                                capsys, err, why):
+    import robosquad.fileio as fileio
+    from robosquad.cli import main
+
+    real = fileio.tempfile.mkstemp
+
+    def refuse(*a, **kw):
+        if kw.get("suffix") == ".yaml":
+            raise OSError(err, why)
+        return real(*a, **kw)
+
+    monkeypatch.setattr(fileio.tempfile, "mkstemp", refuse)
+    out = tmp_path / "o"
+    rc = main(["run", str(SMALL), "--out", str(out), "--steps", "3"])
+    text = capsys.readouterr().err
+    assert rc == 2, text
+    assert f"--out {out / 'scenario.resolved.yaml'}: cannot write ({why})" in text
+    assert "internal error" not in text

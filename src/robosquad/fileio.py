@@ -1,7 +1,9 @@
 """Atomic file writing (nothing finished is ever half-written) and bounded reading.
 
 Each writer produces a temporary file in the target's folder and moves it into
-place with ``os.replace`` (atomic on POSIX and Windows). The file gets the
+place with ``os.replace`` (atomic on POSIX and Windows). A write that fails for a full
+disk, a quota, a read-only or forbidden folder or a file-size limit raises
+:class:`OutputError`, which names the file (the CLI's exit 2). The file gets the
 permissions an ordinary ``open`` would give (0666 less the umask), not the 0600
 that :func:`tempfile.mkstemp` uses.
 
@@ -12,6 +14,7 @@ scenario is refused at once instead of exhausting memory or blocking forever.
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import stat
@@ -26,6 +29,30 @@ MAX_INPUT_BYTES = 16 * 1024 * 1024
 
 class InputFileError(ValueError):
     """An input file that cannot be read as one (missing, not a regular file, too large)."""
+
+
+class OutputError(OSError):
+    """An output that cannot be written where it was asked for (a full disk, a quota, a
+    read-only or forbidden folder, a file-size limit): the user's to fix (CLI exit 2),
+    the message names the file."""
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
+#: the errors of a write that the user's setup causes, not the program
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
+                 errno.EFBIG, errno.ENAMETOOLONG, errno.ENOTDIR, errno.EISDIR}
+
+
+def output_error(path: str | os.PathLike[str], exc: OSError) -> OSError:
+    """``exc`` as an :class:`OutputError` naming ``path`` when it is one the user's
+    setup causes; otherwise ``exc`` itself."""
+    if isinstance(exc, OutputError) or exc.errno not in _WRITE_ERRNOS:
+        return exc
+    out = OutputError(exc.errno, f"{path}: cannot write ({exc.strerror or exc})")
+    out.filename = os.fspath(path)
+    return out
 
 
 def read_bounded(path: str | os.PathLike[str], limit: int = MAX_INPUT_BYTES) -> bytes:
@@ -101,17 +128,22 @@ def atomic_write_json(path: Path, obj: Any) -> Path:
 def atomic_write_with(path: Path, writer: Callable[[Path], None]) -> Path:
     """Let ``writer(tmp_path)`` produce the file (e.g. matplotlib, pyarrow), then move it."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    except OSError as exc:
+        raise output_error(path, exc) from exc
     os.close(fd)
     try:
         writer(Path(tmp))
         os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
-        except FileNotFoundError:
+        except OSError:
             pass
+        if isinstance(exc, OSError):
+            raise output_error(path, exc) from exc
         raise
     return path

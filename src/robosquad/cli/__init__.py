@@ -129,6 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     # imported, so that `robosquad --help` does not load pydantic and numba for them
     scenario_error = _loaded_class("robosquad.scenario.loader", "ScenarioError")
     controller_error = _loaded_class("robosquad.law.contract", "ControllerError")
+    output_error = _loaded_class("robosquad.fileio", "OutputError")
 
     args = sys.argv[1:] if argv is None else list(argv)
     command = typer.main.get_command(app)
@@ -153,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except Exception as exc:  # noqa: BLE001 - last resort: one line, no traceback
         # a bad scenario, or a control law that refused it (both name the field)
-        if isinstance(exc, scenario_error() + controller_error()):
+        if isinstance(exc, scenario_error() + controller_error() + output_error()):
             err.print(f"error: {exc}", markup=False, highlight=False)
             return 2
         if os.environ.get("ROBOSQUAD_DEBUG"):

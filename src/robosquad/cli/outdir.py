@@ -30,6 +30,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from ..fileio import OutputError
 from .common import CliError
 
 #: every file name ``robosquad run`` may write into its folder
@@ -161,7 +162,14 @@ def staged_outputs(folder: Path) -> Iterator[Path]:
             stage = Path(tempfile.mkdtemp(prefix=_STAGE_PREFIX, dir=folder))
         except OSError as exc:
             raise CliError(f"--out {folder}: cannot write there ({exc.strerror})") from None
-        yield stage
+        try:
+            yield stage
+        except OutputError as exc:  # a full disk, a read-only folder: the user's to fix
+            name = Path(exc.filename or "").name
+            where = folder / name if name else folder
+            cause = exc.__cause__
+            why = getattr(cause, "strerror", None) or str(exc)
+            raise CliError(f"--out {where}: cannot write ({why})") from None
         names = sorted(p.name for p in stage.iterdir() if p.is_file())
         names.sort(key=lambda n: n == "metrics.json")
         try:

@@ -113,7 +113,9 @@ def _path_lines(sc: Scenario, routes: Sequence[Route] | None) -> list[tuple[np.n
             for j, (_, pts) in enumerate(mine):
                 out.append((np.asarray(pts, dtype=float), "route" if j == 0 else "replan"))
         else:
-            out.append((path_points(r.path, r.pose), "path"))
+            # as far as the leader gets in the run (a path may outlast it by far)
+            until = sc.simulation.steps * sc.simulation.dt
+            out.append((path_points(r.path, r.pose, until=until), "path"))
     return out
 
 

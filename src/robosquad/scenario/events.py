@@ -9,6 +9,7 @@ own scalar copy; ``docs/scenario.md`` ("Events") says what each action does.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Annotated, Any, Literal
@@ -75,21 +76,31 @@ class JoinAction(_Model):
 
 
 class PathAction(_Model):
-    """A new goal path for a robot, meant for a group leader (the path starts from its
-    first segment at the event's tick). Not checked against the follow graph: a
-    successor (``controller.repair``) may be a follower when the file is read."""
+    """A new path for a robot (speed-time, position-time or position-speed; not a goal
+    path, which is planned when the scenario is compiled), meant for a group leader: the
+    path starts from its first segment at the event's tick. Not checked against the
+    follow graph: a successor (``controller.repair``) may be a follower when the file is
+    read."""
 
     robot: _Id = Field(description="id of the group leader")
-    path: dict[str, Any] = Field(description="a path, as robots[].path takes it")
+    path: dict[str, Any] = Field(description="a path, as robots[].path takes it (no goal)")
 
     @field_validator("path")
     @classmethod
     def _path(cls, v: dict[str, Any]) -> dict[str, Any]:
-        from pydantic import TypeAdapter
+        out: dict[str, Any] = _path_adapter().validate_python(v).model_dump(mode="json")
+        return out
 
-        from .quantities import Path
 
-        return TypeAdapter(Path).validate_python(v).model_dump(mode="json")
+@functools.cache
+def _path_adapter() -> Any:
+    """The validator of a robot's path, built once (building it costs milliseconds, which
+    a file of many path events would pay for each)."""
+    from pydantic import TypeAdapter
+
+    from .quantities import Path
+
+    return TypeAdapter(Path)
 
 
 class FollowRecord(_Model):
@@ -130,7 +141,7 @@ class Event(_Model):
     noise: dict[str, float] | None = Field(
         None, description="noise fields by dotted scenario path -> new value (scenario units)")
     join: JoinAction | None = Field(None, description="a robot absent until now appears")
-    path: PathAction | None = Field(None, description="replace a robot's goal path")
+    path: PathAction | None = Field(None, description="replace a robot's path (not a goal path)")
     formation: FormationAction | None = Field(
         None, description="new follow records (slots and follow graph) for some robots")
 

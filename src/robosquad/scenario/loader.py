@@ -367,7 +367,7 @@ def check_finite(data: Any, loc: tuple[Any, ...] = ()) -> list[str]:
 #: the most YAML nodes a document may hold, each alias counted at the full size of
 #: what it repeats (so that a few hundred bytes of nested aliases cannot expand to
 #: billions of values when the document is walked)
-MAX_YAML_NODES = 1_000_000
+MAX_YAML_NODES = 2_000_000
 #: the deepest nesting of mappings and lists in a document
 MAX_YAML_DEPTH = 64
 
@@ -478,10 +478,95 @@ _UniqueKeyLoader.add_implicit_resolver(
     _BOOL_TAG, re.compile(r"^(?:[Tt][Rr][Uu][Ee]|[Ff][Aa][Ll][Ss][Ee])$"), list("tTfF"))
 
 
+_CParser: Any = None
+try:  # libyaml's parser, where PyYAML was built with it
+    from yaml.cyaml import CParser as _CParser  # type: ignore[attr-defined]
+except ImportError:  # pragma: no cover - PyYAML without libyaml
+    pass
+
+
+def _check_node_limits(root: yaml.Node) -> None:
+    """What :class:`_UniqueKeyLoader` checks while it composes, on a composed document:
+    depth, size with every alias counted at full size, no node that contains itself.
+    One pass over the distinct nodes (an alias is a shared node, counted once here)."""
+    sizes: dict[int, int] = {}
+    open_: set[int] = set()
+    stack: list[tuple[yaml.Node, int, bool]] = [(root, 1, False)]
+    while stack:
+        node, depth, done = stack.pop()
+        key = id(node)
+        if done:
+            open_.discard(key)
+            if isinstance(node, yaml.MappingNode):
+                size = 1 + sum(sizes[id(k)] + sizes[id(v)] for k, v in node.value)
+            else:
+                size = 1 + sum(sizes[id(c)] for c in node.value)
+            if size > MAX_YAML_NODES:
+                raise _LimitExceeded(
+                    None, None, f"the document expands to more than {MAX_YAML_NODES} values "
+                    "(counting each alias at the size of what it repeats)", node.start_mark)
+            sizes[key] = size
+            continue
+        if key in sizes:
+            continue
+        if key in open_:
+            raise _LimitExceeded(None, None, "an alias refers to a node that contains it "
+                                 "(a self-referencing alias)", node.start_mark)
+        if depth > MAX_YAML_DEPTH:
+            raise _LimitExceeded(
+                None, None, f"mappings and lists nested deeper than {MAX_YAML_DEPTH} levels",
+                node.start_mark)
+        if isinstance(node, yaml.ScalarNode):
+            sizes[key] = 1
+            continue
+        open_.add(key)
+        stack.append((node, depth, True))
+        children = ([c for kv in node.value for c in kv] if isinstance(node, yaml.MappingNode)
+                    else list(node.value))
+        stack.extend((c, depth + 1, False) for c in reversed(children))
+
+
+if _CParser is not None:
+
+    class _FastLoader(_CParser, yaml.constructor.SafeConstructor,  # type: ignore[misc]
+                      yaml.resolver.Resolver):
+        """libyaml's parser with the readings of :class:`_UniqueKeyLoader` (its
+        resolvers and constructors) and its limits checked on the composed document
+        (libyaml itself refuses nesting beyond 1000 levels while parsing)."""
+
+        yaml_implicit_resolvers = _UniqueKeyLoader.yaml_implicit_resolvers
+        yaml_constructors = _UniqueKeyLoader.yaml_constructors
+
+        def __init__(self, stream: Any) -> None:
+            _CParser.__init__(self, stream)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+
+
+def _load(text: str | bytes) -> Any:
+    """The document: through libyaml where it is installed (ten times faster), with
+    the Python loader's messages for anything libyaml refuses."""
+    if _CParser is not None:
+        loader = _FastLoader(text)
+        try:
+            node = loader.get_single_node()
+            if node is None:
+                return None
+            _check_node_limits(node)
+            return loader.construct_document(node)
+        except _LimitExceeded:
+            raise
+        except (yaml.YAMLError, ValueError, RecursionError):
+            pass  # read again below, for the Python loader's words (or its verdict)
+        finally:
+            loader.dispose()
+    return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+
+
 def parse_yaml(text: str | bytes, source: str = "<text>") -> Any:
     """Parse YAML text with the limits and readings of :func:`read_yaml`."""
     try:
-        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        return _load(text)
     except _LimitExceeded as exc:
         mark = exc.problem_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

@@ -383,46 +383,59 @@ def _get(obj: Any, key: str, default: Any = None) -> Any:
     return getattr(obj, key, default)
 
 
-def path_points(path: Any, start: Pose, step: float = 0.1) -> np.ndarray:
+def path_points(path: Any, start: Pose, step: float = 0.1,
+                until: float | None = None) -> np.ndarray:
     """The intended path as an ``(k, 2)`` polyline from ``start`` (a model path or mapping).
 
     Speed-time paths are integrated exactly (arcs sampled every ``step`` metres);
-    position paths are the straight legs between their points. At most
-    :data:`MAX_PATH_POINTS` points come back: the arcs of a longer path are sampled
-    more coarsely, so that drawing any valid path takes bounded memory.
+    position paths are the straight legs between their points. ``until`` (seconds, e.g.
+    the run's length) ends a speed-time path where the leader is at that time. An arc
+    that turns more than once round is drawn once round (its later turns lie on the
+    same circle), so the points depend on the path's shape and the run, never on how
+    long a segment lasts; at most :data:`MAX_PATH_POINTS` points come back (longer
+    paths are sampled more coarsely), so that drawing any valid path is bounded.
     """
     mode = _get(path, "mode")
     x, y, h = float(start[0]), float(start[1]), math.radians(float(start[2]))
     pts = [(x, y)]
     segments = list(_get(path, "segments"))
-    if mode == "speed-time":
-        arcs = [
-            (abs(float(_get(s, "speed"))) * float(_get(s, "duration")), bool(_get(s, "turn_rate")))
-            for s in segments
-        ]
-        wanted = sum(math.ceil(d / step) if w else 1 for d, w in arcs)
-        if wanted > MAX_PATH_POINTS - 1 - len(arcs):
-            step *= wanted / max(1, MAX_PATH_POINTS - 1 - 2 * len(arcs))
-    for seg in segments:
-        if mode == "speed-time":
-            v, w, dur = (
-                float(_get(seg, "speed")),
-                math.radians(float(_get(seg, "turn_rate") or 0.0)),
-                float(_get(seg, "duration")),
-            )
-            n = max(1, math.ceil(abs(v) * dur / step)) if w else 1
-            dt = dur / n
-            for _ in range(n):
-                if abs(w) < 1e-12:
-                    x, y = x + v * dt * math.cos(h), y + v * dt * math.sin(h)
-                else:
-                    x += v / w * (math.sin(h + w * dt) - math.sin(h))
-                    y -= v / w * (math.cos(h + w * dt) - math.cos(h))
-                    h += w * dt
-                pts.append((x, y))
-        else:
+    if mode != "speed-time":
+        for seg in segments:
             to = _get(seg, "to")
             pts.append((float(to[0]), float(to[1])))
+        return np.asarray(pts, dtype=float)
+    left = math.inf if until is None else max(0.0, float(until))
+    pieces = []  # (speed, turn rate rad/s, seconds run, seconds drawn)
+    for seg in segments:
+        if left <= 0:
+            break
+        v = float(_get(seg, "speed"))
+        w = math.radians(float(_get(seg, "turn_rate") or 0.0))
+        dur = min(float(_get(seg, "duration")), left)
+        left -= dur
+        drawn = dur if abs(w) < 1e-12 else min(dur, 2 * math.pi / abs(w))
+        pieces.append((v, w, dur, drawn))
+    wanted = sum(math.ceil(abs(v) * d / step) if abs(w) >= 1e-12 else 1
+                 for v, w, _, d in pieces)
+    if wanted > MAX_PATH_POINTS - 1 - 2 * len(pieces):
+        step *= wanted / max(1, MAX_PATH_POINTS - 1 - 2 * len(pieces))
+
+    def advance(x: float, y: float, h: float, v: float, w: float,
+                t: float) -> tuple[float, float, float]:
+        if abs(w) < 1e-12:
+            return x + v * t * math.cos(h), y + v * t * math.sin(h), h
+        return (x + v / w * (math.sin(h + w * t) - math.sin(h)),
+                y - v / w * (math.cos(h + w * t) - math.cos(h)), h + w * t)
+
+    for v, w, dur, drawn in pieces:
+        n = max(1, math.ceil(abs(v) * drawn / step)) if abs(w) >= 1e-12 else 1
+        x0, y0, h0 = x, y, h
+        for k in range(1, n + 1):
+            x, y, _ = advance(x0, y0, h0, v, w, drawn * k / n)
+            pts.append((x, y))
+        x, y, h = advance(x0, y0, h0, v, w, dur)  # the exact end, after every turn
+        if drawn < dur:
+            pts.append((x, y))
     return np.asarray(pts, dtype=float)
 
 
