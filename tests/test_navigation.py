@@ -248,8 +248,13 @@ def test_the_plan_keeps_clearance_for_the_footprint_not_the_leaders_largest_offs
     line = shapely.LineString([sc.robots[0].pose[:2], *p.points])
     for ob in sc.world.obstacles:
         assert line.distance(shapely.Polygon(ob.polygon)) >= 0.35 - 1e-6
+    # 2.2 m is narrower than the footprint needs (2 x 1.15 m): no way for the grid, so
+    # it would pass as a column (test_navigation_narrowing), or, told not to, none
+    assert goal_setups(load_scenario(_corner_led_grid9(2.2)))[0].narrowing is not None
+    narrow_off = _corner_led_grid9(2.2)
+    narrow_off["robots"][0]["path"]["narrow"] = False
     with pytest.raises(ScenarioError, match="no way"):
-        load_scenario(_corner_led_grid9(2.2))
+        load_scenario(narrow_off)
 
 
 @pytest.mark.slow

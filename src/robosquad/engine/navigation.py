@@ -33,6 +33,7 @@ from ..scenario.navigation import (
     first_plan,
     follower_lag,
     goal_setups,
+    narrowing_events,
 )
 
 if TYPE_CHECKING:
@@ -41,7 +42,7 @@ if TYPE_CHECKING:
     from .state import State
 
 __all__ = ["Block", "Navigation", "between_ticks", "goal_rows", "initial_navigation",
-           "planned_routes"]
+           "planned_routes", "run_events"]
 
 
 @dataclass(frozen=True)
@@ -223,3 +224,11 @@ def planned_routes(model: Model, replica: int = 0) -> list[tuple[int, int, np.nd
             pts = np.array([b.origin, *b.plan.points], dtype=float)
             out.append((setup.index, b.tick, pts))
     return out
+
+
+def run_events(sc: Scenario) -> list[Any]:
+    """The events a run schedules: the scenario's, then the formation events of groups
+    that pass a narrow part as a column (scenario.navigation.narrowing_events)."""
+    if not any(isinstance(r.path, GoalPath) for r in sc.robots):
+        return list(sc.events)
+    return [*sc.events, *narrowing_events(sc)]

@@ -37,7 +37,7 @@ from ..scenario.model import SWITCH_NAMES, Scenario
 from .checkpoint import Checkpoint, check_restorable, scenario_digest
 from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
-from .navigation import between_ticks, path_tables, with_path_tables
+from .navigation import between_ticks, path_tables, run_events, with_path_tables
 from .rng import seed_keys
 from .state import State
 from .team import NoiseLevels, Switches, Team
@@ -329,9 +329,10 @@ class Engine:
         self.model: Model = compile_model(scenario, self.R, noise)
         self._compiled = self.model
         # the scenario's events in time order (ties in file order), with their ticks
-        order = sorted(range(len(scenario.events)), key=lambda k: scenario.events[k].at)
-        self.scheduled = [(event_tick(scenario.events[k].at, scenario.simulation.dt),
-                           scenario.events[k]) for k in order]
+        events = run_events(scenario)  # a group's narrowing adds formation events
+        order = sorted(range(len(events)), key=lambda k: events[k].at)
+        self.scheduled = [(event_tick(events[k].at, scenario.simulation.dt), events[k])
+                          for k in order]
         self.reset()
 
     # ---------------------------------------------------------------- views

@@ -30,13 +30,14 @@ import numpy as np
 
 from ..scenario import Scenario, load_scenario
 from ..scenario.events import event_tick
-from ..scenario.model import SWITCH_NAMES
+from ..scenario.model import SWITCH_NAMES, GoalPath
 from ..scenario.navigation import (
     PlanningError,
     blocks,
     first_plan,
     follower_lag,
     goal_setups,
+    narrowing_events,
 )
 from ..scenario.noise import NOISE, check_noise
 from . import rng as philox
@@ -132,6 +133,10 @@ class ReferenceSimulation:
             raise ValueError(f"the reference implements neighbor-following and the baselines "
                              f"{list(BASELINE_LAWS)}, not {unknown}")
         self.seed = self.scenario.simulation.seed if seed is None else int(seed)
+        goals = any(isinstance(r.path, GoalPath) for r in self.scenario.robots)
+        # the scenario's events, then a narrowing group's formation events
+        self._events = [*self.scenario.events,
+                        *(narrowing_events(self.scenario) if goals else [])]
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -143,7 +148,7 @@ class ReferenceSimulation:
         self.draws: dict[str, int] = dict.fromkeys(philox.SOURCES, 0)  # values drawn
         self.step_count = 0
         self.contact_set = self._contacts()
-        evs = self.scenario.events
+        evs = self._events  # the scenario's and a narrowing group's (engine.navigation)
         self._scheduled = [evs[k] for k in sorted(range(len(evs)), key=lambda k: evs[k].at)]
         self._next_event = 0
         self.initial_contacts = len(self.contact_set[0]) + len(self.contact_set[1])

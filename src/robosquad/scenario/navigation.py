@@ -24,11 +24,12 @@ grown region or no way leads there.
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
@@ -447,6 +448,12 @@ class GoalSetup:
     approach: float = 0.0  # the leader slows down over this last stretch, m
     #: the footprint's centre line lies this far to the leader's left (negative: right), m
     offset: float = 0.0
+    #: passing a narrow part as a column (None: the formation fits the whole way)
+    narrowing: Narrowing | None = None
+    #: the first plan's legs from arc length s0 to s1 at factor f of their speed: (s0, s1,
+    #: f), for a plan from ``origin`` (the start); a replan from elsewhere has none
+    span: tuple[float, float, float] | None = None
+    origin: tuple[float, float] = (0.0, 0.0)
 
     def region(self, known: frozenset[int]) -> BaseGeometry:
         return grow([self.polygons[k] for k in sorted(known)], self.clearance)
@@ -464,7 +471,11 @@ class GoalSetup:
             p = _offset_route(start, heading, goals, self.offset, self.clearance, fields,
                               region)
         p = Plan(p.points, tuple(g + first_goal for g in p.goal_of), p.length)
-        return with_approach(p, start, self.approach)
+        p = with_approach(p, start, self.approach)
+        if self.span is not None and first_goal == 0 and math.dist(start[:2],
+                                                                   self.origin) <= 1e-12:
+            p = _slowed_span(p, start, *self.span)
+        return p
 
     def rows(self, p: Plan, slowed: bool) -> np.ndarray:
         """The plan as position-speed rows ``(x, y, speed)`` and a final park row."""
@@ -495,8 +506,26 @@ class GoalSetup:
         return worst > self.slow_resume
 
 
+#: the last few scenarios' setups (finding whether a group must narrow plans once):
+#: id -> (the scenario, its JSON when it was planned, the setups)
+_SETUPS: dict[int, tuple[Scenario, str, list[GoalSetup]]] = {}
+
+
 def goal_setups(sc: Scenario) -> list[GoalSetup]:
-    """The planning setup of every leader with a ``goal`` path, in robot order."""
+    """The planning setup of every leader with a ``goal`` path, in robot order (kept for
+    the last few scenarios, checked against the scenario's content)."""
+    text = sc.model_dump_json()
+    hit = _SETUPS.get(id(sc))
+    if hit is not None and hit[0] is sc and hit[1] == text:
+        return list(hit[2])
+    out = _goal_setups(sc)
+    while len(_SETUPS) >= 4:
+        _SETUPS.pop(next(iter(_SETUPS)))
+    _SETUPS[id(sc)] = (sc, text, out)
+    return list(out)
+
+
+def _goal_setups(sc: Scenario) -> list[GoalSetup]:
     from .formation import formation_slots
     from .model import GoalPath
     from .obstacles import obstacle_polygons
@@ -528,7 +557,7 @@ def goal_setups(sc: Scenario) -> list[GoalSetup]:
         else:
             width += p.margin
         sd = p.slow_down
-        out.append(GoalSetup(
+        setup = GoalSetup(
             index=k,
             goals=tuple((float(g.to[0]), float(g.to[1])) for g in p.segments),
             speeds=tuple(float(g.speed) for g in p.segments),
@@ -543,7 +572,140 @@ def goal_setups(sc: Scenario) -> list[GoalSetup]:
             followers=tuple(int(j) for j in np.flatnonzero(group == k) if j != k),
             approach=float(p.approach),
             offset=float(offset),
-        ))
+        )
+        if p.narrow and p.clearance is None and setup.followers:
+            setup = _narrowed(sc, setup, slots, radius, p.margin)
+        out.append(setup)
+    return out
+
+
+# --------------------------------------------------------------------------- narrowing
+#: the group slows to this fraction of the goal speed from re-forming into a column until
+#: it has re-formed after the narrow part
+NARROW_FACTOR = 0.5
+#: the column forms this far (plus its length) before the narrow part and stays this far
+#: (plus its length) after it, m
+NARROW_ROOM = 2.0
+#: the switch back comes this many times later than the plan's speeds bring the leader
+#: to its place
+NARROW_LATE = 1.2
+
+
+@dataclass(frozen=True)
+class Narrowing:
+    """A column's follow records and the times (s) the group switches to it and back."""
+
+    column: tuple[tuple[int, int, float], ...]  # (robot id, leader id, distance) each
+    restore: tuple[tuple[int, tuple[tuple[int, float, float, float], ...]], ...]
+    into: float
+    back: float
+    footprint: float  # the formation's own clearance, m
+
+
+def _narrowed(sc: Scenario, setup: GoalSetup, slots: np.ndarray, radius: np.ndarray,
+              margin: float) -> GoalSetup:
+    """``setup`` as planned for a column when no way keeps the formation's footprint but
+    one keeps a single robot's (else unchanged: a way for the formation, or none at all,
+    which the planner then reports)."""
+    pose = sc.robots[setup.index].pose
+    try:
+        first_plan(setup, pose, setup.index)
+        return setup
+    except PlanningError:
+        pass
+    members = [setup.index, *setup.followers]
+    col = dataclasses.replace(setup, clearance=float(radius[members].max() + margin),
+                              offset=0.0)
+    try:
+        p = first_plan(col, pose, setup.index)
+    except PlanningError:
+        return setup
+    pts = np.array([pose[:2], *p.points], dtype=float)
+    seg = np.diff(pts, axis=0)
+    lens = np.hypot(seg[:, 0], seg[:, 1])
+    arc = np.concatenate([[0.0], np.cumsum(lens)])
+    # samples every 0.05 m along the way: where the obstacles come nearer than the
+    # formation's clearance is the narrow part
+    s = np.arange(0.0, arc[-1], 0.05)
+    k = np.clip(np.searchsorted(arc, s, side="right") - 1, 0, len(lens) - 1)
+    t = (s - arc[k]) / np.where(lens[k] > 0, lens[k], 1.0)
+    q = pts[k] + seg[k] * t[:, None]
+    shapes = shapely.union_all([Polygon(setup.polygons[j]) for j in sorted(setup.known0)])
+    d = shapely.distance(shapes, shapely.points(q))
+    tight = np.flatnonzero(d < setup.clearance)
+    if not len(tight):
+        return setup
+    gap = 2.0 * float(radius[members].max()) + sc.controller.avoid.influence + 0.2
+    order = sorted(members[1:], key=lambda j: (-(slots[j, 0] - slots[setup.index, 0]), j))
+    ids = [sc.robots[j].id for j in [setup.index, *order]]
+    length = gap * len(order)
+    s_in = max(float(s[tight[0]]) - length - NARROW_ROOM, 0.0)
+    s_out = min(float(s[tight[-1]]) + length + NARROW_ROOM, float(arc[-1]))
+    p = _slowed_span(p, pose, s_in, s_out, NARROW_FACTOR)
+    speeds = np.array([col.speeds[g] * p.factor(j) for j, g in enumerate(p.goal_of)])
+    full = _arc_times(np.array([pose[:2], *p.points]), speeds)
+    # back a fifth later than the plan's own speeds bring the leader there (room for
+    # waiting on its followers)
+    slow = full.copy()
+    slow[1] *= NARROW_LATE
+    restore = tuple((sc.robots[j].id, tuple((f.robot, f.distance, f.angle, f.weight)
+                                            for f in sc.robots[j].follow)) for j in order)
+    return dataclasses.replace(col, narrowing=Narrowing(
+        column=tuple((ids[m + 1], ids[m], gap) for m in range(len(order))),
+        restore=restore, into=float(np.interp(s_in, full[0], full[1])),
+        back=float(np.interp(s_out, slow[0], slow[1])), footprint=setup.clearance),
+        span=(s_in, s_out, NARROW_FACTOR), origin=(float(pose[0]), float(pose[1])))
+
+
+def _arc_times(pts: np.ndarray, speeds: np.ndarray) -> np.ndarray:
+    """(2, k+1): arc length and the time the leader reaches each vertex at ``speeds``."""
+    lens = np.hypot(*np.diff(pts, axis=0).T)
+    return np.stack([np.concatenate([[0.0], np.cumsum(lens)]),
+                     np.concatenate([[0.0], np.cumsum(lens / speeds)])])
+
+
+def _slowed_span(p: Plan, start: Sequence[float], s0: float, s1: float, f: float) -> Plan:
+    """``p`` with waypoints added at arc lengths ``s0`` and ``s1`` and the legs between
+    them at ``f`` times their speed."""
+    pts = [np.asarray(start[:2], dtype=float), *[np.asarray(q) for q in p.points]]
+    out: list[tuple[float, float]] = []
+    goal_of: list[int] = []
+    factors: list[float] = []
+    here = 0.0
+    for j in range(1, len(pts)):
+        a, b = pts[j - 1], pts[j]
+        n = float(np.hypot(*(b - a)))
+        for cut in (s0, s1):
+            if here < cut < here + n - 1e-9:
+                q = a + (b - a) * ((cut - here) / n)
+                out.append((float(q[0]), float(q[1])))
+                goal_of.append(p.goal_of[j - 1])
+                factors.append(p.factor(j - 1) * (f if cut == s1 else 1.0))
+        mid = here + n  # the leg's end: slowed when the leg ends within the span
+        out.append(p.points[j - 1])
+        goal_of.append(p.goal_of[j - 1])
+        factors.append(p.factor(j - 1) * (f if s0 < mid <= s1 + 1e-9 else 1.0))
+        here = mid
+    return Plan(tuple(out), tuple(goal_of), p.length, tuple(factors))
+
+
+def narrowing_events(sc: Scenario) -> list[Any]:
+    """The formation events of every group that passes a narrow part as a column:
+    into the column, then back to the scenario's follow records (engine and reference
+    schedule them with the scenario's own events)."""
+    from .events import Event
+
+    out = []
+    for s in goal_setups(sc):
+        n = s.narrowing
+        if n is None:
+            continue
+        out.append(Event.model_validate({"at": n.into, "formation": {"follow": {
+            rid: [{"robot": lead, "distance": d, "angle": 180.0}]
+            for rid, lead, d in n.column}}}))
+        out.append(Event.model_validate({"at": n.back, "formation": {"follow": {
+            rid: [{"robot": a, "distance": d, "angle": g, "weight": w} for a, d, g, w in recs]
+            for rid, recs in n.restore}}}))
     return out
 
 

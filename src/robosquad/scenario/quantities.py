@@ -163,6 +163,10 @@ class GoalPath(_Model):
         "know, m (null = sensing.obstacle.range)")
     slow_down: SlowDown | None = Field(
         default_factory=SlowDown, description="wait for followers that fall behind (null = off)")
+    narrow: StrictBool = Field(
+        True, description="when no way fits the formation, pass the narrow part as a column "
+        "(formation events: to a column before it, back after it; docs/model.md, "
+        "'Narrowing')")
 
 
 def _goal_shorthand(v: Any) -> Any:
