@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -58,6 +59,36 @@ Executor = Annotated[str, typer.Option(help="local (process pool) or dask")]
 Scheduler = Annotated[
     str | None, typer.Option(help="Dask scheduler address (default: start a LocalCluster)")
 ]
+
+
+@contextmanager
+def study_progress(
+    label: str, total: int | None, unit: str = "runs"
+) -> Iterator[Callable[..., None]]:
+    """A progress bar on stderr for a study command (sweep, compare, tune, reproduce):
+    ``label``, the bar, done of ``total`` ``unit``, a free note, elapsed time and ETA.
+    Yields ``update(done, total, note="")``."""
+    from rich.markup import escape
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    with Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+        TextColumn(unit + "{task.fields[note]}"), TimeElapsedColumn(), TextColumn("ETA"),
+        TimeRemainingColumn(), console=err, transient=False,
+    ) as bar:
+        task = bar.add_task(escape(printable(label)), total=total, note="")
+
+        def update(done: int, total: int | None, note: str = "") -> None:
+            bar.update(task, completed=done, total=total, note=f" {note}" if note else "")
+
+        yield update
 
 
 def check_executor_options(executor: str, workers: int | None) -> None:

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from .common import Executor, Scheduler, Workers, check_executor_options, err, out
+from .common import Executor, Scheduler, Workers, check_executor_options, err, out, study_progress
 
 
 def compare_command(
@@ -24,12 +24,8 @@ def compare_command(
 ) -> None:
     """Run every controller of SPEC on the same scenarios and seeds; write report.md,
     comparison.sqlite, CSV tables and figures to OUT."""
-    from rich.markup import escape
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     from ..compare import CompareError, load_compare, run_compare, stored_runs
-    from ..sweep import StoreError
-    from .common import printable
+    from ..study import StoreError
 
     check_executor_options(executor, workers)
     try:
@@ -57,14 +53,11 @@ def compare_command(
             "skipped": [vars(s) for s in plan.skipped],
         }))
         return
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("runs"), TimeElapsedColumn(), console=err) as bar:
-        task = bar.add_task(escape(printable(plan.spec.name)), total=plan.runs)
+    with study_progress(plan.spec.name, plan.runs) as progress:
         try:
             res = run_compare(
                 plan, out_dir, workers=workers, executor=executor, scheduler=scheduler,
-                resume=resume,
-                progress=lambda done, total: bar.update(task, completed=done, total=total),
+                resume=resume, progress=progress,
             )
         except StoreError as exc:
             err.print(str(exc), markup=False)

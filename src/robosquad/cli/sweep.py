@@ -10,15 +10,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.markup import escape
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
 from rich.table import Table
 from rich.text import Text
 
@@ -31,21 +22,8 @@ from .common import (
     err,
     out,
     printable,
+    study_progress,
 )
-
-
-def _progress() -> Progress:
-    return Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("runs"),
-        TimeElapsedColumn(),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
-        console=err,
-        transient=False,
-    )
 
 
 def sweep_command(
@@ -85,12 +63,7 @@ def sweep_command(
             raise typer.Exit(2) from None
         out.print_json(json.dumps(describe_plan(plan)))
         return
-    with _progress() as bar:
-        task = bar.add_task(escape(printable(sw.spec.name)), total=len(sw.runs))
-
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
+    with study_progress(sw.spec.name, len(sw.runs)) as progress:
         try:
             res = run_sweep(
                 sw,
@@ -281,11 +254,10 @@ def reproduce_command(
             raise typer.Exit(2)
         t0 = time.perf_counter()
         study = run_sensitivity if figure == "sensitivity" else run_regime
-        with _progress() as bar:
-            task = bar.add_task(figure, total=None)
+        with study_progress(figure, None) as progress:
             info = study(
                 out_dir, quick=quick, workers=workers, executor=executor, scheduler=scheduler,
-                progress=lambda done, total: bar.update(task, completed=done, total=total),
+                progress=progress,
             )
         written = "sensitivity.json" if figure == "sensitivity" else "regime.json, regime.png"
         err.print(f"report: {out_dir / 'report.md'}, {out_dir / written}")
@@ -293,12 +265,7 @@ def reproduce_command(
                   f"{time.perf_counter() - t0:.1f} s")
         return
     t0 = time.perf_counter()
-    with _progress() as bar:
-        task = bar.add_task("reproduce " + figure, total=None)
-
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total)
-
+    with study_progress("reproduce " + figure, None) as progress:
         try:
             summary = reproduce(
                 names,

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from .common import Executor, Scheduler, Workers, check_executor_options, err, out
+from .common import Executor, Scheduler, Workers, check_executor_options, err, out, study_progress
 
 
 def tune_command(
@@ -34,9 +34,6 @@ def tune_command(
 ) -> None:
     """Minimize SPEC's objective over its parameters (optuna, stored in OUT/study.sqlite);
     write report.md, best.json, trials.csv, history.png and tuned/<scenario>.yaml to OUT."""
-    from rich.markup import escape
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     from ..tune import (
         TuneError,
         TuneStoreError,
@@ -46,7 +43,6 @@ def tune_command(
         runs_per_trial,
         trials_for_budget,
     )
-    from .common import printable
 
     check_executor_options(executor, workers)
     if trials is not None and trials < 1:
@@ -91,14 +87,10 @@ def tune_command(
             "runs_per_trial": runs_per_trial(plan),
         }))
         return
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("trials {task.fields[best]}"), TimeElapsedColumn(),
-                  console=err) as bar:
-        task = bar.add_task(escape(printable(plan.spec.name)), total=plan.spec.trials, best="")
+    with study_progress(plan.spec.name, plan.spec.trials, "trials") as update:
 
         def progress(done: int, total: int, best: float | None) -> None:
-            shown = "" if best is None else f"(best {best:.4g})"
-            bar.update(task, completed=done, total=total, best=shown)
+            update(done, total, "" if best is None else f"(best {best:.4g})")
 
         try:
             res = run_tune(plan, out_dir, workers=workers, executor=executor,
