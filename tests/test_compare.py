@@ -363,3 +363,69 @@ def test_neighbor_referenced_feed_forward_must_be_a_bool():
     with pytest.raises(ControllerError) as err:
         Engine(rs.load_scenario(doc))
     assert err.value.field_path == "controller.laws.neighbor-referenced.feed_forward"
+
+
+TINY_TUNE = {
+    "name": "tinytune",
+    "controllers": {"nf": {"law": "neighbor-following"},
+                    "consensus": {"law": "consensus", "params": {"gain": 0.5}}},
+    "scenarios": {"thesis": {"groups": ["A"], "paths": ["1"]}},
+    "noise": {"levels": [0.01]},
+    "communication": ["on"],
+    "replicates": 2,
+    "steps": 40,
+}
+
+
+def test_compare_tune_gives_every_law_the_same_budget_on_seeds_apart(tmp_path):
+    """Two laws, one scenario at one noise level, 2 training seeds: a budget of 4 runs
+    buys each study 2 trials; the studies' seeds are none of the comparison's; the
+    tuned comparison runs each controller at its study's best parameters."""
+    from robosquad.compare import load_compare
+    from robosquad.compare.tune import run_compare_tuned, tune_space, tuned_spec
+
+    assert set(tune_space("consensus")) == {"controller.max_force",
+                                            "controller.controlled_radius",
+                                            "controller.laws.consensus.gain"}
+    assert set(tune_space("neighbor-following")) == {"controller.max_force",
+                                                     "controller.controlled_radius"}
+    plan = load_compare(TINY_TUNE)
+    res = run_compare_tuned(plan, tmp_path, 4, workers=1)
+    studies = res["studies"]
+    assert {s["trials"] for s in studies.values()} == {2}
+    best = studies["consensus"]["best"]
+    assert set(best) == set(tune_space("consensus"))
+    tuned = load_compare(tuned_spec(plan, studies))
+    entry = tuned.spec.controllers["consensus"]
+    assert entry.params["gain"] == best["controller.laws.consensus.gain"]
+    assert entry.overrides["controller.max_force"] == best["controller.max_force"]
+    assert tuned.seeds == plan.seeds  # the comparison's seeds, unchanged
+    import json as _json
+
+    import optuna
+
+    for name in studies:
+        st = optuna.load_study(study_name=f"compare_{name}",
+                               storage=f"sqlite:///{tmp_path / 'tune' / name / 'study.sqlite'}")
+        best_json = _json.loads((tmp_path / "tune" / name / "best.json").read_text())
+        assert len(st.trials) == 2
+        used = set(best_json["train"]["seeds"]) | set(best_json["held_out"]["seeds"])
+        assert len(best_json["train"]["seeds"]) == 2 and not used & set(plan.seeds)
+    text = (tmp_path / "tuned.md").read_text()
+    assert "| nf |" in text and "| consensus |" in text
+    assert (tmp_path / "default" / "report.md").exists()
+    assert (tmp_path / "tuned" / "report.md").exists()
+
+
+def test_compare_tune_refuses_resume_and_a_bad_budget(tmp_path, capsys):
+    import yaml
+
+    from robosquad.cli import main
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text(yaml.safe_dump(TINY_TUNE))
+    assert main(["compare", str(spec), "--out", str(tmp_path / "o"), "--tune", "4",
+                 "--resume"]) == 2
+    assert "--tune: runs from scratch" in capsys.readouterr().err
+    assert main(["compare", str(spec), "--out", str(tmp_path / "o"), "--tune", "1"]) == 2
+    assert "buy no trial" in capsys.readouterr().err

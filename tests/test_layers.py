@@ -27,7 +27,7 @@ ALLOWED = {
     "sweep": BASE | {"api", "metrics", "controllers", "study"},
     "experiments": BASE | {"api", "metrics", "controllers", "sweep", "study"},
     "viewer": BASE | {"api", "metrics", "controllers"},
-    "compare": BASE | {"api", "metrics", "controllers", "sweep", "study"},
+    "compare": BASE | {"api", "metrics", "controllers", "sweep", "study", "tune"},  # --tune
     "tune": BASE | {"api", "metrics", "controllers", "study"},
     "export": BASE | {"api", "metrics"},
     "design": BASE | {"api", "metrics", "controllers"},

@@ -21,6 +21,11 @@ def compare_command(
     dry_run: Annotated[
         bool, typer.Option("--dry-run", help="print the plan, run nothing")
     ] = False,
+    tune: Annotated[
+        int | None, typer.Option("--tune", metavar="BUDGET",
+                                 help="first tune every controller with BUDGET simulations "
+                                      "each, then compare the defaults and tuned")
+    ] = None,
 ) -> None:
     """Run every controller of SPEC on the same scenarios and seeds; write report.md,
     comparison.sqlite, CSV tables and figures to OUT."""
@@ -33,6 +38,10 @@ def compare_command(
     except CompareError as exc:
         err.print(str(exc), markup=False)
         raise typer.Exit(2) from None
+    if tune is not None:
+        _compare_tuned(plan, out_dir, tune, workers=workers, executor=executor,
+                       scheduler=scheduler, resume=resume, dry_run=dry_run)
+        return
     if dry_run:
         try:
             stored = stored_runs(plan, out_dir)
@@ -76,3 +85,28 @@ def compare_command(
 
 def register(app: typer.Typer) -> None:
     app.command("compare")(compare_command)
+
+
+def _compare_tuned(plan, out_dir: Path, budget: int, *, workers, executor, scheduler,
+                   resume: bool, dry_run: bool) -> None:
+    """``--tune BUDGET``: the studies, then both comparisons (robosquad.compare.tune)."""
+    from ..compare import run_compare_tuned
+    from ..sweep import StoreError
+    from ..tune import TuneError
+
+    if resume or dry_run:
+        err.print("--tune: runs from scratch; leave out --resume and --dry-run", markup=False)
+        raise typer.Exit(2)
+    if budget < 1:
+        err.print(f"--tune: expected a positive number of simulations, got {budget}",
+                  markup=False)
+        raise typer.Exit(2)
+    try:
+        res = run_compare_tuned(plan, out_dir, budget, workers=workers, executor=executor,
+                                scheduler=scheduler,
+                                progress=lambda name: err.print(f"tuning {name}", markup=False))
+    except (TuneError, StoreError) as exc:
+        err.print(str(exc), markup=False)
+        raise typer.Exit(2) from None
+    err.print(f"{len(res['studies'])} controllers tuned with {budget} runs each", markup=False)
+    out.print(str(out_dir / "tuned.md"), markup=False)

@@ -15,6 +15,7 @@ from .analysis import Analysis, Interval, analyse, interval
 from .plan import Cell, ComparePlan, Skipped, load_compare, plan_compare
 from .run import CompareOutcome, run_compare, stored_runs
 from .spec import CompareError, CompareSpec, parse_compare, read_compare
+from .tune import run_compare_tuned
 
 __all__ = [
     "Analysis",
@@ -32,5 +33,6 @@ __all__ = [
     "plan_compare",
     "read_compare",
     "run_compare",
+    "run_compare_tuned",
     "stored_runs",
 ]
