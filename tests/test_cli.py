@@ -21,7 +21,7 @@ from robosquad.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
 ROBOSQUAD = Path(sys.executable).with_name("robosquad")
-COLUMNS = "step,time,robot,x,y,theta,v,omega,left_wheel,right_wheel".split(",")
+COLUMNS = "step,time,robot,x,y,theta,v,omega,left_wheel,right_wheel,present,active".split(",")
 METRIC_KEYS = {
     "scenario",
     "seed",

@@ -154,10 +154,20 @@ class Result:
     #: ``(robot index, time planned (s), (k, 2) polyline from where it stood)``, the
     #: first plans then each replan; empty without goal paths
     routes: list[tuple[int, float, np.ndarray]] = field(default_factory=list)
+    #: (steps + 1, robots) the two parts of ``in_formation`` (the ``present`` and
+    #: ``active`` columns of trajectory.csv): present (not vanished, joined: a robot
+    #: that is not is in no sensor or contact, its pose only kept) and active (not
+    #: failed, joined: an inactive robot stands still). None: every robot throughout.
+    present: np.ndarray | None = None
+    active: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.in_formation is None:
             self.in_formation = np.ones(self.trajectory.shape[:2], dtype=bool)
+        if self.present is None:
+            self.present = np.ones(self.trajectory.shape[:2], dtype=bool)
+        if self.active is None:
+            self.active = np.ones(self.trajectory.shape[:2], dtype=bool)
 
     @property
     def dt(self) -> float:
@@ -231,10 +241,20 @@ def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list
             in_formation=rec.in_formation[:, r],
             routes=[(i, t * engine.scenario.simulation.dt, pts)
                     for i, t, pts in planned_routes(engine.model, r)],
+            present=None if rec.present is None else rec.present[:, r],
+            active=None if rec.active is None else rec.active[:, r],
         )
         res.metrics = metrics[r]
         out.append(res)
     return out
+
+
+def scenario_digest(scenario: Scenario) -> str:
+    """The SHA-256 of the validated scenario (what a checkpoint is tied to, and what the
+    run's parquet and MCAP files name)."""
+    from .engine import scenario_digest as digest
+
+    return digest(scenario)
 
 
 def check_controllers(scenario: Scenario) -> None:

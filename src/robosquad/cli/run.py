@@ -54,7 +54,11 @@ TRAJECTORY_COLUMNS = (
     "omega",
     "left_wheel",
     "right_wheel",
+    "present",
+    "active",
 )
+#: the columns that are 0/1 in the CSV and bool in parquet (api.Result.present, .active)
+MASK_COLUMNS = ("present", "active")
 FORMATS = ("csv", "parquet", "both")
 #: runs with at least this many robot-steps show a progress bar
 PROGRESS_THRESHOLD = 20_000
@@ -77,6 +81,8 @@ def trajectory_table(result) -> dict[str, np.ndarray]:
         "omega": result.velocities[:, :, 1].ravel(),
         "left_wheel": result.wheel_speeds[:, :, 0].ravel(),
         "right_wheel": result.wheel_speeds[:, :, 1].ravel(),
+        "present": np.asarray(result.present, dtype=bool).ravel(),
+        "active": np.asarray(result.active, dtype=bool).ravel(),
     }
 
 
@@ -87,12 +93,16 @@ def write_csv(path: Path, result) -> Path:
     buf = io.StringIO()
     buf.write(",".join(TRAJECTORY_COLUMNS) + "\n")
     ints = np.column_stack([cols["step"], cols["robot"]])
-    floats = np.column_stack([cols[c] for c in TRAJECTORY_COLUMNS if c not in ("step", "robot")])
+    floats = np.column_stack([cols[c] for c in TRAJECTORY_COLUMNS
+                              if c not in ("step", "robot", *MASK_COLUMNS)])
+    masks = np.column_stack([cols[c].astype(np.int64) for c in MASK_COLUMNS])
     # repr-precision floats so the file holds the exact trajectory
     body = np.column_stack(
-        [ints[:, 0].astype(object), floats[:, 0], ints[:, 1].astype(object), floats[:, 1:]]
+        [ints[:, 0].astype(object), floats[:, 0], ints[:, 1].astype(object), floats[:, 1:],
+         masks.astype(object)]
     )
-    fmt = ["%d", "%.17g", "%d"] + ["%.17g"] * (len(TRAJECTORY_COLUMNS) - 3)
+    fmt = (["%d", "%.17g", "%d"] + ["%.17g"] * (len(TRAJECTORY_COLUMNS) - 3 - len(MASK_COLUMNS))
+           + ["%d"] * len(MASK_COLUMNS))
     np.savetxt(buf, body, fmt=fmt, delimiter=",")
     return atomic_write_text(path, buf.getvalue())
 
@@ -104,8 +114,37 @@ def write_parquet(path: Path, result) -> Path:
     except ImportError:
         raise CliError("--format parquet needs pyarrow: pip install 'robosquad[parquet]'") from None
     cols = trajectory_table(result)
-    table = pa.table({c: cols[c] for c in TRAJECTORY_COLUMNS})
+    # the types come from this schema, never from the values
+    kinds = {"step": pa.int64(), "robot": pa.int64(), "present": pa.bool_(),
+             "active": pa.bool_()}
+    schema = pa.schema([pa.field(c, kinds.get(c, pa.float64()), nullable=False)
+                        for c in TRAJECTORY_COLUMNS], metadata=run_metadata(result))
+    table = pa.table({c: pa.array(cols[c], type=schema.field(c).type)
+                      for c in TRAJECTORY_COLUMNS}, schema=schema)
     return atomic_write_with(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def run_metadata(result) -> dict[str, str]:
+    """What a run's data files say about the run (parquet key-value metadata, the MCAP
+    log's metadata record): the robosquad version, the scenario's digest, the seed and
+    the resolved scenario's text, which runs again to the same trajectory."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from ..api import scenario_digest
+    from ..scenario.loader import dump_scenario
+
+    try:
+        installed = version("robosquad")
+    except PackageNotFoundError:  # pragma: no cover - run from a source tree
+        installed = "unknown"
+    sc = result.scenario
+    return {
+        "robosquad.version": installed,
+        "robosquad.scenario_digest": scenario_digest(sc),
+        "robosquad.seed": str(int(result.seed)),
+        "robosquad.steps": str(int(result.steps)),
+        "robosquad.scenario": dump_scenario(sc),
+    }
 
 
 def parse_snapshots(spec: str | None, steps: int) -> list[int] | None:
@@ -378,13 +417,27 @@ def run_command(
         lost = "no" if fl is None else f"at {fl:.1f} s"
         out.print(
             f"{doc['scenario']}: {doc['robots']} robots, {doc['steps']} steps, seed {doc['seed']}: "
-            f"E_ave = {doc['average_formation_error']:.4f} m, "
+            f"{summary_error(doc)}, "
             f"collisions {doc['collisions']['total']}, "
             f"formation lost {lost} "
             f"({doc['wall_seconds']:.1f} s)"
         )
         for p in written:
             out.print(f"  {p}")
+
+
+def summary_error(doc: dict) -> str:
+    """The summary line's formation error: E_ave of the team, or with several groups each
+    group's own E_ave (the team-wide one mixes their distances apart)."""
+    groups = doc.get("groups") or []
+    if len(groups) < 2:
+        return f"E_ave = {doc['average_formation_error']:.4f} m"
+
+    def num(v: Any) -> str:
+        return "n/a" if v is None else f"{v:.4f}"
+
+    each = ", ".join(f"group {g['leader']} {num(g['average_formation_error'])}" for g in groups)
+    return f"E_ave per group: {each} m"
 
 
 def register(app: typer.Typer) -> None:

@@ -4,7 +4,7 @@
 model and a state for callers that step a run by hand.
 """
 
-from .checkpoint import Checkpoint
+from .checkpoint import Checkpoint, scenario_digest
 from .model import Model, compile_model
 from .navigation import planned_routes
 from .simulation import Engine, Record, Sensed, StepInfo, initial_state, step
@@ -25,6 +25,7 @@ __all__ = [
     "compile_model",
     "compile_team",
     "initial_state",
+    "scenario_digest",
     "planned_routes",
     "step",
 ]

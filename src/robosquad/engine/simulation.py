@@ -524,6 +524,10 @@ class Record:
     #: not failed) during the tick that ended there; row 0 is the model the run starts
     #: with. The metrics leave the others out (docs/model.md "Events and repair").
     in_formation: np.ndarray
+    #: (T+1, R, N) its two parts: present (not vanished, joined) and active (not failed,
+    #: joined); a robot that is not present is in no sensor, sight line or contact
+    present: np.ndarray | None = None
+    active: np.ndarray | None = None
 
     @classmethod
     def allocate(cls, engine: Engine, steps: int) -> Record:
@@ -538,9 +542,11 @@ class Record:
             collisions_obstacle=np.zeros((T, R), dtype=np.int64),
             contacts=np.zeros((T, R), dtype=np.int64),
             in_formation=np.ones((T, R, N), dtype=bool),
+            present=np.ones((T, R, N), dtype=bool),
+            active=np.ones((T, R, N), dtype=bool),
         )
         s = engine.state
-        rec.in_formation[0] = in_formation(engine.model)
+        rec._presence(0, engine.model)
         rec.pose[0] = s.pose
         rec.velocity[0] = np.stack([s.v, s.omega], axis=-1)
         rec.wheels[0] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
@@ -563,13 +569,24 @@ class Record:
         with (the events before it applied), which says who was in the formation
         (left as in the previous row when not given)."""
         self.pose[k] = s.pose
-        self.in_formation[k] = self.in_formation[k - 1] if model is None else in_formation(model)
+        self._presence(k, model)
         self.velocity[k] = np.stack([s.v, s.omega], axis=-1)
         self.wheels[k] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
         self.sees_leader[k] = info.sees_leader
         self.collisions_robot[k] = info.collisions_robot
         self.collisions_obstacle[k] = info.collisions_obstacle
         self.contacts[k] = info.contacts
+
+
+    def _presence(self, k: int, model: Model | None) -> None:
+        """Row ``k`` of the masks: from ``model``, or as in the previous row."""
+        assert self.present is not None and self.active is not None
+        if model is None:
+            self.present[k], self.active[k] = self.present[k - 1], self.active[k - 1]
+        else:
+            rp = model.arrays["rp"]
+            self.present[k], self.active[k] = rp[:, PRESENT] != 0.0, rp[:, ACTIVE] != 0.0
+        self.in_formation[k] = self.present[k] & self.active[k]
 
 
 def in_formation(model: Model) -> np.ndarray:

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..study import FIXED_COLUMNS, StoreError, read_runs, write_csv
+from ..study import FIXED_COLUMNS, METRICS, StoreError, column_name, read_runs, write_csv
 
 
 def flat_rows(out: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
@@ -109,10 +109,20 @@ def export_parquet(out: str | Path, path: str | Path) -> int:
         raise StoreError("--parquet needs pyarrow: pip install 'robosquad[parquet]'") from None
 
     header, rows = flat_rows(out)
+    # the store's own columns are typed by their schema (study.METRICS), never by the
+    # values: formation_lost is seconds even where no run lost its formation
+    sql = {"REAL": pa.float64(), "INTEGER": pa.int64(), "TEXT": pa.string()}
+    schema = {"run_id": pa.string(), "base": pa.string(), "replicate": pa.int64(),
+              "seed": pa.int64(), **{column_name(m): sql[k] for m, k in METRICS.items()}}
     columns = {}
     for c in header:
         vals = [r[c] for r in rows]
-        if all(v is None or isinstance(v, bool) for v in vals):
+        if c in schema:
+            kind = schema[c]
+            if kind == pa.string():
+                vals = [None if v is None or isinstance(v, str) else json.dumps(v)
+                        for v in vals]
+        elif all(v is None or isinstance(v, bool) for v in vals):  # a parameter
             kind = pa.bool_()
         elif all(v is None or (isinstance(v, int) and not isinstance(v, bool)) for v in vals):
             kind = pa.int64()
