@@ -72,3 +72,32 @@ def test_path_events_may_not_touch_goal_paths():
         sim.apply({"path": {"robot": 0, "path": {
             "mode": "speed-time", "segments": [{"speed": 0.2, "duration": 5}]}}})
     sim.step(3)  # the refused event left the simulation usable
+
+
+@pytest.mark.slow
+def test_exploring_the_field_with_a_longer_sight_reaches_the_goal_about_as_soon():
+    """``goal_grid6_explore``: knowing none of the 30 polygons, seeing 4 m, the leader
+    reaches its goal within 1.6 x the time it takes knowing them all, nobody collides,
+    no follower loses sight of its leaders for long (no formation loss), and the group
+    comes to rest at the goal in formation."""
+    from robosquad.metrics import formation_lost
+    from robosquad.metrics.formation import instantaneous_errors
+    from robosquad.scenario.formation import formation_slots
+
+    def reached(sc):
+        rec = Engine(sc).run()
+        d = np.hypot(*(rec.pose[:, 0, 0, :2] - (40, 0)).T)
+        hit = np.flatnonzero(d < sc.controller.goal.tolerance)
+        assert hit.size
+        return rec, hit[0] * sc.simulation.dt
+
+    explore = rs.load_scenario(example_path("goal_grid6_explore"))
+    known = rs.with_overrides(explore, {"robots.0.path.known": "all"})
+    rec, t_explore = reached(explore)
+    _, t_known = reached(known)
+    assert t_explore <= 1.6 * t_known
+    assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0
+    followers = np.array([bool(r.follow) for r in explore.robots])
+    assert formation_lost(rec.sees_leader[:, 0], followers, explore.simulation.dt,
+                          explore.metrics.lost_after) is None
+    assert instantaneous_errors(rec.pose[:, 0], formation_slots(explore))[-1].mean() <= 0.05
