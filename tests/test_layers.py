@@ -34,8 +34,9 @@ ALLOWED = {
     "envs": BASE | {"api", "metrics", "controllers"},
     "data": {"__init__", "envs"},  # the shipped example scripts, written as a user would
     "cli": BASE | {"api", "metrics", "controllers", "bench"} | FRONT,
-    # measures the engine itself, and the API's batch call with its metrics
-    "bench": BASE | {"engine", "reference", "controllers", "api"},
+    # measures the engine itself, the API's batch call with its metrics, and the
+    # learning environments over the API
+    "bench": BASE | {"engine", "reference", "controllers", "api", "envs"},
     "__init__": {"api", "scenario", "engine"},
 }
 #: where any module of the package may be imported; elsewhere only the package itself

@@ -17,7 +17,9 @@ Configurations (issue "Simulation core", section 7):
   process: load and validation, engine build, one tick, and its peak memory;
 * the first tick of a fresh process with an empty and with a filled JIT cache
   (``cold_start_s``, ``warm_start_s``);
-* the scalar reference implementation at N = 10, 100, 1000 (K = 0), for the ratio.
+* the scalar reference implementation at N = 10, 100, 1000 (K = 0), for the ratio;
+* the learning environments (:func:`env_rows`): N = 1000 in one world, and 256
+  replicas of the grid of 6, in agent-steps per second.
 
 Figures, not assertions: the numbers depend on the machine.
 """
@@ -384,6 +386,7 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
             }
         )
         _print_row("reference", n, 1, 0, n * steps / dt)
+    out["envs"] = env_rows(quick, repeats)
     eng = {
         (e["robots"], e["obstacles"], e["replicas"]): e["robot_steps_per_s"]
         for e in out["engine"]
@@ -396,6 +399,37 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
             ref["engine_speedup"] = ratio
             print(f"  engine / reference at N={ref['robots']}: {ratio:,.0f}x")
     return out
+
+
+def env_rows(quick: bool = False, repeats: int = 3) -> list[dict]:
+    """Agent-steps per second of the learning environments (``robosquad.envs``; an
+    agent-step is one follower's observation, action and reward): one world of N = 1000
+    robots, and 256 replicas of the grid of 6 (residual mode, zero actions: the policy's
+    own cost is not measured). Needs the extra ``rl``; no rows without it."""
+    try:
+        from .envs import Task
+    except ImportError:  # pragma: no cover - the extra is missing
+        return []
+    rows = []
+    for name, sc, r in (("lattice N=1000", lattice_team(1000), 1),
+                        ("grid of 6 x 256", grid6(), 256)):
+        task = Task(sc, r, residual=True, max_steps=10**9)
+        task.reset(list(range(r)))
+        zero = np.zeros((r, len(task.agents), 2))
+        task.step(zero)  # warm-up
+        steps = 5 if quick else 50
+        best = math.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                task.step(zero)
+            best = min(best, (time.perf_counter() - t0) / steps)
+        agents = r * len(task.agents)
+        rows.append({"case": name, "robots": len(task.context.robot_ids), "replicas": r,
+                     "agents": agents, "step_s": best, "agent_steps_per_s": agents / best})
+        print(f"env        {name:<16} {agents:>5} agents  {agents / best:>14,.0f} agent-steps/s"
+              f"  {best * 1e3:>8.2f} ms/step", flush=True)
+    return rows
 
 
 def _machine() -> dict:

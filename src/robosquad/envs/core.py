@@ -1,198 +1,114 @@
-"""The machinery the environments share: a control law that hands the engine the
-actions it is given, a driver that pauses the engine inside that law, and the reward.
+"""The machinery the environments share: a driver that runs the engine's tick in its
+two halves, the action maps, the expert and the reward.
 
-Why a worker thread. One engine tick senses, calls the control laws, then moves the
-robots. An environment must return the observation of the new state *before* it is
-given the next action, that is, stop a tick between sensing and control. The engine
-runs in a worker thread; the environment law, called with the tick's percepts, hands
-them over and waits for the actions. The two threads never run at the same time (each
-waits for the other), so the result is as deterministic as a plain run, and every tick
-senses once, exactly as in ``robosquad.simulate``.
+How a step works. One engine tick senses, calls the control laws, then moves the
+robots; an environment must return the observation of the new state *before* it is
+given the next action. The engine's tick comes in two halves
+(``BatchSimulation.sense`` and ``.act``), so the driver simply stops between them: after
+each ``act`` it calls ``sense`` for the next tick, builds the observation from those
+percepts and waits. Every tick senses once, exactly as in ``robosquad.simulate``, and the
+scenario's own laws run as usual: their commands for the learning followers are the
+*expert* (what neighbor following would do there), the followers' rows of the force the
+engine is then given come from the agents' actions.
 """
 
 from __future__ import annotations
 
-import itertools
-import queue
-import threading
-import weakref
 from collections.abc import Mapping, Sequence
-from typing import Any, ClassVar, Literal
+from typing import Any
 
 import numpy as np
 
 from .. import api
-from ..controllers import Command, Context, ControllerError, Percepts, register
-from ..scenario import Scenario, load_scenario
+from ..scenario import Scenario
 from .observation import (
+    ACTION_KINDS,
     OBSERVATION_NEEDS,
     ObservationLayout,
     action_bounds,
     build_observation,
 )
 
-#: the registered name of the law that drives the learning followers
-ENV_LAW = "robosquad-env"
-_channels: weakref.WeakValueDictionary[int, _Exchange] = weakref.WeakValueDictionary()
-_next_channel = itertools.count()
-
-
-class _Cancelled(BaseException):
-    """Unwinds a worker blocked inside a tick (a reset or close abandons that tick).
-    A BaseException so that no ``except Exception`` on the way swallows it."""
-
-
-class _Exchange:
-    """The two mailboxes between the environment and the law in the worker."""
-
-    def __init__(self, kind: str) -> None:
-        self.kind = kind
-        self.to_law: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self.to_env: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        self.context: Context | None = None
-
-
-class EnvironmentLaw:
-    """Commands the learning followers with the actions their environment was given for
-    this tick (registered as ``robosquad-env``; environments put it in their scenario,
-    a scenario file never needs to name it)."""
-
-    name: ClassVar[str] = ENV_LAW
-    needs: ClassVar[frozenset[str]] = OBSERVATION_NEEDS
-    communication: ClassVar[Literal["none", "optional", "required"]] = "optional"
-
-    def __init__(self, context: Context, params: Mapping[str, Any]) -> None:
-        ex = _channels.get(params.get("channel", -1))
-        if ex is None:
-            raise ControllerError(f"controller.laws.{ENV_LAW}", "this law is run by "
-                                  "robosquad.envs environments only; choose another law")
-        ex.context = context
-        self.exchange = ex
-
-    def init_memory(self, replicas: int) -> dict[str, np.ndarray]:
-        return {}
-
-    def command(self, percepts: Percepts, memory: dict[str, np.ndarray], robots: np.ndarray,
-                switches: Mapping[str, np.ndarray]) -> Command:
-        ex = self.exchange
-        ex.to_env.put(("percepts", percepts))
-        value = ex.to_law.get()
-        if value is None:
-            raise _Cancelled
-        return Command(value, {}, kind=ex.kind)  # type: ignore[arg-type]
-
-
-register(ENV_LAW, EnvironmentLaw)
-
-
-def _work(sim: api.BatchSimulation, ex: _Exchange) -> None:
-    try:
-        while True:
-            sim.step()
-    except _Cancelled:
-        pass
-    except BaseException as exc:  # noqa: BLE001 - handed to the environment's thread
-        ex.to_env.put(("error", exc))
-
-
-def _stop(ex: _Exchange, holder: list[threading.Thread | None]) -> None:
-    t = holder[0]
-    if t is not None and t.is_alive():
-        ex.to_law.put(None)
-        t.join()
-    holder[0] = None
-
-
-def _env_scenario(sc: Scenario, channel: int) -> Scenario:
-    """The scenario with every follower on the environment law; group leaders keep the
-    law they had (their paths)."""
-    data = sc.model_dump(mode="json", exclude_none=True)
-    default = sc.controller.law
-    for k, rb in enumerate(sc.robots):
-        data["robots"][k]["law"] = ENV_LAW if rb.follow else (rb.law or default)
-    data["controller"].setdefault("laws", {})[ENV_LAW] = {"channel": channel}
-    return load_scenario(data)
-
 
 class Driver:
-    """R replicas of a scenario whose followers take their commands from outside.
+    """R replicas of a scenario whose followers may take their commands from outside.
 
-    ``reset(seeds)`` and ``advance(actions)`` return the observation (R, A, size) of the
-    state they leave, built from the percepts that state's tick has just sensed.
+    ``reset(seeds)`` and ``advance(force)`` return the observation (R, A, size), physical
+    units, of the state they leave, built from the percepts that state's tick has just
+    sensed; :attr:`expert_force` is what the scenario's laws command the agents there.
     """
 
     def __init__(self, scenario: Scenario | Mapping | str, replicas: int = 1, *,
-                 action: str = "force", obstacle_slots: int = 4,
-                 noise: Sequence[Mapping[str, float]] | None = None, threads: int = 1) -> None:
-        self.scenario = load_scenario(scenario)
+                 obstacle_slots: int = 4, noise: Sequence[Mapping[str, float]] | None = None,
+                 threads: int = 1) -> None:
+        self.scenario = api.load_scenario(scenario)
         if not any(rb.follow for rb in self.scenario.robots):
             raise ValueError(f"scenario {self.scenario.name!r}: no robot has follow records, "
                              "so there is no follower to learn")
-        if action not in ("force", "velocity"):
-            raise ValueError(f"action: expected 'force' or 'velocity', got {action!r}")
-        self.kind = action
-        self.exchange = _Exchange(action)
-        self.channel = next(_next_channel)
-        _channels[self.channel] = self.exchange
         self.sim = api.BatchSimulation(
-            _env_scenario(self.scenario, self.channel),
-            [self.scenario.simulation.seed] * int(replicas), noise=noise, threads=threads)
-        ctx = self.exchange.context
-        assert ctx is not None  # set by the law, built with the simulation
+            self.scenario, [self.scenario.simulation.seed] * int(replicas), noise=noise,
+            threads=threads)
+        ctx = self.sim.context
         self.context = ctx
         self.layout = ObservationLayout.of(ctx, obstacle_slots)
         self.agents = self.layout.agents
-        self.bounds = action_bounds(ctx, self.agents, action)
         self.replicas = int(replicas)
         self.robot_ids = self.sim.robot_ids
-        self._holder: list[threading.Thread | None] = [None]
-        self._finalizer = weakref.finalize(self, _stop, self.exchange, self._holder)
-        self._edges = np.array(self.sim.edges, dtype=np.int64).reshape(-1, 2)
-        self._polygons = self.sim.polygons
-        self._radii = self.sim.radii
-        self.percepts: Percepts | None = None
+        N = ctx.n
+        self._agent_of = np.full(N, -1, dtype=np.int64)
+        self._agent_of[self.agents] = np.arange(len(self.agents))
+        # slot error: each agent's records (edges) and their weights
+        f = ctx.edge_follower
+        self._edges = np.flatnonzero(self._agent_of[f] >= 0) if len(f) else np.zeros(0, int)
+        self._e_agent = self._agent_of[f[self._edges]]
+        self._e_weight = ctx.edge_weight[self._edges]
+        self._e_total = np.bincount(self._e_agent, weights=self._e_weight,
+                                    minlength=len(self.agents))
+        self._sensed: Any = None  # the engine's Sensed of the tick about to run
+        self.obs: np.ndarray | None = None
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
-        self.close()
         self.sim.reset(seeds)
-        t = threading.Thread(target=_work, args=(self.sim, self.exchange), daemon=True,
-                             name=f"robosquad-env-{self.channel}")
-        self._holder[0] = t
-        t.start()
-        return self._receive()
+        return self._sense()
 
-    def advance(self, actions: np.ndarray) -> np.ndarray:
-        """One tick with the agents' actions (R, A, 2).
+    def _sense(self) -> np.ndarray:
+        self._sensed = self.sim.sense(OBSERVATION_NEEDS)
+        self.obs = build_observation(self._sensed.percepts, self.context, self.layout)
+        return self.obs
 
-        Not clipped to :attr:`bounds`: the actuator saturates a larger command as it
-        does any (both wheels scaled together), which is also what the robot's built-in
-        law relies on (its formation and avoid forces add up beyond the bound near
-        obstacles); every outcome of such a command is also reached from inside the
-        bounds, so a policy loses nothing by keeping to them.
-        """
-        if self._holder[0] is None:
+    def advance(self, agent_force: np.ndarray) -> np.ndarray:
+        """One tick: the agents' commands (R, A, 2) as forces in their frames (the
+        engine's command unit), the other robots' as their laws gave them."""
+        if self._sensed is None:
             raise RuntimeError("call reset() before step()")
-        value = np.zeros((self.replicas, self.context.n, 2))
-        value[:, self.agents] = actions
-        self.exchange.to_law.put(value)
-        return self._receive()
-
-    def _receive(self) -> np.ndarray:
-        kind, payload = self.exchange.to_env.get()
-        if kind == "error":
-            t = self._holder[0]
-            if t is not None:
-                t.join()
-            self._holder[0] = None
-            raise payload
-        self.percepts = payload
-        return build_observation(payload, self.context, self.layout)
+        force = self._sensed.force.copy()
+        force[:, self.agents] = agent_force
+        self._sensed = None
+        self.sim.act(force)
+        return self._sense()
 
     def close(self) -> None:
-        _stop(self.exchange, self._holder)
+        self._sensed = None
 
-    # ------------------------------------------------------------------ state
+    # ------------------------------------------------------------------ what the tick holds
+    @property
+    def expert_force(self) -> np.ndarray:
+        """(R, A, 2) the scenario's laws' command of every agent for the tick about to
+        run (neighbor following's, by default), as a force."""
+        if self._sensed is None:
+            raise RuntimeError("call reset() first")
+        return self._sensed.force[:, self.agents]
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """(R, A, 2) the agents' (v, omega) as their encoders read them now."""
+        if self._sensed is None:
+            raise RuntimeError("call reset() first")
+        vel = self._sensed.percepts.velocity
+        assert vel is not None
+        return vel[:, self.agents]
+
     @property
     def steps_done(self) -> int:
         return self.sim.steps_done
@@ -205,69 +121,87 @@ class Driver:
         the weighted mean (3.3) of its records' points d2 (cos(theta_l + gamma),
         sin(theta_l + gamma)) from the leader's true pose (eqs. 3.7-3.8)."""
         c = self.context
-        R, N = pose.shape[:2]
+        R, A = pose.shape[0], len(self.agents)
         if not len(self._edges):
-            return np.zeros((R, len(self.agents)))
-        f, lead = self._edges[:, 0], self._edges[:, 1]
-        ang = pose[:, lead, 2] + c.edge_angle
-        px = pose[:, lead, 0] + c.edge_distance * np.cos(ang)
-        py = pose[:, lead, 1] + c.edge_distance * np.sin(ang)
-        w = c.edge_weight
-        sx = np.zeros((R, N))
-        sy = np.zeros((R, N))
-        sw = np.bincount(f, weights=w, minlength=N)
-        np.add.at(sx, (slice(None), f), w * px)
-        np.add.at(sy, (slice(None), f), w * py)
+            return np.zeros((R, A))
+        e = self._edges
+        lead = c.edge_leader[e]
+        ang = pose[:, lead, 2] + c.edge_angle[e]
+        d2 = c.edge_distance[e]
+        w = self._e_weight
+        px = w * (pose[:, lead, 0] + d2 * np.cos(ang))
+        py = w * (pose[:, lead, 1] + d2 * np.sin(ang))
+        # per-agent sums over its records, all replicas in one bincount
+        key = (np.arange(R)[:, None] * A + self._e_agent).ravel()
+        sx = np.bincount(key, weights=px.ravel(), minlength=R * A).reshape(R, A)
+        sy = np.bincount(key, weights=py.ravel(), minlength=R * A).reshape(R, A)
         a = self.agents
-        dx = pose[:, a, 0] - sx[:, a] / sw[a]
-        dy = pose[:, a, 1] - sy[:, a] / sw[a]
-        return np.hypot(dx, dy)
+        return np.hypot(pose[:, a, 0] - sx / self._e_total, pose[:, a, 1] - sy / self._e_total)
 
-    def in_contact(self, pose: np.ndarray) -> np.ndarray:
-        """(R, A) the agent's disc overlaps another robot's or an obstacle polygon."""
-        R, N = pose.shape[:2]
-        xy = pose[..., :2]
-        rad = self._radii
-        d = np.linalg.norm(xy[:, :, None] - xy[:, None, :], axis=-1)
-        np.einsum("rii->ri", d)[...] = np.inf
-        hit = (d < rad[:, None] + rad[None, :]).any(axis=-1)
-        for poly in self._polygons:
-            hit |= _polygon_distance(xy, poly) < rad
-        return hit[:, self.agents]
-
-
-def _polygon_distance(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Distance of points (..., 2) from a closed polygon (V, 2); 0 inside."""
-    a = poly
-    b = np.roll(poly, -1, axis=0)
-    ab = b - a
-    ap = xy[..., None, :] - a
-    t = np.clip((ap * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-300), 0.0, 1.0)
-    near = a + t[..., None] * ab
-    dist = np.linalg.norm(xy[..., None, :] - near, axis=-1).min(axis=-1)
-    # crossing number: a horizontal ray from the point crosses the boundary an odd
-    # number of times when the point is inside
-    y = xy[..., 1][..., None]
-    x = xy[..., 0][..., None]
-    straddle = (a[:, 1] > y) != (b[:, 1] > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xc = a[:, 0] + (y - a[:, 1]) * ab[:, 0] / ab[:, 1]
-    inside = (straddle & (x < xc)).sum(-1) % 2 == 1
-    return np.where(inside, 0.0, dist)
+    def in_contact(self) -> np.ndarray:
+        """(R, A) the agent touches another robot or an obstacle polygon now: the
+        engine's own contacts of the state (present robots only)."""
+        pairs, polys = self.sim.contacts()
+        A = len(self.agents)
+        hit = np.zeros(self.replicas * A, dtype=bool)
+        for col in (1, 2):
+            k = self._agent_of[pairs[:, col]]
+            ok = k >= 0
+            hit[pairs[ok, 0] * A + k[ok]] = True
+        k = self._agent_of[polys[:, 1]]
+        ok = k >= 0
+        hit[polys[ok, 0] * A + k[ok]] = True
+        return hit.reshape(self.replicas, A)
 
 
-def rewards(driver: Driver, actions: np.ndarray, *, collision_penalty: float,
-            effort_penalty: float) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """(R, A) reward of the tick just done and its parts: ``-slot_error -
-    collision_penalty * in_contact - effort_penalty * effort``, effort the mean square
-    of the action as a fraction of its bound (1 at the bound in both components)."""
-    pose = driver.pose()
-    err = driver.slot_error(pose)
-    contact = driver.in_contact(pose)
-    frac = actions / driver.bounds
-    effort = 0.5 * (frac ** 2).sum(-1)
-    r = -err - collision_penalty * contact - effort_penalty * effort
-    return r, {"slot_error": err, "in_contact": contact, "effort": effort}
+class ActionMap:
+    """How an agent's action becomes the engine's command (a force in the robot's frame,
+    the unit of ``Command(kind="force")``: the actuator asks for the centre velocity
+    u = F dt / m, v = u_x, omega = u_y / l).
+
+    ``velocity``: the action is the velocity command (v, omega) itself.
+    ``force``: the action is a force through the robot's dynamics: it changes the
+    velocity the robot has, v' = v + F_x dt / m, omega' = omega + F_y dt / (m l) (so a zero
+    force keeps the robot going as it goes; the wheels' bounds and acceleration limit
+    then apply as to any command).
+    ``residual``: the action is added to the expert's command (in velocity mode as a
+    velocity change, in force mode as a force); a zero action is the expert's.
+    ``scale`` (A, 2): the physical size of an action of 1 (:func:`action_bounds`).
+    """
+
+    def __init__(self, driver: Driver, kind: str, residual: bool) -> None:
+        if kind not in ACTION_KINDS:
+            raise ValueError(f"action: expected one of {ACTION_KINDS}, got {kind!r}")
+        c, a = driver.context, driver.agents
+        self.kind = kind
+        self.residual = bool(residual)
+        self.scale = action_bounds(c, a, kind)
+        # velocity (v, omega) -> force: the inverse of the actuator's map
+        self.gain = np.stack([c.mass[a] / c.dt, c.mass[a] * c.turn_length[a] / c.dt], axis=-1)
+
+    def to_force(self, action: np.ndarray, driver: Driver) -> np.ndarray:
+        """(R, A, 2) engine command of physical actions (R, A, 2)."""
+        if self.residual:
+            extra = action * self.gain if self.kind == "velocity" else action
+            out: np.ndarray = driver.expert_force + extra
+            return out
+        if self.kind == "velocity":
+            out = action * self.gain
+            return out
+        out = driver.velocity * self.gain + action
+        return out
+
+    def expert(self, driver: Driver) -> np.ndarray:
+        """(R, A, 2) the physical action that gives the expert's command (zero in
+        residual mode)."""
+        ef = driver.expert_force
+        if self.residual:
+            return np.zeros_like(ef)
+        if self.kind == "velocity":
+            out: np.ndarray = ef / self.gain
+            return out
+        out = ef - driver.velocity * self.gain
+        return out
 
 
 def check_penalty(name: str, value: float) -> float:

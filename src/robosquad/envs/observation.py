@@ -43,7 +43,7 @@ OWN_FIELDS = ("v", "omega", "odo_a", "odo_b", "odo_theta", "heading")
 #: the percept groups an observation is built from
 OBSERVATION_NEEDS = frozenset({"leaders", "communication", "obstacles", "velocity", "odometry",
                                "compass"})
-ACTION_KINDS = ("force", "velocity")
+ACTION_KINDS = ("velocity", "force")
 
 
 @dataclass(frozen=True)
@@ -197,13 +197,14 @@ def percepts_from_observation(obs: np.ndarray, ctx: Context, layout: Observation
 
 
 def action_bounds(ctx: Context, agents: np.ndarray, kind: str) -> np.ndarray:
-    """(A, 2) the largest useful |action| per component.
+    """(A, 2) the physical size of an action of 1 per component.
 
-    A force (f_x, f_y) asks the actuator for u = F dt / m, v = u_x, omega = u_y / l, and
-    the wheels then run at v -/+ omega d / 2, both scaled down together to the wheel
-    bound. So |v| <= v_max and |omega| <= 2 v_max / d cover every wheel command the
-    robot can carry out: f_x up to m v_max / dt, f_y up to 2 m l v_max / (d dt)
-    (25 N each for the thesis-sized robots of the examples, F_max's own value).
+    Velocity: |v| <= v_max and |omega| <= 2 v_max / d cover every wheel command the
+    robot can carry out (the wheels run at v -/+ omega d / 2, both scaled down together
+    to the wheel bound). Force: the force that changes the velocity by as much in one
+    tick (u = F dt / m, v = u_x, omega = u_y / l): f_x up to m v_max / dt, f_y up to
+    2 m l v_max / (d dt) (25 N each for the thesis-sized robots of the examples, F_max's
+    own value).
     """
     if kind not in ACTION_KINDS:
         raise ValueError(f"action: expected one of {ACTION_KINDS}, got {kind!r}")
@@ -212,3 +213,42 @@ def action_bounds(ctx: Context, agents: np.ndarray, kind: str) -> np.ndarray:
     if kind == "velocity":
         return np.stack([vmax, 2.0 * vmax / d], axis=-1)
     return np.stack([m * vmax / ctx.dt, 2.0 * m * ll * vmax / (d * ctx.dt)], axis=-1)
+
+
+#: normalised observations are clipped to +- this many scales
+OBSERVATION_CLIP = 10.0
+
+
+def formation_spacing(ctx: Context) -> float:
+    """The length scale of a team: the median slot distance d2 of its follow records
+    (1 m when there is none)."""
+    d2 = np.asarray(ctx.edge_distance, dtype=float)
+    d2 = d2[d2 > 0]
+    return float(np.median(d2)) if len(d2) else 1.0
+
+
+def observation_scale(ctx: Context, layout: ObservationLayout) -> np.ndarray:
+    """(size,) the scale of every entry of an observation row: lengths (d1, d2, obstacle
+    distance) by the formation spacing s, angles (alpha, beta, gamma, bearings, the
+    compass heading) by pi, speeds (v_l, v) by the largest wheel bound v_max, omega by
+    2 v_max / d, the odometry by what one tick at those speeds covers; flags and
+    weights 1. A normalised row is ``clip(row / scale, -10, 10)``."""
+    s = formation_spacing(ctx)
+    vmax = float(np.max(ctx.max_wheel))
+    wmax = float(np.max(2.0 * ctx.max_wheel / ctx.diameter))
+    rec = {"present": 1.0, "visible": 1.0, "in_range": 1.0, "d1": s, "alpha": np.pi,
+           "comm": 1.0, "beta": np.pi, "v_l": vmax, "d2": s, "gamma": np.pi, "weight": 1.0}
+    ob = {"present": 1.0, "distance": s, "bearing": np.pi}
+    own = {"v": vmax, "omega": wmax, "odo_a": vmax * ctx.dt, "odo_b": vmax * ctx.dt,
+           "odo_theta": wmax * ctx.dt, "heading": np.pi}
+    out = ([rec[f] for f in RECORD_FIELDS] * layout.max_leaders
+           + [ob[f] for f in OBSTACLE_FIELDS] * layout.obstacle_slots
+           + [own[f] for f in OWN_FIELDS])
+    return np.asarray(out, dtype=float)
+
+
+def normalise(obs: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Observation rows (..., size) in scales, clipped, as float32."""
+    out: np.ndarray = np.clip(obs / scale, -OBSERVATION_CLIP, OBSERVATION_CLIP).astype(
+        np.float32)
+    return out

@@ -11,15 +11,9 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from ..scenario import Scenario
+from .observation import ObservationLayout
 from .render import RENDER_MODES, Renderer, Rendering, check_render_mode
 from .task import Task
-
-OBS_DTYPE = np.float64
-
-
-def observation_box(size: int) -> spaces.Box:
-    # float64: the observation holds the percepts' own numbers, unrounded
-    return spaces.Box(-np.inf, np.inf, shape=(size,), dtype=OBS_DTYPE)
 
 
 class FormationParallelEnv(Rendering, ParallelEnv):
@@ -27,7 +21,7 @@ class FormationParallelEnv(Rendering, ParallelEnv):
     their paths with their own law. See docs/envs.md for the observation, the action,
     the reward, termination and truncation.
 
-    >>> env = FormationParallelEnv("examples/groupB_grid6_eight.yaml")  # doctest: +SKIP
+    >>> env = parallel_env("examples/groupB_grid6_eight.yaml")  # doctest: +SKIP
     >>> obs, infos = env.reset(seed=1)  # doctest: +SKIP
     """
 
@@ -43,9 +37,12 @@ class FormationParallelEnv(Rendering, ParallelEnv):
         self.agents: list[str] = []
         self._index = {a: k for k, a in enumerate(self.possible_agents)}
         size = self.task.layout.size
-        self._obs_spaces = {a: observation_box(size) for a in self.possible_agents}
-        b = self.task.bounds
-        self._act_spaces = {a: spaces.Box(-b[k], b[k], dtype=np.float64)
+        dt = self.task.obs_dtype
+        hi = self.task.obs_high
+        self._obs_spaces = {a: spaces.Box(-hi, hi, shape=(size,), dtype=dt)
+                            for a in self.possible_agents}
+        b = self.task.action_high.astype(dt)
+        self._act_spaces = {a: spaces.Box(-b[k], b[k], dtype=dt)
                             for a, k in self._index.items()}
         self._np_random, _ = seeding.np_random(None)
         self._renderer: Renderer | None = None
@@ -59,9 +56,15 @@ class FormationParallelEnv(Rendering, ParallelEnv):
         return self._act_spaces[agent]
 
     @property
-    def layout(self):  # type: ignore[no-untyped-def]
+    def layout(self) -> ObservationLayout:
         """Where each number sits in an observation (:class:`ObservationLayout`)."""
         return self.task.layout
+
+    def expert_action(self) -> dict[str, np.ndarray]:
+        """Every live agent's scenario-law action for the next step
+        (:meth:`Task.expert_action`), in its action space's units."""
+        e = self.task.expert_action()[0]
+        return {a: e[self._index[a]].astype(self._act_spaces[a].dtype) for a in self.agents}
 
     def reset(self, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[dict, dict]:
@@ -79,7 +82,7 @@ class FormationParallelEnv(Rendering, ParallelEnv):
         return self._split(obs[0]), {a: {} for a in self.agents}
 
     def _split(self, rows: np.ndarray) -> dict[str, np.ndarray]:
-        return {a: rows[self._index[a]].astype(OBS_DTYPE) for a in self.agents}
+        return {a: rows[self._index[a]] for a in self.agents}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
@@ -103,3 +106,10 @@ class FormationParallelEnv(Rendering, ParallelEnv):
         if self.render_mode == "human":
             self.render()
         return obs, rew, term, trunc, infos
+
+
+def parallel_env(scenario: Scenario | Mapping | str, **options: Any) -> FormationParallelEnv:
+    """PettingZoo's entry point: the followers of ``scenario`` as a parallel
+    environment (``robosquad.envs.parallel_env(...)``; options as
+    :class:`FormationParallelEnv`)."""
+    return FormationParallelEnv(scenario, **options)

@@ -44,7 +44,7 @@ from .observation import (
 FEATURES = ("p_x", "p_y", "ff_x", "ff_y", "v", "omega", "rep_x", "rep_y", "blind")
 #: the length scale of the obstacle summary, m (a robot's size)
 REPULSION_SCALE = 0.3
-FORMAT = 1
+FORMAT = 2  # 2: "force" actions act through the dynamics (v + F dt / m)
 
 
 def features(obs: np.ndarray, layout: ObservationLayout) -> np.ndarray:
@@ -82,7 +82,7 @@ def forward(x: np.ndarray, w1: np.ndarray, b1: np.ndarray, w2: np.ndarray,
 
 
 def save_policy(path: str | os.PathLike[str], params: Mapping[str, np.ndarray],
-                layout: ObservationLayout, action: str = "force") -> None:
+                layout: ObservationLayout, action: str = "velocity") -> None:
     """Write weights ``w1, b1, w2, b2`` with what they were trained on, atomically."""
     meta = {"format": np.array(FORMAT), "observation_size": np.array(layout.size),
             "obstacle_slots": np.array(layout.obstacle_slots),
@@ -182,11 +182,15 @@ class PolicyLaw:
         value = goal * (c.mass / c.dt)[None, :, None] * np.ones((percepts.replica_count(),
                                                                 c.n, 2))
         action = self.act(build_observation(percepts, c, self.layout))
+        a = self.layout.agents
+        # the environments' action map (robosquad.envs.core.ActionMap)
+        gain = np.stack([c.mass[a] / c.dt, c.mass[a] * c.turn_length[a] / c.dt], axis=-1)
         if self.action == "velocity":
-            m = c.mass[self.layout.agents] / c.dt
-            ll = c.turn_length[self.layout.agents]
-            action = np.stack([m * action[..., 0], m * ll * action[..., 1]], axis=-1)
-        value[:, self.layout.agents] = action
+            action = action * gain
+        else:  # a force through the dynamics: it changes the velocity the robot has
+            assert percepts.velocity is not None
+            action = percepts.velocity[:, a] * gain + action
+        value[:, a] = action
         return Command(value, {}, kind="force")
 
 

@@ -132,8 +132,9 @@ class Rendering:
             return None
         d = self.task.driver
         if self._renderer is None:
-            self._renderer = Renderer(self.task.scenario, self.render_mode, d._edges,
-                                      d._radii, d._polygons)
+            edges = np.array(d.sim.edges, dtype=np.int64).reshape(-1, 2)
+            self._renderer = Renderer(self.task.scenario, self.render_mode, edges,
+                                      d.sim.radii, d.sim.polygons)
         return self._renderer.draw(d.pose()[0], d.agents, d.sim.time)
 
     def close(self) -> None:

@@ -4,9 +4,10 @@ Why shared rather than one learning follower: the followers are the same robots 
 the same thing relative to their own leaders, so one policy applied to each follower's
 own observation is the natural controller (it is what the ``policy`` law runs), and a
 single learner among fixed neighbours would learn to exploit them rather than to
-follow. The observation is the followers' rows stacked, (A, size); the action is one
-row per follower, (A, 2); the reward is the mean of the followers' rewards (a team
-reward; ``info["agent_rewards"]`` has each one).
+follow. The observation is the followers' rows one after the other, flat (A * size,);
+the action likewise (A * 2,), agent k's (v, omega) or force at ``2k, 2k + 1``; the
+reward is the mean of the followers' rewards (a team reward; ``info["agent_rewards"]``
+has each one). Registered as ``robosquad/Formation-v0`` (``import robosquad.envs``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..scenario import Scenario
+from .observation import ObservationLayout
 from .render import RENDER_MODES, Renderer, Rendering, check_render_mode
 from .task import Task
 
@@ -34,14 +36,24 @@ class FormationEnv(Rendering, gymnasium.Env):
         self.render_mode = check_render_mode(render_mode)
         self.task = Task(scenario, 1, **options)
         A, size = len(self.task.agents), self.task.layout.size
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(A, size), dtype=np.float64)
-        b = self.task.bounds
-        self.action_space = spaces.Box(-b, b, dtype=np.float64)
+        hi = self.task.obs_high
+        self.observation_space = spaces.Box(-hi, hi, shape=(A * size,),
+                                            dtype=self.task.obs_dtype)
+        b = self.task.action_high.ravel()
+        self.action_space = spaces.Box(-b.astype(self.task.obs_dtype),
+                                       b.astype(self.task.obs_dtype),
+                                       dtype=self.task.obs_dtype)
         self._renderer: Renderer | None = None
 
     @property
-    def layout(self):  # type: ignore[no-untyped-def]
+    def layout(self) -> ObservationLayout:
+        """Where each number sits in an agent's row (:class:`ObservationLayout`)."""
         return self.task.layout
+
+    def expert_action(self) -> np.ndarray:
+        """The action (flat, like :attr:`action_space`) that gives every follower its
+        scenario law's command for the next step (:meth:`Task.expert_action`)."""
+        return self.task.expert_action()[0].ravel().astype(self.action_space.dtype)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -50,13 +62,18 @@ class FormationEnv(Rendering, gymnasium.Env):
         obs = self.task.reset([engine_seed])[0]
         if self.render_mode == "human":
             self.render()
-        return obs, {"seed": engine_seed}
+        return obs.ravel(), {"seed": engine_seed}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
-        out = self.task.step(np.asarray(action, dtype=float)[None])
-        info = {k: v[0] for k, v in out.parts.items()}
+        A = len(self.task.agents)
+        a = np.asarray(action, dtype=float)
+        if a.size != 2 * A:
+            raise ValueError(f"action: expected {2 * A} numbers (2 per follower), got "
+                             f"shape {a.shape}")
+        out = self.task.step(a.reshape(1, A, 2))
+        info: dict[str, Any] = {k: v[0] for k, v in out.parts.items()}
         info["agent_rewards"] = out.rewards[0]
         if self.render_mode == "human":
             self.render()
-        return (out.obs[0], float(out.rewards[0].mean()), bool(out.terminated[0]),
+        return (out.obs[0].ravel(), float(out.rewards[0].mean()), bool(out.terminated[0]),
                 bool(out.truncated[0]), info)
