@@ -122,3 +122,30 @@ def test_sweep_parquet_types_come_from_the_store_schema(tmp_path):
     assert str(t.schema.field("formation_lost").type) == "double"  # no run lost: still s
     assert str(t.schema.field("collisions_total").type) == "int64"
     assert t.column("formation_lost").to_pylist() == [None]
+
+
+def test_a_formation_event_to_a_leader_out_of_range_warns(tmp_path, capsys):
+    import json
+
+    d = {
+        "schema_version": 1, "simulation": {"steps": 30},
+        "sensing": {"robot": {"range": 5.0}},
+        "robots": [
+            {"id": 0, "pose": [0, 0, 0], "path": LINE},
+            {"id": 1, "pose": [-1, 0, 0], "follow": [{"robot": 0, "distance": 1, "angle": 180}]},
+            {"id": 2, "pose": [-2, 0, 0], "follow": [{"robot": 1, "distance": 1, "angle": 180}]},
+            {"id": 9, "pose": [-40, 0, 0], "path": LINE},
+        ],
+        "events": [
+            {"at": 1.0, "formation": {"follow": {2: [{"robot": 9, "distance": 1, "angle": 180}]}}},
+            {"at": 2.0, "formation": {"follow": {2: [{"robot": 0, "distance": 2, "angle": 180}]}}},
+        ],
+    }
+    f = tmp_path / "e.yaml"
+    f.write_text(yaml.safe_dump(d))
+    assert main(["run", str(f), "--out", str(tmp_path / "o"), "--no-snapshot", "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "events[0].formation.follow.2: at 1 s robot 2" in err and "range 5 m" in err
+    assert "events[1]" not in err  # robot 0 is 2 m away: in range
+    doc = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert [w for w in doc["warnings"] if w.startswith("events[0].formation")]

@@ -294,7 +294,10 @@ def _run_into(
         result = _simulate(simulate, sc, path, threads=threads)
     seconds = time.perf_counter() - t0
     written: list[Path] = []
-    doc = metrics_document(result, str(path), overrides, seconds, warnings)
+    late = event_range_warnings(result)
+    for w in late:
+        err.print(f"warning: {path}: {w}", markup=False, highlight=False)
+    doc = metrics_document(result, str(path), overrides, seconds, [*(warnings or []), *late])
     header = (
         f"robosquad resolved scenario: {path}"
         + (f" with {overrides}" if overrides else "")
@@ -424,6 +427,39 @@ def run_command(
         )
         for p in written:
             out.print(f"  {p}")
+
+
+def event_range_warnings(result) -> list[str]:
+    """``formation`` events that give a robot leaders of which none is within
+    ``sensing.robot.range`` where the robots stood when the event applied: the robot sees
+    no leader then (and stands still) - the events' twin of the start-pose warning."""
+    import math
+
+    from ..scenario.events import action_of, event_tick
+
+    sc = result.scenario
+    reach = sc.sensing.robot.range
+    index = {int(i): k for k, i in enumerate(result.robot_ids)}
+    out = []
+    for n, ev in enumerate(sc.events):
+        name, act = action_of(ev)
+        k = event_tick(ev.at, sc.simulation.dt)
+        if name != "formation" or k > result.steps:
+            continue
+        pose = result.trajectory[k]
+        for rid, recs in act.follow.items():
+            if not recs or rid not in index:
+                continue
+            me = pose[index[rid]]
+            gaps = [math.hypot(*(pose[index[r.robot]][:2] - me[:2])) for r in recs
+                    if r.robot in index]
+            if gaps and min(gaps) > reach:
+                leaders = ", ".join(str(r.robot) for r in recs)
+                out.append(
+                    f"events[{n}].formation.follow.{rid}: at {ev.at:g} s robot {rid} is "
+                    f"{min(gaps):.3g} m from its nearest new leader (of {leaders}), beyond "
+                    f"sensing.robot.range {reach:g} m; it sees no leader then")
+    return out
 
 
 def summary_error(doc: dict) -> str:

@@ -4,6 +4,7 @@
 # repair: none they stop behind it (docs/model.md, "Repair").
 schema_version: 1
 name: events_grid12_failure
+description: Grid of 12 marching ahead; the middle robot (id 4) fails at 20 s and stops, the robots behind it adopt its leader (repair adopt)
 simulation: {steps: 600}
 controller: {repair: adopt}
 formation: {template: grid, rows: 4, cols: 3, spacing: 1.0}

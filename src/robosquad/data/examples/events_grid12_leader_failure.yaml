@@ -5,6 +5,7 @@
 # stops (docs/model.md, "Repair").
 schema_version: 1
 name: events_grid12_leader_failure
+description: Grid of 12 marching ahead; the group leader (id 0) fails at 20 s and stops, its first follower takes over its path (repair adopt)
 simulation: {steps: 600}
 controller: {repair: adopt}
 formation: {template: grid, rows: 4, cols: 3, spacing: 1.0}
