@@ -38,12 +38,13 @@ def _run_mean(a: np.ndarray, robots_first: bool = False) -> np.ndarray:
     """(R,) the mean of each run's block ``a[r]`` (steps, robots), in the order numpy
     sums the per-run array: numpy's sum of one array is pairwise in memory order, and
     the per-run blocks taken with an index over the robots (``lead[:, followers]``)
-    lie robot by robot in memory (``robots_first``), the others step by step. Along
-    the rows of one (R, M) array numpy would sum across the runs, in another order, so
-    each row is reduced by itself."""
+    lie robot by robot in memory (``robots_first``), the others step by step. Each
+    run's block laid out so as one contiguous row, a reduction along the rows sums
+    each row pairwise as that array alone."""
     block = np.swapaxes(a, -1, -2) if robots_first else a
     flat = np.ascontiguousarray(block).reshape(a.shape[0], -1)
-    return np.array([row.mean() for row in flat], dtype=float)
+    out: np.ndarray = flat.mean(axis=-1)
+    return out
 
 
 def _num(x: Any) -> float | None:
@@ -53,6 +54,15 @@ def _num(x: Any) -> float | None:
 
 def _nums(a: np.ndarray) -> list[float | None]:
     return [None if math.isnan(v) else v for v in np.asarray(a, dtype=float).ravel().tolist()]
+
+
+def _rows(a: np.ndarray) -> list[list[float | None]]:
+    """Each run's row of ``a`` (R, M) as JSON numbers (NaN: None)."""
+    a = np.asarray(a, dtype=float)
+    if not np.isnan(a).any():
+        out: list[list[float | None]] = a.tolist()
+        return out
+    return [_nums(row) for row in a]
 
 
 def motion_directions_batch(pose: np.ndarray) -> np.ndarray:
@@ -172,6 +182,9 @@ def runs_metrics(
             *of_followers(fol & in_group),
         ))
     thr_out = _num(thr) if math.isfinite(thr) else None
+    lengths_l = _rows(lengths)
+    effort_l = None if effort is None else _rows(effort)
+    group_rows = [_rows(gs["per_robot"][:, members]) for _, _, members, *_ in groups]
     out = []
     for r in range(runs):
         out.append({
@@ -192,7 +205,7 @@ def runs_metrics(
                     "robots": rids,
                     "average_formation_error": _num(gs["average"][r, g]),
                     "max_formation_error": _num(gs["max"][r, g]),
-                    "per_robot_formation_error": _nums(gs["per_robot"][r, members]),
+                    "per_robot_formation_error": group_rows[g][r],
                     "settling_time": _num(group_settle[r, g]),
                     "roughness": g_rough[r],
                     "formation_lost": g_lost[r],
@@ -204,8 +217,8 @@ def runs_metrics(
             "settling_time": _num(settle[r]),
             "min_surface_distance": None if gap is None else _num(gap[r]),
             "path_length": float(path[r]),
-            "per_robot_path_length": _nums(lengths[r]),
+            "per_robot_path_length": lengths_l[r],
             "control_effort": None if effort_mean is None else float(effort_mean[r]),
-            "per_robot_control_effort": None if effort is None else _nums(effort[r]),
+            "per_robot_control_effort": None if effort_l is None else effort_l[r],
         })
     return out

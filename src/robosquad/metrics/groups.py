@@ -171,9 +171,9 @@ def group_errors(
     held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
     phi = np.where(idx >= 0, held, start[..., None, :])  # (..., T, G)
     rel = slots - ((member.T @ slots) / count[:, None])[inv]  # (N, 2)
-    ph = phi[..., inv]  # (..., T, N)
     cr = c[..., 1:, :, :][..., inv, :]  # (..., T, N, 2)
-    cs, sn = np.cos(ph), np.sin(ph)
+    # each group's direction turned once, then handed to its members (the same values)
+    cs, sn = np.cos(phi)[..., inv], np.sin(phi)[..., inv]  # (..., T, N)
     wx = cr[..., 0] + cs * rel[:, 0] - sn * rel[:, 1]
     wy = cr[..., 1] + sn * rel[:, 0] + cs * rel[:, 1]
     errors: np.ndarray = np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy)
