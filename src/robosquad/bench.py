@@ -228,22 +228,24 @@ def _register_pursuit() -> None:
 
 _CHILD = """
 import json, resource, sys, time
-t0 = time.perf_counter()
+clock = time.process_time  # CPU seconds: what the stage cost on a machine shared with others
+t0, c0 = time.perf_counter(), clock()
 from robosquad.bench import grid_team
 from robosquad.engine import Engine
 from robosquad.scenario import load_scenario
 n, threads = int(sys.argv[1]), int(sys.argv[2])
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), clock()
 sc = load_scenario(grid_team(n))
-t2 = time.perf_counter()
+t2, c2 = time.perf_counter(), clock()
 eng = Engine(sc, threads=threads)
-t3 = time.perf_counter()
+t3, c3 = time.perf_counter(), clock()
 eng.step()
 t4 = time.perf_counter()
 eng.step()
 t5 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "load_s": t2 - t1, "engine_s": t3 - t2,
                   "first_tick_s": t4 - t3, "tick_s": t5 - t4, "total_s": t5 - t0,
+                  "load_cpu_s": c2 - c1, "engine_cpu_s": c3 - c2,
                   "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
@@ -275,12 +277,15 @@ def million_row(out: dict, threads: int, n: int = 1_000_000) -> dict:
         "peak_rss_bytes": c["peak_rss_bytes"], "law": "neighbor-following",
         "case": "grid template build", "load_s": c["load_s"], "engine_s": c["engine_s"],
         "first_tick_s": c["first_tick_s"], "build_s": build,
+        "load_cpu_s": c["load_cpu_s"], "engine_cpu_s": c["engine_cpu_s"],
+        "build_cpu_s": c["load_cpu_s"] + c["engine_cpu_s"],
     }
     out["engine"].append(row)
     _print_row("engine", n, 1, 0, n / c["tick_s"], threads, c["tick_s"])
     print(f"  grid template: load + validate {c['load_s']:.1f} s, engine {c['engine_s']:.1f} s "
-          f"(build {build:.1f} s), first tick {c['first_tick_s']:.2f} s; peak memory "
-          f"{c['peak_rss_bytes'] / 2**30:.2f} GiB", flush=True)
+          f"(build {build:.1f} s, {row['build_cpu_s']:.1f} s of CPU), first tick "
+          f"{c['first_tick_s']:.2f} s; peak memory {c['peak_rss_bytes'] / 2**30:.2f} GiB",
+          flush=True)
     return row
 
 
