@@ -34,8 +34,14 @@ def interval(
     samples: int = 2000,
     seed: int = 0,
 ) -> Interval:
-    """Mean of the finite values of ``x`` and its ``confidence`` interval (t or bootstrap);
-    no interval (None) with fewer than two values."""
+    """Mean of the finite values of ``x`` and its ``confidence`` interval; no interval
+    (None) with fewer than two values.
+
+    ``method="t"``: Student's t, ``mean +- t_{(1+conf)/2, n-1} sd / sqrt(n)``
+    (``scipy.stats.t``). ``method="bootstrap"``: ``scipy.stats.bootstrap`` of the mean,
+    its percentile method over ``samples`` resamples of the values, drawn by a
+    generator seeded with ``seed`` (the same values and seed give the same interval).
+    """
     v = np.asarray(x, dtype=float)
     v = v[np.isfinite(v)]
     n = int(v.size)
@@ -48,7 +54,10 @@ def interval(
         sd = float(v.std(ddof=1))
         half = float(stats.t.ppf(0.5 + confidence / 2, n - 1)) * sd / math.sqrt(n)
         return Interval(n, mean, mean - half, mean + half)
-    rng = np.random.default_rng(seed)
-    means = v[rng.integers(0, n, size=(samples, n))].mean(axis=1)
-    lo, hi = np.quantile(means, [0.5 - confidence / 2, 0.5 + confidence / 2])
-    return Interval(n, mean, float(lo), float(hi))
+    if method != "bootstrap":
+        raise ValueError(f"interval: method must be 't' or 'bootstrap', got {method!r}")
+    res = stats.bootstrap((v,), np.mean, confidence_level=confidence, n_resamples=samples,
+                          method="percentile", vectorized=True,
+                          random_state=np.random.default_rng(seed))
+    ci = res.confidence_interval
+    return Interval(n, mean, float(ci.low), float(ci.high))
