@@ -23,6 +23,7 @@ from robosquad.sweep import (
     load_sweep,
     make_batches,
     make_run_id,
+    read_runs,
     run_batch,
     run_sweep,
     summarize,
@@ -290,3 +291,15 @@ def test_shipped_example_specs_expand():
     assert specs
     sizes = {p.name: len(load_sweep(p).runs) for p in specs}
     assert sizes["grid6_noise.yaml"] >= 50
+
+
+def test_a_template_key_can_be_swept(tmp_path):
+    """Overrides follow the one rule of --set: on the base's document as written, so a
+    sweep over formation.count runs formations of that many robots."""
+    sw = load_sweep({"base": "geese_v9", "grid": {"formation.count": [3, 5]}, "steps": 2,
+                     "metrics": ["per_robot_formation_error"]})
+    assert run_sweep(sw, tmp_path, workers=1).new == 2
+    cols, rows = read_runs(tmp_path)
+    sizes = {json.loads(r[cols.index("params")])["formation.count"]:
+             len(json.loads(r[cols.index("per_robot_formation_error")])) for r in rows}
+    assert sizes == {3: 3, 5: 5}
