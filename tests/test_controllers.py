@@ -346,6 +346,45 @@ def test_split_neighbor_following_equals_the_fused_tick(law, communication):
     assert (fused.state.x - compile_team(rs.load_scenario(sc)).pose0[:, 0]).min() > 1.5
 
 
+@pytest.fixture(scope="module")
+def compiled_law():
+    """The compiled example law of docs/controllers.md, executed as written."""
+    code = [b for b in doc_blocks("python") if "class CloseIn" in b]
+    assert len(code) == 1, "docs/controllers.md: expected one CloseIn example"
+    namespace: dict = {"__name__": "controllers_compiled_example"}
+    exec(compile(code[0], str(DOC), "exec"), namespace)  # noqa: S102 - our own document
+    yield namespace
+    robosquad.controllers.unregister("close-in")
+
+
+def test_docs_compiled_law_runs_fused_and_split_alike(law, compiled_law):
+    class Split(compiled_law["CloseIn"]):  # inherits the offer, so it runs split
+        name = "close-in-split"
+
+    law("close-in-split", Split)
+    sc = column(n=3, steps=300, noise=0.002)
+    sc["controller"]["law"] = "close-in"
+    fused = Engine(rs.load_scenario(sc), seeds=[4, 5])
+    sc["controller"]["law"] = "close-in-split"
+    split = Engine(rs.load_scenario(sc), seeds=[4, 5])
+    assert fused.model.fused and not split.model.fused
+    for _ in range(300):
+        ia, ib = fused.step(), split.step()
+        for f in ("sees_leader", "total_force", "leader_visible", "contacts"):
+            assert np.array_equal(getattr(ia, f), getattr(ib, f)), f
+    for f in ("x", "y", "theta", "v", "omega", "wheel_left", "wheel_right", "odometry"):
+        assert np.array_equal(getattr(fused.state, f), getattr(split.state, f)), f
+    assert np.array_equal(fused.state.memory["close-in"]["unseen"],
+                          split.state.memory["close-in-split"]["unseen"])
+    # what the law says it does: the leader in sight throughout, each follower settles
+    # where its demand 0.5 (d - 1) m/s equals the column's 0.2 m/s, d = 1.4 m behind
+    assert not fused.state.memory["close-in"]["unseen"].any()
+    pose = fused.state.pose
+    for k in (1, 2):
+        gap = np.hypot(*(pose[:, k - 1, :2] - pose[:, k, :2]).T)
+        np.testing.assert_allclose(gap, 1.4, atol=0.03)
+
+
 # --------------------------------------------------------------------------- (e) communication
 class NeedsRadio(ConstantVelocity):
     name = "needs-radio"

@@ -6,9 +6,11 @@ several leaders combined by a weighted mean (3.3); the blind rule (hold the last
 formation force while no leader is visible, 4.3.2 B); goal, avoid obstacle and
 local-minimum escape (4.3.2 A, C, D); all summed by eq. 4.1.
 
-Its arithmetic lives in :func:`robosquad.engine.tick.nf_robot` (compiled), used
-both by the fused tick when every robot runs this law and, through
-:meth:`NeighborFollowing.command`, on the split path beside other laws.
+Its arithmetic is compiled (:mod:`robosquad.controllers.kernels`): the law offers
+its per-robot stage to the engine (:meth:`NeighborFollowing.fused`), which runs it
+inside the fused tick when every robot runs this law; beside other laws,
+:meth:`NeighborFollowing.command` runs the same stage over the split tick's
+percepts.
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from ..law import PERCEPTS, Command, Context, ControllerError, Fused, Percepts
-from ..scenario.model import SWITCH_NAMES
 
 
 class NeighborFollowing:
@@ -44,12 +45,17 @@ class NeighborFollowing:
     MEMORY = ("held_force", "prev_meas", "prev_valid", "beta_memory", "escape_side",
               "reckoned", "blind_ticks", "held_heading", "history", "history_count")
 
-    def fused(self) -> Fused:
-        """The offer to run inside the engine's compiled tick (:class:`robosquad.law.Fused`)."""
-        from ..engine.jit import DIGEST
-        from ..engine.tick import nf_robot
+    def stage(self) -> Fused:
+        """The law's compiled stage (:class:`robosquad.law.Fused`), the same on both
+        ticks: the compass is read by the hold-world rule only."""
+        from ..engine.kernels import BLIND_HOLD_WORLD, BLIND_MODE
+        from .kernels import DIGEST, nf_stage
 
-        return Fused(robot=nf_robot, memory=self.MEMORY, key=f"neighbor_following_{DIGEST}")
+        return Fused(robot=nf_stage, memory=self.MEMORY, key=f"neighbor_following_{DIGEST}",
+                     compass=bool(self.arrays.scalars[BLIND_MODE] == BLIND_HOLD_WORLD))
+
+    #: the offer to run inside the engine's fused tick (a subclass states its own)
+    fused = stage
 
     def init_memory(self, replicas: int) -> dict[str, np.ndarray]:
         from ..engine.kernels import (  # compiled: imported when a run starts
@@ -59,10 +65,10 @@ class NeighborFollowing:
         )
 
         R, N, E = replicas, self.context.n, self.context.n_edges
-        window = int(self.arrays["sc"][EST_WINDOW])
+        window = int(self.arrays.scalars[EST_WINDOW])
         # the rules' memory is sized to nothing when their rule is off: every tick
         # copies the memory, and these would be copied unread
-        e_reck = E if self.arrays["sc"][BLIND_MODE] == BLIND_DEAD_RECKON else 0
+        e_reck = E if self.arrays.scalars[BLIND_MODE] == BLIND_DEAD_RECKON else 0
         e_hist = E if window > 1 else 0
         return {
             "held_force": np.zeros((R, N, 2)),  # last formation force (blind rule)
@@ -87,26 +93,6 @@ class NeighborFollowing:
         robots: np.ndarray,
         switches: Mapping[str, np.ndarray],
     ) -> Command:
-        from ..engine.tick import kernels
+        from ..engine.laws import stage_command  # the stage of the fused tick, split
 
-        a = self.arrays
-        sw = np.ascontiguousarray(np.stack([switches[n] for n in SWITCH_NAMES], axis=1),
-                                  dtype=np.bool_)
-        p = percepts
-        R = p.replica_count()  # the leaders' arrays' first axis: this law needs them
-        goal = p.goal if p.goal is not None else np.zeros((R, self.context.n, 2))
-        out = kernels(False)["control_nf"](
-            p.tick, p.leader_distance, p.leader_bearing, p.leader_visible, p.leader_heading,
-            p.leader_speed, goal, p.heading, p.obstacle_start, p.obstacle_distance,
-            p.obstacle_bearing, p.odometry, *(memory[k] for k in self.MEMORY), a["rp"],
-            a["sc"], sw, a["has_leaders"], a["estart"], a["ed2"], a["egcs"], a["eweight"],
-            np.ascontiguousarray(robots, dtype=np.int64),
-        )
-        (force, held, prev_meas, prev_valid, beta_mem, esc, blind, _seen, form, goal_f,
-         avoid_f, esc_f, pp, beta, shift) = out
-        mem = dict(zip(self.MEMORY, (held, prev_meas, prev_valid, beta_mem, esc, *blind),
-                       strict=True))
-        info = {"formation_force": form, "goal_force": goal_f, "avoid_force": avoid_f,
-                "escape_force": esc_f, "predicted_point": pp, "beta": beta,
-                "prediction_shift": shift}
-        return Command(force, mem, "force", info)
+        return stage_command(self.stage(), percepts, memory, robots, switches, self.arrays)

@@ -8,7 +8,7 @@ event (a scenario's events are the same for all its seeds).
 What lives where:
 
 * robot presence and failure: columns ``PRESENT`` and ``ACTIVE`` of the model's robot
-  parameters (``arrays["rp"]``), read by the compiled kernels (an absent robot is not
+  parameters (``arrays.robot_params``), read by the compiled kernels (an absent robot is not
   sensed, blocks no sight line and touches nothing; an inactive one keeps its pose,
   its wheels at 0, and its radio is silent, so its followers estimate);
 * the follow graph: the edge arrays (leader, d2, gamma, weight) of the team and of
@@ -77,7 +77,7 @@ class _Edit:
         self.model = model
         self.state = state
         t = model.team
-        self.rp = model.arrays["rp"].copy()
+        self.rp = model.arrays.robot_params.copy()
         self.leader = t.edge_leader.copy()
         self.d2 = t.edge_d2.copy()
         self.gamma = t.edge_gamma.copy()
@@ -105,7 +105,7 @@ class _Edit:
 
     def edges_of(self, k: int) -> list[int]:
         """Robot k's follow-record edges (its fallback links are not among them)."""
-        e = self.model.arrays["estart"]
+        e = self.model.arrays.edge_start
         if self.all_primary:  # no fallback links: the whole group (no scan per call)
             return list(range(int(e[k]), int(e[k + 1])))
         return [q for q in range(int(e[k]), int(e[k + 1])) if self.primary[q]]
@@ -146,8 +146,7 @@ class _Edit:
             edge_weight=self.weight, has_leaders=has, path_mode=self.mode, seg=self.seg,
             seg_count=self.seg_count, seg_end_time=self.seg_end)
         c = np.ascontiguousarray
-        arrays = dict(m.arrays)
-        arrays.update(
+        arrays = m.arrays.replace(
             rp=c(self.rp), has_leaders=c(has), eleader=c(self.leader, dtype=np.int64),
             ed2=c(self.d2, dtype=float), eweight=c(packed_weights(team), dtype=float),
             egcs=c(np.array([[math.cos(g), math.sin(g)] for g in self.gamma],

@@ -38,6 +38,19 @@ def _renamed(fn: F, suffix: str) -> F:
     return cast(F, g)
 
 
+def rebound(fn: F, names: dict[str, Any], suffix: str, **options: Any) -> F:
+    """``fn`` compiled (``numba.njit(cache=True, **options)``) with its global names
+    looked up in ``names``: a template compiled around another compiled function (see
+    :func:`robosquad.engine.tick.fused_kernel`), cached under its name and ``suffix``,
+    which must tell apart what ``names`` binds."""
+    f = cast(types.FunctionType, fn)
+    g = types.FunctionType(f.__code__, names, f.__name__, f.__defaults__, f.__closure__)
+    g.__qualname__ = f"{f.__qualname__}_{suffix}"
+    g.__module__ = f.__module__
+    g.__doc__ = f.__doc__
+    return cast(F, nb.njit(cache=True, **options)(g))
+
+
 def njit(**options: Any) -> Callable[[F], F]:
     """``numba.njit(cache=True, **options)`` under a digest-carrying cache name."""
 

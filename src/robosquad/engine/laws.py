@@ -7,16 +7,17 @@ The engine names no law: the built-in ones are registered like any plug-in.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-from ..law import Context, ControllerError, LawAssignment, get
-from ..scenario.model import Scenario
+from ..law import Command, Context, ControllerError, Fused, LawAssignment, Percepts, get
+from ..scenario.model import SWITCH_NAMES, Scenario
 from .packed import pack
 from .team import Team
 
-__all__ = ["assign_laws", "context_of"]
+__all__ = ["assign_laws", "context_of", "stage_command"]
 
 
 def context_of(team: Team, engine_arrays: Any = None) -> Context:
@@ -86,3 +87,42 @@ def assign_laws(
             raise ControllerError(f"controller.laws.{name}", str(exc)) from None
         out.append(LawAssignment(name, ctrl, np.array(robots, dtype=np.int64)))
     return tuple(out)
+
+
+def stage_command(offer: Fused, percepts: Percepts, memory: Mapping[str, np.ndarray],
+                  robots: np.ndarray, switches: Mapping[str, np.ndarray],
+                  engine_arrays: Any) -> Command:
+    """A compiled law's command on the split tick: the stage it offers the fused tick
+    (:class:`robosquad.law.Fused`), run over the split tick's percepts for the robots
+    listed (:func:`robosquad.engine.tick.law_kernel`), so that the law gives the same
+    bits on both paths. Groups the law did not declare reach the stage as zeros (no
+    leader visible, no readings; the radio NaN)."""
+    from .tick import law_kernel  # compiled: imported when a run needs it
+
+    a = engine_arrays
+    p = percepts
+    R, N, E = p.replica_count(), len(a.robot_params), len(a.edge_distance)
+
+    def given(arr: np.ndarray | None, shape: tuple[int, ...], dtype: Any = float,
+              fill: float = 0.0) -> np.ndarray:
+        return np.full(shape, fill, dtype=dtype) if arr is None else arr
+
+    sw = np.ascontiguousarray(np.stack([switches[n] for n in SWITCH_NAMES], axis=1),
+                              dtype=np.bool_)
+    mem = tuple(memory[k] for k in offer.memory)
+    out = tuple(arr.copy() for arr in mem)
+    force, _seen, (form, goal_f, avoid_f, esc_f, pp, beta, shift) = law_kernel(offer)(
+        p.tick, np.ascontiguousarray(robots, dtype=np.int64), given(p.goal, (R, N, 2)),
+        given(p.heading, (R, N)), given(p.obstacle_start, (R * N + 1,), np.int64),
+        (given(p.obstacle_key, (0,), np.int64), given(p.obstacle_distance, (0,)),
+         given(p.obstacle_bearing, (0,))),
+        (given(p.leader_distance, (R, E)), given(p.leader_bearing, (R, E)),
+         given(p.leader_in_range, (R, E), np.bool_), given(p.leader_visible, (R, E), np.bool_),
+         given(p.leader_heading, (R, E), fill=np.nan), given(p.leader_speed, (R, E), fill=np.nan),
+         given(p.odometry, (R, N, 3))),
+        mem, out, (a.robot_params, a.scalars, sw, a.has_leaders, a.edge_start, a.edge_distance,
+                   a.edge_angle_cos_sin, a.edge_weight))
+    info = {"formation_force": form, "goal_force": goal_f, "avoid_force": avoid_f,
+            "escape_force": esc_f, "predicted_point": pp, "beta": beta,
+            "prediction_shift": shift}
+    return Command(force, dict(zip(offer.memory, out, strict=True)), "force", info)

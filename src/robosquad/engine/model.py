@@ -17,11 +17,11 @@ from ..law import LawAssignment, fused_offer
 from ..scenario.model import Scenario
 from .laws import assign_laws
 from .navigation import Navigation, initial_navigation
-from .packed import pack, pack_noise, pack_switches, packed_weights
+from .packed import Packed, pack, pack_noise, pack_switches, packed_weights
 from .team import NoiseLevels, Switches, Team, compile_team
 
-__all__ = ["LawAssignment", "Model", "compile_model", "pack", "pack_noise", "pack_switches",
-           "packed_weights"]
+__all__ = ["LawAssignment", "Model", "Packed", "compile_model", "pack", "pack_noise",
+           "pack_switches", "packed_weights"]
 
 
 @dataclass(frozen=True)
@@ -30,8 +30,8 @@ class Model:
     switches: Switches
     noise: NoiseLevels
     laws: tuple[LawAssignment, ...]
-    #: packed constants for the kernels (see pack())
-    arrays: dict[str, np.ndarray] = field(repr=False)
+    #: the team's constants as the kernels take them (engine.packed.Packed)
+    arrays: Packed = field(repr=False)
     sw: np.ndarray = field(repr=False)  # (N, 5) bool, columns SWITCH_NAMES
     nz: np.ndarray = field(repr=False)  # (R, 9) noise levels, NoiseLevels' field order
     #: every robot runs one law that offers a compiled stage (robosquad.law.Fused):

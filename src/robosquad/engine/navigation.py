@@ -174,10 +174,9 @@ def _with_rows(model: Model, added: dict[int, list[np.ndarray]], counts: np.ndar
         lo = int(team.seg_count[i])
         seg[i, lo:lo + len(block)] = block
     team = dataclasses.replace(team, seg=seg, seg_count=counts, seg_end_time=end)
-    arrays = dict(model.arrays)
-    arrays["seg"] = np.ascontiguousarray(seg)
-    arrays["seg_count"] = np.ascontiguousarray(counts, dtype=np.int64)
-    arrays["seg_end"] = np.ascontiguousarray(end)
+    arrays = model.arrays.replace(
+        seg=np.ascontiguousarray(seg), seg_count=np.ascontiguousarray(counts, dtype=np.int64),
+        seg_end=np.ascontiguousarray(end))
     return dataclasses.replace(model, team=team, arrays=arrays)
 
 
@@ -200,11 +199,9 @@ def with_path_tables(model: Model, tables: dict[str, Any]) -> Model:
     mode = np.asarray(tables["path_mode"], dtype=np.int64)
     team = dataclasses.replace(model.team, seg=seg, seg_count=count, seg_end_time=end,
                                path_mode=mode)
-    arrays = dict(model.arrays)
-    arrays["seg"] = np.ascontiguousarray(seg)
-    arrays["seg_count"] = np.ascontiguousarray(count)
-    arrays["seg_end"] = np.ascontiguousarray(end)
-    arrays["mode"] = np.ascontiguousarray(mode)
+    arrays = model.arrays.replace(
+        seg=np.ascontiguousarray(seg), seg_count=np.ascontiguousarray(count),
+        seg_end=np.ascontiguousarray(end), mode=np.ascontiguousarray(mode))
     nav: Navigation | None = tables["nav"]
     return dataclasses.replace(model, team=team, arrays=arrays, nav=nav)
 

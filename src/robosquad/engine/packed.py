@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,7 +29,110 @@ def pack_noise(nz: NoiseLevels) -> np.ndarray:
     return np.ascontiguousarray(np.stack([getattr(nz, c) for c in cols], axis=1), dtype=float)
 
 
-def pack(team: Team) -> dict[str, np.ndarray]:
+@dataclass(frozen=True)
+class Packed(Mapping[str, np.ndarray]):
+    """The team's constants as the compiled kernels take them (contiguous arrays), by
+    names that say what they hold. N robots, E follow edges, K obstacle polygons of at
+    most V sides, S path segments per robot.
+
+    The kernels' own short names (``rp``, ``estart``, ...; :data:`SHORT`) index it as
+    a mapping, for the calls into the kernels and the scripts written against them.
+    """
+
+    #: (N, N_ROBOT_PARAMS) per robot: radius, diameter, mass, wheel bound, ... (columns
+    #: kernels.RADIUS ... kernels.ACTIVE; PRESENT and ACTIVE change with events)
+    robot_params: np.ndarray
+    #: (N_SCALARS,) the run's scalars: dt, F_max, sensor ranges, rule codes (kernels.DT ...)
+    scalars: np.ndarray
+    #: (N,) bool: the robot has a live follow record
+    has_leaders: np.ndarray
+    #: (N + 1,) robot i's edges are edge_start[i] .. edge_start[i + 1] - 1
+    edge_start: np.ndarray
+    #: (E,) the follower and the leader of each edge (robot indices)
+    edge_follower: np.ndarray
+    edge_leader: np.ndarray
+    #: (E,) d2, the slot distance, m
+    edge_distance: np.ndarray
+    #: (E, 2) the slot angle gamma as (cos, sin)
+    edge_angle_cos_sin: np.ndarray
+    #: (E,) the weight; a fallback link's negated (packed_weights)
+    edge_weight: np.ndarray
+    #: (N,) the path mode of each robot (team.PATH_*)
+    path_mode: np.ndarray
+    #: (N, S, 3) the path's segment rows, (N,) how many, (N, S) when each ends (s)
+    path_segments: np.ndarray
+    path_segment_count: np.ndarray
+    path_segment_end: np.ndarray
+    #: (K, V, 2) each polygon side from polygon_side_from[k, v] to polygon_side_to[k, v]
+    polygon_side_from: np.ndarray
+    polygon_side_to: np.ndarray
+    #: (K,) sides of each polygon; (K, 2) its bounding box, low and high corner
+    polygon_sides: np.ndarray
+    polygon_low: np.ndarray
+    polygon_high: np.ndarray
+    #: the polygons' cell index: (4,) origin x, y, cell size, reach; (2,) cells in x and
+    #: y; (cells + 1,) each cell's start in polygon_grid_cells; the polygons by cell
+    polygon_grid: np.ndarray
+    polygon_grid_shape: np.ndarray
+    polygon_grid_start: np.ndarray
+    polygon_grid_cells: np.ndarray
+
+    def __getitem__(self, short: str) -> np.ndarray:
+        try:
+            value: np.ndarray = getattr(self, SHORT[short])
+        except KeyError:
+            raise KeyError(short) from None
+        return value
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(SHORT)
+
+    def __len__(self) -> int:
+        return len(SHORT)
+
+    def __eq__(self, other: object) -> bool:  # arrays: the same container, not equal values
+        return self is other
+
+    __hash__ = object.__hash__
+
+    def replace(self, **changes: np.ndarray) -> Packed:
+        """A copy with some arrays replaced, named by their long or short names."""
+        return dataclasses.replace(self, **{SHORT.get(k, k): v for k, v in changes.items()})
+
+    @classmethod
+    def of(cls, arrays: Mapping[str, np.ndarray]) -> Packed:
+        """From a mapping of the short names (``dict(packed)`` with changes, say)."""
+        if isinstance(arrays, Packed):
+            return arrays
+        return cls(**{SHORT[k]: v for k, v in arrays.items()})
+
+
+#: the kernels' short name of each array of :class:`Packed`
+SHORT: dict[str, str] = {
+    "rp": "robot_params", "sc": "scalars", "has_leaders": "has_leaders",
+    "estart": "edge_start", "efollower": "edge_follower", "eleader": "edge_leader",
+    "ed2": "edge_distance", "egcs": "edge_angle_cos_sin", "eweight": "edge_weight",
+    "mode": "path_mode", "seg": "path_segments", "seg_count": "path_segment_count",
+    "seg_end": "path_segment_end", "pa": "polygon_side_from", "pb": "polygon_side_to",
+    "nv": "polygon_sides", "plo": "polygon_low", "phi": "polygon_high",
+    "gmeta": "polygon_grid", "gshape": "polygon_grid_shape", "gstart": "polygon_grid_start",
+    "gflat": "polygon_grid_cells",
+}
+
+
+def path_arrays(p: Packed) -> tuple[np.ndarray, ...]:
+    """The group leaders' paths, in the order the kernels take them."""
+    return p.path_mode, p.path_segments, p.path_segment_count, p.path_segment_end
+
+
+def world_arrays(p: Packed) -> tuple[np.ndarray, ...]:
+    """The obstacle polygons and their cell index, in the order the kernels take them."""
+    return (p.polygon_side_from, p.polygon_side_to, p.polygon_sides, p.polygon_low,
+            p.polygon_high, p.polygon_grid, p.polygon_grid_shape, p.polygon_grid_start,
+            p.polygon_grid_cells)
+
+
+def pack(team: Team) -> Packed:
     """The team's constants as the contiguous arrays the kernels take."""
     N = team.n
     rp = np.zeros((N, kernels.N_ROBOT_PARAMS))
@@ -96,7 +201,7 @@ def pack(team: Team) -> dict[str, np.ndarray]:
         raise ValueError("follow edges must be grouped by follower")
     estart = np.searchsorted(ef, np.arange(N + 1)).astype(np.int64)
     c = np.ascontiguousarray
-    return {
+    return Packed.of({
         "rp": c(rp),
         "sc": c(sc),
         "has_leaders": c(team.has_leaders, dtype=np.bool_),
@@ -121,7 +226,7 @@ def pack(team: Team) -> dict[str, np.ndarray]:
         "gshape": c(gshape),
         "gstart": c(gstart),
         "gflat": c(gflat),
-    }
+    })
 
 
 def packed_weights(team: Team) -> np.ndarray:

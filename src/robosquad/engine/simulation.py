@@ -11,10 +11,12 @@ modifies its arguments. Order of one tick (every robot, every replica):
    odometry of the tick;
 4. contacts of the new state, counted against the contacts of the old one.
 
-When every robot runs the built-in neighbor following the whole tick is one
-compiled call (:func:`robosquad.engine.tick.kernels`); otherwise the tick is
-split at the controller: a compiled sense kernel fills :class:`Percepts`, each
-law computes its robots' commands, a compiled kernel moves the robots.
+The tick is split at the law (the tick contract, :mod:`robosquad.law`): a compiled
+sense kernel fills :class:`Percepts`, each law computes its robots' commands, a
+compiled kernel moves the robots. When every robot runs one law that offers a
+compiled stage (:class:`robosquad.law.Fused`) the engine runs the same sense and act
+stages with that stage between them as one compiled call
+(:func:`robosquad.engine.tick.fused_kernel`).
 
 Random numbers are counter-based (:mod:`.rng`): a draw depends only on the seed,
 the tick, the noise source and the robot, edge or reading it belongs to.
@@ -38,10 +40,11 @@ from .checkpoint import Checkpoint, check_restorable, scenario_digest
 from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
 from .navigation import between_ticks, path_tables, run_events, with_path_tables
+from .packed import path_arrays, world_arrays
 from .rng import seed_keys
 from .state import State
 from .team import NoiseLevels, Switches, Team
-from .tick import kernels
+from .tick import fused_kernel, kernels
 
 
 @dataclass
@@ -87,8 +90,8 @@ def initial_state(model: Model, seeds: ArrayLike) -> State:
     y = np.tile(t.pose0[:, 1], (R, 1))
     a = model.arrays
     rr, ro, _, _, _ = kernels(False)["contacts"](
-        x, y, a["rp"], a["sc"], a["pa"], a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"],
-        a["gshape"], a["gstart"], a["gflat"], np.zeros(0, np.int64), np.zeros(0, np.int64))
+        x, y, a.robot_params, a.scalars, *world_arrays(a), np.zeros(0, np.int64),
+        np.zeros(0, np.int64))
     return State(
         x=x,
         y=y,
@@ -128,44 +131,51 @@ def step(model: Model, state: State, *, threads: int = 1) -> tuple[State, StepIn
     Pure: ``model`` and ``state`` are not changed, and the result depends on
     nothing else (``threads`` changes only the speed, never a bit of the result).
     """
-    ker = kernels(_use_threads(threads))
-    if model.fused:
-        return _step_fused(ker, model, state)
-    return _step_split(ker, model, state)
+    parallel = _use_threads(threads)
+    if model.fused:  # one compiled call: the law's stage between the sense and act stages
+        return _step_fused(model, state, parallel)
+    return _step_split(kernels(parallel), model, state)
 
 
-def _step_fused(
-    ker: dict[str, Callable[..., Any]], model: Model, s: State
-) -> tuple[State, StepInfo]:
+def _step_fused(model: Model, s: State, parallel: bool) -> tuple[State, StepInfo]:
     a = model.arrays
-    law = model.laws[0].name
-    m = s.memory[law]
-    # the fused tick runs the law's compiled stage itself; its memory, in the stage's order
-    offer = fused_offer(model.laws[0].controller)
+    law = model.laws[0]
+    # the engine's sense and act stages around the law's own compiled stage, one call
+    offer = fused_offer(law.controller)
     assert offer is not None  # compile_model fuses only a law that offers its stage
-    memory_names = offer.memory
-    (x, y, th, v, om, wl, wr, odo, seg_idx, seg_start, held, prev_meas, prev_valid, beta_mem,
-     esc, blind, rr, ro, vis, inr, sees, form, goal, avoid, escf, total, pp, beta, shift, nread,
-     c_rr, c_ro, c_now) = ker["tick_fused"](
-        s.step, s.x, s.y, s.theta, s.v, s.omega, s.wheel_left, s.wheel_right, s.odometry,
-        s.seg_index, s.seg_start, *(m[k] for k in memory_names), s.contacts_rr,
-        s.contacts_ro, a["rp"], a["sc"],
-        model.nz, model.sw, s.keys, a["has_leaders"], a["estart"], a["eleader"], a["ed2"],
-        a["egcs"], a["eweight"], a["mode"], a["seg"], a["seg_count"], a["seg_end"], a["pa"],
-        a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"], a["gshape"], a["gstart"], a["gflat"])
+    m = s.memory[law.name]
+    memory = tuple(m[k] for k in offer.memory)
+    memory_out = tuple(arr.copy() for arr in memory)
+    ((x, y, th, v, om, wl, wr, odo), seg_idx, seg_start, rr, ro, vis, inr, sees,
+     (form, goal, avoid, escf, pp, beta, shift), total, nread, c_rr, c_ro,
+     c_now) = fused_kernel(offer, parallel)(
+        s.step, "communication" in law.controller.needs, offer.compass, s.x, s.y, s.theta, s.v,
+        s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start, memory, memory_out,
+        s.contacts_rr, s.contacts_ro, a.robot_params, a.scalars, model.nz, model.sw, s.keys,
+        a.has_leaders, a.edge_start, a.edge_leader, a.edge_distance, a.edge_angle_cos_sin,
+        a.edge_weight, *path_arrays(a), *world_arrays(a))
+    overlay = dict(formation_force=form, goal_force=goal, avoid_force=avoid, escape_force=escf,
+                   predicted_point=pp, beta=beta, prediction_shift=shift)
+    return _ticked(s, (x, y, th, v, om, wl, wr, odo), seg_idx, seg_start, (rr, ro),
+                   {law.name: dict(zip(offer.memory, memory_out, strict=True))},
+                   StepInfo(leader_visible=vis, leader_in_range=inr, sees_leader=sees,
+                            total_force=total, obstacle_readings=nread,
+                            collisions_robot=c_rr, collisions_obstacle=c_ro, contacts=c_now,
+                            **overlay))
+
+
+def _ticked(s: State, moved: tuple[np.ndarray, ...], seg_index: np.ndarray,
+            seg_start: np.ndarray, contacts: tuple[np.ndarray, np.ndarray],
+            memory: dict[str, dict[str, np.ndarray]], info: StepInfo) -> tuple[State, StepInfo]:
+    """The state after a tick, from what either tick computed: the poses, speeds, wheels
+    and odometry (act), the path bookkeeping (sense), the contact keys (robot-robot,
+    robot-polygon) and the laws' memory."""
+    x, y, th, v, om, wl, wr, odo = moved
+    rr, ro = contacts
     new = State(
         x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,
-        seg_index=seg_idx, seg_start=seg_start, contacts_rr=rr, contacts_ro=ro, keys=s.keys,
-        memory={law: dict(zip(memory_names,
-                              (held, prev_meas, prev_valid, beta_mem, esc, *blind),
-                              strict=True))},
-        step=s.step + 1,
-    )
-    info = StepInfo(
-        leader_visible=vis, leader_in_range=inr, sees_leader=sees, formation_force=form,
-        goal_force=goal, avoid_force=avoid, escape_force=escf, total_force=total,
-        predicted_point=pp, beta=beta, prediction_shift=shift, obstacle_readings=nread,
-        collisions_robot=c_rr, collisions_obstacle=c_ro, contacts=c_now,
+        seg_index=seg_index, seg_start=seg_start, contacts_rr=rr, contacts_ro=ro, keys=s.keys,
+        memory=memory, step=s.step + 1,
     )
     return new, info
 
@@ -205,10 +215,9 @@ def _sense(ker: dict[str, Callable[..., Any]], model: Model, s: State,
         "neighbors" in law.controller.needs for law in model.laws)
     (heading, d1m, am, inr, vis, beta_c, v_c, goal, seg_idx, seg_start, counts, okey, od, ob,
      _oin, n_start, n_j, n_d, n_b, n_h, n_v) = ker["sense"](
-        s.step, s.x, s.y, s.theta, s.v, s.seg_index, s.seg_start, a["rp"], a["sc"], model.nz,
-        model.sw, s.keys, a["estart"], a["eleader"], a["mode"], a["seg"], a["seg_count"],
-        a["seg_end"], a["pa"], a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"], a["gshape"],
-        a["gstart"], a["gflat"], want_comm, want_nbrs)
+        s.step, s.x, s.y, s.theta, s.v, s.seg_index, s.seg_start, a.robot_params, a.scalars,
+        model.nz, model.sw, s.keys, a.edge_start, a.edge_leader, *path_arrays(a),
+        *world_arrays(a), want_comm, want_nbrs)
     nbrs = {}
     if want_nbrs:
         nbrs = dict(neighbor_start=n_start, neighbor_index=n_j, neighbor_distance=n_d,
@@ -275,26 +284,21 @@ def _act(ker: dict[str, Callable[..., Any]], model: Model, s: State, sensed: Sen
     inr = sensed.percepts.leader_in_range
     assert vis is not None and inr is not None
     (x, y, th, v, om, wl, wr, odo, rr, ro, c_rr, c_ro, c_now) = ker["act"](
-        s.step, force, s.x, s.y, s.theta, s.wheel_left, s.wheel_right, a["rp"], a["sc"],
-        model.nz, s.keys, a["pa"], a["pb"], a["nv"], a["plo"], a["phi"], a["gmeta"],
-        a["gshape"], a["gstart"], a["gflat"], s.contacts_rr, s.contacts_ro)
+        s.step, force, s.x, s.y, s.theta, s.wheel_left, s.wheel_right, a.robot_params, a.scalars,
+        model.nz, s.keys, *world_arrays(a), s.contacts_rr, s.contacts_ro)
     seen = np.zeros(R * N, dtype=bool)
     if E:
         g = (np.arange(R)[:, None] * N + t.edge_follower).ravel()
         # sees_leader is about the follow records: fallback links do not count
         seen = np.bincount(g, weights=(vis & t.primary_edges).ravel(), minlength=R * N) > 0
-    sees = seen.reshape(R, N) | ~t.has_leaders | (a["rp"][:, ACTIVE] == 0.0)
-    new = State(
-        x=x, y=y, theta=th, v=v, omega=om, wheel_left=wl, wheel_right=wr, odometry=odo,
-        seg_index=sensed.seg_index, seg_start=sensed.seg_start, contacts_rr=rr,
-        contacts_ro=ro, keys=s.keys, memory=sensed.memory, step=s.step + 1,
-    )
-    out = StepInfo(
-        leader_visible=vis, leader_in_range=inr, sees_leader=sees, total_force=force,
-        obstacle_readings=np.diff(sensed.obstacle_counts).reshape(R, N),
-        collisions_robot=c_rr, collisions_obstacle=c_ro, contacts=c_now, **sensed.info,
-    )
-    return new, out
+    sees = seen.reshape(R, N) | ~t.has_leaders | (a.robot_params[:, ACTIVE] == 0.0)
+    return _ticked(s, (x, y, th, v, om, wl, wr, odo), sensed.seg_index, sensed.seg_start,
+                   (rr, ro), sensed.memory,
+                   StepInfo(leader_visible=vis, leader_in_range=inr, sees_leader=sees,
+                            total_force=force,
+                            obstacle_readings=np.diff(sensed.obstacle_counts).reshape(R, N),
+                            collisions_robot=c_rr, collisions_obstacle=c_ro, contacts=c_now,
+                            **sensed.info))
 
 
 def _step_split(
@@ -584,7 +588,7 @@ class Record:
         if model is None:
             self.present[k], self.active[k] = self.present[k - 1], self.active[k - 1]
         else:
-            rp = model.arrays["rp"]
+            rp = model.arrays.robot_params
             self.present[k], self.active[k] = rp[:, PRESENT] != 0.0, rp[:, ACTIVE] != 0.0
         self.in_formation[k] = self.present[k] & self.active[k]
 
@@ -592,6 +596,6 @@ class Record:
 def in_formation(model: Model) -> np.ndarray:
     """(N,) robots of ``model`` in the formation: present and active. Every replica
     gets the same events, so one row serves them all (broadcast over replicas)."""
-    rp = model.arrays["rp"]
+    rp = model.arrays.robot_params
     out: np.ndarray = (rp[:, PRESENT] != 0.0) & (rp[:, ACTIVE] != 0.0)
     return out

@@ -255,9 +255,19 @@ class Fused:
     ``_nrt=False`` (see :func:`robosquad.engine.jit.njit`) of the signature the
     engine calls for robot i of replica r::
 
-        robot(r, i, tick, percepts, memory, memory_out, static, info) -> (fx, fy, seen)
+        robot(r, i, tick, goal_x, goal_y, heading, readings, percepts, memory,
+              memory_out, static, info) -> (fx, fy, seen)
 
-    (the tuples are described in ``robosquad.engine.tick``); ``memory`` names the
+    with robot i's path demand (goal_x, goal_y) and compass ``heading``; ``readings``
+    = (key, distance, bearing, first, count): its obstacle readings are
+    ``distance[first : first + count]``...; ``percepts`` = the (R, E) leader arrays
+    (distance, bearing, in range, visible, radio heading, radio speed) and the (R, N, 3)
+    odometry; ``memory`` and ``memory_out`` the law's memory arrays before and after
+    the tick (``memory_out`` starts as a copy; write robot i's rows and its edges');
+    ``static`` = (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight) of the packed
+    model; ``info`` the overlay arrays (formation, goal, avoid, escape force (R, N, 2),
+    predicted point (R, E, 2), beta, prediction shift (R, E)). It returns robot i's
+    force in its frame and whether it sees a leader it follows. ``memory`` names the
     law's memory arrays in the order ``robot`` takes them; ``key`` names the
     compiled tick in numba's on-disk cache and must change whenever the compiled
     source of ``robot`` does (a digest of its files, say).
@@ -266,6 +276,9 @@ class Fused:
     robot: Callable[..., Any]
     memory: tuple[str, ...]
     key: str
+    #: the stage reads the compass heading; False lets the fused tick skip the compass
+    #: (the stage gets 0.0)
+    compass: bool = True
 
 
 def fused_offer(law: object) -> Fused | None:

@@ -191,7 +191,7 @@ class SlotLaw:
 
     def command(self, percepts: Percepts, memory: dict[str, np.ndarray], robots: np.ndarray,
                 switches: Mapping[str, np.ndarray]) -> Command:
-        from ...engine.tick import kernels  # compiled, shared with the built-in law
+        from ..kernels import behaviors  # compiled, shared with the built-in law
 
         p, seen = self.desired(percepts, switches)
         form = np.where(seen[..., None], force_map(self.ctx, p), memory["held_force"])
@@ -199,10 +199,10 @@ class SlotLaw:
         sw = np.ascontiguousarray(np.stack([switches[n] for n in SWITCH_NAMES], axis=1),
                                   dtype=np.bool_)
         assert percepts.goal is not None and percepts.obstacle_start is not None
-        force, esc, i_form, i_goal, i_avoid, i_esc = kernels(False)["behaviors"](
+        force, esc, i_form, i_goal, i_avoid, i_esc = behaviors(
             np.ascontiguousarray(form), percepts.goal, percepts.obstacle_start,
             percepts.obstacle_distance, percepts.obstacle_bearing, memory["escape_side"],
-            a["rp"], a["sc"], sw, a["has_leaders"],
+            a.robot_params, a.scalars, sw, a.has_leaders,
             np.ascontiguousarray(robots, dtype=np.int64))
         info = {"formation_force": i_form, "goal_force": i_goal, "avoid_force": i_avoid,
                 "escape_force": i_esc}
