@@ -3,7 +3,6 @@ mcap-ros2-support's decoder from the schemas in the file, checked against the ru
 
 from __future__ import annotations
 
-import io
 import math
 from collections import defaultdict
 
@@ -11,11 +10,10 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from mcap_ros2.writer import Writer as Ros2Writer
 
 import robosquad as rs
 from robosquad.cli import main
-from robosquad.export.mcap import MSGDEFS, export_mcap
+from robosquad.export.mcap import export_mcap
 from robosquad.metrics import instantaneous_errors
 
 STEPS = 40
@@ -46,13 +44,13 @@ def test_counts_per_topic(run, decoded):
     _, topics = decoded
     n = len(run.robot_ids)
     names = [f"robot_{i}" for i in run.robot_ids]
-    expected = {"/tf": STEPS + 1, "/obstacles": 1, "/formation/slots": STEPS,
-                "/formation/error": STEPS}
+    expected = {"/tf": STEPS + 1, "/obstacles": STEPS + 1, "/robots": STEPS + 1,
+                "/formation/slots": STEPS, "/formation/error": STEPS}
     for name in names:
         expected[f"/{name}/odom"] = STEPS + 1
         expected[f"/{name}/cmd_vel"] = STEPS
     assert {t: len(m) for t, m in topics.items()} == expected
-    assert len(expected) == 2 * n + 4
+    assert len(expected) == 2 * n + 5
 
 
 def test_odometry_and_tf_equal_the_trajectory(run, decoded):
@@ -85,8 +83,13 @@ def test_odometry_and_tf_equal_the_trajectory(run, decoded):
 
 def test_markers_and_formation_error(run, decoded):
     _, topics = decoded
-    (_, schema, obstacles), = topics["/obstacles"]
+    # sent at every step, the same each time, so a player that seeks anywhere has them
+    (_, schema, obstacles) = topics["/obstacles"][0]
     assert schema == "visualization_msgs/msg/MarkerArray"
+    def strips_of(msg):
+        return [(mk.ns, mk.id, [(p.x, p.y) for p in mk.points]) for mk in msg.markers]
+
+    assert all(strips_of(m) == strips_of(obstacles) for _, _, m in topics["/obstacles"])
     polys = rs.Simulation(run.scenario).polygons
     strips = [m for m in obstacles.markers if m.ns == "obstacles"]
     assert len(strips) == len(polys) > 0
@@ -107,41 +110,44 @@ def test_markers_and_formation_error(run, decoded):
     assert np.allclose(dist, e_last, atol=1e-12)
 
 
-def test_packing_matches_mcap_ros2_encoder(run, decoded):
-    """Our CDR bytes equal those of mcap-ros2-support's writer for the same messages."""
-    path, topics = decoded
-    raw = {}
+def test_robot_bodies_follow_the_run(run, decoded):
+    _, topics = decoded
+    bodies = topics["/robots"]
+    radii = rs.Simulation(run.scenario).radii
+    for k in (0, STEPS // 2, STEPS):
+        t_ns, schema, msg = bodies[k]
+        assert schema == "visualization_msgs/msg/MarkerArray"
+        assert t_ns == round(k * run.dt * 1e9)
+        assert [m.id for m in msg.markers] == list(range(len(run.robot_ids)))
+        for j, m in enumerate(msg.markers):
+            assert (m.ns, m.type, m.action) == ("robots", 3, 0)  # CYLINDER, ADD
+            assert m.header.frame_id == "world"
+            assert (m.pose.position.x, m.pose.position.y) == tuple(run.trajectory[k, j, :2])
+            assert math.isclose(_yaw(m.pose.orientation), run.trajectory[k, j, 2],
+                                abs_tol=1e-12)
+            assert m.scale.x == m.scale.y == pytest.approx(2 * radii[j])
+
+
+def test_a_vanished_robot_is_deleted_and_a_failed_one_greyed(tmp_path):
+    d = {"schema_version": 1, "simulation": {"steps": 12},
+         "robots": [
+             {"id": 0, "pose": [0, 0, 0], "path": {"mode": "speed-time", "segments": [
+                 {"speed": 0.2, "duration": 10}]}},
+             {"id": 1, "pose": [-1, 0, 0], "follow": [{"robot": 0, "distance": 1, "angle": 180}]},
+             {"id": 2, "pose": [-2, 0, 0], "follow": [{"robot": 1, "distance": 1, "angle": 180}]},
+         ],
+         "events": [{"at": 0.5, "fail": {"robots": [1], "mode": "stop"}},
+                    {"at": 0.5, "fail": {"robots": [2], "mode": "vanish"}}]}
+    res = rs.simulate(d)
+    path = tmp_path / "e.mcap"
+    export_mcap(res, path)
     with open(path, "rb") as fh:
-        for _, channel, message in make_reader(fh).iter_messages():
-            raw.setdefault(channel.topic, []).append(message.data)
-    buf = io.BytesIO()
-    w = Ros2Writer(buf)
-    schemas = {n: w.register_msgdef(n, t) for n, t in MSGDEFS.items()}
-    cases = {
-        "/robot_0/odom": "nav_msgs/msg/Odometry",
-        "/robot_0/cmd_vel": "geometry_msgs/msg/Twist",
-        "/tf": "tf2_msgs/msg/TFMessage",
-        "/obstacles": "visualization_msgs/msg/MarkerArray",
-        "/formation/slots": "visualization_msgs/msg/MarkerArray",
-        "/formation/error": "std_msgs/msg/Float64",
-    }
-    for topic, name in cases.items():
-        msg = topics[topic][-1][2]
-        w.write_message(topic, schemas[name], _plain(msg), log_time=0)
-    w.finish()
-    buf.seek(0)
-    theirs = {ch.topic: m.data for _, ch, m in make_reader(buf).iter_messages()}
-    for topic in cases:
-        assert raw[topic][-1] == theirs[topic], topic
-
-
-def _plain(msg):
-    """A decoded message as the dicts and lists the mcap-ros2 writer takes."""
-    if isinstance(msg, list):
-        return [_plain(v) for v in msg]
-    if isinstance(msg, bytes | bytearray | str | int | float | bool) or msg is None:
-        return msg
-    return {k: _plain(getattr(msg, k)) for k in msg.__slots__}
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        bodies = [m for _, ch, _, m in reader.iter_decoded_messages(topics=["/robots"])]
+    first, last = bodies[0].markers, bodies[-1].markers
+    assert [m.action for m in first] == [0, 0, 0] and [m.action for m in last] == [0, 0, 2]
+    assert last[0].color.b > last[0].color.r  # still active: blue
+    assert last[1].color.r == last[1].color.g == last[1].color.b  # failed: grey
 
 
 def test_same_run_same_bytes(run, decoded, tmp_path):
@@ -159,7 +165,15 @@ def test_cli_run_writes_mcap(tmp_path, capsys):
     assert str(target) in capsys.readouterr().out
     with open(target, "rb") as fh:
         summary = make_reader(fh).get_summary()
-    assert summary is not None and summary.statistics.message_count == 3 * (6 + 5) + 6 + 1 + 5 + 5
+    # per robot 6 odometry and 5 cmd_vel; /tf, /obstacles, /robots 6 each; slots, error 5
+    assert summary is not None and summary.statistics.message_count == 3 * (6 + 5) + 3 * 6 + 5 + 5
+    meta = {}
+    with open(target, "rb") as fh:
+        for record in make_reader(fh).iter_metadata():
+            meta[record.name] = record.metadata
+    m = meta["robosquad"]
+    assert m["seed"] == "0" and m["steps"] == "5" and len(m["scenario_digest"]) == 64
+    assert "name: fig10_column_prediction" in m["scenario"] and m["version"]
     assert not list(target.parent.glob(".run.*"))  # no temporary file left behind
 
 

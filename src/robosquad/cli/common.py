@@ -206,3 +206,26 @@ def ensure_out_dir(out_dir: Path) -> Path:
     except OSError as exc:
         raise CliError(f"--out {out_dir}: cannot create folder ({exc.strerror})") from None
     return out_dir
+
+
+def run_metadata(result) -> dict[str, str]:
+    """What a run's data files say about the run (parquet key-value metadata, the MCAP
+    log's metadata record): the robosquad version, the scenario's digest, the seed and
+    the resolved scenario's text, which runs again to the same trajectory."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from ..api import scenario_digest
+    from ..scenario.loader import dump_scenario
+
+    try:
+        installed = version("robosquad")
+    except PackageNotFoundError:  # pragma: no cover - run from a source tree
+        installed = "unknown"
+    sc = result.scenario
+    return {
+        "robosquad.version": installed,
+        "robosquad.scenario_digest": scenario_digest(sc),
+        "robosquad.seed": str(int(result.seed)),
+        "robosquad.steps": str(int(result.steps)),
+        "robosquad.scenario": dump_scenario(sc),
+    }

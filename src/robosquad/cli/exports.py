@@ -49,5 +49,7 @@ def check_mcap(path: Path) -> None:
 def write_mcap(result, path: Path) -> Path:
     """The run as ROS 2 messages in an MCAP file (docs/ros.md), written atomically."""
     from ..export import export_mcap
+    from .common import run_metadata
 
-    return atomic_write_with(path, lambda tmp: export_mcap(result, tmp))
+    meta = {k.removeprefix("robosquad."): v for k, v in run_metadata(result).items()}
+    return atomic_write_with(path, lambda tmp: export_mcap(result, tmp, meta))

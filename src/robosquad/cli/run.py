@@ -36,6 +36,7 @@ from .common import (
     load_for_cli,
     out,
     printable,
+    run_metadata,
     warn_scenario,
 )
 from .outdir import check_memory, parse_memory, staged_outputs
@@ -122,29 +123,6 @@ def write_parquet(path: Path, result) -> Path:
     table = pa.table({c: pa.array(cols[c], type=schema.field(c).type)
                       for c in TRAJECTORY_COLUMNS}, schema=schema)
     return atomic_write_with(path, lambda tmp: pq.write_table(table, tmp))
-
-
-def run_metadata(result) -> dict[str, str]:
-    """What a run's data files say about the run (parquet key-value metadata, the MCAP
-    log's metadata record): the robosquad version, the scenario's digest, the seed and
-    the resolved scenario's text, which runs again to the same trajectory."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    from ..api import scenario_digest
-    from ..scenario.loader import dump_scenario
-
-    try:
-        installed = version("robosquad")
-    except PackageNotFoundError:  # pragma: no cover - run from a source tree
-        installed = "unknown"
-    sc = result.scenario
-    return {
-        "robosquad.version": installed,
-        "robosquad.scenario_digest": scenario_digest(sc),
-        "robosquad.seed": str(int(result.seed)),
-        "robosquad.steps": str(int(result.steps)),
-        "robosquad.scenario": dump_scenario(sc),
-    }
 
 
 def parse_snapshots(spec: str | None, steps: int) -> list[int] | None:

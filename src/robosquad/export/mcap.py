@@ -16,28 +16,37 @@ digit; frames are ``world`` and ``robot_<id>``; ``docs/ros.md`` gives the detail
   controller's demand after the wheel bound, the acceleration limit and the motion
   error (robosquad does not record the demand before the actuator);
 * ``/tf`` (``tf2_msgs/msg/TFMessage``), one per step: ``world -> robot_<id>`` for every robot;
-* ``/obstacles`` (``visualization_msgs/msg/MarkerArray``), once at time 0: each polygon
-  and the world bounds as closed line strips;
+* ``/obstacles`` (``visualization_msgs/msg/MarkerArray``), one per step 0..T: each
+  polygon and the world bounds as closed line strips;
 * ``/formation/slots`` (``visualization_msgs/msg/MarkerArray``), one per step 1..T: the
   desired positions of thesis 5.2 (slots on the group centroid, turned to the
   direction of motion) as a sphere list;
 * ``/formation/error`` (``std_msgs/msg/Float64``), one per step 1..T: E(t), the mean
   over robots of each robot's distance from its slot, the quantity eq. 5.1 averages.
 
+* ``/robots`` (``visualization_msgs/msg/MarkerArray``), one per step 0..T: each robot's
+  body, a cylinder of its radius at its pose (id = its index), grey once it has failed
+  and deleted while it is not present (vanished, or not yet joined);
+* ``/obstacles`` is sent at every step too, so that a player that seeks to any time
+  finds the obstacles and bodies of that time (a marker sent once at time 0 is lost
+  after a seek).
+
+The file's ``robosquad`` metadata record holds the robosquad version, the scenario's
+digest (SHA-256 of the validated scenario), the seed, the steps and the resolved
+scenario's YAML, which runs again to the same trajectory.
+
 Time stamps (log, publish and header) are simulation time: step k at ``k * dt``
 seconds after the epoch, so a file does not depend on when it was written (the same
 run gives the same bytes).
 
-The messages are packed here (CDR, little endian) rather than by mcap-ros2-support's
-encoder, whose pure-Python packing took about 0.4 ms a message (minutes for 500
-robots); the schemas are the same text that package's writer registers, and
-``tests/test_mcap.py`` decodes every topic with its decoder.
+The messages are written by mcap-ros2-support's writer (``mcap_ros2.writer.Writer``),
+which encodes them (CDR) from the schemas below; ``tests/test_mcap.py`` decodes every
+topic with its decoder and checks it against the run.
 """
 
 from __future__ import annotations
 
 import os
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -133,11 +142,12 @@ MSGDEFS: dict[str, str] = {
 }
 
 WORLD_FRAME = "world"
+CYLINDER = 3
 LINE_STRIP = 4
 SPHERE_LIST = 7
-PROFILE = "ros2"
-_CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: plain CDR, little endian
-_ZERO36 = (0.0,) * 36
+ADD, DELETE = 0, 2
+#: height of a robot's body marker, m
+BODY_HEIGHT = 0.1
 
 
 @dataclass
@@ -152,65 +162,12 @@ def robot_name(robot_id: int) -> str:
     return f"robot_{int(robot_id)}"
 
 
-class _Cdr:
-    """Little-endian CDR (XCDR1) as ROS 2 writes it: each primitive aligned to its
-    size, counted from the end of the 4-byte encapsulation header."""
-
-    def __init__(self) -> None:
-        self.buf = bytearray(_CDR_LE)
-
-    def _align(self, n: int) -> None:
-        pad = (-(len(self.buf) - 4)) % n
-        self.buf.extend(b"\x00" * pad)
-
-    def put(self, fmt: str, *values) -> int:
-        """Append ``values`` packed as ``fmt`` (one primitive kind); returns their offset."""
-        self._align(struct.calcsize("<" + fmt.lstrip("0123456789")[0]))
-        at = len(self.buf)
-        self.buf.extend(struct.pack("<" + fmt, *values))
-        return at
-
-    def string(self, text: str) -> None:
-        raw = text.encode("utf-8") + b"\x00"
-        self.put("I", len(raw))
-        self.buf.extend(raw)
-
-    def header(self, t_ns: int, frame: str) -> int:
-        at = self.put("iI", *_stamp(t_ns))
-        self.string(frame)
-        return at
-
-    def marker(self, t_ns: int, ns: str, mid: int, kind: int, points, scale: float, rgba):
-        self.header(t_ns, WORLD_FRAME)
-        self.string(ns)
-        self.put("iii", mid, kind, 0)  # id, type, action ADD
-        self.put("7d", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # pose: identity
-        self.put("3d", scale, scale, scale)
-        self.put("4f", *rgba)
-        self.put("iI", 0, 0)  # lifetime 0: kept until replaced
-        self.put("B", 0)  # frame_locked
-        pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        self.put("I", len(pts))
-        if len(pts):
-            xyz = np.zeros((len(pts), 3))
-            xyz[:, :2] = pts
-            self._align(8)
-            self.buf.extend(xyz.astype("<f8").tobytes())
-        self.put("I", 0)  # colors
-        self.string("")  # texture_resource
-        self.header(0, "")  # texture.header
-        self.string("")  # texture.format
-        self.put("I", 0)  # texture.data
-        self.put("I", 0)  # uv_coordinates
-        self.string("")  # text
-        self.string("")  # mesh_resource
-        self.string("")  # mesh_file.filename
-        self.put("I", 0)  # mesh_file.data
-        self.put("B", 0)  # mesh_use_embedded_materials
+def _stamp(ns: int) -> dict[str, int]:
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
 
 
-def _stamp(ns: int) -> tuple[int, int]:
-    return ns // 1_000_000_000, ns % 1_000_000_000
+def _header(ns: int, frame: str = WORLD_FRAME) -> dict[str, object]:
+    return {"stamp": _stamp(ns), "frame_id": frame}
 
 
 def _yaw(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -223,43 +180,43 @@ def _closed(poly: np.ndarray) -> np.ndarray:
     return np.vstack([pts, pts[:1]])
 
 
+def _points(xy: np.ndarray) -> list[dict[str, float]]:
+    return [{"x": float(x), "y": float(y), "z": 0.0}
+            for x, y in np.asarray(xy, dtype=float).reshape(-1, 2)]
+
+
+def _marker(ns_: int, ns: str, mid: int, kind: int, *, points=(), scale=(0.0, 0.0, 0.0),
+            rgba=(1.0, 1.0, 1.0, 1.0), pose=(0.0, 0.0, 0.0, 1.0),
+            action: int = ADD) -> dict[str, object]:
+    """A Marker in the world frame; lifetime 0 (kept until replaced); ``pose`` is
+    (x, y, qz, qw)."""
+    x, y, qz, qw = pose
+    return {
+        "header": _header(ns_), "ns": ns, "id": mid, "type": kind, "action": action,
+        "pose": {"position": {"x": float(x), "y": float(y), "z": 0.0},
+                 "orientation": {"x": 0.0, "y": 0.0, "z": float(qz), "w": float(qw)}},
+        "scale": dict(zip("xyz", map(float, scale), strict=True)),
+        "color": dict(zip("rgba", map(float, rgba), strict=True)),
+        "points": _points(points) if len(points) else [],
+    }
+
+
 def desired_positions(result: Result) -> np.ndarray:
     """(T, N, 2) slot positions in the world at steps 1..T (thesis 5.2; the frame of
     :func:`robosquad.metrics.instantaneous_errors`)."""
     return metric_desired_positions(result.trajectory, np.asarray(result.formation, dtype=float))
 
 
-def _odom_template(name: str) -> tuple[bytearray, int, int]:
-    """An Odometry message of robot ``name``: bytes, offset of the stamp, offset of the
-    85 float64 (pose 7, covariance 36, twist 6, covariance 36)."""
-    c = _Cdr()
-    t_at = c.header(0, WORLD_FRAME)
-    c.string(name)
-    f_at = c.put("85d", *([0.0] * 85))
-    return c.buf, t_at, f_at
-
-
-def _tf_template(names: list[str]) -> tuple[bytearray, list[int], list[int]]:
-    c = _Cdr()
-    c.put("I", len(names))
-    stamps, floats = [], []
-    for name in names:
-        stamps.append(c.header(0, WORLD_FRAME))
-        c.string(name)
-        floats.append(c.put("7d", *([0.0] * 7)))
-    return c.buf, stamps, floats
-
-
-def export_mcap(result: Result, path: str | os.PathLike[str]) -> McapInfo:
-    """Write ``result`` to ``path`` as an MCAP file of ROS 2 messages (see the module doc)."""
+def export_mcap(result: Result, path: str | os.PathLike[str],
+                metadata: dict[str, str] | None = None) -> McapInfo:
+    """Write ``result`` to ``path`` as an MCAP file of ROS 2 messages (see the module doc);
+    ``metadata``: the ``robosquad`` metadata record (version, digest, seed, scenario)."""
     try:
-        from mcap.writer import CompressionType, Writer
-        from mcap_ros2 import __version__ as ros2_version
+        from mcap_ros2.writer import Writer
     except ImportError:
         raise ImportError(
             "--mcap needs the mcap and mcap-ros2-support packages: pip install 'robosquad[ros]'"
         ) from None
-    from mcap import __version__ as mcap_version
 
     path = Path(path)
     dt_ns = int(round(result.dt * 1e9))
@@ -273,74 +230,73 @@ def export_mcap(result: Result, path: str | os.PathLike[str]) -> McapInfo:
     e_t = error.mean(axis=1) if N else np.zeros(T)
     slots_world = desired_positions(result)
     qz, qw = _yaw(pose[:, :, 2])
+    present = np.asarray(result.present, dtype=bool)
+    active = np.asarray(result.active, dtype=bool)
+    bounds = result.scenario.world.bounds
+    slot_size = float(2 * radii.mean()) if len(radii) else 0.3
+    zero36 = [0.0] * 36
 
     with open(path, "wb") as fh:
-        w = Writer(fh, compression=CompressionType.ZSTD)
-        w.start(profile=PROFILE, library=f"robosquad (python mcap {mcap_version}, "
-                f"mcap-ros2-support {ros2_version} schemas)")
-        sid = {
-            name: w.register_schema(name=name, encoding="ros2msg", data=text.encode())
-            for name, text in MSGDEFS.items()
-        }
-        channels: dict[str, int] = {}
+        w = Writer(fh)
+        schema = {name: w.register_msgdef(name, text) for name, text in MSGDEFS.items()}
+        if metadata:
+            w.add_metadata("robosquad", dict(metadata))
+        topics: set[str] = set()
         count = 0
 
-        def put(topic: str, schema: str, data, t_ns: int) -> None:
+        def put(topic: str, kind: str, msg: dict, t_ns: int) -> None:
             nonlocal count
-            ch = channels.get(topic)
-            if ch is None:
-                ch = channels[topic] = w.register_channel(
-                    topic=topic, message_encoding="cdr", schema_id=sid[schema]
-                )
-            w.add_message(channel_id=ch, log_time=t_ns, data=bytes(data),
-                          publish_time=t_ns, sequence=count)
+            w.write_message(topic, schema[kind], msg, log_time=t_ns, publish_time=t_ns,
+                            sequence=count)
+            topics.add(topic)
             count += 1
 
-        c = _Cdr()
-        c.put("I", len(scene.polygons) + (result.scenario.world.bounds is not None))
-        for k, p in enumerate(scene.polygons):
-            c.marker(0, "obstacles", k, LINE_STRIP, _closed(p), 0.03, (0.35, 0.35, 0.35, 1.0))
-        if result.scenario.world.bounds is not None:
-            x0, y0, x1, y1 = result.scenario.world.bounds
-            box = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
-            c.marker(0, "bounds", 0, LINE_STRIP, _closed(box), 0.02, (0.2, 0.2, 0.2, 1.0))
-        put("/obstacles", "visualization_msgs/msg/MarkerArray", c.buf, 0)
-
-        odom = [_odom_template(n) for n in names]
-        tf_buf, tf_stamps, tf_floats = _tf_template(names)
-        # 85 floats of each odometry: position, orientation, covariance, twist, covariance
-        block = np.zeros((N, 85))
-        slot_size = float(2 * radii.mean()) if len(radii) else 0.3
         for k in range(T + 1):
             t_ns = k * dt_ns
-            stamp = _stamp(t_ns)
-            block[:, 0] = pose[k, :, 0]
-            block[:, 1] = pose[k, :, 1]
-            block[:, 5] = qz[k]
-            block[:, 6] = qw[k]
-            block[:, 43] = vel[k, :, 0]
-            block[:, 48] = vel[k, :, 1]
+            obstacles = [_marker(t_ns, "obstacles", j, LINE_STRIP, points=_closed(p),
+                                 scale=(0.03, 0.0, 0.0), rgba=(0.35, 0.35, 0.35, 1.0))
+                         for j, p in enumerate(scene.polygons)]
+            if bounds is not None:
+                x0, y0, x1, y1 = bounds
+                box = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+                obstacles.append(_marker(t_ns, "bounds", 0, LINE_STRIP, points=_closed(box),
+                                         scale=(0.02, 0.0, 0.0), rgba=(0.2, 0.2, 0.2, 1.0)))
+            put("/obstacles", "visualization_msgs/msg/MarkerArray", {"markers": obstacles},
+                t_ns)
+            bodies = []
+            for j in range(N):
+                d = float(2 * radii[j]) if len(radii) else 0.3
+                colour = (0.2, 0.4, 0.9, 0.9) if active[k, j] else (0.5, 0.5, 0.5, 0.9)
+                bodies.append(_marker(
+                    t_ns, "robots", j, CYLINDER, scale=(d, d, BODY_HEIGHT), rgba=colour,
+                    pose=(pose[k, j, 0], pose[k, j, 1], qz[k, j], qw[k, j]),
+                    action=ADD if present[k, j] else DELETE))
+            put("/robots", "visualization_msgs/msg/MarkerArray", {"markers": bodies}, t_ns)
+            transforms = []
             for j, name in enumerate(names):
-                buf, t_at, f_at = odom[j]
-                struct.pack_into("<iI", buf, t_at, *stamp)
-                buf[f_at:f_at + 680] = block[j].astype("<f8").tobytes()
-                put(f"/{name}/odom", "nav_msgs/msg/Odometry", buf, t_ns)
+                p = {"position": {"x": pose[k, j, 0], "y": pose[k, j, 1], "z": 0.0},
+                     "orientation": {"x": 0.0, "y": 0.0, "z": qz[k, j], "w": qw[k, j]}}
+                put(f"/{name}/odom", "nav_msgs/msg/Odometry", {
+                    "header": _header(t_ns), "child_frame_id": name,
+                    "pose": {"pose": p, "covariance": zero36},
+                    "twist": {"twist": {"linear": {"x": vel[k, j, 0], "y": 0.0, "z": 0.0},
+                                        "angular": {"x": 0.0, "y": 0.0, "z": vel[k, j, 1]}},
+                              "covariance": zero36},
+                }, t_ns)
                 if k < T:  # the velocity of the tick k -> k + 1, sent at its start
-                    tw = struct.pack("<6d", vel[k + 1, j, 0], 0.0, 0.0, 0.0, 0.0,
-                                     vel[k + 1, j, 1])
-                    put(f"/{name}/cmd_vel", "geometry_msgs/msg/Twist", _CDR_LE + tw, t_ns)
-                struct.pack_into("<iI", tf_buf, tf_stamps[j], *stamp)
-                struct.pack_into("<7d", tf_buf, tf_floats[j], pose[k, j, 0], pose[k, j, 1], 0.0,
-                                 0.0, 0.0, qz[k, j], qw[k, j])
-            put("/tf", "tf2_msgs/msg/TFMessage", tf_buf, t_ns)
+                    put(f"/{name}/cmd_vel", "geometry_msgs/msg/Twist", {
+                        "linear": {"x": vel[k + 1, j, 0], "y": 0.0, "z": 0.0},
+                        "angular": {"x": 0.0, "y": 0.0, "z": vel[k + 1, j, 1]}}, t_ns)
+                transforms.append({
+                    "header": _header(t_ns), "child_frame_id": name,
+                    "transform": {"translation": p["position"], "rotation": p["orientation"]},
+                })
+            put("/tf", "tf2_msgs/msg/TFMessage", {"transforms": transforms}, t_ns)
             if k >= 1:
-                c = _Cdr()
-                c.put("I", 1)
-                c.marker(t_ns, "slots", 0, SPHERE_LIST, slots_world[k - 1], slot_size,
-                         (0.1, 0.6, 0.2, 0.5))
-                put("/formation/slots", "visualization_msgs/msg/MarkerArray", c.buf, t_ns)
-                c = _Cdr()
-                c.put("d", float(e_t[k - 1]))
-                put("/formation/error", "std_msgs/msg/Float64", c.buf, t_ns)
+                put("/formation/slots", "visualization_msgs/msg/MarkerArray", {"markers": [
+                    _marker(t_ns, "slots", 0, SPHERE_LIST, points=slots_world[k - 1],
+                            scale=(slot_size,) * 3, rgba=(0.1, 0.6, 0.2, 0.5))]}, t_ns)
+                put("/formation/error", "std_msgs/msg/Float64", {"data": float(e_t[k - 1])},
+                    t_ns)
         w.finish()
-    return McapInfo(path, count, sorted(channels))
+    return McapInfo(path, count, sorted(topics))
