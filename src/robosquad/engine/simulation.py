@@ -265,12 +265,14 @@ def _control(model: Model, s: State, percepts: Percepts
                                   "'force' or 'velocity'")
         force[:, law.robots] = rows
         memory[law.name] = cmd.memory
+        mine = None  # the edges of its robots, found once for all per-edge arrays
         for k, arr in (cmd.info or {}).items():
             if k in info:
                 if info[k].shape[1] == N:
                     info[k][:, law.robots] = arr[:, law.robots]
                 else:  # per edge: the edges of its robots
-                    mine = np.isin(t.edge_follower, law.robots)
+                    if mine is None:
+                        mine = np.isin(t.edge_follower, law.robots)
                     info[k][:, mine] = arr[:, mine]
     return force, memory, info
 
