@@ -197,8 +197,8 @@ def _batch_metrics(sc: Scenario, slots, rec: Record, radii: np.ndarray) -> list[
     first_leader = np.array([index[rb.follow[0].robot] if rb.follow else -1 for rb in sc.robots])
     from .metrics import batch_metrics
 
-    def runs_first(a: np.ndarray) -> np.ndarray:  # (T+1, R, ...) -> (R, T+1, ...)
-        return np.ascontiguousarray(np.moveaxis(a, 1, 0))
+    def runs_first(a: np.ndarray) -> np.ndarray:  # (T+1, R, ...) -> (R, T+1, ...), a view
+        return np.moveaxis(a, 1, 0)
 
     return batch_metrics(
         runs_first(rec.pose),
