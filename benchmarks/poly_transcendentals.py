@@ -172,11 +172,13 @@ def _each_poly(x, y, sin_o, cos_o, at_o, lg_o, s_c, c_c, a_c, h_c):
 
 
 def _best(fn, blocks: int) -> float:
+    """Best of ``blocks`` runs in CPU seconds of this process (on a shared machine the
+    wall clock mostly measures the others)."""
     best = math.inf
     for _ in range(blocks):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 
@@ -218,7 +220,7 @@ def main() -> None:
         ("hypot / sqrt(x*x+y*y)", lambda: _loop_libm_hypot(y, x, out),
          lambda: _loop_sqrt(y, x, out)),
     ]
-    print(f"ns per element, compiled loop over {n:,}, best of {args.blocks}:")
+    print(f"CPU ns per element, compiled loop over {n:,}, best of {args.blocks}:")
     for name, libm, poly in cases:
         libm(), poly()  # compiled
         a, b = _best(libm, args.blocks) / n * 1e9, _best(poly, args.blocks) / n * 1e9

@@ -299,24 +299,29 @@ def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 
     sc = load_scenario(grid6())
     seeds = list(range(replicas))
     simulate_batch(sc, seeds[:2], steps=2)  # compiled code loaded
-    call = ticks = math.inf
+    call = ticks = call_cpu = ticks_cpu = math.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         simulate_batch(sc, seeds, steps=steps)
         call = min(call, time.perf_counter() - t0)
+        call_cpu = min(call_cpu, time.process_time() - c0)
         engine = Engine(sc, seeds=seeds)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         engine.run(steps)
         ticks = min(ticks, time.perf_counter() - t0)
+        ticks_cpu = min(ticks_cpu, time.process_time() - c0)
     rate = 6 * replicas * steps / call
     share = max(0.0, 1.0 - ticks / call)
+    share_cpu = max(0.0, 1.0 - ticks_cpu / call_cpu)
     row = {"robots": 6, "replicas": replicas, "steps": steps, "threads": 1,
            "robot_steps_per_s": rate, "call_s": call, "ticks_s": ticks,
-           "metrics_share": share}
+           "metrics_share": share, "call_cpu_s": call_cpu, "ticks_cpu_s": ticks_cpu,
+           "metrics_share_cpu": share_cpu}
     out["batch"] = row
     print(f"batch      simulate_batch(grid of 6, {replicas} seeds, steps={steps}): "
           f"{rate:>12,.0f} robot-steps/s end to end, {call:.2f} s; ticks {ticks:.2f} s, "
-          f"metrics and results {share:.0%} of the call", flush=True)
+          f"metrics and results {share:.0%} of the call (CPU: {call_cpu:.2f} s, ticks "
+          f"{ticks_cpu:.2f} s, {share_cpu:.0%})", flush=True)
     return row
 
 
