@@ -124,6 +124,40 @@ def test_sweep_parquet_types_come_from_the_store_schema(tmp_path):
     assert t.column("formation_lost").to_pylist() == [None]
 
 
+def test_sweep_parquet_parameter_types_come_from_the_scenario_schema(tmp_path):
+    """Integral values of a float field, an all-None optional float and a template count:
+    typed by the fields they override, not by what the runs happen to hold."""
+    pytest.importorskip("pyarrow")
+    import json
+
+    import pyarrow.parquet as pq
+
+    from robosquad.study import ResultStore
+    from robosquad.sweep import export_parquet
+
+    store = ResultStore.in_dir(tmp_path, ["average_formation_error"])
+    for k, (dt, turn, count, pred) in enumerate([(1, None, 3, True), (2, None, 5, False)]):
+        params = {"simulation.dt": dt, "controller.turn_length": turn,
+                  "formation.count": count, "controller.prediction": pred,
+                  "robots.0.pose": [0, 0, k]}
+        store.conn.execute(
+            "INSERT INTO runs (run_id, base, replicate, seed, params, average_formation_error) "
+            "VALUES (?, 'b', 0, 1, ?, 0.5)", (f"r{k}", json.dumps(params)))
+    store.conn.commit()
+    store.conn.close()
+    export_parquet(tmp_path, tmp_path / "r.parquet")
+    t = pq.read_table(tmp_path / "r.parquet")
+    kind = {f.name: str(f.type) for f in t.schema}
+    assert kind["param:simulation.dt"] == "double"  # seconds, though both runs held 1 and 2
+    assert kind["param:controller.turn_length"] == "double"  # all None: still metres
+    assert kind["param:formation.count"] == "int64"
+    assert kind["param:controller.prediction"] == "bool"
+    assert kind["param:robots.0.pose"] == "string"  # a tuple: its JSON text
+    assert t.column("param:simulation.dt").to_pylist() == [1.0, 2.0]
+    assert t.column("param:controller.turn_length").to_pylist() == [None, None]
+    assert t.column("param:robots.0.pose").to_pylist() == ["[0, 0, 0]", "[0, 0, 1]"]
+
+
 def test_a_formation_event_to_a_leader_out_of_range_warns(tmp_path, capsys):
     import json
 

@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import json
 import math
+import types
+import typing
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
+from pydantic import BaseModel
+
+from ..scenario import Scenario
+from ..scenario.expand import ScenarioFile
 from ..study import FIXED_COLUMNS, METRICS, StoreError, column_name, read_runs, write_csv
 
 
@@ -101,6 +107,50 @@ def export_csv(out: str | Path, path: str | Path) -> int:
     return len(rows)
 
 
+def param_type(path: str) -> type:
+    """The value type (bool, int, float or str) that the scenario schema declares for the
+    dotted override ``path``: the file's template sections (formation.count) or the
+    scenario model's fields; str (the value as JSON text) for a path into a list, a tuple,
+    a mapping of models or a field of mixed kinds."""
+    first, _, _ = path.partition(".")
+    root = ScenarioFile if first in ScenarioFile.model_fields else Scenario
+    kinds = _kinds(root, path.split("."))
+    if kinds == {int, float}:
+        return float
+    return next(iter(kinds)) if len(kinds) == 1 else str
+
+
+def _kinds(t: Any, parts: list[str]) -> set[type]:
+    """The leaf types of annotation ``t`` along ``parts`` (str where the path leaves the
+    schema)."""
+    origin = typing.get_origin(t)
+    if origin is Annotated:
+        return _kinds(typing.get_args(t)[0], parts)
+    if origin in (typing.Union, types.UnionType):
+        found: set[type] = set()
+        for a in typing.get_args(t):
+            while typing.get_origin(a) is Annotated:
+                a = typing.get_args(a)[0]
+            if a is type(None):
+                continue
+            if isinstance(a, type) and issubclass(a, BaseModel) and parts \
+                    and parts[0] not in a.model_fields:
+                continue  # a member model without the field (another template's shape)
+            found |= _kinds(a, parts)
+        return found or {str}
+    if isinstance(t, type) and issubclass(t, BaseModel):
+        if not parts or parts[0] not in t.model_fields:
+            return {str}
+        return _kinds(t.model_fields[parts[0]].annotation, parts[1:])
+    if parts:
+        return {str}
+    if origin is Literal:
+        return {type(a) for a in typing.get_args(t)}
+    if t in (bool, int, float, str):
+        return {t}
+    return {str}
+
+
 def export_parquet(out: str | Path, path: str | Path) -> int:
     try:
         import pyarrow as pa
@@ -122,19 +172,12 @@ def export_parquet(out: str | Path, path: str | Path) -> int:
             if kind == pa.string():
                 vals = [None if v is None or isinstance(v, str) else json.dumps(v)
                         for v in vals]
-        elif all(v is None or isinstance(v, bool) for v in vals):  # a parameter
-            kind = pa.bool_()
-        elif all(v is None or (isinstance(v, int) and not isinstance(v, bool)) for v in vals):
-            kind = pa.int64()
-        elif all(
-            v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in vals
-        ):
-            kind = pa.float64()
-        else:
-            kind = pa.string()
-            vals = [
-                None if v is None else (v if isinstance(v, str) else json.dumps(v)) for v in vals
-            ]
+        else:  # a parameter: the type its scenario field declares (text for the rest)
+            kind = {bool: pa.bool_(), int: pa.int64(), float: pa.float64(),
+                    str: pa.string()}[param_type(c.removeprefix("param:"))]
+            if kind == pa.string():
+                vals = [None if v is None or isinstance(v, str) else json.dumps(v)
+                        for v in vals]
         columns[c] = pa.array(vals, type=kind)
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
