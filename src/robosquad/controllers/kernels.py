@@ -34,6 +34,8 @@ from ..engine.kernels import (
     MASS,
     RADIUS,
     REPAIR_TICKS,
+    SETTLE,
+    STATIONARY,
     SW_AVOID,
     SW_COMMUNICATION,
     SW_FOLLOW,
@@ -64,11 +66,12 @@ def nf_stage(r, i, tick, ux, uy, heading, readings, percepts, memory, memory_out
     (:class:`robosquad.law.Fused`): the memory tuples in
     :attr:`NeighborFollowing.MEMORY`'s order."""
     _rk, rd, rb, rs, rn = readings
-    d1m, am, _inr, vis, beta_c, v_c, odo = percepts
+    d1m, am, _inr, vis, beta_c, v_c, odo, hold = percepts
     held, prev_meas, prev_valid, beta_mem, esc, reck, blind_t, held_hd, hist, hist_n = memory
     (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, o_reck, o_blind_t, o_held_hd,
      o_hist, o_hist_n) = memory_out
-    return nf_robot(r, i, ux, uy, rs, rn, heading, tick, (d1m, am, vis, beta_c, v_c, rd, rb, odo),
+    return nf_robot(r, i, ux, uy, rs, rn, heading, tick,
+                    (d1m, am, vis, beta_c, v_c, rd, rb, odo, hold),
                     (held, prev_meas, prev_valid, beta_mem, esc),
                     (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc),
                     (reck, blind_t, held_hd, hist, hist_n),
@@ -83,14 +86,14 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
     escape, summed (4.1). Returns the total force and whether a leader was seen.
 
     The arrays come in tuples (few arguments, so numba can inline the call):
-    percepts (d1m, am, vis, beta_c, v_c, rd, rb, odo), its readings rd, rb[rs : rs + rn];
+    percepts (d1m, am, vis, beta_c, v_c, rd, rb, odo, hold), its readings rd, rb[rs : rs + rn];
     memory and memory_out (held, prev_meas, prev_valid, beta_mem, esc); blind_mem and
     blind_out (reckoned, blind_ticks, held_heading, history, history_count); static
     (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight); info (i_form, i_goal,
     i_avoid, i_esc, i_pp, i_beta, i_shift). ``heading`` is the robot's compass reading
     (used by the hold-world rule only).
     """
-    d1m, am, vis, beta_c, v_c, rd, rb, odo = percepts
+    d1m, am, vis, beta_c, v_c, rd, rb, odo, hold = percepts
     held, prev_meas, prev_valid, beta_mem, esc = memory
     o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc = memory_out
     reck, blind_t, held_hd, hist, hist_n = blind_mem
@@ -114,6 +117,7 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
     wsum_f = 0.0  # the same over the visible fallback links (used only when re-attached)
     fbx = 0.0
     fby = 0.0
+    still = True  # every visible leader at rest, its desired point within settle
     for e in range(estart[i], estart[i + 1]):
         bx = d1m[r, e] * math.cos(am[r, e])  # a = d1 cos alpha (3.3)
         by = d1m[r, e] * math.sin(am[r, e])  # b = d1 sin alpha (3.4)
@@ -137,6 +141,9 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
                                              predict, sc)
         i_pp[r, e, 0] = px
         i_pp[r, e, 1] = py
+        if eweight[e] > 0.0 and vis[r, e] and (vl * sc[DT] > sc[STATIONARY]
+                                                or math.hypot(px, py) >= sc[SETTLE]):
+            still = False
         i_beta[r, e] = beta
         i_shift[r, e] = dc
         if vis[r, e]:
@@ -225,21 +232,33 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
         else:  # reckoned too long, or nothing to reckon from: stop following
             ffx = 0.0
             ffy = 0.0
+    # arrival (docs/model.md): the group leader holds at its last goal; a follower
+    # rests once every leader it sees stands still and its desired point is near
+    rest = hold[r, i] and (seen and still if has_leaders[i] else True)
     tx, ty, o_esc[r, i] = combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, esc[r, i],
-                                            rp, sc, sw, has_leaders,
+                                            rp, sc, sw, has_leaders, rest,
                                             (i_form, i_goal, i_avoid, i_esc))
     return tx, ty, seen
 
 
 @njit(_nrt=False, inline="always")
 def combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, side, rp, sc, sw, has_leaders,
-                      info):
+                      rest, info):
     """Formation force (ffx, ffy) plus goal, avoid obstacle and local-minimum escape
     (4.3.2 A, C, D), summed by eq. 4.1 with the formation weight 1. Shared by every
     control law that keeps formation by a force (the built-in one and the baselines).
     Returns the total force and the escape side after this tick; writes the four
-    behavior forces into ``info`` (i_form, i_goal, i_avoid, i_esc)."""
+    behavior forces into ``info`` (i_form, i_goal, i_avoid, i_esc).
+
+    ``rest`` (the arrival rule, docs/model.md "Arrival"): a group leader that holds at
+    its last goal, or a follower its law lets rest there, asks for no motion: every
+    behavior off (its own group cannot push it), the escape side cleared."""
     i_form, i_goal, i_avoid, i_esc = info
+    if rest:
+        for arr in (i_form, i_goal, i_avoid, i_esc):
+            arr[r, i, 0] = 0.0
+            arr[r, i, 1] = 0.0
+        return 0.0, 0.0, 0.0
     if not (sw[i, SW_FOLLOW] and has_leaders[i]):
         ffx = 0.0
         ffy = 0.0
@@ -270,7 +289,7 @@ def combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, side, rp, sc, sw, 
     return atx + avx + ex, aty + avy + ey, side
 
 
-def _behaviors(formation, goal, counts, rd, rb, esc, rp, sc, sw, has_leaders, robots):
+def _behaviors(formation, goal, hold, counts, rd, rb, esc, rp, sc, sw, has_leaders, robots):
     """:func:`combine_behaviors` for the robots listed, over all replicas: a law's
     formation forces (R, N, 2) in, the total forces, the new escape sides and the
     four behavior forces out (rows of other robots zero; escape sides kept)."""
@@ -289,7 +308,7 @@ def _behaviors(formation, goal, counts, rd, rb, esc, rp, sc, sw, has_leaders, ro
         tx, ty, o_esc[r, i] = combine_behaviors(
             r, i, formation[r, i, 0], formation[r, i, 1], goal[r, i, 0], goal[r, i, 1], rd, rb,
             counts[g], counts[g + 1] - counts[g], esc[r, i], rp, sc, sw, has_leaders,
-            (i_form, i_goal, i_avoid, i_esc))
+            hold[r, i] and not has_leaders[i], (i_form, i_goal, i_avoid, i_esc))
         force[r, i, 0] = tx
         force[r, i, 1] = ty
     return force, o_esc, i_form, i_goal, i_avoid, i_esc

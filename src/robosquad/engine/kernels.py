@@ -59,8 +59,9 @@ N_ROBOT_PARAMS = 9
     BLIND_TICKS,
     EST_WINDOW,
     REPAIR_TICKS,
-) = range(24)
-N_SCALARS = 24
+    SETTLE,
+) = range(25)
+N_SCALARS = 25
 # blind rules (sc[BLIND_MODE]), in the order of scenario.model.BLIND_RULES
 BLIND_HOLD, BLIND_HOLD_WORLD, BLIND_DEAD_RECKON = range(3)
 # noise columns (model.nz), the order of NoiseLevels' fields

@@ -119,7 +119,7 @@ def stage_command(offer: Fused, percepts: Percepts, memory: Mapping[str, np.ndar
         (given(p.leader_distance, (R, E)), given(p.leader_bearing, (R, E)),
          given(p.leader_in_range, (R, E), np.bool_), given(p.leader_visible, (R, E), np.bool_),
          given(p.leader_heading, (R, E), fill=np.nan), given(p.leader_speed, (R, E), fill=np.nan),
-         given(p.odometry, (R, N, 3))),
+         given(p.odometry, (R, N, 3)), given(p.goal_hold, (R, N), np.bool_)),
         mem, out, (a.robot_params, a.scalars, sw, a.has_leaders, a.edge_start, a.edge_distance,
                    a.edge_angle_cos_sin, a.edge_weight))
     info = {"formation_force": form, "goal_force": goal_f, "avoid_force": avoid_f,

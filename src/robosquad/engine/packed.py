@@ -161,6 +161,7 @@ def pack(team: Team) -> Packed:
     sc[kernels.STAGNATION] = team.stagnation_ratio
     sc[kernels.CLEAR_ANGLE] = team.clear_angle
     sc[kernels.GOAL_TOL] = team.goal_tolerance
+    sc[kernels.SETTLE] = team.goal_settle
     sc[kernels.ROBOT_RANGE] = team.robot_range
     sc[kernels.OBSTACLE_RANGE] = team.obstacle_range
     sc[kernels.OCCLUSION] = float(team.occlusion)

@@ -43,7 +43,7 @@ from .navigation import between_ticks, path_tables, run_events, with_path_tables
 from .packed import path_arrays, world_arrays
 from .rng import seed_keys
 from .state import State
-from .team import NoiseLevels, Switches, Team
+from .team import PATH_POSITION_SPEED, NoiseLevels, Switches, Team
 from .tick import fused_kernel, kernels
 
 
@@ -125,6 +125,24 @@ def _use_threads(threads: int) -> bool:
     return False
 
 
+def holding(model: Model, seg_index: np.ndarray) -> np.ndarray:
+    """(R, N) the arrival rule's flag (docs/model.md, "Arrival"): the robot's group
+    leader is on a row of speed 0 of its position-speed rows (the park row that ends
+    every goal plan), so it has reached its last goal and holds. Read from the state at
+    the start of the tick: every robot of a replica sees the same (the leader tells its
+    group by local communication, like the slow-down report)."""
+    a = model.arrays
+    gl = np.asarray(model.team.group_leader, dtype=np.int64)
+    seg, count, mode = a.path_segments, a.path_segment_count, a.path_mode
+    R = seg_index.shape[0]
+    if gl.size == 0 or seg.shape[1] == 0:
+        return np.zeros((R, gl.size), dtype=np.bool_)
+    k = seg_index[:, gl]
+    on = (mode[gl] == PATH_POSITION_SPEED)[None, :] & (k < count[gl][None, :])
+    speed = seg[gl[None, :], np.minimum(k, seg.shape[1] - 1), 2]
+    return np.ascontiguousarray(on & (speed == 0.0))
+
+
 def step(model: Model, state: State, *, threads: int = 1) -> tuple[State, StepInfo]:
     """Advance every replica by one tick; returns the new state and what the tick saw.
 
@@ -150,7 +168,8 @@ def _step_fused(model: Model, s: State, parallel: bool) -> tuple[State, StepInfo
      (form, goal, avoid, escf, pp, beta, shift), total, nread, c_rr, c_ro,
      c_now) = fused_kernel(offer, parallel)(
         s.step, "communication" in law.controller.needs, offer.compass, s.x, s.y, s.theta, s.v,
-        s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start, memory, memory_out,
+        s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start,
+        holding(model, s.seg_index), memory, memory_out,
         s.contacts_rr, s.contacts_ro, a.robot_params, a.scalars, model.nz, model.sw, s.keys,
         a.has_leaders, a.edge_start, a.edge_leader, a.edge_distance, a.edge_angle_cos_sin,
         a.edge_weight, *path_arrays(a), *world_arrays(a))
@@ -227,7 +246,8 @@ def _sense(ker: dict[str, Callable[..., Any]], model: Model, s: State,
         leader_visible=vis, leader_in_range=inr, leader_heading=beta_c, leader_speed=v_c,
         obstacle_start=counts, obstacle_distance=od, obstacle_bearing=ob, obstacle_key=okey,
         heading=heading, odometry=s.odometry.copy(),
-        velocity=np.stack([s.v, s.omega], axis=-1), goal=goal, replicas=R, **nbrs,
+        velocity=np.stack([s.v, s.omega], axis=-1), goal=goal,
+        goal_hold=holding(model, s.seg_index), replicas=R, **nbrs,
     )
     force, memory, info = _control(model, s, percepts)
     return Sensed(percepts=percepts, force=force, memory=memory, info=info,

@@ -74,6 +74,7 @@ class Team:
     stagnation_ratio: float
     clear_angle: float
     goal_tolerance: float
+    goal_settle: float
     robot_range: float
     occlusion: bool
     obstacle_range: float
@@ -287,6 +288,7 @@ def compile_team(sc: Scenario) -> Team:
         stagnation_ratio=av.stagnation_ratio,
         clear_angle=math.radians(av.clear_angle),
         goal_tolerance=ctrl.goal.tolerance,
+        goal_settle=ctrl.goal.settle,
         robot_range=sc.sensing.robot.range,
         occlusion=sc.sensing.robot.occlusion,
         obstacle_range=sc.sensing.obstacle.range,

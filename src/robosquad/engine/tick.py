@@ -354,7 +354,7 @@ fused_block = law_block = law_stage
 
 
 def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading, world, grid,
-                 paths, wheels, odo, memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin,
+                 paths, wheels, odo, hold, memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin,
                  edges_out, goal_out, act_out, info, i_sees, i_total, i_nread):
     """The whole tick of robots g0 .. g1 - 1 (g = r N + i): sense, the law's stage,
     act.
@@ -381,7 +381,8 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
             hd = compass(r, i, tick, th, sc, nz, keys)
         d1m, am, inr, vis, beta_c, v_c = edges_out
         tx, ty, seen = law_stage(r, i, tick, goal[r, i, 0], goal[r, i, 1], hd,
-                                 (rk, rd, rb, 0, nread), (d1m, am, inr, vis, beta_c, v_c, odo),
+                                 (rk, rd, rb, 0, nread),
+                                 (d1m, am, inr, vis, beta_c, v_c, odo, hold),
                                  memory, memory_out, static, info)
         i_sees[r, i] = seen or not has_leaders[i] or rp[i, ACTIVE] == 0.0
         i_total[r, i, 0] = tx
@@ -392,7 +393,7 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
 
 
 def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
-                memory, memory_out, old_rr, old_ro, rp, sc, nz, sw, keys, has_leaders, estart,
+                hold, memory, memory_out, old_rr, old_ro, rp, sc, nz, sw, keys, has_leaders, estart,
                 eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv, plo, phi,
                 gmeta, gshape, gstart, gflat):
     """Sense, the law's stage, act and contacts of every robot in one compiled call
@@ -424,7 +425,7 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
         end = min(G, (blk + 1) * BLOCK)
         while g < end:
             g, need = fused_block(g, end, N, tick, now_t, reach, detect, want_comm,
-                                  want_heading, world, grid, paths, (wl, wr), odo, memory,
+                                  want_heading, world, grid, paths, (wl, wr), odo, hold, memory,
                                   memory_out, static, nbr, pbuf, rk, rd, rb, rin, edges_out,
                                   goal_out, act_out, info, i_sees, i_total, i_nread)
             if need:

@@ -121,7 +121,9 @@ class Percepts:
         (eq. 3.16's frame change).
     velocity ((R, N, 2)): ``velocity`` own (v, omega) from the wheel encoders.
     goal ((R, N, 2)): ``goal`` the group leader's path as a centre-velocity demand
-        (u_x, u_y) in its frame, zero for robots without a path or past its end.
+        (u_x, u_y) in its frame, zero for robots without a path or past its end;
+        ``goal_hold`` ((R, N) bool) the arrival rule's flag: the robot's group leader
+        has reached its last goal and holds (docs/model.md, "Arrival").
 
     ``replicas`` (R) is always there, like ``tick`` and ``time``, so a law that
     declares no percepts still knows the shape of its command.
@@ -149,6 +151,7 @@ class Percepts:
     odometry: np.ndarray | None = None
     velocity: np.ndarray | None = None
     goal: np.ndarray | None = None
+    goal_hold: np.ndarray | None = None
     #: R; derived from the arrays when not given (see :meth:`replica_count`)
     replicas: int | None = None
 
@@ -161,7 +164,7 @@ class Percepts:
         "compass": ("heading",),
         "odometry": ("odometry",),
         "velocity": ("velocity",),
-        "goal": ("goal",),
+        "goal": ("goal", "goal_hold"),
     }
 
     def replica_count(self) -> int:

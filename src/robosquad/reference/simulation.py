@@ -515,6 +515,7 @@ class ReferenceSimulation:
         px = e.d2 * cbg + bx + d_c * cb  # 3.7 / 3.14
         py = e.d2 * sbg + by + d_c * sb  # 3.8 / 3.15
         d3 = hypot(px, py)  # eq. 3.9
+        self._last_d3 = d3
         # eq. 3.11 along psi = atan2(py, px) (3.10): F_max d3 / r inside r, F_max outside
         scale = w.f_max / max(d3, w.r_ctrl)
         return px * scale, py * scale
@@ -590,6 +591,14 @@ class ReferenceSimulation:
         if wsum > 0 and st.blind_ticks + 1 <= w.blind_ticks:
             return (nx / wsum, ny / wsum)
         return (0.0, 0.0)  # reckoned too long, or never seen: stop following
+
+    def _parked(self, j: int) -> bool:
+        """Robot j is on a row of speed 0 of its position-speed rows (a goal plan's park
+        row): it has reached its last goal and holds (docs/model.md, "Arrival")."""
+        spec = self.world.robots[j]
+        k = self.robots[j].seg_index
+        return (spec.path_mode == "position-speed" and k < len(spec.segments)
+                and spec.segments[k][2] == 0.0)
 
     def _goal(self, i: int, now: float) -> tuple[float, float]:
         """Goal force of a group leader (4.3.2 A), robot frame; updates segment bookkeeping."""
@@ -797,7 +806,10 @@ class ReferenceSimulation:
                      if any(law in SLOT_LAWS for law in self.laws.law) else None)
 
         # 2. behaviors, per edge then per robot
-        edge_force, used_beta, used_speed, reckoned_force = [], [], [], []
+        edge_force, used_beta, used_speed, reckoned_force, edge_d3 = [], [], [], [], []
+        # arrival (docs/model.md): whose group leader holds at its last goal (a row of
+        # speed 0), from the state at the start of the tick
+        parked = [self._parked(j) for j in range(n)]
         for k, e in enumerate(w.edges):
             follower = w.robots[e.follower]
             if follower.communication_on and not math.isnan(beta_c[k]):
@@ -808,6 +820,7 @@ class ReferenceSimulation:
             used_speed.append(v_lead)
             edge_force.append(self._formation_point_force(bx[k], by[k], beta, v_lead, e,
                                                           follower))
+            edge_d3.append(self._last_d3)
             reckoned_force.append(self._dead_reckon(k, e, visible[k], bx[k], by[k], beta,
                                                     v_lead)
                                   if w.blind == "dead-reckon" and not e.fallback else None)
@@ -861,6 +874,19 @@ class ReferenceSimulation:
             # eq. 4.1: weighted sum of the behaviors, formation weight 1
             tx = attraction[0] + avoid_used[0] + esc[0]
             ty = attraction[1] + avoid_used[1] + esc[1]
+            if parked[w.group_leader[i]]:
+                if not spec.has_leaders:
+                    rest = True  # the leader holds: no behavior moves it
+                elif law in BASELINE_LAWS:
+                    rest = False
+                else:  # a follower rests once its seen leaders stand still near its point
+                    rest = seen and all(
+                        used_speed[k] * w.dt <= w.stationary and edge_d3[k] < w.goal_settle
+                        for k, e in enumerate(w.edges)
+                        if e.follower == i and not e.fallback and e.weight > 0 and visible[k])
+                if rest:
+                    tx = ty = 0.0
+                    side = 0.0
             totals.append((tx, ty))
             sides.append(side)
 

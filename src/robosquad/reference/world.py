@@ -103,6 +103,9 @@ class World:
     stagnation_ratio: float
     clear_angle: float
     goal_tolerance: float
+    goal_settle: float
+    # the group leader each robot's first follow records lead to (arrival rule)
+    group_leader: list[int]
     # sensing
     robot_range: float
     occlusion: bool
@@ -112,6 +115,18 @@ class World:
     repair: str = "none"  # controller.repair
     #: controller.repair_after in ticks; a follower unseen longer re-attaches (inf: never)
     repair_ticks: float = math.inf
+
+
+def _group_leaders(sc: Scenario) -> list[int]:
+    """Each robot's group leader, by walking its first follow records up (acyclic)."""
+    index = {r.id: k for k, r in enumerate(sc.robots)}
+    out = []
+    for k in range(len(sc.robots)):
+        j = k
+        while sc.robots[j].follow:
+            j = index[sc.robots[j].follow[0].robot]
+        out.append(j)
+    return out
 
 
 def _polygons(sc: Scenario) -> list[list[tuple[float, float]]]:
@@ -237,6 +252,8 @@ def read_world(sc: Scenario) -> World:
         stagnation_ratio=av.stagnation_ratio,
         clear_angle=math.radians(av.clear_angle),
         goal_tolerance=ctrl.goal.tolerance,
+        goal_settle=ctrl.goal.settle,
+        group_leader=_group_leaders(sc),
         robot_range=s.robot.range,
         occlusion=s.robot.occlusion,
         obstacle_range=s.obstacle.range,

@@ -245,6 +245,11 @@ class GoalConfig(_Model):
     tolerance: Annotated[PositiveFloat, AtLeast(1e-9)] = Field(
         0.1, le=1e6, description="a goal point counts as reached within, m"
     )
+    settle: NonNegFloat = Field(
+        0.02, le=1e6,
+        description="arrival: a follower of a group leader holding at its last goal rests "
+        "once its desired point is within this and its leaders stand still, m",
+    )
 
 
 #: what a follower does while it sees none of its leaders (thesis 4.3.2 B)

@@ -152,6 +152,15 @@ def same_group(ctx: Context, rd: Readings) -> np.ndarray:
     return same
 
 
+def _hold(p: Percepts) -> np.ndarray:
+    """The arrival rule's flag (a group leader holding at its last goal stops; the slot
+    laws' followers keep their own law), all False when the goal is not perceived."""
+    if p.goal_hold is not None:
+        return np.ascontiguousarray(p.goal_hold, dtype=np.bool_)
+    assert p.goal is not None
+    return np.zeros(p.goal.shape[:2], dtype=np.bool_)
+
+
 def force_map(ctx: Context, p: np.ndarray) -> np.ndarray:
     """Eq. 3.11 along P: F_max |P| / r inside the controlled radius r, F_max outside."""
     mag = np.hypot(p[..., 0], p[..., 1])
@@ -200,7 +209,7 @@ class SlotLaw:
                                   dtype=np.bool_)
         assert percepts.goal is not None and percepts.obstacle_start is not None
         force, esc, i_form, i_goal, i_avoid, i_esc = behaviors(
-            np.ascontiguousarray(form), percepts.goal, percepts.obstacle_start,
+            np.ascontiguousarray(form), percepts.goal, _hold(percepts), percepts.obstacle_start,
             percepts.obstacle_distance, percepts.obstacle_bearing, memory["escape_side"],
             a.robot_params, a.scalars, sw, a.has_leaders,
             np.ascontiguousarray(robots, dtype=np.int64))
