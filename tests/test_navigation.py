@@ -312,8 +312,10 @@ def test_a_dense_grid_holds_at_its_goal():
     """Arrival rule (docs/model.md "Arrival"): a 3 x 3 grid at 0.8 m spacing (its slots at
     the edge of the avoid influence). Before the rule its rear ranks pushed the leader
     about 1.8 m off the goal and the slot error grew to 0.6-0.9 m; now the leader holds
-    within the goal tolerance, the followers come to rest and the error stays where it
-    was on arrival (measured 0.077 m: above the issue's 0.05 m, see the docs)."""
+    within the goal tolerance, the followers come to rest, and the slots about the
+    leader's pose (the frame the follow records are written in) are kept to 0.05 m.
+    Eq. 5.1's frame turns to the centroid's last direction of motion, 4 degrees off the
+    leader's heading here, so its error stays at the 0.08 m it had on arrival."""
     doc = dict(GRID9, formation={"template": "grid", "rows": 3, "cols": 3, "spacing": 0.8})
     sc = load_scenario(doc)
     setup = goal_setups(sc)[0]
@@ -323,6 +325,12 @@ def test_a_dense_grid_holds_at_its_goal():
     assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0
     assert err < 0.1
     slots = formation_slots(sc)
+    pose = rec.pose[-1, 0]
+    c, s = math.cos(pose[0, 2]), math.sin(pose[0, 2])
+    rel = slots - slots[0]  # each slot from the leader's, turned into the world by its heading
+    want = pose[0, :2] + np.stack([c * rel[:, 0] - s * rel[:, 1],
+                                   s * rel[:, 0] + c * rel[:, 1]], axis=-1)
+    assert np.hypot(*(pose[:, :2] - want).T).mean() <= 0.05
     tail = instantaneous_errors(rec.pose[-100:, 0], slots).mean(axis=1)
     assert np.ptp(tail) < 1e-3  # at rest: nothing moves any more
     assert np.abs(rec.velocity[-1, 0, :, 0]).max() == 0.0
