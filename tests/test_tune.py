@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import sqlite3
 import sys
 from pathlib import Path
@@ -13,7 +12,6 @@ import numpy as np
 import optuna
 import pytest
 import yaml
-from scipy import stats
 
 import robosquad.tune.objective as objective_module
 from robosquad.api import simulate, with_overrides
@@ -112,10 +110,14 @@ def test_tune_three_trials_two_seeds(tmp_path, capsys):
     dflt = [lone_score(plan, {}, s) for s in plan.held_out_seeds]
     assert best["held_out"]["per_seed"] == pytest.approx(held, rel=1e-12)
     assert best["defaults_held_out"]["per_seed"] == pytest.approx(dflt, rel=1e-12)
-    # the interval: mean +- t(0.975, n-1) sd / sqrt(n) over the two seeds
-    half = stats.t.ppf(0.975, 1) * np.std(held, ddof=1) / math.sqrt(2)
-    assert best["held_out"]["lo"] == pytest.approx(np.mean(held) - half, rel=1e-9)
-    assert best["held_out"]["hi"] == pytest.approx(np.mean(held) + half, rel=1e-9)
+    # the interval: a percentile bootstrap of the mean of two seeds' values a, b. A
+    # resample's mean is a, (a + b) / 2 or b with chances 1/4, 1/2, 1/4, so of 2000
+    # resamples about 500 are each end (never under 2.5 %): the 2.5 and 97.5
+    # percentiles are min and max
+    assert best["interval"]["resamples"] == 2000
+    assert best["held_out"]["mean"] == pytest.approx(np.mean(held), rel=1e-12)
+    assert best["held_out"]["lo"] == pytest.approx(min(held), rel=1e-12)
+    assert best["held_out"]["hi"] == pytest.approx(max(held), rel=1e-12)
 
     rows = list(csv.DictReader((out / "trials.csv").open()))
     assert [int(r["number"]) for r in rows] == [0, 1, 2]

@@ -25,7 +25,7 @@ from .plan import (
     runs_per_trial,
     trials_for_budget,
 )
-from .report import FinalResults, Interval, t_interval
+from .report import FinalResults, Interval, seed_interval
 from .run import (
     DB_NAME,
     TuneOutcome,
@@ -72,8 +72,8 @@ __all__ = [
     "plan_tune",
     "run_tune",
     "runs_per_trial",
+    "seed_interval",
     "storage_url",
-    "t_interval",
     "trials_for_budget",
     "tune_parameters",
 ]

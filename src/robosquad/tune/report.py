@@ -19,12 +19,13 @@ from ..api import with_overrides
 from ..fileio import atomic_write_json, atomic_write_text, atomic_write_with
 from ..metrics.statistics import Interval, interval
 from ..scenario.loader import dump_scenario
-from ..study import fmt, markdown_table, write_csv
+from ..study import derive_seed, fmt, markdown_table, write_csv
 from .objective import Evaluation
 from .plan import TunePlan
 from .spec import seeds_text
 
 CONFIDENCE = 0.95
+BOOTSTRAP_SAMPLES = 2000
 
 
 @dataclass
@@ -37,9 +38,14 @@ class FinalResults:
     defaults_held_out: Evaluation
 
 
-def t_interval(x: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE) -> Interval:
-    """Mean of ``x`` and its Student t interval (the comparisons' :func:`interval`)."""
-    return interval(x, confidence=confidence, method="t")
+def seed_interval(x: Sequence[float] | np.ndarray, plan: TunePlan, what: str) -> Interval:
+    """Mean of ``x`` (one value per seed) and its percentile bootstrap interval
+    (``scipy.stats.bootstrap`` through the comparisons' :func:`interval`):
+    ``BOOTSTRAP_SAMPLES`` resamples of the seeds drawn by a generator seeded with
+    ``derive_seed(seeds.base_seed, "interval/" + what)``, so a rerun gives the same
+    interval and each score (``what``) its own stream."""
+    return interval(x, confidence=CONFIDENCE, method="bootstrap", samples=BOOTSTRAP_SAMPLES,
+                    seed=derive_seed(plan.spec.seeds.base_seed, f"interval/{what}"))
 
 
 def ci_text(iv: Interval) -> str:
@@ -129,10 +135,10 @@ def tuned_scenarios(plan: TunePlan, res: FinalResults, out: Path) -> list[Path]:
 
 
 # --------------------------------------------------------------------------- report
-def _score_json(ev: Evaluation | None) -> dict[str, Any] | None:
+def _score_json(ev: Evaluation | None, plan: TunePlan, what: str) -> dict[str, Any] | None:
     if ev is None:
         return None
-    iv = t_interval(ev.per_seed)
+    iv = seed_interval(ev.per_seed, plan, what)
     return {"seeds": ev.seeds, "per_seed": [float(x) for x in ev.per_seed], "mean": iv.mean,
             "lo": iv.lo, "hi": iv.hi, "metrics": ev.metric_means()}
 
@@ -140,7 +146,8 @@ def _score_json(ev: Evaluation | None) -> dict[str, Any] | None:
 def best_json(plan: TunePlan, study: Any, res: FinalResults) -> dict[str, Any]:
     diff = None
     if res.best_held_out is not None:
-        d = t_interval(res.best_held_out.per_seed - res.defaults_held_out.per_seed)
+        d = seed_interval(res.best_held_out.per_seed - res.defaults_held_out.per_seed, plan,
+                          "held_out_difference")
         diff = {"mean": d.mean, "lo": d.lo, "hi": d.hi}
     return {
         "study": plan.spec.name,
@@ -150,10 +157,12 @@ def best_json(plan: TunePlan, study: Any, res: FinalResults) -> dict[str, Any]:
         "best_trial": res.best_number,
         "params": res.best_params,
         "confidence": CONFIDENCE,
-        "train": _score_json(res.best_train),
-        "held_out": _score_json(res.best_held_out),
-        "defaults_train": _score_json(res.defaults_train),
-        "defaults_held_out": _score_json(res.defaults_held_out),
+        "interval": {"method": "percentile bootstrap over the seeds (scipy.stats.bootstrap)",
+                     "resamples": BOOTSTRAP_SAMPLES},
+        "train": _score_json(res.best_train, plan, "train"),
+        "held_out": _score_json(res.best_held_out, plan, "held_out"),
+        "defaults_train": _score_json(res.defaults_train, plan, "defaults_train"),
+        "defaults_held_out": _score_json(res.defaults_held_out, plan, "defaults_held_out"),
         "held_out_difference": diff,
     }
 
@@ -179,13 +188,14 @@ def summary_sentences(plan: TunePlan, study: Any, res: FinalResults) -> list[str
     if tr >= dtr:
         text += "; no trial beat the defaults on the training seeds"
     out.append(text + ".")
-    held = t_interval(res.best_held_out.per_seed)
-    dheld = t_interval(res.defaults_held_out.per_seed)
+    held = seed_interval(res.best_held_out.per_seed, plan, "held_out")
+    dheld = seed_interval(res.defaults_held_out.per_seed, plan, "defaults_held_out")
     out.append(
         f"On the {held.n} held-out seeds it scores {ci_text(held)}, the defaults "
-        f"{ci_text(dheld)} (mean [{pct} t interval over the seeds])."
+        f"{ci_text(dheld)} (mean [{pct} percentile bootstrap interval over the seeds])."
     )
-    d = t_interval(res.best_held_out.per_seed - res.defaults_held_out.per_seed)
+    d = seed_interval(res.best_held_out.per_seed - res.defaults_held_out.per_seed, plan,
+                      "held_out_difference")
     if d.lo is None:
         out.append(f"Tuned minus defaults on the held-out seed: {fmt(d.mean)}.")
     else:
