@@ -8,7 +8,7 @@ LOCK := requirements/test.lock
 CORE_STAMP := $(VENV)/.installed-core
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test test-fast browser lint bench lock clean
+.PHONY: demo test test-fast test-learn browser lint bench lock clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,12 @@ test: $(TEST_STAMP) browser
 # the inner loop: everything but the tests marked slow (make test runs them all)
 test-fast: $(TEST_STAMP)
 	$(PY) -m pytest -q -m "not slow"
+
+# Stable-Baselines3 on the environments: the learn extra brings CPU torch (pinned in
+# pyproject.toml), too large for the test extra, so these run apart
+test-learn: $(TEST_STAMP)
+	$(PY) -m pip install --quiet -c $(LOCK) -e '.[test,learn]'
+	$(PY) -m pytest -q tests/learn
 
 # ruff, then mypy on the packages [tool.mypy] in pyproject.toml names (strict there)
 lint: $(TEST_STAMP)

@@ -1,11 +1,12 @@
-"""robosquad.envs: the Gymnasium, PettingZoo (and, where installed, Stable-Baselines3)
+"""robosquad.envs: the Gymnasium and PettingZoo
 checkers on every kind of shipped scenario, registration, spaces and units, the action
 modes, the expert and the residual mode against the built-in law, the reward from the
-engine's contacts, the vector env's autoreset, seeding and the policy law."""
+engine's contacts, the vector env's autoreset, seeding and the policy law.
+Stable-Baselines3's checker and PPO need the ``learn`` extra (torch): they are in
+tests/learn/, which ``make test-learn`` runs."""
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 import warnings
@@ -29,7 +30,6 @@ NOISY = {"sensing.robot.distance_variance": 0.01, "sensing.robot.angle_variance"
 #: leaders and obstacles, events (a failure), a goal leader, no communication
 KINDS = ["fig10_column_prediction", "groupB_grid6_eight", "fig29_grid6_obstacles_two_leader",
          "events_grid12_failure", "goal_wedge7_door", "estimation_no_communication"]
-HAVE_SB3 = importlib.util.find_spec("stable_baselines3") is not None
 
 
 def _quiet_check_env(env):
@@ -50,37 +50,6 @@ def test_gymnasium_and_pettingzoo_checkers_pass_on_every_kind(name):
     env.close()
     parallel_api_test(envs.parallel_env(name, max_steps=15), num_cycles=20)
     parallel_seed_test(lambda: envs.parallel_env(name, max_steps=10))
-
-
-@pytest.mark.skipif(not HAVE_SB3, reason="Stable-Baselines3 not installed (extra 'learn')")
-@pytest.mark.parametrize("name", KINDS[:3])
-def test_stable_baselines3_checker_and_ppo_accept_the_envs(name):
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.env_checker import check_env
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", UserWarning)
-        check_env(envs.FormationEnv(name, max_steps=20))
-    vec = envs.FormationSB3VecEnv(name, replicas=2, max_steps=16)
-    model = PPO("MlpPolicy", vec, n_steps=32, batch_size=64, n_epochs=1, device="cpu")
-    model.learn(total_timesteps=64)
-    assert model.num_timesteps >= 64
-
-
-@pytest.mark.skipif(not HAVE_SB3, reason="Stable-Baselines3 not installed (extra 'learn')")
-def test_sb3_vec_env_autoresets_with_terminal_observations():
-    vec = envs.FormationSB3VecEnv(COLUMN, replicas=2, max_steps=3)
-    obs = vec.reset()
-    assert obs.shape == (4, 29) and obs.dtype == np.float32
-    for k in range(3):
-        vec.step_async(np.zeros((4, 2), dtype=np.float32))
-        obs, rew, done, infos = vec.step_wait()
-        assert done.all() == (k == 2)
-    assert all(i["TimeLimit.truncated"] for i in infos)
-    assert infos[0]["terminal_observation"].shape == (29,)
-    # the returned observation begins the next episode: the followers stand at rest
-    names = vec.task.layout.names()
-    assert (obs[:, names.index("v")] == 0).all()
 
 
 # ----------------------------------------------------------------------------- registration
@@ -595,8 +564,8 @@ def test_docs_python_examples_run(doc, monkeypatch):
     assert blocks
     monkeypatch.chdir(ROOT)
     for block in blocks:
-        if "stable_baselines3" in block and not HAVE_SB3:
-            continue
+        if "stable_baselines3" in block:
+            continue  # needs the learn extra: tests/learn/test_sb3.py runs it
         exec(compile(block, doc, "exec"), {})  # noqa: S102 - our own documentation
 
 
