@@ -23,18 +23,25 @@ from numba import prange
 from ..engine.jit import DIGEST as ENGINE_DIGEST
 from ..engine.jit import njit, variant
 from ..engine.kernels import (
+    AVOID_INFLUENCE,
+    AVOID_MAX,
     BLIND_DEAD_RECKON,
     BLIND_HOLD,
     BLIND_HOLD_WORLD,
     BLIND_MODE,
     BLIND_TICKS,
+    CLEAR_ANGLE,
     DT,
+    ESCAPE_FORCE,
     EST_WINDOW,
+    F_MAX,
     K_C,
     MASS,
+    R_CTRL,
     RADIUS,
     REPAIR_TICKS,
     SETTLE,
+    STAGNATION,
     STATIONARY,
     SW_AVOID,
     SW_COMMUNICATION,
@@ -43,15 +50,174 @@ from ..engine.kernels import (
     SW_PREDICTION,
     W_AVOID,
     W_GOAL,
-    avoid_force,
-    escape,
-    estimate_leader,
-    estimate_window,
-    formation_force,
-    goal_force,
-    to_current_frame,
     wrap_angle,
 )
+
+jit = njit(_nrt=False)
+
+
+# --------------------------------------------------------------------------- behaviors
+# the per-robot rules of neighbor following (thesis ch. 3-4), compiled
+@jit
+def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b, th, c, s, sc):
+    """Leader heading and speed from two consecutive measurements (eqs. 3.16-3.22);
+    (a, b, th) the follower's odometry, c, s = cos th, sin th."""
+    x1p = prev_x * c + prev_y * s - (a * c + b * s)  # eq. 3.19
+    y1p = -prev_x * s + prev_y * c + (a * s - b * c)  # eq. 3.20
+    dx = bx - x1p
+    dy = by - y1p
+    moved = math.hypot(dx, dy)
+    if visible and prev_valid and moved > sc[STATIONARY]:
+        return math.atan2(dy, dx), moved / sc[DT]  # 3.21; 3.22 with the missing / dt
+    # standing still: its world heading is unchanged, beta turns by our own rotation
+    return wrap_angle(beta_prev - th), 0.0
+
+
+@jit
+def to_current_frame(px, py, a, b, c, s):
+    """A point of the previous tick's frame in the current one, the robot having moved
+    by the odometry (a, b, theta), c, s = cos theta, sin theta (eqs. 3.19-3.20)."""
+    return px * c + py * s - (a * c + b * s), -px * s + py * c + (a * s - b * c)
+
+
+@jit
+def estimate_window(r, e, bx, by, visible, hist, count, o_hist, o_count, tick, beta_prev, a, b,
+                    th, c, s, sc):
+    """Leader heading and speed from a least-squares line through its last sightings
+    (the thesis' "two or more" measurements, 3.16-3.22 generalized): the stored ones
+    moved into the current frame by odometry (3.19-3.20), plus this one when visible;
+    the slope of x(t), y(t) is the leader's velocity in the current frame. Keeps the
+    last ``hist.shape[2]`` sightings for the next tick."""
+    W = hist.shape[2]
+    n = count[r, e]
+    keep = n
+    if visible:
+        keep = min(n + 1, W)
+    skip = n + (1 if visible else 0) - keep  # the oldest are dropped
+    q = 0
+    st = 0.0
+    sx = 0.0
+    sy = 0.0
+    for k in range(n):
+        x1, y1 = to_current_frame(hist[r, e, k, 0], hist[r, e, k, 1], a, b, c, s)
+        if k >= skip:
+            o_hist[r, e, q, 0] = x1
+            o_hist[r, e, q, 1] = y1
+            o_hist[r, e, q, 2] = hist[r, e, k, 2]
+            q += 1
+    if visible:
+        o_hist[r, e, q, 0] = bx
+        o_hist[r, e, q, 1] = by
+        o_hist[r, e, q, 2] = tick
+        q += 1
+    o_count[r, e] = q
+    for k in range(q, W):
+        o_hist[r, e, k, 0] = 0.0
+        o_hist[r, e, k, 1] = 0.0
+        o_hist[r, e, k, 2] = 0.0
+    if not visible or q < 2:
+        return wrap_angle(beta_prev - th), 0.0
+    for k in range(q):
+        st += o_hist[r, e, k, 2]
+        sx += o_hist[r, e, k, 0]
+        sy += o_hist[r, e, k, 1]
+    mt = st / q
+    mx = sx / q
+    my = sy / q
+    stt = 0.0
+    stx = 0.0
+    sty = 0.0
+    for k in range(q):
+        dt_k = o_hist[r, e, k, 2] - mt
+        stt += dt_k * dt_k
+        stx += dt_k * (o_hist[r, e, k, 0] - mx)
+        sty += dt_k * (o_hist[r, e, k, 1] - my)
+    vx = stx / stt  # per tick
+    vy = sty / stt
+    step = math.hypot(vx, vy)
+    if step > sc[STATIONARY]:
+        return math.atan2(vy, vx), step / sc[DT]
+    return wrap_angle(beta_prev - th), 0.0
+
+
+@jit
+def formation_force(bx, by, beta, v_lead, d2, cos_g, sin_g, k_c, predict, sc):
+    """Force toward the desired point P (3.7-3.11), shifted by d_c = K_c v_l (3.12-3.15).
+
+    cos(beta + gamma) and sin(beta + gamma) by the angle-sum rule from beta's and the
+    slot's (fixed) cosine and sine: two libm calls per edge instead of four.
+    """
+    dc = k_c * v_lead if predict else 0.0
+    cb = math.cos(beta)
+    sb = math.sin(beta)
+    cbg = cb * cos_g - sb * sin_g
+    sbg = sb * cos_g + cb * sin_g
+    px = d2 * cbg + bx + dc * cb  # 3.7 / 3.14
+    py = d2 * sbg + by + dc * sb  # 3.8 / 3.15
+    d3 = math.hypot(px, py)  # 3.9
+    scale = sc[F_MAX] / max(d3, sc[R_CTRL])  # 3.11 along psi = atan2(py, px) (3.10)
+    return px * scale, py * scale, px, py, dc
+
+
+@jit
+def goal_force(ux, uy, mass, sc):
+    """A velocity demand u needs the force m u / dt, capped at F_max."""
+    gain = mass / sc[DT]
+    fx = gain * ux
+    fy = gain * uy
+    mag = math.hypot(fx, fy)
+    if mag > sc[F_MAX]:
+        cap = sc[F_MAX] / mag
+        fx *= cap
+        fy *= cap
+    return fx, fy
+
+
+@jit
+def avoid_force(dist, bear, start, count, radius, sc):
+    """Sum of repulsions (4.3.2 C) and the nearest reading's bearing (NaN: none)."""
+    sx = 0.0
+    sy = 0.0
+    nd = np.inf
+    nb = np.nan
+    for q in range(start, start + count):
+        clear = dist[q] - radius
+        mag = sc[AVOID_MAX] * min(max(1.0 - clear / sc[AVOID_INFLUENCE], 0.0), 1.0)
+        if mag != 0.0:  # adding a signed zero changes no sum: skip its cos and sin
+            sx += -mag * math.cos(bear[q])
+            sy += -mag * math.sin(bear[q])
+        if dist[q] < nd:  # first reading wins a tie (key order)
+            nd = dist[q]
+            nb = bear[q]
+    return sx, sy, nb
+
+
+@jit
+def escape(ax, ay, rx, ry, nearest, side, avoid_on, sc):
+    """Local-minimum escape (4.3.2 D): a sideways push, latched until clear."""
+    has = not math.isnan(nearest)
+    nb = nearest if has else 0.0
+    a = math.hypot(ax, ay)
+    if side != 0.0:
+        if not has or a == 0.0:
+            side = 0.0
+        elif abs(wrap_angle(math.atan2(ay, ax) - nb)) >= sc[CLEAR_ANGLE]:
+            side = 0.0
+    rep = math.hypot(rx, ry)
+    total = math.hypot(ax + rx, ay + ry)
+    if side == 0.0 and avoid_on and has and rep > 0 and a > 0 and total < sc[STAGNATION] * a:
+        cross = ax * math.sin(nb) - ay * math.cos(nb)
+        side = -1.0 if cross > 0 else 1.0
+    if not avoid_on:
+        side = 0.0
+    if a > 0:
+        ux, uy = ax / a, ay / a
+    else:
+        ux, uy = 1.0, 0.0
+    mag = side * sc[ESCAPE_FORCE]
+    return mag * -uy, mag * ux, side
+
+
 
 #: names the compiled tick built around :func:`nf_stage` in numba's cache: it changes
 #: with this file and with the engine's compiled sources

@@ -13,8 +13,9 @@ machinery, so that only the formation rule differs between controllers:
   is on when the robot's ``prediction`` switch is on and it communicates;
 * the blind rule (4.3.2 B): a robot that senses none of the robots its rule
   tracks holds its last formation force;
-* goal, avoid obstacle and local-minimum escape, summed by eq. 4.1 (the engine's
-  compiled ``combine_behaviors``, the same code the built-in law runs).
+* goal, avoid obstacle and local-minimum escape, summed by eq. 4.1 (the
+  compiled ``combine_behaviors`` of :mod:`robosquad.controllers.kernels`, the same
+  code the built-in law runs).
 
 Most rules track slots: with robot j sensed at B_j = d_j (cos b_j, sin b_j) and
 the formation frame turned by phi relative to the robot's own heading,
