@@ -45,3 +45,29 @@ def test_read_bounded_reads_exactly_the_limit(tmp_path):
     assert read_bounded(p, limit=100) == b"x" * 100
     with pytest.raises(InputFileError, match="99"):
         read_bounded(p, limit=99)
+
+
+def test_a_json_document_reads_as_yaml_reads_it(monkeypatch):
+    """JSON syntax goes through the json module (YAML 1.2 reads it the same way); what
+    JSON refuses or YAML reads its own way falls back to the YAML reading and words."""
+    import json
+
+    import yaml
+
+    from robosquad.scenario import loader as L
+    from robosquad.scenario.loader import ScenarioError, YAMLLimitError, parse_yaml
+
+    doc = {"a": [1, 1.5, 1e20, -0.0, 0, True, False, None, "x\u00e9\n\t\"", "on", "1e5"],
+           "b": {"c": {"d": []}, "e": {}}, "n": 12345678901234567890}
+    for text in (json.dumps(doc), json.dumps(doc, indent=2), json.dumps([doc])):
+        assert parse_yaml(text) == yaml.load(text, Loader=L._UniqueKeyLoader)  # noqa: S506
+        assert parse_yaml(text) == json.loads(text)
+    with pytest.raises(ScenarioError, match="duplicate key 'a'"):
+        parse_yaml('{"a": 1, "a": 2}')
+    assert parse_yaml('{"a": NaN}') == {"a": "NaN"}  # YAML's reading: text
+    with pytest.raises(YAMLLimitError, match="nested deeper than 64"):
+        parse_yaml("[" * 70 + "]" * 70)
+    monkeypatch.setattr(L, "MAX_YAML_NODES", 100)
+    assert parse_yaml(json.dumps([0] * 99)) == [0] * 99
+    with pytest.raises(YAMLLimitError, match="more than 100 values"):
+        parse_yaml(json.dumps([0] * 100))

@@ -707,7 +707,8 @@ def expand_scenario(data: Mapping[str, Any]) -> dict[str, Any]:
     renders it as ``field.path: message`` lines).
     """
     parsed = ScenarioFile.model_validate(data)
-    out = copy.deepcopy(dict(data))
+    # events are not expanded (nor changed) here: they are shared, not copied
+    out = {k: v if k == "events" else copy.deepcopy(v) for k, v in data.items()}
     layout = parsed.layout
     if layout is None:
         listed = out.get("robots")

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import json
 import math
 import os
 import re
@@ -543,9 +544,65 @@ if _CParser is not None:
             yaml.resolver.Resolver.__init__(self)
 
 
+class _NotJson(Exception):
+    pass
+
+
+def _json_pairs(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        raise _NotJson  # a duplicate key: the YAML reading says which, and where
+    return out
+
+
+def _json_constant(name: str) -> Any:
+    raise _NotJson  # NaN, Infinity: not JSON, and not numbers in YAML
+
+
+def _within_limits(doc: Any) -> bool:
+    """No more than MAX_YAML_NODES values nested no deeper than MAX_YAML_DEPTH (a JSON
+    document has no aliases: each value counted once)."""
+    count = 0
+    stack: list[tuple[Any, int]] = [(doc, 1)]
+    while stack:
+        node, depth = stack.pop()
+        count += 1
+        if count > MAX_YAML_NODES or depth > MAX_YAML_DEPTH:
+            return False
+        if isinstance(node, dict):
+            count += len(node)  # the keys
+            stack.extend((v, depth + 1) for v in node.values() if isinstance(v, dict | list))
+            count += sum(1 for v in node.values() if not isinstance(v, dict | list))
+        elif isinstance(node, list):
+            stack.extend((v, depth + 1) for v in node if isinstance(v, dict | list))
+            count += sum(1 for v in node if not isinstance(v, dict | list))
+    return count <= MAX_YAML_NODES
+
+
+def _load_json(text: str) -> Any:
+    """A document in JSON syntax, which YAML 1.2 reads the same way (its core schema's
+    numbers, true/false, null and strings), read by the json module in a fraction of the
+    YAML composer's time; _NotJson for anything else (duplicate keys, NaN, an integer
+    too long to convert, nesting or size beyond the limits), which is then read as YAML
+    for its words."""
+    try:
+        doc = json.loads(text, object_pairs_hook=_json_pairs, parse_constant=_json_constant)
+    except (ValueError, RecursionError):
+        raise _NotJson from None
+    if not _within_limits(doc):
+        raise _NotJson
+    return doc
+
+
 def _load(text: str | bytes) -> Any:
-    """The document: through libyaml where it is installed (ten times faster), with
-    the Python loader's messages for anything libyaml refuses."""
+    """The document: a JSON document through the json module; else through libyaml where
+    it is installed (ten times faster than the Python loader), with the Python loader's
+    messages for anything libyaml refuses."""
+    if isinstance(text, str) and text.lstrip()[:1] in ("{", "["):
+        try:
+            return _load_json(text)
+        except _NotJson:
+            pass
     if _CParser is not None:
         loader = _FastLoader(text)
         try:
@@ -641,8 +698,11 @@ def validate_mapping(
     model: type[BaseModel] = Scenario,
     *,
     require_version: bool = False,
+    owned: bool = False,
 ) -> Scenario:
-    """Validate plain data (as read from YAML) into a :class:`Scenario`."""
+    """Validate plain data (as read from YAML) into a :class:`Scenario`; ``owned``: the
+    caller hands ``data`` over (nothing else holds or changes it), so it is kept as the
+    scenario's document without a copy."""
     if not isinstance(data, Mapping):
         kind = "an empty document" if data is None else f"a YAML {type(data).__name__}"
         raise ScenarioError(
@@ -680,7 +740,7 @@ def validate_mapping(
         plan_problems = _check_goal_paths(sc)
         if plan_problems:
             raise ScenarioError(source, plan_problems)
-        _remember_document(sc, data)
+        _remember_document(sc, data if owned else _plain_copy(data))
     return sc  # type: ignore[return-value]
 
 
@@ -723,7 +783,7 @@ def load_scenario(
     path = resolve_scenario_path(source)
     data = read_yaml(path)
     need = True if require_version is None else require_version
-    return validate_mapping(data, str(path), require_version=need)
+    return validate_mapping(data, str(path), require_version=need, owned=True)
 
 
 # --------------------------------------------------------------------------- documents
@@ -732,9 +792,23 @@ def load_scenario(
 _DOCUMENTS: dict[int, tuple[dict[str, Any], dict[str, Any]]] = {}
 
 
+def _plain_copy(data: Any) -> Any:
+    """A deep copy of YAML-like data: mappings and lists copied, text, numbers, booleans
+    and None shared (they cannot change), anything else through ``copy.deepcopy``.
+    Several times faster than ``copy.deepcopy`` on a large document."""
+    if isinstance(data, dict):
+        return {k: _plain_copy(v) for k, v in data.items()}
+    if isinstance(data, list):
+        return [_plain_copy(v) for v in data]
+    if data is None or type(data) in (str, int, float, bool):
+        return data
+    return copy.deepcopy(data)
+
+
 def _remember_document(sc: Scenario, data: Mapping[str, Any]) -> None:
+    """Keep ``data`` (not copied: the caller's own) as the document ``sc`` came from."""
     key = id(sc)
-    _DOCUMENTS[key] = (copy.deepcopy(dict(data)), sc.model_dump(mode="json"))
+    _DOCUMENTS[key] = (dict(data), sc.model_dump(mode="json"))
     weakref.finalize(sc, _DOCUMENTS.pop, key, None)
 
 
