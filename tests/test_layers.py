@@ -127,9 +127,10 @@ KNOWN_CIRCLES: list[frozenset[str]] = [
     # the scenario model and its events (the events' type hints name the model)
     frozenset({"robosquad.scenario.events", "robosquad.scenario.model"}),
     # goal navigation types the model and the tick it works between (engine.navigation),
-    # while the team, the model and the tick call it
+    # while the team, the model and the tick call it (the radio's stage, comms, sits
+    # between the kernels it uses and the simulation and events that call it)
     frozenset(f"robosquad.engine.{m}" for m in (
-        "checkpoint", "events", "kernels", "laws", "model", "navigation", "packed",
+        "checkpoint", "comms", "events", "kernels", "laws", "model", "navigation", "packed",
         "simulation", "team", "tick")),
 ]
 

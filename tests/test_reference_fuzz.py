@@ -4,7 +4,9 @@
 (:func:`random_scenario`: 2 to 45 robots, a random follow DAG in random file order,
 all three path modes, polygons convex and not, walls, every noise source,
 communication on or off, occlusion on or off, robots as obstacles, per-robot
-physics and switch overrides, the controller's constants) and runs it for a few
+physics and switch overrides, the controller's constants; in some cases the radio's
+range, occlusion, latency, loss and fallback and the sensors' fields of view,
+:func:`random_radio`) and runs it for a few
 tens of ticks through the engine and through the reference side by side, with
 switches and noise levels changed between ticks in some cases, two replicas with
 their own seeds and noise in others, and the split tick (sense -> control law ->
@@ -35,7 +37,7 @@ import robosquad
 from robosquad.engine import Engine, NoiseLevels, Switches
 from robosquad.engine import simulation as engine_simulation
 from robosquad.engine.kernels import DENSE_MAX
-from robosquad.engine.tick import kernels
+from robosquad.engine.simulation import kernels  # the tick's kernels and the radio's
 from robosquad.reference import ReferenceSimulation
 
 from .test_reference import LAW, TOL, wrap
@@ -190,6 +192,32 @@ def random_scenario(rng: np.random.Generator, n: int | None = None, steps: int =
     }
 
 
+def random_radio(rng: np.random.Generator, sc: dict) -> dict:
+    """Radio limits and fields of view for some cases (their own generator, so the
+    other draws of a case stay as they were): range, occlusion, latency, loss
+    (independent or bursty), either fallback; cones for both sensors."""
+    if rng.random() < 0.35:
+        com = sc["communication"]
+        com["enabled"] = bool(rng.random() < 0.8)
+        if rng.random() < 0.5:
+            com["range"] = float(rng.uniform(0.5, 4.0))
+        com["occlusion"] = bool(rng.random() < 0.4)
+        com["latency"] = int(rng.choice([0, 1, 2, 5]))
+        kind = rng.random()
+        if kind < 0.4:
+            com["loss"] = float(rng.uniform(0.0, 0.7))
+        elif kind < 0.8:
+            com["loss"] = {"model": "burst", "p_good_to_bad": float(rng.uniform(0.0, 0.4)),
+                           "p_bad_to_good": float(rng.uniform(0.05, 1.0)),
+                           "loss_in_bad": float(rng.uniform(0.3, 1.0))}
+        com["fallback"] = "last" if rng.random() < 0.5 else "estimate"
+    if rng.random() < 0.3:
+        sc["sensing"]["robot"]["field_of_view"] = float(rng.uniform(60.0, 300.0))
+    if rng.random() < 0.3:
+        sc["sensing"]["obstacle"]["field_of_view"] = float(rng.uniform(60.0, 300.0))
+    return sc
+
+
 def robots_by_index(robots, ids, j):
     want = ids[j]
     for r in robots:
@@ -284,6 +312,11 @@ def compare_tick(where: str, eng: Engine, info, r: int, sim: ReferenceSimulation
         near("prev_meas", mem["prev_meas"][r], [m.prev_meas for m in sim.edges], TOL)
         near("beta_memory", mem["beta_memory"][r], [m.beta_memory for m in sim.edges], TOL,
              angle=True)
+    radio = s.memory.get("@radio")
+    if radio is not None and sim.edges:
+        same("radio channel", radio["bad"][r], [m.channel_bad for m in sim.edges])
+        same("radio last sent", radio["last"][r, :, 2],
+             [-1.0 if m.last_message is None else m.last_message[2] for m in sim.edges])
     near("x, y", s.pose[r, :, :2], [(q.x, q.y) for q in rs], TOL)
     near("theta", s.theta[r], [q.theta for q in rs], TOL, angle=True)
     near("wheels", np.stack([s.wheel_left[r], s.wheel_right[r]], -1),
@@ -317,7 +350,8 @@ def run_case(case: int, steps: int | None = None) -> dict:
     n = team_size(case, rng)
     if steps is None:
         steps = 30 if n > DENSE_MAX else 40 if n > 8 else 60
-    sc = robosquad.load_scenario(random_scenario(rng, n, steps))
+    sc = robosquad.load_scenario(random_radio(np.random.default_rng([BASE, case, 25]),
+                                              random_scenario(rng, n, steps)))
     seeds = [int(rng.integers(0, 2**63 if plan[0] < 0.3 else 1000))]
     split = bool(plan[1] < 0.12)  # sense -> law -> act instead of the fused tick
     changes = random_changes(rng, sc, steps) if plan[2] < 0.25 else {}
@@ -337,7 +371,7 @@ def run_case(case: int, steps: int | None = None) -> dict:
         ("visible", "hidden_by_polygon", "hidden_by_robot", "out_of_range", "readings",
          "polygon_readings", "robot_readings", "inside_readings", "collisions_robot",
          "collisions_obstacle", "initial_contacts", "escape", "estimated_moving",
-         "goal_reached", "blind_hold"), 0)
+         "goal_reached", "blind_hold", "radio_silent", "radio_stale", "fov_hidden"), 0)
     fired.update({f"noise:{k}": 0 for k in SOURCES})
     fired.update(n=n, replicas=len(seeds), split=split, changes=len(changes))
     fired["initial_contacts"] = int(eng.initial_contacts[0])
@@ -377,6 +411,16 @@ def run_case(case: int, steps: int | None = None) -> dict:
             fired["blind_hold"] += sum(
                 not seen and sim.world.robots[i].has_leaders
                 for i, seen in enumerate(ri.sees_leader))
+            if sim.world.depth > 1 or sim.world.fallback == "last" or sim.world.loss != 0.0 \
+                    or not math.isinf(sim.world.comm_range) or sim.world.comm_occlusion:
+                comm = [sim.world.robots[e.follower].communication_on
+                        and e.leader != e.follower for e in sim.world.edges]
+                fired["radio_silent"] += sum(c and a != a for c, a in
+                                             zip(comm, ri.message_age, strict=True))
+                fired["radio_stale"] += sum(c and a > 0 for c, a in
+                                            zip(comm, ri.message_age, strict=True))
+            if sim.world.robot_fov < 360.0:
+                fired["fov_hidden"] += sum(not v for v in ri.in_range)
     fired["goal_reached"] = sum(q.seg_index > 0 for q in sims[0].robots)
     for k in SOURCES:
         fired[f"noise:{k}"] = sims[0].draws[k]
@@ -436,6 +480,18 @@ def sync_reference(sim: ReferenceSimulation, eng: Engine, r: int = 0) -> None:
         em.prev_meas = (float(m["prev_meas"][r, k, 0]), float(m["prev_meas"][r, k, 1]))
         em.prev_valid = bool(m["prev_valid"][r, k])
         em.beta_memory = float(m["beta_memory"][r, k])
+    radio = s.memory.get("@radio")
+    if radio is not None:  # the radio's memory: channels, last messages, messages sent
+        for k, em in enumerate(sim.edges):
+            em.channel_bad = bool(radio["bad"][r, k])
+            h, v, when = (float(x) for x in radio["last"][r, k])
+            em.last_message = None if when < 0 else (h, v, int(when))
+        depth = radio["sent"].shape[2]
+        sim.sent = {}
+        for when in range(max(0, int(s.step) - depth + 1), int(s.step)):
+            q = when % depth
+            sim.sent[when] = [(float(radio["sent"][r, j, q, 0]), float(radio["sent"][r, j, q, 1]),
+                               bool(radio["sent"][r, j, q, 2])) for j in range(len(sim.robots))]
     sim.step_count = int(s.step)
     sim.contact_set = sim._contacts()
 
@@ -446,7 +502,13 @@ def test_random_scenarios_tick_by_tick(case):
     state it did not compute itself: every tick must agree, in any scenario."""
     rng = np.random.default_rng(1000 + case)
     n = [5, 3, 8, 12, DENSE_MAX + 4, 6][case]
-    sc = robosquad.load_scenario(random_scenario(rng, n, 40))
+    raw = random_scenario(rng, n, 40)
+    if case % 2:  # a limited radio with a latency, and cones: their memory synced too
+        raw["communication"].update(enabled=True, latency=3, fallback="last", range=3.0,
+                                    loss={"model": "burst", "p_good_to_bad": 0.2,
+                                          "p_bad_to_good": 0.4})
+        raw["sensing"]["robot"]["field_of_view"] = 180.0
+    sc = robosquad.load_scenario(raw)
     seed = int(rng.integers(1000))
     eng = Engine(sc, seeds=[seed])
     for _ in range(int(rng.integers(1, 10))):  # start the engine somewhere into the run

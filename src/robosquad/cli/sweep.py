@@ -208,8 +208,9 @@ def reproduce_command(
         str,
         typer.Argument(
             help="fig10, fig23, fig24, fig25, fig27, fig29, fig31, all, sensitivity (every "
-            "claim over the thesis' unreported choices) or regime (every claim over the cap "
-            "scale, x1 to x3)"
+            "claim over the thesis' unreported choices), regime (every claim over the cap "
+            "scale, x1 to x3) or radio (a lossy, late radio against estimation; fig 27 with "
+            "a 120-degree field of view)"
         ),
     ],
     out_dir: Annotated[Path, typer.Option("--out", help="output folder")],
@@ -232,14 +233,20 @@ def reproduce_command(
     """Reproduce a figure of Tang (1995) chapter 5: OUT/FIGURE/summary.json and FIGURE.png."""
     from ..experiments import FIGURES, REGIMES, SensitivityFileError, reproduce
 
-    studies = ("all", "sensitivity", "regime")
+    studies = ("all", "sensitivity", "regime", "radio")
     names = list(FIGURES) if figure in studies else [figure]
     if figure not in studies and figure not in FIGURES:
         err.print(
-            f"unknown figure {figure!r}; expected one of {', '.join(FIGURES)}, all, sensitivity "
-            "or regime"
+            f"unknown figure {figure!r}; expected one of {', '.join(FIGURES)}, all, sensitivity, "
+            "regime or radio"
         )
         raise typer.Exit(2)
+    if figure == "radio":
+        _reproduce_radio(out_dir, quick, regime != "default" and "--regime"
+                         or sensitivity is not None and "--sensitivity"
+                         or (executor != "local" or scheduler is not None) and "--executor"
+                         or workers is not None and "--workers" or None)
+        return
     if regime not in REGIMES:
         err.print(f"--regime: unknown regime {regime!r}; expected one of {', '.join(REGIMES)}")
         raise typer.Exit(2)
@@ -286,6 +293,22 @@ def reproduce_command(
     if figure == "all":
         err.print(f"report: {out_dir / 'report.md'}")
     err.print(f"{summary['runs']} runs in {time.perf_counter() - t0:.1f} s")
+
+
+def _reproduce_radio(out_dir: Path, quick: bool, refused: str | None) -> None:
+    """``reproduce radio`` (robosquad.experiments.radio)."""
+    from ..experiments import run_radio
+
+    if refused:
+        err.print(f"{refused}: not for `reproduce radio` (it runs in this process, in the "
+                  "default regime)")
+        raise typer.Exit(2)
+    t0 = time.perf_counter()
+    with study_progress("radio", None, "cells") as progress:
+        info = run_radio(out_dir, quick=quick, progress=progress)
+    err.print(f"report: {out_dir / 'report.md'}, {out_dir / 'summary.json'}, "
+              f"{out_dir / 'radio.png'}, {out_dir / 'fov.png'}")
+    err.print(f"{info['runs']} runs in {time.perf_counter() - t0:.1f} s")
 
 
 def register(app: typer.Typer) -> None:

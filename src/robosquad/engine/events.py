@@ -37,8 +37,10 @@ import numpy as np
 from ..scenario.events import Event, action_of
 from ..scenario.graph import find_cycle
 from ..scenario.noise import NOISE, engine_level
-from . import kernels
+from . import comms, kernels
 from .model import Model, packed_weights
+from .packed import pack_radio
+from .radio import channel_parameters
 from .state import State
 from .team import PATH_NONE, PATH_POSITION_SPEED, PATH_POSITION_TIME, PATH_SPEED_TIME
 
@@ -166,10 +168,58 @@ class _Edit:
         return model, s
 
 
-def _reset_memory(model: Model, s: State, edges: list[int], robots: list[int]) -> None:
-    """A new edge starts as a fresh one (no previous sighting, nothing reckoned); a
-    robot that (re)appears starts with fresh per-robot memory as well."""
+def _radio_settings(model: Model, state: State, given: dict[str, Any]) -> tuple[Model, State]:
+    """The model with the radio settings of a ``communication`` event (every robot); a
+    run whose radio was perfect until now gets the radio stage and its memory."""
     t = model.team
+    changes: dict[str, Any] = {}
+    for k, v in given.items():
+        if k == "range":
+            changes["comm_range"] = math.inf if v is None else float(v)
+        elif k == "occlusion":
+            changes["comm_occlusion"] = bool(v)
+        elif k == "loss":
+            changes["channel"] = channel_parameters(v)
+        elif k == "latency":
+            if int(v) >= t.message_depth:
+                raise ValueError(f"event: communication.latency {v} is longer than the "
+                                 f"run's message buffer ({t.message_depth - 1} ticks: the "
+                                 "scenario's longest latency, events included)")
+            changes["latency"] = int(v)
+        else:
+            changes[k] = v
+    team = dataclasses.replace(t, radio_used=True, **changes)
+    sc = model.arrays["sc"].copy()
+    pack_radio(sc, team.comm_range, team.comm_occlusion, team.latency, team.channel,
+               team.fallback)
+    arrays = model.arrays.replace(sc=sc)
+    laws = []
+    for law in model.laws:
+        ctrl = copy.copy(law.controller)  # the law reads the arrays it was built with
+        if hasattr(ctrl, "arrays"):
+            ctrl.arrays = arrays
+        laws.append(dataclasses.replace(law, controller=ctrl))
+    model = dataclasses.replace(model, team=team, arrays=arrays, laws=tuple(laws),
+                                fused=False)
+    if comms.MEMORY_KEY not in state.memory:
+        state = state.copy()
+        state.memory[comms.MEMORY_KEY] = comms.init_memory(
+            state.replicas, t.n, t.n_edges, t.message_depth)
+    return model, state
+
+
+def _reset_memory(model: Model, s: State, edges: list[int], robots: list[int]) -> None:
+    """A new edge starts as a fresh one (no previous sighting, nothing reckoned, a
+    good radio link that heard nothing); a robot that (re)appears starts with fresh
+    per-robot memory as well."""
+    t = model.team
+    radio = s.memory.get(comms.MEMORY_KEY)
+    if radio is not None:
+        rows = sorted(set(edges) | {q for q in range(t.n_edges)
+                                    if int(t.edge_follower[q]) in set(robots)})
+        fresh = comms.init_memory(s.replicas, t.n, t.n_edges, 1)
+        for name in ("bad", "last"):
+            radio[name][:, rows] = fresh[name][:, rows]
     for law in model.laws:
         mem = s.memory.get(law.name)
         if mem is None:
@@ -301,6 +351,10 @@ def apply_event(model: Model, state: State, event: Event | Mapping[str, Any]) ->
     """
     ev = as_event(event)
     name, act = action_of(ev)
+    if name == "communication" and act.radio():
+        model, state = _radio_settings(model, state, act.radio())
+        if act.on is None:
+            return model, state
     if name in ("switch", "communication"):
         sw = model.switches.copy()
         which = act.name if name == "switch" else "communication"

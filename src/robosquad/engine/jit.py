@@ -19,7 +19,7 @@ from typing import Any, TypeVar, cast
 import numba as nb
 
 #: the modules whose functions are compiled (and may inline each other)
-SOURCES = ("rng.py", "radio.py", "kernels.py", "tick.py", "jit.py")
+SOURCES = ("rng.py", "radio.py", "kernels.py", "tick.py", "comms.py", "jit.py")
 _HERE = Path(__file__).resolve().parent
 DIGEST = hashlib.sha256(b"".join((_HERE / f).read_bytes() for f in SOURCES)).hexdigest()[:12]
 

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from .jit import njit
+from .radio import in_view
 from .rng import (
     ACTUATOR,
     COMMUNICATION,
@@ -60,8 +61,20 @@ N_ROBOT_PARAMS = 9
     EST_WINDOW,
     REPAIR_TICKS,
     SETTLE,
-) = range(25)
-N_SCALARS = 25
+    ROBOT_FOV,
+    OBSTACLE_FOV,
+    COMM_RANGE,
+    COMM_OCCLUSION,
+    LATENCY,
+    CH_GOOD,
+    CH_BAD,
+    CH_LOSS,
+    FALLBACK,
+) = range(34)
+N_SCALARS = 34
+# ROBOT_FOV, OBSTACLE_FOV: half-angles of the sensors' fields of view, rad (pi: all
+# round); COMM_*, LATENCY, CH_* (the channel's thresholds) and FALLBACK: the radio
+# (engine.radio, engine.comms)
 # blind rules (sc[BLIND_MODE]), in the order of scenario.model.BLIND_RULES
 BLIND_HOLD, BLIND_HOLD_WORLD, BLIND_DEAD_RECKON = range(3)
 # noise columns (model.nz), the order of NoiseLevels' fields
@@ -398,8 +411,9 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
     d1 = math.hypot(bx, by)  # d1 of eqs. 3.3-3.4
     alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
     # a dormant edge (leader = follower, see engine.events) or an absent leader is
-    # never in sight
-    near = d1 <= sc[ROBOT_RANGE] and l != f and rp[l, PRESENT] != 0.0
+    # never in sight, nor one outside the field of view
+    near = (d1 <= sc[ROBOT_RANGE] and l != f and rp[l, PRESENT] != 0.0
+            and in_view(alpha, sc[ROBOT_FOV]))
     vis = near
     if near and sc[OCCLUSION] != 0.0:
         vis = not sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape,
@@ -482,9 +496,13 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
             else:
                 vx, vy = qx - px, qy - py
             if dist <= rng:
+                b = bearing(cf * vx + sf * vy, cf * vy - sf * vx)
+                # outside the field of view: unseen, unless touching (distance 0)
+                if not (inside or dist == 0.0 or in_view(b, sc[OBSTACLE_FOV])):
+                    continue
                 out_key[n] = k
                 out_d[n] = dist
-                out_b[n] = bearing(cf * vx + sf * vy, cf * vy - sf * vx)
+                out_b[n] = b
                 out_inside[n] = inside
                 n += 1
     if sc[DETECT_ROBOTS] != 0.0:
@@ -497,9 +515,12 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
             # nearest point of j's disc; 0 once our centre is inside it
             surface = max(math.hypot(vx, vy) - rp[j, RADIUS], 0.0)
             if surface <= rng:
+                b = bearing(cf * vx + sf * vy, cf * vy - sf * vx)
+                if not (surface == 0.0 or in_view(b, sc[OBSTACLE_FOV])):
+                    continue
                 out_key[n] = K + j
                 out_d[n] = surface
-                out_b[n] = bearing(cf * vx + sf * vy, cf * vy - sf * vx)
+                out_b[n] = b
                 out_inside[n] = False
                 n += 1
     if nz[r, NZ_OBST_D] != 0.0 or nz[r, NZ_OBST_A] != 0.0:

@@ -77,6 +77,8 @@ def compile_model(
         sw=pack_switches(switches),
         nz=pack_noise(noise),
         # one law that offers its compiled stage: the whole tick in one compiled call
-        fused=len(laws) == 1 and fused_offer(laws[0].controller) is not None,
+        # (and a perfect radio: the radio's stage runs on the split tick, engine.comms)
+        fused=(len(laws) == 1 and fused_offer(laws[0].controller) is not None
+               and not team.radio_used),
         nav=initial_navigation(scenario, replicas),
     )

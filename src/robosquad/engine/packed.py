@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..scenario.model import BLIND_RULES, SWITCH_NAMES
+from ..scenario.radio import FALLBACKS
 from . import kernels
 from .team import NoiseLevels, Switches, Team
 
@@ -175,6 +176,11 @@ def pack(team: Team) -> Packed:
     # a follower blind for more ticks than this follows its fallback links (never: inf)
     sc[kernels.REPAIR_TICKS] = (math.inf if team.repair_after is None
                                 else float(round(team.repair_after / team.dt)))
+    # fields of view as half-angles, and the radio (engine.radio, engine.comms)
+    sc[kernels.ROBOT_FOV] = math.radians(team.robot_fov) / 2.0
+    sc[kernels.OBSTACLE_FOV] = math.radians(team.obstacle_fov) / 2.0
+    pack_radio(sc, team.comm_range, team.comm_occlusion, team.latency, team.channel,
+               team.fallback)
     # grid cells: the obstacle sensor's reach (robots as obstacles) or a contact
     sc[kernels.PAIR_RADIUS] = max(team.obstacle_range + rmax, 2.0 * rmax, 1e-3)
     polys = team.polygons
@@ -228,6 +234,16 @@ def pack(team: Team) -> Packed:
         "gstart": c(gstart),
         "gflat": c(gflat),
     })
+
+
+def pack_radio(sc: np.ndarray, comm_range: float, occlusion: bool, latency: int,
+               channel: tuple[float, float, float], fallback: str) -> None:
+    """Write the radio's settings into the scalar slots ``sc`` (in place)."""
+    sc[kernels.COMM_RANGE] = comm_range
+    sc[kernels.COMM_OCCLUSION] = float(occlusion)
+    sc[kernels.LATENCY] = float(latency)
+    sc[kernels.CH_GOOD], sc[kernels.CH_BAD], sc[kernels.CH_LOSS] = channel
+    sc[kernels.FALLBACK] = float(FALLBACKS.index(fallback))
 
 
 def packed_weights(team: Team) -> np.ndarray:

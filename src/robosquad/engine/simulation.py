@@ -36,6 +36,7 @@ from numpy.typing import ArrayLike
 from ..law import PERCEPTS, ControllerError, Percepts, fused_offer
 from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES, Scenario
+from . import comms
 from .checkpoint import Checkpoint, check_restorable, scenario_digest
 from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
@@ -44,7 +45,13 @@ from .packed import path_arrays, world_arrays
 from .rng import seed_keys
 from .state import State
 from .team import PATH_POSITION_SPEED, NoiseLevels, Switches, Team
-from .tick import fused_kernel, kernels
+from .tick import fused_kernel
+from .tick import kernels as tick_kernels
+
+
+def kernels(parallel: bool = False) -> dict[str, Callable[..., Any]]:
+    """The tick's kernels (engine.tick) and the radio's stage (engine.comms)."""
+    return {**tick_kernels(parallel), "radio": comms.radio_kernel(parallel)}
 
 
 @dataclass
@@ -106,7 +113,9 @@ def initial_state(model: Model, seeds: ArrayLike) -> State:
         contacts_rr=rr,
         contacts_ro=ro,
         keys=seed_keys(seeds),
-        memory={law.name: law.controller.init_memory(R) for law in model.laws},
+        memory={**{law.name: law.controller.init_memory(R) for law in model.laws},
+                **({comms.MEMORY_KEY: comms.init_memory(R, N, t.n_edges, t.message_depth)}
+                   if t.radio_used else {})},
         step=0,
     )
 
@@ -237,6 +246,10 @@ def _sense(ker: dict[str, Callable[..., Any]], model: Model, s: State,
         s.step, s.x, s.y, s.theta, s.v, s.seg_index, s.seg_start, a.robot_params, a.scalars,
         model.nz, model.sw, s.keys, a.edge_start, a.edge_leader, *path_arrays(a),
         *world_arrays(a), want_comm, want_nbrs)
+    memory_in = s.memory
+    if t.radio_used:  # the radio stage replaces the perfect radio's percepts
+        beta_c, v_c, _age, radio_mem = comms.run_radio(ker["radio"], model, s)
+        memory_in = {**s.memory, comms.MEMORY_KEY: radio_mem}
     nbrs = {}
     if want_nbrs:
         nbrs = dict(neighbor_start=n_start, neighbor_index=n_j, neighbor_distance=n_d,
@@ -250,6 +263,8 @@ def _sense(ker: dict[str, Callable[..., Any]], model: Model, s: State,
         goal_hold=holding(model, s.seg_index), replicas=R, **nbrs,
     )
     force, memory, info = _control(model, s, percepts)
+    if t.radio_used:
+        memory[comms.MEMORY_KEY] = memory_in[comms.MEMORY_KEY]
     return Sensed(percepts=percepts, force=force, memory=memory, info=info,
                   seg_index=seg_idx, seg_start=seg_start, obstacle_counts=counts)
 
@@ -511,15 +526,17 @@ class Engine:
             raise ValueError("checkpoint: it belongs to another scenario")
         if len(cp.seeds) != self.R:
             raise ValueError(f"checkpoint: {len(cp.seeds)} replicas, this engine has {self.R}")
-        check_restorable(cp, self._compiled, initial_state(self._compiled, list(cp.seeds)))
-        self.seeds = list(cp.seeds)
         from .events import apply_event
 
-        # the model after the checkpoint's events (their model part reads no state)
+        # the model after the checkpoint's events (their model part reads no state); the
+        # state they leave is the template the checkpoint's must fit (a live radio event
+        # adds the radio's memory)
         model = self._compiled
-        probe = initial_state(model, self.seeds)
+        probe = initial_state(model, list(cp.seeds))
         for _, ev in getattr(cp, "events", ()):
             model, probe = apply_event(model, probe, ev)
+        check_restorable(cp, self._compiled, probe)
+        self.seeds = list(cp.seeds)
         paths = getattr(cp, "paths", None)
         if paths is not None:  # what replanning had changed by then
             model = with_path_tables(model, paths)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..scenario.events import joining_robots
+from ..scenario.events import joining_robots, max_latency
 from ..scenario.formation import formation_slots
 from ..scenario.graph import first_leaders, group_heads
 from ..scenario.model import (
@@ -26,6 +26,7 @@ from ..scenario.noise import NOISE_FIELDS, levels_of, noise_value
 from ..scenario.obstacles import obstacle_polygons
 from .geometry import Polygons
 from .navigation import goal_rows
+from .radio import channel_parameters
 
 PATH_NONE, PATH_SPEED_TIME, PATH_POSITION_TIME, PATH_POSITION_SPEED = 0, 1, 2, 3
 
@@ -91,6 +92,22 @@ class Team:
     edge_fallback: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, bool))
     #: controller.repair_after, s (None: fallback links are never used)
     repair_after: float | None = None
+    #: sensing.robot / sensing.obstacle field_of_view, degrees
+    robot_fov: float = 360.0
+    obstacle_fov: float = 360.0
+    #: the radio (docs/model.md, "Radio"): range (m, inf: everywhere), occlusion,
+    #: latency (ticks), the channel's thresholds (engine.radio.channel_parameters) and
+    #: the fallback rule (scenario.radio.FALLBACKS)
+    comm_range: float = math.inf
+    comm_occlusion: bool = False
+    latency: int = 0
+    channel: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    fallback: str = "estimate"
+    #: messages kept per robot: the longest latency of the run (events included) + 1
+    message_depth: int = 1
+    #: some radio setting is off the perfect radio, in the scenario or an event: the
+    #: tick runs the radio stage (engine.comms)
+    radio_used: bool = False
 
     @property
     def n(self) -> int:
@@ -251,6 +268,7 @@ def compile_team(sc: Scenario) -> Team:
         max(sc.sensing.robot.range / 2, sc.sensing.obstacle.range, float(diameter.max()) / 2)
     )
     av = ctrl.avoid
+    com = sc.communication
     return Team(
         ids=np.array([r.id for r in robots], dtype=np.int64),
         dt=dt,
@@ -299,7 +317,27 @@ def compile_team(sc: Scenario) -> Team:
         repair=ctrl.repair,
         edge_fallback=np.array(fb, dtype=bool),
         repair_after=ctrl.repair_after,
+        robot_fov=sc.sensing.robot.field_of_view,
+        obstacle_fov=sc.sensing.obstacle.field_of_view,
+        comm_range=math.inf if com.range is None else com.range,
+        comm_occlusion=com.occlusion,
+        latency=com.latency,
+        channel=channel_parameters(com.loss),
+        fallback=com.fallback,
+        message_depth=max_latency(sc) + 1,
+        radio_used=radio_used(sc),
     )
+
+
+def radio_used(sc: Scenario) -> bool:
+    """The scenario's radio is not the perfect one (docs/model.md, "Radio"), or one of
+    its events changes a radio setting."""
+    com = sc.communication
+    if (com.range is not None or com.occlusion or com.latency or com.fallback != "estimate"
+            or com.loss != 0.0):
+        return True
+    return any(ev.communication is not None and ev.communication.radio()
+               for ev in sc.events)
 
 
 def fallback_links(sc: Scenario) -> list[list[tuple[int, float, float, float]]]:

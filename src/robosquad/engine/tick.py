@@ -46,9 +46,11 @@ from .kernels import (
     PRESENT,
     R_MAX,
     RADIUS,
+    ROBOT_FOV,
     ROBOT_RANGE,
     SW_COMMUNICATION,
     actuate,
+    bearing,
     build_grid,
     communicated,
     compass,
@@ -63,6 +65,7 @@ from .kernels import (
     sense_obstacles,
     sight_blocked,
 )
+from .radio import in_view
 
 BLOCK = 64
 _SCRATCH = 64
@@ -135,6 +138,10 @@ def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr,
         j = nbr[q]
         if rp[j, PRESENT] == 0.0:
             continue
+        if sc[ROBOT_FOV] < math.pi and not in_view(bearing(
+                cf * (x[r, j] - x[r, i]) + sf * (y[r, j] - y[r, i]),
+                cf * (y[r, j] - y[r, i]) - sf * (x[r, j] - x[r, i])), sc[ROBOT_FOV]):
+            continue  # outside the robot sensor's field of view
         if sc[OCCLUSION] != 0.0 and sight_blocked(r, i, j, x, y, rp, sc, pa, pb, nv, plo, phi,
                                                   gmeta, gshape, gstart, gflat, meta, shape,
                                                   start, order, pbuf):
@@ -595,13 +602,16 @@ def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, 
     """Every robot moves under its force (:func:`act_robot`), then the contacts (the
     split tick's second half)."""
     R, N = x.shape
-    out = act_outputs(R, N)
+    # the stage's assignment written out in the parallel loop: with act_robot's output
+    # tuple there, numba's parallel loop lost the writes (2 threads gave garbage)
+    o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo = act_outputs(R, N)
     for g in prange(R * N):
         r = g // N
         i = g - r * N
-        act_robot(r, i, tick, force[r, i, 0], force[r, i, 1], math.cos(th[r, i]),
-                  math.sin(th[r, i]), x, y, th, rp, sc, nz, keys, (wl, wr), out)
-    o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo = out
+        (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
+         o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
+            r, i, tick, force[r, i, 0], force[r, i, 1], wl[r, i], wr[r, i], x, y, th,
+            math.cos(th[r, i]), math.sin(th[r, i]), rp, sc, nz, keys)
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro)
     return o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, rr, ro, c_rr, c_ro, c_now

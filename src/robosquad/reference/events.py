@@ -149,9 +149,22 @@ def apply_event(sim: ReferenceSimulation, event: Event | Mapping[str, Any]) -> N
     name, act = action_of(ev)
     w = sim.world
     now = sim.step_count * w.dt
-    if name in ("switch", "communication"):
-        sim.set_switch(act.name if name == "switch" else "communication", act.on,
-                       None if act.robots is None else list(act.robots))
+    if name == "communication":
+        for k, v in act.radio().items():  # the radio's settings, for every robot
+            if k == "range":
+                w.comm_range = math.inf if v is None else float(v)
+            elif k == "occlusion":
+                w.comm_occlusion = bool(v)
+            elif k == "latency" and v >= w.depth:
+                raise ValueError(f"event: communication.latency {v} is longer than the "
+                                 f"run's message buffer ({w.depth - 1} ticks)")
+            else:
+                setattr(w, k, v)
+        if act.on is not None:
+            sim.set_switch("communication", act.on,
+                           None if act.robots is None else list(act.robots))
+    elif name == "switch":
+        sim.set_switch(act.name, act.on, None if act.robots is None else list(act.robots))
     elif name == "noise":
         level = {f.path: f for f in NOISE}
         for path, v in act.items():

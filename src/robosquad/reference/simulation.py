@@ -60,6 +60,7 @@ from .geometry import (
     world_to_robot,
     wrap_angle,
 )
+from .radio import Channel, in_view
 from .state import EdgeState, RobotState
 from .world import World, read_world
 
@@ -92,6 +93,8 @@ class TickInfo:
     collisions_robot: int
     collisions_obstacle: int
     contacts: int
+    #: per edge: ticks since the message used was sent (NaN: none used)
+    message_age: list[float] = field(default_factory=list)
 
 
 @dataclass
@@ -147,6 +150,7 @@ class ReferenceSimulation:
         self.key = philox.key_of(self.seed)  # Philox key of the seed
         self.draws: dict[str, int] = dict.fromkeys(philox.SOURCES, 0)  # values drawn
         self.step_count = 0
+        self.sent: dict[int, list[tuple[float, float, bool]]] = {}  # tick -> messages
         self.contact_set = self._contacts()
         evs = self._events  # the scenario's and a narrowing group's (engine.navigation)
         self._scheduled = [evs[k] for k in sorted(range(len(evs)), key=lambda k: evs[k].at)]
@@ -310,7 +314,7 @@ class ReferenceSimulation:
             alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
             # a dormant edge (follows its own follower) or an absent leader: never seen
             near = (d1 <= w.robot_range and e.leader != e.follower
-                    and w.robots[e.leader].present)
+                    and w.robots[e.leader].present and in_view(alpha, w.robot_fov))
             bp = br = False
             if near and w.occlusion:
                 bp, br = self._sight_blocked(e.follower, e.leader)
@@ -350,6 +354,8 @@ class ReferenceSimulation:
                     continue
                 bx, by = world_to_robot(dx, dy, me.theta)
                 d, b = hypot(bx, by), bearing(bx, by)
+                if not in_view(b, w.robot_fov):
+                    continue
                 if nz.robot_distance_sd != 0 or nz.robot_angle_sd != 0:
                     zd, za = self._normals("robot_sensor", 1, i, j)
                     d = max(d + nz.robot_distance_sd * zd, 0.0)
@@ -402,7 +408,9 @@ class ReferenceSimulation:
         for rd, vx, vy in readings:
             fx, fy = world_to_robot(vx, vy, rs[rd.robot].theta)
             rd.bearing = bearing(fx, fy)
-            out.append(rd)
+            # outside the field of view: unseen, unless touching (distance 0)
+            if rd.inside or rd.distance == 0.0 or in_view(rd.bearing, w.obstacle_fov):
+                out.append(rd)
         nz = w.noise
         if nz.obstacle_distance_sd != 0 or nz.obstacle_angle_sd != 0:
             for rd in out:
@@ -413,25 +421,62 @@ class ReferenceSimulation:
 
     # ------------------------------------------------------------------ behaviors
     def _communicated(self, heading: list[float]) -> tuple[list[float], list[float]]:
-        """beta from the two compass headings (plus uniform error) and the leader's speed,
-        for the edges whose follower communicates (the others: unused, 0)."""
+        """beta and the leader's speed by radio, per edge whose follower communicates
+        (the others: unused, 0 and NaN); NaN for both where the follower must estimate.
+
+        Every working robot sends its compass heading and speed each tick; the follower
+        hears, ``latency`` ticks later, the message its leader sent then, if the leader
+        is in the world, within ``communication.range`` (and in line of sight with
+        ``communication.occlusion``) now, and the link's channel does not lose it. beta
+        is the message's heading less the follower's own compass now (plus the uniform
+        orientation error). With no fresh message, ``fallback: last`` uses the last one
+        heard, however old; ``estimate`` (and ``last`` before any) estimates."""
         w = self.world
-        betas = []
+        t = self.step_count
+        self.sent[t] = [(heading[j], self.robots[j].v, w.robots[j].active)
+                        for j in range(self.n)]
+        self.sent.pop(t - w.depth, None)  # older than the longest latency: never read
+        channel = Channel.of(w.loss)
+        betas, speeds, ages = [], [], []
         for k, e in enumerate(w.edges):
+            mem = self.edges[k]
+            # the link's channel runs every tick, heard or not
+            before = mem.channel_bad
+            mem.channel_bad, lost = channel.step(before, self.key, t, k)
+            if before or channel.to_bad > 0.0:
+                self.draws["communication"] += 2
             if not w.robots[e.follower].communication_on:
                 betas.append(0.0)
+                speeds.append(math.nan)
+                ages.append(math.nan)
                 continue
-            if not w.robots[e.leader].active or e.leader == e.follower:
-                betas.append(math.nan)  # a silent radio: the follower must estimate
+            sent = t - w.latency
+            msg = self.sent.get(sent) if sent >= 0 else None
+            heard = (msg is not None and msg[e.leader][2] and e.leader != e.follower
+                     and w.robots[e.leader].present and not lost)
+            if heard and not math.isinf(w.comm_range):
+                fol, lead = self.robots[e.follower], self.robots[e.leader]
+                heard = hypot(lead.x - fol.x, lead.y - fol.y) <= w.comm_range
+            if heard and w.comm_occlusion:
+                heard = not any(self._sight_blocked(e.follower, e.leader))
+            if heard:
+                h, v = msg[e.leader][0], msg[e.leader][1]
+                mem.last_message = (h, v, sent)
+            elif w.fallback == "last" and mem.last_message is not None:
+                h, v, sent = mem.last_message
+            else:
+                betas.append(math.nan)  # no message: the follower must estimate
+                speeds.append(math.nan)
+                ages.append(math.nan)
                 continue
-            beta = heading[e.leader] - heading[e.follower]
+            beta = h - heading[e.follower]
             if w.noise.orientation_error != 0:
                 u, _ = self._uniforms("communication", 0, k, used=1)
                 beta = beta + w.noise.orientation_error * u
             betas.append(wrap_angle(beta))
-        speeds = [self.robots[e.leader].v
-                  if w.robots[e.leader].active and e.leader != e.follower else math.nan
-                  for e in w.edges]
+            speeds.append(v)
+            ages.append(float(t - sent))
+        self._message_age = ages
         return betas, speeds
 
     def _estimated(self, bx: list[float], by: list[float], visible: list[bool]):
@@ -950,6 +995,7 @@ class ReferenceSimulation:
             collisions_robot=len(rr - old_rr),
             collisions_obstacle=len(ro - old_ro),
             contacts=len(rr) + len(ro),
+            message_age=self._message_age,
         )
 
     # ------------------------------------------------------------------ a run

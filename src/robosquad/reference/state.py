@@ -35,3 +35,7 @@ class EdgeState:
     history: list[tuple[float, float, int]] = field(default_factory=list)
     # dead reckoning: the leader as last seen or reckoned (x, y, beta, speed), or None
     reckoned: tuple[float, float, float, float] | None = None
+    # the radio: the link's channel is bad; the last message heard (compass heading,
+    # speed, tick it was sent), or None
+    channel_bad: bool = False
+    last_message: tuple[float, float, int] | None = None

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
+from ..scenario.events import max_latency
 from ..scenario.model import (
     GoalPath,
     NgonObstacle,
@@ -113,6 +115,16 @@ class World:
     detect_robots: bool
     compass_directions: int  # 0: continuous
     repair: str = "none"  # controller.repair
+    # fields of view, degrees centred on the heading (360: all round)
+    robot_fov: float = 360.0
+    obstacle_fov: float = 360.0
+    # the radio (docs/model.md, "Radio")
+    comm_range: float = math.inf  # m (inf: everywhere)
+    comm_occlusion: bool = False
+    latency: int = 0  # ticks
+    loss: Any = 0.0  # communication.loss: a probability or a burst model
+    fallback: str = "estimate"  # or "last"
+    depth: int = 1  # messages kept per robot: the longest latency of the run + 1
     #: controller.repair_after in ticks; a follower unseen longer re-attaches (inf: never)
     repair_ticks: float = math.inf
 
@@ -260,6 +272,14 @@ def read_world(sc: Scenario) -> World:
         detect_robots=s.obstacle.detect_robots,
         compass_directions=s.compass.directions or 0,
         repair=ctrl.repair,
+        robot_fov=s.robot.field_of_view,
+        obstacle_fov=s.obstacle.field_of_view,
+        comm_range=math.inf if sc.communication.range is None else sc.communication.range,
+        comm_occlusion=sc.communication.occlusion,
+        latency=sc.communication.latency,
+        loss=sc.communication.loss,
+        fallback=sc.communication.fallback,
+        depth=max_latency(sc) + 1,
         repair_ticks=(math.inf if ctrl.repair_after is None
                       else float(round(ctrl.repair_after / dt))),
     )

@@ -17,11 +17,13 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from .noise import NOISE_FIELDS, check_noise
+from .radio import Fallback, Loss
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import Scenario
 
-__all__ = ["ACTIONS", "Event", "action_of", "check_events", "event_tick", "joining_robots"]
+__all__ = ["ACTIONS", "RADIO_SETTINGS", "Event", "action_of", "check_events", "event_tick",
+           "joining_robots", "max_latency"]
 
 _Id = Annotated[int, Field(ge=0, le=2**31 - 1, strict=True)]
 _Ids = Annotated[list[_Id], Field(min_length=1, max_length=1_000_000)]
@@ -49,11 +51,53 @@ class SwitchAction(_Model):
     robots: _Ids | None = Field(None, description="ids; all robots when left out")
 
 
-class CommunicationAction(_Model):
-    """Radio on or off (the ``communication`` switch; off: followers estimate)."""
+#: the radio settings a ``communication`` event may change (communication.*)
+RADIO_SETTINGS = ("range", "occlusion", "latency", "loss", "fallback")
 
-    on: StrictBool = Field(description="the new value")
-    robots: _Ids | None = Field(None, description="ids; all robots when left out")
+
+class CommunicationAction(_Model):
+    """Radio on or off (the ``communication`` switch; off: followers estimate), and
+    the radio's settings for every robot (the fields of ``communication`` by name)."""
+
+    on: StrictBool | None = Field(None, description="the new value of the switch")
+    robots: _Ids | None = Field(None, description="ids; all robots when left out (the "
+                                "switch only)")
+    range: float | None = Field(None, gt=0, le=1e6, allow_inf_nan=False,
+                                description="communication.range, m (null = everywhere)")
+    occlusion: StrictBool | None = Field(None, description="communication.occlusion")
+    latency: int | None = Field(None, ge=0, le=1000, strict=True,
+                                description="communication.latency, ticks")
+    loss: Loss | None = Field(None, description="communication.loss (a probability or a "
+                              "burst model)")
+    fallback: Fallback | None = Field(None, description="communication.fallback")
+
+    @model_validator(mode="after")
+    def _something(self) -> CommunicationAction:
+        radio = [k for k in RADIO_SETTINGS if k in self.model_fields_set]
+        if self.on is None and not radio:
+            raise ValueError("expected 'on' or a radio setting "
+                             f"({', '.join(RADIO_SETTINGS)})")
+        if radio and self.robots is not None:
+            raise ValueError(f"{radio[0]}: the radio settings apply to every robot; "
+                             "leave out 'robots' (or give them in an event of their own)")
+        for k in ("occlusion", "latency", "loss", "fallback"):
+            if k in self.model_fields_set and getattr(self, k) is None:
+                raise ValueError(f"{k}: expected a value, got null")
+        return self
+
+    def radio(self) -> dict[str, Any]:
+        """The radio settings this event gives, by field name."""
+        return {k: getattr(self, k) for k in RADIO_SETTINGS if k in self.model_fields_set}
+
+
+def max_latency(sc: Scenario) -> int:
+    """The longest radio latency of a run, ticks: the scenario's or a later event's
+    (the depth of the engine's message buffer)."""
+    out = sc.communication.latency
+    for ev in sc.events:
+        if ev.communication is not None and ev.communication.latency is not None:
+            out = max(out, ev.communication.latency)
+    return int(out)
 
 
 class JoinAction(_Model):

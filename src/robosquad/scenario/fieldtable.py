@@ -8,6 +8,7 @@ A test checks that the document is up to date, so the table cannot drift.
 
 from __future__ import annotations
 
+import re
 import sys
 import typing
 from pathlib import Path
@@ -80,11 +81,15 @@ def _is_list(annotation: Any) -> bool:
 def _kind(annotation: Any) -> str:
     """A short, human type label."""
     models = _models_in(annotation)
-    if models:
-        return "list" if _is_list(annotation) else "mapping"
     text = repr(annotation)
+    if models:
+        if _is_list(annotation):
+            return "list"
+        return "number or mapping" if re.search(r"\bfloat\b", text) else "mapping"
     if "Literal" in text:
         args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        if len(args) == 1 and typing.get_origin(args[0]) is typing.Literal:
+            args = list(typing.get_args(args[0]))  # Literal[...] | None
         return " / ".join(repr(a) for a in args) or text
     if "dict[" in text:
         return "mapping"
@@ -99,7 +104,7 @@ def _kind(annotation: Any) -> str:
         return "mapping"
     parts = []
     for word, label in (("bool", "bool"), ("int", "int"), ("float", "number"), ("str", "text")):
-        if word in text and label not in parts:
+        if re.search(rf"\b{word}\b", text) and label not in parts:
             parts.append(label)
     if "None" in text:
         parts.append("null")

@@ -61,6 +61,7 @@ from .quantities import SlowDown as SlowDown
 from .quantities import SpeedTimePath as SpeedTimePath
 from .quantities import SpeedTimeSegment as SpeedTimeSegment
 from .quantities import _Model as _Model
+from .radio import Fallback, Loss
 
 
 # --------------------------------------------------------------------------- simulation
@@ -150,6 +151,10 @@ class Robot(_Model):
 
 
 # --------------------------------------------------------------------------- sensing
+#: a sensor's field of view: degrees, centred on the robot's heading (360 = all round)
+FieldOfView = Annotated[PositiveFloat, Field(le=360.0)]
+
+
 class RobotSensorConfig(_Model):
     """Robot sensors (4.3.1): distance d1 and bearing alpha of each leader, Gaussian errors."""
 
@@ -159,6 +164,9 @@ class RobotSensorConfig(_Model):
     occlusion: StrictBool = Field(
         True, description="obstacles and robot bodies block the line of sight"
     )
+    field_of_view: FieldOfView = Field(
+        360.0, description="degrees, centred on the heading; leaders outside are unseen "
+        "(360 = all round)")
 
 
 class ObstacleSensorConfig(_Model):
@@ -168,6 +176,9 @@ class ObstacleSensorConfig(_Model):
     distance_variance: NonNegFloat = Field(0.0, le=1e6, description="m^2")
     angle_variance: NonNegFloat = Field(0.0, le=1e6, description="rad^2")
     detect_robots: StrictBool = Field(True, description="other robots count as obstacles")
+    field_of_view: FieldOfView = Field(
+        360.0, description="degrees, centred on the heading; an obstacle whose nearest point "
+        "lies outside is not sensed (360 = all round)")
 
 
 class CompassConfig(_Model):
@@ -197,12 +208,28 @@ class CommunicationConfig(_Model):
     """Local communication: a leader sends its compass heading and its speed.
 
     Off: the follower estimates them from consecutive measurements (eqs. 3.16-3.22).
+    The radio's range, latency and loss, and what a follower does without a fresh
+    message, are docs/model.md's "Radio".
     """
 
     enabled: StrictBool = True
     orientation_error: NonNegFloat = Field(
         0.0, le=math.pi, description="half-width of a uniform error on beta, rad"
     )
+    range: PositiveFloat | None = Field(
+        None, le=1e6, description="m; a follower hears a leader only within it "
+        "(null = everywhere)")
+    occlusion: StrictBool = Field(
+        False, description="obstacles and robot bodies block the radio as they block sight")
+    latency: Int = Field(
+        0, ge=0, le=1000, description="ticks; the follower hears the message sent that "
+        "many ticks ago")
+    loss: Loss = Field(
+        0.0, description="probability that a message is lost, independently per message "
+        "and link; or {model: burst, ...}")
+    fallback: Fallback = Field(
+        "estimate", description="with no fresh message: estimate = as without radio "
+        "(eqs. 3.16-3.22); last = the last message heard, however old")
 
 
 class ActuatorConfig(_Model):

@@ -299,6 +299,8 @@ class Session:
                 "polygons": [np.round(p, 4).tolist() for p in sim.polygons],
                 "bounds": list(sc.world.bounds) if sc.world.bounds else None,
                 "ranges": list(sim.sensor_ranges),
+                # fields of view of the robot and obstacle sensors, degrees (360: all round)
+                "fovs": [sc.sensing.robot.field_of_view, sc.sensing.obstacle.field_of_view],
                 "dt": sc.simulation.dt,
                 "steps": sc.simulation.steps,
                 # the scenario's events for the page's timeline: time and action

@@ -473,12 +473,16 @@ function drawDebugUnder(f, X, Y, k, th) {
   // (every robot's when there are at most SENSOR_ALL of them, else the selected robot's)
   ctx.strokeStyle = th.sensor_range; ctx.lineWidth = 1; ctx.globalAlpha = 0.6;
   const who = n <= SENSOR_ALL ? [...Array(n).keys()] : V.selected !== null ? [V.index.get(V.selected)] : [];
-  for (const [rng, dash] of [[s.ranges[0], []], [s.ranges[1], [4, 4]]]) {
+  // a sensor with a field of view below 360 degrees draws its cone about the heading
+  const fovs = s.fovs || [360, 360];
+  for (const [rng, dash, fov] of [[s.ranges[0], [], fovs[0]], [s.ranges[1], [4, 4], fovs[1]]]) {
     ctx.setLineDash(dash); ctx.beginPath();
-    const rr = rng * k;
+    const rr = rng * k, half = fov * Math.PI / 360;
     for (const i of who) {
       const x = X(P[3 * i]), y = Y(P[3 * i + 1]);
-      ctx.moveTo(x + rr, y); ctx.arc(x, y, rr, 0, 2 * Math.PI);
+      if (fov >= 360) { ctx.moveTo(x + rr, y); ctx.arc(x, y, rr, 0, 2 * Math.PI); continue; }
+      const a = -P[3 * i + 2]; // the canvas' y points down: world angles turn the other way
+      ctx.moveTo(x, y); ctx.arc(x, y, rr, a - half, a + half); ctx.lineTo(x, y);
     }
     ctx.stroke();
   }
