@@ -740,7 +740,7 @@ def validate_mapping(
         plan_problems = _check_goal_paths(sc)
         if plan_problems:
             raise ScenarioError(source, plan_problems)
-        _remember_document(sc, data if owned else _plain_copy(data))
+        _remember_document(sc, data if owned else plain_copy(data))
     return sc  # type: ignore[return-value]
 
 
@@ -792,14 +792,14 @@ def load_scenario(
 _DOCUMENTS: dict[int, tuple[dict[str, Any], dict[str, Any]]] = {}
 
 
-def _plain_copy(data: Any) -> Any:
+def plain_copy(data: Any) -> Any:
     """A deep copy of YAML-like data: mappings and lists copied, text, numbers, booleans
     and None shared (they cannot change), anything else through ``copy.deepcopy``.
     Several times faster than ``copy.deepcopy`` on a large document."""
     if isinstance(data, dict):
-        return {k: _plain_copy(v) for k, v in data.items()}
+        return {k: plain_copy(v) for k, v in data.items()}
     if isinstance(data, list):
-        return [_plain_copy(v) for v in data]
+        return [plain_copy(v) for v in data]
     if data is None or type(data) in (str, int, float, bool):
         return data
     return copy.deepcopy(data)

@@ -12,12 +12,17 @@ its resolved data stands in (:func:`~robosquad.scenario.loader.scenario_document
 
 from __future__ import annotations
 
-import copy
 import os
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
-from .loader import read_yaml, resolve_scenario_path, scenario_document, validate_mapping
+from .loader import (
+    plain_copy,
+    read_yaml,
+    resolve_scenario_path,
+    scenario_document,
+    validate_mapping,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from .model import Scenario
@@ -67,7 +72,7 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
 
 def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
     """A deep copy of ``data`` with every dotted-path override set."""
-    out = copy.deepcopy(dict(data))
+    out: dict[str, Any] = plain_copy(dict(data))
     for dotted, value in overrides.items():
         set_dotted(out, dotted, value)
     return out
@@ -89,15 +94,15 @@ def with_overrides(
     from .model import Scenario
 
     if isinstance(scenario, Scenario):
-        data: Any = scenario_document(scenario)
-        label, need = "<scenario>", False
+        data: Any = scenario_document(scenario)  # a fresh copy
+        label, need, fresh = "<scenario>", False, True
     elif isinstance(scenario, Mapping) or not isinstance(scenario, str | os.PathLike):
-        data, label, need = scenario, "<mapping>", False
+        data, label, need, fresh = scenario, "<mapping>", False, False
     else:
         path = resolve_scenario_path(scenario)
-        data, label, need = read_yaml(path), str(path), True
+        data, label, need, fresh = read_yaml(path), str(path), True, True
     if not isinstance(data, Mapping):
         validate_mapping(data, label, require_version=need)  # says what it is instead
-    return validate_mapping(
-        apply_overrides(data, overrides), source or label, require_version=need
-    )
+    # a document read (or copied) here and an overridden copy are new: handed over uncopied
+    doc = apply_overrides(data, overrides) if overrides or not fresh else dict(data)
+    return validate_mapping(doc, source or label, require_version=need, owned=True)
