@@ -67,6 +67,12 @@ def test_a_json_document_reads_as_yaml_reads_it(monkeypatch):
     assert parse_yaml('{"a": NaN}') == {"a": "NaN"}  # YAML's reading: text
     with pytest.raises(YAMLLimitError, match="nested deeper than 64"):
         parse_yaml("[" * 70 + "]" * 70)
+    assert parse_yaml("[" * 63 + "1" + "]" * 63) is not None  # the value at depth 64
+    for text in ("[" * 64 + "1" + "]" * 64, '{"a": ' * 64 + "1" + "}" * 64):
+        with pytest.raises(YAMLLimitError, match="nested deeper than 64"):
+            parse_yaml(text)
+        with pytest.raises(YAMLLimitError, match="nested deeper than 64"):
+            parse_yaml(text.replace('"a": ', "a: ").replace("[", "- [", 1))
     monkeypatch.setattr(L, "MAX_YAML_NODES", 100)
     assert parse_yaml(json.dumps([0] * 99)) == [0] * 99
     with pytest.raises(YAMLLimitError, match="more than 100 values"):

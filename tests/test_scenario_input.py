@@ -262,10 +262,15 @@ def _many_events(n: int) -> dict:
 
 @pytest.mark.slow
 def test_a_file_of_many_events_validates_under_the_limits(tmp_path):
-    """20k events of six kinds (1.5 MB) validate under the memory limit and the time
-    limit; the figures of 100k events are a benchmark (docs/benchmarks.md)."""
+    """100k events of six kinds (7.4 MB) validate under the memory limit and the time
+    limit (about 6 s of CPU here; the figures are in docs/benchmarks.md), in JSON syntax
+    and, a fifth of them, in block YAML."""
     f = tmp_path / "events.yaml"
-    f.write_text(json.dumps(_many_events(20_000)), encoding="utf-8")  # JSON is YAML
+    f.write_text(json.dumps(_many_events(100_000)), encoding="utf-8")  # JSON is YAML
+    proc = cli("validate", str(f), timeout=TIMEOUT)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "ok (scenario: 2 robots" in proc.stdout
+    f.write_text(yaml.safe_dump(_many_events(20_000)), encoding="utf-8")
     proc = cli("validate", str(f), timeout=TIMEOUT)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "ok (scenario: 2 robots" in proc.stdout

@@ -353,6 +353,8 @@ def validate_document(model: type[M], data: Any) -> M | list[str]:
 
 def check_finite(data: Any, loc: tuple[Any, ...] = ()) -> list[str]:
     """NaN and inf anywhere in the input are errors (YAML spells them .nan and .inf)."""
+    if not loc and not _any_nonfinite(data):
+        return []  # the usual case, found without building every value's path
     out: list[str] = []
     if isinstance(data, float) and not math.isfinite(data):
         out.append(f"{format_loc(loc) or '<top>'}: expected a finite number (got {data!r})")
@@ -363,6 +365,25 @@ def check_finite(data: Any, loc: tuple[Any, ...] = ()) -> list[str]:
         for i, v in enumerate(data):
             out += check_finite(v, (*loc, i))
     return out
+
+
+def _any_nonfinite(data: Any) -> bool:
+    stack = [data]
+    while stack:
+        x = stack.pop()
+        t = type(x)
+        if t is dict:
+            stack.extend(x.values())
+        elif t is list or t is tuple:
+            stack.extend(x)
+        elif t is float or isinstance(x, float):
+            if not math.isfinite(x):
+                return True
+        elif isinstance(x, Mapping):
+            stack.extend(x.values())
+        elif isinstance(x, list | tuple):
+            stack.extend(x)
+    return False
 
 
 #: the most YAML nodes a document may hold, each alias counted at the full size of
@@ -562,20 +583,19 @@ def _json_constant(name: str) -> Any:
 def _within_limits(doc: Any) -> bool:
     """No more than MAX_YAML_NODES values nested no deeper than MAX_YAML_DEPTH (a JSON
     document has no aliases: each value counted once)."""
-    count = 0
+    count = 1  # each value counted from its container: a mapping's keys and values
     stack: list[tuple[Any, int]] = [(doc, 1)]
     while stack:
         node, depth = stack.pop()
-        count += 1
-        if count > MAX_YAML_NODES or depth > MAX_YAML_DEPTH:
+        if type(node) is dict:
+            count += 2 * len(node)
+            children: Any = node.values()
+        else:
+            count += len(node)
+            children = node
+        if count > MAX_YAML_NODES or (children and depth >= MAX_YAML_DEPTH):
             return False
-        if isinstance(node, dict):
-            count += len(node)  # the keys
-            stack.extend((v, depth + 1) for v in node.values() if isinstance(v, dict | list))
-            count += sum(1 for v in node.values() if not isinstance(v, dict | list))
-        elif isinstance(node, list):
-            stack.extend((v, depth + 1) for v in node if isinstance(v, dict | list))
-            count += sum(1 for v in node if not isinstance(v, dict | list))
+        stack.extend([(v, depth + 1) for v in children if type(v) is dict or type(v) is list])
     return count <= MAX_YAML_NODES
 
 
