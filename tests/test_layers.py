@@ -121,18 +121,9 @@ def test_the_engine_imports_no_front_end():
 
 
 # --------------------------------------------------------------------------- circles
-#: circles between modules that other work is removing, each by its files (dotted
-#: names under robosquad); this list only shrinks, and a circle not listed fails
-KNOWN_CIRCLES: list[frozenset[str]] = [
-    # the scenario model and its events (the events' type hints name the model)
-    frozenset({"robosquad.scenario.events", "robosquad.scenario.model"}),
-    # goal navigation types the model and the tick it works between (engine.navigation),
-    # while the team, the model and the tick call it (the radio's stage, comms, sits
-    # between the kernels it uses and the simulation and events that call it)
-    frozenset(f"robosquad.engine.{m}" for m in (
-        "checkpoint", "comms", "events", "kernels", "laws", "model", "navigation", "packed",
-        "simulation", "team", "tick")),
-]
+#: circles between modules still to be removed, each by its files (dotted names under
+#: robosquad); empty now, and it only shrinks: a circle not listed fails
+KNOWN_CIRCLES: list[frozenset[str]] = []
 
 
 def _module_of(path: Path) -> str:

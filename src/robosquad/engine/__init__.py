@@ -7,8 +7,8 @@ model and a state for callers that step a run by hand.
 from .checkpoint import Checkpoint, scenario_digest
 from .model import Model, compile_model
 from .navigation import planned_routes
-from .simulation import Engine, Record, Sensed, StepInfo, initial_state, step
-from .state import State
+from .simulation import Engine, Record, Sensed, initial_state, step
+from .state import State, StepInfo
 from .team import NoiseLevels, Switches, Team, compile_team
 
 __all__ = [

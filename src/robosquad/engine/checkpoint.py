@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario.model import Scenario
-from .navigation import Block, Navigation
+from .goals import Block, Navigation
 from .state import State
 
 __all__ = ["FORMAT", "VERSION", "Checkpoint", "CheckpointError", "scenario_digest"]
@@ -250,7 +250,7 @@ def _array(raw: bytes, name: str) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- navigation
-# The goal leaders' bookkeeping (engine.navigation.Navigation) as JSON: numbers and lists
+# The goal leaders' bookkeeping (engine.goals.Navigation) as JSON: numbers and lists
 # of them; tuples become lists, frozensets sorted lists with a tag, arrays members of the
 # archive. The types come from the dataclasses' own fields, never from the file.
 def _encode(v: Any, key: str, arrays: dict[str, np.ndarray]) -> Any:

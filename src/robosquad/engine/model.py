@@ -15,8 +15,8 @@ import numpy as np
 
 from ..law import LawAssignment, fused_offer
 from ..scenario.model import Scenario
+from .goals import Navigation, initial_navigation
 from .laws import assign_laws
-from .navigation import Navigation, initial_navigation
 from .packed import Packed, pack, pack_noise, pack_switches, packed_weights
 from .team import NoiseLevels, Switches, Team, compile_team
 
@@ -37,7 +37,7 @@ class Model:
     #: every robot runs one law that offers a compiled stage (robosquad.law.Fused):
     #: one compiled call per tick
     fused: bool = False
-    #: goal leaders' plans and what each replica's leader knows (engine.navigation)
+    #: goal leaders' plans and what each replica's leader knows (engine.goals)
     nav: Navigation | None = None
 
     @property

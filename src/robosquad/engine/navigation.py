@@ -5,7 +5,7 @@ The compiled tick knows nothing of goals: a leader with a ``goal`` path follows
 position-speed rows like any other. Each plan is stored twice in that robot's rows, at
 the goal speeds and at the slowed speeds (a "block" and its twin), each ending in a park
 row that asks for no motion. Between ticks :func:`between_ticks`, a pure function of the
-model, the state and the tick's :class:`~robosquad.engine.simulation.StepInfo`, may
+model, the state and the tick's :class:`~robosquad.engine.state.StepInfo`, may
 
 * replan: a replica's leader has seen an obstacle it did not know that cuts the rest of
   its plan; the new plan (and its twin) is appended to the rows and that replica's
@@ -19,84 +19,24 @@ So the tick stays pure and compiled, and a replica's run stays that of a lone ru
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..scenario.model import GoalPath, Scenario
 from ..scenario.navigation import (
-    GoalSetup,
-    Plan,
     PlanningError,
     blocks,
-    first_plan,
     follower_lag,
-    goal_setups,
     narrowing_events,
 )
+from .goals import Block, Navigation
 
 if TYPE_CHECKING:
     from .model import Model
-    from .simulation import StepInfo
-    from .state import State
+    from .state import State, StepInfo
 
-__all__ = ["Block", "Navigation", "between_ticks", "goal_rows", "initial_navigation",
-           "planned_routes", "run_events"]
-
-
-@dataclass(frozen=True)
-class Block:
-    """One plan in a leader's rows: rows ``start`` to ``start + len(plan.points)`` (the
-    last one its park row), at the slowed speeds or not; ``twin`` is the other copy."""
-
-    start: int
-    plan: Plan
-    slowed: bool
-    twin: int
-    #: the tick it was planned at, where the leader stood, the replica it is for (-1: all)
-    tick: int = 0
-    origin: tuple[float, float] = (0.0, 0.0)
-    replica: int = -1
-
-    def holds(self, k: int) -> bool:
-        return self.start <= k <= self.start + len(self.plan.points)
-
-
-@dataclass(frozen=True)
-class Navigation:
-    """Every goal leader's setup, its blocks, and what each replica's leader knows."""
-
-    setups: tuple[GoalSetup, ...]
-    blocks: tuple[tuple[Block, ...], ...]  # per setup
-    known: tuple[tuple[frozenset[int], ...], ...]  # per setup, per replica
-
-
-def _plans(sc: Scenario) -> list[tuple[GoalSetup, Plan]]:
-    return [(s, first_plan(s, sc.robots[s.index].pose, s.index)) for s in goal_setups(sc)]
-
-
-def goal_rows(sc: Scenario) -> dict[int, np.ndarray]:
-    """Robot index -> its first plan's position-speed rows (the block, then its twin)."""
-    return {s.index: np.concatenate([s.rows(p, False), s.rows(p, True)])
-            for s, p in _plans(sc)}
-
-
-def initial_navigation(sc: Scenario, replicas: int) -> Navigation | None:
-    """The navigation bookkeeping at tick 0 (None without goal paths)."""
-    if not any(isinstance(r.path, GoalPath) for r in sc.robots):
-        return None
-    plans = _plans(sc)
-    blocks_ = []
-    for s, p in plans:
-        m = len(p.points) + 1
-        o = (float(sc.robots[s.index].pose[0]), float(sc.robots[s.index].pose[1]))
-        blocks_.append((Block(0, p, False, m, origin=o), Block(m, p, True, 0, origin=o)))
-    return Navigation(
-        setups=tuple(s for s, _ in plans),
-        blocks=tuple(blocks_),
-        known=tuple((s.known0,) * replicas for s, _ in plans),
-    )
+__all__ = ["between_ticks", "path_tables", "planned_routes", "run_events", "with_path_tables"]
 
 
 def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, State]:

@@ -43,7 +43,7 @@ from .model import Model, compile_model
 from .navigation import between_ticks, path_tables, run_events, with_path_tables
 from .packed import path_arrays, world_arrays
 from .rng import seed_keys
-from .state import State
+from .state import State, StepInfo
 from .team import PATH_POSITION_SPEED, NoiseLevels, Switches, Team
 from .tick import fused_kernel
 from .tick import kernels as tick_kernels
@@ -52,36 +52,6 @@ from .tick import kernels as tick_kernels
 def kernels(parallel: bool = False) -> dict[str, Callable[..., Any]]:
     """The tick's kernels (engine.tick) and the radio's stage (engine.comms)."""
     return {**tick_kernels(parallel), "radio": comms.radio_kernel(parallel)}
-
-
-@dataclass
-class StepInfo:
-    """What one tick computed, for recording, metrics and the viewer's debug overlay."""
-
-    leader_visible: np.ndarray  # (R, E)
-    leader_in_range: np.ndarray  # (R, E)
-    sees_leader: np.ndarray  # (R, N): some leader visible (group leaders: True)
-    formation_force: np.ndarray  # (R, N, 2), robot frame
-    goal_force: np.ndarray
-    avoid_force: np.ndarray
-    escape_force: np.ndarray
-    total_force: np.ndarray  # the command as a force (velocity commands converted)
-    predicted_point: np.ndarray  # (R, E, 2) P with the prediction shift, follower frame
-    beta: np.ndarray  # (R, E) leader heading relative to the follower, as used
-    prediction_shift: np.ndarray  # (R, E) d_c = K_c v_l (0 where prediction is off)
-    obstacle_readings: np.ndarray  # (R, N) obstacle-sensor readings taken
-    collisions_robot: np.ndarray  # (R,) robot-robot contacts that began this tick
-    collisions_obstacle: np.ndarray  # (R,)
-    contacts: np.ndarray  # (R,) pairs in contact after the tick
-
-    @property
-    def desired_point(self) -> np.ndarray:
-        """(R, E, 2) P without the prediction shift (eqs. 3.7-3.8), follower frame."""
-        d = self.prediction_shift[..., None] * np.stack(
-            [np.cos(self.beta), np.sin(self.beta)], axis=-1
-        )
-        point: np.ndarray = self.predicted_point - d
-        return point
 
 
 # --------------------------------------------------------------------------- pure functions

@@ -130,3 +130,32 @@ def _renumber(keys: np.ndarray, idx: np.ndarray, per: int) -> np.ndarray:
         out.append(sel - (r - k) * per)
     return np.sort(np.concatenate(out)) if out else np.zeros(0, np.int64)
 
+
+@dataclass
+class StepInfo:
+    """What one tick computed, for recording, metrics and the viewer's debug overlay."""
+
+    leader_visible: np.ndarray  # (R, E)
+    leader_in_range: np.ndarray  # (R, E)
+    sees_leader: np.ndarray  # (R, N): some leader visible (group leaders: True)
+    formation_force: np.ndarray  # (R, N, 2), robot frame
+    goal_force: np.ndarray
+    avoid_force: np.ndarray
+    escape_force: np.ndarray
+    total_force: np.ndarray  # the command as a force (velocity commands converted)
+    predicted_point: np.ndarray  # (R, E, 2) P with the prediction shift, follower frame
+    beta: np.ndarray  # (R, E) leader heading relative to the follower, as used
+    prediction_shift: np.ndarray  # (R, E) d_c = K_c v_l (0 where prediction is off)
+    obstacle_readings: np.ndarray  # (R, N) obstacle-sensor readings taken
+    collisions_robot: np.ndarray  # (R,) robot-robot contacts that began this tick
+    collisions_obstacle: np.ndarray  # (R,)
+    contacts: np.ndarray  # (R,) pairs in contact after the tick
+
+    @property
+    def desired_point(self) -> np.ndarray:
+        """(R, E, 2) P without the prediction shift (eqs. 3.7-3.8), follower frame."""
+        d = self.prediction_shift[..., None] * np.stack(
+            [np.cos(self.beta), np.sin(self.beta)], axis=-1
+        )
+        point: np.ndarray = self.predicted_point - d
+        return point

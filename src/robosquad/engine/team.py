@@ -25,7 +25,7 @@ from ..scenario.model import (
 from ..scenario.noise import NOISE_FIELDS, levels_of, noise_value
 from ..scenario.obstacles import obstacle_polygons
 from .geometry import Polygons
-from .navigation import goal_rows
+from .goals import goal_rows
 from .radio import channel_parameters
 
 PATH_NONE, PATH_SPEED_TIME, PATH_POSITION_TIME, PATH_POSITION_SPEED = 0, 1, 2, 3
@@ -230,7 +230,7 @@ def compile_team(sc: Scenario) -> Team:
             gam.append(ang)
             w.append(weight)
             fb.append(True)
-    # goal paths are planned here into position-speed rows (engine.navigation)
+    # goal paths are planned here into position-speed rows (engine.goals)
     planned = goal_rows(sc)
     smax = max([len(r.path.segments) for r in robots if r.path is not None]
                + [len(v) for v in planned.values()] + [1])

@@ -12,15 +12,27 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Protocol
 
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from .noise import NOISE_FIELDS, check_noise
 from .radio import Fallback, Loss
 
-if TYPE_CHECKING:  # pragma: no cover
-    from .model import Scenario
+
+class EventfulScenario(Protocol):
+    """What :func:`check_events` and :func:`max_latency` read of a scenario
+    (``scenario.model.Scenario``, which imports this module, so the events name only
+    what they need of it)."""
+
+    @property
+    def robots(self) -> Sequence[Any]: ...
+
+    @property
+    def events(self) -> Sequence[Event]: ...
+
+    @property
+    def communication(self) -> Any: ...
 
 __all__ = ["ACTIONS", "RADIO_SETTINGS", "Event", "action_of", "check_events", "event_tick",
            "joining_robots", "max_latency"]
@@ -90,7 +102,7 @@ class CommunicationAction(_Model):
         return {k: getattr(self, k) for k in RADIO_SETTINGS if k in self.model_fields_set}
 
 
-def max_latency(sc: Scenario) -> int:
+def max_latency(sc: EventfulScenario) -> int:
     """The longest radio latency of a run, ticks: the scenario's or a later event's
     (the depth of the engine's message buffer)."""
     out = sc.communication.latency
@@ -244,7 +256,7 @@ def joining_robots(events: Sequence[Event]) -> set[int]:
     return {e.join.robot for e in events if e.join is not None}
 
 
-def check_events(sc: Scenario) -> list[str]:
+def check_events(sc: EventfulScenario) -> list[str]:
     """Problems of the events against the scenario's robots (field paths, expectations)."""
     from .graph import find_cycle
     from .quantities import GoalPath
