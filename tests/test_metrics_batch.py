@@ -10,7 +10,7 @@ import pytest
 
 from robosquad.api import simulate_batch
 from robosquad.bench import grid6, lattice_team
-from robosquad.metrics import batch_metrics, compute_metrics
+from robosquad.metrics import batch_metrics, compute_metrics, min_surface_distance
 from robosquad.scenario import load_scenario
 from robosquad.scenario.formation import formation_slots
 
@@ -131,3 +131,61 @@ def test_bad_shapes_are_refused_with_the_argument_named():
         batch_metrics(pose[0], np.zeros((3, 2)), **kw)
     with pytest.raises(ValueError, match="in_formation: expected shape"):
         batch_metrics(pose, np.zeros((3, 2)), in_formation=np.ones((2, 4, 3), bool), **kw)
+
+
+def _few(n):
+    """A leader on a curve and n - 1 followers in a column behind it (n = 1: alone)."""
+    robots = [{"id": 0, "pose": [0.0, 0.0, 0.0],
+               "path": {"mode": "speed-time",
+                        "segments": [{"speed": 0.3, "turn_rate": 6.0, "duration": 100}]}}]
+    robots += [{"id": k, "pose": [-1.0 * k, 0.2 * k, 0.0],
+                "follow": [{"robot": k - 1, "distance": 1.0, "angle": 180}]}
+               for k in range(1, n)]
+    return {"schema_version": 1, "simulation": {"steps": 80},
+            "sensing": {"robot": {"distance_variance": 1e-3, "angle_variance": 1e-3}},
+            "robots": robots}
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_small_teams_give_the_numbers_of_their_runs_one_by_one(n):
+    """One robot, two (the least the compiled sums take) and three: to 1e-12, and the
+    same bits from two robots on. A lone robot's path length is numpy's sum of the
+    batch (R, T, 1) against that of the run's (T, 1), which numpy orders differently
+    (the last bit of ``path_length``, as before the compiled sums)."""
+    sc = load_scenario(_few(n))
+    res = simulate_batch(sc, [1, 2, 3], steps=80)
+    want = _per_run(sc, res)
+    differ = sum(_close(r.metrics, w, f"run {k}") for k, (r, w) in
+                 enumerate(zip(res, want, strict=True)))
+    assert differ == 0 or n == 1
+    assert res[0].metrics["path_length"] > 0
+
+
+def _brute_gap(pose, radii):
+    """Every pair at every step, the gap as the search forms it: hypot - (r_i + r_j)."""
+    i, j = np.triu_indices(pose.shape[-2], 1)
+    d = pose[..., i, :2] - pose[..., j, :2]
+    return (np.hypot(d[..., 0], d[..., 1]) - (radii[i] + radii[j])).min(axis=(-2, -1))
+
+
+def test_the_compiled_clearance_search_finds_the_exact_minimum():
+    rng = np.random.default_rng(11)
+    radii = rng.uniform(0.1, 0.3, 7)
+    walks = np.cumsum(rng.normal(0, 0.05, (6, 75, 7, 3)), axis=1)
+    walks[..., :2] += rng.uniform(-3, 3, (6, 1, 7, 2))
+    # a rigid formation translated: every step ties the best gap up to rounding
+    rigid = np.zeros((2, 60, 7, 3))
+    rigid[..., :2] = rng.uniform(-2, 2, (2, 1, 7, 2)) + np.linspace(0, 5, 60)[None, :, None, None]
+    # robots on top of each other, and coordinates whose squares overflow
+    stacked = np.zeros((1, 20, 7, 3))
+    huge = walks[:1] * 1e160
+    for pose in (walks, rigid, stacked, huge, walks[:, :1], walks[:, :, :2]):
+        got = min_surface_distance(pose, radii[: pose.shape[-2]])
+        assert np.array_equal(got, _brute_gap(pose, radii[: pose.shape[-2]])), pose.shape
+    # one run alone, no run axis
+    assert min_surface_distance(walks[2], radii) == _brute_gap(walks[2], radii)
+    # a NaN position leaves the compiled search for numpy's
+    bad = walks.copy()
+    bad[3, 40, 2, 0] = np.nan
+    got = min_surface_distance(bad, radii)
+    assert np.array_equal(got[:3], _brute_gap(walks[:3], radii))

@@ -3,10 +3,14 @@
 :func:`runs_metrics` returns, run by run, the mappings :func:`robosquad.metrics.
 compute_metrics` gives for each run alone, but every measure is computed once for
 the whole batch over arrays ``(replicas, steps, robots)``: the cost is a fixed number
-of numpy passes whatever the number of replicas, instead of some sixty small calls per
+of passes whatever the number of replicas, instead of some sixty small calls per
 replica. The expressions are those of the per-run functions with the replica axis in
 front, so the numbers agree with the per-run path to rounding (the tests hold them to
-1e-12; most are the same bits).
+1e-12; they are the same bits for teams of two robots or more). The elementwise
+measures (each robot's distance from its slot in the team's, its group's and its
+leader's frame, the slot lag, the steps of each path, the wheels' changes, the jerk)
+are compiled loops (:mod:`.kernels`) that write only what the reductions read; the
+frames' directions and the reductions over steps stay numpy's, in numpy's order.
 
 :func:`robosquad.metrics.batch_metrics` sends here the runs in which every robot is in
 the formation throughout; a run whose ``in_formation`` mask leaves a robot out (events)
@@ -23,14 +27,13 @@ import numpy as np
 from .comparison import (
     SETTLE_FRACTION,
     control_efforts,
-    formation_lost_time,
     formation_spacing,
     min_surface_distance,
     path_lengths,
     settling_time,
 )
 from .comparison import blind_runs as _blind_runs
-from .groups import group_errors, group_labels, group_summary
+from .groups import group_frames, group_labels, group_summary
 from .travel import travelling
 
 
@@ -65,8 +68,11 @@ def _rows(a: np.ndarray) -> list[list[float | None]]:
     return [_nums(row) for row in a]
 
 
-def motion_directions_batch(pose: np.ndarray) -> np.ndarray:
-    """(R, T) :func:`.formation.motion_directions` of each run of ``pose`` (R, T+1, N, 3)."""
+def _team_frames(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, T) :func:`.formation.motion_directions` of each run of ``pose`` (R, T+1, N, 3),
+    and (R, T, 2) the centroid at measurements 1..T (that of :func:`.formation.
+    desired_positions`: the mean over the robots of one step does not depend on the
+    other steps)."""
     c = pose[..., :2].mean(axis=-2)  # (R, T+1, 2)
     d = np.diff(c, axis=-2)
     moved = travelling(np.hypot(d[..., 0], d[..., 1]), axis=-1)
@@ -78,51 +84,49 @@ def motion_directions_batch(pose: np.ndarray) -> np.ndarray:
     if steps:
         idx = np.maximum.accumulate(idx, axis=-1)
     held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-1)
-    out: np.ndarray = np.where(idx >= 0, held, start[:, None])
-    return out
+    phi: np.ndarray = np.where(idx >= 0, held, start[:, None])
+    return phi, c[:, 1:]
+
+
+def motion_directions_batch(pose: np.ndarray) -> np.ndarray:
+    """(R, T) :func:`.formation.motion_directions` of each run of ``pose`` (R, T+1, N, 3)."""
+    return _team_frames(pose)[0]
 
 
 def instantaneous_errors_batch(pose: np.ndarray, slots: np.ndarray) -> np.ndarray:
-    """(R, T, N) :func:`.formation.instantaneous_errors` of each run (no mask)."""
-    phi = motion_directions_batch(pose)
-    c = pose[:, 1:, :, :2].mean(axis=-2)  # (R, T, 2)
-    cs, sn = np.cos(phi)[..., None], np.sin(phi)[..., None]
-    wx = c[..., 0:1] + cs * slots[:, 0] - sn * slots[:, 1]
-    wy = c[..., 1:2] + sn * slots[:, 0] + cs * slots[:, 1]
-    errors: np.ndarray = np.hypot(pose[:, 1:, :, 0] - wx, pose[:, 1:, :, 1] - wy)
-    return errors
+    """(R, T, N) :func:`.formation.instantaneous_errors` of each run (no mask), the
+    same bits (:func:`.kernels.frame_errors`)."""
+    from .kernels import frame_errors  # numba, imported when a batch is measured
+
+    phi, c = _team_frames(pose)
+    n = pose.shape[-2]
+    return frame_errors(pose, phi[..., None], c[..., None, :], np.zeros(n, dtype=np.int64),
+                        np.asarray(slots, dtype=float))
 
 
-def _leader_frame(pose: np.ndarray, slots: np.ndarray, leader: int) -> tuple[np.ndarray, ...]:
-    p = pose[:, 1:]
-    lx, ly, lt = p[..., leader, 0:1], p[..., leader, 1:2], p[..., leader, 2:3]
-    rel = slots - slots[leader]
-    cs, sn = np.cos(lt), np.sin(lt)
-    wx = lx + cs * rel[:, 0] - sn * rel[:, 1]
-    wy = ly + sn * rel[:, 0] + cs * rel[:, 1]
-    return p, wx, wy, cs, sn
-
-
-def _roughness(pose: np.ndarray, dt: float, robots: np.ndarray) -> list[float]:
-    """:func:`.motion.roughness` of each run over ``robots``."""
-    p = pose[:, :, robots, :2]
-    if p.shape[1] < 4 or p.shape[2] == 0:
-        return [0.0] * pose.shape[0]
-    j = np.diff(p, n=3, axis=1) / dt**3
-    out: list[float] = np.sqrt(_run_mean(np.sum(j * j, axis=-1), robots_first=True)).tolist()
+def _roughness(jerk2: np.ndarray, steps1: int, robots: np.ndarray) -> list[float]:
+    """:func:`.motion.roughness` of each run over ``robots``, from the squared jerk
+    (R, N, T-2) of every robot (:func:`.kernels.motion_sums`)."""
+    if steps1 < 4 or robots.size == 0:
+        return [0.0] * jerk2.shape[0]
+    block = jerk2 if robots.size == jerk2.shape[1] else jerk2[:, robots]
+    out: list[float] = np.sqrt(block.reshape(block.shape[0], -1).mean(axis=-1)).tolist()
     return out
 
 
-def _lost_at(
+def _lost(
     sees: np.ndarray, fol: np.ndarray, dt: float, after: float
-) -> list[float | None]:
-    """:func:`.motion.formation_lost` of each run."""
+) -> tuple[list[float | None], np.ndarray]:
+    """:func:`.motion.formation_lost` and :func:`.comparison.formation_lost_time` of
+    each run, from one count of the blind runs."""
+    runs = sees.shape[0]
     if not fol.any() or sees.shape[1] <= 1:
-        return [None] * sees.shape[0]
+        return [None] * runs, np.zeros(runs)
     over = (_blind_runs(sees, fol) > after / dt + 1e-9).any(axis=-1)  # (R, T)
     hit: list[bool] = np.asarray(over.any(axis=-1)).tolist()
     first: list[int] = np.argmax(over, axis=-1).tolist()
-    return [float((k + 1) * dt) if h else None for k, h in zip(first, hit, strict=True)]
+    lost: np.ndarray = over.sum(axis=-1) * dt
+    return [float((k + 1) * dt) if h else None for k, h in zip(first, hit, strict=True)], lost
 
 
 def runs_metrics(
@@ -135,41 +139,54 @@ def runs_metrics(
     in which every robot is in the formation throughout (``pose`` (R, T+1, N, 3), the
     other per-run arrays likewise with the runs in front)."""
     runs, n = pose.shape[0], pose.shape[-2]
-    e = instantaneous_errors_batch(pose, slots)  # (R, T, N)
-    p, wx, wy, cs, sn = _leader_frame(pose, slots, leader)
-    lead = np.hypot(p[..., 0] - wx, p[..., 1] - wy)
-    lag = (wx - p[..., 0]) * cs + (wy - p[..., 1]) * sn
+    from .kernels import frame_errors, leader_errors, motion_sums
+
+    slots = np.asarray(slots, dtype=float)
+    phi, c = _team_frames(pose)
+    e = frame_errors(pose, phi[..., None], c[..., None, :], np.zeros(n, dtype=np.int64), slots)
+    fol_idx = np.flatnonzero(fol)
+    lead, lag = leader_errors(pose, slots, leader, fol_idx)  # (R, F, T)
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
-    gs = group_summary(group_errors(pose, slots, labels), labels)
+    g_phi, g_centre, group, rel = group_frames(pose, slots, labels)
+    if (g_phi.shape[-1] == 1 and np.array_equal(g_phi[..., 0], phi)
+            and np.array_equal(g_centre[..., 0, :], c) and np.array_equal(rel, slots)):
+        eg = e  # one group in the team's own frame, to the bit: the same errors
+    else:
+        eg = frame_errors(pose, g_phi, g_centre, group, rel)
+    gs = group_summary(eg, labels)
     if thr is None:
         thr = SETTLE_FRACTION * formation_spacing(slots)
     has = e.shape[1] > 0 and n > 0
     zeros = np.zeros(runs)
     team_step = e.mean(axis=-1) if has else np.zeros(e.shape[:2])
     group_settle = settling_time(np.swapaxes(gs["per_step"], -1, -2), dt, thr)  # (R, G)
-    lengths = path_lengths(pose)  # (R, N)
+    if n >= 2:  # numpy sums a lone robot's steps pairwise, not one by one
+        lengths, effort, jerk2 = motion_sums(pose, wheels, dt, np.arange(n))  # (R, N), ...
+    else:
+        lengths = path_lengths(pose)
+        effort = None if wheels is None else control_efforts(wheels)
+        jerk2 = motion_sums(pose, None, dt, np.arange(n))[2]
     ave = _run_mean(e) if has else zeros
     peak = e.max(axis=(-2, -1)) if has else zeros
     per_robot = e.mean(axis=-2) if has else np.zeros((runs, n))
     any_f = bool(fol.any())
-    lead_ave = _run_mean(lead[..., fol], robots_first=True) if has and any_f else zeros
-    lag_ave = _run_mean(lag[..., fol], robots_first=True) if has and any_f else zeros
+    # each run's block robot by robot, as numpy lays out one run's lead[:, followers]
+    lead_ave = lead.reshape(runs, -1).mean(axis=-1) if has and any_f else zeros
+    lag_ave = lag.reshape(runs, -1).mean(axis=-1) if has and any_f else zeros
     # the motion measures by set of followers: a lone group's are the team's
     motion: dict[bytes, tuple[list[float], list[float | None], np.ndarray]] = {}
 
     def of_followers(which: np.ndarray) -> tuple[list[float], list[float | None], np.ndarray]:
         key = which.tobytes()
         if key not in motion:
-            motion[key] = (_roughness(pose, dt, np.flatnonzero(which)),
-                           _lost_at(sees, which, dt, lost_after),
-                           formation_lost_time(sees, which, dt, lost_after))
+            motion[key] = (_roughness(jerk2, pose.shape[1], np.flatnonzero(which)),
+                           *_lost(sees, which, dt, lost_after))
         return motion[key]
 
     rough, lost, lost_t = of_followers(fol)
     settle = settling_time(team_step, dt, thr)
     gap = None if radii is None else min_surface_distance(pose, radii)
     path = lengths.mean(axis=-1) if n else zeros
-    effort = None if wheels is None else control_efforts(wheels)
     effort_mean = None if effort is None else (effort.mean(axis=-1) if n else zeros)
     cr = coll_r.sum(axis=-1).tolist()
     co = coll_o.sum(axis=-1).tolist()

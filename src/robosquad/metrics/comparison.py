@@ -70,9 +70,13 @@ def min_surface_distance(pose: np.ndarray, radii: np.ndarray) -> np.ndarray:
     batch, steps, n = pose.shape[:-3], pose.shape[-3], pose.shape[-2]
     if n < 2 or steps == 0:
         return np.full(batch, np.nan)
+    xy = pose[..., :2].reshape((-1, steps, n, 2))  # runs flattened: (B, T+1, N, 2)
+    if np.isfinite(xy).all():  # the same search compiled
+        from .kernels import min_gaps  # numba, imported when a run is measured
+
+        return min_gaps(xy, r, _BLOCK).reshape(batch)
     i, j = np.triu_indices(n, 1)
     reach = r[i] + r[j]
-    xy = pose[..., :2].reshape((-1, steps, n, 2))  # runs flattened: (B, T+1, N, 2)
     first = xy[:, 0]
     d0 = first[:, i] - first[:, j]
     best = (np.hypot(d0[..., 0], d0[..., 1]) - reach).min(axis=-1)  # (B,)

@@ -153,6 +153,24 @@ def group_errors(
     """
     if mask is not None and partial(mask):
         return _masked_errors(pose, slots, labels, mask)
+    phi, cr, inv, rel = group_frames(pose, slots, labels)
+    cr = cr[..., inv, :]  # (..., T, N, 2)
+    # each group's direction turned once, then handed to its members (the same values)
+    cs, sn = np.cos(phi)[..., inv], np.sin(phi)[..., inv]  # (..., T, N)
+    wx = cr[..., 0] + cs * rel[:, 0] - sn * rel[:, 1]
+    wy = cr[..., 1] + sn * rel[:, 0] + cs * rel[:, 1]
+    pose = np.asarray(pose, dtype=float)
+    errors: np.ndarray = np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy)
+    return errors
+
+
+def group_frames(
+    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The frames of :func:`group_errors` without a mask: ``phi`` (..., T, G) each
+    group's direction at measurements 1..T, ``centre`` (..., T, G, 2) its centroid
+    there, ``group`` (N,) each robot's group (0..G-1) and ``rel`` (N, 2) each robot's
+    slot about its group's slot centroid."""
     pose = np.asarray(pose, dtype=float)
     slots = np.asarray(slots, dtype=float)
     _, inv, member = _membership(labels)
@@ -171,13 +189,7 @@ def group_errors(
     held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
     phi = np.where(idx >= 0, held, start[..., None, :])  # (..., T, G)
     rel = slots - ((member.T @ slots) / count[:, None])[inv]  # (N, 2)
-    cr = c[..., 1:, :, :][..., inv, :]  # (..., T, N, 2)
-    # each group's direction turned once, then handed to its members (the same values)
-    cs, sn = np.cos(phi)[..., inv], np.sin(phi)[..., inv]  # (..., T, N)
-    wx = cr[..., 0] + cs * rel[:, 0] - sn * rel[:, 1]
-    wy = cr[..., 1] + sn * rel[:, 0] + cs * rel[:, 1]
-    errors: np.ndarray = np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy)
-    return errors
+    return phi, c[..., 1:, :, :], inv, rel
 
 
 def group_summary(e: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:

@@ -1,0 +1,226 @@
+"""Compiled passes of the metrics over (runs, steps, robots), for batches of runs.
+
+Each kernel is the elementwise part of a numpy expression of :mod:`.formation`,
+:mod:`.groups`, :mod:`.lag` or :mod:`.comparison`, written as one loop: the same
+operations in the same order on the same values (no fast-math, so no contraction
+into fused multiply-adds and no reassociation), and ``math.cos``, ``math.sin`` and
+``math.hypot`` are the C library's functions that numpy calls for float64 as well.
+So a kernel gives the bits of the numpy expression it replaces, without the
+temporaries of (runs, steps, robots) values that expression allocates and walks
+again for each operation. The reductions over steps (means, pairwise sums) stay
+in numpy, on the arrays these kernels write.
+
+The directions of motion are still computed in numpy (``np.arctan2``, whose float64
+loop is not the C library's ``atan2`` bit for bit on every machine); the kernels
+take their angles.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import numba as nb
+import numpy as np
+
+F = TypeVar("F", bound=Callable[..., Any])
+Arr = np.ndarray  # the compiled kernels' arrays (numba checks their types)
+
+
+def jit(fn: F) -> F:
+    """``numba.njit(cache=True, nogil=True)``: compiled once, then loaded from the cache."""
+    return cast(F, nb.njit(cache=True, nogil=True)(fn))
+
+
+@jit
+def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, out: Arr) -> None:
+    """``out[r, t, i]`` = the distance of robot i at step t + 1 from its slot ``rel[i]``
+    in the frame of its group ``group[i]``: origin ``centre[r, t, g]``, turned by
+    ``phi[r, t, g]``."""
+    runs, steps, n = out.shape
+    groups = phi.shape[2]
+    cs = np.empty(groups)
+    sn = np.empty(groups)
+    for r in range(runs):
+        for t in range(steps):
+            for g in range(groups):
+                cs[g] = math.cos(phi[r, t, g])
+                sn[g] = math.sin(phi[r, t, g])
+            for i in range(n):
+                g = group[i]
+                wx = centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
+                wy = centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
+                out[r, t, i] = math.hypot(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
+
+
+def frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, group: np.ndarray,
+                 rel: np.ndarray) -> np.ndarray:
+    """(R, T, N) distance of each robot from its slot in its group's frame at steps
+    1..T: ``pose`` (R, T+1, N, 3), ``phi`` (R, T, G) each group's direction,
+    ``centre`` (R, T, G, 2) its origin, ``group`` (N,) robot -> group, ``rel`` (N, 2)
+    the slots about the group's slot centroid. The bits of
+    ``hypot(x - (cx + cos(phi) rel_x - sin(phi) rel_y), y - (cy + sin(phi) rel_x +
+    cos(phi) rel_y))`` in numpy."""
+    runs, steps, n = pose.shape[0], pose.shape[1] - 1, pose.shape[2]
+    out = np.empty((runs, steps, n))
+    if out.size:
+        _frame_errors(pose, np.ascontiguousarray(phi, dtype=float),
+                      np.ascontiguousarray(centre, dtype=float),
+                      np.ascontiguousarray(group, dtype=np.int64),
+                      np.ascontiguousarray(rel, dtype=float), out)
+    return out
+
+
+@jit
+def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, lead: Arr, lag: Arr) -> None:
+    runs, robots, steps = lead.shape
+    for r in range(runs):
+        for t in range(steps):
+            lx = pose[r, t + 1, leader, 0]
+            ly = pose[r, t + 1, leader, 1]
+            lt = pose[r, t + 1, leader, 2]
+            cs = math.cos(lt)
+            sn = math.sin(lt)
+            for k in range(robots):
+                i = which[k]
+                px = pose[r, t + 1, i, 0]
+                py = pose[r, t + 1, i, 1]
+                wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
+                wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
+                lead[r, k, t] = math.hypot(px - wx, py - wy)
+                lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
+
+
+def leader_errors(pose: np.ndarray, slots: np.ndarray, leader: int,
+                  which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R, K, T) twice: :func:`.formation.leader_referenced_errors` and
+    :func:`.lag.slot_lags` of the robots ``which`` (K,) in each run of ``pose``
+    (R, T+1, N, 3), the same bits, robot by robot (each run's block in the memory
+    order of ``errors[:, which]`` of one run taken robot by robot)."""
+    runs, steps = pose.shape[0], pose.shape[1] - 1
+    idx = np.ascontiguousarray(which, dtype=np.int64)
+    lead, lag = np.empty((runs, idx.size, steps)), np.empty((runs, idx.size, steps))
+    if lead.size:
+        s = np.asarray(slots, dtype=float)
+        _leader_errors(pose, int(leader), np.ascontiguousarray(s - s[leader]), idx, lead, lag)
+    return lead, lag
+
+
+@jit
+def _motion(pose: Arr, wheels: Arr, jerk_scale: float, which: Arr, lengths: Arr, effort: Arr,
+            jerk2: Arr) -> None:
+    runs, steps1, n = pose.shape[0], pose.shape[1], pose.shape[2]
+    for r in range(runs):
+        for i in range(n):
+            lengths[r, i] = 0.0
+        for t in range(steps1 - 1):
+            for i in range(n):
+                lengths[r, i] += math.hypot(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
+                                            pose[r, t + 1, i, 1] - pose[r, t, i, 1])
+        if effort.shape[0]:
+            for i in range(n):
+                effort[r, i] = 0.0
+            for t in range(steps1 - 1):
+                for i in range(n):
+                    effort[r, i] += (abs(wheels[r, t + 1, i, 0] - wheels[r, t, i, 0])
+                                     + abs(wheels[r, t + 1, i, 1] - wheels[r, t, i, 1]))
+        for k in range(jerk2.shape[1]):
+            i = which[k]
+            for t in range(jerk2.shape[2]):
+                # np.diff(n=3): three first differences, each of the one before
+                jx = ((pose[r, t + 3, i, 0] - pose[r, t + 2, i, 0])
+                      - (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])) - (
+                    (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])
+                    - (pose[r, t + 1, i, 0] - pose[r, t, i, 0]))
+                jy = ((pose[r, t + 3, i, 1] - pose[r, t + 2, i, 1])
+                      - (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])) - (
+                    (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])
+                    - (pose[r, t + 1, i, 1] - pose[r, t, i, 1]))
+                jx = jx / jerk_scale
+                jy = jy / jerk_scale
+                jerk2[r, k, t] = jx * jx + jy * jy
+
+
+def motion_sums(pose: np.ndarray, wheels: np.ndarray | None, dt: float,
+                which: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Each run's (R, N) :func:`.comparison.path_lengths` and (R, N)
+    :func:`.comparison.control_efforts` (None without ``wheels``), summed step by step
+    as numpy sums them along a middle axis (N >= 2), and (R, K, T-2) the squared jerk
+    of :func:`.motion.roughness` of the robots ``which`` (K,), each run's block robot by
+    robot (T+1 >= 4): one pass over the record instead of the differences of each."""
+    runs, steps1, n = pose.shape[0], pose.shape[1], pose.shape[2]
+    idx = np.ascontiguousarray(which, dtype=np.int64)
+    lengths = np.empty((runs, n))
+    effort = np.empty((runs, n)) if wheels is not None else np.empty((0, 0))
+    jerk2 = np.empty((runs, idx.size, max(steps1 - 3, 0)))
+    _motion(pose, np.empty((0, 0, 0, 2)) if wheels is None else wheels,
+            float(dt ** 3), idx, lengths, effort, jerk2)
+    return lengths, (effort if wheels is not None else None), jerk2
+
+
+@jit
+def _length(dx: float, dy: float) -> float:
+    """sqrt(dx^2 + dy^2): within a few ulp of ``hypot`` (inf when the squares overflow)."""
+    return math.sqrt(dx * dx + dy * dy)
+
+
+#: what the filters below leave for rounding: an absolute part (that of the numpy
+#: search) and a relative part that covers ``_length`` against ``hypot``
+_SLACK, _SLACK_REL = 1e-9, 1e-14
+
+
+@jit
+def _min_gap(xy: Arr, reach_i: Arr, reach_j: Arr, ii: Arr, jj: Arr, block: int, best: Arr) -> None:
+    """The smallest ``hypot(xy_i - xy_j) - (r_i + r_j)`` over the pairs and steps of
+    each run, searched block by block as :func:`.comparison.min_surface_distance`
+    describes; ``best`` (B,) holds each run's gap at step 0 on entry. The bounds and a
+    first look at each gap use ``_length``; ``hypot`` is called only where that look
+    comes within the slack of the best gap, so the minimum is that of the hypot gaps."""
+    runs, steps, n = xy.shape[0], xy.shape[1], xy.shape[2]
+    pairs = ii.shape[0]
+    away = np.empty(n)
+    for b in range(runs):
+        for t0 in range(0, steps, block):
+            t1 = min(steps, t0 + block)
+            for k in range(n):
+                far = 0.0
+                x0, y0 = xy[b, t0, k, 0], xy[b, t0, k, 1]
+                for t in range(t0 + 1, t1):
+                    d = _length(xy[b, t, k, 0] - x0, xy[b, t, k, 1] - y0)
+                    if not d <= far:  # inf (overflow) or NaN never pass as small
+                        far = d if d == d else math.inf
+                away[k] = far
+            for p in range(pairs):
+                i, j = ii[p], jj[p]
+                reach = reach_i[p] + reach_j[p]
+                dist = _length(xy[b, t0, i, 0] - xy[b, t0, j, 0],
+                               xy[b, t0, i, 1] - xy[b, t0, j, 1])
+                span = dist + reach + away[i] + away[j]
+                bound = dist - reach - away[i] - away[j]
+                if not bound < best[b] + _SLACK + _SLACK_REL * span and math.isfinite(span):
+                    continue
+                for t in range(t0, t1):
+                    dx = xy[b, t, i, 0] - xy[b, t, j, 0]
+                    dy = xy[b, t, i, 1] - xy[b, t, j, 1]
+                    near = _length(dx, dy)
+                    if near - reach < best[b] + _SLACK + _SLACK_REL * (near + reach) or not (
+                            near < math.inf):
+                        gap = math.hypot(dx, dy) - reach
+                        if gap < best[b]:
+                            best[b] = gap
+
+
+def min_gaps(xy: np.ndarray, radii: np.ndarray, block: int) -> np.ndarray:
+    """(B,) the smallest surface gap of each run of ``xy`` (B, T+1, N, 2), finite
+    values, N >= 2 and T + 1 >= 1: the minimum of the same differences that numpy
+    forms (a minimum does not depend on the order it is taken in)."""
+    r = np.asarray(radii, dtype=float).reshape(-1)
+    n = xy.shape[2]
+    i, j = np.triu_indices(n, 1)
+    first = xy[:, 0]
+    d0 = first[:, i] - first[:, j]
+    best = np.ascontiguousarray(
+        (np.hypot(d0[..., 0], d0[..., 1]) - (r[i] + r[j])).min(axis=-1))
+    _min_gap(xy, r[i], r[j], i.astype(np.int64), j.astype(np.int64), int(block), best)
+    return best
