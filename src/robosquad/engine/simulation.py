@@ -116,8 +116,11 @@ def holding(model: Model, seg_index: np.ndarray) -> np.ndarray:
     R = seg_index.shape[0]
     if gl.size == 0 or seg.shape[1] == 0:
         return np.zeros((R, gl.size), dtype=np.bool_)
+    by_position = mode[gl] == PATH_POSITION_SPEED
+    if not by_position.any():  # no group leader paced by position: nobody holds
+        return np.zeros((R, gl.size), dtype=np.bool_)
     k = seg_index[:, gl]
-    on = (mode[gl] == PATH_POSITION_SPEED)[None, :] & (k < count[gl][None, :])
+    on = by_position[None, :] & (k < count[gl][None, :])
     speed = seg[gl[None, :], np.minimum(k, seg.shape[1] - 1), 2]
     return np.ascontiguousarray(on & (speed == 0.0))
 
@@ -560,9 +563,7 @@ class Record:
         )
         s = engine.state
         rec._presence(0, engine.model)
-        rec.pose[0] = s.pose
-        rec.velocity[0] = np.stack([s.v, s.omega], axis=-1)
-        rec.wheels[0] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
+        rec._columns(0, s)
         rec.contacts[0] = engine.initial_contacts  # of the state the run starts from
         if s.step == 0:
             # contacts the scenario starts with count as collisions of step 0 (a run that
@@ -581,15 +582,21 @@ class Record:
         """Row ``k``: the state after tick ``k``; ``model`` is the one that tick ran
         with (the events before it applied), which says who was in the formation
         (left as in the previous row when not given)."""
-        self.pose[k] = s.pose
+        self._columns(k, s)
         self._presence(k, model)
-        self.velocity[k] = np.stack([s.v, s.omega], axis=-1)
-        self.wheels[k] = np.stack([s.wheel_left, s.wheel_right], axis=-1)
         self.sees_leader[k] = info.sees_leader
         self.collisions_robot[k] = info.collisions_robot
         self.collisions_obstacle[k] = info.collisions_obstacle
         self.contacts[k] = info.contacts
 
+    def _columns(self, k: int, s: State) -> None:
+        """Row ``k`` of the pose, velocity and wheel records, written column by column
+        (no stacked copy of the state per tick)."""
+        for rec, cols in ((self.pose, (s.x, s.y, s.theta)), (self.velocity, (s.v, s.omega)),
+                          (self.wheels, (s.wheel_left, s.wheel_right))):
+            row = rec[k]
+            for c, col in enumerate(cols):
+                row[..., c] = col
 
     def _presence(self, k: int, model: Model | None) -> None:
         """Row ``k`` of the masks: from ``model``, or as in the previous row."""
