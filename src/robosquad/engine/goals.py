@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenario.model import GoalPath, Scenario
+from ..scenario.model import Scenario
 from ..scenario.navigation import GoalSetup, Plan, first_plan, goal_setups
 
 __all__ = ["Block", "Navigation", "goal_rows", "initial_navigation"]
@@ -58,7 +58,7 @@ def goal_rows(sc: Scenario) -> dict[int, np.ndarray]:
 
 def initial_navigation(sc: Scenario, replicas: int) -> Navigation | None:
     """The navigation bookkeeping at tick 0 (None without goal paths)."""
-    if not any(isinstance(r.path, GoalPath) for r in sc.robots):
+    if not sc.has_goal_paths():
         return None
     plans = _plans(sc)
     blocks_ = []

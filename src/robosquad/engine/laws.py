@@ -62,10 +62,15 @@ def assign_laws(
     default = scenario.controller.law
     chosen: dict[str, list[int]] = {}
     where: dict[str, str] = {}
-    for k, rb in enumerate(scenario.robots):
-        name = rb.law if rb.law is not None else default
+    own = scenario.robot_table().laws()
+    if not own:  # every robot runs the default law
+        chosen[default] = list(range(len(scenario.robots)))
+        where[default] = "controller.law"
+    for k in range(len(scenario.robots)) if own else ():
+        law = own.get(k)
+        name = law if law is not None else default
         chosen.setdefault(name, []).append(k)
-        where.setdefault(name, f"robots[{k}].law" if rb.law is not None else "controller.law")
+        where.setdefault(name, f"robots[{k}].law" if law is not None else "controller.law")
     for name in scenario.controller.laws:
         get(name, f"controller.laws.{name}")
     ctx = context_of(team, engine_arrays)

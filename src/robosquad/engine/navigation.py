@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..scenario.model import GoalPath, Scenario
+from ..scenario.model import Scenario
 from ..scenario.navigation import (
     PlanningError,
     blocks,
@@ -166,6 +166,6 @@ def planned_routes(model: Model, replica: int = 0) -> list[tuple[int, int, np.nd
 def run_events(sc: Scenario) -> list[Any]:
     """The events a run schedules: the scenario's, then the formation events of groups
     that pass a narrow part as a column (scenario.navigation.narrowing_events)."""
-    if not any(isinstance(r.path, GoalPath) for r in sc.robots):
+    if not sc.has_goal_paths():
         return list(sc.events)
     return [*sc.events, *narrowing_events(sc)]

@@ -217,8 +217,7 @@ def pack(team: Team) -> Packed:
         "eleader": c(team.edge_leader, dtype=np.int64),
         "ed2": c(team.edge_d2, dtype=float),
         # the slot angle gamma as (cos, sin), by the C library like every other angle
-        "egcs": c(np.array([[math.cos(g), math.sin(g)] for g in team.edge_gamma],
-                           dtype=float).reshape(-1, 2)),
+        "egcs": c(_cos_sin(team.edge_gamma)),
         "eweight": c(packed_weights(team), dtype=float),
         "mode": c(team.path_mode, dtype=np.int64),
         "seg": c(team.seg, dtype=float),
@@ -254,3 +253,13 @@ def packed_weights(team: Team) -> np.ndarray:
     if len(team.edge_fallback):
         w[team.edge_fallback] = -w[team.edge_fallback]
     return w
+
+
+def _cos_sin(angles: np.ndarray) -> np.ndarray:
+    """``(E, 2)`` cos and sin of each angle by the C library (as every other angle),
+    worked out once per distinct angle (a large grid has a handful)."""
+    uniq, inv = np.unique(np.asarray(angles, dtype=float), return_inverse=True)
+    cs = np.array([[math.cos(g), math.sin(g)] for g in uniq.tolist()],
+                  dtype=float).reshape(-1, 2)
+    out: np.ndarray = cs[np.asarray(inv).reshape(-1)]
+    return out

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..scenario.events import joining_robots, max_latency
 from ..scenario.formation import formation_slots
-from ..scenario.graph import first_leaders, group_heads
+from ..scenario.graph import first_leaders, group_heads, leader_indices
 from ..scenario.model import (
     PositionSpeedPath,
     PositionTimePath,
@@ -166,12 +166,19 @@ class Switches:
 
     @classmethod
     def from_scenario(cls, sc: Scenario) -> Switches:
-        sw = [sc.switches_of(r) for r in sc.robots]
-        n = len(sc.robots)
+        table = sc.robot_table()
+        n = len(table)
+        on = {name: np.full(n, getattr(sc.behaviors, name), dtype=bool)
+              for name in ("goal", "follow", "avoid")}
+        for k, r in table.extras.items():
+            if r.behaviors is not None:
+                s = sc.switches_of(r)
+                for name, arr in on.items():
+                    arr[k] = getattr(s, name)
         return cls(
-            goal=np.array([s.goal for s in sw], dtype=bool),
-            follow=np.array([s.follow for s in sw], dtype=bool),
-            avoid=np.array([s.avoid for s in sw], dtype=bool),
+            goal=on["goal"],
+            follow=on["follow"],
+            avoid=on["avoid"],
             prediction=np.full(n, sc.controller.prediction, dtype=bool),
             communication=np.full(n, sc.communication.enabled, dtype=bool),
         )
@@ -192,56 +199,73 @@ def _group_leaders(sc: Scenario) -> np.ndarray:
     return group_heads(first_leaders(sc))
 
 
+def _rows_at(start: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Positions ``start[k] + j`` for ``j < counts[k]``, robot after robot."""
+    first = np.repeat(start, counts)
+    ptr = np.zeros(len(counts) + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    out: np.ndarray = first + np.arange(int(ptr[-1]), dtype=np.int64) - np.repeat(ptr[:-1],
+                                                                                    counts)
+    return out
+
+
 def compile_team(sc: Scenario) -> Team:
-    robots = sc.robots
-    n = len(robots)
-    index = {r.id: k for k, r in enumerate(robots)}
-    phys = [sc.physics_of(r) for r in robots]
-    diameter = np.array([p.diameter for p in phys])
-    mass = np.array([p.mass for p in phys])
+    """The engine's arrays of a validated scenario, in array passes over its robots'
+    :class:`~robosquad.scenario.model.RobotTable` (listed robots and a template's
+    generated ones alike)."""
+    table = sc.robot_table()
+    n = len(table)
     ctrl = sc.controller
     dt = sc.simulation.dt
-    turn = np.array(
-        [ctrl.turn_length if ctrl.turn_length is not None else p.diameter / 2 for p in phys]
-    )
-    ef, el, d2, gam, w, fb = [], [], [], [], [], []
+    base = sc.robot
+    diameter = np.full(n, base.diameter)
+    mass = np.full(n, base.mass)
+    max_wheel = np.full(n, base.max_wheel_speed)
+    max_accel = np.full(n, base.max_wheel_acceleration)
+    for k, r in table.extras.items():
+        if r.physics is not None:
+            ph = sc.physics_of(r)
+            diameter[k], mass[k] = ph.diameter, ph.mass
+            max_wheel[k], max_accel[k] = ph.max_wheel_speed, ph.max_wheel_acceleration
+    turn = np.full(n, ctrl.turn_length) if ctrl.turn_length is not None else diameter / 2
+    # follow edges, robot by robot: its records, dormant room for a formation event's
+    # records (leader = follower), then its fallback links
+    rec = table.follow_count
     slots_of = _edge_slots(sc)
-    links = fallback_links(sc) if ctrl.repair_after is not None else [[] for _ in robots]
-    for k, r in enumerate(robots):
-        for f in r.follow:
-            ef.append(k)
-            el.append(index[f.robot])
-            d2.append(f.distance)
-            gam.append(math.radians(f.angle))
-            w.append(f.weight)
-        for _ in range(slots_of[k] - len(r.follow)):
-            # a dormant edge (leader = follower) that a formation event may fill
-            ef.append(k)
-            el.append(k)
-            d2.append(0.0)
-            gam.append(0.0)
-            w.append(1.0)
-        fb.extend([False] * slots_of[k])
-        for lead, dist, ang, weight in links[k]:
-            # last in the follower's group: the follow records keep their places
-            ef.append(k)
-            el.append(lead)
-            d2.append(dist)
-            gam.append(ang)
-            w.append(weight)
-            fb.append(True)
+    if ctrl.repair_after is not None:
+        lf, lg, ld, la, lw = fallback_arrays(sc)
+        links = np.bincount(lf, minlength=n).astype(np.int64)
+    else:
+        lf = lg = np.zeros(0, dtype=np.int64)
+        ld = la = lw = np.zeros(0)
+        links = np.zeros(n, dtype=np.int64)
+    per = slots_of + links
+    start = np.zeros(n, dtype=np.int64)
+    np.cumsum(per[:-1], out=start[1:])
+    total = int(per.sum())
+    ef = np.repeat(np.arange(n, dtype=np.int64), per)
+    el = ef.copy()  # dormant edges point at their follower
+    d2 = np.zeros(total)
+    gam = np.zeros(total)
+    w = np.ones(total)
+    fb = np.zeros(total, dtype=bool)
+    at = _rows_at(start, rec)
+    el[at] = table.index_of_leader
+    d2[at] = table.follow_distance
+    gam[at] = np.radians(table.follow_angle)  # math.radians' product, bit for bit
+    w[at] = table.follow_weight
+    at = _rows_at(start + slots_of, links)
+    el[at], d2[at], gam[at], w[at], fb[at] = lg, ld, la, lw, True
     # goal paths are planned here into position-speed rows (engine.goals)
-    planned = goal_rows(sc)
-    smax = max([len(r.path.segments) for r in robots if r.path is not None]
+    paths = table.paths()
+    planned = goal_rows(sc) if sc.has_goal_paths() else {}
+    smax = max([len(p.segments) for p in paths.values()]
                + [len(v) for v in planned.values()] + [1])
     mode = np.zeros(n, dtype=np.int64)
     seg = np.zeros((n, smax, 3))
     count = np.zeros(n, dtype=np.int64)
     end_time = np.full((n, smax), np.inf)
-    for k, r in enumerate(robots):
-        p = r.path
-        if p is None:
-            continue
+    for k, p in paths.items():
         count[k] = len(p.segments)
         if isinstance(p, SpeedTimePath):
             mode[k] = PATH_SPEED_TIME
@@ -260,7 +284,7 @@ def compile_team(sc: Scenario) -> Team:
             mode[k] = PATH_POSITION_SPEED
             count[k] = len(planned[k])
             seg[k, : count[k]] = planned[k]
-    pose0 = np.array([(r.pose[0], r.pose[1], math.radians(r.pose[2])) for r in robots])
+    pose0 = np.column_stack([table.pose[:, 0], table.pose[:, 1], np.radians(table.pose[:, 2])])
     later = joining_robots(sc.events)
     polygons = Polygons(obstacle_polygons(sc))
     # queries reach at most: half a sight line, the obstacle range, a robot radius
@@ -270,21 +294,21 @@ def compile_team(sc: Scenario) -> Team:
     av = ctrl.avoid
     com = sc.communication
     return Team(
-        ids=np.array([r.id for r in robots], dtype=np.int64),
+        ids=np.array(table.ids, dtype=np.int64),
         dt=dt,
         radius=diameter / 2,
         diameter=diameter,
         mass=mass,
-        max_wheel=np.array([p.max_wheel_speed for p in phys]),
-        max_accel=np.array([p.max_wheel_acceleration for p in phys]),
+        max_wheel=max_wheel,
+        max_accel=max_accel,
         turn_length=turn,
         k_c=ctrl.controlled_radius * mass / (ctrl.max_force * dt),
-        edge_follower=np.array(ef, dtype=np.int64),
-        edge_leader=np.array(el, dtype=np.int64),
-        edge_d2=np.array(d2, dtype=float),
-        edge_gamma=np.array(gam, dtype=float),
-        edge_weight=np.array(w, dtype=float),
-        has_leaders=np.array([bool(r.follow) for r in robots]),
+        edge_follower=ef,
+        edge_leader=el,
+        edge_d2=d2,
+        edge_gamma=gam,
+        edge_weight=w,
+        has_leaders=rec > 0,
         slots=formation_slots(sc),
         group_leader=_group_leaders(sc),
         path_mode=mode,
@@ -313,9 +337,9 @@ def compile_team(sc: Scenario) -> Team:
         detect_robots=sc.sensing.obstacle.detect_robots,
         compass_directions=sc.sensing.compass.directions or 0,
         pose0=pose0,
-        joins_later=np.array([r.id in later for r in robots], dtype=bool),
+        joins_later=np.isin(table.ids, np.array(sorted(later), dtype=np.int64)),
         repair=ctrl.repair,
-        edge_fallback=np.array(fb, dtype=bool),
+        edge_fallback=fb,
         repair_after=ctrl.repair_after,
         robot_fov=sc.sensing.robot.field_of_view,
         obstacle_fov=sc.sensing.obstacle.field_of_view,
@@ -341,7 +365,21 @@ def radio_used(sc: Scenario) -> bool:
 
 
 def fallback_links(sc: Scenario) -> list[list[tuple[int, float, float, float]]]:
-    """Per robot, its fallback links as (leader index, d2, gamma in radians, weight).
+    """Per robot, its fallback links as (leader index, d2, gamma in radians, weight):
+    the rows of :func:`fallback_arrays`."""
+    f, g, d, a, w = fallback_arrays(sc)
+    out: list[list[tuple[int, float, float, float]]] = [[] for _ in range(len(sc.robots))]
+    for k, *link in zip(f.tolist(), g.tolist(), d.tolist(), a.tolist(), w.tolist(),
+                        strict=True):
+        out[k].append((int(link[0]), link[1], link[2], link[3]))
+    return out
+
+
+def fallback_arrays(
+    sc: Scenario,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The fallback links as arrays (follower index, leader index, d2, gamma in
+    radians, weight), robot after robot.
 
     For each follow record (leader L, slot s_f in L's frame, weight W) whose leader
     follows someone itself, the link goes to L's first leader G at the slot
@@ -351,38 +389,51 @@ def fallback_links(sc: Scenario) -> list[list[tuple[int, float, float, float]]]:
     it is already among the robot's leaders or reached by an earlier record. The
     links point to ancestors only, so following them keeps the graph acyclic.
     """
-    index = {r.id: k for k, r in enumerate(sc.robots)}
-    out: list[list[tuple[int, float, float, float]]] = []
-    for r in sc.robots:
-        mine = {index[f.robot] for f in r.follow}
+    table = sc.robot_table()
+    ptr = table.follow_ptr.tolist()
+    lead = table.index_of_leader.tolist()
+    dist, ang = table.follow_distance.tolist(), table.follow_angle.tolist()
+    weight = table.follow_weight.tolist()
+    out_f: list[int] = []
+    out_g: list[int] = []
+    out_d: list[float] = []
+    out_a: list[float] = []
+    out_w: list[float] = []
+    for k in range(len(table)):
+        a, b = ptr[k], ptr[k + 1]
+        mine = set(lead[a:b])
         taken: set[int] = set()
-        links: list[tuple[int, float, float, float]] = []
-        for f in r.follow:
-            lead = sc.robots[index[f.robot]]
-            if not lead.follow:
-                continue
-            up = lead.follow[0]
-            g = index[up.robot]
+        for e in range(a, b):
+            up_at = ptr[lead[e]]
+            if up_at == ptr[lead[e] + 1]:
+                continue  # the leader follows nobody
+            g = lead[up_at]
             if g in mine or g in taken:
                 continue
             taken.add(g)
-            x = f.distance * math.cos(math.radians(f.angle)) + up.distance * math.cos(
-                math.radians(up.angle))
-            y = f.distance * math.sin(math.radians(f.angle)) + up.distance * math.sin(
-                math.radians(up.angle))
-            links.append((g, math.hypot(x, y), math.atan2(y, x), f.weight))
-        out.append(links)
-    return out
+            x = dist[e] * math.cos(math.radians(ang[e])) + dist[up_at] * math.cos(
+                math.radians(ang[up_at]))
+            y = dist[e] * math.sin(math.radians(ang[e])) + dist[up_at] * math.sin(
+                math.radians(ang[up_at]))
+            out_f.append(k)
+            out_g.append(g)
+            out_d.append(math.hypot(x, y))
+            out_a.append(math.atan2(y, x))
+            out_w.append(weight[e])
+    return (np.array(out_f, dtype=np.int64), np.array(out_g, dtype=np.int64),
+            np.array(out_d, dtype=float), np.array(out_a, dtype=float),
+            np.array(out_w, dtype=float))
 
 
-def _edge_slots(sc: Scenario) -> list[int]:
-    """Follow edges per robot: its records, or more when a ``formation`` event gives
+def _edge_slots(sc: Scenario) -> np.ndarray:
+    """(N,) follow edges per robot: its records, or more when a ``formation`` event gives
     it more (the edge arrays keep one size for the whole run)."""
-    index = {r.id: k for k, r in enumerate(sc.robots)}
-    out = [len(r.follow) for r in sc.robots]
-    for ev in sc.events:
-        if ev.formation is not None:
-            for rid, recs in ev.formation.follow.items():
-                k = index[rid]
-                out[k] = max(out[k], len(recs))
+    table = sc.robot_table()
+    out = table.follow_count.copy()
+    changes = [(rid, len(recs)) for ev in sc.events if ev.formation is not None
+               for rid, recs in ev.formation.follow.items()]
+    if changes:
+        rows = leader_indices(table.ids, np.array([c[0] for c in changes], dtype=np.int64))
+        for k, m in zip(rows.tolist(), [c[1] for c in changes], strict=True):
+            out[k] = max(out[k], m)
     return out

@@ -79,7 +79,14 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from .graph import find_cycle
-from .model import BehaviorSwitchesOverride, LawName, Path, RobotPhysicsOverride
+from .model import (
+    MAX_ROBOT_ID,
+    BehaviorSwitchesOverride,
+    LawName,
+    Path,
+    RobotPhysicsOverride,
+    RobotTable,
+)
 from .paths import THESIS_PATHS, expand_path, path_duration
 from .templates import (
     GRAPHS,
@@ -87,9 +94,10 @@ from .templates import (
     THESIS_GROUPS,
     TemplateError,
     canonical,
+    follow_arrays,
     follow_graph,
-    follow_records,
-    initial_poses,
+    initial_pose_array,
+    leader_rows,
     offset_of,
     shape_slots,
 )
@@ -700,50 +708,37 @@ def _completed(
     return out
 
 
-def expand_scenario(data: Mapping[str, Any]) -> dict[str, Any]:
+def expand_scenario(data: Mapping[str, Any], *, arrays: bool = False) -> dict[str, Any]:
     """Return a plain-model mapping: templates expanded, the input left untouched.
+
+    With ``arrays`` the robots a template generates come as one
+    :class:`~robosquad.scenario.model.RobotTable` (no Python object per robot), which
+    :class:`~robosquad.scenario.model.Scenario` checks in array form; without it, as
+    a list of mappings, robot by robot.
 
     Raises :class:`pydantic.ValidationError` of :class:`ScenarioFile` (the loader
     renders it as ``field.path: message`` lines).
     """
     parsed = ScenarioFile.model_validate(data)
     # events are not expanded (nor changed) here: they are shared, not copied
-    out = {k: v if k == "events" else copy.deepcopy(v) for k, v in data.items()}
+    out = {k: v if k in ("events", "robots") else copy.deepcopy(v) for k, v in data.items()}
     layout = parsed.layout
     if layout is None:
-        listed = out.get("robots")
+        listed = copy.deepcopy(out.get("robots"))
+        if "robots" in out:
+            out["robots"] = listed
         for r in listed if isinstance(listed, list) else []:
             _expand_path(r)
         return out
 
-    form = parsed.formation
-    assert form is not None
-    index = {rid: k for k, rid in enumerate(layout.ids)}
-    poses = initial_poses(
-        layout.slots,
-        form.origin,
-        form.heading,
-        jitter=form.jitter,
-        heading_jitter=form.heading_jitter,
-        seed=form.jitter_seed,
-    )
-    recs = follow_records(layout.slots, layout.leaders, layout.ids)
-    raw_entries = out.get("robots") or []
-    entries = {entry.id: raw_entries[k] for k, entry in enumerate(parsed.robots or [])}
-    robots: list[dict[str, Any]] = []
-    for k, rid in enumerate(layout.ids):
-        robot: dict[str, Any] = {"id": rid, "pose": list(poses[k]), "follow": recs[k]}
-        for key, v in entries.get(rid, {}).items():
-            if key == "follow":
-                robot["follow"] = _completed(v, rid, layout.slots, index)
-            elif key != "id":
-                robot[key] = v
-        _expand_path(robot)
-        robots.append(robot)
+    gen = _generate(parsed, layout, data.get("robots") or [])
     # The model derives the shape from the follow records when there is one group
     # leader; write the slots only when they say more (given one by one, or several
     # group leaders whose relative placement the records do not fix).
-    heads = sum(1 for r in robots if not r["follow"])
+    counts = np.diff(gen.ptr)
+    for k, r in gen.entries.items():
+        counts[k] = len(r["follow"])
+    heads = int(np.count_nonzero(counts == 0))
     if layout.explicit or heads > 1:
         centred = layout.slots - layout.slots.mean(axis=0)
         out["formation"] = {
@@ -755,8 +750,67 @@ def expand_scenario(data: Mapping[str, Any]) -> dict[str, Any]:
     else:
         out.pop("formation", None)
     out.pop("follow", None)
-    out["robots"] = robots
+    # ids past the model's range take the list form, whose robots report them
+    if arrays and max(layout.ids) <= MAX_ROBOT_ID:
+        ids = np.asarray(layout.ids, dtype=np.int64)
+        out["robots"] = RobotTable(ids, gen.poses, gen.ptr, ids[gen.lead], gen.dist, gen.ang,
+                                   extras=gen.entries)
+    else:
+        out["robots"] = [gen.entries.get(k) or gen.robot(k, layout.ids)
+                         for k in range(len(layout.ids))]
     return out
+
+
+@dataclass(frozen=True)
+class _Generated:
+    """The robots a template generates: poses (N, 3), follow records in compressed
+    rows (leaders as slot indices), and the robots with an entry in ``robots:`` as
+    plain mappings (paths expanded), by slot."""
+
+    poses: np.ndarray
+    ptr: np.ndarray
+    lead: np.ndarray
+    dist: np.ndarray
+    ang: np.ndarray
+    entries: dict[int, dict[str, Any]]
+
+    def robot(self, k: int, ids: list[int]) -> dict[str, Any]:
+        a, b = int(self.ptr[k]), int(self.ptr[k + 1])
+        return {
+            "id": ids[k],
+            "pose": self.poses[k].tolist(),
+            "follow": [{"robot": ids[j], "distance": d, "angle": g}
+                       for j, d, g in zip(self.lead[a:b].tolist(), self.dist[a:b].tolist(),
+                                          self.ang[a:b].tolist(), strict=True)],
+        }
+
+
+def _generate(parsed: ScenarioFile, layout: Layout, raw_entries: Any) -> _Generated:
+    form = parsed.formation
+    assert form is not None
+    index = {rid: k for k, rid in enumerate(layout.ids)}
+    poses = initial_pose_array(
+        layout.slots,
+        form.origin,
+        form.heading,
+        jitter=form.jitter,
+        heading_jitter=form.heading_jitter,
+        seed=form.jitter_seed,
+    )
+    ptr, lead, dist, ang = follow_arrays(layout.slots, leader_rows(layout.leaders))
+    gen = _Generated(poses, ptr, lead, dist, ang, {})
+    entries = {entry.id: raw_entries[k] for k, entry in enumerate(parsed.robots or [])}
+    for rid, entry in entries.items():
+        k = index[rid]
+        robot = gen.robot(k, layout.ids)
+        for key, v in entry.items():
+            if key == "follow":
+                robot["follow"] = _completed(v, rid, layout.slots, index)
+            elif key != "id":
+                robot[key] = copy.deepcopy(v)
+        _expand_path(robot)
+        gen.entries[k] = robot
+    return gen
 
 
 def thesis_scenario(

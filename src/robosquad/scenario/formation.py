@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from .graph import first_leaders, forest_order
+from .graph import first_leaders, forest_levels
 from .model import Scenario
 
 
@@ -25,25 +25,36 @@ def formation_slots(scenario: Scenario) -> np.ndarray:
         slots = np.array([scenario.formation.slots[i] for i in ids], dtype=float)
         given: np.ndarray = slots - slots.mean(axis=0)
         return given
-    robots = scenario.robots
-    heads = [r for r in robots if not r.follow]
-    ref = heads[0]
-    x0, y0, h0 = ref.pose[0], ref.pose[1], math.radians(ref.pose[2])
+    table = scenario.robot_table()
+    first = first_leaders(scenario)
+    n = len(table)
+    head = first == np.arange(n)
+    pose = table.pose
+    ref = int(np.argmax(head))
+    x0, y0, h0 = float(pose[ref, 0]), float(pose[ref, 1]), math.radians(float(pose[ref, 2]))
     c, s = math.cos(-h0), math.sin(-h0)
-    pos: dict[int, tuple[float, float]] = {}
-    for r in heads:
-        dx, dy = r.pose[0] - x0, r.pose[1] - y0
-        pos[r.id] = (c * dx - s * dy, s * dx + c * dy)
-    for k in forest_order(first_leaders(scenario)).tolist():
-        robot = robots[k]
-        if not robot.follow:
+    pos = np.zeros((n, 2))
+    dx, dy = pose[head, 0] - x0, pose[head, 1] - y0
+    pos[head, 0] = c * dx - s * dy
+    pos[head, 1] = s * dx + c * dy
+    # each follower at its first record's offset from its first leader's slot, level
+    # after level of the first-leader forest; the offsets by the C library, once per
+    # distinct record
+    rec = table.follow_ptr[:-1][~head]
+    dist, ang = table.follow_distance[rec], table.follow_angle[rec]
+    pairs = np.column_stack([dist, ang])
+    uniq, inv = np.unique(pairs.view(np.int64), axis=0, return_inverse=True)
+    offs = np.array([(d * math.cos(math.radians(a)), d * math.sin(math.radians(a)))
+                     for d, a in uniq.view(np.float64).tolist()], dtype=float).reshape(-1, 2)
+    off = np.zeros((n, 2))
+    off[~head] = offs[np.asarray(inv).reshape(-1)]
+    order, level = forest_levels(first)
+    bounds = np.flatnonzero(np.diff(level[order])) + 1
+    for rows in np.split(order, bounds):
+        if level[rows[0]] == 0:
             continue
-        f = robot.follow[0]
-        lx, ly = pos[f.robot]
-        g = math.radians(f.angle)
-        pos[robot.id] = (lx + f.distance * math.cos(g), ly + f.distance * math.sin(g))
-    slots = np.array([pos[i] for i in ids], dtype=float)
-    derived: np.ndarray = slots - slots.mean(axis=0)
+        pos[rows] = pos[first[rows]] + off[rows]
+    derived: np.ndarray = pos - pos.mean(axis=0)
     return derived
 
 

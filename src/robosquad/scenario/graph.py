@@ -131,9 +131,28 @@ def forest_order(first: np.ndarray) -> np.ndarray:
     raise FollowGraphError("follow graph has a cycle")
 
 
+def forest_levels(first: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(order, depth)``: :func:`forest_order` and each robot's depth in the forest of
+    first leaders (a group leader 0), by the same pointer jumping."""
+    ptr = np.asarray(first, dtype=np.int64).copy()
+    n = len(ptr)
+    dist = (ptr != np.arange(n)).astype(np.int64)
+    for _ in range(max(1, int(n).bit_length()) + 1):
+        nxt = ptr[ptr]
+        if np.array_equal(nxt, ptr):
+            return np.argsort(dist, kind="stable"), dist
+        dist = dist + dist[ptr]
+        ptr = nxt
+    raise FollowGraphError("follow graph has a cycle")
+
+
 def first_leaders(sc: _Team) -> np.ndarray:
     """(N,) each robot's first leader as an index into ``sc.robots`` (itself for a
     group leader)."""
+    table = getattr(sc, "robot_table", None)
+    if table is not None:  # a Scenario: its robots in array form
+        out: np.ndarray = table().first_leaders()
+        return out
     index = {r.id: k for k, r in enumerate(sc.robots)}
     return np.array(
         [index[r.follow[0].robot] if r.follow else k for k, r in enumerate(sc.robots)],
@@ -192,30 +211,85 @@ def check_follow_graph(
 ) -> None:
     """Validate ids, leader references and acyclicity of robots given in file order
     (robot k: id ``ids[k]``, leader ids ``leaders[k]``, whether it has a path);
-    messages name the field path."""
-    index: dict[int, int] = {}
-    for k, rid in enumerate(ids):
-        if rid in index:
-            raise FollowGraphError(
-                f"robots[{k}].id: duplicate robot id {rid} (also robots[{index[rid]}])"
-            )
-        index[rid] = k
-    for k, (rid, ls) in enumerate(zip(ids, leaders, strict=True)):
-        for j, leader in enumerate(ls):
-            if leader not in index:
-                raise FollowGraphError(
-                    f"robots[{k}].follow[{j}].robot: unknown robot id {leader}; "
-                    f"expected one of {sorted(index)}"
-                )
-        if ls and has_path[k]:
-            raise FollowGraphError(
-                f"robots[{k}].path: robot {rid} follows other robots; "
-                "only group leaders (no follow entries) take a path"
-            )
-    cycle = find_cycle({rid: list(ls) for rid, ls in zip(ids, leaders, strict=True)})
-    if cycle is not None:
-        chain = " -> ".join(str(c) for c in cycle)
+    messages name the field path. :func:`check_follow_table` on lists."""
+    counts = np.fromiter((len(ls) for ls in leaders), dtype=np.int64, count=len(leaders))
+    ptr = np.zeros(len(leaders) + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    flat = np.fromiter((j for ls in leaders for j in ls), dtype=np.int64, count=int(ptr[-1]))
+    check_follow_table(np.asarray(ids, dtype=np.int64).reshape(-1), ptr, flat,
+                       np.asarray(has_path, dtype=bool).reshape(-1))
+
+
+def leader_indices(ids: np.ndarray, leader_ids: np.ndarray) -> np.ndarray:
+    """(E,) the row of each leader id in ``ids`` (its first, for a repeated id; -1 for
+    an id not there), by sorting: O((N + E) log N)."""
+    ids = np.asarray(ids, dtype=np.int64)
+    leader_ids = np.asarray(leader_ids, dtype=np.int64)
+    n = len(ids)
+    if n and ids[0] == 0 and ids[-1] == n - 1 and np.array_equal(ids, np.arange(n)):
+        out = leader_ids.copy()
+        out[(leader_ids < 0) | (leader_ids >= n)] = -1
+        return out
+    order = np.argsort(ids, kind="stable")
+    pos = np.searchsorted(ids[order], leader_ids)
+    pos_c = np.minimum(pos, max(n - 1, 0))
+    found = (pos < n) & (ids[order][pos_c] == leader_ids) if n else np.zeros(len(pos), bool)
+    res: np.ndarray = np.where(found, order[pos_c] if n else -1, -1)
+    return res
+
+
+def check_follow_table(
+    ids: np.ndarray, follow_ptr: np.ndarray, follow_robot: np.ndarray, has_path: np.ndarray
+) -> None:
+    """Validate ids, leader references and acyclicity of robots in compressed rows
+    (robot k: id ``ids[k]``, leader ids ``follow_robot[follow_ptr[k]:follow_ptr[k + 1]]``,
+    whether it has a path), in array passes; the messages name the field path of the
+    first problem in file order."""
+    ids = np.asarray(ids, dtype=np.int64)
+    ptr = np.asarray(follow_ptr, dtype=np.int64)
+    lead = np.asarray(follow_robot, dtype=np.int64)
+    n = len(ids)
+    order = np.argsort(ids, kind="stable")
+    srt = ids[order]
+    repeat = np.flatnonzero(srt[1:] == srt[:-1]) + 1
+    if len(repeat):
+        # the first robot in file order whose id an earlier one has
+        k = int(order[repeat].min())
+        first = int(order[np.searchsorted(srt, ids[k])])
         raise FollowGraphError(
-            f"robots: the follow graph must be a partial order, but robots {sorted(set(cycle))} "
-            f"form a cycle ({chain}, read 'follows')"
+            f"robots[{k}].id: duplicate robot id {int(ids[k])} (also robots[{first}])"
         )
+    idx = leader_indices(ids, lead)
+    counts = np.diff(ptr)
+    follower = np.repeat(np.arange(n, dtype=np.int64), counts)
+    unknown = np.flatnonzero(idx < 0)
+    pathed = np.flatnonzero((counts > 0) & np.asarray(has_path, dtype=bool))
+    k_unknown = int(follower[unknown[0]]) if len(unknown) else n
+    k_path = int(pathed[0]) if len(pathed) else n
+    if k_unknown <= k_path and k_unknown < n:
+        e = int(unknown[0])
+        raise FollowGraphError(
+            f"robots[{k_unknown}].follow[{e - int(ptr[k_unknown])}].robot: unknown robot id "
+            f"{int(lead[e])}; expected one of {sorted(ids.tolist())}"
+        )
+    if k_path < n:
+        raise FollowGraphError(
+            f"robots[{k_path}].path: robot {int(ids[k_path])} follows other robots; "
+            "only group leaders (no follow entries) take a path"
+        )
+    if np.all(idx < follower):
+        return  # every leader comes earlier in the file: no cycle
+    try:
+        leader_table(ptr, idx)
+    except FollowGraphError:
+        pass
+    else:
+        return
+    id_l, lead_l, ptr_l = ids.tolist(), lead.tolist(), ptr.tolist()
+    cycle = find_cycle({id_l[k]: lead_l[ptr_l[k]:ptr_l[k + 1]] for k in range(n)})
+    assert cycle is not None
+    chain = " -> ".join(str(c) for c in cycle)
+    raise FollowGraphError(
+        f"robots: the follow graph must be a partial order, but robots {sorted(set(cycle))} "
+        f"form a cycle ({chain}, read 'follows')"
+    )

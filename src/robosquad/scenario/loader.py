@@ -44,7 +44,7 @@ from pydantic.fields import FieldInfo
 from ..examples import example_path, list_examples
 from ..fileio import InputFileError, read_bounded
 from .expand import ScenarioFile, expand_scenario
-from .model import SCHEMA_VERSION, Scenario
+from .model import SCHEMA_VERSION, RobotTable, Scenario
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -703,9 +703,8 @@ def _check_slots(sc: Scenario) -> list[str]:
 def _check_goal_paths(sc: Scenario) -> list[str]:
     """The goal leaders' first plans (a compile step, not part of the model's validation):
     a goal that no way leads to is reported by its field, as ``run`` would meet it."""
-    from .model import GoalPath
 
-    if not any(isinstance(r.path, GoalPath) for r in sc.robots):
+    if not sc.has_goal_paths():
         return []
     from .navigation import check_goal_paths  # shapely, only for goal paths
 
@@ -740,7 +739,7 @@ def validate_mapping(
     if bad:
         raise ScenarioError(source, bad)
     try:
-        plain = expand_scenario(data)
+        plain = expand_scenario(data, arrays=True)
     except ValidationError as exc:
         raise ScenarioError(source, describe_errors(exc, ScenarioFile)) from None
     except (TypeError, ValueError, KeyError, IndexError, AttributeError) as exc:
@@ -828,8 +827,16 @@ def plain_copy(data: Any) -> Any:
 def _remember_document(sc: Scenario, data: Mapping[str, Any]) -> None:
     """Keep ``data`` (not copied: the caller's own) as the document ``sc`` came from."""
     key = id(sc)
-    _DOCUMENTS[key] = (dict(data), sc.model_dump(mode="json"))
+    _DOCUMENTS[key] = (dict(data), _snapshot(sc))
     weakref.finalize(sc, _DOCUMENTS.pop, key, None)
+
+
+def _snapshot(sc: Scenario) -> Any:
+    """What tells whether ``sc`` changed: its resolved data; robots in array form
+    (read-only) by their table itself."""
+    if isinstance(sc.robots, RobotTable):
+        return (sc.model_dump(mode="json", exclude={"robots"}), sc.robots)
+    return sc.model_dump(mode="json")
 
 
 def scenario_document(sc: Scenario) -> dict[str, Any]:
@@ -839,10 +846,18 @@ def scenario_document(sc: Scenario) -> dict[str, Any]:
     the result gives a scenario equal to ``sc``: overrides are set on it
     (:func:`robosquad.scenario.overrides.with_overrides`)."""
     entry = _DOCUMENTS.get(id(sc))
-    if entry is not None and entry[1] == sc.model_dump(mode="json"):
+    if entry is not None and _unchanged(entry[1], _snapshot(sc)):
         return copy.deepcopy(entry[0])
     plain: dict[str, Any] = _strip_none(scenario_to_data(sc))
     return plain
+
+
+def _unchanged(then: Any, now: Any) -> bool:
+    if isinstance(then, tuple) != isinstance(now, tuple):
+        return False
+    if isinstance(then, tuple):
+        return bool(then[0] == now[0] and then[1] is now[1])
+    return bool(then == now)
 
 
 def _strip_none(data: Any) -> Any:

@@ -21,20 +21,27 @@ and speeds bounded away from 0 where the engine divides by them (``docs/scenario
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from typing import Annotated, Any, Literal, get_args
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Annotated, Any, Literal, get_args, overload
 
+import numpy as np
 from pydantic import (
     Discriminator,
     Field,
+    SerializerFunctionWrapHandler,
     StrictBool,
     Tag,
+    TypeAdapter,
+    ValidationError,
+    ValidatorFunctionWrapHandler,
+    WrapSerializer,
+    WrapValidator,
     field_validator,
     model_validator,
 )
 
 from .events import Event, check_events
-from .graph import check_follow_graph
+from .graph import check_follow_table, leader_indices
 from .quantities import MAX_COORD as MAX_COORD
 from .quantities import MAX_ROBOT_ID as MAX_ROBOT_ID
 from .quantities import MAX_SEED as MAX_SEED
@@ -148,6 +155,316 @@ class Robot(_Model):
                 raise ValueError(f"follow[{k}].robot: leader {f.robot} is listed twice")
             seen.add(f.robot)
         return self
+
+
+#: what a robot of a :class:`RobotTable` row holds beyond its id, pose and follow records
+_EXTRA_FIELDS = ("path", "physics", "behaviors", "law")
+#: the most robots whose problems a :class:`RobotTable` reports at once
+MAX_REPORTED_ROBOTS = 100
+
+
+class RobotTable(Sequence[Robot]):
+    """The robots of a scenario as arrays: one row per robot, one per follow record.
+
+    ``ids`` (N,), ``pose`` (N, 3) as written (x m, y m, heading deg), the follow
+    records in compressed rows (robot k's are ``follow_ptr[k]:follow_ptr[k + 1]`` of
+    ``follow_robot`` (leader ids), ``follow_distance``, ``follow_angle`` (deg) and
+    ``follow_weight``), and ``extras``: the few robots that hold more than that (a
+    path, overrides, a law), as validated :class:`Robot` models by row.
+
+    A template-form scenario keeps its generated robots in this form only (no Python
+    object per robot): :class:`Scenario` checks the rows in array form and reports a
+    bad one by validating that robot as a :class:`Robot`, so the messages and field
+    paths (``robots[123].pose[0]``) are those of a scenario written robot by robot.
+    Indexing or iterating gives :class:`Robot` models built on demand. A scenario of
+    listed robots has the same view (:meth:`Scenario.robot_table`), which the engine
+    compiler reads.
+    """
+
+    __slots__ = ("ids", "pose", "follow_ptr", "follow_robot", "follow_distance",
+                 "follow_angle", "follow_weight", "extras", "_pending", "_objects")
+
+    def __init__(
+        self,
+        ids: np.ndarray,
+        pose: np.ndarray,
+        follow_ptr: np.ndarray,
+        follow_robot: np.ndarray,
+        follow_distance: np.ndarray,
+        follow_angle: np.ndarray,
+        follow_weight: np.ndarray | None = None,
+        extras: Mapping[int, Robot | Mapping[str, Any]] | None = None,
+        *,
+        objects: Sequence[Robot] | None = None,
+    ) -> None:
+        def frozen(a: Any, dtype: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:
+            out = np.array(a, dtype=dtype)
+            if shape is not None:
+                out = out.reshape(shape)
+            out.setflags(write=False)
+            return out
+
+        self.ids = frozen(ids, np.int64)
+        n = len(self.ids)
+        self.pose = frozen(pose, float, (n, 3))
+        self.follow_ptr = frozen(follow_ptr, np.int64)
+        if len(self.follow_ptr) != n + 1:
+            raise ValueError("follow_ptr: expected N + 1 offsets")
+        e = int(self.follow_ptr[-1])
+        self.follow_robot = frozen(follow_robot, np.int64, (e,))
+        self.follow_distance = frozen(follow_distance, float, (e,))
+        self.follow_angle = frozen(follow_angle, float, (e,))
+        self.follow_weight = frozen(np.ones(e) if follow_weight is None else follow_weight,
+                                    float, (e,))
+        extras = dict(extras or {})
+        #: rows given as plain data, validated by :meth:`checked`
+        self._pending = {k: v for k, v in extras.items() if not isinstance(v, Robot)}
+        self.extras: dict[int, Robot] = {k: v for k, v in extras.items() if isinstance(v, Robot)}
+        self._objects = objects
+
+    @classmethod
+    def of(cls, robots: Sequence[Robot]) -> RobotTable:
+        """The table of validated robots (their own objects kept for indexing)."""
+        if isinstance(robots, RobotTable):
+            return robots
+        n = len(robots)
+        counts = np.fromiter((len(r.follow) for r in robots), dtype=np.int64, count=n)
+        ptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(counts, out=ptr[1:])
+        recs = [f for r in robots for f in r.follow]
+        e = len(recs)
+        return cls(
+            np.fromiter((r.id for r in robots), dtype=np.int64, count=n),
+            np.array([r.pose for r in robots], dtype=float).reshape(n, 3),
+            ptr,
+            np.fromiter((f.robot for f in recs), dtype=np.int64, count=e),
+            np.fromiter((f.distance for f in recs), dtype=float, count=e),
+            np.fromiter((f.angle for f in recs), dtype=float, count=e),
+            np.fromiter((f.weight for f in recs), dtype=float, count=e),
+            {k: r for k, r in enumerate(robots)
+             if any(getattr(r, name) is not None for name in _EXTRA_FIELDS)},
+            objects=robots,
+        )
+
+    # ----------------------------------------------------------------- sequence
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    @overload
+    def __getitem__(self, k: int) -> Robot: ...
+    @overload
+    def __getitem__(self, k: slice) -> list[Robot]: ...
+    def __getitem__(self, k: int | slice) -> Robot | list[Robot]:
+        if isinstance(k, slice):
+            return [self[j] for j in range(*k.indices(len(self)))]
+        if self._objects is not None:
+            return self._objects[k]
+        n = len(self)
+        j = int(k)
+        if not -n <= j < n:
+            raise IndexError("robot index out of range")
+        j %= n
+        hit = self.extras.get(j)
+        return hit if hit is not None else self._construct(j)
+
+    def __iter__(self) -> Iterator[Robot]:
+        if self._objects is not None:
+            yield from self._objects
+            return
+        for k in range(len(self)):
+            yield self[k]
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, RobotTable) and other._objects is None and self._objects is None:
+            return (self.extras == other.extras and not self._pending and not other._pending
+                    and all(np.array_equal(getattr(self, a), getattr(other, a))
+                            for a in self.__slots__[:7]))
+        if isinstance(other, Sequence) and not isinstance(other, str):
+            return len(self) == len(other) and all(a == b for a, b in zip(self, other,
+                                                                          strict=True))
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"RobotTable({len(self)} robots, {len(self.follow_robot)} follow records)"
+
+    def _construct(self, k: int) -> Robot:
+        # the model a file's robot {id, pose, follow: [{robot, distance, angle}]} gives
+        a, b = int(self.follow_ptr[k]), int(self.follow_ptr[k + 1])
+        follow = [
+            Follow.model_construct({"robot", "distance", "angle"}, robot=r, distance=d,
+                                   angle=g, weight=w)
+            for r, d, g, w in zip(self.follow_robot[a:b].tolist(),
+                                  self.follow_distance[a:b].tolist(),
+                                  self.follow_angle[a:b].tolist(),
+                                  self.follow_weight[a:b].tolist(), strict=True)
+        ]
+        x, y, h = self.pose[k].tolist()
+        return Robot.model_construct({"id", "pose", "follow"}, id=int(self.ids[k]),
+                                     pose=(x, y, h), follow=follow)
+
+    def row_data(self, k: int) -> dict[str, Any]:
+        """Robot ``k`` of the arrays as a file writes it (for its own validation)."""
+        a, b = int(self.follow_ptr[k]), int(self.follow_ptr[k + 1])
+        return {
+            "id": int(self.ids[k]),
+            "pose": self.pose[k].tolist(),
+            "follow": [{"robot": r, "distance": d, "angle": g}
+                       for r, d, g in zip(self.follow_robot[a:b].tolist(),
+                                          self.follow_distance[a:b].tolist(),
+                                          self.follow_angle[a:b].tolist(), strict=True)],
+        }
+
+    # ----------------------------------------------------------------- columns
+    @property
+    def index_of_leader(self) -> np.ndarray:
+        """(E,) each follow record's leader as a row index (-1: no such robot)."""
+        return leader_indices(self.ids, self.follow_robot)
+
+    @property
+    def follow_count(self) -> np.ndarray:
+        """(N,) follow records per robot."""
+        out: np.ndarray = np.diff(self.follow_ptr)
+        return out
+
+    @property
+    def follower(self) -> np.ndarray:
+        """(E,) each follow record's robot, as a row index."""
+        return np.repeat(np.arange(len(self), dtype=np.int64), self.follow_count)
+
+    def first_leaders(self) -> np.ndarray:
+        """(N,) each robot's first leader as a row index (itself for a group leader)."""
+        out = np.arange(len(self), dtype=np.int64)
+        has = self.follow_count > 0
+        out[has] = self.index_of_leader[self.follow_ptr[:-1][has]]
+        return out
+
+    def has_path(self) -> np.ndarray:
+        out = np.zeros(len(self), dtype=bool)
+        out[[k for k, r in self.extras.items() if r.path is not None]] = True
+        return out
+
+    def paths(self) -> dict[int, Path]:
+        """Row -> path of the robots that have one, in row order."""
+        return {k: r.path for k, r in sorted(self.extras.items()) if r.path is not None}
+
+    def laws(self) -> dict[int, str]:
+        """Row -> law of the robots that name their own."""
+        return {k: r.law for k, r in sorted(self.extras.items()) if r.law is not None}
+
+    # ----------------------------------------------------------------- checks
+    def checked(self) -> RobotTable:
+        """The table with its plain rows validated as :class:`Robot` and its generated
+        rows checked in array form; raises the :class:`pydantic.ValidationError` that
+        the same robots written one by one give (locations relative to ``robots``)."""
+        bad_rows = set(self._bad_rows().tolist())
+        extras = dict(self.extras)
+        errors: list[Any] = []
+        reported = 0
+        for k in sorted(bad_rows | set(self._pending)):
+            if reported >= MAX_REPORTED_ROBOTS:
+                break
+            data = self._pending.get(k)
+            try:
+                robot = _ROBOT.validate_python(self.row_data(k) if data is None else data)
+            except ValidationError as exc:
+                reported += 1
+                for err in exc.errors():
+                    line = {"type": err["type"], "loc": (k, *err["loc"]), "input": err["input"]}
+                    if "ctx" in err:
+                        line["ctx"] = err["ctx"]
+                    errors.append(line)
+                continue
+            if data is not None:
+                extras[k] = robot
+        if errors:
+            raise ValidationError.from_exception_data("Scenario", errors)
+        if bad_rows - set(self._pending):  # pragma: no cover - the checks below and the
+            # model disagree; a bug, not bad input
+            raise RuntimeError(f"robots[{min(bad_rows)}]: flagged by the array checks, "
+                               "accepted by the robot model")
+        if not self._pending:
+            return self
+        rows = sorted(self._pending)
+        pose = self.pose.copy()
+        ids = self.ids.copy()
+        for k in rows:
+            pose[k] = extras[k].pose
+            ids[k] = extras[k].id
+        # the follow records: the arrays' rows, those of the validated robots in place
+        counts = self.follow_count.copy()
+        counts[rows] = [len(extras[k].follow) for k in rows]
+        ptr = np.zeros(len(self) + 1, dtype=np.int64)
+        np.cumsum(counts, out=ptr[1:])
+        e = int(ptr[-1])
+        cols = [np.empty(e, dtype=np.int64), np.empty(e), np.empty(e), np.empty(e)]
+        old = [self.follow_robot, self.follow_distance, self.follow_angle, self.follow_weight]
+        follower = self.follower
+        keep = np.ones(len(follower), dtype=bool)
+        keep[np.isin(follower, rows)] = False
+        kept = np.flatnonzero(keep)
+        at = ptr[follower[kept]] + (kept - self.follow_ptr[follower[kept]])
+        for new_col, old_col in zip(cols, old, strict=True):
+            new_col[at] = old_col[kept]
+        for k in rows:
+            a, b = int(ptr[k]), int(ptr[k + 1])
+            recs = extras[k].follow
+            cols[0][a:b] = [f.robot for f in recs]
+            cols[1][a:b] = [f.distance for f in recs]
+            cols[2][a:b] = [f.angle for f in recs]
+            cols[3][a:b] = [f.weight for f in recs]
+        return RobotTable(ids, pose, ptr, cols[0], cols[1], cols[2], cols[3], extras)
+
+    def _bad_rows(self) -> np.ndarray:
+        """Rows (other than the plain ones) whose values the :class:`Robot` model would
+        reject: the ranges of ``RobotId``, ``Coord``, ``Degrees`` and :class:`Follow`, no
+        robot following itself, no leader listed twice."""
+
+        def outside(v: np.ndarray, lo: float, hi: float) -> np.ndarray:
+            with np.errstate(invalid="ignore"):
+                return ~((v >= lo) & (v <= hi))  # NaN is outside
+
+        bad = outside(self.ids, 0, MAX_ROBOT_ID)
+        bad |= outside(self.pose[:, 0], -MAX_COORD, MAX_COORD)
+        bad |= outside(self.pose[:, 1], -MAX_COORD, MAX_COORD)
+        bad |= outside(self.pose[:, 2], -1e6, 1e6)
+        rec = outside(self.follow_robot, 0, MAX_ROBOT_ID)
+        rec |= outside(self.follow_distance, 0.0, 1e6)
+        rec |= outside(self.follow_angle, -1e6, 1e6)
+        with np.errstate(invalid="ignore"):
+            rec |= ~((self.follow_weight > 0) & (self.follow_weight <= 1e6))
+        follower = self.follower
+        rec |= self.follow_robot == self.ids[follower]
+        if len(follower):
+            pairs = np.lexsort((self.follow_robot, follower))
+            same = ((follower[pairs][1:] == follower[pairs][:-1])
+                    & (self.follow_robot[pairs][1:] == self.follow_robot[pairs][:-1]))
+            rec[pairs[1:][same]] = True
+        bad[follower[rec]] = True
+        bad[list(self.extras)] = False
+        out: np.ndarray = np.flatnonzero(bad)
+        return out
+
+
+_ROBOT: TypeAdapter[Robot] = TypeAdapter(Robot)
+
+
+def _robots_or_table(v: Any, handler: ValidatorFunctionWrapHandler) -> Any:
+    # a RobotTable (a template's robots) is checked in array form, anything else as a list
+    if isinstance(v, RobotTable):
+        if len(v) == 0:
+            return handler([])  # the list's own message
+        return v.checked()
+    return handler(v)
+
+
+def _dump_robots(v: Any, handler: SerializerFunctionWrapHandler) -> Any:
+    return handler(list(v) if isinstance(v, RobotTable) else v)
+
+
+#: ``robots:``, a list of :class:`Robot` or a :class:`RobotTable`
+Robots = Annotated[list[Robot], WrapValidator(_robots_or_table), WrapSerializer(_dump_robots)]
 
 
 # --------------------------------------------------------------------------- sensing
@@ -446,7 +763,7 @@ class Scenario(_Model):
     world: WorldConfig = Field(default_factory=WorldConfig)
     metrics: MetricsConfig = Field(default_factory=MetricsConfig)
     formation: FormationConfig | None = None
-    robots: list[Robot] = Field(min_length=1)
+    robots: Robots = Field(min_length=1)
     events: list[Event] = Field(
         default_factory=list, max_length=100_000,
         description="timed events: {at: s, <action>: ...} (docs/scenario.md, 'Events')",
@@ -454,13 +771,10 @@ class Scenario(_Model):
 
     @model_validator(mode="after")
     def _graph(self) -> Scenario:
-        check_follow_graph(
-            [r.id for r in self.robots],
-            [[f.robot for f in r.follow] for r in self.robots],
-            [r.path is not None for r in self.robots],
-        )
+        table = self.robot_table()
+        check_follow_table(table.ids, table.follow_ptr, table.follow_robot, table.has_path())
         if self.formation is not None:
-            ids = {r.id for r in self.robots}
+            ids = set(table.ids.tolist())
             missing = sorted(ids - set(self.formation.slots))
             extra = sorted(set(self.formation.slots) - ids)
             if missing or extra:
@@ -470,21 +784,41 @@ class Scenario(_Model):
                 )
         if self.controller.repair_after is not None:
             # the fallback links are read by the built-in law only (engine.tick)
-            other = [(r.id, r.law or self.controller.law) for r in self.robots
-                     if (r.law or self.controller.law) != "neighbor-following"]
-            if other:
+            if self.controller.law != "neighbor-following":
+                first = next((k for k in range(len(table)) if k not in table.laws()), None)
+            else:
+                first = None
+            own = {k: law for k, law in table.laws().items() if law != "neighbor-following"}
+            rows = sorted([*own, *([] if first is None else [first])])
+            if rows:
+                k = rows[0]
+                law = own.get(k, self.controller.law)
                 raise ValueError(
                     "controller.repair_after: expected every robot to run the "
-                    f"neighbor-following law (robot {other[0][0]} runs {other[0][1]!r})")
+                    f"neighbor-following law (robot {int(table.ids[k])} runs {law!r})")
         if self.events:
             problems = check_events(self)
             if problems:
                 raise ValueError("; ".join(problems))
         return self
 
+    def robot_table(self) -> RobotTable:
+        """The robots as a :class:`RobotTable` (the scenario's own, or a view of its list,
+        built anew each call since a listed robot may be changed in place)."""
+        if isinstance(self.robots, RobotTable):
+            return self.robots
+        return RobotTable.of(self.robots)
+
+    def has_goal_paths(self) -> bool:
+        """Some robot has a ``goal`` path (planned by robosquad.scenario.navigation)."""
+        return any(isinstance(p, GoalPath) for p in self.robot_table().paths().values())
+
     # Convenience accessors used by the engine compiler and front ends.
     @property
     def robot_ids(self) -> list[int]:
+        if isinstance(self.robots, RobotTable):
+            out: list[int] = self.robots.ids.tolist()
+            return out
         return [r.id for r in self.robots]
 
     def physics_of(self, robot: Robot) -> RobotPhysics:

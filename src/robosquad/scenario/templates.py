@@ -65,8 +65,11 @@ __all__ = [
     "TemplateError",
     "build_robots",
     "follow_graph",
+    "follow_arrays",
     "follow_records",
+    "initial_pose_array",
     "initial_poses",
+    "leader_rows",
     "offset_of",
     "shape_slots",
 ]
@@ -580,8 +583,25 @@ def initial_poses(
     """World poses ``(x, y, heading_deg)`` placing the formation with robot 0 at ``origin``.
 
     ``jitter`` (m) and ``heading_jitter`` (deg) are half-widths of uniform perturbations
-    drawn from ``numpy.random.default_rng(seed)``; robot 0 is perturbed too.
+    drawn from ``numpy.random.default_rng(seed)``; robot 0 is perturbed too. The rows of
+    :func:`initial_pose_array` as tuples.
     """
+    arr = initial_pose_array(
+        slots, origin, heading, jitter=jitter, heading_jitter=heading_jitter, seed=seed
+    )
+    return [(x, y, h) for x, y, h in arr.tolist()]
+
+
+def initial_pose_array(
+    slots: np.ndarray,
+    origin: Sequence[float] = (0.0, 0.0),
+    heading: float = 0.0,
+    *,
+    jitter: float = 0.0,
+    heading_jitter: float = 0.0,
+    seed: int = 0,
+) -> np.ndarray:
+    """:func:`initial_poses` as an ``(n, 3)`` array (no Python object per robot)."""
     slots = np.asarray(slots, dtype=float)
     h = math.radians(heading)
     c, s = math.cos(h), math.sin(h)
@@ -599,9 +619,9 @@ def initial_poses(
         )
     # round_nm once per distinct coordinate (a grid has rows + cols of them)
     vals, inv = np.unique(np.column_stack([xy, heads]).ravel(), return_inverse=True)
-    rounded = [_r(v) for v in vals.tolist()]
-    flat = [rounded[i] for i in inv.tolist()]
-    return list(zip(flat[0::3], flat[1::3], flat[2::3], strict=True))
+    rounded = np.array([_r(v) for v in vals.tolist()], dtype=float)
+    out: np.ndarray = rounded[np.asarray(inv).reshape(-1)].reshape(-1, 3)
+    return out
 
 
 def round_nm(v: float) -> float:
@@ -623,34 +643,50 @@ def offset_of(follower_slot: Sequence[float], leader_slot: Sequence[float]) -> t
 def follow_records(
     slots: np.ndarray, leaders: Sequence[Sequence[int]], ids: Sequence[int] | None = None
 ) -> list[list[dict[str, Any]]]:
-    """Follow records ``{robot, distance, angle}`` derived from the slots.
-
-    Each record is :func:`offset_of` its two slots; the offsets are worked out once per
-    distinct slot difference (a grid of a million robots has a handful), which gives
-    the same numbers since the differences are exact float subtractions either way.
-    """
-    slots = np.asarray(slots, dtype=float)
+    """Follow records ``{robot, distance, angle}`` derived from the slots: the rows of
+    :func:`follow_arrays` as mappings."""
     n = len(slots)
     ids = list(range(n)) if ids is None else [int(i) for i in ids]
-    counts = [len(ls) for ls in leaders]
-    f = np.repeat(np.arange(n), counts)
-    lead = np.fromiter((j for ls in leaders for j in ls), dtype=np.int64, count=sum(counts))
+    ptr, lead, dist, ang = follow_arrays(slots, leader_rows(leaders))
+    ptr_l, lead_l, dist_l, ang_l = ptr.tolist(), lead.tolist(), dist.tolist(), ang.tolist()
+    return [
+        [{"robot": ids[lead_l[e]], "distance": dist_l[e], "angle": ang_l[e]}
+         for e in range(ptr_l[k], ptr_l[k + 1])]
+        for k in range(n)
+    ]
+
+
+def leader_rows(leaders: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """A follow graph as compressed rows ``(ptr (n+1,), leader indices (E,))``: robot k
+    follows ``leaders[ptr[k]:ptr[k + 1]]``."""
+    counts = np.fromiter((len(ls) for ls in leaders), dtype=np.int64, count=len(leaders))
+    ptr = np.zeros(len(leaders) + 1, dtype=np.int64)
+    np.cumsum(counts, out=ptr[1:])
+    lead = np.fromiter((j for ls in leaders for j in ls), dtype=np.int64, count=int(ptr[-1]))
+    return ptr, lead
+
+
+def follow_arrays(
+    slots: np.ndarray, rows: tuple[np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The follow records of a graph in compressed rows (:func:`leader_rows`) as arrays
+    ``(ptr, leader indices, distance m, angle deg)``, each :func:`offset_of` its two slots.
+
+    The offsets are worked out once per distinct slot difference (a grid of a million
+    robots has a handful), which gives the same numbers since the differences are exact
+    float subtractions either way.
+    """
+    slots = np.asarray(slots, dtype=float)
+    ptr, lead = rows
+    f = np.repeat(np.arange(len(slots)), np.diff(ptr))
     diff = np.ascontiguousarray(slots[f] - slots[lead])
     # distinct by their bits: -0.0 and 0.0 give angles of -180 and 180 degrees
     bits = diff.view(np.int64)
     uniq, inv = np.unique(bits, axis=0, return_inverse=True) if len(diff) else (bits, f)
-    offsets = [offset_of(u, (0.0, 0.0)) for u in uniq.view(np.float64).tolist()]
-    inv_l, lead_l = np.asarray(inv).reshape(-1).tolist(), lead.tolist()
-    out = []
-    e = 0
-    for k in range(n):
-        recs = []
-        for _ in range(counts[k]):
-            d, a = offsets[inv_l[e]]
-            recs.append({"robot": ids[lead_l[e]], "distance": d, "angle": a})
-            e += 1
-        out.append(recs)
-    return out
+    offsets = np.array([offset_of(u, (0.0, 0.0)) for u in uniq.view(np.float64).tolist()],
+                       dtype=float).reshape(-1, 2)
+    inv = np.asarray(inv, dtype=np.int64).reshape(-1)
+    return ptr, lead, offsets[inv, 0], offsets[inv, 1]
 
 
 def build_robots(
