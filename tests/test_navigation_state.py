@@ -75,9 +75,10 @@ def test_path_events_may_not_touch_goal_paths():
 
 
 @pytest.mark.slow
-def test_exploring_the_field_with_a_longer_sight_reaches_the_goal_about_as_soon():
-    """``goal_grid6_explore``: knowing none of the 30 polygons, seeing 4 m, the leader
-    reaches its goal within 1.6 x the time it takes knowing them all, nobody collides,
+def test_exploring_the_field_at_the_default_sight_reaches_the_goal_about_as_soon():
+    """``goal_grid6_explore``: knowing none of the 30 polygons, its robots seeing 1 m
+    (the obstacle sensor's range, the default sight), the leader reaches its goal within
+    1.6 x the time it takes knowing them all (measured 1.05 x), nobody collides,
     no follower loses sight of its leaders for long (no formation loss), and the group
     comes to rest at the goal in formation."""
     from robosquad.metrics import formation_lost

@@ -15,6 +15,7 @@ import dataclasses
 import hashlib
 import io
 import json
+import math
 import os
 import zipfile
 from dataclasses import dataclass
@@ -304,6 +305,8 @@ def _nav_json(nav: Navigation | None, arrays: dict[str, np.ndarray]) -> Any:
                      "plan": _encode(b.plan, "nav/plan", arrays)} for b in bs]
                    for bs in nav.blocks],
         "known": [[sorted(int(x) for x in k) for k in per] for per in nav.known],
+        # when each replica's leader last began to wait (null: never)
+        "waits": [[float(w) if math.isfinite(w) else None for w in per] for per in nav.waits],
     }
 
 
@@ -312,8 +315,14 @@ def _nav_from(v: Any, arrays: dict[str, np.ndarray]) -> Navigation | None:
         return None
     from ..scenario.navigation import GoalSetup, Plan
 
-    _expect(isinstance(v, dict) and sorted(v) == ["blocks", "known", "setups"],
-            "paths.nav: setups, blocks and known expected")
+    _expect(isinstance(v, dict) and sorted(v) in (["blocks", "known", "setups"],
+                                                  ["blocks", "known", "setups", "waits"]),
+            "paths.nav: setups, blocks, known and waits expected")
+    waits = v.get("waits", [])
+    _expect(isinstance(waits, list) and all(
+        isinstance(per, list) and all(w is None or (isinstance(w, float) and math.isfinite(w))
+                                      for w in per) for per in waits),
+        "paths.nav.waits: lists of times (or null) expected")
     for part in ("setups", "blocks", "known"):
         _expect(isinstance(v[part], list), f"paths.nav.{part}: a list expected")
     setups = tuple(_build(GoalSetup, s, arrays, f"paths.nav.setups[{k}]")
@@ -339,7 +348,12 @@ def _nav_from(v: Any, arrays: dict[str, np.ndarray]) -> Navigation | None:
         known.append(tuple(frozenset(s) for s in per))
     _expect(len(setups) == len(blocks) == len(known),
             "paths.nav: one setup, block list and known list per goal leader")
-    return Navigation(setups=setups, blocks=tuple(blocks), known=tuple(known))
+    _expect(not waits or (len(waits) == len(known) and all(
+        len(w) == len(k) for w, k in zip(waits, known, strict=True))),
+        "paths.nav.waits: one time per goal leader and replica")
+    return Navigation(setups=setups, blocks=tuple(blocks), known=tuple(known),
+                      waits=tuple(tuple(-math.inf if w is None else w for w in per)
+                                  for per in waits))
 
 
 def check_restorable(cp: Checkpoint, model: Any, template: State) -> None:

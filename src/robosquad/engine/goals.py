@@ -16,13 +16,15 @@ import numpy as np
 from ..scenario.model import Scenario
 from ..scenario.navigation import GoalSetup, Plan, first_plan, goal_setups
 
-__all__ = ["Block", "Navigation", "goal_rows", "initial_navigation"]
+__all__ = ["Block", "Navigation", "goal_rows", "initial_navigation", "plan_blocks"]
 
 
 @dataclass(frozen=True)
 class Block:
     """One plan in a leader's rows: rows ``start`` to ``start + len(plan.points)`` (the
-    last one its park row), at the slowed speeds or not; ``twin`` is the other copy."""
+    last one its park row). Each plan is written three times, one copy after the other:
+    at the goal speeds (``slowed`` false, ``twin`` the slowed copy), slowed (``twin`` the
+    first copy) and waiting (slowed too, ``twin`` the first copy, two copies on)."""
 
     start: int
     plan: Plan
@@ -36,6 +38,32 @@ class Block:
     def holds(self, k: int) -> bool:
         return self.start <= k <= self.start + len(self.plan.points)
 
+    @property
+    def size(self) -> int:
+        """Rows of one copy: the waypoints and the park row."""
+        return len(self.plan.points) + 1
+
+    @property
+    def level(self) -> int:
+        """0 at the goal speeds, 1 slowed, 2 waiting (scenario.navigation.GoalSetup.rows)."""
+        if not self.slowed:
+            return 0
+        return 2 if self.start == self.twin + 2 * self.size else 1
+
+    def copy_start(self, level: int) -> int:
+        """Where the copy at ``level`` of this block's plan starts."""
+        first = self.start if not self.slowed else self.twin
+        return first + level * self.size
+
+
+def plan_blocks(start: int, plan: Plan, tick: int = 0, origin: tuple[float, float] = (0.0, 0.0),
+                replica: int = -1) -> list[Block]:
+    """The three copies of a plan written from row ``start`` on."""
+    m = len(plan.points) + 1
+    return [Block(start, plan, False, start + m, tick, origin, replica),
+            Block(start + m, plan, True, start, tick, origin, replica),
+            Block(start + 2 * m, plan, True, start, tick, origin, replica)]
+
 
 @dataclass(frozen=True)
 class Navigation:
@@ -44,6 +72,9 @@ class Navigation:
     setups: tuple[GoalSetup, ...]
     blocks: tuple[tuple[Block, ...], ...]  # per setup
     known: tuple[tuple[frozenset[int], ...], ...]  # per setup, per replica
+    #: per setup, per replica: the time (s) the leader's last wait began (-inf: never;
+    #: empty: never for any)
+    waits: tuple[tuple[float, ...], ...] = ()
 
 
 def _plans(sc: Scenario) -> list[tuple[GoalSetup, Plan]]:
@@ -51,8 +82,8 @@ def _plans(sc: Scenario) -> list[tuple[GoalSetup, Plan]]:
 
 
 def goal_rows(sc: Scenario) -> dict[int, np.ndarray]:
-    """Robot index -> its first plan's position-speed rows (the block, then its twin)."""
-    return {s.index: np.concatenate([s.rows(p, False), s.rows(p, True)])
+    """Robot index -> its first plan's position-speed rows (its three copies)."""
+    return {s.index: np.concatenate([s.rows(p, 0), s.rows(p, 1), s.rows(p, 2)])
             for s, p in _plans(sc)}
 
 
@@ -63,9 +94,8 @@ def initial_navigation(sc: Scenario, replicas: int) -> Navigation | None:
     plans = _plans(sc)
     blocks_ = []
     for s, p in plans:
-        m = len(p.points) + 1
         o = (float(sc.robots[s.index].pose[0]), float(sc.robots[s.index].pose[1]))
-        blocks_.append((Block(0, p, False, m, origin=o), Block(m, p, True, 0, origin=o)))
+        blocks_.append(tuple(plan_blocks(0, p, origin=o)))
     return Navigation(
         setups=tuple(s for s, _ in plans),
         blocks=tuple(blocks_),

@@ -2,16 +2,19 @@
 and slowed down between ticks (docs/model.md, "Goal-directed navigation").
 
 The compiled tick knows nothing of goals: a leader with a ``goal`` path follows
-position-speed rows like any other. Each plan is stored twice in that robot's rows, at
-the goal speeds and at the slowed speeds (a "block" and its twin), each ending in a park
-row that asks for no motion. Between ticks :func:`between_ticks`, a pure function of the
-model, the state and the tick's :class:`~robosquad.engine.state.StepInfo`, may
+position-speed rows like any other. Each plan is stored three times in that robot's
+rows, at the goal speeds, at the slowed speeds and at speed 0 (waiting; "blocks"), each
+ending in a park row that asks for no motion. Between ticks :func:`between_ticks`, a
+pure function of the model, the state and the tick's
+:class:`~robosquad.engine.state.StepInfo`, may
 
 * replan: a replica's leader has seen an obstacle it did not know that cuts the rest of
-  its plan; the new plan (and its twin) is appended to the rows and that replica's
-  ``seg_index`` jumps to it. Replicas share the rows and differ only in where they point;
-* slow down or speed up: the replica's ``seg_index`` moves to the same waypoint of the
-  twin block.
+  its plan (what it knows is what any robot of its group has seen); the new plan's
+  copies are appended to the rows and that replica's ``seg_index`` jumps to it.
+  Replicas share the rows and differ only in where they point;
+* skip a waypoint the leader has passed beside (it would circle it);
+* slow down, wait or speed up: the replica's ``seg_index`` moves to the same waypoint
+  of another copy.
 
 So the tick stays pure and compiled, and a replica's run stays that of a lone run.
 """
@@ -19,6 +22,7 @@ So the tick stays pure and compiled, and a replica's run stays that of a lone ru
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -29,8 +33,9 @@ from ..scenario.navigation import (
     blocks,
     follower_lag,
     narrowing_events,
+    turn_error,
 )
-from .goals import Block, Navigation
+from .goals import Navigation, plan_blocks
 
 if TYPE_CHECKING:
     from .model import Model
@@ -50,6 +55,8 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
     seg_start = state.seg_start.copy()
     all_blocks = [list(b) for b in nav.blocks]
     known = [list(k) for k in nav.known]
+    waits = [list(w) for w in nav.waits] if nav.waits else [
+        [-math.inf] * state.replicas for _ in nav.setups]
     added: dict[int, list[np.ndarray]] = {}  # robot -> rows appended this time
     counts = team.seg_count.copy()
     desired = info.desired_point
@@ -62,7 +69,8 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
             if off >= len(b.plan.points):
                 continue  # at its park row: the last goal is reached
             x, y = float(state.x[r, i]), float(state.y[r, i])
-            seen = setup.newly_seen(known[si][r], x, y)
+            group = setup.members
+            seen = setup.newly_seen(known[si][r], state.x[r, group], state.y[r, group])
             if seen:
                 known[si][r] = known[si][r] | seen
                 rest = b.plan.points[off:]
@@ -76,24 +84,28 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                         # avoid behavior meets the obstacle), rather than stopping the run
                         p = None
                 if p is not None:
-                    m = len(p.points) + 1
-                    start = int(counts[i])
-                    tick = int(state.step)
-                    full = Block(start, p, False, start + m, tick, (x, y), r)
-                    slow = Block(start + m, p, True, start, tick, (x, y), r)
-                    all_blocks[si] += [full, slow]
-                    added.setdefault(i, []).extend([setup.rows(p, False), setup.rows(p, True)])
-                    counts[i] += 2 * m
-                    b, off = (slow if b.slowed else full), 0
+                    copies = plan_blocks(int(counts[i]), p, int(state.step), (x, y), r)
+                    all_blocks[si] += copies
+                    added.setdefault(i, []).extend(setup.rows(p, lv) for lv in range(3))
+                    counts[i] += 3 * copies[0].size
+                    b, off = copies[b.level], 0
                     seg_start[r, i] = now
+            if setup.passed(x, y, b.plan, off):  # it would circle that waypoint
+                off += 1
+                seg_start[r, i] = now
             lags = follower_lag(desired[r], info.leader_visible[r] & team.primary_edges,
                                 team.edge_follower,
                                 setup.followers)
-            if setup.slowed_next(b.slowed, lags) != b.slowed:
-                b = next(t for t in all_blocks[si] if t.start == b.twin)
+            turn = turn_error(x, y, float(state.theta[r, i]), b.plan.points[off])
+            level = setup.level_next(b.level, lags, turn, now - waits[si][r])
+            if level == 2 and b.level != 2:
+                waits[si][r] = now
+            if level != b.level:
+                want = b.copy_start(level)
+                b = next(t for t in all_blocks[si] if t.start == want)
             seg_index[r, i] = b.start + off
     new_nav = Navigation(nav.setups, tuple(tuple(b) for b in all_blocks),
-                         tuple(tuple(k) for k in known))
+                         tuple(tuple(k) for k in known), tuple(tuple(w) for w in waits))
     if added:
         model = _with_rows(model, added, counts)
     model = dataclasses.replace(model, nav=new_nav)

@@ -38,6 +38,7 @@ from ..scenario.navigation import (
     follower_lag,
     goal_setups,
     narrowing_events,
+    turn_error,
 )
 from ..scenario.noise import NOISE, check_noise
 from . import rng as philox
@@ -165,8 +166,8 @@ class ReferenceSimulation:
         for setup in goal_setups(self.scenario):
             p = first_plan(setup, self.scenario.robots[setup.index].pose, setup.index)
             self.world.robots[setup.index].segments = [tuple(map(float, row))
-                                                       for row in setup.rows(p, False)]
-            self.nav.append({"setup": setup, "plan": p, "slowed": False,
+                                                       for row in setup.rows(p, 0)]
+            self.nav.append({"setup": setup, "plan": p, "level": 0, "wait": -math.inf,
                              "known": setup.known0})
 
     def _navigate(self, bx, by, beta, visible) -> None:
@@ -191,7 +192,9 @@ class ReferenceSimulation:
             p = nv["plan"]
             if st.seg_index >= len(p.points):
                 continue  # the last goal is reached
-            seen = setup.newly_seen(nv["known"], st.x, st.y)
+            group = setup.members
+            seen = setup.newly_seen(nv["known"], [self.robots[j].x for j in group],
+                                    [self.robots[j].y for j in group])
             if seen:
                 nv["known"] = nv["known"] | seen
                 rest = p.points[st.seg_index:]
@@ -206,9 +209,16 @@ class ReferenceSimulation:
                         nv["plan"] = p
                         st.seg_index = 0
                         st.seg_start = now
+            if setup.passed(st.x, st.y, p, st.seg_index):  # it would circle that waypoint
+                st.seg_index += 1
+                st.seg_start = now
             lags = follower_lag(desired, seen_edges, follower_of, setup.followers)
-            nv["slowed"] = setup.slowed_next(nv["slowed"], lags)
-            spec.segments = [tuple(map(float, row)) for row in setup.rows(p, nv["slowed"])]
+            turn = turn_error(st.x, st.y, st.theta, p.points[st.seg_index])
+            level = setup.level_next(nv["level"], lags, turn, now - nv["wait"])
+            if level == 2 and nv["level"] != 2:
+                nv["wait"] = now
+            nv["level"] = level
+            spec.segments = [tuple(map(float, row)) for row in setup.rows(p, nv["level"])]
 
     @property
     def n(self) -> int:

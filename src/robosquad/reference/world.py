@@ -214,7 +214,7 @@ def read_world(sc: Scenario) -> World:
             # the leader's own plan, as position-speed rows (scenario.navigation)
             spec.path_mode = "position-speed"
             setup = next(g for g in goal_setups(sc) if g.index == k)
-            rows = setup.rows(first_plan(setup, r.pose, k), False)
+            rows = setup.rows(first_plan(setup, r.pose, k), 0)
             spec.segments = [(float(a), float(b), float(c)) for a, b, c in rows]
         robots.append(spec)
         for f in r.follow:

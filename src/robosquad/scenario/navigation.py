@@ -455,6 +455,11 @@ class GoalSetup:
     span: tuple[float, float, float] | None = None
     origin: tuple[float, float] = (0.0, 0.0)
 
+    @property
+    def members(self) -> list[int]:
+        """The group's robots, the leader first."""
+        return [self.index, *self.followers]
+
     def region(self, known: frozenset[int]) -> BaseGeometry:
         return grow([self.polygons[k] for k in sorted(known)], self.clearance)
 
@@ -477,9 +482,11 @@ class GoalSetup:
             p = _slowed_span(p, start, *self.span)
         return p
 
-    def rows(self, p: Plan, slowed: bool) -> np.ndarray:
-        """The plan as position-speed rows ``(x, y, speed)`` and a final park row."""
-        f = self.slow_factor if slowed else 1.0
+    def rows(self, p: Plan, level: int) -> np.ndarray:
+        """The plan as position-speed rows ``(x, y, speed)`` and a final park row, at
+        ``level`` 0 (the goal speeds), 1 (slowed: ``slow_factor`` of them) or 2 (waiting:
+        ``WAIT_FACTOR`` of them)."""
+        f = (1.0, self.slow_factor, WAIT_FACTOR)[int(level)]
         out = np.zeros((len(p.points) + 1, 3))
         for k, (pt, g) in enumerate(zip(p.points, p.goal_of, strict=True)):
             out[k] = (pt[0], pt[1], self.speeds[g] * f * p.factor(k))
@@ -487,13 +494,20 @@ class GoalSetup:
         out[-1] = (last[0] + PARK_OFFSET, last[1], 0.0)
         return out
 
-    def newly_seen(self, known: frozenset[int], x: float, y: float) -> frozenset[int]:
-        """Obstacles the leader did not know and now sees: within ``sight`` of its centre."""
+    def newly_seen(self, known: frozenset[int], x: Any, y: Any) -> frozenset[int]:
+        """Obstacles the leader did not know and now learns: within ``sight`` of the
+        centre of a robot at ``(x, y)`` (arrays: the group's robots, the leader first;
+        each follower reports what it sees to its leader as it reports its lag)."""
         if len(known) == len(self.polygons):
             return frozenset()
-        here = Point(x, y)
-        return frozenset(k for k in range(len(self.polygons)) if k not in known
-                         and Polygon(self.polygons[k]).distance(here) <= self.sight)
+        todo = [k for k in range(len(self.polygons)) if k not in known]
+        xs = np.atleast_1d(np.asarray(x, dtype=float))
+        ys = np.atleast_1d(np.asarray(y, dtype=float))
+        pts = np.asarray(shapely.points(xs, ys), dtype=object)
+        shapes = _shapes(self.polygons)
+        d = shapely.distance(shapes[todo][:, None], pts[None, :])
+        return frozenset(k for k, row in zip(todo, d, strict=True)
+                         if bool((row <= self.sight).any()))
 
     def slowed_next(self, slowed: bool, lags: Sequence[float]) -> bool:
         """Hysteresis: slow once a follower lags more than ``distance``; full speed once
@@ -504,6 +518,78 @@ class GoalSetup:
         if not slowed:
             return worst > self.slow_distance
         return worst > self.slow_resume
+
+    def level_next(self, level: int, lags: Sequence[float], turn: float,
+                   waited: float) -> int:
+        """The leader's speed level after a tick (0 full, 1 slowed, 2 waiting), from what
+        its followers report (``lags``, :func:`follower_lag`), how far it must still
+        turn toward its next waypoint (``turn``, radians, :func:`turn_error`) and how
+        long ago its last wait began (``waited``, s; ``inf``: never).
+
+        Waiting (hysteresis, like slowing down): once a follower reports more than
+        ``WAIT_LAG`` times ``slow_down.distance`` (or sees none of its leaders) and the
+        leader faces its way (within ``WAIT_TURN``: a leader turning round finishes its
+        turn first), it stands still until every follower reports at most ``distance``
+        (then it goes on slowed), for at most ``WAIT_MAX`` seconds, and not again until
+        it has gone on as long (a follower that cannot come back does not stop the group
+        for good). Without ``slow_down`` it neither slows down nor waits."""
+        if self.slow_distance is None:
+            return 0
+        worst = max(lags) if lags else 0.0
+        if level == 2:
+            return 2 if worst > self.slow_distance and waited < WAIT_MAX else 1
+        if (worst > WAIT_LAG * self.slow_distance and turn <= WAIT_TURN
+                and waited >= 2 * WAIT_MAX):
+            return 2
+        return int(self.slowed_next(level == 1, lags))
+
+    def passed(self, x: float, y: float, p: Plan, off: int) -> bool:
+        """Whether the leader at ``(x, y)`` has passed its next waypoint ``p.points[off]``
+        without coming within the goal tolerance of it: it is within the group's
+        clearance of it and beyond it along the leg after it (never the last goal). A
+        waypoint planned from inside the grown region, close to an obstacle just learnt,
+        may lie where the leader's avoid behavior keeps it from ever reaching; it would
+        circle it."""
+        if off + 1 >= len(p.points) or p.goal_of[off + 1] != p.goal_of[off]:
+            return False
+        w = p.points[off]
+        nxt = p.points[off + 1]
+        dx, dy = x - w[0], y - w[1]
+        if math.hypot(dx, dy) > self.clearance:
+            return False
+        return dx * (nxt[0] - w[0]) + dy * (nxt[1] - w[1]) > 0.0
+
+
+#: a waiting leader's rows ask for no motion (speed 0: it holds, as at its last goal)
+WAIT_FACTOR = 0.0
+#: it waits while a follower reports more than this many ``slow_down.distance`` ...
+WAIT_LAG = 2.0
+#: ... once it faces its next waypoint within this (radians) ...
+WAIT_TURN = math.radians(30.0)
+#: ... for at most this long, s
+WAIT_MAX = 25.0
+
+
+def turn_error(x: float, y: float, theta: float, point: Sequence[float]) -> float:
+    """How far (radians, 0 to pi) a leader at ``(x, y)`` heading ``theta`` must turn to
+    face ``point``."""
+    want = math.atan2(float(point[1]) - y, float(point[0]) - x)
+    return abs(math.remainder(want - theta, math.tau))
+
+
+#: shapely polygons of the last few obstacle lists (id of the tuple -> (tuple, shapes))
+_SHAPES: dict[int, tuple[tuple[np.ndarray, ...], np.ndarray]] = {}
+
+
+def _shapes(polygons: tuple[np.ndarray, ...]) -> np.ndarray:
+    hit = _SHAPES.get(id(polygons))
+    if hit is not None and hit[0] is polygons:
+        return hit[1]
+    shapes = np.array([Polygon(p) for p in polygons], dtype=object)
+    while len(_SHAPES) >= 8:
+        _SHAPES.pop(next(iter(_SHAPES)))
+    _SHAPES[id(polygons)] = (polygons, shapes)
+    return shapes
 
 
 #: the last few scenarios' setups (finding whether a group must narrow plans once):

@@ -159,8 +159,9 @@ class GoalPath(_Model):
         True, description="replan when an obstacle seen on the way blocks it"
     )
     sight: PositiveFloat | None = Field(
-        None, le=1e6, description="distance at which the leader sees an obstacle it did not "
-        "know, m (null = sensing.obstacle.range)")
+        None, le=1e6, description="distance at which a robot of the leader's group sees an "
+        "obstacle the leader did not know (and reports it to the leader), m (null = "
+        "sensing.obstacle.range)")
     slow_down: SlowDown | None = Field(
         default_factory=SlowDown, description="wait for followers that fall behind (null = off)")
     narrow: StrictBool = Field(

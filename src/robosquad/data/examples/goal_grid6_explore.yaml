@@ -1,11 +1,11 @@
-# The field of goal_grid6_field, but the leader knows none of the 30 polygons: it
-# learns each one, whole, when its nearest point comes within `sight` (4 m) of the
-# leader, remembers it, and replans on the map it has learnt when the newly seen one
-# cuts the rest of its plan (docs/model.md, "Replanning"). With 4 m of sight it has room
-# to turn its group round what it learns; it reaches the goal about as soon as when it
-# knows the whole map. With the default sight (sensing.obstacle.range, 1 m here) it
-# learns an obstacle when the group's clearance (0.85 m) has almost run out, and the
-# group mills in front of the polygons (an open problem, issue 21).
+# The field of goal_grid6_field, but the leader knows none of the 30 polygons. Every
+# robot of the group sees as far as its obstacle sensor (sensing.obstacle.range, 1 m
+# here) and reports what it sees to its leader, like its lag; the leader learns each
+# polygon, whole, when it comes within that sight of one of them, remembers it, and
+# replans on the map it has learnt when the new one cuts the rest of its plan; it skips
+# a waypoint it would circle, and it waits for followers that fall far behind
+# (docs/model.md, "Exploring"). It reaches the goal about as soon as when it knows the
+# whole map.
 schema_version: 1
 name: goal_grid6_explore
 description: Grid of 6 crosses the field of 30 polygons knowing none of them (goal path)
@@ -17,8 +17,7 @@ robots:
     path:
       goal: {to: [40.0, 0.0], speed: 0.3}
       slow_down: {distance: 1.0, resume: 0.5, factor: 0.5}
-      known: none   # it learns each polygon when it comes within sight
-      sight: 4.0    # m: a mapping sensor that reaches farther than the 1 m obstacle sensor
+      known: none   # it learns each polygon when the group comes within sight of it
 world:
   bounds: [-3, -11, 43, 11]
   obstacles:

@@ -1,0 +1,34 @@
+# A 3 x 3 grid at 0.8 m spacing (1.9 m wide), led from its front-left corner, knows none
+# of the obstacles (the walls of the world excepted) and sees only as far as its 1 m
+# obstacle sensors. Its straight line to the goal runs into a dead-end pocket (6 m wide,
+# 5 m deep, open toward the start); beyond it a wall has one passage, 3.4 m wide, at
+# y = 6. The group learns the pocket's walls as its robots come within sight of them
+# (each follower reports what it sees to its leader), the leader replans on what it
+# has learnt, turns round and leads the group out, waiting for its followers when they
+# fall far behind, and finds the passage (docs/model.md, "Exploring"). Knowing the map
+# it arrives at 123 s; exploring, at 222 s (1.8 x: more than the 1.6 x asked for, an
+# open problem; the turn round inside the pocket costs most of it, and one follower is
+# out of sight of its leaders for more than 5 s there, so "formation lost" is reported,
+# though every robot is back in its slot at the goal).
+schema_version: 1
+name: goal_grid9_pocket
+description: Grid of 9 explores an unknown map, backs out of a dead-end pocket and finds a passage (goal path)
+simulation: {dt: 0.1, steps: 3000, seed: 0}
+formation: {template: grid, rows: 3, cols: 3, spacing: 0.8}
+follow: {template: nearest}
+robots:
+  - id: 0
+    path:
+      goal: {to: [30.0, 0.0], speed: 0.3}
+      known: none
+world:
+  bounds: [-4, -10, 34, 10]
+  walls: true
+  obstacles:
+    # the pocket: two side walls and its back wall
+    - polygon: [[8, 3], [13, 3], [13, 3.4], [8, 3.4]]
+    - polygon: [[8, -3.4], [13, -3.4], [13, -3], [8, -3]]
+    - polygon: [[12.6, -3], [13, -3], [13, 3], [12.6, 3]]
+    # the wall across, its passage from y = 4.3 to y = 7.7
+    - polygon: [[20, -10], [20.4, -10], [20.4, 4.3], [20, 4.3]]
+    - polygon: [[20, 7.7], [20.4, 7.7], [20.4, 10], [20, 10]]
