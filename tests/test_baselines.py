@@ -203,6 +203,8 @@ def test_a_triangle_is_rigid_and_a_square_without_diagonals_is_not():
     ("consensus", {"gain": -1}, "controller.laws.consensus.gain", "positive"),
     ("consensus", {"gian": 1}, "controller.laws.consensus", "unknown parameter"),
     ("distance-rigid", {"graph": "all"}, "controller.laws.distance-rigid.graph", "one of"),
+    ("leader-referenced", {"radio_position": "yes"},
+     "controller.laws.leader-referenced.radio_position", "true or false"),
 ])
 def test_bad_parameters_name_the_field(law, params, field, text):
     sc = triangle(law, steps=5, **{f"controller.laws.{law}": params})
@@ -210,3 +212,75 @@ def test_bad_parameters_name_the_field(law, params, field, text):
         Engine(sc)
     assert err.value.field_path == field
     assert text in str(err.value)
+
+
+# ------------------------------------------------------------ leader-referenced by radio
+def _settled_error(sc) -> np.ndarray:
+    res = rs.simulate(sc)
+    e = instantaneous_errors(res.trajectory, res.formation)
+    return e[len(e) // 2:].mean(axis=0)  # per robot, the second half of the run
+
+
+def test_leader_referenced_hears_a_hidden_leader_by_radio():
+    """In the triangle robots 4 and 6 (indices 3 and 5) start with robot 1 hidden behind
+    robots 2 and 3. With the radio on they read its position from its message and hold
+    their slots; on the robot sensor alone (radio_position false) they are blind from
+    the first tick and hold a force of zero, so they stay behind."""
+    radio = _settled_error(triangle("leader-referenced"))
+    assert radio.mean() < 0.02 * SPACING, radio
+    alone = _settled_error(triangle("leader-referenced", **{
+        "controller.laws.leader-referenced": {"radio_position": False}}))
+    # the hidden robots fall behind and pull the metric's centroid with them
+    assert min(alone[3], alone[5]) > 0.2, alone
+    assert min(alone[3], alone[5]) > 10 * radio.max(), (alone, radio)
+    # without communication nothing is heard: the same run as on the sensor alone
+    mute = {"communication.enabled": False}
+    a = rs.simulate(triangle("leader-referenced", steps=200, **mute))
+    b = rs.simulate(triangle("leader-referenced", steps=200, **mute, **{
+        "controller.laws.leader-referenced": {"radio_position": False}}))
+    assert np.array_equal(a.trajectory, b.trajectory)
+
+
+def test_the_radio_position_is_the_dead_reckoning_exact_without_odometry_noise():
+    """Each robot integrates its measured odometry from its start pose; without odometry
+    noise that is its true pose (motion error and sensor noise do not enter it). The
+    memory after tick t holds the pose at the start of tick t (the odometry read at a
+    tick is the last tick's)."""
+    sc = triangle("leader-referenced", steps=150,
+                  **{"sensing.robot.angle_variance": 0.002, "actuator.motion_error": 0.05})
+    eng = Engine(sc, seeds=[4])
+    eng.run(150, record=False)
+    got = eng.state.memory["leader-referenced"]["reckoned"][0]
+    before = Engine(sc, seeds=[4])
+    before.run(149, record=False)
+    truth = before.state.pose[0]
+    np.testing.assert_allclose(got[:, :2], truth[:, :2], rtol=0, atol=1e-9)
+    dth = np.angle(np.exp(1j * (got[:, 2] - truth[:, 2])))
+    assert np.abs(dth).max() < 1e-9
+
+
+@pytest.mark.parametrize("over", [
+    {"sensing.odometry.distance_variance": 1e-4, "sensing.odometry.angle_variance": 1e-4,
+     "sensing.robot.distance_variance": 0.002},
+    {"controller.laws.leader-referenced": {"radio_position": False}},
+], ids=["odometry_noise", "sensor_only"])
+def test_leader_referenced_by_radio_matches_the_reference(over):
+    sc = triangle("leader-referenced", steps=120, **over)
+    sc = rs.with_overrides(scenario_to_data(sc), {"robots.3.pose": [-1.2, 0.9, 25.0]})
+    eng = Engine(sc, seeds=[sc.simulation.seed])
+    ref = ReferenceSimulation(sc)
+    for _ in range(120):
+        eng.step()
+        ref.step()
+        np.testing.assert_allclose(eng.state.pose[0], ref.pose(), rtol=0, atol=1e-9)
+
+
+def test_leader_referenced_batch_equals_lone_runs():
+    sc = triangle("leader-referenced", steps=80, **{
+        "sensing.robot.angle_variance": 0.01, "sensing.odometry.distance_variance": 1e-4})
+    batch = Engine(sc, seeds=[5, 6])
+    batch.run(80, record=False)
+    for r, seed in enumerate([5, 6]):
+        lone = Engine(sc, seeds=[seed])
+        lone.run(80, record=False)
+        assert np.array_equal(batch.state.pose[r], lone.state.pose[0])

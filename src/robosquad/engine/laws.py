@@ -41,6 +41,7 @@ def context_of(team: Team, engine_arrays: Any = None) -> Context:
         k_c=team.k_c.copy(),
         control_radius=team.r_ctrl,
         robot_range=team.robot_range,
+        start_pose=team.pose0.copy(),
         engine_arrays=engine_arrays,
     )
 

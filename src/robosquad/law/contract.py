@@ -79,6 +79,9 @@ class Context:
     control_radius: float = 0.0
     #: the robot sensor's range (``sensing.robot.range``), m
     robot_range: float = float("inf")
+    #: (N, 3) each robot's start pose (x, y, heading in rad) in the scenario's frame: what
+    #: a robot is told where it is set down, the origin of its dead reckoning
+    start_pose: np.ndarray | None = None
     #: the engine's packed constants, for compiled laws (others ignore it)
     engine_arrays: Any = None
 

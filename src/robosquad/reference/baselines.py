@@ -184,3 +184,37 @@ def neighbor_referenced(d1: float, alpha: float, beta: float | None, d2: float,
     b = 0.0 if beta is None else beta
     return (d1 * math.cos(alpha) + d2 * math.cos(b + gamma),
             d1 * math.sin(alpha) + d2 * math.sin(b + gamma))
+
+
+def reckon(pose: tuple[float, float, float], odometry: tuple[float, float, float],
+           ) -> tuple[float, float, float]:
+    """A robot's dead-reckoned pose after one tick of its measured odometry (a, b,
+    phi): the displacement (a, b) in the frame of the pose at the start of the tick,
+    then the turn phi."""
+    x, y, th = pose
+    a, b, phi = odometry
+    c, s = math.cos(th), math.sin(th)
+    return x + a * c - b * s, y + a * s + b * c, th + phi
+
+
+def leader_by_radio(setup: BaselineSetup, i: int, own: tuple[float, float, float],
+                    leader: tuple[float, float, float], speed: float, k_c: float,
+                    feed_forward_on: bool) -> tuple[float, float]:
+    """Leader-referenced P of robot i from its group leader's broadcast pose (its dead
+    reckoning) and speed, taken into i's frame with i's own reckoned pose:
+    B_L - R(phi) (s_L - s_i) + K_c v_L (cos beta, sin beta)."""
+    lead = setup.group[i]
+    dx, dy = leader[0] - own[0], leader[1] - own[1]
+    c, s = math.cos(own[2]), math.sin(own[2])
+    bx, by = c * dx + s * dy, c * dy - s * dx
+    d = leader[2] - own[2]
+    beta = math.atan2(math.sin(d), math.cos(d))
+    phi = math.atan2(math.sin(beta), 1.0 + math.cos(beta))
+    ox = setup.slots[lead, 0] - setup.slots[i, 0]
+    oy = setup.slots[lead, 1] - setup.slots[i, 1]
+    px = bx - (math.cos(phi) * ox - math.sin(phi) * oy)
+    py = by - (math.sin(phi) * ox + math.cos(phi) * oy)
+    if feed_forward_on:
+        px += k_c * speed * math.cos(beta)
+        py += k_c * speed * math.sin(beta)
+    return px, py

@@ -47,7 +47,9 @@ from .baselines import (
     SLOT_LAWS,
     BaselineSetup,
     NeighborReading,
+    leader_by_radio,
     neighbor_referenced,
+    reckon,
     slot_rule,
 )
 from .events import apply_event
@@ -147,6 +149,8 @@ class ReferenceSimulation:
     def reset(self) -> None:
         w = self.world
         self.robots = [RobotState(*r.pose) for r in w.robots]
+        for st in self.robots:
+            st.reckoned = (st.x, st.y, st.theta)
         self.edges = [EdgeState() for _ in w.edges]
         self.key = philox.key_of(self.seed)  # Philox key of the seed
         self.draws: dict[str, int] = dict.fromkeys(philox.SOURCES, 0)  # values drawn
@@ -620,6 +624,13 @@ class ReferenceSimulation:
                      p[1] + spec.k_c * v_c[k] * math.sin(beta))
         else:
             p, seen = slot_rule(self.laws, law, i, neighbors[i], spec.k_c, spec.prediction_on)
+            if not seen and law == "leader-referenced" and spec.communication_on \
+                    and self.laws.params.get(law, {}).get("radio_position", True) \
+                    and self.laws.group[i] != i:
+                lead = self.robots[self.laws.group[i]]
+                p = leader_by_radio(self.laws, i, self.robots[i].reckoned, lead.reckoned,
+                                    lead.v, spec.k_c, spec.prediction_on)
+                seen = True
             if not seen:
                 return self.robots[i].held_force, False
         scale = w.f_max / max(hypot(p[0], p[1]), w.r_ctrl)  # eq. 3.11
@@ -859,6 +870,9 @@ class ReferenceSimulation:
         readings = self._sense_obstacles()
         neighbors = (self._sense_neighbors(heading)
                      if any(law in SLOT_LAWS for law in self.laws.law) else None)
+        if "leader-referenced" in self.laws.law:  # each robot's own dead reckoning
+            for st in rs:
+                st.reckoned = reckon(st.reckoned, st.odometry)
 
         # 2. behaviors, per edge then per robot
         edge_force, used_beta, used_speed, reckoned_force, edge_d3 = [], [], [], [], []

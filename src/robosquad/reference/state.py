@@ -24,6 +24,9 @@ class RobotState:
     seg_start: float = 0.0
     blind_ticks: int = 0  # ticks since a leader was last seen
     held_heading: float = 0.0  # compass heading when the force was held (hold-world)
+    # dead-reckoned pose (x, y, heading) from the start pose and the measured odometry:
+    # what a leader-referenced robot broadcasts as its position
+    reckoned: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass

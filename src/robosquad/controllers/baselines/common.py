@@ -199,11 +199,19 @@ class SlotLaw:
         robot sensed what its rule tracks."""
         raise NotImplementedError
 
+    def desired_with_memory(self, percepts: Percepts, memory: dict[str, np.ndarray],
+                            switches: Mapping[str, np.ndarray],
+                            ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """:meth:`desired`, for a rule with memory of its own: also the rule's memory
+        after the tick (the keys it added to :meth:`init_memory`)."""
+        p, seen = self.desired(percepts, switches)
+        return p, seen, {}
+
     def command(self, percepts: Percepts, memory: dict[str, np.ndarray], robots: np.ndarray,
                 switches: Mapping[str, np.ndarray]) -> Command:
         from ..kernels import behaviors  # compiled, shared with the built-in law
 
-        p, seen = self.desired(percepts, switches)
+        p, seen, kept = self.desired_with_memory(percepts, memory, switches)
         form = np.where(seen[..., None], force_map(self.ctx, p), memory["held_force"])
         a = self.arrays
         sw = np.ascontiguousarray(np.stack([switches[n] for n in SWITCH_NAMES], axis=1),
@@ -216,4 +224,4 @@ class SlotLaw:
             np.ascontiguousarray(robots, dtype=np.int64))
         info = {"formation_force": i_form, "goal_force": i_goal, "avoid_force": i_avoid,
                 "escape_force": i_esc}
-        return Command(force, {"held_force": form, "escape_side": esc}, "force", info)
+        return Command(force, {**kept, "held_force": form, "escape_side": esc}, "force", info)

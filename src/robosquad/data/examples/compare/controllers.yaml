@@ -1,5 +1,6 @@
 # Tang's neighbor following and the six baseline laws (neighbor-referenced also with
-# the feed-forward the other slot laws have) on the thesis' groups A, B, C
+# the feed-forward the other slot laws have, leader-referenced also on the robot sensor
+# alone, without the leader's position by radio) on the thesis' groups A, B, C
 # (line of 3, grid of 6, pyramid of 10) and paths "1", "L", "8", at three
 # sensor-noise levels, with and without communication, on the same seeds
 # (common random numbers).
@@ -12,6 +13,7 @@ description: >-
 controllers:
   neighbor-following: {law: neighbor-following}
   leader-referenced: {law: leader-referenced}
+  leader-referenced-sensor: {law: leader-referenced, params: {radio_position: false}}
   neighbor-referenced: {law: neighbor-referenced}
   neighbor-referenced-ff: {law: neighbor-referenced, params: {feed_forward: true}}
   unit-center: {law: unit-center}
