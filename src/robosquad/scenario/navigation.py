@@ -565,9 +565,9 @@ WAIT_FACTOR = 0.0
 #: it waits while a follower reports more than this many ``slow_down.distance`` ...
 WAIT_LAG = 2.0
 #: ... once it faces its next waypoint within this (radians) ...
-WAIT_TURN = math.radians(30.0)
+WAIT_TURN = math.radians(45.0)
 #: ... for at most this long, s
-WAIT_MAX = 25.0
+WAIT_MAX = 15.0
 
 
 def turn_error(x: float, y: float, theta: float, point: Sequence[float]) -> float:

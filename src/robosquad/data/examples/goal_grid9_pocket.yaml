@@ -6,10 +6,9 @@
 # (each follower reports what it sees to its leader), the leader replans on what it
 # has learnt, turns round and leads the group out, waiting for its followers when they
 # fall far behind, and finds the passage (docs/model.md, "Exploring"). Knowing the map
-# it arrives at 123 s; exploring, at 222 s (1.8 x: more than the 1.6 x asked for, an
-# open problem; the turn round inside the pocket costs most of it, and one follower is
-# out of sight of its leaders for more than 5 s there, so "formation lost" is reported,
-# though every robot is back in its slot at the goal).
+# it arrives at 123.1 s; exploring, at 214.8 s (1.74 x: more than the 1.6 x asked for,
+# an open problem; the turn round inside the pocket and leaving it slowed cost most of
+# it), with no collision and no formation loss, every robot in its slot at the goal.
 schema_version: 1
 name: goal_grid9_pocket
 description: Grid of 9 explores an unknown map, backs out of a dead-end pocket and finds a passage (goal path)
