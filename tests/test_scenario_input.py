@@ -260,17 +260,45 @@ def _many_events(n: int) -> dict:
     return _scenario(events=[{"at": 0.01 * k, **kinds[k % len(kinds)]} for k in range(n)])
 
 
+#: the six kinds of _many_events in block YAML, each value written out where it is used
+#: (as a person or a script writes a file; no anchors)
+_BLOCK_KINDS = [
+    "  switch:\n    name: avoid\n    on: false\n",
+    "  communication:\n    on: true\n",
+    "  noise:\n    sensing.robot.angle_variance: 0.001\n",
+    "  fail:\n    robots:\n    - 1\n    mode: stop\n",
+    "  formation:\n    follow:\n      1:\n      - robot: 0\n        distance: 1\n"
+    "        angle: 180\n",
+    "  path:\n    robot: 0\n    path:\n      mode: speed-time\n      segments:\n"
+    "      - speed: 0.1\n        duration: 1\n",
+]
+
+
+def _many_events_block(n: int) -> str:
+    """_many_events(n) as block YAML text (yaml.dump would take a minute for 100k)."""
+    head = yaml.safe_dump({k: v for k, v in _many_events(0).items() if k != "events"})
+    body = "".join(f"- at: {0.01 * k!r}\n{_BLOCK_KINDS[k % 6]}" for k in range(n))
+    return f"{head}events:\n{body}"
+
+
+def test_the_block_yaml_of_many_events_is_the_same_document():
+    from robosquad.scenario.loader import parse_yaml
+
+    assert parse_yaml(_many_events_block(50)) == _many_events(50)
+
+
 @pytest.mark.slow
 def test_a_file_of_many_events_validates_under_the_limits(tmp_path):
-    """100k events of six kinds (7.4 MB) validate under the memory limit and the time
-    limit (about 6 s of CPU here; the figures are in docs/benchmarks.md), in JSON syntax
-    and, a fifth of them, in block YAML."""
+    """100k events of six kinds validate under the memory limit and the time limit, in
+    JSON syntax (7.4 MB) and in block YAML (7.5 MB, every value written out): about 4 to
+    5 s of CPU here, the figures in docs/benchmarks.md."""
     f = tmp_path / "events.yaml"
-    f.write_text(json.dumps(_many_events(100_000)), encoding="utf-8")  # JSON is YAML
+    events = _many_events(100_000)
+    f.write_text(json.dumps(events), encoding="utf-8")  # JSON is YAML
     proc = cli("validate", str(f), timeout=TIMEOUT)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "ok (scenario: 2 robots" in proc.stdout
-    f.write_text(yaml.safe_dump(_many_events(20_000)), encoding="utf-8")
+    f.write_text(_many_events_block(100_000), encoding="utf-8")
     proc = cli("validate", str(f), timeout=TIMEOUT)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "ok (scenario: 2 robots" in proc.stdout

@@ -22,8 +22,11 @@ scenario.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import difflib
+import gc
+import hashlib
 import json
 import math
 import os
@@ -32,7 +35,7 @@ import sys
 import types
 import typing
 import weakref
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, TypeVar
@@ -393,10 +396,81 @@ MAX_YAML_NODES = 2_000_000
 #: the deepest nesting of mappings and lists in a document
 MAX_YAML_DEPTH = 64
 
-# YAML 1.1 reads ``1e300`` (an exponent without a dot) as a string; files mean a number
-_EXP_FLOAT = re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
+# --------------------------------------------------------------------------- YAML scalars
+# The scalars of YAML 1.2's core schema, one set of rules for both readings below (the
+# Python loader and the libyaml one): null is ``~``, ``null`` (three spellings) or
+# nothing; booleans are only ``true`` and ``false`` (in any case); integers decimal
+# (``017`` is 17), ``0o17`` or ``0x1F``; floats with a dot or an exponent (``1e3``,
+# ``.5``, ``-2.5E-2``), ``.inf``, ``-.inf``, ``.nan``. Digits may be grouped with ``_``
+# (``1_000``). Everything else is text: YAML 1.1's ``on``/``off``/``yes``/``no``,
+# ``0b101``, ``1:30`` and dates, which PyYAML would read as booleans, numbers or dates.
+# Merge keys (``<<: *defaults``) work as YAML 1.1 defines them.
+_INT_RE = r"[-+]?[0-9][0-9_]*|0o[0-7][0-7_]*|0x[0-9a-fA-F][0-9a-fA-F_]*"
+_FLOAT_RE = (r"[-+]?(?:\.[0-9][0-9_]*|[0-9][0-9_]*(?:\.[0-9_]*)?)(?:[eE][-+]?[0-9]+)?"
+             r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN)")
+_BOOL_RE = r"[Tt][Rr][Uu][Ee]|[Ff][Aa][Ll][Ss][Ee]"
+_NULL_RE = r"~|null|Null|NULL|"
+_INT = re.compile(_INT_RE)
+_FLOAT = re.compile(_FLOAT_RE)
+_NULLS = frozenset(("~", "null", "Null", "NULL", ""))
 
 
+def _yaml_int(text: str) -> int:
+    """An integer of the core schema (``_INT``) as a number."""
+    digits = text.replace("_", "")
+    if digits[:2] == "0o":
+        return int(digits[2:], 8)
+    if digits[:2] == "0x":
+        return int(digits[2:], 16)
+    return int(digits)  # decimal, leading zeros and all (ValueError past 4300 digits)
+
+
+def _yaml_float(text: str) -> float:
+    """A float of the core schema (``_FLOAT``) as a number."""
+    digits = text.replace("_", "").lower()
+    if digits.endswith("inf"):
+        return -math.inf if digits[0] == "-" else math.inf
+    if digits.endswith("nan"):
+        return math.nan
+    return float(digits)
+
+
+class _Fallback(Exception):
+    """The libyaml reading met what it leaves to the Python loader (its words, or the
+    rarer parts of YAML: explicit tags, duplicate keys, self-referencing aliases)."""
+
+
+_MERGE = object()
+
+
+def _plain_scalar(text: str) -> Any:
+    """What an untagged plain scalar means under the rules above."""
+    first = text[:1]
+    if first in _NUMBER_START:
+        if _INT.fullmatch(text):
+            return _yaml_int(text)
+        if _FLOAT.fullmatch(text):
+            return _yaml_float(text)
+        return text
+    if first in _BOOL_START:
+        low = text.lower()
+        if low == "true":
+            return True
+        if low == "false":
+            return False
+        return text
+    if text in _NULLS:
+        return None
+    if text == "<<":
+        return _MERGE
+    return text
+
+
+_NUMBER_START = frozenset("-+.0123456789")
+_BOOL_START = frozenset("tTfF")
+
+
+# --------------------------------------------------------------------------- the Python loader
 class _LimitExceeded(yaml.composer.ComposerError):
     """A document over :data:`MAX_YAML_NODES` or :data:`MAX_YAML_DEPTH`, or with a
     self-referencing alias."""
@@ -407,10 +481,10 @@ class YAMLLimitError(ScenarioError):
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """SafeLoader with the limits of :data:`MAX_YAML_NODES` and :data:`MAX_YAML_DEPTH`
-    checked while the document is composed (before any value is built), duplicate
-    keys refused (YAML would keep the last), merge keys (``<<: *defaults``) and
-    exponent floats (``1e-3``) read the way users write them."""
+    """The Python reading: PyYAML's SafeLoader with the scalars above, the limits of
+    :data:`MAX_YAML_NODES` and :data:`MAX_YAML_DEPTH` checked while the document is
+    composed (before any value is built), duplicate keys refused (YAML would keep the
+    last). It gives the words for what the libyaml reading refuses or leaves to it."""
 
     def __init__(self, stream: Any) -> None:
         super().__init__(stream)
@@ -447,15 +521,14 @@ class _UniqueKeyLoader(yaml.SafeLoader):
             elif isinstance(node, yaml.MappingNode):
                 size += sum(self._sizes[id(k)] + self._sizes[id(v)] for k, v in node.value)
             if size > MAX_YAML_NODES:
-                raise _LimitExceeded(
-                    None,
-                    None,
-                    f"the document expands to more than {MAX_YAML_NODES} values "
-                    "(counting each alias at the size of what it repeats)",
-                    node.start_mark if node is not None else None,
-                )
+                raise _too_many(node.start_mark if node is not None else None)
             self._sizes[key] = size
         return node
+
+
+def _too_many(mark: Any) -> _LimitExceeded:
+    return _LimitExceeded(None, None, f"the document expands to more than {MAX_YAML_NODES} "
+                          "values (counting each alias at the size of what it repeats)", mark)
 
 
 def _construct_mapping(
@@ -486,83 +559,156 @@ def _construct_mapping(
     return loader.construct_mapping(node, deep=deep)
 
 
+def _number_constructor(kind: str, pattern: re.Pattern[str], convert: Any) -> Any:
+    def construct(loader: _UniqueKeyLoader, node: yaml.ScalarNode) -> Any:
+        text = loader.construct_scalar(node)
+        if not pattern.fullmatch(text):  # an explicit ``!!int`` or ``!!float`` tag
+            raise yaml.constructor.ConstructorError(
+                None, None, f"{text!r} is not {kind} (YAML 1.2 core schema)", node.start_mark)
+        return convert(text)
+
+    return construct
+
+
+_TAG = "tag:yaml.org,2002:"
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
-_UniqueKeyLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXP_FLOAT, list("-+0123456789"))
-# Booleans of YAML 1.2's core schema: only true and false (in any case). PyYAML follows
-# YAML 1.1, where on/off/yes/no/y/n are booleans too, so that the key of
-# ``switch: {name: follow, on: false}`` would read as True; here they stay text.
-_BOOL_TAG = "tag:yaml.org,2002:bool"
-_UniqueKeyLoader.yaml_implicit_resolvers = {
-    first: [(tag, rx) for tag, rx in rules if tag != _BOOL_TAG]
-    for first, rules in _UniqueKeyLoader.yaml_implicit_resolvers.items()
-}
-_UniqueKeyLoader.add_implicit_resolver(
-    _BOOL_TAG, re.compile(r"^(?:[Tt][Rr][Uu][Ee]|[Ff][Aa][Ll][Ss][Ee])$"), list("tTfF"))
+_UniqueKeyLoader.add_constructor(_TAG + "int", _number_constructor("an integer", _INT, _yaml_int))
+_UniqueKeyLoader.add_constructor(_TAG + "float", _number_constructor("a float", _FLOAT,
+                                                                     _yaml_float))
+# the implicit resolvers: the rules above, in place of PyYAML's YAML 1.1 ones
+_UniqueKeyLoader.yaml_implicit_resolvers = {}
+for _tag, _rx, _first in (
+    ("bool", _BOOL_RE, "tTfF"),
+    ("int", _INT_RE, "-+0123456789"),
+    ("float", _FLOAT_RE, "-+.0123456789"),
+    ("null", _NULL_RE, ["~", "n", "N", ""]),
+    ("merge", "<<", "<"),
+):
+    _UniqueKeyLoader.add_implicit_resolver(_TAG + _tag, re.compile(rf"(?:{_rx})\Z"), list(_first))
 
 
+# --------------------------------------------------------------------------- the libyaml reading
 _CParser: Any = None
 try:  # libyaml's parser, where PyYAML was built with it
     from yaml.cyaml import CParser as _CParser  # type: ignore[attr-defined]
 except ImportError:  # pragma: no cover - PyYAML without libyaml
     pass
 
-
-def _check_node_limits(root: yaml.Node) -> None:
-    """What :class:`_UniqueKeyLoader` checks while it composes, on a composed document:
-    depth, size with every alias counted at full size, no node that contains itself.
-    One pass over the distinct nodes (an alias is a shared node, counted once here)."""
-    sizes: dict[int, int] = {}
-    open_: set[int] = set()
-    stack: list[tuple[yaml.Node, int, bool]] = [(root, 1, False)]
-    while stack:
-        node, depth, done = stack.pop()
-        key = id(node)
-        if done:
-            open_.discard(key)
-            if isinstance(node, yaml.MappingNode):
-                size = 1 + sum(sizes[id(k)] + sizes[id(v)] for k, v in node.value)
-            else:
-                size = 1 + sum(sizes[id(c)] for c in node.value)
-            if size > MAX_YAML_NODES:
-                raise _LimitExceeded(
-                    None, None, f"the document expands to more than {MAX_YAML_NODES} values "
-                    "(counting each alias at the size of what it repeats)", node.start_mark)
-            sizes[key] = size
-            continue
-        if key in sizes:
-            continue
-        if key in open_:
-            raise _LimitExceeded(None, None, "an alias refers to a node that contains it "
-                                 "(a self-referencing alias)", node.start_mark)
-        if depth > MAX_YAML_DEPTH:
-            raise _LimitExceeded(
-                None, None, f"mappings and lists nested deeper than {MAX_YAML_DEPTH} levels",
-                node.start_mark)
-        if isinstance(node, yaml.ScalarNode):
-            sizes[key] = 1
-            continue
-        open_.add(key)
-        stack.append((node, depth, True))
-        children = ([c for kv in node.value for c in kv] if isinstance(node, yaml.MappingNode)
-                    else list(node.value))
-        stack.extend((c, depth + 1, False) for c in reversed(children))
+#: the tags the libyaml composer gives untagged nodes here (compared by identity): a
+#: plain scalar (its meaning by the rules above), text, a collection
+_PLAIN_TAG = "!robosquad:plain"
+_TEXT_TAG = "!robosquad:text"
+_COLLECTION_TAG = "!robosquad:collection"
 
 
 if _CParser is not None:
 
-    class _FastLoader(_CParser, yaml.constructor.SafeConstructor,  # type: ignore[misc]
-                      yaml.resolver.Resolver):
-        """libyaml's parser with the readings of :class:`_UniqueKeyLoader` (its
-        resolvers and constructors) and its limits checked on the composed document
-        (libyaml itself refuses nesting beyond 1000 levels while parsing)."""
+    class _FastLoader(_CParser):  # type: ignore[misc]
+        """libyaml's parser and composer (in C), with a resolver that only marks plain
+        scalars, text and collections; :func:`_build` makes the values."""
 
-        yaml_implicit_resolvers = _UniqueKeyLoader.yaml_implicit_resolvers
-        yaml_constructors = _UniqueKeyLoader.yaml_constructors
+        def resolve(self, kind: Any, value: Any, implicit: Any) -> str:
+            if kind is yaml.ScalarNode:
+                return _PLAIN_TAG if implicit[0] else _TEXT_TAG
+            return _COLLECTION_TAG
 
-        def __init__(self, stream: Any) -> None:
-            _CParser.__init__(self, stream)
-            yaml.constructor.SafeConstructor.__init__(self)
-            yaml.resolver.Resolver.__init__(self)
+        def descend_resolver(self, parent: Any, index: Any) -> None:
+            pass
+
+        def ascend_resolver(self) -> None:
+            pass
+
+
+def _build(root: yaml.Node, aliases: bool = True) -> Any:
+    """The values of a document composed by libyaml, in one pass over its nodes: scalars
+    by the rules above, mappings and lists as dicts and lists (an alias gives the same
+    object, as PyYAML does), merge keys as YAML 1.1 defines them; the size limit with
+    each alias counted at the size of what it repeats. :class:`_Fallback` for what the
+    Python loader reads or words better (explicit tags, duplicate or non-scalar keys,
+    a bad merge, nesting past the limit, a node that contains itself). ``aliases``
+    false: the text has no ``*``, so no node is met twice."""
+    done: dict[int, tuple[Any, int] | None] = {}  # a collection's id -> (value, size)
+    known: dict[str, Any] = {}  # plain scalar text -> its value
+    count = 0
+    scalar_t, mapping_t = yaml.ScalarNode, yaml.MappingNode
+    plain, text, collection = _PLAIN_TAG, _TEXT_TAG, _COLLECTION_TAG
+
+    def build(node: yaml.Node, depth: int) -> Any:
+        nonlocal count
+        if type(node) is scalar_t:
+            count += 1
+            tag = node.tag
+            if tag is plain:
+                v = node.value
+                try:
+                    value = known[v]
+                except KeyError:
+                    value = known[v] = _plain_scalar(v)
+                if value is _MERGE:
+                    raise _Fallback  # a merge key where no merge may be
+                return value
+            if tag is text:
+                return node.value
+            raise _Fallback  # an explicit tag
+        if aliases:
+            key = id(node)
+            if key in done:
+                hit = done[key]
+                if hit is None:
+                    raise _Fallback  # a node that contains itself
+                count += hit[1]
+                return hit[0]
+            done[key] = None
+        if node.tag is not collection:
+            raise _Fallback  # an explicit tag
+        if node.value and depth >= MAX_YAML_DEPTH:
+            raise _Fallback  # the Python loader names the place
+        start = count
+        count += 1
+        below = depth + 1
+        if type(node) is mapping_t:
+            out: Any = {}
+            merged: list[dict[Any, Any]] | None = None
+            for kn, vn in node.value:
+                if type(kn) is not scalar_t:
+                    raise _Fallback
+                if kn.tag is plain and kn.value == "<<":
+                    count += 1
+                    merged = _merge_layers(build(vn, below), merged)
+                    continue
+                k = build(kn, below)
+                if k in out:
+                    raise _Fallback  # a duplicate key: the Python loader says where
+                out[k] = build(vn, below)
+            if merged is not None:
+                result: dict[Any, Any] = {}
+                for layer in merged:
+                    result.update(layer)
+                result.update(out)
+                out = result
+        else:
+            out = [build(c, below) for c in node.value]
+        size = count - start
+        if size > MAX_YAML_NODES:
+            raise _too_many(node.start_mark)
+        if aliases:
+            done[id(node)] = (out, size)
+        return out
+
+    return build(root, 1)
+
+
+def _merge_layers(value: Any, layers: list[dict[Any, Any]] | None) -> list[dict[Any, Any]]:
+    """The mappings a merge key adds, in the order in which later ones win: YAML 1.1's
+    ``<<: [a, b]`` takes a key from ``a`` before ``b``, and a mapping's own keys win."""
+    out = layers if layers is not None else []
+    if type(value) is dict:
+        out.append(value)
+    elif type(value) is list and all(type(v) is dict for v in value):
+        out.extend(reversed(value))
+    else:
+        raise _Fallback  # the Python loader says what a merge takes
+    return out
 
 
 class _NotJson(Exception):
@@ -614,36 +760,64 @@ def _load_json(text: str) -> Any:
     return doc
 
 
+def _load_libyaml(text: str | bytes) -> Any:
+    """The document through libyaml's composer and :func:`_build`; :class:`_Fallback`
+    for anything the Python loader is to read or refuse."""
+    loader = _FastLoader(text)
+    try:
+        node = loader.get_single_node()
+        aliases = ("*" in text) if isinstance(text, str) else (b"*" in text)
+        return None if node is None else _build(node, aliases)
+    except _LimitExceeded:
+        raise
+    except (yaml.YAMLError, ValueError, RecursionError):
+        raise _Fallback from None  # the Python loader's words (or its verdict)
+    finally:
+        loader.dispose()
+
+
+def _load_python(text: str | bytes) -> Any:
+    """The document through PyYAML's Python loader (the reference reading)."""
+    return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+
+
 def _load(text: str | bytes) -> Any:
     """The document: a JSON document through the json module; else through libyaml where
-    it is installed (ten times faster than the Python loader), with the Python loader's
-    messages for anything libyaml refuses."""
+    it is installed (many times faster than the Python loader), with the Python
+    loader's reading and messages for anything libyaml refuses or leaves to it."""
     if isinstance(text, str) and text.lstrip()[:1] in ("{", "["):
         try:
             return _load_json(text)
         except _NotJson:
             pass
     if _CParser is not None:
-        loader = _FastLoader(text)
         try:
-            node = loader.get_single_node()
-            if node is None:
-                return None
-            _check_node_limits(node)
-            return loader.construct_document(node)
-        except _LimitExceeded:
-            raise
-        except (yaml.YAMLError, ValueError, RecursionError):
-            pass  # read again below, for the Python loader's words (or its verdict)
-        finally:
-            loader.dispose()
-    return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+            return _load_libyaml(text)
+        except _Fallback:
+            pass
+    return _load_python(text)
+
+
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cycle collector off while a document is read and validated: it would
+    walk every value built so far, again and again as the document grows (two thirds
+    of the time of a large file); the plain data holds no cycles, and what garbage
+    there is goes when the collector runs again."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def parse_yaml(text: str | bytes, source: str = "<text>") -> Any:
     """Parse YAML text with the limits and readings of :func:`read_yaml`."""
     try:
-        return _load(text)
+        with _collector_paused():
+            return _load(text)
     except _LimitExceeded as exc:
         mark = exc.problem_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -722,6 +896,20 @@ def validate_mapping(
     """Validate plain data (as read from YAML) into a :class:`Scenario`; ``owned``: the
     caller hands ``data`` over (nothing else holds or changes it), so it is kept as the
     scenario's document without a copy."""
+    with _collector_paused():
+        sc = _validate_mapping(data, source, model, require_version)
+    if isinstance(sc, Scenario):
+        plan_problems = _check_goal_paths(sc)  # planning, with the collector running
+        if plan_problems:
+            raise ScenarioError(source, plan_problems)
+        with _collector_paused():
+            _remember_document(sc, data if owned else plain_copy(data))
+    return sc  # type: ignore[return-value]
+
+
+def _validate_mapping(
+    data: Any, source: str, model: type[BaseModel], require_version: bool
+) -> BaseModel:
     if not isinstance(data, Mapping):
         kind = "an empty document" if data is None else f"a YAML {type(data).__name__}"
         raise ScenarioError(
@@ -756,11 +944,7 @@ def validate_mapping(
         slot_problems = _check_slots(sc)
         if slot_problems:
             raise ScenarioError(source, slot_problems)
-        plan_problems = _check_goal_paths(sc)
-        if plan_problems:
-            raise ScenarioError(source, plan_problems)
-        _remember_document(sc, data if owned else plain_copy(data))
-    return sc  # type: ignore[return-value]
+    return sc
 
 
 def resolve_scenario_path(arg: str | os.PathLike[str]) -> Path:
@@ -806,9 +990,9 @@ def load_scenario(
 
 
 # --------------------------------------------------------------------------- documents
-#: id(scenario) -> (the document it was validated from, its resolved data then); an
-#: entry goes when its scenario is collected
-_DOCUMENTS: dict[int, tuple[dict[str, Any], dict[str, Any]]] = {}
+#: id(scenario) -> (the document it was validated from, its snapshot then: _snapshot);
+#: an entry goes when its scenario is collected
+_DOCUMENTS: dict[int, tuple[dict[str, Any], tuple[bytes, Any]]] = {}
 
 
 def plain_copy(data: Any) -> Any:
@@ -831,12 +1015,14 @@ def _remember_document(sc: Scenario, data: Mapping[str, Any]) -> None:
     weakref.finalize(sc, _DOCUMENTS.pop, key, None)
 
 
-def _snapshot(sc: Scenario) -> Any:
-    """What tells whether ``sc`` changed: its resolved data; robots in array form
-    (read-only) by their table itself."""
+def _snapshot(sc: Scenario) -> tuple[bytes, RobotTable | None]:
+    """What tells whether ``sc`` changed: a digest of its resolved data (its JSON text
+    is made in pydantic's core, and a digest holds none of the document's objects);
+    robots in array form (read-only) by their table itself."""
     if isinstance(sc.robots, RobotTable):
-        return (sc.model_dump(mode="json", exclude={"robots"}), sc.robots)
-    return sc.model_dump(mode="json")
+        text = sc.model_dump_json(exclude={"robots"})
+        return hashlib.sha256(text.encode()).digest(), sc.robots
+    return hashlib.sha256(sc.model_dump_json().encode()).digest(), None
 
 
 def scenario_document(sc: Scenario) -> dict[str, Any]:
@@ -852,12 +1038,8 @@ def scenario_document(sc: Scenario) -> dict[str, Any]:
     return plain
 
 
-def _unchanged(then: Any, now: Any) -> bool:
-    if isinstance(then, tuple) != isinstance(now, tuple):
-        return False
-    if isinstance(then, tuple):
-        return bool(then[0] == now[0] and then[1] is now[1])
-    return bool(then == now)
+def _unchanged(then: tuple[bytes, Any], now: tuple[bytes, Any]) -> bool:
+    return then[0] == now[0] and then[1] is now[1]
 
 
 def _strip_none(data: Any) -> Any:
