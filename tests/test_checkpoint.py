@@ -1,7 +1,9 @@
-"""Checkpoint files are data: a zip of ``.npy`` arrays and a JSON manifest, nothing of
-which is executed. Crafted files (a pickle whose loading would create a marker file, an
-archive with an array of objects, a truncated or lying archive) are refused with a clear
-error, and the marker never appears."""
+"""Checkpoint and policy files are data: zips of ``.npy`` arrays (and a checkpoint's JSON
+manifest), read by one reader (``robosquad.fileio.ArrayArchive``), nothing of which is
+executed. Crafted files (a pickle whose loading would create a marker file, an archive
+with an array of objects, a truncated or lying archive, a zip bomb) are refused with a
+clear error before anything large is allocated or inflated, and the marker never
+appears."""
 
 from __future__ import annotations
 
@@ -182,3 +184,136 @@ def test_a_directory_or_device_is_refused(tmp_path):
     if os.path.exists("/dev/zero"):
         with pytest.raises(CheckpointError, match="regular file"):
             Checkpoint.load("/dev/zero")
+
+
+# --------------------------------------------------------------------------- the archive reader
+# robosquad.fileio.ArrayArchive reads checkpoints and policy files (np.savez archives)
+def _declare(data: bytes, member: str, size: int, crc: int | None = None) -> bytes:
+    """The archive ``data`` with ``member``'s declared unpacked size (and CRC) changed in
+    its local header and in the central directory: an archive that lies."""
+    import struct
+
+    out = bytearray(data)
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        local = z.getinfo(member).header_offset
+    assert out[local:local + 4] == b"PK\x03\x04"
+    struct.pack_into("<I", out, local + 22, size)
+    if crc is not None:
+        struct.pack_into("<I", out, local + 14, crc)
+    end = out.rfind(b"PK\x05\x06")
+    (pos,) = struct.unpack_from("<I", out, end + 16)
+    while out[pos:pos + 4] == b"PK\x01\x02":
+        n, e, c = struct.unpack_from("<HHH", out, pos + 28)
+        if out[pos + 46:pos + 46 + n].decode() == member:
+            struct.pack_into("<I", out, pos + 24, size)
+            if crc is not None:
+                struct.pack_into("<I", out, pos + 16, crc)
+        pos += 46 + n + e + c
+    return bytes(out)
+
+
+def _deflated_zeros(name: str, size: int) -> bytes:
+    """A zip whose one member inflates to ``size`` zero bytes (a zip bomb, ~1000:1)."""
+    buf = io.BytesIO()
+    info = zipfile.ZipInfo(name)
+    info.compress_type = zipfile.ZIP_DEFLATED
+    with zipfile.ZipFile(buf, "w") as z:
+        with z.open(info, "w") as fh:
+            zeros = bytes(1 << 20)
+            for _ in range(size >> 20):
+                fh.write(zeros)
+    return buf.getvalue()
+
+
+def test_a_zip_bomb_is_refused_from_its_directory_before_inflating(monkeypatch):
+    from robosquad.fileio import ArchiveError, ArrayArchive
+
+    bomb = _deflated_zeros("w1.npy", 96 << 20)
+    assert len(bomb) < (1 << 20)  # under 1 MB on disk, 96 MiB unpacked
+    opened = []
+    monkeypatch.setattr(zipfile.ZipFile, "open",
+                        lambda *a, **k: opened.append(a) or pytest.fail("a member was read"))
+    with pytest.raises(ArchiveError, match="more than 67108864 bytes.*'w1.npy' declares "
+                                           "100663296"):
+        ArrayArchive(bomb, max_unpacked=64 << 20)
+    assert not opened
+
+
+def test_a_member_that_holds_more_than_it_declares_is_not_inflated_past_it():
+    import zlib
+
+    from robosquad.fileio import ArchiveError, ArrayArchive
+
+    bomb = _deflated_zeros("w1.npy", 8 << 20)
+    for crc in (None, zlib.crc32(bytes(1000))):  # the CRC of the first 1000 bytes too
+        liar = _declare(bomb, "w1.npy", 1000, crc)
+        z = ArrayArchive(liar, max_unpacked=1 << 20)
+        with pytest.raises(ArchiveError, match="w1.npy"):
+            z.array("w1.npy")  # at most 1000 bytes inflated, then refused
+
+
+def test_a_stored_member_larger_than_its_file_is_refused(engine, tmp_path):
+    data = _declare(engine.checkpoint().to_bytes(), "manifest.json", 1 << 30)
+    f = tmp_path / "liar.ckpt"
+    f.write_bytes(data)
+    with pytest.raises(CheckpointError, match="liar.ckpt: not a robosquad checkpoint: "
+                                              "member 'manifest.json' is larger than the file"):
+        Checkpoint.load(f)
+
+
+# --------------------------------------------------------------------------- policy files
+def _policy(tmp_path) -> tuple[dict, object]:
+    from robosquad.envs.observation import ObservationLayout
+    from robosquad.envs.policy import FEATURES, save_policy
+
+    rng = np.random.default_rng(0)
+    params = {"w1": rng.normal(size=(len(FEATURES), 4)), "b1": np.zeros(4),
+              "w2": rng.normal(size=(4, 2)), "b2": np.zeros(2)}
+    layout = ObservationLayout(agents=np.array([1]), max_leaders=1, obstacle_slots=2,
+                               edge_of=np.zeros((1, 1), dtype=np.int64))
+    save_policy(tmp_path / "good.npz", params, layout)
+    return params, layout
+
+
+def test_a_policy_file_round_trips(tmp_path):
+    from robosquad.envs.policy import load_policy
+
+    params, layout = _policy(tmp_path)
+    data = load_policy(tmp_path / "good.npz")
+    for k, v in params.items():
+        np.testing.assert_array_equal(data[k], v)
+    assert int(data["observation_size"]) == layout.size and str(data["action"]) == "velocity"
+
+
+def test_hostile_policy_files_are_refused_and_run_nothing(tmp_path):
+    from robosquad.controllers import ControllerError
+    from robosquad.envs.policy import load_policy
+
+    _policy(tmp_path)
+    marker = tmp_path / "marker"
+    cases = {}
+    cases["pickle"] = pickle.dumps(_Marker(str(marker)))
+    buf = io.BytesIO()  # np.savez pickles an array of objects into its member
+    np.savez(buf, w1=np.array([_Marker(str(marker))], dtype=object))
+    cases["objects"] = buf.getvalue()
+    cases["bomb"] = _deflated_zeros("w1.npy", 80 << 20)
+    with zipfile.ZipFile(tmp_path / "good.npz") as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    cases["truncated"] = (tmp_path / "good.npz").read_bytes()[:300]
+    hdr = io.BytesIO()
+    np.lib.format.write_array_header_1_0(
+        hdr, {"descr": "<f8", "fortran_order": False, "shape": (10**12,)})
+    cases["huge header"] = _archive({**members, "w1.npy": hdr.getvalue()})
+    want = {"pickle": "pickles are not read", "objects": "Python objects",
+            "bomb": "unpack to more than", "truncated": "not a readable zip archive",
+            "huge header": "header says"}
+    for case, payload in cases.items():
+        f = tmp_path / f"{case}.npz"
+        f.write_bytes(payload)
+        with pytest.raises(ControllerError, match=want[case]) as err:
+            load_policy(f)
+        assert err.value.field_path == "controller.laws.policy.weights"
+        assert str(f) in str(err.value)
+    assert not marker.exists()
+    with pytest.raises(ControllerError, match="expected a regular file"):
+        load_policy("/dev/zero")

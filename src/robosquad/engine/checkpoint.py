@@ -3,7 +3,8 @@
 A checkpoint file is a zip archive of uncompressed members: ``manifest.json`` (the
 format name and version, the scenario's digest, the seeds, the events applied and
 the goal leaders' plans, all plain JSON) and one ``.npy`` array per member named
-in the manifest, read with ``allow_pickle=False``. Nothing in the file is
+in the manifest, read by :class:`robosquad.fileio.ArrayArchive` (no pickle, no
+objects, sizes checked before anything is read). Nothing in the file is
 executed or unpickled: a crafted pickle, an array of Python objects, a truncated
 archive or a manifest that is not what this version writes is refused with a
 :class:`CheckpointError` that names the file and what was wrong.
@@ -24,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ..fileio import ArchiveError, ArrayArchive
 from ..scenario.model import Scenario
 from .goals import Block, Navigation
 from .state import State
@@ -33,8 +35,8 @@ __all__ = ["FORMAT", "VERSION", "Checkpoint", "CheckpointError", "scenario_diges
 #: what ``manifest.json`` calls the format, and the version this module writes and reads
 FORMAT = "robosquad-checkpoint"
 VERSION = 1
-#: the largest checkpoint read, bytes; the members are stored uncompressed, so no member
-#: can unpack to more than the file holds
+#: the largest checkpoint read, bytes, and the most its members may unpack to (they are
+#: stored uncompressed: no member can unpack to more than the file holds)
 MAX_CHECKPOINT_BYTES = 1 << 31
 _MANIFEST = "manifest.json"
 _MAX_MANIFEST_BYTES = 64 * 1024 * 1024
@@ -123,7 +125,7 @@ class Checkpoint:
     def from_bytes(cls, data: bytes, name: str = "checkpoint") -> Checkpoint:
         try:
             return _read(data)
-        except CheckpointError as exc:
+        except (CheckpointError, ArchiveError) as exc:
             raise CheckpointError(f"{name}: not a robosquad checkpoint: {exc}") from None
         except (zipfile.BadZipFile, ValueError, KeyError, TypeError, OSError, EOFError,
                 RecursionError) as exc:
@@ -148,18 +150,10 @@ def _expect(cond: bool, what: str) -> None:
 
 
 def _read(data: bytes) -> Checkpoint:
-    _expect(data[:4] == b"PK\x03\x04",
-            "expected a zip archive of arrays (this is not one; pickles are not read)")
-    with zipfile.ZipFile(io.BytesIO(data)) as z:
-        infos = {i.filename: i for i in z.infolist()}
-        _expect(_MANIFEST in infos, f"no {_MANIFEST}")
-        for i in infos.values():
-            _expect(i.compress_type == zipfile.ZIP_STORED,
-                    f"member {i.filename!r} is compressed (checkpoints store members as is)")
-            _expect(i.file_size <= len(data), f"member {i.filename!r} is larger than the file")
-        _expect(infos[_MANIFEST].file_size <= _MAX_MANIFEST_BYTES, "manifest too large")
+    with ArrayArchive(data, max_unpacked=MAX_CHECKPOINT_BYTES, compressed=False) as z:
+        _expect(_MANIFEST in z.members, f"no {_MANIFEST}")
         try:
-            m = json.loads(z.read(_MANIFEST).decode("utf-8"))
+            m = json.loads(z.read(_MANIFEST, _MAX_MANIFEST_BYTES).decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise CheckpointError(f"{_MANIFEST} is not JSON ({exc})") from None
         _expect(isinstance(m, dict) and m.get("format") == FORMAT,
@@ -173,10 +167,8 @@ def _read(data: bytes) -> Checkpoint:
         arrays: dict[str, np.ndarray] = {}
         for n in names:
             member = f"{n}.npy"
-            _expect(member in infos, f"array {n!r} is missing")
-            a = _array(z.read(member), n)
-            _expect(not a.dtype.hasobject, f"array {n!r} holds Python objects")
-            arrays[n] = a
+            _expect(member in z.members, f"array {n!r} is missing")
+            arrays[n] = z.array(member, n)
     digest = m.get("scenario_digest")
     _expect(isinstance(digest, str) and len(digest) == 64, "scenario_digest must be a digest")
     seeds = m.get("seeds")
@@ -219,35 +211,6 @@ def _read(data: bytes) -> Checkpoint:
         scenario_digest=digest, seeds=tuple(seeds), state=state.to_bytes(),
         switches=group("switches/"), noise=group("noise/"),
         events=tuple((int(t), ev) for t, ev in events), events_done=done, paths=paths)
-
-
-def _array(raw: bytes, name: str) -> np.ndarray:
-    """One ``.npy`` member, its header checked against its length before anything is
-    allocated (a header may claim any shape)."""
-    fh = io.BytesIO(raw)
-    try:
-        version = np.lib.format.read_magic(fh)
-        if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
-        elif version == (2, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
-        else:
-            raise ValueError(f"npy format version {version} is not read")
-    except ValueError as exc:
-        raise CheckpointError(f"array {name!r}: {exc}") from None
-    _expect(not dtype.hasobject, f"array {name!r} holds Python objects")
-    count = 1
-    for d in shape:
-        count *= int(d)
-    _expect(count * dtype.itemsize == len(raw) - fh.tell(),
-            f"array {name!r}: its header says {list(shape)} {dtype}, the member holds "
-            f"{len(raw) - fh.tell()} bytes of data (truncated or padded)")
-    fh.seek(0)
-    try:
-        a = np.lib.format.read_array(fh, allow_pickle=False)
-    except ValueError as exc:
-        raise CheckpointError(f"array {name!r}: {exc}") from None
-    return np.asarray(a)
 
 
 # --------------------------------------------------------------------------- navigation

@@ -31,7 +31,7 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from ..controllers import Command, Context, ControllerError, Percepts, register
-from ..fileio import atomic_write_with
+from ..fileio import ArchiveError, ArrayArchive, InputFileError, atomic_write_with, read_bounded
 from .observation import (
     OBSERVATION_NEEDS,
     OBSTACLE_FIELDS,
@@ -45,6 +45,9 @@ FEATURES = ("p_x", "p_y", "ff_x", "ff_y", "v", "omega", "rep_x", "rep_y", "blind
 #: the length scale of the obstacle summary, m (a robot's size)
 REPULSION_SCALE = 0.3
 FORMAT = 2  # 2: "force" actions act through the dynamics (v + F dt / m)
+#: the largest policy file read, and the most its arrays may unpack to, bytes (a policy
+#: of a thousand hidden units is under 100 kB)
+MAX_POLICY_BYTES = 64 * 1024 * 1024
 
 
 def features(obs: np.ndarray, layout: ObservationLayout) -> np.ndarray:
@@ -111,14 +114,19 @@ def resolve_weights(path: str | os.PathLike[str]) -> str | os.PathLike[str]:
 def load_policy(path: str | os.PathLike[str],
                 field: str = "controller.laws.policy.weights") -> dict[str, Any]:
     """The arrays and settings of a policy file; :class:`ControllerError` naming
-    ``field`` when it cannot be read or is not a policy."""
+    ``field`` when it cannot be read or is not a policy. The file is data only: read
+    by :class:`robosquad.fileio.ArrayArchive` (no pickle, no arrays of objects, at most
+    :data:`MAX_POLICY_BYTES` read and unpacked, a zip bomb refused before inflating)."""
     path = resolve_weights(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise ControllerError(field, f"no such file: {os.fspath(path)!r}") from None
-    except (OSError, ValueError) as exc:
+        raw = read_bounded(path, MAX_POLICY_BYTES)
+    except InputFileError as exc:
+        what = "no such file" if str(exc) == "file not found" else str(exc)
+        raise ControllerError(field, f"{what}: {os.fspath(path)!r}") from None
+    try:
+        with ArrayArchive(raw, max_unpacked=MAX_POLICY_BYTES) as z:
+            data = {m[: -len(".npy")]: z.array(m) for m in z.members if m.endswith(".npy")}
+    except ArchiveError as exc:
         raise ControllerError(field, f"{os.fspath(path)!r} is not a policy file (.npz): "
                               f"{exc}") from None
     need = ("w1", "b1", "w2", "b2", "format", "observation_size", "obstacle_slots", "action")
