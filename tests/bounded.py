@@ -1,10 +1,13 @@
 """Commands run as a hostile input would run them: ``python -m robosquad.cli`` in a
 subprocess under an address-space limit (``RLIMIT_AS``) and a wall-clock timeout, so
 that a regression fails the test instead of taking the machine down; and the check that
-a command failed as a user error (exit 2, a message, no traceback)."""
+a command failed as a user error (exit 2, a message, no traceback). Files that only the
+Python API reads (checkpoints, policy files) go through :func:`loads`: a loader called
+on each file in such a subprocess."""
 
 from __future__ import annotations
 
+import json
 import os
 import resource
 import subprocess
@@ -36,6 +39,44 @@ def cli(*args: str, timeout: float = TIMEOUT, **kw) -> subprocess.CompletedProce
         cwd=kw.pop("cwd", ROOT),
         **kw,
     )
+
+
+#: what :func:`loads` runs: the loader named as ``module:attribute.path`` called on each
+#: file given, one JSON line per file (the exception's class and message, or none)
+_LOADS = """
+import importlib, json, sys
+module, _, attr = sys.argv[1].partition(":")
+load = importlib.import_module(module)
+for part in attr.split("."):
+    load = getattr(load, part)
+for path in sys.argv[2:]:
+    try:
+        load(path)
+        out = {"error": None, "message": ""}
+    except Exception as exc:  # a MemoryError too: reported, and the test fails on it
+        out = {"error": type(exc).__name__, "message": str(exc)}
+    print(json.dumps(out), flush=True)
+"""
+
+
+def loads(loader: str, *paths: str | os.PathLike[str], timeout: float = 60) -> list[dict]:
+    """``loader`` (``"robosquad.engine.checkpoint:Checkpoint.load"``) called on each file
+    in one subprocess under the memory limit and ``timeout``: per file, ``{"error": the
+    exception's class name or None, "message": its text}``."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.run(
+        [sys.executable, "-c", _LOADS, loader, *map(os.fspath, paths)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        preexec_fn=_limit_memory,
+        env=env,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 0, f"exit {proc.returncode}:\n{proc.stdout}{proc.stderr}"
+    results = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
+    assert len(results) == len(paths), proc.stdout + proc.stderr
+    return results
 
 
 def clean_failure(proc: subprocess.CompletedProcess[str]) -> str:

@@ -20,6 +20,23 @@ import robosquad as rs
 from robosquad.engine import Checkpoint, Engine
 from robosquad.engine.checkpoint import CheckpointError
 
+from .bounded import loads
+
+CHECKPOINT = "robosquad.engine.checkpoint:Checkpoint.load"
+POLICY = "robosquad.envs.policy:load_policy"
+
+
+def refused(loader: str, *cases: tuple[os.PathLike | str, str], error: str) -> None:
+    """Each (file, pattern): ``loader`` refuses the file with an ``error`` whose message
+    matches the pattern, in a subprocess under the 2 GiB memory limit and a time limit
+    (tests/bounded.py)."""
+    import re
+
+    results = loads(loader, *(f for f, _ in cases))
+    for (f, pattern), got in zip(cases, results, strict=True):
+        assert got["error"] == error, (f, got)
+        assert re.search(pattern, got["message"], re.S), (pattern, got["message"])
+
 SCENARIO = {
     "schema_version": 1,
     "simulation": {"dt": 0.1, "steps": 20, "seed": 4},
@@ -68,6 +85,7 @@ def test_round_trip_continues_bit_for_bit(engine, tmp_path):
     np.testing.assert_array_equal(from_file.state.keys, in_memory.state.keys)
 
 
+@pytest.mark.slow  # a subprocess under the memory and time limits
 def test_a_pickle_is_refused_and_runs_nothing(tmp_path):
     marker = tmp_path / "marker"
     bad = tmp_path / "evil.ckpt"
@@ -76,8 +94,8 @@ def test_a_pickle_is_refused_and_runs_nothing(tmp_path):
     probe = tmp_path / "probe"
     pickle.loads(pickle.dumps(_Marker(str(probe)))).close()
     assert probe.exists()
-    with pytest.raises(CheckpointError, match="evil.ckpt: not a robosquad checkpoint.*zip"):
-        Checkpoint.load(bad)
+    refused(CHECKPOINT, (bad, "evil.ckpt: not a robosquad checkpoint.*zip"),
+            error="CheckpointError")
     assert not marker.exists()
 
 
@@ -100,33 +118,36 @@ def _object_npy(marker: str) -> bytes:
     return buf.getvalue()
 
 
+@pytest.mark.slow  # a subprocess under the memory and time limits
 def test_an_array_of_objects_is_refused_and_runs_nothing(engine, tmp_path):
     marker = tmp_path / "marker"
     m = _members(engine.checkpoint())
     m["state/x.npy"] = _object_npy(str(marker))
     f = tmp_path / "objects.ckpt"
     f.write_bytes(_archive(m))
-    with pytest.raises(CheckpointError, match="state/x.*Python objects"):
-        Checkpoint.load(f)
     # np.savez of objects is refused the same way
     buf = io.BytesIO()
     np.savez(buf, manifest=np.array([_Marker(str(marker))], dtype=object))
-    f.write_bytes(buf.getvalue())
-    with pytest.raises(CheckpointError, match="not a robosquad checkpoint"):
-        Checkpoint.load(f)
+    g = tmp_path / "savez.ckpt"
+    g.write_bytes(buf.getvalue())
+    refused(CHECKPOINT, (f, "state/x.*Python objects"), (g, "not a robosquad checkpoint"),
+            error="CheckpointError")
     assert not marker.exists()
 
 
-@pytest.mark.parametrize("cut", [10, 200, 0.5, -30])
-def test_a_truncated_file_is_refused(engine, tmp_path, cut):
+@pytest.mark.slow  # a subprocess under the memory and time limits
+def test_a_truncated_file_is_refused(engine, tmp_path):
     data = engine.checkpoint().to_bytes()
-    n = int(len(data) * cut) if isinstance(cut, float) else cut
-    f = tmp_path / "cut.ckpt"
-    f.write_bytes(data[:n])
-    with pytest.raises(CheckpointError, match="cut.ckpt: not a robosquad checkpoint"):
-        Checkpoint.load(f)
+    cases = []
+    for k, cut in enumerate([10, 200, 0.5, -30]):
+        n = int(len(data) * cut) if isinstance(cut, float) else cut
+        f = tmp_path / f"cut{k}.ckpt"
+        f.write_bytes(data[:n])
+        cases.append((f, f"cut{k}.ckpt: not a robosquad checkpoint"))
+    refused(CHECKPOINT, *cases, error="CheckpointError")
 
 
+@pytest.mark.slow  # a subprocess under the memory and time limits
 def test_a_header_that_claims_a_huge_array_is_refused_before_allocating(engine, tmp_path):
     m = _members(engine.checkpoint())
     hdr = io.BytesIO()
@@ -135,33 +156,37 @@ def test_a_header_that_claims_a_huge_array_is_refused_before_allocating(engine, 
     m["state/x.npy"] = b"\x93NUMPY\x01\x00" + hdr.getvalue()[8:] + b"\0" * 64
     f = tmp_path / "huge.ckpt"
     f.write_bytes(_archive(m))
-    with pytest.raises(CheckpointError, match="state/x.*header says"):
-        Checkpoint.load(f)
+    refused(CHECKPOINT, (f, "state/x.*header says"), error="CheckpointError")
 
 
-@pytest.mark.parametrize("edit, match", [
-    (lambda m: m.update(version=2), "version 2"),
-    (lambda m: m.update(format="other"), "format"),
-    (lambda m: m.update(seeds=["1"]), "seeds"),
-    (lambda m: m.update(events_done=99), "events_done"),
-    (lambda m: m["arrays"].append("state/extra"), "missing"),
-])
-def test_a_manifest_that_is_not_ours_is_refused(engine, tmp_path, edit, match):
-    m = _members(engine.checkpoint())
-    man = json.loads(m["manifest.json"])
-    edit(man)
-    m["manifest.json"] = json.dumps(man).encode()
-    f = tmp_path / "m.ckpt"
-    f.write_bytes(_archive(m))
-    with pytest.raises(CheckpointError, match=match):
-        Checkpoint.load(f)
+@pytest.mark.slow  # a subprocess under the memory and time limits
+def test_a_manifest_that_is_not_ours_is_refused(engine, tmp_path):
+    edits = [
+        (lambda m: m.update(version=2), "version 2"),
+        (lambda m: m.update(format="other"), "format"),
+        (lambda m: m.update(seeds=["1"]), "seeds"),
+        (lambda m: m.update(events_done=99), "events_done"),
+        (lambda m: m["arrays"].append("state/extra"), "missing"),
+    ]
+    cases = []
+    for k, (edit, match) in enumerate(edits):
+        m = _members(engine.checkpoint())
+        man = json.loads(m["manifest.json"])
+        edit(man)
+        m["manifest.json"] = json.dumps(man).encode()
+        f = tmp_path / f"m{k}.ckpt"
+        f.write_bytes(_archive(m))
+        cases.append((f, match))
+    refused(CHECKPOINT, *cases, error="CheckpointError")
 
 
+@pytest.mark.slow  # a subprocess under the memory and time limits
 def test_compressed_members_are_refused(engine, tmp_path):
     f = tmp_path / "z.ckpt"
     f.write_bytes(_archive(_members(engine.checkpoint()), zipfile.ZIP_DEFLATED))
-    with pytest.raises(CheckpointError, match="compressed"):
-        Checkpoint.load(f)
+    g = tmp_path / "bomb.ckpt"  # a deflated member of 96 MiB of zeros
+    g.write_bytes(_deflated_zeros("manifest.json", 96 << 20))
+    refused(CHECKPOINT, (f, "compressed"), (g, "compressed"), error="CheckpointError")
 
 
 def test_arrays_that_do_not_fit_the_scenario_are_refused_before_a_tick(engine, tmp_path):
@@ -178,12 +203,15 @@ def test_arrays_that_do_not_fit_the_scenario_are_refused_before_a_tick(engine, t
     assert other.state.step == 0
 
 
+@pytest.mark.slow  # a subprocess under the memory and time limits
 def test_a_directory_or_device_is_refused(tmp_path):
-    with pytest.raises(CheckpointError, match="directory"):
-        Checkpoint.load(tmp_path)
+    cases = [(tmp_path, "directory")]
     if os.path.exists("/dev/zero"):
-        with pytest.raises(CheckpointError, match="regular file"):
-            Checkpoint.load("/dev/zero")
+        cases.append(("/dev/zero", "regular file"))
+    fifo = tmp_path / "fifo.ckpt"
+    os.mkfifo(fifo)
+    cases.append((fifo, "regular file"))
+    refused(CHECKPOINT, *cases, error="CheckpointError")
 
 
 # --------------------------------------------------------------------------- the archive reader
@@ -252,13 +280,13 @@ def test_a_member_that_holds_more_than_it_declares_is_not_inflated_past_it():
             z.array("w1.npy")  # at most 1000 bytes inflated, then refused
 
 
+@pytest.mark.slow  # a subprocess under the memory and time limits
 def test_a_stored_member_larger_than_its_file_is_refused(engine, tmp_path):
     data = _declare(engine.checkpoint().to_bytes(), "manifest.json", 1 << 30)
     f = tmp_path / "liar.ckpt"
     f.write_bytes(data)
-    with pytest.raises(CheckpointError, match="liar.ckpt: not a robosquad checkpoint: "
-                                              "member 'manifest.json' is larger than the file"):
-        Checkpoint.load(f)
+    refused(CHECKPOINT, (f, "liar.ckpt: not a robosquad checkpoint: member 'manifest.json' "
+                            "is larger than the file"), error="CheckpointError")
 
 
 # --------------------------------------------------------------------------- policy files
@@ -285,6 +313,7 @@ def test_a_policy_file_round_trips(tmp_path):
     assert int(data["observation_size"]) == layout.size and str(data["action"]) == "velocity"
 
 
+@pytest.mark.slow  # a subprocess under the memory and time limits
 def test_hostile_policy_files_are_refused_and_run_nothing(tmp_path):
     from robosquad.controllers import ControllerError
     from robosquad.envs.policy import load_policy
@@ -307,13 +336,16 @@ def test_hostile_policy_files_are_refused_and_run_nothing(tmp_path):
     want = {"pickle": "pickles are not read", "objects": "Python objects",
             "bomb": "unpack to more than", "truncated": "not a readable zip archive",
             "huge header": "header says"}
+    files = []
     for case, payload in cases.items():
         f = tmp_path / f"{case}.npz"
         f.write_bytes(payload)
-        with pytest.raises(ControllerError, match=want[case]) as err:
-            load_policy(f)
-        assert err.value.field_path == "controller.laws.policy.weights"
-        assert str(f) in str(err.value)
+        files.append((f, f"controller.laws.policy.weights.*{f}.*{want[case]}"))
+    fifo = tmp_path / "fifo.npz"
+    os.mkfifo(fifo)
+    files += [("/dev/zero", "expected a regular file"), (fifo, "expected a regular file")]
+    refused(POLICY, *files, error="ControllerError")
     assert not marker.exists()
-    with pytest.raises(ControllerError, match="expected a regular file"):
-        load_policy("/dev/zero")
+    with pytest.raises(ControllerError, match="pickles are not read") as err:
+        load_policy(tmp_path / "pickle.npz")  # in this process too: the field it names
+    assert err.value.field_path == "controller.laws.policy.weights"
