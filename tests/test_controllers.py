@@ -346,6 +346,44 @@ def test_split_neighbor_following_equals_the_fused_tick(law, communication):
     assert (fused.state.x - compile_team(rs.load_scenario(sc)).pose0[:, 0]).min() > 1.5
 
 
+def test_far_readings_deferred_on_the_fused_tick_give_the_split_bits(law):
+    """The fused tick leaves out the bearing and the draw of an obstacle reading beyond
+    the avoid reach (radius + influence, plus the largest distance error); the split
+    tick senses every reading in full. A latched escape reads the nearest reading's
+    bearing whatever its distance: with a 3 m sensor the octagon stays in range, beyond
+    the reach, while the escape is still latched, and those ticks must agree too."""
+    law("nf-split", NFSplit)
+    sc = column(steps=300, n=3, noise=1e-4)
+    sc["robots"][0]["path"] = {"mode": "position-speed",
+                               "segments": [{"to": [6.0, 0.0], "speed": 0.2}]}
+    sc["world"] = {"obstacles": [
+        {"ngon": {"center": [3.0, 0.0], "radius": 0.6, "sides": 8, "rotation": 22.5}},
+        {"ngon": {"center": [1.5, 2.2], "radius": 0.3, "sides": 5}},
+    ]}
+    sc["sensing"]["obstacle"] = {"range": 3.0, "distance_variance": 1e-4,
+                                 "angle_variance": 1e-3}
+    sc["actuator"] = {"motion_error": 0.02}
+    fused = Engine(rs.load_scenario(sc), seeds=[1, 2, 5])
+    sc["controller"] = {**sc["controller"], "law": "nf-split"}
+    split = Engine(rs.load_scenario(sc), seeds=[1, 2, 5])
+    assert fused.model.fused and not split.model.fused
+    latched_far = 0
+    for _ in range(300):
+        side = fused.state.memory[NF]["escape_side"]
+        ia, ib = fused.step(), split.step()
+        for f in ("avoid_force", "escape_force", "total_force", "obstacle_readings",
+                  "formation_force", "contacts"):
+            assert np.array_equal(getattr(ia, f), getattr(ib, f)), f
+        # an escape latched before this tick, no reading pushing, some in range
+        latched_far += int(np.sum((side != 0) & (np.abs(ia.avoid_force).sum(axis=-1) == 0)
+                                  & (ia.obstacle_readings > 0)))
+    for f in ("x", "y", "theta", "v", "omega", "wheel_left", "wheel_right", "odometry"):
+        assert np.array_equal(getattr(fused.state, f), getattr(split.state, f)), f
+    for k, arr in fused.state.memory[NF].items():
+        assert np.array_equal(arr, split.state.memory["nf-split"][k]), k
+    assert latched_far > 0
+
+
 @pytest.fixture(scope="module")
 def compiled_law():
     """The compiled example law of docs/controllers.md, executed as written."""

@@ -50,6 +50,8 @@ from ..engine.kernels import (
     SW_PREDICTION,
     W_AVOID,
     W_GOAL,
+    complete_reading,
+    norm,
     wrap_angle,
 )
 
@@ -66,7 +68,7 @@ def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b
     y1p = -prev_x * s + prev_y * c + (a * s - b * c)  # eq. 3.20
     dx = bx - x1p
     dy = by - y1p
-    moved = math.hypot(dx, dy)
+    moved = norm(dx, dy)
     if visible and prev_valid and moved > sc[STATIONARY]:
         return math.atan2(dy, dx), moved / sc[DT]  # 3.21; 3.22 with the missing / dt
     # standing still: its world heading is unchanged, beta turns by our own rotation
@@ -134,7 +136,7 @@ def estimate_window(r, e, bx, by, visible, hist, count, o_hist, o_count, tick, b
         sty += dt_k * (o_hist[r, e, k, 1] - my)
     vx = stx / stt  # per tick
     vy = sty / stt
-    step = math.hypot(vx, vy)
+    step = norm(vx, vy)
     if step > sc[STATIONARY]:
         return math.atan2(vy, vx), step / sc[DT]
     return wrap_angle(beta_prev - th), 0.0
@@ -154,7 +156,7 @@ def formation_force(bx, by, beta, v_lead, d2, cos_g, sin_g, k_c, predict, sc):
     sbg = sb * cos_g + cb * sin_g
     px = d2 * cbg + bx + dc * cb  # 3.7 / 3.14
     py = d2 * sbg + by + dc * sb  # 3.8 / 3.15
-    d3 = math.hypot(px, py)  # 3.9
+    d3 = norm(px, py)  # 3.9
     scale = sc[F_MAX] / max(d3, sc[R_CTRL])  # 3.11 along psi = atan2(py, px) (3.10)
     return px * scale, py * scale, px, py, dc
 
@@ -165,7 +167,7 @@ def goal_force(ux, uy, mass, sc):
     gain = mass / sc[DT]
     fx = gain * ux
     fy = gain * uy
-    mag = math.hypot(fx, fy)
+    mag = norm(fx, fy)
     if mag > sc[F_MAX]:
         cap = sc[F_MAX] / mag
         fx *= cap
@@ -173,14 +175,29 @@ def goal_force(ux, uy, mass, sc):
     return fx, fy
 
 
+@njit(_nrt=False, inline="always")
+def avoid_reach(i, rp, sc):
+    """How far robot i's avoid behavior reads an obstacle reading in full: a reading
+    measuring beyond radius + influence pushes with exactly zero (the offer's
+    ``reading_reach``, see :class:`robosquad.law.Fused`); its bearing is asked for
+    only when it may be the nearest one an escape needs (:func:`combine_behaviors`)."""
+    return rp[i, RADIUS] + sc[AVOID_INFLUENCE]
+
+
 @jit
 def avoid_force(dist, bear, start, count, radius, sc):
-    """Sum of repulsions (4.3.2 C) and the nearest reading's bearing (NaN: none)."""
+    """Sum of repulsions (4.3.2 C), the nearest reading's bearing (NaN: none) and the
+    number of deferred readings (bearing NaN, beyond :func:`avoid_reach`: they push with
+    zero, and they are left out of the nearest)."""
     sx = 0.0
     sy = 0.0
     nd = np.inf
     nb = np.nan
+    deferred = 0
     for q in range(start, start + count):
+        if bear[q] != bear[q]:
+            deferred += 1
+            continue
         clear = dist[q] - radius
         mag = sc[AVOID_MAX] * min(max(1.0 - clear / sc[AVOID_INFLUENCE], 0.0), 1.0)
         if mag != 0.0:  # adding a signed zero changes no sum: skip its cos and sin
@@ -189,7 +206,21 @@ def avoid_force(dist, bear, start, count, radius, sc):
         if dist[q] < nd:  # first reading wins a tie (key order)
             nd = dist[q]
             nb = bear[q]
-    return sx, sy, nb
+    return sx, sy, nb, deferred
+
+
+@njit(_nrt=False, inline="always")
+def nearest_bearing(r, i, readings):
+    """The bearing of robot i's nearest reading (first of equal distances, NaN: none),
+    deferred readings completed (:func:`robosquad.engine.kernels.complete_reading`)."""
+    nd = np.inf
+    nb = np.nan
+    for q in range(readings[3], readings[3] + readings[4]):
+        d, b = complete_reading(readings, r, i, q)
+        if d < nd:
+            nd = d
+            nb = b
+    return nb
 
 
 @jit
@@ -197,14 +228,14 @@ def escape(ax, ay, rx, ry, nearest, side, avoid_on, sc):
     """Local-minimum escape (4.3.2 D): a sideways push, latched until clear."""
     has = not math.isnan(nearest)
     nb = nearest if has else 0.0
-    a = math.hypot(ax, ay)
+    a = norm(ax, ay)
     if side != 0.0:
         if not has or a == 0.0:
             side = 0.0
         elif abs(wrap_angle(math.atan2(ay, ax) - nb)) >= sc[CLEAR_ANGLE]:
             side = 0.0
-    rep = math.hypot(rx, ry)
-    total = math.hypot(ax + rx, ay + ry)
+    rep = norm(rx, ry)
+    total = norm(ax + rx, ay + ry)
     if side == 0.0 and avoid_on and has and rep > 0 and a > 0 and total < sc[STAGNATION] * a:
         cross = ax * math.sin(nb) - ay * math.cos(nb)
         side = -1.0 if cross > 0 else 1.0
@@ -231,13 +262,12 @@ def nf_stage(r, i, tick, ux, uy, heading, readings, percepts, memory, memory_out
     """Neighbor following's stage in the engine's per-robot signature
     (:class:`robosquad.law.Fused`): the memory tuples in
     :attr:`NeighborFollowing.MEMORY`'s order."""
-    _rk, rd, rb, rs, rn = readings
     d1m, am, _inr, vis, beta_c, v_c, odo, hold = percepts
     held, prev_meas, prev_valid, beta_mem, esc, reck, blind_t, held_hd, hist, hist_n = memory
     (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc, o_reck, o_blind_t, o_held_hd,
      o_hist, o_hist_n) = memory_out
-    return nf_robot(r, i, ux, uy, rs, rn, heading, tick,
-                    (d1m, am, vis, beta_c, v_c, rd, rb, odo, hold),
+    return nf_robot(r, i, ux, uy, readings, heading, tick,
+                    (d1m, am, vis, beta_c, v_c, odo, hold),
                     (held, prev_meas, prev_valid, beta_mem, esc),
                     (o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc),
                     (reck, blind_t, held_hd, hist, hist_n),
@@ -245,21 +275,22 @@ def nf_stage(r, i, tick, ux, uy, heading, readings, percepts, memory, memory_out
 
 
 @njit(_nrt=False, inline="always")
-def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, blind_mem,
+def nf_robot(r, i, ux, uy, readings, heading, tick, percepts, memory, memory_out, blind_mem,
              blind_out, static, info):
     """Neighbor following for robot i of replica r: keep formation with prediction and
     estimation over its leaders (3.7-3.22, 3.3), the blind rule (4.3.2 B), goal, avoid,
     escape, summed (4.1). Returns the total force and whether a leader was seen.
 
     The arrays come in tuples (few arguments, so numba can inline the call):
-    percepts (d1m, am, vis, beta_c, v_c, rd, rb, odo, hold), its readings rd, rb[rs : rs + rn];
+    percepts (d1m, am, vis, beta_c, v_c, odo, hold); its obstacle readings as the stage gets
+    them (:class:`robosquad.law.Fused`, with the sixth entry of ``reading_reach``);
     memory and memory_out (held, prev_meas, prev_valid, beta_mem, esc); blind_mem and
     blind_out (reckoned, blind_ticks, held_heading, history, history_count); static
     (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight); info (i_form, i_goal,
     i_avoid, i_esc, i_pp, i_beta, i_shift). ``heading`` is the robot's compass reading
     (used by the hold-world rule only).
     """
-    d1m, am, vis, beta_c, v_c, rd, rb, odo, hold = percepts
+    d1m, am, vis, beta_c, v_c, odo, hold = percepts
     held, prev_meas, prev_valid, beta_mem, esc = memory
     o_held, o_prev_meas, o_prev_valid, o_beta_mem, o_esc = memory_out
     reck, blind_t, held_hd, hist, hist_n = blind_mem
@@ -308,7 +339,7 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
         i_pp[r, e, 0] = px
         i_pp[r, e, 1] = py
         if eweight[e] > 0.0 and vis[r, e] and (vl * sc[DT] > sc[STATIONARY]
-                                                or math.hypot(px, py) >= sc[SETTLE]):
+                                                or norm(px, py) >= sc[SETTLE]):
             still = False
         i_beta[r, e] = beta
         i_shift[r, e] = dc
@@ -401,20 +432,22 @@ def nf_robot(r, i, ux, uy, rs, rn, heading, tick, percepts, memory, memory_out, 
     # arrival (docs/model.md): the group leader holds at its last goal; a follower
     # rests once every leader it sees stands still and its desired point is near
     rest = hold[r, i] and (seen and still if has_leaders[i] else True)
-    tx, ty, o_esc[r, i] = combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, esc[r, i],
+    tx, ty, o_esc[r, i] = combine_behaviors(r, i, ffx, ffy, ux, uy, readings, esc[r, i],
                                             rp, sc, sw, has_leaders, rest,
                                             (i_form, i_goal, i_avoid, i_esc))
     return tx, ty, seen
 
 
 @njit(_nrt=False, inline="always")
-def combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, side, rp, sc, sw, has_leaders,
+def combine_behaviors(r, i, ffx, ffy, ux, uy, readings, side, rp, sc, sw, has_leaders,
                       rest, info):
     """Formation force (ffx, ffy) plus goal, avoid obstacle and local-minimum escape
     (4.3.2 A, C, D), summed by eq. 4.1 with the formation weight 1. Shared by every
     control law that keeps formation by a force (the built-in one and the baselines).
     Returns the total force and the escape side after this tick; writes the four
-    behavior forces into ``info`` (i_form, i_goal, i_avoid, i_esc).
+    behavior forces into ``info`` (i_form, i_goal, i_avoid, i_esc). ``readings``: the
+    obstacle readings as a fused stage offering ``reading_reach`` gets them (key,
+    distance, bearing, first, count, deferred; :class:`robosquad.law.Fused`).
 
     ``rest`` (the arrival rule, docs/model.md "Arrival"): a group leader that holds at
     its last goal, or a follower its law lets rest there, asks for no motion: every
@@ -434,7 +467,13 @@ def combine_behaviors(r, i, ffx, ffy, ux, uy, rd, rb, rs, rn, side, rp, sc, sw, 
         gx *= sc[W_GOAL]
         gy *= sc[W_GOAL]
     avoid_on = sw[i, SW_AVOID]
-    avx, avy, nearest = avoid_force(rd, rb, rs, rn, rp[i, RADIUS], sc)
+    avx, avy, nearest, deferred = avoid_force(readings[1], readings[2], readings[3], readings[4],
+                                              rp[i, RADIUS], sc)
+    if deferred and side != 0.0:
+        # a latched escape reads the nearest reading's bearing, whatever its distance
+        # (without a latch it needs it only when a reading pushes, and a deferred
+        # one measures beyond every pushing one)
+        nearest = nearest_bearing(r, i, readings)
     if avoid_on:
         avx *= sc[W_AVOID]
         avy *= sc[W_AVOID]
@@ -467,13 +506,17 @@ def _behaviors(formation, goal, hold, counts, rd, rb, esc, rp, sc, sw, has_leade
     i_avoid = np.zeros((R, N, 2))
     i_esc = np.zeros((R, N, 2))
     M = robots.shape[0]
+    # the split tick's readings, complete (nothing deferred)
+    keys = np.zeros(0, dtype=np.int64)
+    deferred = (np.empty((0, 2)), np.zeros((1, 2), dtype=np.uint64), 0, 0.0, 0.0)
     for q in prange(R * M):
         r = q // M
         i = robots[q - r * M]
         g = r * N + i
         tx, ty, o_esc[r, i] = combine_behaviors(
-            r, i, formation[r, i, 0], formation[r, i, 1], goal[r, i, 0], goal[r, i, 1], rd, rb,
-            counts[g], counts[g + 1] - counts[g], esc[r, i], rp, sc, sw, has_leaders,
+            r, i, formation[r, i, 0], formation[r, i, 1], goal[r, i, 0], goal[r, i, 1],
+            (keys, rd, rb, counts[g], counts[g + 1] - counts[g], deferred), esc[r, i], rp, sc,
+            sw, has_leaders,
             hold[r, i] and not has_leaders[i], (i_form, i_goal, i_avoid, i_esc))
         force[r, i, 0] = tx
         force[r, i, 1] = ty

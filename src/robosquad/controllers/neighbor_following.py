@@ -49,10 +49,11 @@ class NeighborFollowing:
         """The law's compiled stage (:class:`robosquad.law.Fused`), the same on both
         ticks: the compass is read by the hold-world rule only."""
         from ..engine.kernels import BLIND_HOLD_WORLD, BLIND_MODE
-        from .kernels import DIGEST, nf_stage
+        from .kernels import DIGEST, avoid_reach, nf_stage
 
         return Fused(robot=nf_stage, memory=self.MEMORY, key=f"neighbor_following_{DIGEST}",
-                     compass=bool(self.arrays.scalars[BLIND_MODE] == BLIND_HOLD_WORLD))
+                     compass=bool(self.arrays.scalars[BLIND_MODE] == BLIND_HOLD_WORLD),
+                     reading_reach=avoid_reach)
 
     #: the offer to run inside the engine's fused tick (a subclass states its own)
     fused = stage

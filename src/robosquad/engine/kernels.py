@@ -109,6 +109,16 @@ def wrap_angle(a):
 
 
 @jit
+def norm(x, y):
+    """The length of (x, y) as sqrt(x*x + y*y): about 3 ns against about 20 ns for the
+    C library's ``hypot``, which guards against an overflow or underflow of the squares
+    that coordinates and forces bounded as the scenario's (``MAX_COORD``) cannot reach;
+    the two differ in the last bit in some calls. The reference computes the same
+    expression (``robosquad.reference.geometry.norm``)."""
+    return math.sqrt(x * x + y * y)
+
+
+@jit
 def bearing(fx, fy):
     """Angle of a robot-frame vector; 0 (straight ahead) for the zero vector."""
     if fx == 0.0 and fy == 0.0:
@@ -371,7 +381,7 @@ def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gs
     qx, qy = x[r, l], y[r, l]
     if plo.shape[0]:
         mx, my = 0.5 * (px + qx), 0.5 * (py + qy)
-        half = 0.5 * math.hypot(qx - px, qy - py)
+        half = 0.5 * norm(qx - px, qy - py)
         nc = poly_candidates(mx, my, half, plo, phi, gmeta, gshape, gstart, gflat, pbuf)
         for q in range(nc):
             if poly_blocks(px, py, qx, qy, pa, pb, pbuf[q], nv):
@@ -408,7 +418,7 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
     dy = y[r, l] - y[r, f]
     bx = cf * dx + sf * dy
     by = cf * dy - sf * dx
-    d1 = math.hypot(bx, by)  # d1 of eqs. 3.3-3.4
+    d1 = norm(bx, by)  # d1 of eqs. 3.3-3.4
     alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
     # a dormant edge (leader = follower, see engine.events) or an absent leader is
     # never in sight, nor one outside the field of view
@@ -426,12 +436,13 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
 
 
 @stage
-def communicated(r, e, f, l, tick, theta, v, rp, sc, nz, keys):
+def communicated(r, e, f, l, tick, heads, v, rp, sc, nz, keys):
     """beta from the two compass headings (+ uniform error), and the leader's speed;
-    NaN for both when the leader's radio is silent (failed or absent)."""
+    NaN for both when the leader's radio is silent (failed or absent). ``heads``: every
+    robot's :func:`compass` reading of this tick (drawn once per robot, not per edge)."""
     if rp[l, ACTIVE] == 0.0 or l == f:
         return np.nan, np.nan
-    beta = compass(r, l, tick, theta, sc, nz, keys) - compass(r, f, tick, theta, sc, nz, keys)
+    beta = heads[r, l] - heads[r, f]
     if nz[r, NZ_ORIENT] != 0.0:
         u, _ = uniform_pair(keys[r], tick, COMMUNICATION, 0, e, 0)
         beta = beta + nz[r, NZ_ORIENT] * u
@@ -447,7 +458,7 @@ def neighbour_reading(r, i, j, tick, x, y, cf, sf, nz, keys):
     dy = y[r, j] - y[r, i]
     bx = cf * dx + sf * dy
     by = cf * dy - sf * dx
-    d = math.hypot(bx, by)
+    d = norm(bx, by)
     b = bearing(bx, by)
     if nz[r, NZ_ROBOT_D] != 0.0 or nz[r, NZ_ROBOT_A] != 0.0:
         zd, za = normal_pair(keys[r], tick, ROBOT_SENSOR, 1, i, j)
@@ -470,18 +481,36 @@ def neighbour_communicated(r, i, j, tick, theta, v, rp, sc, nz, keys):
     return wrap_angle(beta), v[r, j]
 
 
+#: the largest |z| of :func:`robosquad.engine.rng.normal_pair`: sqrt(-2 ln 2**-53) =
+#: 8.5718 (its uniform is at most 1 - 2**-53), rounded up
+NORMAL_BOUND = 8.6
+
+
 @stage
 def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
-                    gshape, gstart, gflat, nbr, n_nbr, pbuf, out_key, out_d, out_b, out_inside):
+                    gshape, gstart, gflat, nbr, n_nbr, pbuf, out_key, out_d, out_b, out_inside,
+                    cutoff, out_v):
     """Obstacle-sensor readings of robot i (4.3.1): nearest point of every polygon, then
     of every other robot (``nbr``: its neighbours, ascending), within range.
 
     Writes into the out_* buffers from 0 and returns the count (key order: polygon k
     -> k, robot j -> K + j; noise keyed by (robot, key)).
+
+    A reading that measures beyond ``cutoff`` whatever its noise draw (its distance
+    less the largest distance error, with a sensor seeing all round) is written
+    deferred: its bearing NaN, its distance the one before noise, its robot-frame
+    vector in ``out_v``; neither its bearing nor its draw is computed
+    (:func:`complete_reading` gives the same numbers later). The draws are addressed
+    by (robot, key), so skipping one moves no other. ``cutoff`` = inf: none deferred.
     """
     K = plo.shape[0]
     rng = sc[OBSTACLE_RANGE]
     px, py = x[r, i], y[r, i]
+    # a reading whose distance exceeds this cannot measure at or below the cutoff (the
+    # relative margin covers the roundings of the noisy distance and of the law's test)
+    far = np.inf
+    if sc[OBSTACLE_FOV] >= math.pi:
+        far = (cutoff + NORMAL_BOUND * abs(nz[r, NZ_OBST_D])) * (1.0 + 1e-9) + 1e-12
     n = 0
     if K:
         nc = poly_candidates(px, py, rng, plo, phi, gmeta, gshape, gstart, gflat, pbuf)
@@ -496,10 +525,17 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
             else:
                 vx, vy = qx - px, qy - py
             if dist <= rng:
-                b = bearing(cf * vx + sf * vy, cf * vy - sf * vx)
-                # outside the field of view: unseen, unless touching (distance 0)
-                if not (inside or dist == 0.0 or in_view(b, sc[OBSTACLE_FOV])):
-                    continue
+                fx = cf * vx + sf * vy
+                fy = cf * vy - sf * vx
+                if dist > far:
+                    b = np.nan
+                    out_v[n, 0] = fx
+                    out_v[n, 1] = fy
+                else:
+                    b = bearing(fx, fy)
+                    # outside the field of view: unseen, unless touching (distance 0)
+                    if not (inside or dist == 0.0 or in_view(b, sc[OBSTACLE_FOV])):
+                        continue
                 out_key[n] = k
                 out_d[n] = dist
                 out_b[n] = b
@@ -513,11 +549,18 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
             vx = x[r, j] - px
             vy = y[r, j] - py
             # nearest point of j's disc; 0 once our centre is inside it
-            surface = max(math.hypot(vx, vy) - rp[j, RADIUS], 0.0)
+            surface = max(norm(vx, vy) - rp[j, RADIUS], 0.0)
             if surface <= rng:
-                b = bearing(cf * vx + sf * vy, cf * vy - sf * vx)
-                if not (surface == 0.0 or in_view(b, sc[OBSTACLE_FOV])):
-                    continue
+                fx = cf * vx + sf * vy
+                fy = cf * vy - sf * vx
+                if surface > far:
+                    b = np.nan
+                    out_v[n, 0] = fx
+                    out_v[n, 1] = fy
+                else:
+                    b = bearing(fx, fy)
+                    if not (surface == 0.0 or in_view(b, sc[OBSTACLE_FOV])):
+                        continue
                 out_key[n] = K + j
                 out_d[n] = surface
                 out_b[n] = b
@@ -525,10 +568,32 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
                 n += 1
     if nz[r, NZ_OBST_D] != 0.0 or nz[r, NZ_OBST_A] != 0.0:
         for q in range(n):
+            if out_b[q] != out_b[q]:
+                continue  # deferred
             zd, za = normal_pair(keys[r], tick, OBSTACLE_SENSOR, 0, i, out_key[q])
             out_d[q] = max(out_d[q] + nz[r, NZ_OBST_D] * zd, 0.0)
             out_b[q] = out_b[q] + nz[r, NZ_OBST_A] * za
     return n
+
+
+@stage
+def complete_reading(readings, r, i, q):
+    """The measured (distance, bearing) of reading q of robot i of replica r in a
+    fused stage's ``readings`` (key, distance, bearing, first, count, deferred), as
+    :func:`sense_obstacles` would have measured it had it not deferred it (see
+    :class:`robosquad.law.Fused`, ``reading_reach``); a reading not deferred as it is."""
+    rk, rd, rb = readings[0], readings[1], readings[2]
+    rv, keys, tick, sd, sa = readings[5]
+    d = rd[q]
+    b = rb[q]
+    if b == b or q >= rv.shape[0]:
+        return d, b
+    b = bearing(rv[q, 0], rv[q, 1])
+    if sd != 0.0 or sa != 0.0:
+        zd, za = normal_pair(keys[r], tick, OBSTACLE_SENSOR, 0, i, rk[q])
+        d = max(d + sd * zd, 0.0)
+        b = b + sa * za
+    return d, b
 
 
 @stage
@@ -556,13 +621,13 @@ def path_demand(r, i, now, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, 
     elif m == PATH_POSITION_TIME or m == PATH_POSITION_SPEED:
         n_seg = seg_count[i]
         if k < n_seg:
-            if math.hypot(seg[i, k, 0] - x[r, i], seg[i, k, 1] - y[r, i]) < sc[GOAL_TOL]:
+            if norm(seg[i, k, 0] - x[r, i], seg[i, k, 1] - y[r, i]) < sc[GOAL_TOL]:
                 k += 1
                 t0 = now
         if k < n_seg:
             dx = seg[i, k, 0] - x[r, i]
             dy = seg[i, k, 1] - y[r, i]
-            dist = math.hypot(dx, dy)
+            dist = norm(dx, dy)
             if m == PATH_POSITION_TIME:
                 left = seg[i, k, 2] - (now - t0)
                 speed = dist / max(left, sc[DT])

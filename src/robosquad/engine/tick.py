@@ -40,6 +40,8 @@ from .kernels import (
     ACTIVE,
     DETECT_ROBOTS,
     DT,
+    NZ_OBST_A,
+    NZ_OBST_D,
     OBSTACLE_RANGE,
     OCCLUSION,
     PAIR_RADIUS,
@@ -75,9 +77,20 @@ _SCRATCH = 64
 @njit()
 def scratch(n, K):
     """A block's buffers for n neighbours and their readings (with K polygons):
-    neighbour ids, then reading keys, distances, bearings and inside flags."""
+    neighbour ids, then reading keys, distances, bearings, inside flags and the
+    robot-frame vectors of deferred readings (see :func:`sense_obstacles`)."""
     return (np.empty(n, dtype=np.int64), np.empty(n + K, dtype=np.int64), np.empty(n + K),
-            np.empty(n + K), np.empty(n + K, dtype=np.bool_))
+            np.empty(n + K), np.empty(n + K, dtype=np.bool_), np.empty((n + K, 2)))
+
+
+@njit(_nrt=False)
+def compass_block(g0, g1, N, tick, th, sc, nz, keys, heads):
+    """Every robot's compass reading of this tick into ``heads`` (robots g0 .. g1 - 1):
+    once per robot, read by its own law and by every follower's radio link."""
+    for g in range(g0, g1):
+        r = g // N
+        i = g - r * N
+        heads[r, i] = compass(r, i, tick, th, sc, nz, keys)
 
 
 @njit()
@@ -104,21 +117,23 @@ def blind_outputs(reck, blind_t, held_hd, hist, hist_n):
 
 
 @njit(_nrt=False, inline="always")
-def sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, out):
+def sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, out):
     """Every follow edge of robot i of replica r (4.3.1, 4.3.2 B): the measured (d1,
     alpha), in range, visible; and, when wanted and the follower communicates, the
-    leader's heading and speed. The arrays come in tuples (see :func:`nf_robot`)."""
+    leader's heading (from ``heads``, the compass readings of the tick) and speed. The
+    arrays come in tuples (see :func:`nf_robot`)."""
     (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta, gshape,
      gstart, gflat) = world
     meta, shape, start, order = grid
     d1m, am, inr, vis, beta_c, v_c = out
+    comm = want_comm and sw[i, SW_COMMUNICATION]
     for e in range(estart[i], estart[i + 1]):
         l = eleader[e]
         d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
             r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
             gshape, gstart, gflat, meta, shape, start, order, pbuf)
-        if want_comm and sw[i, SW_COMMUNICATION]:
-            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, th, v, rp, sc, nz, keys)
+        if comm:
+            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, heads, v, rp, sc, nz, keys)
 
 
 @njit(_nrt=False, inline="always")
@@ -282,19 +297,17 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
 
 @njit(_nrt=False, inline="always")
 def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr, pbuf, rk,
-                rd, rb, rin, edges_out, goal_out):
+                rd, rb, rin, rv, cutoff, heads, edges_out, goal_out):
     """The percepts of robot i of replica r, the one sensing stage of both ticks: its
     follow edges (into ``edges_out``), the path's demand and the path bookkeeping
     after the tick (into ``goal_out``: goal, seg_index, seg_start), and its obstacle
-    readings (into the scratch buffers rk, rd, rb, rin).
+    readings (into the scratch buffers rk, rd, rb, rin, rv; those surely measuring
+    beyond ``cutoff`` deferred, see :func:`sense_obstacles`).
 
     Returns (need, cos theta, sin theta, readings): ``need`` > 0 when the scratch
     buffers must hold that many neighbours first (nothing written then)."""
-    x, y, th = world[0], world[1], world[2]
-    rp, sc, nz, keys = world[4], world[5], world[6], world[8]
-    pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat = (
-        world[11], world[12], world[13], world[14], world[15], world[16], world[17],
-        world[18], world[19])
+    (x, y, th, _v, rp, sc, nz, _sw, keys, _estart, _eleader, pa, pb, nv, plo, phi, gmeta,
+     gshape, gstart, gflat) = world
     meta, shape, start, order = grid
     mode, seg, seg_count, seg_end, seg_idx, seg_start = paths
     goal, o_seg_idx, o_seg_start = goal_out
@@ -305,11 +318,12 @@ def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths,
             return -n_nbr, 0.0, 0.0, 0
     cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges and readings
     sf = math.sin(th[r, i])
-    sense_edges(r, i, tick, cf, sf, want_comm, world, grid, pbuf, edges_out)
+    sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, edges_out)
     goal[r, i, 0], goal[r, i, 1], o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
         r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx, seg_start)
     nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
-                            gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk, rd, rb, rin)
+                            gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk, rd, rb, rin,
+                            cutoff, rv)
     return 0, cf, sf, nread
 
 
@@ -357,12 +371,31 @@ def law_stage(*args: Any) -> Any:
     raise RuntimeError("a template of robosquad.engine.tick called uncompiled")
 
 
-fused_block = law_block = law_stage
+fused_block = law_block = reading_reach = pack_readings = law_stage
+
+
+@njit(_nrt=False, inline="always")
+def no_reach(i, rp, sc):
+    """A stage that reads every obstacle reading in full: none deferred."""
+    return np.inf
+
+
+@njit(_nrt=False, inline="always")
+def readings5(rk, rd, rb, first, count, deferred):
+    """A stage's ``readings`` as :class:`robosquad.law.Fused` describes them."""
+    return rk, rd, rb, first, count
+
+
+@njit(_nrt=False, inline="always")
+def readings6(rk, rd, rb, first, count, deferred):
+    """A stage's ``readings`` with the deferred readings' means of completion (a stage
+    offering ``reading_reach``, see :func:`robosquad.engine.kernels.complete_reading`)."""
+    return rk, rd, rb, first, count, deferred
 
 
 def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading, world, grid,
                  paths, wheels, odo, hold, memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin,
-                 edges_out, goal_out, act_out, info, i_sees, i_total, i_nread):
+                 rv, heads, edges_out, goal_out, act_out, info, i_sees, i_total, i_nread):
     """The whole tick of robots g0 .. g1 - 1 (g = r N + i): sense, the law's stage,
     act.
 
@@ -371,31 +404,31 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
     the arrays are handed over once per block, not once per robot. Returns (g, 0)
     when done, or (g, n) when robot g needs scratch buffers of n entries.
     """
-    th, rp, sc, nz, keys = world[2], world[4], world[5], world[6], world[8]
+    x, y, th = world[0], world[1], world[2]
+    rp, sc, nz, keys = world[4], world[5], world[6], world[8]
     has_leaders = static[3]
     goal = goal_out[0]
     for g in range(g0, g1):
         r = g // N
         i = g - r * N
         need, cf, sf, nread = sense_robot(r, i, tick, now_t, reach, detect, want_comm, world,
-                                          grid, paths, nbr, pbuf, rk, rd, rb, rin, edges_out,
-                                          goal_out)
+                                          grid, paths, nbr, pbuf, rk, rd, rb, rin, rv,
+                                          reading_reach(i, rp, sc), heads, edges_out, goal_out)
         if need:
             return g, need
         i_nread[r, i] = nread
-        hd = 0.0
-        if want_heading:
-            hd = compass(r, i, tick, th, sc, nz, keys)
+        hd = heads[r, i] if want_heading else 0.0
         d1m, am, inr, vis, beta_c, v_c = edges_out
         tx, ty, seen = law_stage(r, i, tick, goal[r, i, 0], goal[r, i, 1], hd,
-                                 (rk, rd, rb, 0, nread),
+                                 pack_readings(rk, rd, rb, 0, nread,
+                                               (rv, keys, tick, nz[r, NZ_OBST_D],
+                                                nz[r, NZ_OBST_A])),
                                  (d1m, am, inr, vis, beta_c, v_c, odo, hold),
                                  memory, memory_out, static, info)
         i_sees[r, i] = seen or not has_leaders[i] or rp[i, ACTIVE] == 0.0
         i_total[r, i, 0] = tx
         i_total[r, i, 1] = ty
-        act_robot(r, i, tick, tx, ty, cf, sf, world[0], world[1], th, rp, sc, nz, keys, wheels,
-                  act_out)
+        act_robot(r, i, tick, tx, ty, cf, sf, x, y, th, rp, sc, nz, keys, wheels, act_out)
     return g1, 0
 
 
@@ -425,19 +458,26 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     paths = (mode, seg, seg_count, seg_end, seg_idx, seg_start)
     static = (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight)
     nb_ = (G + BLOCK - 1) // BLOCK
+    # the compass readings first, when the law or the radio reads them
+    nh = N if want_comm or want_heading else 0
+    heads = np.empty((R if nh else 0, nh))
+    if nh:
+        for blk in prange(nb_):
+            compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz, keys,
+                          heads)
     for blk in prange(nb_):
-        nbr, rk, rd, rb, rin = scratch(_SCRATCH, K)
+        nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
         g = blk * BLOCK
         end = min(G, (blk + 1) * BLOCK)
         while g < end:
             g, need = fused_block(g, end, N, tick, now_t, reach, detect, want_comm,
                                   want_heading, world, grid, paths, (wl, wr), odo, hold, memory,
-                                  memory_out, static, nbr, pbuf, rk, rd, rb, rin, edges_out,
-                                  goal_out, act_out, info, i_sees, i_total, i_nread)
+                                  memory_out, static, nbr, pbuf, rk, rd, rb, rin, rv, heads,
+                                  edges_out, goal_out, act_out, info, i_sees, i_total, i_nread)
             if need:
                 # scratch too small (a crowd): grow it, then go on from that robot
-                nbr, rk, rd, rb, rin = scratch(need, K)
+                nbr, rk, rd, rb, rin, rv = scratch(need, K)
     o_x, o_y = act_out[0], act_out[1]
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro)
@@ -448,37 +488,32 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
 # --------------------------------------------------------------------------- split tick
 @njit(_nrt=False)
 def sense_block(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr,
-                pbuf, rk, rd, rb, rin, heading, edges_out, goal_out, counts):
-    """The split tick's percepts of robots g0 .. g1 - 1: compass, then
-    :func:`sense_robot` (the number of obstacle readings into ``counts[g + 1]``).
-    Compiled without reference counting, the arrays handed over once per block (see
-    :func:`_fused_block`). Returns (g, 0) when done, or (g, n) when robot g needs
-    scratch buffers of n entries."""
-    th, sc, nz, keys = world[2], world[5], world[6], world[8]
+                pbuf, rk, rd, rb, rin, rv, heading, edges_out, goal_out, counts):
+    """The split tick's percepts of robots g0 .. g1 - 1: :func:`sense_robot` (the
+    number of obstacle readings into ``counts[g + 1]``; ``heading``, every robot's
+    compass reading, is written before). Compiled without reference counting, the
+    arrays handed over once per block (see :func:`_fused_block`). Returns (g, 0) when
+    done, or (g, n) when robot g needs scratch buffers of n entries."""
     for g in range(g0, g1):
         r = g // N
         i = g - r * N
         need, _, _, nread = sense_robot(r, i, tick, now_t, reach, detect, want_comm, world,
-                                        grid, paths, nbr, pbuf, rk, rd, rb, rin, edges_out,
-                                        goal_out)
+                                        grid, paths, nbr, pbuf, rk, rd, rb, rin, rv, np.inf,
+                                        heading, edges_out, goal_out)
         if need:
             return g, need
-        heading[r, i] = compass(r, i, tick, th, sc, nz, keys)
         counts[g + 1] = nread
     return g1, 0
 
 
 @njit(_nrt=False)
-def readings_block(g0, g1, N, tick, reach, detect, world, grid, nbr, pbuf, rk, rd, rb, rin,
+def readings_block(g0, g1, N, tick, reach, detect, world, grid, nbr, pbuf, rk, rd, rb, rin, rv,
                    counts, out):
     """The obstacle readings of robots g0 .. g1 - 1, sensed into the scratch buffers
     and copied to their places ``counts[g] ..`` in ``out`` (key, distance, bearing,
     inside). Returns as :func:`sense_block` does."""
-    x, y, th = world[0], world[1], world[2]
-    rp, sc, nz, keys = world[4], world[5], world[6], world[8]
-    pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat = (
-        world[11], world[12], world[13], world[14], world[15], world[16], world[17],
-        world[18], world[19])
+    (x, y, th, _v, rp, sc, nz, _sw, keys, _estart, _eleader, pa, pb, nv, plo, phi, gmeta,
+     gshape, gstart, gflat) = world
     meta, shape, start, order = grid
     o_key, o_d, o_b, o_in = out
     for g in range(g0, g1):
@@ -494,7 +529,7 @@ def readings_block(g0, g1, N, tick, reach, detect, world, grid, nbr, pbuf, rk, r
                 return g, -n_nbr
         n = sense_obstacles(r, i, tick, x, y, math.cos(th[r, i]), math.sin(th[r, i]), rp, sc,
                             nz, keys, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, nbr,
-                            n_nbr, pbuf, rk, rd, rb, rin)
+                            n_nbr, pbuf, rk, rd, rb, rin, np.inf, rv)
         for q in range(n):
             o_key[a + q] = rk[q]
             o_d[a + q] = rd[q]
@@ -527,16 +562,19 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     paths = (mode, seg, seg_count, seg_end, seg_idx, seg_start)
     nb_ = (G + BLOCK - 1) // BLOCK
     for blk in prange(nb_):
-        nbr, rk, rd, rb, rin = scratch(_SCRATCH, K)
+        compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz, keys,
+                      heading)
+    for blk in prange(nb_):
+        nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
         g = blk * BLOCK
         end = min(G, (blk + 1) * BLOCK)
         while g < end:
             g, need = sense_block(g, end, N, tick, now_t, reach, detect, want_comm, world, grid,
-                                  paths, nbr, pbuf, rk, rd, rb, rin, heading, edges_out,
+                                  paths, nbr, pbuf, rk, rd, rb, rin, rv, heading, edges_out,
                                   goal_out, counts)
             if need:
-                nbr, rk, rd, rb, rin = scratch(need, K)
+                nbr, rk, rd, rb, rin, rv = scratch(need, K)
     for g in range(G):
         counts[g + 1] += counts[g]
     total = counts[G]
@@ -546,15 +584,15 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     o_in = np.empty(total, dtype=np.bool_)
     readings = (o_key, o_d, o_b, o_in)
     for blk in prange(nb_):
-        nbr, rk, rd, rb, rin = scratch(_SCRATCH, K)
+        nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
         g = blk * BLOCK
         end = min(G, (blk + 1) * BLOCK)
         while g < end:
             g, need = readings_block(g, end, N, tick, reach, detect, world, grid, nbr, pbuf, rk,
-                                     rd, rb, rin, counts, readings)
+                                     rd, rb, rin, rv, counts, readings)
             if need:
-                nbr, rk, rd, rb, rin = scratch(need, K)
+                nbr, rk, rd, rb, rin, rv = scratch(need, K)
     n_start = np.zeros(G + 1, dtype=np.int64)
     c_start = np.zeros(G + 1, dtype=np.int64)
     rng_r = sc[ROBOT_RANGE]
@@ -621,14 +659,15 @@ def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, 
 # A template like the fused tick's: :func:`law_kernel` compiles it around a law's stage.
 def _law_block(q0, q1, robots, N, tick, goal, heading, counts, readings, percepts, memory,
                memory_out, static, info, force, seen_out):
-    rk, rd, rb = readings
+    rk, rd, rb, deferred = readings
     M = robots.shape[0]
     for q in range(q0, q1):
         r = q // M
         i = robots[q - r * M]
         g = r * N + i
         tx, ty, seen = law_stage(r, i, tick, goal[r, i, 0], goal[r, i, 1], heading[r, i],
-                                 (rk, rd, rb, counts[g], counts[g + 1] - counts[g]), percepts,
+                                 pack_readings(rk, rd, rb, counts[g], counts[g + 1] - counts[g],
+                                               deferred), percepts,
                                  memory, memory_out, static, info)
         force[r, i, 0] = tx
         force[r, i, 1] = ty
@@ -647,9 +686,12 @@ def _law_tick(tick, robots, goal, heading, counts, readings, percepts, memory, m
     info = law_outputs(R, N, E)
     M = robots.shape[0]
     nb_ = (R * M + BLOCK - 1) // BLOCK
+    # the split tick's readings are complete: nothing deferred (see sense_obstacles)
+    full = (readings[0], readings[1], readings[2],
+            (np.empty((0, 2)), np.zeros((1, 2), dtype=np.uint64), tick, 0.0, 0.0))
     for blk in prange(nb_):
         law_block(blk * BLOCK, min(R * M, (blk + 1) * BLOCK), robots, N, tick, goal, heading,
-                  counts, readings, percepts, memory, memory_out, static, info, force, seen_out)
+                  counts, full, percepts, memory, memory_out, static, info, force, seen_out)
     return force, seen_out, info
 
 
@@ -679,6 +721,9 @@ def _around(offer: Fused, kind: str, parallel: bool) -> Callable[..., Any]:
             else (_law_block, _law_tick, "law_block"))
         names = dict(globals())
         names["law_stage"] = offer.robot
+        deferring = offer.reading_reach is not None
+        names["reading_reach"] = offer.reading_reach if deferring else no_reach
+        names["pack_readings"] = readings6 if deferring else readings5
         tag = f"{offer.key}_{DIGEST}"
         names[block_name] = rebound(block_src, names, tag, _nrt=False)
         _AROUND[key] = rebound(outer_src, names, ("parallel_" if parallel else "serial_") + tag,

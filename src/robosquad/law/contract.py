@@ -285,6 +285,15 @@ class Fused:
     #: the stage reads the compass heading; False lets the fused tick skip the compass
     #: (the stage gets 0.0)
     compass: bool = True
+    #: a compiled function (i, rp, sc) -> distance (``inline="always"``, ``_nrt=False``):
+    #: the stage needs an obstacle reading of robot i only in full when it measures at
+    #: or below that distance, or when it asks for it. The fused tick then may hand
+    #: over a reading that surely measures beyond it deferred (bearing NaN, distance the
+    #: one before noise; neither computed), ``readings`` gains a sixth entry, and
+    #: ``robosquad.engine.kernels.complete_reading(readings, r, i, q)`` gives reading
+    #: q's measured (distance, bearing), the same bits as sensed in full. None: every
+    #: reading in full (``readings`` as above)
+    reading_reach: Callable[..., Any] | None = None
 
 
 def fused_offer(law: object) -> Fused | None:

@@ -1,8 +1,9 @@
 """Scalar plane geometry for the reference tick: one point, one segment, one polygon.
 
 Everything here works on Python floats with :mod:`math`, except :func:`hypot`
-(see there). The formulas are written out so that each one can be checked by
-hand against the engine's compiled versions (``robosquad.engine.kernels``).
+(see there; :func:`norm` is the length the engine's sensing and laws use). The
+formulas are written out so that each one can be checked by hand against the
+engine's compiled versions (``robosquad.engine.kernels``).
 """
 
 from __future__ import annotations
@@ -24,6 +25,14 @@ def hypot(x: float, y: float) -> float:
     implementations equal bit for bit, so that any difference is one of logic.
     """
     return float(np.hypot(x, y))
+
+
+def norm(x: float, y: float) -> float:
+    """sqrt(x*x + y*y), the expression the compiled engine computes for the lengths of
+    its sensing and control law (``robosquad.engine.kernels.norm``: the C library's
+    ``hypot`` costs several times more); each operation is correctly rounded, so the
+    two give the same bits."""
+    return math.sqrt(x * x + y * y)
 
 
 def wrap_angle(a: float) -> float:

@@ -57,6 +57,7 @@ from .geometry import (
     bearing,
     chord_factor,
     hypot,
+    norm,
     polygon_blocks,
     polygon_nearest,
     segment_nearest,
@@ -324,7 +325,7 @@ class ReferenceSimulation:
         for e in w.edges:
             fol, lead = rs[e.follower], rs[e.leader]
             bx, by = world_to_robot(lead.x - fol.x, lead.y - fol.y, fol.theta)
-            d1 = hypot(bx, by)  # d1 of eqs. 3.3-3.4
+            d1 = norm(bx, by)  # d1 of eqs. 3.3-3.4
             alpha = bearing(bx, by)  # alpha of eqs. 3.3-3.4
             # a dormant edge (follows its own follower) or an absent leader: never seen
             near = (d1 <= w.robot_range and e.leader != e.follower
@@ -367,7 +368,7 @@ class ReferenceSimulation:
                 if w.occlusion and any(self._sight_blocked(i, j)):
                     continue
                 bx, by = world_to_robot(dx, dy, me.theta)
-                d, b = hypot(bx, by), bearing(bx, by)
+                d, b = norm(bx, by), bearing(bx, by)
                 if not in_view(b, w.robot_fov):
                     continue
                 if nz.robot_distance_sd != 0 or nz.robot_angle_sd != 0:
@@ -414,7 +415,7 @@ class ReferenceSimulation:
                     vx, vy = rs[j].x - me.x, rs[j].y - me.y
                     # nearest point of robot j's disc; 0 once our centre is inside it
                     # (as for polygons), with or without noise
-                    surface = max(hypot(vx, vy) - w.robots[j].radius, 0.0)
+                    surface = max(norm(vx, vy) - w.robots[j].radius, 0.0)
                     if surface <= rng:
                         readings.append((Reading(i, K + j, surface, 0.0), vx, vy))
         # polygon keys come before robot keys for each robot already
@@ -508,7 +509,7 @@ class ReferenceSimulation:
             x1p = x1 * c + y1 * s - (a * c + b * s)  # eq. 3.19
             y1p = -x1 * s + y1 * c + (a * s - b * c)  # eq. 3.20
             dx, dy = bx[k] - x1p, by[k] - y1p
-            moved = hypot(dx, dy)
+            moved = norm(dx, dy)
             if visible[k] and mem.prev_valid and moved > w.stationary:
                 betas.append(math.atan2(dy, dx))  # eq. 3.21 (atan2, not arctan)
                 speeds.append(moved / w.dt)  # eq. 3.22 with the erratum fixed: / dt
@@ -553,7 +554,7 @@ class ReferenceSimulation:
                 stx += (t - mt) * (x - mx)
                 sty += (t - mt) * (y - my)
             vx, vy = stx / stt, sty / stt  # displacement per tick, current frame
-            step = hypot(vx, vy)
+            step = norm(vx, vy)
             if step > w.stationary:
                 betas.append(math.atan2(vy, vx))
                 speeds.append(step / w.dt)
@@ -573,7 +574,7 @@ class ReferenceSimulation:
         sbg = sb * cg + cb * sg
         px = e.d2 * cbg + bx + d_c * cb  # 3.7 / 3.14
         py = e.d2 * sbg + by + d_c * sb  # 3.8 / 3.15
-        d3 = hypot(px, py)  # eq. 3.9
+        d3 = norm(px, py)  # eq. 3.9
         self._last_d3 = d3
         # eq. 3.11 along psi = atan2(py, px) (3.10): F_max d3 / r inside r, F_max outside
         scale = w.f_max / max(d3, w.r_ctrl)
@@ -682,13 +683,13 @@ class ReferenceSimulation:
             n_seg = len(spec.segments)
             if st.seg_index < n_seg:
                 gx, gy, _ = spec.segments[st.seg_index]
-                if hypot(gx - st.x, gy - st.y) < w.goal_tolerance:
+                if norm(gx - st.x, gy - st.y) < w.goal_tolerance:
                     st.seg_index += 1
                     st.seg_start = now
             if st.seg_index < n_seg:
                 gx, gy, p3 = spec.segments[st.seg_index]
                 dx, dy = gx - st.x, gy - st.y
-                dist = hypot(dx, dy)
+                dist = norm(dx, dy)
                 if spec.path_mode == "position-time":
                     left = p3 - (now - st.seg_start)
                     speed = dist / max(left, w.dt)
@@ -700,7 +701,7 @@ class ReferenceSimulation:
                     uy = speed * fy / dist
         gain = spec.mass / w.dt  # a velocity demand u needs the force m u / dt
         gfx, gfy = gain * ux, gain * uy
-        mag = hypot(gfx, gfy)
+        mag = norm(gfx, gfy)
         if mag > w.f_max:
             cap = w.f_max / mag
             gfx, gfy = gfx * cap, gfy * cap
@@ -732,7 +733,7 @@ class ReferenceSimulation:
         side = st.escape_side
         has = nearest_bearing is not None
         nb = nearest_bearing if has else 0.0
-        a = hypot(attraction[0], attraction[1])
+        a = norm(attraction[0], attraction[1])
         if side != 0:
             # released once nothing is sensed, nothing attracts, or the direction the
             # robot is drawn to (not its body heading) is clear_angle off the obstacle
@@ -742,9 +743,9 @@ class ReferenceSimulation:
                 pull = math.atan2(attraction[1], attraction[0])
                 if abs(wrap_angle(pull - nb)) >= w.clear_angle:
                     side = 0.0
-        rep = hypot(repulsion[0], repulsion[1])
+        rep = norm(repulsion[0], repulsion[1])
         tx, ty = attraction[0] + repulsion[0], attraction[1] + repulsion[1]
-        total = hypot(tx, ty)
+        total = norm(tx, ty)
         stuck = (
             side == 0 and avoid_on and has and rep > 0 and a > 0
             and total < w.stagnation_ratio * a
