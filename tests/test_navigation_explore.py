@@ -153,3 +153,27 @@ def test_engine_and_reference_agree_while_the_leader_explores_waits_and_skips():
         mp.undo()
     assert len(eng.model.nav.blocks[0]) > 6  # it replanned
     assert np.abs(rec.pose[:, 0] - ref.pose).max() < 1e-9
+
+
+def test_a_checkpoint_taken_while_the_leader_waits_continues_bit_for_bit(tmp_path):
+    sc = rs.load_scenario(POCKET)
+    whole = Engine(sc, seeds=[0])
+    # run until the leader waits (its segment index in the third copy of a plan)
+    for _ in range(1200):
+        whole.run(1, record=False)
+        k = int(whole.state.seg_index[0, 0])
+        if next(b for b in whole.model.nav.blocks[0] if b.holds(k)).level == 2:
+            break
+    else:
+        pytest.fail("the leader never waited")
+    assert math.isfinite(whole.model.nav.waits[0][0])
+    waits = whole.model.nav.waits
+    cp = whole.checkpoint()
+    cp.save(tmp_path / "cp.pkl")
+    whole.run(400, record=False)
+    other = Engine(sc, seeds=[0])
+    other.restore(type(cp).load(tmp_path / "cp.pkl"))
+    # without the time its wait began, the restored leader would stop waiting at once
+    assert other.model.nav.waits == waits
+    other.run(400, record=False)
+    assert np.array_equal(other.state.pose, whole.state.pose)
