@@ -32,7 +32,6 @@ from .comparison import (
     path_lengths,
     settling_time,
 )
-from .comparison import blind_runs as _blind_runs
 from .groups import group_frames, group_labels, group_summary
 from .travel import travelling
 
@@ -73,7 +72,9 @@ def _team_frames(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     and (R, T, 2) the centroid at measurements 1..T (that of :func:`.formation.
     desired_positions`: the mean over the robots of one step does not depend on the
     other steps)."""
-    c = pose[..., :2].mean(axis=-2)  # (R, T+1, 2)
+    from .kernels import centroids
+
+    c = centroids(pose)  # (R, T+1, 2): pose[..., :2].mean(axis=-2)
     d = np.diff(c, axis=-2)
     moved = travelling(np.hypot(d[..., 0], d[..., 1]), axis=-1)
     ang = np.arctan2(d[..., 1], d[..., 0])  # (R, T)
@@ -122,7 +123,10 @@ def _lost(
     runs = sees.shape[0]
     if not fol.any() or sees.shape[1] <= 1:
         return [None] * runs, np.zeros(runs)
-    over = (_blind_runs(sees, fol) > after / dt + 1e-9).any(axis=-1)  # (R, T)
+    from .kernels import blind_over
+
+    # (blind_runs(sees, fol) > after / dt + 1e-9).any(axis=-1), counted tick by tick
+    over = blind_over(sees, np.flatnonzero(fol), after / dt + 1e-9)  # (R, T)
     hit: list[bool] = np.asarray(over.any(axis=-1)).tolist()
     first: list[int] = np.argmax(over, axis=-1).tolist()
     lost: np.ndarray = over.sum(axis=-1) * dt
@@ -139,7 +143,7 @@ def runs_metrics(
     in which every robot is in the formation throughout (``pose`` (R, T+1, N, 3), the
     other per-run arrays likewise with the runs in front)."""
     runs, n = pose.shape[0], pose.shape[-2]
-    from .kernels import frame_errors, leader_errors, motion_sums
+    from .kernels import error_stats, frame_errors, leader_errors, motion_sums
 
     slots = np.asarray(slots, dtype=float)
     phi, c = _team_frames(pose)
@@ -158,7 +162,6 @@ def runs_metrics(
         thr = SETTLE_FRACTION * formation_spacing(slots)
     has = e.shape[1] > 0 and n > 0
     zeros = np.zeros(runs)
-    team_step = e.mean(axis=-1) if has else np.zeros(e.shape[:2])
     group_settle = settling_time(np.swapaxes(gs["per_step"], -1, -2), dt, thr)  # (R, G)
     if n >= 2:  # numpy sums a lone robot's steps pairwise, not one by one
         lengths, effort, jerk2 = motion_sums(pose, wheels, dt, np.arange(n))  # (R, N), ...
@@ -166,9 +169,13 @@ def runs_metrics(
         lengths = path_lengths(pose)
         effort = None if wheels is None else control_efforts(wheels)
         jerk2 = motion_sums(pose, None, dt, np.arange(n))[2]
-    ave = _run_mean(e) if has else zeros
-    peak = e.max(axis=(-2, -1)) if has else zeros
-    per_robot = e.mean(axis=-2) if has else np.zeros((runs, n))
+    if has and 2 <= n <= 128:  # numpy sums a lone robot's steps pairwise (T inner)
+        ave, peak, per_robot, team_step = error_stats(e)
+    else:
+        ave = _run_mean(e) if has else zeros
+        peak = e.max(axis=(-2, -1)) if has else zeros
+        per_robot = e.mean(axis=-2) if has else np.zeros((runs, n))
+        team_step = e.mean(axis=-1) if has else np.zeros(e.shape[:2])
     any_f = bool(fol.any())
     # each run's block robot by robot, as numpy lays out one run's lead[:, followers]
     lead_ave = lead.reshape(runs, -1).mean(axis=-1) if has and any_f else zeros

@@ -71,10 +71,11 @@ def min_surface_distance(pose: np.ndarray, radii: np.ndarray) -> np.ndarray:
     if n < 2 or steps == 0:
         return np.full(batch, np.nan)
     xy = pose[..., :2].reshape((-1, steps, n, 2))  # runs flattened: (B, T+1, N, 2)
-    if np.isfinite(xy).all():  # the same search compiled
-        from .kernels import min_gaps  # numba, imported when a run is measured
+    from .kernels import min_gaps  # numba, imported when a run is measured
 
-        return min_gaps(xy, r, _BLOCK).reshape(batch)
+    compiled = min_gaps(xy, r, _BLOCK)  # the same search compiled (finite values)
+    if compiled is not None:
+        return compiled.reshape(batch)
     i, j = np.triu_indices(n, 1)
     reach = r[i] + r[j]
     first = xy[:, 0]

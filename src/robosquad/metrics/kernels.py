@@ -171,12 +171,13 @@ _SLACK, _SLACK_REL = 1e-9, 1e-14
 
 
 @jit
-def _min_gap(xy: Arr, reach_i: Arr, reach_j: Arr, ii: Arr, jj: Arr, block: int, best: Arr) -> None:
+def _min_gap(xy: Arr, reach_i: Arr, reach_j: Arr, ii: Arr, jj: Arr, block: int, best: Arr) -> bool:
     """The smallest ``hypot(xy_i - xy_j) - (r_i + r_j)`` over the pairs and steps of
     each run, searched block by block as :func:`.comparison.min_surface_distance`
     describes; ``best`` (B,) holds each run's gap at step 0 on entry. The bounds and a
     first look at each gap use ``_length``; ``hypot`` is called only where that look
-    comes within the slack of the best gap, so the minimum is that of the hypot gaps."""
+    comes within the slack of the best gap, so the minimum is that of the hypot gaps.
+    False (``best`` left unfinished) at the first position that is not finite."""
     runs, steps, n = xy.shape[0], xy.shape[1], xy.shape[2]
     pairs = ii.shape[0]
     away = np.empty(n)
@@ -186,7 +187,11 @@ def _min_gap(xy: Arr, reach_i: Arr, reach_j: Arr, ii: Arr, jj: Arr, block: int, 
             for k in range(n):
                 far = 0.0
                 x0, y0 = xy[b, t0, k, 0], xy[b, t0, k, 1]
+                if not (math.isfinite(x0) and math.isfinite(y0)):
+                    return False
                 for t in range(t0 + 1, t1):
+                    if not (math.isfinite(xy[b, t, k, 0]) and math.isfinite(xy[b, t, k, 1])):
+                        return False
                     d = _length(xy[b, t, k, 0] - x0, xy[b, t, k, 1] - y0)
                     if not d <= far:  # inf (overflow) or NaN never pass as small
                         far = d if d == d else math.inf
@@ -209,18 +214,140 @@ def _min_gap(xy: Arr, reach_i: Arr, reach_j: Arr, ii: Arr, jj: Arr, block: int, 
                         gap = math.hypot(dx, dy) - reach
                         if gap < best[b]:
                             best[b] = gap
+    return True
 
 
-def min_gaps(xy: np.ndarray, radii: np.ndarray, block: int) -> np.ndarray:
-    """(B,) the smallest surface gap of each run of ``xy`` (B, T+1, N, 2), finite
-    values, N >= 2 and T + 1 >= 1: the minimum of the same differences that numpy
-    forms (a minimum does not depend on the order it is taken in)."""
+def min_gaps(xy: np.ndarray, radii: np.ndarray, block: int) -> np.ndarray | None:
+    """(B,) the smallest surface gap of each run of ``xy`` (B, T+1, N, 2), N >= 2 and
+    T + 1 >= 1: the minimum of the same differences that numpy forms (a minimum does
+    not depend on the order it is taken in); None when a position or radius is not
+    finite (numpy's search, with its handling of NaN, is then the one to use)."""
     r = np.asarray(radii, dtype=float).reshape(-1)
+    if not np.isfinite(r).all():
+        return None
     n = xy.shape[2]
     i, j = np.triu_indices(n, 1)
     first = xy[:, 0]
     d0 = first[:, i] - first[:, j]
     best = np.ascontiguousarray(
         (np.hypot(d0[..., 0], d0[..., 1]) - (r[i] + r[j])).min(axis=-1))
-    _min_gap(xy, r[i], r[j], i.astype(np.int64), j.astype(np.int64), int(block), best)
+    if not _min_gap(xy, r[i], r[j], i.astype(np.int64), j.astype(np.int64), int(block), best):
+        return None
     return best
+
+
+@jit
+def _centroids(pose: Arr, out: Arr) -> None:
+    runs, steps1, n = pose.shape[0], pose.shape[1], pose.shape[2]
+    for r in range(runs):
+        for t in range(steps1):
+            sx = 0.0
+            sy = 0.0
+            for i in range(n):
+                sx += pose[r, t, i, 0]
+                sy += pose[r, t, i, 1]
+            out[r, t, 0] = sx / n
+            out[r, t, 1] = sy / n
+
+
+def centroids(pose: np.ndarray) -> np.ndarray:
+    """(R, T+1, 2) ``pose[..., :2].mean(axis=-2)`` of ``pose`` (R, T+1, N, 3), N >= 1:
+    numpy sums a middle axis one robot after the other, as this loop does."""
+    out = np.empty((pose.shape[0], pose.shape[1], 2))
+    _centroids(pose, out)
+    return out
+
+
+@jit
+def _pairwise(a: Arr, lo: int, n: int) -> float:
+    """numpy's sum of ``a[lo : lo + n]`` (contiguous, n <= 128): below 8 values one
+    after the other, else eight running sums. (numpy halves longer runs; no recursion
+    here: numba's cache cannot reload a recursive function.)"""
+    if n < 8:
+        res = -0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+        r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+        m = n - n % 8
+        for i in range(lo + 8, lo + m, 8):
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+        total: float = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        for i in range(lo + m, lo + n):
+            total += a[i]
+        return total
+    return math.nan  # not for n > 128
+
+
+@jit
+def _error_stats(e: Arr, peak: Arr, per_robot: Arr, per_step: Arr) -> None:
+    runs, steps, n = e.shape
+    for r in range(runs):
+        row = e[r].ravel()
+        top = -math.inf
+        nan = False
+        for i in range(n):
+            per_robot[r, i] = 0.0
+        for t in range(steps):
+            per_step[r, t] = _pairwise(row, t * n, n) / n
+            for i in range(n):
+                v = row[t * n + i]
+                per_robot[r, i] += v
+                if v > top:
+                    top = v
+                elif v != v:
+                    nan = True
+        peak[r] = math.nan if nan else top
+        for i in range(n):
+            per_robot[r, i] /= steps
+
+
+def error_stats(e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Of errors ``e`` (R, T, N) (T >= 1, 2 <= N <= 128): each run's mean over its block,
+    its maximum, (R, N) the time mean of each robot (numpy sums a middle axis step
+    after step) and (R, T) the mean over the robots at each step (numpy's pairwise sum
+    of each row): the bits of ``e.reshape(R, -1).mean(-1)``, ``e.max((-2, -1))``,
+    ``e.mean(-2)`` and ``e.mean(-1)``, the last three in one pass."""
+    runs, steps, n = e.shape
+    e = np.ascontiguousarray(e, dtype=float)
+    ave: np.ndarray = e.reshape(runs, -1).mean(axis=-1)  # numpy's pairwise sum of each block
+    peak = np.empty(runs)
+    per_robot, per_step = np.empty((runs, n)), np.empty((runs, steps))
+    _error_stats(e, peak, per_robot, per_step)
+    return ave, peak, per_robot, per_step
+
+
+@jit
+def _blind_over(sees: Arr, which: Arr, limit: float, over: Arr) -> None:
+    runs, steps = over.shape
+    run = np.zeros(which.size, dtype=np.int64)
+    for r in range(runs):
+        run[:] = 0
+        for t in range(steps):
+            hit = False
+            for k in range(which.size):
+                if sees[r, t + 1, which[k]]:
+                    run[k] = 0
+                else:
+                    run[k] += 1
+                if run[k] > limit:
+                    hit = True
+            over[r, t] = hit
+
+
+def blind_over(sees: np.ndarray, which: np.ndarray, limit: float) -> np.ndarray:
+    """(R, T) whether some robot of ``which`` has seen none of its leaders for more than
+    ``limit`` ticks at ticks 1..T of ``sees`` (R, T+1, N): ``(blind_runs(sees, ...) >
+    limit).any(-1)`` of :mod:`.comparison`, counted tick by tick (integers: exact)."""
+    over = np.empty((sees.shape[0], sees.shape[1] - 1), dtype=np.bool_)
+    _blind_over(sees, np.ascontiguousarray(which, dtype=np.int64), float(limit), over)
+    return over
