@@ -132,6 +132,10 @@ def main(argv: list[str] | None = None) -> int:
     output_error = _loaded_class("robosquad.fileio", "OutputError")
 
     args = sys.argv[1:] if argv is None else list(argv)
+    if argv is None:  # the process is this one command (the script, python -m)
+        from . import common
+
+        common.ONE_COMMAND = True
     command = typer.main.get_command(app)
     try:
         rv = command.main(args=args, prog_name="robosquad", standalone_mode=False)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import re
 from collections.abc import Callable, Iterator, Sequence
@@ -135,6 +136,11 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
     return outd
 
 
+#: the process runs one command and ends (set by the script's entry point; false when
+#: ``main([...])`` is called from Python, as the tests do)
+ONE_COMMAND = False
+
+
 def load_for_cli(
     scenario: str | os.PathLike[str],
     sets: Sequence[str] = (),
@@ -164,6 +170,10 @@ def load_for_cli(
         sc = with_overrides(path, overrides, source=source)
     except OverrideError as exc:
         raise CliError(f"--set {exc}") from None
+    if ONE_COMMAND:
+        # the scenario lives as long as the process: out of the cycle collector's way
+        # (it would walk its objects again and again, a second of a 100k-event file)
+        gc.freeze()
     check_laws(sc, source)
     return sc, path, overrides
 

@@ -371,21 +371,27 @@ def check_finite(data: Any, loc: tuple[Any, ...] = ()) -> list[str]:
 
 
 def _any_nonfinite(data: Any) -> bool:
-    stack = [data]
+    """Whether a NaN or inf is anywhere in ``data``: one pass over the containers, the
+    usual text and numbers of a document passed over without a call each."""
+    stack: list[Any] = [[data]]
     while stack:
         x = stack.pop()
-        t = type(x)
-        if t is dict:
-            stack.extend(x.values())
-        elif t is list or t is tuple:
-            stack.extend(x)
-        elif t is float or isinstance(x, float):
-            if not math.isfinite(x):
-                return True
-        elif isinstance(x, Mapping):
-            stack.extend(x.values())
-        elif isinstance(x, list | tuple):
-            stack.extend(x)
+        for v in x.values() if type(x) is dict else x:
+            t = type(v)
+            if t is str or t is int or t is bool or v is None:
+                continue
+            if t is float:
+                if v - v != 0.0:  # inf - inf and nan - nan are nan; any finite x - x is 0
+                    return True
+            elif t is dict or t is list or t is tuple:
+                stack.append(v)
+            elif isinstance(v, float):
+                if not math.isfinite(v):
+                    return True
+            elif isinstance(v, Mapping):
+                stack.append(list(v.values()))
+            elif isinstance(v, list | tuple):
+                stack.append(v)
     return False
 
 
