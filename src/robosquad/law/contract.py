@@ -126,7 +126,8 @@ class Percepts:
     goal ((R, N, 2)): ``goal`` the group leader's path as a centre-velocity demand
         (u_x, u_y) in its frame, zero for robots without a path or past its end;
         ``goal_hold`` ((R, N) bool) the arrival rule's flag: the robot's group leader
-        has reached its last goal and holds (docs/model.md, "Arrival").
+        holds, at its last goal or waiting for its group (a row of speed 0;
+        docs/model.md, "Arrival" and "Exploring").
 
     ``replicas`` (R) is always there, like ``tick`` and ``time``, so a law that
     declares no percepts still knows the shape of its command.
