@@ -56,5 +56,6 @@ def test_the_large_build_row_reports_its_stages(capsys):
     row = million_row(out, 1, n=400)
     assert row["robots"] == 400 and out["engine"] == [row]
     assert row["build_s"] == pytest.approx(row["load_s"] + row["engine_s"])
-    assert row["peak_rss_bytes"] > 0 and row["tick_s"] > 0
+    assert row["peak_rss_bytes"] > 0 and row["tick_s"] > 0 and row["tick_cpu_s"] >= 0
+    assert row["build_cpu_s"] == pytest.approx(row["load_cpu_s"] + row["engine_cpu_s"])
     assert "grid template: load + validate" in capsys.readouterr().out

@@ -202,3 +202,16 @@ def test_forest_levels_are_the_depths_of_first_leaders():
     at[order] = np.arange(n)
     follows = first != np.arange(n)
     assert np.all(at[first[follows]] < at[follows])  # each after its first leader
+
+
+def test_docs_example_prints_what_it_says(capsys):
+    """The RobotTable example of docs/scenario.md runs and prints its comment lines."""
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "scenario.md").read_text("utf-8")
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, flags=re.S)
+                 if "RobotTable" in b)
+    exec(compile(block, "docs/scenario.md", "exec"), {})  # noqa: S102 - our own docs
+    want = [line[2:] for line in block.splitlines() if line.startswith("# ")]
+    assert capsys.readouterr().out.splitlines() == want

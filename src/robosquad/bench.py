@@ -240,12 +240,12 @@ t2, c2 = time.perf_counter(), clock()
 eng = Engine(sc, threads=threads)
 t3, c3 = time.perf_counter(), clock()
 eng.step()
-t4 = time.perf_counter()
+t4, c4 = time.perf_counter(), clock()
 eng.step()
-t5 = time.perf_counter()
+t5, c5 = time.perf_counter(), clock()
 print(json.dumps({"import_s": t1 - t0, "load_s": t2 - t1, "engine_s": t3 - t2,
                   "first_tick_s": t4 - t3, "tick_s": t5 - t4, "total_s": t5 - t0,
-                  "load_cpu_s": c2 - c1, "engine_cpu_s": c3 - c2,
+                  "load_cpu_s": c2 - c1, "engine_cpu_s": c3 - c2, "tick_cpu_s": c5 - c4,
                   "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
@@ -278,13 +278,14 @@ def million_row(out: dict, threads: int, n: int = 1_000_000) -> dict:
         "case": "grid template build", "load_s": c["load_s"], "engine_s": c["engine_s"],
         "first_tick_s": c["first_tick_s"], "build_s": build,
         "load_cpu_s": c["load_cpu_s"], "engine_cpu_s": c["engine_cpu_s"],
-        "build_cpu_s": c["load_cpu_s"] + c["engine_cpu_s"],
+        "build_cpu_s": c["load_cpu_s"] + c["engine_cpu_s"], "tick_cpu_s": c["tick_cpu_s"],
     }
     out["engine"].append(row)
     _print_row("engine", n, 1, 0, n / c["tick_s"], threads, c["tick_s"])
     print(f"  grid template: load + validate {c['load_s']:.1f} s, engine {c['engine_s']:.1f} s "
           f"(build {build:.1f} s, {row['build_cpu_s']:.1f} s of CPU), first tick "
-          f"{c['first_tick_s']:.2f} s; peak memory {c['peak_rss_bytes'] / 2**30:.2f} GiB",
+          f"{c['first_tick_s']:.2f} s, one tick {c['tick_cpu_s']:.2f} s of CPU; peak memory "
+          f"{c['peak_rss_bytes'] / 2**30:.2f} GiB",
           flush=True)
     return row
 
