@@ -377,8 +377,9 @@ def _nearest_lower(
 BRUTE_FORCE_MAX = 4096
 #: the most follow records the 'complete' template may produce (n (n - 1) / 2)
 MAX_COMPLETE_RECORDS = 1_000_000
-#: neighbours asked of the tree per slot, then for the slots they did not settle
-_PROBES = (16, 96)
+#: neighbours asked of the tree per slot, then for the slots they did not settle (a
+#: slot of a grid is settled by its 8 nearest; the answer does not depend on the probes)
+_PROBES = (8, 16, 96)
 
 
 def _rounded_distance(slots: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
