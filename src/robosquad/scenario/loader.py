@@ -676,16 +676,34 @@ def _build(root: yaml.Node, aliases: bool = True) -> Any:
             out: Any = {}
             merged: list[dict[Any, Any]] | None = None
             for kn, vn in node.value:
+                # the key, a scalar (here, not through build: most of a document's scalars)
                 if type(kn) is not scalar_t:
                     raise _Fallback
-                if kn.tag is plain and kn.value == "<<":
-                    count += 1
-                    merged = _merge_layers(build(vn, below), merged)
-                    continue
-                k = build(kn, below)
+                count += 1
+                if kn.tag is plain:
+                    kv = kn.value
+                    try:
+                        k = known[kv]
+                    except KeyError:
+                        k = known[kv] = _plain_scalar(kv)
+                    if k is _MERGE:
+                        merged = _merge_layers(build(vn, below), merged)
+                        continue
+                elif kn.tag is text:
+                    k = kn.value
+                else:
+                    raise _Fallback  # an explicit tag
                 if k in out:
                     raise _Fallback  # a duplicate key: the Python loader says where
-                out[k] = build(vn, below)
+                # the value: a plain scalar met before, here; anything else through build
+                if type(vn) is scalar_t and vn.tag is plain and vn.value in known:
+                    count += 1
+                    value = known[vn.value]
+                    if value is _MERGE:
+                        raise _Fallback  # a merge key where no merge may be
+                    out[k] = value
+                else:
+                    out[k] = build(vn, below)
             if merged is not None:
                 result: dict[Any, Any] = {}
                 for layer in merged:
