@@ -224,12 +224,13 @@ def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list
     out = []
     slots = formation_slots(engine.scenario)
     metrics = _batch_metrics(engine.scenario, slots, rec, engine.team.radius)
+    ids = [int(i) for i in engine.team.ids]
     for r, seed in enumerate(engine.seeds):
         pose = rec.pose[:, r]
         res = Result(
             scenario=scenarios[r],
             seed=seed,
-            robot_ids=[int(i) for i in engine.team.ids],
+            robot_ids=list(ids),
             trajectory=pose,
             velocities=rec.velocity[:, r],
             wheel_speeds=rec.wheels[:, r],

@@ -105,12 +105,16 @@ def instantaneous_errors_batch(pose: np.ndarray, slots: np.ndarray) -> np.ndarra
                         np.asarray(slots, dtype=float))
 
 
-def _roughness(jerk2: np.ndarray, steps1: int, robots: np.ndarray) -> list[float]:
-    """:func:`.motion.roughness` of each run over ``robots``, from the squared jerk
-    (R, N, T-2) of every robot (:func:`.kernels.motion_sums`)."""
+def _roughness(jerk2: np.ndarray, steps1: int, which: np.ndarray,
+               robots: np.ndarray) -> list[float]:
+    """:func:`.motion.roughness` of each run over ``robots`` (some of ``which``), from
+    the squared jerk (R, K, T-2) of the robots ``which`` (:func:`.kernels.motion_sums`)."""
     if steps1 < 4 or robots.size == 0:
         return [0.0] * jerk2.shape[0]
-    block = jerk2 if robots.size == jerk2.shape[1] else jerk2[:, robots]
+    if robots.size == which.size:
+        block = jerk2
+    else:
+        block = jerk2[:, np.searchsorted(which, robots)]
     out: list[float] = np.sqrt(block.reshape(block.shape[0], -1).mean(axis=-1)).tolist()
     return out
 
@@ -164,11 +168,11 @@ def runs_metrics(
     zeros = np.zeros(runs)
     group_settle = settling_time(np.swapaxes(gs["per_step"], -1, -2), dt, thr)  # (R, G)
     if n >= 2:  # numpy sums a lone robot's steps pairwise, not one by one
-        lengths, effort, jerk2 = motion_sums(pose, wheels, dt, np.arange(n))  # (R, N), ...
+        lengths, effort, jerk2 = motion_sums(pose, wheels, dt, fol_idx)  # (R, N), ...
     else:
         lengths = path_lengths(pose)
         effort = None if wheels is None else control_efforts(wheels)
-        jerk2 = motion_sums(pose, None, dt, np.arange(n))[2]
+        jerk2 = motion_sums(pose, None, dt, fol_idx)[2]
     if has and 2 <= n <= 128:  # numpy sums a lone robot's steps pairwise (T inner)
         ave, peak, per_robot, team_step = error_stats(e)
     else:
@@ -186,7 +190,7 @@ def runs_metrics(
     def of_followers(which: np.ndarray) -> tuple[list[float], list[float | None], np.ndarray]:
         key = which.tobytes()
         if key not in motion:
-            motion[key] = (_roughness(jerk2, pose.shape[1], np.flatnonzero(which)),
+            motion[key] = (_roughness(jerk2, pose.shape[1], fol_idx, np.flatnonzero(which)),
                            *_lost(sees, which, dt, lost_after))
         return motion[key]
 
