@@ -217,16 +217,9 @@ def compile_team(sc: Scenario) -> Team:
     n = len(table)
     ctrl = sc.controller
     dt = sc.simulation.dt
-    base = sc.robot
-    diameter = np.full(n, base.diameter)
-    mass = np.full(n, base.mass)
-    max_wheel = np.full(n, base.max_wheel_speed)
-    max_accel = np.full(n, base.max_wheel_acceleration)
-    for k, r in table.extras.items():
-        if r.physics is not None:
-            ph = sc.physics_of(r)
-            diameter[k], mass[k] = ph.diameter, ph.mass
-            max_wheel[k], max_accel[k] = ph.max_wheel_speed, ph.max_wheel_acceleration
+    phys = sc.physics_columns()
+    diameter, mass = phys["diameter"], phys["mass"]
+    max_wheel, max_accel = phys["max_wheel_speed"], phys["max_wheel_acceleration"]
     turn = np.full(n, ctrl.turn_length) if ctrl.turn_length is not None else diameter / 2
     # follow edges, robot by robot: its records, dormant room for a formation event's
     # records (leader = follower), then its fallback links

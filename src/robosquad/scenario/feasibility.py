@@ -40,10 +40,9 @@ def path_speed_warnings(sc: Scenario) -> list[str]:
     position-time segment the length of its leg over its time; a goal its speed.
     """
     out = []
-    for k, r in enumerate(sc.robots):
-        p = r.path
-        if p is None:
-            continue
+    table = sc.robot_table()
+    for k, p in table.paths().items():
+        r = table[k]
         phys = sc.physics_of(r)
         bound = phys.max_wheel_speed
         need: list[tuple[float, str]] = []  # per segment: wheel speed needed, its words
@@ -105,9 +104,10 @@ def start_overlap_warnings(sc: Scenario) -> list[str]:
     and pairs of robots whose discs overlap at the start."""
     if not sc.robots:
         return []
-    xy = np.array([[r.pose[0], r.pose[1]] for r in sc.robots], dtype=float)
-    radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
-    ids = [r.id for r in sc.robots]
+    table = sc.robot_table()
+    xy = np.array(table.pose[:, :2], dtype=float)
+    radii = sc.physics_columns()["diameter"] / 2
+    ids = table.ids.tolist()
     n_file = len(sc.world.obstacles)
     in_poly = []
     for m, poly in enumerate(obstacle_polygons(sc)):
@@ -147,16 +147,25 @@ def start_overlap_warnings(sc: Scenario) -> list[str]:
 
 def sensor_range_warnings(sc: Scenario) -> list[str]:
     """Followers that start beyond ``sensing.robot.range`` of every one of their leaders."""
-    index = {r.id: k for k, r in enumerate(sc.robots)}
     reach = sc.sensing.robot.range
-    out = []
-    for k, r in enumerate(sc.robots):
-        if not r.follow:
-            continue
+    table = sc.robot_table()
+    pose = table.pose
+    lead = table.index_of_leader
+    follower = table.follower
+    count = table.follow_count
+    out: list[str] = []
+    if not len(follower):
+        return out
+    # a screen in array passes, then each follower it leaves, robot by robot
+    gap = np.hypot(pose[lead, 0] - pose[follower, 0], pose[lead, 1] - pose[follower, 1])
+    starts = table.follow_ptr[:-1][count > 0]
+    nearest = np.full(len(table), np.inf)
+    nearest[count > 0] = np.minimum.reduceat(gap, starts)
+    for k in np.flatnonzero((count > 0) & (nearest > reach * (1 - 1e-9))).tolist():
+        r = table[k]
         gaps = [
-            math.hypot(sc.robots[index[f.robot]].pose[0] - r.pose[0],
-                       sc.robots[index[f.robot]].pose[1] - r.pose[1])
-            for f in r.follow
+            math.hypot(float(pose[lead[e], 0]) - r.pose[0], float(pose[lead[e], 1]) - r.pose[1])
+            for e in range(int(table.follow_ptr[k]), int(table.follow_ptr[k + 1]))
         ]
         if min(gaps) > reach:
             leaders = ", ".join(str(f.robot) for f in r.follow)

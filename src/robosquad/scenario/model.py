@@ -821,6 +821,19 @@ class Scenario(_Model):
             return out
         return [r.id for r in self.robots]
 
+    def physics_columns(self) -> dict[str, np.ndarray]:
+        """Each field of :class:`RobotPhysics` as an (N,) array, overrides resolved (the
+        values :meth:`physics_of` gives, robot by robot)."""
+        table = self.robot_table()
+        out = {name: np.full(len(table), float(getattr(self.robot, name)))
+               for name in RobotPhysics.model_fields}
+        for k, r in table.extras.items():
+            if r.physics is not None:
+                p = self.physics_of(r)
+                for name, col in out.items():
+                    col[k] = getattr(p, name)
+        return out
+
     def physics_of(self, robot: Robot) -> RobotPhysics:
         if robot.physics is None:
             return self.robot
