@@ -277,7 +277,7 @@ class Fused:
     force in its frame and whether it sees a leader it follows. ``memory`` names the
     law's memory arrays in the order ``robot`` takes them; ``key`` names the
     compiled tick in numba's on-disk cache and must change whenever the compiled
-    source of ``robot`` does (a digest of its files, say).
+    source of ``robot`` (or of ``reading_reach``) does (a digest of its files, say).
     """
 
     robot: Callable[..., Any]
