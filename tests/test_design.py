@@ -209,3 +209,51 @@ def test_spearman_over_the_better_half():
     half = spearman(cands, top_half=True)
     assert half["n"] == 3 and half["rho"] == pytest.approx(-1.0)
     assert spearman(cands)["rho"] == pytest.approx(1 - 6 * (4 + 0 + 4) / (6 * 35))
+
+
+# --------------------------------------------------------------------------- the ranking model
+def test_rank_features_of_a_small_graph_by_hand():
+    """A column of 3 (1 m apart) with robot 2 following robots 0 and 1 and robot 1
+    following 0: chains 0, 1 and mean(0 + 2, 1 + 1) = 2 m, so chain_L = 1 m; links
+    1, 2 and 1 m long (L2_sum 6); a column has no lateral offsets."""
+    from robosquad.design.predict import rank_features
+
+    form = from_template({"template": "column", "count": 3, "spacing": 1.0})
+    f = rank_features(form, ((), (0,), (0, 1)), NOISE)
+    assert f["chain_L"] == pytest.approx(1.0)
+    assert f["L2_sum"] == pytest.approx(6.0)
+    assert f["lat_max"] == 0.0 and f["chain_lat"] == 0.0
+    assert f["nlead"] == pytest.approx(1.5)
+    assert f["logpred"] == pytest.approx(math.log(predicted_error(form, ((), (0,), (0, 1)),
+                                                                  NOISE)))
+
+
+def test_rank_features_count_lateral_lever_arms_down_a_chain():
+    """A V of 3 (arms at 45 degrees, 1 m), both followers on the leader: each link is
+    0.707 m across the direction of motion, so chain_lat is (0 + 2 x 0.707) / 3."""
+    from robosquad.design.predict import rank_features
+
+    form = from_template({"template": "v", "count": 3, "spacing": 1.0})
+    f = rank_features(form, ((), (0,), (0,)), NOISE)
+    s = math.sqrt(0.5)
+    assert f["lat_max"] == pytest.approx(s)
+    assert f["chain_lat"] == pytest.approx(2 * s / 3)
+    assert f["chain_L"] == pytest.approx(2 / 3)
+
+
+def test_ranked_error_uses_the_turning_weights_on_a_turning_path():
+    from dataclasses import replace
+
+    from robosquad.design.predict import RANK_MODEL, rank_features, ranked_error
+
+    form = from_template({"template": "grid", "rows": 3, "cols": 2, "spacing": 1.0})
+    g = thesis_sequences(form)["fig30 A"]
+    f = rank_features(form, g, NOISE)
+    for rate, w, off in [(0.0, RANK_MODEL.straight, RANK_MODEL.straight_offset),
+                         (0.07, RANK_MODEL.turning, RANK_MODEL.turning_offset)]:
+        want = math.exp(off + sum(v * f[k] for k, v in w.items()))
+        assert ranked_error(form, g, NOISE, rate) == pytest.approx(want, rel=1e-12)
+    # a model whose only weight is on the noise model ranks as the noise model does
+    plain = replace(RANK_MODEL, straight={"logpred": 1.0}, straight_offset=0.0)
+    assert ranked_error(form, g, NOISE, 0.0, plain) == pytest.approx(
+        predicted_error(form, g, NOISE), rel=1e-12)

@@ -9,19 +9,29 @@ results. The model and its measured rank correlations: ``docs/design.md``.
 
 from .candidates import DesignError, Formation, Graph, check_graph, describe, usable_leaders
 from .core import Candidate, Options, run_design, thesis_sequences
-from .predict import COEFFICIENTS, Coefficients, predicted_error
+from .predict import (
+    COEFFICIENTS,
+    RANK_MODEL,
+    Coefficients,
+    RankModel,
+    predicted_error,
+    rank_features,
+    ranked_error,
+)
 from .report import summary, table, write_outputs
 from .source import from_scenario, from_template, resolve
-from .validate import calibrate, candidate_scenario, fit_turn
+from .validate import calibrate, candidate_scenario, fit_turn, ranking_study
 
 __all__ = [
     "COEFFICIENTS",
+    "RANK_MODEL",
     "Candidate",
     "Coefficients",
     "DesignError",
     "Formation",
     "Graph",
     "Options",
+    "RankModel",
     "calibrate",
     "fit_turn",
     "candidate_scenario",
@@ -30,6 +40,9 @@ __all__ = [
     "from_scenario",
     "from_template",
     "predicted_error",
+    "rank_features",
+    "ranked_error",
+    "ranking_study",
     "resolve",
     "run_design",
     "summary",

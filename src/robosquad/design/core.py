@@ -24,7 +24,14 @@ from .candidates import (
     search_space_size,
     usable_leaders,
 )
-from .predict import COEFFICIENTS, Coefficients, path_turn_rate, predicted_error
+from .predict import (
+    COEFFICIENTS,
+    RANK_MODEL,
+    Coefficients,
+    RankModel,
+    path_turn_rate,
+    ranked_error,
+)
 from .validate import NOISE_A, NOISE_D, leader_path, simulate_candidates
 
 #: named graphs always considered when they are usable (scenario.templates)
@@ -49,6 +56,7 @@ class Options:
     distance_variance: float = 0.01
     angle_variance: float = 0.01
     coefficients: Coefficients = COEFFICIENTS
+    rank_model: RankModel = RANK_MODEL
 
     def check(self) -> None:
         ints = {"max_leaders": 1, "exhaustive_limit": 0, "samples": 0, "local_starts": 0,
@@ -153,7 +161,7 @@ def run_design(
     turn_rate = path_turn_rate(path)
 
     def score(g: Graph) -> float:
-        return predicted_error(form, g, noise, coeffs, turn_rate)
+        return ranked_error(form, g, noise, turn_rate, opts.rank_model, coeffs)
 
     space = search_space_size(form, opts.max_leaders)
     found: dict[Graph, str] = {}

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .candidates import Formation, Graph
+from .candidates import Formation, Graph, depths
 
 
 @dataclass(frozen=True)
@@ -156,3 +156,88 @@ def predicted_error(
         return float(coeffs.kappa * np.mean(np.sqrt(v.sum(axis=1))))
     t = coeffs.turn * turn_rate * turn_offsets(form, graph, coeffs)
     return float(np.mean(np.sqrt(coeffs.kappa**2 * v.sum(axis=1) + t**2)))
+
+
+# --------------------------------------------------------------------------- ranking
+#: the graph features the ranking model may use (:func:`rank_features`)
+RANK_FEATURES = ("logpred", "chain_L", "L2_sum", "logturn", "lat_max", "nlead", "chain_lat")
+
+
+@dataclass(frozen=True)
+class RankModel:
+    """``log E_rank = offset + sum_k weights[k] * feature_k`` (:func:`rank_features`),
+    one weight set for a straight path and one for a path that turns. Fitted and
+    chosen by :func:`robosquad.design.validate.fit_ranking` (docs/design.md)."""
+
+    straight: Mapping[str, float]
+    straight_offset: float
+    turning: Mapping[str, float]
+    turning_offset: float
+
+
+#: fitted on the training formations, chosen on the validation ones (docs/design.md)
+RANK_MODEL = RankModel(
+    straight={"logpred": 2.096, "chain_L": 0.3092, "L2_sum": 0.01165, "logturn": 0.2272,
+              "lat_max": 0.09478},
+    straight_offset=1.054,
+    turning={"logpred": 2.084, "nlead": -0.01125, "chain_L": 0.8701, "chain_lat": -1.062},
+    turning_offset=4.896,
+)
+
+
+def rank_features(form: Formation, graph: Graph, noise: Mapping[str, float],
+                  coeffs: Coefficients = COEFFICIENTS) -> dict[str, float]:
+    """The features of a graph the ranking model reads.
+
+    * ``logpred``: log of the noise model's :func:`predicted_error` (no turn term);
+    * ``chain_L``: the mean over the robots (the group leader counts 0) of the length
+      of the leader chain, each robot's being the mean over its leaders of the leader's
+      own plus the link's length: how far, in metres of links, errors travel to a robot;
+    * ``chain_lat``: the same with each link's lateral offset (across the direction of
+      motion) in place of its length: the lever arms a turn acts on, summed down chains;
+    * ``L2_sum``: the sum of the squared link lengths (the bearing noise grows with L^2);
+    * ``lat_max``: the largest lateral offset of a follower from one of its leaders;
+    * ``logturn``: log(0.001 + mean of :func:`turn_offsets`), the propagated lever arm;
+    * ``nlead``: the mean number of leaders per follower.
+    """
+    n = form.n
+    dep = depths(graph)
+    order = sorted(range(n), key=lambda i: dep[i])  # every leader before its followers
+    chain_l = np.zeros(n)
+    chain_y = np.zeros(n)
+    lengths: list[float] = []
+    lats: list[float] = []
+    for i in order:
+        if not graph[i]:
+            continue
+        cl, cy = [], []
+        for j in graph[i]:
+            o = np.asarray(form.slots[i], float) - np.asarray(form.slots[j], float)
+            length, lat = float(np.hypot(o[0], o[1])), abs(float(o[1]))
+            lengths.append(length)
+            lats.append(lat)
+            cl.append(chain_l[j] + length)
+            cy.append(chain_y[j] + lat)
+        chain_l[i] = np.mean(cl)
+        chain_y[i] = np.mean(cy)
+    nl = [len(ls) for ls in graph if ls]
+    return {
+        "logpred": float(np.log(predicted_error(form, graph, noise, coeffs))),
+        "chain_L": float(chain_l.mean()),
+        "chain_lat": float(chain_y.mean()),
+        "L2_sum": float(np.sum(np.square(lengths))),
+        "lat_max": float(max(lats)) if lats else 0.0,
+        "logturn": float(np.log(1e-3 + np.mean(turn_offsets(form, graph, coeffs)))),
+        "nlead": float(np.mean(nl)) if nl else 0.0,
+    }
+
+
+def ranked_error(form: Formation, graph: Graph, noise: Mapping[str, float],
+                 turn_rate: float = 0.0, model: RankModel = RANK_MODEL,
+                 coeffs: Coefficients = COEFFICIENTS) -> float:
+    """The ranking model's E_ave (m): ``exp(offset + sum_k w_k f_k)`` with the straight
+    or the turning weights (``turn_rate`` > 0, :func:`path_turn_rate`)."""
+    f = rank_features(form, graph, noise, coeffs)
+    w, off = ((model.turning, model.turning_offset) if turn_rate > 0.0
+              else (model.straight, model.straight_offset))
+    return float(np.exp(off + sum(v * f[k] for k, v in w.items())))

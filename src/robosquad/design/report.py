@@ -3,6 +3,7 @@ the best graph as a runnable scenario (``best.yaml``) and the picture."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +59,9 @@ def summary(res: dict[str, Any], listed: int = 50) -> dict[str, Any]:
             "samples": opts.samples if res["method"] != "exhaustive" else None,
             "seed": opts.seed,
         },
-        "model": {"coefficients": vars(opts.coefficients), "noise": opts.noise},
+        "model": {"coefficients": vars(opts.coefficients), "noise": opts.noise,
+                  "rank_model": {k: dict(v) if isinstance(v, Mapping) else v
+                                 for k, v in vars(opts.rank_model).items()}},
         "validation": {
             "path": res["path"],
             "seeds": res["seeds"],

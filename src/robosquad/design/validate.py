@@ -261,3 +261,98 @@ def fit_turn(paths: Sequence[str] = ("8", "1"),
                            for name in forms}
                    for pname in paths},
     }
+
+
+# --------------------------------------------------------------------------- the ranking
+#: the ranking study behind ``predict.RANK_MODEL``: formations to fit on, to choose the
+#: model on, and held apart (not used to fit or choose; looked at once, at the end)
+RANKING: dict[str, Any] = {
+    "train": {
+        "grid 4 x 2": {"template": "grid", "rows": 4, "cols": 2, "spacing": 1.0},
+        "v of 7": {"template": "v", "count": 7, "spacing": 1.0},
+        "inverted v of 7": {"template": "inverted-v", "count": 7, "spacing": 1.0},
+        "branched v of 7": {"template": "branched-v", "count": 7, "spacing": 1.0},
+    },
+    "validation": {
+        "grid 3 x 3": {"template": "grid", "rows": 3, "cols": 3, "spacing": 1.0},
+        "grid 4 x 3": {"template": "grid", "rows": 4, "cols": 3, "spacing": 1.0},
+        "j of 7": {"template": "j", "count": 7, "spacing": 1.0},
+        "inverted j of 7": {"template": "inverted-j", "count": 7, "spacing": 1.0},
+    },
+    "held_apart": {
+        "closed line of 8": {"template": "closed-line", "count": 8, "spacing": 1.0},
+        "pyramid of 6": {"template": "pyramid", "rows": 3, "spacing": 1.0},
+        "grid 3 x 4": {"template": "grid", "rows": 3, "cols": 4, "spacing": 1.0},
+    },
+    "pool": 600, "pool_seed": 41, "top": 16, "random": 24, "random_seed": 42,
+    "max_leaders": 2, "seeds": list(range(900, 908)), "noise": {NOISE_D: 0.01, NOISE_A: 0.01},
+    "paths": ["1", "8"], "ridge": 1.0,
+    # chosen on the validation formations (docs/design.md): straight, turning path
+    "features": {"1": ["logpred", "chain_L", "L2_sum", "logturn", "lat_max"],
+                 "8": ["logpred", "nlead", "chain_L", "chain_lat"]},
+}
+
+
+def ranking_candidates(form: Formation) -> list[Graph]:
+    """The graphs the ranking study simulates on a formation: the :data:`RANKING`
+    ``top`` best of a pool of sampled graphs by the noise model alone, and ``random``
+    others of the pool."""
+    from .candidates import sample_graphs
+    from .predict import predicted_error
+
+    cfg = RANKING
+    pool = sample_graphs(form, cfg["max_leaders"], cfg["pool"],
+                         np.random.default_rng(cfg["pool_seed"]))
+    pred = np.array([predicted_error(form, g, cfg["noise"]) for g in pool])
+    order = np.argsort(pred, kind="stable")
+    top = [pool[k] for k in order[: cfg["top"]]]
+    rest = [pool[k] for k in order[cfg["top"]:]]
+    pick = np.random.default_rng(cfg["random_seed"]).choice(
+        len(rest), size=min(cfg["random"], len(rest)), replace=False)
+    return top + [rest[int(k)] for k in sorted(pick)]
+
+
+def ranking_study(progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Simulate :data:`RANKING`'s candidates on every formation and path, fit the
+    ranking model's weights on the training formations (ridge regression of log E_ave
+    on the chosen features, both centred per formation, every graph), and score the
+    fitted model and the noise model alone on every formation: Spearman over all
+    graphs and over the better half by simulated E_ave. About 25 minutes on two cores."""
+    from .predict import path_turn_rate, predicted_error, rank_features
+    from .source import from_template
+
+    cfg = RANKING
+    roles = {name: role for role in ("train", "validation", "held_apart")
+             for name in cfg[role]}
+    specs = {name: spec for role in ("train", "validation", "held_apart")
+             for name, spec in cfg[role].items()}
+    out: dict[str, Any] = {"weights": {}, "offset": {}, "scores": {}}
+    for pname in cfg["paths"]:
+        sel = cfg["features"][pname]
+        rows = {}
+        for name, spec in specs.items():
+            form = from_template(spec)
+            graphs = ranking_candidates(form)
+            sims = simulate_candidates(form, graphs, path=leader_path(form, pname),
+                                       noise=cfg["noise"], seeds=cfg["seeds"],
+                                       progress=progress)
+            F = np.array([[rank_features(form, g, cfg["noise"])[k] for k in sel]
+                          for g in graphs])
+            e = np.log([s["mean"] for s in sims])
+            base = [predicted_error(form, g, cfg["noise"]) for g in graphs]
+            rows[name] = (F, e, base)
+        X = np.vstack([rows[n][0] - rows[n][0].mean(0) for n in cfg["train"]])
+        y = np.concatenate([rows[n][1] - rows[n][1].mean() for n in cfg["train"]])
+        w = np.linalg.solve(X.T @ X + cfg["ridge"] * np.eye(len(sel)), X.T @ y)
+        off = float(np.median(np.concatenate([rows[n][1] - rows[n][0] @ w
+                                              for n in cfg["train"]])))
+        out["weights"][pname] = dict(zip(sel, (float(v) for v in w), strict=True))
+        out["offset"][pname] = off
+        out["turn_rate"] = {p: path_turn_rate(leader_path(from_template(
+            next(iter(cfg["train"].values()))), p)) for p in cfg["paths"]}
+        out["scores"][pname] = {
+            name: {"role": roles[name],
+                   "model": _rank_scores(F @ w, np.exp(e)),
+                   "noise_model": _rank_scores(base, np.exp(e))}
+            for name, (F, e, base) in rows.items()}
+    return out
