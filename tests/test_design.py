@@ -257,3 +257,14 @@ def test_ranked_error_uses_the_turning_weights_on_a_turning_path():
     plain = replace(RANK_MODEL, straight={"logpred": 1.0}, straight_offset=0.0)
     assert ranked_error(form, g, NOISE, 0.0, plain) == pytest.approx(
         predicted_error(form, g, NOISE), rel=1e-12)
+
+
+def test_the_design_ranks_by_the_ranking_model_when_asked():
+    from robosquad.design.predict import RANK_MODEL, ranked_error
+
+    form = from_template({"template": "grid", "rows": 3, "cols": 2, "spacing": 1.0},
+                         sensor_range=2.0)
+    res = run_design(form, Options(**QUICK, rank_model=RANK_MODEL))
+    want = [ranked_error(form, c.graph, NOISE, 0.0) for c in res["candidates"]]
+    assert [c.predicted for c in res["candidates"]] == pytest.approx(want, rel=1e-12)
+    assert want == sorted(want)

@@ -26,10 +26,10 @@ from .candidates import (
 )
 from .predict import (
     COEFFICIENTS,
-    RANK_MODEL,
     Coefficients,
     RankModel,
     path_turn_rate,
+    predicted_error,
     ranked_error,
 )
 from .validate import NOISE_A, NOISE_D, leader_path, simulate_candidates
@@ -56,7 +56,9 @@ class Options:
     distance_variance: float = 0.01
     angle_variance: float = 0.01
     coefficients: Coefficients = COEFFICIENTS
-    rank_model: RankModel = RANK_MODEL
+    #: None: rank by the noise model (``predict.predicted_error``, the default); a
+    #: :class:`RankModel` (``predict.RANK_MODEL``): by it (docs/design.md says why not)
+    rank_model: RankModel | None = None
 
     def check(self) -> None:
         ints = {"max_leaders": 1, "exhaustive_limit": 0, "samples": 0, "local_starts": 0,
@@ -161,6 +163,8 @@ def run_design(
     turn_rate = path_turn_rate(path)
 
     def score(g: Graph) -> float:
+        if opts.rank_model is None:
+            return predicted_error(form, g, noise, coeffs, turn_rate)
         return ranked_error(form, g, noise, turn_rate, opts.rank_model, coeffs)
 
     space = search_space_size(form, opts.max_leaders)

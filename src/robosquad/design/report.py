@@ -60,8 +60,9 @@ def summary(res: dict[str, Any], listed: int = 50) -> dict[str, Any]:
             "seed": opts.seed,
         },
         "model": {"coefficients": vars(opts.coefficients), "noise": opts.noise,
-                  "rank_model": {k: dict(v) if isinstance(v, Mapping) else v
-                                 for k, v in vars(opts.rank_model).items()}},
+                  "rank_model": None if opts.rank_model is None else {
+                      k: dict(v) if isinstance(v, Mapping) else v
+                      for k, v in vars(opts.rank_model).items()}},
         "validation": {
             "path": res["path"],
             "seeds": res["seeds"],
