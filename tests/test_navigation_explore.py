@@ -40,9 +40,11 @@ def test_the_leader_waits_for_a_follower_far_behind_and_goes_on_slowed():
     assert s.level_next(0, [math.inf], 0.0, math.inf) == 2  # a follower sees no leader
     # a leader turning round finishes its turn first
     assert s.level_next(0, [far], WAIT_TURN + 0.01, math.inf) == 1
-    # it waits until every follower is within distance, then goes on slowed ...
+    # it waits until every follower is within distance, then goes on at full speed (the
+    # followers re-form on the move; it slows again if one falls behind) ...
     assert s.level_next(2, [d + 0.01], 0.0, 1.0) == 2
-    assert s.level_next(2, [d], 0.0, 1.0) == 1
+    assert s.level_next(2, [d], 0.0, 1.0) == 0
+    assert s.level_next(0, [d + 0.01], 0.0, 1.0) == 1
     assert s.level_next(1, [resume], 0.0, 1.0) == 0
     # ... for at most WAIT_MAX, and not again before it has gone on as long
     assert s.level_next(2, [math.inf], 0.0, WAIT_MAX) == 1
@@ -121,6 +123,37 @@ def test_the_grid_of_nine_backs_out_of_the_pocket_and_reaches_the_goal():
     # nobody left behind: every robot within the formation's own size of its leader
     d = np.hypot(*(rec.pose[-1, 0, :, :2] - rec.pose[-1, 0, 0, :2]).T)
     assert d.max() <= 1.6 * math.sqrt(2) + 0.05
+
+
+def _no_one_left(sc, rec):
+    from robosquad.metrics import formation_lost
+
+    assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0
+    followers = np.array([bool(r.follow) for r in sc.robots])
+    assert formation_lost(rec.sees_leader[:, 0], followers, sc.simulation.dt,
+                          sc.metrics.lost_after) is None
+    assert instantaneous_errors(rec.pose[:, 0], formation_slots(sc))[-1].mean() <= 0.05
+    d = np.hypot(*(rec.pose[-1, 0, :, :2] - rec.pose[-1, 0, 0, :2]).T)
+    assert d.max() <= 1.6 * math.sqrt(2) + 0.05
+
+
+@pytest.mark.slow
+def test_with_a_narrow_passage_the_grid_backs_out_and_passes_without_losing_anyone():
+    """The pocket map with its passage narrowed to 2.6 m (y = 4.7 to 7.3), a little wider
+    than the 1.9 m grid plus its margins: the group used to lose a follower at the wall it
+    learns just before the passage, while the leader, back from waiting, still crawled on
+    slowed; going on at full speed once its followers have closed up, it arrives, nobody
+    left behind, no collision (docs/model.md, "Exploring")."""
+    import yaml
+
+    assert POCKET is not None
+    doc = yaml.safe_load(POCKET.read_text())
+    obstacles = doc["world"]["obstacles"]
+    obstacles[3]["polygon"] = [[20, -10], [20.4, -10], [20.4, 4.7], [20, 4.7]]
+    obstacles[4]["polygon"] = [[20, 7.3], [20.4, 7.3], [20.4, 10], [20, 10]]
+    sc = rs.load_scenario(doc)
+    rec, _ = _reached(sc)
+    _no_one_left(sc, rec)
 
 
 @pytest.mark.slow

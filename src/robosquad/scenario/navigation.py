@@ -530,14 +530,18 @@ class GoalSetup:
         ``WAIT_LAG`` times ``slow_down.distance`` (or sees none of its leaders) and the
         leader faces its way (within ``WAIT_TURN``: a leader turning round finishes its
         turn first), it stands still until every follower reports at most ``distance``
-        (then it goes on slowed), for at most ``WAIT_MAX`` seconds, and not again until
+        (then it goes on at full speed: its followers re-form on the move, and the slow-down
+        rule slows it again once one falls more than ``distance`` behind), for at most
+        ``WAIT_MAX`` seconds (then it goes on slowed), and not again until
         it has gone on as long (a follower that cannot come back does not stop the group
         for good). Without ``slow_down`` it neither slows down nor waits."""
         if self.slow_distance is None:
             return 0
         worst = max(lags) if lags else 0.0
         if level == 2:
-            return 2 if worst > self.slow_distance and waited < WAIT_MAX else 1
+            if worst <= self.slow_distance:
+                return 0  # the group has closed up: it re-forms on the move
+            return 2 if waited < WAIT_MAX else 1
         if (worst > WAIT_LAG * self.slow_distance and turn <= WAIT_TURN
                 and waited >= 2 * WAIT_MAX):
             return 2

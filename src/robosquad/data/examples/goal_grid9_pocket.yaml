@@ -6,7 +6,7 @@
 # (each follower reports what it sees to its leader), the leader replans on what it
 # has learnt, turns round and leads the group out, waiting for its followers when they
 # fall far behind, and finds the passage (docs/model.md, "Exploring"). Knowing the map
-# it arrives at 123.1 s; exploring, at 214.8 s (1.74 x: more than the 1.6 x asked for,
+# it arrives at 123.1 s; exploring, at 214.6 s (1.74 x: more than the 1.6 x asked for,
 # an open problem; the turn round inside the pocket and leaving it slowed cost most of
 # it), with no collision and no formation loss, every robot in its slot at the goal.
 schema_version: 1
