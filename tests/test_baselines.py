@@ -275,12 +275,12 @@ def test_leader_referenced_by_radio_matches_the_reference(over):
         np.testing.assert_allclose(eng.state.pose[0], ref.pose(), rtol=0, atol=1e-9)
 
 
-def test_leader_referenced_batch_equals_lone_runs():
+def test_leader_referenced_batch_equals_lone_runs_on_any_thread_count():
     sc = triangle("leader-referenced", steps=80, **{
         "sensing.robot.angle_variance": 0.01, "sensing.odometry.distance_variance": 1e-4})
-    batch = Engine(sc, seeds=[5, 6])
-    batch.run(80, record=False)
+    batch = rs.simulate_batch(sc, seeds=[5, 6])
     for r, seed in enumerate([5, 6]):
-        lone = Engine(sc, seeds=[seed])
-        lone.run(80, record=False)
-        assert np.array_equal(batch.state.pose[r], lone.state.pose[0])
+        lone = rs.simulate(sc, seed=seed)
+        assert np.array_equal(batch[r].trajectory, lone.trajectory)
+    two = rs.simulate(sc, seed=6, threads=2)
+    assert np.array_equal(two.trajectory, batch[1].trajectory)
