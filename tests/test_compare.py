@@ -429,3 +429,15 @@ def test_compare_tune_refuses_resume_and_a_bad_budget(tmp_path, capsys):
     assert "--tune: runs from scratch" in capsys.readouterr().err
     assert main(["compare", str(spec), "--out", str(tmp_path / "o"), "--tune", "1"]) == 2
     assert "buy no trial" in capsys.readouterr().err
+
+
+def test_the_controllers_table_says_what_each_law_reads():
+    from robosquad.compare.report import READS, reads
+    from robosquad.controllers import available
+
+    assert {k.split("/")[0] for k in READS} <= set(available())
+    assert "dead-reckoned position" in reads("leader-referenced", {})
+    assert "position" not in reads("leader-referenced", {"radio_position": False})
+    assert "speed" in reads("neighbor-referenced", {"feed_forward": True})
+    assert "speed" not in reads("neighbor-referenced", {})
+    assert reads("my-plugin-law", {}) == "see the law's documentation"

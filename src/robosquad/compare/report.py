@@ -223,14 +223,42 @@ def scenario_table(a: Analysis, scenario: str) -> list[str]:
     return markdown_table(head, rows, right_from=2)
 
 
+#: what each registered law reads, by the robot sensor and, where the radio is on, by
+#: radio (docs/compare.md, "What each law reads"); a law not named here: its own docs
+READS = {
+    "neighbor-following": "sensor: its leaders; radio: their headings and speeds",
+    "leader-referenced": "sensor: the group leader; radio: its heading and speed, and its "
+                         "dead-reckoned position where it is not sensed",
+    "leader-referenced/sensor": "sensor: the group leader; radio: its heading and speed",
+    "neighbor-referenced": "sensor: its first leader; radio: its heading",
+    "neighbor-referenced/ff": "sensor: its first leader; radio: its heading and speed",
+    "unit-center": "sensor: the group robots in sight; radio: their headings and speeds",
+    "local-center": "sensor: its k nearest group robots in sight; radio: their headings "
+                    "and speeds",
+    "consensus": "sensor: the group robots in sight; radio: their headings and speeds",
+    "distance-rigid": "sensor: its rigid-graph neighbours in sight; radio: their headings "
+                      "and speeds (feed-forward only)",
+}
+
+
+def reads(law: str, params: dict) -> str:
+    """What a controller entry's law reads (:data:`READS`), given its parameters."""
+    if law == "leader-referenced" and params.get("radio_position") is False:
+        law = "leader-referenced/sensor"
+    elif law == "neighbor-referenced" and params.get("feed_forward") is True:
+        law = "neighbor-referenced/ff"
+    return READS.get(law, "see the law's documentation")
+
+
 def controllers_table(plan: ComparePlan) -> list[str]:
     rows = []
     for name, e in plan.spec.controllers.items():
         params = json.dumps(e.params, sort_keys=True) if e.params else "-"
         ov = ", ".join(f"{k}={json.dumps(v)}" for k, v in e.overrides.items()) or "-"
         rows.append([name, e.law, f"`{params}`" if e.params else params,
-                     f"`{ov}`" if e.overrides else ov])
-    return markdown_table(["controller", "law", "params", "overrides"], rows, right_from=4)
+                     f"`{ov}`" if e.overrides else ov, reads(e.law, dict(e.params))])
+    return markdown_table(["controller", "law", "params", "overrides", "reads"], rows,
+                          right_from=5)
 
 
 def render(plan: ComparePlan, a: Analysis) -> str:
