@@ -284,3 +284,16 @@ def test_leader_referenced_batch_equals_lone_runs_on_any_thread_count():
         assert np.array_equal(batch[r].trajectory, lone.trajectory)
     two = rs.simulate(sc, seed=6, threads=2)
     assert np.array_equal(two.trajectory, batch[1].trajectory)
+
+
+def test_leader_referenced_restores_its_dead_reckoning_from_a_checkpoint():
+    sc = triangle("leader-referenced", steps=60, **{"sensing.odometry.distance_variance": 1e-4})
+    sim = rs.Simulation(sc, seed=5)
+    sim.step(25)
+    cp = sim.checkpoint()
+    sim.step(20)
+    after = sim.pose
+    fresh = rs.Simulation(sc, seed=5)
+    fresh.restore(cp)
+    fresh.step(20)
+    assert (fresh.pose == after).all()
