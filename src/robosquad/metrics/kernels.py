@@ -1,18 +1,21 @@
 """Compiled passes of the metrics over (runs, steps, robots), for batches of runs.
 
 Each kernel is the elementwise part of a numpy expression of :mod:`.formation`,
-:mod:`.groups`, :mod:`.lag` or :mod:`.comparison`, written as one loop: the same
-operations in the same order on the same values (no fast-math, so no contraction
-into fused multiply-adds and no reassociation), and ``math.cos``, ``math.sin`` and
-``math.hypot`` are the C library's functions that numpy calls for float64 as well.
-So a kernel gives the bits of the numpy expression it replaces, without the
-temporaries of (runs, steps, robots) values that expression allocates and walks
-again for each operation. The reductions over steps (means, pairwise sums) stay
-in numpy, on the arrays these kernels write.
+:mod:`.groups`, :mod:`.lag`, :mod:`.motion` or :mod:`.comparison`, written as one loop:
+the same operations in the same order on the same values (no fast-math, so no
+contraction into fused multiply-adds and no reassociation), with ``math.cos``,
+``math.sin`` and ``math.hypot``, the C library's functions, whose bits numpy's float64
+``cos``, ``sin`` and ``hypot`` give here as well (numpy 2.4, glibc 2.36; the tests hold
+the batch to the per-run numpy path bit for bit). So a kernel gives the bits of the
+numpy expression it replaces, without the temporaries of (runs, steps, robots) values
+that expression allocates and walks again for each operation. A reduction is either
+numpy's, on the arrays these kernels write, or a loop that adds in numpy's order: along
+a middle axis one step after the other, along a row of at most 128 values by numpy's
+eight running sums (longer rows stay numpy's: the halving numpy does above that,
+written as a recursive kernel, crashed when numba loaded it back from its cache).
 
-The directions of motion are still computed in numpy (``np.arctan2``, whose float64
-loop is not the C library's ``atan2`` bit for bit on every machine); the kernels
-take their angles.
+The directions of motion are still computed in numpy (``np.arctan2``: its float64 loop
+is not the C library's ``atan2`` bit for bit here); the kernels take their angles.
 """
 
 from __future__ import annotations
@@ -261,8 +264,8 @@ def centroids(pose: np.ndarray) -> np.ndarray:
 @jit
 def _pairwise(a: Arr, lo: int, n: int) -> float:
     """numpy's sum of ``a[lo : lo + n]`` (contiguous, n <= 128): below 8 values one
-    after the other, else eight running sums. (numpy halves longer runs; no recursion
-    here: numba's cache cannot reload a recursive function.)"""
+    after the other, else eight running sums (numpy halves longer runs; not here, see
+    the module docstring)."""
     if n < 8:
         res = -0.0
         for i in range(n):
