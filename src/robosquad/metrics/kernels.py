@@ -242,8 +242,8 @@ def min_gaps(xy: np.ndarray, radii: np.ndarray, block: int) -> np.ndarray | None
 @jit
 def _centroids(pose: Arr, out: Arr) -> None:
     runs, steps1, n = pose.shape[0], pose.shape[1], pose.shape[2]
-    for r in range(runs):
-        for t in range(steps1):
+    for t in range(steps1):  # steps outside: the record lies step by step in memory
+        for r in range(runs):
             sx = 0.0
             sy = 0.0
             for i in range(n):
