@@ -676,13 +676,6 @@ class PolygonObstacle(_Model):
             area2 += x0 * y1 - x1 * y0
         if abs(area2) < 1e-12:
             raise ValueError("polygon has zero area")
-        # the planner's and the pictures' geometry (shapely) is defined for simple
-        # polygons only; a ring whose edges cross has no inside to keep clear of
-        import shapely
-
-        if not shapely.LinearRing(v).is_simple:
-            raise ValueError("polygon's edges cross each other: expected a simple polygon "
-                             "(vertices in order around its boundary)")
         return v
 
 

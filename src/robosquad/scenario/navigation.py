@@ -615,6 +615,17 @@ def goal_setups(sc: Scenario) -> list[GoalSetup]:
     return list(out)
 
 
+def _check_simple(polygons: Sequence[np.ndarray]) -> None:
+    """Refuse a polygon whose edges cross. The engine senses and collides with any
+    polygon (inside by the even-odd rule), but the planner's set operations are only
+    defined for simple ones: GEOS would fail, or repair the shape into another one."""
+    rings = [shapely.LinearRing(p) for p in polygons]
+    for j in np.flatnonzero(~shapely.is_simple(np.array(rings, dtype=object))):
+        raise PlanningError(f"world.obstacles[{j}].polygon", "the edges cross each other; "
+                            "goal paths plan round simple polygons only (vertices in order "
+                            "around the boundary)")
+
+
 def _goal_setups(sc: Scenario) -> list[GoalSetup]:
     from .formation import formation_slots
     from .model import GoalPath
@@ -626,6 +637,8 @@ def _goal_setups(sc: Scenario) -> list[GoalSetup]:
     slots = formation_slots(sc)
     group = np.asarray(group_leaders(sc))
     radius = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
+    if any(isinstance(r.path, GoalPath) for r in sc.robots):
+        _check_simple(polys[:n_file])
     out = []
     for k, r in enumerate(sc.robots):
         p = r.path
