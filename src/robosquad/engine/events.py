@@ -29,7 +29,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -155,17 +155,24 @@ class _Edit:
                             dtype=float).reshape(-1, 2)),
             mode=c(self.mode, dtype=np.int64), seg=c(self.seg, dtype=float),
             seg_count=c(self.seg_count, dtype=np.int64), seg_end=c(self.seg_end, dtype=float))
-        laws = []
-        for law in m.laws:
-            ctrl = copy.copy(law.controller)  # the law reads the arrays it was built with
-            if hasattr(ctrl, "arrays"):
-                ctrl.arrays = arrays
-            laws.append(dataclasses.replace(law, controller=ctrl))
-        model = dataclasses.replace(m, team=team, arrays=arrays, laws=tuple(laws))
+        model = dataclasses.replace(m, team=team, arrays=arrays,
+                                    laws=_rebound_laws(m.laws, arrays))
         if self.changed_edges or self.reset_robots:
             s = s.copy()
             _reset_memory(model, s, sorted(self.changed_edges), sorted(self.reset_robots))
         return model, s
+
+
+def _rebound_laws(laws: Sequence[Any], arrays: Any) -> tuple[Any, ...]:
+    """The laws with controllers that read ``arrays``: a law reads the arrays it was
+    built with, so a change of them gives each controller a copy bound to the new ones."""
+    out = []
+    for law in laws:
+        ctrl = copy.copy(law.controller)
+        if hasattr(ctrl, "arrays"):
+            ctrl.arrays = arrays
+        out.append(dataclasses.replace(law, controller=ctrl))
+    return tuple(out)
 
 
 def _radio_settings(model: Model, state: State, given: dict[str, Any]) -> tuple[Model, State]:
@@ -193,14 +200,8 @@ def _radio_settings(model: Model, state: State, given: dict[str, Any]) -> tuple[
     pack_radio(sc, team.comm_range, team.comm_occlusion, team.latency, team.channel,
                team.fallback)
     arrays = model.arrays.replace(sc=sc)
-    laws = []
-    for law in model.laws:
-        ctrl = copy.copy(law.controller)  # the law reads the arrays it was built with
-        if hasattr(ctrl, "arrays"):
-            ctrl.arrays = arrays
-        laws.append(dataclasses.replace(law, controller=ctrl))
-    model = dataclasses.replace(model, team=team, arrays=arrays, laws=tuple(laws),
-                                fused=False)
+    model = dataclasses.replace(model, team=team, arrays=arrays,
+                                laws=_rebound_laws(model.laws, arrays), fused=False)
     if comms.MEMORY_KEY not in state.memory:
         state = state.copy()
         state.memory[comms.MEMORY_KEY] = comms.init_memory(

@@ -487,6 +487,28 @@ NORMAL_BOUND = 8.6
 
 
 @stage
+def _store_reading(n, fx, fy, dist, key, inside, far, fov, out_key, out_d, out_b, out_inside,
+                   out_v):
+    """Write one obstacle reading (robot-frame vector fx, fy) at slot ``n`` of the out_*
+    buffers of :func:`sense_obstacles`, deferred beyond ``far``; returns the next free
+    slot (``n`` again for a reading outside the field of view: unseen, unless touching,
+    at distance 0)."""
+    if dist > far:
+        b = np.nan
+        out_v[n, 0] = fx
+        out_v[n, 1] = fy
+    else:
+        b = bearing(fx, fy)
+        if not (inside or dist == 0.0 or in_view(b, fov)):
+            return n
+    out_key[n] = key
+    out_d[n] = dist
+    out_b[n] = b
+    out_inside[n] = inside
+    return n + 1
+
+
+@stage
 def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
                     gshape, gstart, gflat, nbr, n_nbr, pbuf, out_key, out_d, out_b, out_inside,
                     cutoff, out_v):
@@ -525,22 +547,9 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
             else:
                 vx, vy = qx - px, qy - py
             if dist <= rng:
-                fx = cf * vx + sf * vy
-                fy = cf * vy - sf * vx
-                if dist > far:
-                    b = np.nan
-                    out_v[n, 0] = fx
-                    out_v[n, 1] = fy
-                else:
-                    b = bearing(fx, fy)
-                    # outside the field of view: unseen, unless touching (distance 0)
-                    if not (inside or dist == 0.0 or in_view(b, sc[OBSTACLE_FOV])):
-                        continue
-                out_key[n] = k
-                out_d[n] = dist
-                out_b[n] = b
-                out_inside[n] = inside
-                n += 1
+                n = _store_reading(n, cf * vx + sf * vy, cf * vy - sf * vx, dist, k, inside,
+                                   far, sc[OBSTACLE_FOV], out_key, out_d, out_b, out_inside,
+                                   out_v)
     if sc[DETECT_ROBOTS] != 0.0:
         for q in range(n_nbr):
             j = nbr[q]
@@ -551,21 +560,9 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
             # nearest point of j's disc; 0 once our centre is inside it
             surface = max(norm(vx, vy) - rp[j, RADIUS], 0.0)
             if surface <= rng:
-                fx = cf * vx + sf * vy
-                fy = cf * vy - sf * vx
-                if surface > far:
-                    b = np.nan
-                    out_v[n, 0] = fx
-                    out_v[n, 1] = fy
-                else:
-                    b = bearing(fx, fy)
-                    if not (surface == 0.0 or in_view(b, sc[OBSTACLE_FOV])):
-                        continue
-                out_key[n] = K + j
-                out_d[n] = surface
-                out_b[n] = b
-                out_inside[n] = False
-                n += 1
+                n = _store_reading(n, cf * vx + sf * vy, cf * vy - sf * vx, surface, K + j,
+                                   False, far, sc[OBSTACLE_FOV], out_key, out_d, out_b,
+                                   out_inside, out_v)
     if nz[r, NZ_OBST_D] != 0.0 or nz[r, NZ_OBST_A] != 0.0:
         for q in range(n):
             if out_b[q] != out_b[q]:
