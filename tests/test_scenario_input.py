@@ -242,7 +242,10 @@ def test_a_long_arc_in_a_short_run_is_fast_and_small(tmp_path):
                 {"speed": 0.3, "turn_rate": 0.1, "duration": 3e7}]}},
             {"id": 1, "pose": [-1, 0, 0], "follow": [{"robot": 0, "distance": 1, "angle": 180}]},
         ]))
-    proc = cli("run", str(f), "--out", str(tmp_path / "out"), timeout=60)
+    # the bound is on the work the arc makes (a drawn 3e7 s path would take far longer and
+    # write far more), not on compiling: on an empty JIT cache at load the first run
+    # compiles for most of a minute, so the limit leaves room for that
+    proc = cli("run", str(f), "--out", str(tmp_path / "out"), timeout=240)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert (tmp_path / "out" / "snapshot.png").stat().st_size < 1_000_000
 
