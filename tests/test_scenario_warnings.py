@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 import robosquad as rs
 from robosquad.cli import main
-from robosquad.scenario.feasibility import scenario_warnings
+from robosquad.scenario.feasibility import MAX_PAIRS, MAX_PER_KIND, scenario_warnings
 
 
 # --------------------------------------------------------------------------- warnings
@@ -52,6 +54,40 @@ def test_warnings_for_overlaps_and_a_robot_in_an_obstacle():
     assert "robots[2] (id 2) starts inside world.obstacles[0]" in ws
     assert "robots[0] (id 0) and robots[1] (id 1) start overlapping" in ws
     assert len(ws) == 2
+
+
+def _crowd(xy):
+    d = _column()
+    d["robots"] = [d["robots"][0]] + [
+        {"id": k, "pose": [float(x), float(y), 0], "follow": [{"robot": 0, "distance": 1,
+                                                                "angle": 180}]}
+        for k, (x, y) in enumerate(xy[1:], start=1)]
+    d["robots"][0]["pose"] = [float(xy[0][0]), float(xy[0][1]), 0]
+    return d
+
+
+def test_overlapping_pairs_are_every_pair_closer_than_a_diameter():
+    # an independent all-pairs count of discs of 0.3 m that overlap, in a random crowd
+    rng = np.random.default_rng(3)
+    xy = rng.uniform(0, 2.5, size=(60, 2))
+    expected = {f"robots[{a}] (id {a}) and robots[{b}] (id {b}) start overlapping"
+                for a in range(60) for b in range(a + 1, 60)
+                if np.hypot(*(xy[a] - xy[b])) < 0.3}
+    assert len(expected) > MAX_PER_KIND
+    ws = scenario_warnings(rs.load_scenario(_crowd(xy)))
+    listed = [w for w in ws if "start overlapping" in w]
+    assert len(listed) == MAX_PER_KIND and set(listed) <= expected
+    assert f"... and {len(expected) - MAX_PER_KIND} more overlapping pairs" in ws
+
+
+def test_a_pile_of_robots_is_counted_not_listed():
+    # 1500 robots on one spot: 1500 * 1499 / 2 pairs, more than are listed one by one
+    n = 1500
+    ws = scenario_warnings(rs.load_scenario(_crowd(np.zeros((n, 2)))))
+    pile = [w for w in ws if "pairs of robots start closer" in w]
+    assert pile == [f"{n * (n - 1) // 2} pairs of robots start closer than the largest "
+                    "diameter (0.3 m) to each other; many of them overlap (not listed one by one)"]
+    assert n * (n - 1) // 2 > MAX_PAIRS
 
 
 def test_warning_for_a_follower_beyond_sensor_range():

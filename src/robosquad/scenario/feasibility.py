@@ -14,15 +14,17 @@ them in ``metrics.json`` under ``warnings``.
 from __future__ import annotations
 
 import math
-from collections import defaultdict
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .model import GoalPath, PositionSpeedPath, PositionTimePath, Scenario, SpeedTimePath
 from .obstacles import obstacle_polygons
 
 #: at most this many warnings of one kind are spelled out; the rest are counted
 MAX_PER_KIND = 5
+#: beyond this many robot pairs closer than the largest diameter, overlaps are counted
+MAX_PAIRS = 1_000_000
 
 
 def _capped(items: list[str], what: str) -> list[str]:
@@ -118,27 +120,27 @@ def start_overlap_warnings(sc: Scenario) -> list[str]:
             how = "inside" if inside[k] else "overlapping"
             in_poly.append(f"robots[{k}] (id {ids[k]}) starts {how} {name}")
     pairs = []
-    # pairs within one cell or a neighbouring one of a grid as wide as the largest
-    # diameter: every overlapping pair, without comparing all N^2
-    cell = max(2.0 * float(radii.max()), 1e-9)
-    keys = np.floor(xy / cell).astype(np.int64)
-    grid: dict[tuple[int, int], list[int]] = defaultdict(list)
-    for idx, key in enumerate(keys.tolist()):
-        grid[(key[0], key[1])].append(idx)
-    for (cx, cy), members in grid.items():
-        near = [
-            j for dx in (-1, 0, 1) for dy in (-1, 0, 1) for j in grid.get((cx + dx, cy + dy), ())
-        ]
-        near_a = np.array(near)
-        for i in members:
-            others = near_a[near_a > i]
-            if not len(others):
-                continue
-            gap = np.hypot(*(xy[others] - xy[i]).T)
-            for j in others[gap < radii[i] + radii[others]]:
-                pairs.append(
-                    f"robots[{i}] (id {ids[i]}) and robots[{j}] (id {ids[j]}) start overlapping"
-                )
+    # candidate pairs from a k-d tree (closer than the largest diameter), each then
+    # tested against its own two radii: every overlapping pair without comparing all
+    # N^2; a pile of robots in one place is counted, not listed, so the work stays
+    # bounded whatever the input
+    tree = cKDTree(xy)
+    reach = 2.0 * float(radii.max())
+    near = (int(tree.count_neighbors(tree, reach)) - len(xy)) // 2
+    if near > MAX_PAIRS:
+        return _capped(in_poly, "robots starting in obstacles") + [
+            f"{near} pairs of robots start closer than the largest diameter ({reach:g} m)"
+            " to each other; many of them overlap (not listed one by one)"]
+    cand = tree.query_pairs(reach, output_type="ndarray")
+    if len(cand):
+        i, j = cand[:, 0], cand[:, 1]
+        gap = np.hypot(xy[j, 0] - xy[i, 0], xy[j, 1] - xy[i, 1])
+        hit = gap < radii[i] + radii[j]
+        for a, b in zip(i[hit].tolist(), j[hit].tolist(), strict=True):
+            a, b = min(a, b), max(a, b)
+            pairs.append(
+                f"robots[{a}] (id {ids[a]}) and robots[{b}] (id {ids[b]}) start overlapping"
+            )
     pairs.sort()
     return _capped(in_poly, "robots starting in obstacles") + _capped(
         pairs, "overlapping pairs"
