@@ -63,6 +63,43 @@ def test_events_are_validated_by_field_path(event, needle):
     assert needle in str(err.value)
 
 
+def _column(ids, events):
+    robots = [{"id": ids[0], "pose": [0, 0, 0],
+               "path": {"mode": "speed-time", "segments": [{"speed": 0.2, "duration": 10}]}}]
+    robots += [{"id": ids[k], "pose": [-float(k), 0, 0],
+                "follow": [{"robot": ids[k - 1], "distance": 1, "angle": 180}]}
+               for k in range(1, len(ids))]
+    return {"schema_version": 1, "simulation": {"steps": 50}, "robots": robots,
+            "events": events}
+
+
+@pytest.mark.parametrize("ids", [[0, 1, 2, 3], [40, 7, 19, 3]])
+def test_a_cycle_is_checked_on_the_graph_the_earlier_events_left(ids):
+    a, b, c, d = ids  # a column: d follows c follows b follows a
+    first = {"at": 1, "formation": {"follow": {d: [{"robot": a, "distance": 3,
+                                                    "angle": 180}]}}}
+    closes = {"at": 2, "formation": {"follow": {a: [{"robot": d, "distance": 3,
+                                                     "angle": 0}]}}}
+    load_scenario(_column(ids, [first]))
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(_column(ids, [closes, first]))  # applied in time order
+    # after the first event d follows a, so the cycle is a -> d -> a, not through b and c
+    assert f"events[0].formation.follow: the new follow graph must be a partial order, " \
+        f"but robots form a cycle ({a} -> {d} -> {a}" in str(err.value)
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(_column(ids, [closes]))
+    assert f"({a} -> {d} -> {c} -> {b} -> {a}, read 'follows')" in str(err.value)
+
+
+def test_an_unknown_id_among_many_robots_names_how_many_there_are():
+    d = grid6([{"at": 1, "fail": {"robots": [99]}}],
+              formation={"template": "grid", "rows": 5, "cols": 5, "spacing": 1.0})
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(d)
+    assert ("events[0].fail.robots[0]: unknown robot id 99; expected the id of one of "
+            "the scenario's 25 robots") in str(err.value)
+
+
 def test_event_tick_is_the_first_tick_at_or_after_the_time():
     assert event_tick(0.0, 0.1) == 0
     assert event_tick(2.0, 0.1) == 20  # 2.0 / 0.1 is 20.000000000000004 in floats

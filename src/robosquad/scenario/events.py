@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Annotated, Any, Literal, Protocol
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictBool, field_validator, model_validator
 
 from .noise import NOISE_FIELDS, check_noise
@@ -27,6 +28,8 @@ class EventfulScenario(Protocol):
 
     @property
     def robots(self) -> Sequence[Any]: ...
+
+    def robot_table(self) -> Any: ...
 
     @property
     def events(self) -> Sequence[Event]: ...
@@ -257,19 +260,58 @@ def joining_robots(events: Sequence[Event]) -> set[int]:
 
 
 def check_events(sc: EventfulScenario) -> list[str]:
-    """Problems of the events against the scenario's robots (field paths, expectations)."""
+    """Problems of the events against the scenario's robots (field paths, expectations).
+
+    Reads the robots as arrays (:meth:`Scenario.robot_table`), so a scenario of a
+    million template robots is not built robot by robot; after a ``formation`` event
+    only the robots it changed are searched for a cycle (the graph before it had
+    none, so a new cycle runs through one of them)."""
     from .graph import find_cycle
     from .quantities import GoalPath
 
-    ids = [r.id for r in sc.robots]
-    known = set(ids)
+    table = sc.robot_table()
+    ids = table.ids
+    known = set(ids.tolist())
+    expected = (f"expected one of {sorted(known)}" if len(known) <= 20 else
+                f"expected the id of one of the scenario's {len(known)} robots")
     problems: list[str] = []
 
     def unknown(where: str, rid: int) -> None:
-        problems.append(f"{where}: unknown robot id {rid}; expected one of {sorted(known)}")
+        problems.append(f"{where}: unknown robot id {rid}; {expected}")
+
+    # a robot's row from its id: the ids themselves where they are 0..N-1 (templates),
+    # else a sorted index (no dict of every robot)
+    dense = bool(np.array_equal(ids, np.arange(len(ids))))
+    sorter = None if dense else np.argsort(ids, kind="stable")
+
+    def row(rid: int) -> int:
+        if sorter is None:
+            return rid
+        return int(sorter[np.searchsorted(ids, rid, sorter=sorter)])
 
     joined: set[int] = set()
-    leaders = {r.id: [f.robot for f in r.follow] for r in sc.robots}
+    changed: dict[int, list[int]] = {}  # leaders set by formation events so far
+
+    class Leaders(Mapping[int, Sequence[int]]):
+        """Each robot's leaders: the events' where they set them, else the table's."""
+
+        def __getitem__(self, rid: int) -> Sequence[int]:
+            if rid in changed:
+                return changed[rid]
+            if rid not in known:
+                raise KeyError(rid)
+            k = row(rid)
+            a, b = table.follow_ptr[k], table.follow_ptr[k + 1]
+            out: list[int] = table.follow_robot[a:b].tolist()
+            return out
+
+        def __iter__(self) -> Iterator[int]:
+            every: list[int] = ids.tolist()
+            return iter(every)
+
+        def __len__(self) -> int:
+            return len(ids)
+
     order = sorted(range(len(sc.events)), key=lambda k: sc.events[k].at)
     for k in order:
         ev = sc.events[k]
@@ -282,8 +324,7 @@ def check_events(sc: EventfulScenario) -> list[str]:
         elif name in ("join", "path"):
             if act.robot not in known:
                 unknown(f"{where}.{name}.robot", act.robot)
-            elif name == "path" and isinstance(sc.robots[ids.index(act.robot)].path,
-                                                GoalPath):
+            elif name == "path" and isinstance(table[row(act.robot)].path, GoalPath):
                 # a goal path is planned when the scenario is compiled, and its plan's
                 # bookkeeping cannot follow a replaced path between ticks
                 problems.append(f"{where}.path: robot {act.robot} navigates to a goal "
@@ -305,8 +346,8 @@ def check_events(sc: EventfulScenario) -> list[str]:
                 for j, rec in enumerate(recs):
                     if rec.robot not in known:
                         unknown(f"{where}.formation.follow.{rid}[{j}].robot", rec.robot)
-                leaders[rid] = [rec.robot for rec in recs]
-            cycle = find_cycle(leaders)
+                changed[rid] = [rec.robot for rec in recs]
+            cycle = find_cycle(Leaders(), roots=[r for r in act.follow if r in known])
             if cycle is not None:
                 chain = " -> ".join(str(c) for c in cycle)
                 problems.append(f"{where}.formation.follow: the new follow graph must be a "

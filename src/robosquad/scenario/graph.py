@@ -6,7 +6,7 @@ without leaders are group leaders; there may be several.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -33,10 +33,15 @@ class FollowGraphError(ValueError):
     """The follow relation is not a partial order, or names unknown robots."""
 
 
-def find_cycle(leaders: Mapping[int, Sequence[int]]) -> list[int] | None:
-    """Return one cycle ``[a, b, ..., a]`` of the relation "a follows b", or ``None``."""
+def find_cycle(leaders: Mapping[int, Sequence[int]],
+               roots: Iterable[int] | None = None) -> list[int] | None:
+    """Return one cycle ``[a, b, ..., a]`` of the relation "a follows b", or ``None``.
+
+    With ``roots``, only the cycles reachable from those robots are looked for (all
+    of them where the graph was acyclic before those robots' leaders changed: a new
+    cycle runs through a changed robot)."""
     state: dict[int, int] = {}  # 1 = on the stack, 2 = done
-    for root in leaders:
+    for root in leaders if roots is None else roots:
         if state.get(root):
             continue
         stack: list[tuple[int, Iterator[int]]] = [(root, iter(leaders.get(root, ())))]
