@@ -91,13 +91,13 @@ def test_a_cycle_is_checked_on_the_graph_the_earlier_events_left(ids):
     assert f"({a} -> {d} -> {c} -> {b} -> {a}, read 'follows')" in str(err.value)
 
 
-def test_an_unknown_id_among_many_robots_names_how_many_there_are():
+def test_an_unknown_id_among_many_robots_lists_twenty_and_counts_them():
     d = grid6([{"at": 1, "fail": {"robots": [99]}}],
               formation={"template": "grid", "rows": 5, "cols": 5, "spacing": 1.0})
     with pytest.raises(ScenarioError) as err:
         load_scenario(d)
-    assert ("events[0].fail.robots[0]: unknown robot id 99; expected the id of one of "
-            "the scenario's 25 robots") in str(err.value)
+    assert ("events[0].fail.robots[0]: unknown robot id 99; expected one of "
+            f"{list(range(20))} ... (25 robots)") in str(err.value)
 
 
 def test_event_tick_is_the_first_tick_at_or_after_the_time():

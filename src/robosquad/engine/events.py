@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..scenario.events import Event, action_of
-from ..scenario.graph import find_cycle
+from ..scenario.graph import expected_ids, find_cycle
 from ..scenario.noise import NOISE, engine_level
 from . import comms, kernels
 from .model import Model, packed_weights
@@ -101,8 +101,7 @@ class _Edit:
         where = {int(r): k for k, r in enumerate(t.ids)}
         bad = [int(r) for r in ids if int(r) not in where]
         if bad:
-            raise ValueError(f"event: unknown robot id {bad[0]}; expected one of "
-                             f"{sorted(where)}")
+            raise ValueError(f"event: unknown robot id {bad[0]}; {expected_ids(sorted(where))}")
         return np.array([where[int(r)] for r in ids], dtype=np.int64)
 
     def edges_of(self, k: int) -> list[int]:

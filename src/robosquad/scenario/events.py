@@ -266,14 +266,13 @@ def check_events(sc: EventfulScenario) -> list[str]:
     million template robots is not built robot by robot; after a ``formation`` event
     only the robots it changed are searched for a cycle (the graph before it had
     none, so a new cycle runs through one of them)."""
-    from .graph import find_cycle
+    from .graph import expected_ids, find_cycle
     from .quantities import GoalPath
 
     table = sc.robot_table()
     ids = table.ids
     known = set(ids.tolist())
-    expected = (f"expected one of {sorted(known)}" if len(known) <= 20 else
-                f"expected the id of one of the scenario's {len(known)} robots")
+    expected = expected_ids(np.sort(ids).tolist())
     problems: list[str] = []
 
     def unknown(where: str, rid: int) -> None:

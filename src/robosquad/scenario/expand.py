@@ -78,7 +78,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from .graph import find_cycle
+from .graph import expected_ids, find_cycle
 from .model import (
     MAX_ROBOT_ID,
     BehaviorSwitchesOverride,
@@ -463,10 +463,6 @@ def _problems(lines: list[str]) -> PydanticCustomError:
     )
 
 
-def _expected(ids: list[int]) -> str:
-    return f"expected one of {ids[:20]}" + (" ..." if len(ids) > 20 else "")
-
-
 class ScenarioFile(BaseModel):
     """A scenario file as written: the template sections as models, the rest passed on.
 
@@ -538,7 +534,7 @@ class ScenarioFile(BaseModel):
         index = {rid: k for k, rid in enumerate(ids)}
         heads = follow.group_leaders or [ids[0]]
         bad = [
-            f"follow.group_leaders[{j}]: unknown robot id {h}; {_expected(ids)}"
+            f"follow.group_leaders[{j}]: unknown robot id {h}; {expected_ids(ids)}"
             for j, h in enumerate(heads)
             if h not in index
         ]
@@ -578,11 +574,11 @@ class ScenarioFile(BaseModel):
         bad: list[str] = []
         for where, f, ls in items:
             if f not in index:
-                bad.append(f"{where}: unknown robot id {f}; {_expected(ids)}")
+                bad.append(f"{where}: unknown robot id {f}; {expected_ids(ids)}")
                 continue
             for ld in ls:
                 if ld not in index:
-                    bad.append(f"{where}: unknown leader id {ld}; {_expected(ids)}")
+                    bad.append(f"{where}: unknown leader id {ld}; {expected_ids(ids)}")
                 elif ld == f:
                     bad.append(f"{where}: robot {f} cannot follow itself")
                 elif index[ld] not in leaders[index[f]]:
@@ -615,7 +611,7 @@ class ScenarioFile(BaseModel):
         for k, entry in enumerate(self.robots or []):
             where = f"robots[{k}]"
             if entry.id not in index:
-                bad.append(f"{where}.id: no robot {entry.id} in the formation; {_expected(ids)}")
+                bad.append(f"{where}.id: no robot {entry.id} in the formation; {expected_ids(ids)}")
                 continue
             if entry.id in seen:
                 bad.append(
@@ -661,7 +657,7 @@ def _check_records(
     for j, spec in enumerate(specs):
         at = f"{where}.follow[{j}]"
         if spec.robot not in index:
-            bad.append(f"{at}.robot: unknown robot id {spec.robot}; {_expected(list(index))}")
+            bad.append(f"{at}.robot: unknown robot id {spec.robot}; {expected_ids(list(index))}")
             continue
         if spec.robot == rid:
             bad.append(f"{at}.robot: robot {rid} cannot follow itself")

@@ -33,6 +33,19 @@ class FollowGraphError(ValueError):
     """The follow relation is not a partial order, or names unknown robots."""
 
 
+#: an error lists at most this many robot ids of the ones a field could name
+LISTED_IDS = 20
+
+
+def expected_ids(ids: Sequence[int]) -> str:
+    """The "expected one of ..." of an unknown-id message: every id where there are few,
+    else the first :data:`LISTED_IDS` and how many there are (a message stays short for a
+    million robots)."""
+    if len(ids) <= LISTED_IDS:
+        return f"expected one of {list(ids)}"
+    return f"expected one of {list(ids[:LISTED_IDS])} ... ({len(ids)} robots)"
+
+
 def find_cycle(leaders: Mapping[int, Sequence[int]],
                roots: Iterable[int] | None = None) -> list[int] | None:
     """Return one cycle ``[a, b, ..., a]`` of the relation "a follows b", or ``None``.
@@ -275,7 +288,7 @@ def check_follow_table(
         e = int(unknown[0])
         raise FollowGraphError(
             f"robots[{k_unknown}].follow[{e - int(ptr[k_unknown])}].robot: unknown robot id "
-            f"{int(lead[e])}; expected one of {sorted(ids.tolist())}"
+            f"{int(lead[e])}; {expected_ids(np.sort(ids).tolist())}"
         )
     if k_path < n:
         raise FollowGraphError(
