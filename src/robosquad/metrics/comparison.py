@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .groups import group_errors, group_labels, group_summary
+from .length import length
 
 #: default settling band: this fraction of the formation spacing (the smallest distance
 #: between two slots); 0.1 of a 1 m grid is 0.1 m, a third of a 0.3 m robot
@@ -107,7 +108,7 @@ def path_lengths(pose: np.ndarray) -> np.ndarray:
     (4e-4 at a 0.1 s tick turning 90 deg/s), which this ignores.
     """
     d = np.diff(np.asarray(pose, dtype=float)[..., :2], axis=-3)
-    lengths: np.ndarray = np.hypot(d[..., 0], d[..., 1]).sum(axis=-2)
+    lengths: np.ndarray = length(d[..., 0], d[..., 1]).sum(axis=-2)
     return lengths
 
 

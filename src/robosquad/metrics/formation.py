@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from .groups import group_errors, masked_frames
+from .length import length
 from .travel import CRUISE_FRACTION, CRUISE_PERCENTILE, STILL, STOP_STEPS, partial, travelling
 
 __all__ = [
@@ -70,7 +71,7 @@ def instantaneous_errors(
     if partial(mask):
         return group_errors(pose, slots, np.zeros(pose.shape[-2], dtype=np.intp), mask)
     want = desired_positions(pose, slots, stop_steps=stop_steps)
-    errors: np.ndarray = np.hypot(pose[1:, :, 0] - want[..., 0], pose[1:, :, 1] - want[..., 1])
+    errors = length(pose[1:, :, 0] - want[..., 0], pose[1:, :, 1] - want[..., 1])
     return errors
 
 
@@ -107,5 +108,5 @@ def leader_referenced_errors(pose: np.ndarray, slots: np.ndarray, leader: int) -
     cs, sn = np.cos(lt), np.sin(lt)
     wx = lx + cs * rel[:, 0] - sn * rel[:, 1]
     wy = ly + sn * rel[:, 0] + cs * rel[:, 1]
-    errors: np.ndarray = np.hypot(p[..., 0] - wx, p[..., 1] - wy)
+    errors = length(p[..., 0] - wx, p[..., 1] - wy)
     return errors

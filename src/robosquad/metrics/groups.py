@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .length import length
 from .travel import partial, travelling
 
 
@@ -133,7 +134,7 @@ def _masked_errors(
     wy = cr[..., 1] + sn * rel[..., 0] + cs * rel[..., 1]
     inside = _mask_of(mask, pose)[..., 1:, :]
     errors: np.ndarray = np.where(
-        inside, np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy), np.nan)
+        inside, length(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy), np.nan)
     return errors
 
 
@@ -160,7 +161,7 @@ def group_errors(
     wx = cr[..., 0] + cs * rel[:, 0] - sn * rel[:, 1]
     wy = cr[..., 1] + sn * rel[:, 0] + cs * rel[:, 1]
     pose = np.asarray(pose, dtype=float)
-    errors: np.ndarray = np.hypot(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy)
+    errors = length(pose[..., 1:, :, 0] - wx, pose[..., 1:, :, 1] - wy)
     return errors
 
 

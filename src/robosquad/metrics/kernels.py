@@ -3,12 +3,15 @@
 Each kernel is the elementwise part of a numpy expression of :mod:`.formation`,
 :mod:`.groups`, :mod:`.lag`, :mod:`.motion` or :mod:`.comparison`, written as one loop:
 the same operations in the same order on the same values (no fast-math, so no
-contraction into fused multiply-adds and no reassociation), with ``math.cos``,
-``math.sin`` and ``math.hypot``, the C library's functions, whose bits numpy's float64
-``cos``, ``sin`` and ``hypot`` give here as well (numpy 2.4, glibc 2.36; the tests hold
-the batch to the per-run numpy path bit for bit). So a kernel gives the bits of the
-numpy expression it replaces, without the temporaries of (runs, steps, robots) values
-that expression allocates and walks again for each operation. A reduction is either
+contraction into fused multiply-adds and no reassociation), with ``math.cos`` and
+``math.sin``, the C library's functions, whose bits numpy's float64 ``cos`` and ``sin``
+give here as well (numpy 2.4, glibc 2.36), and the lengths as ``sqrt(dx * dx + dy *
+dy)`` (:mod:`.length`), correctly rounded operations in both (the tests hold the batch
+to the per-run numpy path bit for bit; the clearance search alone keeps the C
+library's ``hypot`` for the gaps it reports, its first looks using the square root).
+So a kernel gives the bits of the numpy expression it replaces, without the
+temporaries of (runs, steps, robots) values that expression allocates and walks again
+for each operation. A reduction is either
 numpy's, on the arrays these kernels write, or a loop that adds in numpy's order: along
 a middle axis one step after the other, along a row of at most 128 values by numpy's
 eight running sums (longer rows stay numpy's: the halving numpy does above that,
@@ -37,6 +40,13 @@ def jit(fn: F) -> F:
 
 
 @jit
+def _length(dx: float, dy: float) -> float:
+    """sqrt(dx^2 + dy^2), :func:`.length.length` (the same bits; within a few ulp of
+    ``hypot``, and inf where the squares overflow)."""
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@jit
 def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, out: Arr) -> None:
     """``out[r, t, i]`` = the distance of robot i at step t + 1 from its slot ``rel[i]``
     in the frame of its group ``group[i]``: origin ``centre[r, t, g]``, turned by
@@ -54,7 +64,7 @@ def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, out: A
                 g = group[i]
                 wx = centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
                 wy = centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
-                out[r, t, i] = math.hypot(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
+                out[r, t, i] = _length(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
 
 
 def frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, group: np.ndarray,
@@ -63,8 +73,8 @@ def frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, group: n
     1..T: ``pose`` (R, T+1, N, 3), ``phi`` (R, T, G) each group's direction,
     ``centre`` (R, T, G, 2) its origin, ``group`` (N,) robot -> group, ``rel`` (N, 2)
     the slots about the group's slot centroid. The bits of
-    ``hypot(x - (cx + cos(phi) rel_x - sin(phi) rel_y), y - (cy + sin(phi) rel_x +
-    cos(phi) rel_y))`` in numpy."""
+    ``length(x - (cx + cos(phi) rel_x - sin(phi) rel_y), y - (cy + sin(phi) rel_x +
+    cos(phi) rel_y))`` in numpy (:func:`.length.length`)."""
     runs, steps, n = pose.shape[0], pose.shape[1] - 1, pose.shape[2]
     out = np.empty((runs, steps, n))
     if out.size:
@@ -91,7 +101,7 @@ def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, lead: Arr, lag:
                 py = pose[r, t + 1, i, 1]
                 wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
                 wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
-                lead[r, k, t] = math.hypot(px - wx, py - wy)
+                lead[r, k, t] = _length(px - wx, py - wy)
                 lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
 
 
@@ -119,8 +129,8 @@ def _motion(pose: Arr, wheels: Arr, jerk_scale: float, which: Arr, lengths: Arr,
             lengths[r, i] = 0.0
         for t in range(steps1 - 1):
             for i in range(n):
-                lengths[r, i] += math.hypot(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
-                                            pose[r, t + 1, i, 1] - pose[r, t, i, 1])
+                lengths[r, i] += _length(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
+                                         pose[r, t + 1, i, 1] - pose[r, t, i, 1])
         if effort.shape[0]:
             for i in range(n):
                 effort[r, i] = 0.0
@@ -160,12 +170,6 @@ def motion_sums(pose: np.ndarray, wheels: np.ndarray | None, dt: float,
     _motion(pose, np.empty((0, 0, 0, 2)) if wheels is None else wheels,
             float(dt ** 3), idx, lengths, effort, jerk2)
     return lengths, (effort if wheels is not None else None), jerk2
-
-
-@jit
-def _length(dx: float, dy: float) -> float:
-    """sqrt(dx^2 + dy^2): within a few ulp of ``hypot`` (inf when the squares overflow)."""
-    return math.sqrt(dx * dx + dy * dy)
 
 
 #: what the filters below leave for rounding: an absolute part (that of the numpy
