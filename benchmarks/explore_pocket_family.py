@@ -1,0 +1,101 @@
+"""Exploring an unknown map, on the pocket map and on small changes of it (docs/model.md,
+"Exploring").
+
+    python benchmarks/explore_pocket_family.py [NAME ...]
+
+``goal_grid9_pocket`` (a 3 x 3 grid, ``known: none``, a dead-end pocket before a wall with
+one passage) and variants of it: the passage narrower or lower, the pocket moved 0.4 m
+sideways, 1 m farther or 1 m deeper, the grid at 0.9 m spacing; and ``goal_grid6_explore``
+(the field of 30 random polygons). For each: when the leader reaches its goal with the
+map known (``known: all``) and exploring, their ratio, collisions (with obstacles / with
+robots) and when the formation was first lost (``metrics.lost_after``). Simulated seconds,
+noise-free, so the figures are the same on any machine. A rule that helps the shipped map
+alone and not its neighbours is tuned to that map; this is the check.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any
+
+import numpy as np
+import yaml
+
+import robosquad as rs
+from robosquad.engine import Engine
+from robosquad.examples import example_path
+from robosquad.metrics import formation_lost
+
+#: name -> changes of the pocket map (passage: its y range; dy, dx: the pocket moved;
+#: depth: its back wall moved; spacing: the grid's)
+VARIANTS: dict[str, dict[str, Any]] = {
+    "pocket": {},
+    "passage 2.6 m": {"passage": (4.7, 7.3)},
+    "passage 3.0 m": {"passage": (4.5, 7.5)},
+    "pocket y+0.4": {"dy": 0.4},
+    "pocket y-0.4": {"dy": -0.4},
+    "pocket x+1": {"dx": 1.0},
+    "pocket 1 m deeper": {"depth": 1.0},
+    "spacing 0.9, passage 4 m": {"spacing": 0.9, "passage": (4.0, 8.0)},
+    "passage lower (2.8-6.2)": {"passage": (2.8, 6.2)},
+}
+
+
+def pocket(dy: float = 0.0, dx: float = 0.0, depth: float = 0.0,
+           passage: tuple[float, float] = (4.3, 7.7), spacing: float = 0.8) -> Any:
+    path = example_path("goal_grid9_pocket")
+    assert path is not None
+    doc = yaml.safe_load(path.read_text())
+    obs = doc["world"]["obstacles"]
+    for k in range(3):  # the pocket: two side walls and its back wall (x >= 12.6)
+        obs[k]["polygon"] = [[x + dx + (depth if x >= 12.6 else 0.0), y + dy]
+                             for x, y in obs[k]["polygon"]]
+    lo, hi = passage
+    obs[3]["polygon"] = [[20, -10], [20.4, -10], [20.4, lo], [20, lo]]
+    obs[4]["polygon"] = [[20, hi], [20.4, hi], [20.4, 10], [20, 10]]
+    doc["formation"]["spacing"] = spacing
+    return rs.load_scenario(doc)
+
+
+def reached(sc: Any) -> tuple[Any, float]:
+    """The record and when the leader first comes within the goal tolerance (inf: never)."""
+    rec = Engine(sc).run()
+    goal = np.array(sc.robots[0].path.segments[-1].to)
+    d = np.hypot(*(rec.pose[:, 0, 0, :2] - goal).T)
+    hit = np.flatnonzero(d < sc.controller.goal.tolerance)
+    return rec, float(hit[0] * sc.simulation.dt) if hit.size else math.inf
+
+
+def row(name: str, sc: Any) -> float:
+    _, t_known = reached(rs.with_overrides(sc, {"robots.0.path.known": "all"}))
+    rec, t = reached(sc)
+    followers = np.array([bool(r.follow) for r in sc.robots])
+    lost = formation_lost(rec.sees_leader[:, 0], followers, sc.simulation.dt,
+                          sc.metrics.lost_after)
+    ratio = t / t_known
+    shown = "never" if not math.isfinite(t) else f"{t:.1f} s"
+    print(f"| {name} | {t_known:.1f} s | {shown} | {ratio:.2f} x | "
+          f"{int(rec.collisions_obstacle.sum())} / {int(rec.collisions_robot.sum())} | "
+          f"{'never' if lost is None else f'{lost:.1f} s'} |", flush=True)
+    return ratio
+
+
+def main(names: list[str]) -> None:
+    print("| map | known map | exploring | ratio | collisions (obstacle / robot) "
+          "| formation lost |")
+    print("|---|---|---|---|---|---|")
+    ratios = []
+    for name in names or [*VARIANTS, "goal_grid6_explore"]:
+        if name == "goal_grid6_explore":
+            ratios.append(row(name, rs.load_scenario(example_path(name))))
+        else:
+            ratios.append(row(name, pocket(**VARIANTS[name])))
+    done = [r for r in ratios if math.isfinite(r)]
+    if done:
+        print(f"\nreached {len(done)} of {len(ratios)}; ratio mean {np.mean(done):.2f} x, "
+              f"largest {max(done):.2f} x")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
