@@ -268,3 +268,90 @@ def test_the_design_ranks_by_the_ranking_model_when_asked():
     want = [ranked_error(form, c.graph, NOISE, 0.0) for c in res["candidates"]]
     assert [c.predicted for c in res["candidates"]] == pytest.approx(want, rel=1e-12)
     assert want == sorted(want)
+
+
+# --------------------------------------------------------------------------- the lag term
+def test_lag_offsets_of_a_column_by_hand():
+    """A column of 3 (1.5 m apart) in a chain: each follower's link lies along the
+    direction of motion, so its fresh aim noise is var_d along and L^2 var_a across and
+    its own lag is -(lag_along var_d + lag_across L^2 var_a); a static offset passes
+    down whole, so robot 2 lags twice as far as robot 1: offsets 0, -a, -2a, about their
+    centroid a, 0, -a. Two leaders' averaged noise (the 2 x 2 grid's rear robot on both
+    front ones, links of equal length) has half the variance, so half the own lag."""
+    from dataclasses import replace
+
+    from robosquad.design.predict import LAG_COEFFICIENTS, lag_offsets
+
+    c = replace(LAG_COEFFICIENTS, lag_along=2.0, lag_across=1.0)
+    var_d, var_a = 0.01, 0.04
+    noise = {"sensing.robot.distance_variance": var_d, "sensing.robot.angle_variance": var_a}
+    form = from_template({"template": "column", "count": 3, "spacing": 1.5})
+    a = 2.0 * var_d + 1.0 * 1.5**2 * var_a
+    np.testing.assert_allclose(lag_offsets(form, ((), (0,), (1,)), noise, c), [a, 0.0, -a],
+                               atol=1e-12)
+    grid = from_template({"template": "grid", "rows": 2, "cols": 2, "spacing": 1.0})
+    one = lag_offsets(grid, ((), (0,), (0,), (0,)), noise, c)
+    both = lag_offsets(grid, ((), (0,), (0,), (0, 1)), noise, c)
+    # robot 3 is the diagonal one: with one leader (0, 1.41 m) vs two (0 and 1)
+    assert one[3] < both[3]
+    # without the coefficients the prediction is the noise model's, bit for bit
+    g = ((), (0,), (1,))
+    assert predicted_error(form, g, noise, replace(c, lag_along=0.0, lag_across=0.0)) == \
+        predicted_error(form, g, noise, replace(COEFFICIENTS, kappa=c.kappa))
+
+
+def test_noise_makes_a_simulated_follower_lag_as_the_term_says():
+    """The premise of the lag term, checked on the engine: a follower behind its leader
+    on the straight path keeps its slot on average without sensing noise and falls
+    behind it with noise; the fitted term predicts a lag of the same sign and, within
+    a factor of two, the same size."""
+    from robosquad.design.predict import LAG_COEFFICIENTS, fresh_noise
+    from robosquad.design.validate import along_track_bias, leader_path
+
+    form = from_template({"template": "column", "count": 2, "spacing": 1.0})
+    g = ((), (0,))
+    path = leader_path(form, "1")
+    quiet = {"sensing.robot.distance_variance": 0.0, "sensing.robot.angle_variance": 0.0}
+    clean = along_track_bias(form, g, path=path, noise=quiet, seeds=[1], settle_steps=100)
+    noisy = along_track_bias(form, g, path=path, noise=NOISE, seeds=[1, 2, 3],
+                             settle_steps=100)
+    assert abs(clean[1]) < 2e-3
+    D = fresh_noise(form, g, NOISE)[1]
+    want = -(LAG_COEFFICIENTS.lag_along * D[0] + LAG_COEFFICIENTS.lag_across * D[1])
+    assert noisy[1] < 0 and want < 0
+    assert 0.5 < noisy[1] / want < 2.0
+
+
+def test_lag_regression_recovers_planted_coefficients():
+    """Offsets made with known coefficients on sampled graphs give those coefficients back."""
+    from dataclasses import replace
+
+    from robosquad.design.predict import LAG_COEFFICIENTS, fresh_noise
+    from robosquad.design.validate import lag_regression
+
+    form = from_template({"template": "grid", "rows": 3, "cols": 3, "spacing": 1.0})
+    c = replace(LAG_COEFFICIENTS, lag_along=3.0, lag_across=0.5)
+    rows = []
+    for g in sample_graphs(form, 2, 12, np.random.default_rng(3)):
+        D = fresh_noise(form, g, NOISE, c)
+        own = -(c.lag_along * D[:, 0] + c.lag_across * D[:, 1])
+        A = np.zeros((form.n, form.n))
+        for i, ls in enumerate(g):
+            for j in ls:
+                A[i, j] = 1.0 / len(ls)
+        rows.append((form, g, np.linalg.solve(np.eye(form.n) - A, own)))
+    assert lag_regression(rows, NOISE) == pytest.approx((3.0, 0.5), rel=1e-9)
+
+
+def test_seed_reliability_and_spearman_brown():
+    from robosquad.design.validate import seed_reliability, spearman_brown
+
+    rng = np.random.default_rng(5)
+    true = np.arange(20.0)
+    sharp = seed_reliability(true[:, None] + 0.01 * rng.standard_normal((20, 16)), (4,), 20)
+    assert sharp[4]["reliability"] == pytest.approx(1.0)
+    assert sharp[4]["ceiling_top_half"] == pytest.approx(1.0)
+    blind = seed_reliability(rng.standard_normal((20, 64)), (8,), 50)
+    assert abs(blind[8]["reliability"]) < 0.2
+    assert spearman_brown(0.5, 2) == pytest.approx(2 / 3)
+    assert spearman_brown(0.6, 1) == pytest.approx(0.6)

@@ -11,19 +11,30 @@ from .candidates import DesignError, Formation, Graph, check_graph, describe, us
 from .core import Candidate, Options, run_design, thesis_sequences
 from .predict import (
     COEFFICIENTS,
+    LAG_COEFFICIENTS,
     RANK_MODEL,
     Coefficients,
     RankModel,
+    lag_offsets,
     predicted_error,
     rank_features,
     ranked_error,
 )
 from .report import summary, table, write_outputs
 from .source import from_scenario, from_template, resolve
-from .validate import calibrate, candidate_scenario, fit_turn, ranking_study
+from .validate import (
+    calibrate,
+    candidate_scenario,
+    fit_lag,
+    fit_turn,
+    lag_study,
+    ranking_study,
+    seed_reliability,
+)
 
 __all__ = [
     "COEFFICIENTS",
+    "LAG_COEFFICIENTS",
     "RANK_MODEL",
     "Candidate",
     "Coefficients",
@@ -33,7 +44,10 @@ __all__ = [
     "Options",
     "RankModel",
     "calibrate",
+    "fit_lag",
     "fit_turn",
+    "lag_offsets",
+    "lag_study",
     "candidate_scenario",
     "check_graph",
     "describe",
@@ -45,6 +59,7 @@ __all__ = [
     "ranking_study",
     "resolve",
     "run_design",
+    "seed_reliability",
     "summary",
     "table",
     "thesis_sequences",

@@ -51,10 +51,20 @@ class Coefficients:
     rho_behind: float  # the same for a leader behind its follower
     noise_behind: float  # sensing-noise gain of a link to a leader behind / ahead
     turn: float = 0.0  # s: slot error per (m of leader distance x rad/s of turn rate)
+    #: 1/m: a follower's own along-track lag (m) per m^2 of its aim point's fresh noise
+    #: variance along the direction of motion and across it (:func:`lag_offsets`)
+    lag_along: float = 0.0
+    lag_across: float = 0.0
 
 
 #: fitted by :func:`robosquad.design.calibrate` (see docs/design.md for the runs)
 COEFFICIENTS = Coefficients(kappa=0.497, rho=1.2, rho_behind=1.6, noise_behind=1.0)
+
+#: the noise model with the lag term: ``lag_along`` and ``lag_across`` fitted by
+#: :func:`robosquad.design.validate.fit_lag` to the along-track biases measured on the
+#: training formations, ``kappa`` then refitted there (docs/design.md, "The lag term")
+LAG_COEFFICIENTS = Coefficients(kappa=0.3, rho=1.2, rho_behind=1.6, noise_behind=1.0,
+                                lag_along=2.22, lag_across=0.84)
 
 
 def link_covariance(
@@ -96,6 +106,46 @@ def slot_variances(
     for axis in range(2):
         cov = C @ M @ np.diag(D[:, axis]) @ M.T @ C
         out[:, axis] = np.clip(np.diag(cov), 0.0, None)
+    return out
+
+
+def fresh_noise(form: Formation, graph: Graph, noise: Mapping[str, float],
+                coeffs: Coefficients = COEFFICIENTS) -> np.ndarray:
+    """``(n, 2)`` the variance of each robot's fresh aim-point noise (``D`` of the model),
+    along and across the direction of motion: ``(1/k^2) sum_j S_ij`` over its leaders."""
+    var_d = float(noise.get("sensing.robot.distance_variance", 0.0))
+    var_a = float(noise.get("sensing.robot.angle_variance", 0.0))
+    D = np.zeros((form.n, 2))
+    for i, leaders in enumerate(graph):
+        k = len(leaders)
+        for j in leaders:
+            behind = form.slots[j][0] < form.slots[i][0] - 1e-9
+            S = link_covariance(form.slots[i], form.slots[j], var_d, var_a)
+            D[i] += (coeffs.noise_behind if behind else 1.0) * np.diag(S) / k**2
+    return D
+
+
+def lag_offsets(form: Formation, graph: Graph, noise: Mapping[str, float],
+                coeffs: Coefficients = COEFFICIENTS) -> np.ndarray:
+    """``(n,)`` each robot's steady along-track offset from its slot (m, negative =
+    behind) caused by sensing noise, relative to the group centroid.
+
+    The noise does not average out of a follower's motion: a noisy aim point makes it
+    steer and meet its speed bounds, and it loses ground on its leader (the simulated
+    offsets vanish without noise). A follower's own lag is
+    ``-(lag_along D_along + lag_across D_across)`` with ``D`` its fresh aim-point noise
+    variance (:func:`fresh_noise`); being static, a leader's offset passes to its
+    followers whole: ``x = A x + a`` with ``A_ij = 1/k_i`` for each leader ``j``, and the
+    metric centres the offsets (``C x``)."""
+    n = form.n
+    D = fresh_noise(form, graph, noise, coeffs)
+    own = -(coeffs.lag_along * D[:, 0] + coeffs.lag_across * D[:, 1])
+    A = np.zeros((n, n))
+    for i, leaders in enumerate(graph):
+        for j in leaders:
+            A[i, j] = 1.0 / len(leaders)
+    x = np.linalg.solve(np.eye(n) - A, own)
+    out: np.ndarray = x - x.mean()
     return out
 
 
@@ -150,12 +200,19 @@ def predicted_error(
 ) -> float:
     """Predicted ``E_ave`` (m, eq. 5.1) of the graph under the given sensor noise; on a
     path with RMS turn rate ``turn_rate`` (rad/s, :func:`path_turn_rate`) each robot's
-    noise part and its turn offset (:func:`turn_offsets`) add in quadrature."""
+    noise part and its turn offset (:func:`turn_offsets`) add in quadrature; with the
+    lag term (``lag_along``, ``lag_across``) so does each robot's noise-driven
+    along-track offset (:func:`lag_offsets`)."""
     v = slot_variances(form, graph, noise, coeffs)
-    if coeffs.turn == 0.0 or turn_rate == 0.0:
+    lagged = coeffs.lag_along != 0.0 or coeffs.lag_across != 0.0
+    if (coeffs.turn == 0.0 or turn_rate == 0.0) and not lagged:
         return float(coeffs.kappa * np.mean(np.sqrt(v.sum(axis=1))))
-    t = coeffs.turn * turn_rate * turn_offsets(form, graph, coeffs)
-    return float(np.mean(np.sqrt(coeffs.kappa**2 * v.sum(axis=1) + t**2)))
+    e2 = coeffs.kappa**2 * v.sum(axis=1)
+    if coeffs.turn != 0.0 and turn_rate != 0.0:
+        e2 = e2 + (coeffs.turn * turn_rate * turn_offsets(form, graph, coeffs)) ** 2
+    if lagged:
+        e2 = e2 + lag_offsets(form, graph, noise, coeffs) ** 2
+    return float(np.mean(np.sqrt(e2)))
 
 
 # --------------------------------------------------------------------------- ranking

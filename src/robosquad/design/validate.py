@@ -90,7 +90,8 @@ def simulate_candidates(
     steps: int | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, float]]:
-    """Mean and standard error of ``E_ave`` (eq. 5.1) of each graph over ``seeds``."""
+    """Mean and standard error of ``E_ave`` (eq. 5.1) of each graph over ``seeds``, and
+    each seed's (``per_seed``, in the order of ``seeds``)."""
     out = []
     for k, g in enumerate(graphs):
         sc = candidate_scenario(form, g, path=path, noise=noise, steps=steps)
@@ -101,6 +102,7 @@ def simulate_candidates(
             "mean": float(e.mean()),
             "sem": float(e.std(ddof=1) / math.sqrt(len(e))) if len(e) > 1 else 0.0,
             "formation_lost_runs": int(lost),
+            "per_seed": [float(v) for v in e],
         })
         if progress is not None:
             progress(k + 1, len(graphs))
@@ -355,4 +357,187 @@ def ranking_study(progress: Callable[[int, int], None] | None = None) -> dict[st
                    "model": _rank_scores(F @ w, np.exp(e)),
                    "noise_model": _rank_scores(base, np.exp(e))}
             for name, (F, e, base) in rows.items()}
+    return out
+
+
+# --------------------------------------------------------------------------- the lag term
+#: the runs the lag term of ``predict.LAG_COEFFICIENTS`` is fitted on (the ranking
+#: study's training formations and candidates, the straight "1") and the formations
+#: named before it was scored: RANKING's held-apart three and three more
+LAG_FIT: dict[str, Any] = {
+    "bias_seeds": list(range(900, 904)), "settle_steps": 100, "path": "1",
+    "kappa_grid": [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+    "held_apart_new": {
+        "grid 2 x 5": {"template": "grid", "rows": 2, "cols": 5, "spacing": 1.0},
+        "closed line of 6": {"template": "closed-line", "count": 6, "spacing": 1.0},
+        "branched v of 9": {"template": "branched-v", "count": 9, "spacing": 1.0},
+    },
+}
+
+
+def along_track_bias(form: Formation, graph: Graph, *, path: dict[str, Any],
+                     noise: Mapping[str, float], seeds: Sequence[int],
+                     settle_steps: int = 100) -> np.ndarray:
+    """``(n,)`` each robot's mean offset from its slot along the group leader's heading
+    (m, negative = behind), in the leader's frame, over ``seeds`` and every step after
+    the first ``settle_steps``."""
+    sc = candidate_scenario(form, graph, path=path, noise=noise)
+    runs = simulate_batch(sc, seeds=list(seeds))
+    lead = form.leader
+    out = np.zeros(form.n)
+    for r in runs:
+        p = r.trajectory[1 + settle_steps:]
+        th = p[:, lead, 2][:, None]
+        dx = p[:, :, 0] - p[:, lead:lead + 1, 0]
+        dy = p[:, :, 1] - p[:, lead:lead + 1, 1]
+        along = np.cos(th) * dx + np.sin(th) * dy
+        rel = np.asarray(r.formation, float)
+        out += (along - (rel[:, 0] - rel[lead, 0])[None, :]).mean(axis=0)
+    result: np.ndarray = out / len(runs)
+    return result
+
+
+def lag_regression(rows: Sequence[tuple[Formation, Graph, np.ndarray]],
+                   noise: Mapping[str, float]) -> tuple[float, float]:
+    """``(lag_along, lag_across)``: least squares (no intercept) of each follower's own
+    along-track lag, its offset minus its leaders' mean (:func:`along_track_bias`), on
+    ``-D_along`` and ``-D_across``, its fresh aim-point noise (``predict.fresh_noise``)."""
+    from .predict import fresh_noise
+
+    X, y = [], []
+    for form, graph, bias in rows:
+        D = fresh_noise(form, graph, noise)
+        for i, leaders in enumerate(graph):
+            if leaders:
+                X.append(-D[i])
+                y.append(bias[i] - np.mean([bias[j] for j in leaders]))
+    w = np.linalg.lstsq(np.asarray(X), np.asarray(y), rcond=None)[0]
+    return float(w[0]), float(w[1])
+
+
+def fit_lag(progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Fit the lag term on :data:`RANKING`'s training formations, on the "1".
+
+    ``lag_along`` and ``lag_across`` by :func:`lag_regression` on the measured
+    along-track offsets of the better half of each formation's candidates
+    (:func:`ranking_candidates`; better by the mean E_ave over :data:`LAG_FIT`'s
+    ``bias_seeds``: the others lose the formation and their offsets are not lags);
+    then ``kappa`` (the noise part's scale beside the lag) from ``kappa_grid``,
+    maximising the mean Spearman over the better half of the same formations against
+    :data:`RANKING`'s seeds. A minute or two on two cores."""
+    from dataclasses import replace
+
+    from .predict import COEFFICIENTS, predicted_error
+    from .source import from_template
+
+    cfg, rk = LAG_FIT, RANKING
+    rows, sets = [], []
+    for spec in rk["train"].values():
+        form = from_template(spec)
+        graphs = ranking_candidates(form)
+        path = leader_path(form, cfg["path"])
+        sims = simulate_candidates(form, graphs, path=path, noise=rk["noise"],
+                                   seeds=rk["seeds"], progress=progress)
+        e = np.array([s["mean"] for s in sims])
+        e_bias = np.array([np.mean([s["per_seed"][rk["seeds"].index(k)]
+                                    for k in cfg["bias_seeds"]]) for s in sims])
+        better = np.argsort(e_bias, kind="stable")[: (len(graphs) + 1) // 2]
+        for k in sorted(better):
+            rows.append((form, graphs[k], along_track_bias(
+                form, graphs[k], path=path, noise=rk["noise"], seeds=cfg["bias_seeds"],
+                settle_steps=cfg["settle_steps"])))
+        sets.append((form, graphs, e))
+    la, lc = lag_regression(rows, rk["noise"])
+    fit = {}
+    for kappa in cfg["kappa_grid"]:
+        c = replace(COEFFICIENTS, kappa=kappa, lag_along=round(la, 2), lag_across=round(lc, 2))
+        fit[kappa] = float(np.mean([
+            _rank_scores([predicted_error(f, g, rk["noise"], c) for g in gs], e)["top_half"]
+            for f, gs, e in sets]))
+    kappa = max(cfg["kappa_grid"], key=lambda k: (fit[k], -k))
+    return {"lag_along": round(la, 2), "lag_across": round(lc, 2), "kappa": kappa,
+            "fit_mean_top_half": fit, "followers": sum(
+                sum(1 for ls in g if ls) for _, g, _ in rows)}
+
+
+def seed_reliability(per_seed: np.ndarray, sizes: Sequence[int] = (4, 8, 16, 32),
+                     draws: int = 200, seed: int = 0) -> dict[int, dict[str, float]]:
+    """How well an ``N``-seed mean of E_ave ranks the graphs, from ``per_seed`` (graphs x
+    seeds), for each ``N`` in ``sizes`` (at most half the seeds): over ``draws`` random
+    splits, the Spearman between two disjoint ``N``-seed means over all graphs and over
+    the better half by the first (``reliability``, ``reliability_top_half``), and the
+    Spearman over that better half between the ``N``-seed mean and the mean of every
+    other seed (``ceiling_top_half``: what a model that knew the true mean would score
+    against an ``N``-seed truth; ``ceiling_top_half_p10`` its 10th percentile)."""
+    E = np.asarray(per_seed, float)
+    rng = np.random.default_rng(seed)
+    out: dict[int, dict[str, float]] = {}
+    for n in sizes:
+        if 2 * n > E.shape[1]:
+            continue
+        ra, rt, ce = [], [], []
+        for _ in range(draws):
+            p = rng.permutation(E.shape[1])
+            a, b, rest = E[:, p[:n]].mean(1), E[:, p[n:2 * n]].mean(1), E[:, p[n:]].mean(1)
+            s = _rank_scores(b, a)
+            ra.append(s["all"])
+            rt.append(s["top_half"])
+            ce.append(_rank_scores(rest, a)["top_half"])
+        out[n] = {"reliability": float(np.mean(ra)), "reliability_top_half": float(np.mean(rt)),
+                  "ceiling_top_half": float(np.mean(ce)),
+                  "ceiling_top_half_p10": float(np.percentile(ce, 10))}
+    return out
+
+
+def spearman_brown(r: float, factor: float) -> float:
+    """The reliability of a mean over ``factor`` times as many seeds as one of
+    reliability ``r`` (the Spearman-Brown formula)."""
+    return float(factor * r / (1.0 + (factor - 1.0) * r))
+
+
+def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
+              seeds: Sequence[int] | None = None, paths: Sequence[str] = ("1", "8"),
+              progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Score the noise model, the noise model with the lag term
+    (``predict.LAG_COEFFICIENTS``) and the ranking model on each formation
+    (default: :data:`RANKING`'s held-apart three and :data:`LAG_FIT`'s three new ones)
+    and path: Spearman over all of :func:`ranking_candidates` and over the better half
+    by simulated E_ave (the mean over the first 8 of ``seeds``, the study's truth, and
+    over all of them), and the truth's own reliability (:func:`seed_reliability`).
+    ``seeds`` default: 900-963. About 10 minutes on two cores for the default six."""
+    from .predict import (
+        COEFFICIENTS,
+        LAG_COEFFICIENTS,
+        path_turn_rate,
+        predicted_error,
+        ranked_error,
+    )
+    from .source import from_template
+
+    forms = dict(formations) if formations is not None else {
+        **RANKING["held_apart"], **LAG_FIT["held_apart_new"]}
+    seeds = list(range(900, 964)) if seeds is None else list(seeds)
+    noise = RANKING["noise"]
+    out: dict[str, Any] = {}
+    for pname in paths:
+        for name, spec in forms.items():
+            form = from_template(spec)
+            graphs = ranking_candidates(form)
+            path = leader_path(form, pname)
+            w = path_turn_rate(path)
+            sims = simulate_candidates(form, graphs, path=path, noise=noise, seeds=seeds,
+                                       progress=progress)
+            E = np.array([s["per_seed"] for s in sims])
+            preds = {
+                "noise": [predicted_error(form, g, noise, COEFFICIENTS) for g in graphs],
+                "lag": [predicted_error(form, g, noise, LAG_COEFFICIENTS, w) for g in graphs],
+                "ranking": [ranked_error(form, g, noise, w) for g in graphs],
+            }
+            truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
+            out.setdefault(pname, {})[name] = {
+                "scores": {m: {t: _rank_scores(p, e) for t, e in truth.items()}
+                           for m, p in preds.items()},
+                "reliability": seed_reliability(E),
+                "lost_graphs": int(sum(s["formation_lost_runs"] > 0 for s in sims)),
+            }
     return out
