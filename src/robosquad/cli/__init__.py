@@ -46,14 +46,15 @@ _EXIT: tuple[type[BaseException], ...] = tuple(
 _ABORT: tuple[type[BaseException], ...] = tuple(
     {typer.Abort, *(getattr(_cx, "Abort", typer.Abort),)}
 )
-try:
-    import click as _click
+_USAGE: tuple[type[BaseException], ...] = (_cx.ClickException,)
 
-    _EXIT = tuple({*_EXIT, _click.exceptions.Exit})
-    _ABORT = tuple({*_ABORT, _click.exceptions.Abort})
-    _USAGE: tuple[type[Exception], ...] = tuple({_cx.ClickException, _click.ClickException})
-except ImportError:  # pragma: no cover
-    _USAGE = (_cx.ClickException,)
+
+def _click(name: str) -> tuple[type[BaseException], ...]:
+    """The standalone click's exception ``name``, when something imported click (typer
+    has its own copy; the standalone one is not imported for it, 15-40 ms)."""
+    mod = sys.modules.get("click.exceptions")
+    return (getattr(mod, name),) if mod is not None and mod is not _cx else ()
+
 
 #: Modules that register commands; order is the order of ``robosquad --help``.
 COMMAND_MODULES: list[str] = [
@@ -139,12 +140,12 @@ def main(argv: list[str] | None = None) -> int:
     command = typer.main.get_command(app)
     try:
         rv = command.main(args=args, prog_name="robosquad", standalone_mode=False)
-    except _EXIT as exc:
+    except _EXIT + _click("Exit") as exc:
         return int(getattr(exc, "exit_code", 0) or 0)
-    except _ABORT:
+    except _ABORT + _click("Abort"):
         err.print("aborted")
         return 130
-    except _USAGE as exc:  # usage errors: unknown option, missing argument
+    except _USAGE + _click("ClickException") as exc:  # usage: unknown option, missing argument
         exc.show()
         return int(getattr(exc, "exit_code", 2) or 2)
     except CliError as exc:

@@ -217,10 +217,11 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
         for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
             r = g // N
             i = g - r * N
-            n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
-            if n < 0:
-                buf = np.empty(-n, dtype=np.int64)
+            n = -1
+            while n < 0:  # one inlined neighbours(), retried once with room enough
                 n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
+                if n < 0:
+                    buf = np.empty(-n, dtype=np.int64)
             c = 0
             here = rp[i, PRESENT] != 0.0
             for q in range(n if here else 0):
@@ -252,11 +253,12 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
             r = g // N
             i = g - r * N
             if n_rr[g + 1] > n_rr[g]:
-                n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
-                if n < 0:
-                    buf = np.empty(-n, dtype=np.int64)
+                n = -1
+                while n < 0:
                     n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order,
                                    buf)
+                    if n < 0:
+                        buf = np.empty(-n, dtype=np.int64)
                 p = n_rr[g]
                 for q in range(n):
                     j = buf[q]
