@@ -245,6 +245,7 @@ eng.step()
 t5, c5 = time.perf_counter(), clock()
 print(json.dumps({"import_s": t1 - t0, "load_s": t2 - t1, "engine_s": t3 - t2,
                   "first_tick_s": t4 - t3, "tick_s": t5 - t4, "total_s": t5 - t0,
+                  "total_cpu_s": c5 - c0, "first_tick_cpu_s": c4 - c3,
                   "load_cpu_s": c2 - c1, "engine_cpu_s": c3 - c2, "tick_cpu_s": c5 - c4,
                   "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
@@ -335,7 +336,8 @@ def cold_start() -> dict:
         cold = _child(10, 1, d)
         warm = _child(10, 1, d)
     return {"cold_start_s": cold["total_s"], "warm_start_s": warm["total_s"],
-            "cold_first_tick_s": cold["first_tick_s"], "warm_first_tick_s": warm["first_tick_s"]}
+            "cold_first_tick_s": cold["first_tick_s"], "warm_first_tick_s": warm["first_tick_s"],
+            "cold_start_cpu_s": cold["total_cpu_s"], "warm_start_cpu_s": warm["total_cpu_s"]}
 
 
 def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
@@ -382,8 +384,9 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
             million_row(out, th)
     if not quick:
         out.update(cold_start())
-        print(f"first tick in a new process: cold JIT cache {out['cold_start_s']:.1f} s, "
-              f"warm {out['warm_start_s']:.1f} s")
+        print(f"first tick in a new process: cold JIT cache {out['cold_start_s']:.1f} s "
+              f"({out['cold_start_cpu_s']:.1f} s of CPU), warm {out['warm_start_s']:.1f} s "
+              f"({out['warm_start_cpu_s']:.1f} s of CPU)")
     for n in [10, 100] if quick else [10, 100, 1000]:
         steps = {10: 100, 100: 20, 1000: 2}[n]
         dt = _time_reference(lattice_team(n, 0), steps)
