@@ -10,6 +10,7 @@ import pytest
 
 from robosquad.api import simulate_batch
 from robosquad.bench import grid6, lattice_team
+from robosquad.engine import Engine
 from robosquad.metrics import batch_metrics, compute_metrics, min_surface_distance
 from robosquad.scenario import load_scenario
 from robosquad.scenario.formation import formation_slots
@@ -120,6 +121,33 @@ def test_mixed_batch_puts_each_run_in_its_place():
                                  for n, v in kw.items()})
         _close(got[k], one, f"run {k}")
     assert got[1]["per_robot_formation_error"] != got[0]["per_robot_formation_error"]
+
+
+def test_the_record_as_it_lies_in_memory_and_a_copy_run_first_give_the_same_bits():
+    """The compiled passes walk a record that lies step by step in memory (the engine's,
+    its runs moved in front) steps outside, a run-first array runs outside: the order
+    of the loops, not of any sum, so the same bits either way."""
+    sc = load_scenario(_two_groups())
+    eng = Engine(sc, seeds=[5, 6, 7])
+    rec = eng.run(90)
+    slots = formation_slots(sc)
+    kw = dict(dt=0.1, followers=np.array([bool(rb.follow) for rb in sc.robots]), leader=0,
+              lost_after=5.0, radii=np.full(len(sc.robots), 0.15),
+              first_leader=np.array([k - 1 if rb.follow else -1
+                                     for k, rb in enumerate(sc.robots)]))
+
+    def runs_first(a, copy):
+        a = np.moveaxis(a, 1, 0)
+        return np.ascontiguousarray(a) if copy else a
+
+    got = [batch_metrics(runs_first(rec.pose, c), slots,
+                         sees_leader=runs_first(rec.sees_leader, c),
+                         collisions_robot=runs_first(rec.collisions_robot, c),
+                         collisions_obstacle=runs_first(rec.collisions_obstacle, c),
+                         wheels=runs_first(rec.wheels, c), **kw) for c in (False, True)]
+    assert np.moveaxis(rec.pose, 1, 0).strides[0] < np.moveaxis(rec.pose, 1, 0).strides[1]
+    assert got[0] == got[1]
+    assert len({m["average_formation_error"] for m in got[0]}) == 3
 
 
 def test_bad_shapes_are_refused_with_the_argument_named():

@@ -47,24 +47,37 @@ def _length(dx: float, dy: float) -> float:
 
 
 @jit
-def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, out: Arr) -> None:
+def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, steps_outer: bool,
+                  out: Arr) -> None:
     """``out[r, t, i]`` = the distance of robot i at step t + 1 from its slot ``rel[i]``
     in the frame of its group ``group[i]``: origin ``centre[r, t, g]``, turned by
-    ``phi[r, t, g]``."""
+    ``phi[r, t, g]``; (run, step) pairs taken steps outside when ``steps_outer`` (a
+    record that lies step by step in memory), else runs outside."""
     runs, steps, n = out.shape
     groups = phi.shape[2]
     cs = np.empty(groups)
     sn = np.empty(groups)
-    for r in range(runs):
-        for t in range(steps):
-            for g in range(groups):
-                cs[g] = math.cos(phi[r, t, g])
-                sn[g] = math.sin(phi[r, t, g])
-            for i in range(n):
-                g = group[i]
-                wx = centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
-                wy = centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
-                out[r, t, i] = _length(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
+    for k in range(runs * steps):
+        if steps_outer:
+            t = k // runs
+            r = k - t * runs
+        else:
+            r = k // steps
+            t = k - r * steps
+        for g in range(groups):
+            cs[g] = math.cos(phi[r, t, g])
+            sn[g] = math.sin(phi[r, t, g])
+        for i in range(n):
+            g = group[i]
+            wx = centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
+            wy = centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
+            out[r, t, i] = _length(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
+
+
+def _steps_outer(a: np.ndarray) -> bool:
+    """Whether ``a`` (R, T+1, ...) lies step by step in memory (the engine's record,
+    its runs moved in front): its loops then walk the steps outside, the runs inside."""
+    return bool(a.shape[0] > 1 and a.strides[0] < a.strides[1])
 
 
 def frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, group: np.ndarray,
@@ -81,28 +94,34 @@ def frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, group: n
         _frame_errors(pose, np.ascontiguousarray(phi, dtype=float),
                       np.ascontiguousarray(centre, dtype=float),
                       np.ascontiguousarray(group, dtype=np.int64),
-                      np.ascontiguousarray(rel, dtype=float), out)
+                      np.ascontiguousarray(rel, dtype=float), _steps_outer(pose), out)
     return out
 
 
 @jit
-def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, lead: Arr, lag: Arr) -> None:
+def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, steps_outer: bool, lead: Arr,
+                   lag: Arr) -> None:
     runs, robots, steps = lead.shape
-    for r in range(runs):
-        for t in range(steps):
-            lx = pose[r, t + 1, leader, 0]
-            ly = pose[r, t + 1, leader, 1]
-            lt = pose[r, t + 1, leader, 2]
-            cs = math.cos(lt)
-            sn = math.sin(lt)
-            for k in range(robots):
-                i = which[k]
-                px = pose[r, t + 1, i, 0]
-                py = pose[r, t + 1, i, 1]
-                wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
-                wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
-                lead[r, k, t] = _length(px - wx, py - wy)
-                lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
+    for q in range(runs * steps):
+        if steps_outer:
+            t = q // runs
+            r = q - t * runs
+        else:
+            r = q // steps
+            t = q - r * steps
+        lx = pose[r, t + 1, leader, 0]
+        ly = pose[r, t + 1, leader, 1]
+        lt = pose[r, t + 1, leader, 2]
+        cs = math.cos(lt)
+        sn = math.sin(lt)
+        for k in range(robots):
+            i = which[k]
+            px = pose[r, t + 1, i, 0]
+            py = pose[r, t + 1, i, 1]
+            wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
+            wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
+            lead[r, k, t] = _length(px - wx, py - wy)
+            lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
 
 
 def leader_errors(pose: np.ndarray, slots: np.ndarray, leader: int,
@@ -116,31 +135,37 @@ def leader_errors(pose: np.ndarray, slots: np.ndarray, leader: int,
     lead, lag = np.empty((runs, idx.size, steps)), np.empty((runs, idx.size, steps))
     if lead.size:
         s = np.asarray(slots, dtype=float)
-        _leader_errors(pose, int(leader), np.ascontiguousarray(s - s[leader]), idx, lead, lag)
+        _leader_errors(pose, int(leader), np.ascontiguousarray(s - s[leader]), idx,
+                       _steps_outer(pose), lead, lag)
     return lead, lag
 
 
 @jit
-def _motion(pose: Arr, wheels: Arr, jerk_scale: float, which: Arr, lengths: Arr, effort: Arr,
-            jerk2: Arr) -> None:
+def _motion(pose: Arr, wheels: Arr, jerk_scale: float, which: Arr, steps_outer: bool,
+            lengths: Arr, effort: Arr, jerk2: Arr) -> None:
     runs, steps1, n = pose.shape[0], pose.shape[1], pose.shape[2]
-    for r in range(runs):
+    lengths[:] = 0.0
+    with_effort = effort.shape[0] > 0
+    if with_effort:
+        effort[:] = 0.0
+    jerks = jerk2.shape[2]
+    for q in range(runs * (steps1 - 1)):  # each sum over the steps in step order
+        if steps_outer:
+            t = q // runs
+            r = q - t * runs
+        else:
+            r = q // (steps1 - 1)
+            t = q - r * (steps1 - 1)
         for i in range(n):
-            lengths[r, i] = 0.0
-        for t in range(steps1 - 1):
+            lengths[r, i] += _length(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
+                                     pose[r, t + 1, i, 1] - pose[r, t, i, 1])
+        if with_effort:
             for i in range(n):
-                lengths[r, i] += _length(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
-                                         pose[r, t + 1, i, 1] - pose[r, t, i, 1])
-        if effort.shape[0]:
-            for i in range(n):
-                effort[r, i] = 0.0
-            for t in range(steps1 - 1):
-                for i in range(n):
-                    effort[r, i] += (abs(wheels[r, t + 1, i, 0] - wheels[r, t, i, 0])
-                                     + abs(wheels[r, t + 1, i, 1] - wheels[r, t, i, 1]))
-        for k in range(jerk2.shape[1]):
-            i = which[k]
-            for t in range(jerk2.shape[2]):
+                effort[r, i] += (abs(wheels[r, t + 1, i, 0] - wheels[r, t, i, 0])
+                                 + abs(wheels[r, t + 1, i, 1] - wheels[r, t, i, 1]))
+        if t < jerks:
+            for k in range(jerk2.shape[1]):
+                i = which[k]
                 # np.diff(n=3): three first differences, each of the one before
                 jx = ((pose[r, t + 3, i, 0] - pose[r, t + 2, i, 0])
                       - (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])) - (
@@ -168,7 +193,7 @@ def motion_sums(pose: np.ndarray, wheels: np.ndarray | None, dt: float,
     effort = np.empty((runs, n)) if wheels is not None else np.empty((0, 0))
     jerk2 = np.empty((runs, idx.size, max(steps1 - 3, 0)))
     _motion(pose, np.empty((0, 0, 0, 2)) if wheels is None else wheels,
-            float(dt ** 3), idx, lengths, effort, jerk2)
+            float(dt ** 3), idx, _steps_outer(pose), lengths, effort, jerk2)
     return lengths, (effort if wheels is not None else None), jerk2
 
 
