@@ -355,3 +355,15 @@ def test_seed_reliability_and_spearman_brown():
     assert abs(blind[8]["reliability"]) < 0.2
     assert spearman_brown(0.5, 2) == pytest.approx(2 / 3)
     assert spearman_brown(0.6, 1) == pytest.approx(0.6)
+
+
+def test_the_design_ranks_by_the_lag_model_when_asked():
+    from robosquad.design import LAG_COEFFICIENTS
+
+    form = from_template({"template": "grid", "rows": 3, "cols": 2, "spacing": 1.0},
+                         sensor_range=2.0)
+    res = run_design(form, Options(**QUICK, coefficients=LAG_COEFFICIENTS))
+    want = [predicted_error(form, c.graph, NOISE, LAG_COEFFICIENTS) for c in res["candidates"]]
+    assert [c.predicted for c in res["candidates"]] == pytest.approx(want, rel=1e-12)
+    assert want == sorted(want)
+    assert want != [predicted_error(form, c.graph, NOISE) for c in res["candidates"]]

@@ -503,7 +503,9 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
     (default: :data:`RANKING`'s held-apart three and :data:`LAG_FIT`'s three new ones)
     and path: Spearman over all of :func:`ranking_candidates` and over the better half
     by simulated E_ave (the mean over the first 8 of ``seeds``, the study's truth, and
-    over all of them), and the truth's own reliability (:func:`seed_reliability`).
+    over all of them), and the truth's own reliability (:func:`seed_reliability`; and the
+    study's 8 seeds split 4 + 4 over their better half, ``split_half_8``, lifted to 8 by
+    :func:`spearman_brown`).
     ``seeds`` default: 900-963. About 10 minutes on two cores for the default six."""
     from .predict import (
         COEFFICIENTS,
@@ -534,10 +536,15 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
                 "ranking": [ranked_error(form, g, noise, w) for g in graphs],
             }
             truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
+            # the study's own 8 seeds split 4 + 4, over the better half by their mean
+            half = np.argsort(truth["8 seeds"], kind="stable")[: (len(graphs) + 1) // 2]
+            split = _rank_scores(E[half, 4:8].mean(1), E[half, :4].mean(1))["all"]
             out.setdefault(pname, {})[name] = {
                 "scores": {m: {t: _rank_scores(p, e) for t, e in truth.items()}
                            for m, p in preds.items()},
                 "reliability": seed_reliability(E),
+                "split_half_8": split,
+                "spearman_brown_8": spearman_brown(split, 2),
                 "lost_graphs": int(sum(s["formation_lost_runs"] > 0 for s in sims)),
             }
     return out
