@@ -544,6 +544,10 @@ class Record:
     #: joined); a robot that is not present is in no sensor, sight line or contact
     present: np.ndarray | None = None
     active: np.ndarray | None = None
+    #: the model whose masks the last row written from a model holds, when every robot
+    #: of it is in (a later row of the same model then keeps the allocated True)
+    _all_in: Model | None = dataclasses.field(default=None, init=False, repr=False,
+                                               compare=False)
 
     @classmethod
     def allocate(cls, engine: Engine, steps: int) -> Record:
@@ -601,12 +605,15 @@ class Record:
     def _presence(self, k: int, model: Model | None) -> None:
         """Row ``k`` of the masks: from ``model``, or as in the previous row."""
         assert self.present is not None and self.active is not None
+        if model is not None and model is self._all_in:
+            return  # every robot in, as the rows were allocated
         if model is None:
             self.present[k], self.active[k] = self.present[k - 1], self.active[k - 1]
         else:
             rp = model.arrays.robot_params
             self.present[k], self.active[k] = rp[:, PRESENT] != 0.0, rp[:, ACTIVE] != 0.0
         self.in_formation[k] = self.present[k] & self.active[k]
+        self._all_in = model if model is not None and self.in_formation[k].all() else None
 
 
 def in_formation(model: Model) -> np.ndarray:
