@@ -27,6 +27,7 @@ from robosquad.sweep import (
     run_batch,
     run_sweep,
     summarize,
+    warm_kernels,
 )
 
 D = "sensing.robot.distance_variance"
@@ -216,6 +217,32 @@ def test_batch_size_and_worker_count_split_groups():
     sizes = [len(b) for b in make_batches(sw)]
     assert sum(sizes) == 90 and max(sizes) <= 40 and len(sizes) == 3
     assert len(make_batches(sw, workers=2)) >= 3
+
+
+def test_kernels_are_warmed_once_per_set_of_laws_before_a_pool_starts(monkeypatch):
+    """One two-tick replica per set of control laws, in the parent, for a local pool
+    only; a batch that fails there is left to its worker to report."""
+    import robosquad.sweep.run as sweep_run
+
+    sw = load_sweep({"base": column_base(20), "grid": {D: [0.0, 0.01]}, "replicates": 3,
+                     "batch_size": 2})
+    batches = make_batches(sw)
+    assert len(batches) == 3
+    calls = []
+
+    def fake(scenario, seeds, *, steps):
+        calls.append((scenario["controller"].get("law"), list(seeds), steps))
+        raise RuntimeError("a scenario the engine refuses")
+
+    monkeypatch.setattr(sweep_run, "simulate_batch", fake)
+    assert warm_kernels(batches, "inline", 2) == 0 and warm_kernels(batches, "local", 1) == 0
+    assert calls == []
+    other = make_batches(sw)[0]
+    other.scenario = {**other.scenario, "controller": {**other.scenario["controller"],
+                                                       "law": "consensus"}}
+    assert warm_kernels([*batches, other], "local", 2) == 2
+    assert calls == [(batches[0].scenario["controller"].get("law"),
+                      [batches[0].runs[0]["seed"]], 2), ("consensus", [other.runs[0]["seed"]], 2)]
 
 
 # --------------------------------------------------------------------------- store, results
