@@ -499,7 +499,8 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
               seeds: Sequence[int] | None = None, paths: Sequence[str] = ("1", "8"),
               progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Score the noise model, the noise model with the lag term
-    (``predict.LAG_COEFFICIENTS``) and the ranking model on each formation
+    (``predict.LAG_COEFFICIENTS``), the ranking model and the sum of the ranks the lag
+    and the ranking model give (``"lag + ranking"``) on each formation
     (default: :data:`RANKING`'s held-apart three and :data:`LAG_FIT`'s three new ones)
     and path: Spearman over all of :func:`ranking_candidates` and over the better half
     by simulated E_ave (the mean over the first 8 of ``seeds``, the study's truth, and
@@ -507,6 +508,8 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
     study's 8 seeds split 4 + 4 over their better half, ``split_half_8``, lifted to 8 by
     :func:`spearman_brown`).
     ``seeds`` default: 900-963. About 10 minutes on two cores for the default six."""
+    from scipy.stats import rankdata
+
     from .predict import (
         COEFFICIENTS,
         LAG_COEFFICIENTS,
@@ -535,6 +538,8 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
                 "lag": [predicted_error(form, g, noise, LAG_COEFFICIENTS, w) for g in graphs],
                 "ranking": [ranked_error(form, g, noise, w) for g in graphs],
             }
+            # the lag and the ranking model together: the sum of the ranks they give
+            preds["lag + ranking"] = list(rankdata(preds["lag"]) + rankdata(preds["ranking"]))
             truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
             # the study's own 8 seeds split 4 + 4, over the better half by their mean
             half = np.argsort(truth["8 seeds"], kind="stable")[: (len(graphs) + 1) // 2]
