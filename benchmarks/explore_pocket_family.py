@@ -1,7 +1,7 @@
 """Exploring an unknown map, on the pocket map and on small changes of it (docs/model.md,
 "Exploring").
 
-    python benchmarks/explore_pocket_family.py [NAME ...]
+    python benchmarks/explore_pocket_family.py [--set KEY=VALUE ...] [NAME ...]
 
 ``goal_grid9_pocket`` (a 3 x 3 grid, ``known: none``, a dead-end pocket before a wall with
 one passage) and variants of it: the passage narrower or lower, the pocket moved 0.4 m
@@ -11,6 +11,10 @@ map known (``known: all``) and exploring, their ratio, collisions (with obstacle
 robots) and when the formation was first lost (``metrics.lost_after``). Simulated seconds,
 noise-free, so the figures are the same on any machine. A rule that helps the shipped map
 alone and not its neighbours is tuned to that map; this is the check.
+
+``--set KEY=VALUE`` (repeatable) changes a scenario setting on every map and in both runs
+(``robosquad.with_overrides`` paths, the value read as YAML), e.g.
+``--set robots.0.path.slow_down.distance=1.5``.
 """
 
 from __future__ import annotations
@@ -67,7 +71,9 @@ def reached(sc: Any) -> tuple[Any, float]:
     return rec, float(hit[0] * sc.simulation.dt) if hit.size else math.inf
 
 
-def row(name: str, sc: Any) -> float:
+def row(name: str, sc: Any, changes: dict[str, Any] | None = None) -> float:
+    if changes:
+        sc = rs.with_overrides(sc, changes)
     _, t_known = reached(rs.with_overrides(sc, {"robots.0.path.known": "all"}))
     rec, t = reached(sc)
     followers = np.array([bool(r.follow) for r in sc.robots])
@@ -81,20 +87,37 @@ def row(name: str, sc: Any) -> float:
     return ratio
 
 
-def main(names: list[str]) -> None:
+def main(args: list[str]) -> None:
+    changes: dict[str, Any] = {}
+    names: list[str] = []
+    it = iter(args)
+    for a in it:
+        if a == "--set":
+            key, sep, value = next(it, "").partition("=")
+            if not sep or not key:
+                sys.exit("--set: expected KEY=VALUE")
+            changes[key] = yaml.safe_load(value)
+        elif a not in VARIANTS and a != "goal_grid6_explore":
+            sys.exit(f"unknown map {a!r}; expected some of {[*VARIANTS, 'goal_grid6_explore']}")
+        else:
+            names.append(a)
+    if changes:
+        print("settings: " + ", ".join(f"{k} = {v!r}" for k, v in changes.items()) + "\n")
     print("| map | known map | exploring | ratio | collisions (obstacle / robot) "
           "| formation lost |")
     print("|---|---|---|---|---|---|")
     ratios = []
     for name in names or [*VARIANTS, "goal_grid6_explore"]:
         if name == "goal_grid6_explore":
-            ratios.append(row(name, rs.load_scenario(example_path(name))))
+            ratios.append(row(name, rs.load_scenario(example_path(name)), changes))
         else:
-            ratios.append(row(name, pocket(**VARIANTS[name])))
+            ratios.append(row(name, pocket(**VARIANTS[name]), changes))
     done = [r for r in ratios if math.isfinite(r)]
     if done:
         print(f"\nreached {len(done)} of {len(ratios)}; ratio mean {np.mean(done):.2f} x, "
               f"largest {max(done):.2f} x")
+    else:
+        print(f"\nreached 0 of {len(ratios)}")
 
 
 if __name__ == "__main__":
