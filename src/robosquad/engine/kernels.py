@@ -104,8 +104,25 @@ stage = njit(_nrt=False, inline="always")
 # --------------------------------------------------------------------------- geometry
 @jit
 def wrap_angle(a):
-    """Wrap to [-pi, pi)."""
-    return (a + math.pi) % TWO_PI - math.pi
+    """Wrap to [-pi, pi): ``(a + pi) % TWO_PI - pi`` with Python's float ``%`` (as the
+    reference computes it), bit for bit, but without its call of the C library's
+    ``fmod`` where ``a + pi`` lies within two turns of 0, as every angle of a tick does:
+    there ``fmod`` is ``x``, or ``x`` less one turn (exact, by Sterbenz' lemma), and the
+    sign rule of ``%`` follows (a negative rest gains a turn, a zero is +0)."""
+    x = a + math.pi
+    if not abs(x) < 2.0 * TWO_PI:  # far out, infinite or NaN: the operator itself
+        return x % TWO_PI - math.pi
+    if x >= TWO_PI:
+        m = x - TWO_PI
+    elif x <= -TWO_PI:
+        m = x + TWO_PI
+    else:
+        m = x
+    if m < 0.0:
+        m += TWO_PI
+    elif m == 0.0:
+        m = 0.0  # fmod keeps the sign of a zero, % gives +0
+    return m - math.pi
 
 
 @jit
