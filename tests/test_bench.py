@@ -26,6 +26,15 @@ def test_quick_benchmark_writes_the_documented_json(tmp_path, capsys):
     assert batch["replicas"] == 100 and batch["call_s"] > 0 and 0 <= batch["metrics_share"] < 1
 
 
+def test_the_batch_row_alone(tmp_path, capsys):
+    out = tmp_path / "batch.json"
+    assert main(["--batch", "--quick", "--json", str(out)]) == 0
+    batch = json.loads(out.read_text())["batch"]
+    assert batch["replicas"] == 100 and batch["steps"] == 20 and batch["call_s"] > 0
+    assert 0 <= batch["metrics_share_cpu"] < 1
+    assert "simulate_batch(grid of 6, 100 seeds, steps=20)" in capsys.readouterr().out
+
+
 def test_lattice_team_gives_followers_two_leaders():
     sc = load_scenario(lattice_team(100, obstacles=20))
     followers = [r for r in sc.robots if r.follow]

@@ -537,8 +537,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--planner", action="store_true",
                    help="only the goal planner among 1,000 and 10,000 triangles")
+    p.add_argument("--batch", action="store_true",
+                   help="only the batch row (simulate_batch of the grid of 6, metrics included)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
+    if args.batch:
+        out: dict = {"machine": _machine()}
+        batch_row(out, 100 if args.quick else 1000, 20 if args.quick else 200,
+                  1 if args.quick else max(1, args.repeats))
+        out["seconds"] = time.perf_counter() - t0
+        if args.json:
+            atomic_write_json(Path(args.json), out)
+        return 0
     if args.planner:
         rows = planner((1000,) if args.quick else (1000, 10000))
         if args.json:
