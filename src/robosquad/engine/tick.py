@@ -198,9 +198,8 @@ def neighbors_block(g0, g1, N, tick, want_comm, world, grid, pbuf, nbr, c_start,
     return g1, 0
 
 
-@njit()
-def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, old_rr,
-             old_ro):
+def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, old_rr,
+              old_ro):
     """Touching pairs of the new poses as sorted keys (robot-robot i < j:
     (r N + i) N + j; robot-polygon: (r N + i) K + k), and per replica the contacts
     that began (not in the old keys) and the contacts now."""
@@ -296,6 +295,23 @@ def contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, o
             if p >= old_ro.shape[0] or old_ro[p] != ro[q]:
                 began_ro[r] += 1
     return rr, ro, began_rr, began_ro, now
+
+
+#: the contacts, compiled serial (called by the serial ticks and between runs); the
+#: parallel ticks call their own parallel copy (:func:`_with_contacts`): a prange in a
+#: function compiled without ``parallel=True`` runs serially even when a parallel tick
+#: calls it, and the contacts were the largest serial part of a parallel tick
+contacts = njit()(_contacts)
+_PARALLEL_CONTACTS: list[Callable[..., Any]] = []
+
+
+def _with_contacts(names: dict[str, Any], parallel: bool) -> dict[str, Any]:
+    """``names`` with ``contacts`` bound to the serial or the parallel compiled copy."""
+    if parallel:
+        if not _PARALLEL_CONTACTS:
+            _PARALLEL_CONTACTS.append(variant(_contacts, True))
+        names["contacts"] = _PARALLEL_CONTACTS[0]
+    return names
 
 @njit(_nrt=False, inline="always")
 def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr, pbuf, rk,
@@ -704,8 +720,11 @@ _CACHE: dict[bool, dict[str, Callable[..., Any]]] = {}
 def kernels(parallel: bool = False) -> dict[str, Callable[..., Any]]:
     """The tick kernels, serial or parallel, compiled on first use (cached on disk)."""
     if parallel not in _CACHE:
-        _CACHE[parallel] = {k: variant(f, parallel) for k, f in _OUTER.items()}
-        _CACHE[parallel]["contacts"] = contacts
+        names = _with_contacts(dict(globals()), parallel)
+        tag = ("parallel_" if parallel else "serial_") + DIGEST
+        _CACHE[parallel] = {k: rebound(f, names, tag, parallel=parallel)
+                            for k, f in _OUTER.items()}
+        _CACHE[parallel]["contacts"] = names["contacts"]
     return _CACHE[parallel]
 
 
@@ -721,7 +740,7 @@ def _around(offer: Fused, kind: str, parallel: bool) -> Callable[..., Any]:
         block_src, outer_src, block_name = (
             (_fused_block, _tick_fused, "fused_block") if kind == "fused"
             else (_law_block, _law_tick, "law_block"))
-        names = dict(globals())
+        names = _with_contacts(dict(globals()), parallel)
         names["law_stage"] = offer.robot
         deferring = offer.reading_reach is not None
         names["reading_reach"] = offer.reading_reach if deferring else no_reach
