@@ -47,6 +47,17 @@ def _length(dx: float, dy: float) -> float:
 
 
 @jit
+def _run_step(k: int, runs: int, steps: int, steps_outer: bool) -> tuple[int, int]:
+    """The (run, step) pair of the k-th of runs x steps, steps outside when
+    ``steps_outer`` (a record that lies step by step in memory), else runs outside."""
+    if steps_outer:
+        t = k // runs
+        return k - t * runs, t
+    r = k // steps
+    return r, k - r * steps
+
+
+@jit
 def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, steps_outer: bool,
                   out: Arr) -> None:
     """``out[r, t, i]`` = the distance of robot i at step t + 1 from its slot ``rel[i]``
@@ -58,12 +69,7 @@ def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, steps_
     cs = np.empty(groups)
     sn = np.empty(groups)
     for k in range(runs * steps):
-        if steps_outer:
-            t = k // runs
-            r = k - t * runs
-        else:
-            r = k // steps
-            t = k - r * steps
+        r, t = _run_step(k, runs, steps, steps_outer)
         for g in range(groups):
             cs[g] = math.cos(phi[r, t, g])
             sn[g] = math.sin(phi[r, t, g])
@@ -103,12 +109,7 @@ def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, steps_outer: bo
                    lag: Arr) -> None:
     runs, robots, steps = lead.shape
     for q in range(runs * steps):
-        if steps_outer:
-            t = q // runs
-            r = q - t * runs
-        else:
-            r = q // steps
-            t = q - r * steps
+        r, t = _run_step(q, runs, steps, steps_outer)
         lx = pose[r, t + 1, leader, 0]
         ly = pose[r, t + 1, leader, 1]
         lt = pose[r, t + 1, leader, 2]
@@ -150,12 +151,7 @@ def _motion(pose: Arr, wheels: Arr, jerk_scale: float, which: Arr, steps_outer: 
         effort[:] = 0.0
     jerks = jerk2.shape[2]
     for q in range(runs * (steps1 - 1)):  # each sum over the steps in step order
-        if steps_outer:
-            t = q // runs
-            r = q - t * runs
-        else:
-            r = q // (steps1 - 1)
-            t = q - r * (steps1 - 1)
+        r, t = _run_step(q, runs, steps1 - 1, steps_outer)
         for i in range(n):
             lengths[r, i] += _length(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
                                      pose[r, t + 1, i, 1] - pose[r, t, i, 1])
