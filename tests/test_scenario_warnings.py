@@ -7,10 +7,16 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 import robosquad as rs
 from robosquad.cli import main
-from robosquad.scenario.feasibility import MAX_PAIRS, MAX_PER_KIND, scenario_warnings
+from robosquad.scenario.feasibility import (
+    ALL_PAIRS,
+    MAX_PAIRS,
+    MAX_PER_KIND,
+    scenario_warnings,
+)
 
 
 # --------------------------------------------------------------------------- warnings
@@ -66,13 +72,16 @@ def _crowd(xy):
     return d
 
 
-def test_overlapping_pairs_are_every_pair_closer_than_a_diameter():
+@pytest.mark.parametrize("n, side", [(60, 2.5), (1200, 14.0)])  # all pairs; a k-d tree
+def test_overlapping_pairs_are_every_pair_closer_than_a_diameter(n, side):
     # an independent all-pairs count of discs of 0.3 m that overlap, in a random crowd
+    assert (n > ALL_PAIRS) == (n == 1200)  # each way of finding the candidates
     rng = np.random.default_rng(3)
-    xy = rng.uniform(0, 2.5, size=(60, 2))
-    expected = {f"robots[{a}] (id {a}) and robots[{b}] (id {b}) start overlapping"
-                for a in range(60) for b in range(a + 1, 60)
-                if np.hypot(*(xy[a] - xy[b])) < 0.3}
+    xy = rng.uniform(0, side, size=(n, 2))
+    a, b = np.triu_indices(n, 1)
+    close = np.hypot(xy[a, 0] - xy[b, 0], xy[a, 1] - xy[b, 1]) < 0.3
+    expected = {f"robots[{p}] (id {p}) and robots[{q}] (id {q}) start overlapping"
+                for p, q in zip(a[close].tolist(), b[close].tolist(), strict=True)}
     assert len(expected) > MAX_PER_KIND
     ws = scenario_warnings(rs.load_scenario(_crowd(xy)))
     listed = [w for w in ws if "start overlapping" in w]

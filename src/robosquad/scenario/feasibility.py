@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .model import GoalPath, PositionSpeedPath, PositionTimePath, Scenario, SpeedTimePath
 from .obstacles import obstacle_polygons
@@ -25,6 +24,8 @@ from .obstacles import obstacle_polygons
 MAX_PER_KIND = 5
 #: beyond this many robot pairs closer than the largest diameter, overlaps are counted
 MAX_PAIRS = 1_000_000
+#: up to this many robots, every pair is a candidate (no spatial index)
+ALL_PAIRS = 1000
 
 
 def _capped(items: list[str], what: str) -> list[str]:
@@ -120,18 +121,24 @@ def start_overlap_warnings(sc: Scenario) -> list[str]:
             how = "inside" if inside[k] else "overlapping"
             in_poly.append(f"robots[{k}] (id {ids[k]}) starts {how} {name}")
     pairs = []
-    # candidate pairs from a k-d tree (closer than the largest diameter), each then
-    # tested against its own two radii: every overlapping pair without comparing all
-    # N^2; a pile of robots in one place is counted, not listed, so the work stays
-    # bounded whatever the input
-    tree = cKDTree(xy)
+    # candidate pairs: all of them for a small team; for a large one from a k-d tree
+    # (closer than the largest diameter), each then tested against its own two radii,
+    # so every overlapping pair is found without comparing all N^2; a pile of robots
+    # in one place is counted, not listed, so the work stays bounded whatever the input
     reach = 2.0 * float(radii.max())
-    near = (int(tree.count_neighbors(tree, reach)) - len(xy)) // 2
-    if near > MAX_PAIRS:
-        return _capped(in_poly, "robots starting in obstacles") + [
-            f"{near} pairs of robots start closer than the largest diameter ({reach:g} m)"
-            " to each other; many of them overlap (not listed one by one)"]
-    cand = tree.query_pairs(reach, output_type="ndarray")
+    if len(xy) <= ALL_PAIRS:
+        cand = np.stack(np.triu_indices(len(xy), 1), axis=-1)
+    else:
+        # scipy.spatial costs about 0.2 s to import: only the large teams pay it
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(xy)
+        near = (int(tree.count_neighbors(tree, reach)) - len(xy)) // 2
+        if near > MAX_PAIRS:
+            return _capped(in_poly, "robots starting in obstacles") + [
+                f"{near} pairs of robots start closer than the largest diameter ({reach:g} m)"
+                " to each other; many of them overlap (not listed one by one)"]
+        cand = tree.query_pairs(reach, output_type="ndarray")
     if len(cand):
         i, j = cand[:, 0], cand[:, 1]
         gap = np.hypot(xy[j, 0] - xy[i, 0], xy[j, 1] - xy[i, 1])
