@@ -1,4 +1,5 @@
-"""Small scenario builders shared by the engine tests (plain mappings, as a YAML file holds)."""
+"""Small scenario builders shared by the engine tests (plain mappings, as a YAML file holds),
+and the engine-against-reference stepping they share."""
 
 from __future__ import annotations
 
@@ -63,6 +64,25 @@ def grid6(path=None, steps=400, noise=0.0, communication=True):
         "sensing": {"robot": {"distance_variance": noise, "angle_variance": noise}},
         "robots": robots,
     }
+
+
+def assert_matches_reference(sc, steps: int, *, seed: int | None = None,
+                             each_tick: bool = True) -> None:
+    """The engine and the scalar reference (:mod:`robosquad.reference`) stepped side by
+    side for ``steps`` ticks on replica ``seed`` (the scenario's own by default): the
+    poses agree to 1e-9 after every tick, or after the last one only."""
+    import numpy as np
+
+    from robosquad.engine import Engine
+    from robosquad.reference import ReferenceSimulation
+
+    eng = Engine(sc, seeds=[sc.simulation.seed if seed is None else seed])
+    ref = ReferenceSimulation(sc)
+    for t in range(steps):
+        eng.step()
+        ref.step()
+        if each_tick or t == steps - 1:
+            np.testing.assert_allclose(eng.state.pose[0], ref.pose(), rtol=0, atol=1e-9)
 
 
 def kill_mid_run(cmd, db, count, at_least: int, what: str, timeout: float = 120.0) -> int:

@@ -19,8 +19,8 @@ import robosquad as rs
 from robosquad.controllers import ControllerError, available
 from robosquad.engine import Engine
 from robosquad.metrics import instantaneous_errors
-from robosquad.reference import ReferenceSimulation
 from robosquad.scenario.loader import scenario_to_data
+from tests.helpers import assert_matches_reference
 
 SLOT_LAWS = ["leader-referenced", "unit-center", "local-center", "consensus", "distance-rigid"]
 LAWS = [*SLOT_LAWS, "neighbor-referenced"]
@@ -105,12 +105,7 @@ def test_engine_matches_the_reference(law, case):
     # not the template document, whose robots list holds only the leader's path)
     sc = rs.with_overrides(scenario_to_data(sc), {"robots.3.pose": [-1.2, 0.9, 25.0],
                                 "robots.5.pose": [-2.3, -1.6, -30.0]})
-    eng = Engine(sc, seeds=[sc.simulation.seed])
-    ref = ReferenceSimulation(sc)
-    for _ in range(120):
-        eng.step()
-        ref.step()
-        np.testing.assert_allclose(eng.state.pose[0], ref.pose(), rtol=0, atol=1e-9)
+    assert_matches_reference(sc, 120)
 
 
 @pytest.mark.parametrize("law", ["unit-center", "neighbor-referenced", "consensus"])
@@ -118,12 +113,7 @@ def test_engine_matches_the_reference_among_obstacles(law):
     sc = rs.load_scenario("examples/fig18_row_right_turn_obstacles.yaml")
     sc = rs.with_overrides(sc, {"controller.law": law, "simulation.steps": 200,
                                 "sensing.robot.angle_variance": 0.001})
-    eng = Engine(sc, seeds=[sc.simulation.seed])
-    ref = ReferenceSimulation(sc)
-    for _ in range(200):
-        eng.step()
-        ref.step()
-    np.testing.assert_allclose(eng.state.pose[0], ref.pose(), rtol=0, atol=1e-9)
+    assert_matches_reference(sc, 200, each_tick=False)
 
 
 def test_batched_replicas_equal_lone_runs():
@@ -267,12 +257,7 @@ def test_the_radio_position_is_the_dead_reckoning_exact_without_odometry_noise()
 def test_leader_referenced_by_radio_matches_the_reference(over):
     sc = triangle("leader-referenced", steps=120, **over)
     sc = rs.with_overrides(scenario_to_data(sc), {"robots.3.pose": [-1.2, 0.9, 25.0]})
-    eng = Engine(sc, seeds=[sc.simulation.seed])
-    ref = ReferenceSimulation(sc)
-    for _ in range(120):
-        eng.step()
-        ref.step()
-        np.testing.assert_allclose(eng.state.pose[0], ref.pose(), rtol=0, atol=1e-9)
+    assert_matches_reference(sc, 120)
 
 
 def test_leader_referenced_batch_equals_lone_runs_on_any_thread_count():

@@ -313,8 +313,7 @@ def test_neighbor_referenced_feed_forward_removes_the_lag_and_matches_the_refere
     import numpy as np
 
     import robosquad as rs
-    from robosquad.engine import Engine
-    from robosquad.reference import ReferenceSimulation
+    from tests.helpers import assert_matches_reference
 
     doc = {
         "schema_version": 1, "name": "ff", "simulation": {"dt": 0.1, "steps": 400, "seed": 3},
@@ -336,12 +335,7 @@ def test_neighbor_referenced_feed_forward_removes_the_lag_and_matches_the_refere
     assert np.hypot(*(slot - pose[ids.index(2), :2])) < 0.01  # K_c v = 0.4 m without it
     noisy = rs.with_overrides(sc, {"sensing.robot.angle_variance": 0.002,
                                    "communication.orientation_error": 0.05})
-    eng = Engine(noisy, seeds=[3])
-    ref = ReferenceSimulation(noisy)
-    for _ in range(60):
-        eng.step()
-        ref.step()
-    np.testing.assert_allclose(eng.state.pose[0], ref.pose(), rtol=0, atol=1e-9)
+    assert_matches_reference(noisy, 60, seed=3, each_tick=False)
 
 
 def test_neighbor_referenced_feed_forward_must_be_a_bool():

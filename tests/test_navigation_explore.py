@@ -109,20 +109,11 @@ def test_the_grid_of_nine_backs_out_of_the_pocket_and_reaches_the_goal():
     (slot error <= 0.05 m). It takes 1.74 x the known-map time (the issue asks for
     1.6 x; docs/model.md says what is left): the bound here is 2 x, against going back
     to milling in the pocket (which never reached the goal)."""
-    from robosquad.metrics import formation_lost
-
     sc = rs.load_scenario(POCKET)
     rec, t_explore = _reached(sc)
     _, t_known = _reached(rs.with_overrides(sc, {"robots.0.path.known": "all"}))
     assert t_explore <= 2.0 * t_known
-    assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0
-    followers = np.array([bool(r.follow) for r in sc.robots])
-    assert formation_lost(rec.sees_leader[:, 0], followers, sc.simulation.dt,
-                          sc.metrics.lost_after) is None
-    assert instantaneous_errors(rec.pose[:, 0], formation_slots(sc))[-1].mean() <= 0.05
-    # nobody left behind: every robot within the formation's own size of its leader
-    d = np.hypot(*(rec.pose[-1, 0, :, :2] - rec.pose[-1, 0, 0, :2]).T)
-    assert d.max() <= 1.6 * math.sqrt(2) + 0.05
+    _no_one_left(sc, rec)
 
 
 def _no_one_left(sc, rec):
@@ -133,6 +124,7 @@ def _no_one_left(sc, rec):
     assert formation_lost(rec.sees_leader[:, 0], followers, sc.simulation.dt,
                           sc.metrics.lost_after) is None
     assert instantaneous_errors(rec.pose[:, 0], formation_slots(sc))[-1].mean() <= 0.05
+    # nobody left behind: every robot within the formation's own size of its leader
     d = np.hypot(*(rec.pose[-1, 0, :, :2] - rec.pose[-1, 0, 0, :2]).T)
     assert d.max() <= 1.6 * math.sqrt(2) + 0.05
 
