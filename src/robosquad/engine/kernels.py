@@ -584,10 +584,19 @@ def sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
         for q in range(n):
             if out_b[q] != out_b[q]:
                 continue  # deferred
-            zd, za = normal_pair(keys[r], tick, OBSTACLE_SENSOR, 0, i, out_key[q])
-            out_d[q] = max(out_d[q] + nz[r, NZ_OBST_D] * zd, 0.0)
-            out_b[q] = out_b[q] + nz[r, NZ_OBST_A] * za
+            out_d[q], out_b[q] = measured_reading(out_d[q], out_b[q], keys[r], tick, i,
+                                                  out_key[q], nz[r, NZ_OBST_D],
+                                                  nz[r, NZ_OBST_A])
     return n
+
+
+@stage
+def measured_reading(d, b, key, tick, i, reading_key, sd, sa):
+    """The obstacle sensor's noise on a true (distance, bearing) of robot i (4.3.1): a
+    normal pair keyed by (robot, reading key), scaled by the deviations ``sd``, ``sa``;
+    the distance not below 0."""
+    zd, za = normal_pair(key, tick, OBSTACLE_SENSOR, 0, i, reading_key)
+    return max(d + sd * zd, 0.0), b + sa * za
 
 
 @stage
@@ -604,9 +613,7 @@ def complete_reading(readings, r, i, q):
         return d, b
     b = bearing(rv[q, 0], rv[q, 1])
     if sd != 0.0 or sa != 0.0:
-        zd, za = normal_pair(keys[r], tick, OBSTACLE_SENSOR, 0, i, rk[q])
-        d = max(d + sd * zd, 0.0)
-        b = b + sa * za
+        d, b = measured_reading(d, b, keys[r], tick, i, rk[q], sd, sa)
     return d, b
 
 
