@@ -15,13 +15,18 @@ $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet -c $(LOCK) --upgrade pip
 
-# the demo needs the core only: a first `make demo` does not wait on the test tools
+# the demo needs the core only: a first `make demo` does not wait on the test tools.
+# pip byte-compiles what it installs but not an editable source tree; compiling it here
+# spares every later run that work where Python is told not to write bytecode
+# (PYTHONDONTWRITEBYTECODE), about 0.2 s of a warm `robosquad run`
 $(CORE_STAMP): pyproject.toml $(LOCK) | $(PY)
 	$(PY) -m pip install --quiet -c $(LOCK) -e .
+	$(PY) -m compileall -q src > /dev/null
 	touch $@
 
 $(TEST_STAMP): pyproject.toml $(LOCK) | $(PY)
 	$(PY) -m pip install --quiet -c $(LOCK) -e '.[test]'
+	$(PY) -m compileall -q src > /dev/null
 	touch $@ $(CORE_STAMP)
 
 demo: $(CORE_STAMP)
