@@ -432,17 +432,20 @@ def env_rows(quick: bool = False, repeats: int = 3) -> list[dict]:
         zero = np.zeros((r, len(task.agents), 2))
         task.step(zero)  # warm-up
         steps = 5 if quick else 50
-        best = math.inf
+        best = best_cpu = math.inf
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for _ in range(steps):
                 task.step(zero)
             best = min(best, (time.perf_counter() - t0) / steps)
+            best_cpu = min(best_cpu, (time.process_time() - c0) / steps)
         agents = r * len(task.agents)
         rows.append({"case": name, "robots": len(task.context.robot_ids), "replicas": r,
-                     "agents": agents, "step_s": best, "agent_steps_per_s": agents / best})
+                     "agents": agents, "step_s": best, "agent_steps_per_s": agents / best,
+                     "step_cpu_s": best_cpu, "agent_steps_per_cpu_s": agents / best_cpu})
         print(f"env        {name:<16} {agents:>5} agents  {agents / best:>14,.0f} agent-steps/s"
-              f"  {best * 1e3:>8.2f} ms/step", flush=True)
+              f"  {best * 1e3:>8.2f} ms/step (CPU: {agents / best_cpu:,.0f} agent-steps/s, "
+              f"{best_cpu * 1e3:.2f} ms/step)", flush=True)
     return rows
 
 

@@ -261,7 +261,10 @@ def _control(model: Model, s: State, percepts: Percepts
         if value.shape != (R, N, 2):
             raise ControllerError(f"law {law.name!r}", f"command of shape {value.shape}, "
                                   f"expected {(R, N, 2)}")
-        rows = value[:, law.robots]
+        # a law of every robot: its rows by slices (the same copies, without the gathers)
+        every = law.robots.size == N and bool((law.robots == np.arange(N)).all())
+        robots = slice(None) if every else law.robots
+        rows = value[:, robots]
         if not np.isfinite(rows).all():
             raise ControllerError(f"law {law.name!r}", "command is not finite (NaN or inf)")
         if cmd.kind == "velocity":
@@ -271,13 +274,13 @@ def _control(model: Model, s: State, percepts: Percepts
         elif cmd.kind != "force":
             raise ControllerError(f"law {law.name!r}", f"command kind {cmd.kind!r}, expected "
                                   "'force' or 'velocity'")
-        force[:, law.robots] = rows
+        force[:, robots] = rows
         memory[law.name] = cmd.memory
-        mine = None  # the edges of its robots, found once for all per-edge arrays
+        mine: Any = slice(None) if every else None  # the edges of its robots, found once
         for k, arr in (cmd.info or {}).items():
             if k in info:
                 if info[k].shape[1] == N:
-                    info[k][:, law.robots] = arr[:, law.robots]
+                    info[k][:, robots] = arr[:, robots]
                 else:  # per edge: the edges of its robots
                     if mine is None:
                         mine = np.isin(t.edge_follower, law.robots)

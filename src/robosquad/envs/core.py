@@ -57,6 +57,12 @@ class Driver:
         N = ctx.n
         self._agent_of = np.full(N, -1, dtype=np.int64)
         self._agent_of[self.agents] = np.arange(len(self.agents))
+        # the agents' rows of a (R, N, ...) array: a slice where they are consecutive
+        # robots (most teams: every robot but the leader), so that reading and writing
+        # them are views and block copies rather than gathers and scatters
+        a = self.agents
+        consecutive = len(a) > 0 and bool((np.diff(a) == 1).all())
+        self._rows: slice | np.ndarray = slice(int(a[0]), int(a[-1]) + 1) if consecutive else a
         # slot error: each agent's records (edges) and their weights
         f = ctx.edge_follower
         self._edges = np.flatnonzero(self._agent_of[f] >= 0) if len(f) else np.zeros(0, int)
@@ -64,6 +70,13 @@ class Driver:
         self._e_weight = ctx.edge_weight[self._edges]
         self._e_total = np.bincount(self._e_agent, weights=self._e_weight,
                                     minlength=len(self.agents))
+        # the same, laid out for the compiled slot error
+        self._agents64 = np.ascontiguousarray(self.agents, dtype=np.int64)
+        self._e_agent = np.ascontiguousarray(self._e_agent, dtype=np.int64)
+        self._e_weight = np.ascontiguousarray(self._e_weight, dtype=float)
+        self._e_leader = np.ascontiguousarray(ctx.edge_leader[self._edges], dtype=np.int64)
+        self._e_angle = np.ascontiguousarray(ctx.edge_angle[self._edges], dtype=float)
+        self._e_distance = np.ascontiguousarray(ctx.edge_distance[self._edges], dtype=float)
         self._sensed: Any = None  # the engine's Sensed of the tick about to run
         self.obs: np.ndarray | None = None
 
@@ -83,7 +96,7 @@ class Driver:
         if self._sensed is None:
             raise RuntimeError("call reset() before step()")
         force = self._sensed.force.copy()
-        force[:, self.agents] = agent_force
+        force[:, self._rows] = agent_force
         self._sensed = None
         self.sim.act(force)
         return self._sense()
@@ -98,7 +111,8 @@ class Driver:
         run (neighbor following's, by default), as a force."""
         if self._sensed is None:
             raise RuntimeError("call reset() first")
-        return self._sensed.force[:, self.agents]
+        out: np.ndarray = self._sensed.force[:, self._rows].copy()
+        return out
 
     @property
     def velocity(self) -> np.ndarray:
@@ -107,7 +121,8 @@ class Driver:
             raise RuntimeError("call reset() first")
         vel = self._sensed.percepts.velocity
         assert vel is not None
-        return vel[:, self.agents]
+        out: np.ndarray = vel[:, self._rows].copy()
+        return out
 
     @property
     def steps_done(self) -> int:
@@ -120,6 +135,20 @@ class Driver:
         """(R, A) distance of each agent from its desired point, world frame, noise-free:
         the weighted mean (3.3) of its records' points d2 (cos(theta_l + gamma),
         sin(theta_l + gamma)) from the leader's true pose (eqs. 3.7-3.8)."""
+        from .kernels import slot_errors  # compiled: imported when an environment steps
+
+        R, A = pose.shape[0], len(self.agents)
+        if not len(self._edges):
+            return np.zeros((R, A))
+        out = np.empty((R, A))
+        slot_errors(np.ascontiguousarray(pose, dtype=float), self._agents64, self._e_agent,
+                    self._e_leader, self._e_angle, self._e_distance, self._e_weight,
+                    self._e_total, np.empty(A), np.empty(A), out)
+        return out
+
+    def slot_error_numpy(self, pose: np.ndarray) -> np.ndarray:
+        """:meth:`slot_error` as numpy passes: the expression the compiled pass follows
+        (the tests hold the two equal, bit for bit)."""
         c = self.context
         R, A = pose.shape[0], len(self.agents)
         if not len(self._edges):
@@ -137,6 +166,16 @@ class Driver:
         sy = np.bincount(key, weights=py.ravel(), minlength=R * A).reshape(R, A)
         a = self.agents
         return np.hypot(pose[:, a, 0] - sx / self._e_total, pose[:, a, 1] - sy / self._e_total)
+
+    def contact(self) -> np.ndarray:
+        """(R, A) :meth:`in_contact` as numbers, 1.0 or 0.0, in one compiled pass."""
+        from .kernels import contact_rows  # compiled: imported when an environment steps
+
+        pairs, polys = self.sim.contacts()
+        out = np.empty((self.replicas, len(self.agents)))
+        contact_rows(np.ascontiguousarray(pairs, dtype=np.int64),
+                     np.ascontiguousarray(polys, dtype=np.int64), self._agent_of, out)
+        return out
 
     def in_contact(self) -> np.ndarray:
         """(R, A) the agent touches another robot or an obstacle polygon now: the

@@ -88,7 +88,55 @@ class ObservationLayout:
 
 
 def build_observation(p: Percepts, ctx: Context, layout: ObservationLayout) -> np.ndarray:
-    """(R, A, size) observations of the agents from one tick's percepts."""
+    """(R, A, size) observations of the agents from one tick's percepts (float64).
+
+    One compiled pass (:func:`.kernels.observe`) over the agents; the numbers are those
+    of the numpy expression :func:`observation_numpy`, bit for bit."""
+    from .kernels import observe  # compiled: imported when an environment steps
+
+    R = p.replica_count()
+    A, L, K = len(layout.agents), layout.max_leaders, layout.obstacle_slots
+    out = np.empty((R, A, layout.size))
+    if out.size == 0:
+        return out
+    if p.velocity is None or p.odometry is None or p.heading is None:
+        raise ValueError("percepts: an observation needs the velocity, odometry and "
+                         "compass groups")
+    f8, b1, i8 = np.float64, np.bool_, np.int64
+    empty_e = np.zeros((R, 0))
+    if L:
+        need = (p.leader_visible, p.leader_in_range, p.leader_distance, p.leader_bearing,
+                p.leader_heading, p.leader_speed)
+        if any(x is None for x in need):
+            raise ValueError("percepts: an observation needs the leaders and "
+                             "communication groups")
+        leaders = [np.ascontiguousarray(x, dtype=d) for x, d in
+                   zip(need, (b1, b1, f8, f8, f8, f8), strict=True)]
+    else:
+        leaders = [empty_e.astype(b1), empty_e.astype(b1), empty_e, empty_e, empty_e, empty_e]
+    if K:
+        if p.obstacle_start is None or p.obstacle_distance is None or \
+                p.obstacle_bearing is None:
+            raise ValueError("percepts: an observation needs the obstacles group")
+        obstacles = (np.ascontiguousarray(p.obstacle_start, dtype=i8),
+                     np.ascontiguousarray(p.obstacle_distance, dtype=f8),
+                     np.ascontiguousarray(p.obstacle_bearing, dtype=f8))
+    else:
+        obstacles = (np.zeros(R * ctx.n + 1, dtype=i8), np.zeros(0), np.zeros(0))
+    observe(np.ascontiguousarray(layout.agents, dtype=i8),
+            np.ascontiguousarray(layout.edge_of, dtype=i8), int(ctx.n), int(K), *leaders,
+            np.ascontiguousarray(ctx.edge_distance, dtype=f8),
+            np.ascontiguousarray(ctx.edge_angle, dtype=f8),
+            np.ascontiguousarray(ctx.edge_weight, dtype=f8), *obstacles,
+            np.ascontiguousarray(p.velocity, dtype=f8),
+            np.ascontiguousarray(p.odometry, dtype=f8),
+            np.ascontiguousarray(p.heading, dtype=f8), out)
+    return out
+
+
+def observation_numpy(p: Percepts, ctx: Context, layout: ObservationLayout) -> np.ndarray:
+    """:func:`build_observation` as numpy passes: the expression the compiled pass
+    follows (the tests hold the two equal, bit for bit)."""
     R = p.replica_count()
     A, L, K = len(layout.agents), layout.max_leaders, layout.obstacle_slots
     rec = np.zeros((R, A, L, len(RECORD_FIELDS)))
@@ -248,7 +296,19 @@ def observation_scale(ctx: Context, layout: ObservationLayout) -> np.ndarray:
 
 
 def normalise(obs: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Observation rows (..., size) in scales, clipped, as float32."""
-    out: np.ndarray = np.clip(obs / scale, -OBSERVATION_CLIP, OBSERVATION_CLIP).astype(
-        np.float32)
+    """Observation rows (..., size) in scales, clipped, as float32: ``clip(obs / scale,
+    -10, 10).astype(float32)``, in one compiled pass over rows of ``size`` scales."""
+    x = np.asarray(obs, dtype=float)
+    s = np.asarray(scale, dtype=float)
+    if x.ndim == 0 or s.shape != x.shape[-1:]:
+        out: np.ndarray = np.clip(x / s, -OBSERVATION_CLIP, OBSERVATION_CLIP).astype(
+            np.float32)
+        return out
+    from .kernels import normalise_rows
+
+    x = np.ascontiguousarray(x)
+    out = np.empty(x.shape, dtype=np.float32)
+    if out.size:
+        normalise_rows(x.reshape(-1, x.shape[-1]), np.ascontiguousarray(s),
+                       OBSERVATION_CLIP, out.reshape(-1, x.shape[-1]))
     return out

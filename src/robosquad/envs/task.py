@@ -70,6 +70,7 @@ class Task:
         self.driver = Driver(sc, replicas, obstacle_slots=obstacle_slots, noise=noise,
                              threads=threads)
         self.actions = ActionMap(self.driver, action, bool(residual))
+        self._scale = np.ascontiguousarray(self.actions.scale, dtype=float)
         self.layout = self.driver.layout
         self.agents = self.driver.agents
         self.context = self.driver.context
@@ -150,7 +151,22 @@ class Task:
         ``contact`` 1 where the agent touches a robot or an obstacle after the tick (the
         engine's contacts), ``effort`` half the squared action as a fraction of its
         range (1 at the corner of the box; the residual's in residual mode)."""
-        err = self.driver.slot_error(self.driver.pose())
+        from .kernels import reward_rows  # compiled: imported when an environment steps
+
+        d = self.driver
+        err = d.slot_error(d.pose())
+        contact = d.contact()
+        scaled, effort, r = (np.empty(err.shape) for _ in range(3))
+        reward_rows(err, contact, np.ascontiguousarray(phys, dtype=float), self._scale,
+                    float(self.spacing), self.contact_penalty, self.effort_penalty, scaled,
+                    effort, r)
+        return r, {"slot_error": err, "slot_error_scaled": scaled, "contact": contact,
+                   "effort": effort}
+
+    def rewards_numpy(self, phys: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """:meth:`rewards` as numpy passes: the expression the compiled pass follows (the
+        tests hold the two equal, bit for bit)."""
+        err = self.driver.slot_error_numpy(self.driver.pose())
         contact = self.driver.in_contact().astype(float)
         frac = phys / self.actions.scale
         effort = 0.5 * (frac * frac).sum(-1)
