@@ -2,6 +2,7 @@
 "Exploring").
 
     python benchmarks/explore_pocket_family.py [--set KEY=VALUE ...] [NAME ...]
+    python benchmarks/explore_pocket_family.py --drawn N [--seed S] [--set KEY=VALUE ...]
 
 ``goal_grid9_pocket`` (a 3 x 3 grid, ``known: none``, a dead-end pocket before a wall with
 one passage) and variants of it: the passage narrower or lower, the pocket moved 0.4 m
@@ -15,6 +16,12 @@ alone and not its neighbours is tuned to that map; this is the check.
 ``--set KEY=VALUE`` (repeatable) changes a scenario setting on every map and in both runs
 (``robosquad.with_overrides`` paths, the value read as YAML), e.g.
 ``--set robots.0.path.slow_down.distance=1.5``.
+
+``--drawn N [--seed S]`` runs N maps drawn at random instead (numpy's generator seeded
+with S, default 0): the pocket moved by dx in [-1, 1.5] m and dy in [-0.6, 0.6] m, its back
+wall moved by [0, 1.5] m, the passage [2.8, 4.2] m wide starting at y in [2.5, 5], the
+grid's spacing in [0.8, 0.9] m. The nine named maps have been looked at while designing
+the exploring rules; drawn maps have not, so they check a rule chosen on the nine.
 """
 
 from __future__ import annotations
@@ -87,9 +94,27 @@ def row(name: str, sc: Any, changes: dict[str, Any] | None = None) -> float:
     return ratio
 
 
+def drawn(n: int, seed: int) -> dict[str, dict[str, Any]]:
+    """``n`` pocket maps drawn at random (the ranges of the module's docstring)."""
+    rng = np.random.default_rng(seed)
+    out = {}
+    for k in range(n):
+        lo = float(rng.uniform(2.5, 5.0))
+        wide = float(rng.uniform(2.8, 4.2))
+        ch = {"dx": float(rng.uniform(-1.0, 1.5)), "dy": float(rng.uniform(-0.6, 0.6)),
+              "depth": float(rng.uniform(0.0, 1.5)), "passage": (lo, lo + wide),
+              "spacing": float(rng.uniform(0.8, 0.9))}
+        name = (f"drawn {k}: dx {ch['dx']:+.2f}, dy {ch['dy']:+.2f}, depth {ch['depth']:.2f}, "
+                f"passage {lo:.2f}-{lo + wide:.2f}, spacing {ch['spacing']:.2f}")
+        out[name] = ch
+    return out
+
+
 def main(args: list[str]) -> None:
     changes: dict[str, Any] = {}
     names: list[str] = []
+    variants = dict(VARIANTS)
+    n_drawn, seed = 0, 0
     it = iter(args)
     for a in it:
         if a == "--set":
@@ -97,6 +122,15 @@ def main(args: list[str]) -> None:
             if not sep or not key:
                 sys.exit("--set: expected KEY=VALUE")
             changes[key] = yaml.safe_load(value)
+        elif a in ("--drawn", "--seed"):
+            v = next(it, "")
+            if not v.isdigit() or (a == "--drawn" and not 1 <= int(v) <= 100):
+                sys.exit(f"{a}: expected a whole number" + (" from 1 to 100"
+                                                             if a == "--drawn" else ""))
+            if a == "--drawn":
+                n_drawn = int(v)
+            else:
+                seed = int(v)
         elif a not in VARIANTS and a != "goal_grid6_explore":
             sys.exit(f"unknown map {a!r}; expected some of {[*VARIANTS, 'goal_grid6_explore']}")
         else:
@@ -107,11 +141,14 @@ def main(args: list[str]) -> None:
           "| formation lost |")
     print("|---|---|---|---|---|---|")
     ratios = []
+    if n_drawn:
+        variants = drawn(n_drawn, seed)
+        names = names or list(variants)
     for name in names or [*VARIANTS, "goal_grid6_explore"]:
         if name == "goal_grid6_explore":
             ratios.append(row(name, rs.load_scenario(example_path(name)), changes))
         else:
-            ratios.append(row(name, pocket(**VARIANTS[name]), changes))
+            ratios.append(row(name, pocket(**variants[name]), changes))
     done = [r for r in ratios if math.isfinite(r)]
     if done:
         print(f"\nreached {len(done)} of {len(ratios)}; ratio mean {np.mean(done):.2f} x, "
