@@ -149,6 +149,8 @@ def test_cli_writes_a_scenario_that_run_accepts(tmp_path, capsys):
         (["grid6", "--path", "Z"], "--path"),
         (["grid6", "--distance-variance", "0", "--angle-variance", "0"], "--distance-variance"),
         (["grid6", "--param", "oops"], "--param"),
+        (["grid6", "--model", "best"], "--model"),
+        (["grid6", "--screen", "0"], "--screen"),
     ],
 )
 def test_bad_input_exits_2_naming_the_field(args, field, tmp_path, capsys):
@@ -362,8 +364,105 @@ def test_the_design_ranks_by_the_lag_model_when_asked():
 
     form = from_template({"template": "grid", "rows": 3, "cols": 2, "spacing": 1.0},
                          sensor_range=2.0)
-    res = run_design(form, Options(**QUICK, coefficients=LAG_COEFFICIENTS))
+    res = run_design(form, Options(**QUICK, coefficients=LAG_COEFFICIENTS, model="noise"))
     want = [predicted_error(form, c.graph, NOISE, LAG_COEFFICIENTS) for c in res["candidates"]]
     assert [c.predicted for c in res["candidates"]] == pytest.approx(want, rel=1e-12)
     assert want == sorted(want)
     assert want != [predicted_error(form, c.graph, NOISE) for c in res["candidates"]]
+
+
+# --------------------------------------------------------------------------- the closed-loop model
+def _loop(form, path="1"):
+    from robosquad.design.loop import loop_params
+    from robosquad.design.validate import leader_path
+
+    return loop_params(form, leader_path(form, path))
+
+
+def test_loop_params_read_the_law_and_the_path():
+    p = _loop(from_template({"template": "column", "count": 2, "spacing": 1.0}))
+    # F_max 25 N, dt 0.1 s, m 5 kg, r 1 m: 0.5 m/s per m; K_c v0 = 2 s x 0.4 m/s
+    assert p.gain == pytest.approx(0.5) and p.shift == pytest.approx(0.8)
+    assert p.turn_length == pytest.approx(0.15) and p.max_wheel == pytest.approx(0.5)
+
+
+def test_loop_variance_of_a_follower_of_the_group_leader_by_hand():
+    """A follower straight behind the group leader (exact, no heading change): its error
+    along the path is the AR(1) process e' = (1 - g dt) e + g dt n with n the distance
+    noise, of variance (g dt)^2 var_d / (1 - (1 - g dt)^2)."""
+    from robosquad.design.loop import linear_system, steady_covariance
+
+    form = from_template({"template": "column", "count": 2, "spacing": 1.0})
+    p = _loop(form)
+    sys_ = linear_system(form, ((), (0,)), NOISE, p)
+    S = steady_covariance(sys_["A"], sys_["B"])
+    a = p.gain * p.dt
+    assert S[5, 5] == pytest.approx(a**2 * 0.01 / (1 - (1 - a) ** 2), rel=1e-9)
+
+
+def test_no_noise_no_lag_and_more_noise_more_lag():
+    from robosquad.design.loop import own_lag, progress
+
+    p = _loop(from_template({"template": "column", "count": 2, "spacing": 1.0}))
+    zero = np.zeros((2, 2))
+    assert progress(zero, np.array([0.0]), p)[0] == pytest.approx(p.speed, rel=1e-12)
+    assert own_lag(zero, p)[0] == 0.0
+    lags = [own_lag(np.diag([v, v]), p)[0] for v in (0.005, 0.02, 0.08)]
+    assert 0.0 < lags[0] < lags[1] < lags[2]
+
+
+def test_a_simulated_follower_lags_as_the_loop_model_says():
+    """The wheel bound's lag, derived with no fitted number, against the engine: a
+    follower 2 m straight behind the group leader (bearing noise 4x a 1 m link's). At
+    1 m the lag is a quarter as large and the model gives 0.57 of it (docs/design.md)."""
+    from robosquad.design.loop import loop_offsets
+    from robosquad.design.validate import along_track_bias, leader_path
+
+    form = from_template({"template": "column", "count": 2, "spacing": 2.0})
+    g = ((), (0,))
+    noisy = along_track_bias(form, g, path=leader_path(form, "1"), noise=NOISE,
+                             seeds=[1, 2, 3, 4], settle_steps=100)
+    want = loop_offsets(form, g, NOISE, _loop(form))
+    got = noisy[1] - noisy[0]
+    assert got < -0.01
+    assert 0.75 < (want[1] - want[0]) / got < 1.33
+
+
+def test_the_loop_model_orders_the_hardest_documented_pair_of_j_of_7():
+    """docs/design.md: on J of 7 the noise model ordered the better half of the
+    straight path at 0.26. Its best graph gives the hook robot (2) a second leader far
+    down the other arm (robot 3, 2.24 m away), which the noise model penalises for the
+    long link; the robot then lags with the arm, and the centroid metric rewards that.
+    The engine (4 seeds, run here) and the closed-loop model put it ahead of a graph the
+    noise model prefers; the noise model puts it behind."""
+    from robosquad.design.loop import loop_error
+    from robosquad.design.validate import leader_path, simulate_candidates
+
+    form = from_template({"template": "j", "count": 7, "spacing": 1.0})
+    hook = ((), (0,), (0, 3), (1,), (3,), (4,), (5,))
+    other = ((), (0,), (0, 1), (1,), (2, 3), (2, 4), (5,))
+    sims = simulate_candidates(form, [hook, other], path=leader_path(form, "1"),
+                               noise=NOISE, seeds=[900, 901, 902, 903])
+    assert sims[0]["mean"] < sims[1]["mean"]
+    assert all(a < b for a, b in zip(sims[0]["per_seed"], sims[1]["per_seed"], strict=True))
+    p = _loop(form)
+    assert loop_error(form, hook, NOISE, p) < loop_error(form, other, NOISE, p)
+    assert predicted_error(form, hook, NOISE) > predicted_error(form, other, NOISE)
+
+
+def test_the_design_ranks_by_the_loop_model_on_a_straight_path():
+    from robosquad.design.loop import loop_error
+
+    form = from_template({"template": "grid", "rows": 3, "cols": 2, "spacing": 1.0},
+                         sensor_range=2.0)
+    res = run_design(form, Options(**QUICK, screen=20))
+    assert res["model"] == "loop"
+    p = res["loop_params"]
+    head = res["candidates"][:20]
+    want = [loop_error(form, c.graph, NOISE, p) for c in head]
+    assert [c.predicted for c in head] == pytest.approx(want, rel=1e-12)
+    assert want == sorted(want)
+    for c in res["validated"]:  # every simulated graph is scored by the same model
+        assert c.predicted == pytest.approx(loop_error(form, c.graph, NOISE, p), rel=1e-12)
+    turning = run_design(form, Options(**QUICK, path="8"))
+    assert turning["model"] == "noise" and turning["loop_params"] is None

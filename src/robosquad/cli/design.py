@@ -30,6 +30,8 @@ _FORMATION_HELP = (
     "...; parameters with --param) or a scenario file / example name"
 )
 _PARAM_HELP = "shape parameter name=value (count=7, rows=3, spacing=1.5); repeatable"
+_MODEL_HELP = ('ranking model: "loop" (the closed-loop model), "noise" (the noise model) or '
+               '"auto" (loop on a straight path, noise on one that turns)')
 _PATH_HELP = 'leader path of the validation runs: "1", "L" or "8" (default: the file\'s, else "1")'
 
 
@@ -59,6 +61,10 @@ def design_command(
         int, typer.Option(help="enumerate when there are at most this many leader assignments")
     ] = 300_000,
     steps: Annotated[int | None, typer.Option(help="ticks per run (default: the path's)")] = None,
+    model: Annotated[str, typer.Option(help=_MODEL_HELP)] = "auto",
+    screen: Annotated[
+        int, typer.Option(help="the closed-loop model orders the noise model's best this many")
+    ] = 400,
     no_plot: Annotated[bool, typer.Option("--no-plot", help="skip candidates.png")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="print only the summary")] = False,
 ) -> None:
@@ -73,6 +79,7 @@ def design_command(
             max_leaders=max_leaders, exhaustive_limit=exhaustive_limit, samples=samples,
             top=top, random=random, seeds=seeds, base_seed=base_seed, seed=seed, path=path,
             steps=steps, distance_variance=distance_variance, angle_variance=angle_variance,
+            model=model, screen=screen,
         )
         opts.check()
         target = ensure_out_dir(out_dir)

@@ -1,14 +1,17 @@
 """Following-sequence design (``robosquad design``, thesis 3.4 and fig. 30).
 
 Given a formation and the sensor range: :mod:`.candidates` enumerates or searches
-follow graphs and rejects unusable links, :mod:`.predict` ranks them by a model of how
-sensing noise propagates down a graph, :mod:`.validate` simulates candidates through
-:mod:`robosquad.api` with common seeds, :mod:`.report` and :mod:`.plot` write the
-results. The model and its measured rank correlations: ``docs/design.md``.
+follow graphs and rejects unusable links; they are ranked by a model of how sensing
+noise propagates down a graph (:mod:`.loop`, the following law linearised, on a straight
+path; :mod:`.predict`'s fitted noise model as the screen and on a turning path);
+:mod:`.validate` simulates candidates through :mod:`robosquad.api` with common seeds,
+:mod:`.report` and :mod:`.plot` write the results. The models and their measured rank
+correlations: ``docs/design.md``.
 """
 
 from .candidates import DesignError, Formation, Graph, check_graph, describe, usable_leaders
 from .core import Candidate, Options, run_design, thesis_sequences
+from .loop import LoopParams, loop_error, loop_params
 from .predict import (
     COEFFICIENTS,
     LAG_COEFFICIENTS,
@@ -41,6 +44,7 @@ __all__ = [
     "DesignError",
     "Formation",
     "Graph",
+    "LoopParams",
     "Options",
     "RankModel",
     "calibrate",
@@ -48,6 +52,8 @@ __all__ = [
     "fit_turn",
     "lag_offsets",
     "lag_study",
+    "loop_error",
+    "loop_params",
     "candidate_scenario",
     "check_graph",
     "describe",

@@ -24,6 +24,7 @@ from .candidates import (
     search_space_size,
     usable_leaders,
 )
+from .loop import loop_error, loop_params
 from .predict import (
     COEFFICIENTS,
     Coefficients,
@@ -33,6 +34,9 @@ from .predict import (
     ranked_error,
 )
 from .validate import NOISE_A, NOISE_D, leader_path, simulate_candidates
+
+#: the ranking models ``Options.model`` names
+MODELS = ("auto", "loop", "noise")
 
 #: named graphs always considered when they are usable (scenario.templates)
 TEMPLATE_GRAPHS = ("nearest", "two-leader", "chain", "complete")
@@ -59,10 +63,17 @@ class Options:
     #: None: rank by the noise model (``predict.predicted_error``, the default); a
     #: :class:`RankModel` (``predict.RANK_MODEL``): by it (docs/design.md says why not)
     rank_model: RankModel | None = None
+    #: which model orders the candidates: "loop" (the closed-loop model,
+    #: :mod:`.loop`), "noise" (``predicted_error``) or "auto": the closed-loop model on a
+    #: path without turns, the noise model on one that turns (docs/design.md)
+    model: str = "auto"
+    #: the closed-loop model orders the noise model's best ``screen`` candidates (and
+    #: every simulated one); the others follow in the noise model's order
+    screen: int = 400
 
     def check(self) -> None:
         ints = {"max_leaders": 1, "exhaustive_limit": 0, "samples": 0, "local_starts": 0,
-                "top": 1, "random": 0, "seeds": 1, "base_seed": 0, "seed": 0}
+                "top": 1, "random": 0, "seeds": 1, "base_seed": 0, "seed": 0, "screen": 1}
         for name, low in ints.items():
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -75,6 +86,9 @@ class Options:
             if not isinstance(v, int | float) or not np.isfinite(v) or v < 0:
                 raise DesignError(f"--{name.replace('_', '-')}",
                                   f"expected a variance >= 0, got {v!r}")
+        if self.model not in MODELS:
+            raise DesignError("--model", f"expected one of {', '.join(MODELS)}, got "
+                                         f"{self.model!r}")
         if self.distance_variance == 0 and self.angle_variance == 0:
             raise DesignError("--distance-variance",
                               "with no sensing noise every graph predicts zero error; "
@@ -194,6 +208,21 @@ def run_design(
         Candidate(g, score(g), graph_stats(form, g), origin) for g, origin in found.items()
     ]
     cands.sort(key=lambda c: (c.predicted, c.graph))
+    model = "noise" if opts.rank_model is not None else opts.model
+    if model == "auto":
+        model = "noise" if turn_rate > 0.0 else "loop"
+    params = loop_params(form, path) if model == "loop" else None
+
+    def closed_loop(c: Candidate) -> None:
+        if params is not None and "screen" not in c.stats:
+            c.stats["screen"] = c.predicted
+            c.predicted = loop_error(form, c.graph, noise, params)
+
+    if params is not None:
+        head = cands[: opts.screen]
+        for c in head:
+            closed_loop(c)
+        cands = sorted(head, key=lambda c: (c.predicted, c.graph)) + cands[opts.screen:]
     for r, c in enumerate(cands, 1):
         c.predicted_rank = r
     by_graph = {c.graph: c for c in cands}
@@ -213,6 +242,8 @@ def run_design(
         if label.startswith("fig30") and not by_graph[g].picked:
             by_graph[g].picked = "thesis"
     chosen = [c for c in cands if c.picked]
+    for c in chosen:  # every simulated graph is scored by the same model
+        closed_loop(c)
     seeds = list(range(opts.base_seed, opts.base_seed + opts.seeds))
 
     def tick(done: int, total: int) -> None:
@@ -240,6 +271,8 @@ def run_design(
         "correlation_top_half": spearman(chosen, picks=("top", "random"), top_half=True),
         "correlation_all": spearman(chosen),
         "turn_rate": turn_rate,
+        "model": model,
+        "loop_params": params,
         "best": ranked[0],
         "path": path,
         "seeds": seeds,

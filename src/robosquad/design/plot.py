@@ -80,10 +80,11 @@ def plot_candidates(res: dict[str, Any], path: Path) -> Path:
     cands = res["candidates"]
     ax2.scatter([c.stats["mean_depth"] for c in cands],
                 [c.stats["mean_leader_distance"] for c in cands],
-                c=np.log10([c.predicted for c in cands]), s=6, cmap="viridis_r")
+                c=np.log10([c.stats.get("screen", c.predicted) for c in cands]), s=6,
+                cmap="viridis_r")
     ax2.set_xlabel("mean depth of a follower")
     ax2.set_ylabel("mean leader distance (m)")
-    ax2.set_title(f"all {len(cands)} candidates, colour = log10 predicted E_ave", fontsize=9)
+    ax2.set_title(f"all {len(cands)} candidates, colour = log10 noise-model E_ave", fontsize=9)
     for k, c in enumerate(show):
         _draw_graph(fig.add_subplot(grid[1, k]), form, c.graph,
                     f"sim rank {c.simulated_rank}, pred rank {c.predicted_rank}\n"

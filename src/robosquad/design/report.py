@@ -59,7 +59,10 @@ def summary(res: dict[str, Any], listed: int = 50) -> dict[str, Any]:
             "samples": opts.samples if res["method"] != "exhaustive" else None,
             "seed": opts.seed,
         },
-        "model": {"coefficients": vars(opts.coefficients), "noise": opts.noise,
+        "model": {"ranking": res.get("model", "noise"),
+                  "loop": None if res.get("loop_params") is None else vars(res["loop_params"]),
+                  "screen": opts.screen if res.get("loop_params") is not None else None,
+                  "coefficients": vars(opts.coefficients), "noise": opts.noise,
                   "rank_model": None if opts.rank_model is None else {
                       k: dict(v) if isinstance(v, Mapping) else v
                       for k, v in vars(opts.rank_model).items()}},

@@ -360,6 +360,21 @@ def ranking_study(progress: Callable[[int, int], None] | None = None) -> dict[st
     return out
 
 
+# --------------------------------------------------------------------------- the closed-loop model
+#: the formations the closed-loop model (:mod:`.loop`, nothing fitted) was developed on
+#: (every formation of the studies before it) and those held apart from it, named
+#: before any of their runs (docs/design.md, "The closed-loop model"; score them with
+#: :func:`lag_study`)
+LOOP_STUDY: dict[str, Any] = {
+    "held_apart": {
+        "inverted v of 9": {"template": "inverted-v", "count": 9, "spacing": 1.0},
+        "j of 9": {"template": "j", "count": 9, "spacing": 1.0},
+        "v of 11": {"template": "v", "count": 11, "spacing": 1.0},
+        "pyramid of 10": {"template": "pyramid", "rows": 4, "spacing": 1.0},
+    },
+}
+
+
 # --------------------------------------------------------------------------- the lag term
 #: the runs the lag term of ``predict.LAG_COEFFICIENTS`` is fitted on (the ranking
 #: study's training formations and candidates, the straight "1") and the formations
@@ -499,8 +514,9 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
               seeds: Sequence[int] | None = None, paths: Sequence[str] = ("1", "8"),
               progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Score the noise model, the noise model with the lag term
-    (``predict.LAG_COEFFICIENTS``), the ranking model and the sum of the ranks the lag
-    and the ranking model give (``"lag + ranking"``) on each formation
+    (``predict.LAG_COEFFICIENTS``), the ranking model, the sum of the ranks the lag
+    and the ranking model give (``"lag + ranking"``) and the closed-loop model
+    (``"loop"``, :mod:`.loop`) on each formation
     (default: :data:`RANKING`'s held-apart three and :data:`LAG_FIT`'s three new ones)
     and path: Spearman over all of :func:`ranking_candidates` and over the better half
     by simulated E_ave (the mean over the first 8 of ``seeds``, the study's truth, and
@@ -510,6 +526,7 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
     ``seeds`` default: 900-963. About 10 minutes on two cores for the default six."""
     from scipy.stats import rankdata
 
+    from .loop import loop_error, loop_params
     from .predict import (
         COEFFICIENTS,
         LAG_COEFFICIENTS,
@@ -538,6 +555,8 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
                 "lag": [predicted_error(form, g, noise, LAG_COEFFICIENTS, w) for g in graphs],
                 "ranking": [ranked_error(form, g, noise, w) for g in graphs],
             }
+            lp = loop_params(form, path)
+            preds["loop"] = [loop_error(form, g, noise, lp) for g in graphs]
             # the lag and the ranking model together: the sum of the ranks they give
             preds["lag + ranking"] = list(rankdata(preds["lag"]) + rankdata(preds["ranking"]))
             truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
