@@ -32,6 +32,9 @@ def test_the_batch_row_alone(tmp_path, capsys):
     batch = json.loads(out.read_text())["batch"]
     assert batch["replicas"] == 100 and batch["steps"] == 20 and batch["call_s"] > 0
     assert 0 <= batch["metrics_share_cpu"] < 1
+    # the results timed alone: a part of their own sum with the ticks
+    assert 0 < batch["results_cpu_s"] and 0 < batch["results_share_cpu"] < 1
+    assert batch["robot_steps_per_cpu_s"] == pytest.approx(6 * 100 * 20 / batch["call_cpu_s"])
     assert "simulate_batch(grid of 6, 100 seeds, steps=20)" in capsys.readouterr().out
 
 

@@ -296,12 +296,12 @@ def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 
     the engine's ticks alone for the same replicas (best of ``repeats`` each): the
     robot-steps per second of the whole call and the share of it that is not ticks
     (the metrics and the results)."""
-    from .api import simulate_batch
+    from .api import _results, simulate_batch
 
     sc = load_scenario(grid6())
     seeds = list(range(replicas))
     simulate_batch(sc, seeds[:2], steps=2)  # compiled code loaded
-    call = ticks = call_cpu = ticks_cpu = math.inf
+    call = ticks = call_cpu = ticks_cpu = results_cpu = math.inf
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         simulate_batch(sc, seeds, steps=steps)
@@ -309,21 +309,29 @@ def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 
         call_cpu = min(call_cpu, time.process_time() - c0)
         engine = Engine(sc, seeds=seeds)
         t0, c0 = time.perf_counter(), time.process_time()
-        engine.run(steps)
+        rec = engine.run(steps)
         ticks = min(ticks, time.perf_counter() - t0)
         ticks_cpu = min(ticks_cpu, time.process_time() - c0)
+        assert rec is not None
+        c0 = time.process_time()  # what the call does after its ticks, timed alone
+        _results(engine, rec, [sc] * replicas)
+        results_cpu = min(results_cpu, time.process_time() - c0)
     rate = 6 * replicas * steps / call
     share = max(0.0, 1.0 - ticks / call)
     share_cpu = max(0.0, 1.0 - ticks_cpu / call_cpu)
     row = {"robots": 6, "replicas": replicas, "steps": steps, "threads": 1,
            "robot_steps_per_s": rate, "call_s": call, "ticks_s": ticks,
            "metrics_share": share, "call_cpu_s": call_cpu, "ticks_cpu_s": ticks_cpu,
-           "metrics_share_cpu": share_cpu}
+           "metrics_share_cpu": share_cpu, "robot_steps_per_cpu_s": 6 * replicas * steps
+           / call_cpu, "results_cpu_s": results_cpu,
+           "results_share_cpu": results_cpu / (ticks_cpu + results_cpu)}
     out["batch"] = row
     print(f"batch      simulate_batch(grid of 6, {replicas} seeds, steps={steps}): "
           f"{rate:>12,.0f} robot-steps/s end to end, {call:.2f} s; ticks {ticks:.2f} s, "
-          f"metrics and results {share:.0%} of the call (CPU: {call_cpu:.2f} s, ticks "
-          f"{ticks_cpu:.2f} s, {share_cpu:.0%})", flush=True)
+          f"metrics and results {share:.0%} of the call (CPU: {call_cpu:.2f} s, "
+          f"{row['robot_steps_per_cpu_s']:,.0f} robot-steps/s, ticks {ticks_cpu:.2f} s, "
+          f"{share_cpu:.0%}; the results alone {results_cpu:.2f} s, "
+          f"{row['results_share_cpu']:.0%} of ticks and results)", flush=True)
     return row
 
 

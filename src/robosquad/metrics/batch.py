@@ -156,8 +156,8 @@ def runs_metrics(
     lead, lag = leader_errors(pose, slots, leader, fol_idx)  # (R, F, T)
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
     g_phi, g_centre, group, rel = group_frames(pose, slots, labels)
-    if (g_phi.shape[-1] == 1 and np.array_equal(g_phi[..., 0], phi)
-            and np.array_equal(g_centre[..., 0, :], c) and np.array_equal(rel, slots)):
+    if (g_phi.shape[-1] == 1 and np.array_equal(rel, slots)  # the small test first
+            and np.array_equal(g_phi[..., 0], phi) and np.array_equal(g_centre[..., 0, :], c)):
         eg = e  # one group in the team's own frame, to the bit: the same errors
     else:
         eg = frame_errors(pose, g_phi, g_centre, group, rel)

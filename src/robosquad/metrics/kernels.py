@@ -47,14 +47,16 @@ def _length(dx: float, dy: float) -> float:
 
 
 @jit
-def _run_step(k: int, runs: int, steps: int, steps_outer: bool) -> tuple[int, int]:
-    """The (run, step) pair of the k-th of runs x steps, steps outside when
+def _outer_inner(runs: int, steps: int, steps_outer: bool) -> tuple[int, int]:
+    """The counts of the two loops over (run, step) pairs: steps outside when
     ``steps_outer`` (a record that lies step by step in memory), else runs outside."""
-    if steps_outer:
-        t = k // runs
-        return k - t * runs, t
-    r = k // steps
-    return r, k - r * steps
+    return (steps, runs) if steps_outer else (runs, steps)
+
+
+@jit
+def _run_step(u: int, v: int, steps_outer: bool) -> tuple[int, int]:
+    """The (run, step) pair of outer index ``u`` and inner index ``v`` (:func:`_outer_inner`)."""
+    return (v, u) if steps_outer else (u, v)
 
 
 @jit
@@ -68,16 +70,18 @@ def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, steps_
     groups = phi.shape[2]
     cs = np.empty(groups)
     sn = np.empty(groups)
-    for k in range(runs * steps):
-        r, t = _run_step(k, runs, steps, steps_outer)
-        for g in range(groups):
-            cs[g] = math.cos(phi[r, t, g])
-            sn[g] = math.sin(phi[r, t, g])
-        for i in range(n):
-            g = group[i]
-            wx = centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
-            wy = centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
-            out[r, t, i] = _length(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
+    outer, inner = _outer_inner(runs, steps, steps_outer)
+    for u in range(outer):  # two loops, not one over k with a division per pair
+        for v in range(inner):
+            r, t = _run_step(u, v, steps_outer)
+            for g in range(groups):
+                cs[g] = math.cos(phi[r, t, g])
+                sn[g] = math.sin(phi[r, t, g])
+            for i in range(n):
+                g = group[i]
+                wx = centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
+                wy = centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
+                out[r, t, i] = _length(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
 
 
 def _steps_outer(a: np.ndarray) -> bool:
@@ -108,21 +112,23 @@ def frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, group: n
 def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, steps_outer: bool, lead: Arr,
                    lag: Arr) -> None:
     runs, robots, steps = lead.shape
-    for q in range(runs * steps):
-        r, t = _run_step(q, runs, steps, steps_outer)
-        lx = pose[r, t + 1, leader, 0]
-        ly = pose[r, t + 1, leader, 1]
-        lt = pose[r, t + 1, leader, 2]
-        cs = math.cos(lt)
-        sn = math.sin(lt)
-        for k in range(robots):
-            i = which[k]
-            px = pose[r, t + 1, i, 0]
-            py = pose[r, t + 1, i, 1]
-            wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
-            wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
-            lead[r, k, t] = _length(px - wx, py - wy)
-            lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
+    outer, inner = _outer_inner(runs, steps, steps_outer)
+    for u in range(outer):
+        for v in range(inner):
+            r, t = _run_step(u, v, steps_outer)
+            lx = pose[r, t + 1, leader, 0]
+            ly = pose[r, t + 1, leader, 1]
+            lt = pose[r, t + 1, leader, 2]
+            cs = math.cos(lt)
+            sn = math.sin(lt)
+            for k in range(robots):
+                i = which[k]
+                px = pose[r, t + 1, i, 0]
+                py = pose[r, t + 1, i, 1]
+                wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
+                wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
+                lead[r, k, t] = _length(px - wx, py - wy)
+                lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
 
 
 def leader_errors(pose: np.ndarray, slots: np.ndarray, leader: int,
@@ -150,30 +156,32 @@ def _motion(pose: Arr, wheels: Arr, jerk_scale: float, which: Arr, steps_outer: 
     if with_effort:
         effort[:] = 0.0
     jerks = jerk2.shape[2]
-    for q in range(runs * (steps1 - 1)):  # each sum over the steps in step order
-        r, t = _run_step(q, runs, steps1 - 1, steps_outer)
-        for i in range(n):
-            lengths[r, i] += _length(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
-                                     pose[r, t + 1, i, 1] - pose[r, t, i, 1])
-        if with_effort:
+    outer, inner = _outer_inner(runs, steps1 - 1, steps_outer)
+    for u in range(outer):  # each sum over the steps in step order
+        for v in range(inner):
+            r, t = _run_step(u, v, steps_outer)
             for i in range(n):
-                effort[r, i] += (abs(wheels[r, t + 1, i, 0] - wheels[r, t, i, 0])
-                                 + abs(wheels[r, t + 1, i, 1] - wheels[r, t, i, 1]))
-        if t < jerks:
-            for k in range(jerk2.shape[1]):
-                i = which[k]
-                # np.diff(n=3): three first differences, each of the one before
-                jx = ((pose[r, t + 3, i, 0] - pose[r, t + 2, i, 0])
-                      - (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])) - (
-                    (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])
-                    - (pose[r, t + 1, i, 0] - pose[r, t, i, 0]))
-                jy = ((pose[r, t + 3, i, 1] - pose[r, t + 2, i, 1])
-                      - (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])) - (
-                    (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])
-                    - (pose[r, t + 1, i, 1] - pose[r, t, i, 1]))
-                jx = jx / jerk_scale
-                jy = jy / jerk_scale
-                jerk2[r, k, t] = jx * jx + jy * jy
+                lengths[r, i] += _length(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
+                                         pose[r, t + 1, i, 1] - pose[r, t, i, 1])
+            if with_effort:
+                for i in range(n):
+                    effort[r, i] += (abs(wheels[r, t + 1, i, 0] - wheels[r, t, i, 0])
+                                     + abs(wheels[r, t + 1, i, 1] - wheels[r, t, i, 1]))
+            if t < jerks:
+                for k in range(jerk2.shape[1]):
+                    i = which[k]
+                    # np.diff(n=3): three first differences, each of the one before
+                    jx = ((pose[r, t + 3, i, 0] - pose[r, t + 2, i, 0])
+                          - (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])) - (
+                        (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])
+                        - (pose[r, t + 1, i, 0] - pose[r, t, i, 0]))
+                    jy = ((pose[r, t + 3, i, 1] - pose[r, t + 2, i, 1])
+                          - (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])) - (
+                        (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])
+                        - (pose[r, t + 1, i, 1] - pose[r, t, i, 1]))
+                    jx = jx / jerk_scale
+                    jy = jy / jerk_scale
+                    jerk2[r, k, t] = jx * jx + jy * jy
 
 
 def motion_sums(pose: np.ndarray, wheels: np.ndarray | None, dt: float,
