@@ -466,3 +466,17 @@ def test_the_design_ranks_by_the_loop_model_on_a_straight_path():
         assert c.predicted == pytest.approx(loop_error(form, c.graph, NOISE, p), rel=1e-12)
     turning = run_design(form, Options(**QUICK, path="8"))
     assert turning["model"] == "noise" and turning["loop_params"] is None
+
+
+def test_blind_risk_of_a_leader_behind_a_third_robot():
+    """A follower whose one leader stands straight behind a third robot is hidden
+    almost every tick; with its leader in the clear beside it, never."""
+    from robosquad.design.loop import blind_risk, linear_system, steady_covariance
+
+    form = from_template({"template": "column", "count": 3, "spacing": 1.0})
+    p = _loop(form)
+    for graph, low, high in ((((), (0,), (0,)), 0.99, 1.0), (((), (0,), (1,)), 0.0, 1e-9)):
+        sys_ = linear_system(form, graph, NOISE, p)
+        risk = blind_risk(form, graph, steady_covariance(sys_["A"], sys_["B"]))
+        assert risk[0] == 0.0 and risk[1] == 0.0
+        assert low <= risk[2] <= high

@@ -347,8 +347,53 @@ def mean_length(mean: np.ndarray, var: np.ndarray) -> float:
     return float(np.mean(np.hypot(X[:, 0], X[:, 1])))
 
 
+def blind_risk(form: Formation, graph: Graph, S: np.ndarray) -> np.ndarray:
+    """``(n,)`` each follower's probability, per tick, that every one of its leaders is
+    hidden: a leader is hidden when a third robot's disc covers the line of sight (the
+    engine's rule, ``docs/model.md``), here when that robot's offset across the segment,
+    Gaussian with the linear model's covariance ``S`` of the three robots' errors, falls
+    within its radius of the line; the robots and the leaders taken as independent."""
+    from scipy.stats import norm
+
+    s = np.asarray(form.slots, float)
+    n, N = len(s), S.shape[0]
+    r = form.diameter / 2.0
+    out = np.zeros(n)
+    for i, leaders in enumerate(graph):
+        if not leaders:
+            continue
+        hidden_all = 1.0
+        for j in leaders:
+            ab = s[j] - s[i]
+            length = float(np.hypot(ab[0], ab[1]))
+            u = ab / length
+            w = np.array([-u[1], u[0]])
+            seen = 1.0
+            for k in range(n):
+                t = float((s[k] - s[i]) @ ab) / length**2
+                if k in (i, j) or not 0.0 < t < 1.0:
+                    continue
+                c = np.zeros(N)
+                for robot, weight in ((k, 1.0), (i, -(1.0 - t)), (j, -t)):
+                    c[_K * robot + _EX] += weight * w[0]
+                    c[_K * robot + _EY] += weight * w[1]
+                sd = float(np.sqrt(max(c @ S @ c, 1e-18)))
+                d = float((s[k] - s[i]) @ w)
+                seen *= 1.0 - float(norm.cdf((r - d) / sd) - norm.cdf((-r - d) / sd))
+            hidden_all *= 1.0 - seen
+        out[i] = hidden_all
+    return out
+
+
+#: metres of predicted E_ave per unit of the largest per-tick blind probability
+#: (:func:`blind_risk`): 1 m was the best of the development formations, but it did not
+#: carry over to the formations held apart for it, so the term is off (docs/design.md)
+BLIND_COST = 0.0
+
+
 def loop_error(form: Formation, graph: Graph, noise: Mapping[str, float],
-               p: LoopParams, *, lag: bool = True, rounds: int = ROUNDS) -> float:
+               p: LoopParams, *, lag: bool = True, rounds: int = ROUNDS,
+               blind_cost: float = BLIND_COST) -> float:
     """Predicted ``E_ave`` (m, eq. 5.1) of the graph on a straight march: the mean over
     the robots of the mean length of each one's error, its steady offset
     (:func:`loop_offsets`, unless ``lag`` is false) plus the noise it carries in the
@@ -358,4 +403,7 @@ def loop_error(form: Formation, graph: Graph, noise: Mapping[str, float],
     mu = np.zeros((form.n, 2))
     if lag:
         mu[:, 0] = st["offsets"]
-    return float(np.mean([mean_length(mu[i], var[i]) for i in range(form.n)]))
+    e = float(np.mean([mean_length(mu[i], var[i]) for i in range(form.n)]))
+    if blind_cost:
+        e += blind_cost * float(np.max(blind_risk(form, graph, st["S"])))
+    return e
