@@ -25,6 +25,7 @@ the tick, the noise source and the robot, edge or reading it belongs to.
 from __future__ import annotations
 
 import dataclasses
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -90,6 +91,21 @@ def initial_state(model: Model, seeds: ArrayLike) -> State:
     )
 
 
+def _sleeping_waits() -> None:
+    """Threads of the parallel ticks that wait (for the other's share, or between
+    parallel loops and ticks) sleep instead of spinning, unless the user chose.
+
+    numba's OpenMP layer (GNU libgomp) spins a waiting thread for up to about 300,000
+    rounds before it sleeps; on a machine shared with other work the spinning thread
+    holds a core that the thread with work left, or another process, needs (the
+    2-thread tick 1.2-1.7x faster sleeping at load 3-4 on 2 cores, docs/benchmarks.md,
+    "Two threads on a shared machine"). libgomp reads the
+    variable when numba starts its threads (the first :func:`numba.set_num_threads`),
+    so it is set before; the bits of a tick do not depend on it."""
+    if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
+        os.environ["OMP_WAIT_POLICY"] = "PASSIVE"
+
+
 def _use_threads(threads: int) -> bool:
     threads = int(threads)
     if threads < 1:
@@ -99,6 +115,7 @@ def _use_threads(threads: int) -> bool:
         most = int(vars(numba.config)["NUMBA_NUM_THREADS"])
         if threads > most:
             raise ValueError(f"threads: at most {most} here, got {threads}")
+        _sleeping_waits()
         numba.set_num_threads(threads)
         return True
     return False

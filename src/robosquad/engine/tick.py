@@ -29,10 +29,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
-from numba import prange
+from numba import prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ..law import Fused
 from .jit import DIGEST, njit, rebound, variant
@@ -71,6 +73,45 @@ from .radio import in_view
 
 BLOCK = 64
 _SCRATCH = 64
+#: a block counter's room: its own 64-byte cache line (and the line's neighbour
+#: prefetched with it), so that no other datum shares it
+_COUNTER = 16
+
+
+@intrinsic
+def _claim(typingctx, counter):
+    """``counter[0]`` before adding 1 to it, in one atomic step: the next block a
+    worker of a parallel loop takes (:func:`workers`)."""
+    sig = types.int64(counter)
+
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, sig.args[0], ary,
+                                       [context.get_constant(types.intp, 0)])
+        return builder.atomic_rmw("add", ptr, context.get_constant(types.int64, 1),
+                                  "monotonic")
+
+    return sig, codegen
+
+
+#: :func:`_claim` as compiled code calls it (numba's intrinsic takes the typing context
+#: first only when it is typed)
+claim = cast(Callable[[np.ndarray], int], _claim)
+
+
+@njit()
+def workers(nb_):
+    """The workers of a parallel loop over ``nb_`` blocks and their shared block
+    counter.
+
+    A ``prange`` over the blocks gives each thread an equal, fixed share (numba
+    schedules statically), so a loop lasts as long as its slowest thread: on a shared
+    machine, where one thread may wait for its core, the other then idles. A worker
+    instead takes the next block from the counter (:func:`claim`) until none is left.
+    There is one worker per block (the thread count is not known to cached code): a
+    thread's first worker runs until the blocks are gone, its others find none. Which
+    thread computes a block does not change a bit of its results."""
+    return nb_, np.zeros(_COUNTER, dtype=np.int64)
 
 
 
@@ -210,72 +251,80 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
     n_rr = np.zeros(G + 1, dtype=np.int64)
     n_ro = np.zeros(G + 1, dtype=np.int64)
     nb_ = (G + BLOCK - 1) // BLOCK
-    for blk in prange(nb_):
+    nw, taken = workers(nb_)
+    for _w in prange(nw):
+        blk = claim(taken)
+        if blk >= nb_:
+            continue
         buf = np.empty(_SCRATCH, dtype=np.int64)
         pbuf = np.empty(K + 1, dtype=np.int64)
-        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
-            r = g // N
-            i = g - r * N
-            n = -1
-            while n < 0:  # one inlined neighbours(), retried once with room enough
-                n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
-                if n < 0:
-                    buf = np.empty(-n, dtype=np.int64)
-            c = 0
-            here = rp[i, PRESENT] != 0.0
-            for q in range(n if here else 0):
-                j = buf[q]
-                if j > i and rp[j, PRESENT] != 0.0:
-                    d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
-                    if d < rp[i, RADIUS] + rp[j, RADIUS]:
-                        c += 1
-            n_rr[g + 1] = c
-            c = 0
-            if K and here:
-                nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
-                                     gshape, gstart, gflat, pbuf)
-                for q in range(nc):
-                    k = pbuf[q]
-                    dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
-                    if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
-                        c += 1
-            n_ro[g + 1] = c
+        while blk < nb_:
+            for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+                r = g // N
+                i = g - r * N
+                n = -1
+                while n < 0:  # one inlined neighbours(), retried once with room enough
+                    n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
+                    if n < 0:
+                        buf = np.empty(-n, dtype=np.int64)
+                c = 0
+                here = rp[i, PRESENT] != 0.0
+                for q in range(n if here else 0):
+                    j = buf[q]
+                    if j > i and rp[j, PRESENT] != 0.0:
+                        d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
+                        if d < rp[i, RADIUS] + rp[j, RADIUS]:
+                            c += 1
+                n_rr[g + 1] = c
+                c = 0
+                if K and here:
+                    nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
+                                         gshape, gstart, gflat, pbuf)
+                    for q in range(nc):
+                        k = pbuf[q]
+                        dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
+                        if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
+                            c += 1
+                n_ro[g + 1] = c
+            blk = claim(taken)
     for g in range(G):
         n_rr[g + 1] += n_rr[g]
         n_ro[g + 1] += n_ro[g]
     rr = np.empty(n_rr[G], dtype=np.int64)
     ro = np.empty(n_ro[G], dtype=np.int64)
-    for blk in prange(nb_):
-        buf = np.empty(_SCRATCH, dtype=np.int64)
-        pbuf = np.empty(K + 1, dtype=np.int64)
-        for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
-            r = g // N
-            i = g - r * N
-            if n_rr[g + 1] > n_rr[g]:
-                n = -1
-                while n < 0:
-                    n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order,
-                                   buf)
-                    if n < 0:
-                        buf = np.empty(-n, dtype=np.int64)
-                p = n_rr[g]
-                for q in range(n):
-                    j = buf[q]
-                    if j > i and rp[j, PRESENT] != 0.0:
-                        d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
-                        if d < rp[i, RADIUS] + rp[j, RADIUS]:
-                            rr[p] = g * N + j
+    # the keys, when there are any (none on most ticks: no parallel loop then)
+    if n_rr[G] + n_ro[G]:
+        for blk in prange(nb_):
+            buf = np.empty(_SCRATCH, dtype=np.int64)
+            pbuf = np.empty(K + 1, dtype=np.int64)
+            for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
+                r = g // N
+                i = g - r * N
+                if n_rr[g + 1] > n_rr[g]:
+                    n = -1
+                    while n < 0:
+                        n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order,
+                                       buf)
+                        if n < 0:
+                            buf = np.empty(-n, dtype=np.int64)
+                    p = n_rr[g]
+                    for q in range(n):
+                        j = buf[q]
+                        if j > i and rp[j, PRESENT] != 0.0:
+                            d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
+                            if d < rp[i, RADIUS] + rp[j, RADIUS]:
+                                rr[p] = g * N + j
+                                p += 1
+                if n_ro[g + 1] > n_ro[g]:
+                    p = n_ro[g]
+                    nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
+                                         gshape, gstart, gflat, pbuf)
+                    for q in range(nc):
+                        k = pbuf[q]
+                        dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
+                        if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
+                            ro[p] = g * K + k
                             p += 1
-            if n_ro[g + 1] > n_ro[g]:
-                p = n_ro[g]
-                nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
-                                     gshape, gstart, gflat, pbuf)
-                for q in range(nc):
-                    k = pbuf[q]
-                    dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
-                    if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
-                        ro[p] = g * K + k
-                        p += 1
     began_rr = np.zeros(R, dtype=np.int64)
     began_ro = np.zeros(R, dtype=np.int64)
     now = np.zeros(R, dtype=np.int64)
@@ -480,22 +529,33 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     nh = N if want_comm or want_heading else 0
     heads = np.empty((R if nh else 0, nh))
     if nh:
-        for blk in prange(nb_):
-            compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz, keys,
-                          heads)
-    for blk in prange(nb_):
+        nw, taken = workers(nb_)
+        for _w in prange(nw):
+            blk = claim(taken)
+            while blk < nb_:
+                compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz,
+                              keys, heads)
+                blk = claim(taken)
+    nw, taken = workers(nb_)
+    for _w in prange(nw):
+        blk = claim(taken)
+        if blk >= nb_:
+            continue  # the blocks are taken: a thread's first worker ran them
         nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
-        g = blk * BLOCK
-        end = min(G, (blk + 1) * BLOCK)
-        while g < end:
-            g, need = fused_block(g, end, N, tick, now_t, reach, detect, want_comm,
-                                  want_heading, world, grid, paths, (wl, wr), odo, hold, memory,
-                                  memory_out, static, nbr, pbuf, rk, rd, rb, rin, rv, heads,
-                                  edges_out, goal_out, act_out, info, i_sees, i_total, i_nread)
-            if need:
-                # scratch too small (a crowd): grow it, then go on from that robot
-                nbr, rk, rd, rb, rin, rv = scratch(need, K)
+        while blk < nb_:
+            g = blk * BLOCK
+            end = min(G, (blk + 1) * BLOCK)
+            while g < end:
+                g, need = fused_block(g, end, N, tick, now_t, reach, detect, want_comm,
+                                      want_heading, world, grid, paths, (wl, wr), odo, hold,
+                                      memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin, rv,
+                                      heads, edges_out, goal_out, act_out, info, i_sees, i_total,
+                                      i_nread)
+                if need:
+                    # scratch too small (a crowd): grow it, then go on from that robot
+                    nbr, rk, rd, rb, rin, rv = scratch(need, K)
+            blk = claim(taken)
     o_x, o_y = act_out[0], act_out[1]
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro)
