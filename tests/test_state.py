@@ -193,6 +193,49 @@ def test_thread_count_changes_no_bit():
     assert np.abs(one[0].trajectory[-1, :, :2] - one[0].trajectory[0, :, :2]).max() > 0.5
 
 
+def test_thread_count_changes_no_bit_in_a_crowd():
+    """Ten blocks of robots on two threads, taken in turn (engine.tick.workers), with
+    contacts on every tick (discs wider than the lattice's spacing): the same bits as one
+    thread, contact counts and keys included."""
+    import numba
+
+    from robosquad.bench import lattice_team
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.fail("numba reports fewer than 2 threads; the test needs 2")
+    sc = lattice_team(300, obstacles=6)
+    sc["robot"] = {"diameter": 1.05}
+    scenario = rs.load_scenario(sc)
+    runs = []
+    for threads in (1, 2):
+        eng = Engine(scenario, seeds=[3, 4], threads=threads)
+        infos = [eng.step() for _ in range(15)]
+        runs.append((eng.state, infos))
+    (s1, i1), (s2, i2) = runs
+    _states_equal(s1, s2)
+    assert s1.contacts_rr.size > 0  # the contact keys' loop ran
+    for a, b in zip(i1, i2, strict=True):
+        for name in ("collisions_robot", "collisions_obstacle", "contacts", "total_force",
+                     "obstacle_readings"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_waiting_threads_sleep_unless_the_user_chose(monkeypatch):
+    from robosquad.engine import simulation
+
+    monkeypatch.delenv("OMP_WAIT_POLICY", raising=False)
+    monkeypatch.delenv("GOMP_SPINCOUNT", raising=False)
+    simulation._sleeping_waits()
+    assert simulation.os.environ["OMP_WAIT_POLICY"] == "PASSIVE"
+    monkeypatch.setenv("OMP_WAIT_POLICY", "ACTIVE")
+    simulation._sleeping_waits()
+    assert simulation.os.environ["OMP_WAIT_POLICY"] == "ACTIVE"
+    monkeypatch.delenv("OMP_WAIT_POLICY")
+    monkeypatch.setenv("GOMP_SPINCOUNT", "1000")
+    simulation._sleeping_waits()
+    assert "OMP_WAIT_POLICY" not in simulation.os.environ
+
+
 def test_threads_must_be_positive():
     with pytest.raises(ValueError, match="threads"):
         Engine(rs.load_scenario(grid6(steps=5)), threads=0)
