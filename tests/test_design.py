@@ -480,3 +480,40 @@ def test_blind_risk_of_a_leader_behind_a_third_robot():
         risk = blind_risk(form, graph, steady_covariance(sys_["A"], sys_["B"]))
         assert risk[0] == 0.0 and risk[1] == 0.0
         assert low <= risk[2] <= high
+
+
+def test_a_lag_can_bring_a_third_robot_onto_a_line_of_sight():
+    """Robot 2 sees its leader 0 past robot 1, 0.27 m off the line of sight; 0.5 m of
+    lag moves robot 1 to 0.045 m off it, inside its 0.15 m radius."""
+    from robosquad.design.candidates import Formation
+    from robosquad.design.loop import blind_risk, linear_system, steady_covariance
+
+    form = Formation("three", np.array([[0.0, 0.0], [-1.0, -0.8], [-2.0, -1.0]]), [0, 1, 2],
+                     0, 0.3, 5.0)
+    graph = ((), (0,), (0,))
+    sys_ = linear_system(form, graph, NOISE, _loop(form))
+    S = steady_covariance(sys_["A"], sys_["B"])
+    assert blind_risk(form, graph, S)[2] < 0.05
+    assert blind_risk(form, graph, S, np.array([0.0, -0.5, 0.0]))[2] > 0.5
+
+
+def test_the_blind_risk_orders_a_held_apart_pair_of_the_closed_line_of_12():
+    """docs/design.md: on the closed line of 12 (held apart for the blind-risk term) most
+    graphs lose the formation in some seed. Of two good graphs the second loses it in some
+    runs, where the steady lags move robots onto its lines of sight; the engine (4 seeds,
+    run here) puts the first ahead, as the closed-loop model does with the term and not
+    without it."""
+    from robosquad.design.loop import loop_error
+    from robosquad.design.validate import leader_path, simulate_candidates
+
+    form = from_template({"template": "closed-line", "count": 12, "spacing": 1.0})
+    keeps = ((), (3, 6), (0,), (4, 6), (0, 2), (3,), (0, 2), (4, 10), (3,), (1, 2), (6,),
+             (9, 10))
+    loses = ((), (2,), (0,), (2,), (0, 3), (3, 7), (2,), (0,), (1, 7), (8, 10), (0, 7), (10,))
+    sims = simulate_candidates(form, [keeps, loses], path=leader_path(form, "1"),
+                               noise=NOISE, seeds=[900, 901, 902, 903])
+    assert all(a < b for a, b in zip(sims[0]["per_seed"], sims[1]["per_seed"], strict=True))
+    p = _loop(form)
+    assert loop_error(form, keeps, NOISE, p) < loop_error(form, loses, NOISE, p)
+    assert (loop_error(form, keeps, NOISE, p, blind_cost=0.0)
+            > loop_error(form, loses, NOISE, p, blind_cost=0.0))

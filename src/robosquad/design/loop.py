@@ -3,8 +3,9 @@
 The noise model of :mod:`.predict` lets a static gain copy a leader's error to its
 follower and fits three constants to the simulations. This model writes the law itself
 down, linearised about every robot on its slot moving at the cruise speed ``v0`` along
-+x, and computes what it does to sensing noise; nothing in it is fitted
-(``docs/design.md``, "The closed-loop model").
++x, and computes what it does to sensing noise; its noise and lag parts fit nothing, and
+one constant, the cost of the risk of losing sight of the leaders (:data:`BLIND_COST`),
+was chosen on results (``docs/design.md``, "The closed-loop model").
 
 Per tick ``dt``, follower ``i`` with leaders ``j`` (``k`` of them, equal weights) aims
 at each leader's measured position plus the slot offset ``o_ij`` (follower slot minus
@@ -38,7 +39,8 @@ the linear model (a fixed set of normal draws: the result is a pure function of 
 graph). Static offsets pass to followers whole (``x = A1 x + lag``, ``A1_ij = 1/k_i``)
 and the metric centres them. Each robot's error is then the mean length of a 2-D
 Gaussian with that mean and the metric covariance; ``E_pred`` is their mean over the
-robots.
+robots, plus :data:`BLIND_COST` times the largest per-tick probability that a follower
+sees none of its leaders (:func:`blind_risk`, at the lagged positions).
 """
 
 from __future__ import annotations
@@ -347,15 +349,21 @@ def mean_length(mean: np.ndarray, var: np.ndarray) -> float:
     return float(np.mean(np.hypot(X[:, 0], X[:, 1])))
 
 
-def blind_risk(form: Formation, graph: Graph, S: np.ndarray) -> np.ndarray:
+def blind_risk(form: Formation, graph: Graph, S: np.ndarray,
+               offsets: np.ndarray | None = None) -> np.ndarray:
     """``(n,)`` each follower's probability, per tick, that every one of its leaders is
     hidden: a leader is hidden when a third robot's disc covers the line of sight (the
     engine's rule, ``docs/model.md``), here when that robot's offset across the segment,
     Gaussian with the linear model's covariance ``S`` of the three robots' errors, falls
-    within its radius of the line; the robots and the leaders taken as independent."""
+    within its radius of the line; the robots and the leaders taken as independent. The
+    robots stand on their slots moved by ``offsets`` along the direction of motion (the
+    steady lags of :func:`loop_state`: a lag can bring a third robot onto a line of
+    sight that is clear at the slots)."""
     from scipy.stats import norm
 
-    s = np.asarray(form.slots, float)
+    s = np.asarray(form.slots, float).copy()
+    if offsets is not None:
+        s[:, 0] += offsets
     n, N = len(s), S.shape[0]
     r = form.diameter / 2.0
     out = np.zeros(n)
@@ -366,6 +374,9 @@ def blind_risk(form: Formation, graph: Graph, S: np.ndarray) -> np.ndarray:
         for j in leaders:
             ab = s[j] - s[i]
             length = float(np.hypot(ab[0], ab[1]))
+            if length < 1e-9:  # lagged onto its leader: nothing stands between them
+                hidden_all = 0.0
+                continue
             u = ab / length
             w = np.array([-u[1], u[0]])
             seen = 1.0
@@ -386,9 +397,9 @@ def blind_risk(form: Formation, graph: Graph, S: np.ndarray) -> np.ndarray:
 
 
 #: metres of predicted E_ave per unit of the largest per-tick blind probability
-#: (:func:`blind_risk`): 1 m was the best of the development formations, but it did not
-#: carry over to the formations held apart for it, so the term is off (docs/design.md)
-BLIND_COST = 0.0
+#: (:func:`blind_risk`, at the lagged positions), chosen on the development formations
+#: (docs/design.md, "The closed-loop model")
+BLIND_COST = 1.0
 
 
 def loop_error(form: Formation, graph: Graph, noise: Mapping[str, float],
@@ -397,7 +408,9 @@ def loop_error(form: Formation, graph: Graph, noise: Mapping[str, float],
     """Predicted ``E_ave`` (m, eq. 5.1) of the graph on a straight march: the mean over
     the robots of the mean length of each one's error, its steady offset
     (:func:`loop_offsets`, unless ``lag`` is false) plus the noise it carries in the
-    metric's frame (:func:`metric_covariances`)."""
+    metric's frame (:func:`metric_covariances`); plus ``blind_cost`` times the largest
+    per-tick probability that a follower sees none of its leaders (:func:`blind_risk`
+    at the lagged positions; 0 leaves it out)."""
     st = loop_state(form, graph, noise, p, rounds if lag else 0)
     var = metric_covariances(form, st["S"], p)
     mu = np.zeros((form.n, 2))
@@ -405,5 +418,5 @@ def loop_error(form: Formation, graph: Graph, noise: Mapping[str, float],
         mu[:, 0] = st["offsets"]
     e = float(np.mean([mean_length(mu[i], var[i]) for i in range(form.n)]))
     if blind_cost:
-        e += blind_cost * float(np.max(blind_risk(form, graph, st["S"])))
+        e += blind_cost * float(np.max(blind_risk(form, graph, st["S"], st["offsets"])))
     return e

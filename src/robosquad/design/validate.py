@@ -366,11 +366,24 @@ def ranking_study(progress: Callable[[int, int], None] | None = None) -> dict[st
 #: before any of their runs (docs/design.md, "The closed-loop model"; score them with
 #: :func:`lag_study`)
 LOOP_STUDY: dict[str, Any] = {
+    # held apart from the model (later development formations of the blind-risk term)
     "held_apart": {
         "inverted v of 9": {"template": "inverted-v", "count": 9, "spacing": 1.0},
         "j of 9": {"template": "j", "count": 9, "spacing": 1.0},
         "v of 11": {"template": "v", "count": 11, "spacing": 1.0},
         "pyramid of 10": {"template": "pyramid", "rows": 4, "spacing": 1.0},
+    },
+    # held apart from the blind-risk term at the slots (not adopted)
+    "held_apart_slots": {
+        "inverted v of 11": {"template": "inverted-v", "count": 11, "spacing": 1.0},
+        "branched v of 11": {"template": "branched-v", "count": 11, "spacing": 1.0},
+        "grid 3 x 5": {"template": "grid", "rows": 3, "cols": 5, "spacing": 1.0},
+    },
+    # held apart from the blind-risk term at the lagged positions (the default)
+    "held_apart_blind": {
+        "closed line of 12": {"template": "closed-line", "count": 12, "spacing": 1.0},
+        "grid 2 x 6": {"template": "grid", "rows": 2, "cols": 6, "spacing": 1.0},
+        "branched v of 13": {"template": "branched-v", "count": 13, "spacing": 1.0},
     },
 }
 
