@@ -48,6 +48,7 @@ __all__ = [
     "batch_noise",
     "check_controllers",
     "load_scenario",
+    "results_of",
     "simulate",
     "simulate_batch",
     "with_overrides",
@@ -218,7 +219,10 @@ def _batch_metrics(sc: Scenario, slots, rec: Record, radii: np.ndarray) -> list[
     )
 
 
-def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
+def results_of(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
+    """One :class:`Result` per replica of ``engine``'s run recorded in ``rec``, its metrics
+    computed for all replicas together (what :func:`simulate_batch` returns after its
+    ticks; ``scenarios[r]`` is the scenario replica ``r`` reports)."""
     from .engine import planned_routes
 
     out = []
@@ -297,7 +301,7 @@ def simulate(
     engine = Engine(sc, seeds=[seed], threads=threads)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
-    return _results(engine, rec, [sc])[0]
+    return results_of(engine, rec, [sc])[0]
 
 
 def batch_noise(
@@ -371,7 +375,7 @@ def simulate_batch(
     engine = Engine(sc, seeds=seeds, noise=levels, threads=threads)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
-    return _results(engine, rec, scs)
+    return results_of(engine, rec, scs)
 
 
 class Simulation:
@@ -553,7 +557,7 @@ class Simulation:
         rec = self._engine.run(steps)
         assert rec is not None
         sc = copy.deepcopy(self.scenario)
-        return _results(self._engine, rec, [sc])[0]
+        return results_of(self._engine, rec, [sc])[0]
 
 
 class BatchSimulation:

@@ -296,7 +296,7 @@ def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 
     the engine's ticks alone for the same replicas (best of ``repeats`` each): the
     robot-steps per second of the whole call and the share of it that is not ticks
     (the metrics and the results)."""
-    from .api import _results, simulate_batch
+    from .api import results_of, simulate_batch
 
     sc = load_scenario(grid6())
     seeds = list(range(replicas))
@@ -314,7 +314,7 @@ def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 
         ticks_cpu = min(ticks_cpu, time.process_time() - c0)
         assert rec is not None
         c0 = time.process_time()  # what the call does after its ticks, timed alone
-        _results(engine, rec, [sc] * replicas)
+        results_of(engine, rec, [sc] * replicas)
         results_cpu = min(results_cpu, time.process_time() - c0)
     rate = 6 * replicas * steps / call
     share = max(0.0, 1.0 - ticks / call)
