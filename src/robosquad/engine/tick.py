@@ -239,11 +239,50 @@ def neighbors_block(g0, g1, N, tick, want_comm, world, grid, pbuf, nbr, c_start,
     return g1, 0
 
 
+@njit(_nrt=False, inline="always")
+def robot_contacts(r, i, g, n, buf, x, y, rp, keys, p):
+    """The present robots j > i among the ``n`` neighbours in ``buf`` that robot i of
+    replica r (g = r N + i) touches: their count; where ``keys`` has room, their keys
+    g N + j are written into it from ``p`` on (the contacts' second pass)."""
+    N = x.shape[1]
+    c = 0
+    for q in range(n):
+        j = buf[q]
+        if j > i and rp[j, PRESENT] != 0.0:
+            d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
+            if d < rp[i, RADIUS] + rp[j, RADIUS]:
+                if keys.shape[0]:
+                    keys[p + c] = g * N + j
+                c += 1
+    return c
+
+
+@njit(_nrt=False, inline="always")
+def polygon_contacts(r, i, g, x, y, rp, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
+                     pbuf, keys, p):
+    """The polygons k that robot i of replica r (g = r N + i) touches or stands in:
+    their count; where ``keys`` has room, their keys g K + k are written into it from
+    ``p`` on (the contacts' second pass)."""
+    K = plo.shape[0]
+    nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta, gshape, gstart,
+                         gflat, pbuf)
+    c = 0
+    for q in range(nc):
+        k = pbuf[q]
+        dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
+        if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
+            if keys.shape[0]:
+                keys[p + c] = g * K + k
+            c += 1
+    return c
+
+
 def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, old_rr,
               old_ro):
     """Touching pairs of the new poses as sorted keys (robot-robot i < j:
     (r N + i) N + j; robot-polygon: (r N + i) K + k), and per replica the contacts
-    that began (not in the old keys) and the contacts now."""
+    that began (not in the old keys) and the contacts now: a pass that counts each
+    robot's contacts, then one that writes the keys of the robots that have some."""
     R, N = x.shape
     K = plo.shape[0]
     G = R * N
@@ -251,6 +290,7 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
     n_rr = np.zeros(G + 1, dtype=np.int64)
     n_ro = np.zeros(G + 1, dtype=np.int64)
     nb_ = (G + BLOCK - 1) // BLOCK
+    counting = np.empty(0, dtype=np.int64)  # no room: the first pass only counts
     nw, taken = workers(nb_)
     for _w in prange(nw):
         blk = claim(taken)
@@ -262,30 +302,18 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
             for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
                 r = g // N
                 i = g - r * N
+                if rp[i, PRESENT] == 0.0:
+                    continue  # counted 0, in no contact
                 n = -1
                 while n < 0:  # one inlined neighbours(), retried once with room enough
                     n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
                     if n < 0:
                         buf = np.empty(-n, dtype=np.int64)
-                c = 0
-                here = rp[i, PRESENT] != 0.0
-                for q in range(n if here else 0):
-                    j = buf[q]
-                    if j > i and rp[j, PRESENT] != 0.0:
-                        d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
-                        if d < rp[i, RADIUS] + rp[j, RADIUS]:
-                            c += 1
-                n_rr[g + 1] = c
-                c = 0
-                if K and here:
-                    nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
-                                         gshape, gstart, gflat, pbuf)
-                    for q in range(nc):
-                        k = pbuf[q]
-                        dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
-                        if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
-                            c += 1
-                n_ro[g + 1] = c
+                n_rr[g + 1] = robot_contacts(r, i, g, n, buf, x, y, rp, counting, 0)
+                if K:
+                    n_ro[g + 1] = polygon_contacts(r, i, g, x, y, rp, pa, pb, nv, plo, phi,
+                                                   gmeta, gshape, gstart, gflat, pbuf,
+                                                   counting, 0)
             blk = claim(taken)
     for g in range(G):
         n_rr[g + 1] += n_rr[g]
@@ -307,24 +335,10 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
                                        buf)
                         if n < 0:
                             buf = np.empty(-n, dtype=np.int64)
-                    p = n_rr[g]
-                    for q in range(n):
-                        j = buf[q]
-                        if j > i and rp[j, PRESENT] != 0.0:
-                            d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
-                            if d < rp[i, RADIUS] + rp[j, RADIUS]:
-                                rr[p] = g * N + j
-                                p += 1
+                    robot_contacts(r, i, g, n, buf, x, y, rp, rr, n_rr[g])
                 if n_ro[g + 1] > n_ro[g]:
-                    p = n_ro[g]
-                    nc = poly_candidates(x[r, i], y[r, i], rp[i, RADIUS], plo, phi, gmeta,
-                                         gshape, gstart, gflat, pbuf)
-                    for q in range(nc):
-                        k = pbuf[q]
-                        dist, _, _ = poly_nearest(x[r, i], y[r, i], pa, pb, k, nv)
-                        if dist < rp[i, RADIUS] or poly_contains(x[r, i], y[r, i], pa, pb, k):
-                            ro[p] = g * K + k
-                            p += 1
+                    polygon_contacts(r, i, g, x, y, rp, pa, pb, nv, plo, phi, gmeta, gshape,
+                                     gstart, gflat, pbuf, ro, n_ro[g])
     began_rr = np.zeros(R, dtype=np.int64)
     began_ro = np.zeros(R, dtype=np.int64)
     now = np.zeros(R, dtype=np.int64)
