@@ -27,7 +27,6 @@ from robosquad.sweep import (
     run_batch,
     run_sweep,
     summarize,
-    warm_kernels,
 )
 
 D = "sensing.robot.distance_variance"
@@ -221,8 +220,11 @@ def test_batch_size_and_worker_count_split_groups():
 
 def test_kernels_are_warmed_once_per_set_of_laws_before_a_pool_starts(monkeypatch):
     """One two-tick replica per set of control laws, in the parent, for a local pool
-    only; a batch that fails there is left to its worker to report."""
-    import robosquad.sweep.run as sweep_run
+    only (and once per pool); a batch that fails there is left to its worker to report."""
+    from concurrent.futures import Future
+
+    import robosquad.study.run as study_run
+    from robosquad.study import LocalExecutor, make_executor, warm_kernels
 
     sw = load_sweep({"base": column_base(20), "grid": {D: [0.0, 0.01]}, "replicates": 3,
                      "batch_size": 2})
@@ -234,15 +236,26 @@ def test_kernels_are_warmed_once_per_set_of_laws_before_a_pool_starts(monkeypatc
         calls.append((scenario["controller"].get("law"), list(seeds), steps))
         raise RuntimeError("a scenario the engine refuses")
 
-    monkeypatch.setattr(sweep_run, "simulate_batch", fake)
-    assert warm_kernels(batches, "inline", 2) == 0 and warm_kernels(batches, "local", 1) == 0
-    assert calls == []
+    monkeypatch.setattr(study_run, "simulate_batch", fake)
+    # one worker runs in this process: no pool, nothing warmed ahead
+    assert not isinstance(make_executor("local", 1), LocalExecutor)
     other = make_batches(sw)[0]
     other.scenario = {**other.scenario, "controller": {**other.scenario["controller"],
                                                        "law": "consensus"}}
-    assert warm_kernels([*batches, other], "local", 2) == 2
+
+    class Pool:  # a pool that runs nothing: what the executor sends before it
+        def submit(self, fn, batch):
+            done: Future = Future()
+            done.set_result([])
+            return done
+
+    ex = LocalExecutor(2)
+    ex._pool = Pool()  # type: ignore[assignment]
+    assert len(list(ex.run(batches))) == 3
+    assert len(list(ex.run([*batches, other]))) == 4  # the first set of laws not again
     assert calls == [(batches[0].scenario["controller"].get("law"),
                       [batches[0].runs[0]["seed"]], 2), ("consensus", [other.runs[0]["seed"]], 2)]
+    assert warm_kernels([*batches, other]) == 2 and len(calls) == 4
 
 
 # --------------------------------------------------------------------------- store, results

@@ -30,7 +30,6 @@ from ..sweep import (
     make_executor,
     parse_spec,
     split_params,
-    warm_kernels,
 )
 from .figure import METRICS, FigurePlan, FigureRuns
 
@@ -143,7 +142,6 @@ def run_plan_sets(
         progress(0, total)
     if batches:
         done = 0
-        warm_kernels(batches, executor, nw if workers is None else workers)
         ex = make_executor(executor, nw if executor == "dask" else workers, scheduler)
         with ex:
             for _b, got in ex.run(batches):

@@ -44,6 +44,7 @@ from .run import (
     default_workers,
     make_executor,
     run_batch,
+    warm_kernels,
 )
 from .spec import NAME, PATH, load_base, override_problem, parse_spec, read_spec, scenario_ref
 from .store import DB_NAME, FIXED_COLUMNS, ResultStore, read_runs, write_tables
@@ -83,6 +84,7 @@ __all__ = [
     "read_runs",
     "read_spec",
     "run_batch",
+    "warm_kernels",
     "scenario_ref",
     "split_params",
     "write_csv",

@@ -8,6 +8,7 @@ the same numbers.
 
 from __future__ import annotations
 
+import json
 import multiprocessing as mp
 import os
 import signal
@@ -27,6 +28,7 @@ __all__ = [
     "default_workers",
     "make_executor",
     "run_batch",
+    "warm_kernels",
 ]
 
 
@@ -47,6 +49,37 @@ def run_batch(batch: Batch) -> list[dict[str, Any]]:
             row["formation"] = res.formation
         rows.append(row)
     return rows
+
+
+def _laws(scenario: dict) -> str:
+    """Which control laws a batch's scenario (plain data) runs: what decides the
+    compiled kernels its ticks need."""
+    laws = {str((scenario.get("controller") or {}).get("law"))}
+    laws |= {str(r.get("law")) for r in scenario.get("robots", []) if r.get("law")}
+    return json.dumps(sorted(laws))
+
+
+def warm_kernels(batches: Sequence[Batch], seen: set[str] | None = None) -> int:
+    """One replica of two ticks, metrics included, of one batch per set of control laws
+    not in ``seen`` (which it extends), in this process. That compiles the kernels the
+    batches need into numba's cache on disk, once, or loads them when the cache holds
+    them (a fraction of a second); a pool's workers then load them, where with an empty
+    or outdated cache (a fresh install, an engine change) every worker would compile
+    the same kernels at once, tens of seconds of CPU each. A batch that fails here is
+    left to fail in its worker, which reports it. Returns how many batches were tried."""
+    seen = set() if seen is None else seen
+    tried = 0
+    for b in batches:
+        key = _laws(b.scenario)
+        if key in seen or not b.runs:
+            continue
+        seen.add(key)
+        tried += 1
+        try:
+            simulate_batch(b.scenario, [b.runs[0]["seed"]], steps=2)
+        except Exception:  # noqa: BLE001 - only a warm-up: the batch's own run reports it
+            pass
+    return tried
 
 
 def default_workers() -> int:
@@ -115,13 +148,16 @@ class InlineExecutor:
 
 
 class LocalExecutor:
-    """A pool of ``workers`` processes (spawned fresh, so no state leaks from the parent)."""
+    """A pool of ``workers`` processes (spawned fresh, so no state leaks from the parent).
+    Before it sends a batch whose control laws it has not run yet, it compiles their
+    kernels here (:func:`warm_kernels`), so that the workers load them once compiled."""
 
     name = "local"
 
     def __init__(self, workers: int | None = None):
         self.workers = workers or default_workers()
         self._pool: ProcessPoolExecutor | None = None
+        self._warm: set[str] = set()  # the sets of control laws warmed
 
     def __enter__(self) -> LocalExecutor:
         self._pool = ProcessPoolExecutor(
@@ -147,6 +183,7 @@ class LocalExecutor:
 
     def run(self, batches: Sequence[Batch]) -> Iterator[tuple[Batch, list[dict[str, Any]]]]:
         assert self._pool is not None, "use the executor as a context manager"
+        warm_kernels(batches, self._warm)
         # keep a bounded number of batches in flight so an interrupt wastes little
         pending: dict[Future, Batch] = {}
         it = iter(batches)

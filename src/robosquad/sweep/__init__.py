@@ -31,7 +31,7 @@ from ..study import (
 )
 from .plan import SweepPlan, describe_plan, make_batches, plan_sweep
 from .report import export_csv, export_parquet, flat_rows, summarize
-from .run import SweepOutcome, run_sweep, warm_kernels
+from .run import SweepOutcome, run_sweep
 from .spec import ExpandedSweep, SweepError, SweepSpec, expand, load_sweep, parse_spec
 
 __all__ = [
@@ -69,5 +69,4 @@ __all__ = [
     "split_params",
     "run_sweep",
     "summarize",
-    "warm_kernels",
 ]
