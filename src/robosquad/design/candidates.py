@@ -23,6 +23,11 @@ from typing import Any
 
 import numpy as np
 
+#: the sensing noise the design's models read: the scenario fields of the robot
+#: sensor's distance and bearing variances (m^2, rad^2)
+NOISE_D = "sensing.robot.distance_variance"
+NOISE_A = "sensing.robot.angle_variance"
+
 #: a follow graph on slot indices: ``graph[k]`` = sorted leader indices of robot k
 Graph = tuple[tuple[int, ...], ...]
 

@@ -11,6 +11,8 @@ import numpy as np
 
 from ..scenario.templates import THESIS_GROUPS, TemplateError, follow_graph, shape_slots
 from .candidates import (
+    NOISE_A,
+    NOISE_D,
     DesignError,
     Formation,
     Graph,
@@ -33,7 +35,7 @@ from .predict import (
     predicted_error,
     ranked_error,
 )
-from .validate import NOISE_A, NOISE_D, leader_path, simulate_candidates
+from .validate import leader_path, simulate_candidates
 
 #: the ranking models ``Options.model`` names
 MODELS = ("auto", "loop", "noise")

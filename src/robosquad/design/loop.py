@@ -51,10 +51,8 @@ from typing import Any
 
 import numpy as np
 
-from .candidates import DesignError, Formation, Graph
+from .candidates import NOISE_A, NOISE_D, DesignError, Formation, Graph
 
-NOISE_D = "sensing.robot.distance_variance"
-NOISE_A = "sensing.robot.angle_variance"
 #: the state of a robot in the linear model: error along, across, heading, speed
 #: deviation of its last tick, and its across error one tick before (the metric frame)
 _EX, _EY, _TH, _DV, _EYP = range(5)

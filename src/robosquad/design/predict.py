@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .candidates import Formation, Graph, depths
+from .candidates import NOISE_A, NOISE_D, Formation, Graph, depths
 
 
 @dataclass(frozen=True)
@@ -89,8 +89,8 @@ def slot_variances(
     """``(n, 2)`` predicted variance of each robot's error from its slot, along and
     across the direction of motion, relative to the group centroid."""
     n = form.n
-    var_d = float(noise.get("sensing.robot.distance_variance", 0.0))
-    var_a = float(noise.get("sensing.robot.angle_variance", 0.0))
+    var_d = float(noise.get(NOISE_D, 0.0))
+    var_a = float(noise.get(NOISE_A, 0.0))
     W = np.zeros((n, n))
     D = np.zeros((n, 2))
     for i, leaders in enumerate(graph):
@@ -113,8 +113,8 @@ def fresh_noise(form: Formation, graph: Graph, noise: Mapping[str, float],
                 coeffs: Coefficients = COEFFICIENTS) -> np.ndarray:
     """``(n, 2)`` the variance of each robot's fresh aim-point noise (``D`` of the model),
     along and across the direction of motion: ``(1/k^2) sum_j S_ij`` over its leaders."""
-    var_d = float(noise.get("sensing.robot.distance_variance", 0.0))
-    var_a = float(noise.get("sensing.robot.angle_variance", 0.0))
+    var_d = float(noise.get(NOISE_D, 0.0))
+    var_a = float(noise.get(NOISE_A, 0.0))
     D = np.zeros((form.n, 2))
     for i, leaders in enumerate(graph):
         k = len(leaders)

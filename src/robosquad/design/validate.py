@@ -17,10 +17,7 @@ import numpy as np
 from ..api import simulate_batch
 from ..scenario.paths import THESIS_PATHS, expand_path, path_duration
 from ..scenario.templates import TemplateError, build_robots
-from .candidates import DesignError, Formation, Graph
-
-NOISE_D = "sensing.robot.distance_variance"
-NOISE_A = "sensing.robot.angle_variance"
+from .candidates import NOISE_A, NOISE_D, DesignError, Formation, Graph
 
 
 def leader_path(form: Formation, path: str | None) -> dict[str, Any]:
