@@ -278,8 +278,9 @@ def _control(model: Model, s: State, percepts: Percepts
         if value.shape != (R, N, 2):
             raise ControllerError(f"law {law.name!r}", f"command of shape {value.shape}, "
                                   f"expected {(R, N, 2)}")
-        # a law of every robot: its rows by slices (the same copies, without the gathers)
-        every = law.robots.size == N and bool((law.robots == np.arange(N)).all())
+        # a law of every robot (its robots are distinct indices below N, so N of them
+        # are all): its rows by slices (the same copies, without the gathers)
+        every = law.robots.size == N
         robots = slice(None) if every else law.robots
         rows = value[:, robots]
         if not np.isfinite(rows).all():
