@@ -39,22 +39,25 @@ def _summary(path: Path) -> str:
     return text.splitlines()[0] if text else ""
 
 
-def list_examples() -> list[Example]:
-    """Every shipped example, sorted by name."""
+def _example_files() -> list[Path]:
     root = examples_dir()
     if not root.is_dir():
         return []
-    return [
-        Example(p.stem, p, _summary(p))
-        for p in sorted(root.iterdir())
-        if p.suffix in (".yaml", ".yml") and p.is_file()
-    ]
+    return [p for p in sorted(root.iterdir()) if p.suffix in (".yaml", ".yml") and p.is_file()]
+
+
+def list_examples() -> list[Example]:
+    """Every shipped example, sorted by name."""
+    return [Example(p.stem, p, _summary(p)) for p in _example_files()]
 
 
 def example_path(name: str) -> Path | None:
-    """The path of the example called ``name`` (with or without ``.yaml``), or None."""
+    """The path of the example called ``name`` (with or without ``.yaml``), or None.
+
+    Matched against the folder's listing, never joined onto it, so a name with a path in
+    it finds nothing; and no file is parsed (a run names its example on every start)."""
     stem = name[:-5] if name.endswith(".yaml") else name
-    for ex in list_examples():
-        if ex.name == stem:
-            return ex.path
+    for path in _example_files():
+        if path.stem == stem:
+            return path
     return None

@@ -13,13 +13,21 @@ from ..scenario.model import Scenario
 from ..scenario.paths import path_points
 
 
-def _pyplot():
-    import matplotlib
+def _new_figure(width: float, height: float):
+    """A figure drawn by Agg, made without pyplot: nothing here needs its global figure
+    registry, and not importing it saves a start-up cost on every run."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    fig = Figure(figsize=(width, height), dpi=110)
+    # narrow fixed margins; the tight bounding box at saving keeps the labels in view
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.07, top=0.95)
+    return fig, fig.add_subplot()
 
-    return plt
+
+def _save(fig, path: Path) -> None:
+    # the tight bounding box crops the margins itself: a tight_layout pass before it
+    # would lay every tick label out once more for the same picture
+    fig.savefig(path, format="png", bbox_inches="tight")
 
 
 def _polygons(sc: Scenario) -> list[np.ndarray]:
@@ -29,11 +37,12 @@ def _polygons(sc: Scenario) -> list[np.ndarray]:
 
 
 def _colors(n: int):
-    plt = _pyplot()
+    from matplotlib import colormaps
+
     if n <= 10:
-        cmap = plt.get_cmap("tab10")
+        cmap = colormaps["tab10"]
         return [cmap(k) for k in range(n)]
-    cmap = plt.get_cmap("viridis")
+    cmap = colormaps["viridis"]
     return [cmap(k / max(1, n - 1)) for k in range(n)]
 
 
@@ -192,7 +201,7 @@ def extent(sc: Scenario, pts: np.ndarray, margin: float = 1.0,
 def _figure(box: tuple[float, ...], width: float, lo: float, hi: float):
     x0, y0, x1, y1 = box
     h = float(np.clip(width * (y1 - y0) / max(x1 - x0, 1e-6), lo, hi))
-    return _pyplot().subplots(figsize=(width, h), dpi=110)
+    return _new_figure(width, h)
 
 
 def _fit(ax, box: tuple[float, ...]) -> None:
@@ -227,7 +236,6 @@ def save_snapshot(
     """Obstacles, leader paths, robot tracks and the robots at a few steps, one picture.
     Goal leaders' ``routes`` (``Result.routes``: the first plans and each replan) are
     drawn as planned; without them, the plans at the start."""
-    plt = _pyplot()
     T = trajectory.shape[0] - 1
     n = trajectory.shape[1]
     if steps is None:
@@ -275,14 +283,11 @@ def save_snapshot(
     ax.set_ylabel("y (m)")
     ax.grid(True, lw=0.3, alpha=0.5)
     ax.set_title(title or sc.name, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, format="png", bbox_inches="tight")
-    plt.close(fig)
+    _save(fig, path)
 
 
 def save_layout(path: Path, sc: Scenario, title: str = "") -> None:
     """The initial poses with arrows from each follower to each of its leaders."""
-    plt = _pyplot()
     n = len(sc.robots)
     pose = np.array([[r.pose[0], r.pose[1], math.radians(r.pose[2])] for r in sc.robots])
     radii = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
@@ -324,6 +329,4 @@ def save_layout(path: Path, sc: Scenario, title: str = "") -> None:
         title or f"{sc.name}: initial layout (red: group leaders; arrows: follower -> leader)",
         fontsize=9,
     )
-    fig.tight_layout()
-    fig.savefig(path, format="png", bbox_inches="tight")
-    plt.close(fig)
+    _save(fig, path)
