@@ -13,18 +13,26 @@ would otherwise compile the callee once more for every distinct constant argumen
 (``normal_pair(keys, g, 1, 0, tick, 0)`` and ``normal_pair(keys, g, 2, 0, tick, 0)``
 were two compilations of the same function, five in all for one tick), which
 costs compile time on a first run and gives the same arithmetic.
+
+Two more points cut the compile of a first run and change no instruction of what
+runs: numba's inlining copies less (:func:`_inline_ir`), and a tick's outer loop is
+optimised by LLVM before the stages it calls are linked in (``link_last``,
+:class:`_LinkedLast`), not once more together with them.
 """
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
-from numba.core import registry
+from numba.core import codegen, compiler, compiler_machinery, inline_closurecall, ir, registry
 from numba.core import types as nbt
+from numba.core.typed_passes import AnnotateTypes
 
 #: numba's ``types.unliteral`` (untyped): ``Literal[int](1)`` -> ``int64``, others as they are
 _plain: Callable[[Any], Any] = nbt.unliteral
@@ -39,6 +47,121 @@ DIGEST = hashlib.sha256(b"".join((_HERE / f).read_bytes() for f in SOURCES)).hex
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+# --------------------------------------------------------------------------- inlining
+# numba inlines an ``inline="always"`` function by deep-copying the callee's IR twice,
+# one block at a time; each block's copy copies the function's whole variable scope
+# again (every variable of the callee, its own inlined callees' included), so that
+# inlining cost as the callee's blocks times its variables: about a third of the
+# compile of the fused tick. While it inlines, a scope is copied as a new mapping of
+# the same variables instead (what the inlining reads of it: their names and places;
+# the blocks' own variables are copied as before), and the IR it builds is the same.
+_ir: Any = ir
+_SCOPE_FIELDS = {"parent", "loc", "localvars", "redefined", "var_redefinitions"}
+_inlining = [0]
+_reconstruct: Callable[..., Any] = copy._reconstruct  # type: ignore[attr-defined]
+
+
+def _scope_copy(self: Any, memo: dict[int, Any]) -> Any:
+    if set(vars(self)) != _SCOPE_FIELDS:  # not the scope this was written for
+        return _reconstruct(self, memo, *self.__reduce_ex__(4))
+    out = _ir.Scope.__new__(_ir.Scope)
+    memo[id(self)] = out
+    out.parent = self.parent
+    out.loc = self.loc
+    out.localvars = _ir.VarMap()
+    out.localvars._con = dict(self.localvars._con)
+    out.redefined = copy.copy(self.redefined)
+    out.var_redefinitions = copy.deepcopy(self.var_redefinitions, memo)
+    return out
+
+
+@contextmanager
+def _light_scopes() -> Iterator[None]:
+    """Scopes copied by :func:`_scope_copy` while the block runs (nested: inlining
+    compiles a callee, which inlines its own callees)."""
+    if not _inlining[0]:
+        _ir.Scope.__deepcopy__ = _scope_copy
+    _inlining[0] += 1
+    try:
+        yield
+    finally:
+        _inlining[0] -= 1
+        if not _inlining[0]:
+            del _ir.Scope.__deepcopy__
+
+
+_worker: Any = inline_closurecall.InlineWorker
+_numba_inline_ir: Callable[..., Any] | None = getattr(_worker, "inline_ir", None)
+
+
+def _inline_ir(self: Any, *args: Any, **kwargs: Any) -> Any:
+    """numba's ``InlineWorker.inline_ir``, its scopes copied lightly."""
+    assert _numba_inline_ir is not None
+    with _light_scopes():
+        return _numba_inline_ir(self, *args, **kwargs)
+
+
+# only where numba is as this was written for (0.68): its scopes copied by default
+if _numba_inline_ir is not None and not hasattr(_ir.Scope, "__deepcopy__"):
+    _worker.inline_ir = _inline_ir
+
+
+# --------------------------------------------------------------------------- linking
+_JITCodeLibrary: Any = codegen.JITCodeLibrary
+_AnalysisPass: Any = compiler_machinery.AnalysisPass
+_CompilerBase: Any = compiler.CompilerBase
+_passes: Any = compiler.DefaultPassBuilder
+_register: Any = compiler_machinery.register_pass
+
+
+class _LinkedLast(_JITCodeLibrary):  # type: ignore[misc]
+    """A code library that LLVM optimises before the libraries it calls are linked in.
+
+    numba links every compiled callee into the caller's module and optimises the
+    whole again, so a tick's outer loop optimised once more the block function and
+    the contacts it calls (about 4 s of CPU on a first run). The outer loop calls
+    them once a block or a tick, where inlining gains nothing: its own code is
+    optimised alone, then the callees' already optimised code is linked in."""
+
+    def finalize(self) -> None:
+        me: Any = self
+        me._later = list(dict.fromkeys(me._linking_libraries))
+        me._linking_libraries = []
+        super().finalize()
+
+    def _optimize_final_module(self) -> None:
+        super()._optimize_final_module()
+        for library in self._later:
+            self._reload_init.update(library._reload_init)
+            self._final_module.link_in(library._get_module_for_linking(), preserve=True)
+
+
+@_register(mutates_CFG=False, analysis_only=True)
+class _OwnLibrary(_AnalysisPass):  # type: ignore[misc]
+    """Gives the function being compiled a :class:`_LinkedLast` library."""
+
+    _name = "robosquad_linked_last"
+
+    def __init__(self) -> None:
+        _AnalysisPass.__init__(self)
+
+    def run_pass(self, state: Any) -> bool:
+        if state.library is None:
+            state.library = _LinkedLast(state.targetctx.codegen(), state.func_id.func_qualname)
+            state.library.enable_object_caching()
+        return False
+
+
+class _LinkLast(_CompilerBase):  # type: ignore[misc]
+    """numba's nopython pipeline, the code in a :class:`_LinkedLast` library."""
+
+    def define_pipelines(self) -> list[Any]:
+        pm = _passes.define_nopython_pipeline(self.state)
+        pm.add_pass_after(_OwnLibrary, AnnotateTypes)
+        pm.finalize()
+        return [pm]
+
+
 class Dispatcher(registry.CPUDispatcher):
     """numba's CPU dispatcher, typing a call from compiled code by its arguments' plain
     types (``int64``, not ``Literal[int](1)``): one compilation per callee and
@@ -50,9 +173,13 @@ class Dispatcher(registry.CPUDispatcher):
 
 
 def _compiled(fn: F, options: dict[str, Any]) -> F:
-    """``numba.njit(cache=True, **options)(fn)``, by :class:`Dispatcher`."""
+    """``numba.njit(cache=True, **options)(fn)``, by :class:`Dispatcher`; with
+    ``link_last=True``, its callees linked in after LLVM optimised it
+    (:class:`_LinkedLast`: for a loop that calls compiled stages, not for a stage)."""
+    link_last = options.pop("link_last", False)
     d = Dispatcher(py_func=fn, locals={},
-                   targetoptions={"nopython": True, "boundscheck": None, **options})
+                   targetoptions={"nopython": True, "boundscheck": None, **options},
+                   pipeline_class=_LinkLast if link_last else compiler.Compiler)
     d.enable_caching()
     return cast(F, d)
 

@@ -796,7 +796,7 @@ def kernels(parallel: bool = False) -> dict[str, Callable[..., Any]]:
     if parallel not in _CACHE:
         names = _with_contacts(dict(globals()), parallel)
         tag = ("parallel_" if parallel else "serial_") + DIGEST
-        _CACHE[parallel] = {k: rebound(f, names, tag, parallel=parallel)
+        _CACHE[parallel] = {k: rebound(f, names, tag, parallel=parallel, link_last=True)
                             for k, f in _OUTER.items()}
         _CACHE[parallel]["contacts"] = names["contacts"]
     return _CACHE[parallel]
@@ -822,7 +822,7 @@ def _around(offer: Fused, kind: str, parallel: bool) -> Callable[..., Any]:
         tag = f"{offer.key}_{DIGEST}"
         names[block_name] = rebound(block_src, names, tag, _nrt=False)
         _AROUND[key] = rebound(outer_src, names, ("parallel_" if parallel else "serial_") + tag,
-                               parallel=parallel)
+                               parallel=parallel, link_last=True)
     return _AROUND[key]
 
 
