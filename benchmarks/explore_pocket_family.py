@@ -2,7 +2,8 @@
 "Exploring").
 
     python benchmarks/explore_pocket_family.py [--set KEY=VALUE ...] [NAME ...]
-    python benchmarks/explore_pocket_family.py --drawn N [--seed S] [--set KEY=VALUE ...]
+    python benchmarks/explore_pocket_family.py --drawn N [--seed S[,S...]] [--set KEY=VALUE ...]
+    python benchmarks/explore_pocket_family.py --oracle X
 
 ``goal_grid9_pocket`` (a 3 x 3 grid, ``known: none``, a dead-end pocket before a wall with
 one passage) and variants of it: the passage narrower or lower, the pocket moved 0.4 m
@@ -18,10 +19,20 @@ alone and not its neighbours is tuned to that map; this is the check.
 ``--set robots.0.path.slow_down.distance=1.5``.
 
 ``--drawn N [--seed S]`` runs N maps drawn at random instead (numpy's generator seeded
-with S, default 0): the pocket moved by dx in [-1, 1.5] m and dy in [-0.6, 0.6] m, its back
-wall moved by [0, 1.5] m, the passage [2.8, 4.2] m wide starting at y in [2.5, 5], the
-grid's spacing in [0.8, 0.9] m. The nine named maps have been looked at while designing
-the exploring rules; drawn maps have not, so they check a rule chosen on the nine.
+with S, default 0; ``--seed 0,1,2`` runs N maps for each seed): the pocket moved by dx
+in [-1, 1.5] m and dy in [-0.6, 0.6] m, its back wall moved by [0, 1.5] m, the passage
+[2.8, 4.2] m wide starting at y in [2.5, 5], the grid's spacing in [0.8, 0.9] m. The nine
+named maps have been looked at while designing the exploring rules; drawn maps have not
+(seeds 0 to 2 have now, in docs/model.md), so they check a rule chosen on the nine.
+The last line counts the maps reached and those on which the formation was lost.
+
+``--oracle X`` bounds what an exploring rule can win on the shipped map: the leader first
+goes straight to ``(X, 0)`` and then on to its goal, knowing the whole map from the start
+(``narrow: false``, so the group does not form a column for the pocket). Exploring, the
+group first sees the pocket's back wall with its leader at (11.63, 0), and no rule can
+leave the straight line before; X up to 11.2 (nearer, the goal lies within the group's
+clearance of the back wall) gives about the time of a leader that learns the whole map
+at that moment, under the same following, slowing and waiting rules.
 """
 
 from __future__ import annotations
@@ -78,10 +89,23 @@ def reached(sc: Any) -> tuple[Any, float]:
     return rec, float(hit[0] * sc.simulation.dt) if hit.size else math.inf
 
 
-def row(name: str, sc: Any, changes: dict[str, Any] | None = None) -> float:
+def oracle(x: float) -> Any:
+    """The shipped pocket map, known, its leader sent first to ``(x, 0)``."""
+    path = example_path("goal_grid9_pocket")
+    assert path is not None
+    doc = yaml.safe_load(path.read_text())
+    doc["robots"][0]["path"] = {"goal": [{"to": [x, 0.0], "speed": 0.3},
+                                         {"to": [30.0, 0.0], "speed": 0.3}],
+                                "known": "all", "narrow": False}
+    return rs.load_scenario(doc)
+
+
+def row(name: str, sc: Any, changes: dict[str, Any] | None = None,
+        t_known: float | None = None) -> tuple[float, bool]:
     if changes:
         sc = rs.with_overrides(sc, changes)
-    _, t_known = reached(rs.with_overrides(sc, {"robots.0.path.known": "all"}))
+    if t_known is None:
+        _, t_known = reached(rs.with_overrides(sc, {"robots.0.path.known": "all"}))
     rec, t = reached(sc)
     followers = np.array([bool(r.follow) for r in sc.robots])
     lost = formation_lost(rec.sees_leader[:, 0], followers, sc.simulation.dt,
@@ -91,10 +115,10 @@ def row(name: str, sc: Any, changes: dict[str, Any] | None = None) -> float:
     print(f"| {name} | {t_known:.1f} s | {shown} | {ratio:.2f} x | "
           f"{int(rec.collisions_obstacle.sum())} / {int(rec.collisions_robot.sum())} | "
           f"{'never' if lost is None else f'{lost:.1f} s'} |", flush=True)
-    return ratio
+    return ratio, lost is not None
 
 
-def drawn(n: int, seed: int) -> dict[str, dict[str, Any]]:
+def drawn(n: int, seed: int, label: str = "") -> dict[str, dict[str, Any]]:
     """``n`` pocket maps drawn at random (the ranges of the module's docstring)."""
     rng = np.random.default_rng(seed)
     out = {}
@@ -104,8 +128,9 @@ def drawn(n: int, seed: int) -> dict[str, dict[str, Any]]:
         ch = {"dx": float(rng.uniform(-1.0, 1.5)), "dy": float(rng.uniform(-0.6, 0.6)),
               "depth": float(rng.uniform(0.0, 1.5)), "passage": (lo, lo + wide),
               "spacing": float(rng.uniform(0.8, 0.9))}
-        name = (f"drawn {k}: dx {ch['dx']:+.2f}, dy {ch['dy']:+.2f}, depth {ch['depth']:.2f}, "
-                f"passage {lo:.2f}-{lo + wide:.2f}, spacing {ch['spacing']:.2f}")
+        name = (f"drawn {label}{k}: dx {ch['dx']:+.2f}, dy {ch['dy']:+.2f}, "
+                f"depth {ch['depth']:.2f}, passage {lo:.2f}-{lo + wide:.2f}, "
+                f"spacing {ch['spacing']:.2f}")
         out[name] = ch
     return out
 
@@ -114,7 +139,7 @@ def main(args: list[str]) -> None:
     changes: dict[str, Any] = {}
     names: list[str] = []
     variants = dict(VARIANTS)
-    n_drawn, seed = 0, 0
+    n_drawn, seeds, at = 0, [0], None
     it = iter(args)
     for a in it:
         if a == "--set":
@@ -122,15 +147,24 @@ def main(args: list[str]) -> None:
             if not sep or not key:
                 sys.exit("--set: expected KEY=VALUE")
             changes[key] = yaml.safe_load(value)
-        elif a in ("--drawn", "--seed"):
+        elif a == "--drawn":
             v = next(it, "")
-            if not v.isdigit() or (a == "--drawn" and not 1 <= int(v) <= 100):
-                sys.exit(f"{a}: expected a whole number" + (" from 1 to 100"
-                                                             if a == "--drawn" else ""))
-            if a == "--drawn":
-                n_drawn = int(v)
-            else:
-                seed = int(v)
+            if not v.isdigit() or not 1 <= int(v) <= 100:
+                sys.exit("--drawn: expected a whole number from 1 to 100")
+            n_drawn = int(v)
+        elif a == "--seed":
+            v = next(it, "").split(",")
+            if not all(x.isdigit() for x in v) or not 1 <= len(v) <= 20:
+                sys.exit("--seed: expected whole numbers, comma-separated (at most 20)")
+            seeds = [int(x) for x in v]
+        elif a == "--oracle":
+            v = next(it, "")
+            try:
+                at = float(v)
+            except ValueError:
+                sys.exit("--oracle: expected the x coordinate of the first goal, m")
+            if not 0.0 < at < 12.0:
+                sys.exit("--oracle: expected an x between 0 and 12 m (inside the pocket)")
         elif a not in VARIANTS and a != "goal_grid6_explore":
             sys.exit(f"unknown map {a!r}; expected some of {[*VARIANTS, 'goal_grid6_explore']}")
         else:
@@ -140,21 +174,34 @@ def main(args: list[str]) -> None:
     print("| map | known map | exploring | ratio | collisions (obstacle / robot) "
           "| formation lost |")
     print("|---|---|---|---|---|---|")
-    ratios = []
+    out = []
+    if at is not None:
+        _, t_known = reached(rs.with_overrides(pocket(), {"robots.0.path.known": "all"}))
+        try:
+            sc = oracle(at)
+        except rs.ScenarioError as exc:
+            sys.exit(f"--oracle {at:g}: {exc}")
+        out.append(row(f"known from the start, first to ({at:g}, 0)", sc, changes, t_known))
+        names = ["-"]
     if n_drawn:
-        variants = drawn(n_drawn, seed)
+        variants = {}
+        for sd in seeds:
+            variants.update(drawn(n_drawn, sd, f"{sd}." if len(seeds) > 1 else ""))
         names = names or list(variants)
     for name in names or [*VARIANTS, "goal_grid6_explore"]:
+        if name == "-":
+            continue
         if name == "goal_grid6_explore":
-            ratios.append(row(name, rs.load_scenario(example_path(name)), changes))
+            out.append(row(name, rs.load_scenario(example_path(name)), changes))
         else:
-            ratios.append(row(name, pocket(**variants[name]), changes))
-    done = [r for r in ratios if math.isfinite(r)]
+            out.append(row(name, pocket(**variants[name]), changes))
+    done = [r for r, _ in out if math.isfinite(r)]
+    lost = sum(1 for _, x in out if x)
     if done:
-        print(f"\nreached {len(done)} of {len(ratios)}; ratio mean {np.mean(done):.2f} x, "
-              f"largest {max(done):.2f} x")
+        print(f"\nreached {len(done)} of {len(out)}; ratio mean {np.mean(done):.2f} x, "
+              f"largest {max(done):.2f} x; formation lost on {lost} of {len(out)}")
     else:
-        print(f"\nreached 0 of {len(ratios)}")
+        print(f"\nreached 0 of {len(out)}; formation lost on {lost} of {len(out)}")
 
 
 if __name__ == "__main__":

@@ -4,6 +4,7 @@ waits for followers far behind; engine and reference agree while it does."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -72,6 +73,21 @@ def test_a_waypoint_passed_beside_it_is_skipped_never_the_goal():
     assert not s.passed(4.7, 0.5, p, 0)  # not yet beyond it
     assert not s.passed(5.3, s.clearance + 0.1, p, 0)  # too far from it
     assert not s.passed(10.3, 0.0, p, 1)  # the last goal is never skipped
+    # nor when the way on to the next waypoint cuts an obstacle the leader knows (it
+    # would head through it, into a wall's end): a square across the leg, 0.2 m wide
+    square = np.array([[7.0, -0.1], [7.2, -0.1], [7.2, 0.6], [7.0, 0.6]])
+    aside = np.array([[7.0, 4.0], [7.2, 4.0], [7.2, 4.6], [7.0, 4.6]])
+    s2 = dataclasses.replace(s, polygons=(square, aside))
+    assert s2.passed(5.3, 0.5, p, 0)  # knowing neither: skipped
+    assert s2.passed(5.3, 0.5, p, 0, frozenset({1}))  # the one it knows is off the way
+    assert not s2.passed(5.3, 0.5, p, 0, frozenset({0}))
+    # the leader keeps its own clearance (the group's less the footprint's offset)
+    own = s2.clearance - abs(s2.offset)
+    above = np.array([[6.0, own + 0.05], [6.2, own + 0.05], [6.2, 3.0], [6.0, 3.0]])
+    s3 = dataclasses.replace(s, polygons=(above,))
+    assert s3.passed(5.3, 0.0, p, 0, frozenset({0}))  # its way on runs along y = 0
+    s4 = dataclasses.replace(s3, polygons=(above - [0.0, 0.1],))
+    assert not s4.passed(5.3, 0.0, p, 0, frozenset({0}))
     assert turn_error(0, 0, 0.0, (0, 1)) == pytest.approx(math.pi / 2)
     assert turn_error(0, 0, math.pi - 0.1, (1, 0)) == pytest.approx(math.pi - 0.1)
 

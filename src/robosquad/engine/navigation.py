@@ -90,7 +90,7 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                     counts[i] += 3 * copies[0].size
                     b, off = copies[b.level], 0
                     seg_start[r, i] = now
-            if setup.passed(x, y, b.plan, off):  # it would circle that waypoint
+            if setup.passed(x, y, b.plan, off, known[si][r]):  # it would circle that waypoint
                 off += 1
                 seg_start[r, i] = now
             lags = follower_lag(desired[r], info.leader_visible[r] & team.primary_edges,

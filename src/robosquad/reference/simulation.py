@@ -214,7 +214,8 @@ class ReferenceSimulation:
                         nv["plan"] = p
                         st.seg_index = 0
                         st.seg_start = now
-            if setup.passed(st.x, st.y, p, st.seg_index):  # it would circle that waypoint
+            # it would circle that waypoint
+            if setup.passed(st.x, st.y, p, st.seg_index, nv["known"]):
                 st.seg_index += 1
                 st.seg_start = now
             lags = follower_lag(desired, seen_edges, follower_of, setup.followers)

@@ -547,13 +547,17 @@ class GoalSetup:
             return 2
         return int(self.slowed_next(level == 1, lags))
 
-    def passed(self, x: float, y: float, p: Plan, off: int) -> bool:
+    def passed(self, x: float, y: float, p: Plan, off: int,
+               known: frozenset[int] = frozenset()) -> bool:
         """Whether the leader at ``(x, y)`` has passed its next waypoint ``p.points[off]``
         without coming within the goal tolerance of it: it is within the group's
-        clearance of it and beyond it along the leg after it (never the last goal). A
+        clearance of it and beyond it along the leg after it (never the last goal), and
+        its straight way on to the waypoint after keeps its own clearance (the group's
+        less the footprint's offset) from every obstacle it knows (``known``). A
         waypoint planned from inside the grown region, close to an obstacle just learnt,
         may lie where the leader's avoid behavior keeps it from ever reaching; it would
-        circle it."""
+        circle it. Skipped where the way on cuts a wall's end, it would head through
+        the wall instead and be held against it."""
         if off + 1 >= len(p.points) or p.goal_of[off + 1] != p.goal_of[off]:
             return False
         w = p.points[off]
@@ -561,7 +565,14 @@ class GoalSetup:
         dx, dy = x - w[0], y - w[1]
         if math.hypot(dx, dy) > self.clearance:
             return False
-        return dx * (nxt[0] - w[0]) + dy * (nxt[1] - w[1]) > 0.0
+        if dx * (nxt[0] - w[0]) + dy * (nxt[1] - w[1]) <= 0.0:
+            return False
+        if not known:
+            return True
+        own = max(self.clearance - abs(self.offset), 0.0)
+        way = shapely.LineString([(x, y), (float(nxt[0]), float(nxt[1]))])
+        near = shapely.dwithin(_shapes(self.polygons)[sorted(known)], way, own)
+        return not bool(np.any(near))
 
 
 #: a waiting leader's rows ask for no motion (speed 0: it holds, as at its last goal)
