@@ -3,7 +3,8 @@
 Given a formation and the sensor range: :mod:`.candidates` enumerates or searches
 follow graphs and rejects unusable links; they are ranked by a model of how sensing
 noise propagates down a graph (:mod:`.loop`, the following law linearised, on a straight
-path; :mod:`.predict`'s fitted noise model as the screen and on a turning path);
+path; :mod:`.predict`'s fitted noise model as the screen and on a turning path;
+:mod:`.turn`, a noise-free run with noise-reduced wheel bounds, studied on the "8");
 :mod:`.validate` simulates candidates through :mod:`robosquad.api` with common seeds,
 :mod:`.report` and :mod:`.plot` write the results. The models and their measured rank
 correlations: ``docs/design.md``.
@@ -25,6 +26,7 @@ from .predict import (
 )
 from .report import summary, table, write_outputs
 from .source import from_scenario, from_template, resolve
+from .turn import TURN_STUDY, turn_error, turn_prediction, turn_study
 from .validate import (
     calibrate,
     candidate_scenario,
@@ -39,6 +41,7 @@ __all__ = [
     "COEFFICIENTS",
     "LAG_COEFFICIENTS",
     "RANK_MODEL",
+    "TURN_STUDY",
     "Candidate",
     "Coefficients",
     "DesignError",
@@ -69,6 +72,9 @@ __all__ = [
     "summary",
     "table",
     "thesis_sequences",
+    "turn_error",
+    "turn_prediction",
+    "turn_study",
     "usable_leaders",
     "write_outputs",
 ]

@@ -1,0 +1,187 @@
+"""The turn simulation: a model of a follow graph's E_ave on a path that turns.
+
+On the thesis' "8" with the default robot most of a graph's E_ave comes from the wheel
+bound, not from the linear turn distortion: the robots outside a loop need more speed than
+the wheels give, fall behind, and their followers copy the lag. Sensing noise makes this
+worse, because noisy commands spend part of the wheels' budget on turning and the heading
+jitters (``docs/design.md``, "The turn simulation"). The model:
+
+* each follower's *effective wheel bound*: the wheel bound times the fraction of its mean
+  forward progress that the closed-loop model's aim-vector noise leaves it when its aim
+  lies far ahead (:func:`.loop.progress` over :func:`.loop.loop_state`'s covariance),
+  raised to :data:`GAMMA`;
+* one **noise-free** run of the graph on the path through :func:`robosquad.api.simulate_batch`,
+  each robot with its effective bound (a per-robot ``physics.max_wheel_speed``): its E_ave
+  is the deterministic part;
+* plus :data:`RISK_COST` times the worst follower's time mean of the per-tick probability
+  that every one of its leaders is hidden along that run (:func:`sight_risk`).
+
+It draws no random numbers: the prediction is a pure function of the formation, the graph,
+the noise and the path. ``GAMMA`` and ``RISK_COST`` were chosen on development formations
+(``docs/design.md``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .candidates import Formation, Graph
+from .loop import _EX, _EY, _K, _TH, LoopParams, loop_state, progress
+
+#: the exponent on the fraction of progress the noise leaves a saturated follower
+GAMMA = 2.0
+#: metres of predicted E_ave per unit of the worst follower's mean blind probability
+RISK_COST = 3.0
+#: the lowest effective wheel bound, as a fraction of the robot's (a follower whose noise
+#: would leave it no progress at all still moves)
+FLOOR = 0.4
+
+
+def effective_bounds(form: Formation, graph: Graph, noise: Mapping[str, float],
+                     p: LoopParams, gamma: float = GAMMA) -> tuple[np.ndarray, np.ndarray]:
+    """``(n,)`` each robot's effective wheel bound (m/s; the group leader keeps the
+    robot's) and ``(n,)`` its position's standard deviation per axis in the closed-loop
+    model (m)."""
+    st = loop_state(form, graph, noise, p)
+    S, links = st["S"], st["system"]["links"]
+    bound = np.full(form.n, p.max_wheel)
+    far = np.array([2.0 * p.controlled_radius])
+    for i, leaders in enumerate(graph):
+        if not leaders:
+            continue
+        F = np.vstack([links[(i, j)][0] for j in leaders])
+        G = np.vstack([links[(i, j)][1] for j in leaders])
+        cov = F @ S @ F.T + G @ G.T
+        noisy = float(progress(cov, far, p, float(S[_K * i + _TH, _K * i + _TH]))[0])
+        clean = float(progress(np.zeros_like(cov), far, p)[0])
+        frac = max(noisy / clean, 0.0) ** gamma if clean > 0 else 1.0
+        bound[i] = p.max_wheel * max(frac, FLOOR)
+    sd = np.sqrt(np.array([S[_K * i + _EX, _K * i + _EX] + S[_K * i + _EY, _K * i + _EY]
+                           for i in range(form.n)]) / 2.0)
+    return bound, sd
+
+
+def sight_risk(positions: np.ndarray, graph: Graph, sd: np.ndarray, radius: float) -> float:
+    """The worst follower's time mean of the probability, per tick, that every one of its
+    leaders is hidden: a third robot's disc (``radius``) on the line of sight, with each
+    robot's position Gaussian about ``positions`` (``(ticks, n, 2)``) with ``sd`` per axis;
+    the robots and the leaders taken as independent (as :func:`.loop.blind_risk`)."""
+    from scipy.stats import norm
+
+    P = np.asarray(positions, float)
+    ticks, n = P.shape[0], P.shape[1]
+    worst = 0.0
+    for i, leaders in enumerate(graph):
+        if not leaders:
+            continue
+        hidden_all = np.ones(ticks)
+        for j in leaders:
+            ab = P[:, j] - P[:, i]
+            l2 = np.maximum((ab ** 2).sum(axis=1), 1e-12)
+            seen = np.ones(ticks)
+            for k in range(n):
+                if k in (i, j):
+                    continue
+                ak = P[:, k] - P[:, i]
+                t = (ak * ab).sum(axis=1) / l2
+                gap = np.abs(ak[:, 0] * ab[:, 1] - ak[:, 1] * ab[:, 0]) / np.sqrt(l2)
+                s = float(np.sqrt((sd[i] ** 2 + sd[j] ** 2 + sd[k] ** 2) / 2.0)) + 1e-6
+                cover = norm.cdf((radius - gap) / s) - norm.cdf((-radius - gap) / s)
+                seen *= np.where((t > 0.0) & (t < 1.0), 1.0 - cover, 1.0)
+            hidden_all *= 1.0 - seen
+        worst = max(worst, float(hidden_all.mean()))
+    return worst
+
+
+def turn_prediction(form: Formation, graph: Graph, noise: Mapping[str, float],
+                    path: dict[str, Any], p: LoopParams, *, gamma: float = GAMMA,
+                    risk_cost: float = RISK_COST, steps: int | None = None) -> dict[str, float]:
+    """The turn simulation of one graph: ``run`` (E_ave of the noise-free run with the
+    effective bounds, m), ``lost`` (1 if that run loses the formation), ``risk``
+    (:func:`sight_risk` along it) and ``error`` = ``run + risk_cost * risk``."""
+    from ..api import simulate_batch
+    from .validate import candidate_scenario
+
+    bound, sd = effective_bounds(form, graph, noise, p, gamma)
+    sc = candidate_scenario(form, graph, path=path, noise={}, steps=steps)
+    for k, robot in enumerate(sc["robots"]):
+        robot.setdefault("physics", {})["max_wheel_speed"] = float(bound[k])
+    res = simulate_batch(sc, seeds=[0])[0]
+    risk = sight_risk(res.trajectory[:, :, :2], graph, sd, form.diameter / 2.0)
+    run = float(res.metrics["average_formation_error"])
+    return {"run": run, "lost": float(res.metrics["formation_lost"] is not None),
+            "risk": risk, "error": run + risk_cost * risk}
+
+
+def turn_error(form: Formation, graph: Graph, noise: Mapping[str, float],
+               path: dict[str, Any], p: LoopParams, **kw: Any) -> float:
+    """Predicted E_ave (m) of the graph on a turning path (:func:`turn_prediction`)."""
+    return turn_prediction(form, graph, noise, path, p, **kw)["error"]
+
+
+# --------------------------------------------------------------------------- the study
+#: the turn simulation's study (:mod:`.turn`, docs/design.md, "The turn simulation"): its
+#: exponent and risk cost were chosen on :data:`.validate.RANKING`'s training and validation
+#: formations; these three were named, with the rule for adopting it, before any of their runs
+TURN_STUDY: dict[str, Any] = {
+    "held_apart": {
+        "grid 2 x 4": {"template": "grid", "rows": 2, "cols": 4, "spacing": 1.0},
+        "closed line of 7": {"template": "closed-line", "count": 7, "spacing": 1.0},
+        "branched v of 8": {"template": "branched-v", "count": 8, "spacing": 1.0},
+    },
+    "path": "8",
+}
+
+
+def turn_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
+               seeds: Sequence[int] | None = None, path: str = TURN_STUDY["path"],
+               progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Score the turn simulation (:func:`turn_prediction`: ``"turn"``, and its
+    noise-free run alone, ``"turn run"``), the noise model and the closed-loop model on
+    each formation (default: :data:`TURN_STUDY`'s held-apart three) and ``path``:
+    Spearman over all of :func:`.validate.ranking_candidates` and over the better half by simulated
+    E_ave, against the mean over the first 8 of ``seeds`` (default 900-915) and over all
+    of them; the graphs that lose the formation in some seed, the better half's lost runs,
+    and the truth's ceiling at 8 seeds (:func:`.validate.seed_reliability`). About 2 minutes for
+    the default three on two cores."""
+    from .loop import loop_error, loop_params
+    from .predict import COEFFICIENTS, predicted_error
+    from .source import from_template
+    from .validate import (
+        RANKING,
+        _rank_scores,
+        leader_path,
+        ranking_candidates,
+        seed_reliability,
+        simulate_candidates,
+    )
+
+    forms = dict(formations) if formations is not None else dict(TURN_STUDY["held_apart"])
+    seeds = list(range(900, 916)) if seeds is None else list(seeds)
+    noise = RANKING["noise"]
+    out: dict[str, Any] = {}
+    for name, spec in forms.items():
+        form = from_template(spec)
+        graphs = ranking_candidates(form)
+        lp = leader_path(form, path)
+        sims = simulate_candidates(form, graphs, path=lp, noise=noise, seeds=seeds,
+                                   progress=progress)
+        E = np.array([s["per_seed"] for s in sims])
+        params = loop_params(form, lp)
+        turn = [turn_prediction(form, g, noise, lp, params) for g in graphs]
+        preds = {"turn": [t["error"] for t in turn], "turn run": [t["run"] for t in turn],
+                 "noise": [predicted_error(form, g, noise, COEFFICIENTS) for g in graphs],
+                 "loop": [loop_error(form, g, noise, params) for g in graphs]}
+        truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
+        half = np.argsort(truth["8 seeds"], kind="stable")[: (len(graphs) + 1) // 2]
+        out[name] = {
+            "scores": {m: {t: _rank_scores(p, e) for t, e in truth.items()}
+                       for m, p in preds.items()},
+            "lost_graphs": int(sum(s["formation_lost_runs"] > 0 for s in sims)),
+            "lost_runs_better_half": int(sum(sims[k]["formation_lost_runs"] for k in half)),
+            "ceiling_8": seed_reliability(E, sizes=(8,)).get(8),
+        }
+    return out
