@@ -172,14 +172,30 @@ class Dispatcher(registry.CPUDispatcher):
             tuple(_plain(a) for a in args), {k: _plain(v) for k, v in kws.items()})
 
 
+class Inner(Dispatcher):
+    """A :class:`Dispatcher` of a function that only compiled code calls: compiled
+    without the wrappers that let Python call it (numba's ``no_cpython_wrapper`` and
+    ``no_cfunc_wrapper``; their code is a good part of a small function's compile, and
+    all of it for arguments such as tuples of arrays), so a call from Python is
+    refused."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        raise TypeError(f"{self.py_func.__name__} is called by compiled code only")
+
+
 def _compiled(fn: F, options: dict[str, Any]) -> F:
     """``numba.njit(cache=True, **options)(fn)``, by :class:`Dispatcher`; with
     ``link_last=True``, its callees linked in after LLVM optimised it
-    (:class:`_LinkedLast`: for a loop that calls compiled stages, not for a stage)."""
+    (:class:`_LinkedLast`: for a loop that calls compiled stages, not for a stage);
+    with ``inner=True``, callable from compiled code only (:class:`Inner`)."""
+    options = dict(options)
     link_last = options.pop("link_last", False)
-    d = Dispatcher(py_func=fn, locals={},
-                   targetoptions={"nopython": True, "boundscheck": None, **options},
-                   pipeline_class=_LinkLast if link_last else compiler.Compiler)
+    inner = options.pop("inner", False)
+    if inner:
+        options = {**options, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+    d = (Inner if inner else Dispatcher)(
+        py_func=fn, locals={}, targetoptions={"nopython": True, "boundscheck": None, **options},
+        pipeline_class=_LinkLast if link_last else compiler.Compiler)
     d.enable_caching()
     return cast(F, d)
 

@@ -97,6 +97,8 @@ TWO_PI = 2.0 * math.pi
 DENSE_MAX = 32
 
 jit = njit(_nrt=False)
+#: the same, for a function that only compiled code calls (no Python wrappers)
+inner = njit(_nrt=False, inner=True)
 #: per-robot stages, inlined into the block loops (no per-call argument marshalling)
 stage = njit(_nrt=False, inline="always")
 
@@ -125,7 +127,7 @@ def wrap_angle(a):
     return m - math.pi
 
 
-@jit
+@inner
 def norm(x, y):
     """The length of (x, y) as sqrt(x*x + y*y): about 3 ns against about 20 ns for the
     C library's ``hypot``, which guards against an overflow or underflow of the squares
@@ -135,7 +137,7 @@ def norm(x, y):
     return math.sqrt(x * x + y * y)
 
 
-@jit
+@inner
 def bearing(fx, fy):
     """Angle of a robot-frame vector; 0 (straight ahead) for the zero vector."""
     if fx == 0.0 and fy == 0.0:
@@ -143,7 +145,7 @@ def bearing(fx, fy):
     return math.atan2(fy, fx)
 
 
-@jit
+@inner
 def chord_factor(phi):
     """sin(phi/2) / (phi/2), continuous at 0."""
     h = 0.5 * phi
@@ -152,7 +154,7 @@ def chord_factor(phi):
     return math.sin(h) / h
 
 
-@jit
+@inner
 def segment_dist_sq(px, py, ax, ay, bx, by):
     """Squared distance from P to segment AB and its nearest point."""
     ex = bx - ax
@@ -165,7 +167,7 @@ def segment_dist_sq(px, py, ax, ay, bx, by):
     return (px - qx) ** 2 + (py - qy) ** 2, qx, qy
 
 
-@jit
+@inner
 def poly_contains(px, py, pa, pb, k):
     """Even-odd rule for point P in polygon k (sides pa[k, v] -> pb[k, v])."""
     inside = False
@@ -180,7 +182,7 @@ def poly_contains(px, py, pa, pb, k):
     return inside
 
 
-@jit
+@inner
 def poly_nearest(px, py, pa, pb, k, nv):
     """Distance from P to polygon k's boundary (first of equal sides wins) and the point."""
     best = np.inf
@@ -194,12 +196,12 @@ def poly_nearest(px, py, pa, pb, k, nv):
     return math.sqrt(best), qx, qy
 
 
-@jit
+@inner
 def _turn(ux, uy, vx, vy, wx, wy):
     return (vx - ux) * (wy - uy) - (vy - uy) * (wx - ux)
 
 
-@jit
+@inner
 def poly_blocks(px, py, qx, qy, pa, pb, k, nv):
     """Polygon k cuts the segment P-Q (proper crossing of a side) or contains an end."""
     for v in range(nv[k]):
@@ -213,7 +215,7 @@ def poly_blocks(px, py, qx, qy, pa, pb, k, nv):
     return poly_contains(px, py, pa, pb, k) or poly_contains(qx, qy, pa, pb, k)
 
 
-@jit
+@inner
 def poly_candidates(px, py, reach, plo, phi, gmeta, gshape, gstart, gflat, out):
     """Polygons whose bounding box is within ``reach`` of P, in ascending order, into
     ``out``; returns their count. Uses the bucket grid when the reach is covered."""
@@ -245,7 +247,7 @@ def poly_candidates(px, py, reach, plo, phi, gmeta, gshape, gstart, gflat, out):
 
 
 # --------------------------------------------------------------------------- neighbour grid
-@njit()
+@njit(inner=True)
 def build_grid(x, y, cell):
     """Cell grid per replica for neighbour queries (a pure function of positions).
 
@@ -307,7 +309,7 @@ def build_grid(x, y, cell):
     return meta, shape, start, order
 
 
-@jit
+@inner
 def _insertion_sort(a, n):
     for p in range(1, n):
         v = a[p]
@@ -318,7 +320,7 @@ def _insertion_sort(a, n):
         a[q + 1] = v
 
 
-@jit
+@inner
 def cells_box(r, ax, ay, bx, by, meta, shape):
     """Cell index ranges of replica r's grid covering the box [ax, bx] x [ay, by]."""
     x0, y0, h = meta[r, 0], meta[r, 1], meta[r, 2]

@@ -99,7 +99,7 @@ def _claim(typingctx, counter):
 claim = cast(Callable[[np.ndarray], int], _claim)
 
 
-@njit()
+@njit(inner=True)
 def workers(nb_):
     """The workers of a parallel loop over ``nb_`` blocks and their shared block
     counter.
@@ -115,7 +115,7 @@ def workers(nb_):
 
 
 
-@njit()
+@njit(inner=True)
 def scratch(n, K):
     """A block's buffers for n neighbours and their readings (with K polygons):
     neighbour ids, then reading keys, distances, bearings, inside flags and the
@@ -124,7 +124,7 @@ def scratch(n, K):
             np.empty(n + K), np.empty(n + K, dtype=np.bool_), np.empty((n + K, 2)))
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, inner=True)
 def compass_block(g0, g1, N, tick, th, sc, nz, keys, heads):
     """Every robot's compass reading of this tick into ``heads`` (robots g0 .. g1 - 1):
     once per robot, read by its own law and by every follower's radio link."""
@@ -134,7 +134,7 @@ def compass_block(g0, g1, N, tick, th, sc, nz, keys, heads):
         heads[r, i] = compass(r, i, tick, th, sc, nz, keys)
 
 
-@njit()
+@njit(inner=True)
 def edge_outputs(R, E, fill):
     """Per-edge percepts of a tick: measured d1, alpha, in range, visible; communicated
     heading and speed (``fill`` where a follower does not communicate)."""
@@ -142,7 +142,7 @@ def edge_outputs(R, E, fill):
             np.empty((R, E), dtype=np.bool_), np.full((R, E), fill), np.full((R, E), fill))
 
 
-@njit()
+@njit(inner=True)
 def neighbor_outputs(n):
     """Room for n neighbour readings: robot index, distance, bearing, radio heading and
     speed."""
@@ -150,7 +150,7 @@ def neighbor_outputs(n):
             np.empty(n))
 
 
-@njit()
+@njit(inner=True)
 def blind_outputs(reck, blind_t, held_hd, hist, hist_n):
     """The blind rule's and the window estimator's memory after a tick, starting as
     copies of the memory before it (robots and edges not touched keep theirs)."""
@@ -215,7 +215,7 @@ def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr,
     return n
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, inner=True)
 def neighbors_block(g0, g1, N, tick, want_comm, world, grid, pbuf, nbr, c_start, n_count, out):
     """:func:`sense_neighbors` of robots g0 .. g1 - 1 into their candidate slots
     ``c_start[g] ..``, counts into ``n_count[g + 1]``. Compiled without reference
@@ -275,6 +275,21 @@ def polygon_contacts(r, i, g, x, y, rp, pa, pb, nv, plo, phi, gmeta, gshape, gst
                 keys[p + c] = g * K + k
             c += 1
     return c
+
+
+@njit(_nrt=False, inline="always")
+def held(keys, key):
+    """Whether the sorted ``keys`` hold ``key`` (a binary search: numpy's
+    ``searchsorted`` compiles for about 1.5 s of CPU on a first run)."""
+    lo = 0
+    hi = keys.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if keys[mid] < key:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo < keys.shape[0] and keys[lo] == key
 
 
 def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, old_rr,
@@ -346,16 +361,14 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
     for q in range(rr.shape[0]):
         r = rr[q] // NN
         now[r] += 1
-        p = np.searchsorted(old_rr, rr[q])
-        if p >= old_rr.shape[0] or old_rr[p] != rr[q]:
+        if not held(old_rr, rr[q]):
             began_rr[r] += 1
     if K:
         NK = N * K
         for q in range(ro.shape[0]):
             r = ro[q] // NK
             now[r] += 1
-            p = np.searchsorted(old_ro, ro[q])
-            if p >= old_ro.shape[0] or old_ro[p] != ro[q]:
+            if not held(old_ro, ro[q]):
                 began_ro[r] += 1
     return rr, ro, began_rr, began_ro, now
 
@@ -419,7 +432,7 @@ def act_robot(r, i, tick, fx, fy, cf, sf, x, y, th, rp, sc, nz, keys, wheels, ou
         r, i, tick, fx, fy, wl[r, i], wr[r, i], x, y, th, cf, sf, rp, sc, nz, keys)
 
 
-@njit()
+@njit(inner=True)
 def sense_outputs(R, N, E):
     """What :func:`sense_robot` writes for a tick: the edge percepts (radio NaN where a
     follower does not communicate), the goal demand and the path bookkeeping."""
@@ -428,7 +441,7 @@ def sense_outputs(R, N, E):
             (np.empty((R, N, 2)), np.empty((R, N), dtype=np.int64), np.empty((R, N))))
 
 
-@njit()
+@njit(inner=True)
 def act_outputs(R, N):
     """What :func:`act_robot` writes for a tick: x, y, theta, v, omega, the wheels and
     the odometry."""
@@ -436,7 +449,7 @@ def act_outputs(R, N):
             np.empty((R, N)), np.empty((R, N)), np.empty((R, N)), np.empty((R, N, 3)))
 
 
-@njit()
+@njit(inner=True)
 def law_outputs(R, N, E):
     """A law stage's overlay arrays (StepInfo's force fields; zero where not written):
     formation, goal, avoid and escape forces, predicted point, beta, prediction shift."""
@@ -578,7 +591,7 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
 
 
 # --------------------------------------------------------------------------- split tick
-@njit(_nrt=False)
+@njit(_nrt=False, inner=True)
 def sense_block(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr,
                 pbuf, rk, rd, rb, rin, rv, heading, edges_out, goal_out, counts):
     """The split tick's percepts of robots g0 .. g1 - 1: :func:`sense_robot` (the
@@ -598,7 +611,7 @@ def sense_block(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, p
     return g1, 0
 
 
-@njit(_nrt=False)
+@njit(_nrt=False, inner=True)
 def readings_block(g0, g1, N, tick, reach, detect, world, grid, nbr, pbuf, rk, rd, rb, rin, rv,
                    counts, out):
     """The obstacle readings of robots g0 .. g1 - 1, sensed into the scratch buffers
@@ -820,7 +833,7 @@ def _around(offer: Fused, kind: str, parallel: bool) -> Callable[..., Any]:
         names["reading_reach"] = offer.reading_reach if deferring else no_reach
         names["pack_readings"] = readings6 if deferring else readings5
         tag = f"{offer.key}_{DIGEST}"
-        names[block_name] = rebound(block_src, names, tag, _nrt=False)
+        names[block_name] = rebound(block_src, names, tag, _nrt=False, inner=True)
         _AROUND[key] = rebound(outer_src, names, ("parallel_" if parallel else "serial_") + tag,
                                parallel=parallel, link_last=True)
     return _AROUND[key]
