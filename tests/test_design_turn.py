@@ -98,7 +98,8 @@ def test_turn_study_scores_against_the_simulated_means(monkeypatch):
 
     graphs = [((), (0,), (0,)), ((), (0,), (1,)), ((), (2,), (0,))]
     monkeypatch.setattr(validate, "ranking_candidates", lambda form: graphs)
-    out = turn_study({"v3": V3}, seeds=[3, 4], path="1")["v3"]
+    out = turn_study({"v3": V3}, seeds=[3, 4], path="1",
+                     variants={"defaults": {}, "wide": {"spread": 10.0}})["v3"]
     form, lp, p = _setup(V3, "1")
     sims = validate.simulate_candidates(form, graphs, path=lp, noise=NOISE, seeds=[3, 4])
     truth = [s["mean"] for s in sims]
@@ -106,3 +107,6 @@ def test_turn_study_scores_against_the_simulated_means(monkeypatch):
     want = float(spearmanr(runs, truth).statistic)
     assert out["scores"]["turn run"]["2 seeds"]["all"] == pytest.approx(want)
     assert out["lost_graphs"] == sum(s["formation_lost_runs"] > 0 for s in sims)
+    # a variant with the default keywords is the model itself
+    assert out["scores"]["defaults"] == out["scores"]["turn"]
+    assert set(out["scores"]) == {"turn", "turn run", "defaults", "wide", "noise", "loop"}

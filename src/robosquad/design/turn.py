@@ -10,7 +10,7 @@ jitters (``docs/design.md``, "The turn simulation"). The model:
   forward progress that the closed-loop model's aim-vector noise leaves it when its aim
   lies far ahead (:func:`.loop.progress` over :func:`.loop.loop_state`'s covariance),
   raised to :data:`GAMMA`;
-* one **noise-free** run of the graph on the path through :func:`robosquad.api.simulate_batch`,
+* one **noise-free** run of the graph on the path (:func:`robosquad.api.simulate_batch`),
   each robot with its effective bound (a per-robot ``physics.max_wheel_speed``): its E_ave
   is the deterministic part;
 * plus :data:`RISK_COST` times the worst follower's time mean of the per-tick probability
@@ -35,6 +35,9 @@ from .loop import _EX, _EY, _K, _TH, LoopParams, loop_state, progress
 GAMMA = 2.0
 #: metres of predicted E_ave per unit of the worst follower's mean blind probability
 RISK_COST = 3.0
+#: the factor on the closed-loop model's standard deviations that :func:`sight_risk`
+#: spreads the robots by (1: as on a straight march)
+SPREAD = 1.0
 #: the lowest effective wheel bound, as a fraction of the robot's (a follower whose noise
 #: would leave it no progress at all still moves)
 FLOOR = 0.4
@@ -98,10 +101,12 @@ def sight_risk(positions: np.ndarray, graph: Graph, sd: np.ndarray, radius: floa
 
 def turn_prediction(form: Formation, graph: Graph, noise: Mapping[str, float],
                     path: dict[str, Any], p: LoopParams, *, gamma: float = GAMMA,
-                    risk_cost: float = RISK_COST, steps: int | None = None) -> dict[str, float]:
+                    risk_cost: float = RISK_COST, spread: float = SPREAD,
+                    steps: int | None = None) -> dict[str, float]:
     """The turn simulation of one graph: ``run`` (E_ave of the noise-free run with the
     effective bounds, m), ``lost`` (1 if that run loses the formation), ``risk``
-    (:func:`sight_risk` along it) and ``error`` = ``run + risk_cost * risk``."""
+    (:func:`sight_risk` along it, the standard deviations times ``spread``) and
+    ``error`` = ``run + risk_cost * risk``."""
     from ..api import simulate_batch
     from .validate import candidate_scenario
 
@@ -110,7 +115,7 @@ def turn_prediction(form: Formation, graph: Graph, noise: Mapping[str, float],
     for k, robot in enumerate(sc["robots"]):
         robot.setdefault("physics", {})["max_wheel_speed"] = float(bound[k])
     res = simulate_batch(sc, seeds=[0])[0]
-    risk = sight_risk(res.trajectory[:, :, :2], graph, sd, form.diameter / 2.0)
+    risk = sight_risk(res.trajectory[:, :, :2], graph, spread * sd, form.diameter / 2.0)
     run = float(res.metrics["average_formation_error"])
     return {"run": run, "lost": float(res.metrics["formation_lost"] is not None),
             "risk": risk, "error": run + risk_cost * risk}
@@ -123,30 +128,42 @@ def turn_error(form: Formation, graph: Graph, noise: Mapping[str, float],
 
 
 # --------------------------------------------------------------------------- the study
-#: the turn simulation's study (:mod:`.turn`, docs/design.md, "The turn simulation"): its
-#: exponent and risk cost were chosen on :data:`.validate.RANKING`'s training and validation
-#: formations; these three were named, with the rule for adopting it, before any of their runs
+#: the turn simulation's study (docs/design.md, "The turn simulation"): its exponent and
+#: risk cost were chosen on :data:`.validate.RANKING`'s training and validation
+#: formations; these three were named, with the rule for adopting it, before any of their
+#: runs
 TURN_STUDY: dict[str, Any] = {
     "held_apart": {
         "grid 2 x 4": {"template": "grid", "rows": 2, "cols": 4, "spacing": 1.0},
         "closed line of 7": {"template": "closed-line", "count": 7, "spacing": 1.0},
         "branched v of 8": {"template": "branched-v", "count": 8, "spacing": 1.0},
     },
+    # the second round, named before its runs after the first three were scored; the
+    # variant chosen for it on the eleven development formations
+    "second_round": {
+        "j of 8": {"template": "j", "count": 8, "spacing": 1.0},
+        "closed line of 9": {"template": "closed-line", "count": 9, "spacing": 1.0},
+        "inverted v of 8": {"template": "inverted-v", "count": 8, "spacing": 1.0},
+    },
+    "second_round_variant": {"spread": 10.0, "risk_cost": 1.0},
     "path": "8",
 }
 
 
 def turn_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
                seeds: Sequence[int] | None = None, path: str = TURN_STUDY["path"],
+               variants: Mapping[str, Mapping[str, float]] | None = None,
                progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
-    """Score the turn simulation (:func:`turn_prediction`: ``"turn"``, and its
-    noise-free run alone, ``"turn run"``), the noise model and the closed-loop model on
+    """Score the turn simulation (:func:`turn_prediction`: ``"turn"``, and its noise-free
+    run alone, ``"turn run"``), each of ``variants`` (a label and the keywords of
+    :func:`turn_prediction` it scores with), the noise model and the closed-loop model on
     each formation (default: :data:`TURN_STUDY`'s held-apart three) and ``path``:
-    Spearman over all of :func:`.validate.ranking_candidates` and over the better half by simulated
-    E_ave, against the mean over the first 8 of ``seeds`` (default 900-915) and over all
-    of them; the graphs that lose the formation in some seed, the better half's lost runs,
-    and the truth's ceiling at 8 seeds (:func:`.validate.seed_reliability`). About 2 minutes for
-    the default three on two cores."""
+    Spearman over all of :func:`.validate.ranking_candidates` and over the better half
+    by simulated E_ave, against the mean over the first 8 of ``seeds`` (default 900-915)
+    and over all of them; the graphs that lose the formation in some seed, the better
+    half's lost runs (all seeds), and the truth's ceiling at 8 seeds
+    (:func:`.validate.seed_reliability`). About 2 minutes for the default three on two
+    cores."""
     from .loop import loop_error, loop_params
     from .predict import COEFFICIENTS, predicted_error
     from .source import from_template
@@ -173,6 +190,8 @@ def turn_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
         params = loop_params(form, lp)
         turn = [turn_prediction(form, g, noise, lp, params) for g in graphs]
         preds = {"turn": [t["error"] for t in turn], "turn run": [t["run"] for t in turn],
+                 **{label: [turn_error(form, g, noise, lp, params, **kw) for g in graphs]
+                    for label, kw in (variants or {}).items()},
                  "noise": [predicted_error(form, g, noise, COEFFICIENTS) for g in graphs],
                  "loop": [loop_error(form, g, noise, params) for g in graphs]}
         truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
