@@ -55,7 +55,7 @@ from ..engine.kernels import (
     wrap_angle,
 )
 
-jit = njit(_nrt=False)
+jit = njit(_nrt=False, inner=True)  # called by compiled code only (no Python wrappers)
 
 
 # --------------------------------------------------------------------------- behaviors

@@ -134,7 +134,7 @@ def compass_block(g0, g1, N, tick, th, sc, nz, keys, heads):
         heads[r, i] = compass(r, i, tick, th, sc, nz, keys)
 
 
-@njit(inner=True)
+@njit(inline="always")
 def edge_outputs(R, E, fill):
     """Per-edge percepts of a tick: measured d1, alpha, in range, visible; communicated
     heading and speed (``fill`` where a follower does not communicate)."""
@@ -432,7 +432,7 @@ def act_robot(r, i, tick, fx, fy, cf, sf, x, y, th, rp, sc, nz, keys, wheels, ou
         r, i, tick, fx, fy, wl[r, i], wr[r, i], x, y, th, cf, sf, rp, sc, nz, keys)
 
 
-@njit(inner=True)
+@njit(inline="always")
 def sense_outputs(R, N, E):
     """What :func:`sense_robot` writes for a tick: the edge percepts (radio NaN where a
     follower does not communicate), the goal demand and the path bookkeeping."""
@@ -441,7 +441,7 @@ def sense_outputs(R, N, E):
             (np.empty((R, N, 2)), np.empty((R, N), dtype=np.int64), np.empty((R, N))))
 
 
-@njit(inner=True)
+@njit(inline="always")
 def act_outputs(R, N):
     """What :func:`act_robot` writes for a tick: x, y, theta, v, omega, the wheels and
     the odometry."""
@@ -449,7 +449,7 @@ def act_outputs(R, N):
             np.empty((R, N)), np.empty((R, N)), np.empty((R, N)), np.empty((R, N, 3)))
 
 
-@njit(inner=True)
+@njit(inline="always")
 def law_outputs(R, N, E):
     """A law stage's overlay arrays (StepInfo's force fields; zero where not written):
     formation, goal, avoid and escape forces, predicted point, beta, prediction shift."""
