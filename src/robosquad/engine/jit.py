@@ -114,6 +114,13 @@ _passes: Any = compiler.DefaultPassBuilder
 _register: Any = compiler_machinery.register_pass
 
 
+#: the code library's hooks :class:`_LinkedLast` overrides, as numba 0.68 has them; a
+#: numba without them compiles every function by its own pipeline (the same code,
+#: its first compile slower)
+LINK_LAST = all(callable(getattr(_JITCodeLibrary, m, None))
+                for m in ("finalize", "_optimize_final_module", "_get_module_for_linking"))
+
+
 class _LinkedLast(_JITCodeLibrary):  # type: ignore[misc]
     """A code library that LLVM optimises before the libraries it calls are linked in.
 
@@ -125,8 +132,10 @@ class _LinkedLast(_JITCodeLibrary):  # type: ignore[misc]
 
     def finalize(self) -> None:
         me: Any = self
-        me._later = list(dict.fromkeys(me._linking_libraries))
-        me._linking_libraries = []
+        me._later = []
+        if hasattr(me, "_linking_libraries") and hasattr(me, "_reload_init"):
+            me._later = list(dict.fromkeys(me._linking_libraries))
+            me._linking_libraries = []
         super().finalize()
 
     def _optimize_final_module(self) -> None:
@@ -195,7 +204,7 @@ def _compiled(fn: F, options: dict[str, Any]) -> F:
         options = {**options, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
     d = (Inner if inner else Dispatcher)(
         py_func=fn, locals={}, targetoptions={"nopython": True, "boundscheck": None, **options},
-        pipeline_class=_LinkLast if link_last else compiler.Compiler)
+        pipeline_class=_LinkLast if link_last and LINK_LAST else compiler.Compiler)
     d.enable_caching()
     return cast(F, d)
 
