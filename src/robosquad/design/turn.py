@@ -169,8 +169,8 @@ def turn_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
     from .source import from_template
     from .validate import (
         RANKING,
-        _rank_scores,
         leader_path,
+        rank_scores,
         ranking_candidates,
         seed_reliability,
         simulate_candidates,
@@ -197,7 +197,7 @@ def turn_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
         truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
         half = np.argsort(truth["8 seeds"], kind="stable")[: (len(graphs) + 1) // 2]
         out[name] = {
-            "scores": {m: {t: _rank_scores(p, e) for t, e in truth.items()}
+            "scores": {m: {t: rank_scores(p, e) for t, e in truth.items()}
                        for m, p in preds.items()},
             "lost_graphs": int(sum(s["formation_lost_runs"] > 0 for s in sims)),
             "lost_runs_better_half": int(sum(sims[k]["formation_lost_runs"] for k in half)),

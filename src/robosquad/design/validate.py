@@ -205,8 +205,10 @@ TURN_FIT = {
 }
 
 
-def _rank_scores(pred: Sequence[float], sim: Sequence[float]) -> dict[str, float]:
-    """Spearman over all graphs and over the better half by simulated E_ave."""
+def rank_scores(pred: Sequence[float], sim: Sequence[float]) -> dict[str, float]:
+    """Spearman of ``pred`` against ``sim`` over all graphs (``"all"``) and over the
+    better half by simulated E_ave (``"top_half"``): the two scores every ranking study
+    of the design reports."""
     from scipy.stats import spearmanr
 
     p, e = np.asarray(pred, float), np.asarray(sim, float)
@@ -246,7 +248,7 @@ def fit_turn(paths: Sequence[str] = ("8", "1"),
         form, graphs, e, path = sims[(pname, name)]
         c = replace(COEFFICIENTS, turn=turn)
         w = path_turn_rate(path)
-        return _rank_scores([predicted_error(form, g, cfg["noise"], c, w) for g in graphs], e)
+        return rank_scores([predicted_error(form, g, cfg["noise"], c, w) for g in graphs], e)
 
     fit = {t: float(np.mean([scores(cfg["path"], n, t)["all"] for n in cfg["fit_formations"]]))
            for t in cfg["grid"]}
@@ -351,8 +353,8 @@ def ranking_study(progress: Callable[[int, int], None] | None = None) -> dict[st
             next(iter(cfg["train"].values()))), p)) for p in cfg["paths"]}
         out["scores"][pname] = {
             name: {"role": roles[name],
-                   "model": _rank_scores(F @ w, np.exp(e)),
-                   "noise_model": _rank_scores(base, np.exp(e))}
+                   "model": rank_scores(F @ w, np.exp(e)),
+                   "noise_model": rank_scores(base, np.exp(e))}
             for name, (F, e, base) in rows.items()}
     return out
 
@@ -477,7 +479,7 @@ def fit_lag(progress: Callable[[int, int], None] | None = None) -> dict[str, Any
     for kappa in cfg["kappa_grid"]:
         c = replace(COEFFICIENTS, kappa=kappa, lag_along=round(la, 2), lag_across=round(lc, 2))
         fit[kappa] = float(np.mean([
-            _rank_scores([predicted_error(f, g, rk["noise"], c) for g in gs], e)["top_half"]
+            rank_scores([predicted_error(f, g, rk["noise"], c) for g in gs], e)["top_half"]
             for f, gs, e in sets]))
     kappa = max(cfg["kappa_grid"], key=lambda k: (fit[k], -k))
     return {"lag_along": round(la, 2), "lag_across": round(lc, 2), "kappa": kappa,
@@ -504,10 +506,10 @@ def seed_reliability(per_seed: np.ndarray, sizes: Sequence[int] = (4, 8, 16, 32)
         for _ in range(draws):
             p = rng.permutation(E.shape[1])
             a, b, rest = E[:, p[:n]].mean(1), E[:, p[n:2 * n]].mean(1), E[:, p[n:]].mean(1)
-            s = _rank_scores(b, a)
+            s = rank_scores(b, a)
             ra.append(s["all"])
             rt.append(s["top_half"])
-            ce.append(_rank_scores(rest, a)["top_half"])
+            ce.append(rank_scores(rest, a)["top_half"])
         out[n] = {"reliability": float(np.mean(ra)), "reliability_top_half": float(np.mean(rt)),
                   "ceiling_top_half": float(np.mean(ce)),
                   "ceiling_top_half_p10": float(np.percentile(ce, 10))}
@@ -572,9 +574,9 @@ def lag_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
             truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
             # the study's own 8 seeds split 4 + 4, over the better half by their mean
             half = np.argsort(truth["8 seeds"], kind="stable")[: (len(graphs) + 1) // 2]
-            split = _rank_scores(E[half, 4:8].mean(1), E[half, :4].mean(1))["all"]
+            split = rank_scores(E[half, 4:8].mean(1), E[half, :4].mean(1))["all"]
             out.setdefault(pname, {})[name] = {
-                "scores": {m: {t: _rank_scores(p, e) for t, e in truth.items()}
+                "scores": {m: {t: rank_scores(p, e) for t, e in truth.items()}
                            for m, p in preds.items()},
                 "reliability": seed_reliability(E),
                 "split_half_8": split,
