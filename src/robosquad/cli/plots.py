@@ -13,17 +13,6 @@ from ..scenario.model import Scenario
 from ..scenario.paths import path_points
 
 
-def _new_figure(width: float, height: float):
-    """A figure drawn by Agg, made without pyplot: nothing here needs its global figure
-    registry, and not importing it saves a start-up cost on every run."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width, height), dpi=110)
-    # narrow fixed margins; the tight bounding box at saving keeps the labels in view
-    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.07, top=0.95)
-    return fig, fig.add_subplot()
-
-
 def _save(fig, path: Path) -> None:
     # the tight bounding box crops the margins itself: a tight_layout pass before it
     # would lay every tick label out once more for the same picture
@@ -199,9 +188,17 @@ def extent(sc: Scenario, pts: np.ndarray, margin: float = 1.0,
 
 
 def _figure(box: tuple[float, ...], width: float, lo: float, hi: float):
+    """A figure ``width`` inches wide, its height from the box's aspect within [lo, hi],
+    and its axes. Drawn by Agg and made without pyplot: nothing here needs pyplot's
+    figure registry, and not importing it saves a start-up cost on every run."""
+    from matplotlib.figure import Figure
+
     x0, y0, x1, y1 = box
     h = float(np.clip(width * (y1 - y0) / max(x1 - x0, 1e-6), lo, hi))
-    return _new_figure(width, h)
+    fig = Figure(figsize=(width, h), dpi=110)
+    # narrow fixed margins; the tight bounding box at saving keeps the labels in view
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.07, top=0.95)
+    return fig, fig.add_subplot()
 
 
 def _fit(ax, box: tuple[float, ...]) -> None:
