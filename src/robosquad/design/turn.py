@@ -41,6 +41,20 @@ SPREAD = 1.0
 #: the lowest effective wheel bound, as a fraction of the robot's (a follower whose noise
 #: would leave it no progress at all still moves)
 FLOOR = 0.4
+#: the perturbed copies of the run :func:`loss_draws` looks for losses in, and the seed
+#: of their draws
+LOSS_DRAWS = 64
+LOSS_SEED = 20261221
+#: how many standard deviations (of the perturbations, per robot and axis, summed over
+#: the robots concerned) :func:`loss_draws` looks for a hidden leader within
+LOSS_REACH = 4.0
+#: the perturbations of :func:`loss_draws`, in units of the closed-loop model's standard
+#: deviation: measured on the development formations (docs/design.md) as the noisy
+#: runs' scatter about their mean (``spread``, with its correlation time in ticks) and
+#: their mean's distance from the noise-free run (``bias``)
+LOSS_SPREAD = 1.0
+LOSS_BIAS = 3.7
+LOSS_CORR_TICKS = 54.0
 
 
 def effective_bounds(form: Formation, graph: Graph, noise: Mapping[str, float],
@@ -99,6 +113,128 @@ def sight_risk(positions: np.ndarray, graph: Graph, sd: np.ndarray, radius: floa
     return worst
 
 
+def blind_mask(positions: np.ndarray, graph: Graph, radius: float,
+               sensor_range: float) -> np.ndarray:
+    """``(ticks, ..., n)`` True where a follower sees none of its leaders: each leader
+    beyond ``sensor_range`` or behind a third robot's disc (``radius``) that reaches
+    within its radius of the segment between the two centres (the engine's rule, strict
+    as in :func:`.candidates.link_problem`). ``positions`` is ``(ticks, ..., n, 2)``;
+    the group leader and robots without leaders are never blind."""
+    P = np.asarray(positions, float)
+    n = P.shape[-2]
+    out = np.zeros(P.shape[:-1], dtype=bool)
+    for i, leaders in enumerate(graph):
+        if not leaders:
+            continue
+        hidden_all = np.ones(P.shape[:-2], dtype=bool)
+        for j in leaders:
+            ab = P[..., j, :] - P[..., i, :]
+            l2 = (ab ** 2).sum(axis=-1)
+            hidden = l2 > sensor_range ** 2
+            for k in range(n):
+                if k in (i, j):
+                    continue
+                ak = P[..., k, :] - P[..., i, :]
+                t = np.clip((ak * ab).sum(axis=-1) / np.maximum(l2, 1e-18), 0.0, 1.0)
+                gap2 = ((ak - t[..., None] * ab) ** 2).sum(axis=-1)
+                hidden |= gap2 < (radius - 1e-9) ** 2
+            hidden_all &= hidden
+        out[..., i] = hidden_all
+    return out
+
+
+def first_loss(blind: np.ndarray, lost_ticks: float) -> np.ndarray:
+    """``(...)`` the first tick at which some follower has been blind (``blind``,
+    ``(ticks, ..., n)``) for more than ``lost_ticks`` ticks in a row (the metric's
+    rule, :func:`robosquad.metrics.formation_lost`), or ``ticks`` where none is."""
+    B = np.asarray(blind, bool)
+    ticks = B.shape[0]
+    run = np.zeros(B.shape[1:])
+    out = np.full(B.shape[1:-1], ticks)
+    for t in range(ticks):
+        run = (run + 1.0) * B[t]
+        over = (run > lost_ticks + 1e-9).any(axis=-1) & (out == ticks)
+        out[over] = t
+    return out
+
+
+def loss_draws(positions: np.ndarray, graph: Graph, sd: np.ndarray, *, radius: float,
+               sensor_range: float, lost_ticks: float, spread: float = LOSS_SPREAD,
+               bias: float = LOSS_BIAS, corr_ticks: float = LOSS_CORR_TICKS,
+               draws: int = LOSS_DRAWS, seed: int = LOSS_SEED) -> np.ndarray:
+    """``(draws,)`` the tick at which the formation is lost (:func:`first_loss`) in each
+    of ``draws`` perturbations of the run ``positions`` (``(ticks, n, 2)``), or
+    ``ticks`` where it is kept. Each robot is moved, on each axis, by a stationary
+    Gaussian AR(1) process of standard deviation ``spread * sd`` (``(n,)``) and
+    correlation time ``corr_ticks`` (a run's scatter about its mean), plus an offset
+    constant over the run of standard deviation ``bias * sd`` (how far the noisy runs'
+    mean may lie from the noise-free one); the draws come from ``default_rng(seed)``, so
+    the result is a pure function of the arguments. Lines of sight are tested as
+    :func:`blind_mask` does, on the ticks where the unperturbed robots come within
+    :data:`LOSS_REACH` standard deviations of hiding a leader (a perturbation that far
+    is taken not to happen)."""
+    from scipy.signal import lfilter
+
+    P = np.asarray(positions, float)
+    ticks, n = P.shape[0], P.shape[1]
+    rng = np.random.default_rng(seed)
+    z = rng.standard_normal((ticks, draws, n, 2))
+    z0 = rng.standard_normal((1, draws, n, 2))
+    zb = rng.standard_normal((1, draws, n, 2))
+    a = float(np.exp(-1.0 / max(corr_ticks, 1e-9)))
+    sd = np.asarray(sd, float)
+    x = lfilter([np.sqrt(1.0 - a * a)], [1.0, -a], z, axis=0, zi=a * z0)[0]
+    M = P[:, None, :, :] + (spread * x + bias * zb) * sd[None, None, :, None]
+    sig = np.hypot(spread, bias) * sd
+    blind = np.zeros((ticks, draws, n), dtype=bool)
+    for i, leaders in enumerate(graph):
+        if not leaders:
+            continue
+        hidden_all = np.ones((ticks, draws), dtype=bool)
+        for j in leaders:
+            hidden = np.zeros((ticks, draws), dtype=bool)
+            reach_ij = LOSS_REACH * float(np.hypot(sig[i], sig[j]))
+            d0 = np.hypot(*(P[:, j] - P[:, i]).T)
+            near = np.flatnonzero(d0 > sensor_range - 2.0 * reach_ij)
+            if len(near):
+                ab = M[near, :, j] - M[near, :, i]
+                hidden[near] |= (ab ** 2).sum(axis=-1) > sensor_range ** 2
+            for k in range(n):
+                if k in (i, j):
+                    continue
+                reach = LOSS_REACH * float(np.sqrt(sig[i] ** 2 + sig[j] ** 2 + sig[k] ** 2))
+                ab0, ak0 = P[:, j] - P[:, i], P[:, k] - P[:, i]
+                t0 = np.clip((ak0 * ab0).sum(-1) / np.maximum((ab0 ** 2).sum(-1), 1e-18), 0, 1)
+                gap0 = np.hypot(*(ak0 - t0[:, None] * ab0).T)
+                near = np.flatnonzero(gap0 < radius + 2.0 * reach)
+                if not len(near):
+                    continue
+                ab, ak = M[near, :, j] - M[near, :, i], M[near, :, k] - M[near, :, i]
+                l2 = np.maximum((ab ** 2).sum(axis=-1), 1e-18)
+                t = np.clip((ak * ab).sum(axis=-1) / l2, 0.0, 1.0)
+                gap2 = ((ak - t[..., None] * ab) ** 2).sum(axis=-1)
+                hidden[near] |= gap2 < (radius - 1e-9) ** 2
+            hidden_all &= hidden
+        blind[:, :, i] = hidden_all
+    return first_loss(blind, lost_ticks)
+
+
+def turn_run(form: Formation, graph: Graph, noise: Mapping[str, float],
+             path: dict[str, Any], p: LoopParams, *, gamma: float = GAMMA,
+             steps: int | None = None) -> tuple[Any, np.ndarray]:
+    """The noise-free run of the graph on ``path`` with each robot's effective wheel
+    bound (:func:`effective_bounds`): its :class:`robosquad.api.Result` and each robot's
+    standard deviation per axis in the closed-loop model (m)."""
+    from ..api import simulate_batch
+    from .validate import candidate_scenario
+
+    bound, sd = effective_bounds(form, graph, noise, p, gamma)
+    sc = candidate_scenario(form, graph, path=path, noise={}, steps=steps)
+    for k, robot in enumerate(sc["robots"]):
+        robot.setdefault("physics", {})["max_wheel_speed"] = float(bound[k])
+    return simulate_batch(sc, seeds=[0])[0], sd
+
+
 def turn_prediction(form: Formation, graph: Graph, noise: Mapping[str, float],
                     path: dict[str, Any], p: LoopParams, *, gamma: float = GAMMA,
                     risk_cost: float = RISK_COST, spread: float = SPREAD,
@@ -107,14 +243,7 @@ def turn_prediction(form: Formation, graph: Graph, noise: Mapping[str, float],
     effective bounds, m), ``lost`` (1 if that run loses the formation), ``risk``
     (:func:`sight_risk` along it, the standard deviations times ``spread``) and
     ``error`` = ``run + risk_cost * risk``."""
-    from ..api import simulate_batch
-    from .validate import candidate_scenario
-
-    bound, sd = effective_bounds(form, graph, noise, p, gamma)
-    sc = candidate_scenario(form, graph, path=path, noise={}, steps=steps)
-    for k, robot in enumerate(sc["robots"]):
-        robot.setdefault("physics", {})["max_wheel_speed"] = float(bound[k])
-    res = simulate_batch(sc, seeds=[0])[0]
+    res, sd = turn_run(form, graph, noise, path, p, gamma=gamma, steps=steps)
     risk = sight_risk(res.trajectory[:, :, :2], graph, spread * sd, form.diameter / 2.0)
     run = float(res.metrics["average_formation_error"])
     return {"run": run, "lost": float(res.metrics["formation_lost"] is not None),
