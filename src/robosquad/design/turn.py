@@ -16,9 +16,16 @@ jitters (``docs/design.md``, "The turn simulation"). The model:
 * plus :data:`RISK_COST` times the worst follower's time mean of the per-tick probability
   that every one of its leaders is hidden along that run (:func:`sight_risk`).
 
+The loss model (the third round, not adopted) keeps the run and asks how often and how
+early the formation is lost about it: :func:`loss_draws` moves copies of the run as the
+noisy runs scatter about it and applies the engine's rule of losing the formation to
+each; the run's error times ``1 + LOSS_COST`` times the share of the run after the loss
+(:func:`turn_prediction` with ``loss_cost``).
+
 It draws no random numbers: the prediction is a pure function of the formation, the graph,
-the noise and the path. ``GAMMA`` and ``RISK_COST`` were chosen on development formations
-(``docs/design.md``).
+the noise and the path (the loss model's draws come from a fixed seed). ``GAMMA`` and
+``RISK_COST`` were chosen on development formations, the loss model's constants measured
+or chosen on them (``docs/design.md``).
 """
 
 from __future__ import annotations
@@ -55,6 +62,10 @@ LOSS_REACH = 4.0
 LOSS_SPREAD = 1.0
 LOSS_BIAS = 3.7
 LOSS_CORR_TICKS = 54.0
+#: the loss model's factor: a run that loses the formation has ``1 + LOSS_COST`` times
+#: the turn simulation's error for the rest of the run (chosen on the development
+#: formations, docs/design.md, "A third round")
+LOSS_COST = 1.0
 
 
 def effective_bounds(form: Formation, graph: Graph, noise: Mapping[str, float],
@@ -115,7 +126,8 @@ def sight_risk(positions: np.ndarray, graph: Graph, sd: np.ndarray, radius: floa
 
 def blind_mask(positions: np.ndarray, graph: Graph, radius: float,
                sensor_range: float) -> np.ndarray:
-    """``(ticks, ..., n)`` True where a follower sees none of its leaders: each leader
+    """``(ticks, ..., n)`` True where a follower, at these positions, sees none of its
+    leaders (the engine's ``sees_leader`` one row later, :func:`first_loss`): each leader
     beyond ``sensor_range`` or behind a third robot's disc (``radius``) that reaches
     within its radius of the segment between the two centres (the engine's rule, strict
     as in :func:`.candidates.link_problem`). ``positions`` is ``(ticks, ..., n, 2)``;
@@ -144,9 +156,12 @@ def blind_mask(positions: np.ndarray, graph: Graph, radius: float,
 
 
 def first_loss(blind: np.ndarray, lost_ticks: float) -> np.ndarray:
-    """``(...)`` the first tick at which some follower has been blind (``blind``,
-    ``(ticks, ..., n)``) for more than ``lost_ticks`` ticks in a row (the metric's
-    rule, :func:`robosquad.metrics.formation_lost`), or ``ticks`` where none is."""
+    """``(...)`` the first row of ``blind`` (``(ticks, ..., n)``, :func:`blind_mask` of
+    the positions at each tick) at which some follower has been blind for more than
+    ``lost_ticks`` ticks in a row, or ``ticks`` where none is: the metric's rule
+    (:func:`robosquad.metrics.formation_lost`). The engine senses before it moves, so
+    it records what the positions of row k show in its row k + 1, and the metric's
+    time of the loss is that row plus one, times ``dt``."""
     B = np.asarray(blind, bool)
     ticks = B.shape[0]
     run = np.zeros(B.shape[1:])
@@ -158,33 +173,44 @@ def first_loss(blind: np.ndarray, lost_ticks: float) -> np.ndarray:
     return out
 
 
-def loss_draws(positions: np.ndarray, graph: Graph, sd: np.ndarray, *, radius: float,
-               sensor_range: float, lost_ticks: float, spread: float = LOSS_SPREAD,
-               bias: float = LOSS_BIAS, corr_ticks: float = LOSS_CORR_TICKS,
-               draws: int = LOSS_DRAWS, seed: int = LOSS_SEED) -> np.ndarray:
-    """``(draws,)`` the tick at which the formation is lost (:func:`first_loss`) in each
-    of ``draws`` perturbations of the run ``positions`` (``(ticks, n, 2)``), or
-    ``ticks`` where it is kept. Each robot is moved, on each axis, by a stationary
-    Gaussian AR(1) process of standard deviation ``spread * sd`` (``(n,)``) and
-    correlation time ``corr_ticks`` (a run's scatter about its mean), plus an offset
-    constant over the run of standard deviation ``bias * sd`` (how far the noisy runs'
-    mean may lie from the noise-free one); the draws come from ``default_rng(seed)``, so
-    the result is a pure function of the arguments. Lines of sight are tested as
-    :func:`blind_mask` does, on the ticks where the unperturbed robots come within
-    :data:`LOSS_REACH` standard deviations of hiding a leader (a perturbation that far
-    is taken not to happen)."""
+def perturbations(ticks: int, draws: int, n: int, *, spread: float = LOSS_SPREAD,
+                  bias: float = LOSS_BIAS, corr_ticks: float = LOSS_CORR_TICKS,
+                  seed: int = LOSS_SEED) -> np.ndarray:
+    """``(ticks, draws, n, 2)`` unit-scaled moves of each robot on each axis: a
+    stationary Gaussian AR(1) process of standard deviation ``spread`` and correlation
+    time ``corr_ticks`` (its autocorrelation ``exp(-lag / corr_ticks)``) plus an offset
+    constant over the run of standard deviation ``bias``, drawn from
+    ``default_rng(seed)``."""
     from scipy.signal import lfilter
 
-    P = np.asarray(positions, float)
-    ticks, n = P.shape[0], P.shape[1]
     rng = np.random.default_rng(seed)
     z = rng.standard_normal((ticks, draws, n, 2))
     z0 = rng.standard_normal((1, draws, n, 2))
     zb = rng.standard_normal((1, draws, n, 2))
     a = float(np.exp(-1.0 / max(corr_ticks, 1e-9)))
-    sd = np.asarray(sd, float)
     x = lfilter([np.sqrt(1.0 - a * a)], [1.0, -a], z, axis=0, zi=a * z0)[0]
-    M = P[:, None, :, :] + (spread * x + bias * zb) * sd[None, None, :, None]
+    out: np.ndarray = spread * x + bias * zb
+    return out
+
+
+def loss_draws(positions: np.ndarray, graph: Graph, sd: np.ndarray, *, radius: float,
+               sensor_range: float, lost_ticks: float, spread: float = LOSS_SPREAD,
+               bias: float = LOSS_BIAS, corr_ticks: float = LOSS_CORR_TICKS,
+               draws: int = LOSS_DRAWS, seed: int = LOSS_SEED) -> np.ndarray:
+    """``(draws,)`` the tick at which the formation is lost (:func:`first_loss`) in each
+    of ``draws`` perturbed copies of the run ``positions`` (``(ticks, n, 2)``), or
+    ``ticks`` where it is kept: each robot moved by :func:`perturbations` times its
+    ``sd`` (``(n,)``, m), a run's scatter about its mean (``spread``, correlated over
+    ``corr_ticks``) and its mean's distance from the noise-free run (``bias``). The
+    result is a pure function of the arguments. Lines of sight are tested as
+    :func:`blind_mask` does, on the ticks where the unperturbed robots come within
+    :data:`LOSS_REACH` standard deviations of hiding a leader (a perturbation that far
+    is taken not to happen)."""
+    P = np.asarray(positions, float)
+    ticks, n = P.shape[0], P.shape[1]
+    sd = np.asarray(sd, float)
+    M = P[:, None, :, :] + perturbations(ticks, draws, n, spread=spread, bias=bias,
+                                         corr_ticks=corr_ticks, seed=seed) * sd[None, None, :, None]
     sig = np.hypot(spread, bias) * sd
     blind = np.zeros((ticks, draws, n), dtype=bool)
     for i, leaders in enumerate(graph):
@@ -238,16 +264,32 @@ def turn_run(form: Formation, graph: Graph, noise: Mapping[str, float],
 def turn_prediction(form: Formation, graph: Graph, noise: Mapping[str, float],
                     path: dict[str, Any], p: LoopParams, *, gamma: float = GAMMA,
                     risk_cost: float = RISK_COST, spread: float = SPREAD,
-                    steps: int | None = None) -> dict[str, float]:
+                    steps: int | None = None,
+                    loss_cost: float | None = None) -> dict[str, float]:
     """The turn simulation of one graph: ``run`` (E_ave of the noise-free run with the
     effective bounds, m), ``lost`` (1 if that run loses the formation), ``risk``
     (:func:`sight_risk` along it, the standard deviations times ``spread``) and
-    ``error`` = ``run + risk_cost * risk``."""
+    ``error`` = ``run + risk_cost * risk`` (the first model). With ``loss_cost`` (the
+    loss model's is :data:`LOSS_COST`) also the loss model: ``lost_fraction``, the mean
+    over :func:`loss_draws`' copies of the share of the run after the formation is lost
+    there, ``lost_probability``, the share of the copies that lose it, and
+    ``loss_error`` = ``run * (1 + loss_cost * lost_fraction)`` (a lost run taken to
+    have ``1 + loss_cost`` times the run's error for the rest of it)."""
     res, sd = turn_run(form, graph, noise, path, p, gamma=gamma, steps=steps)
-    risk = sight_risk(res.trajectory[:, :, :2], graph, spread * sd, form.diameter / 2.0)
+    P = res.trajectory[:, :, :2]
+    risk = sight_risk(P, graph, spread * sd, form.diameter / 2.0)
     run = float(res.metrics["average_formation_error"])
-    return {"run": run, "lost": float(res.metrics["formation_lost"] is not None),
-            "risk": risk, "error": run + risk_cost * risk}
+    out = {"run": run, "lost": float(res.metrics["formation_lost"] is not None),
+           "risk": risk, "error": run + risk_cost * risk}
+    if loss_cost is not None:
+        lost_after = float(form.base.get("metrics", {}).get("lost_after", 5.0))
+        at = loss_draws(P, graph, sd, radius=form.diameter / 2.0,
+                        sensor_range=form.sensor_range, lost_ticks=lost_after / p.dt)
+        ticks = P.shape[0]
+        f = float(np.mean((ticks - at) / ticks))
+        out.update({"lost_fraction": f, "lost_probability": float(np.mean(at < ticks)),
+                    "loss_error": run * (1.0 + loss_cost * f)})
+    return out
 
 
 def turn_error(form: Formation, graph: Graph, noise: Mapping[str, float],
@@ -275,6 +317,14 @@ TURN_STUDY: dict[str, Any] = {
         "inverted v of 8": {"template": "inverted-v", "count": 8, "spacing": 1.0},
     },
     "second_round_variant": {"spread": 10.0, "risk_cost": 1.0},
+    # the third round (the loss model), named before its runs with a 16-seed truth
+    # (900-915; 916-931 only for that truth's ceiling)
+    "third_round": {
+        "v of 8": {"template": "v", "count": 8, "spacing": 1.0},
+        "inverted j of 8": {"template": "inverted-j", "count": 8, "spacing": 1.0},
+        "branched v of 10": {"template": "branched-v", "count": 10, "spacing": 1.0},
+    },
+    "third_round_seeds": list(range(900, 932)),
     "path": "8",
 }
 
@@ -284,15 +334,18 @@ def turn_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
                variants: Mapping[str, Mapping[str, float]] | None = None,
                progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Score the turn simulation (:func:`turn_prediction`: ``"turn"``, and its noise-free
-    run alone, ``"turn run"``), each of ``variants`` (a label and the keywords of
+    run alone, ``"turn run"``), the loss model (``"loss"``, its ``loss_error`` with
+    :data:`LOSS_COST`), each of ``variants`` (a label and the keywords of
     :func:`turn_prediction` it scores with), the noise model and the closed-loop model on
     each formation (default: :data:`TURN_STUDY`'s held-apart three) and ``path``:
     Spearman over all of :func:`.validate.ranking_candidates` and over the better half
-    by simulated E_ave, against the mean over the first 8 of ``seeds`` (default 900-915)
-    and over all of them; the graphs that lose the formation in some seed, the better
-    half's lost runs (all seeds), and the truth's ceiling at 8 seeds
-    (:func:`.validate.seed_reliability`). About 2 minutes for the default three on two
-    cores."""
+    by simulated E_ave, against the mean over the first 8 of ``seeds`` (default 900-915),
+    the first 16 where there are as many, and all of them; the graphs that lose the
+    formation in some seed, the better half's lost runs (all seeds; and both over the
+    first 16 seeds, the better half by their mean: ``lost_graphs_16``,
+    ``lost_runs_better_half_16``), and the truth's ceiling at 8 and 16 seeds
+    (:func:`.validate.seed_reliability`, ``None`` below twice as many seeds). About 4
+    minutes for the default three on two cores."""
     from .loop import loop_error, loop_params
     from .predict import COEFFICIENTS, predicted_error
     from .source import from_template
@@ -314,22 +367,32 @@ def turn_study(formations: Mapping[str, Mapping[str, Any]] | None = None,
         graphs = ranking_candidates(form)
         lp = leader_path(form, path)
         sims = simulate_candidates(form, graphs, path=lp, noise=noise, seeds=seeds,
-                                   progress=progress)
+                                   progress=progress, lost_times=True)
         E = np.array([s["per_seed"] for s in sims])
         params = loop_params(form, lp)
-        turn = [turn_prediction(form, g, noise, lp, params) for g in graphs]
+        turn = [turn_prediction(form, g, noise, lp, params, loss_cost=LOSS_COST)
+                for g in graphs]
         preds = {"turn": [t["error"] for t in turn], "turn run": [t["run"] for t in turn],
+                 "loss": [t["loss_error"] for t in turn],
                  **{label: [turn_error(form, g, noise, lp, params, **kw) for g in graphs]
                     for label, kw in (variants or {}).items()},
                  "noise": [predicted_error(form, g, noise, COEFFICIENTS) for g in graphs],
                  "loop": [loop_error(form, g, noise, params) for g in graphs]}
-        truth = {"8 seeds": E[:, :8].mean(1), f"{len(seeds)} seeds": E.mean(1)}
+        truth = {f"{k} seeds": E[:, :k].mean(1) for k in (8, 16) if k <= len(seeds)}
+        truth = {"8 seeds": E[:, :8].mean(1), **truth, f"{len(seeds)} seeds": E.mean(1)}
         half = np.argsort(truth["8 seeds"], kind="stable")[: (len(graphs) + 1) // 2]
+        half16 = np.argsort(E[:, :16].mean(1), kind="stable")[: (len(graphs) + 1) // 2]
+        ceiling = seed_reliability(E, sizes=(8, 16))
         out[name] = {
             "scores": {m: {t: rank_scores(p, e) for t, e in truth.items()}
                        for m, p in preds.items()},
             "lost_graphs": int(sum(s["formation_lost_runs"] > 0 for s in sims)),
             "lost_runs_better_half": int(sum(sims[k]["formation_lost_runs"] for k in half)),
-            "ceiling_8": seed_reliability(E, sizes=(8,)).get(8),
+            "lost_graphs_16": int(sum(bool(np.isfinite(s["lost_at"][:16]).any())
+                                     for s in sims)),
+            "lost_runs_better_half_16": int(sum(int(np.isfinite(sims[k]["lost_at"][:16]).sum())
+                                                for k in half16)),
+            "ceiling_8": ceiling.get(8),
+            "ceiling_16": ceiling.get(16),
         }
     return out

@@ -86,21 +86,27 @@ def simulate_candidates(
     seeds: Sequence[int],
     steps: int | None = None,
     progress: Callable[[int, int], None] | None = None,
-) -> list[dict[str, float]]:
+    lost_times: bool = False,
+) -> list[dict[str, Any]]:
     """Mean and standard error of ``E_ave`` (eq. 5.1) of each graph over ``seeds``, and
-    each seed's (``per_seed``, in the order of ``seeds``)."""
+    each seed's (``per_seed``, in the order of ``seeds``); with ``lost_times`` also
+    the time each seed's run loses the formation (``lost_at``, s; NaN where kept)."""
     out = []
     for k, g in enumerate(graphs):
         sc = candidate_scenario(form, g, path=path, noise=noise, steps=steps)
         runs = simulate_batch(sc, seeds=list(seeds))
         e = np.array([r.metrics["average_formation_error"] for r in runs], dtype=float)
         lost = sum(r.metrics["formation_lost"] is not None for r in runs)
-        out.append({
+        row: dict[str, Any] = {
             "mean": float(e.mean()),
             "sem": float(e.std(ddof=1) / math.sqrt(len(e))) if len(e) > 1 else 0.0,
             "formation_lost_runs": int(lost),
             "per_seed": [float(v) for v in e],
-        })
+        }
+        if lost_times:
+            row["lost_at"] = [math.nan if r.metrics["formation_lost"] is None
+                              else float(r.metrics["formation_lost"]) for r in runs]
+        out.append(row)
         if progress is not None:
             progress(k + 1, len(graphs))
     return out
