@@ -4,6 +4,7 @@
     python benchmarks/explore_pocket_family.py [--set KEY=VALUE ...] [NAME ...]
     python benchmarks/explore_pocket_family.py --drawn N [--seed S[,S...]] [--set KEY=VALUE ...]
     python benchmarks/explore_pocket_family.py --oracle X
+    python benchmarks/explore_pocket_family.py --trace NAME [--set KEY=VALUE ...]
 
 ``goal_grid9_pocket`` (a 3 x 3 grid, ``known: none``, a dead-end pocket before a wall with
 one passage) and variants of it: the passage narrower or lower, the pocket moved 0.4 m
@@ -33,6 +34,12 @@ group first sees the pocket's back wall with its leader at (11.63, 0), and no ru
 leave the straight line before; X up to 11.2 (nearer, the goal lies within the group's
 clearance of the back wall) gives about the time of a leader that learns the whole map
 at that moment, under the same following, slowing and waiting rules.
+
+``--trace NAME`` (a named map, ``goal_grid6_explore``, or ``drawn S.K``: map K of seed S)
+prints where an exploring run's time goes: the leader's time line every 10 s and at each
+replan and change of pace (position, heading, full speed / slowed / waiting, its next
+waypoint, how many obstacles it knows, its followers' largest report), then the seconds
+at each pace.
 """
 
 from __future__ import annotations
@@ -118,6 +125,57 @@ def row(name: str, sc: Any, changes: dict[str, Any] | None = None,
     return ratio, lost is not None
 
 
+PACES = ("full speed", "slowed", "waiting")
+
+
+def trace(sc: Any, every: float = 10.0) -> None:
+    """The leader's time line on an exploring run (``--trace``)."""
+    from robosquad.scenario.navigation import follower_lag
+
+    eng = Engine(sc)
+    dt = sc.simulation.dt
+    goal = np.array(sc.robots[0].path.segments[-1].to)
+    plans, level = len(eng.model.nav.blocks[0]), 0
+    at = [0.0, 0.0, 0.0]
+    print("|   t, s | leader (x, y), m | heading, deg | pace | next waypoint | known "
+          "| largest lag, m | |")
+    print("|---|---|---|---|---|---|---|---|")
+    for k in range(1, sc.simulation.steps + 1):
+        info = eng.step()
+        nav, st, team = eng.model.nav, eng.state, eng.model.team
+        setup = nav.setups[0]
+        i = setup.index
+        seg = int(st.seg_index[0, i])
+        b = next(b for b in nav.blocks[0] if b.holds(seg))
+        at[b.level] += dt
+        notes = []
+        if len(nav.blocks[0]) != plans:
+            plans = len(nav.blocks[0])
+            notes.append("replan")
+        if b.level != level:
+            notes.append(f"{PACES[level]} -> {PACES[b.level]}")
+            level = b.level
+        x, y = float(st.x[0, i]), float(st.y[0, i])
+        t = k * dt
+        near = math.hypot(x - goal[0], y - goal[1]) < sc.controller.goal.tolerance
+        if notes or k % max(1, round(every / dt)) == 0 or near:
+            off = seg - b.start
+            wp = (f"({b.plan.points[off][0]:.2f}, {b.plan.points[off][1]:.2f})"
+                  if off < len(b.plan.points) else "park")
+            lags = follower_lag(info.desired_point[0],
+                                info.leader_visible[0] & team.primary_edges,
+                                team.edge_follower, setup.followers)
+            worst = max(lags) if lags else 0.0
+            print(f"| {t:6.1f} | ({x:.2f}, {y:.2f}) | {math.degrees(float(st.theta[0, i])):.0f} "
+                  f"| {PACES[b.level]} | {wp} | {len(nav.known[0][0])} | {worst:.2f} "
+                  f"| {', '.join(notes)} |", flush=True)
+        if near:
+            break
+    end = (f"goal reached at {t:.1f} s" if near
+           else f"goal not reached in {sc.simulation.steps * dt:.1f} s")
+    print(f"\n{end}; " + ", ".join(f"{p} {s:.1f} s" for p, s in zip(PACES, at, strict=True)))
+
+
 def drawn(n: int, seed: int, label: str = "") -> dict[str, dict[str, Any]]:
     """``n`` pocket maps drawn at random (the ranges of the module's docstring)."""
     rng = np.random.default_rng(seed)
@@ -139,7 +197,7 @@ def main(args: list[str]) -> None:
     changes: dict[str, Any] = {}
     names: list[str] = []
     variants = dict(VARIANTS)
-    n_drawn, seeds, at = 0, [0], None
+    n_drawn, seeds, at, traced = 0, [0], None, None
     it = iter(args)
     for a in it:
         if a == "--set":
@@ -165,12 +223,27 @@ def main(args: list[str]) -> None:
                 sys.exit("--oracle: expected the x coordinate of the first goal, m")
             if not 0.0 < at < 12.0:
                 sys.exit("--oracle: expected an x between 0 and 12 m (inside the pocket)")
+        elif a == "--trace":
+            traced = next(it, "")
         elif a not in VARIANTS and a != "goal_grid6_explore":
             sys.exit(f"unknown map {a!r}; expected some of {[*VARIANTS, 'goal_grid6_explore']}")
         else:
             names.append(a)
     if changes:
         print("settings: " + ", ".join(f"{k} = {v!r}" for k, v in changes.items()) + "\n")
+    if traced is not None:
+        if traced == "goal_grid6_explore":
+            sc = rs.load_scenario(example_path(traced))
+        elif traced in VARIANTS:
+            sc = pocket(**VARIANTS[traced])
+        else:
+            sd, dot, k = traced.removeprefix("drawn ").partition(".")
+            if not (dot and sd.isdigit() and k.isdigit() and int(k) < 100):
+                sys.exit(f"--trace: expected a map of {[*VARIANTS, 'goal_grid6_explore']} "
+                         f"or 'drawn S.K', got {traced!r}")
+            sc = pocket(**list(drawn(int(k) + 1, int(sd)).values())[int(k)])
+        trace(rs.with_overrides(sc, changes) if changes else sc)
+        return
     print("| map | known map | exploring | ratio | collisions (obstacle / robot) "
           "| formation lost |")
     print("|---|---|---|---|---|---|")

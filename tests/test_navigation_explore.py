@@ -33,6 +33,19 @@ def _setup():
     return goal_setups(load_scenario(POCKET))[0]
 
 
+def _pocket_north():
+    """The pocket map with the pocket 0.4 m north (benchmarks/explore_pocket_family.py,
+    "pocket y+0.4"): there the leader waits for its followers in the pocket (on the
+    shipped map it no longer does)."""
+    import yaml
+
+    assert POCKET is not None
+    doc = yaml.safe_load(POCKET.read_text())
+    for ob in doc["world"]["obstacles"][:3]:
+        ob["polygon"] = [[x, y + 0.4] for x, y in ob["polygon"]]
+    return rs.load_scenario(doc)
+
+
 def test_the_leader_waits_for_a_follower_far_behind_and_goes_on_slowed():
     s = _setup()
     d, resume = s.slow_distance, s.slow_resume
@@ -120,16 +133,47 @@ def _reached(sc):
 
 
 def test_the_grid_of_nine_backs_out_of_the_pocket_and_reaches_the_goal():
-    """``goal_grid9_pocket``, nothing known, the default 1 m sight: the goal is reached,
-    with no collision and no formation loss, and every robot ends at rest in its slot
-    (slot error <= 0.05 m). It takes 1.74 x the known-map time (the issue asks for
-    1.6 x; docs/model.md says what is left): the bound here is 2 x, against going back
-    to milling in the pocket (which never reached the goal)."""
+    """``goal_grid9_pocket``, nothing known, the default 1 m sight: the goal is reached
+    within the 1.6 x the known-map time that issue 21 asks for (1.50 x measured), with
+    no collision and no formation loss, and every robot ends at rest in its slot (slot
+    error <= 0.05 m)."""
     sc = rs.load_scenario(POCKET)
     rec, t_explore = _reached(sc)
     _, t_known = _reached(rs.with_overrides(sc, {"robots.0.path.known": "all"}))
-    assert t_explore <= 2.0 * t_known
+    assert t_explore <= 1.6 * t_known
     _no_one_left(sc, rec)
+
+
+def test_slots_in_a_known_obstacle_are_blocked_and_the_leader_goes_on():
+    """A follower whose slot about the leader lies in an obstacle the leader knows cannot
+    reach it: while every follower sees one of its leaders, the leader goes on at full
+    speed instead of slowing down or waiting; a follower that sees none is waited for."""
+    s = _setup()
+    # the grid led from its front-left corner, heading +x: the slots lie behind (x < 0)
+    # and to the right (y < 0), down to 1.6 m each way at 0.8 m spacing
+    assert min(o[0] for o in s.slot_offsets) == pytest.approx(-1.6)
+    assert min(o[1] for o in s.slot_offsets) == pytest.approx(-1.6)
+    back_wall = 2  # the pocket's back wall, x from 12.6 to 13, y from -3 to 3
+    # in the open, clear of it
+    assert not s.slots_blocked(5.0, 0.0, 0.0, frozenset({back_wall}))
+    # facing away from it 0.4 m in front of it, the slots behind the leader lie in it
+    assert s.slots_blocked(12.2, 0.0, math.pi, frozenset({back_wall}))
+    # ... but only once the leader knows that wall
+    assert not s.slots_blocked(12.2, 0.0, math.pi, frozenset())
+    d = s.slow_distance
+    far = WAIT_LAG * d + 0.1
+    assert s.level_next(0, [far, 0.2], 0.0, math.inf) == 2  # it would wait ...
+    assert s.level_next(0, [far, 0.2], 0.0, math.inf, True) == 0  # ... blocked: goes on
+    assert s.level_next(1, [d + 0.1], 0.0, 1.0, True) == 0
+    assert s.level_next(2, [d + 0.1], 0.0, 1.0, True) == 0
+    # a follower that sees none of its leaders is waited for, blocked or not
+    assert s.level_next(0, [math.inf], 0.0, math.inf, True) == 2
+    # pace asks for the slots only when the answer can change, and gives level_next's
+    pose = (12.2, 0.0, math.pi)
+    wall = frozenset({back_wall})
+    assert s.pace(0, [far], 0.0, math.inf, pose, wall) == 0
+    assert s.pace(0, [far], 0.0, math.inf, (5.0, 0.0, 0.0), wall) == 2
+    assert s.pace(0, [math.inf], 0.0, math.inf, pose, wall) == 2
 
 
 def _no_one_left(sc, rec):
@@ -168,13 +212,20 @@ def test_with_a_narrow_passage_the_grid_backs_out_and_passes_without_losing_anyo
 def test_engine_and_reference_agree_while_the_leader_explores_waits_and_skips():
     import robosquad.scenario.navigation as nav
 
-    sc = rs.with_overrides(rs.load_scenario(POCKET), {"simulation.steps": 1300})
-    seen = {"wait": 0, "skip": 0}
+    # its run waits, goes on past slots in a wall and skips waypoints in its first 130 s
+    sc = rs.with_overrides(_pocket_north(), {"simulation.steps": 1300})
+    seen = {"wait": 0, "skip": 0, "blocked": 0}
     level_next, passed = nav.GoalSetup.level_next, nav.GoalSetup.passed
+    slots_blocked = nav.GoalSetup.slots_blocked
 
     def spy_level(self, *a):
         out = level_next(self, *a)
         seen["wait"] += out == 2
+        return out
+
+    def spy_blocked(self, *a):
+        out = slots_blocked(self, *a)
+        seen["blocked"] += out
         return out
 
     def spy_passed(self, *a):
@@ -185,10 +236,12 @@ def test_engine_and_reference_agree_while_the_leader_explores_waits_and_skips():
     mp = pytest.MonkeyPatch()
     mp.setattr(nav.GoalSetup, "level_next", spy_level)
     mp.setattr(nav.GoalSetup, "passed", spy_passed)
+    mp.setattr(nav.GoalSetup, "slots_blocked", spy_blocked)
     try:
         eng = Engine(sc)
         rec = eng.run()
-        assert seen["wait"] > 0  # the run exercises waiting
+        # the run exercises waiting, skipping and going on past blocked slots
+        assert seen["wait"] > 0 and seen["skip"] > 0 and seen["blocked"] > 0
         ref = ReferenceSimulation(sc).run()
     finally:
         mp.undo()
@@ -197,7 +250,7 @@ def test_engine_and_reference_agree_while_the_leader_explores_waits_and_skips():
 
 
 def test_a_checkpoint_taken_while_the_leader_waits_continues_bit_for_bit(tmp_path):
-    sc = rs.load_scenario(POCKET)
+    sc = _pocket_north()
     whole = Engine(sc, seeds=[0])
     # run until the leader waits (its segment index in the third copy of a plan)
     for _ in range(1200):

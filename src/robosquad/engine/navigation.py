@@ -97,7 +97,8 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                                 team.edge_follower,
                                 setup.followers)
             turn = turn_error(x, y, float(state.theta[r, i]), b.plan.points[off])
-            level = setup.level_next(b.level, lags, turn, now - waits[si][r])
+            level = setup.pace(b.level, lags, turn, now - waits[si][r],
+                               (x, y, float(state.theta[r, i])), known[si][r])
             if level == 2 and b.level != 2:
                 waits[si][r] = now
             if level != b.level:

@@ -220,7 +220,8 @@ class ReferenceSimulation:
                 st.seg_start = now
             lags = follower_lag(desired, seen_edges, follower_of, setup.followers)
             turn = turn_error(st.x, st.y, st.theta, p.points[st.seg_index])
-            level = setup.level_next(nv["level"], lags, turn, now - nv["wait"])
+            level = setup.pace(nv["level"], lags, turn, now - nv["wait"],
+                               (st.x, st.y, st.theta), nv["known"])
             if level == 2 and nv["level"] != 2:
                 nv["wait"] = now
             nv["level"] = level

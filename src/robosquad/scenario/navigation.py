@@ -454,6 +454,11 @@ class GoalSetup:
     #: f), for a plan from ``origin`` (the start); a replan from elsewhere has none
     span: tuple[float, float, float] | None = None
     origin: tuple[float, float] = (0.0, 0.0)
+    #: each follower's slot about the leader's (formation frame: +x the direction of
+    #: motion, m) and its radius, m; empty: the leader does not check them (a group that
+    #: narrows into a column has other slots for a while)
+    slot_offsets: tuple[tuple[float, float], ...] = ()
+    slot_radii: tuple[float, ...] = ()
 
     @property
     def members(self) -> list[int]:
@@ -519,8 +524,34 @@ class GoalSetup:
             return worst > self.slow_distance
         return worst > self.slow_resume
 
+    def slots_blocked(self, x: float, y: float, theta: float, known: frozenset[int]) -> bool:
+        """Whether some follower's slot, placed about the leader at ``(x, y)`` heading
+        ``theta`` (radians), lies within that follower's radius of an obstacle the
+        leader knows (``known``): a robot there would overlap it, so the follower cannot
+        reach its slot however long the leader waits for it."""
+        if not self.slot_offsets or not known:
+            return False
+        c, s = math.cos(theta), math.sin(theta)
+        off = np.asarray(self.slot_offsets, dtype=float)
+        px = x + c * off[:, 0] - s * off[:, 1]
+        py = y + s * off[:, 0] + c * off[:, 1]
+        shapes = _shapes(self.polygons)[sorted(known)]
+        d = shapely.distance(shapes[:, None], shapely.points(px, py)[None, :]).min(axis=0)
+        return bool(np.any(d < np.asarray(self.slot_radii, dtype=float)))
+
+    def pace(self, level: int, lags: Sequence[float], turn: float, waited: float,
+             pose: tuple[float, float, float], known: frozenset[int]) -> int:
+        """:meth:`level_next`, with whether the followers' slots about the leader's
+        ``pose`` (x, y, heading in radians) are blocked by what it knows
+        (:meth:`slots_blocked`, asked only when it can change the answer)."""
+        blocked = False
+        if (self.slow_distance is not None and lags and max(lags) > self.slow_resume
+                and all(math.isfinite(lg) for lg in lags)):
+            blocked = self.slots_blocked(pose[0], pose[1], pose[2], known)
+        return self.level_next(level, lags, turn, waited, blocked)
+
     def level_next(self, level: int, lags: Sequence[float], turn: float,
-                   waited: float) -> int:
+                   waited: float, blocked: bool = False) -> int:
         """The leader's speed level after a tick (0 full, 1 slowed, 2 waiting), from what
         its followers report (``lags``, :func:`follower_lag`), how far it must still
         turn toward its next waypoint (``turn``, radians, :func:`turn_error`) and how
@@ -534,10 +565,19 @@ class GoalSetup:
         rule slows it again once one falls more than ``distance`` behind), for at most
         ``WAIT_MAX`` seconds (then it goes on slowed), and not again until
         it has gone on as long (a follower that cannot come back does not stop the group
-        for good). Without ``slow_down`` it neither slows down nor waits."""
+        for good). Without ``slow_down`` it neither slows down nor waits.
+
+        ``blocked``: some follower's slot about the leader lies in an obstacle it knows
+        (:meth:`slots_blocked`). Then, while every follower still sees one of its
+        leaders, the leader goes on at full speed: slowing down or waiting cannot bring
+        that follower to its slot, only moving on, which takes the slots out of the
+        obstacle, can (the followers' lags are then no measure of the group coming
+        apart). A follower that sees none of its leaders is waited for as always."""
         if self.slow_distance is None:
             return 0
         worst = max(lags) if lags else 0.0
+        if blocked and all(math.isfinite(lg) for lg in lags):
+            return 0
         if level == 2:
             if worst <= self.slow_distance:
                 return 0  # the group has closed up: it re-forms on the move
@@ -686,6 +726,9 @@ def _goal_setups(sc: Scenario) -> list[GoalSetup]:
             followers=tuple(int(j) for j in np.flatnonzero(group == k) if j != k),
             approach=float(p.approach),
             offset=float(offset),
+            slot_offsets=tuple((float(slots[j, 0] - slots[k, 0]), float(slots[j, 1] - slots[k, 1]))
+                               for j in np.flatnonzero(group == k) if j != k),
+            slot_radii=tuple(float(radius[j]) for j in np.flatnonzero(group == k) if j != k),
         )
         if p.narrow and p.clearance is None and setup.followers:
             setup = _narrowed(sc, setup, slots, radius, p.margin)
@@ -768,7 +811,8 @@ def _narrowed(sc: Scenario, setup: GoalSetup, slots: np.ndarray, radius: np.ndar
         column=tuple((ids[m + 1], ids[m], gap) for m in range(len(order))),
         restore=restore, into=float(np.interp(s_in, full[0], full[1])),
         back=float(np.interp(s_out, slow[0], slow[1])), footprint=setup.clearance),
-        span=(s_in, s_out, NARROW_FACTOR), origin=(float(pose[0]), float(pose[1])))
+        span=(s_in, s_out, NARROW_FACTOR), origin=(float(pose[0]), float(pose[1])),
+        slot_offsets=(), slot_radii=())
 
 
 def _arc_times(pts: np.ndarray, speeds: np.ndarray) -> np.ndarray:

@@ -5,10 +5,10 @@
 # y = 6. The group learns the pocket's walls as its robots come within sight of them
 # (each follower reports what it sees to its leader), the leader replans on what it
 # has learnt, turns round and leads the group out, waiting for its followers when they
-# fall far behind, and finds the passage (docs/model.md, "Exploring"). Knowing the map
-# it arrives at 123.1 s; exploring, at 214.6 s (1.74 x: more than the 1.6 x asked for,
-# an open problem; the turn round inside the pocket and leaving it slowed cost most of
-# it), with no collision and no formation loss, every robot in its slot at the goal.
+# fall far behind (but not for slots that its turn put in a wall it knows), and finds
+# the passage (docs/model.md, "Exploring"). Knowing the map it arrives at 123.1 s;
+# exploring, at 184.8 s (1.50 x), with no collision and no formation loss, every robot
+# in its slot at the goal.
 schema_version: 1
 name: goal_grid9_pocket
 description: Grid of 9 explores an unknown map, backs out of a dead-end pocket and finds a passage (goal path)
