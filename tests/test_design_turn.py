@@ -228,3 +228,18 @@ def test_the_loss_model_scales_the_run_by_the_share_lost():
     b = turn_prediction(form8, g8, NOISE, lp8, p8, loss_cost=2.0)
     assert 0.0 < b["lost_fraction"] <= b["lost_probability"] <= 1.0
     assert b["loss_error"] == pytest.approx(b["run"] * (1.0 + 2.0 * b["lost_fraction"]))
+
+
+def test_scatter_about_the_run_splits_into_scatter_and_a_steady_part():
+    """The seeds' mean square distance from the noise-free run is their scatter about
+    their own mean plus the mean's distance from the run (per robot), so the distance
+    from the run is never below the scatter; one seed has no scatter."""
+    from robosquad.design.turn import scatter_about_run
+
+    form, lp, p = _setup(V3, "1")
+    g = ((), (0,), (1,))
+    a = scatter_about_run(form, g, NOISE, lp, p, seeds=[1, 2, 3])
+    assert 0.0 < a["scatter"] <= a["from_run"]
+    assert 1 <= a["corr_ticks"] <= 800 and a["lost"] == 0.0
+    one = scatter_about_run(form, g, NOISE, lp, p, seeds=[1])
+    assert one["scatter"] == 0.0 and one["corr_ticks"] == 0.0 and one["from_run"] > 0.0

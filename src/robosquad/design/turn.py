@@ -298,6 +298,87 @@ def turn_error(form: Formation, graph: Graph, noise: Mapping[str, float],
     return turn_prediction(form, graph, noise, path, p, **kw)["error"]
 
 
+def scatter_about_run(form: Formation, graph: Graph, noise: Mapping[str, float],
+                      path: dict[str, Any], p: LoopParams,
+                      seeds: Sequence[int]) -> dict[str, float]:
+    """How the noisy runs of a graph lie about its turn-simulation run
+    (:func:`turn_run`), up to the first tick any of them loses the formation, per
+    follower in units of its closed-loop standard deviation, the median over the
+    followers: ``scatter`` (the seeds' RMS distance per axis from their mean),
+    ``from_run`` (their RMS distance per axis from the noise-free run) and
+    ``corr_ticks`` (the lag at which the scatter's autocorrelation first falls below
+    1/e, at most 800 ticks; 0 without scatter); ``lost`` the seeds that lose it. What
+    :data:`LOSS_SPREAD`, :data:`LOSS_BIAS` and :data:`LOSS_CORR_TICKS` were measured from
+    (:func:`measure_scatter`)."""
+    from ..api import simulate_batch
+    from .validate import candidate_scenario
+
+    res, sd = turn_run(form, graph, noise, path, p)
+    runs = simulate_batch(candidate_scenario(form, graph, path=path, noise=noise),
+                          seeds=list(seeds))
+    X = np.array([r.trajectory[:, :, :2] for r in runs])
+    lost = [r.metrics["formation_lost"] for r in runs]
+    T = min([X.shape[1]] + [int(t / p.dt) for t in lost if t is not None])
+    X = X[:, :T]
+    dev = X - X.mean(axis=0)
+    fol = np.flatnonzero(sd > 0)
+    scatter = np.sqrt((dev ** 2).mean(axis=(0, 1, 3)))[fol] / sd[fol]
+    from_run = np.sqrt(((X - res.trajectory[None, :T, :, :2]) ** 2).mean(axis=(0, 1, 3)))
+    corr = []
+    for i in fol:
+        d = dev[:, :, i, :]
+        v = float((d ** 2).mean())
+        if v == 0.0:  # one seed: no scatter to correlate
+            corr.append(0)
+            continue
+        lag = 1
+        for lag in range(1, min(T - 1, 800)):
+            if float((d[:, lag:] * d[:, :-lag]).mean()) / v < np.exp(-1.0):
+                break
+        corr.append(lag)
+    return {"scatter": float(np.median(scatter)),
+            "from_run": float(np.median(from_run[fol] / sd[fol])),
+            "corr_ticks": float(np.median(corr)), "lost": float(sum(t is not None for t in lost))}
+
+
+def development_formations() -> dict[str, Any]:
+    """The fourteen development formations of the third round: :data:`.validate.RANKING`'s
+    training and validation formations and the six of the first two rounds."""
+    from .validate import RANKING
+
+    return {**RANKING["train"], **RANKING["validation"], **TURN_STUDY["held_apart"],
+            **TURN_STUDY["second_round"]}
+
+
+def measure_scatter(formations: Mapping[str, Mapping[str, Any]] | None = None,
+                    seeds: Sequence[int] = tuple(range(800, 808)),
+                    graphs: Sequence[int] = (0, 8), path: str = "8") -> dict[str, Any]:
+    """:func:`scatter_about_run` for the ``graphs`` (indices into
+    :func:`.validate.ranking_candidates`) of each formation (default:
+    :func:`development_formations`),
+    and the medians over them (``median``): the scatter, the distance from the run, the
+    correlation time, and the steady part of the distance,
+    ``sqrt(from_run^2 - scatter^2)``. About 2 minutes on two cores."""
+    from .loop import loop_params
+    from .source import from_template
+    from .validate import RANKING, leader_path, ranking_candidates
+
+    forms = dict(formations) if formations is not None else development_formations()
+    rows: dict[str, Any] = {}
+    for name, spec in forms.items():
+        form = from_template(spec)
+        cands = ranking_candidates(form)
+        lp = leader_path(form, path)
+        params = loop_params(form, lp)
+        for k in graphs:
+            rows[f"{name} #{k}"] = scatter_about_run(form, cands[k], RANKING["noise"], lp,
+                                                     params, seeds)
+    med = {key: float(np.median([r[key] for r in rows.values()]))
+           for key in ("scatter", "from_run", "corr_ticks")}
+    med["steady"] = float(np.sqrt(max(med["from_run"] ** 2 - med["scatter"] ** 2, 0.0)))
+    return {"graphs": rows, "median": med}
+
+
 # --------------------------------------------------------------------------- the study
 #: the turn simulation's study (docs/design.md, "The turn simulation"): its exponent and
 #: risk cost were chosen on :data:`.validate.RANKING`'s training and validation
