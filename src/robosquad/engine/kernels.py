@@ -24,7 +24,9 @@ from .rng import (
     OBSTACLE_SENSOR,
     ODOMETRY,
     ROBOT_SENSOR,
+    normal_first,
     normal_pair,
+    normals,
     uniform_pair,
 )
 from .team import PATH_POSITION_SPEED, PATH_POSITION_TIME, PATH_SPEED_TIME
@@ -382,8 +384,7 @@ def compass(r, i, tick, theta, sc, nz, keys):
     """Measured heading: Gaussian error, then quantization to n directions."""
     h = theta[r, i]
     if nz[r, NZ_COMPASS] != 0.0:
-        z, _ = normal_pair(keys[r], tick, COMPASS, 0, i, 0)
-        h = h + nz[r, NZ_COMPASS] * z
+        h = h + nz[r, NZ_COMPASS] * normal_first(keys[r], tick, COMPASS, 0, i, 0)
     n = sc[COMPASS_N]
     if n > 0:
         q = TWO_PI / n
@@ -448,7 +449,7 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
         vis = not sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape,
                                 gstart, gflat, meta, shape, start, order, pbuf)
     if nz[r, NZ_ROBOT_D] != 0.0 or nz[r, NZ_ROBOT_A] != 0.0:
-        zd, za = normal_pair(keys[r], tick, ROBOT_SENSOR, 0, e, 0)
+        zd, za = normals(keys[r], tick, ROBOT_SENSOR, 0, e, 0)
         d1 = max(d1 + nz[r, NZ_ROBOT_D] * zd, 0.0)
         alpha = alpha + nz[r, NZ_ROBOT_A] * za
     return d1, alpha, near, vis
@@ -730,8 +731,8 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, n
     a = chord * ch
     b = chord * sh
     if nz[r, NZ_ODO_D] != 0.0 or nz[r, NZ_ODO_A] != 0.0:
-        za, zb = normal_pair(keys[r], tick, ODOMETRY, 0, i, 0)
-        zp, _ = normal_pair(keys[r], tick, ODOMETRY, 1, i, 0)
+        za, zb = normals(keys[r], tick, ODOMETRY, 0, i, 0)
+        zp = normal_first(keys[r], tick, ODOMETRY, 1, i, 0)
         a = a + nz[r, NZ_ODO_D] * za
         b = b + nz[r, NZ_ODO_D] * zb
         phi = phi + nz[r, NZ_ODO_A] * zp

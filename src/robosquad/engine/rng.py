@@ -107,14 +107,37 @@ def _unit_pair(
     return u, w
 
 
+@njit(inline="always")
+def normals(
+    key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
+) -> tuple[float, float]:
+    """:func:`normal_pair` inlined where compiled code draws it on every robot-step (the
+    robot sensor's follow edges, the odometry): a call of the compiled function costs
+    about 8 ns more a draw. Each inlined draw is a copy of the Philox rounds for LLVM to
+    optimise, so the draws of rarer paths (obstacle readings that push, the
+    ``neighbors`` percepts) and the uniforms stay calls, for the first compile's sake."""
+    u, w = _unit_pair(key, tick, source, sub, index, index2)
+    r = math.sqrt(-2.0 * math.log(1.0 - u))  # 1 - u lies in (0, 1]
+    return r * math.cos(_TWO_PI * w), r * math.sin(_TWO_PI * w)
+
+
+@njit(inline="always")
+def normal_first(
+    key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
+) -> float:
+    """The first normal of :func:`normal_pair`, the same bits, without the sine of the
+    second (a draw that uses one normal of its block: the compass, the odometry's
+    theta): ``cos`` alone costs about two thirds of the ``sincos`` pair here."""
+    u, w = _unit_pair(key, tick, source, sub, index, index2)
+    return math.sqrt(-2.0 * math.log(1.0 - u)) * math.cos(_TWO_PI * w)
+
+
 @njit()
 def normal_pair(
     key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
 ) -> tuple[float, float]:
     """Two independent standard normals (Box-Muller on one Philox block)."""
-    u, w = _unit_pair(key, tick, source, sub, index, index2)
-    r = math.sqrt(-2.0 * math.log(1.0 - u))  # 1 - u lies in (0, 1]
-    return r * math.cos(_TWO_PI * w), r * math.sin(_TWO_PI * w)
+    return normals(key, tick, source, sub, index, index2)
 
 
 @njit()
