@@ -40,6 +40,7 @@ from ..law import Fused
 from .jit import DIGEST, njit, rebound, variant
 from .kernels import (
     ACTIVE,
+    DENSE_MAX,
     DETECT_ROBOTS,
     DT,
     NZ_OBST_A,
@@ -56,6 +57,7 @@ from .kernels import (
     actuate,
     bearing,
     build_grid,
+    cells_box,
     communicated,
     compass,
     neighbour_communicated,
@@ -258,6 +260,49 @@ def robot_contacts(r, i, g, n, buf, x, y, rp, keys, p):
 
 
 @njit(_nrt=False, inline="always")
+def _touches(r, i, j, rr, x, y, rp):
+    """Whether robot j of replica r is a neighbour of robot i within the radius whose
+    square is ``rr`` (the test of :func:`neighbours`) that is present and touches it
+    (the test of :func:`robot_contacts`)."""
+    dx = x[r, j] - x[r, i]
+    dy = y[r, j] - y[r, i]
+    if dx * dx + dy * dy <= rr and rp[j, PRESENT] != 0.0:
+        d = math.sqrt((x[r, j] - x[r, i]) ** 2 + (y[r, j] - y[r, i]) ** 2)
+        return d < rp[i, RADIUS] + rp[j, RADIUS]
+    return False
+
+
+@njit(_nrt=False, inline="always")
+def count_touching(r, i, radius, x, y, rp, meta, shape, start, order):
+    """What :func:`robot_contacts` counts over :func:`neighbours` within ``radius``
+    (the present robots j > i that robot i touches), counted in the cells directly:
+    no neighbour list written, sorted or grown (the contacts' first pass, which only
+    counts)."""
+    N = x.shape[1]
+    rr = radius * radius
+    c = 0
+    if N <= DENSE_MAX:
+        for j in range(i + 1, N):
+            if _touches(r, i, j, rr, x, y, rp):
+                c += 1
+        return c
+    px = x[r, i]
+    py = y[r, i]
+    i0, i1, j0, j1 = cells_box(r, px - radius, py - radius, px + radius, py + radius, meta,
+                               shape)
+    ny = shape[r, 1]
+    base = shape[r, 2]
+    for ci in range(i0, i1 + 1):
+        for cj in range(j0, j1 + 1):
+            cell = base + ci * ny + cj
+            for q in range(start[cell], start[cell + 1]):
+                j = order[q]
+                if j > i and _touches(r, i, j, rr, x, y, rp):
+                    c += 1
+    return c
+
+
+@njit(_nrt=False, inline="always")
 def polygon_contacts(r, i, g, x, y, rp, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
                      pbuf, keys, p):
     """The polygons k that robot i of replica r (g = r N + i) touches or stands in:
@@ -311,7 +356,6 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
         blk = claim(taken)
         if blk >= nb_:
             continue
-        buf = np.empty(_SCRATCH, dtype=np.int64)
         pbuf = np.empty(K + 1, dtype=np.int64)
         while blk < nb_:
             for g in range(blk * BLOCK, min(G, (blk + 1) * BLOCK)):
@@ -319,12 +363,8 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
                 i = g - r * N
                 if rp[i, PRESENT] == 0.0:
                     continue  # counted 0, in no contact
-                n = -1
-                while n < 0:  # one inlined neighbours(), retried once with room enough
-                    n = neighbours(r, i, 2.0 * sc[R_MAX], x, y, meta, shape, start, order, buf)
-                    if n < 0:
-                        buf = np.empty(-n, dtype=np.int64)
-                n_rr[g + 1] = robot_contacts(r, i, g, n, buf, x, y, rp, counting, 0)
+                n_rr[g + 1] = count_touching(r, i, 2.0 * sc[R_MAX], x, y, rp, meta, shape, start,
+                                             order)
                 if K:
                     n_ro[g + 1] = polygon_contacts(r, i, g, x, y, rp, pa, pb, nv, plo, phi,
                                                    gmeta, gshape, gstart, gflat, pbuf,
