@@ -338,3 +338,38 @@ def test_local_minimum_escape_gets_around_a_symmetric_obstacle():
     no_escape = {**sc, "controller": {"avoid": {"escape_force": 0.0}}}
     stuck = rs.simulate(no_escape)
     assert stuck.trajectory[-1, 0, 0] < 2.5  # stalls in front of the obstacle
+
+
+@pytest.mark.parametrize("variant", ["crowd", "short obstacle range", "robots not sensed"])
+def test_contacts_searched_only_near_robots_are_all_the_contacts(variant):
+    """The fused tick searches contacts only around robots that another robot was near at
+    the start of the tick (engine.tick.may_touch); the keys must be those of a search
+    around every robot of the new poses, on a crowd of more than DENSE_MAX robots (the
+    cell grid) whose robots bump into each other, and where the sensing cannot tell
+    (an obstacle range below the reach of a touch, robots not sensed as obstacles)."""
+    from robosquad.bench import lattice_team
+    from robosquad.engine.packed import world_arrays
+    from robosquad.engine.tick import ALL_NEAR, kernels
+
+    sc = lattice_team(64)
+    for rb in sc["robots"][:24]:  # the first three rows 0.33 m apart (radius 0.15): they
+        # touch as they jostle; the others 1 m apart, 3 m behind, touch none
+        rb["pose"] = [0.33 * rb["pose"][0], 0.33 * rb["pose"][1], rb["pose"][2]]
+    sc["robots"][0]["pose"][2] = 30.0
+    if variant == "short obstacle range":
+        sc["sensing"]["obstacle"]["range"] = 0.05
+    if variant == "robots not sensed":
+        sc["sensing"]["obstacle"]["detect_robots"] = False
+    eng = Engine(rs.load_scenario(sc), seeds=[0, 1])
+    a = eng.model.arrays
+    full = kernels(False)["contacts"]
+    touched = 0
+    for _ in range(40):
+        eng.step()
+        s = eng.state
+        rr, ro, _, _, now = full(s.x, s.y, a.robot_params, a.scalars, *world_arrays(a),
+                                 np.zeros(0, np.int64), np.zeros(0, np.int64), ALL_NEAR)
+        np.testing.assert_array_equal(s.contacts_rr, rr)
+        np.testing.assert_array_equal(s.contacts_ro, ro)
+        touched += int(now.sum())
+    assert touched > 0  # there were contacts to find

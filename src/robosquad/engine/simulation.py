@@ -46,7 +46,7 @@ from .packed import path_arrays, world_arrays
 from .rng import seed_keys
 from .state import State, StepInfo
 from .team import PATH_POSITION_SPEED, NoiseLevels, Switches, Team
-from .tick import fused_kernel
+from .tick import ALL_NEAR, fused_kernel
 from .tick import kernels as tick_kernels
 
 
@@ -69,7 +69,7 @@ def initial_state(model: Model, seeds: ArrayLike) -> State:
     a = model.arrays
     rr, ro, _, _, _ = kernels(False)["contacts"](
         x, y, a.robot_params, a.scalars, *world_arrays(a), np.zeros(0, np.int64),
-        np.zeros(0, np.int64))
+        np.zeros(0, np.int64), ALL_NEAR)
     return State(
         x=x,
         y=y,

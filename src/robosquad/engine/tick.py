@@ -43,6 +43,7 @@ from .kernels import (
     DENSE_MAX,
     DETECT_ROBOTS,
     DT,
+    MAX_WHEEL,
     NZ_OBST_A,
     NZ_OBST_D,
     OBSTACLE_RANGE,
@@ -338,15 +339,31 @@ def held(keys, key):
 
 
 def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, old_rr,
-              old_ro):
+              old_ro, near):
     """Touching pairs of the new poses as sorted keys (robot-robot i < j:
     (r N + i) N + j; robot-polygon: (r N + i) K + k), and per replica the contacts
     that began (not in the old keys) and the contacts now: a pass that counts each
-    robot's contacts, then one that writes the keys of the robots that have some."""
+    robot's contacts, then one that writes the keys of the robots that have some.
+
+    ``near`` (R, N): the robots that may touch another robot (the fused tick's
+    :func:`may_touch`); a robot not near touches none, and it is not searched. Of
+    shape (0, 0) (:data:`ALL_NEAR`): every robot is searched."""
     R, N = x.shape
     K = plo.shape[0]
     G = R * N
-    meta, shape, start, order = build_grid(x, y, max(2.0 * sc[R_MAX], 1e-6))
+    every = near.shape[0] == 0
+    searched = every
+    for r in range(0 if every else R):
+        for i in range(N):
+            if near[r, i]:
+                searched = True
+                break
+        if searched:
+            break
+    # the cell grid only when some robot is searched (on most ticks of a formation none)
+    meta, shape, start, order = build_grid(x if searched else np.empty((R, 0)),
+                                           y if searched else np.empty((R, 0)),
+                                           max(2.0 * sc[R_MAX], 1e-6))
     n_rr = np.zeros(G + 1, dtype=np.int64)
     n_ro = np.zeros(G + 1, dtype=np.int64)
     nb_ = (G + BLOCK - 1) // BLOCK
@@ -363,8 +380,9 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
                 i = g - r * N
                 if rp[i, PRESENT] == 0.0:
                     continue  # counted 0, in no contact
-                n_rr[g + 1] = count_touching(r, i, 2.0 * sc[R_MAX], x, y, rp, meta, shape, start,
-                                             order)
+                if every or near[r, i]:
+                    n_rr[g + 1] = count_touching(r, i, 2.0 * sc[R_MAX], x, y, rp, meta, shape,
+                                                 start, order)
                 if K:
                     n_ro[g + 1] = polygon_contacts(r, i, g, x, y, rp, pa, pb, nv, plo, phi,
                                                    gmeta, gshape, gstart, gflat, pbuf,
@@ -418,6 +436,8 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
 #: function compiled without ``parallel=True`` runs serially even when a parallel tick
 #: calls it, and the contacts were the largest serial part of a parallel tick
 contacts = njit()(_contacts)
+#: :func:`_contacts`' ``near`` that searches every robot
+ALL_NEAR = np.zeros((0, 0), dtype=np.bool_)
 _PARALLEL_CONTACTS: list[Callable[..., Any]] = []
 
 
@@ -429,17 +449,54 @@ def _with_contacts(names: dict[str, Any], parallel: bool) -> dict[str, Any]:
         names["contacts"] = _PARALLEL_CONTACTS[0]
     return names
 
+@njit(inline="always")
+def touch_reach(rp, sc):
+    """How near robot centres must be at the start of a tick for two robots to touch
+    after it: a robot moves at most its wheel bound times dt (the arc's chord is at most
+    v dt, and |v| is at most the wheel bound), so two that touch after the tick
+    (centres within their radii's sum) were within twice the largest radius plus twice
+    the largest step before it; a relative margin of 1e-9 covers the roundings."""
+    step = 0.0
+    for i in range(rp.shape[0]):
+        step = max(step, rp[i, MAX_WHEEL])
+    return 2.0 * (sc[R_MAX] + step * sc[DT]) * (1.0 + 1e-9)
+
+
+@njit(_nrt=False, inline="always")
+def may_touch(r, i, x, y, rp, nbr, n_nbr, touch, reach):
+    """Whether another robot may touch robot i of replica r after this tick: some present
+    robot among its ``n_nbr`` neighbours ``nbr`` (every robot within ``reach`` of it) has
+    its centre within ``touch`` (:func:`touch_reach`, widened by the roundings of i's
+    coordinates after its move); True when ``reach`` does not cover that."""
+    t = touch + 1e-9 * (1.0 + abs(x[r, i]) + abs(y[r, i]))
+    if t > reach:
+        return True
+    tt = t * t
+    for q in range(n_nbr):
+        j = nbr[q]
+        if rp[j, PRESENT] != 0.0:
+            dx = x[r, j] - x[r, i]
+            dy = y[r, j] - y[r, i]
+            if dx * dx + dy * dy <= tt:
+                return True
+    return False
+
+
 @njit(_nrt=False, inline="always")
 def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr, pbuf, rk,
-                rd, rb, rin, rv, cutoff, heads, edges_out, goal_out):
+                rd, rb, rin, rv, cutoff, touch, heads, edges_out, goal_out):
     """The percepts of robot i of replica r, the one sensing stage of both ticks: its
     follow edges (into ``edges_out``), the path's demand and the path bookkeeping
     after the tick (into ``goal_out``: goal, seg_index, seg_start), and its obstacle
     readings (into the scratch buffers rk, rd, rb, rin, rv; those surely measuring
     beyond ``cutoff`` deferred, see :func:`sense_obstacles`).
 
-    Returns (need, cos theta, sin theta, readings): ``need`` > 0 when the scratch
-    buffers must hold that many neighbours first (nothing written then)."""
+    ``touch`` > 0 (see :func:`touch_reach`): whether another robot may touch this one
+    after the tick, from the robots within ``reach`` (True when it cannot tell: robots
+    not sensed, or ``touch`` beyond ``reach``).
+
+    Returns (need, cos theta, sin theta, readings, near): ``need`` > 0 when the
+    scratch buffers must hold that many neighbours first (nothing written then)."""
     (x, y, th, _v, rp, sc, nz, _sw, keys, _estart, _eleader, pa, pb, nv, plo, phi, gmeta,
      gshape, gstart, gflat) = world
     meta, shape, start, order = grid
@@ -449,7 +506,10 @@ def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths,
     if detect:
         n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
         if n_nbr < 0:  # scratch() sizes the readings for the neighbours and K polygons
-            return -n_nbr, 0.0, 0.0, 0
+            return -n_nbr, 0.0, 0.0, 0, True
+    near = True
+    if detect and touch > 0.0:
+        near = may_touch(r, i, x, y, rp, nbr, n_nbr, touch, reach)
     cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges and readings
     sf = math.sin(th[r, i])
     sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, edges_out)
@@ -458,7 +518,7 @@ def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths,
     nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
                             gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk, rd, rb, rin,
                             cutoff, rv)
-    return 0, cf, sf, nread
+    return 0, cf, sf, nread, near
 
 
 @njit(_nrt=False, inline="always")
@@ -529,7 +589,8 @@ def readings6(rk, rd, rb, first, count, deferred):
 
 def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading, world, grid,
                  paths, wheels, odo, hold, memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin,
-                 rv, heads, edges_out, goal_out, act_out, info, i_sees, i_total, i_nread):
+                 rv, touch, heads, edges_out, goal_out, act_out, info, i_sees, i_total, i_nread,
+                 i_near):
     """The whole tick of robots g0 .. g1 - 1 (g = r N + i): sense, the law's stage,
     act.
 
@@ -545,12 +606,14 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
     for g in range(g0, g1):
         r = g // N
         i = g - r * N
-        need, cf, sf, nread = sense_robot(r, i, tick, now_t, reach, detect, want_comm, world,
-                                          grid, paths, nbr, pbuf, rk, rd, rb, rin, rv,
-                                          reading_reach(i, rp, sc), heads, edges_out, goal_out)
+        need, cf, sf, nread, near = sense_robot(r, i, tick, now_t, reach, detect, want_comm,
+                                                world, grid, paths, nbr, pbuf, rk, rd, rb, rin,
+                                                rv, reading_reach(i, rp, sc), touch, heads,
+                                                edges_out, goal_out)
         if need:
             return g, need
         i_nread[r, i] = nread
+        i_near[r, i] = near
         hd = heads[r, i] if want_heading else 0.0
         d1m, am, inr, vis, beta_c, v_c = edges_out
         tx, ty, seen = law_stage(r, i, tick, goal[r, i, 0], goal[r, i, 1], hd,
@@ -584,8 +647,11 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     i_sees = np.empty((R, N), dtype=np.bool_)
     i_total = np.empty((R, N, 2))
     i_nread = np.empty((R, N), dtype=np.int64)
+    # which robots may touch another after the tick: the contacts look only at those
+    i_near = np.empty((R, N), dtype=np.bool_)
     reach = sc[OBSTACLE_RANGE] + sc[R_MAX]
     detect = sc[DETECT_ROBOTS] != 0.0
+    touch = touch_reach(rp, sc)
     world = (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta,
              gshape, gstart, gflat)
     grid = (meta, shape, start, order)
@@ -617,15 +683,15 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
                 g, need = fused_block(g, end, N, tick, now_t, reach, detect, want_comm,
                                       want_heading, world, grid, paths, (wl, wr), odo, hold,
                                       memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin, rv,
-                                      heads, edges_out, goal_out, act_out, info, i_sees, i_total,
-                                      i_nread)
+                                      touch, heads, edges_out, goal_out, act_out, info, i_sees,
+                                      i_total, i_nread, i_near)
                 if need:
                     # scratch too small (a crowd): grow it, then go on from that robot
                     nbr, rk, rd, rb, rin, rv = scratch(need, K)
             blk = claim(taken)
     o_x, o_y = act_out[0], act_out[1]
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
-                                         gshape, gstart, gflat, old_rr, old_ro)
+                                         gshape, gstart, gflat, old_rr, old_ro, i_near)
     return (act_out, goal_out[1], goal_out[2], rr, ro, edges_out[3], edges_out[2], i_sees,
             info, i_total, i_nread, c_rr, c_ro, c_now)
 
@@ -642,9 +708,9 @@ def sense_block(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, p
     for g in range(g0, g1):
         r = g // N
         i = g - r * N
-        need, _, _, nread = sense_robot(r, i, tick, now_t, reach, detect, want_comm, world,
-                                        grid, paths, nbr, pbuf, rk, rd, rb, rin, rv, np.inf,
-                                        heading, edges_out, goal_out)
+        need, _, _, nread, _ = sense_robot(r, i, tick, now_t, reach, detect, want_comm, world,
+                                           grid, paths, nbr, pbuf, rk, rd, rb, rin, rv, np.inf,
+                                           0.0, heading, edges_out, goal_out)
         if need:
             return g, need
         counts[g + 1] = nread
@@ -796,7 +862,7 @@ def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, 
             r, i, tick, force[r, i, 0], force[r, i, 1], wl[r, i], wr[r, i], x, y, th,
             math.cos(th[r, i]), math.sin(th[r, i]), rp, sc, nz, keys)
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
-                                         gshape, gstart, gflat, old_rr, old_ro)
+                                         gshape, gstart, gflat, old_rr, old_ro, ALL_NEAR)
     return o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, rr, ro, c_rr, c_ro, c_now
 
 
