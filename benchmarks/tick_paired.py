@@ -1,0 +1,107 @@
+"""Before/after figures of the per-core tick in paired blocks: one warm process per tree, the
+trees taking turns block by block (docs/benchmarks.md).
+
+    python benchmarks/tick_paired.py BEFORE_SRC AFTER_SRC [--pairs 40] [--robots 10000]
+        [--threads 1] [--obstacles 0] [--steps 2]
+
+The case is ``benchmarks/tick_before_after.py``'s (the bench's lattice, full sensing). Each
+tree runs in its own interpreter, built and warmed up once (``*_SRC`` as there); then the
+two run ``--steps`` ticks each in turn, ``--pairs`` times, one waiting while the other
+runs, so that neighbouring blocks see nearly the same load on a shared machine. Printed:
+each tree's best and median block in robot-steps per second of CPU time and of wall time,
+and the median over the pairs of after / before (CPU time), which the machine's load
+phases move far less than a figure from separate processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+
+_CHILD = """
+import json, sys, time
+data, threads = json.loads(sys.stdin.readline())
+from robosquad import controllers  # noqa: F401 (registers the built-in laws)
+from robosquad.engine import Engine
+from robosquad.scenario import load_scenario
+eng = Engine(load_scenario(data), seeds=[0], threads=threads)
+eng.step()
+eng.step()
+print(json.dumps({"n": int(eng.state.x.shape[1])}), flush=True)
+for line in sys.stdin:
+    steps = int(line)
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(steps):
+        eng.step()
+    print(json.dumps([time.perf_counter() - t0, time.process_time() - c0]), flush=True)
+"""
+
+
+def _start(src: str, data: dict, threads: int) -> tuple[subprocess.Popen, int]:
+    env = {**os.environ, "PYTHONPATH": src}
+    p = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, env=env, text=True)
+    assert p.stdin is not None and p.stdout is not None
+    p.stdin.write(json.dumps([data, threads]) + "\n")
+    p.stdin.flush()
+    return p, json.loads(p.stdout.readline())["n"]
+
+
+def _block(p: subprocess.Popen, steps: int) -> tuple[float, float]:
+    assert p.stdin is not None and p.stdout is not None
+    p.stdin.write(f"{steps}\n")
+    p.stdin.flush()
+    wall, cpu = json.loads(p.stdout.readline())
+    return wall, cpu
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("before")
+    ap.add_argument("after")
+    ap.add_argument("--pairs", type=int, default=40)
+    ap.add_argument("--robots", type=int, default=10_000)
+    ap.add_argument("--obstacles", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--steps", type=int, default=2)
+    args = ap.parse_args(argv)
+    sys.path.insert(0, args.after)
+    from robosquad.bench import lattice_team
+
+    data = lattice_team(args.robots, args.obstacles)
+    procs = {}
+    for name, src in (("before", args.before), ("after", args.after)):
+        procs[name], n = _start(src, data, args.threads)
+    load0 = os.getloadavg()[0]
+    got: dict[str, list[tuple[float, float]]] = {"before": [], "after": []}
+    ratios = []
+    for k in range(args.pairs):
+        order = ("before", "after") if k % 2 == 0 else ("after", "before")
+        pair = {name: _block(procs[name], args.steps) for name in order}
+        for name in pair:
+            got[name].append(pair[name])
+        ratios.append(pair["before"][1] / pair["after"][1])
+    load1 = os.getloadavg()[0]
+    for p in procs.values():
+        assert p.stdin is not None
+        p.stdin.close()
+        p.wait()
+    rs = n * args.steps
+    for name, blocks in got.items():
+        cpu = sorted(rs / c for _, c in blocks)
+        wall = sorted(rs / w for w, _ in blocks)
+        print(f"{name:6s}: CPU best {cpu[-1]:,.0f} median {statistics.median(cpu):,.0f}; wall "
+              f"best {wall[-1]:,.0f} median {statistics.median(wall):,.0f} robot-steps/s")
+    print(f"N = {n}, K = {args.obstacles}, {args.threads} thread(s), {args.pairs} pairs of "
+          f"{args.steps} ticks, load {load0:.1f}-{load1:.1f}: after / before (CPU) median "
+          f"{statistics.median(ratios):.3f}, quartiles "
+          f"{statistics.quantiles(ratios, n=4)[0]:.3f}-{statistics.quantiles(ratios, n=4)[2]:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
