@@ -28,6 +28,7 @@ from .rng import (
     normal_pair,
     normals,
     uniform_pair,
+    uniforms,
 )
 from .team import PATH_POSITION_SPEED, PATH_POSITION_TIME, PATH_SPEED_TIME
 
@@ -464,7 +465,7 @@ def communicated(r, e, f, l, tick, heads, v, rp, sc, nz, keys):
         return np.nan, np.nan
     beta = heads[r, l] - heads[r, f]
     if nz[r, NZ_ORIENT] != 0.0:
-        u, _ = uniform_pair(keys[r], tick, COMMUNICATION, 0, e, 0)
+        u, _ = uniforms(keys[r], tick, COMMUNICATION, 0, e, 0)
         beta = beta + nz[r, NZ_ORIENT] * u
     return wrap_angle(beta), v[r, l]
 
@@ -696,7 +697,7 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, n
         wr *= scale
     e = nz[r, NZ_MOTION]
     if e != 0.0:
-        zl, zr = uniform_pair(keys[r], tick, ACTUATOR, 0, i, 0)
+        zl, zr = uniforms(keys[r], tick, ACTUATOR, 0, i, 0)
         wl = wl * (1.0 + e * zl)
         wr = wr * (1.0 + e * zr)
         peak = max(abs(wl), abs(wr))

@@ -115,7 +115,7 @@ def normals(
     robot sensor's follow edges, the odometry): a call of the compiled function costs
     about 8 ns more a draw. Each inlined draw is a copy of the Philox rounds for LLVM to
     optimise, so the draws of rarer paths (obstacle readings that push, the
-    ``neighbors`` percepts) and the uniforms stay calls, for the first compile's sake."""
+    ``neighbors`` percepts) stay calls, for the first compile's sake."""
     u, w = _unit_pair(key, tick, source, sub, index, index2)
     r = math.sqrt(-2.0 * math.log(1.0 - u))  # 1 - u lies in (0, 1]
     return r * math.cos(_TWO_PI * w), r * math.sin(_TWO_PI * w)
@@ -132,6 +132,16 @@ def normal_first(
     return math.sqrt(-2.0 * math.log(1.0 - u)) * math.cos(_TWO_PI * w)
 
 
+@njit(inline="always")
+def uniforms(
+    key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
+) -> tuple[float, float]:
+    """:func:`uniform_pair` inlined where compiled code draws it on every robot-step (the
+    radio's orientation error of each follow edge, the actuator's motion error)."""
+    u, w = _unit_pair(key, tick, source, sub, index, index2)
+    return 2.0 * u - 1.0, 2.0 * w - 1.0
+
+
 @njit()
 def normal_pair(
     key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
@@ -145,8 +155,7 @@ def uniform_pair(
     key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
 ) -> tuple[float, float]:
     """Two independent uniforms on [-1, 1), as 2 U[0, 1) - 1."""
-    u, w = _unit_pair(key, tick, source, sub, index, index2)
-    return 2.0 * u - 1.0, 2.0 * w - 1.0
+    return uniforms(key, tick, source, sub, index, index2)
 
 
 @njit()
