@@ -360,6 +360,10 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
                 break
         if searched:
             break
+    if not searched and K == 0:  # no robot searched, no polygon: no contact
+        none = np.zeros(R, dtype=np.int64)
+        return (np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64), none, none.copy(),
+                none.copy())
     # the cell grid only when some robot is searched (on most ticks of a formation none)
     meta, shape, start, order = build_grid(x if searched else np.empty((R, 0)),
                                            y if searched else np.empty((R, 0)),
