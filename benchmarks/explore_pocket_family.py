@@ -5,6 +5,7 @@
     python benchmarks/explore_pocket_family.py --drawn N [--seed S[,S...]] [--set KEY=VALUE ...]
     python benchmarks/explore_pocket_family.py --oracle X
     python benchmarks/explore_pocket_family.py --trace NAME [--set KEY=VALUE ...]
+    python benchmarks/explore_pocket_family.py --why [--drawn N --seed S ...] [NAME ...]
 
 ``goal_grid9_pocket`` (a 3 x 3 grid, ``known: none``, a dead-end pocket before a wall with
 one passage) and variants of it: the passage narrower or lower, the pocket moved 0.4 m
@@ -24,7 +25,8 @@ with S, default 0; ``--seed 0,1,2`` runs N maps for each seed): the pocket moved
 in [-1, 1.5] m and dy in [-0.6, 0.6] m, its back wall moved by [0, 1.5] m, the passage
 [2.8, 4.2] m wide starting at y in [2.5, 5], the grid's spacing in [0.8, 0.9] m. The nine
 named maps have been looked at while designing the exploring rules; drawn maps have not
-(seeds 0 to 2 have now, in docs/model.md), so they check a rule chosen on the nine.
+(seeds 0 to 2 have now, and seeds 3 to 5 have served twice as the held-out check, in
+docs/model.md), so they check a rule chosen on the nine.
 The last line counts the maps reached and those on which the formation was lost.
 
 ``--oracle X`` bounds what an exploring rule can win on the shipped map: the leader first
@@ -34,6 +36,12 @@ group first sees the pocket's back wall with its leader at (11.63, 0), and no ru
 leave the straight line before; X up to 11.2 (nearer, the goal lies within the group's
 clearance of the back wall) gives about the time of a leader that learns the whole map
 at that moment, under the same following, slowing and waiting rules.
+
+``--why`` adds to each row how the formation was first lost (read from the record): the
+follower that stayed blind and when its blindness began, where the leader was (in the
+pocket, at the wall across, between), how far its heading swung in the 20 s before,
+whether that follower's slot about the leader lay in an obstacle, and what hid its
+leader (a robot's body, an obstacle, or the range).
 
 ``--trace NAME`` (a named map, ``goal_grid6_explore``, or ``drawn S.K``: map K of seed S)
 prints where an exploring run's time goes: the leader's time line every 10 s and at each
@@ -107,6 +115,69 @@ def oracle(x: float) -> Any:
     return rs.load_scenario(doc)
 
 
+def why(sc: Any, rec: Any, pocket_map: bool = True) -> str:
+    """Where and how the formation was first lost (``--why``), read from the record: the
+    follower that stayed blind, when its blindness began, the place of the leader (robot
+    0) then (in
+    the pocket: inside the hull of the pocket's three walls; at the wall across: within
+    3 m of it; else between), how far the leader's heading swung over the 20 s before,
+    whether that follower's slot about the leader lay within its radius of an obstacle
+    (the whole map), and what stood on its line of sight to its first leader: a
+    robot's body or an obstacle (else out of range)."""
+    import shapely
+
+    from robosquad.metrics.motion import blind_runs
+    from robosquad.scenario.formation import formation_slots
+
+    dt, after = sc.simulation.dt, sc.metrics.lost_after
+    followers = np.array([bool(r.follow) for r in sc.robots])
+    run = blind_runs(rec.sees_leader[:, 0], followers)
+    over = np.argwhere(run > after / dt + 1e-9)
+    if not len(over):
+        return "never lost"
+    j, col = (int(v) for v in over[0])  # row j: tick j + 1; columns: the followers
+    f = int(np.flatnonzero(followers)[col])
+    # the first blind tick sensed from the poses at its start (the record's row before)
+    k0 = j + 1 - int(run[j, col])
+    pose = rec.pose[:, 0]
+    lx, ly, lth = (float(v) for v in pose[k0, 0])
+    polys = [shapely.Polygon(o.polygon) for o in sc.world.obstacles]
+    pocket_hull = shapely.unary_union(polys[:3]).convex_hull if pocket_map else None
+    here = shapely.Point(lx, ly)
+    place = ("" if not pocket_map
+             else "in the pocket" if pocket_hull.contains(here)
+             else "at the wall across" if shapely.unary_union(polys[3:5]).distance(here) < 3.0
+             else "between")
+    lo = max(0, k0 - round(20.0 / dt))
+    th = np.unwrap(pose[lo:k0 + 1, 0, 2])
+    swing = math.degrees(float(th.max() - th.min()))
+    slots = formation_slots(sc)
+    off = slots[f] - slots[0]
+    c, s_ = math.cos(lth), math.sin(lth)
+    spot = shapely.Point(lx + c * off[0] - s_ * off[1], ly + s_ * off[0] + c * off[1])
+    radius = [sc.physics_of(r).diameter / 2 for r in sc.robots]
+    in_wall = min(p.distance(spot) for p in polys) < radius[f]
+    index = {r.id: k for k, r in enumerate(sc.robots)}
+    lead = index[sc.robots[f].follow[0].robot]
+    a, b = pose[k0, f, :2], pose[k0, lead, :2]
+    sight = shapely.LineString([tuple(a), tuple(b)])
+    bodies = [r.id for q, r in enumerate(sc.robots) if q not in (f, lead)
+              and sight.distance(shapely.Point(*pose[k0, q, :2])) < radius[q]]
+    walls = [p for p in polys if sight.intersects(p)]
+    hidden = (f"hidden by robot {', '.join(map(str, bodies))}" if bodies
+              else "hidden by an obstacle" if walls else "out of sight range")
+    where = f" {place}" if place else ""
+    gap = float(np.hypot(*(a - b)))
+    return (f"robot {sc.robots[f].id} blind from {k0 * dt:.1f} s, leader at "
+            f"({lx:.1f}, {ly:.1f}){where}, heading swung {swing:.0f} deg in 20 s, slot "
+            f"{'in' if in_wall else 'clear of'} an obstacle, {hidden} "
+            f"(robot {sc.robots[lead].id} {gap:.1f} m away)")
+
+
+#: ``--why``: each row also says how the formation was first lost
+OPTIONS = {"why": False}
+
+
 def row(name: str, sc: Any, changes: dict[str, Any] | None = None,
         t_known: float | None = None) -> tuple[float, bool]:
     if changes:
@@ -121,7 +192,9 @@ def row(name: str, sc: Any, changes: dict[str, Any] | None = None,
     shown = "never" if not math.isfinite(t) else f"{t:.1f} s"
     print(f"| {name} | {t_known:.1f} s | {shown} | {ratio:.2f} x | "
           f"{int(rec.collisions_obstacle.sum())} / {int(rec.collisions_robot.sum())} | "
-          f"{'never' if lost is None else f'{lost:.1f} s'} |", flush=True)
+          f"{'never' if lost is None else f'{lost:.1f} s'} |"
+          + (f" {why(sc, rec, name != 'goal_grid6_explore')} |" if OPTIONS["why"] else ""),
+          flush=True)
     return ratio, lost is not None
 
 
@@ -223,6 +296,8 @@ def main(args: list[str]) -> None:
                 sys.exit("--oracle: expected the x coordinate of the first goal, m")
             if not 0.0 < at < 12.0:
                 sys.exit("--oracle: expected an x between 0 and 12 m (inside the pocket)")
+        elif a == "--why":
+            OPTIONS["why"] = True
         elif a == "--trace":
             traced = next(it, "")
         elif a not in VARIANTS and a != "goal_grid6_explore":
