@@ -124,6 +124,19 @@ def sight_risk(positions: np.ndarray, graph: Graph, sd: np.ndarray, radius: floa
     return worst
 
 
+def disc_cuts(ab: np.ndarray, ak: np.ndarray, radius: float) -> np.ndarray:
+    """Whether a disc of ``radius`` centred at ``ak`` reaches within its radius of the
+    segment from the origin to ``ab`` (both ``(..., 2)``, from the follower): the
+    engine's rule of a third robot hiding a leader, strict as in
+    :func:`.candidates.link_problem`. :func:`blind_mask` and :func:`loss_draws` test
+    their lines of sight by it."""
+    l2 = np.maximum((ab ** 2).sum(axis=-1), 1e-18)
+    t = np.clip((ak * ab).sum(axis=-1) / l2, 0.0, 1.0)
+    gap2 = ((ak - t[..., None] * ab) ** 2).sum(axis=-1)
+    out: np.ndarray = gap2 < (radius - 1e-9) ** 2
+    return out
+
+
 def blind_mask(positions: np.ndarray, graph: Graph, radius: float,
                sensor_range: float) -> np.ndarray:
     """``(ticks, ..., n)`` True where a follower, at these positions, sees none of its
@@ -147,9 +160,7 @@ def blind_mask(positions: np.ndarray, graph: Graph, radius: float,
                 if k in (i, j):
                     continue
                 ak = P[..., k, :] - P[..., i, :]
-                t = np.clip((ak * ab).sum(axis=-1) / np.maximum(l2, 1e-18), 0.0, 1.0)
-                gap2 = ((ak - t[..., None] * ab) ** 2).sum(axis=-1)
-                hidden |= gap2 < (radius - 1e-9) ** 2
+                hidden |= disc_cuts(ab, ak, radius)
             hidden_all &= hidden
         out[..., i] = hidden_all
     return out
@@ -236,10 +247,7 @@ def loss_draws(positions: np.ndarray, graph: Graph, sd: np.ndarray, *, radius: f
                 if not len(near):
                     continue
                 ab, ak = M[near, :, j] - M[near, :, i], M[near, :, k] - M[near, :, i]
-                l2 = np.maximum((ab ** 2).sum(axis=-1), 1e-18)
-                t = np.clip((ak * ab).sum(axis=-1) / l2, 0.0, 1.0)
-                gap2 = ((ak - t[..., None] * ab) ** 2).sum(axis=-1)
-                hidden[near] |= gap2 < (radius - 1e-9) ** 2
+                hidden[near] |= disc_cuts(ab, ak, radius)
             hidden_all &= hidden
         blind[:, :, i] = hidden_all
     return first_loss(blind, lost_ticks)
