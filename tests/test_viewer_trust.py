@@ -42,7 +42,9 @@ def test_the_printed_url_carries_a_token_that_every_request_needs(wide):
             r = h.get(base + path)
             assert r.status_code == 403, path
             assert "token" in r.text
-        assert h.get(base + "/?token=" + token[:-1] + "x").status_code == 403
+        # a token one character off (its last changed: "x", or "y" where it ends in "x")
+        wrong = token[:-1] + ("y" if token.endswith("x") else "x")
+        assert h.get(base + "/?token=" + wrong).status_code == 403
         assert h.get(base + "/status", headers={"authorization": "Bearer " + token}
                      ).status_code == 200
         # the page's first request sets a same-site cookie; its later requests carry it
