@@ -52,6 +52,7 @@ def _llvm(fn, a) -> str:
 
 
 def test_light_scope_copies_build_the_same_code() -> None:
+    jit.prepare_compiler()  # what the engine's pipelines do before a compile
     if jit._numba_inline_ir is None or inline_closurecall.InlineWorker.inline_ir is not (
         jit._inline_ir
     ):
@@ -100,3 +101,56 @@ def test_a_loop_linked_last_computes_what_the_plain_pipeline_does() -> None:
 def test_an_inner_function_is_refused_from_python() -> None:
     with pytest.raises(TypeError, match="called by compiled code only"):
         _inner_stage(np.ones(2), 0)
+
+
+_CHILD = '''
+import sys
+
+import numba
+import numpy as np
+
+from robosquad.engine import jit  # noqa: F401  (installs the cache loading)
+
+
+@numba.njit(cache=True)
+def cached_sum(a):  # a loop: a.sum() would take numba's numpy support into its code
+    t = 0.0
+    for x in a:
+        t += x
+    return t
+
+
+a = np.arange(6.0)
+print(cached_sum(a), sum(cached_sum.stats.cache_hits.values()))
+print("numba.np.arraymath" in sys.modules, "scipy.linalg" in sys.modules)
+
+
+@numba.njit
+def reversed_sort(a):  # compiled after the load: needs what the load did not install
+    return np.sort(a)[::-1].copy()
+
+
+print(reversed_sort(a[::-1] * 2.0).tolist())
+'''
+
+
+@pytest.mark.slow
+def test_a_cached_function_loads_without_the_compilers_registries(tmp_path) -> None:
+    """numba's cache loads a function without importing its numpy support first (the
+    BLAS check there imports scipy.linalg; what a function's code uses of it is still
+    imported with the function), and a compile after that finds every implementation
+    it needs."""
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "child.py"
+    script.write_text(_CHILD)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                           text=True, timeout=120, check=True).stdout.split("\n")
+            for _ in range(2)]
+    assert runs[0][0] == "15.0 0"  # compiled and saved
+    assert runs[1][0] == "15.0 1"  # loaded from the cache
+    assert runs[1][1] == "False False"
+    assert runs[1][2] == "[10.0, 8.0, 6.0, 4.0, 2.0, 0.0]"

@@ -17,7 +17,12 @@ costs compile time on a first run and gives the same arithmetic.
 Two more points cut the compile of a first run and change no instruction of what
 runs: numba's inlining copies less (:func:`_inline_ir`), and a tick's outer loop is
 optimised by LLVM before the stages it calls are linked in (``link_last``,
-:class:`_LinkedLast`), not once more together with them.
+:class:`_LinkedLast`), not once more together with them. Both are installed when
+something is first compiled (:func:`prepare_compiler`), not when the engine is imported.
+
+A run that compiles nothing (every kernel in the cache) does not load numba's
+compiler either: numba's cache installs every typing and lowering registry before it
+loads a cached function (:func:`_load_overload`).
 """
 
 from __future__ import annotations
@@ -30,8 +35,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
-from numba.core import codegen, compiler, compiler_machinery, inline_closurecall, ir, registry
+from numba.core import caching, codegen, compiler, compiler_machinery, ir, registry
 from numba.core import types as nbt
+from numba.core.runtime import rtsys
 from numba.core.typed_passes import AnnotateTypes
 
 #: numba's ``types.unliteral`` (untyped): ``Literal[int](1)`` -> ``int64``, others as they are
@@ -90,8 +96,9 @@ def _light_scopes() -> Iterator[None]:
             del _ir.Scope.__deepcopy__
 
 
-_worker: Any = inline_closurecall.InlineWorker
-_numba_inline_ir: Callable[..., Any] | None = getattr(_worker, "inline_ir", None)
+#: numba's own ``InlineWorker.inline_ir``, once :func:`prepare_compiler` has run
+_numba_inline_ir: Callable[..., Any] | None = None
+_prepared = [False]
 
 
 def _inline_ir(self: Any, *args: Any, **kwargs: Any) -> Any:
@@ -101,15 +108,54 @@ def _inline_ir(self: Any, *args: Any, **kwargs: Any) -> Any:
         return _numba_inline_ir(self, *args, **kwargs)
 
 
-# only where numba is as this was written for (0.68): its scopes copied by default
-if _numba_inline_ir is not None and not hasattr(_ir.Scope, "__deepcopy__"):
-    _worker.inline_ir = _inline_ir
+def prepare_compiler() -> None:
+    """Installs the light inlining in numba's inliner, once, before the first compile
+    of an engine function (its compiler pipelines call this): the inliner's module
+    imports numba's list and array lowering (40-80 ms), which a run whose kernels all
+    come from the cache does not need."""
+    global _numba_inline_ir
+    if _prepared[0]:
+        return
+    _prepared[0] = True
+    from numba.core import inline_closurecall
+
+    worker: Any = inline_closurecall.InlineWorker
+    _numba_inline_ir = getattr(worker, "inline_ir", None)
+    # only where numba is as this was written for (0.68): its scopes copied by default
+    if _numba_inline_ir is not None and not hasattr(_ir.Scope, "__deepcopy__"):
+        worker.inline_ir = _inline_ir
+
+
+# --------------------------------------------------------------------------- loading
+_Cache: Any = caching.Cache
+
+
+def _load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+    """numba's ``Cache.load_overload`` without refreshing the target context first.
+
+    numba refreshes it before loading a cached function, which on the first load
+    imports and installs every typing and lowering registry it has (its numpy support
+    among them, whose BLAS check imports ``scipy.linalg``): 0.3-0.4 s of a run that
+    compiles nothing. Running loaded code needs only numba's runtime (NRT), started
+    here as the refresh would start it; a compile refreshes both contexts itself
+    before it types anything (numba's ``CompilerBase``), so nothing a compile needs
+    is missing later."""
+    rtsys.initialize(target_context)
+    with self._guard_against_spurious_io_errors():
+        return self._load_overload(sig, target_context)
+
+
+# only where numba's cache is as this was written for (0.68)
+if callable(getattr(_Cache, "_load_overload", None)) and callable(
+        getattr(_Cache, "_guard_against_spurious_io_errors", None)):
+    _Cache.load_overload = _load_overload
 
 
 # --------------------------------------------------------------------------- linking
 _JITCodeLibrary: Any = codegen.JITCodeLibrary
 _AnalysisPass: Any = compiler_machinery.AnalysisPass
 _CompilerBase: Any = compiler.CompilerBase
+_NumbaCompiler: Any = compiler.Compiler
 _passes: Any = compiler.DefaultPassBuilder
 _register: Any = compiler_machinery.register_pass
 
@@ -161,8 +207,20 @@ class _OwnLibrary(_AnalysisPass):  # type: ignore[misc]
         return False
 
 
+class _Compiler(_NumbaCompiler):  # type: ignore[misc]
+    """numba's compiler, :func:`prepare_compiler` run first."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        prepare_compiler()
+        super().__init__(*args, **kwargs)
+
+
 class _LinkLast(_CompilerBase):  # type: ignore[misc]
     """numba's nopython pipeline, the code in a :class:`_LinkedLast` library."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        prepare_compiler()
+        super().__init__(*args, **kwargs)
 
     def define_pipelines(self) -> list[Any]:
         pm = _passes.define_nopython_pipeline(self.state)
@@ -204,7 +262,7 @@ def _compiled(fn: F, options: dict[str, Any]) -> F:
         options = {**options, "no_cpython_wrapper": True, "no_cfunc_wrapper": True}
     d = (Inner if inner else Dispatcher)(
         py_func=fn, locals={}, targetoptions={"nopython": True, "boundscheck": None, **options},
-        pipeline_class=_LinkLast if link_last and LINK_LAST else compiler.Compiler)
+        pipeline_class=_LinkLast if link_last and LINK_LAST else _Compiler)
     d.enable_caching()
     return cast(F, d)
 
