@@ -147,10 +147,13 @@ def load_for_cli(
     *,
     seed: int | None = None,
     steps: int | None = None,
+    loaded: Callable[[Scenario], None] | None = None,
 ) -> tuple[Scenario, Path, dict[str, Any]]:
     """Load a scenario file with ``--set`` overrides and ``--seed``/``--steps``, by the
     one override rule (:func:`robosquad.scenario.overrides.with_overrides`: set on the
-    file's own data, before template expansion); returns (scenario, path, overrides)."""
+    file's own data, before template expansion); returns (scenario, path, overrides).
+    ``loaded(scenario)`` is called once the scenario is valid, before its control laws
+    are checked (which imports the engine and numba)."""
     from ..scenario.overrides import OverrideError, with_overrides
 
     path = resolve_scenario_path(scenario)
@@ -174,6 +177,8 @@ def load_for_cli(
         # the scenario lives as long as the process: out of the cycle collector's way
         # (it would walk its objects again and again, a second of a 100k-event file)
         gc.freeze()
+    if loaded is not None:
+        loaded(sc)
     check_laws(sc, source)
     return sc, path, overrides
 

@@ -173,6 +173,17 @@ def metrics_document(
     return doc
 
 
+def check_threads(threads: int) -> None:
+    """``--threads`` within numba's thread count (imports numba)."""
+    import numba
+
+    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
+        raise CliError(
+            f"--threads: expected an integer from 1 to {numba.config.NUMBA_NUM_THREADS}, "
+            f"got {threads}"
+        )
+
+
 def _simulate(simulate, sc, path: Path, **kw):
     """``simulate(sc)``; a control law's error during the run names the file (exit 2)."""
     from ..controllers import ControllerError
@@ -202,36 +213,50 @@ def run_scenario(
     """Everything ``robosquad run`` does; returns (metrics document, written paths)."""
     if fmt not in FORMATS:
         raise CliError(f"--format: expected one of {', '.join(FORMATS)}, got {fmt!r}")
-    import numba
+    from .drawer import Drawer
+    from .drawer import start as start_drawer
 
-    if not 1 <= threads <= numba.config.NUMBA_NUM_THREADS:
-        raise CliError(
-            f"--threads: expected an integer from 1 to {numba.config.NUMBA_NUM_THREADS}, "
-            f"got {threads}"
-        )
-    if mcap is not None:
-        from .exports import check_mcap
+    drawer: Drawer | None = None
 
-        check_mcap(Path(mcap))
-    sc, path, overrides = load_for_cli(scenario, sets or [], seed=seed, steps=steps)
-    warnings = warn_scenario(sc, path)
-    snap_steps = parse_snapshots(snapshots, sc.simulation.steps)
-    # before anything is allocated or any folder touched: can the run fit?
-    check_memory(len(sc.robots), sc.simulation.steps, fmt, parse_memory(max_memory))
-    out_dir = ensure_out_dir(out_dir)
-    with staged_outputs(out_dir) as stage:
-        doc, written = _run_into(
-            sc, path, overrides, stage, out_dir, fmt=fmt, snapshot=snapshot, progress=progress,
-            exports=exports, snap_steps=snap_steps, threads=threads, mcap=mcap,
-            warnings=warnings,
-        )
+    def loaded(sc) -> None:
+        nonlocal drawer
+        # a child imports the snapshot's drawing while this process imports numba and
+        # simulates (the scenario is all it needs from here)
+        drawer = start_drawer(sc) if snapshot else None
+        check_threads(threads)
+
+    try:
+        try:
+            if mcap is not None:
+                from .exports import check_mcap
+
+                check_mcap(Path(mcap))
+            sc, path, overrides = load_for_cli(
+                scenario, sets or [], seed=seed, steps=steps, loaded=loaded)
+        except Exception:
+            check_threads(threads)  # a bad --threads is reported first, as it is checked first
+            raise
+        warnings = warn_scenario(sc, path)
+        snap_steps = parse_snapshots(snapshots, sc.simulation.steps)
+        # before anything is allocated or any folder touched: can the run fit?
+        check_memory(len(sc.robots), sc.simulation.steps, fmt, parse_memory(max_memory))
+        out_dir = ensure_out_dir(out_dir)
+        with staged_outputs(out_dir) as stage:
+            doc, written = _run_into(
+                sc, path, overrides, stage, out_dir, fmt=fmt, snapshot=snapshot,
+                progress=progress, exports=exports, snap_steps=snap_steps, threads=threads,
+                mcap=mcap, warnings=warnings, drawer=drawer,
+            )
+    finally:
+        if drawer is not None:
+            drawer.close()
     # the staged files now lie in out_dir under the same names
     return doc, [out_dir / p.name if p.parent == stage else p for p in written]
 
 
 def _run_into(
     sc, path, overrides, stage, out_dir, *, fmt, snapshot, progress, exports, snap_steps, threads,
-    mcap=None, warnings=None,
+    mcap=None, warnings=None, drawer=None,
 ):
     """Simulate and write every output into ``stage`` (moved to ``out_dir`` after)."""
     from ..api import simulate
@@ -289,15 +314,14 @@ def _run_into(
     if snapshot:
         e_ave = result.metrics["average_formation_error"]
         title = f"{sc.name}: E_ave = {e_ave:.3f} m, seed {result.seed}"
-        written.append(
-            atomic_write_with(
-                stage / "snapshot.png",
-                lambda tmp: save_snapshot(
-                    tmp, sc, result.trajectory, dt=result.dt, title=title, steps=snap_steps,
-                    routes=result.routes,
-                ),
-            )
-        )
+
+        def draw(tmp: Path) -> None:
+            kw = {"dt": result.dt, "title": title, "steps": snap_steps,
+                  "routes": result.routes}
+            if drawer is None or not drawer.draw(tmp, result.trajectory, **kw):
+                save_snapshot(tmp, sc, result.trajectory, **kw)
+
+        written.append(atomic_write_with(stage / "snapshot.png", draw))
     if exports and any(exports.values()):
         try:
             mod = importlib.import_module("robosquad.cli.exports")

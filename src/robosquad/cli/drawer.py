@@ -1,0 +1,182 @@
+"""The run's snapshot drawn by a child process that imports matplotlib while the run
+simulates.
+
+matplotlib's import is about half a second, a third of a short ``robosquad run``,
+and the run needs it only at its end. When the command is the whole process, the
+scenario is loaded and the machine can fork, :func:`start` forks the process right
+after the scenario is loaded: the child imports what drawing needs while the parent
+simulates, then receives the trajectory and the routes through a pipe (a JSON header
+line and ``.npy`` arrays, no pickles) and calls the same
+:func:`robosquad.cli.plots.save_snapshot` on its copy of the same scenario, so the
+picture is the same file byte for byte. Whatever goes wrong in the child (it dies,
+it cannot write), the parent draws the picture itself as it always did, and a
+failure there is reported as before.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..scenario.model import Scenario
+    from .plots import Route
+
+#: above this many trajectory values (robots x steps) a run is long against the
+#: import, and a forked copy of a large process is not worth its memory
+MAX_ROBOT_STEPS = 2_000_000
+
+#: how many snapshots a child of this process drew (for the tests)
+drawn_by_child = 0
+
+
+class _Writer:
+    """A pipe as numpy's ``.npy`` writer sees a stream: ``write`` only (a real file
+    object would be written with ``tofile``, which seeks)."""
+
+    def __init__(self, raw: Any) -> None:
+        self.raw = raw
+
+    def write(self, data: bytes) -> None:
+        self.raw.write(data)
+
+
+class _Reader:
+    """A pipe as numpy's ``.npy`` reader sees a stream: ``read`` only."""
+
+    def __init__(self, raw: Any) -> None:
+        self.raw = raw
+
+    def read(self, n: int = -1) -> bytes:
+        return bytes(self.raw.read(n))
+
+
+def _read_array(src: Any) -> np.ndarray:
+    return np.lib.format.read_array(_Reader(src), allow_pickle=False)
+
+
+def _child(sc: Scenario, rfd: int, wfd: int) -> int:
+    """The child's work: import, wait for the run, draw, say so."""
+    import matplotlib.figure  # noqa: F401  (the cost this child is for)
+
+    from .plots import save_snapshot
+
+    with os.fdopen(rfd, "rb") as src:
+        line = src.readline()
+        if not line:  # the parent draws nothing (an error, or no snapshot after all)
+            return 0
+        head = json.loads(line)
+        trajectory = _read_array(src)
+        routes = None
+        if head["routes"] is not None:
+            routes = [(int(i), float(t), _read_array(src)) for i, t in head["routes"]]
+    save_snapshot(Path(head["path"]), sc, trajectory, dt=head["dt"], title=head["title"],
+                  steps=head["steps"], routes=routes)
+    os.write(wfd, b"ok")
+    return 0
+
+
+def _can_fork(sc: Scenario) -> bool:
+    from . import common
+
+    return (common.ONE_COMMAND and sys.platform.startswith("linux") and hasattr(os, "fork")
+            and threading.active_count() == 1  # nothing else runs that a fork could cut
+            and len(sc.robots) * (sc.simulation.steps + 1) <= MAX_ROBOT_STEPS)
+
+
+class Drawer:
+    """The forked child that will draw the snapshot; :meth:`draw` hands it the run."""
+
+    def __init__(self, pid: int, to_child: int, from_child: int) -> None:
+        self.pid: int | None = pid
+        self.to_child: int | None = to_child
+        self.from_child: int | None = from_child
+
+    def draw(self, path: Path, trajectory: np.ndarray, *, dt: float, title: str,
+             steps: Sequence[int] | None, routes: Sequence[Route] | None) -> bool:
+        """The child draws the snapshot into ``path``; True when it did, False when the
+        caller must draw it (the child died, or could not draw)."""
+        global drawn_by_child
+        if self.to_child is None:
+            return False
+        try:
+            head = {"path": str(path), "dt": float(dt), "title": title,
+                    "steps": None if steps is None else [int(s) for s in steps],
+                    "routes": None if routes is None
+                    else [[int(i), float(t)] for i, t, _ in routes]}
+            with os.fdopen(self.to_child, "wb") as dst:
+                self.to_child = None
+                dst.write(json.dumps(head).encode() + b"\n")
+                out = _Writer(dst)
+                np.lib.format.write_array(out, np.asarray(trajectory), allow_pickle=False)
+                for _, _, pts in routes or ():
+                    np.lib.format.write_array(out, np.asarray(pts), allow_pickle=False)
+            assert self.from_child is not None
+            with os.fdopen(self.from_child, "rb") as src:
+                self.from_child = None
+                reply = src.read()
+            assert self.pid is not None
+            _, status = os.waitpid(self.pid, 0)
+            self.pid = None
+        except OSError:  # the child is gone (a broken pipe): the caller draws
+            return False
+        finally:
+            self.close()
+        done = reply == b"ok" and os.waitstatus_to_exitcode(status) == 0
+        drawn_by_child += done
+        return done
+
+    def close(self) -> None:
+        """Ends the child if it still runs (the run failed, or drew nothing)."""
+        for name in ("to_child", "from_child"):
+            fd = getattr(self, name)
+            if fd is not None:
+                setattr(self, name, None)
+                with contextlib.suppress(OSError):
+                    os.close(fd)
+        if self.pid is not None:
+            pid, self.pid = self.pid, None
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+            with contextlib.suppress(OSError):
+                os.waitpid(pid, 0)
+
+
+def start(sc: Scenario) -> Drawer | None:
+    """A child forked to draw ``sc``'s snapshot, or None where this process must draw
+    it itself (called from Python, not on Linux, other threads running, a long run)."""
+    if not _can_fork(sc):
+        return None
+    to_r, to_w = os.pipe()
+    from_r, from_w = os.pipe()
+    for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
+        with contextlib.suppress(Exception):
+            stream.flush()
+    try:
+        pid = os.fork()
+    except OSError:
+        for fd in (to_r, to_w, from_r, from_w):
+            os.close(fd)
+        return None
+    if pid == 0:  # the child: never returns into the command
+        code = 1
+        try:
+            os.close(to_w)
+            os.close(from_r)
+            code = _child(sc, to_r, from_w)
+        except BaseException:  # noqa: BLE001 - the parent draws instead
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(to_r)
+    os.close(from_w)
+    return Drawer(pid, to_w, from_r)

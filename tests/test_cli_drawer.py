@@ -1,0 +1,73 @@
+"""`robosquad run` as its own process draws the snapshot in a forked child
+(robosquad.cli.drawer) that imports matplotlib while the run simulates: the picture is
+the file the run draws itself, byte for byte (a goal scenario's routes included), a
+child that fails leaves the drawing to the run, and no child outlives the command."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+_SCRIPT = r"""
+import json, os, sys
+from robosquad.cli import common, drawer, main
+
+mode, out = sys.argv[1], sys.argv[2]
+args = sys.argv[3:]
+common.ONE_COMMAND = mode != "inline"  # what the installed script sets
+if mode == "broken":
+    def _fails(*a, **k):
+        raise RuntimeError("the child cannot draw")
+    drawer._child = _fails
+rc = main(["run", *args, "--out", out])
+try:
+    os.waitpid(-1, os.WNOHANG)
+    children = 1
+except ChildProcessError:
+    children = 0
+print(json.dumps({"rc": rc, "child": drawer.drawn_by_child, "children": children}))
+"""
+
+
+def _run(tmp_path, mode: str, *args: str) -> tuple[dict, bytes | None]:
+    out = tmp_path / mode
+    env = {**os.environ, "ROBOSQUAD_DEBUG": "1"}
+    p = subprocess.run([sys.executable, "-c", _SCRIPT, mode, str(out), *args], env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout.strip().splitlines()[-1])
+    png = out / "snapshot.png"
+    return got, png.read_bytes() if png.exists() else None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("example", ["fig10_column_prediction", "goal_wedge7_door"])
+def test_the_child_draws_the_snapshot_the_run_draws_itself(tmp_path, example) -> None:
+    args = (example, "--steps", "120")
+    inline, own = _run(tmp_path, "inline", *args)
+    forked, theirs = _run(tmp_path, "forked", *args)
+    assert inline == {"rc": 0, "child": 0, "children": 0}
+    assert forked == {"rc": 0, "child": 1, "children": 0}
+    assert own is not None and own[:8] == b"\x89PNG\r\n\x1a\n"
+    assert theirs == own
+
+
+@pytest.mark.slow
+def test_a_child_that_cannot_draw_leaves_it_to_the_run(tmp_path) -> None:
+    args = ("fig10_column_prediction", "--steps", "60")
+    _, own = _run(tmp_path, "inline", *args)
+    broken, theirs = _run(tmp_path, "broken", *args)
+    assert broken == {"rc": 0, "child": 0, "children": 0}
+    assert own is not None and theirs == own
+
+
+@pytest.mark.slow
+def test_a_failed_run_leaves_no_child(tmp_path) -> None:
+    # the scenario loads (the child is forked), then --threads is refused
+    got, png = _run(tmp_path, "forked", "fig10_column_prediction", "--threads", "999")
+    assert got == {"rc": 2, "child": 0, "children": 0}
+    assert png is None
