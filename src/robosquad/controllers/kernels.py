@@ -50,6 +50,7 @@ from ..engine.kernels import (
     SW_PREDICTION,
     W_AVOID,
     W_GOAL,
+    arctan2,
     complete_reading,
     norm,
     wrap_angle,
@@ -70,7 +71,7 @@ def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b
     dy = by - y1p
     moved = norm(dx, dy)
     if visible and prev_valid and moved > sc[STATIONARY]:
-        return math.atan2(dy, dx), moved / sc[DT]  # 3.21; 3.22 with the missing / dt
+        return arctan2(dy, dx), moved / sc[DT]  # 3.21; 3.22 with the missing / dt
     # standing still: its world heading is unchanged, beta turns by our own rotation
     return wrap_angle(beta_prev - th), 0.0
 
@@ -138,7 +139,7 @@ def estimate_window(r, e, bx, by, visible, hist, count, o_hist, o_count, tick, b
     vy = sty / stt
     step = norm(vx, vy)
     if step > sc[STATIONARY]:
-        return math.atan2(vy, vx), step / sc[DT]
+        return arctan2(vy, vx), step / sc[DT]
     return wrap_angle(beta_prev - th), 0.0
 
 
@@ -232,7 +233,7 @@ def escape(ax, ay, rx, ry, nearest, side, avoid_on, sc):
     if side != 0.0:
         if not has or a == 0.0:
             side = 0.0
-        elif abs(wrap_angle(math.atan2(ay, ax) - nb)) >= sc[CLEAR_ANGLE]:
+        elif abs(wrap_angle(arctan2(ay, ax) - nb)) >= sc[CLEAR_ANGLE]:
             side = 0.0
     rep = norm(rx, ry)
     total = norm(ax + rx, ay + ry)

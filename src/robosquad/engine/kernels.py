@@ -140,12 +140,65 @@ def norm(x, y):
     return math.sqrt(x * x + y * y)
 
 
+# atan(z) = z + z t P(t), t = z*z, on |z| <= tan(pi/8): P's coefficients from a
+# least-squares fit (in long double, Chebyshev basis, weighted to level the relative
+# error) of (atan(z)/z - 1)/t on [0, tan(pi/8)**2], rounded once; the fit is within
+# 1e-16 of P, 1e-17 of atan (tests/test_arctan2.py measures the whole function)
+(_A0, _A1, _A2, _A3, _A4, _A5, _A6, _A7, _A8, _A9, _A10) = (
+    -0.3333333333333333, 0.19999999999995602, -0.14285714284680892, 0.1111111101632003,
+    -0.09090904618277669, 0.07692184059889266, -0.0666452288346837, 0.05858242008173622,
+    -0.050859077369226596, 0.03924413732450078, -0.019191344680773693)
+TAN_PI_8 = 0.41421356237309503
+# j pi / 4, j = 0 .. 4, as hi + lo (hi the double nearest, lo the rest rounded)
+_QUARTER_HI = np.array([0.0, 0.7853981633974483, 1.5707963267948966, 2.356194490192345,
+                        3.141592653589793])
+_QUARTER_LO = np.array([0.0, 3.061616997868383e-17, 6.123233995736766e-17,
+                        9.184850993605148e-17, 1.2246467991473532e-16])
+#: beyond this size (or for zero, infinite or NaN arguments) :func:`arctan2` is libm's
+ARCTAN2_BIG = 1e300
+
+
+@inner
+def arctan2(y, x):
+    """atan2(y, x) in plain arithmetic (``+ - * /``, ``abs``, ``copysign``): within
+    about 2.5 ulp of the exact angle, and the same bits on any IEEE-754 machine. The
+    plane folded into the first octant (n = min(|x|, |y|) <= d = max), atan(n / d) as
+    p = atan(z) with z = n / d, or pi/4 + atan(z) with z = (n - d) / (n + d) beyond
+    tan(pi/8); then the angle j pi/4 +- p (j pi/4 in two parts), the sign of y's; the
+    choices are selects, not branches (the quadrants of a tick's bearings do not
+    follow a pattern a branch predictor learns). Both zero, either infinite or NaN,
+    or either beyond ``ARCTAN2_BIG``: ``math.atan2``. The reference computes the same
+    operations in the same order (``robosquad.reference.geometry.arctan2``)."""
+    ax = abs(x)
+    ay = abs(y)
+    if not (ax < ARCTAN2_BIG and ay < ARCTAN2_BIG and (ax > 0.0 or ay > 0.0)):
+        return math.atan2(y, x)
+    swap = ay > ax
+    n = min(ax, ay)
+    d = max(ax, ay)
+    big = n > TAN_PI_8 * d
+    z = (n - d if big else n) / (n + d if big else d)
+    t = z * z
+    t2 = t * t
+    t4 = t2 * t2
+    pt = ((((_A0 + t * _A1) + t2 * (_A2 + t * _A3))
+           + t4 * ((_A4 + t * _A5) + t2 * (_A6 + t * _A7)))
+          + (t4 * t4) * ((_A8 + t * _A9) + t2 * _A10))
+    p = z + z * (t * pt)
+    j = 1 if big else 0
+    j = 2 - j if swap else j  # pi/2 - angle
+    j = 4 - j if x < 0.0 else j  # pi - angle
+    p = -p if swap != (x < 0.0) else p
+    return math.copysign(_QUARTER_HI[j] + (_QUARTER_LO[j] + p), y)
+
+
 @inner
 def bearing(fx, fy):
-    """Angle of a robot-frame vector; 0 (straight ahead) for the zero vector."""
+    """Angle of a robot-frame vector (:func:`arctan2`); 0 (straight ahead) for the zero
+    vector."""
     if fx == 0.0 and fy == 0.0:
         return 0.0
-    return math.atan2(fy, fx)
+    return arctan2(fy, fx)
 
 
 @inner

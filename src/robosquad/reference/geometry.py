@@ -40,12 +40,65 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % TWO_PI - math.pi
 
 
+# the coefficients of atan(z) = z + z t P(t), t = z*z, |z| <= tan(pi/8), the same
+# as the engine's (robosquad.engine.kernels, where their fit is described)
+_ATAN_P = (
+    -0.3333333333333333, 0.19999999999995602, -0.14285714284680892, 0.1111111101632003,
+    -0.09090904618277669, 0.07692184059889266, -0.0666452288346837, 0.05858242008173622,
+    -0.050859077369226596, 0.03924413732450078, -0.019191344680773693)
+_TAN_PI_8 = 0.41421356237309503
+# j pi / 4 for j = 0 .. 4 as the double nearest plus the rest, rounded
+_QUARTER_HI = (0.0, 0.7853981633974483, 1.5707963267948966, 2.356194490192345,
+               3.141592653589793)
+_QUARTER_LO = (0.0, 3.061616997868383e-17, 6.123233995736766e-17, 9.184850993605148e-17,
+               1.2246467991473532e-16)
+
+
+def arctan2(y: float, x: float) -> float:
+    """atan2(y, x) as the compiled engine computes it (``robosquad.engine.kernels.
+    arctan2``: a polynomial, within about 2.5 ulp, about a third of the C library's
+    ``atan2`` there): the same operations in the same order, each correctly rounded,
+    so the two give the same bits.
+
+    Fold into the first octant: n = min(|x|, |y|), d = max; atan(n / d) is
+    p = atan(z) with z = n / d, or pi/4 + p with z = (n - d) / (n + d) once n / d
+    exceeds tan(pi/8), so that |z| <= tan(pi/8); undo the fold (pi/2 - angle when
+    |y| > |x|, pi - angle when x < 0) as j pi/4 +- p; the sign is y's. Zero, infinite,
+    NaN or huge (> 1e300) arguments: ``math.atan2``.
+    """
+    ax = abs(x)
+    ay = abs(y)
+    if not (ax < 1e300 and ay < 1e300 and (ax > 0.0 or ay > 0.0)):
+        return math.atan2(y, x)
+    swap = ay > ax
+    n = min(ax, ay)
+    d = max(ax, ay)
+    big = n > _TAN_PI_8 * d
+    z = (n - d if big else n) / (n + d if big else d)
+    t = z * z
+    t2 = t * t
+    t4 = t2 * t2
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10 = _ATAN_P
+    pt = ((((a0 + t * a1) + t2 * (a2 + t * a3))
+           + t4 * ((a4 + t * a5) + t2 * (a6 + t * a7)))
+          + (t4 * t4) * ((a8 + t * a9) + t2 * a10))
+    p = z + z * (t * pt)
+    j = 1 if big else 0
+    if swap:
+        j = 2 - j
+    if x < 0.0:
+        j = 4 - j
+    if swap != (x < 0.0):
+        p = -p
+    return math.copysign(_QUARTER_HI[j] + (_QUARTER_LO[j] + p), y)
+
+
 def bearing(fx: float, fy: float) -> float:
-    """Direction of a robot-frame vector; 0 (straight ahead) for the zero vector,
-    whatever the signs of its zeros (atan2 would give 0 or +-pi)."""
+    """Direction of a robot-frame vector (:func:`arctan2`); 0 (straight ahead) for the
+    zero vector, whatever the signs of its zeros (atan2 would give 0 or +-pi)."""
     if fx == 0 and fy == 0:
         return 0.0
-    return math.atan2(fy, fx)
+    return arctan2(fy, fx)
 
 
 def chord_factor(phi: float) -> float:

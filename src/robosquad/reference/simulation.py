@@ -54,6 +54,7 @@ from .baselines import (
 )
 from .events import apply_event
 from .geometry import (
+    arctan2,
     bearing,
     chord_factor,
     hypot,
@@ -513,7 +514,7 @@ class ReferenceSimulation:
             dx, dy = bx[k] - x1p, by[k] - y1p
             moved = norm(dx, dy)
             if visible[k] and mem.prev_valid and moved > w.stationary:
-                betas.append(math.atan2(dy, dx))  # eq. 3.21 (atan2, not arctan)
+                betas.append(arctan2(dy, dx))  # eq. 3.21 (atan2, not arctan)
                 speeds.append(moved / w.dt)  # eq. 3.22 with the erratum fixed: / dt
             else:
                 # standing still (or no previous fix): the leader's world heading is
@@ -558,7 +559,7 @@ class ReferenceSimulation:
             vx, vy = stx / stt, sty / stt  # displacement per tick, current frame
             step = norm(vx, vy)
             if step > w.stationary:
-                betas.append(math.atan2(vy, vx))
+                betas.append(arctan2(vy, vx))
                 speeds.append(step / w.dt)
             else:
                 betas.append(fallback[0])
@@ -742,7 +743,7 @@ class ReferenceSimulation:
             if not has or a == 0:
                 side = 0.0
             else:
-                pull = math.atan2(attraction[1], attraction[0])
+                pull = arctan2(attraction[1], attraction[0])
                 if abs(wrap_angle(pull - nb)) >= w.clear_angle:
                     side = 0.0
         rep = norm(repulsion[0], repulsion[1])
