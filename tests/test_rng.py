@@ -81,7 +81,11 @@ def test_normals_and_uniforms_agree_bit_for_bit():
         u, w = by_the_docs(key, tick, source, sub, index, index2)
         assert r_u == (2.0 * u - 1.0, 2.0 * w - 1.0)
         r = math.sqrt(-2.0 * math.log(1.0 - u))
-        assert r_n == (r * math.cos(2.0 * math.pi * w), r * math.sin(2.0 * math.pi * w))
+        # Box-Muller; the cosine and sine of 2 pi w in plain arithmetic, within a few
+        # ulp of the C library's (which rounds 2 pi w first)
+        assert r_n == (r * reference_rng.turn_cos_sin(w)[0], r * reference_rng.turn_cos_sin(w)[1])
+        assert abs(r_n[0] - r * math.cos(2.0 * math.pi * w)) <= 1e-15 * max(r, 1.0)
+        assert abs(r_n[1] - r * math.sin(2.0 * math.pi * w)) <= 1e-15 * max(r, 1.0)
         us.extend(r_u)
         zs.extend(r_n)
     # and they look like what they claim to be
@@ -102,3 +106,27 @@ def test_every_address_field_matters():
         addr[pos] += 1
         assert reference_rng.normal_pair(key, *addr) != ref, pos
     assert reference_rng.normal_pair(reference_rng.key_of(4), *base) != ref
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).nmant < 63, reason="needs an 80-bit long double")
+def test_turn_cos_sin_within_two_ulp_of_the_exact_values():
+    """Box-Muller's (cos, sin) of 2 pi w, w = k 2**-53: the engine's and the reference's
+    the same bits, within 2 ulp of 2 pi w's exact cosine and sine (absolute 2**-53 by
+    the zeros), at random w and at every quarter turn's edges."""
+    rng = np.random.default_rng(5)
+    k = rng.integers(0, 2**53, 20_000, dtype=np.int64)
+    edges = np.array([0, 1, 2**51, 2**52, 3 * 2**51, 2**53 - 1], dtype=np.int64)
+    k = np.concatenate([k, (edges[:, None] + np.arange(-3, 4)).ravel() % 2**53,
+                        np.arange(2**51 - 2**40, 2**51 + 2**40, 2**37)])
+    w = k.astype(float) * 2.0**-53
+    assert np.array_equal(w * 2.0**53, k.astype(float))
+    got = np.array([reference_rng.turn_cos_sin(float(x)) for x in w])
+    eng = np.array([engine_rng.turn_cos_sin(float(x)) for x in w[:2000]])
+    assert np.array_equal(got[:2000], eng)
+    pi = np.longdouble("3.14159265358979323846264338327950288")
+    a = 2 * pi * w.astype(np.longdouble)
+    for j, f in ((0, np.cos), (1, np.sin)):
+        exact = f(a)
+        err = np.abs(got[:, j] - exact) / np.maximum(np.spacing(np.abs(exact.astype(float))),
+                                                     2.0**-53)
+        assert float(err.max()) <= 2.0, (j, float(err.max()))

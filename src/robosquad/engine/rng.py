@@ -9,7 +9,8 @@ order in which robots are processed, or on the number of threads. The seed is
 turned into the 64-bit Philox key with ``numpy.random.SeedSequence`` (stable
 across numpy versions, any size of integer seed). One Philox block gives four
 32-bit words: two doubles on [0, 1) with 53 random bits each, then either two
-uniforms on [-1, 1) or two standard normals (Box-Muller). The counter layout:
+uniforms on [-1, 1) or two standard normals (Box-Muller, its cosine and sine of
+2 pi w in plain arithmetic: :func:`turn_cos_sin`). The counter layout:
 
     c0 = tick, c1 = source << 24 | sub, c2 = index, c3 = second index
 
@@ -57,8 +58,22 @@ _W0 = np.uint64(0x9E3779B9)
 _W1 = np.uint64(0xBB67AE85)
 _MASK = np.uint64(0xFFFFFFFF)
 _S32 = np.uint64(32)
-_TWO_PI = 2.0 * math.pi
 _INV53 = 1.0 / 9007199254740992.0  # 2**-53
+# Box-Muller's cos and sin of 2 pi w (w a multiple of 2**-53 in [0, 1)): 4 w = q + f
+# exactly, q the nearest integer, |f| <= 1/2, so the angle is q quarter turns plus
+# pi/2 f with no reduction error; sin(pi/2 f) / f and cos(pi/2 f) as Taylor series in
+# f*f, each coefficient the exact rational (pi/2)**k / k! (pi to 60 digits) rounded
+# once; the terms left out are below 0.03 ulp. Within 2 ulp of the exact values, the
+# zeros included (libm's cos(2 pi w) rounds 2 pi w first: up to 6e-16 off)
+(_Q0, _Q1, _Q2, _Q3, _Q4, _Q5, _Q6, _Q7, _Q8) = (
+    1.5707963267948966, -0.6459640975062463, 0.07969262624616705, -0.004681754135318688,
+    0.00016044118478735983, -3.598843235212085e-06, 5.692172921967927e-08,
+    -6.688035109811468e-10, 6.0669357311061955e-12)
+(_R0, _R1, _R2, _R3, _R4, _R5, _R6, _R7, _R8) = (
+    1.0, -1.2337005501361697, 0.25366950790104803, -0.02086348076335296,
+    0.0009192602748394266, -2.5202042373060607e-05, 4.710874778818172e-07,
+    -6.386603083791852e-09, 6.565963114979473e-11)
+_ROUND = 6755399441055744.0  # (t + 1.5 2**52) - 1.5 2**52: t to the nearest integer
 
 
 def seed_key(seed: int) -> tuple[int, int]:
@@ -108,6 +123,29 @@ def _unit_pair(
 
 
 @njit(inline="always")
+def turn_cos_sin(w: float) -> tuple[float, float]:
+    """(cos 2 pi w, sin 2 pi w) of a 53-bit uniform w in plain arithmetic (see the
+    coefficients above): the quarter turn picked with no branch (the draws' quadrants
+    are random). About a third of the C library's ``sincos`` of 2 pi w in the draws;
+    the reference computes the same operations (``robosquad.reference.rng``)."""
+    t = 4.0 * w
+    q = (t + _ROUND) - _ROUND
+    f = t - q
+    z = f * f
+    z2 = z * z
+    z4 = z2 * z2
+    s = f * _Q0 + (f * z) * ((_Q1 + z * _Q2) + z2 * (_Q3 + z * _Q4)
+                             + z4 * ((_Q5 + z * _Q6) + z2 * (_Q7 + z * _Q8)))
+    c = _R0 + z * ((_R1 + z * _R2) + z2 * (_R3 + z * _R4)
+                   + z4 * ((_R5 + z * _R6) + z2 * (_R7 + z * _R8)))
+    k = int(q)
+    odd = (k & 1) == 1
+    a = s if odd else c
+    b = c if odd else s
+    return a * (1.0 - 2.0 * (((k + 1) >> 1) & 1)), b * (1.0 - 2.0 * ((k >> 1) & 1))
+
+
+@njit(inline="always")
 def normals(
     key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
 ) -> tuple[float, float]:
@@ -118,18 +156,19 @@ def normals(
     ``neighbors`` percepts) stay calls, for the first compile's sake."""
     u, w = _unit_pair(key, tick, source, sub, index, index2)
     r = math.sqrt(-2.0 * math.log(1.0 - u))  # 1 - u lies in (0, 1]
-    return r * math.cos(_TWO_PI * w), r * math.sin(_TWO_PI * w)
+    c, s = turn_cos_sin(w)
+    return r * c, r * s
 
 
 @njit(inline="always")
 def normal_first(
     key: NDArray[np.uint64], tick: int, source: int, sub: int, index: int, index2: int
 ) -> float:
-    """The first normal of :func:`normal_pair`, the same bits, without the sine of the
-    second (a draw that uses one normal of its block: the compass, the odometry's
-    theta): ``cos`` alone costs about two thirds of the ``sincos`` pair here."""
+    """The first normal of :func:`normal_pair`, the same bits (a draw that uses one
+    normal of its block: the compass, the odometry's theta)."""
     u, w = _unit_pair(key, tick, source, sub, index, index2)
-    return math.sqrt(-2.0 * math.log(1.0 - u)) * math.cos(_TWO_PI * w)
+    c, _ = turn_cos_sin(w)
+    return math.sqrt(-2.0 * math.log(1.0 - u)) * c
 
 
 @njit(inline="always")

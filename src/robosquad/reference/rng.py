@@ -63,11 +63,48 @@ def _units(key, tick, source, sub, index, index2) -> tuple[float, float]:
     return u, w
 
 
+# sin(pi/2 f) / f and cos(pi/2 f) in powers of f*f: (pi/2)**k / k!, pi to 60 digits,
+# each rounded once (the engine's coefficients, robosquad.engine.rng)
+_SIN_Q = (1.5707963267948966, -0.6459640975062463, 0.07969262624616705,
+          -0.004681754135318688, 0.00016044118478735983, -3.598843235212085e-06,
+          5.692172921967927e-08, -6.688035109811468e-10, 6.0669357311061955e-12)
+_COS_Q = (1.0, -1.2337005501361697, 0.25366950790104803, -0.02086348076335296,
+          0.0009192602748394266, -2.5202042373060607e-05, 4.710874778818172e-07,
+          -6.386603083791852e-09, 6.565963114979473e-11)
+
+
+def turn_cos_sin(w: float) -> tuple[float, float]:
+    """(cos 2 pi w, sin 2 pi w) for w a multiple of 2**-53 in [0, 1), as the compiled
+    engine computes it (the same operations in the same order, each correctly rounded,
+    so the same bits): 4 w = q + f exactly (q the nearest integer, |f| <= 1/2), the
+    angle q quarter turns plus pi/2 f; cos and sin of pi/2 f by their Taylor series
+    (the terms left out below 0.03 ulp), then turned by the q quarter turns."""
+    t = 4.0 * w
+    q = (t + 6755399441055744.0) - 6755399441055744.0  # the nearest integer
+    f = t - q
+    z = f * f
+    z2 = z * z
+    z4 = z2 * z2
+    q0, q1, q2, q3, q4, q5, q6, q7, q8 = _SIN_Q
+    r0, r1, r2, r3, r4, r5, r6, r7, r8 = _COS_Q
+    s = f * q0 + (f * z) * ((q1 + z * q2) + z2 * (q3 + z * q4)
+                            + z4 * ((q5 + z * q6) + z2 * (q7 + z * q8)))
+    c = r0 + z * ((r1 + z * r2) + z2 * (r3 + z * r4) + z4 * ((r5 + z * r6) + z2 * (r7 + z * r8)))
+    k = int(q)
+    if k & 1:  # cos(x + pi/2) = -sin x, sin(x + pi/2) = cos x
+        c, s = s, c
+    cos_sign = -1.0 if ((k + 1) >> 1) & 1 else 1.0
+    sin_sign = -1.0 if (k >> 1) & 1 else 1.0
+    return c * cos_sign, s * sin_sign
+
+
 def normal_pair(key, tick, source, sub, index, index2=0) -> tuple[float, float]:
-    """Two independent standard normals (Box-Muller on one block)."""
+    """Two independent standard normals (Box-Muller on one block; the cosine and sine
+    of the angle by :func:`turn_cos_sin`)."""
     u, w = _units(key, tick, source, sub, index, index2)
     r = math.sqrt(-2.0 * math.log(1.0 - u))
-    return r * math.cos(2.0 * math.pi * w), r * math.sin(2.0 * math.pi * w)
+    c, s = turn_cos_sin(w)
+    return r * c, r * s
 
 
 def uniform_pair(key, tick, source, sub, index, index2=0) -> tuple[float, float]:
