@@ -41,6 +41,10 @@ def _run(tmp_path, mode: str, *args: str) -> tuple[dict, bytes | None]:
     assert p.returncode == 0, p.stderr
     got = json.loads(p.stdout.strip().splitlines()[-1])
     png = out / "snapshot.png"
+    if got["rc"] == 0:  # the run's files and nothing else (no child's temporary file)
+        assert sorted(os.listdir(out)) == [".robosquad.lock", "metrics.json",
+                                           "scenario.resolved.yaml", "snapshot.png",
+                                           "trajectory.csv"]
     return got, png.read_bytes() if png.exists() else None
 
 

@@ -20,6 +20,7 @@ import json
 import os
 import signal
 import sys
+import tempfile
 import threading
 from collections.abc import Sequence
 from pathlib import Path
@@ -94,49 +95,76 @@ def _can_fork(sc: Scenario) -> bool:
 
 
 class Drawer:
-    """The forked child that will draw the snapshot; :meth:`draw` hands it the run."""
+    """The forked child that will draw the snapshot: :meth:`send` hands it the run
+    (written by a thread, so the run goes on with its other files while the child
+    reads and draws), :meth:`finish` takes the picture it drew."""
 
     def __init__(self, pid: int, to_child: int, from_child: int) -> None:
         self.pid: int | None = pid
         self.to_child: int | None = to_child
         self.from_child: int | None = from_child
+        self.path: Path | None = None  # where the child draws
+        self.sending: threading.Thread | None = None
+        self.sent = False
 
-    def draw(self, path: Path, trajectory: np.ndarray, *, dt: float, title: str,
-             steps: Sequence[int] | None, routes: Sequence[Route] | None) -> bool:
-        """The child draws the snapshot into ``path``; True when it did, False when the
-        caller must draw it (the child died, or could not draw)."""
-        global drawn_by_child
+    def send(self, folder: Path, trajectory: np.ndarray, *, dt: float, title: str,
+             steps: Sequence[int] | None, routes: Sequence[Route] | None) -> None:
+        """Starts the child drawing into a temporary file in ``folder``."""
         if self.to_child is None:
+            return
+        try:
+            fd, name = tempfile.mkstemp(prefix=".snapshot.", suffix=".png", dir=folder)
+        except OSError:  # the caller's own write reports what is wrong with the folder
+            return
+        os.close(fd)
+        self.path = Path(name)
+        head = {"path": name, "dt": float(dt), "title": title,
+                "steps": None if steps is None else [int(s) for s in steps],
+                "routes": None if routes is None
+                else [[int(i), float(t)] for i, t, _ in routes]}
+        arrays = [np.asarray(trajectory), *(np.asarray(pts) for _, _, pts in routes or ())]
+        to_child, self.to_child = self.to_child, None
+
+        def write() -> None:
+            with contextlib.suppress(OSError), os.fdopen(to_child, "wb") as dst:
+                dst.write(json.dumps(head).encode() + b"\n")
+                for a in arrays:
+                    np.lib.format.write_array(_Writer(dst), a, allow_pickle=False)
+                dst.flush()
+                self.sent = True
+
+        self.sending = threading.Thread(target=write, name="robosquad-snapshot", daemon=True)
+        self.sending.start()
+
+    def finish(self, path: Path) -> bool:
+        """The child's picture moved to ``path``: True when it drew it, False when the
+        caller must draw it (nothing was sent, the child died or could not draw)."""
+        global drawn_by_child
+        if self.sending is None or self.from_child is None or self.pid is None:
             return False
         try:
-            head = {"path": str(path), "dt": float(dt), "title": title,
-                    "steps": None if steps is None else [int(s) for s in steps],
-                    "routes": None if routes is None
-                    else [[int(i), float(t)] for i, t, _ in routes]}
-            with os.fdopen(self.to_child, "wb") as dst:
-                self.to_child = None
-                dst.write(json.dumps(head).encode() + b"\n")
-                out = _Writer(dst)
-                np.lib.format.write_array(out, np.asarray(trajectory), allow_pickle=False)
-                for _, _, pts in routes or ():
-                    np.lib.format.write_array(out, np.asarray(pts), allow_pickle=False)
-            assert self.from_child is not None
-            with os.fdopen(self.from_child, "rb") as src:
-                self.from_child = None
+            self.sending.join()
+            from_child, self.from_child = self.from_child, None
+            with os.fdopen(from_child, "rb") as src:
                 reply = src.read()
-            assert self.pid is not None
-            _, status = os.waitpid(self.pid, 0)
-            self.pid = None
-        except OSError:  # the child is gone (a broken pipe): the caller draws
-            return False
+            pid, self.pid = self.pid, None
+            _, status = os.waitpid(pid, 0)
+            done = (self.sent and reply == b"ok" and os.waitstatus_to_exitcode(status) == 0
+                    and self.path is not None)
+            if done:
+                assert self.path is not None
+                os.replace(self.path, path)
+                self.path = None
+        except OSError:
+            done = False
         finally:
             self.close()
-        done = reply == b"ok" and os.waitstatus_to_exitcode(status) == 0
         drawn_by_child += done
         return done
 
     def close(self) -> None:
-        """Ends the child if it still runs (the run failed, or drew nothing)."""
+        """Ends the child if it still runs (the run failed, or drew nothing) and removes
+        what it may have drawn."""
         for name in ("to_child", "from_child"):
             fd = getattr(self, name)
             if fd is not None:
@@ -149,6 +177,12 @@ class Drawer:
                 os.kill(pid, signal.SIGKILL)
             with contextlib.suppress(OSError):
                 os.waitpid(pid, 0)
+        if self.sending is not None:
+            self.sending.join()  # the pipe is closed: the writer stops
+        if self.path is not None:
+            path, self.path = self.path, None
+            with contextlib.suppress(OSError):
+                path.unlink()
 
 
 def start(sc: Scenario) -> Drawer | None:

@@ -301,6 +301,12 @@ def _run_into(
     for w in late:
         err.print(f"warning: {path}: {w}", markup=False, highlight=False)
     doc = metrics_document(result, str(path), overrides, seconds, [*(warnings or []), *late])
+    if snapshot:
+        e_ave = result.metrics["average_formation_error"]
+        title = f"{sc.name}: E_ave = {e_ave:.3f} m, seed {result.seed}"
+        kw = {"dt": result.dt, "title": title, "steps": snap_steps, "routes": result.routes}
+        if drawer is not None:  # the child draws while the other files are written
+            drawer.send(stage, result.trajectory, **kw)
     header = (
         f"robosquad resolved scenario: {path}"
         + (f" with {overrides}" if overrides else "")
@@ -312,13 +318,9 @@ def _run_into(
     if fmt in ("parquet", "both"):
         written.append(write_parquet(stage / "trajectory.parquet", result))
     if snapshot:
-        e_ave = result.metrics["average_formation_error"]
-        title = f"{sc.name}: E_ave = {e_ave:.3f} m, seed {result.seed}"
 
         def draw(tmp: Path) -> None:
-            kw = {"dt": result.dt, "title": title, "steps": snap_steps,
-                  "routes": result.routes}
-            if drawer is None or not drawer.draw(tmp, result.trajectory, **kw):
+            if drawer is None or not drawer.finish(tmp):
                 save_snapshot(tmp, sc, result.trajectory, **kw)
 
         written.append(atomic_write_with(stage / "snapshot.png", draw))
