@@ -30,7 +30,8 @@ _FORMATION_HELP = (
     "...; parameters with --param) or a scenario file / example name"
 )
 _PARAM_HELP = "shape parameter name=value (count=7, rows=3, spacing=1.5); repeatable"
-_MODEL_HELP = ('ranking model: "loop" (the closed-loop model), "noise" (the noise model) or '
+_MODEL_HELP = ('ranking model: "loop" (the closed-loop model), "noise" (the noise model), '
+               '"sim" (the noise model\'s best 40, ranked by 8 runs each) or '
                '"auto" (loop on a straight path, noise on one that turns)')
 _PATH_HELP = 'leader path of the validation runs: "1", "L" or "8" (default: the file\'s, else "1")'
 

@@ -4,7 +4,8 @@ Given a formation and the sensor range: :mod:`.candidates` enumerates or searche
 follow graphs and rejects unusable links; they are ranked by a model of how sensing
 noise propagates down a graph (:mod:`.loop`, the following law linearised, on a straight
 path; :mod:`.predict`'s fitted noise model as the screen and on a turning path;
-:mod:`.turn`, a noise-free run with noise-reduced wheel bounds, studied on the "8");
+:mod:`.turn`, a noise-free run with noise-reduced wheel bounds, studied on the "8";
+:mod:`.simrank`, a short simulation of each of the noise model's best, ``--model sim``);
 :mod:`.validate` simulates candidates through :mod:`robosquad.api` with common seeds,
 :mod:`.report` and :mod:`.plot` write the results. The models and their measured rank
 correlations: ``docs/design.md``.

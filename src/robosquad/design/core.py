@@ -35,10 +35,11 @@ from .predict import (
     predicted_error,
     ranked_error,
 )
+from .simrank import SIM_SCREEN, SIM_SEEDS, sim_seeds, simulated_errors
 from .validate import leader_path, simulate_candidates
 
 #: the ranking models ``Options.model`` names
-MODELS = ("auto", "loop", "noise")
+MODELS = ("auto", "loop", "noise", "sim")
 
 #: named graphs always considered when they are usable (scenario.templates)
 TEMPLATE_GRAPHS = ("nearest", "two-leader", "chain", "complete")
@@ -66,16 +67,23 @@ class Options:
     #: :class:`RankModel` (``predict.RANK_MODEL``): by it (docs/design.md says why not)
     rank_model: RankModel | None = None
     #: which model orders the candidates: "loop" (the closed-loop model,
-    #: :mod:`.loop`), "noise" (``predicted_error``) or "auto": the closed-loop model on a
-    #: path without turns, the noise model on one that turns (docs/design.md)
+    #: :mod:`.loop`), "noise" (``predicted_error``), "sim" (a short simulation of each,
+    #: :mod:`.simrank`) or "auto": the closed-loop model on a path without turns, the
+    #: noise model on one that turns (docs/design.md)
     model: str = "auto"
     #: the closed-loop model orders the noise model's best ``screen`` candidates (and
     #: every simulated one); the others follow in the noise model's order
     screen: int = 400
+    #: the simulation ranking ("sim") orders the noise model's best ``sim_screen``
+    #: candidates (and every validated one) by the mean E_ave of ``sim_seeds`` runs
+    #: with the seeds after the validation's
+    sim_screen: int = SIM_SCREEN
+    sim_seeds: int = SIM_SEEDS
 
     def check(self) -> None:
         ints = {"max_leaders": 1, "exhaustive_limit": 0, "samples": 0, "local_starts": 0,
-                "top": 1, "random": 0, "seeds": 1, "base_seed": 0, "seed": 0, "screen": 1}
+                "top": 1, "random": 0, "seeds": 1, "base_seed": 0, "seed": 0, "screen": 1,
+                "sim_screen": 1, "sim_seeds": 1}
         for name, low in ints.items():
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -214,17 +222,36 @@ def run_design(
     if model == "auto":
         model = "noise" if turn_rate > 0.0 else "loop"
     params = loop_params(form, path) if model == "loop" else None
+    ranking_seeds = (sim_seeds(opts.base_seed, opts.seeds, opts.sim_seeds)
+                     if model == "sim" else None)
 
     def closed_loop(c: Candidate) -> None:
         if params is not None and "screen" not in c.stats:
             c.stats["screen"] = c.predicted
             c.predicted = loop_error(form, c.graph, noise, params)
 
-    if params is not None:
-        head = cands[: opts.screen]
+    def by_simulation(group: list[Candidate]) -> None:
+        todo = [c for c in group if "screen" not in c.stats]
+        if ranking_seeds is None or not todo:
+            return
+
+        def tick(done: int, total: int) -> None:
+            if progress is not None:
+                progress("rank", done, total)
+
+        errors = simulated_errors(form, [c.graph for c in todo], path=path, noise=noise,
+                                  seeds=ranking_seeds, steps=opts.steps, progress=tick)
+        for c, e in zip(todo, errors, strict=True):
+            c.stats["screen"] = c.predicted
+            c.predicted = e
+
+    if params is not None or ranking_seeds is not None:
+        depth = opts.screen if params is not None else opts.sim_screen
+        head = cands[:depth]
         for c in head:
             closed_loop(c)
-        cands = sorted(head, key=lambda c: (c.predicted, c.graph)) + cands[opts.screen:]
+        by_simulation(head)
+        cands = sorted(head, key=lambda c: (c.predicted, c.graph)) + cands[depth:]
     for r, c in enumerate(cands, 1):
         c.predicted_rank = r
     by_graph = {c.graph: c for c in cands}
@@ -246,6 +273,7 @@ def run_design(
     chosen = [c for c in cands if c.picked]
     for c in chosen:  # every simulated graph is scored by the same model
         closed_loop(c)
+    by_simulation(chosen)
     seeds = list(range(opts.base_seed, opts.base_seed + opts.seeds))
 
     def tick(done: int, total: int) -> None:
@@ -275,6 +303,7 @@ def run_design(
         "turn_rate": turn_rate,
         "model": model,
         "loop_params": params,
+        "ranking_seeds": ranking_seeds,
         "best": ranked[0],
         "path": path,
         "seeds": seeds,

@@ -61,7 +61,9 @@ def summary(res: dict[str, Any], listed: int = 50) -> dict[str, Any]:
         },
         "model": {"ranking": res.get("model", "noise"),
                   "loop": None if res.get("loop_params") is None else vars(res["loop_params"]),
-                  "screen": opts.screen if res.get("loop_params") is not None else None,
+                  "screen": opts.screen if res.get("loop_params") is not None else
+                  opts.sim_screen if res.get("ranking_seeds") is not None else None,
+                  "ranking_seeds": res.get("ranking_seeds"),
                   "coefficients": vars(opts.coefficients), "noise": opts.noise,
                   "rank_model": None if opts.rank_model is None else {
                       k: dict(v) if isinstance(v, Mapping) else v
