@@ -15,6 +15,7 @@ from robosquad.design import (
     from_template,
     predicted_error,
     run_design,
+    summary,
 )
 from robosquad.design.predict import path_turn_rate
 from robosquad.design.simrank import sim_seeds, sim_study
@@ -43,6 +44,8 @@ def test_the_design_ranks_the_screen_by_a_short_simulation():
     res = run_design(form, opts)
     assert res["model"] == "sim" and res["ranking_seeds"] == [42, 43]
     assert not set(res["ranking_seeds"]) & set(res["seeds"])
+    model = summary(res)["model"]  # what design.json records
+    assert (model["ranking"], model["screen"], model["ranking_seeds"]) == ("sim", 6, [42, 43])
     lp = leader_path(form, "8")
     head = res["candidates"][:6]
     want = [_mean_error(form, c.graph, lp, [42, 43], 60) for c in head]
