@@ -1,7 +1,8 @@
 """`robosquad run` as its own process draws the snapshot in a forked child
 (robosquad.cli.drawer) that imports matplotlib while the run simulates: the picture is
 the file the run draws itself, byte for byte (a goal scenario's routes included), a
-child that fails leaves the drawing to the run, and no child outlives the command."""
+child that fails leaves the drawing to the run, and no child outlives the command.
+The cycle collector, paused while the run imports, runs again after."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import sys
 import pytest
 
 _SCRIPT = r"""
-import json, os, sys
+import gc, json, os, sys
 from robosquad.cli import common, drawer, main
 
 mode, out = sys.argv[1], sys.argv[2]
@@ -29,7 +30,8 @@ try:
     children = 1
 except ChildProcessError:
     children = 0
-print(json.dumps({"rc": rc, "child": drawer.drawn_by_child, "children": children}))
+print(json.dumps({"rc": rc, "child": drawer.drawn_by_child, "children": children,
+                  "gc": gc.isenabled()}))
 """
 
 
@@ -54,8 +56,9 @@ def test_the_child_draws_the_snapshot_the_run_draws_itself(tmp_path, example) ->
     args = (example, "--steps", "120")
     inline, own = _run(tmp_path, "inline", *args)
     forked, theirs = _run(tmp_path, "forked", *args)
-    assert inline == {"rc": 0, "child": 0, "children": 0}
-    assert forked == {"rc": 0, "child": 1, "children": 0}
+    assert inline == {"rc": 0, "child": 0, "children": 0, "gc": True}
+    # the cycle collector, paused while the run imports, is on again
+    assert forked == {"rc": 0, "child": 1, "children": 0, "gc": True}
     assert own is not None and own[:8] == b"\x89PNG\r\n\x1a\n"
     assert theirs == own
 
@@ -65,7 +68,7 @@ def test_a_child_that_cannot_draw_leaves_it_to_the_run(tmp_path) -> None:
     args = ("fig10_column_prediction", "--steps", "60")
     _, own = _run(tmp_path, "inline", *args)
     broken, theirs = _run(tmp_path, "broken", *args)
-    assert broken == {"rc": 0, "child": 0, "children": 0}
+    assert broken == {"rc": 0, "child": 0, "children": 0, "gc": True}
     assert own is not None and theirs == own
 
 
@@ -73,5 +76,5 @@ def test_a_child_that_cannot_draw_leaves_it_to_the_run(tmp_path) -> None:
 def test_a_failed_run_leaves_no_child(tmp_path) -> None:
     # the scenario loads (the child is forked), then --threads is refused
     got, png = _run(tmp_path, "forked", "fig10_column_prediction", "--threads", "999")
-    assert got == {"rc": 2, "child": 0, "children": 0}
+    assert got == {"rc": 2, "child": 0, "children": 0, "gc": True}
     assert png is None

@@ -17,6 +17,7 @@ see :mod:`robosquad.cli`. ``--mcap FILE`` writes the run as ROS 2 messages to FI
 
 from __future__ import annotations
 
+import gc
 import importlib
 import io
 import time
@@ -26,6 +27,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 from rich.markup import escape
 
+from . import common
 from .common import (
     CliError,
     atomic_write_json,
@@ -225,8 +227,15 @@ def run_scenario(
         drawer = start_drawer(sc) if snapshot else None
         check_threads(threads)
 
+    # the process's cycle collector paused while the scenario's models, numba and the
+    # engine are imported (objects by the hundred thousand, none of them garbage, which
+    # it would walk again and again: about a tenth of a short run's CPU), then what they
+    # built is kept out of its way
+    paused = common.ONE_COMMAND and gc.isenabled()
     try:
         try:
+            if paused:
+                gc.disable()
             if mcap is not None:
                 from .exports import check_mcap
 
@@ -236,6 +245,10 @@ def run_scenario(
         except Exception:
             check_threads(threads)  # a bad --threads is reported first, as it is checked first
             raise
+        finally:
+            if paused:
+                gc.enable()
+                gc.freeze()
         warnings = warn_scenario(sc, path)
         snap_steps = parse_snapshots(snapshots, sc.simulation.steps)
         # before anything is allocated or any folder touched: can the run fit?
