@@ -381,7 +381,11 @@ def fallback_arrays(
     "Events and repair"), exact when the column marches straight. G is skipped when
     it is already among the robot's leaders or reached by an earlier record. The
     links point to ancestors only, so following them keeps the graph acyclic.
+
+    With ``controller.repair_links: group`` the links are :func:`group_link_arrays`'.
     """
+    if sc.controller.repair_links == "group":
+        return group_link_arrays(sc)
     table = sc.robot_table()
     ptr = table.follow_ptr.tolist()
     lead = table.index_of_leader.tolist()
@@ -416,6 +420,82 @@ def fallback_arrays(
     return (np.array(out_f, dtype=np.int64), np.array(out_g, dtype=np.int64),
             np.array(out_d, dtype=float), np.array(out_a, dtype=float),
             np.array(out_w, dtype=float))
+
+
+#: ``repair_links: group``: at most this many links per follower, the nearest slots
+GROUP_LINKS = 16
+
+
+def group_link_arrays(
+    sc: Scenario,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The fallback links of ``controller.repair_links: group``, as :func:`fallback_arrays`'
+    (follower, leader, d2, gamma in radians, weight 1), robot after robot.
+
+    Each robot's slot about its group leader is composed along first follow records
+    (the group leader at the origin; a follower at its first leader's slot plus its
+    record's offset, a Cartesian point of eq. 3.5, added from the group leader down). A
+    follower gets one link to each robot of its group, the group leader included, that
+    is neither itself nor one of its leaders and whose slot lies within
+    ``sensing.robot.range`` of its own, at the difference of the two slots (exact while
+    the formation frames share a heading), nearest first (ties by index), at most
+    ``GROUP_LINKS``. A blind follower then follows the teammates it sees, such as the one
+    whose body hides its leader. Links may point both ways between two followers (each
+    is read only while its follower sees none of its leaders). Found pair by pair within
+    each group (the validator bounds a linked group's size, ``MAX_LINKED_GROUP``).
+    """
+    table = sc.robot_table()
+    n = len(table)
+    ptr = table.follow_ptr.tolist()
+    lead = table.index_of_leader.tolist()
+    dist, ang = table.follow_distance.tolist(), table.follow_angle.tolist()
+    first = [lead[ptr[k]] if ptr[k + 1] > ptr[k] else -1 for k in range(n)]
+    px = [0.0] * n
+    py = [0.0] * n
+    done = [False] * n
+    root = list(range(n))
+    for k in range(n):
+        chain: list[int] = []
+        j = k
+        while not done[j] and first[j] >= 0 and len(chain) <= n:
+            chain.append(j)
+            j = first[j]
+        done[j] = True  # placed before, or a group leader (at the origin)
+        for c in reversed(chain):  # from the group leader down
+            a = math.radians(ang[ptr[c]])
+            up = first[c]
+            px[c] = px[up] + dist[ptr[c]] * math.cos(a)
+            py[c] = py[up] + dist[ptr[c]] * math.sin(a)
+            root[c] = root[up]
+            done[c] = True
+    reach = float(sc.sensing.robot.range)
+    members: dict[int, list[int]] = {}
+    for k in range(n):
+        members.setdefault(root[k], []).append(k)
+    out_f: list[int] = []
+    out_g: list[int] = []
+    out_d: list[float] = []
+    out_a: list[float] = []
+    for k in range(n):
+        if first[k] < 0:
+            continue
+        mine = set(lead[ptr[k]:ptr[k + 1]])
+        cands = []
+        for t in members[root[k]]:
+            if t == k or t in mine:
+                continue
+            ox, oy = px[k] - px[t], py[k] - py[t]
+            d = math.hypot(ox, oy)
+            if d <= reach:
+                cands.append((d, t, math.atan2(oy, ox)))
+        for d, t, a in sorted(cands)[:GROUP_LINKS]:
+            out_f.append(k)
+            out_g.append(t)
+            out_d.append(d)
+            out_a.append(a)
+    return (np.array(out_f, dtype=np.int64), np.array(out_g, dtype=np.int64),
+            np.array(out_d, dtype=float), np.array(out_a, dtype=float),
+            np.ones(len(out_f)))
 
 
 def _edge_slots(sc: Scenario) -> np.ndarray:

@@ -228,7 +228,8 @@ def read_world(sc: Scenario) -> World:
         for _ in range(most - len(r.follow)):
             edges.append(EdgeSpec(k, k, 0.0, 0.0, 1.0))
         if ctrl.repair_after is not None:
-            edges.extend(_fallbacks(sc, k, index))
+            edges.extend(_fallbacks(sc, k, index) if ctrl.repair_links == "grand-leader"
+                         else _group_links(sc, k, index))
     s = sc.sensing
     noise = Noise(
         robot_distance_sd=math.sqrt(s.robot.distance_variance),
@@ -307,3 +308,48 @@ def _fallbacks(sc: Scenario, k: int, index: dict[int, int]) -> list[EdgeSpec]:
         out.append(EdgeSpec(k, g, math.hypot(px, py), math.atan2(py, px), rec.weight,
                             fallback=True))
     return out
+
+
+def _composed_slots(sc: Scenario, index: dict[int, int]) -> list[tuple[int, float, float]]:
+    """Per robot: its group leader and its slot about it, composed along first follow
+    records from the group leader down (each record's offset added as a point)."""
+    out: list[tuple[int, float, float] | None] = [None] * len(sc.robots)
+
+    def slot(k: int, depth: int = 0) -> tuple[int, float, float]:
+        got = out[k]
+        if got is not None:
+            return got
+        r = sc.robots[k]
+        if not r.follow or depth > len(sc.robots):
+            res = (k, 0.0, 0.0)
+        else:
+            rec = r.follow[0]
+            top, x, y = slot(index[rec.robot], depth + 1)
+            a = math.radians(rec.angle)
+            res = (top, x + rec.distance * math.cos(a), y + rec.distance * math.sin(a))
+        out[k] = res
+        return res
+
+    return [slot(k) for k in range(len(sc.robots))]
+
+
+def _group_links(sc: Scenario, k: int, index: dict[int, int]) -> list[EdgeSpec]:
+    """Robot k's fallback links of ``repair_links: group``: to every other robot of its
+    group that is not one of its leaders, whose slot is within the robot sensor's range
+    of its own, at the slots' difference; nearest first (ties by index), at most 16."""
+    r = sc.robots[k]
+    if not r.follow:
+        return []
+    slots = _composed_slots(sc, index)
+    leaders = {index[f.robot] for f in r.follow}
+    top, x, y = slots[k]
+    reach = sc.sensing.robot.range
+    cands = []
+    for t, (g, tx, ty) in enumerate(slots):
+        if t == k or t in leaders or g != top:
+            continue
+        ox, oy = x - tx, y - ty
+        d = math.hypot(ox, oy)
+        if d <= reach:
+            cands.append((d, t, math.atan2(oy, ox)))
+    return [EdgeSpec(k, t, d, a, 1.0, fallback=True) for d, t, a in sorted(cands)[:16]]

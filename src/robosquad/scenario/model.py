@@ -41,7 +41,7 @@ from pydantic import (
 )
 
 from .events import Event, check_events
-from .graph import check_follow_table, leader_indices
+from .graph import check_follow_table, group_heads, leader_indices
 from .quantities import MAX_COORD as MAX_COORD
 from .quantities import MAX_ROBOT_ID as MAX_ROBOT_ID
 from .quantities import MAX_SEED as MAX_SEED
@@ -472,6 +472,11 @@ Robots = Annotated[list[Robot], WrapValidator(_robots_or_table), WrapSerializer(
 FieldOfView = Annotated[PositiveFloat, Field(le=360.0)]
 
 
+#: ``controller.repair_links: group``: the largest group whose followers get links to
+#: each other (their links are found pair by pair)
+MAX_LINKED_GROUP = 1024
+
+
 class RobotSensorConfig(_Model):
     """Robot sensors (4.3.1): distance d1 and bearing alpha of each leader, Gaussian errors."""
 
@@ -650,6 +655,13 @@ class ControllerConfig(_Model):
         "follows its visible fallback links (each leader's own first leader) until one "
         "is seen again, s (null = never; docs/model.md, 'Events and repair')",
     )
+    repair_links: Literal["grand-leader", "group"] = Field(
+        "grand-leader",
+        description="with repair_after, the fallback links: grand-leader = each leader's own "
+        "first leader; group = the follower's teammates of its group within the robot "
+        "sensor's range of its slot (the 16 nearest), at the slots' difference; groups of "
+        "at most 1024 robots (docs/model.md, 'Events and repair')",
+    )
     weights: BehaviorWeights = Field(default_factory=BehaviorWeights)
     avoid: AvoidConfig = Field(default_factory=AvoidConfig)
     goal: GoalConfig = Field(default_factory=GoalConfig)
@@ -796,6 +808,15 @@ class Scenario(_Model):
                 raise ValueError(
                     "controller.repair_after: expected every robot to run the "
                     f"neighbor-following law (robot {int(table.ids[k])} runs {law!r})")
+            if self.controller.repair_links == "group" and len(table):
+                # links within each group, found pair by pair: bounded by the group's size
+                heads = np.bincount(group_heads(table.first_leaders()), minlength=len(table))
+                big = int(np.argmax(heads))
+                if heads[big] > MAX_LINKED_GROUP:
+                    raise ValueError(
+                        f"controller.repair_links: group: expected groups of at most "
+                        f"{MAX_LINKED_GROUP} robots (robot {int(table.ids[big])} leads "
+                        f"{int(heads[big])})")
         if self.events:
             problems = check_events(self)
             if problems:

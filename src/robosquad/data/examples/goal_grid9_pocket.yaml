@@ -15,6 +15,10 @@ description: Grid of 9 explores an unknown map, backs out of a dead-end pocket a
 simulation: {dt: 0.1, steps: 3000, seed: 0}
 formation: {template: grid, rows: 3, cols: 3, spacing: 0.8}
 follow: {template: nearest}
+# a follower whose leaders a teammate's body hides (as when the grid turns round in the
+# pocket) follows, after 0.3 s, the teammates it sees at the slots' difference
+# (docs/model.md, "Events and repair"; on this map no follower is ever hidden)
+controller: {repair_after: 0.3, repair_links: group}
 robots:
   - id: 0
     path:
