@@ -128,3 +128,24 @@ def test_a_group_too_large_for_links_is_refused_by_its_field():
         load_scenario(d)
     d["controller"] = {"repair_after": 0.3}  # grand-leader links have no such bound
     assert len(load_scenario(d).robot_table()) == 33 * 32
+
+
+def test_drawings_tell_the_fallback_links_from_the_follow_records():
+    """The 3 x 3 grid has 8 followers; its follow records are the nearest-template
+    edges the scenario lists, every other edge is a fallback link: the exports draw
+    the records only, the viewer's scene marks the links so the page draws them only
+    while their follower is blind."""
+    from robosquad.api import Simulation, simulate
+    from robosquad.export.scene import scene_of
+    from robosquad.viewer import ViewerServer
+
+    sc = load_scenario(GRID9)
+    records = sorted((k, r.robot) for k in range(9) for r in sc.robots[k].follow)
+    sim = Simulation(sc)
+    fb = sim.fallback_edges
+    assert len(fb) == len(sim.edges)
+    assert sorted(e for e, f in zip(sim.edges, fb, strict=True) if not f) == records
+    assert sum(fb) == len(links(Engine(sc).team)[0]) > 0
+    assert sorted(scene_of(simulate(sc, steps=2)).edges) == records
+    scene = ViewerServer(sc, examples={}).session.scene()
+    assert scene["fallback"] == fb and len(scene["edges"]) == len(fb)

@@ -486,9 +486,17 @@ class Simulation:
 
     @property
     def edges(self) -> list[tuple[int, int]]:
-        """Follow edges as (follower index, leader index), in engine edge order."""
+        """Follow edges as (follower index, leader index), in engine edge order: the
+        follow records and, with ``controller.repair_after``, the fallback links
+        (:attr:`fallback_edges` tells which)."""
         t = self._engine.team
         return [(int(a), int(b)) for a, b in zip(t.edge_follower, t.edge_leader, strict=True)]
+
+    @property
+    def fallback_edges(self) -> list[bool]:
+        """Per edge of :attr:`edges`, True for a fallback link: read only while its
+        follower sees none of its leaders, so drawings leave it out otherwise."""
+        return [not p for p in self._engine.team.primary_edges.tolist()]
 
     @property
     def polygons(self) -> list[np.ndarray]:
@@ -680,9 +688,17 @@ class BatchSimulation:
 
     @property
     def edges(self) -> list[tuple[int, int]]:
-        """Follow edges as (follower index, leader index), in engine edge order."""
+        """Follow edges as (follower index, leader index), in engine edge order: the
+        follow records and, with ``controller.repair_after``, the fallback links
+        (:attr:`fallback_edges` tells which)."""
         t = self._engine.team
         return [(int(a), int(b)) for a, b in zip(t.edge_follower, t.edge_leader, strict=True)]
+
+    @property
+    def fallback_edges(self) -> list[bool]:
+        """Per edge of :attr:`edges`, True for a fallback link: read only while its
+        follower sees none of its leaders, so drawings leave it out otherwise."""
+        return [not p for p in self._engine.team.primary_edges.tolist()]
 
     @property
     def polygons(self) -> list[np.ndarray]:

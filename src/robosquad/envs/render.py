@@ -132,7 +132,10 @@ class Rendering:
             return None
         d = self.task.driver
         if self._renderer is None:
-            edges = np.array(d.sim.edges, dtype=np.int64).reshape(-1, 2)
+            # the follow records; a picture without sensing cannot tell when a
+            # fallback link is read
+            edges = np.array([e for e, fb in zip(d.sim.edges, d.sim.fallback_edges, strict=True)
+                              if not fb], dtype=np.int64).reshape(-1, 2)
             self._renderer = Renderer(self.task.scenario, self.render_mode, edges,
                                       d.sim.radii, d.sim.polygons)
         return self._renderer.draw(d.pose()[0], d.agents, d.sim.time)

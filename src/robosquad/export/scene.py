@@ -14,7 +14,7 @@ class SceneData:
     polygons: list[np.ndarray]
     radii: np.ndarray
     leaders: np.ndarray  # (N,) bool: group leaders (no follow records)
-    edges: list[tuple[int, int]]
+    edges: list[tuple[int, int]]  # the follow records (fallback links left out)
     bounds: tuple[float, float, float, float]
 
 
@@ -30,4 +30,5 @@ def scene_of(result: Result) -> SceneData:
         lo, hi = allp.min(axis=0), allp.max(axis=0)
         m = 1.0 + 0.05 * float(max(hi - lo))
         b = (lo[0] - m, lo[1] - m, hi[0] + m, hi[1] + m)
-    return SceneData(polys, sim.radii, leaders, sim.edges, tuple(float(v) for v in b))
+    edges = [e for e, fb in zip(sim.edges, sim.fallback_edges, strict=True) if not fb]
+    return SceneData(polys, sim.radii, leaders, edges, tuple(float(v) for v in b))

@@ -296,6 +296,8 @@ class Session:
                 "leaders": self.leader_mask,
                 "groups": self.group_index,
                 "edges": [list(e) for e in sim.edges],
+                # per edge: a fallback link, drawn only while its follower is blind
+                "fallback": sim.fallback_edges,
                 "polygons": [np.round(p, 4).tolist() for p in sim.polygons],
                 "bounds": list(sc.world.bounds) if sc.world.bounds else None,
                 "ranges": list(sim.sensor_ranges),

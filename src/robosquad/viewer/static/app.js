@@ -489,7 +489,10 @@ function drawDebugUnder(f, X, Y, k, th) {
   ctx.setLineDash([]); ctx.globalAlpha = 1;
   // follow graph: arrow from follower to leader; dashed where the leader is in range but occluded
   const groups = [[], [], []]; // visible, occluded, out of range
-  s.edges.forEach(([a, b], j) => groups[f.visible[j] ? 0 : f.inRange[j] ? 1 : 2].push([a, b]));
+  s.edges.forEach(([a, b], j) => {
+    if (dormant(s, f, j)) return;
+    groups[f.visible[j] ? 0 : f.inRange[j] ? 1 : 2].push([a, b]);
+  });
   const styles = [[th.edge, []], [th.occluded, [5, 4]], [th.edge, [2, 4]]];
   groups.forEach((g, gi) => {
     ctx.strokeStyle = styles[gi][0]; ctx.setLineDash(styles[gi][1]); ctx.lineWidth = gi === 1 && n <= SENSOR_ALL ? 2 : 1;
@@ -507,6 +510,11 @@ function drawDebugUnder(f, X, Y, k, th) {
   ctx.setLineDash([]);
 }
 
+// a fallback link whose follower sees one of its leaders: the law does not read it
+function dormant(s, f, j) {
+  return !!(s.fallback && s.fallback[j] && f.sees[s.edges[j][0]]);
+}
+
 function drawDebugOver(f, X, Y, k, th) {
   const s = V.scene, P = f.pose, n = f.n, e = f.e, sc = V.config.force_scale;
   // desired (circle) and predicted (cross) points, in each follower's frame
@@ -520,14 +528,14 @@ function drawDebugOver(f, X, Y, k, th) {
   ctx.lineWidth = lw(1.5);
   ctx.strokeStyle = th.desired_point; ctx.beginPath();
   for (let j = 0; j < e; j++) {
-    if (!f.visible[j]) continue;
+    if (!f.visible[j] || dormant(s, f, j)) continue;
     const [x, y] = pt(j, 0);
     if (n <= SENSOR_ALL) { ctx.moveTo(x + 4, y); ctx.arc(x, y, 4, 0, 2 * Math.PI); } else ctx.rect(x - 3, y - 3, 6, 6);
   }
   ctx.stroke();
   ctx.strokeStyle = th.predicted_point; ctx.beginPath();
   for (let j = 0; j < e; j++) {
-    if (!f.visible[j]) continue;
+    if (!f.visible[j] || dormant(s, f, j)) continue;
     const [x, y] = pt(j, 1);
     ctx.moveTo(x - 4, y - 4); ctx.lineTo(x + 4, y + 4); ctx.moveTo(x - 4, y + 4); ctx.lineTo(x + 4, y - 4);
   }
@@ -576,7 +584,7 @@ function setStatus() {
   lines.push(V.connected ? (f && f.running ? "running" : "paused") : "disconnected");
   if (f) lines.push(`step ${f.step}   t = ${f.time.toFixed(2)} s`);
   if (f) lines.push(`error ${f.error.toFixed(4)} m   ${f.rate.toFixed(0)} steps/s`);
-  if (V.scene) lines.push(`${V.scene.ids.length} robots, ${V.scene.edges.length} follow edges`);
+  if (V.scene) lines.push(`${V.scene.ids.length} robots, ${V.scene.edges.length - (V.scene.fallback || []).filter(Boolean).length} follow edges`);
   lines.push(`page ${V.fps.toFixed(0)} fps, ${V.draws.toFixed(0)} draws/s, draw ${V.drawMs.toFixed(1)} ms`);
   if (st && st.stats) lines.push(`server step ${st.stats.step_ms.toFixed(2)} ms, frame ${(V.frameBytes / 1024).toFixed(1)} KiB`);
   $("status").textContent = lines.join("\n");
