@@ -78,3 +78,39 @@ def test_a_failed_run_leaves_no_child(tmp_path) -> None:
     got, png = _run(tmp_path, "forked", "fig10_column_prediction", "--threads", "999")
     assert got == {"rc": 2, "child": 0, "children": 0, "gc": True}
     assert png is None
+
+
+def _state(pid: int) -> str | None:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return None
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the child is Linux's")
+def test_a_killed_command_takes_its_child_with_it(tmp_path) -> None:
+    import signal
+    import time
+
+    cmd = [sys.executable, "-m", "robosquad.cli", "run", "fig10_column_prediction",
+           "--steps", "40000", "--out", str(tmp_path / "out")]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        children: list[int] = []
+        deadline = time.monotonic() + 120
+        while not children and p.poll() is None and time.monotonic() < deadline:
+            with open(f"/proc/{p.pid}/task/{p.pid}/children") as f:
+                children = [int(c) for c in f.read().split()]
+            time.sleep(0.02)
+        assert children, "no child was forked"
+        p.send_signal(signal.SIGKILL)
+        p.wait(timeout=30)
+        deadline = time.monotonic() + 10
+        while _state(children[0]) not in (None, "Z") and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert _state(children[0]) in (None, "Z")  # killed with it (reaped or not yet)
+    finally:
+        if p.poll() is None:
+            p.kill()

@@ -86,6 +86,17 @@ def _child(sc: Scenario, rfd: int, wfd: int) -> int:
     return 0
 
 
+def _die_with(parent: int) -> None:
+    """The child is killed when the command's process ends, however it ends (Linux's
+    parent-death signal; a command killed before it could end its child)."""
+    import ctypes
+
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # it ended before the signal was asked for
+        os._exit(1)
+
+
 def _can_fork(sc: Scenario) -> bool:
     from . import common
 
@@ -195,6 +206,7 @@ def start(sc: Scenario) -> Drawer | None:
     for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
         with contextlib.suppress(Exception):
             stream.flush()
+    parent = os.getpid()
     try:
         pid = os.fork()
     except OSError:
@@ -204,6 +216,7 @@ def start(sc: Scenario) -> Drawer | None:
     if pid == 0:  # the child: never returns into the command
         code = 1
         try:
+            _die_with(parent)
             os.close(to_w)
             os.close(from_r)
             code = _child(sc, to_r, from_w)
