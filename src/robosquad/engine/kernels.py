@@ -486,8 +486,11 @@ def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gs
 
 @stage
 def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
-                 gmeta, gshape, gstart, gflat, meta, shape, start, order, pbuf):
-    """One follow edge (4.3.1, 4.3.2 B): measured (d1, alpha), in range, visible."""
+                 gmeta, gshape, gstart, gflat, meta, shape, start, order, pbuf, zd, za):
+    """One follow edge (4.3.1, 4.3.2 B): measured (d1, alpha), in range, visible; (zd,
+    za) the edge's normals of the tick (robot_sensor, sub 0, e), drawn before (for a
+    block of robots at once, see :func:`robosquad.engine.tick.block_draws`), read only
+    when the robot sensor is noisy."""
     dx = x[r, l] - x[r, f]
     dy = y[r, l] - y[r, f]
     bx = cf * dx + sf * dy
@@ -503,22 +506,21 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
         vis = not sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape,
                                 gstart, gflat, meta, shape, start, order, pbuf)
     if nz[r, NZ_ROBOT_D] != 0.0 or nz[r, NZ_ROBOT_A] != 0.0:
-        zd, za = normals(keys[r], tick, ROBOT_SENSOR, 0, e, 0)
         d1 = max(d1 + nz[r, NZ_ROBOT_D] * zd, 0.0)
         alpha = alpha + nz[r, NZ_ROBOT_A] * za
     return d1, alpha, near, vis
 
 
 @stage
-def communicated(r, e, f, l, tick, heads, v, rp, sc, nz, keys):
+def communicated(r, e, f, l, tick, heads, v, rp, sc, nz, keys, u):
     """beta from the two compass headings (+ uniform error), and the leader's speed;
     NaN for both when the leader's radio is silent (failed or absent). ``heads``: every
-    robot's :func:`compass` reading of this tick (drawn once per robot, not per edge)."""
+    robot's :func:`compass` reading of this tick (drawn once per robot, not per edge);
+    ``u`` the edge's uniform on [-1, 1) (communication, sub 0, e), drawn before."""
     if rp[l, ACTIVE] == 0.0 or l == f:
         return np.nan, np.nan
     beta = heads[r, l] - heads[r, f]
     if nz[r, NZ_ORIENT] != 0.0:
-        u, _ = uniforms(keys[r], tick, COMMUNICATION, 0, e, 0)
         beta = beta + nz[r, NZ_ORIENT] * u
     return wrap_angle(beta), v[r, l]
 
@@ -719,7 +721,7 @@ def path_demand(r, i, now, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, 
 
 # --------------------------------------------------------------------------- actuation
 @stage
-def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, nz, keys):
+def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, nz, keys, draws):
     """Force -> wheel speeds -> one arc of motion -> odometry (4.3.3, docs/model.md).
 
     u = F dt / m; v = u_x, omega = u_y / l (no sideways motion); both wheels scaled
@@ -730,7 +732,8 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, n
     bend the path (a 90 degree speed-time turn ended at 93); limiting last means
     neither the error nor the bound can break the acceleration limit. Returns
     wl, wr, new x, y, theta, v, omega and the measured odometry (a, b, phi);
-    cf, sf are cos and sin of the heading at the start of the tick.
+    cf, sf are cos and sin of the heading at the start of the tick; ``draws`` the
+    robot's draws of the tick (:func:`act_draws`), read only where their noise is on.
     """
     if rp[i, ACTIVE] == 0.0:
         # failed or not yet joined: the wheels are stopped at once and it stays put
@@ -749,8 +752,8 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, n
         wl *= scale
         wr *= scale
     e = nz[r, NZ_MOTION]
+    zl, zr, za, zb, zp = draws
     if e != 0.0:
-        zl, zr = uniforms(keys[r], tick, ACTUATOR, 0, i, 0)
         wl = wl * (1.0 + e * zl)
         wr = wr * (1.0 + e * zr)
         peak = max(abs(wl), abs(wr))
@@ -785,9 +788,21 @@ def actuate(r, i, tick, fx, fy, wl_prev, wr_prev, x, y, theta, cf, sf, rp, sc, n
     a = chord * ch
     b = chord * sh
     if nz[r, NZ_ODO_D] != 0.0 or nz[r, NZ_ODO_A] != 0.0:
-        za, zb = normals(keys[r], tick, ODOMETRY, 0, i, 0)
-        zp = normal_first(keys[r], tick, ODOMETRY, 1, i, 0)
         a = a + nz[r, NZ_ODO_D] * za
         b = b + nz[r, NZ_ODO_D] * zb
         phi = phi + nz[r, NZ_ODO_A] * zp
     return wl, wr, nxp, nyp, nth, v, omega, a, b, phi
+
+
+@stage
+def act_draws(r, i, tick, nz, keys):
+    """Robot i's draws of the tick for :func:`actuate`, one robot at a time (the split
+    tick; the fused one draws a block of robots at once): the wheels' uniforms
+    (actuator), the odometry's normals (a, b) and theta; zeros where the noise is off."""
+    zl = zr = za = zb = zp = 0.0
+    if nz[r, NZ_MOTION] != 0.0:
+        zl, zr = uniforms(keys[r], tick, ACTUATOR, 0, i, 0)
+    if nz[r, NZ_ODO_D] != 0.0 or nz[r, NZ_ODO_A] != 0.0:
+        za, zb = normals(keys[r], tick, ODOMETRY, 0, i, 0)
+        zp = normal_first(keys[r], tick, ODOMETRY, 1, i, 0)
+    return zl, zr, za, zb, zp

@@ -213,3 +213,41 @@ def philox_block(
     return philox(
         np.uint64(c0), np.uint64(c1), np.uint64(c2), np.uint64(c3), np.uint64(k0), np.uint64(k1)
     )
+
+
+
+@njit(_nrt=False)
+def draw_units(
+    k0: np.uint64, k1: np.uint64, tick: int, source: int, sub: int, first: int,
+    u: NDArray[np.float64], w: NDArray[np.float64]
+) -> None:
+    """:func:`unit_pair` of (tick, source, sub, first + q, 0) into ``u[q]``, ``w[q]`` for
+    every q of ``u``, the same bits, in a loop of integer Philox rounds and exact
+    conversions that LLVM vectorises (a block of robots' or edges' draws at once, for
+    the tick to read; a pure function of its counter, so that a draw made and not read
+    changes nothing)."""
+    c0 = np.uint64(tick) & _MASK
+    c1 = ((np.uint64(source) << np.uint64(24)) | np.uint64(sub)) & _MASK
+    c3 = np.uint64(0)
+    for q in range(u.shape[0]):
+        a, b, c, d = philox(c0, c1, np.uint64(first + q) & _MASK, c3, k0, k1)
+        u[q] = float((a >> np.uint64(5)) * np.uint64(67108864) + (b >> np.uint64(6))) * _INV53
+        w[q] = float((c >> np.uint64(5)) * np.uint64(67108864) + (d >> np.uint64(6))) * _INV53
+
+
+@njit(_nrt=False)
+def units_to_normals(
+    u: NDArray[np.float64], w: NDArray[np.float64], s: NDArray[np.float64]
+) -> None:
+    """Box-Muller in place on :func:`draw_units`' u and w (``s`` a spare of their
+    length): the two normals of :func:`normals` into u and w, the same operations in the
+    same order. The turn's cosine and sine first, in a loop LLVM vectorises; then the
+    radius, whose ``log`` is the C library's."""
+    for q in range(u.shape[0]):
+        c, sn = turn_cos_sin(w[q])
+        w[q] = c
+        s[q] = sn
+    for q in range(u.shape[0]):
+        r = math.sqrt(-2.0 * math.log(1.0 - u[q]))
+        u[q] = r * w[q]
+        w[q] = r * s[q]

@@ -44,8 +44,14 @@ from .kernels import (
     DETECT_ROBOTS,
     DT,
     MAX_WHEEL,
+    NZ_MOTION,
     NZ_OBST_A,
     NZ_OBST_D,
+    NZ_ODO_A,
+    NZ_ODO_D,
+    NZ_ORIENT,
+    NZ_ROBOT_A,
+    NZ_ROBOT_D,
     OBSTACLE_RANGE,
     OCCLUSION,
     PAIR_RADIUS,
@@ -55,6 +61,7 @@ from .kernels import (
     ROBOT_FOV,
     ROBOT_RANGE,
     SW_COMMUNICATION,
+    act_draws,
     actuate,
     bearing,
     build_grid,
@@ -73,6 +80,7 @@ from .kernels import (
     sight_blocked,
 )
 from .radio import in_view
+from .rng import ACTUATOR, COMMUNICATION, ODOMETRY, ROBOT_SENSOR, draw_units, units_to_normals
 
 BLOCK = 64
 _SCRATCH = 64
@@ -137,6 +145,82 @@ def compass_block(g0, g1, N, tick, th, sc, nz, keys, heads):
         heads[r, i] = compass(r, i, tick, th, sc, nz, keys)
 
 
+@njit(_nrt=False, inner=True)
+def block_edges(G, N, estart):
+    """The most follow edges a block of robots has (g = r N + i, BLOCK robots a block)."""
+    eb = 0
+    for g0 in range(0, G, BLOCK):
+        g1 = min(G, g0 + BLOCK)
+        n = 0
+        g = g0
+        while g < g1:
+            r = g // N
+            ia = g - r * N
+            ib = min(N, ia + g1 - g)
+            n += estart[ib] - estart[ia]
+            g += ib - ia
+        eb = max(eb, n)
+    return eb
+
+
+@njit(inline="always")
+def draw_scratch(eb):
+    """A block's buffers for :func:`block_draws`: 8 rows of BLOCK robots' draws, 5 rows
+    of ``eb`` edges' (:func:`block_edges`)."""
+    return np.empty((8, BLOCK)), np.empty((5, eb))
+
+
+@njit(_nrt=False, inner=True)
+def block_draws(g0, g1, N, tick, want_comm, nz, keys, estart, dr, de):
+    """The draws every robot g0 .. g1 - 1 reads on every tick its noise is on, for the
+    whole block first, each source in a loop LLVM vectorises (see
+    :func:`robosquad.engine.rng.draw_units`): robot q = g - g0 finds its wheels'
+    uniforms in ``dr[0:2, q]``, its odometry's normals (a, b) in ``dr[2:4, q]`` and
+    theta in ``dr[5, q]``; the follow edges of the block, in order, their robot
+    sensor's normals in ``de[0:2]`` and their radio's uniform in ``de[3]``. The same
+    bits as drawn one at a time, drawn where the replica's noise is on (a draw a
+    robot does not read changes nothing)."""
+    g = g0
+    eo = 0
+    while g < g1:
+        r = g // N
+        ia = g - r * N
+        ib = min(N, ia + g1 - g)
+        a = g - g0
+        b = a + ib - ia
+        k0 = keys[r, 0]
+        k1 = keys[r, 1]
+        if nz[r, NZ_MOTION] != 0.0:
+            draw_units(k0, k1, tick, ACTUATOR, 0, ia, dr[0, a:b], dr[1, a:b])
+            units_to_uniforms(dr[0, a:b], dr[1, a:b])
+        if nz[r, NZ_ODO_D] != 0.0 or nz[r, NZ_ODO_A] != 0.0:
+            draw_units(k0, k1, tick, ODOMETRY, 0, ia, dr[2, a:b], dr[3, a:b])
+            units_to_normals(dr[2, a:b], dr[3, a:b], dr[4, a:b])
+            draw_units(k0, k1, tick, ODOMETRY, 1, ia, dr[5, a:b], dr[6, a:b])
+            units_to_normals(dr[5, a:b], dr[6, a:b], dr[7, a:b])
+        ea = estart[ia]
+        n = estart[ib] - ea
+        if n:
+            if nz[r, NZ_ROBOT_D] != 0.0 or nz[r, NZ_ROBOT_A] != 0.0:
+                draw_units(k0, k1, tick, ROBOT_SENSOR, 0, ea, de[0, eo:eo + n],
+                           de[1, eo:eo + n])
+                units_to_normals(de[0, eo:eo + n], de[1, eo:eo + n], de[2, eo:eo + n])
+            if want_comm and nz[r, NZ_ORIENT] != 0.0:
+                draw_units(k0, k1, tick, COMMUNICATION, 0, ea, de[3, eo:eo + n],
+                           de[4, eo:eo + n])
+                units_to_uniforms(de[3, eo:eo + n], de[4, eo:eo + n])
+        eo += n
+        g += ib - ia
+
+
+@njit(_nrt=False, inner=True)
+def units_to_uniforms(u, w):
+    """:func:`robosquad.engine.rng.uniforms` in place on a block's units: 2 u - 1."""
+    for q in range(u.shape[0]):
+        u[q] = 2.0 * u[q] - 1.0
+        w[q] = 2.0 * w[q] - 1.0
+
+
 @njit(inline="always")
 def edge_outputs(R, E, fill):
     """Per-edge percepts of a tick: measured d1, alpha, in range, visible; communicated
@@ -161,23 +245,28 @@ def blind_outputs(reck, blind_t, held_hd, hist, hist_n):
 
 
 @njit(_nrt=False, inline="always")
-def sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, out):
+def sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, draws, out):
     """Every follow edge of robot i of replica r (4.3.1, 4.3.2 B): the measured (d1,
     alpha), in range, visible; and, when wanted and the follower communicates, the
     leader's heading (from ``heads``, the compass readings of the tick) and speed. The
-    arrays come in tuples (see :func:`nf_robot`)."""
+    arrays come in tuples (see :func:`nf_robot`); ``draws``: :func:`block_draws`' edge
+    rows and where robot i's edges start in them."""
     (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta, gshape,
      gstart, gflat) = world
     meta, shape, start, order = grid
     d1m, am, inr, vis, beta_c, v_c = out
     comm = want_comm and sw[i, SW_COMMUNICATION]
+    de, eo = draws
+    eo -= estart[i]
     for e in range(estart[i], estart[i + 1]):
         l = eleader[e]
         d1m[r, e], am[r, e], inr[r, e], vis[r, e] = sense_leader(
             r, e, i, l, tick, x, y, th, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi, gmeta,
-            gshape, gstart, gflat, meta, shape, start, order, pbuf)
+            gshape, gstart, gflat, meta, shape, start, order, pbuf, de[0, eo + e],
+            de[1, eo + e])
         if comm:
-            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, heads, v, rp, sc, nz, keys)
+            beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, heads, v, rp, sc, nz, keys,
+                                                   de[3, eo + e])
 
 
 @njit(_nrt=False, inline="always")
@@ -488,7 +577,7 @@ def may_touch(r, i, x, y, rp, nbr, n_nbr, touch, reach):
 
 @njit(_nrt=False, inline="always")
 def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr, pbuf, rk,
-                rd, rb, rin, rv, cutoff, touch, heads, edges_out, goal_out):
+                rd, rb, rin, rv, cutoff, touch, heads, draws, edges_out, goal_out):
     """The percepts of robot i of replica r, the one sensing stage of both ticks: its
     follow edges (into ``edges_out``), the path's demand and the path bookkeeping
     after the tick (into ``goal_out``: goal, seg_index, seg_start), and its obstacle
@@ -516,7 +605,7 @@ def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths,
         near = may_touch(r, i, x, y, rp, nbr, n_nbr, touch, reach)
     cf = math.cos(th[r, i])  # one sin/cos per robot, reused by its edges and readings
     sf = math.sin(th[r, i])
-    sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, edges_out)
+    sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, draws, edges_out)
     goal[r, i, 0], goal[r, i, 1], o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
         r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx, seg_start)
     nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo, phi,
@@ -526,14 +615,15 @@ def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths,
 
 
 @njit(_nrt=False, inline="always")
-def act_robot(r, i, tick, fx, fy, cf, sf, x, y, th, rp, sc, nz, keys, wheels, out):
+def act_robot(r, i, tick, fx, fy, cf, sf, x, y, th, rp, sc, nz, keys, wheels, draws, out):
     """Robot i of replica r moves under the force (fx, fy) of its frame: wheels, exact
-    arc, odometry, into ``out`` (the one acting stage of both ticks)."""
+    arc, odometry, into ``out`` (the one acting stage of both ticks); ``draws`` its
+    draws of the tick (see :func:`actuate`)."""
     wl, wr = wheels
     o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo = out
     (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
      o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
-        r, i, tick, fx, fy, wl[r, i], wr[r, i], x, y, th, cf, sf, rp, sc, nz, keys)
+        r, i, tick, fx, fy, wl[r, i], wr[r, i], x, y, th, cf, sf, rp, sc, nz, keys, draws)
 
 
 @njit(inline="always")
@@ -594,7 +684,7 @@ def readings6(rk, rd, rb, first, count, deferred):
 def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading, world, grid,
                  paths, wheels, odo, hold, memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin,
                  rv, touch, heads, edges_out, goal_out, act_out, info, i_sees, i_total, i_nread,
-                 i_near):
+                 i_near, dr, de):
     """The whole tick of robots g0 .. g1 - 1 (g = r N + i): sense, the law's stage,
     act.
 
@@ -605,17 +695,21 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
     """
     x, y, th = world[0], world[1], world[2]
     rp, sc, nz, keys = world[4], world[5], world[6], world[8]
+    estart = world[9]
     has_leaders = static[3]
     goal = goal_out[0]
+    block_draws(g0, g1, N, tick, want_comm, nz, keys, estart, dr, de)
+    eo = 0
     for g in range(g0, g1):
         r = g // N
         i = g - r * N
         need, cf, sf, nread, near = sense_robot(r, i, tick, now_t, reach, detect, want_comm,
                                                 world, grid, paths, nbr, pbuf, rk, rd, rb, rin,
                                                 rv, reading_reach(i, rp, sc), touch, heads,
-                                                edges_out, goal_out)
+                                                (de, eo), edges_out, goal_out)
         if need:
             return g, need
+        eo += estart[i + 1] - estart[i]
         i_nread[r, i] = nread
         i_near[r, i] = near
         hd = heads[r, i] if want_heading else 0.0
@@ -629,7 +723,9 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
         i_sees[r, i] = seen or not has_leaders[i] or rp[i, ACTIVE] == 0.0
         i_total[r, i, 0] = tx
         i_total[r, i, 1] = ty
-        act_robot(r, i, tick, tx, ty, cf, sf, x, y, th, rp, sc, nz, keys, wheels, act_out)
+        q = g - g0
+        act_robot(r, i, tick, tx, ty, cf, sf, x, y, th, rp, sc, nz, keys, wheels,
+                  (dr[0, q], dr[1, q], dr[2, q], dr[3, q], dr[5, q]), act_out)
     return g1, 0
 
 
@@ -673,6 +769,7 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
                 compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz,
                               keys, heads)
                 blk = claim(taken)
+    eb = block_edges(G, N, estart)
     nw, taken = workers(nb_)
     for _w in prange(nw):
         blk = claim(taken)
@@ -680,6 +777,7 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
             continue  # the blocks are taken: a thread's first worker ran them
         nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
+        dr, de = draw_scratch(eb)
         while blk < nb_:
             g = blk * BLOCK
             end = min(G, (blk + 1) * BLOCK)
@@ -688,7 +786,7 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
                                       want_heading, world, grid, paths, (wl, wr), odo, hold,
                                       memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin, rv,
                                       touch, heads, edges_out, goal_out, act_out, info, i_sees,
-                                      i_total, i_nread, i_near)
+                                      i_total, i_nread, i_near, dr, de)
                 if need:
                     # scratch too small (a crowd): grow it, then go on from that robot
                     nbr, rk, rd, rb, rin, rv = scratch(need, K)
@@ -703,20 +801,24 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
 # --------------------------------------------------------------------------- split tick
 @njit(_nrt=False, inner=True)
 def sense_block(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr,
-                pbuf, rk, rd, rb, rin, rv, heading, edges_out, goal_out, counts):
+                pbuf, rk, rd, rb, rin, rv, heading, edges_out, goal_out, counts, dr, de):
     """The split tick's percepts of robots g0 .. g1 - 1: :func:`sense_robot` (the
     number of obstacle readings into ``counts[g + 1]``; ``heading``, every robot's
     compass reading, is written before). Compiled without reference counting, the
     arrays handed over once per block (see :func:`_fused_block`). Returns (g, 0) when
     done, or (g, n) when robot g needs scratch buffers of n entries."""
+    estart = world[9]
+    block_draws(g0, g1, N, tick, want_comm, world[6], world[8], estart, dr, de)
+    eo = 0
     for g in range(g0, g1):
         r = g // N
         i = g - r * N
         need, _, _, nread, _ = sense_robot(r, i, tick, now_t, reach, detect, want_comm, world,
                                            grid, paths, nbr, pbuf, rk, rd, rb, rin, rv, np.inf,
-                                           0.0, heading, edges_out, goal_out)
+                                           0.0, heading, (de, eo), edges_out, goal_out)
         if need:
             return g, need
+        eo += estart[i + 1] - estart[i]
         counts[g + 1] = nread
     return g1, 0
 
@@ -776,18 +878,20 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     grid = (meta, shape, start, order)
     paths = (mode, seg, seg_count, seg_end, seg_idx, seg_start)
     nb_ = (G + BLOCK - 1) // BLOCK
+    eb = block_edges(G, N, estart)
     for blk in prange(nb_):
         compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz, keys,
                       heading)
     for blk in prange(nb_):
         nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
+        dr, de = draw_scratch(eb)
         g = blk * BLOCK
         end = min(G, (blk + 1) * BLOCK)
         while g < end:
             g, need = sense_block(g, end, N, tick, now_t, reach, detect, want_comm, world, grid,
                                   paths, nbr, pbuf, rk, rd, rb, rin, rv, heading, edges_out,
-                                  goal_out, counts)
+                                  goal_out, counts, dr, de)
             if need:
                 nbr, rk, rd, rb, rin, rv = scratch(need, K)
     for g in range(G):
@@ -864,7 +968,8 @@ def _act(tick, force, x, y, th, wl, wr, rp, sc, nz, keys, pa, pb, nv, plo, phi, 
         (o_wl[r, i], o_wr[r, i], o_x[r, i], o_y[r, i], o_th[r, i], o_v[r, i], o_om[r, i],
          o_odo[r, i, 0], o_odo[r, i, 1], o_odo[r, i, 2]) = actuate(
             r, i, tick, force[r, i, 0], force[r, i, 1], wl[r, i], wr[r, i], x, y, th,
-            math.cos(th[r, i]), math.sin(th[r, i]), rp, sc, nz, keys)
+            math.cos(th[r, i]), math.sin(th[r, i]), rp, sc, nz, keys,
+            act_draws(r, i, tick, nz, keys))
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro, ALL_NEAR)
     return o_x, o_y, o_th, o_v, o_om, o_wl, o_wr, o_odo, rr, ro, c_rr, c_ro, c_now
