@@ -2,7 +2,7 @@
 trees taking turns block by block (docs/benchmarks.md).
 
     python benchmarks/tick_paired.py BEFORE_SRC AFTER_SRC [--pairs 40] [--robots 10000]
-        [--threads 1] [--obstacles 0] [--steps 2]
+        [--threads 1] [--obstacles 0] [--steps 2] [--compass 0]
 
 The case is ``benchmarks/tick_before_after.py``'s (the bench's lattice, full sensing). Each
 tree runs in its own interpreter, built and warmed up once (``*_SRC`` as there); then the
@@ -68,11 +68,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--obstacles", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--steps", type=int, default=2)
+    ap.add_argument("--compass", type=float, default=0.0,
+                    help="the compass' variance, rad^2 (the lattice's: 0, a noise-free compass)")
     args = ap.parse_args(argv)
     sys.path.insert(0, args.after)
     from robosquad.bench import lattice_team
 
     data = lattice_team(args.robots, args.obstacles)
+    if args.compass:
+        data["sensing"]["compass"] = {"variance": args.compass}
     procs = {}
     for name, src in (("before", args.before), ("after", args.after)):
         procs[name], n = _start(src, data, args.threads)

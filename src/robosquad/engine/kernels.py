@@ -436,9 +436,20 @@ def neighbours(r, i, radius, x, y, meta, shape, start, order, out):
 @stage
 def compass(r, i, tick, theta, sc, nz, keys):
     """Measured heading: Gaussian error, then quantization to n directions."""
+    z = 0.0
+    if nz[r, NZ_COMPASS] != 0.0:
+        z = normal_first(keys[r], tick, COMPASS, 0, i, 0)
+    return compass_drawn(r, i, theta, sc, nz, z)
+
+
+@stage
+def compass_drawn(r, i, theta, sc, nz, z):
+    """:func:`compass` with its normal z (compass, sub 0, i) drawn before (for a block
+    of robots at once, see :func:`robosquad.engine.tick.compass_block`), read only when
+    the compass is noisy."""
     h = theta[r, i]
     if nz[r, NZ_COMPASS] != 0.0:
-        h = h + nz[r, NZ_COMPASS] * normal_first(keys[r], tick, COMPASS, 0, i, 0)
+        h = h + nz[r, NZ_COMPASS] * z
     n = sc[COMPASS_N]
     if n > 0:
         q = TWO_PI / n

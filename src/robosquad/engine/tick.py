@@ -44,6 +44,7 @@ from .kernels import (
     DETECT_ROBOTS,
     DT,
     MAX_WHEEL,
+    NZ_COMPASS,
     NZ_MOTION,
     NZ_OBST_A,
     NZ_OBST_D,
@@ -67,7 +68,7 @@ from .kernels import (
     build_grid,
     cells_box,
     communicated,
-    compass,
+    compass_drawn,
     neighbour_communicated,
     neighbour_reading,
     neighbours,
@@ -80,7 +81,15 @@ from .kernels import (
     sight_blocked,
 )
 from .radio import in_view
-from .rng import ACTUATOR, COMMUNICATION, ODOMETRY, ROBOT_SENSOR, draw_units, units_to_normals
+from .rng import (
+    ACTUATOR,
+    COMMUNICATION,
+    COMPASS,
+    ODOMETRY,
+    ROBOT_SENSOR,
+    draw_units,
+    units_to_normals,
+)
 
 BLOCK = 64
 _SCRATCH = 64
@@ -136,13 +145,24 @@ def scratch(n, K):
 
 
 @njit(_nrt=False, inner=True)
-def compass_block(g0, g1, N, tick, th, sc, nz, keys, heads):
+def compass_block(g0, g1, N, tick, th, sc, nz, keys, heads, dc):
     """Every robot's compass reading of this tick into ``heads`` (robots g0 .. g1 - 1):
-    once per robot, read by its own law and by every follower's radio link."""
-    for g in range(g0, g1):
+    once per robot, read by its own law and by every follower's radio link. A noisy
+    replica's normals first, for the block at once (see :func:`block_draws`), into the
+    scratch rows ``dc`` (3 of BLOCK)."""
+    g = g0
+    while g < g1:
         r = g // N
-        i = g - r * N
-        heads[r, i] = compass(r, i, tick, th, sc, nz, keys)
+        ia = g - r * N
+        ib = min(N, ia + g1 - g)
+        a = g - g0
+        b = a + ib - ia
+        if nz[r, NZ_COMPASS] != 0.0:
+            draw_units(keys[r, 0], keys[r, 1], tick, COMPASS, 0, ia, dc[0, a:b], dc[1, a:b])
+            units_to_normals(dc[0, a:b], dc[1, a:b], dc[2, a:b])
+        for i in range(ia, ib):
+            heads[r, i] = compass_drawn(r, i, th, sc, nz, dc[0, a + i - ia])
+        g += ib - ia
 
 
 @njit(_nrt=False, inner=True)
@@ -765,9 +785,12 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
         nw, taken = workers(nb_)
         for _w in prange(nw):
             blk = claim(taken)
+            if blk >= nb_:
+                continue
+            dc = np.empty((3, BLOCK))
             while blk < nb_:
                 compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz,
-                              keys, heads)
+                              keys, heads, dc)
                 blk = claim(taken)
     eb = block_edges(G, N, estart)
     nw, taken = workers(nb_)
@@ -881,7 +904,7 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     eb = block_edges(G, N, estart)
     for blk in prange(nb_):
         compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz, keys,
-                      heading)
+                      heading, np.empty((3, BLOCK)))
     for blk in prange(nb_):
         nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K)
         pbuf = np.empty(K + 1, dtype=np.int64)
