@@ -33,7 +33,7 @@ rec = eng.run(200)
 best = float("inf")
 for _ in range(3):
     c0 = time.process_time()
-    api._results(eng, rec, [sc] * 1000)
+    api.results_of(eng, rec, [sc] * 1000)
     best = min(best, time.process_time() - c0)
 row["results_only_cpu_s"] = best
 print(json.dumps(row))

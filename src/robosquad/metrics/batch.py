@@ -72,6 +72,16 @@ def _team_frames(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     and (R, T, 2) the centroid at measurements 1..T (that of :func:`.formation.
     desired_positions`: the mean over the robots of one step does not depend on the
     other steps)."""
+    phi, c, _ = _team_frames_and_steps(pose)
+    return phi, c
+
+
+def _team_frames_and_steps(
+    pose: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`_team_frames`, and the ``team`` argument of :func:`.groups.group_frames`:
+    the centroid (R, T+1, 2), the latest travelling step at each measurement and its
+    direction (R, T)."""
     from .kernels import centroids
 
     c = centroids(pose)  # (R, T+1, 2): pose[..., :2].mean(axis=-2)
@@ -86,7 +96,7 @@ def _team_frames(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         idx = np.maximum.accumulate(idx, axis=-1)
     held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-1)
     phi: np.ndarray = np.where(idx >= 0, held, start[:, None])
-    return phi, c[:, 1:]
+    return phi, c[:, 1:], (c, idx, held)
 
 
 def motion_directions_batch(pose: np.ndarray) -> np.ndarray:
@@ -147,20 +157,21 @@ def runs_metrics(
     in which every robot is in the formation throughout (``pose`` (R, T+1, N, 3), the
     other per-run arrays likewise with the runs in front)."""
     runs, n = pose.shape[0], pose.shape[-2]
-    from .kernels import error_stats, frame_errors, leader_errors, motion_sums
+    from .kernels import error_stats, frame_errors, leader_errors, motion_sums, two_frame_errors
 
     slots = np.asarray(slots, dtype=float)
-    phi, c = _team_frames(pose)
-    e = frame_errors(pose, phi[..., None], c[..., None, :], np.zeros(n, dtype=np.int64), slots)
+    phi, c, team = _team_frames_and_steps(pose)
     fol_idx = np.flatnonzero(fol)
     lead, lag = leader_errors(pose, slots, leader, fol_idx)  # (R, F, T)
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
-    g_phi, g_centre, group, rel = group_frames(pose, slots, labels)
+    g_phi, g_centre, group, rel = group_frames(pose, slots, labels, team)
     if (g_phi.shape[-1] == 1 and np.array_equal(rel, slots)  # the small test first
             and np.array_equal(g_phi[..., 0], phi) and np.array_equal(g_centre[..., 0, :], c)):
-        eg = e  # one group in the team's own frame, to the bit: the same errors
-    else:
-        eg = frame_errors(pose, g_phi, g_centre, group, rel)
+        # one group in the team's own frame, to the bit: the same errors
+        e = eg = frame_errors(pose, phi[..., None], c[..., None, :], np.zeros(n, dtype=np.int64),
+                              slots)
+    else:  # the team's frame and the groups' in one pass
+        e, eg = two_frame_errors(pose, phi, c, slots, g_phi, g_centre, group, rel)
     gs = group_summary(eg, labels)
     if thr is None:
         thr = SETTLE_FRACTION * formation_spacing(slots)
@@ -213,40 +224,51 @@ def runs_metrics(
     lengths_l = _rows(lengths)
     effort_l = None if effort is None else _rows(effort)
     group_rows = [_rows(gs["per_robot"][:, members]) for _, _, members, *_ in groups]
+    # each array as Python numbers once (NaN: None where the mapping says so), then
+    # taken run by run: float(a[r]) on a numpy array costs a scalar object per number
+    ave_l, peak_l, per_robot_l = ave.tolist(), peak.tolist(), per_robot.tolist()
+    lead_l, lag_l, lost_t_l = lead_ave.tolist(), lag_ave.tolist(), lost_t.tolist()
+    overall_l, path_l = gs["overall"].tolist(), path.tolist()
+    g_ave_l, g_max_l, g_settle_l = _rows(gs["average"]), _rows(gs["max"]), _rows(group_settle)
+    settle_l = _nums(settle)
+    gap_l = None if gap is None else _nums(gap)
+    effort_mean_l = None if effort_mean is None else effort_mean.tolist()
+    groups_l = [(lid, rids, g_rough, g_lost, g_lost_t.tolist())
+                for lid, rids, _, g_rough, g_lost, g_lost_t in groups]
     out = []
     for r in range(runs):
         out.append({
-            "average_formation_error": float(ave[r]),
-            "max_formation_error": float(peak[r]),
-            "per_robot_formation_error": per_robot[r].tolist(),
-            "leader_referenced_error": float(lead_ave[r]),
-            "slot_lag": float(lag_ave[r]),
+            "average_formation_error": float(ave_l[r]),
+            "max_formation_error": float(peak_l[r]),
+            "per_robot_formation_error": per_robot_l[r],
+            "leader_referenced_error": float(lead_l[r]),
+            "slot_lag": float(lag_l[r]),
             "roughness": rough[r],
             "collisions": {"robot_robot": int(cr[r]), "robot_obstacle": int(co[r]),
                            "total": int(cr[r] + co[r])},
             "formation_lost": lost[r],
-            "formation_lost_time": float(lost_t[r]),
-            "group_formation_error": float(gs["overall"][r]),
+            "formation_lost_time": float(lost_t_l[r]),
+            "group_formation_error": float(overall_l[r]),
             "groups": [
                 {
                     "leader": lid,
                     "robots": rids,
-                    "average_formation_error": _num(gs["average"][r, g]),
-                    "max_formation_error": _num(gs["max"][r, g]),
+                    "average_formation_error": g_ave_l[r][g],
+                    "max_formation_error": g_max_l[r][g],
                     "per_robot_formation_error": group_rows[g][r],
-                    "settling_time": _num(group_settle[r, g]),
+                    "settling_time": g_settle_l[r][g],
                     "roughness": g_rough[r],
                     "formation_lost": g_lost[r],
                     "formation_lost_time": float(g_lost_t[r]),
                 }
-                for g, (lid, rids, members, g_rough, g_lost, g_lost_t) in enumerate(groups)
+                for g, (lid, rids, g_rough, g_lost, g_lost_t) in enumerate(groups_l)
             ],
             "settling_threshold": thr_out,
-            "settling_time": _num(settle[r]),
-            "min_surface_distance": None if gap is None else _num(gap[r]),
-            "path_length": float(path[r]),
+            "settling_time": settle_l[r],
+            "min_surface_distance": None if gap_l is None else gap_l[r],
+            "path_length": float(path_l[r]),
             "per_robot_path_length": lengths_l[r],
-            "control_effort": None if effort_mean is None else float(effort_mean[r]),
+            "control_effort": None if effort_mean_l is None else float(effort_mean_l[r]),
             "per_robot_control_effort": None if effort_l is None else effort_l[r],
         })
     return out

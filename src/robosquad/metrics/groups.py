@@ -166,28 +166,39 @@ def group_errors(
 
 
 def group_frames(
-    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray
+    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray,
+    team: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The frames of :func:`group_errors` without a mask: ``phi`` (..., T, G) each
     group's direction at measurements 1..T, ``centre`` (..., T, G, 2) its centroid
     there, ``group`` (N,) each robot's group (0..G-1) and ``rel`` (N, 2) each robot's
-    slot about its group's slot centroid."""
+    slot about its group's slot centroid.
+
+    ``team``: the whole team's centroid (..., T+1, 2) at measurements 0..T, and from its
+    displacements the latest travelling step at or before each measurement (..., T)
+    (-1 before any) and the direction of that step (..., T), as a caller that measures
+    the team's own frame has them. A lone group whose centroid is that one, to the bit,
+    then takes them rather than finding them again (the same arithmetic on the same
+    values: the same bits); only its initial heading is its own."""
     pose = np.asarray(pose, dtype=float)
     slots = np.asarray(slots, dtype=float)
     _, inv, member = _membership(labels)
     count = member.sum(axis=0)  # (G,)
     xy = pose[..., :2]
     c = np.einsum("...ni,ng->...gi", xy, member) / count[:, None]  # (..., T+1, G, 2)
-    d = np.diff(c, axis=-3)  # (..., T, G, 2)
-    moved = travelling(np.hypot(d[..., 0], d[..., 1]), axis=-2)
-    ang = np.arctan2(d[..., 1], d[..., 0])  # (..., T, G)
     h0 = pose[..., 0, :, 2]  # (..., N)
     start = np.arctan2(np.sin(h0) @ member, np.cos(h0) @ member)  # (..., G)
-    steps = ang.shape[-2]
-    idx = np.where(moved, np.arange(steps)[:, None], -1)
-    if steps:
-        idx = np.maximum.accumulate(idx, axis=-2)
-    held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
+    if team is not None and c.shape[-2] == 1 and np.array_equal(c[..., 0, :], team[0]):
+        idx, held = team[1][..., None], team[2][..., None]
+    else:
+        d = np.diff(c, axis=-3)  # (..., T, G, 2)
+        moved = travelling(np.hypot(d[..., 0], d[..., 1]), axis=-2)
+        ang = np.arctan2(d[..., 1], d[..., 0])  # (..., T, G)
+        steps = ang.shape[-2]
+        idx = np.where(moved, np.arange(steps)[:, None], -1)
+        if steps:
+            idx = np.maximum.accumulate(idx, axis=-2)
+        held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
     phi = np.where(idx >= 0, held, start[..., None, :])  # (..., T, G)
     rel = slots - ((member.T @ slots) / count[:, None])[inv]  # (N, 2)
     return phi, c[..., 1:, :, :], inv, rel

@@ -109,6 +109,71 @@ def frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, group: n
 
 
 @jit
+def _same_bits(a: float, b: float) -> bool:
+    """Whether ``a`` and ``b`` are the same float, bit for bit (not NaN)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+@jit
+def _two_frame_errors(pose: Arr, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr, g_centre: Arr,
+                      group: Arr, rel: Arr, steps_outer: bool, out: Arr, g_out: Arr) -> None:
+    """:func:`_frame_errors` of the team's frame (``phi`` (R, T), ``centre`` (R, T, 2),
+    the slots ``slots``) into ``out`` and of the groups' frames into ``g_out``, in one
+    pass: each robot's position read once, and a group's cosine and sine those of the
+    team's direction where the two directions are the same float (the same bits)."""
+    runs, steps, n = out.shape
+    groups = g_phi.shape[2]
+    cs = np.empty(groups)
+    sn = np.empty(groups)
+    outer, inner = _outer_inner(runs, steps, steps_outer)
+    for u in range(outer):
+        for v in range(inner):
+            r, t = _run_step(u, v, steps_outer)
+            a = phi[r, t]
+            c0 = math.cos(a)
+            s0 = math.sin(a)
+            for g in range(groups):
+                b = g_phi[r, t, g]
+                if _same_bits(a, b):
+                    cs[g] = c0
+                    sn[g] = s0
+                else:
+                    cs[g] = math.cos(b)
+                    sn[g] = math.sin(b)
+            cx = centre[r, t, 0]
+            cy = centre[r, t, 1]
+            for i in range(n):
+                px = pose[r, t + 1, i, 0]
+                py = pose[r, t + 1, i, 1]
+                wx = cx + c0 * slots[i, 0] - s0 * slots[i, 1]
+                wy = cy + s0 * slots[i, 0] + c0 * slots[i, 1]
+                out[r, t, i] = _length(px - wx, py - wy)
+                g = group[i]
+                wx = g_centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
+                wy = g_centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
+                g_out[r, t, i] = _length(px - wx, py - wy)
+
+
+def two_frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slots: np.ndarray,
+                     g_phi: np.ndarray, g_centre: np.ndarray, group: np.ndarray,
+                     rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``frame_errors(pose, phi[..., None], centre[..., None, :], zeros, slots)`` (the
+    team's frame) and ``frame_errors(pose, g_phi, g_centre, group, rel)`` (the groups'),
+    the same bits, in one pass."""
+    runs, steps, n = pose.shape[0], pose.shape[1] - 1, pose.shape[2]
+    out, g_out = np.empty((runs, steps, n)), np.empty((runs, steps, n))
+    if out.size:
+        _two_frame_errors(pose, np.ascontiguousarray(phi, dtype=float),
+                          np.ascontiguousarray(centre, dtype=float),
+                          np.ascontiguousarray(slots, dtype=float),
+                          np.ascontiguousarray(g_phi, dtype=float),
+                          np.ascontiguousarray(g_centre, dtype=float),
+                          np.ascontiguousarray(group, dtype=np.int64),
+                          np.ascontiguousarray(rel, dtype=float), _steps_outer(pose), out, g_out)
+    return out, g_out
+
+
+@jit
 def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, steps_outer: bool, lead: Arr,
                    lag: Arr) -> None:
     runs, robots, steps = lead.shape
