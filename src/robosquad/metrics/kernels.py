@@ -46,17 +46,19 @@ def _length(dx: float, dy: float) -> float:
     return math.sqrt(dx * dx + dy * dy)
 
 
-@jit
-def _outer_inner(runs: int, steps: int, steps_outer: bool) -> tuple[int, int]:
-    """The counts of the two loops over (run, step) pairs: steps outside when
-    ``steps_outer`` (a record that lies step by step in memory), else runs outside."""
-    return (steps, runs) if steps_outer else (runs, steps)
+#: runs taken together step by step where a record lies step by step in memory: the
+#: positions of a block's runs at one step are neighbours, and each run's rows of
+#: the (runs, steps, ...) outputs are written in order, a few streams at a time
+_RUNS_BLOCK = 64
 
 
 @jit
-def _run_step(u: int, v: int, steps_outer: bool) -> tuple[int, int]:
-    """The (run, step) pair of outer index ``u`` and inner index ``v`` (:func:`_outer_inner`)."""
-    return (v, u) if steps_outer else (u, v)
+def _block(steps_outer: bool) -> int:
+    """The runs of a block of the loops over (run, step) pairs: ``_RUNS_BLOCK`` when
+    ``steps_outer`` (a record that lies step by step in memory), else one (a run's steps
+    one after the other). Each kernel's values do not depend on the order of the pairs;
+    its sums over the steps take them in step order either way."""
+    return _RUNS_BLOCK if steps_outer else 1
 
 
 @jit
@@ -64,29 +66,30 @@ def _frame_errors(pose: Arr, phi: Arr, centre: Arr, group: Arr, rel: Arr, steps_
                   out: Arr) -> None:
     """``out[r, t, i]`` = the distance of robot i at step t + 1 from its slot ``rel[i]``
     in the frame of its group ``group[i]``: origin ``centre[r, t, g]``, turned by
-    ``phi[r, t, g]``; (run, step) pairs taken steps outside when ``steps_outer`` (a
-    record that lies step by step in memory), else runs outside."""
+    ``phi[r, t, g]``; (run, step) pairs taken by blocks of runs, step by step, when
+    ``steps_outer`` (a record that lies step by step in memory), else run by run
+    (:func:`_block`)."""
     runs, steps, n = out.shape
     groups = phi.shape[2]
     cs = np.empty(groups)
     sn = np.empty(groups)
-    outer, inner = _outer_inner(runs, steps, steps_outer)
-    for u in range(outer):  # two loops, not one over k with a division per pair
-        for v in range(inner):
-            r, t = _run_step(u, v, steps_outer)
-            for g in range(groups):
-                cs[g] = math.cos(phi[r, t, g])
-                sn[g] = math.sin(phi[r, t, g])
-            for i in range(n):
-                g = group[i]
-                wx = centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
-                wy = centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
-                out[r, t, i] = _length(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
+    block = _block(steps_outer)
+    for r0 in range(0, runs, block):  # nested loops, not one over k with a division per pair
+        for t in range(steps):
+            for r in range(r0, min(runs, r0 + block)):
+                for g in range(groups):
+                    cs[g] = math.cos(phi[r, t, g])
+                    sn[g] = math.sin(phi[r, t, g])
+                for i in range(n):
+                    g = group[i]
+                    wx = centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
+                    wy = centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
+                    out[r, t, i] = _length(pose[r, t + 1, i, 0] - wx, pose[r, t + 1, i, 1] - wy)
 
 
 def _steps_outer(a: np.ndarray) -> bool:
     """Whether ``a`` (R, T+1, ...) lies step by step in memory (the engine's record,
-    its runs moved in front): its loops then walk the steps outside, the runs inside."""
+    its runs moved in front): its loops then walk a block of runs step by step."""
     return bool(a.shape[0] > 1 and a.strides[0] < a.strides[1])
 
 
@@ -125,33 +128,33 @@ def _two_frame_errors(pose: Arr, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr, 
     groups = g_phi.shape[2]
     cs = np.empty(groups)
     sn = np.empty(groups)
-    outer, inner = _outer_inner(runs, steps, steps_outer)
-    for u in range(outer):
-        for v in range(inner):
-            r, t = _run_step(u, v, steps_outer)
-            a = phi[r, t]
-            c0 = math.cos(a)
-            s0 = math.sin(a)
-            for g in range(groups):
-                b = g_phi[r, t, g]
-                if _same_bits(a, b):
-                    cs[g] = c0
-                    sn[g] = s0
-                else:
-                    cs[g] = math.cos(b)
-                    sn[g] = math.sin(b)
-            cx = centre[r, t, 0]
-            cy = centre[r, t, 1]
-            for i in range(n):
-                px = pose[r, t + 1, i, 0]
-                py = pose[r, t + 1, i, 1]
-                wx = cx + c0 * slots[i, 0] - s0 * slots[i, 1]
-                wy = cy + s0 * slots[i, 0] + c0 * slots[i, 1]
-                out[r, t, i] = _length(px - wx, py - wy)
-                g = group[i]
-                wx = g_centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
-                wy = g_centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
-                g_out[r, t, i] = _length(px - wx, py - wy)
+    block = _block(steps_outer)
+    for r0 in range(0, runs, block):
+        for t in range(steps):
+            for r in range(r0, min(runs, r0 + block)):
+                a = phi[r, t]
+                c0 = math.cos(a)
+                s0 = math.sin(a)
+                for g in range(groups):
+                    b = g_phi[r, t, g]
+                    if _same_bits(a, b):
+                        cs[g] = c0
+                        sn[g] = s0
+                    else:
+                        cs[g] = math.cos(b)
+                        sn[g] = math.sin(b)
+                cx = centre[r, t, 0]
+                cy = centre[r, t, 1]
+                for i in range(n):
+                    px = pose[r, t + 1, i, 0]
+                    py = pose[r, t + 1, i, 1]
+                    wx = cx + c0 * slots[i, 0] - s0 * slots[i, 1]
+                    wy = cy + s0 * slots[i, 0] + c0 * slots[i, 1]
+                    out[r, t, i] = _length(px - wx, py - wy)
+                    g = group[i]
+                    wx = g_centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
+                    wy = g_centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
+                    g_out[r, t, i] = _length(px - wx, py - wy)
 
 
 def two_frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slots: np.ndarray,
@@ -177,23 +180,23 @@ def two_frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slot
 def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, steps_outer: bool, lead: Arr,
                    lag: Arr) -> None:
     runs, robots, steps = lead.shape
-    outer, inner = _outer_inner(runs, steps, steps_outer)
-    for u in range(outer):
-        for v in range(inner):
-            r, t = _run_step(u, v, steps_outer)
-            lx = pose[r, t + 1, leader, 0]
-            ly = pose[r, t + 1, leader, 1]
-            lt = pose[r, t + 1, leader, 2]
-            cs = math.cos(lt)
-            sn = math.sin(lt)
-            for k in range(robots):
-                i = which[k]
-                px = pose[r, t + 1, i, 0]
-                py = pose[r, t + 1, i, 1]
-                wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
-                wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
-                lead[r, k, t] = _length(px - wx, py - wy)
-                lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
+    block = _block(steps_outer)
+    for r0 in range(0, runs, block):
+        for t in range(steps):
+            for r in range(r0, min(runs, r0 + block)):
+                lx = pose[r, t + 1, leader, 0]
+                ly = pose[r, t + 1, leader, 1]
+                lt = pose[r, t + 1, leader, 2]
+                cs = math.cos(lt)
+                sn = math.sin(lt)
+                for k in range(robots):
+                    i = which[k]
+                    px = pose[r, t + 1, i, 0]
+                    py = pose[r, t + 1, i, 1]
+                    wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
+                    wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
+                    lead[r, k, t] = _length(px - wx, py - wy)
+                    lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
 
 
 def leader_errors(pose: np.ndarray, slots: np.ndarray, leader: int,
@@ -221,32 +224,32 @@ def _motion(pose: Arr, wheels: Arr, jerk_scale: float, which: Arr, steps_outer: 
     if with_effort:
         effort[:] = 0.0
     jerks = jerk2.shape[2]
-    outer, inner = _outer_inner(runs, steps1 - 1, steps_outer)
-    for u in range(outer):  # each sum over the steps in step order
-        for v in range(inner):
-            r, t = _run_step(u, v, steps_outer)
-            for i in range(n):
-                lengths[r, i] += _length(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
-                                         pose[r, t + 1, i, 1] - pose[r, t, i, 1])
-            if with_effort:
+    block = _block(steps_outer)
+    for r0 in range(0, runs, block):  # each sum over the steps in step order
+        for t in range(steps1 - 1):
+            for r in range(r0, min(runs, r0 + block)):
                 for i in range(n):
-                    effort[r, i] += (abs(wheels[r, t + 1, i, 0] - wheels[r, t, i, 0])
-                                     + abs(wheels[r, t + 1, i, 1] - wheels[r, t, i, 1]))
-            if t < jerks:
-                for k in range(jerk2.shape[1]):
-                    i = which[k]
-                    # np.diff(n=3): three first differences, each of the one before
-                    jx = ((pose[r, t + 3, i, 0] - pose[r, t + 2, i, 0])
-                          - (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])) - (
-                        (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])
-                        - (pose[r, t + 1, i, 0] - pose[r, t, i, 0]))
-                    jy = ((pose[r, t + 3, i, 1] - pose[r, t + 2, i, 1])
-                          - (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])) - (
-                        (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])
-                        - (pose[r, t + 1, i, 1] - pose[r, t, i, 1]))
-                    jx = jx / jerk_scale
-                    jy = jy / jerk_scale
-                    jerk2[r, k, t] = jx * jx + jy * jy
+                    lengths[r, i] += _length(pose[r, t + 1, i, 0] - pose[r, t, i, 0],
+                                             pose[r, t + 1, i, 1] - pose[r, t, i, 1])
+                if with_effort:
+                    for i in range(n):
+                        effort[r, i] += (abs(wheels[r, t + 1, i, 0] - wheels[r, t, i, 0])
+                                         + abs(wheels[r, t + 1, i, 1] - wheels[r, t, i, 1]))
+                if t < jerks:
+                    for k in range(jerk2.shape[1]):
+                        i = which[k]
+                        # np.diff(n=3): three first differences, each of the one before
+                        jx = ((pose[r, t + 3, i, 0] - pose[r, t + 2, i, 0])
+                              - (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])) - (
+                            (pose[r, t + 2, i, 0] - pose[r, t + 1, i, 0])
+                            - (pose[r, t + 1, i, 0] - pose[r, t, i, 0]))
+                        jy = ((pose[r, t + 3, i, 1] - pose[r, t + 2, i, 1])
+                              - (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])) - (
+                            (pose[r, t + 2, i, 1] - pose[r, t + 1, i, 1])
+                            - (pose[r, t + 1, i, 1] - pose[r, t, i, 1]))
+                        jx = jx / jerk_scale
+                        jy = jy / jerk_scale
+                        jerk2[r, k, t] = jx * jx + jy * jy
 
 
 def motion_sums(pose: np.ndarray, wheels: np.ndarray | None, dt: float,
