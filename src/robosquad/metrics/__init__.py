@@ -166,7 +166,8 @@ def batch_metrics(
         if mask.shape != pose.shape[:3]:
             raise ValueError(f"in_formation: expected shape {pose.shape[:3]} (runs, steps + 1, "
                              f"robots) like the trajectories, got {mask.shape}")
-        full = np.asarray(mask.all(axis=(1, 2)))
+        # every robot in throughout, the usual case: one pass in memory order first
+        full = np.ones(runs, dtype=bool) if mask.all() else np.asarray(mask.all(axis=(1, 2)))
     sees = np.asarray(sees_leader, dtype=bool)
     coll_r, coll_o = np.asarray(collisions_robot), np.asarray(collisions_obstacle)
     out: list[dict[str, Any]] = [{} for _ in range(runs)]

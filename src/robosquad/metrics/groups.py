@@ -239,7 +239,13 @@ def group_summary(e: np.ndarray, labels: np.ndarray) -> dict[str, np.ndarray]:
     # groups' maxima in one reduction: robots sorted by group, split at group starts
     order = np.argsort(inv, kind="stable")
     starts = np.searchsorted(inv[order], np.arange(len(leaders)))
-    peak = np.maximum.reduceat(e.max(axis=-2)[..., order], starts, axis=-1)
+    if e.ndim == 3 and e.dtype == np.float64:  # a batch: the maxima in one compiled pass
+        from .kernels import robot_max
+
+        top = robot_max(e)
+    else:
+        top = e.max(axis=-2)
+    peak = np.maximum.reduceat(top[..., order], starts, axis=-1)
     return {
         "leaders": leaders,
         "group": inv,

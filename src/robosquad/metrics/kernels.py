@@ -166,11 +166,12 @@ def two_frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slot
     runs, steps, n = pose.shape[0], pose.shape[1] - 1, pose.shape[2]
     out, g_out = np.empty((runs, steps, n)), np.empty((runs, steps, n))
     if out.size:
+        # the centres as they come (views of measurements 1..T): read in place, not copied
         _two_frame_errors(pose, np.ascontiguousarray(phi, dtype=float),
-                          np.ascontiguousarray(centre, dtype=float),
+                          np.asarray(centre, dtype=float),
                           np.ascontiguousarray(slots, dtype=float),
                           np.ascontiguousarray(g_phi, dtype=float),
-                          np.ascontiguousarray(g_centre, dtype=float),
+                          np.asarray(g_centre, dtype=float),
                           np.ascontiguousarray(group, dtype=np.int64),
                           np.ascontiguousarray(rel, dtype=float), _steps_outer(pose), out, g_out)
     return out, g_out
@@ -455,3 +456,23 @@ def blind_over(sees: np.ndarray, which: np.ndarray, limit: float) -> np.ndarray:
     over = np.empty((sees.shape[0], sees.shape[1] - 1), dtype=np.bool_)
     _blind_over(sees, np.ascontiguousarray(which, dtype=np.int64), float(limit), over)
     return over
+
+
+@jit
+def _robot_max(e: Arr, out: Arr) -> None:
+    runs, steps, n = e.shape
+    for r in range(runs):
+        for i in range(n):
+            out[r, i] = e[r, 0, i]
+        for t in range(1, steps):
+            for i in range(n):
+                if e[r, t, i] > out[r, i]:
+                    out[r, i] = e[r, t, i]
+
+
+def robot_max(e: np.ndarray) -> np.ndarray:
+    """(R, N) ``e.max(axis=-2)`` of errors ``e`` (R, T, N), T >= 1, without NaN (a
+    maximum does not depend on the order it is taken in)."""
+    out = np.empty((e.shape[0], e.shape[2]))
+    _robot_max(np.asarray(e, dtype=float), out)
+    return out
