@@ -125,8 +125,8 @@ def test_mixed_batch_puts_each_run_in_its_place():
 
 def test_the_record_as_it_lies_in_memory_and_a_copy_run_first_give_the_same_bits():
     """The compiled passes walk a record that lies step by step in memory (the engine's,
-    its runs moved in front) steps outside, a run-first array runs outside: the order
-    of the loops, not of any sum, so the same bits either way."""
+    its runs moved in front) by blocks of runs step by step, a run-first array run by
+    run: the order of the loops, not of any sum, so the same bits either way."""
     sc = load_scenario(_two_groups())
     eng = Engine(sc, seeds=[5, 6, 7])
     rec = eng.run(90)
@@ -148,6 +148,29 @@ def test_the_record_as_it_lies_in_memory_and_a_copy_run_first_give_the_same_bits
     assert np.moveaxis(rec.pose, 1, 0).strides[0] < np.moveaxis(rec.pose, 1, 0).strides[1]
     assert got[0] == got[1]
     assert len({m["average_formation_error"] for m in got[0]}) == 3
+
+
+def test_more_runs_than_a_block_give_each_run_its_own_numbers():
+    """70 runs: a full block of 64 and a part block in the record's step-by-step walk.
+    Every run's numbers are those of its run alone, and the engine's record and a
+    run-first copy of it (walked run by run) give the same bits."""
+    sc = load_scenario(grid6())
+    res = simulate_batch(sc, list(range(70)), steps=40)
+    for k in (0, 1, 63, 64, 69):  # either side of the block boundary, and the last
+        assert res[k].metrics == _per_run(sc, [res[k]])[0], k
+    pose = np.stack([r.trajectory for r in res])  # a run-first copy
+    index = {rb.id: k for k, rb in enumerate(sc.robots)}
+    kw = dict(dt=sc.simulation.dt, followers=np.array([bool(rb.follow) for rb in sc.robots]),
+              leader=next(k for k, rb in enumerate(sc.robots) if not rb.follow),
+              sees_leader=np.stack([r.sees_leader for r in res]),
+              collisions_robot=np.stack([r.collisions_robot for r in res]),
+              collisions_obstacle=np.stack([r.collisions_obstacle for r in res]),
+              wheels=np.stack([r.wheel_speeds for r in res]), lost_after=sc.metrics.lost_after,
+              radii=np.array([sc.physics_of(rb).diameter / 2 for rb in sc.robots]),
+              first_leader=np.array([index[rb.follow[0].robot] if rb.follow else -1
+                                     for rb in sc.robots]), robot_ids=res[0].robot_ids)
+    assert [r.metrics for r in res] == batch_metrics(pose, formation_slots(sc), **kw)
+    assert len({r.metrics["average_formation_error"] for r in res}) > 1
 
 
 def test_bad_shapes_are_refused_with_the_argument_named():
