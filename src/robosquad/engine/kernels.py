@@ -220,7 +220,9 @@ def segment_dist_sq(px, py, ax, ay, bx, by):
     t = min(max(t, 0.0), 1.0)
     qx = ax + t * ex
     qy = ay + t * ey
-    return (px - qx) ** 2 + (py - qy) ** 2, qx, qy
+    dx = px - qx  # x * x: the bits of x ** 2, without numba's power loop
+    dy = py - qy
+    return dx * dx + dy * dy, qx, qy
 
 
 @inner
@@ -413,18 +415,19 @@ def neighbours(r, i, radius, x, y, meta, shape, start, order, out):
                                    shape)
         ny = shape[r, 1]
         base = shape[r, 2]
-        for ci in range(i0, i1 + 1):
-            for cj in range(j0, j1 + 1):
-                c = base + ci * ny + cj
-                for q in range(start[c], start[c + 1]):
-                    j = order[q]
-                    if j != i:
-                        dx = x[r, j] - px
-                        dy = y[r, j] - py
-                        if dx * dx + dy * dy <= rr:
-                            if n < out.shape[0]:
-                                out[n] = j
-                            n += 1
+        # a column's cells j0 .. j1 are consecutive cells, so their robots one run of
+        # ``order`` (the same robots in the same order as cell by cell, one loop not three)
+        for ci in range(i0, i1 + 1 if j0 <= j1 else i0):
+            c = base + ci * ny
+            for q in range(start[c + j0], start[c + j1 + 1]):
+                j = order[q]
+                if j != i:
+                    dx = x[r, j] - px
+                    dy = y[r, j] - py
+                    if dx * dx + dy * dy <= rr:
+                        if n < out.shape[0]:
+                            out[n] = j
+                        n += 1
         if n <= out.shape[0]:
             _insertion_sort(out, n)
     if n > out.shape[0]:
@@ -476,22 +479,21 @@ def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gs
         for k in range(N):
             if k != f and k != l and rp[k, PRESENT] != 0.0:
                 d2, _, _ = segment_dist_sq(x[r, k], y[r, k], px, py, qx, qy)
-                if d2 < rp[k, RADIUS] ** 2:
+                if d2 < rp[k, RADIUS] * rp[k, RADIUS]:
                     return True
         return False
     i0, i1, j0, j1 = cells_box(r, min(px, qx) - rmax, min(py, qy) - rmax, max(px, qx) + rmax,
                                max(py, qy) + rmax, meta, shape)
     ny = shape[r, 1]
     base = shape[r, 2]
-    for ci in range(i0, i1 + 1):
-        for cj in range(j0, j1 + 1):
-            c = base + ci * ny + cj
-            for q in range(start[c], start[c + 1]):
-                k = order[q]
-                if k != f and k != l and rp[k, PRESENT] != 0.0:
-                    d2, _, _ = segment_dist_sq(x[r, k], y[r, k], px, py, qx, qy)
-                    if d2 < rp[k, RADIUS] ** 2:
-                        return True
+    for ci in range(i0, i1 + 1 if j0 <= j1 else i0):  # a column's cells in one run
+        c = base + ci * ny
+        for q in range(start[c + j0], start[c + j1 + 1]):
+            k = order[q]
+            if k != f and k != l and rp[k, PRESENT] != 0.0:
+                d2, _, _ = segment_dist_sq(x[r, k], y[r, k], px, py, qx, qy)
+                if d2 < rp[k, RADIUS] * rp[k, RADIUS]:
+                    return True
     return False
 
 

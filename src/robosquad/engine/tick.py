@@ -402,13 +402,12 @@ def count_touching(r, i, radius, x, y, rp, meta, shape, start, order):
                                shape)
     ny = shape[r, 1]
     base = shape[r, 2]
-    for ci in range(i0, i1 + 1):
-        for cj in range(j0, j1 + 1):
-            cell = base + ci * ny + cj
-            for q in range(start[cell], start[cell + 1]):
-                j = order[q]
-                if j > i and _touches(r, i, j, rr, x, y, rp):
-                    c += 1
+    for ci in range(i0, i1 + 1 if j0 <= j1 else i0):  # a column's cells in one run
+        cell = base + ci * ny
+        for q in range(start[cell + j0], start[cell + j1 + 1]):
+            j = order[q]
+            if j > i and _touches(r, i, j, rr, x, y, rp):
+                c += 1
     return c
 
 
