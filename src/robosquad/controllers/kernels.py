@@ -57,11 +57,13 @@ from ..engine.kernels import (
 )
 
 jit = njit(_nrt=False, inner=True)  # called by compiled code only (no Python wrappers)
+#: the same, inlined by LLVM at every call (see robosquad.engine.kernels.inlined)
+inlined = njit(_nrt=False, inner=True, forceinline=True)
 
 
 # --------------------------------------------------------------------------- behaviors
 # the per-robot rules of neighbor following (thesis ch. 3-4), compiled
-@jit
+@inlined
 def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b, th, c, s, sc):
     """Leader heading and speed from two consecutive measurements (eqs. 3.16-3.22);
     (a, b, th) the follower's odometry, c, s = cos th, sin th."""
@@ -76,7 +78,7 @@ def estimate_leader(bx, by, visible, prev_x, prev_y, prev_valid, beta_prev, a, b
     return wrap_angle(beta_prev - th), 0.0
 
 
-@jit
+@inlined
 def to_current_frame(px, py, a, b, c, s):
     """A point of the previous tick's frame in the current one, the robot having moved
     by the odometry (a, b, theta), c, s = cos theta, sin theta (eqs. 3.19-3.20)."""
@@ -143,7 +145,7 @@ def estimate_window(r, e, bx, by, visible, hist, count, o_hist, o_count, tick, b
     return wrap_angle(beta_prev - th), 0.0
 
 
-@jit
+@inlined
 def formation_force(bx, by, beta, v_lead, d2, cos_g, sin_g, k_c, predict, sc):
     """Force toward the desired point P (3.7-3.11), shifted by d_c = K_c v_l (3.12-3.15).
 
@@ -162,7 +164,7 @@ def formation_force(bx, by, beta, v_lead, d2, cos_g, sin_g, k_c, predict, sc):
     return px * scale, py * scale, px, py, dc
 
 
-@jit
+@inlined
 def goal_force(ux, uy, mass, sc):
     """A velocity demand u needs the force m u / dt, capped at F_max."""
     gain = mass / sc[DT]
@@ -185,7 +187,7 @@ def avoid_reach(i, rp, sc):
     return rp[i, RADIUS] + sc[AVOID_INFLUENCE]
 
 
-@jit
+@inlined
 def avoid_force(dist, bear, start, count, radius, sc):
     """Sum of repulsions (4.3.2 C), the nearest reading's bearing (NaN: none) and the
     number of deferred readings (bearing NaN, beyond :func:`avoid_reach`: they push with
@@ -224,7 +226,7 @@ def nearest_bearing(r, i, readings):
     return nb
 
 
-@jit
+@inlined
 def escape(ax, ay, rx, ry, nearest, side, avoid_on, sc):
     """Local-minimum escape (4.3.2 D): a sideways push, latched until clear."""
     has = not math.isnan(nearest)

@@ -104,10 +104,15 @@ jit = njit(_nrt=False)
 inner = njit(_nrt=False, inner=True)
 #: per-robot stages, inlined into the block loops (no per-call argument marshalling)
 stage = njit(_nrt=False, inline="always")
+#: a small function that only compiled code calls, inlined by LLVM at every call
+#: (numba's ``forceinline``: LLVM's ``alwaysinline``, cheap to compile, unlike numba's
+#: own inlining of ``inline="always"``), so that a call does not hold its caller's
+#: arithmetic back
+inlined = njit(_nrt=False, inner=True, forceinline=True)
 
 
 # --------------------------------------------------------------------------- geometry
-@jit
+@njit(_nrt=False, forceinline=True)
 def wrap_angle(a):
     """Wrap to [-pi, pi): ``(a + pi) % TWO_PI - pi`` with Python's float ``%`` (as the
     reference computes it), bit for bit, but without its call of the C library's
@@ -130,7 +135,7 @@ def wrap_angle(a):
     return m - math.pi
 
 
-@inner
+@inlined
 def norm(x, y):
     """The length of (x, y) as sqrt(x*x + y*y): about 3 ns against about 20 ns for the
     C library's ``hypot``, which guards against an overflow or underflow of the squares
@@ -158,7 +163,7 @@ _QUARTER_LO = np.array([0.0, 3.061616997868383e-17, 6.123233995736766e-17,
 ARCTAN2_BIG = 1e300
 
 
-@inner
+@inlined
 def arctan2(y, x):
     """atan2(y, x) in plain arithmetic (``+ - * /``, ``abs``, ``copysign``): within
     about 2.5 ulp of the exact angle, and the same bits on any IEEE-754 machine. The
@@ -192,7 +197,7 @@ def arctan2(y, x):
     return math.copysign(_QUARTER_HI[j] + (_QUARTER_LO[j] + p), y)
 
 
-@inner
+@inlined
 def bearing(fx, fy):
     """Angle of a robot-frame vector (:func:`arctan2`); 0 (straight ahead) for the zero
     vector."""
@@ -210,7 +215,7 @@ def chord_factor(phi):
     return math.sin(h) / h
 
 
-@inner
+@inlined
 def segment_dist_sq(px, py, ax, ay, bx, by):
     """Squared distance from P to segment AB and its nearest point."""
     ex = bx - ax
@@ -378,7 +383,7 @@ def _insertion_sort(a, n):
         a[q + 1] = v
 
 
-@inner
+@inlined
 def cells_box(r, ax, ay, bx, by, meta, shape):
     """Cell index ranges of replica r's grid covering the box [ax, bx] x [ay, by]."""
     x0, y0, h = meta[r, 0], meta[r, 1], meta[r, 2]
