@@ -491,12 +491,26 @@ def sight_blocked(r, f, l, x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gs
                                max(py, qy) + rmax, meta, shape)
     ny = shape[r, 1]
     base = shape[r, 2]
+    # a robot whose centre lies outside the segment's box widened by rmax (and by a margin
+    # far above the roundings of the distance below: 1e-9 relative, 1e-9 times the
+    # coordinates) is farther than its radius from the segment, so its distance, with
+    # its division, need not be computed: the same answer (most robots of the cells
+    # searched lie outside that box)
+    m = rmax * (1.0 + 1e-9) + 1e-9 * (1.0 + abs(px) + abs(py) + abs(qx) + abs(qy))
+    lox = min(px, qx) - m
+    hix = max(px, qx) + m
+    loy = min(py, qy) - m
+    hiy = max(py, qy) + m
     for ci in range(i0, i1 + 1 if j0 <= j1 else i0):  # a column's cells in one run
         c = base + ci * ny
         for q in range(start[c + j0], start[c + j1 + 1]):
             k = order[q]
+            kx = x[r, k]
+            ky = y[r, k]
+            if kx < lox or kx > hix or ky < loy or ky > hiy:
+                continue
             if k != f and k != l and rp[k, PRESENT] != 0.0:
-                d2, _, _ = segment_dist_sq(x[r, k], y[r, k], px, py, qx, qy)
+                d2, _, _ = segment_dist_sq(kx, ky, px, py, qx, qy)
                 if d2 < rp[k, RADIUS] * rp[k, RADIUS]:
                     return True
     return False
