@@ -270,6 +270,8 @@ def _nav_json(nav: Navigation | None, arrays: dict[str, np.ndarray]) -> Any:
         "known": [[sorted(int(x) for x in k) for k in per] for per in nav.known],
         # when each replica's leader last began to wait (null: never)
         "waits": [[float(w) if math.isfinite(w) else None for w in per] for per in nav.waits],
+        # each replica's group frame (heading, reversed) of a ``frame: group`` leader
+        "frames": [[[float(h), bool(f)] for h, f in per] for per in nav.frames],
     }
 
 
@@ -279,8 +281,16 @@ def _nav_from(v: Any, arrays: dict[str, np.ndarray]) -> Navigation | None:
     from ..scenario.navigation import GoalSetup, Plan
 
     _expect(isinstance(v, dict) and sorted(v) in (["blocks", "known", "setups"],
-                                                  ["blocks", "known", "setups", "waits"]),
-            "paths.nav: setups, blocks, known and waits expected")
+                                                  ["blocks", "known", "setups", "waits"],
+                                                  ["blocks", "frames", "known", "setups",
+                                                   "waits"]),
+            "paths.nav: setups, blocks, known, waits and frames expected")
+    frames = v.get("frames", [])
+    _expect(isinstance(frames, list) and all(
+        isinstance(per, list) and all(
+            isinstance(f, list) and len(f) == 2 and isinstance(f[0], float)
+            and math.isfinite(f[0]) and isinstance(f[1], bool) for f in per)
+        for per in frames), "paths.nav.frames: lists of [heading, reversed] expected")
     waits = v.get("waits", [])
     _expect(isinstance(waits, list) and all(
         isinstance(per, list) and all(w is None or (isinstance(w, float) and math.isfinite(w))
@@ -314,9 +324,14 @@ def _nav_from(v: Any, arrays: dict[str, np.ndarray]) -> Navigation | None:
     _expect(not waits or (len(waits) == len(known) and all(
         len(w) == len(k) for w, k in zip(waits, known, strict=True))),
         "paths.nav.waits: one time per goal leader and replica")
+    _expect(not frames or (len(frames) == len(known) and all(
+        len(f) in (0, len(k)) for f, k in zip(frames, known, strict=True))),
+        "paths.nav.frames: one frame per goal leader with frame: group and replica")
     return Navigation(setups=setups, blocks=tuple(blocks), known=tuple(known),
                       waits=tuple(tuple(-math.inf if w is None else w for w in per)
-                                  for per in waits))
+                                  for per in waits),
+                      frames=tuple(tuple((float(h), bool(f)) for h, f in per)
+                                   for per in frames))
 
 
 def check_restorable(cp: Checkpoint, model: Any, template: State) -> None:

@@ -9,6 +9,7 @@ replanning between ticks, which reads the model and the tick's outputs, is
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,6 +76,10 @@ class Navigation:
     #: per setup, per replica: the time (s) the leader's last wait began (-inf: never;
     #: empty: never for any)
     waits: tuple[tuple[float, ...], ...] = ()
+    #: per setup, per replica: the group's formation frame, (heading in radians, whether
+    #: it points against the leader's heading), for a ``path.frame: group`` leader
+    #: (empty for the others; GoalSetup.frame_next)
+    frames: tuple[tuple[tuple[float, bool], ...], ...] = ()
 
 
 def _plans(sc: Scenario) -> list[tuple[GoalSetup, Plan]]:
@@ -100,4 +105,6 @@ def initial_navigation(sc: Scenario, replicas: int) -> Navigation | None:
         setups=tuple(s for s, _ in plans),
         blocks=tuple(blocks_),
         known=tuple((s.known0,) * replicas for s, _ in plans),
+        frames=tuple(((math.radians(float(sc.robots[s.index].pose[2])), False),) * replicas
+                     if s.group_frame else () for s, _ in plans),
     )

@@ -35,8 +35,11 @@ from .team import PATH_POSITION_SPEED, PATH_POSITION_TIME, PATH_SPEED_TIME
 # robot parameter columns (model.rp); PRESENT and ACTIVE are 1.0 or 0.0, changed only
 # by events between ticks (engine.events): an absent robot is not in the world (not
 # sensed, no obstacle, no contacts), an inactive one does not move and sends nothing
-RADIUS, DIAMETER, MASS, MAX_WHEEL, MAX_ACCEL, TURN_LENGTH, K_C, PRESENT, ACTIVE = range(9)
-N_ROBOT_PARAMS = 9
+(RADIUS, DIAMETER, MASS, MAX_WHEEL, MAX_ACCEL, TURN_LENGTH, K_C, PRESENT, ACTIVE,
+ FRAME_ROOT) = range(10)
+N_ROBOT_PARAMS = 10
+# FRAME_ROOT: the robot whose formation frame robot i's radio messages carry (itself, or
+# its group leader with ``path.frame: group``; engine.navigation.frame_turns)
 # scalar slots (model.sc)
 (
     DT,
@@ -73,11 +76,13 @@ N_ROBOT_PARAMS = 9
     CH_BAD,
     CH_LOSS,
     FALLBACK,
-) = range(34)
-N_SCALARS = 34
+    FRAME_GROUP,
+) = range(35)
+N_SCALARS = 35
 # ROBOT_FOV, OBSTACLE_FOV: half-angles of the sensors' fields of view, rad (pi: all
 # round); COMM_*, LATENCY, CH_* (the channel's thresholds) and FALLBACK: the radio
-# (engine.radio, engine.comms)
+# (engine.radio, engine.comms); FRAME_GROUP: 1 when some group places its slots in its
+# leader's formation frame (``path.frame: group``, :func:`communicated`)
 # blind rules (sc[BLIND_MODE]), in the order of scenario.model.BLIND_RULES
 BLIND_HOLD, BLIND_HOLD_WORLD, BLIND_DEAD_RECKON = range(3)
 # noise columns (model.nz), the order of NoiseLevels' fields
@@ -544,17 +549,31 @@ def sense_leader(r, e, f, l, tick, x, y, theta, cf, sf, rp, sc, nz, keys, pa, pb
 
 
 @stage
-def communicated(r, e, f, l, tick, heads, v, rp, sc, nz, keys, u):
+def communicated(r, e, f, l, tick, heads, v, rp, sc, nz, keys, u, frame):
     """beta from the two compass headings (+ uniform error), and the leader's speed;
     NaN for both when the leader's radio is silent (failed or absent). ``heads``: every
     robot's :func:`compass` reading of this tick (drawn once per robot, not per edge);
-    ``u`` the edge's uniform on [-1, 1) (communication, sub 0, e), drawn before."""
+    ``u`` the edge's uniform on [-1, 1) (communication, sub 0, e), drawn before.
+
+    With ``path.frame: group`` (``sc[FRAME_GROUP]``) the leader's message carries its
+    group leader's formation frame instead (relayed): that robot's compass turned by
+    ``frame[r, g]`` (the frame's heading less the robot's, :func:`frame_turns` of
+    engine.navigation), and its speed along that frame."""
     if rp[l, ACTIVE] == 0.0 or l == f:
         return np.nan, np.nan
-    beta = heads[r, l] - heads[r, f]
+    if sc[FRAME_GROUP] != 0.0:
+        g = int(rp[l, FRAME_ROOT])
+        if rp[g, ACTIVE] == 0.0:
+            g = l
+        turn = frame[r, g]
+        beta = heads[r, g] + turn - heads[r, f]
+        vl = v[r, g] * math.cos(turn)
+    else:
+        beta = heads[r, l] - heads[r, f]
+        vl = v[r, l]
     if nz[r, NZ_ORIENT] != 0.0:
         beta = beta + nz[r, NZ_ORIENT] * u
-    return wrap_angle(beta), v[r, l]
+    return wrap_angle(beta), vl
 
 
 @stage

@@ -41,7 +41,8 @@ if TYPE_CHECKING:
     from .model import Model
     from .state import State, StepInfo
 
-__all__ = ["between_ticks", "path_tables", "planned_routes", "run_events", "with_path_tables"]
+__all__ = ["between_ticks", "frame_turns", "path_tables", "planned_routes", "run_events",
+           "with_path_tables"]
 
 
 def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, State]:
@@ -57,6 +58,7 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
     known = [list(k) for k in nav.known]
     waits = [list(w) for w in nav.waits] if nav.waits else [
         [-math.inf] * state.replicas for _ in nav.setups]
+    frames = [list(f) for f in nav.frames] if nav.frames else [[] for _ in nav.setups]
     added: dict[int, list[np.ndarray]] = {}  # robot -> rows appended this time
     counts = team.seg_count.copy()
     desired = info.desired_point
@@ -69,6 +71,10 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
             if off >= len(b.plan.points):
                 continue  # at its park row: the last goal is reached
             x, y = float(state.x[r, i]), float(state.y[r, i])
+            theta = float(state.theta[r, i])
+            # the footprint is placed in the group's frame where it has one
+            phi, flip = frames[si][r] if setup.group_frame else (theta, False)
+            first = None  # a replan's first waypoint
             group = setup.members
             seen = setup.newly_seen(known[si][r], state.x[r, group], state.y[r, group])
             if seen:
@@ -77,8 +83,7 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                 p = None
                 if setup.replan and blocks(rest, (x, y), setup.region(seen)):
                     try:
-                        p = setup.route((x, y), b.plan.goal_of[off], known[si][r],
-                                        float(state.theta[r, i]))
+                        p = setup.route((x, y), b.plan.goal_of[off], known[si][r], phi)
                     except PlanningError:
                         # no way round what it now knows: it keeps its plan (and its
                         # avoid behavior meets the obstacle), rather than stopping the run
@@ -90,15 +95,20 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                     counts[i] += 3 * copies[0].size
                     b, off = copies[b.level], 0
                     seg_start[r, i] = now
+                    first = p.points[0]
             if setup.passed(x, y, b.plan, off, known[si][r]):  # it would circle that waypoint
                 off += 1
                 seg_start[r, i] = now
             lags = follower_lag(desired[r], info.leader_visible[r] & team.primary_edges,
                                 team.edge_follower,
                                 setup.followers)
-            turn = turn_error(x, y, float(state.theta[r, i]), b.plan.points[off])
-            level = setup.pace(b.level, lags, turn, now - waits[si][r],
-                               (x, y, float(state.theta[r, i])), known[si][r])
+            turn = turn_error(x, y, theta, b.plan.points[off])
+            if setup.group_frame:
+                phi, flip = setup.frame_next(phi, flip, theta, float(state.v[r, i]), team.dt,
+                                             first, (x, y))
+                frames[si][r] = (phi, flip)
+            level = setup.pace(b.level, lags, turn, now - waits[si][r], (x, y, phi),
+                               known[si][r])
             if level == 2 and b.level != 2:
                 waits[si][r] = now
             if level != b.level:
@@ -106,11 +116,28 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                 b = next(t for t in all_blocks[si] if t.start == want)
             seg_index[r, i] = b.start + off
     new_nav = Navigation(nav.setups, tuple(tuple(b) for b in all_blocks),
-                         tuple(tuple(k) for k in known), tuple(tuple(w) for w in waits))
+                         tuple(tuple(k) for k in known), tuple(tuple(w) for w in waits),
+                         tuple(tuple(f) for f in frames))
     if added:
         model = _with_rows(model, added, counts)
     model = dataclasses.replace(model, nav=new_nav)
     return model, dataclasses.replace(state, seg_index=seg_index, seg_start=seg_start)
+
+
+def frame_turns(model: Model, state: State) -> np.ndarray:
+    """(R, N): how far each robot's radio messages turn its compass heading, the
+    group's formation frame less its leader's heading at the leader of a ``path.frame:
+    group`` path (docs/model.md, "The group's frame"), 0 elsewhere; read by the tick's
+    radio percepts (engine.kernels.communicated) when some group has that frame."""
+    out = np.zeros(state.x.shape)
+    nav: Navigation | None = getattr(model, "nav", None)
+    if nav is None or not nav.frames:
+        return out
+    for setup, per in zip(nav.setups, nav.frames, strict=True):
+        i = setup.index
+        for r, (phi, _flip) in enumerate(per):
+            out[r, i] = math.remainder(phi - float(state.theta[r, i]), math.tau)
+    return out
 
 
 def _with_rows(model: Model, added: dict[int, list[np.ndarray]], counts: np.ndarray) -> Model:

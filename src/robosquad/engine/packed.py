@@ -148,9 +148,12 @@ def pack(team: Team) -> Packed:
     # those that join later (engine.events)
     rp[:, kernels.PRESENT] = ~team.joins_later
     rp[:, kernels.ACTIVE] = ~team.joins_later
+    rp[:, kernels.FRAME_ROOT] = (np.arange(N) if team.frame_root is None
+                                 else team.frame_root)
     rmax = float(team.radius.max()) if N else 0.0
     sc = np.zeros(kernels.N_SCALARS)
     sc[kernels.DT] = team.dt
+    sc[kernels.FRAME_GROUP] = float(team.frame_root is not None)
     sc[kernels.F_MAX] = team.f_max
     sc[kernels.R_CTRL] = team.r_ctrl
     sc[kernels.STATIONARY] = team.stationary

@@ -41,7 +41,7 @@ from . import comms
 from .checkpoint import Checkpoint, check_restorable, scenario_digest
 from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
-from .navigation import between_ticks, path_tables, run_events, with_path_tables
+from .navigation import between_ticks, frame_turns, path_tables, run_events, with_path_tables
 from .packed import path_arrays, world_arrays
 from .rng import seed_keys
 from .state import State, StepInfo
@@ -171,7 +171,7 @@ def _step_fused(model: Model, s: State, parallel: bool) -> tuple[State, StepInfo
         holding(model, s.seg_index), memory, memory_out,
         s.contacts_rr, s.contacts_ro, a.robot_params, a.scalars, model.nz, model.sw, s.keys,
         a.has_leaders, a.edge_start, a.edge_leader, a.edge_distance, a.edge_angle_cos_sin,
-        a.edge_weight, *path_arrays(a), *world_arrays(a))
+        a.edge_weight, *path_arrays(a), *world_arrays(a), frame_turns(model, s))
     overlay = dict(formation_force=form, goal_force=goal, avoid_force=avoid, escape_force=escf,
                    predicted_point=pp, beta=beta, prediction_shift=shift)
     return _ticked(s, (x, y, th, v, om, wl, wr, odo), seg_idx, seg_start, (rr, ro),
@@ -235,7 +235,7 @@ def _sense(ker: dict[str, Callable[..., Any]], model: Model, s: State,
      _oin, n_start, n_j, n_d, n_b, n_h, n_v) = ker["sense"](
         s.step, s.x, s.y, s.theta, s.v, s.seg_index, s.seg_start, a.robot_params, a.scalars,
         model.nz, model.sw, s.keys, a.edge_start, a.edge_leader, *path_arrays(a),
-        *world_arrays(a), want_comm, want_nbrs)
+        *world_arrays(a), frame_turns(model, s), want_comm, want_nbrs)
     memory_in = s.memory
     if t.radio_used:  # the radio stage replaces the perfect radio's percepts
         beta_c, v_c, _age, radio_mem = comms.run_radio(ker["radio"], model, s)

@@ -22,6 +22,7 @@ from ..scenario.model import (
     Scenario,
     SpeedTimePath,
 )
+from ..scenario.navigation import frame_roots
 from ..scenario.noise import NOISE_FIELDS, levels_of, noise_value
 from ..scenario.obstacles import obstacle_polygons
 from .geometry import Polygons
@@ -108,6 +109,10 @@ class Team:
     #: some radio setting is off the perfect radio, in the scenario or an event: the
     #: tick runs the radio stage (engine.comms)
     radio_used: bool = False
+    #: (N,) the robot whose formation frame each robot's radio messages carry: itself, or
+    #: its group leader when that leader's goal path has ``frame: group`` (None: itself;
+    #: scenario.navigation.frame_roots)
+    frame_root: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -343,6 +348,7 @@ def compile_team(sc: Scenario) -> Team:
         fallback=com.fallback,
         message_depth=max_latency(sc) + 1,
         radio_used=radio_used(sc),
+        frame_root=frame_roots(sc),
     )
 
 

@@ -272,7 +272,7 @@ def sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, draws, 
     arrays come in tuples (see :func:`nf_robot`); ``draws``: :func:`block_draws`' edge
     rows and where robot i's edges start in them."""
     (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta, gshape,
-     gstart, gflat) = world
+     gstart, gflat, frame) = world
     meta, shape, start, order = grid
     d1m, am, inr, vis, beta_c, v_c = out
     comm = want_comm and sw[i, SW_COMMUNICATION]
@@ -286,7 +286,7 @@ def sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, draws, 
             de[1, eo + e])
         if comm:
             beta_c[r, e], v_c[r, e] = communicated(r, e, i, l, tick, heads, v, rp, sc, nz, keys,
-                                                   de[3, eo + e])
+                                                   de[3, eo + e], frame)
 
 
 @njit(_nrt=False, inline="always")
@@ -297,7 +297,7 @@ def sense_neighbors(r, i, tick, cf, sf, want_comm, fill, world, grid, pbuf, nbr,
     the ``out`` arrays from ``base`` (index, d, bearing, heading, speed); returns the
     count. ``nbr[:n_nbr]`` are the robots within range, ascending."""
     (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta, gshape,
-     gstart, gflat) = world
+     gstart, gflat, frame) = world
     meta, shape, start, order = grid
     o_j, o_d, o_b, o_h, o_v = out
     comm = want_comm and sw[i, SW_COMMUNICATION]
@@ -610,7 +610,7 @@ def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths,
     Returns (need, cos theta, sin theta, readings, near): ``need`` > 0 when the
     scratch buffers must hold that many neighbours first (nothing written then)."""
     (x, y, th, _v, rp, sc, nz, _sw, keys, _estart, _eleader, pa, pb, nv, plo, phi, gmeta,
-     gshape, gstart, gflat) = world
+     gshape, gstart, gflat, frame) = world
     meta, shape, start, order = grid
     mode, seg, seg_count, seg_end, seg_idx, seg_start = paths
     goal, o_seg_idx, o_seg_start = goal_out
@@ -751,7 +751,7 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
 def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
                 hold, memory, memory_out, old_rr, old_ro, rp, sc, nz, sw, keys, has_leaders, estart,
                 eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv, plo, phi,
-                gmeta, gshape, gstart, gflat):
+                gmeta, gshape, gstart, gflat, frame):
     """Sense, the law's stage, act and contacts of every robot in one compiled call
     (``memory_out`` starts as a copy of ``memory`` and is written in place)."""
     R, N = x.shape
@@ -772,7 +772,7 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     detect = sc[DETECT_ROBOTS] != 0.0
     touch = touch_reach(rp, sc)
     world = (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta,
-             gshape, gstart, gflat)
+             gshape, gstart, gflat, frame)
     grid = (meta, shape, start, order)
     paths = (mode, seg, seg_count, seg_end, seg_idx, seg_start)
     static = (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight)
@@ -852,7 +852,7 @@ def readings_block(g0, g1, N, tick, reach, detect, world, grid, nbr, pbuf, rk, r
     and copied to their places ``counts[g] ..`` in ``out`` (key, distance, bearing,
     inside). Returns as :func:`sense_block` does."""
     (x, y, th, _v, rp, sc, nz, _sw, keys, _estart, _eleader, pa, pb, nv, plo, phi, gmeta,
-     gshape, gstart, gflat) = world
+     gshape, gstart, gflat, frame) = world
     meta, shape, start, order = grid
     o_key, o_d, o_b, o_in = out
     for g in range(g0, g1):
@@ -879,7 +879,7 @@ def readings_block(g0, g1, N, tick, reach, detect, world, grid, nbr, pbuf, rk, r
 
 def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, eleader,
           mode, seg, seg_count, seg_end, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat,
-          want_comm, want_nbrs):
+          frame, want_comm, want_nbrs):
     """Every robot's percepts of this tick (the split path's first half); the
     ``neighbors`` group only when ``want_nbrs`` (else its arrays are empty)."""
     R, N = x.shape
@@ -896,7 +896,7 @@ def _sense(tick, x, y, th, v, seg_idx, seg_start, rp, sc, nz, sw, keys, estart, 
     reach = sc[OBSTACLE_RANGE] + sc[R_MAX]
     detect = sc[DETECT_ROBOTS] != 0.0
     world = (x, y, th, v, rp, sc, nz, sw, keys, estart, eleader, pa, pb, nv, plo, phi, gmeta,
-             gshape, gstart, gflat)
+             gshape, gstart, gflat, frame)
     grid = (meta, shape, start, order)
     paths = (mode, seg, seg_count, seg_end, seg_idx, seg_start)
     nb_ = (G + BLOCK - 1) // BLOCK

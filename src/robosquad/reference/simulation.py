@@ -36,6 +36,7 @@ from ..scenario.navigation import (
     blocks,
     first_plan,
     follower_lag,
+    frame_roots,
     goal_setups,
     narrowing_events,
     turn_error,
@@ -173,8 +174,12 @@ class ReferenceSimulation:
             p = first_plan(setup, self.scenario.robots[setup.index].pose, setup.index)
             self.world.robots[setup.index].segments = [tuple(map(float, row))
                                                        for row in setup.rows(p, 0)]
+            # the group's formation frame (path.frame: group): heading, reversed
             self.nav.append({"setup": setup, "plan": p, "level": 0, "wait": -math.inf,
-                             "known": setup.known0})
+                             "known": setup.known0,
+                             "frame": (math.radians(float(
+                                 self.scenario.robots[setup.index].pose[2])), False)})
+        self.frame_root = frame_roots(self.scenario)
 
     def _navigate(self, bx, by, beta, visible) -> None:
         """Between ticks: a goal leader replans when an obstacle it just saw cuts the rest
@@ -199,6 +204,9 @@ class ReferenceSimulation:
             if st.seg_index >= len(p.points):
                 continue  # the last goal is reached
             group = setup.members
+            # the footprint is placed in the group's frame where it has one
+            phi, flip = nv["frame"] if setup.group_frame else (st.theta, False)
+            first = None  # a replan's first waypoint
             seen = setup.newly_seen(nv["known"], [self.robots[j].x for j in group],
                                     [self.robots[j].y for j in group])
             if seen:
@@ -207,7 +215,7 @@ class ReferenceSimulation:
                 if setup.replan and blocks(rest, (st.x, st.y), setup.region(seen)):
                     try:
                         new = setup.route((st.x, st.y), p.goal_of[st.seg_index], nv["known"],
-                                          st.theta)
+                                          phi)
                     except PlanningError:  # no way round: keep the plan, as the engine
                         new = None
                     if new is not None:
@@ -215,14 +223,19 @@ class ReferenceSimulation:
                         nv["plan"] = p
                         st.seg_index = 0
                         st.seg_start = now
+                        first = p.points[0]
             # it would circle that waypoint
             if setup.passed(st.x, st.y, p, st.seg_index, nv["known"]):
                 st.seg_index += 1
                 st.seg_start = now
             lags = follower_lag(desired, seen_edges, follower_of, setup.followers)
             turn = turn_error(st.x, st.y, st.theta, p.points[st.seg_index])
-            level = setup.pace(nv["level"], lags, turn, now - nv["wait"],
-                               (st.x, st.y, st.theta), nv["known"])
+            if setup.group_frame:
+                phi, flip = setup.frame_next(phi, flip, st.theta, st.v, w.dt, first,
+                                             (st.x, st.y))
+                nv["frame"] = (phi, flip)
+            level = setup.pace(nv["level"], lags, turn, now - nv["wait"], (st.x, st.y, phi),
+                               nv["known"])
             if level == 2 and nv["level"] != 2:
                 nv["wait"] = now
             nv["level"] = level
@@ -438,6 +451,22 @@ class ReferenceSimulation:
         return out
 
     # ------------------------------------------------------------------ behaviors
+    def _message(self, j: int, heading: list[float]) -> tuple[float, float, bool]:
+        """What robot j sends: its compass heading and speed, and whether it works. With
+        ``path.frame: group`` (docs/model.md, "The group's frame") the heading is its
+        group's formation frame, relayed from the group leader g (g's compass turned by
+        the frame less g's heading) and the speed g's along that frame."""
+        w = self.world
+        g = j if self.frame_root is None else int(self.frame_root[j])
+        if self.frame_root is None or not w.robots[g].active:
+            return heading[j], self.robots[j].v, w.robots[j].active
+        turn = 0.0
+        for nv in self.nav:
+            if nv["setup"].index == g and nv["setup"].group_frame:
+                turn = math.remainder(nv["frame"][0] - self.robots[g].theta, math.tau)
+        return (heading[g] + turn, self.robots[g].v * math.cos(turn),
+                w.robots[j].active)
+
     def _communicated(self, heading: list[float]) -> tuple[list[float], list[float]]:
         """beta and the leader's speed by radio, per edge whose follower communicates
         (the others: unused, 0 and NaN); NaN for both where the follower must estimate.
@@ -451,8 +480,7 @@ class ReferenceSimulation:
         heard, however old; ``estimate`` (and ``last`` before any) estimates."""
         w = self.world
         t = self.step_count
-        self.sent[t] = [(heading[j], self.robots[j].v, w.robots[j].active)
-                        for j in range(self.n)]
+        self.sent[t] = [self._message(j, heading) for j in range(self.n)]
         self.sent.pop(t - w.depth, None)  # older than the longest latency: never read
         channel = Channel.of(w.loss)
         betas, speeds, ages = [], [], []

@@ -459,6 +459,9 @@ class GoalSetup:
     #: narrows into a column has other slots for a while)
     slot_offsets: tuple[tuple[float, float], ...] = ()
     slot_radii: tuple[float, ...] = ()
+    #: ``path.frame: group``: the followers place their slots in the formation frame the
+    #: leader keeps (:meth:`frame_next`), not in their own leaders' headings
+    group_frame: bool = False
 
     @property
     def members(self) -> list[int]:
@@ -470,8 +473,12 @@ class GoalSetup:
 
     def route(self, start: Sequence[float], first_goal: int, known: frozenset[int],
               heading: float = 0.0) -> Plan:
-        """The plan from ``start`` (the leader heading ``heading``, radians) through goals
-        ``first_goal``, ... (goal numbers kept), ending in the slowed approach."""
+        """The plan from ``start`` (the leader heading ``heading``, radians; with the
+        group's frame, the frame's heading) through goals ``first_goal``, ... (goal
+        numbers kept), ending in the slowed approach. With the group's frame, a way whose
+        first waypoint lies more than ``FRAME_FLIP`` from the frame's heading is planned
+        for the footprint mirrored (the frame keeps its place while the leader turns
+        round, so the leader then leads from the formation's other end)."""
         fields = [f"segments[{g}]" for g in range(first_goal, len(self.goals))]
         region = self.region(known)
         goals = self.goals[first_goal:]
@@ -480,6 +487,9 @@ class GoalSetup:
         else:
             p = _offset_route(start, heading, goals, self.offset, self.clearance, fields,
                               region)
+            if self.group_frame and p.points and frame_flips(start, p.points[0], heading):
+                p = _offset_route(start, heading + math.pi, goals, -self.offset,
+                                  self.clearance, fields, region)
         p = Plan(p.points, tuple(g + first_goal for g in p.goal_of), p.length)
         p = with_approach(p, start, self.approach)
         if self.span is not None and first_goal == 0 and math.dist(start[:2],
@@ -538,6 +548,23 @@ class GoalSetup:
         shapes = _shapes(self.polygons)[sorted(known)]
         d = shapely.distance(shapes[:, None], shapely.points(px, py)[None, :]).min(axis=0)
         return bool(np.any(d < np.asarray(self.slot_radii, dtype=float)))
+
+    def frame_next(self, phi: float, flip: bool, theta: float, speed: float, dt: float,
+                   first: Sequence[float] | None = None,
+                   at: Sequence[float] = (0.0, 0.0)) -> tuple[float, bool]:
+        """The group's formation frame after a tick (``path.frame: group``; docs/model.md,
+        "The group's frame"): its heading ``phi`` (radians, world frame) turns toward
+        the leader's heading ``theta`` (or its opposite, ``flip``) by at most
+        ``FRAME_CURVATURE`` times the distance the leader moved (``|speed| dt``). A
+        replan (``first``: its first waypoint, the leader at ``at``) sets ``flip`` to
+        whether that waypoint lies more than ``FRAME_FLIP`` from ``phi``: the leader
+        turns round and the frame keeps its place."""
+        if first is not None:
+            flip = frame_flips(at, first, phi)
+        target = theta + math.pi if flip else theta
+        step = math.remainder(target - phi, math.tau)
+        lim = FRAME_CURVATURE * abs(speed) * dt
+        return math.remainder(phi + max(-lim, min(lim, step)), math.tau), flip
 
     def pace(self, level: int, lags: Sequence[float], turn: float, waited: float,
              pose: tuple[float, float, float], known: frozenset[int]) -> int:
@@ -623,6 +650,19 @@ WAIT_LAG = 2.0
 WAIT_TURN = math.radians(45.0)
 #: ... for at most this long, s
 WAIT_MAX = 15.0
+#: the group's frame (``path.frame: group``) turns at most this much per metre its leader
+#: travels, rad/m
+FRAME_CURVATURE = 1.0 / 3.0
+#: a replan whose first waypoint lies more than this (radians) from the frame's heading
+#: turns the leader round in it (the frame keeps its place; the footprint is mirrored)
+FRAME_FLIP = math.radians(90.0)
+
+
+def frame_flips(start: Sequence[float], first: Sequence[float], phi: float) -> bool:
+    """Whether a way from ``start`` whose first waypoint is ``first`` starts more than
+    ``FRAME_FLIP`` from the frame's heading ``phi`` (radians)."""
+    want = math.atan2(float(first[1]) - float(start[1]), float(first[0]) - float(start[0]))
+    return abs(math.remainder(want - phi, math.tau)) > FRAME_FLIP
 
 
 def turn_error(x: float, y: float, theta: float, point: Sequence[float]) -> float:
@@ -677,6 +717,33 @@ def _check_simple(polygons: Sequence[np.ndarray]) -> None:
                             "around the boundary)")
 
 
+def frame_roots(sc: Scenario) -> np.ndarray | None:
+    """(N,): the robot whose formation frame each robot's radio messages carry: itself,
+    or its group leader where that leader's goal path has ``frame: group`` (docs/model.md,
+    "The group's frame"); None when no group has."""
+    from .model import GoalPath
+
+    roots = [k for k, r in enumerate(sc.robots) if isinstance(r.path, GoalPath)
+             and r.path.frame == "group"]
+    if not roots:
+        return None
+    group = np.asarray(group_leaders(sc), dtype=np.int64)
+    out = np.arange(len(group), dtype=np.int64)
+    on = np.isin(group, np.array(roots, dtype=np.int64))
+    out[on] = group[on]
+    return out
+
+
+def _radio_used(sc: Scenario) -> bool:
+    """The scenario's radio is not the perfect one (as ``engine.team.radio_used``)."""
+    com = sc.communication
+    if (com.range is not None or com.occlusion or com.latency or com.fallback != "estimate"
+            or com.loss != 0.0):
+        return True
+    return any(ev.communication is not None and ev.communication.radio()
+               for ev in sc.events)
+
+
 def _goal_setups(sc: Scenario) -> list[GoalSetup]:
     from .formation import formation_slots
     from .model import GoalPath
@@ -705,6 +772,10 @@ def _goal_setups(sc: Scenario) -> list[GoalSetup]:
                 raise PlanningError(f"robots[{k}].path.known", f"obstacle {bad[0]} does not "
                                     f"exist (world.obstacles has {n_file})")
             known = frozenset(p.known) | walls
+        if p.frame == "group" and _radio_used(sc):
+            raise PlanningError(f"robots[{k}].path.frame", "'group' needs the perfect radio "
+                                "(communication: no range, occlusion, latency, loss or "
+                                "fallback, and no event changing them)")
         width, offset = footprint(slots, group, k, radius)
         if p.clearance is not None:  # given: about the leader's own track
             width, offset = p.clearance, 0.0
@@ -728,6 +799,7 @@ def _goal_setups(sc: Scenario) -> list[GoalSetup]:
             offset=float(offset),
             slot_offsets=tuple((float(slots[j, 0] - slots[k, 0]), float(slots[j, 1] - slots[k, 1]))
                                for j in np.flatnonzero(group == k) if j != k),
+            group_frame=p.frame == "group",
             slot_radii=tuple(float(radius[j]) for j in np.flatnonzero(group == k) if j != k),
         )
         if p.narrow and p.clearance is None and setup.followers:

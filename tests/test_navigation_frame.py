@@ -1,0 +1,87 @@
+"""The group's frame (``path.frame: group``; docs/model.md, "The group's frame"): the
+followers place their slots in the formation frame their group leader keeps, which
+turns at most ``FRAME_CURVATURE`` per metre travelled and keeps its place while the
+leader turns round; engine and reference agree, a checkpoint and a batch keep it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import robosquad as rs
+from robosquad.engine import Engine
+from robosquad.examples import example_path
+from robosquad.reference import ReferenceSimulation
+from robosquad.scenario.navigation import FRAME_CURVATURE, goal_setups
+
+POCKET = example_path("goal_grid9_pocket")
+
+
+def _pocket(steps: int) -> rs.Scenario:
+    """``goal_grid9_pocket`` in the group's frame, its obstacles 7.5 m nearer the start
+    (so that the group turns round in the pocket within 30 s)."""
+    import yaml
+
+    assert POCKET is not None
+    doc = yaml.safe_load(POCKET.read_text())
+    for ob in doc["world"]["obstacles"]:
+        ob["polygon"] = [[x - 7.5, y] for x, y in ob["polygon"]]
+    doc["robots"][0]["path"]["frame"] = "group"
+    doc["simulation"]["steps"] = steps
+    return rs.load_scenario(doc)
+
+
+def test_the_frame_turns_at_most_its_curvature_and_a_turn_round_reverses_it():
+    setup = goal_setups(_pocket(10))[0]
+    # the leader heading north at 0.3 m/s: the frame, heading east, turns toward it by
+    # at most FRAME_CURVATURE x 0.03 m in a tick of 0.1 s
+    phi, flip = setup.frame_next(0.0, False, math.pi / 2, 0.3, 0.1)
+    assert phi == pytest.approx(FRAME_CURVATURE * 0.03, abs=1e-15) and not flip
+    # standing still (turning in place) it does not turn
+    assert setup.frame_next(0.0, False, math.pi / 2, 0.0, 0.1) == (0.0, False)
+    # a replan whose first waypoint lies behind the frame (the leader about to turn
+    # round in place): the frame is reversed and keeps its place
+    phi, flip = setup.frame_next(0.0, False, 0.0, 0.0, 0.1, first=(-1.0, 0.2), at=(0.0, 0.0))
+    assert flip and phi == 0.0
+    # once the leader faces its new way and moves on, the frame still points east,
+    # against the leader's heading, instead of turning to it
+    phi, flip = setup.frame_next(phi, flip, math.pi, 0.3, 0.1)
+    assert flip and phi == 0.0
+    # a replan ahead of the frame keeps it pointing along the leader's heading
+    assert not setup.frame_next(0.0, True, 0.0, 0.0, 0.1, first=(1.0, 0.9), at=(0.0, 0.0))[1]
+
+
+def test_engine_and_reference_agree_while_the_group_turns_round_in_its_frame():
+    # the first 30 s: the group meets the pocket's back wall and turns round in it
+    sc = _pocket(300)
+    eng = Engine(sc)
+    rec = eng.run()
+    frames = eng.model.nav.frames[0][0]
+    assert frames[1]  # the frame ends reversed: the leader leads from the other end
+    ref = ReferenceSimulation(sc).run()
+    assert np.abs(rec.pose[:, 0] - ref.pose).max() < 1e-9
+
+
+def test_a_batch_and_a_checkpoint_keep_each_replicas_frame(tmp_path):
+    sc = rs.with_overrides(_pocket(400), {"sensing.compass.variance": 0.0004})
+    batch = Engine(sc, seeds=[3, 4])
+    batch.run(300, record=False)
+    lone = Engine(sc, seeds=[4])
+    lone.run(300, record=False)
+    assert np.array_equal(batch.state.pose[1], lone.state.pose[0])
+    assert batch.model.nav.frames[0][1] == lone.model.nav.frames[0][0]
+    assert batch.model.nav.frames[0][0] != batch.model.nav.frames[0][1]  # per replica
+    cp = lone.checkpoint()
+    cp.save(tmp_path / "cp.pkl")
+    lone.run(100, record=False)
+    other = Engine(sc, seeds=[4])
+    other.restore(type(cp).load(tmp_path / "cp.pkl"))
+    other.run(100, record=False)
+    assert np.array_equal(other.state.pose, lone.state.pose)
+
+
+def test_the_group_frame_needs_the_perfect_radio():
+    with pytest.raises(rs.ScenarioError, match=r"robots\[0\]\.path\.frame"):
+        rs.with_overrides(_pocket(10), {"communication.latency": 2})
