@@ -26,12 +26,11 @@ in [-1, 1.5] m and dy in [-0.6, 0.6] m, its back wall moved by [0, 1.5] m, the p
 [2.8, 4.2] m wide starting at y in [2.5, 5], the grid's spacing in [0.8, 0.9] m. The nine
 named maps have been looked at while designing the exploring rules; drawn maps have not
 (seeds 0 to 2 have now, seeds 3 to 5 have served twice as the held-out check and seeds 6
-to 8 once, in docs/model.md), so they check a rule chosen on the nine; seeds 9 to 11 have
-served once, as the held-out check of the group's frame (``--set
-robots.0.path.frame=group``, chosen on seeds 0 to 2), so a next rule should be checked on
-seeds 12 and on. The maps are the shipped example's, which follows the teammates in
-sight (``controller.repair_links: group``); ``--set controller.repair_after=null`` gives
-the runs without.
+to 8 once, in docs/model.md), so they check a rule chosen on the nine; seeds 9 to 14 (and
+6 to 8 again) have checked the group's frame (``--set robots.0.path.frame=group``, chosen
+on seeds 0 to 2), so a next rule should be checked on seeds 15 and on. The maps are the
+shipped example's, which follows the teammates in sight (``controller.repair_links:
+group``); ``--set controller.repair_after=null`` gives the runs without.
 The last line counts the maps reached and those on which the formation was lost.
 
 ``--oracle X`` bounds what an exploring rule can win on the shipped map: the leader first
