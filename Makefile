@@ -42,8 +42,13 @@ browser:
 	@test -x /usr/bin/chromium || { SUDO=""; [ "$$(id -u)" -eq 0 ] || SUDO=sudo; \
 	  $$SUDO apt-get update && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y chromium; }
 
+# The suite runs on one worker process per core, four at most (pytest-xdist), each test
+# file on one worker: a file's tests mostly share compiled kernels, so a kernel is
+# compiled (and cached) by one worker instead of each. PYTEST_WORKERS=0 runs it in this
+# process alone.
+PYTEST_WORKERS ?= logical
 test: $(TEST_STAMP) browser
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses 4 --dist loadfile
 
 # the inner loop: everything but the tests marked slow (make test runs them all)
 test-fast: $(TEST_STAMP)
