@@ -154,3 +154,66 @@ def test_a_cached_function_loads_without_the_compilers_registries(tmp_path) -> N
     assert runs[1][0] == "15.0 1"  # loaded from the cache
     assert runs[1][1] == "False False"
     assert runs[1][2] == "[10.0, 8.0, 6.0, 4.0, 2.0, 0.0]"
+
+
+_KERNEL = '''
+from robosquad.engine import jit
+
+
+@jit.njit()
+def halved_sum(a):
+    t = 0.0
+    for x in a:
+        t += 0.5 * x
+    return t
+'''
+
+_WAITER = '''
+import sys
+
+import numpy as np
+
+sys.path.insert(0, sys.argv[1])
+from shared_kernel import halved_sum
+
+print("ready", flush=True)
+value = halved_sum(np.arange(4.0))  # the compile waits for the lock the test holds
+print(value, sum(halved_sum.stats.cache_hits.values()),
+      sum(halved_sum.stats.cache_misses.values()), flush=True)
+'''
+
+
+@pytest.mark.slow
+def test_a_second_process_loads_what_the_first_compiles_instead_of_compiling_it(
+        tmp_path) -> None:
+    """Two processes on one cache compile a function once: while this process holds
+    the function's lock (as while compiling it), the other waits, then loads the entry
+    this process saved instead of compiling it again."""
+    import subprocess
+    import sys
+    import time
+
+    if jit.fcntl is None:
+        pytest.fail("the compile lock needs POSIX file locks")
+    (tmp_path / "shared_kernel.py").write_text(_KERNEL)
+    (tmp_path / "waiter.py").write_text(_WAITER)
+    sys.path.insert(0, str(tmp_path))
+    try:
+        from shared_kernel import halved_sum  # type: ignore[import-not-found]
+    finally:
+        sys.path.remove(str(tmp_path))
+    child = subprocess.Popen([sys.executable, str(tmp_path / "waiter.py"), str(tmp_path)],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        with jit._alone(halved_sum):
+            assert child.stdout is not None
+            assert child.stdout.readline() == "ready\n"
+            time.sleep(0.5)  # the child reaches the lock (or, without it, compiles)
+            assert child.poll() is None  # it waits
+            assert halved_sum(np.arange(4.0)) == 3.0  # compiled and saved here
+        out, _ = child.communicate(timeout=120)
+    finally:
+        child.kill()
+    assert sum(halved_sum.stats.cache_misses.values()) == 1
+    assert out.split() == ["3.0", "1", "0"]  # loaded from the cache, nothing compiled
+    assert child.returncode == 0
