@@ -1,7 +1,7 @@
 """`robosquad run` as its own process draws the snapshot in a forked child
 (robosquad.cli.drawer) that imports matplotlib while the run simulates: the picture is
 the file the run draws itself, byte for byte (a goal scenario's routes included), a
-child that fails leaves the drawing to the run, and no child outlives the command.
+child that fails or hangs leaves the drawing to the run, and no child outlives the command.
 The cycle collector, paused while the run imports, runs again after."""
 
 from __future__ import annotations
@@ -24,6 +24,12 @@ if mode == "broken":
     def _fails(*a, **k):
         raise RuntimeError("the child cannot draw")
     drawer._child = _fails
+if mode == "hung":  # a child that never answers
+    import time
+    def _hangs(*a, **k):
+        time.sleep(600)
+    drawer._child = _hangs
+    drawer.REPLY_TIMEOUT = 1.0
 rc = main(["run", *args, "--out", out])
 try:
     os.waitpid(-1, os.WNOHANG)
@@ -64,12 +70,16 @@ def test_the_child_draws_the_snapshot_the_run_draws_itself(tmp_path, example) ->
 
 
 @pytest.mark.slow
-def test_a_child_that_cannot_draw_leaves_it_to_the_run(tmp_path) -> None:
+def test_a_child_that_cannot_draw_or_hangs_leaves_it_to_the_run(tmp_path) -> None:
     args = ("fig10_column_prediction", "--steps", "60")
     _, own = _run(tmp_path, "inline", *args)
     broken, theirs = _run(tmp_path, "broken", *args)
     assert broken == {"rc": 0, "child": 0, "children": 0, "gc": True}
     assert own is not None and theirs == own
+    # killed after REPLY_TIMEOUT, and reaped: no child left
+    hung, late = _run(tmp_path, "hung", *args)
+    assert hung == {"rc": 0, "child": 0, "children": 0, "gc": True}
+    assert late == own
 
 
 @pytest.mark.slow

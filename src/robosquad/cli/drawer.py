@@ -9,8 +9,8 @@ simulates, then receives the trajectory and the routes through a pipe (a JSON he
 line and ``.npy`` arrays, no pickles) and calls the same
 :func:`robosquad.cli.plots.save_snapshot` on its copy of the same scenario, so the
 picture is the same file byte for byte. Whatever goes wrong in the child (it dies,
-it cannot write), the parent draws the picture itself as it always did, and a
-failure there is reported as before.
+it cannot write, it does not answer within :data:`REPLY_TIMEOUT`), the parent draws
+the picture itself as it always did, and a failure there is reported as before.
 """
 
 from __future__ import annotations
@@ -18,10 +18,12 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import select
 import signal
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -38,6 +40,27 @@ MAX_ROBOT_STEPS = 2_000_000
 
 #: how many snapshots a child of this process drew (for the tests)
 drawn_by_child = 0
+
+#: the longest the run waits for the child's answer after the run (seconds): a child
+#: that hangs is killed and the run draws the picture itself. A snapshot within
+#: MAX_ROBOT_STEPS draws in a few seconds even on a busy machine.
+REPLY_TIMEOUT = 120.0
+
+
+def _reply(fd: int, timeout: float) -> bytes | None:
+    """What the child writes before it closes its end ("ok" when it drew), or None
+    when it has not closed it within ``timeout`` seconds or writes more than an answer."""
+    deadline = time.monotonic() + timeout
+    got = b""
+    while len(got) <= 16:
+        left = deadline - time.monotonic()
+        if left <= 0 or not select.select([fd], [], [], left)[0]:
+            return None
+        chunk = os.read(fd, 64)
+        if not chunk:
+            return got
+        got += chunk
+    return None
 
 
 class _Writer:
@@ -154,10 +177,11 @@ class Drawer:
         if self.sending is None or self.from_child is None or self.pid is None:
             return False
         try:
+            # the answer first: a child that hangs unread would hold the sender too
+            reply = _reply(self.from_child, REPLY_TIMEOUT)
+            if reply is None:
+                return False  # close() below kills the child, which ends the sender
             self.sending.join()
-            from_child, self.from_child = self.from_child, None
-            with os.fdopen(from_child, "rb") as src:
-                reply = src.read()
             pid, self.pid = self.pid, None
             _, status = os.waitpid(pid, 0)
             done = (self.sent and reply == b"ok" and os.waitstatus_to_exitcode(status) == 0
