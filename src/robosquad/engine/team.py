@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..scenario.events import joining_robots, max_latency
+from ..scenario.events import joining_robots, max_latency, radio_used
 from ..scenario.formation import formation_slots
 from ..scenario.graph import first_leaders, group_heads, leader_indices
 from ..scenario.model import (
@@ -350,17 +350,6 @@ def compile_team(sc: Scenario) -> Team:
         radio_used=radio_used(sc),
         frame_root=frame_roots(sc),
     )
-
-
-def radio_used(sc: Scenario) -> bool:
-    """The scenario's radio is not the perfect one (docs/model.md, "Radio"), or one of
-    its events changes a radio setting."""
-    com = sc.communication
-    if (com.range is not None or com.occlusion or com.latency or com.fallback != "estimate"
-            or com.loss != 0.0):
-        return True
-    return any(ev.communication is not None and ev.communication.radio()
-               for ev in sc.events)
 
 
 def fallback_links(sc: Scenario) -> list[list[tuple[int, float, float, float]]]:

@@ -22,7 +22,7 @@ from .radio import Fallback, Loss
 
 
 class EventfulScenario(Protocol):
-    """What :func:`check_events` and :func:`max_latency` read of a scenario
+    """What :func:`check_events`, :func:`max_latency` and :func:`radio_used` read of a scenario
     (``scenario.model.Scenario``, which imports this module, so the events name only
     what they need of it)."""
 
@@ -38,7 +38,7 @@ class EventfulScenario(Protocol):
     def communication(self) -> Any: ...
 
 __all__ = ["ACTIONS", "RADIO_SETTINGS", "Event", "action_of", "check_events", "event_tick",
-           "joining_robots", "max_latency"]
+           "joining_robots", "max_latency", "radio_used"]
 
 _Id = Annotated[int, Field(ge=0, le=2**31 - 1, strict=True)]
 _Ids = Annotated[list[_Id], Field(min_length=1, max_length=1_000_000)]
@@ -103,6 +103,17 @@ class CommunicationAction(_Model):
     def radio(self) -> dict[str, Any]:
         """The radio settings this event gives, by field name."""
         return {k: getattr(self, k) for k in RADIO_SETTINGS if k in self.model_fields_set}
+
+
+def radio_used(sc: EventfulScenario) -> bool:
+    """The scenario's radio is not the perfect one (docs/model.md, "Radio"), or one of
+    its events changes a radio setting."""
+    com = sc.communication
+    if (com.range is not None or com.occlusion or com.latency or com.fallback != "estimate"
+            or com.loss != 0.0):
+        return True
+    return any(ev.communication is not None and ev.communication.radio()
+               for ev in sc.events)
 
 
 def max_latency(sc: EventfulScenario) -> int:

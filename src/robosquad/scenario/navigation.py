@@ -734,17 +734,8 @@ def frame_roots(sc: Scenario) -> np.ndarray | None:
     return out
 
 
-def _radio_used(sc: Scenario) -> bool:
-    """The scenario's radio is not the perfect one (as ``engine.team.radio_used``)."""
-    com = sc.communication
-    if (com.range is not None or com.occlusion or com.latency or com.fallback != "estimate"
-            or com.loss != 0.0):
-        return True
-    return any(ev.communication is not None and ev.communication.radio()
-               for ev in sc.events)
-
-
 def _goal_setups(sc: Scenario) -> list[GoalSetup]:
+    from .events import radio_used
     from .formation import formation_slots
     from .model import GoalPath
     from .obstacles import obstacle_polygons
@@ -772,7 +763,7 @@ def _goal_setups(sc: Scenario) -> list[GoalSetup]:
                 raise PlanningError(f"robots[{k}].path.known", f"obstacle {bad[0]} does not "
                                     f"exist (world.obstacles has {n_file})")
             known = frozenset(p.known) | walls
-        if p.frame == "group" and _radio_used(sc):
+        if p.frame == "group" and radio_used(sc):
             raise PlanningError(f"robots[{k}].path.frame", "'group' needs the perfect radio "
                                 "(communication: no range, occlusion, latency, loss or "
                                 "fallback, and no event changing them)")
