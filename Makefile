@@ -47,12 +47,13 @@ browser:
 # compiled (and cached) by one worker instead of each. PYTEST_WORKERS=0 runs it in this
 # process alone.
 PYTEST_WORKERS ?= logical
+PYTEST_SPREAD := -n $(PYTEST_WORKERS) --maxprocesses 4 --dist loadfile
 test: $(TEST_STAMP) browser
-	$(PY) -m pytest -q -n $(PYTEST_WORKERS) --maxprocesses 4 --dist loadfile
+	$(PY) -m pytest -q $(PYTEST_SPREAD)
 
 # the inner loop: everything but the tests marked slow (make test runs them all)
 test-fast: $(TEST_STAMP)
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q $(PYTEST_SPREAD) -m "not slow"
 
 # Stable-Baselines3 on the environments: the learn extra brings CPU torch (pinned in
 # pyproject.toml), too large for the test extra, so these run apart
