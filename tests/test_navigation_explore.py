@@ -263,10 +263,10 @@ def test_a_checkpoint_taken_while_the_leader_waits_continues_bit_for_bit(tmp_pat
     assert math.isfinite(whole.model.nav.waits[0][0])
     waits = whole.model.nav.waits
     cp = whole.checkpoint()
-    cp.save(tmp_path / "cp.pkl")
+    cp.save(tmp_path / "cp.ckpt")
     whole.run(400, record=False)
     other = Engine(sc, seeds=[0])
-    other.restore(type(cp).load(tmp_path / "cp.pkl"))
+    other.restore(type(cp).load(tmp_path / "cp.ckpt"))
     # without the time its wait began, the restored leader would stop waiting at once
     assert other.model.nav.waits == waits
     other.run(400, record=False)

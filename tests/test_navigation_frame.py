@@ -74,10 +74,10 @@ def test_a_batch_and_a_checkpoint_keep_each_replicas_frame(tmp_path):
     assert batch.model.nav.frames[0][1] == lone.model.nav.frames[0][0]
     assert batch.model.nav.frames[0][0] != batch.model.nav.frames[0][1]  # per replica
     cp = lone.checkpoint()
-    cp.save(tmp_path / "cp.pkl")
+    cp.save(tmp_path / "cp.ckpt")
     lone.run(100, record=False)
     other = Engine(sc, seeds=[4])
-    other.restore(type(cp).load(tmp_path / "cp.pkl"))
+    other.restore(type(cp).load(tmp_path / "cp.ckpt"))
     other.run(100, record=False)
     assert np.array_equal(other.state.pose, lone.state.pose)
 

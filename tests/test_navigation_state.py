@@ -53,10 +53,10 @@ def test_a_checkpoint_after_a_replan_continues_bit_for_bit(tmp_path):
     whole.run(300, record=False)
     assert _blocks(whole) > _blocks(Engine(sc, seeds=[2]))
     cp = whole.checkpoint()
-    cp.save(tmp_path / "cp.pkl")
+    cp.save(tmp_path / "cp.ckpt")
     whole.run(300, record=False)
     other = Engine(sc, seeds=[2])
-    other.restore(type(cp).load(tmp_path / "cp.pkl"))
+    other.restore(type(cp).load(tmp_path / "cp.ckpt"))
     other.run(300, record=False)
     assert np.array_equal(other.state.pose, whole.state.pose)
 
