@@ -116,3 +116,16 @@ def kill_mid_run(cmd, db, count, at_least: int, what: str, timeout: float = 120.
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == -signal.SIGKILL
     return count(db)
+
+
+def restored_engine(sc, seeds, cp, tmp_path):
+    """A new ``Engine`` of ``sc`` restored from checkpoint ``cp`` by way of a file
+    (saved, then loaded: what resuming a run in another process does)."""
+    from robosquad.engine import Engine
+
+    path = tmp_path / "cp.ckpt"
+    cp.save(path)
+    other = Engine(sc, seeds=seeds)
+    other.restore(type(cp).load(path))
+    return other
+

@@ -25,6 +25,7 @@ from robosquad.scenario.navigation import (
     plan,
     turn_error,
 )
+from tests.helpers import restored_engine
 
 POCKET = example_path("goal_grid9_pocket")
 
@@ -262,11 +263,8 @@ def test_a_checkpoint_taken_while_the_leader_waits_continues_bit_for_bit(tmp_pat
         pytest.fail("the leader never waited")
     assert math.isfinite(whole.model.nav.waits[0][0])
     waits = whole.model.nav.waits
-    cp = whole.checkpoint()
-    cp.save(tmp_path / "cp.ckpt")
+    other = restored_engine(sc, [0], whole.checkpoint(), tmp_path)
     whole.run(400, record=False)
-    other = Engine(sc, seeds=[0])
-    other.restore(type(cp).load(tmp_path / "cp.ckpt"))
     # without the time its wait began, the restored leader would stop waiting at once
     assert other.model.nav.waits == waits
     other.run(400, record=False)

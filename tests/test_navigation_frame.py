@@ -15,6 +15,7 @@ from robosquad.engine import Engine
 from robosquad.examples import example_path
 from robosquad.reference import ReferenceSimulation
 from robosquad.scenario.navigation import FRAME_CURVATURE, goal_setups
+from tests.helpers import restored_engine
 
 POCKET = example_path("goal_grid9_pocket")
 
@@ -73,11 +74,8 @@ def test_a_batch_and_a_checkpoint_keep_each_replicas_frame(tmp_path):
     assert np.array_equal(batch.state.pose[1], lone.state.pose[0])
     assert batch.model.nav.frames[0][1] == lone.model.nav.frames[0][0]
     assert batch.model.nav.frames[0][0] != batch.model.nav.frames[0][1]  # per replica
-    cp = lone.checkpoint()
-    cp.save(tmp_path / "cp.ckpt")
+    other = restored_engine(sc, [4], lone.checkpoint(), tmp_path)
     lone.run(100, record=False)
-    other = Engine(sc, seeds=[4])
-    other.restore(type(cp).load(tmp_path / "cp.ckpt"))
     other.run(100, record=False)
     assert np.array_equal(other.state.pose, lone.state.pose)
 

@@ -12,6 +12,7 @@ import robosquad as rs
 from robosquad.engine import Engine
 from robosquad.examples import example_path
 from robosquad.scenario import ScenarioError
+from tests.helpers import restored_engine
 
 FIELD = example_path("goal_grid6_field")
 
@@ -52,11 +53,8 @@ def test_a_checkpoint_after_a_replan_continues_bit_for_bit(tmp_path):
     whole = Engine(sc, seeds=[2])
     whole.run(300, record=False)
     assert _blocks(whole) > _blocks(Engine(sc, seeds=[2]))
-    cp = whole.checkpoint()
-    cp.save(tmp_path / "cp.ckpt")
+    other = restored_engine(sc, [2], whole.checkpoint(), tmp_path)
     whole.run(300, record=False)
-    other = Engine(sc, seeds=[2])
-    other.restore(type(cp).load(tmp_path / "cp.ckpt"))
     other.run(300, record=False)
     assert np.array_equal(other.state.pose, whole.state.pose)
 
