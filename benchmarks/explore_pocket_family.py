@@ -28,7 +28,8 @@ named maps have been looked at while designing the exploring rules; drawn maps h
 (seeds 0 to 2 have now, seeds 3 to 5 have served twice as the held-out check and seeds 6
 to 8 once, in docs/model.md), so they check a rule chosen on the nine; seeds 9 to 14 (and
 6 to 8 again) have checked the group's frame (``--set robots.0.path.frame=group``, chosen
-on seeds 0 to 2), so a next rule should be checked on seeds 15 and on. The maps are the
+on seeds 0 to 2), and seeds 15 to 17 once, it and a variant (docs/model.md, "The
+group's frame"), so a next rule should be checked on seeds 18 and on. The maps are the
 shipped example's, which follows the teammates in sight (``controller.repair_links:
 group``); ``--set controller.repair_after=null`` gives the runs without.
 The last line counts the maps reached and those on which the formation was lost.
