@@ -6,6 +6,7 @@ without Python wrappers is refused from Python but called from compiled code."""
 
 from __future__ import annotations
 
+import os
 import re
 
 import numba
@@ -217,3 +218,31 @@ def test_a_second_process_loads_what_the_first_compiles_instead_of_compiling_it(
     assert sum(halved_sum.stats.cache_misses.values()) == 1
     assert out.split() == ["3.0", "1", "0"]  # loaded from the cache, nothing compiled
     assert child.returncode == 0
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="fork is POSIX's")
+def test_a_child_forked_while_a_lock_is_held_does_not_keep_it() -> None:
+    """A process forked while this one holds a function's compile lock (a sweep's
+    worker forked by another thread, say) drops its copy of the lock, so the lock is
+    free as soon as this process is done with it."""
+    import fcntl
+    import time
+
+    index = _inner_stage._cache._cache_file._index_path
+    ready, told = os.pipe()
+    with jit._alone(_inner_stage):
+        child = os.fork()
+        if child == 0:  # the child: lives on a while, then leaves without cleaning up
+            os.write(told, b"1")  # its Python runs after the fork's hooks
+            time.sleep(3.0)
+            os._exit(0)
+        assert os.read(ready, 1) == b"1"
+    os.close(ready)
+    os.close(told)
+    probe = os.open(index[: -len(".nbi")] + ".lock", os.O_RDWR)
+    try:
+        fcntl.flock(probe, fcntl.LOCK_EX | fcntl.LOCK_NB)  # raises while anyone holds it
+    finally:
+        os.close(probe)
+        os.kill(child, 9)
+        os.waitpid(child, 0)

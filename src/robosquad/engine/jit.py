@@ -33,6 +33,7 @@ of each compiling it again.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import hashlib
 import os
@@ -243,9 +244,23 @@ try:
 except ImportError:  # not POSIX: every process compiles for itself, as numba does
     fcntl = None  # type: ignore[assignment]
 
-#: the lock files this process holds (numba's compiler lock held): a function whose
-#: compile needs itself again (another signature) does not wait for its own lock
-_held: set[str] = set()
+#: the lock files this process holds, by path, with their descriptors (numba's compiler
+#: lock held): a function whose compile needs itself again (another signature) does not
+#: wait for its own lock
+_held: dict[str, int] = {}
+
+
+def _forget_held() -> None:
+    """In a child forked while a lock was held (by another thread): its copy of the
+    descriptor would keep the parent's lock held as long as the child lives."""
+    for fd in _held.values():
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _held.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_held)
 
 
 @contextmanager
@@ -277,12 +292,12 @@ def _alone(dispatcher: Any) -> Iterator[None]:
             locked = False
         else:
             locked = True
-            _held.add(path)
+            _held[path] = fd
         try:
             yield
         finally:
             if locked:
-                _held.discard(path)
+                _held.pop(path, None)
     finally:
         os.close(fd)  # closing the file releases its lock
 
