@@ -438,3 +438,28 @@ def test_messages_never_name_model_classes():
     for data in bad:
         for p in _problems(data):
             assert not any(n in p for n in names), p
+
+
+def test_the_engine_builds_a_generated_grid_without_a_robot_object_per_row(monkeypatch):
+    """The million-robot build stays in array form (issue 20's scale row): building an
+    engine from a template's table makes no Robot object for its generated rows (one
+    per row cost more than the rest of the build at N = 1,000,000)."""
+    from robosquad import controllers  # noqa: F401 (registers the built-in laws)
+    from robosquad.bench import grid_team
+    from robosquad.engine import Engine
+    from robosquad.scenario import load_scenario
+    from robosquad.scenario.model import RobotTable
+
+    made: list[int] = []
+    construct = RobotTable._construct
+
+    def counted(self, j):
+        made.append(j)
+        return construct(self, j)
+
+    monkeypatch.setattr(RobotTable, "_construct", counted)
+    sc = load_scenario(grid_team(2000))
+    assert isinstance(sc.robots, RobotTable)
+    eng = Engine(sc)
+    assert eng.state.x.shape == (1, 2000)
+    assert made == []

@@ -723,8 +723,10 @@ def frame_roots(sc: Scenario) -> np.ndarray | None:
     "The group's frame"); None when no group has."""
     from .model import GoalPath
 
-    roots = [k for k, r in enumerate(sc.robots) if isinstance(r.path, GoalPath)
-             and r.path.frame == "group"]
+    # the table's paths, not its robots: a robot object per row of a million-robot
+    # table costs more than the rest of the engine's build
+    roots = [k for k, p in sc.robot_table().paths().items() if isinstance(p, GoalPath)
+             and p.frame == "group"]
     if not roots:
         return None
     group = np.asarray(group_leaders(sc), dtype=np.int64)
