@@ -119,3 +119,24 @@ def test_run_command_writes_the_exports(tmp_path):
     assert imageio_ffmpeg.count_frames_and_secs(str(out / "animation.mp4"))[0] == 31
     assert read_replay(out / "replay.html")["frames"] == 31
     assert (out / "metrics.json").exists()
+
+
+def test_a_gif_cut_short_keeps_the_earlier_file(result, tmp_path, monkeypatch):
+    """A GIF export that fails while it writes (the writer raises after its first
+    bytes, as Ctrl-C or a full disk would) leaves the file that was there and no
+    temporary beside it."""
+    from matplotlib.animation import PillowWriter
+
+    gif = tmp_path / "a.gif"
+    gif.write_bytes(b"earlier gif")
+
+    def half_written(self, *args, **kwargs):
+        with open(self.outfile, "wb") as fh:
+            fh.write(b"GIF89a half")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(PillowWriter, "finish", half_written)
+    with pytest.raises(KeyboardInterrupt):
+        export_gif(result, gif, max_frames=4)
+    assert gif.read_bytes() == b"earlier gif"
+    assert [p.name for p in tmp_path.iterdir()] == ["a.gif"]

@@ -157,6 +157,25 @@ def test_same_run_same_bytes(run, decoded, tmp_path):
     assert again.read_bytes() == path.read_bytes()
 
 
+def test_an_mcap_cut_short_keeps_the_earlier_file(run, tmp_path, monkeypatch):
+    """The MCAP writer streams into an open file: when it fails before its summary
+    (here a full disk at the end), the file that was there stays and no partial
+    recording or temporary is left beside it."""
+    from mcap_ros2.writer import Writer
+
+    target = tmp_path / "run.mcap"
+    target.write_bytes(b"earlier recording")
+
+    def disk_full(self, *args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(Writer, "finish", disk_full)
+    with pytest.raises(OSError, match="run.mcap: cannot write"):
+        export_mcap(run, target)
+    assert target.read_bytes() == b"earlier recording"
+    assert [p.name for p in tmp_path.iterdir()] == ["run.mcap"]
+
+
 def test_cli_run_writes_mcap(tmp_path, capsys):
     target = tmp_path / "logs" / "run.mcap"
     rc = main(["run", "fig10_column_prediction", "--steps", "5", "--out", str(tmp_path / "o"),

@@ -26,9 +26,10 @@ import json
 import os
 import stat
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 if TYPE_CHECKING:
     import numpy as np
@@ -242,14 +243,9 @@ def _default_mode() -> int:
 def atomic_write_bytes(path: Path, data: bytes) -> Path:
     """Write ``data`` to a temporary file in the same folder, flush it to disk, then
     ``os.replace`` it into place."""
-
-    def write(tmp: Path) -> None:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-
-    return atomic_write_with(path, write)
+    with atomic_open(path) as fh:
+        fh.write(data)
+    return Path(path)
 
 
 def atomic_write_text(path: Path, text: str) -> Path:
@@ -262,6 +258,27 @@ def atomic_write_json(path: Path, obj: Any) -> Path:
 
 def atomic_write_with(path: Path, writer: Callable[[Path], None]) -> Path:
     """Let ``writer(tmp_path)`` produce the file (e.g. matplotlib, pyarrow), then move it."""
+    with _staged(path) as tmp:
+        writer(tmp)
+    return Path(path)
+
+
+@contextmanager
+def atomic_open(path: str | os.PathLike[str]) -> Iterator[BinaryIO]:
+    """A binary file to write, under a temporary name beside ``path``; flushed to disk
+    and moved to ``path`` when the block ends, deleted if the block raises (for writers
+    that stream into an open file, such as MCAP's)."""
+    with _staged(path) as tmp, open(tmp, "wb") as fh:
+        yield fh
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+@contextmanager
+def _staged(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary path beside ``path``, moved onto it when the block ends without an
+    error and removed otherwise; a write error the user's setup causes is an
+    :class:`OutputError` naming ``path``."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -270,7 +287,7 @@ def atomic_write_with(path: Path, writer: Callable[[Path], None]) -> Path:
         raise output_error(path, exc) from exc
     os.close(fd)
     try:
-        writer(Path(tmp))
+        yield Path(tmp)
         os.chmod(tmp, _default_mode())
         os.replace(tmp, path)
     except BaseException as exc:
@@ -281,4 +298,3 @@ def atomic_write_with(path: Path, writer: Callable[[Path], None]) -> Path:
         if isinstance(exc, OSError):
             raise output_error(path, exc) from exc
         raise
-    return path

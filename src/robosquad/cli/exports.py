@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import CliError, atomic_write_with
+from .common import CliError
 
 
 def write_exports(result, out_dir: Path, flags: dict[str, bool]) -> list[Path]:
-    """Write animation.gif / animation.mp4 / replay.html into ``out_dir`` as asked."""
+    """Write animation.gif / animation.mp4 / replay.html into ``out_dir`` as asked (each
+    atomically, by the export itself)."""
     from ..export import export_gif, export_html, export_mp4
 
     out_dir = Path(out_dir)
@@ -28,7 +29,7 @@ def write_exports(result, out_dir: Path, flags: dict[str, bool]) -> list[Path]:
                     "--mp4 needs the ffmpeg that imageio-ffmpeg ships: "
                     "pip install 'robosquad[video]'"
                 ) from None
-        written.append(atomic_write_with(out_dir / name, lambda tmp, fn=fn: fn(result, tmp)))
+        written.append(fn(result, out_dir / name).path)
     return written
 
 
@@ -52,4 +53,4 @@ def write_mcap(result, path: Path) -> Path:
     from .common import run_metadata
 
     meta = {k.removeprefix("robosquad."): v for k, v in run_metadata(result).items()}
-    return atomic_write_with(path, lambda tmp: export_mcap(result, tmp, meta))
+    return export_mcap(result, path, meta).path

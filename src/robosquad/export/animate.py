@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..api import Result
+from ..fileio import atomic_write_with
 from .scene import scene_of
 
 
@@ -119,9 +120,10 @@ def _animation(
 def _export(result, path, kind, writer_factory, *, fps, max_frames, every, size, dpi, paths, title):
     idx = frame_indices(result.steps, max_frames, every)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig, anim = _animation(result, idx, size=size, dpi=dpi, paths=paths, title=title)
-    anim.save(str(path), writer=writer_factory(fps), dpi=dpi)
+    # drawn into a temporary file beside the target and moved into place: an export
+    # cut short (Ctrl-C, a full disk) leaves the earlier file, not half an animation
+    atomic_write_with(path, lambda tmp: anim.save(str(tmp), writer=writer_factory(fps), dpi=dpi))
     return ExportInfo(path, kind, len(idx), [int(i) for i in idx])
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..api import Result
+from ..fileio import atomic_write_text
 from .animate import ExportInfo, frame_indices
 from .scene import scene_of
 
@@ -67,9 +68,7 @@ def export_html(
         .replace("%%DATA_ID%%", DATA_ID)
         .replace("%%DATA%%", doc)
     )
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text, encoding="utf-8")
+    path = atomic_write_text(Path(path), text)
     return ExportInfo(path, "html", data["frames"], data["steps"])
 
 

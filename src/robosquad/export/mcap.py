@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from ..api import Result
+from ..fileio import atomic_open
 from ..metrics import desired_positions as metric_desired_positions
 from ..metrics import instantaneous_errors
 from .scene import scene_of
@@ -236,7 +237,7 @@ def export_mcap(result: Result, path: str | os.PathLike[str],
     slot_size = float(2 * radii.mean()) if len(radii) else 0.3
     zero36 = [0.0] * 36
 
-    with open(path, "wb") as fh:
+    with atomic_open(path) as fh:
         w = Writer(fh)
         schema = {name: w.register_msgdef(name, text) for name, text in MSGDEFS.items()}
         if metadata:

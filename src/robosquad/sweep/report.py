@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel
 
+from ..fileio import atomic_write_with
 from ..scenario import Scenario
 from ..scenario.expand import ScenarioFile
 from ..study import FIXED_COLUMNS, METRICS, StoreError, column_name, read_runs, write_csv
@@ -179,7 +180,6 @@ def export_parquet(out: str | Path, path: str | Path) -> int:
                 vals = [None if v is None or isinstance(v, str) else json.dumps(v)
                         for v in vals]
         columns[c] = pa.array(vals, type=kind)
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(pa.table(columns), p)
+    table = pa.table(columns)
+    atomic_write_with(Path(path), lambda tmp: pq.write_table(table, tmp))
     return len(rows)

@@ -34,6 +34,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
 from robosquad.envs import FormationSB3VecEnv, Task
+from robosquad.fileio import atomic_write_text, atomic_write_with
 
 HERE = Path(__file__).resolve().parent
 TASKS = {"column3": HERE / "column3_eight_noise.yaml", "grid6": HERE / "grid6_eight_noise.yaml"}
@@ -199,7 +200,9 @@ def main(argv: list[str] | None = None) -> int:
     for res in report["methods"].values():
         res["ratio_to_nf"] = res["slot_error"] / nf
     stem = args.out / (args.task + (f"_{args.tag}" if args.tag else ""))
-    stem.with_suffix(".json").write_text(json.dumps(report, indent=1), encoding="utf-8")
+    # an hour of training is not lost to a write cut short: the report and the curve
+    # are moved into place whole
+    atomic_write_text(stem.with_suffix(".json"), json.dumps(report, indent=1))
     if curves:
         plot(report, stem.with_name(stem.name + "_curves.png"))
     for name, res in report["methods"].items():
@@ -230,7 +233,7 @@ def plot(report: dict, path: Path) -> None:
     ax.set_title(f"{report['task']} on the \"8\" with noise")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
 
 
 if __name__ == "__main__":
