@@ -378,7 +378,55 @@ def simulate_batch(
     return results_of(engine, rec, scs)
 
 
-class Simulation:
+class _EngineView:
+    """What :class:`Simulation` and :class:`BatchSimulation` read alike of the engine
+    they drive (its clock, its team and its switches)."""
+
+    _engine: Any
+    SWITCHES = SWITCH_NAMES
+
+    @property
+    def time(self) -> float:
+        return self._engine.time
+
+    @property
+    def steps_done(self) -> int:
+        return self._engine.state.step
+
+    @property
+    def last_info(self) -> StepInfo | None:
+        return self._engine.last_info
+
+    @property
+    def edges(self) -> list[tuple[int, int]]:
+        """Follow edges as (follower index, leader index), in engine edge order: the
+        follow records and, with ``controller.repair_after``, the fallback links
+        (:attr:`fallback_edges` tells which)."""
+        t = self._engine.team
+        return [(int(a), int(b)) for a, b in zip(t.edge_follower, t.edge_leader, strict=True)]
+
+    @property
+    def fallback_edges(self) -> list[bool]:
+        """Per edge of :attr:`edges`, True for a fallback link: read only while its
+        follower sees none of its leaders, so drawings leave it out otherwise."""
+        return [not p for p in self._engine.team.primary_edges.tolist()]
+
+    @property
+    def polygons(self) -> list[np.ndarray]:
+        return [p.copy() for p in self._engine.team.polygons.vertices]
+
+    @property
+    def radii(self) -> np.ndarray:
+        return self._engine.team.radius.copy()
+
+    def switch(self, name: str) -> np.ndarray:
+        """The (N,) behavior switch ``name`` (a copy)."""
+        if name not in self.SWITCHES:
+            raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
+        return getattr(self._engine.switches, name)
+
+
+class Simulation(_EngineView):
     """Interactive, step-by-step simulation of one scenario (one replica).
 
     >>> sim = Simulation("examples/fig10_column_prediction.yaml", seed=1)  # doctest: +SKIP
@@ -390,8 +438,6 @@ class Simulation:
     ``sim.set_switch("avoid", False, robots=[2])``. Noise levels likewise, by scenario
     field: ``sim.set_noise({"sensing.robot.distance_variance": 0.0025})``.
     """
-
-    SWITCHES = SWITCH_NAMES
 
     def __init__(
         self, scenario: Scenario | Mapping | str, seed: int | None = None, *, threads: int = 1
@@ -436,14 +482,6 @@ class Simulation:
 
     # ---- read-only views of the state
     @property
-    def time(self) -> float:
-        return self._engine.time
-
-    @property
-    def steps_done(self) -> int:
-        return self._engine.state.step
-
-    @property
     def state(self):
         """The engine state (arrays with a leading replica axis of length 1), a copy."""
         return self._engine.state.copy()
@@ -480,27 +518,6 @@ class Simulation:
         s = self._engine.state
         return np.stack([s.wheel_left[0], s.wheel_right[0]], axis=-1)
 
-    @property
-    def last_info(self) -> StepInfo | None:
-        return self._engine.last_info
-
-    @property
-    def edges(self) -> list[tuple[int, int]]:
-        """Follow edges as (follower index, leader index), in engine edge order: the
-        follow records and, with ``controller.repair_after``, the fallback links
-        (:attr:`fallback_edges` tells which)."""
-        t = self._engine.team
-        return [(int(a), int(b)) for a, b in zip(t.edge_follower, t.edge_leader, strict=True)]
-
-    @property
-    def fallback_edges(self) -> list[bool]:
-        """Per edge of :attr:`edges`, True for a fallback link: read only while its
-        follower sees none of its leaders, so drawings leave it out otherwise."""
-        return [not p for p in self._engine.team.primary_edges.tolist()]
-
-    @property
-    def polygons(self) -> list[np.ndarray]:
-        return [p.copy() for p in self._engine.team.polygons.vertices]
 
     def routes(self) -> list[tuple[int, float, np.ndarray]]:
         """The goal leaders' planned routes so far, as :attr:`Result.routes` has them:
@@ -516,16 +533,7 @@ class Simulation:
         t = self._engine.team
         return t.robot_range, t.obstacle_range
 
-    @property
-    def radii(self) -> np.ndarray:
-        return self._engine.team.radius.copy()
-
     # ---- switches and noise
-    def switch(self, name: str) -> np.ndarray:
-        if name not in self.SWITCHES:
-            raise KeyError(f"unknown switch {name!r}; expected one of {self.SWITCHES}")
-        return getattr(self._engine.switches, name)
-
     def set_switch(self, name: str, on: bool, robots: Sequence[int] | None = None) -> None:
         """Turn a behavior on/off for the given robot *ids* (all when None)."""
         if name not in self.SWITCHES:
@@ -568,7 +576,7 @@ class Simulation:
         return results_of(self._engine, rec, [sc])[0]
 
 
-class BatchSimulation:
+class BatchSimulation(_EngineView):
     """R replicas of one scenario advanced tick by tick together (the engine's replica
     axis), for front ends that drive a batch interactively (``robosquad.envs``).
 
@@ -658,14 +666,6 @@ class BatchSimulation:
         return pairs.reshape(-1, 3), polys.reshape(-1, 3)
 
     @property
-    def steps_done(self) -> int:
-        return self._engine.state.step
-
-    @property
-    def time(self) -> float:
-        return self._engine.time
-
-    @property
     def pose(self) -> np.ndarray:
         """(R, N, 3) x, y, theta (world frame, radians)."""
         return self._engine.state.pose.copy()
@@ -676,37 +676,6 @@ class BatchSimulation:
         s = self._engine.state
         return np.stack([s.v, s.omega], axis=-1)
 
-    @property
-    def last_info(self) -> StepInfo | None:
-        return self._engine.last_info
-
-    def switch(self, name: str) -> np.ndarray:
-        """The (N,) behavior switch ``name`` (a copy)."""
-        if name not in SWITCH_NAMES:
-            raise KeyError(f"unknown switch {name!r}; expected one of {SWITCH_NAMES}")
-        return getattr(self._engine.switches, name)
-
-    @property
-    def edges(self) -> list[tuple[int, int]]:
-        """Follow edges as (follower index, leader index), in engine edge order: the
-        follow records and, with ``controller.repair_after``, the fallback links
-        (:attr:`fallback_edges` tells which)."""
-        t = self._engine.team
-        return [(int(a), int(b)) for a, b in zip(t.edge_follower, t.edge_leader, strict=True)]
-
-    @property
-    def fallback_edges(self) -> list[bool]:
-        """Per edge of :attr:`edges`, True for a fallback link: read only while its
-        follower sees none of its leaders, so drawings leave it out otherwise."""
-        return [not p for p in self._engine.team.primary_edges.tolist()]
-
-    @property
-    def polygons(self) -> list[np.ndarray]:
-        return [p.copy() for p in self._engine.team.polygons.vertices]
-
-    @property
-    def radii(self) -> np.ndarray:
-        return self._engine.team.radius.copy()
 
 
 def _event_now(event: Mapping[str, Any], now: float) -> dict[str, Any]:
