@@ -246,3 +246,96 @@ def test_a_child_forked_while_a_lock_is_held_does_not_keep_it() -> None:
         os.close(probe)
         os.kill(child, 9)
         os.waitpid(child, 0)
+
+
+_BESIDE = '''
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, sys.argv[1])
+from shared_kernel import halved_sum, twice_sum
+
+from robosquad.engine import jit
+
+a = np.arange(4.0)
+# a child compiles and saves; this process waits for the entry, then loads it
+started = jit.compile_beside(halved_sum, (a,))
+child = jit._beside[0]
+index = halved_sum._cache._cache_file._index_path
+end = time.monotonic() + 120
+while not os.path.exists(index) and time.monotonic() < end:
+    time.sleep(0.05)  # the child holds the lock until the entry is saved
+value = halved_sum(a)
+end = time.monotonic() + 30
+while jit._beside and time.monotonic() < end:
+    time.sleep(0.05)
+    jit._reap()
+print(started, value, sum(halved_sum.stats.cache_hits.values()),
+      sum(halved_sum.stats.cache_misses.values()), jit._beside)
+# in the cache now, or turned off: no child
+os.environ[jit.BESIDE_VAR] = "0"
+print(jit.compile_beside(halved_sum, (a,)), jit.compile_beside(twice_sum, (a,)))
+os.environ[jit.BESIDE_VAR] = "1"
+# a child killed before it saved anything: this process compiles for itself
+started = jit.compile_beside(twice_sum, (a,))
+os.kill(jit._beside[0], signal.SIGKILL)
+value = twice_sum(a)
+print(started, value, sum(twice_sum.stats.cache_misses.values()))
+'''
+
+
+@pytest.mark.slow
+def test_a_child_compiles_beside_and_this_process_loads_or_compiles_itself(tmp_path) -> None:
+    """A function compiled by a forked child (a first run's tick, compiled while the
+    run compiles its contacts) is loaded from the entry the child saved, not compiled
+    again; with the function in the cache, or turned off, no child is started; and
+    where the child dies first, the process compiles the function itself."""
+    import subprocess
+    import sys
+
+    if not (hasattr(os, "fork") and sys.platform.startswith("linux")) or jit.fcntl is None:
+        pytest.skip("the child is forked on Linux only")
+    (tmp_path / "shared_kernel.py").write_text(_KERNEL + '''
+
+@jit.njit()
+def twice_sum(a):
+    t = 0.0
+    for x in a:
+        t += 2.0 * x
+    return t
+''')
+    (tmp_path / "beside.py").write_text(_BESIDE)
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    env[jit.BESIDE_VAR] = "1"  # however busy the machine
+    out = subprocess.run([sys.executable, str(tmp_path / "beside.py"), str(tmp_path)], env=env,
+                         capture_output=True, text=True, timeout=240, check=True).stdout
+    assert out.split("\n")[:3] == [
+        "True 3.0 1 0 []",  # the child's entry loaded, the child reaped
+        "False False",
+        "True 12.0 1",  # compiled here after the child was killed
+    ]
+
+
+def test_the_child_types_the_first_tick_as_the_run_calls_it(monkeypatch) -> None:
+    """The child compiles the fused tick for a state whose contacts are not yet known
+    (empty key arrays): the types of every argument are those of the first tick's call
+    on the initial state, so what the child saves is what the run loads."""
+    import dataclasses
+
+    from robosquad import load_scenario
+    from robosquad.engine.simulation import Engine, _fused_call
+
+    monkeypatch.setenv(jit.BESIDE_VAR, "0")  # no child from this test
+    root = os.path.join(os.path.dirname(__file__), "..", "examples")
+    for name in ("fig10_column_prediction.yaml", "fig29_grid6_obstacles_two_leader.yaml"):
+        e = Engine(load_scenario(os.path.join(root, name)), seeds=[1, 2])
+        none = np.zeros(0, np.int64)
+        first = dataclasses.replace(e.state, contacts_rr=none, contacts_ro=none)
+        kernel, args, _ = _fused_call(e.model, e.state, False)
+        _, typed, _ = _fused_call(e.model, first, False)
+        assert len(args) == len(typed) > 40
+        assert [kernel.typeof_pyval(v) for v in typed] == [kernel.typeof_pyval(v) for v in args]

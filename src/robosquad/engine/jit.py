@@ -29,14 +29,24 @@ looked up, compiled and saved under a lock file beside its cache entry
 (:func:`_alone`), so the workers of a sweep, a tuning study or the test suite that
 start on an empty cache wait for the one compiling a kernel and then load it, instead
 of each compiling it again.
+
+A first run compiles in two processes where it can (:func:`compile_beside`): the
+engine forks a child that compiles the fused tick while the run itself compiles the
+contacts of its initial state; the run then waits for the tick's lock and loads what
+the child saved. The two share the work by the same locks, so a child that fails or
+is killed leaves the compile to the run, which then compiles the tick itself.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import copy
 import hashlib
 import os
+import signal
+import sys
+import threading
 import types
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -317,7 +327,10 @@ class Dispatcher(registry.CPUDispatcher):
         # numba's compile looks in memory, then in the cache, then compiles and saves:
         # all of it under the lock, so a waiting process finds the saved entry
         with global_compiler_lock, _alone(self):
-            return super().compile(sig)
+            out = super().compile(sig)
+        if _beside:
+            _reap()
+        return out
 
 
 class Inner(Dispatcher):
@@ -384,3 +397,125 @@ def variant(fn: F, parallel: bool) -> F:
     """A compiled copy of ``fn``, serial or with ``parallel=True``; each its own cache."""
     return _compiled(_renamed(fn, ("parallel_" if parallel else "serial_") + DIGEST),
                      {"parallel": parallel})
+
+
+# --------------------------------------------------------------------------- beside
+#: the child compiling a kernel beside this process (its pid), at most one at a time
+_beside: list[int] = []
+#: ``ROBOSQUAD_COMPILE_BESIDE=0``: everything compiled by the process that needs it;
+#: ``=1``: a child even on a busy machine; unset: a child where a core is idle
+BESIDE_VAR = "ROBOSQUAD_COMPILE_BESIDE"
+
+
+def cached(dispatcher: Any) -> bool:
+    """Whether ``dispatcher`` has an entry in the cache (numba's index file exists:
+    something of it may be loaded; which signature is not told), or no cache."""
+    index = getattr(getattr(getattr(dispatcher, "_cache", None), "_cache_file", None),
+                    "_index_path", None)
+    return index is None or os.path.exists(index)
+
+
+def _reap() -> None:
+    """Waits for the children that have ended (none blocks)."""
+    for pid in list(_beside):
+        try:
+            done, _ = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:  # reaped elsewhere
+            done = pid
+        if done:
+            _beside.remove(pid)
+
+
+def _end_beside() -> None:
+    """At exit: a child still compiling is killed (numba writes each cache file under
+    a temporary name and renames it, so a killed child leaves no partial entry)."""
+    for pid in list(_beside):
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+        with contextlib.suppress(OSError):
+            os.waitpid(pid, 0)
+    _beside.clear()
+
+
+def _threads_launched() -> bool:
+    """Whether numba's threading layer runs here (a fork would copy a thread pool)."""
+    ufunc_parallel = sys.modules.get("numba.np.ufunc.parallel")
+    return bool(getattr(ufunc_parallel, "_is_initialized", False))
+
+
+def _core_free() -> bool:
+    """Whether a core of this process's is idle: two at least, and the load average
+    over the last minute at most one less (a child on a busy machine takes its CPU
+    from the run itself, and the compile is no shorter)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return False
+    return cores >= 2 and load <= cores - 1
+
+
+def _die_with(parent: int) -> None:
+    """The child is killed when the process that forked it ends, however it ends
+    (Linux's parent-death signal)."""
+    import ctypes
+
+    with contextlib.suppress(Exception):
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # it ended before the signal was asked for
+        os._exit(1)
+
+
+def compile_beside(dispatcher: Any, args: tuple[Any, ...]) -> bool:
+    """Compiles ``dispatcher`` for the types of ``args`` in a forked child while this
+    process goes on; returns whether a child was started.
+
+    Only where it pays and is safe: the function is not in the cache (a cold start)
+    and not yet compiled here for those types, no other child compiling, Linux with
+    file locks, one thread in this process and numba's thread pool not started (a
+    fork copies neither), and a core idle (:func:`_core_free`; a child on a busy
+    machine takes its CPU from the run). ``ROBOSQUAD_COMPILE_BESIDE=0`` turns it
+    off, ``=1`` starts the child however busy the machine.
+
+    The child compiles under the function's lock (:func:`_alone`) and saves to the
+    cache; this process, when it calls the function, waits for that lock and loads
+    the entry, or compiles the function itself if the child failed (the same code
+    either way: numba compiles a function for given types the same in any process).
+    The child dies with this process (its parent-death signal), is killed at exit if
+    it still compiles, and is reaped as soon as it has ended."""
+    _reap()
+    choice = os.environ.get(BESIDE_VAR, "")
+    if (choice == "0" or _beside or fcntl is None or not sys.platform.startswith("linux")
+            or not hasattr(os, "fork") or cached(dispatcher) or threading.active_count() != 1
+            or _threads_launched() or (choice != "1" and not _core_free())):
+        return False
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    if sig in dispatcher.overloads:
+        return False
+    for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
+        with contextlib.suppress(Exception):
+            stream.flush()
+    parent = os.getpid()
+    try:
+        pid = os.fork()
+    except OSError:
+        return False
+    if pid == 0:  # the child: compiles, saves and leaves, never returning to the caller
+        code = 1
+        try:
+            _beside.clear()
+            _die_with(parent)
+            dispatcher.compile(sig)
+            code = 0
+        except BaseException:  # noqa: BLE001 - the parent compiles instead
+            code = 1
+        finally:
+            os._exit(code)
+    if not _beside_registered:
+        atexit.register(_end_beside)
+        _beside_registered.append(True)
+    _beside.append(pid)
+    return True
+
+
+_beside_registered: list[bool] = []

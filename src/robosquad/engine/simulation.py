@@ -39,6 +39,7 @@ from ..scenario.events import event_tick
 from ..scenario.model import SWITCH_NAMES, Scenario
 from . import comms
 from .checkpoint import Checkpoint, check_restorable, scenario_digest
+from .jit import cached, compile_beside
 from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
 from .navigation import between_ticks, frame_turns, path_tables, run_events, with_path_tables
@@ -67,10 +68,8 @@ def initial_state(model: Model, seeds: ArrayLike) -> State:
     x = np.tile(t.pose0[:, 0], (R, 1))
     y = np.tile(t.pose0[:, 1], (R, 1))
     a = model.arrays
-    rr, ro, _, _, _ = kernels(False)["contacts"](
-        x, y, a.robot_params, a.scalars, *world_arrays(a), np.zeros(0, np.int64),
-        np.zeros(0, np.int64), ALL_NEAR)
-    return State(
+    none = np.zeros(0, np.int64)
+    s = State(
         x=x,
         y=y,
         theta=np.tile(t.pose0[:, 2], (R, 1)),
@@ -81,14 +80,22 @@ def initial_state(model: Model, seeds: ArrayLike) -> State:
         odometry=np.zeros((R, N, 3)),
         seg_index=np.zeros((R, N), dtype=np.int64),
         seg_start=z.copy(),
-        contacts_rr=rr,
-        contacts_ro=ro,
+        contacts_rr=none,
+        contacts_ro=none,
         keys=seed_keys(seeds),
         memory={**{law.name: law.controller.init_memory(R) for law in model.laws},
                 **({comms.MEMORY_KEY: comms.init_memory(R, N, t.n_edges, t.message_depth)}
                    if t.radio_used else {})},
         step=0,
     )
+    contacts = kernels(False)["contacts"]
+    if model.fused and not cached(contacts):
+        # a first run: a child compiles the first tick while this process compiles
+        # the contacts (the state's contacts, of the same types, only typed there)
+        compile_beside(*_fused_call(model, s, False)[:2])
+    rr, ro, _, _, _ = contacts(x, y, a.robot_params, a.scalars, *world_arrays(a), none, none,
+                               ALL_NEAR)
+    return dataclasses.replace(s, contacts_rr=rr, contacts_ro=ro)
 
 
 def _sleeping_waits() -> None:
@@ -155,23 +162,14 @@ def step(model: Model, state: State, *, threads: int = 1) -> tuple[State, StepIn
 
 
 def _step_fused(model: Model, s: State, parallel: bool) -> tuple[State, StepInfo]:
-    a = model.arrays
     law = model.laws[0]
     # the engine's sense and act stages around the law's own compiled stage, one call
     offer = fused_offer(law.controller)
     assert offer is not None  # compile_model fuses only a law that offers its stage
-    m = s.memory[law.name]
-    memory = tuple(m[k] for k in offer.memory)
-    memory_out = tuple(arr.copy() for arr in memory)
+    kernel, args, memory_out = _fused_call(model, s, parallel)
     ((x, y, th, v, om, wl, wr, odo), seg_idx, seg_start, rr, ro, vis, inr, sees,
      (form, goal, avoid, escf, pp, beta, shift), total, nread, c_rr, c_ro,
-     c_now) = fused_kernel(offer, parallel)(
-        s.step, "communication" in law.controller.needs, offer.compass, s.x, s.y, s.theta, s.v,
-        s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start,
-        holding(model, s.seg_index), memory, memory_out,
-        s.contacts_rr, s.contacts_ro, a.robot_params, a.scalars, model.nz, model.sw, s.keys,
-        a.has_leaders, a.edge_start, a.edge_leader, a.edge_distance, a.edge_angle_cos_sin,
-        a.edge_weight, *path_arrays(a), *world_arrays(a), frame_turns(model, s))
+     c_now) = kernel(*args)
     overlay = dict(formation_force=form, goal_force=goal, avoid_force=avoid, escape_force=escf,
                    predicted_point=pp, beta=beta, prediction_shift=shift)
     return _ticked(s, (x, y, th, v, om, wl, wr, odo), seg_idx, seg_start, (rr, ro),
@@ -180,6 +178,25 @@ def _step_fused(model: Model, s: State, parallel: bool) -> tuple[State, StepInfo
                             total_force=total, obstacle_readings=nread,
                             collisions_robot=c_rr, collisions_obstacle=c_ro, contacts=c_now,
                             **overlay))
+
+
+def _fused_call(model: Model, s: State,
+                parallel: bool) -> tuple[Callable[..., Any], tuple[Any, ...], tuple[Any, ...]]:
+    """The fused tick of ``s``: its kernel, its arguments and its memory written."""
+    a = model.arrays
+    law = model.laws[0]
+    offer = fused_offer(law.controller)
+    assert offer is not None  # compile_model fuses only a law that offers its stage
+    m = s.memory[law.name]
+    memory = tuple(m[k] for k in offer.memory)
+    memory_out = tuple(arr.copy() for arr in memory)
+    return fused_kernel(offer, parallel), (
+        s.step, "communication" in law.controller.needs, offer.compass, s.x, s.y, s.theta, s.v,
+        s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start,
+        holding(model, s.seg_index), memory, memory_out,
+        s.contacts_rr, s.contacts_ro, a.robot_params, a.scalars, model.nz, model.sw, s.keys,
+        a.has_leaders, a.edge_start, a.edge_leader, a.edge_distance, a.edge_angle_cos_sin,
+        a.edge_weight, *path_arrays(a), *world_arrays(a), frame_turns(model, s)), memory_out
 
 
 def _ticked(s: State, moved: tuple[np.ndarray, ...], seg_index: np.ndarray,
