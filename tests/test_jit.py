@@ -339,3 +339,23 @@ def test_the_child_types_the_first_tick_as_the_run_calls_it(monkeypatch) -> None
         _, typed, _ = _fused_call(e.model, first, False)
         assert len(args) == len(typed) > 40
         assert [kernel.typeof_pyval(v) for v in typed] == [kernel.typeof_pyval(v) for v in args]
+
+
+def test_the_metrics_and_environments_kernels_compile_once_between_processes() -> None:
+    """Every compiled kernel of the metrics and of the environments is compiled under
+    the same lock as the engine's (robosquad.compiling), with numba's options as
+    before: nogil, nopython, and IEEE division for the environments."""
+    from numba.core.registry import CPUDispatcher
+
+    from robosquad import compiling
+    from robosquad.envs import kernels as envs_kernels
+    from robosquad.metrics import kernels as metrics_kernels
+
+    for module, options in ((metrics_kernels, {"nogil": True}),
+                            (envs_kernels, {"nogil": True, "error_model": "numpy"})):
+        found = [v for v in vars(module).values() if isinstance(v, CPUDispatcher)]
+        assert len(found) >= 5
+        for d in found:
+            assert isinstance(d, compiling.Dispatcher), d.py_func.__name__
+            assert d.targetoptions == {**options, "nopython": True, "boundscheck": None}
+            assert d._cache is not None and d._cache._cache_file is not None

@@ -26,7 +26,8 @@ loads a cached function (:func:`_load_overload`).
 
 Processes that share a cache compile each function once between them: a function is
 looked up, compiled and saved under a lock file beside its cache entry
-(:func:`_alone`), so the workers of a sweep, a tuning study or the test suite that
+(:func:`robosquad.compiling.alone`, which the metrics' and environments' kernels
+compile under too), so the workers of a sweep, a tuning study or the test suite that
 start on an empty cache wait for the one compiling a kernel and then load it, instead
 of each compiling it again.
 
@@ -53,11 +54,12 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
-from numba.core import caching, codegen, compiler, compiler_machinery, ir, registry
+from numba.core import caching, codegen, compiler, compiler_machinery, ir
 from numba.core import types as nbt
-from numba.core.compiler_lock import global_compiler_lock
 from numba.core.runtime import rtsys
 from numba.core.typed_passes import AnnotateTypes
+
+from .. import compiling
 
 #: numba's ``types.unliteral`` (untyped): ``Literal[int](1)`` -> ``int64``, others as they are
 _plain: Callable[[Any], Any] = nbt.unliteral
@@ -249,85 +251,25 @@ class _LinkLast(_CompilerBase):  # type: ignore[misc]
 
 
 # --------------------------------------------------------------------------- one compile
-try:
-    import fcntl
-except ImportError:  # not POSIX: every process compiles for itself, as numba does
-    fcntl = None  # type: ignore[assignment]
-
-#: the lock files this process holds, by path, with their descriptors (numba's compiler
-#: lock held): a function whose compile needs itself again (another signature) does not
-#: wait for its own lock
-_held: dict[str, int] = {}
+#: the compile lock (:mod:`robosquad.compiling`, shared with the metrics' and the
+#: environments' kernels)
+_alone = compiling.alone
+fcntl = compiling.fcntl
 
 
-def _forget_held() -> None:
-    """In a child forked while a lock was held (by another thread): its copy of the
-    descriptor would keep the parent's lock held as long as the child lives."""
-    for fd in _held.values():
-        with contextlib.suppress(OSError):
-            os.close(fd)
-    _held.clear()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_held)
-
-
-@contextmanager
-def _alone(dispatcher: Any) -> Iterator[None]:
-    """Holds a lock file beside ``dispatcher``'s cache entry (``NAME.lock`` next to
-    numba's ``NAME.nbi``) while its body runs; no lock without a cache or where the
-    file cannot be made.
-
-    Called with numba's compiler lock held, so one thread of a process takes file
-    locks at a time, and a compile takes its callees' locks inside its own: the
-    callee graph has no cycle, so two processes never wait on each other."""
-    index = getattr(getattr(dispatcher._cache, "_cache_file", None), "_index_path", None)
-    if fcntl is None or index is None:
-        yield
-        return
-    path = str(index)[: -len(".nbi")] + ".lock"
-    if path in _held:
-        yield
-        return
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    except OSError:  # a cache folder this process may read but not write
-        yield
-        return
-    try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        except OSError:  # a file system without locks (some network mounts)
-            locked = False
-        else:
-            locked = True
-            _held[path] = fd
-        try:
-            yield
-        finally:
-            if locked:
-                _held.pop(path, None)
-    finally:
-        os.close(fd)  # closing the file releases its lock
-
-
-class Dispatcher(registry.CPUDispatcher):
+class Dispatcher(compiling.Dispatcher):
     """numba's CPU dispatcher, typing a call from compiled code by its arguments' plain
     types (``int64``, not ``Literal[int](1)``): one compilation per callee and
     signature, not one per constant passed; and compiling a function only after
-    another process that compiles it has saved it to the cache (:func:`_alone`),
-    which numba then loads."""
+    another process that compiles it has saved it to the cache
+    (:class:`robosquad.compiling.Dispatcher`), which numba then loads."""
 
     def get_call_template(self, args: Any, kws: Any) -> Any:
         return super().get_call_template(
             tuple(_plain(a) for a in args), {k: _plain(v) for k, v in kws.items()})
 
     def compile(self, sig: Any) -> Any:
-        # numba's compile looks in memory, then in the cache, then compiles and saves:
-        # all of it under the lock, so a waiting process finds the saved entry
-        with global_compiler_lock, _alone(self):
-            out = super().compile(sig)
+        out = super().compile(sig)
         if _beside:
             _reap()
         return out

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, TypeVar, cast
+from typing import Any, TypeVar
 
-import numba as nb
 import numpy as np
+
+from .. import compiling
 
 F = TypeVar("F", bound=Callable[..., Any])
 Arr = np.ndarray
@@ -28,8 +29,9 @@ Arr = np.ndarray
 
 def jit(fn: F) -> F:
     """``numba.njit(cache=True, nogil=True, error_model="numpy")``: IEEE division (a
-    zero scale gives inf or NaN, as in numpy), compiled once, then loaded from the cache."""
-    return cast(F, nb.njit(cache=True, nogil=True, error_model="numpy")(fn))
+    zero scale gives inf or NaN, as in numpy), compiled once, then loaded from the cache
+    (once between processes that share it: :func:`robosquad.compiling.njit`)."""
+    return compiling.njit(nogil=True, error_model="numpy")(fn)
 
 
 @jit

@@ -25,18 +25,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any, TypeVar, cast
+from typing import Any, TypeVar
 
-import numba as nb
 import numpy as np
+
+from .. import compiling
 
 F = TypeVar("F", bound=Callable[..., Any])
 Arr = np.ndarray  # the compiled kernels' arrays (numba checks their types)
 
 
 def jit(fn: F) -> F:
-    """``numba.njit(cache=True, nogil=True)``: compiled once, then loaded from the cache."""
-    return cast(F, nb.njit(cache=True, nogil=True)(fn))
+    """``numba.njit(cache=True, nogil=True)``: compiled once, then loaded from the cache
+    (once between processes that share it: :func:`robosquad.compiling.njit`)."""
+    return compiling.njit(nogil=True)(fn)
 
 
 @jit
