@@ -244,6 +244,9 @@ def trace(sc: Any, every: float = 10.0) -> None:
                                 info.leader_visible[0] & team.primary_edges,
                                 team.edge_follower, setup.followers)
             worst = max(lags) if lags else 0.0
+            if nav.frames and nav.frames[0]:  # the group's frame: heading, reversed
+                phi, flip = nav.frames[0][0]
+                notes.append(f"frame {math.degrees(phi):.0f}{' reversed' if flip else ''}")
             print(f"| {t:6.1f} | ({x:.2f}, {y:.2f}) | {math.degrees(float(st.theta[0, i])):.0f} "
                   f"| {PACES[b.level]} | {wp} | {len(nav.known[0][0])} | {worst:.2f} "
                   f"| {', '.join(notes)} |", flush=True)
@@ -341,6 +344,7 @@ def main(args: list[str]) -> None:
         for sd in seeds:
             variants.update(drawn(n_drawn, sd, f"{sd}." if len(seeds) > 1 else ""))
         names = names or list(variants)
+    by_seed: dict[str, list[tuple[float, bool]]] = {}
     for name in names or [*VARIANTS, "goal_grid6_explore"]:
         if name == "-":
             continue
@@ -348,11 +352,19 @@ def main(args: list[str]) -> None:
             out.append(row(name, rs.load_scenario(example_path(name)), changes))
         else:
             out.append(row(name, pocket(**variants[name]), changes))
+            if n_drawn and len(seeds) > 1:
+                by_seed.setdefault(name.split(".")[0].removeprefix("drawn "), []).append(out[-1])
+    for sd, rows in by_seed.items():  # strictly within 1.6 x: a printed 1.60 may be 1.604
+        print(f"\nseed {sd}: reached {sum(math.isfinite(r) for r, _ in rows)} of {len(rows)}, "
+              f"within 1.6 x {sum(r <= 1.6 for r, _ in rows)}, "
+              f"formation lost on {sum(x for _, x in rows)}", end="")
     done = [r for r, _ in out if math.isfinite(r)]
     lost = sum(1 for _, x in out if x)
     if done:
+        within = sum(1 for r in done if r <= 1.6)  # strictly: a printed 1.60 may be 1.604
         print(f"\nreached {len(done)} of {len(out)}; ratio mean {np.mean(done):.2f} x, "
-              f"largest {max(done):.2f} x; formation lost on {lost} of {len(out)}")
+              f"largest {max(done):.3f} x; within 1.6 x {within} of {len(out)}; "
+              f"formation lost on {lost} of {len(out)}")
     else:
         print(f"\nreached 0 of {len(out)}; formation lost on {lost} of {len(out)}")
 

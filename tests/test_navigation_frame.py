@@ -14,21 +14,22 @@ import robosquad as rs
 from robosquad.engine import Engine
 from robosquad.examples import example_path
 from robosquad.reference import ReferenceSimulation
-from robosquad.scenario.navigation import FRAME_CURVATURE, goal_setups
+from robosquad.scenario.navigation import FRAME_CURVATURE, FRAME_SWING, GoalSetup, goal_setups
 from tests.helpers import restored_engine
 
 POCKET = example_path("goal_grid9_pocket")
 
 
-def _pocket(steps: int) -> rs.Scenario:
+def _pocket(steps: int, mouth: float = 8.0) -> rs.Scenario:
     """``goal_grid9_pocket`` in the group's frame, its obstacles 7.5 m nearer the start
-    (so that the group turns round in the pocket within 30 s)."""
+    (so that the group turns round in the pocket within 30 s), the pocket's mouth at
+    ``mouth`` - 7.5 m (as shipped 8 m)."""
     import yaml
 
     assert POCKET is not None
     doc = yaml.safe_load(POCKET.read_text())
-    for ob in doc["world"]["obstacles"]:
-        ob["polygon"] = [[x - 7.5, y] for x, y in ob["polygon"]]
+    for k, ob in enumerate(doc["world"]["obstacles"]):
+        ob["polygon"] = [[(max(x, mouth) if k < 2 else x) - 7.5, y] for x, y in ob["polygon"]]
     doc["robots"][0]["path"]["frame"] = "group"
     doc["simulation"]["steps"] = steps
     return rs.load_scenario(doc)
@@ -54,11 +55,46 @@ def test_the_frame_turns_at_most_its_curvature_and_a_turn_round_reverses_it():
     assert not setup.frame_next(0.0, True, 0.0, 0.0, 0.1, first=(1.0, 0.9), at=(0.0, 0.0))[1]
 
 
-def test_engine_and_reference_agree_while_the_group_turns_round_in_its_frame():
-    # the first 30 s: the group meets the pocket's back wall and turns round in it
-    sc = _pocket(300)
+def test_the_leader_goes_on_at_full_speed_while_a_reversed_frame_swings_its_group_round():
+    setup = goal_setups(_pocket(10))[0]
+    n = len(setup.followers)
+    # a reversed frame pointing east, the leader heading north: the frame, which turns
+    # toward the leader's heading turned round (south), is 90 degrees from it
+    assert setup.frame_swinging(0.0, True, math.pi / 2)
+    # within FRAME_SWING of it, or not reversed: not swinging
+    assert not setup.frame_swinging(0.0, True, math.pi + 0.5 * FRAME_SWING)
+    assert not setup.frame_swinging(0.0, False, math.pi / 2)
+    d = setup.slow_distance
+    assert d is not None
+    # a follower more than `distance` from its point: slowed, unless the frame swings
+    lags = [0.0] * (n - 1) + [1.5 * d]
+    assert setup.level_next(0, lags, 0.0, math.inf) == 1
+    assert setup.level_next(0, lags, 0.0, math.inf, swinging=True) == 0
+    # more than twice `distance`, facing its way: it waits, unless the frame swings
+    lags = [0.0] * (n - 1) + [2.5 * d]
+    assert setup.level_next(0, lags, 0.0, math.inf) == 2
+    assert setup.level_next(2, lags, 0.0, 1.0, swinging=True) == 0
+    # a follower that sees none of its leaders is waited for all the same
+    lags = [0.0] * (n - 1) + [math.inf]
+    assert setup.level_next(0, lags, 0.0, math.inf, swinging=True) == 2
+
+
+def test_engine_and_reference_agree_while_the_group_turns_round_in_its_frame(monkeypatch):
+    # the first 50 s: the group meets the back wall of a pocket 2 m deep, turns round in
+    # it and leaves it, its reversed frame swinging the group round the leader (the
+    # leader then at full speed, frame_swinging)
+    sc = _pocket(500, mouth=11.0)
+    swings: list[bool] = []
+    swinging = GoalSetup.frame_swinging
+
+    def counted(self: GoalSetup, *args: float) -> bool:
+        swings.append(swinging(self, *args))
+        return swings[-1]
+
+    monkeypatch.setattr(GoalSetup, "frame_swinging", counted)
     eng = Engine(sc)
     rec = eng.run()
+    assert any(swings)
     frames = eng.model.nav.frames[0][0]
     assert frames[1]  # the frame ends reversed: the leader leads from the other end
     ref = ReferenceSimulation(sc).run()

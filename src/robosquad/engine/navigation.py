@@ -107,8 +107,9 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
                 phi, flip = setup.frame_next(phi, flip, theta, float(state.v[r, i]), team.dt,
                                              first, (x, y))
                 frames[si][r] = (phi, flip)
+            swinging = setup.group_frame and setup.frame_swinging(phi, flip, theta)
             level = setup.pace(b.level, lags, turn, now - waits[si][r], (x, y, phi),
-                               known[si][r])
+                               known[si][r], swinging)
             if level == 2 and b.level != 2:
                 waits[si][r] = now
             if level != b.level:

@@ -234,8 +234,9 @@ class ReferenceSimulation:
                 phi, flip = setup.frame_next(phi, flip, st.theta, st.v, w.dt, first,
                                              (st.x, st.y))
                 nv["frame"] = (phi, flip)
+            swinging = setup.group_frame and setup.frame_swinging(phi, flip, st.theta)
             level = setup.pace(nv["level"], lags, turn, now - nv["wait"], (st.x, st.y, phi),
-                               nv["known"])
+                               nv["known"], swinging)
             if level == 2 and nv["level"] != 2:
                 nv["wait"] = now
             nv["level"] = level

@@ -566,19 +566,28 @@ class GoalSetup:
         lim = FRAME_CURVATURE * abs(speed) * dt
         return math.remainder(phi + max(-lim, min(lim, step)), math.tau), flip
 
+    def frame_swinging(self, phi: float, flip: bool, theta: float) -> bool:
+        """Whether the group's frame (``path.frame: group``), heading ``phi``, is reversed
+        and still more than ``FRAME_SWING`` from the leader's heading ``theta`` turned
+        round (radians): it is swinging the group round its leader, as after the U-turn
+        out of a dead end (docs/model.md, "The group's frame")."""
+        return flip and abs(math.remainder(theta + math.pi - phi, math.tau)) > FRAME_SWING
+
     def pace(self, level: int, lags: Sequence[float], turn: float, waited: float,
-             pose: tuple[float, float, float], known: frozenset[int]) -> int:
+             pose: tuple[float, float, float], known: frozenset[int],
+             swinging: bool = False) -> int:
         """:meth:`level_next`, with whether the followers' slots about the leader's
         ``pose`` (x, y, heading in radians) are blocked by what it knows
-        (:meth:`slots_blocked`, asked only when it can change the answer)."""
+        (:meth:`slots_blocked`, asked only when it can change the answer) and whether
+        a reversed frame is swinging (``swinging``, :meth:`frame_swinging`)."""
         blocked = False
-        if (self.slow_distance is not None and lags and max(lags) > self.slow_resume
-                and all(math.isfinite(lg) for lg in lags)):
+        if (not swinging and self.slow_distance is not None and lags
+                and max(lags) > self.slow_resume and all(math.isfinite(lg) for lg in lags)):
             blocked = self.slots_blocked(pose[0], pose[1], pose[2], known)
-        return self.level_next(level, lags, turn, waited, blocked)
+        return self.level_next(level, lags, turn, waited, blocked, swinging)
 
     def level_next(self, level: int, lags: Sequence[float], turn: float,
-                   waited: float, blocked: bool = False) -> int:
+                   waited: float, blocked: bool = False, swinging: bool = False) -> int:
         """The leader's speed level after a tick (0 full, 1 slowed, 2 waiting), from what
         its followers report (``lags``, :func:`follower_lag`), how far it must still
         turn toward its next waypoint (``turn``, radians, :func:`turn_error`) and how
@@ -599,11 +608,18 @@ class GoalSetup:
         leaders, the leader goes on at full speed: slowing down or waiting cannot bring
         that follower to its slot, only moving on, which takes the slots out of the
         obstacle, can (the followers' lags are then no measure of the group coming
-        apart). A follower that sees none of its leaders is waited for as always."""
+        apart). A follower that sees none of its leaders is waited for as always.
+
+        ``swinging``: the group's reversed frame is swinging the group round the leader
+        (:meth:`frame_swinging`). Then too, while every follower sees one of its leaders,
+        the leader goes on at full speed: the frame turns by the metre the leader
+        travels, so the slots the followers lag behind move round it as the leader
+        moves, and a slowed leader only turns the frame later (and, turning in place,
+        turns itself at half the rate)."""
         if self.slow_distance is None:
             return 0
         worst = max(lags) if lags else 0.0
-        if blocked and all(math.isfinite(lg) for lg in lags):
+        if (blocked or swinging) and all(math.isfinite(lg) for lg in lags):
             return 0
         if level == 2:
             if worst <= self.slow_distance:
@@ -656,6 +672,10 @@ FRAME_CURVATURE = 1.0 / 3.0
 #: a replan whose first waypoint lies more than this (radians) from the frame's heading
 #: turns the leader round in it (the frame keeps its place; the footprint is mirrored)
 FRAME_FLIP = math.radians(90.0)
+#: while a reversed frame is more than this (radians) from the leader's heading turned
+#: round, it is still swinging its group round the leader: the leader goes on at full
+#: speed (every follower seeing a leader), neither slowing down nor waiting
+FRAME_SWING = math.radians(30.0)
 
 
 def frame_flips(start: Sequence[float], first: Sequence[float], phi: float) -> bool:
