@@ -675,7 +675,7 @@ FRAME_FLIP = math.radians(90.0)
 #: while a reversed frame is more than this (radians) from the leader's heading turned
 #: round, it is still swinging its group round the leader: the leader goes on at full
 #: speed (every follower seeing a leader), neither slowing down nor waiting
-FRAME_SWING = math.radians(30.0)
+FRAME_SWING = math.radians(60.0)
 
 
 def frame_flips(start: Sequence[float], first: Sequence[float], phi: float) -> bool:
