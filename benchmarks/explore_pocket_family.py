@@ -29,10 +29,14 @@ named maps have been looked at while designing the exploring rules; drawn maps h
 to 8 once, in docs/model.md), so they check a rule chosen on the nine; seeds 9 to 14 (and
 6 to 8 again) have checked the group's frame (``--set robots.0.path.frame=group``, chosen
 on seeds 0 to 2), and seeds 15 to 17 once, it and a variant (docs/model.md, "The
-group's frame"), so a next rule should be checked on seeds 18 and on. The maps are the
+group's frame"); seeds 18 to 20 (and 21 to 23, a second check) have checked the
+frame's full speed while it swings (chosen on seeds 0 to 2 and 9 to 14), so a next rule
+should be checked on seeds 24 and on. The maps are the
 shipped example's, which follows the teammates in sight (``controller.repair_links:
 group``); ``--set controller.repair_after=null`` gives the runs without.
-The last line counts the maps reached and those on which the formation was lost.
+The last line counts the maps reached, those reached within 1.6 x the known map's time
+(strictly: ratio <= 1.6 from the unrounded times) and those on which the formation was
+lost; with several seeds, a line per seed counts the same.
 
 ``--oracle X`` bounds what an exploring rule can win on the shipped map: the leader first
 goes straight to ``(X, 0)`` and then on to its goal, knowing the whole map from the start
