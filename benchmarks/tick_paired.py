@@ -2,9 +2,11 @@
 trees taking turns block by block (docs/benchmarks.md).
 
     python benchmarks/tick_paired.py BEFORE_SRC AFTER_SRC [--pairs 40] [--robots 10000]
-        [--threads 1] [--obstacles 0] [--steps 2] [--compass 0]
+        [--threads 1] [--obstacles 0] [--steps 2] [--compass 0] [--grid]
 
-The case is ``benchmarks/tick_before_after.py``'s (the bench's lattice, full sensing). Each
+The case is ``benchmarks/tick_before_after.py``'s (the bench's lattice, full sensing); with
+``--grid`` the bench's grid template of the same size instead (``robosquad.bench.grid_team``,
+built in array form: the million-robot tick, ``--robots 1000000 --steps 1``). Each
 tree runs in its own interpreter, built and warmed up once (``*_SRC`` as there); then the
 two run ``--steps`` ticks each in turn, ``--pairs`` times, one waiting while the other
 runs, so that neighbouring blocks see nearly the same load on a shared machine. Printed:
@@ -70,11 +72,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=2)
     ap.add_argument("--compass", type=float, default=0.0,
                     help="the compass' variance, rad^2 (the lattice's: 0, a noise-free compass)")
+    ap.add_argument("--grid", action="store_true",
+                    help="the grid template (robosquad.bench.grid_team) instead of the lattice")
     args = ap.parse_args(argv)
     sys.path.insert(0, args.after)
-    from robosquad.bench import lattice_team
+    from robosquad.bench import grid_team, lattice_team
 
-    data = lattice_team(args.robots, args.obstacles)
+    if args.grid and args.obstacles:
+        ap.error("--grid has no obstacles")
+    data = grid_team(args.robots) if args.grid else lattice_team(args.robots, args.obstacles)
     if args.compass:
         data["sensing"]["compass"] = {"variance": args.compass}
     procs = {}

@@ -1,7 +1,8 @@
 """Whole-tick kernels, composed of the per-robot stages of :mod:`.kernels`.
 
-One sensing stage (:func:`sense_robot`) and one acting stage (:func:`act_robot`)
-serve both ticks:
+The same per-robot sensing (:func:`sense_robot`; on the fused tick the same calls in
+the same order, a block of robots at a time, :func:`sense_stage`) and acting
+(:func:`act_robot`) serve both ticks:
 
 * the split tick: :func:`sense` (``kernels()["sense"]``) -> the laws ->
   :func:`act` (percept arrays in, a force per robot out);
@@ -20,9 +21,10 @@ Why the code is shaped as it is (each measured, see ``docs/benchmarks.md``): the
 per-robot work is compiled without reference counting (``_nrt=False``), because
 numba's atomic reference-count updates on array arguments cost more than the
 arithmetic; arrays reach it once per block (:func:`_fused_block`), not once per
-robot; and the stages are inlined into the block loop, their arrays passed in
+robot; the stages are inlined into the block function, their arrays passed in
 tuples where a call would have more than 30 arguments (CPython then passes them
-as ``*args``, which numba cannot inline).
+as ``*args``, which numba cannot inline); and the block runs each stage as a loop
+over its robots (sense all, the law for all, act for all), blocks of 128 robots.
 """
 
 from __future__ import annotations
@@ -91,7 +93,7 @@ from .rng import (
     units_to_normals,
 )
 
-BLOCK = 64
+BLOCK = 128
 _SCRATCH = 64
 #: a block counter's room: its own 64-byte cache line (and the line's neighbour
 #: prefetched with it), so that no other datum shares it
@@ -136,12 +138,15 @@ def workers(nb_):
 
 
 @njit(inner=True)
-def scratch(n, K):
-    """A block's buffers for n neighbours and their readings (with K polygons):
-    neighbour ids, then reading keys, distances, bearings, inside flags and the
-    robot-frame vectors of deferred readings (see :func:`sense_obstacles`)."""
-    return (np.empty(n, dtype=np.int64), np.empty(n + K, dtype=np.int64), np.empty(n + K),
-            np.empty(n + K), np.empty(n + K, dtype=np.bool_), np.empty((n + K, 2)))
+def scratch(n, K, robots=1):
+    """A block's buffers for n neighbours and room for ``robots`` n + K readings (one
+    robot's at most n + K, with K polygons; :func:`sense_stage` stops a block early
+    where the next robot's might not fit): neighbour ids, then reading keys,
+    distances, bearings, inside flags and the robot-frame vectors of deferred
+    readings (see :func:`sense_obstacles`)."""
+    m = robots * n + K
+    return (np.empty(n, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m),
+            np.empty(m), np.empty(m, dtype=np.bool_), np.empty((m, 2)))
 
 
 @njit(_nrt=False, inner=True)
@@ -597,7 +602,8 @@ def may_touch(r, i, x, y, rp, nbr, n_nbr, touch, reach):
 @njit(_nrt=False, inline="always")
 def sense_robot(r, i, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr, pbuf, rk,
                 rd, rb, rin, rv, cutoff, touch, heads, draws, edges_out, goal_out):
-    """The percepts of robot i of replica r, the one sensing stage of both ticks: its
+    """The percepts of robot i of replica r, the sensing of both ticks (the fused tick
+    makes the same calls in :func:`sense_stage`, a block of robots at a time): its
     follow edges (into ``edges_out``), the path's demand and the path bookkeeping
     after the tick (into ``goal_out``: goal, seg_index, seg_start), and its obstacle
     readings (into the scratch buffers rk, rd, rb, rin, rv; those surely measuring
@@ -670,6 +676,80 @@ def law_outputs(R, N, E):
             np.zeros((R, E, 2)), np.zeros((R, E)), np.zeros((R, E)))
 
 
+@njit(_nrt=False, inline="always")
+def sense_stage(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr, pbuf,
+                rk, rd, rb, rin, rv, touch, heads, edges_out, goal_out, i_nread, i_near, de, cs,
+                rstart):
+    """The fused tick's sensing of robots g0 .. g1 - 1 (:func:`sense_robot`, its cos and
+    sin theta ``cs[0:2, q]`` computed before): robot q = g - g0's obstacle readings
+    into the scratch buffers from ``rstart[q]`` to ``rstart[q + 1]`` (deferred beyond
+    ``cs[2, q]``); ``de`` the block's edge draws (:func:`block_draws`). Returns (g1, 0);
+    (g, n) when robot g needs scratch buffers of n entries, or (g, 0) when its readings
+    might not fit in the room left (robots g0 .. g - 1 sensed, either way)."""
+    (x, y, th, _v, rp, sc, nz, _sw, keys, estart, _eleader, pa, pb, nv, plo, phi, gmeta,
+     gshape, gstart, gflat, frame) = world
+    meta, shape, start, order = grid
+    mode, seg, seg_count, seg_end, seg_idx, seg_start = paths
+    goal, o_seg_idx, o_seg_start = goal_out
+    K = plo.shape[0]
+    n = 0
+    rstart[0] = 0
+    eo = 0
+    for g in range(g0, g1):
+        if g > g0 and n + nbr.shape[0] + K > rk.shape[0]:
+            return g, 0  # the readings' room is full: the block goes on from robot g
+        r = g // N
+        i = g - r * N
+        q = g - g0
+        n_nbr = 0
+        if detect:
+            n_nbr = neighbours(r, i, reach, x, y, meta, shape, start, order, nbr)
+            if n_nbr < 0:  # scratch() sizes the readings for the neighbours and K polygons
+                return g, -n_nbr
+        near = True
+        if detect and touch > 0.0:
+            near = may_touch(r, i, x, y, rp, nbr, n_nbr, touch, reach)
+        cf = cs[0, q]
+        sf = cs[1, q]
+        sense_edges(r, i, tick, cf, sf, want_comm, heads, world, grid, pbuf, (de, eo),
+                    edges_out)
+        eo += estart[i + 1] - estart[i]
+        goal[r, i, 0], goal[r, i, 1], o_seg_idx[r, i], o_seg_start[r, i] = path_demand(
+            r, i, now_t, x, y, cf, sf, mode, seg, seg_count, seg_end, rp, sc, seg_idx,
+            seg_start)
+        nread = sense_obstacles(r, i, tick, x, y, cf, sf, rp, sc, nz, keys, pa, pb, nv, plo,
+                                phi, gmeta, gshape, gstart, gflat, nbr, n_nbr, pbuf, rk[n:],
+                                rd[n:], rb[n:], rin[n:], cs[2, q], rv[n:])
+        i_nread[r, i] = nread
+        i_near[r, i] = near
+        n += nread
+        rstart[q + 1] = n
+    return g1, 0
+
+
+@njit(_nrt=False, inline="always")
+def act_stage(g0, g1, N, tick, world, wheels, i_total, dr, cs, act_out):
+    """The fused tick's acting of robots g0 .. g1 - 1 (:func:`act_robot`) under the
+    forces ``i_total``; ``dr`` the block's draws (:func:`block_draws`), ``cs`` the
+    robots' cos and sin theta (:func:`sense_stage`)."""
+    x, y, th = world[0], world[1], world[2]
+    rp, sc, nz, keys = world[4], world[5], world[6], world[8]
+    for g in range(g0, g1):
+        r = g // N
+        i = g - r * N
+        q = g - g0
+        act_robot(r, i, tick, i_total[r, i, 0], i_total[r, i, 1], cs[0, q], cs[1, q], x, y, th,
+                  rp, sc, nz, keys, wheels, (dr[0, q], dr[1, q], dr[2, q], dr[3, q], dr[5, q]),
+                  act_out)
+
+
+@njit(inline="always")
+def stage_scratch():
+    """A block's buffers for the fused tick's stages: its robots' cos and sin theta and
+    reading reach (3 rows of BLOCK), where each robot's readings start (BLOCK + 1)."""
+    return np.empty((3, BLOCK)), np.empty(BLOCK + 1, dtype=np.int64)
+
+
 # --------------------------------------------------------------------------- fused tick
 # The two functions below are templates: :func:`fused_kernel` compiles them around a
 # law's stage (the global name ``law_stage``), see robosquad.law.Fused.
@@ -703,38 +783,44 @@ def readings6(rk, rd, rb, first, count, deferred):
 def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading, world, grid,
                  paths, wheels, odo, hold, memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin,
                  rv, touch, heads, edges_out, goal_out, act_out, info, i_sees, i_total, i_nread,
-                 i_near, dr, de):
-    """The whole tick of robots g0 .. g1 - 1 (g = r N + i): sense, the law's stage,
-    act.
+                 i_near, dr, de, staged):
+    """The whole tick of robots g0 .. g1 - 1 (g = r N + i) in three loops over the block:
+    sense every robot (:func:`sense_stage`: its readings one after another in the
+    block's scratch buffers), the law's stage of every robot, then act
+    (:func:`act_stage`). Each robot reads only the state at the start of the tick, so
+    the order changes no bit; each loop keeps a smaller working set than one loop
+    doing all three for each robot in turn.
 
     Compiled without reference counting (it allocates nothing): an array handed to a
     function from reference-counted code costs an atomic increment and decrement, so
-    the arrays are handed over once per block, not once per robot. Returns (g, 0)
-    when done, or (g, n) when robot g needs scratch buffers of n entries.
+    the arrays are handed over once per block, not once per robot. Returns (g1, 0)
+    when done; (g, n) when robot g needs scratch buffers of n entries, or (g, 0) when
+    the readings' room was full at robot g (the robots before it done: the caller goes
+    on from robot g).
     """
-    x, y, th = world[0], world[1], world[2]
     rp, sc, nz, keys = world[4], world[5], world[6], world[8]
-    estart = world[9]
     has_leaders = static[3]
     goal = goal_out[0]
-    block_draws(g0, g1, N, tick, want_comm, nz, keys, estart, dr, de)
-    eo = 0
+    d1m, am, inr, vis, beta_c, v_c = edges_out
+    cs, rstart = staged
+    block_draws(g0, g1, N, tick, want_comm, nz, keys, world[9], dr, de)
+    th = world[2]
     for g in range(g0, g1):
         r = g // N
         i = g - r * N
-        need, cf, sf, nread, near = sense_robot(r, i, tick, now_t, reach, detect, want_comm,
-                                                world, grid, paths, nbr, pbuf, rk, rd, rb, rin,
-                                                rv, reading_reach(i, rp, sc), touch, heads,
-                                                (de, eo), edges_out, goal_out)
-        if need:
-            return g, need
-        eo += estart[i + 1] - estart[i]
-        i_nread[r, i] = nread
-        i_near[r, i] = near
+        cs[0, g - g0] = math.cos(th[r, i])  # one sin/cos per robot, for its edges and readings
+        cs[1, g - g0] = math.sin(th[r, i])
+        cs[2, g - g0] = reading_reach(i, rp, sc)
+    g_end, need = sense_stage(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid,
+                              paths, nbr, pbuf, rk, rd, rb, rin, rv, touch, heads, edges_out,
+                              goal_out, i_nread, i_near, de, cs, rstart)
+    for g in range(g0, g_end):
+        r = g // N
+        i = g - r * N
+        q = g - g0
         hd = heads[r, i] if want_heading else 0.0
-        d1m, am, inr, vis, beta_c, v_c = edges_out
         tx, ty, seen = law_stage(r, i, tick, goal[r, i, 0], goal[r, i, 1], hd,
-                                 pack_readings(rk, rd, rb, 0, nread,
+                                 pack_readings(rk, rd, rb, rstart[q], rstart[q + 1] - rstart[q],
                                                (rv, keys, tick, nz[r, NZ_OBST_D],
                                                 nz[r, NZ_OBST_A])),
                                  (d1m, am, inr, vis, beta_c, v_c, odo, hold),
@@ -742,10 +828,8 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
         i_sees[r, i] = seen or not has_leaders[i] or rp[i, ACTIVE] == 0.0
         i_total[r, i, 0] = tx
         i_total[r, i, 1] = ty
-        q = g - g0
-        act_robot(r, i, tick, tx, ty, cf, sf, x, y, th, rp, sc, nz, keys, wheels,
-                  (dr[0, q], dr[1, q], dr[2, q], dr[3, q], dr[5, q]), act_out)
-    return g1, 0
+    act_stage(g0, g_end, N, tick, world, wheels, i_total, dr, cs, act_out)
+    return g_end, need
 
 
 def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx, seg_start,
@@ -797,9 +881,10 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
         blk = claim(taken)
         if blk >= nb_:
             continue  # the blocks are taken: a thread's first worker ran them
-        nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K)
+        nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K, BLOCK)
         pbuf = np.empty(K + 1, dtype=np.int64)
         dr, de = draw_scratch(eb)
+        staged = stage_scratch()
         while blk < nb_:
             g = blk * BLOCK
             end = min(G, (blk + 1) * BLOCK)
@@ -808,10 +893,10 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
                                       want_heading, world, grid, paths, (wl, wr), odo, hold,
                                       memory, memory_out, static, nbr, pbuf, rk, rd, rb, rin, rv,
                                       touch, heads, edges_out, goal_out, act_out, info, i_sees,
-                                      i_total, i_nread, i_near, dr, de)
+                                      i_total, i_nread, i_near, dr, de, staged)
                 if need:
                     # scratch too small (a crowd): grow it, then go on from that robot
-                    nbr, rk, rd, rb, rin, rv = scratch(need, K)
+                    nbr, rk, rd, rb, rin, rv = scratch(need, K, BLOCK)
             blk = claim(taken)
     o_x, o_y = act_out[0], act_out[1]
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
