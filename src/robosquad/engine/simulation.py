@@ -162,10 +162,7 @@ def step(model: Model, state: State, *, threads: int = 1) -> tuple[State, StepIn
 
 
 def _step_fused(model: Model, s: State, parallel: bool) -> tuple[State, StepInfo]:
-    law = model.laws[0]
     # the engine's sense and act stages around the law's own compiled stage, one call
-    offer = fused_offer(law.controller)
-    assert offer is not None  # compile_model fuses only a law that offers its stage
     kernel, args, memory_out = _fused_call(model, s, parallel)
     ((x, y, th, v, om, wl, wr, odo), seg_idx, seg_start, rr, ro, vis, inr, sees,
      (form, goal, avoid, escf, pp, beta, shift), total, nread, c_rr, c_ro,
@@ -173,7 +170,7 @@ def _step_fused(model: Model, s: State, parallel: bool) -> tuple[State, StepInfo
     overlay = dict(formation_force=form, goal_force=goal, avoid_force=avoid, escape_force=escf,
                    predicted_point=pp, beta=beta, prediction_shift=shift)
     return _ticked(s, (x, y, th, v, om, wl, wr, odo), seg_idx, seg_start, (rr, ro),
-                   {law.name: dict(zip(offer.memory, memory_out, strict=True))},
+                   {model.laws[0].name: memory_out},
                    StepInfo(leader_visible=vis, leader_in_range=inr, sees_leader=sees,
                             total_force=total, obstacle_readings=nread,
                             collisions_robot=c_rr, collisions_obstacle=c_ro, contacts=c_now,
@@ -181,8 +178,9 @@ def _step_fused(model: Model, s: State, parallel: bool) -> tuple[State, StepInfo
 
 
 def _fused_call(model: Model, s: State,
-                parallel: bool) -> tuple[Callable[..., Any], tuple[Any, ...], tuple[Any, ...]]:
-    """The fused tick of ``s``: its kernel, its arguments and its memory written."""
+                parallel: bool) -> tuple[Callable[..., Any], tuple[Any, ...], dict[str, Any]]:
+    """The fused tick of ``s``: its kernel, its arguments and the law's memory it writes
+    (by name; the arrays the kernel is given to write into)."""
     a = model.arrays
     law = model.laws[0]
     offer = fused_offer(law.controller)
@@ -190,13 +188,14 @@ def _fused_call(model: Model, s: State,
     m = s.memory[law.name]
     memory = tuple(m[k] for k in offer.memory)
     memory_out = tuple(arr.copy() for arr in memory)
-    return fused_kernel(offer, parallel), (
+    args = (
         s.step, "communication" in law.controller.needs, offer.compass, s.x, s.y, s.theta, s.v,
         s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start,
         holding(model, s.seg_index), memory, memory_out,
         s.contacts_rr, s.contacts_ro, a.robot_params, a.scalars, model.nz, model.sw, s.keys,
         a.has_leaders, a.edge_start, a.edge_leader, a.edge_distance, a.edge_angle_cos_sin,
-        a.edge_weight, *path_arrays(a), *world_arrays(a), frame_turns(model, s)), memory_out
+        a.edge_weight, *path_arrays(a), *world_arrays(a), frame_turns(model, s))
+    return fused_kernel(offer, parallel), args, dict(zip(offer.memory, memory_out, strict=True))
 
 
 def _ticked(s: State, moved: tuple[np.ndarray, ...], seg_index: np.ndarray,
