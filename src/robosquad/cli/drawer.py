@@ -20,7 +20,6 @@ import json
 import os
 import select
 import signal
-import sys
 import tempfile
 import threading
 import time
@@ -29,6 +28,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from ..forking import can_fork, fork_child
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..scenario.model import Scenario
@@ -109,22 +110,10 @@ def _child(sc: Scenario, rfd: int, wfd: int) -> int:
     return 0
 
 
-def _die_with(parent: int) -> None:
-    """The child is killed when the command's process ends, however it ends (Linux's
-    parent-death signal; a command killed before it could end its child)."""
-    import ctypes
-
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
-    if os.getppid() != parent:  # it ended before the signal was asked for
-        os._exit(1)
-
-
 def _can_fork(sc: Scenario) -> bool:
     from . import common
 
-    return (common.ONE_COMMAND and sys.platform.startswith("linux") and hasattr(os, "fork")
-            and threading.active_count() == 1  # nothing else runs that a fork could cut
+    return (common.ONE_COMMAND and can_fork()
             and len(sc.robots) * (sc.simulation.steps + 1) <= MAX_ROBOT_STEPS)
 
 
@@ -227,27 +216,17 @@ def start(sc: Scenario) -> Drawer | None:
         return None
     to_r, to_w = os.pipe()
     from_r, from_w = os.pipe()
-    for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
-        with contextlib.suppress(Exception):
-            stream.flush()
-    parent = os.getpid()
-    try:
-        pid = os.fork()
-    except OSError:
+
+    def draw_here() -> int:  # the child: draws, answers and leaves
+        os.close(to_w)
+        os.close(from_r)
+        return _child(sc, to_r, from_w)
+
+    pid = fork_child(draw_here)
+    if pid is None:
         for fd in (to_r, to_w, from_r, from_w):
             os.close(fd)
         return None
-    if pid == 0:  # the child: never returns into the command
-        code = 1
-        try:
-            _die_with(parent)
-            os.close(to_w)
-            os.close(from_r)
-            code = _child(sc, to_r, from_w)
-        except BaseException:  # noqa: BLE001 - the parent draws instead
-            code = 1
-        finally:
-            os._exit(code)
     os.close(to_r)
     os.close(from_w)
     return Drawer(pid, to_w, from_r)

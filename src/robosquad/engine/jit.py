@@ -47,7 +47,6 @@ import hashlib
 import os
 import signal
 import sys
-import threading
 import types
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -60,6 +59,7 @@ from numba.core.runtime import rtsys
 from numba.core.typed_passes import AnnotateTypes
 
 from .. import compiling
+from ..forking import can_fork, fork_child
 
 #: numba's ``types.unliteral`` (untyped): ``Literal[int](1)`` -> ``int64``, others as they are
 _plain: Callable[[Any], Any] = nbt.unliteral
@@ -397,17 +397,6 @@ def _core_free() -> bool:
     return cores >= 2 and load <= cores - 1
 
 
-def _die_with(parent: int) -> None:
-    """The child is killed when the process that forked it ends, however it ends
-    (Linux's parent-death signal)."""
-    import ctypes
-
-    with contextlib.suppress(Exception):
-        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
-    if os.getppid() != parent:  # it ended before the signal was asked for
-        os._exit(1)
-
-
 def compile_beside(dispatcher: Any, args: tuple[Any, ...]) -> bool:
     """Compiles ``dispatcher`` for the types of ``args`` in a forked child while this
     process goes on; returns whether a child was started.
@@ -427,32 +416,21 @@ def compile_beside(dispatcher: Any, args: tuple[Any, ...]) -> bool:
     it still compiles, and is reaped as soon as it has ended."""
     _reap()
     choice = os.environ.get(BESIDE_VAR, "")
-    if (choice == "0" or _beside or fcntl is None or not sys.platform.startswith("linux")
-            or not hasattr(os, "fork") or cached(dispatcher) or threading.active_count() != 1
+    if (choice == "0" or _beside or fcntl is None or not can_fork() or cached(dispatcher)
             or _threads_launched() or (choice != "1" and not _core_free())):
         return False
     sig = tuple(dispatcher.typeof_pyval(a) for a in args)
     if sig in dispatcher.overloads:
         return False
-    for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
-        with contextlib.suppress(Exception):
-            stream.flush()
-    parent = os.getpid()
-    try:
-        pid = os.fork()
-    except OSError:
+
+    def compile_here() -> int:  # the child: compiles under the lock, saves and leaves
+        _beside.clear()
+        dispatcher.compile(sig)
+        return 0
+
+    pid = fork_child(compile_here)
+    if pid is None:
         return False
-    if pid == 0:  # the child: compiles, saves and leaves, never returning to the caller
-        code = 1
-        try:
-            _beside.clear()
-            _die_with(parent)
-            dispatcher.compile(sig)
-            code = 0
-        except BaseException:  # noqa: BLE001 - the parent compiles instead
-            code = 1
-        finally:
-            os._exit(code)
     if not _beside_registered:
         atexit.register(_end_beside)
         _beside_registered.append(True)
