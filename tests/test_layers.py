@@ -8,15 +8,19 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "robosquad"
 
-BASE = {"scenario", "fileio", "examples"}
+#: below every layer: the standard library and numba only (docs/architecture.md)
+BOTTOM = {"fileio", "compiling", "forking"}
+BASE = {"scenario", "examples"} | BOTTOM
 FRONT = {"cli", "sweep", "experiments", "viewer", "export", "compare", "design", "tune",
          "envs", "study"}
 #: package (first name under robosquad) -> packages it may import from
 ALLOWED = {
     "scenario": {"fileio", "examples"},
     "fileio": set(),
+    "compiling": set(),
+    "forking": set(),
     "examples": set(),
-    "metrics": set(),
+    "metrics": {"compiling"},
     # the tick contract (robosquad.law) sits below both; the engine imports no law
     "law": set(),
     "engine": BASE | {"law"},

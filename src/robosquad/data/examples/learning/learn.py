@@ -24,7 +24,9 @@ the training episodes against time) and the held-out evaluation go to ``--out``
 from __future__ import annotations
 
 import argparse
+import io
 import json
+import os
 import time
 from pathlib import Path
 
@@ -34,7 +36,6 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
 from robosquad.envs import FormationSB3VecEnv, Task
-from robosquad.fileio import atomic_write_text, atomic_write_with
 
 HERE = Path(__file__).resolve().parent
 TASKS = {"column3": HERE / "column3_eight_noise.yaml", "grid6": HERE / "grid6_eight_noise.yaml"}
@@ -202,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     stem = args.out / (args.task + (f"_{args.tag}" if args.tag else ""))
     # an hour of training is not lost to a write cut short: the report and the curve
     # are moved into place whole
-    atomic_write_text(stem.with_suffix(".json"), json.dumps(report, indent=1))
+    write_whole(stem.with_suffix(".json"), json.dumps(report, indent=1).encode("utf-8"))
     if curves:
         plot(report, stem.with_name(stem.name + "_curves.png"))
     for name, res in report["methods"].items():
@@ -233,7 +234,17 @@ def plot(report: dict, path: Path) -> None:
     ax.set_title(f"{report['task']} on the \"8\" with noise")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    atomic_write_with(path, lambda tmp: fig.savefig(tmp, format="png", dpi=100))
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    write_whole(path, buf.getvalue())
+
+
+def write_whole(path: Path, data: bytes) -> None:
+    """``data`` written under a temporary name and moved onto ``path``: a run cut short
+    while it writes leaves the earlier file, not half of one."""
+    tmp = path.with_name(path.name + f".tmp-{os.getpid()}")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)
 
 
 if __name__ == "__main__":

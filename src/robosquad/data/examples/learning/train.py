@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from pathlib import Path
 
@@ -32,7 +33,6 @@ import optuna
 
 import robosquad as rs
 from robosquad.envs import FEATURES, FormationVectorEnv, features, imitation, save_policy
-from robosquad.fileio import atomic_write_text
 
 HERE = Path(__file__).resolve().parent
 TASK = HERE / "grid6_eight_noise.yaml"
@@ -189,7 +189,9 @@ def main(argv: list[str] | None = None) -> int:
                "train_seconds": round(trained_s, 1), "history": history,
                "held_out_seeds": held, "comparison": result}
     path = args.out.with_suffix(".json")
-    atomic_write_text(path, json.dumps(summary, indent=2) + "\n")
+    tmp = path.with_name(path.name + f".tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
     print(f"wrote {args.out} and {path} (training {trained_s:.0f} s)")
     return 0
 
