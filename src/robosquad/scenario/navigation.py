@@ -551,7 +551,8 @@ class GoalSetup:
 
     def frame_next(self, phi: float, flip: bool, theta: float, speed: float, dt: float,
                    first: Sequence[float] | None = None,
-                   at: Sequence[float] = (0.0, 0.0)) -> tuple[float, bool]:
+                   at: Sequence[float] = (0.0, 0.0),
+                   toward: Sequence[float] | None = None) -> tuple[float, bool]:
         """The group's formation frame after a tick (``path.frame: group``; docs/model.md,
         "The group's frame"): its heading ``phi`` (radians, world frame) turns toward
         the leader's heading ``theta`` (or its opposite, ``flip``) by at most
@@ -561,7 +562,10 @@ class GoalSetup:
         turns round and the frame keeps its place."""
         if first is not None:
             flip = frame_flips(at, first, phi)
-        target = theta + math.pi if flip else theta
+        aim = theta
+        if flip and toward is not None and math.dist(at[:2], toward[:2]) > FRAME_AIM:
+            aim = math.atan2(float(toward[1]) - float(at[1]), float(toward[0]) - float(at[0]))
+        target = aim + math.pi if flip else aim
         step = math.remainder(target - phi, math.tau)
         lim = FRAME_CURVATURE * abs(speed) * dt
         return math.remainder(phi + max(-lim, min(lim, step)), math.tau), flip
@@ -676,6 +680,9 @@ FRAME_FLIP = math.radians(90.0)
 #: round, it is still swinging its group round the leader: the leader goes on at full
 #: speed (every follower seeing a leader), neither slowing down nor waiting
 FRAME_SWING = math.radians(60.0)
+#: a reversed frame turns toward the bearing of the leader's next waypoint while that
+#: lies more than this far away (m), instead of toward the leader's heading
+FRAME_AIM = 0.3
 
 
 def frame_flips(start: Sequence[float], first: Sequence[float], phi: float) -> bool:
