@@ -14,7 +14,13 @@ import robosquad as rs
 from robosquad.engine import Engine
 from robosquad.examples import example_path
 from robosquad.reference import ReferenceSimulation
-from robosquad.scenario.navigation import FRAME_CURVATURE, FRAME_SWING, GoalSetup, goal_setups
+from robosquad.scenario.navigation import (
+    FRAME_AIM,
+    FRAME_CURVATURE,
+    FRAME_SWING,
+    GoalSetup,
+    goal_setups,
+)
 from tests.helpers import restored_engine
 
 POCKET = example_path("goal_grid9_pocket")
@@ -53,6 +59,26 @@ def test_the_frame_turns_at_most_its_curvature_and_a_turn_round_reverses_it():
     assert flip and phi == 0.0
     # a replan ahead of the frame keeps it pointing along the leader's heading
     assert not setup.frame_next(0.0, True, 0.0, 0.0, 0.1, first=(1.0, 0.9), at=(0.0, 0.0))[1]
+
+
+def test_a_reversed_frame_turns_toward_the_leaders_way_not_its_heading():
+    setup = goal_setups(_pocket(10))[0]
+    lim = FRAME_CURVATURE * 0.03  # 0.3 m/s for a tick of 0.1 s
+    # reversed, pointing west (the group ahead of a leader heading east), the leader's
+    # next waypoint 1 m north of it: the frame turns toward that way turned round
+    # (south, -90 degrees), the short way from west, so its heading grows past 180
+    # degrees by the limit (wrapped to -180 + lim)
+    phi, flip = setup.frame_next(math.pi, True, 0.0, 0.3, 0.1, at=(0.0, 0.0),
+                                 toward=(0.0, 1.0))
+    assert flip and phi == pytest.approx(-math.pi + lim, abs=1e-12)
+    # the same waypoint nearer than FRAME_AIM: toward the leader's heading turned round
+    # (west, where the frame already points): it stays
+    near = (0.0, 0.5 * FRAME_AIM)
+    assert setup.frame_next(math.pi, True, 0.0, 0.3, 0.1, at=(0.0, 0.0),
+                            toward=near) == (math.pi, True)
+    # a frame not reversed follows the leader's heading whatever its way
+    assert setup.frame_next(0.0, False, 0.0, 0.3, 0.1, at=(0.0, 0.0),
+                            toward=(0.0, 1.0)) == (0.0, False)
 
 
 def test_the_leader_goes_on_at_full_speed_while_a_reversed_frame_swings_its_group_round():

@@ -559,7 +559,11 @@ class GoalSetup:
         ``FRAME_CURVATURE`` times the distance the leader moved (``|speed| dt``). A
         replan (``first``: its first waypoint, the leader at ``at``) sets ``flip`` to
         whether that waypoint lies more than ``FRAME_FLIP`` from ``phi``: the leader
-        turns round and the frame keeps its place."""
+        turns round and the frame keeps its place. A reversed frame turns toward the
+        bearing from the leader to ``toward`` (its next waypoint) turned round instead,
+        while that lies more than ``FRAME_AIM`` away: its group, ahead of the leader, is
+        then placed along the leader's way, not along its heading, which swings as it
+        meets its own group (the collisions at the passage, docs/model.md)."""
         if first is not None:
             flip = frame_flips(at, first, phi)
         aim = theta
