@@ -387,14 +387,17 @@ def _threads_launched() -> bool:
 
 def _core_free() -> bool:
     """Whether a core of this process's is idle: two at least, and the load average
-    over the last minute at most one less (a child on a busy machine takes its CPU
-    from the run itself, and the compile is no shorter)."""
+    over the last minute half a core below their count (a child on a busy machine takes
+    its CPU from the run itself, and the compile is no shorter). The run counts in that
+    average itself, up to 1 as it imports and loads, and so does whatever ended in the
+    last minute (the install before a first run): with the bar at one core less, the
+    child was not forked on an idle 2-core machine (load 1.08-1.14 there)."""
     try:
         cores = len(os.sched_getaffinity(0))
         load = os.getloadavg()[0]
     except (AttributeError, OSError):
         return False
-    return cores >= 2 and load <= cores - 1
+    return cores >= 2 and load < cores - 0.5
 
 
 def compile_beside(dispatcher: Any, args: tuple[Any, ...]) -> bool:
