@@ -252,18 +252,26 @@ print(json.dumps({"import_s": t1 - t0, "load_s": t2 - t1, "engine_s": t3 - t2,
 
 
 def _child(n: int, threads: int = 1, cache_dir: str | None = None) -> dict:
-    """Run a few ticks in a fresh interpreter (its own JIT state and peak memory)."""
+    """Run a few ticks in a fresh interpreter (its own JIT state and peak memory).
+    ``tree_cpu_s``: the CPU seconds of that process and of every process it waited for,
+    the child a first run forks to compile the tick among them (``engine.jit``), which
+    the process's own clock does not count."""
     import json
+    import resource
     import subprocess
 
     env = dict(os.environ)
     if cache_dir is not None:
         env["NUMBA_CACHE_DIR"] = cache_dir
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     p = subprocess.run(
         [sys.executable, "-c", _CHILD, str(n), str(threads)],
         capture_output=True, text=True, env=env, check=True,
     )
-    return json.loads(p.stdout.strip().splitlines()[-1])
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    out["tree_cpu_s"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return out
 
 
 def million_row(out: dict, threads: int, n: int = 1_000_000) -> dict:
@@ -337,7 +345,8 @@ def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 
 
 def cold_start() -> dict:
     """First tick in a fresh interpreter with an empty JIT cache (compiles everything),
-    then again with the cache it left (loads from disk)."""
+    then again with the cache it left (loads from disk). The CPU figures are of the
+    process tree (:func:`_child`, ``tree_cpu_s``), the compile child included."""
     import tempfile
 
     with tempfile.TemporaryDirectory() as d:
@@ -345,7 +354,8 @@ def cold_start() -> dict:
         warm = _child(10, 1, d)
     return {"cold_start_s": cold["total_s"], "warm_start_s": warm["total_s"],
             "cold_first_tick_s": cold["first_tick_s"], "warm_first_tick_s": warm["first_tick_s"],
-            "cold_start_cpu_s": cold["total_cpu_s"], "warm_start_cpu_s": warm["total_cpu_s"]}
+            # the CPU of the whole process tree: a first run may compile in a child
+            "cold_start_cpu_s": cold["tree_cpu_s"], "warm_start_cpu_s": warm["tree_cpu_s"]}
 
 
 def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
