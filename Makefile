@@ -10,6 +10,9 @@ LOCK := requirements/test.lock
 # [build-system]): pinned too, or a new setuptools could break a fresh clone
 BUILD_LOCK := requirements/build.lock
 PIP_LOCKED := -c $(LOCK) --build-constraint $(BUILD_LOCK)
+# after each install, every package it needs must be at the lock's version
+# (requirements/check_pinned.py): -c pins only what the lock lists, so a dependency the
+# lock misses would otherwise come at whatever release is newest
 CORE_STAMP := $(VENV)/.installed-core
 TEST_STAMP := $(VENV)/.installed-test
 
@@ -23,13 +26,15 @@ $(PY):
 # pip byte-compiles what it installs but not an editable source tree; compiling it here
 # spares every later run that work where Python is told not to write bytecode
 # (PYTHONDONTWRITEBYTECODE), about 0.2 s of a warm `robosquad run`
-$(CORE_STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK) | $(PY)
+$(CORE_STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK) requirements/check_pinned.py | $(PY)
 	$(PY) -m pip install --quiet $(PIP_LOCKED) -e .
+	$(PY) requirements/check_pinned.py $(LOCK)
 	$(PY) -m compileall -q src > /dev/null
 	touch $@
 
-$(TEST_STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK) | $(PY)
+$(TEST_STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK) requirements/check_pinned.py | $(PY)
 	$(PY) -m pip install --quiet $(PIP_LOCKED) -e '.[test]'
+	$(PY) requirements/check_pinned.py $(LOCK) test
 	$(PY) -m compileall -q src > /dev/null
 	touch $@ $(CORE_STAMP)
 
