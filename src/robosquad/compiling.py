@@ -51,6 +51,14 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_held)
 
 
+def cache_index(dispatcher: Any) -> str | None:
+    """The path of numba's index file (``NAME.nbi``) of ``dispatcher``'s cache, or None
+    for a function without a cache."""
+    index = getattr(getattr(getattr(dispatcher, "_cache", None), "_cache_file", None),
+                    "_index_path", None)
+    return None if index is None else str(index)
+
+
 @contextmanager
 def alone(dispatcher: Any) -> Iterator[None]:
     """Holds a lock file beside ``dispatcher``'s cache entry (``NAME.lock`` next to
@@ -60,11 +68,11 @@ def alone(dispatcher: Any) -> Iterator[None]:
     Called with numba's compiler lock held, so one thread of a process takes file
     locks at a time, and a compile takes its callees' locks inside its own: the
     callee graph has no cycle, so two processes never wait on each other."""
-    index = getattr(getattr(dispatcher._cache, "_cache_file", None), "_index_path", None)
+    index = cache_index(dispatcher)
     if fcntl is None or index is None:
         yield
         return
-    path = str(index)[: -len(".nbi")] + ".lock"
+    path = index[: -len(".nbi")] + ".lock"
     if path in _held:
         yield
         return

@@ -352,8 +352,7 @@ BESIDE_VAR = "ROBOSQUAD_COMPILE_BESIDE"
 def cached(dispatcher: Any) -> bool:
     """Whether ``dispatcher`` has an entry in the cache (numba's index file exists:
     something of it may be loaded; which signature is not told), or no cache."""
-    index = getattr(getattr(getattr(dispatcher, "_cache", None), "_cache_file", None),
-                    "_index_path", None)
+    index = compiling.cache_index(dispatcher)
     return index is None or os.path.exists(index)
 
 
@@ -377,6 +376,11 @@ def _end_beside() -> None:
         with contextlib.suppress(OSError):
             os.waitpid(pid, 0)
     _beside.clear()
+
+
+atexit.register(_end_beside)
+if hasattr(os, "register_at_fork"):  # a forked process is not the parent of those children
+    os.register_at_fork(after_in_child=_beside.clear)
 
 
 def _threads_launched() -> bool:
@@ -427,18 +431,11 @@ def compile_beside(dispatcher: Any, args: tuple[Any, ...]) -> bool:
         return False
 
     def compile_here() -> int:  # the child: compiles under the lock, saves and leaves
-        _beside.clear()
         dispatcher.compile(sig)
         return 0
 
     pid = fork_child(compile_here)
     if pid is None:
         return False
-    if not _beside_registered:
-        atexit.register(_end_beside)
-        _beside_registered.append(True)
     _beside.append(pid)
     return True
-
-
-_beside_registered: list[bool] = []
