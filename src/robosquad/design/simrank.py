@@ -37,6 +37,19 @@ SIM_STUDY: dict[str, Any] = {
         "inverted v of 10": {"template": "inverted-v", "count": 10, "spacing": 1.0},
         "grid 5 x 2": {"template": "grid", "rows": 5, "cols": 2, "spacing": 1.0},
     },
+    # the fourth round (docs/design.md), written before any of its runs: candidates in
+    # this order, the first three whose truth's ceiling against the check seeds is at
+    # least ``admit`` are the test set
+    "fourth_round": {
+        "v of 10": {"template": "v", "count": 10, "spacing": 1.0},
+        "inverted j of 10": {"template": "inverted-j", "count": 10, "spacing": 1.0},
+        "closed line of 11": {"template": "closed-line", "count": 11, "spacing": 1.0},
+        "grid 6 x 2": {"template": "grid", "rows": 6, "cols": 2, "spacing": 1.0},
+        "branched v of 12": {"template": "branched-v", "count": 12, "spacing": 1.0},
+        "inverted v of 12": {"template": "inverted-v", "count": 12, "spacing": 1.0},
+    },
+    "check_seeds": list(range(916, 932)),
+    "admit": 0.85,
 }
 
 
