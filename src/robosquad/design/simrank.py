@@ -79,6 +79,7 @@ def sim_study(formations: Mapping[str, Mapping[str, Any]] | None = None, *,
               sizes: Sequence[int] = (1, 2, 4, 8),
               lobe: Mapping[str, Any] | None = None,
               path: str = SIM_STUDY["path"],
+              check_seeds: Sequence[int] | None = None,
               progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Score the simulation ranking on each formation (default: :data:`SIM_STUDY`'s
     three blind ones): the ranking study's candidates (:func:`.validate.ranking_candidates`)
@@ -89,7 +90,12 @@ def sim_study(formations: Mapping[str, Mapping[str, Any]] | None = None, *,
     the surrogate cut to its first ``steps`` ticks (``"lobe k"``). Also the graphs that
     lose the formation in some truth seed, the better half's lost runs, the truth's
     ceiling (:func:`.validate.seed_reliability` at half its seeds) and the CPU seconds of
-    the surrogate's runs (``sim_cpu_s``, all of ``sim_seeds``)."""
+    the surrogate's runs (``sim_cpu_s``, all of ``sim_seeds``). With ``check_seeds``
+    (disjoint from both, as many as ``truth_seeds``), the truth's own ceiling from a
+    second run of its process: ``check``, :func:`.validate.rank_scores` of their mean
+    against the truth (``top_half``: over the truth's better half, the fourth round's
+    admissibility), and ``check_splits``, :func:`.validate.seed_reliability` over the
+    truth's and the check's seeds together at ``len(truth_seeds)``."""
     import time
 
     from .predict import COEFFICIENTS, predicted_error
@@ -105,8 +111,10 @@ def sim_study(formations: Mapping[str, Mapping[str, Any]] | None = None, *,
 
     forms = dict(formations) if formations is not None else dict(SIM_STUDY["blind"])
     truth_seeds, sim_seeds = list(truth_seeds), list(sim_seeds)
-    if set(truth_seeds) & set(sim_seeds):
-        raise ValueError("the truth's and the surrogate's seeds must be disjoint")
+    checks = [] if check_seeds is None else list(check_seeds)
+    if (set(truth_seeds) & set(sim_seeds) or set(checks) & set(truth_seeds)
+            or set(checks) & set(sim_seeds)):
+        raise ValueError("the truth's, the check's and the surrogate's seeds must be disjoint")
     noise = RANKING["noise"]
     out: dict[str, Any] = {}
     for name, spec in forms.items():
@@ -135,7 +143,15 @@ def sim_study(formations: Mapping[str, Mapping[str, Any]] | None = None, *,
         half = np.argsort(truth, kind="stable")[: (len(graphs) + 1) // 2]
         ceiling = seed_reliability(T, sizes=(len(truth_seeds) // 2,)) \
             if len(truth_seeds) >= 4 else {}
+        extra: dict[str, Any] = {}
+        if checks:
+            C = np.array([s["per_seed"] for s in simulate_candidates(
+                form, graphs, path=lp, noise=noise, seeds=checks, progress=progress)])
+            extra["check"] = rank_scores(C.mean(axis=1), truth)
+            extra["check_splits"] = seed_reliability(
+                np.hstack([T, C]), sizes=(len(truth_seeds),)).get(len(truth_seeds))
         out[name] = {
+            **extra,
             "scores": {m: rank_scores(p, truth) for m, p in preds.items()},
             "lost_graphs": int(lost.any(axis=1).sum()),
             "lost_runs_better_half": int(lost[half].sum()),
@@ -143,3 +159,28 @@ def sim_study(formations: Mapping[str, Mapping[str, Any]] | None = None, *,
             "sim_cpu_s": float(cpu),
         }
     return out
+
+
+def fourth_round(progress: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """The fourth round (docs/design.md), as written before its runs: the candidates of
+    ``SIM_STUDY["fourth_round"]`` one at a time in their order, each through
+    :func:`sim_study` with the check seeds; a formation is admitted when its ``check``
+    over the better half is at least ``SIM_STUDY["admit"]``, and the round stops after
+    the third admitted. Returns each run formation's result with ``admitted``, the
+    test set (``admitted``) and the verdict (``adopt``: the surrogate ``"sim 8"`` at 0.8
+    or more over the better half on all three; False with fewer than three)."""
+    cfg = SIM_STUDY
+    runs: dict[str, Any] = {}
+    test: list[str] = []
+    for name, spec in cfg["fourth_round"].items():
+        if len(test) == 3:
+            break
+        r = sim_study({name: spec}, check_seeds=cfg["check_seeds"], sizes=(8,),
+                      progress=progress)[name]
+        r["admitted"] = bool(r["check"]["top_half"] >= cfg["admit"])
+        if r["admitted"]:
+            test.append(name)
+        runs[name] = r
+    adopt = len(test) == 3 and all(runs[f]["scores"]["sim 8"]["top_half"] >= 0.8
+                                   for f in test)
+    return {"formations": runs, "admitted": test, "adopt": bool(adopt)}
