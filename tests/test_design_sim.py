@@ -72,3 +72,41 @@ def test_a_bad_sim_option_is_named():
 def test_sim_study_refuses_shared_seeds():
     with pytest.raises(ValueError, match="disjoint"):
         sim_study({}, truth_seeds=[1, 2], sim_seeds=[2, 3])
+
+
+def test_sim_study_refuses_check_seeds_shared_with_the_truth_or_the_surrogate():
+    with pytest.raises(ValueError, match="disjoint"):
+        sim_study({}, truth_seeds=[1, 2], sim_seeds=[5], check_seeds=[2, 3])
+    with pytest.raises(ValueError, match="disjoint"):
+        sim_study({}, truth_seeds=[1, 2], sim_seeds=[5], check_seeds=[5, 6])
+
+
+def _template_specs(obj):
+    """Every formation spec (a mapping with a ``template``) anywhere inside ``obj``."""
+    if isinstance(obj, dict):
+        if "template" in obj:
+            yield tuple(sorted(obj.items()))
+        for v in obj.values():
+            yield from _template_specs(v)
+    elif isinstance(obj, list | tuple):
+        for v in obj:
+            yield from _template_specs(v)
+
+
+def test_the_fourth_round_names_formations_no_earlier_study_used():
+    # docs/design.md's pre-registration: none of its candidates was used before on any
+    # path; the earlier studies' formations are all in these tables
+    from robosquad.design.simrank import SIM_STUDY
+    from robosquad.design.turn import TURN_STUDY
+    from robosquad.design.validate import CALIBRATION, LAG_FIT, LOOP_STUDY, RANKING, TURN_FIT
+
+    earlier = {s for table in (CALIBRATION, TURN_FIT, RANKING, LOOP_STUDY, LAG_FIT,
+                               TURN_STUDY, {k: v for k, v in SIM_STUDY.items()
+                                            if k != "fourth_round"})
+               for s in _template_specs(table)}
+    assert len(earlier) > 30
+    fourth = list(_template_specs(SIM_STUDY["fourth_round"]))
+    assert len(fourth) == len(set(fourth)) == 6
+    assert not set(fourth) & earlier
+    assert not set(SIM_STUDY["check_seeds"]) & (set(SIM_STUDY["truth_seeds"])
+                                                | set(SIM_STUDY["sim_seeds"]))
