@@ -6,6 +6,7 @@ leader turns round; engine and reference agree, a checkpoint and a batch keep it
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,8 +19,10 @@ from robosquad.scenario.navigation import (
     FRAME_AIM,
     FRAME_CURVATURE,
     FRAME_SWING,
+    WAIT_TURN,
     GoalSetup,
     goal_setups,
+    turn_error,
 )
 from tests.helpers import restored_engine
 
@@ -81,6 +84,40 @@ def test_a_reversed_frame_turns_toward_the_leaders_way_not_its_heading():
                             toward=(0.0, 1.0)) == (0.0, False)
 
 
+def test_a_reversed_frame_aimed_at_the_way_turns_by_the_distance_the_leader_is_asked():
+    setup = goal_setups(_pocket(10))[0]
+    # reversed, pointing west (the group ahead of a leader heading east), the leader's
+    # next waypoint ahead of it to the north-east, 39 degrees off its heading (it faces
+    # it: within WAIT_TURN), the leader held up to 0.05 m/s while its rows ask 0.3 m/s:
+    # the frame turns by the 0.03 m asked in a tick of 0.1 s, not by the 0.005 m made
+    way = (1.0, 0.8)
+    turn = turn_error(0.0, 0.0, 0.0, way)
+    assert turn <= WAIT_TURN
+    phi, flip = setup.frame_next(math.pi, True, 0.0, 0.05, 0.1, at=(0.0, 0.0),
+                                 toward=way, asked=0.3, turn=turn)
+    assert flip and phi == pytest.approx(-math.pi + FRAME_CURVATURE * 0.03, abs=1e-12)
+    # moving faster than asked: by the distance made
+    phi, _ = setup.frame_next(math.pi, True, 0.0, 0.4, 0.1, at=(0.0, 0.0), toward=way,
+                              asked=0.3, turn=turn)
+    assert phi == pytest.approx(-math.pi + FRAME_CURVATURE * 0.04, abs=1e-12)
+    # a leader still turning toward its way (more than WAIT_TURN off it), a frame not
+    # reversed, or a waypoint nearer than FRAME_AIM: by the distance made
+    for args in ((math.pi, True, 0.0, 0.05, 0.1, (0.0, 0.0), way, 0.3, 1.5 * WAIT_TURN),
+                 (0.0, False, 0.5, 0.05, 0.1, (0.0, 0.0), way, 0.3, turn),
+                 (math.pi, True, 0.0, 0.05, 0.1, (0.0, 0.0), (0.5 * FRAME_AIM, 0.0), 0.3,
+                  0.0)):
+        phi0, flip0, theta, v, dt, at, toward, asked, tn = args
+        moved = setup.frame_next(phi0, flip0, theta, v, dt, at=at, toward=toward)
+        assert setup.frame_next(phi0, flip0, theta, v, dt, at=at, toward=toward,
+                                asked=asked, turn=tn) == moved
+    # the speed asked: the goal's 0.3 m/s at full speed, slowed by slow_down.factor,
+    # 0 while it waits (the first waypoint lies before the approach to the goal)
+    p = setup.route((0.0, 0.0), 0, setup.known0)
+    assert [setup.asked_speed(p, 0, lv) for lv in range(3)] == pytest.approx(
+        [0.3, 0.3 * setup.slow_factor, 0.0], abs=1e-15)
+    assert setup.slow_factor < 1.0
+
+
 def test_the_leader_goes_on_at_full_speed_while_a_reversed_frame_swings_its_group_round():
     setup = goal_setups(_pocket(10))[0]
     n = len(setup.followers)
@@ -108,19 +145,27 @@ def test_the_leader_goes_on_at_full_speed_while_a_reversed_frame_swings_its_grou
 def test_engine_and_reference_agree_while_the_group_turns_round_in_its_frame(monkeypatch):
     # the first 50 s: the group meets the back wall of a pocket 2 m deep, turns round in
     # it and leaves it, its reversed frame swinging the group round the leader (the
-    # leader then at full speed, frame_swinging)
+    # leader then at full speed, frame_swinging), and at times turning by the distance
+    # the leader is asked rather than the distance it makes (frame_next's `asked`)
     sc = _pocket(500, mouth=11.0)
     swings: list[bool] = []
-    swinging = GoalSetup.frame_swinging
+    asked: list[bool] = []
+    swinging, turned = GoalSetup.frame_swinging, GoalSetup.frame_next
 
     def counted(self: GoalSetup, *args: float) -> bool:
         swings.append(swinging(self, *args))
         return swings[-1]
 
+    def frame_next(self: GoalSetup, *args: Any) -> tuple[float, bool]:
+        out = turned(self, *args)
+        asked.append(out != turned(self, *args[:8], 0.0, *args[9:]))
+        return out
+
     monkeypatch.setattr(GoalSetup, "frame_swinging", counted)
+    monkeypatch.setattr(GoalSetup, "frame_next", frame_next)
     eng = Engine(sc)
     rec = eng.run()
-    assert any(swings)
+    assert any(swings) and any(asked)
     frames = eng.model.nav.frames[0][0]
     assert frames[1]  # the frame ends reversed: the leader leads from the other end
     ref = ReferenceSimulation(sc).run()

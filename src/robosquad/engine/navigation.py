@@ -105,7 +105,8 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
             turn = turn_error(x, y, theta, b.plan.points[off])
             if setup.group_frame:
                 phi, flip = setup.frame_next(phi, flip, theta, float(state.v[r, i]), team.dt,
-                                             first, (x, y), b.plan.points[off])
+                                             first, (x, y), b.plan.points[off],
+                                             setup.asked_speed(b.plan, off, b.level), turn)
                 frames[si][r] = (phi, flip)
             swinging = setup.group_frame and setup.frame_swinging(phi, flip, theta)
             level = setup.pace(b.level, lags, turn, now - waits[si][r], (x, y, phi),

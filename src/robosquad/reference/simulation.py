@@ -232,7 +232,9 @@ class ReferenceSimulation:
             turn = turn_error(st.x, st.y, st.theta, p.points[st.seg_index])
             if setup.group_frame:
                 phi, flip = setup.frame_next(phi, flip, st.theta, st.v, w.dt, first,
-                                             (st.x, st.y), p.points[st.seg_index])
+                                             (st.x, st.y), p.points[st.seg_index],
+                                             setup.asked_speed(p, st.seg_index, nv["level"]),
+                                             turn)
                 nv["frame"] = (phi, flip)
             swinging = setup.group_frame and setup.frame_swinging(phi, flip, st.theta)
             level = setup.pace(nv["level"], lags, turn, now - nv["wait"], (st.x, st.y, phi),

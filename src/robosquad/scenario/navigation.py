@@ -501,10 +501,9 @@ class GoalSetup:
         """The plan as position-speed rows ``(x, y, speed)`` and a final park row, at
         ``level`` 0 (the goal speeds), 1 (slowed: ``slow_factor`` of them) or 2 (waiting:
         ``WAIT_FACTOR`` of them)."""
-        f = (1.0, self.slow_factor, WAIT_FACTOR)[int(level)]
         out = np.zeros((len(p.points) + 1, 3))
-        for k, (pt, g) in enumerate(zip(p.points, p.goal_of, strict=True)):
-            out[k] = (pt[0], pt[1], self.speeds[g] * f * p.factor(k))
+        for k, pt in enumerate(p.points):
+            out[k] = (pt[0], pt[1], self.asked_speed(p, k, level))
         last = self.goals[-1]
         out[-1] = (last[0] + PARK_OFFSET, last[1], 0.0)
         return out
@@ -552,7 +551,8 @@ class GoalSetup:
     def frame_next(self, phi: float, flip: bool, theta: float, speed: float, dt: float,
                    first: Sequence[float] | None = None,
                    at: Sequence[float] = (0.0, 0.0),
-                   toward: Sequence[float] | None = None) -> tuple[float, bool]:
+                   toward: Sequence[float] | None = None, asked: float = 0.0,
+                   turn: float = math.pi) -> tuple[float, bool]:
         """The group's formation frame after a tick (``path.frame: group``; docs/model.md,
         "The group's frame"): its heading ``phi`` (radians, world frame) turns toward
         the leader's heading ``theta`` (or its opposite, ``flip``) by at most
@@ -563,16 +563,32 @@ class GoalSetup:
         bearing from the leader to ``toward`` (its next waypoint) turned round instead,
         while that lies more than ``FRAME_AIM`` away: its group, ahead of the leader, is
         then placed along the leader's way, not along its heading, which swings as it
-        meets its own group (the collisions at the passage, docs/model.md)."""
+        meets its own group (the collisions at the passage, docs/model.md). While it
+        turns so and the leader faces that waypoint (``turn``, the leader's
+        :func:`turn_error` to it, at most ``WAIT_TURN``), the frame turns by at least the
+        distance the leader's rows ask of it (``asked``, m/s, :meth:`asked_speed`), not
+        only by the distance it manages: a leader leading from the rear is held up by
+        its own followers ahead of it, in its way until the frame turns them out of it
+        (docs/model.md, "The group's frame", the frame by the distance asked)."""
         if first is not None:
             flip = frame_flips(at, first, phi)
         aim = theta
-        if flip and toward is not None and math.dist(at[:2], toward[:2]) > FRAME_AIM:
+        aimed = flip and toward is not None and math.dist(at[:2], toward[:2]) > FRAME_AIM
+        if aimed:
+            assert toward is not None
             aim = math.atan2(float(toward[1]) - float(at[1]), float(toward[0]) - float(at[0]))
         target = aim + math.pi if flip else aim
         step = math.remainder(target - phi, math.tau)
+        if aimed and turn <= WAIT_TURN:  # held up by its own group, ahead of it
+            speed = max(abs(speed), asked)
         lim = FRAME_CURVATURE * abs(speed) * dt
         return math.remainder(phi + max(-lim, min(lim, step)), math.tau), flip
+
+    def asked_speed(self, p: Plan, off: int, level: int) -> float:
+        """The speed the leader's rows ask of it at waypoint ``off`` of plan ``p`` at
+        pace ``level`` (:meth:`rows`), m/s."""
+        f = (1.0, self.slow_factor, WAIT_FACTOR)[int(level)]
+        return self.speeds[p.goal_of[off]] * f * p.factor(off)
 
     def frame_swinging(self, phi: float, flip: bool, theta: float) -> bool:
         """Whether the group's frame (``path.frame: group``), heading ``phi``, is reversed
