@@ -234,6 +234,7 @@ from robosquad.bench import grid_team
 from robosquad.engine import Engine
 from robosquad.scenario import load_scenario
 n, threads = int(sys.argv[1]), int(sys.argv[2])
+steady = int(sys.argv[3]) if len(sys.argv) > 3 else 0
 t1, c1 = time.perf_counter(), clock()
 sc = load_scenario(grid_team(n))
 t2, c2 = time.perf_counter(), clock()
@@ -241,18 +242,29 @@ eng = Engine(sc, threads=threads)
 t3, c3 = time.perf_counter(), clock()
 eng.step()
 t4, c4 = time.perf_counter(), clock()
+u4 = resource.getrusage(resource.RUSAGE_SELF)
 eng.step()
 t5, c5 = time.perf_counter(), clock()
+u5 = resource.getrusage(resource.RUSAGE_SELF)
+best = best_cpu = float("inf")
+for _ in range(steady):  # later ticks: their memory is what the ticks before freed
+    t6, c6 = time.perf_counter(), clock()
+    eng.step()
+    best, best_cpu = min(best, time.perf_counter() - t6), min(best_cpu, clock() - c6)
 print(json.dumps({"import_s": t1 - t0, "load_s": t2 - t1, "engine_s": t3 - t2,
                   "first_tick_s": t4 - t3, "tick_s": t5 - t4, "total_s": t5 - t0,
                   "total_cpu_s": c5 - c0, "first_tick_cpu_s": c4 - c3,
                   "load_cpu_s": c2 - c1, "engine_cpu_s": c3 - c2, "tick_cpu_s": c5 - c4,
+                  "tick_sys_s": u5.ru_stime - u4.ru_stime,
+                  "tick_faults": u5.ru_minflt - u4.ru_minflt,
+                  "steady_tick_s": best, "steady_tick_cpu_s": best_cpu,
                   "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}))
 """
 
 
-def _child(n: int, threads: int = 1, cache_dir: str | None = None) -> dict:
-    """Run a few ticks in a fresh interpreter (its own JIT state and peak memory).
+def _child(n: int, threads: int = 1, cache_dir: str | None = None, steady: int = 0) -> dict:
+    """Run a few ticks in a fresh interpreter (its own JIT state and peak memory): two,
+    then ``steady`` more, the best of which is ``steady_tick_s`` (``inf`` without them).
     ``tree_cpu_s``: the CPU seconds of that process and of every process it waited for,
     the child a first run forks to compile the tick among them (``engine.jit``), which
     the process's own clock does not count."""
@@ -265,7 +277,7 @@ def _child(n: int, threads: int = 1, cache_dir: str | None = None) -> dict:
         env["NUMBA_CACHE_DIR"] = cache_dir
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     p = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(n), str(threads)],
+        [sys.executable, "-c", _CHILD, str(n), str(threads), str(steady)],
         capture_output=True, text=True, env=env, check=True,
     )
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -276,24 +288,36 @@ def _child(n: int, threads: int = 1, cache_dir: str | None = None) -> dict:
 
 def million_row(out: dict, threads: int, n: int = 1_000_000) -> dict:
     """The million-robot build in a fresh process: the grid template (:func:`grid_team`)
-    loaded and validated, the engine built (and its kernels loaded), one tick; the
-    times of each stage and the peak memory of the process."""
-    c = _child(n, threads)
+    loaded and validated, the engine built (and its kernels loaded), then ticks; the
+    times of each stage and the peak memory of the process.
+
+    ``tick_s`` is the best of two ticks after the first two: the second tick is
+    reported apart (``second_tick_s``, its system time and page faults), because its
+    output arrays are the first to come from memory the process has never touched
+    (those of the first tick are still the state it reads): on this VM about 45,000
+    page faults and 0.4-0.8 s of system CPU at N = 1,000,000, which later ticks do not
+    pay (they reuse what the ticks before them freed; docs/benchmarks.md)."""
+    c = _child(n, threads, steady=2)
     build = c["load_s"] + c["engine_s"]
     row = {
         "robots": n, "replicas": 1, "obstacles": 0, "threads": threads, "steps": 1,
-        "robot_steps_per_s": n / c["tick_s"], "tick_s": c["tick_s"],
+        "robot_steps_per_s": n / c["steady_tick_s"], "tick_s": c["steady_tick_s"],
         "peak_rss_bytes": c["peak_rss_bytes"], "law": "neighbor-following",
         "case": "grid template build", "load_s": c["load_s"], "engine_s": c["engine_s"],
         "first_tick_s": c["first_tick_s"], "build_s": build,
         "load_cpu_s": c["load_cpu_s"], "engine_cpu_s": c["engine_cpu_s"],
-        "build_cpu_s": c["load_cpu_s"] + c["engine_cpu_s"], "tick_cpu_s": c["tick_cpu_s"],
+        "build_cpu_s": c["load_cpu_s"] + c["engine_cpu_s"],
+        "tick_cpu_s": c["steady_tick_cpu_s"], "second_tick_s": c["tick_s"],
+        "second_tick_cpu_s": c["tick_cpu_s"], "second_tick_sys_s": c["tick_sys_s"],
+        "second_tick_faults": c["tick_faults"],
     }
     out["engine"].append(row)
-    _print_row("engine", n, 1, 0, n / c["tick_s"], threads, c["tick_s"])
+    _print_row("engine", n, 1, 0, n / c["steady_tick_s"], threads, c["steady_tick_s"])
     print(f"  grid template: load + validate {c['load_s']:.1f} s, engine {c['engine_s']:.1f} s "
           f"(build {build:.1f} s, {row['build_cpu_s']:.1f} s of CPU), first tick "
-          f"{c['first_tick_s']:.2f} s, one tick {c['tick_cpu_s']:.2f} s of CPU; peak memory "
+          f"{c['first_tick_s']:.2f} s, second {c['tick_s']:.2f} s ({c['tick_cpu_s']:.2f} s of "
+          f"CPU, {c['tick_sys_s']:.2f} s of it system time, {c['tick_faults']} page faults), "
+          f"one tick after them {c['steady_tick_cpu_s']:.2f} s of CPU; peak memory "
           f"{c['peak_rss_bytes'] / 2**30:.2f} GiB",
           flush=True)
     return row
