@@ -676,6 +676,47 @@ def law_outputs(R, N, E):
             np.zeros((R, E, 2)), np.zeros((R, E)), np.zeros((R, E)))
 
 
+@njit(inline="always")
+def fused_outputs(R, N, E):
+    """:func:`sense_outputs` and :func:`law_outputs` as the fused tick allocates them:
+    not filled (NaN radio, zero overlay), each block fills its robots' rows
+    (:func:`fill_block`) on the thread that computes it, instead of the whole arrays on
+    one thread before the parallel loop."""
+    return (((np.empty((R, E)), np.empty((R, E)), np.empty((R, E), dtype=np.bool_),
+              np.empty((R, E), dtype=np.bool_), np.empty((R, E)), np.empty((R, E))),
+             (np.empty((R, N, 2)), np.empty((R, N), dtype=np.int64), np.empty((R, N)))),
+            (np.empty((R, N, 2)), np.empty((R, N, 2)), np.empty((R, N, 2)),
+             np.empty((R, N, 2)), np.empty((R, E, 2)), np.empty((R, E)), np.empty((R, E))))
+
+
+@njit(_nrt=False, inline="always")
+def fill_block(g0, g1, N, estart, edges_out, info):
+    """The fills of :func:`sense_outputs` (the radio's heading and speed NaN) and
+    :func:`law_outputs` (zero) for robots g0 .. g1 - 1 and their follow edges: every
+    edge belongs to one robot (``estart``), so the blocks together fill every row."""
+    beta_c, v_c = edges_out[4], edges_out[5]
+    i_form, i_goal, i_avoid, i_esc, i_pp, i_beta, i_shift = info
+    g = g0
+    while g < g1:
+        r = g // N
+        ia = g - r * N
+        ib = min(N, ia + g1 - g)
+        for i in range(ia, ib):
+            for c in range(2):
+                i_form[r, i, c] = 0.0
+                i_goal[r, i, c] = 0.0
+                i_avoid[r, i, c] = 0.0
+                i_esc[r, i, c] = 0.0
+        for e in range(estart[ia], estart[ib]):
+            beta_c[r, e] = np.nan
+            v_c[r, e] = np.nan
+            i_pp[r, e, 0] = 0.0
+            i_pp[r, e, 1] = 0.0
+            i_beta[r, e] = 0.0
+            i_shift[r, e] = 0.0
+        g += ib - ia
+
+
 @njit(_nrt=False, inline="always")
 def sense_stage(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr, pbuf,
                 rk, rd, rb, rin, rv, touch, heads, edges_out, goal_out, i_nread, i_near, de, cs,
@@ -803,6 +844,7 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
     goal = goal_out[0]
     d1m, am, inr, vis, beta_c, v_c = edges_out
     cs, rstart = staged
+    fill_block(g0, g1, N, world[9], edges_out, info)
     block_draws(g0, g1, N, tick, want_comm, nz, keys, world[9], dr, de)
     th = world[2]
     for g in range(g0, g1):
@@ -844,9 +886,8 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     G = R * N
     now_t = tick * sc[DT]
     meta, shape, start, order = build_grid(x, y, sc[PAIR_RADIUS])
-    edges_out, goal_out = sense_outputs(R, N, E)
+    (edges_out, goal_out), info = fused_outputs(R, N, E)
     act_out = act_outputs(R, N)
-    info = law_outputs(R, N, E)
     i_sees = np.empty((R, N), dtype=np.bool_)
     i_total = np.empty((R, N, 2))
     i_nread = np.empty((R, N), dtype=np.int64)
