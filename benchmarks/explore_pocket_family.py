@@ -34,7 +34,11 @@ frame's full speed while it swings (chosen on seeds 0 to 2 and 9 to 14), and see
 to 26 the reversed frame aimed along the way, so a next rule should be checked on seeds
 27 and on. The maps are the
 shipped example's, which follows the teammates in sight (``controller.repair_links:
-group``); ``--set controller.repair_after=null`` gives the runs without.
+group``); ``--set controller.repair_after=null`` gives the runs without. Since
+``path.frame: auto`` became the default, the exploring runs place the slots in the
+group's frame (the known-map runs, ``known: all``, in each leader's); ``--set
+robots.0.path.frame=leader`` gives the runs of the tables measured before it (docs/model.md,
+"The group's frame").
 The last line counts the maps reached, those reached within 1.6 x the known map's time
 (strictly: ratio <= 1.6 from the unrounded times) and those on which the formation was
 lost; with several seeds, a line per seed counts the same.

@@ -36,14 +36,16 @@ def _setup():
 
 def _pocket_north():
     """The pocket map with the pocket 0.4 m north (benchmarks/explore_pocket_family.py,
-    "pocket y+0.4"): there the leader waits for its followers in the pocket (on the
-    shipped map it no longer does)."""
+    "pocket y+0.4"), each follower in its own leader's frame (``frame: leader``; the
+    default for an exploring leader is the group's): there the leader waits for its
+    followers in the pocket (on the shipped map it no longer does)."""
     import yaml
 
     assert POCKET is not None
     doc = yaml.safe_load(POCKET.read_text())
     for ob in doc["world"]["obstacles"][:3]:
         ob["polygon"] = [[x, y + 0.4] for x, y in ob["polygon"]]
+    doc["robots"][0]["path"]["frame"] = "leader"
     return rs.load_scenario(doc)
 
 
@@ -124,25 +126,29 @@ def test_a_follower_reports_an_obstacle_the_leader_does_not_see():
     assert eng.model.nav.known[0][0] == frozenset({0})
 
 
-def _reached(sc):
-    rec = Engine(sc).run()
+def _reached(sc, engine=False):
+    eng = Engine(sc)
+    rec = eng.run()
     goal = np.array(sc.robots[0].path.segments[-1].to)
     d = np.hypot(*(rec.pose[:, 0, 0, :2] - goal).T)
     hit = np.flatnonzero(d < sc.controller.goal.tolerance)
     assert hit.size, "the leader never reached its goal"
-    return rec, hit[0] * sc.simulation.dt
+    return (rec, hit[0] * sc.simulation.dt) + ((eng,) if engine else ())
 
 
 def test_the_grid_of_nine_backs_out_of_the_pocket_and_reaches_the_goal():
     """``goal_grid9_pocket``, nothing known, the default 1 m sight: the goal is reached
-    within the 1.6 x the known-map time that issue 21 asks for (1.50 x measured), with
-    no collision and no formation loss, and every robot ends at rest in its slot (slot
-    error <= 0.05 m)."""
+    within the 1.6 x the known-map time that issue 21 asks for (1.53 x measured, in the
+    group's frame, the default of an exploring leader; the known map in the leader's),
+    with no collision and no formation loss, and every robot ends at rest in its slot
+    (slot error <= 0.05 m) in the frame the group ends in: reversed, since the group
+    turned round in the pocket in it."""
     sc = rs.load_scenario(POCKET)
-    rec, t_explore = _reached(sc)
+    rec, t_explore, eng = _reached(sc, engine=True)
     _, t_known = _reached(rs.with_overrides(sc, {"robots.0.path.known": "all"}))
     assert t_explore <= 1.6 * t_known
-    _no_one_left(sc, rec)
+    assert eng.model.nav.frames[0][0][1]  # it ends reversed
+    _no_one_left(sc, rec, reversed_frame=True)
 
 
 def test_slots_in_a_known_obstacle_are_blocked_and_the_leader_goes_on():
@@ -177,14 +183,21 @@ def test_slots_in_a_known_obstacle_are_blocked_and_the_leader_goes_on():
     assert s.pace(0, [math.inf], 0.0, math.inf, pose, wall) == 2
 
 
-def _no_one_left(sc, rec):
+def _no_one_left(sc, rec, reversed_frame=False):
+    """No collision, no formation loss, every robot at rest in its slot at the end and
+    none far from its leader. ``reversed_frame``: the group's frame (``path.frame``)
+    ends reversed, its leader leading from the formation's other end, so its slots
+    about the direction of motion are the shape turned round (the slots negated about
+    their centroid, docs/model.md, "`frame: auto`")."""
     from robosquad.metrics import formation_lost
 
     assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0
     followers = np.array([bool(r.follow) for r in sc.robots])
     assert formation_lost(rec.sees_leader[:, 0], followers, sc.simulation.dt,
                           sc.metrics.lost_after) is None
-    assert instantaneous_errors(rec.pose[:, 0], formation_slots(sc))[-1].mean() <= 0.05
+    slots = np.asarray(formation_slots(sc))
+    shape = -slots if reversed_frame else slots
+    assert instantaneous_errors(rec.pose[:, 0], shape)[-1].mean() <= 0.05
     # nobody left behind: every robot within the formation's own size of its leader
     d = np.hypot(*(rec.pose[-1, 0, :, :2] - rec.pose[-1, 0, 0, :2]).T)
     assert d.max() <= 1.6 * math.sqrt(2) + 0.05
@@ -205,8 +218,8 @@ def test_with_a_narrow_passage_the_grid_backs_out_and_passes_without_losing_anyo
     obstacles[3]["polygon"] = [[20, -10], [20.4, -10], [20.4, 4.7], [20, 4.7]]
     obstacles[4]["polygon"] = [[20, 7.3], [20.4, 7.3], [20.4, 10], [20, 10]]
     sc = rs.load_scenario(doc)
-    rec, _ = _reached(sc)
-    _no_one_left(sc, rec)
+    rec, _, eng = _reached(sc, engine=True)
+    _no_one_left(sc, rec, reversed_frame=eng.model.nav.frames[0][0][1])
 
 
 @pytest.mark.slow

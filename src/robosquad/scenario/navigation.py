@@ -772,8 +772,12 @@ def frame_roots(sc: Scenario) -> np.ndarray | None:
 
     # the table's paths, not its robots: a robot object per row of a million-robot
     # table costs more than the rest of the engine's build
-    roots = [k for k, p in sc.robot_table().paths().items() if isinstance(p, GoalPath)
-             and p.frame == "group"]
+    paths = sc.robot_table().paths()
+    if not any(isinstance(p, GoalPath) and p.frame != "leader" for p in paths.values()):
+        return None
+    perfect = radio_perfect(sc)
+    roots = [k for k, p in paths.items() if isinstance(p, GoalPath)
+             and group_frame(p, len(sc.world.obstacles), perfect)]
     if not roots:
         return None
     group = np.asarray(group_leaders(sc), dtype=np.int64)
@@ -781,6 +785,32 @@ def frame_roots(sc: Scenario) -> np.ndarray | None:
     on = np.isin(group, np.array(roots, dtype=np.int64))
     out[on] = group[on]
     return out
+
+
+def radio_perfect(sc: Scenario) -> bool:
+    """The scenario's radio is the perfect one (:func:`.events.radio_used` false) and
+    on: ``communication.enabled``, and no event switches it (the frame ``frame: auto``
+    turns to, :func:`group_frame`)."""
+    from .events import radio_used
+
+    return (sc.communication.enabled and not radio_used(sc)
+            and not any(ev.communication is not None and ev.communication.on is not None
+                        for ev in sc.events))
+
+
+def group_frame(p: Any, n_obstacles: int, perfect: bool) -> bool:
+    """Whether the followers of goal path ``p``'s leader place their slots in its group's
+    frame (docs/model.md, "The group's frame"): ``frame: group``; or ``frame: auto``
+    (the default) for an exploring leader, one that does not know every one of the
+    scenario's ``n_obstacles`` obstacles from the start (``known`` other than ``all``),
+    over the perfect radio, on (``perfect``, :func:`radio_perfect`). ``frame: leader``,
+    and ``auto`` on a known map or over another radio: each follower places its slot in
+    its own leader's heading."""
+    if p.frame != "auto":
+        return bool(p.frame == "group")
+    if not perfect or p.known == "all":
+        return False
+    return p.known == "none" or not set(range(n_obstacles)) <= set(p.known)
 
 
 def _goal_setups(sc: Scenario) -> list[GoalSetup]:
@@ -797,6 +827,7 @@ def _goal_setups(sc: Scenario) -> list[GoalSetup]:
     radius = np.array([sc.physics_of(r).diameter / 2 for r in sc.robots])
     if any(isinstance(r.path, GoalPath) for r in sc.robots):
         _check_simple(polys[:n_file])
+    radio, perfect = radio_used(sc), radio_perfect(sc)
     out = []
     for k, r in enumerate(sc.robots):
         p = r.path
@@ -812,7 +843,7 @@ def _goal_setups(sc: Scenario) -> list[GoalSetup]:
                 raise PlanningError(f"robots[{k}].path.known", f"obstacle {bad[0]} does not "
                                     f"exist (world.obstacles has {n_file})")
             known = frozenset(p.known) | walls
-        if p.frame == "group" and radio_used(sc):
+        if p.frame == "group" and radio:
             raise PlanningError(f"robots[{k}].path.frame", "'group' needs the perfect radio "
                                 "(communication: no range, occlusion, latency, loss or "
                                 "fallback, and no event changing them)")
@@ -839,7 +870,7 @@ def _goal_setups(sc: Scenario) -> list[GoalSetup]:
             offset=float(offset),
             slot_offsets=tuple((float(slots[j, 0] - slots[k, 0]), float(slots[j, 1] - slots[k, 1]))
                                for j in np.flatnonzero(group == k) if j != k),
-            group_frame=p.frame == "group",
+            group_frame=group_frame(p, n_file, perfect),
             slot_radii=tuple(float(radius[j]) for j in np.flatnonzero(group == k) if j != k),
         )
         if p.narrow and p.clearance is None and setup.followers:

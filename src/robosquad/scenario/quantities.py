@@ -168,12 +168,14 @@ class GoalPath(_Model):
         True, description="when no way fits the formation, pass the narrow part as a column "
         "(formation events: to a column before it, back after it; docs/model.md, "
         "'Narrowing')")
-    frame: Literal["leader", "group"] = Field(
-        "leader", description="the frame the group's followers place their slots in: each "
+    frame: Literal["auto", "leader", "group"] = Field(
+        "auto", description="the frame the group's followers place their slots in: each "
         "its own leader's heading (leader), or the formation frame of the group leader "
         "(group), relayed by radio, which turns at most 1 rad per 3 m the leader travels "
         "and keeps its place while the leader turns round to a replanned way that starts "
-        "behind it (docs/model.md, 'The group's frame'; needs the perfect radio)")
+        "behind it (needs the perfect radio); auto = group for an exploring leader (known "
+        "not every obstacle) with the perfect radio, else leader (docs/model.md, 'The "
+        "group's frame')")
 
 
 def _goal_shorthand(v: Any) -> Any:

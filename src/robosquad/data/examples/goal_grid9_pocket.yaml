@@ -6,9 +6,14 @@
 # (each follower reports what it sees to its leader), the leader replans on what it
 # has learnt, turns round and leads the group out, waiting for its followers when they
 # fall far behind (but not for slots that its turn put in a wall it knows), and finds
-# the passage (docs/model.md, "Exploring"). Knowing the map it arrives at 123.1 s;
-# exploring, at 184.8 s (1.50 x), with no collision and no formation loss, every robot
-# in its slot at the goal.
+# the passage (docs/model.md, "Exploring"). Exploring, the followers place their slots
+# in the group's frame (path.frame: auto, the default, docs/model.md, "The group's
+# frame"), which keeps its place while the leader turns round in the pocket, so the
+# leader then leads from the formation's far end. Knowing the map it arrives at
+# 123.1 s; exploring, at 188.0 s (1.53 x; 184.8 s, 1.50 x, with --set
+# robots.0.path.frame=leader), with no collision and no formation loss, every robot in
+# its slot at the goal in the frame the group keeps (reversed: eq. 5.1's error, along
+# the direction of motion, reads the shape turned round, 1.72 m).
 schema_version: 1
 name: goal_grid9_pocket
 description: Grid of 9 explores an unknown map, backs out of a dead-end pocket and finds a passage (goal path)
