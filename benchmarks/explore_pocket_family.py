@@ -30,9 +30,10 @@ to 8 once, in docs/model.md), so they check a rule chosen on the nine; seeds 9 t
 6 to 8 again) have checked the group's frame (``--set robots.0.path.frame=group``, chosen
 on seeds 0 to 2), and seeds 15 to 17 once, it and a variant (docs/model.md, "The
 group's frame"); seeds 18 to 20 (and 21 to 23, a second check) have checked the
-frame's full speed while it swings (chosen on seeds 0 to 2 and 9 to 14), and seeds 24
-to 26 the reversed frame aimed along the way, so a next rule should be checked on seeds
-27 and on. The maps are the
+frame's full speed while it swings (chosen on seeds 0 to 2 and 9 to 14), seeds 24
+to 26 the reversed frame aimed along the way, and seeds 27 to 29 the frame turned by
+the distance the leader is asked to travel (with ``frame: auto``, the default), so a
+next rule should be checked on seeds 30 and on. The maps are the
 shipped example's, which follows the teammates in sight (``controller.repair_links:
 group``); ``--set controller.repair_after=null`` gives the runs without. Since
 ``path.frame: auto`` became the default, the exploring runs place the slots in the
