@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +40,11 @@ class Model:
     fused: bool = False
     #: goal leaders' plans and what each replica's leader knows (engine.goals)
     nav: Navigation | None = None
+    #: what the ticks work out once per model (engine.simulation: the law's offer, which
+    #: robots may hold): not a field of the model's own, so ``dataclasses.replace`` (every
+    #: change of a model, an event's included) starts a new model without it
+    per_model: dict[str, Any] = field(default_factory=dict, init=False, repr=False,
+                                      compare=False)
 
     @property
     def replicas(self) -> int:

@@ -135,14 +135,18 @@ def holding(model: Model, seg_index: np.ndarray) -> np.ndarray:
     the start of the tick: every robot of a replica sees the same (the leader tells its
     group by local communication, like the slow-down report)."""
     a = model.arrays
-    gl = np.asarray(model.team.group_leader, dtype=np.int64)
-    seg, count, mode = a.path_segments, a.path_segment_count, a.path_mode
+    seg, count = a.path_segments, a.path_segment_count
     R = seg_index.shape[0]
-    if gl.size == 0 or seg.shape[1] == 0:
+    got = model.per_model.get("holding")
+    if got is None:  # the group leaders and which are paced by position: once per model
+        gl = np.asarray(model.team.group_leader, dtype=np.int64)
+        got = model.per_model["holding"] = (
+            gl, gl.size > 0 and seg.shape[1] > 0 and bool(
+                (a.path_mode[gl] == PATH_POSITION_SPEED).any()))
+    gl, some = got
+    if not some:  # no group leader paced by position (or no paths): nobody holds
         return np.zeros((R, gl.size), dtype=np.bool_)
-    by_position = mode[gl] == PATH_POSITION_SPEED
-    if not by_position.any():  # no group leader paced by position: nobody holds
-        return np.zeros((R, gl.size), dtype=np.bool_)
+    by_position = a.path_mode[gl] == PATH_POSITION_SPEED
     k = seg_index[:, gl]
     on = by_position[None, :] & (k < count[gl][None, :])
     speed = seg[gl[None, :], np.minimum(k, seg.shape[1] - 1), 2]
@@ -183,7 +187,9 @@ def _fused_call(model: Model, s: State,
     (by name; the arrays the kernel is given to write into)."""
     a = model.arrays
     law = model.laws[0]
-    offer = fused_offer(law.controller)
+    offer = model.per_model.get("offer")
+    if offer is None:  # once per model: a law's offer is built anew at each call
+        offer = model.per_model["offer"] = fused_offer(law.controller)
     assert offer is not None  # compile_model fuses only a law that offers its stage
     m = s.memory[law.name]
     memory = tuple(m[k] for k in offer.memory)
