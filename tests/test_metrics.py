@@ -587,3 +587,51 @@ def test_model_doc_frame_rule_example(capsys):
     assert window == before and off > 20 * window
     off, before, window = got["slalom"]
     assert window == off and before != off
+
+
+def test_a_group_in_its_own_frame_is_measured_in_it_and_along_its_motion_apart():
+    """A group walking with its shape turned round (its frame reversed, as after a
+    turn-round in the group's frame): in the frame it steers by (the heading at its
+    leader's column of ``frame``) every robot is in its slot; along the motion each robot
+    reads the slot opposite its own about the centroid, twice its slot's distance from
+    it, which ``along_motion`` reports, as the mapping without ``frame`` does."""
+    heading = 0.3
+    pose = rigid(heading=heading)
+    c, s = math.cos(heading), math.sin(heading)
+    centre = pose[:, :, :2].mean(axis=1)
+    pose[:, :, :2] = centre[:, None, :] - SLOTS @ np.array([[c, -s], [s, c]]).T
+    steps, n = pose.shape[:2]
+    frame = np.full((steps, n), np.nan)
+    frame[:, 0] = heading + math.pi  # the shape faces against the motion
+    frame[:, 2] = 5.0  # not a group leader's column: not read
+    turned = float(np.mean(2 * np.hypot(*SLOTS.T)))
+    m = _metrics(pose, SLOTS, frame=frame)
+    json.dumps(m, allow_nan=False)
+    assert m["average_formation_error"] == pytest.approx(0.0, abs=1e-12)
+    assert m["groups"][0]["average_formation_error"] == pytest.approx(0.0, abs=1e-12)
+    assert m["settling_time"] == 0.0
+    along = m["along_motion"]
+    assert along["average_formation_error"] == pytest.approx(turned, rel=1e-12)
+    assert along["max_formation_error"] == pytest.approx(2 * np.hypot(*SLOTS.T).max(), rel=1e-12)
+    plain = _metrics(pose, SLOTS)
+    assert "along_motion" not in plain and plain["settling_time"] is None
+    assert along == {k: plain[k] for k in along}
+    # no heading at the leader's column: the mapping without frame, to the bit
+    frame[:, 0] = np.nan
+    assert _metrics(pose, SLOTS, frame=frame) == plain
+    # the functions: the team's E_it in the frame, and a group's by its leader's column
+    frame[:, 0] = heading + math.pi
+    assert np.abs(instantaneous_errors(pose, SLOTS, frame=frame[:, 0])).max() < 1e-12
+    labels = np.zeros(n, dtype=np.intp)
+    assert np.abs(group_errors(pose, SLOTS, labels, frame=frame)).max() < 1e-12
+    assert np.abs(group_errors(pose, SLOTS, labels) - 2 * np.hypot(*SLOTS.T)).max() < 1e-12
+    # with robots out of the formation (events): the frame of those in, turned alike
+    mask = np.ones((steps, n), dtype=bool)
+    mask[20:, 3] = False
+    mm = _metrics(pose, SLOTS, frame=frame, in_formation=mask)
+    assert mm["average_formation_error"] == pytest.approx(0.0, abs=1e-12)
+    masked = _metrics(pose, SLOTS, in_formation=mask)
+    assert masked["average_formation_error"] > 1.0  # turned round along the motion
+    assert mm["along_motion"] == {k: masked[k] for k in mm["along_motion"]}
+    e = instantaneous_errors(pose, SLOTS, mask, frame=frame[:, 0])
+    assert np.nanmax(np.abs(e)) < 1e-12 and np.isnan(e[19:, 3]).all()

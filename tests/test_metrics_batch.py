@@ -48,7 +48,7 @@ def _per_run(sc, res):
             sees_leader=r.sees_leader, collisions_robot=r.collisions_robot,
             collisions_obstacle=r.collisions_obstacle, lost_after=sc.metrics.lost_after,
             wheels=r.wheel_speeds, radii=radii, first_leader=first, robot_ids=r.robot_ids,
-            in_formation=r.in_formation)
+            in_formation=r.in_formation, frame=r.frame)
         for r in res
     ]
 
@@ -90,6 +90,37 @@ def test_a_batch_gives_the_numbers_of_its_runs_one_by_one(case):
     assert differ == 0
     # the runs differ from each other: the comparison is not of twelve copies
     assert len({r.metrics["average_formation_error"] for r in res}) > 1
+
+
+def test_a_batch_of_groups_in_their_own_frames_gives_the_numbers_of_its_runs():
+    """A group steering by its own frame (``path.frame: group``), turning round in a
+    pocket within the 40 s run, two replicas with their own compass noise, so their own
+    frames: the batch's metrics, in the frames the groups steer by and along the motion,
+    are those of each run alone given its recorded frame, to the bit."""
+    import robosquad as rs
+    from tests.test_navigation_frame import _pocket
+
+    sc = rs.with_overrides(_pocket(400), {"sensing.compass.variance": 0.0004})
+    res = simulate_batch(sc, [3, 4])
+    want = _per_run(sc, res)
+    assert sum(_close(r.metrics, w, f"run {k}") for k, (r, w) in
+               enumerate(zip(res, want, strict=True))) == 0
+    for r in res:
+        assert r.frame is not None and np.isfinite(r.frame[:, 0]).all()
+        assert np.isnan(r.frame[:, 1:]).all()  # the leader's column only
+        # the frame turns the group round: along the motion the error reads otherwise
+        assert r.metrics["along_motion"]["average_formation_error"] != r.metrics[
+            "average_formation_error"]
+    assert res[0].metrics["along_motion"] != res[1].metrics["along_motion"]
+    # without the frame, the mapping is the one along the motion, and has no such block
+    plain = compute_metrics(
+        res[0].trajectory, formation_slots(sc), dt=sc.simulation.dt,
+        followers=np.array([bool(rb.follow) for rb in sc.robots]), leader=0,
+        sees_leader=res[0].sees_leader, collisions_robot=res[0].collisions_robot,
+        collisions_obstacle=res[0].collisions_obstacle, lost_after=sc.metrics.lost_after)
+    assert "along_motion" not in plain
+    assert plain["average_formation_error"] == res[0].metrics["along_motion"][
+        "average_formation_error"]
 
 
 def test_runs_with_robots_out_of_the_formation_take_the_per_run_path():

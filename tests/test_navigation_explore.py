@@ -141,14 +141,21 @@ def test_the_grid_of_nine_backs_out_of_the_pocket_and_reaches_the_goal():
     within the 1.6 x the known-map time that issue 21 asks for (1.53 x measured, in the
     group's frame, the default of an exploring leader; the known map in the leader's),
     with no collision and no formation loss, and every robot ends at rest in its slot
-    (slot error <= 0.05 m) in the frame the group ends in: reversed, since the group
-    turned round in the pocket in it."""
+    (slot error <= 0.05 m) as the run's metrics report it: in the frame the group steers
+    by, which ends reversed, since the group turned round in the pocket in it."""
     sc = rs.load_scenario(POCKET)
     rec, t_explore, eng = _reached(sc, engine=True)
     _, t_known = _reached(rs.with_overrides(sc, {"robots.0.path.known": "all"}))
     assert t_explore <= 1.6 * t_known
     assert eng.model.nav.frames[0][0][1]  # it ends reversed
-    _no_one_left(sc, rec, reversed_frame=True)
+    m = _no_one_left(sc, rec, eng)
+    # the shape turned round: along the motion each robot stands where the slot opposite
+    # its own about the centroid lies, twice each slot's distance from it (1.72 m on the
+    # 3 x 3 grid at 0.8 m), which the metrics report apart, not as the formation error
+    slots = np.asarray(formation_slots(sc))
+    turned = 2 * np.hypot(*(slots - slots.mean(axis=0)).T).mean()
+    assert m["along_motion"]["average_formation_error"] > m["average_formation_error"]
+    assert m["along_motion"]["max_formation_error"] >= turned
 
 
 def test_slots_in_a_known_obstacle_are_blocked_and_the_leader_goes_on():
@@ -183,24 +190,36 @@ def test_slots_in_a_known_obstacle_are_blocked_and_the_leader_goes_on():
     assert s.pace(0, [math.inf], 0.0, math.inf, pose, wall) == 2
 
 
-def _no_one_left(sc, rec, reversed_frame=False):
+def _no_one_left(sc, rec, eng):
     """No collision, no formation loss, every robot at rest in its slot at the end and
-    none far from its leader. ``reversed_frame``: the group's frame (``path.frame``)
-    ends reversed, its leader leading from the formation's other end, so its slots
-    about the direction of motion are the shape turned round (the slots negated about
-    their centroid, docs/model.md, "`frame: auto`")."""
-    from robosquad.metrics import formation_lost
+    none far from its leader, as the run's metrics report them (``robosquad.results_of``
+    of the run): the formation error in the frame the group steers by (docs/model.md,
+    "Formation shape and metrics"), here the group's own, which may end reversed. The
+    metrics' mapping is returned."""
+    from robosquad.api import results_of
+    from robosquad.metrics import formation_spacing
 
-    assert rec.collisions_obstacle.sum() == 0 and rec.collisions_robot.sum() == 0
-    followers = np.array([bool(r.follow) for r in sc.robots])
-    assert formation_lost(rec.sees_leader[:, 0], followers, sc.simulation.dt,
-                          sc.metrics.lost_after) is None
-    slots = np.asarray(formation_slots(sc))
-    shape = -slots if reversed_frame else slots
-    assert instantaneous_errors(rec.pose[:, 0], shape)[-1].mean() <= 0.05
+    res = results_of(eng, rec, [sc])[0]
+    m = res.metrics
+    assert m["collisions"]["total"] == 0
+    assert m["formation_lost"] is None
+    assert res.frame is not None  # exploring: the group's frame, recorded per tick
+    # at rest in its slots at the end: the metrics' own E_it (with the recorded frame)
+    # at the last step within the 0.05 m of issue 21, and the team's error below the
+    # settling threshold (a tenth of the spacing) from some time on
+    e = instantaneous_errors(res.trajectory, res.formation, frame=res.frame[:, 0])
+    assert e[-1].mean() <= 0.05
+    assert m["settling_time"] is not None and m["settling_time"] < res.steps * res.dt
+    # over the run, with the turn-rounds and the swings of the frame in it, the robots
+    # keep within half a spacing of their slots on average (the shape turned round
+    # reads 1.72 m along the motion)
+    assert m["average_formation_error"] < formation_spacing(res.formation) / 2
+    assert m["groups"][0]["average_formation_error"] == pytest.approx(
+        m["average_formation_error"], abs=1e-12)  # one group: the team's frame is its own
     # nobody left behind: every robot within the formation's own size of its leader
     d = np.hypot(*(rec.pose[-1, 0, :, :2] - rec.pose[-1, 0, 0, :2]).T)
     assert d.max() <= 1.6 * math.sqrt(2) + 0.05
+    return m
 
 
 @pytest.mark.slow
@@ -219,7 +238,7 @@ def test_with_a_narrow_passage_the_grid_backs_out_and_passes_without_losing_anyo
     obstacles[4]["polygon"] = [[20, 7.3], [20.4, 7.3], [20.4, 10], [20, 10]]
     sc = rs.load_scenario(doc)
     rec, _, eng = _reached(sc, engine=True)
-    _no_one_left(sc, rec, reversed_frame=eng.model.nav.frames[0][0][1])
+    _no_one_left(sc, rec, eng)
 
 
 @pytest.mark.slow

@@ -161,6 +161,12 @@ class Result:
     #: failed, joined: an inactive robot stands still). None: every robot throughout.
     present: np.ndarray | None = None
     active: np.ndarray | None = None
+    #: (steps + 1, robots) the heading (radians, world) of the formation frame each
+    #: group leader's group steers by where it steers by its own (``path.frame: group``,
+    #: or ``auto`` choosing it; docs/model.md, "The group's frame"), at that leader's
+    #: column after each tick, NaN elsewhere; None when no group does. The formation
+    #: metrics of such a group are taken in it (``compute_metrics(..., frame=...)``).
+    frame: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.in_formation is None:
@@ -189,7 +195,18 @@ class Result:
         }
 
 
-def _batch_metrics(sc: Scenario, slots, rec: Record, radii: np.ndarray) -> list[dict]:
+def _frames(rec: Record) -> np.ndarray | None:
+    """(T+1, R, N) the record's group frames at their leaders' columns, NaN elsewhere
+    (:attr:`Result.frame`); None without any."""
+    if rec.frame is None:
+        return None
+    out = np.full(rec.pose.shape[:3], np.nan)
+    out[..., list(rec.frame_robots)] = rec.frame
+    return out
+
+
+def _batch_metrics(sc: Scenario, slots, rec: Record, radii: np.ndarray,
+                   frame: np.ndarray | None = None) -> list[dict]:
     """The metrics of every replica of ``rec``, computed together (metrics.batch_metrics)."""
     followers = np.array([bool(rb.follow) for rb in sc.robots])
     leader = next(k for k, rb in enumerate(sc.robots) if not rb.follow)
@@ -216,6 +233,7 @@ def _batch_metrics(sc: Scenario, slots, rec: Record, radii: np.ndarray) -> list[
         first_leader=first_leader,
         robot_ids=[rb.id for rb in sc.robots],
         in_formation=runs_first(rec.in_formation),
+        frame=None if frame is None else runs_first(frame),
     )
 
 
@@ -227,7 +245,8 @@ def results_of(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> li
 
     out = []
     slots = formation_slots(engine.scenario)
-    metrics = _batch_metrics(engine.scenario, slots, rec, engine.team.radius)
+    frame = _frames(rec)
+    metrics = _batch_metrics(engine.scenario, slots, rec, engine.team.radius, frame)
     ids = [int(i) for i in engine.team.ids]
     for r, seed in enumerate(engine.seeds):
         pose = rec.pose[:, r]
@@ -248,6 +267,7 @@ def results_of(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> li
                     for i, t, pts in planned_routes(engine.model, r)],
             present=None if rec.present is None else rec.present[:, r],
             active=None if rec.active is None else rec.active[:, r],
+            frame=None if frame is None else frame[:, r],
         )
         res.metrics = metrics[r]
         out.append(res)

@@ -481,16 +481,22 @@ def event_range_warnings(result) -> list[str]:
 
 def summary_error(doc: dict) -> str:
     """The summary line's formation error: E_ave of the team, or with several groups each
-    group's own E_ave (the team-wide one mixes their distances apart)."""
+    group's own E_ave (the team-wide one mixes their distances apart). Where a group
+    steers by its own frame (``along_motion`` in the metrics) the line says so and gives
+    the team's E_ave along the motion too."""
     groups = doc.get("groups") or []
+    along = doc.get("along_motion")
+    also = "" if along is None else (
+        f" in the frame the group steers by ({along['average_formation_error']:.4f} m "
+        "along its motion)")
     if len(groups) < 2:
-        return f"E_ave = {doc['average_formation_error']:.4f} m"
+        return f"E_ave = {doc['average_formation_error']:.4f} m{also}"
 
     def num(v: Any) -> str:
         return "n/a" if v is None else f"{v:.4f}"
 
     each = ", ".join(f"group {g['leader']} {num(g['average_formation_error'])}" for g in groups)
-    return f"E_ave per group: {each} m"
+    return f"E_ave per group: {each} m{also}"
 
 
 def register(app: typer.Typer) -> None:

@@ -41,8 +41,8 @@ if TYPE_CHECKING:
     from .model import Model
     from .state import State, StepInfo
 
-__all__ = ["between_ticks", "frame_turns", "path_tables", "planned_routes", "run_events",
-           "with_path_tables"]
+__all__ = ["between_ticks", "frame_headings", "frame_leaders", "frame_turns", "path_tables",
+           "planned_routes", "run_events", "with_path_tables"]
 
 
 def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, State]:
@@ -140,6 +140,32 @@ def frame_turns(model: Model, state: State) -> np.ndarray:
         for r, (phi, _flip) in enumerate(per):
             out[r, i] = math.remainder(phi - float(state.theta[r, i]), math.tau)
     return out
+
+
+def frame_leaders(model: Model) -> tuple[int, ...]:
+    """The robots (indices) that lead a group steering by the group's own formation
+    frame (``path.frame: group``, or ``auto`` choosing it; docs/model.md, "The group's
+    frame"), in the order of the navigation setups; empty when no group does."""
+    nav: Navigation | None = getattr(model, "nav", None)
+    if nav is None or not nav.frames:
+        return ()
+    return tuple(s.index for s, per in zip(nav.setups, nav.frames, strict=True) if per)
+
+
+def frame_headings(model: Model, out: np.ndarray) -> None:
+    """Write into ``out`` (R, S) the heading (radians, world frame) of each replica's
+    formation frame of each group of :func:`frame_leaders`: the direction the group's
+    shape faces, its slots placed about the leader turned by it (the heading its radio
+    messages carry, :func:`frame_turns`); reversed (``flip``) it points against the
+    leader's heading, and the heading is still the shape's."""
+    nav: Navigation | None = getattr(model, "nav", None)
+    if nav is None or not nav.frames:
+        return
+    col = 0
+    for per in nav.frames:
+        if per:
+            out[:, col] = [phi for phi, _flip in per]
+            col += 1
 
 
 def _with_rows(model: Model, added: dict[int, list[np.ndarray]], counts: np.ndarray) -> Model:

@@ -42,7 +42,15 @@ from .checkpoint import Checkpoint, check_restorable, scenario_digest
 from .jit import cached, compile_beside
 from .kernels import ACTIVE, PRESENT
 from .model import Model, compile_model
-from .navigation import between_ticks, frame_turns, path_tables, run_events, with_path_tables
+from .navigation import (
+    between_ticks,
+    frame_headings,
+    frame_leaders,
+    frame_turns,
+    path_tables,
+    run_events,
+    with_path_tables,
+)
 from .packed import path_arrays, world_arrays
 from .rng import seed_keys
 from .state import State, StepInfo
@@ -587,6 +595,12 @@ class Record:
     #: joined); a robot that is not present is in no sensor, sight line or contact
     present: np.ndarray | None = None
     active: np.ndarray | None = None
+    #: (T+1, R, S) the heading (radians, world) of the formation frame each group that
+    #: steers by its own frame holds after each tick (``path.frame: group``, or ``auto``
+    #: choosing it; the direction its shape faces, engine.navigation.frame_headings),
+    #: for the group leaders ``frame_robots`` (S,); None when no group does
+    frame: np.ndarray | None = None
+    frame_robots: tuple[int, ...] = ()
     #: the model whose masks the last row written from a model holds, when every robot
     #: of it is in (a later row of the same model then keeps the allocated True)
     _all_in: Model | None = dataclasses.field(default=None, init=False, repr=False,
@@ -608,6 +622,10 @@ class Record:
             present=np.ones((T, R, N), dtype=bool),
             active=np.ones((T, R, N), dtype=bool),
         )
+        lead = frame_leaders(engine.model)
+        if lead:  # groups in their own frames: one heading per group and tick
+            rec.frame, rec.frame_robots = np.full((T, R, len(lead)), np.nan), lead
+            frame_headings(engine.model, rec.frame[0])
         s = engine.state
         rec._presence(0, engine.model)
         rec._columns(0, s)
@@ -635,6 +653,11 @@ class Record:
         self.collisions_robot[k] = info.collisions_robot
         self.collisions_obstacle[k] = info.collisions_obstacle
         self.contacts[k] = info.contacts
+        if self.frame is not None:  # the frames the navigation holds after the tick
+            if model is None:
+                self.frame[k] = self.frame[k - 1]
+            else:
+                frame_headings(model, self.frame[k])
 
     def _columns(self, k: int, s: State) -> None:
         """Row ``k`` of the pose, velocity and wheel records, written column by column

@@ -29,7 +29,7 @@ from .formation import (
     motion_directions,
     partial,
 )
-from .groups import group_errors, group_labels, group_summary
+from .groups import group_errors, group_labels, group_summary, leader_frames
 from .lag import slot_lags
 from .motion import formation_lost, roughness
 
@@ -86,6 +86,7 @@ def compute_metrics(
     robot_ids: Sequence[int] | None = None,
     settle_threshold: float | None = None,
     in_formation: np.ndarray | None = None,
+    frame: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """All headline metrics of one run as plain Python numbers (JSON-ready).
 
@@ -103,6 +104,17 @@ def compute_metrics(
     followers in the formation while the leader is in it too. Path length, control
     effort, roughness, collisions and the loss of sight are physical and count every
     robot. An all-True mask gives the numbers of no mask, bit for bit.
+
+    ``frame`` (T+1, N), read at each group leader's column: the heading (radians, world)
+    of the formation frame that group steers by (``path.frame: group``, or ``auto``
+    choosing it; a result's ``frame``), NaN where it steers by none. Each such group's
+    formation errors (E_it, E_ave, their maxima, per robot, per group, settling) are
+    taken in that frame instead of along its direction of motion (:mod:`.formation`,
+    "The frame the group steers by"); the team's too where the team is that one group.
+    The mapping then also holds ``along_motion``: ``average_formation_error``,
+    ``max_formation_error`` and ``group_formation_error`` with every frame along the
+    motion, as a run without such a frame measures them. Without ``frame``, or NaN at
+    every group leader, the mapping is the one it was, bit for bit (no ``along_motion``).
     """
     mask = None
     if in_formation is not None and np.shape(in_formation) != pose.shape[:2]:
@@ -111,12 +123,14 @@ def compute_metrics(
     if in_formation is not None and partial(in_formation):
         mask = np.asarray(in_formation, dtype=bool)
     n = pose.shape[1]
-    e = instantaneous_errors(pose, slots, mask)
-    lead = leader_referenced_errors(pose, slots, leader)
-    fol = np.asarray(followers, dtype=bool)
     ids = list(range(n)) if robot_ids is None else [int(i) for i in robot_ids]
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
-    gs = group_summary(group_errors(pose, slots, labels, mask), labels)
+    frame = _frame_arg(frame, pose.shape[:2], labels)
+    team_frame = None if frame is None else team_steers(frame, labels)
+    e = instantaneous_errors(pose, slots, mask, frame=team_frame)
+    lead = leader_referenced_errors(pose, slots, leader)
+    fol = np.asarray(followers, dtype=bool)
+    gs = group_summary(group_errors(pose, slots, labels, mask, frame), labels)
     thr = settle_threshold
     if thr is None:
         thr = SETTLE_FRACTION * formation_spacing(slots)
@@ -124,8 +138,53 @@ def compute_metrics(
                    sees_leader=sees_leader, collisions_robot=collisions_robot,
                    collisions_obstacle=collisions_obstacle, lost_after=lost_after,
                    wheels=wheels, radii=radii, ids=ids, thr=thr)
-    return out if mask is None else _masked(e, lead, mask, gs, pose, slots, leader, fol, thr,
-                                            dt, out)
+    if mask is not None:
+        out = _masked(e, lead, mask, gs, pose, slots, leader, fol, thr, dt, out)
+    if frame is not None:  # what the same run reads along the motion
+        out["along_motion"] = _along_motion(pose, slots, labels, mask)
+    return out
+
+
+def _along_motion(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray,
+                  mask: np.ndarray | None) -> dict[str, Any]:
+    """The team's and groups' formation errors of one run with every frame along the
+    motion: the numbers :func:`compute_metrics` gives that run without ``frame``."""
+    e = instantaneous_errors(pose, slots, mask)
+    overall = group_summary(group_errors(pose, slots, labels, mask), labels)["overall"]
+    if mask is None:
+        ave = float(e.mean()) if e.size else 0.0
+        top = float(e.max()) if e.size else 0.0
+    else:  # as _masked takes them
+        inside = ~np.isnan(e)
+        total = int(inside.sum())
+        ave = float(np.where(inside, e, 0.0).sum() / total) if total else 0.0
+        top = float(e[inside].max()) if total else 0.0
+    return {"average_formation_error": ave, "max_formation_error": top,
+            "group_formation_error": _num(overall)}
+
+
+def _frame_arg(frame: np.ndarray | None, shape: tuple[int, ...],
+               labels: np.ndarray) -> np.ndarray | None:
+    """``frame`` checked against the trajectory's (steps + 1, robots) ``shape`` (runs in
+    front for a batch); None where no group leader has a heading in it."""
+    if frame is None:
+        return None
+    f = np.asarray(frame, dtype=float)
+    if f.shape != tuple(shape):
+        raise ValueError(f"frame: expected shape {tuple(shape)} (steps + 1, robots) like the "
+                         f"trajectory, got {f.shape}")
+    return None if leader_frames(f, labels) is None else f
+
+
+def team_steers(frame: np.ndarray, labels: np.ndarray) -> np.ndarray | None:
+    """(..., T+1) the heading of the frame the team steers by where the whole team is one
+    group with such a frame (``frame`` (..., T+1, N) at its leader's column), else None:
+    a team of several groups is measured along its motion, each group in its own frame."""
+    leaders = np.unique(np.asarray(labels))
+    if leaders.size != 1:
+        return None
+    f: np.ndarray = np.asarray(frame, dtype=float)[..., int(leaders[0])]
+    return None if np.isnan(f).all() else f
 
 
 def batch_metrics(
@@ -145,13 +204,15 @@ def batch_metrics(
     robot_ids: Sequence[int] | None = None,
     settle_threshold: float | None = None,
     in_formation: np.ndarray | None = None,
+    frame: np.ndarray | None = None,
 ) -> list[dict[str, Any]]:
     """:func:`compute_metrics` of each of R runs of one team, computed together.
 
     The arguments are those of :func:`compute_metrics` with the runs on a leading axis:
     ``pose`` (R, T+1, N, 3), ``sees_leader`` and ``in_formation`` (R, T+1, N),
-    ``collisions_*`` (R, T+1), ``wheels`` (R, T+1, N, 2); the team's arrays (``slots``,
-    ``followers``, ``radii``, ``first_leader``, ``robot_ids``) are shared. The runs in
+    ``collisions_*`` (R, T+1), ``wheels`` (R, T+1, N, 2), ``frame`` (R, T+1, N); the
+    team's arrays (``slots``, ``followers``, ``radii``, ``first_leader``, ``robot_ids``)
+    are shared. The runs in
     which every robot is in the formation throughout are measured in array passes over
     the replica axis (:mod:`.batch`), the others one by one; the numbers agree with
     :func:`compute_metrics` run by run to rounding (1e-12).
@@ -177,11 +238,15 @@ def batch_metrics(
             collisions_robot=coll_r[r], collisions_obstacle=coll_o[r], lost_after=lost_after,
             wheels=None if wheels is None else wheels[r], radii=radii,
             first_leader=first_leader, robot_ids=robot_ids, settle_threshold=settle_threshold,
-            in_formation=None if in_formation is None else in_formation[r])
+            in_formation=None if in_formation is None else in_formation[r],
+            frame=None if frame is None else frame[r])
     keep = np.flatnonzero(full)
     if len(keep):
         pick = keep if len(keep) < runs else slice(None)
         n = pose.shape[2]
+        labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(
+            first_leader)
+        steer = _frame_arg(frame, pose.shape[:3], labels)
         rows = runs_metrics(
             pose[pick], np.asarray(slots, dtype=float), dt=dt,
             fol=np.asarray(followers, dtype=bool), leader=leader, sees=sees[pick],
@@ -189,7 +254,7 @@ def batch_metrics(
             wheels=None if wheels is None else np.asarray(wheels, dtype=float)[pick],
             radii=radii, first_leader=first_leader,
             ids=list(range(n)) if robot_ids is None else [int(i) for i in robot_ids],
-            thr=settle_threshold)
+            thr=settle_threshold, frame=None if steer is None else steer[pick])
         for r, row in zip(keep.tolist(), rows, strict=True):
             out[r] = row
     return out

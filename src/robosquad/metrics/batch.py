@@ -32,8 +32,8 @@ from .comparison import (
     path_lengths,
     settling_time,
 )
-from .groups import group_frames, group_labels, group_summary
-from .travel import travelling
+from .groups import group_frames, group_labels, group_summary, leader_frames
+from .travel import steered, travelling
 
 
 def _run_mean(a: np.ndarray, robots_first: bool = False) -> np.ndarray:
@@ -151,11 +151,12 @@ def runs_metrics(
     pose: np.ndarray, slots: np.ndarray, *, dt: float, fol: np.ndarray, leader: int,
     sees: np.ndarray, coll_r: np.ndarray, coll_o: np.ndarray, lost_after: float,
     wheels: np.ndarray | None, radii: np.ndarray | None, first_leader: np.ndarray | None,
-    ids: list[int], thr: float | None,
+    ids: list[int], thr: float | None, frame: np.ndarray | None = None,
 ) -> list[dict[str, Any]]:
     """The mappings of :func:`robosquad.metrics.compute_metrics` for R runs of one team
     in which every robot is in the formation throughout (``pose`` (R, T+1, N, 3), the
-    other per-run arrays likewise with the runs in front)."""
+    other per-run arrays likewise with the runs in front; ``frame`` (R, T+1, N) the
+    headings of the frames groups steer by, at their leaders' columns, or None)."""
     runs, n = pose.shape[0], pose.shape[-2]
     from .kernels import error_stats, frame_errors, leader_errors, motion_sums, two_frame_errors
 
@@ -164,7 +165,12 @@ def runs_metrics(
     fol_idx = np.flatnonzero(fol)
     lead, lag = leader_errors(pose, slots, leader, fol_idx)  # (R, F, T)
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
-    g_phi, g_centre, group, rel = group_frames(pose, slots, labels, team)
+    along: list[dict[str, Any] | None] = [None] * runs
+    if frame is not None:  # each run's numbers along the motion first, then in its frames
+        along = _along_motion(pose, slots, labels, phi, c, team, leader_frames(frame, labels))
+        if len(np.unique(labels)) == 1:  # the team is the group: its frame too
+            phi = steered(phi, frame[..., int(labels[0])])
+    g_phi, g_centre, group, rel = group_frames(pose, slots, labels, team, frame)
     if (g_phi.shape[-1] == 1 and np.array_equal(rel, slots)  # the small test first
             and np.array_equal(g_phi[..., 0], phi) and np.array_equal(g_centre[..., 0, :], c)):
         # one group in the team's own frame, to the bit: the same errors
@@ -271,4 +277,33 @@ def runs_metrics(
             "control_effort": None if effort_mean_l is None else float(effort_mean_l[r]),
             "per_robot_control_effort": None if effort_l is None else effort_l[r],
         })
+        if along[r] is not None:
+            out[r]["along_motion"] = along[r]
+    return out
+
+
+def _along_motion(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, phi: np.ndarray,
+                  c: np.ndarray, team: tuple[np.ndarray, np.ndarray, np.ndarray],
+                  frames: np.ndarray | None) -> list[dict[str, Any] | None]:
+    """Each run's ``along_motion`` (:func:`robosquad.metrics.compute_metrics`): the
+    team's and groups' errors with every frame along the motion (``phi``, ``c``: the
+    team's frame of :func:`_team_frames_and_steps`), for the runs in which some group
+    leader has a heading in ``frames`` (R, T+1, G); None for the others."""
+    from .kernels import frame_errors
+
+    runs, n = pose.shape[0], pose.shape[-2]
+    if frames is None:
+        return [None] * runs
+    has = ~np.isnan(frames).all(axis=(-2, -1))  # (R,)
+    e = frame_errors(pose, phi[..., None], c[..., None, :], np.zeros(n, dtype=np.int64), slots)
+    g_phi, g_centre, group, rel = group_frames(pose, slots, labels, team)
+    overall = group_summary(frame_errors(pose, g_phi, g_centre, group, rel), labels)["overall"]
+    some = e.shape[1] > 0 and n > 0
+    ave = _run_mean(e).tolist() if some else [0.0] * runs
+    top = e.max(axis=(-2, -1)).tolist() if some else [0.0] * runs
+    out: list[dict[str, Any] | None] = []
+    for r in range(runs):
+        out.append({"average_formation_error": float(ave[r]), "max_formation_error":
+                    float(top[r]), "group_formation_error": float(overall[r])}
+                   if has[r] else None)
     return out

@@ -17,6 +17,20 @@ stopped would score about twice each slot's distance, its frame turned round.
 Before any motion the direction is the mean initial heading. Speeds are invariant
 under rigid motions, so the metric stays so.
 
+*The frame the group steers by.* A group that steers by its own formation frame
+(``path.frame: group``, or ``auto`` choosing it for an exploring leader: docs/model.md,
+"The group's frame") places its slots in a frame its leader keeps, which need not point
+along the motion: after a turn-round out of a dead end it points against it, the group
+walking on with its shape turned round. For such a group the desired formation is
+turned to that frame's recorded heading (``frame``, a run's ``Record.frame`` /
+``Result.frame``) instead of the direction of motion: the formation error in the frame
+the group steers by (the centroid and slots as above). Without that frame there, a
+display of its shape along the motion would read a perfect formation turned round as
+twice each slot's distance from the centroid. A run with no such group (every run in
+the leader's frame, the default on known maps) is measured as before, bit for bit; a
+run with one also reports the error along the motion (``along_motion`` in
+:func:`robosquad.metrics.compute_metrics`), so both are seen.
+
 *Who counts.* A run with events (``fail``, ``join``) records which robots are in the
 formation at each step (``in_formation``, present and active). Given that mask, every
 number here is taken over the robots in the formation at that step only: the centroid,
@@ -31,13 +45,22 @@ import numpy as np
 
 from .groups import group_errors, masked_frames
 from .length import length
-from .travel import CRUISE_FRACTION, CRUISE_PERCENTILE, STILL, STOP_STEPS, partial, travelling
+from .travel import (
+    CRUISE_FRACTION,
+    CRUISE_PERCENTILE,
+    STILL,
+    STOP_STEPS,
+    partial,
+    steered,
+    travelling,
+)
 
 __all__ = [
     "CRUISE_FRACTION", "CRUISE_PERCENTILE", "STILL", "STOP_STEPS", "average_formation_error",
     "desired_positions", "instantaneous_errors", "leader_referenced_errors",
-    "motion_directions", "partial", "travelling",
+    "motion_directions", "partial", "steered", "travelling",
 ]
+
 
 
 def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None, *,
@@ -63,23 +86,30 @@ def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None, *,
 
 def instantaneous_errors(
     pose: np.ndarray, slots: np.ndarray, mask: np.ndarray | None = None, *,
-    stop_steps: int | None = None,
+    stop_steps: int | None = None, frame: np.ndarray | None = None,
 ) -> np.ndarray:
     """E_it: (T, N) distance of each robot from its slot at measurements 1..T (eq. 5.1's
     terms). With ``mask`` (T+1, N) the frame is that of the robots in the formation at
-    each step, about the centroid of their slots, and E_it is NaN for the others."""
+    each step, about the centroid of their slots, and E_it is NaN for the others.
+    ``frame`` (T+1,): the heading of the frame the team steers by as one group, at
+    measurements 0..T (NaN or None: none; module docstring), turning the frame instead
+    of the direction of motion."""
     if partial(mask):
-        return group_errors(pose, slots, np.zeros(pose.shape[-2], dtype=np.intp), mask)
-    want = desired_positions(pose, slots, stop_steps=stop_steps)
+        n = pose.shape[-2]  # one group, led from column 0 of the frame given
+        return group_errors(pose, slots, np.zeros(n, dtype=np.intp), mask,
+                            None if frame is None else np.asarray(frame, dtype=float)[:, None])
+    want = desired_positions(pose, slots, stop_steps=stop_steps, frame=frame)
     errors = length(pose[1:, :, 0] - want[..., 0], pose[1:, :, 1] - want[..., 1])
     return errors
 
 
 def desired_positions(pose: np.ndarray, slots: np.ndarray, *,
-                      stop_steps: int | None = None) -> np.ndarray:
+                      stop_steps: int | None = None,
+                      frame: np.ndarray | None = None) -> np.ndarray:
     """(T, N, 2): each robot's slot in the world at measurements 1..T, in the frame of
-    eq. 5.1 (on the group centroid, turned to its direction of motion)."""
-    phi = motion_directions(pose, stop_steps=stop_steps)
+    eq. 5.1 (on the group centroid, turned to its direction of motion, or to ``frame``
+    (T+1,), the heading of the frame the group steers by, where given)."""
+    phi = steered(motion_directions(pose, stop_steps=stop_steps), frame)
     c = pose[1:, :, :2].mean(axis=1)  # (T, 2)
     cs, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
     wx = c[:, 0:1] + cs * slots[:, 0] - sn * slots[:, 1]
@@ -89,11 +119,12 @@ def desired_positions(pose: np.ndarray, slots: np.ndarray, *,
 
 def average_formation_error(
     pose: np.ndarray, slots: np.ndarray, mask: np.ndarray | None = None, *,
-    stop_steps: int | None = None,
+    stop_steps: int | None = None, frame: np.ndarray | None = None,
 ) -> float:
     """E_ave = (1 / (n m)) sum_t sum_i E_it (eq. 5.1), m; with ``mask`` the mean over the
-    (robot, step) pairs in the formation (0 when there is none)."""
-    e = instantaneous_errors(pose, slots, mask, stop_steps=stop_steps)
+    (robot, step) pairs in the formation (0 when there is none); ``frame``: as for
+    :func:`instantaneous_errors`."""
+    e = instantaneous_errors(pose, slots, mask, stop_steps=stop_steps, frame=frame)
     if partial(mask):
         e = e[~np.isnan(e)]
     return float(e.mean()) if e.size else 0.0

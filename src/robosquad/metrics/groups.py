@@ -20,6 +20,12 @@ one vectorized call rather than R.
 to its members in the formation at that step; E^g_it is NaN for the others and
 :func:`group_summary` leaves NaN out of every mean. Without a mask, or with an all-True
 one, the numbers are those of the code without masks, bit for bit.
+
+*The frame a group steers by.* ``frame`` (..., T+1, N), read at each group leader's
+column: the heading of the formation frame that group steers by (``path.frame: group``,
+a run's ``Result.frame``; NaN or no ``frame``: none). A group that has one is measured
+in it, its frame turned to that heading rather than to its direction of motion
+(:mod:`.formation`, "The frame the group steers by"); the others as before, bit for bit.
 """
 
 from __future__ import annotations
@@ -65,6 +71,26 @@ def _membership(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return leaders, inv, member
 
 
+def leader_frames(frame: np.ndarray | None, labels: np.ndarray) -> np.ndarray | None:
+    """(..., T+1, G) the headings of the frames the groups steer by, from ``frame``
+    (..., T+1, N) at each group leader's column (module docstring); None when no group
+    has one (``frame`` None or NaN at every leader)."""
+    if frame is None:
+        return None
+    leaders, _, _ = _membership(labels)
+    f = np.asarray(frame, dtype=float)[..., leaders]
+    return None if np.isnan(f).all() else f
+
+
+def _steer(phi: np.ndarray, frames: np.ndarray | None) -> np.ndarray:
+    """``phi`` (..., T, G) with ``frames`` (..., T+1, G) put in where it has a heading."""
+    if frames is None:
+        return phi
+    f = frames[..., 1:, :]
+    out: np.ndarray = np.where(np.isnan(f), phi, f)
+    return out
+
+
 def _mask_of(mask: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """``mask`` as booleans of the pose's shape less its last axis (runs, steps, robots)."""
     m = np.asarray(mask, dtype=bool)
@@ -77,7 +103,8 @@ def _mask_of(mask: np.ndarray, pose: np.ndarray) -> np.ndarray:
 
 
 def masked_frames(
-    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray
+    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray,
+    frame: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each group's frame at measurements 1..T counting only the robots in ``mask``.
 
@@ -88,6 +115,7 @@ def masked_frames(
     steps (so a robot that stops, vanishes or joins moves no centroid), kept while that is
     not travelling (:func:`.formation.travelling`, NaN steps not counted); before any
     motion, the mean initial heading of the members in at step 0 (all members if none).
+    A group with a ``frame`` to steer by (module docstring) takes its heading instead.
     """
     pose = np.asarray(pose, dtype=float)
     slots = np.asarray(slots, dtype=float)
@@ -115,17 +143,18 @@ def masked_frames(
     if steps:
         idx = np.maximum.accumulate(idx, axis=-2)
     held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
-    phi = np.where(idx >= 0, held, start[..., None, :])
+    phi = _steer(np.where(idx >= 0, held, start[..., None, :]), leader_frames(frame, labels))
     return phi, centre[..., 1:, :, :], slot_centre[..., 1:, :, :]
 
 
 def _masked_errors(
-    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray
+    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray,
+    frame: np.ndarray | None = None,
 ) -> np.ndarray:
     pose = np.asarray(pose, dtype=float)
     slots = np.asarray(slots, dtype=float)
     _, inv, _ = _membership(labels)
-    phi, centre, slot_centre = masked_frames(pose, slots, labels, mask)
+    phi, centre, slot_centre = masked_frames(pose, slots, labels, mask, frame)
     ph = phi[..., inv]  # (..., T, N)
     cr = centre[..., inv, :]  # (..., T, N, 2)
     rel = slots - slot_centre[..., inv, :]
@@ -139,7 +168,8 @@ def _masked_errors(
 
 
 def group_errors(
-    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray | None = None
+    pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, mask: np.ndarray | None = None,
+    frame: np.ndarray | None = None,
 ) -> np.ndarray:
     """E^g_it: (..., T, N) distance of each robot from its slot in its own group's frame.
 
@@ -150,11 +180,12 @@ def group_errors(
     heading before any motion), slots taken relative to the centroid of the group's
     slots. With a single group this is :func:`robosquad.metrics.instantaneous_errors`.
     ``mask`` (..., T+1, N): only the robots in the formation at each step count (module
-    docstring); NaN for the others.
+    docstring); NaN for the others. ``frame`` (..., T+1, N): the heading of the frame
+    each group steers by, at its leader's column (module docstring).
     """
     if mask is not None and partial(mask):
-        return _masked_errors(pose, slots, labels, mask)
-    phi, cr, inv, rel = group_frames(pose, slots, labels)
+        return _masked_errors(pose, slots, labels, mask, frame)
+    phi, cr, inv, rel = group_frames(pose, slots, labels, frame=frame)
     cr = cr[..., inv, :]  # (..., T, N, 2)
     # each group's direction turned once, then handed to its members (the same values)
     cs, sn = np.cos(phi)[..., inv], np.sin(phi)[..., inv]  # (..., T, N)
@@ -168,6 +199,7 @@ def group_errors(
 def group_frames(
     pose: np.ndarray, slots: np.ndarray, labels: np.ndarray,
     team: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    frame: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The frames of :func:`group_errors` without a mask: ``phi`` (..., T, G) each
     group's direction at measurements 1..T, ``centre`` (..., T, G, 2) its centroid
@@ -179,7 +211,9 @@ def group_frames(
     (-1 before any) and the direction of that step (..., T), as a caller that measures
     the team's own frame has them. A lone group whose centroid is that one, to the bit,
     then takes them rather than finding them again (the same arithmetic on the same
-    values: the same bits); only its initial heading is its own."""
+    values: the same bits); only its initial heading is its own. ``frame`` (..., T+1,
+    N): a group with a heading to steer by at its leader's column takes that one
+    (module docstring)."""
     pose = np.asarray(pose, dtype=float)
     slots = np.asarray(slots, dtype=float)
     _, inv, member = _membership(labels)
@@ -199,7 +233,8 @@ def group_frames(
         if steps:
             idx = np.maximum.accumulate(idx, axis=-2)
         held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
-    phi = np.where(idx >= 0, held, start[..., None, :])  # (..., T, G)
+    phi = _steer(np.where(idx >= 0, held, start[..., None, :]),  # (..., T, G)
+                 leader_frames(frame, labels))
     rel = slots - ((member.T @ slots) / count[:, None])[inv]  # (N, 2)
     return phi, c[..., 1:, :, :], inv, rel
 

@@ -70,6 +70,18 @@ def _long_runs(slow: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
+def steered(phi: np.ndarray, frame: np.ndarray | None) -> np.ndarray:
+    """The directions ``phi`` (..., T) of the frame of eq. 5.1 at measurements 1..T, with
+    the heading of the frame the group steers by, ``frame`` (..., T+1) at measurements
+    0..T (NaN: none), put in wherever it has one (:mod:`.formation`, "The frame the
+    group steers by"); ``phi`` itself when ``frame`` is None."""
+    if frame is None:
+        return phi
+    f = np.asarray(frame, dtype=float)[..., 1:]
+    out: np.ndarray = np.where(np.isnan(f), phi, f)
+    return out
+
+
 def partial(mask: np.ndarray | None) -> bool:
     """Whether ``mask`` (robots in the formation per step) leaves any robot out."""
     return mask is not None and not bool(np.all(mask))
