@@ -201,3 +201,21 @@ def test_cli_mcap_into_a_folder_is_refused(tmp_path, capsys):
                "--no-snapshot", "--mcap", str(tmp_path)])
     assert rc == 2
     assert "--mcap" in capsys.readouterr().err
+
+
+def test_a_group_in_its_own_frame_exports_the_error_the_metrics_report(tmp_path):
+    """A group that turns round in its own frame (``path.frame: group``, 40 s): the
+    error layer is the one the metrics take, in the frame it steers by, whose mean is
+    the run's E_ave, not the error along the motion (``along_motion``)."""
+    from tests.test_navigation_frame import _pocket
+
+    res = rs.simulate(_pocket(400))
+    assert res.team_frame() is not None
+    path = tmp_path / "frame.mcap"
+    export_mcap(res, path)
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        errors = np.array([msg.data for _, ch, _, msg in reader.iter_decoded_messages(
+            topics=["/formation/error"])])
+    assert errors.mean() == pytest.approx(res.metrics["average_formation_error"], rel=1e-12)
+    assert errors.mean() < res.metrics["along_motion"]["average_formation_error"]

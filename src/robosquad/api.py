@@ -188,6 +188,21 @@ class Result:
     def times(self) -> np.ndarray:
         return np.arange(self.steps + 1) * self.dt
 
+    def team_frame(self) -> np.ndarray | None:
+        """(steps + 1,) the heading of the frame the team steers by, where the team is
+        one group that steers by its own formation frame (:attr:`frame`), else None: the
+        frame eq. 5.1 turns the team's desired formation to in the metrics
+        (``instantaneous_errors(trajectory, formation, frame=result.team_frame())``;
+        docs/model.md, "Formation shape and metrics")."""
+        if self.frame is None:
+            return None
+        from .metrics import group_labels, team_steers
+
+        robots = self.scenario.robots
+        index = {rb.id: k for k, rb in enumerate(robots)}
+        first = np.array([index[rb.follow[0].robot] if rb.follow else -1 for rb in robots])
+        return team_steers(self.frame, group_labels(first))
+
     def formation_by_id(self) -> dict[int, list[float]]:
         return {
             int(i): [float(a), float(b)]

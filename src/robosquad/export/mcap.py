@@ -20,7 +20,8 @@ digit; frames are ``world`` and ``robot_<id>``; ``docs/ros.md`` gives the detail
   polygon and the world bounds as closed line strips;
 * ``/formation/slots`` (``visualization_msgs/msg/MarkerArray``), one per step 1..T: the
   desired positions of thesis 5.2 (slots on the group centroid, turned to the
-  direction of motion) as a sphere list;
+  direction of motion, or to the frame the team steers by where it is one group in its
+  own frame, as the metrics take it) as a sphere list;
 * ``/formation/error`` (``std_msgs/msg/Float64``), one per step 1..T: E(t), the mean
   over robots of each robot's distance from its slot, the quantity eq. 5.1 averages.
 
@@ -204,8 +205,10 @@ def _marker(ns_: int, ns: str, mid: int, kind: int, *, points=(), scale=(0.0, 0.
 
 def desired_positions(result: Result) -> np.ndarray:
     """(T, N, 2) slot positions in the world at steps 1..T (thesis 5.2; the frame of
-    :func:`robosquad.metrics.instantaneous_errors`)."""
-    return metric_desired_positions(result.trajectory, np.asarray(result.formation, dtype=float))
+    :func:`robosquad.metrics.instantaneous_errors`: the frame the team steers by where
+    it is one group in its own frame, :meth:`robosquad.api.Result.team_frame`)."""
+    return metric_desired_positions(result.trajectory, np.asarray(result.formation, dtype=float),
+                                    frame=result.team_frame())
 
 
 def export_mcap(result: Result, path: str | os.PathLike[str],
@@ -227,7 +230,8 @@ def export_mcap(result: Result, path: str | os.PathLike[str],
     names = [robot_name(i) for i in result.robot_ids]
     scene = scene_of(result)
     radii = np.asarray(scene.radii, dtype=float)
-    error = instantaneous_errors(pose, np.asarray(result.formation, dtype=float))
+    error = instantaneous_errors(pose, np.asarray(result.formation, dtype=float),
+                                 frame=result.team_frame())
     e_t = error.mean(axis=1) if N else np.zeros(T)
     slots_world = desired_positions(result)
     qz, qw = _yaw(pose[:, :, 2])

@@ -56,6 +56,7 @@ __all__ = [
     "roughness",
     "settling_time",
     "slot_lags",
+    "team_steers",
 ]
 
 
