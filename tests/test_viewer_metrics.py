@@ -216,3 +216,20 @@ def test_updating_ten_thousand_robots_is_cheap_next_to_a_step():
     print(f"live metrics, 10,000 robots: {per_update:.2f} ms per step, "
           f"message {len(json.dumps(msg))} bytes")
     assert per_update < 250
+
+
+def test_a_group_in_its_own_frame_is_measured_live_as_the_run_is():
+    """A group turning round in its own frame (``path.frame: group``, 40 s): the live
+    numbers take the frame it steers by after each step, as the run's metrics do, so
+    the live E_ave is the run's, not the error along the motion."""
+    from tests.test_navigation_frame import _pocket
+
+    sc = _pocket(400)
+    viewer = ViewerServer(sc.model_dump(mode="json", exclude_none=True), examples={})
+    drive(viewer, [150, 250])
+    m = simulate(sc).metrics
+    live = viewer.session.live
+    assert live.average == pytest.approx(m["average_formation_error"], rel=1e-9)
+    assert live.summary()["groups"][0]["average"] == pytest.approx(
+        m["groups"][0]["average_formation_error"], rel=1e-9)
+    assert abs(live.average - m["along_motion"]["average_formation_error"]) > 0.01

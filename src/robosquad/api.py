@@ -554,6 +554,23 @@ class Simulation(_EngineView):
         return np.stack([s.wheel_left[0], s.wheel_right[0]], axis=-1)
 
 
+    @property
+    def frame(self) -> np.ndarray | None:
+        """(N,) the heading (radians, world) of the formation frame each group that
+        steers by its own frame holds now, at its leader's column, NaN elsewhere; None
+        when no group does (a row of :attr:`Result.frame`)."""
+        from .engine import frame_headings, frame_leaders
+
+        model = self._engine.model
+        lead = frame_leaders(model)
+        if not lead:
+            return None
+        heads = np.empty((self._engine.R, len(lead)))
+        frame_headings(model, heads)
+        out = np.full(len(self.robot_ids), np.nan)
+        out[list(lead)] = heads[0]
+        return out
+
     def routes(self) -> list[tuple[int, float, np.ndarray]]:
         """The goal leaders' planned routes so far, as :attr:`Result.routes` has them:
         ``(robot index, time planned (s), (k, 2) polyline)``, the first plans then each

@@ -6,7 +6,7 @@ model and a state for callers that step a run by hand.
 
 from .checkpoint import Checkpoint, scenario_digest
 from .model import Model, compile_model
-from .navigation import planned_routes
+from .navigation import frame_headings, frame_leaders, planned_routes
 from .simulation import Engine, Record, Sensed, initial_state, step
 from .state import State, StepInfo
 from .team import NoiseLevels, Switches, Team, compile_team
@@ -24,6 +24,8 @@ __all__ = [
     "Team",
     "compile_model",
     "compile_team",
+    "frame_headings",
+    "frame_leaders",
     "initial_state",
     "scenario_digest",
     "planned_routes",

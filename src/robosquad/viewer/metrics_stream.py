@@ -24,7 +24,12 @@ E_ave equal :func:`robosquad.metrics.compute_metrics` whenever that percentile d
 change the decision later (for instance a run at one speed), and can differ slightly
 for early steps of a run that speeds up later. Collisions and sensing counts are exact.
 The errors themselves come from the metrics functions, given a window of two poses
-whose first one carries the chosen direction (and no displacement).
+whose first one carries the chosen direction (and no displacement). A group that steers
+by its own formation frame (``path.frame: group``, or ``auto`` choosing it) is measured
+in that frame, its heading after each step given to :meth:`LiveMetrics.update`, and
+the team's too where the team is that one group, as the metrics take it
+(:mod:`robosquad.metrics.formation`, "The frame the group steers by"); there no
+percentile is involved and the live numbers are the run's.
 
 Decimation: what a page gets per message is O(groups) numbers, never O(robots), apart
 from the selected robot's own error. The history for the chart is a bounded series:
@@ -132,10 +137,18 @@ class LiveMetrics:
         self._bucket_peak = 0.0
 
     # ------------------------------------------------------------------ one step
-    def update(self, pose: np.ndarray, info: Any, time: float, dt: float) -> None:
-        """Take the poses after one step and that step's info (``StepInfo``, replica 0)."""
+    def update(self, pose: np.ndarray, info: Any, time: float, dt: float,
+               frame: np.ndarray | None = None) -> None:
+        """Take the poses after one step and that step's info (``StepInfo``, replica 0);
+        ``frame`` (N,): the heading of the frame each group steers by after the step, at
+        its leader's column (NaN or None: none; ``Simulation.frame``)."""
         pose = np.asarray(pose, dtype=float)
         self._turn_frames(pose)
+        if frame is not None:  # groups in their own frames: measured in them
+            heads = np.asarray(frame, dtype=float)[self.leaders]
+            self.phi_groups = np.where(np.isnan(heads), self.phi_groups, heads)
+            if self.groups == 1 and not math.isnan(heads[0]):
+                self.phi = float(heads[0])
         # a window with no displacement: each frame keeps the direction given as the
         # first pose's headings (see the module doc)
         window = np.stack([pose, pose])

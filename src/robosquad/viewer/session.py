@@ -194,7 +194,7 @@ class Session:
             dt = self.sim.scenario.simulation.dt
             for _ in range(n):
                 info = self.sim.step()
-                self.live.update(self.sim.pose, info, self.sim.time, dt)
+                self.live.update(self.sim.pose, info, self.sim.time, dt, self.sim.frame)
             self.error = self.live.error
             self.last_info = info
             self._frames.clear()
