@@ -635,3 +635,20 @@ def test_a_group_in_its_own_frame_is_measured_in_it_and_along_its_motion_apart()
     assert mm["along_motion"] == {k: masked[k] for k in mm["along_motion"]}
     e = instantaneous_errors(pose, SLOTS, mask, frame=frame[:, 0])
     assert np.nanmax(np.abs(e)) < 1e-12 and np.isnan(e[19:, 3]).all()
+
+
+def test_model_doc_frame_the_group_steers_by_example(monkeypatch, capsys):
+    """docs/model.md's example of the frame the group steers by runs as written and
+    prints what its comment says (the pocket map with the defaults, about 3 s)."""
+    import re
+    import textwrap
+
+    root = FIG29.parents[1]
+    text = (root / "docs" / "model.md").read_text(encoding="utf-8")
+    (block,) = [textwrap.dedent(b) for b in re.findall(r"```python\n(.*?)```", text, flags=re.S)
+                if "along_motion" in b]
+    monkeypatch.chdir(root)
+    exec(compile(block, "docs/model.md", "exec"), {})  # noqa: S102 - our own documentation
+    promised = re.search(r"# ([\d.]+ [\d.]+):", block)
+    assert promised is not None
+    assert capsys.readouterr().out.strip() == promised.group(1)
