@@ -613,6 +613,12 @@ def test_a_group_in_its_own_frame_is_measured_in_it_and_along_its_motion_apart()
     along = m["along_motion"]
     assert along["average_formation_error"] == pytest.approx(turned, rel=1e-12)
     assert along["max_formation_error"] == pytest.approx(2 * np.hypot(*SLOTS.T).max(), rel=1e-12)
+    # the leader-referenced slots turned by the frame too: its followers are in them,
+    # where by the leader's heading each is twice its offset from the leader away
+    assert m["leader_referenced_error"] == pytest.approx(0.0, abs=1e-12)
+    assert m["slot_lag"] == pytest.approx(0.0, abs=1e-12)
+    offsets = 2 * np.hypot(*(SLOTS[1:] - SLOTS[0]).T)
+    assert along["leader_referenced_error"] == pytest.approx(offsets.mean(), rel=1e-12)
     plain = _metrics(pose, SLOTS)
     assert "along_motion" not in plain and plain["settling_time"] is None
     assert along == {k: plain[k] for k in along}

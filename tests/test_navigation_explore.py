@@ -156,6 +156,8 @@ def test_the_grid_of_nine_backs_out_of_the_pocket_and_reaches_the_goal():
     turned = 2 * np.hypot(*(slots - slots.mean(axis=0)).T).mean()
     assert m["along_motion"]["average_formation_error"] > m["average_formation_error"]
     assert m["along_motion"]["max_formation_error"] >= turned
+    # so do the leader-referenced slots turned by the leader's heading, not by the frame
+    assert m["along_motion"]["leader_referenced_error"] > m["leader_referenced_error"]
 
 
 def test_slots_in_a_known_obstacle_are_blocked_and_the_leader_goes_on():

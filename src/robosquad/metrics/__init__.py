@@ -112,9 +112,13 @@ def compute_metrics(
     formation errors (E_it, E_ave, their maxima, per robot, per group, settling) are
     taken in that frame instead of along its direction of motion (:mod:`.formation`,
     "The frame the group steers by"); the team's too where the team is that one group.
-    The mapping then also holds ``along_motion``: ``average_formation_error``,
-    ``max_formation_error`` and ``group_formation_error`` with every frame along the
-    motion, as a run without such a frame measures them. Without ``frame``, or NaN at
+    The first group leader's group in its frame also has its followers'
+    ``leader_referenced_error`` and ``slot_lag`` slots turned by it (as they place them),
+    the lag still along the leader's heading. The mapping then also holds
+    ``along_motion``: ``average_formation_error``, ``max_formation_error`` and
+    ``group_formation_error`` with every frame along the motion, and
+    ``leader_referenced_error`` and ``slot_lag`` with the slots turned by the leader's
+    heading, as a run without such a frame measures them. Without ``frame``, or NaN at
     every group leader, the mapping is the one it was, bit for bit (no ``along_motion``).
     """
     mask = None
@@ -128,8 +132,9 @@ def compute_metrics(
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
     frame = _frame_arg(frame, pose.shape[:2], labels)
     team_frame = None if frame is None else team_steers(frame, labels)
+    lead_frame = None if frame is None else _leader_steers(frame, leader)
     e = instantaneous_errors(pose, slots, mask, frame=team_frame)
-    lead = leader_referenced_errors(pose, slots, leader)
+    lead = leader_referenced_errors(pose, slots, leader, lead_frame)
     fol = np.asarray(followers, dtype=bool)
     gs = group_summary(group_errors(pose, slots, labels, mask, frame), labels)
     thr = settle_threshold
@@ -138,30 +143,47 @@ def compute_metrics(
     out = _metrics(e, lead, gs, pose, slots, dt=dt, fol=fol, leader=leader,
                    sees_leader=sees_leader, collisions_robot=collisions_robot,
                    collisions_obstacle=collisions_obstacle, lost_after=lost_after,
-                   wheels=wheels, radii=radii, ids=ids, thr=thr)
+                   wheels=wheels, radii=radii, ids=ids, thr=thr, lead_frame=lead_frame)
     if mask is not None:
-        out = _masked(e, lead, mask, gs, pose, slots, leader, fol, thr, dt, out)
+        out = _masked(e, lead, mask, gs, pose, slots, leader, fol, thr, dt, out, lead_frame)
     if frame is not None:  # what the same run reads along the motion
-        out["along_motion"] = _along_motion(pose, slots, labels, mask)
+        out["along_motion"] = _along_motion(pose, slots, labels, mask, leader, fol)
     return out
 
 
+def _leader_steers(frame: np.ndarray, leader: int) -> np.ndarray | None:
+    """(..., T+1) the heading of the frame the group of ``leader`` steers by (``frame``
+    (..., T+1, N) at its column), or None where it has none."""
+    f: np.ndarray = np.asarray(frame, dtype=float)[..., leader]
+    return None if np.isnan(f).all() else f
+
+
 def _along_motion(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray,
-                  mask: np.ndarray | None) -> dict[str, Any]:
+                  mask: np.ndarray | None, leader: int, fol: np.ndarray) -> dict[str, Any]:
     """The team's and groups' formation errors of one run with every frame along the
-    motion: the numbers :func:`compute_metrics` gives that run without ``frame``."""
+    motion, and the leader-referenced ones with the slots turned by the leader's
+    heading: the numbers :func:`compute_metrics` gives that run without ``frame``."""
     e = instantaneous_errors(pose, slots, mask)
     overall = group_summary(group_errors(pose, slots, labels, mask), labels)["overall"]
+    lead = leader_referenced_errors(pose, slots, leader)
     if mask is None:
         ave = float(e.mean()) if e.size else 0.0
         top = float(e.max()) if e.size else 0.0
+        some = lead.size and fol.any()
+        lead_ave = float(lead[:, fol].mean()) if some else 0.0
+        lag = float(slot_lags(pose, slots, leader)[:, fol].mean()) if some else 0.0
     else:  # as _masked takes them
         inside = ~np.isnan(e)
         total = int(inside.sum())
         ave = float(np.where(inside, e, 0.0).sum() / total) if total else 0.0
         top = float(e[inside].max()) if total else 0.0
+        pairs = mask[1:] & mask[1:, leader : leader + 1] & fol
+        k = int(pairs.sum())
+        lead_ave = float(lead[pairs].mean()) if k else 0.0
+        lag = float(slot_lags(pose, slots, leader)[pairs].mean()) if k else 0.0
     return {"average_formation_error": ave, "max_formation_error": top,
-            "group_formation_error": _num(overall)}
+            "group_formation_error": _num(overall), "leader_referenced_error": lead_ave,
+            "slot_lag": lag}
 
 
 def _frame_arg(frame: np.ndarray | None, shape: tuple[int, ...],
@@ -266,6 +288,7 @@ def _metrics(
     slots: np.ndarray, *, dt: float, fol: np.ndarray, leader: int, sees_leader: np.ndarray,
     collisions_robot: np.ndarray, collisions_obstacle: np.ndarray, lost_after: float,
     wheels: np.ndarray | None, radii: np.ndarray | None, ids: list[int], thr: float,
+    lead_frame: np.ndarray | None = None,
 ) -> dict[str, Any]:
     n = pose.shape[1]
     team_step = e.mean(axis=1) if e.size else np.zeros(e.shape[0])
@@ -299,7 +322,8 @@ def _metrics(
         ],
         "leader_referenced_error": float(lead[:, fol].mean()) if lead.size and fol.any() else 0.0,
         "slot_lag": (
-            float(slot_lags(pose, slots, leader)[:, fol].mean()) if lead.size and fol.any() else 0.0
+            float(slot_lags(pose, slots, leader, lead_frame)[:, fol].mean())
+            if lead.size and fol.any() else 0.0
         ),
         "roughness": roughness(pose, dt, np.flatnonzero(fol)),
         "collisions": {
@@ -324,7 +348,7 @@ def _metrics(
 def _masked(
     e: np.ndarray, lead: np.ndarray, mask: np.ndarray, gs: dict[str, np.ndarray],
     pose: np.ndarray, slots: np.ndarray, leader: int, fol: np.ndarray, thr: float, dt: float,
-    out: dict[str, Any],
+    out: dict[str, Any], lead_frame: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """The formation numbers of ``out`` redone over the (robot, step) pairs in ``mask``
     (``e`` already NaN outside it; the group entries come from a NaN-aware summary)."""
@@ -342,7 +366,7 @@ def _masked(
     pairs = mask[1:] & mask[1:, leader : leader + 1] & fol
     k = int(pairs.sum())
     out["leader_referenced_error"] = float(lead[pairs].mean()) if k else 0.0
-    out["slot_lag"] = float(slot_lags(pose, slots, leader)[pairs].mean()) if k else 0.0
+    out["slot_lag"] = float(slot_lags(pose, slots, leader, lead_frame)[pairs].mean()) if k else 0.0
     out["group_formation_error"] = _num(gs["overall"])
     out["settling_time"] = _num(settling_time(team_step, dt, thr))
     return out

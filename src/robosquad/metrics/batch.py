@@ -201,6 +201,9 @@ def runs_metrics(
     # each run's block robot by robot, as numpy lays out one run's lead[:, followers]
     lead_ave = lead.reshape(runs, -1).mean(axis=-1) if has and any_f else zeros
     lag_ave = lag.reshape(runs, -1).mean(axis=-1) if has and any_f else zeros
+    if frame is not None:  # the first leader's group in its own frame: its followers' slots
+        lead_ave, lag_ave = _leader_in_frame(pose, slots, leader, fol, frame[..., leader],
+                                             lead_ave, lag_ave, along)
     # the motion measures by set of followers: a lone group's are the team's
     motion: dict[bytes, tuple[list[float], list[float | None], np.ndarray]] = {}
 
@@ -280,6 +283,32 @@ def runs_metrics(
         if along[r] is not None:
             out[r]["along_motion"] = along[r]
     return out
+
+
+def _leader_in_frame(pose: np.ndarray, slots: np.ndarray, leader: int, fol: np.ndarray,
+                     heading: np.ndarray, lead_ave: np.ndarray, lag_ave: np.ndarray,
+                     along: list[dict[str, Any] | None]) -> tuple[np.ndarray, np.ndarray]:
+    """``lead_ave`` and ``lag_ave`` (R,) (the slots turned by the leader's heading) with
+    the runs whose first leader's group steers by its own frame, ``heading`` (R, T+1),
+    measured in it, run by run with the per-run functions (the same bits); the former
+    values go to those runs' ``along``."""
+    from .formation import leader_referenced_errors
+    from .lag import slot_lags
+
+    lead_ave, lag_ave = np.array(lead_ave, dtype=float), np.array(lag_ave, dtype=float)
+    some = pose.shape[1] > 1 and pose.shape[2] > 0 and bool(fol.any())
+    for r in range(pose.shape[0]):
+        row = along[r]
+        if row is not None:
+            row["leader_referenced_error"] = float(lead_ave[r])
+            row["slot_lag"] = float(lag_ave[r])
+        if np.isnan(heading[r]).all():
+            continue
+        if some:
+            lead_ave[r] = leader_referenced_errors(pose[r], slots, leader, heading[r])[
+                :, fol].mean()
+            lag_ave[r] = slot_lags(pose[r], slots, leader, heading[r])[:, fol].mean()
+    return lead_ave, lag_ave
 
 
 def _along_motion(pose: np.ndarray, slots: np.ndarray, labels: np.ndarray, phi: np.ndarray,

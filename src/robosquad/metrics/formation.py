@@ -130,11 +130,17 @@ def average_formation_error(
     return float(e.mean()) if e.size else 0.0
 
 
-def leader_referenced_errors(pose: np.ndarray, slots: np.ndarray, leader: int) -> np.ndarray:
+def leader_referenced_errors(pose: np.ndarray, slots: np.ndarray, leader: int,
+                             frame: np.ndarray | None = None) -> np.ndarray:
     """(T, N): distance of each robot from its slot placed on the group leader's pose
-    (Parker 1993's leader-referenced measure; zero for the leader itself)."""
+    (Parker 1993's leader-referenced measure; zero for the leader itself). ``frame``
+    (T+1,): the heading of the frame the leader's group steers by (NaN or None: none;
+    module docstring); where given the slots are turned by it, as its followers place
+    them about the leader, instead of by the leader's heading."""
     p = pose[1:]
     lx, ly, lt = p[:, leader, 0:1], p[:, leader, 1:2], p[:, leader, 2:3]
+    if frame is not None:
+        lt = steered(lt[:, 0], frame)[:, None]
     rel = slots - slots[leader]
     cs, sn = np.cos(lt), np.sin(lt)
     wx = lx + cs * rel[:, 0] - sn * rel[:, 1]
