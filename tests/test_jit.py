@@ -359,3 +359,30 @@ def test_the_metrics_and_environments_kernels_compile_once_between_processes() -
             assert isinstance(d, compiling.Dispatcher), d.py_func.__name__
             assert d.targetoptions == {**options, "nopython": True, "boundscheck": None}
             assert d._cache is not None and d._cache._cache_file is not None
+
+
+def test_the_metrics_compiled_beside_the_child_are_those_the_run_measures(monkeypatch) -> None:
+    """While a compile child compiles the first tick, a run compiles the metrics'
+    kernels on a record of its initial state (``robosquad.api._metrics_beside``): for
+    the types of the run's own record, so the run's metrics add no signature."""
+    from numba.core.registry import CPUDispatcher
+
+    from robosquad import api, load_scenario
+    from robosquad.engine.simulation import Engine
+    from robosquad.metrics import kernels as metrics_kernels
+
+    monkeypatch.setenv(jit.BESIDE_VAR, "0")  # no child from this test
+    found = [v for v in vars(metrics_kernels).values() if isinstance(v, CPUDispatcher)]
+    sc = load_scenario(os.path.join(os.path.dirname(__file__), "..", "examples",
+                                    "fig10_column_prediction.yaml"))
+    e = Engine(sc, seeds=[1])
+    import robosquad.engine
+
+    monkeypatch.setattr(robosquad.engine, "compiling_beside", lambda: True)  # as if a child
+    # compiled the tick
+    api._metrics_beside(e)
+    warmed = {d.py_func.__name__: set(d.signatures) for d in found}
+    assert sum(1 for s in warmed.values() if s) >= 5
+    assert e.state.step == 0  # the engine did not move
+    api.results_of(e, e.run(5), [sc])
+    assert {d.py_func.__name__: set(d.signatures) for d in found} == warmed

@@ -252,6 +252,26 @@ def _batch_metrics(sc: Scenario, slots, rec: Record, radii: np.ndarray,
     )
 
 
+def _metrics_beside(engine: Engine) -> None:
+    """Compiles the metrics' kernels while a child compiles the first tick.
+
+    On a first run the engine forks a child that compiles the fused tick
+    (:func:`robosquad.engine.jit.compile_beside`) while this process compiles the
+    contacts; this process would then wait for the tick, and compile the metrics'
+    kernels only after the run. Measuring a record of two ticks at the initial state
+    instead (the arrays of the run's record, the same types: the run's metrics load
+    what this compiled) does that compile during the wait. Nothing of it is kept; no
+    child, nothing done."""
+    from .engine import Record, compiling_beside
+
+    if not compiling_beside():
+        return
+    rec = Record.allocate(engine, 2)
+    for a in (rec.pose, rec.velocity, rec.wheels, rec.sees_leader, rec.in_formation):
+        a[1:] = a[0]
+    _batch_metrics(engine.scenario, formation_slots(engine.scenario), rec, engine.team.radius)
+
+
 def results_of(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
     """One :class:`Result` per replica of ``engine``'s run recorded in ``rec``, its metrics
     computed for all replicas together (what :func:`simulate_batch` returns after its
@@ -334,6 +354,7 @@ def simulate(
     from .engine import Engine
 
     engine = Engine(sc, seeds=[seed], threads=threads)
+    _metrics_beside(engine)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
     return results_of(engine, rec, [sc])[0]
@@ -408,6 +429,7 @@ def simulate_batch(
     from .engine import Engine
 
     engine = Engine(sc, seeds=seeds, noise=levels, threads=threads)
+    _metrics_beside(engine)
     rec = engine.run(steps, progress=progress)
     assert rec is not None
     return results_of(engine, rec, scs)

@@ -5,6 +5,7 @@ model and a state for callers that step a run by hand.
 """
 
 from .checkpoint import Checkpoint, scenario_digest
+from .jit import compiling_beside
 from .model import Model, compile_model
 from .navigation import frame_headings, frame_leaders, planned_routes
 from .simulation import Engine, Record, Sensed, initial_state, step
@@ -24,6 +25,7 @@ __all__ = [
     "Team",
     "compile_model",
     "compile_team",
+    "compiling_beside",
     "frame_headings",
     "frame_leaders",
     "initial_state",

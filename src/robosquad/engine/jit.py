@@ -34,8 +34,10 @@ of each compiling it again.
 A first run compiles in two processes where it can (:func:`compile_beside`): the
 engine forks a child that compiles the fused tick while the run itself compiles the
 contacts of its initial state; the run then waits for the tick's lock and loads what
-the child saved. The two share the work by the same locks, so a child that fails or
-is killed leaves the compile to the run, which then compiles the tick itself.
+the child saved (a run of the api compiles the metrics' kernels it needs after the
+ticks while it would wait: ``robosquad.api._metrics_beside``, :func:`compiling_beside`).
+The two share the work by the same locks, so a child that fails or is killed leaves
+the compile to the run, which then compiles the tick itself.
 """
 
 from __future__ import annotations
@@ -354,6 +356,13 @@ def cached(dispatcher: Any) -> bool:
     something of it may be loaded; which signature is not told), or no cache."""
     index = compiling.cache_index(dispatcher)
     return index is None or os.path.exists(index)
+
+
+def compiling_beside() -> bool:
+    """Whether a child forked by :func:`compile_beside` still compiles (this process,
+    when it calls that function, will wait for it: time for a compile of its own)."""
+    _reap()
+    return bool(_beside)
 
 
 def _reap() -> None:
