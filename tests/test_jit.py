@@ -386,3 +386,34 @@ def test_the_metrics_compiled_beside_the_child_are_those_the_run_measures(monkey
     assert e.state.step == 0  # the engine did not move
     api.results_of(e, e.run(5), [sc])
     assert {d.py_func.__name__: set(d.signatures) for d in found} == warmed
+
+
+def test_what_the_metrics_compiled_beside_warn_of_or_raise_is_not_the_runs(monkeypatch) -> None:
+    """The record at rest measured while the child compiles is not the run: a warning or
+    an error of its metrics does not reach the caller (the run's own metrics come after
+    the ticks)."""
+    import warnings
+
+    import robosquad.engine
+    from robosquad import api, load_scenario
+    from robosquad.engine.simulation import Engine
+
+    monkeypatch.setenv(jit.BESIDE_VAR, "0")  # no child from this test
+    e = Engine(load_scenario(os.path.join(os.path.dirname(__file__), "..", "examples",
+                                          "fig10_column_prediction.yaml")), seeds=[1])
+    calls = []
+
+    def failing(*args: object) -> None:
+        calls.append(len(args))
+        warnings.warn("at rest", RuntimeWarning, stacklevel=1)
+        raise ZeroDivisionError("at rest")
+
+    monkeypatch.setattr(api, "_batch_metrics", failing)
+    monkeypatch.setattr(robosquad.engine, "compiling_beside", lambda: False)
+    api._metrics_beside(e)
+    assert calls == []  # no child: nothing measured
+    monkeypatch.setattr(robosquad.engine, "compiling_beside", lambda: True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        api._metrics_beside(e)
+    assert calls == [4]

@@ -261,7 +261,12 @@ def _metrics_beside(engine: Engine) -> None:
     kernels only after the run. Measuring a record of two ticks at the initial state
     instead (the arrays of the run's record, the same types: the run's metrics load
     what this compiled) does that compile during the wait. Nothing of it is kept; no
-    child, nothing done."""
+    child, nothing done. A record at rest is not a run: whatever its numbers warn of or
+    raise is not the run's (its own metrics, after the ticks, say that), so none of it
+    reaches the caller."""
+    import contextlib
+    import warnings
+
     from .engine import Record, compiling_beside
 
     if not compiling_beside():
@@ -269,7 +274,11 @@ def _metrics_beside(engine: Engine) -> None:
     rec = Record.allocate(engine, 2)
     for a in (rec.pose, rec.velocity, rec.wheels, rec.sees_leader, rec.in_formation):
         a[1:] = a[0]
-    _batch_metrics(engine.scenario, formation_slots(engine.scenario), rec, engine.team.radius)
+    # a compile ahead of time only: see above
+    with warnings.catch_warnings(), np.errstate(all="ignore"), contextlib.suppress(Exception):
+        warnings.simplefilter("ignore")
+        _batch_metrics(engine.scenario, formation_slots(engine.scenario), rec,
+                       engine.team.radius)
 
 
 def results_of(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
