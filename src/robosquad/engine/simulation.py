@@ -193,23 +193,41 @@ def _fused_call(model: Model, s: State,
                 parallel: bool) -> tuple[Callable[..., Any], tuple[Any, ...], dict[str, Any]]:
     """The fused tick of ``s``: its kernel, its arguments and the law's memory it writes
     (by name; the arrays the kernel is given to write into)."""
-    a = model.arrays
-    law = model.laws[0]
-    offer = model.per_model.get("offer")
-    if offer is None:  # once per model: a law's offer is built anew at each call
-        offer = model.per_model["offer"] = fused_offer(law.controller)
-    assert offer is not None  # compile_model fuses only a law that offers its stage
-    m = s.memory[law.name]
+    got = model.per_model.get("fused")
+    if got is None:  # once per model: the law's offer and the arguments of the model alone
+        a = model.arrays
+        law = model.laws[0]
+        # a law's offer is built anew at each call
+        offer = fused_offer(law.controller)
+        assert offer is not None  # compile_model fuses only a law that offers its stage
+        got = model.per_model["fused"] = (
+            law.name, offer, ("communication" in law.controller.needs, offer.compass),
+            (a.robot_params, a.scalars, model.nz, model.sw),
+            (a.has_leaders, a.edge_start, a.edge_leader, a.edge_distance, a.edge_angle_cos_sin,
+             a.edge_weight, *path_arrays(a), *world_arrays(a)))
+    name, offer, flags, constants, edges_paths_world = got
+    m = s.memory[name]
     memory = tuple(m[k] for k in offer.memory)
     memory_out = tuple(arr.copy() for arr in memory)
     args = (
-        s.step, "communication" in law.controller.needs, offer.compass, s.x, s.y, s.theta, s.v,
+        s.step, *flags, s.x, s.y, s.theta, s.v,
         s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start,
         holding(model, s.seg_index), memory, memory_out,
-        s.contacts_rr, s.contacts_ro, a.robot_params, a.scalars, model.nz, model.sw, s.keys,
-        a.has_leaders, a.edge_start, a.edge_leader, a.edge_distance, a.edge_angle_cos_sin,
-        a.edge_weight, *path_arrays(a), *world_arrays(a), frame_turns(model, s))
+        s.contacts_rr, s.contacts_ro, *constants, s.keys,
+        *edges_paths_world, _turns(model, s))
     return fused_kernel(offer, parallel), args, dict(zip(offer.memory, memory_out, strict=True))
+
+
+def _turns(model: Model, s: State) -> np.ndarray:
+    """:func:`frame_turns` of ``s``; where no group steers by its own frame, one array of
+    zeros per model and shape, which the ticks only read (not a new one each tick)."""
+    nav = model.nav
+    if nav is not None and nav.frames:
+        return frame_turns(model, s)
+    zeros = model.per_model.get("no_turns")
+    if zeros is None or zeros.shape != s.x.shape:
+        zeros = model.per_model["no_turns"] = np.zeros(s.x.shape)
+    return zeros
 
 
 def _ticked(s: State, moved: tuple[np.ndarray, ...], seg_index: np.ndarray,
