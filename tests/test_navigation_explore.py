@@ -126,6 +126,34 @@ def test_a_follower_reports_an_obstacle_the_leader_does_not_see():
     assert eng.model.nav.known[0][0] == frozenset({0})
 
 
+def test_what_a_group_sees_is_every_obstacle_within_sight_of_some_robot():
+    """``newly_seen`` (which skips the exact distance of an obstacle whose bounding box
+    is out of sight) against the rule itself, obstacle by obstacle and robot by robot
+    with shapely's distance: random robots over the pocket map, and robots at sight
+    from a box corner, just inside and just outside, where the box and the polygon meet."""
+    import shapely
+
+    setup = _setup()
+    polys = setup.polygons
+    rng = np.random.default_rng(21)
+    lo = np.min([p.min(axis=0) for p in polys], axis=0) - 2
+    hi = np.max([p.max(axis=0) for p in polys], axis=0) + 2
+    corner = polys[0].min(axis=0)  # a rectangle's box corner is a vertex of it
+    towards = np.array([-1.0, -1.0]) / math.sqrt(2)  # away from the rectangle
+    cases = [rng.uniform(lo, hi, (n, 2)) for n in (1, 3, 9, 9, 9)]
+    cases += [corner + (setup.sight + e) * towards for e in (-1e-12, 0.0, 1e-12)]
+    cases += [np.empty((0, 2))]
+    known_sets = [frozenset(), frozenset(range(0, len(polys), 2))]
+    for pts in cases:
+        pts = np.atleast_2d(pts)
+        for known in known_sets:
+            want = frozenset(
+                k for k in range(len(polys)) if k not in known
+                and any(shapely.Polygon(polys[k]).distance(shapely.Point(px, py))
+                        <= setup.sight for px, py in pts))
+            assert setup.newly_seen(known, pts[:, 0], pts[:, 1]) == want
+
+
 def _reached(sc, engine=False):
     eng = Engine(sc)
     rec = eng.run()

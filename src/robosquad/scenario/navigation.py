@@ -62,6 +62,10 @@ NEAR = 16
 _PULL = 16
 #: segments tested per call of the spatial index (bounds the memory)
 _CHUNK = 100_000
+#: an obstacle whose bounding box lies farther than sight plus this (m) from every robot
+#: of a group is out of its sight without its exact distance (GoalSetup.newly_seen):
+#: far more than the rounding of a box's distance against GEOS's distance to the polygon
+BOX_MARGIN = 1e-6
 
 
 class PlanningError(ValueError):
@@ -514,14 +518,23 @@ class GoalSetup:
         each follower reports what it sees to its leader as it reports its lag)."""
         if len(known) == len(self.polygons):
             return frozenset()
-        todo = [k for k in range(len(self.polygons)) if k not in known]
+        todo = np.array([k for k in range(len(self.polygons)) if k not in known],
+                        dtype=np.intp)
         xs = np.atleast_1d(np.asarray(x, dtype=float))
         ys = np.atleast_1d(np.asarray(y, dtype=float))
+        # a polygon is no nearer to a robot than its bounding box: only those whose box
+        # some robot has in sight (with a margin for the two computations' rounding)
+        # need the exact distance, which is the cost of an exploring tick
+        box = _boxes(self.polygons)[todo]
+        dx = np.maximum(np.maximum(box[:, 0, None] - xs, xs - box[:, 2, None]), 0.0)
+        dy = np.maximum(np.maximum(box[:, 1, None] - ys, ys - box[:, 3, None]), 0.0)
+        reach = self.sight + BOX_MARGIN
+        todo = todo[(dx * dx + dy * dy <= reach * reach).any(axis=1)]
+        if not todo.size:
+            return frozenset()
         pts = np.asarray(shapely.points(xs, ys), dtype=object)
-        shapes = _shapes(self.polygons)
-        d = shapely.distance(shapes[todo][:, None], pts[None, :])
-        return frozenset(k for k, row in zip(todo, d, strict=True)
-                         if bool((row <= self.sight).any()))
+        d = shapely.distance(_shapes(self.polygons)[todo][:, None], pts[None, :])
+        return frozenset(todo[(d <= self.sight).any(axis=1)].tolist())
 
     def slowed_next(self, slowed: bool, lags: Sequence[float]) -> bool:
         """Hysteresis: slow once a follower lags more than ``distance``; full speed once
@@ -719,19 +732,30 @@ def turn_error(x: float, y: float, theta: float, point: Sequence[float]) -> floa
     return abs(math.remainder(want - theta, math.tau))
 
 
-#: shapely polygons of the last few obstacle lists (id of the tuple -> (tuple, shapes))
-_SHAPES: dict[int, tuple[tuple[np.ndarray, ...], np.ndarray]] = {}
+#: shapely polygons of the last few obstacle lists and their bounding boxes (id of the
+#: tuple -> (tuple, shapes, boxes))
+_SHAPES: dict[int, tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]] = {}
 
 
 def _shapes(polygons: tuple[np.ndarray, ...]) -> np.ndarray:
+    return _cached(polygons)[0]
+
+
+def _boxes(polygons: tuple[np.ndarray, ...]) -> np.ndarray:
+    """(K, 4) each polygon's bounding box: min x, min y, max x, max y."""
+    return _cached(polygons)[1]
+
+
+def _cached(polygons: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
     hit = _SHAPES.get(id(polygons))
     if hit is not None and hit[0] is polygons:
-        return hit[1]
+        return hit[1], hit[2]
     shapes = np.array([Polygon(p) for p in polygons], dtype=object)
+    boxes = np.array(shapely.bounds(shapes), dtype=float).reshape(len(polygons), 4)
     while len(_SHAPES) >= 8:
         _SHAPES.pop(next(iter(_SHAPES)))
-    _SHAPES[id(polygons)] = (polygons, shapes)
-    return shapes
+    _SHAPES[id(polygons)] = (polygons, shapes, boxes)
+    return shapes, boxes
 
 
 #: the last few scenarios' setups (finding whether a group must narrow plans once):
