@@ -154,6 +154,32 @@ def test_what_a_group_sees_is_every_obstacle_within_sight_of_some_robot():
             assert setup.newly_seen(known, pts[:, 0], pts[:, 1]) == want
 
 
+def test_the_lags_of_every_replica_at_once_are_each_replicas_own():
+    """``follower_lags`` (the engine's, over the replica axis) row by row against
+    ``follower_lag`` (the reference's, one replica): random desired points, edges seen or
+    not, a follower that sees none of its leaders (inf), one with no edge, a NaN point,
+    an edge of a robot outside the group, and no edges at all."""
+    from robosquad.scenario.navigation import follower_lag, follower_lags
+
+    rng = np.random.default_rng(7)
+    R, E = 6, 9
+    points = rng.normal(size=(R, E, 2))
+    points[2, 4] = np.nan
+    visible = rng.random((R, E)) < 0.6
+    visible[3, [0, 1]] = False  # robot 1's two edges unseen in replica 3
+    follower_of = np.array([1, 1, 2, 3, 3, 3, 4, 7, 2])
+    followers = [1, 2, 3, 4, 5]  # 5 has no edge; 7 is of another group
+    got = follower_lags(points, visible, follower_of, followers)
+    assert got.shape == (R, len(followers))
+    for r in range(R):
+        want = follower_lag(points[r], visible[r], follower_of, followers)
+        np.testing.assert_array_equal(got[r], np.array(want))
+    assert np.isinf(got[3, 0]) and np.isinf(got[:, 4]).all()
+    none = follower_lags(np.zeros((2, 0, 2)), np.zeros((2, 0), dtype=bool),
+                         np.zeros(0, dtype=np.int64), [1, 2])
+    assert none.shape == (2, 2) and np.isinf(none).all()
+
+
 def _reached(sc, engine=False):
     eng = Engine(sc)
     rec = eng.run()

@@ -31,7 +31,7 @@ from ..scenario.model import Scenario
 from ..scenario.navigation import (
     PlanningError,
     blocks,
-    follower_lag,
+    follower_lags,
     narrowing_events,
     turn_error,
 )
@@ -64,6 +64,9 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
     desired = info.desired_point
     for si, setup in enumerate(nav.setups):
         i = setup.index
+        # what each follower reports of its lag, for every replica in one pass
+        lag_rows = follower_lags(desired, info.leader_visible & team.primary_edges,
+                                 team.edge_follower, setup.followers)
         for r in range(state.replicas):
             k = int(seg_index[r, i])
             b = next(b for b in all_blocks[si] if b.holds(k))
@@ -99,9 +102,7 @@ def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, St
             if setup.passed(x, y, b.plan, off, known[si][r]):  # it would circle that waypoint
                 off += 1
                 seg_start[r, i] = now
-            lags = follower_lag(desired[r], info.leader_visible[r] & team.primary_edges,
-                                team.edge_follower,
-                                setup.followers)
+            lags = lag_rows[r].tolist()
             turn = turn_error(x, y, theta, b.plan.points[off])
             if setup.group_frame:
                 phi, flip = setup.frame_next(phi, flip, theta, float(state.v[r, i]), team.dt,

@@ -1059,6 +1059,24 @@ def follower_lag(points: np.ndarray, visible: np.ndarray, follower_of: np.ndarra
     return out
 
 
+def follower_lags(points: np.ndarray, visible: np.ndarray, follower_of: np.ndarray,
+                  followers: Sequence[int]) -> np.ndarray:
+    """:func:`follower_lag` of every replica at once: (R, F), row r that of ``points[r]``
+    (E, 2) and ``visible[r]`` (E,) (max is exact, so each row holds the same numbers)."""
+    R, E = visible.shape
+    out = np.full((R, len(followers)), -math.inf)
+    lookup = {int(f): k for k, f in enumerate(followers)}
+    slot = np.array([lookup.get(int(f), -1) for f in follower_of], dtype=np.intp)
+    mine = slot >= 0
+    if E and mine.any():
+        d3 = np.hypot(points[..., 0], points[..., 1])
+        vals = np.where(visible, d3, -math.inf)[:, mine]
+        rows = np.broadcast_to(np.arange(R)[:, None], vals.shape)
+        np.maximum.at(out, (rows, np.broadcast_to(slot[mine], vals.shape)), vals)
+    out[out == -math.inf] = math.inf  # sees none of its leaders
+    return out
+
+
 def check_goal_paths(sc: Scenario) -> list[str]:
     """Problems of the goal paths, by field path: a goal no way leads to, within the
     clearance of an obstacle, or an unknown obstacle index. The loader calls this after
