@@ -584,7 +584,6 @@ class Simulation(_EngineView):
         s = self._engine.state
         return np.stack([s.wheel_left[0], s.wheel_right[0]], axis=-1)
 
-
     @property
     def frame(self) -> np.ndarray | None:
         """(N,) the heading (radians, world) of the formation frame each group that

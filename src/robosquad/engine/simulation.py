@@ -148,13 +148,10 @@ def holding(model: Model, seg_index: np.ndarray) -> np.ndarray:
     got = model.per_model.get("holding")
     if got is None:  # the group leaders and which are paced by position: once per model
         gl = np.asarray(model.team.group_leader, dtype=np.int64)
-        got = model.per_model["holding"] = (
-            gl, gl.size > 0 and seg.shape[1] > 0 and bool(
-                (a.path_mode[gl] == PATH_POSITION_SPEED).any()))
-    gl, some = got
-    if not some:  # no group leader paced by position (or no paths): nobody holds
+        got = model.per_model["holding"] = (gl, a.path_mode[gl] == PATH_POSITION_SPEED)
+    gl, by_position = got
+    if seg.shape[1] == 0 or not by_position.any():  # nobody paced by position: none holds
         return np.zeros((R, gl.size), dtype=np.bool_)
-    by_position = a.path_mode[gl] == PATH_POSITION_SPEED
     k = seg_index[:, gl]
     on = by_position[None, :] & (k < count[gl][None, :])
     speed = seg[gl[None, :], np.minimum(k, seg.shape[1] - 1), 2]

@@ -101,27 +101,6 @@ _COUNTER = 16
 
 
 @intrinsic
-def _claim(typingctx, counter):
-    """``counter[0]`` before adding 1 to it, in one atomic step: the next block a
-    worker of a parallel loop takes (:func:`workers`)."""
-    sig = types.int64(counter)
-
-    def codegen(context, builder, sig, args):
-        ary = context.make_array(sig.args[0])(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, sig.args[0], ary,
-                                       [context.get_constant(types.intp, 0)])
-        return builder.atomic_rmw("add", ptr, context.get_constant(types.int64, 1),
-                                  "monotonic")
-
-    return sig, codegen
-
-
-#: :func:`_claim` as compiled code calls it (numba's intrinsic takes the typing context
-#: first only when it is typed)
-claim = cast(Callable[[np.ndarray], int], _claim)
-
-
-@intrinsic
 def _fetch_add(typingctx, counter, amount):
     """``counter[0]`` before adding ``amount`` to it, in one atomic step."""
     sig = types.int64(counter, types.int64)
@@ -143,18 +122,19 @@ _LOW = (1 << 32) - 1
 
 
 @njit(_nrt=False, inline="always")
-def claim_from(taken, nb_, front):
+def claim_from(taken, nb_, w, nw):
     """The next of ``nb_`` blocks for a worker of a parallel loop (:func:`workers`): from
     the front (0, 1, ...) or from the back (nb_ - 1, nb_ - 2, ...), or ``nb_`` when none
-    is left. The counter holds the claims from the front in its low 32 bits and those
-    from the back in its high ones, so each claim sees both in one atomic step: a claim
-    counts while the two together are below ``nb_``, and front and back meet without
-    overlap. The first half of the workers (the first thread of two) take blocks from
-    the front, the others from the back, so that on each tick each thread takes about
-    the same robots as on the tick before: the state they read was written by the same
-    core (taken in one order, a block went to either thread by turns, and its arrays
-    came from the other core's cache half of the time). Which thread computes a block
-    does not change a bit of its results."""
+    is left: worker ``w`` of the loop's ``nw``. The counter holds the claims from the
+    front in its low 32 bits and those from the back in its high ones, so each claim sees
+    both in one atomic step: a claim counts while the two together are below ``nb_``, and
+    front and back meet without overlap. The first half of the workers (the first thread
+    of two) take blocks from the front, the others from the back, so that on each tick
+    each thread takes about the same robots as on the tick before: the state they read
+    was written by the same core (taken in one order, a block went to either thread by
+    turns, and its arrays came from the other core's cache half of the time). Which
+    thread computes a block does not change a bit of its results."""
+    front = 2 * w + 1 < nw
     old = fetch_add(taken, 1 if front else _BACK)
     lo = old & _LOW
     hi = old >> 32
@@ -529,8 +509,7 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
     counting = np.empty(0, dtype=np.int64)  # no room: the first pass only counts
     nw, taken = workers(nb_)
     for _w in prange(nw):
-        front = 2 * _w + 1 < nw
-        blk = claim_from(taken, nb_, front)
+        blk = claim_from(taken, nb_, _w, nw)
         if blk >= nb_:
             continue
         pbuf = np.empty(K + 1, dtype=np.int64)
@@ -547,7 +526,7 @@ def _contacts(x, y, rp, sc, pa, pb, nv, plo, phi, gmeta, gshape, gstart, gflat, 
                     n_ro[g + 1] = polygon_contacts(r, i, g, x, y, rp, pa, pb, nv, plo, phi,
                                                    gmeta, gshape, gstart, gflat, pbuf,
                                                    counting, 0)
-            blk = claim_from(taken, nb_, front)
+            blk = claim_from(taken, nb_, _w, nw)
     for g in range(G):
         n_rr[g + 1] += n_rr[g]
         n_ro[g + 1] += n_ro[g]
@@ -951,20 +930,18 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     if nh:
         nw, taken = workers(nb_)
         for _w in prange(nw):
-            front = 2 * _w + 1 < nw
-            blk = claim_from(taken, nb_, front)
+            blk = claim_from(taken, nb_, _w, nw)
             if blk >= nb_:
                 continue
             dc = np.empty((3, BLOCK))
             while blk < nb_:
                 compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz,
                               keys, heads, dc)
-                blk = claim_from(taken, nb_, front)
+                blk = claim_from(taken, nb_, _w, nw)
     eb = block_edges(G, N, estart)
     nw, taken = workers(nb_)
     for _w in prange(nw):
-        front = 2 * _w + 1 < nw
-        blk = claim_from(taken, nb_, front)
+        blk = claim_from(taken, nb_, _w, nw)
         if blk >= nb_:
             continue  # the blocks are taken: a thread's first worker ran them
         nbr, rk, rd, rb, rin, rv = scratch(_SCRATCH, K, BLOCK)
@@ -983,7 +960,7 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
                 if need:
                     # scratch too small (a crowd): grow it, then go on from that robot
                     nbr, rk, rd, rb, rin, rv = scratch(need, K, BLOCK)
-            blk = claim_from(taken, nb_, front)
+            blk = claim_from(taken, nb_, _w, nw)
     o_x, o_y = act_out[0], act_out[1]
     rr, ro, c_rr, c_ro, c_now = contacts(o_x, o_y, rp, sc, pa, pb, nv, plo, phi, gmeta,
                                          gshape, gstart, gflat, old_rr, old_ro, i_near)

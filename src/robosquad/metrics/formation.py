@@ -62,7 +62,6 @@ __all__ = [
 ]
 
 
-
 def motion_directions(pose: np.ndarray, mask: np.ndarray | None = None, *,
                       stop_steps: int | None = None) -> np.ndarray:
     """(T,) direction of the group's motion at measurements 1..T, from ``pose`` (T+1, N, 3);

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from .length import length
-from .travel import partial, travelling
+from .travel import partial, steered, travelling
 
 
 def group_labels(first_leader: np.ndarray) -> np.ndarray:
@@ -80,15 +80,6 @@ def leader_frames(frame: np.ndarray | None, labels: np.ndarray) -> np.ndarray | 
     leaders, _, _ = _membership(labels)
     f = np.asarray(frame, dtype=float)[..., leaders]
     return None if np.isnan(f).all() else f
-
-
-def _steer(phi: np.ndarray, frames: np.ndarray | None) -> np.ndarray:
-    """``phi`` (..., T, G) with ``frames`` (..., T+1, G) put in where it has a heading."""
-    if frames is None:
-        return phi
-    f = frames[..., 1:, :]
-    out: np.ndarray = np.where(np.isnan(f), phi, f)
-    return out
 
 
 def _mask_of(mask: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -143,7 +134,8 @@ def masked_frames(
     if steps:
         idx = np.maximum.accumulate(idx, axis=-2)
     held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
-    phi = _steer(np.where(idx >= 0, held, start[..., None, :]), leader_frames(frame, labels))
+    phi = steered(np.where(idx >= 0, held, start[..., None, :]), leader_frames(frame, labels),
+                  axis=-2)
     return phi, centre[..., 1:, :, :], slot_centre[..., 1:, :, :]
 
 
@@ -233,8 +225,8 @@ def group_frames(
         if steps:
             idx = np.maximum.accumulate(idx, axis=-2)
         held = np.take_along_axis(ang, np.maximum(idx, 0), axis=-2)
-    phi = _steer(np.where(idx >= 0, held, start[..., None, :]),  # (..., T, G)
-                 leader_frames(frame, labels))
+    phi = steered(np.where(idx >= 0, held, start[..., None, :]),  # (..., T, G)
+                  leader_frames(frame, labels), axis=-2)
     rel = slots - ((member.T @ slots) / count[:, None])[inv]  # (N, 2)
     return phi, c[..., 1:, :, :], inv, rel
 

@@ -28,13 +28,11 @@ def slot_lags(pose: np.ndarray, slots: np.ndarray, leader: int,
     lx, ly, lt = p[:, leader, 0:1], p[:, leader, 1:2], p[:, leader, 2:3]
     rel = slots - slots[leader]
     cs, sn = np.cos(lt), np.sin(lt)
-    if frame is None:
-        wx = lx + cs * rel[:, 0] - sn * rel[:, 1]
-        wy = ly + sn * rel[:, 0] + cs * rel[:, 1]
-    else:
+    fc, fs = cs, sn  # the slots turned by the leader's heading, or by its group's frame
+    if frame is not None:
         ft = steered(lt[:, 0], frame)[:, None]
         fc, fs = np.cos(ft), np.sin(ft)
-        wx = lx + fc * rel[:, 0] - fs * rel[:, 1]
-        wy = ly + fs * rel[:, 0] + fc * rel[:, 1]
+    wx = lx + fc * rel[:, 0] - fs * rel[:, 1]
+    wy = ly + fs * rel[:, 0] + fc * rel[:, 1]
     lag: np.ndarray = (wx - p[..., 0]) * cs + (wy - p[..., 1]) * sn
     return lag

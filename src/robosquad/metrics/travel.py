@@ -70,14 +70,18 @@ def _long_runs(slow: np.ndarray, k: int) -> np.ndarray:
     return out
 
 
-def steered(phi: np.ndarray, frame: np.ndarray | None) -> np.ndarray:
+def steered(phi: np.ndarray, frame: np.ndarray | None, *, axis: int = -1) -> np.ndarray:
     """The directions ``phi`` (..., T) of the frame of eq. 5.1 at measurements 1..T, with
     the heading of the frame the group steers by, ``frame`` (..., T+1) at measurements
     0..T (NaN: none), put in wherever it has one (:mod:`.formation`, "The frame the
-    group steers by"); ``phi`` itself when ``frame`` is None."""
+    group steers by"); ``phi`` itself when ``frame`` is None. ``axis``: the steps' axis
+    (-2 for the groups' (..., T, G) layout)."""
     if frame is None:
         return phi
-    f = np.asarray(frame, dtype=float)[..., 1:]
+    f = np.asarray(frame, dtype=float)
+    later = [slice(None)] * f.ndim
+    later[axis] = slice(1, None)
+    f = f[tuple(later)]
     out: np.ndarray = np.where(np.isnan(f), phi, f)
     return out
 
