@@ -11,9 +11,11 @@ checks this on every import in the source tree.
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import gc
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -281,10 +283,36 @@ def _metrics_beside(engine: Engine) -> None:
                        engine.team.radius)
 
 
+@contextlib.contextmanager
+def _collector_held() -> Iterator[None]:
+    """Python's cyclic collector held off while a batch's results are built, then left
+    as it was. Those are some ten container objects per replica (the mappings of its
+    metrics, their lists, the ``Result``), with no reference cycle among them: a
+    collection while they are built frees none of them, yet each young collection
+    moves the ones built so far to an older generation, and their number soon sets off
+    a full collection of every object of the process (50-120 ms on this VM after
+    numba and pydantic are loaded, one batch call in four or five of 1000 replicas;
+    docs/benchmarks.md, "The batch row measured within its own call"). Held, the
+    objects of the call count as one young collection's when it next runs."""
+    if not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
+
+
 def results_of(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
     """One :class:`Result` per replica of ``engine``'s run recorded in ``rec``, its metrics
     computed for all replicas together (what :func:`simulate_batch` returns after its
     ticks; ``scenarios[r]`` is the scenario replica ``r`` reports)."""
+    with _collector_held():
+        return _results(engine, rec, scenarios)
+
+
+def _results(engine: Engine, rec: Record, scenarios: Sequence[Scenario]) -> list[Result]:
     from .engine import planned_routes
 
     out = []
