@@ -32,8 +32,15 @@ def test_the_batch_row_alone(tmp_path, capsys):
     batch = json.loads(out.read_text())["batch"]
     assert batch["replicas"] == 100 and batch["steps"] == 20 and batch["call_s"] > 0
     assert 0 <= batch["metrics_share_cpu"] < 1
-    # the results timed alone: a part of their own sum with the ticks
+    # the call cut in three at its own ticks: the parts are the call's
+    assert batch["setup_s"] + batch["ticks_s"] + batch["results_s"] == pytest.approx(
+        batch["call_s"])
+    assert batch["setup_faults"] + batch["ticks_faults"] + batch["results_faults"] == (
+        batch["call_faults"])
     assert 0 < batch["results_cpu_s"] and 0 < batch["results_share_cpu"] < 1
+    assert batch["metrics_share_cpu"] == pytest.approx(batch["results_cpu_s"]
+                                                       / batch["call_cpu_s"])
+    assert batch["first_call_s"] > 0 and batch["gc_s"] >= 0
     assert batch["robot_steps_per_cpu_s"] == pytest.approx(6 * 100 * 20 / batch["call_cpu_s"])
     assert "simulate_batch(grid of 6, 100 seeds, steps=20)" in capsys.readouterr().out
 
@@ -71,3 +78,16 @@ def test_the_large_build_row_reports_its_stages(capsys):
     assert row["peak_rss_bytes"] > 0 and row["tick_s"] > 0 and row["tick_cpu_s"] >= 0
     assert row["build_cpu_s"] == pytest.approx(row["load_cpu_s"] + row["engine_cpu_s"])
     assert "grid template: load + validate" in capsys.readouterr().out
+
+
+def test_the_large_rows_report_steady_ticks_and_the_first_ones_apart(capsys):
+    """The N = 100,000 rows' function at a size that takes a second."""
+    from robosquad.bench import large_rows
+
+    out = {"engine": []}
+    (row,) = large_rows(out, [1], repeats=2, n=300, steps=2)
+    assert out["engine"] == [row] and row["robots"] == 300 and row["threads"] == 1
+    assert row["robot_steps_per_s"] == pytest.approx(300 / row["tick_s"])
+    assert row["tick_cpu_s"] > 0 and row["first_ticks_s"] > 0 and row["first_ticks_cpu_s"] > 0
+    assert row["first_ticks_sys_s"] >= 0 and row["first_ticks_faults"] >= 0
+    assert "steady ticks" in capsys.readouterr().out

@@ -12,9 +12,10 @@ Configurations (issue "Simulation core", section 7):
 * N = 10,000 with a control law written in plain numpy (:class:`NumpyPursuit`), which
   runs the split tick (compiled sensing, the law, compiled actuation);
 * ``simulate_batch`` of the 6-robot grid, 1000 seeds, 200 steps, metrics included,
-  against its ticks alone;
-* N = 100,000 (1 and 2 threads) and N = 1,000,000 from the grid template in a fresh
-  process: load and validation, engine build, one tick, and its peak memory;
+  cut at its own ticks (:func:`batch_row`);
+* N = 100,000 (1 and 2 threads; steady ticks, the first ones apart: :func:`large_rows`)
+  and N = 1,000,000 from the grid template in a fresh process: load and validation,
+  engine build, one tick, and its peak memory;
 * the first tick of a fresh process with an empty and with a filled JIT cache
   (``cold_start_s``, ``warm_start_s``);
 * the scalar reference implementation at N = 10, 100, 1000 (K = 0), for the ratio;
@@ -286,6 +287,49 @@ def _child(n: int, threads: int = 1, cache_dir: str | None = None, steady: int =
     return out
 
 
+def large_rows(out: dict, threads: list[int], repeats: int = 3, n: int = 100_000,
+               steps: int = 5) -> list[dict]:
+    """N = ``n`` robots of :func:`lattice_team` on each of ``threads`` (the scenario
+    loaded once, an engine each): one tick that loads the compiled code, the next two
+    reported apart, then the best of ``repeats`` blocks of ``steps`` ticks (``tick_s``,
+    ``tick_cpu_s``: the steady ticks).
+
+    The two ticks after the first (``first_ticks_s``, ``first_ticks_cpu_s``,
+    ``first_ticks_sys_s``: each the mean of the two; ``first_ticks_faults``: their page
+    faults) write the first output arrays of their size the process holds, whose pages
+    it touches for the first time (at N = 100,000 about 4,000 page faults on this VM);
+    later ticks reuse what the ticks before them freed. Until this row's change they
+    were the first of its 3 x 5 timed ticks, as the million-robot row's second tick
+    was of its row (:func:`million_row`; docs/benchmarks.md)."""
+    sc = load_scenario(lattice_team(n))
+    rows = []
+    for th in threads:
+        engine = Engine(sc, seeds=[0], threads=th)
+        engine.step()  # the compiled code loaded
+        a = _usage()
+        engine.step()
+        engine.step()
+        b = _usage()
+        best = best_cpu = math.inf
+        for _ in range(repeats):
+            x = _usage()
+            for _ in range(steps):
+                engine.step()
+            y = _usage()
+            best, best_cpu = min(best, y[0] - x[0]), min(best_cpu, y[1] - x[1])
+        del engine  # its arrays freed before the next engine is built
+        _row(out, n, 1, 0, steps, best, th, tick_cpu_s=best_cpu / steps,
+             first_ticks_s=(b[0] - a[0]) / 2, first_ticks_cpu_s=(b[1] - a[1]) / 2,
+             first_ticks_sys_s=(b[2] - a[2]) / 2, first_ticks_faults=b[3] - a[3])
+        row = out["engine"][-1]
+        rows.append(row)
+        print(f"  steady ticks {best_cpu / steps * 1e3:.0f} ms of CPU each; the two before "
+              f"them {row['first_ticks_s'] * 1e3:.0f} ms each ({row['first_ticks_cpu_s'] * 1e3:.0f}"
+              f" ms of CPU, {row['first_ticks_sys_s'] * 1e3:.0f} ms of it system time, "
+              f"{row['first_ticks_faults']} page faults in the two)", flush=True)
+    return rows
+
+
 def million_row(out: dict, threads: int, n: int = 1_000_000) -> dict:
     """The million-robot build in a fresh process: the grid template (:func:`grid_team`)
     loaded and validated, the engine built (and its kernels loaded), then ticks; the
@@ -323,47 +367,103 @@ def million_row(out: dict, threads: int, n: int = 1_000_000) -> dict:
     return row
 
 
-def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 3) -> dict:
-    """``simulate_batch`` of the 6-robot grid, metrics included, one thread, against
-    the engine's ticks alone for the same replicas (best of ``repeats`` each): the
-    robot-steps per second of the whole call and the share of it that is not ticks
-    (the metrics and the results)."""
-    from .api import results_of, simulate_batch
+def _usage() -> tuple[float, float, float, int]:
+    """(wall, CPU, system CPU seconds, minor page faults) of this process, now."""
+    import resource
 
+    u = resource.getrusage(resource.RUSAGE_SELF)
+    return time.perf_counter(), u.ru_utime + u.ru_stime, u.ru_stime, u.ru_minflt
+
+
+def _timed_batch(sc, seeds: list[int], steps: int) -> dict:
+    """One ``simulate_batch`` call, cut in three at its own ticks by its ``progress``
+    callback (called after each tick): from the call to the end of the first tick (the
+    scenario checked, ``Engine()``, the record allocated, one tick), the other ticks
+    (each recorded), and what follows the last tick (the metrics of every replica and
+    the ``Result`` objects). Each part's wall, CPU and system seconds and minor page
+    faults, and the time Python's cyclic collector ran during the call."""
+    import gc
+
+    from .api import simulate_batch
+
+    marks: list[tuple[float, float, float, int]] = []
+
+    def progress(k: int, n: int) -> None:
+        if k == 1 or k == n:
+            marks.append(_usage())
+
+    pause = [0.0, 0.0]
+    runs = [0]
+
+    def collector(phase: str, info: dict) -> None:
+        if phase == "start":
+            pause[1] = time.perf_counter()
+        else:
+            pause[0] += time.perf_counter() - pause[1]
+            runs[0] += 1
+
+    gc.callbacks.append(collector)
+    try:
+        start = _usage()
+        simulate_batch(sc, seeds, steps=steps, progress=progress)
+        end = _usage()
+    finally:
+        gc.callbacks.remove(collector)
+    first, last = marks[0], marks[-1]
+    out: dict = {"gc_s": pause[0], "gc_runs": runs[0]}
+    for name, a, b in (("call", start, end), ("setup", start, first), ("ticks", first, last),
+                       ("results", last, end)):
+        out.update({f"{name}_s": b[0] - a[0], f"{name}_cpu_s": b[1] - a[1],
+                    f"{name}_sys_s": b[2] - a[2], f"{name}_faults": b[3] - a[3]})
+    return out
+
+
+def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 3) -> dict:
+    """``simulate_batch`` of the 6-robot grid, metrics included, one thread, ``repeats``
+    calls after a small one that loads the compiled code: the robot-steps per second of
+    the whole call and the share of it that is not ticks, both measured within the same
+    call (:func:`_timed_batch`; until this row's change, the share was the difference of
+    two separately timed runs, the call and an ``Engine`` run of the same replicas, and
+    read anywhere from 9% to 50% on this shared VM as its speed moved between them).
+
+    The call with the least CPU time counts, all its parts together. The first call of
+    the process is reported apart (``first_call_*``): its record and its metrics'
+    arrays are the first of their size, whose pages the process touches for the first
+    time (page faults and system time that later calls, reusing freed memory, pay
+    less or not at all); that cost is the process's, not the metrics'."""
+    from .api import simulate_batch
+
+    if steps < 2:
+        raise ValueError("batch_row: at least 2 steps (the ticks are timed between the first "
+                         "and the last)")
     sc = load_scenario(grid6())
     seeds = list(range(replicas))
     simulate_batch(sc, seeds[:2], steps=2)  # compiled code loaded
-    call = ticks = call_cpu = ticks_cpu = results_cpu = math.inf
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        simulate_batch(sc, seeds, steps=steps)
-        call = min(call, time.perf_counter() - t0)
-        call_cpu = min(call_cpu, time.process_time() - c0)
-        engine = Engine(sc, seeds=seeds)
-        t0, c0 = time.perf_counter(), time.process_time()
-        rec = engine.run(steps)
-        ticks = min(ticks, time.perf_counter() - t0)
-        ticks_cpu = min(ticks_cpu, time.process_time() - c0)
-        assert rec is not None
-        c0 = time.process_time()  # what the call does after its ticks, timed alone
-        results_of(engine, rec, [sc] * replicas)
-        results_cpu = min(results_cpu, time.process_time() - c0)
-    rate = 6 * replicas * steps / call
-    share = max(0.0, 1.0 - ticks / call)
-    share_cpu = max(0.0, 1.0 - ticks_cpu / call_cpu)
+    calls = [_timed_batch(sc, seeds, steps) for _ in range(max(1, repeats))]
+    best = min(calls, key=lambda c: c["call_cpu_s"])
+    first = calls[0]
+    work = 6 * replicas * steps
+    rate = work / best["call_s"]
     row = {"robots": 6, "replicas": replicas, "steps": steps, "threads": 1,
-           "robot_steps_per_s": rate, "call_s": call, "ticks_s": ticks,
-           "metrics_share": share, "call_cpu_s": call_cpu, "ticks_cpu_s": ticks_cpu,
-           "metrics_share_cpu": share_cpu, "robot_steps_per_cpu_s": 6 * replicas * steps
-           / call_cpu, "results_cpu_s": results_cpu,
-           "results_share_cpu": results_cpu / (ticks_cpu + results_cpu)}
+           "robot_steps_per_s": rate, **best,
+           # the share of the call outside its ticks: what follows the last tick, timed in
+           # the call itself (the setup before the first tick is in setup_s)
+           "metrics_share": best["results_s"] / best["call_s"],
+           "metrics_share_cpu": best["results_cpu_s"] / best["call_cpu_s"],
+           "results_share_cpu": best["results_cpu_s"] / best["call_cpu_s"],
+           "robot_steps_per_cpu_s": work / best["call_cpu_s"],
+           **{f"first_{k}": v for k, v in first.items() if k.startswith("call_")
+              or k.startswith("results_")}}
     out["batch"] = row
     print(f"batch      simulate_batch(grid of 6, {replicas} seeds, steps={steps}): "
-          f"{rate:>12,.0f} robot-steps/s end to end, {call:.2f} s; ticks {ticks:.2f} s, "
-          f"metrics and results {share:.0%} of the call (CPU: {call_cpu:.2f} s, "
-          f"{row['robot_steps_per_cpu_s']:,.0f} robot-steps/s, ticks {ticks_cpu:.2f} s, "
-          f"{share_cpu:.0%}; the results alone {results_cpu:.2f} s, "
-          f"{row['results_share_cpu']:.0%} of ticks and results)", flush=True)
+          f"{rate:>12,.0f} robot-steps/s end to end, {best['call_s']:.2f} s "
+          f"({best['call_cpu_s']:.2f} s of CPU, {row['robot_steps_per_cpu_s']:,.0f} robot-steps "
+          f"per CPU s); in the call: to the first tick's end {best['setup_cpu_s']:.3f} s, "
+          f"ticks {best['ticks_cpu_s']:.2f} s, metrics and results {best['results_cpu_s']:.3f} s "
+          f"= {row['metrics_share_cpu']:.0%} of the call (CPU; {best['results_faults']} page "
+          f"faults, {best['results_sys_s']:.3f} s system), collector {best['gc_s'] * 1e3:.0f} ms; "
+          f"first call {first['call_cpu_s']:.2f} s of CPU, {first['call_faults']} page faults, "
+          f"{first['call_sys_s']:.2f} s system", flush=True)
     return row
 
 
@@ -418,10 +518,7 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
         sc["controller"] = {"law": law}
         _row(out, n, 1, 0, steps, _time_engine(sc, 1, steps, repeats), 1, law=law)
     if large and not quick:
-        for th in sorted({1, two}):
-            steps = 5
-            _row(out, 100_000, 1, 0, steps,
-                 _time_engine(lattice_team(100_000), 1, steps, repeats, th), th)
+        large_rows(out, sorted({1, two}), repeats)
         for th in sorted({1, two}):
             million_row(out, th)
     if not quick:
