@@ -304,12 +304,20 @@ def test_engine_and_reference_agree_while_the_leader_explores_waits_and_skips():
     # its run waits, goes on past slots in a wall and skips waypoints in its first 130 s
     sc = rs.with_overrides(_pocket_north(), {"simulation.steps": 1300})
     seen = {"wait": 0, "skip": 0, "blocked": 0}
+    # the engine decides the pace of all its replicas in arrays (level_rows), the
+    # reference one at a time (level_next); both ask passed and slots_blocked per replica
     level_next, passed = nav.GoalSetup.level_next, nav.GoalSetup.passed
+    level_rows = nav.GoalSetup.level_rows
     slots_blocked = nav.GoalSetup.slots_blocked
 
     def spy_level(self, *a):
         out = level_next(self, *a)
         seen["wait"] += out == 2
+        return out
+
+    def spy_rows(self, *a):
+        out = level_rows(self, *a)
+        seen["wait"] += int((out == 2).sum())
         return out
 
     def spy_blocked(self, *a):
@@ -324,6 +332,7 @@ def test_engine_and_reference_agree_while_the_leader_explores_waits_and_skips():
 
     mp = pytest.MonkeyPatch()
     mp.setattr(nav.GoalSetup, "level_next", spy_level)
+    mp.setattr(nav.GoalSetup, "level_rows", spy_rows)
     mp.setattr(nav.GoalSetup, "passed", spy_passed)
     mp.setattr(nav.GoalSetup, "slots_blocked", spy_blocked)
     try:

@@ -150,19 +150,23 @@ def test_engine_and_reference_agree_while_the_group_turns_round_in_its_frame(mon
     sc = _pocket(500, mouth=11.0)
     swings: list[bool] = []
     asked: list[bool] = []
-    swinging, turned = GoalSetup.frame_swinging, GoalSetup.frame_next
+    # the engine's rules over its replicas' rows (frames_swinging, frames_next: the
+    # reference's frame_swinging and frame_next row by row, tests/test_navigation_rows.py)
+    swinging, turned = GoalSetup.frames_swinging, GoalSetup.frames_next
 
-    def counted(self: GoalSetup, *args: float) -> bool:
-        swings.append(swinging(self, *args))
-        return swings[-1]
-
-    def frame_next(self: GoalSetup, *args: Any) -> tuple[float, bool]:
-        out = turned(self, *args)
-        asked.append(out != turned(self, *args[:8], 0.0, *args[9:]))
+    def counted(self: GoalSetup, *args: Any) -> np.ndarray:
+        out = swinging(self, *args)
+        swings.append(bool(out.any()))
         return out
 
-    monkeypatch.setattr(GoalSetup, "frame_swinging", counted)
-    monkeypatch.setattr(GoalSetup, "frame_next", frame_next)
+    def frames_next(self: GoalSetup, *args: Any) -> np.ndarray:
+        out = turned(self, *args)
+        slow = turned(self, *args[:9], np.zeros_like(args[9]), *args[10:])
+        asked.append(bool((out != slow).any()))
+        return out
+
+    monkeypatch.setattr(GoalSetup, "frames_swinging", counted)
+    monkeypatch.setattr(GoalSetup, "frames_next", frames_next)
     eng = Engine(sc)
     rec = eng.run()
     assert any(swings) and any(asked)

@@ -10,7 +10,8 @@ replanning between ticks, which reads the model and the tick's outputs, is
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -80,6 +81,11 @@ class Navigation:
     #: it points against the leader's heading), for a ``path.frame: group`` leader
     #: (empty for the others; GoalSetup.frame_next)
     frames: tuple[tuple[tuple[float, bool], ...], ...] = ()
+    #: per setup, arrays derived from the fields above (engine.navigation: each leader's
+    #: rows as tables, what each replica knows as a mask, its frame and wait as arrays),
+    #: each beside the field value it was taken from and used only while that is the
+    #: same object; not part of the value (None: taken afresh when needed)
+    derived: Any = field(default=None, compare=False, repr=False)
 
 
 def _plans(sc: Scenario) -> list[tuple[GoalSetup, Plan]]:

@@ -22,20 +22,25 @@ So the tick stays pure and compiled, and a replica's run stays that of a lone ru
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..scenario.model import Scenario
 from ..scenario.navigation import (
+    GoalSetup,
     PlanningError,
     blocks,
     follower_lags,
+    frame_flips,
     narrowing_events,
-    turn_error,
+    remainders,
+    turn_errors,
 )
-from .goals import Navigation, plan_blocks
+from .goals import Block, Navigation, plan_blocks
 
 if TYPE_CHECKING:
     from .model import Model
@@ -45,82 +50,269 @@ __all__ = ["between_ticks", "frame_headings", "frame_leaders", "frame_turns", "p
            "planned_routes", "run_events", "with_path_tables"]
 
 
+@dataclass(frozen=True)
+class _Rows:
+    """One goal leader's rows as tables (row k of its position-speed table): the block
+    that holds it (an index into the setup's blocks), the waypoint it stands for (``off``,
+    ``npts`` of its plan: ``off == npts`` is the park row), the block's level and where its
+    plan's first copy starts, the waypoint and the next one of the same goal (NaN where
+    there is none), and the speed the row asks (GoalSetup.asked_speed)."""
+
+    blocks: tuple[Block, ...]
+    block: np.ndarray
+    off: np.ndarray
+    npts: np.ndarray
+    level: np.ndarray
+    first: np.ndarray
+    size: np.ndarray
+    w: np.ndarray  # (S, 2)
+    nxt: np.ndarray  # (S, 2)
+    asked: np.ndarray
+
+    @staticmethod
+    def of(setup: GoalSetup, blocks_: tuple[Block, ...]) -> _Rows:
+        return _Rows.extended(None, setup, blocks_)
+
+    @staticmethod
+    def extended(old: _Rows | None, setup: GoalSetup, blocks_: tuple[Block, ...]) -> _Rows:
+        """The tables of ``blocks_``, those of ``old`` (its blocks the first of them)
+        kept and the later blocks' rows appended."""
+        lo = len(old.blocks) if old is not None else 0
+        top = len(old.block) if old is not None else 0
+        cols: dict[str, list[Any]] = {n: [] for n in
+                                      ("block", "off", "npts", "level", "first", "size",
+                                       "w", "nxt", "asked")}
+        for j in range(lo, len(blocks_)):
+            b = blocks_[j]
+            if b.start != top:
+                raise ValueError(f"navigation: block {j} starts at row {b.start}, expected "
+                                 f"{top} (blocks follow each other)")
+            p, m = b.plan, b.size
+            n = m - 1
+            cols["block"].append(np.full(m, j))
+            cols["off"].append(np.arange(m))
+            cols["npts"].append(np.full(m, n))
+            cols["level"].append(np.full(m, b.level))
+            cols["first"].append(np.full(m, b.copy_start(0)))
+            cols["size"].append(np.full(m, m))
+            w = np.full((m, 2), np.nan)
+            nxt = np.full((m, 2), np.nan)
+            asked = np.zeros(m)
+            for o in range(n):
+                w[o] = p.points[o]
+                if o + 1 < n and p.goal_of[o + 1] == p.goal_of[o]:
+                    nxt[o] = p.points[o + 1]
+                asked[o] = setup.asked_speed(p, o, b.level)
+            cols["w"].append(w)
+            cols["nxt"].append(nxt)
+            cols["asked"].append(asked)
+            top += m
+        if old is not None and not cols["block"]:
+            return dataclasses.replace(old, blocks=blocks_)
+        parts = {}
+        for name, new in cols.items():
+            have = [getattr(old, name)] if old is not None else []
+            empty = np.zeros((0, 2)) if name in ("w", "nxt") else np.zeros(0)
+            parts[name] = np.concatenate([*have, *new]) if (have or new) else empty
+        for name in ("block", "off", "npts", "level", "first", "size"):
+            parts[name] = parts[name].astype(np.intp)
+        return _Rows(blocks_, **parts)
+
+
+@dataclass(frozen=True)
+class _Arrays:
+    """A goal leader's navigation as arrays, each beside the Navigation field value it
+    was taken from (used while that is the same object): its rows' tables, what each
+    replica knows (R, K mask), each replica's frame (heading, reversed) and the time its
+    last wait began."""
+
+    rows: _Rows
+    known: tuple[frozenset[int], ...]
+    known_mask: np.ndarray
+    frames: tuple[tuple[float, bool], ...]
+    phi: np.ndarray
+    flip: np.ndarray
+    waits: tuple[float, ...]
+    wait: np.ndarray
+
+
+def _arrays(nav: Navigation, si: int, replicas: int) -> _Arrays:
+    """Setup ``si``'s :class:`_Arrays`: those ``nav`` carries, where they were taken from
+    its fields as they are, else (a checkpoint's navigation, a new one) taken afresh."""
+    setup = nav.setups[si]
+    old: _Arrays | None = nav.derived[si] if nav.derived is not None else None
+    blocks_, known = nav.blocks[si], nav.known[si]
+    frames = nav.frames[si] if nav.frames else ()
+    waits = nav.waits[si] if nav.waits else (-math.inf,) * replicas
+    if old is not None and old.rows.blocks is blocks_:
+        rows = old.rows
+    elif old is not None and old.rows.blocks == blocks_[:len(old.rows.blocks)]:
+        rows = _Rows.extended(old.rows, setup, blocks_)
+    else:
+        rows = _Rows.of(setup, blocks_)
+    if old is not None and old.known is known:
+        mask = old.known_mask
+    else:
+        mask = np.zeros((len(known), len(setup.polygons)), dtype=bool)
+        for r, k in enumerate(known):
+            mask[r, sorted(k)] = True
+    if old is not None and old.frames is frames:
+        phi, flip = old.phi, old.flip
+    else:
+        phi = np.array([f[0] for f in frames], dtype=float)
+        flip = np.array([f[1] for f in frames], dtype=bool)
+    if old is not None and old.waits is waits:
+        wait = old.wait
+    else:
+        wait = np.array(waits, dtype=float)
+    return _Arrays(rows, known, mask, frames, phi, flip, waits, wait)
+
+
+def _slots_blocked(setup: GoalSetup, x: np.ndarray, y: np.ndarray, on: np.ndarray,
+                   phi: np.ndarray, known: tuple[frozenset[int], ...], j: int) -> bool:
+    """GoalSetup.slots_blocked for row ``j`` of the replicas ``on`` (the leader at ``x``,
+    ``y`` of that replica, its footprint heading ``phi[j]``)."""
+    r = int(on[j])
+    return setup.slots_blocked(float(x[r]), float(y[r]), float(phi[j]), known[r])
+
+
 def between_ticks(model: Model, state: State, info: StepInfo) -> tuple[Model, State]:
-    """Replans and speed changes of the goal leaders after a tick (pure: new objects)."""
+    """Replans and speed changes of the goal leaders after a tick (pure: new objects).
+
+    Array passes over the replicas for what every tick decides (the waypoint passed
+    beside, the turn still to make, the group's frame, the pace), each the scalar rule's
+    own arithmetic (scenario.navigation's ``*_rows``, ``frames_next``, ``turn_errors``);
+    Python per replica only where something happens: a replica whose group may have seen
+    an obstacle it did not know (then a replan), whose waypoint may be passed, whose
+    followers' slots may be blocked. Fields that did not change are the same objects in
+    the new navigation."""
     nav: Navigation | None = getattr(model, "nav", None)
     if nav is None:
         return model, state
     team = model.team
+    R = state.replicas
     now = state.step * team.dt
     seg_index = state.seg_index.copy()
     seg_start = state.seg_start.copy()
-    all_blocks = [list(b) for b in nav.blocks]
-    known = [list(k) for k in nav.known]
-    waits = [list(w) for w in nav.waits] if nav.waits else [
-        [-math.inf] * state.replicas for _ in nav.setups]
-    frames = [list(f) for f in nav.frames] if nav.frames else [[] for _ in nav.setups]
     added: dict[int, list[np.ndarray]] = {}  # robot -> rows appended this time
     counts = team.seg_count.copy()
     desired = info.desired_point
+    visible = info.leader_visible & team.primary_edges
+    out_blocks, out_known, out_waits, out_frames, out_arrays = [], [], [], [], []
     for si, setup in enumerate(nav.setups):
+        a = _arrays(nav, si, R)
+        blocks_, known = nav.blocks[si], nav.known[si]
+        rows = a.rows
         i = setup.index
-        # what each follower reports of its lag, for every replica in one pass
-        lag_rows = follower_lags(desired, info.leader_visible & team.primary_edges,
-                                 team.edge_follower, setup.followers)
-        for r in range(state.replicas):
-            k = int(seg_index[r, i])
-            b = next(b for b in all_blocks[si] if b.holds(k))
-            off = k - b.start
-            if off >= len(b.plan.points):
-                continue  # at its park row: the last goal is reached
-            x, y = float(state.x[r, i]), float(state.y[r, i])
-            theta = float(state.theta[r, i])
-            # the footprint is placed in the group's frame where it has one
-            phi, flip = frames[si][r] if setup.group_frame else (theta, False)
-            first = None  # a replan's first waypoint
-            group = setup.members
-            seen = setup.newly_seen(known[si][r], state.x[r, group], state.y[r, group])
-            if seen:
-                known[si][r] = known[si][r] | seen
-                rest = b.plan.points[off:]
-                p = None
-                if setup.replan and blocks(rest, (x, y), setup.region(seen)):
-                    try:
-                        p = setup.route((x, y), b.plan.goal_of[off], known[si][r], phi)
-                    except PlanningError:
-                        # no way round what it now knows: it keeps its plan (and its
-                        # avoid behavior meets the obstacle), rather than stopping the run
-                        p = None
-                if p is not None:
-                    copies = plan_blocks(int(counts[i]), p, int(state.step), (x, y), r)
-                    all_blocks[si] += copies
-                    added.setdefault(i, []).extend(setup.rows(p, lv) for lv in range(3))
-                    counts[i] += 3 * copies[0].size
-                    b, off = copies[b.level], 0
-                    seg_start[r, i] = now
-                    first = p.points[0]
-            if setup.passed(x, y, b.plan, off, known[si][r]):  # it would circle that waypoint
-                off += 1
+        k = seg_index[:, i].astype(np.intp)
+        act = rows.off[k] < rows.npts[k]  # a replica at its park row has reached its goal
+        on = np.flatnonzero(act)
+        if not on.size:
+            out_blocks.append(blocks_)
+            out_known.append(known)
+            out_waits.append(a.waits)
+            out_frames.append(a.frames)
+            out_arrays.append(a)
+            continue
+        x, y = state.x[:, i], state.y[:, i]
+        theta, v = state.theta[:, i], state.v[:, i]
+        group = setup.members
+        gfr = setup.group_frame
+        # the footprint is placed in the group's frame where it has one
+        phi = a.phi if gfr else theta
+        flip = a.flip.copy() if gfr else np.zeros(R, dtype=bool)
+        # ---- the rare events, replica by replica: an obstacle newly seen, a replan
+        new_blocks: list[Block] = []
+        known_l: list[frozenset[int]] | None = None
+        mask = a.known_mask
+        maybe = setup.maybe_seen(~a.known_mask[on], state.x[on][:, group],
+                                 state.y[on][:, group])
+        for r in on[maybe].tolist():
+            kn = known[r]
+            seen = setup.newly_seen(kn, state.x[r, group], state.y[r, group])
+            if not seen:
+                continue
+            if known_l is None:
+                known_l, mask = list(known), mask.copy()
+            kn = known_l[r] = kn | seen
+            mask[r, sorted(seen)] = True
+            kr = int(k[r])
+            b = blocks_[rows.block[kr]]  # its row is one of the blocks it started the tick in
+            off = kr - b.start
+            xr, yr = float(x[r]), float(y[r])
+            rest = b.plan.points[off:]
+            p = None
+            if setup.replan and blocks(rest, (xr, yr), setup.region(seen)):
+                try:
+                    p = setup.route((xr, yr), b.plan.goal_of[off], kn, float(phi[r]))
+                except PlanningError:
+                    # no way round what it now knows: it keeps its plan (and its avoid
+                    # behavior meets the obstacle), rather than stopping the run
+                    p = None
+            if p is not None:
+                copies = plan_blocks(int(counts[i]), p, int(state.step), (xr, yr), r)
+                new_blocks += copies
+                added.setdefault(i, []).extend(setup.rows(p, lv) for lv in range(3))
+                counts[i] += 3 * copies[0].size
+                k[r] = copies[b.level].start
                 seg_start[r, i] = now
-            lags = lag_rows[r].tolist()
-            turn = turn_error(x, y, theta, b.plan.points[off])
-            if setup.group_frame:
-                phi, flip = setup.frame_next(phi, flip, theta, float(state.v[r, i]), team.dt,
-                                             first, (x, y), b.plan.points[off],
-                                             setup.asked_speed(b.plan, off, b.level), turn)
-                frames[si][r] = (phi, flip)
-            swinging = setup.group_frame and setup.frame_swinging(phi, flip, theta)
-            level = setup.pace(b.level, lags, turn, now - waits[si][r], (x, y, phi),
-                               known[si][r], swinging)
-            if level == 2 and b.level != 2:
-                waits[si][r] = now
-            if level != b.level:
-                want = b.copy_start(level)
-                b = next(t for t in all_blocks[si] if t.start == want)
-            seg_index[r, i] = b.start + off
-    new_nav = Navigation(nav.setups, tuple(tuple(b) for b in all_blocks),
-                         tuple(tuple(k) for k in known), tuple(tuple(w) for w in waits),
-                         tuple(tuple(f) for f in frames))
+                if gfr:  # a replan turns the frame round, or not (GoalSetup.frame_next)
+                    flip[r] = frame_flips((xr, yr), p.points[0], float(phi[r]))
+        if new_blocks:
+            blocks_ = blocks_ + tuple(new_blocks)
+            rows = _Rows.extended(rows, setup, blocks_)
+        if known_l is not None:
+            known = tuple(known_l)
+        # ---- passed beside its waypoint: it would circle it
+        w, nxt = rows.w[k[on]], rows.nxt[k[on]]
+        near = setup.passed_near(x[on], y[on], w, nxt)
+        for j in np.flatnonzero(near).tolist():
+            r = int(on[j])
+            kr = int(k[r])
+            b = blocks_[rows.block[kr]]
+            if setup.passed(float(x[r]), float(y[r]), b.plan, kr - b.start, known[r]):
+                k[r] += 1
+                seg_start[r, i] = now
+        # ---- the turn, the frame and the pace, in arrays
+        ko = k[on]
+        px, py = rows.w[ko, 0], rows.w[ko, 1]
+        xo, yo, to = x[on], y[on], theta[on]
+        turn = turn_errors(xo, yo, to, px, py)
+        frames = a.frames
+        if gfr:
+            phi_on = setup.frames_next(a.phi[on], flip[on], to, v[on], team.dt, xo, yo,
+                                       px, py, rows.asked[ko], turn)
+            phi = a.phi.copy()
+            phi[on] = phi_on
+            frames = tuple(zip(phi.tolist(), flip.tolist(), strict=True))
+            swinging = setup.frames_swinging(phi_on, flip[on], to)
+        else:
+            phi_on = to
+            swinging = np.zeros(len(on), dtype=bool)
+        lags = follower_lags(desired[on], visible[on], team.edge_follower, setup.followers)
+        level_now = rows.level[ko]
+        waited = now - a.wait[on]
+
+        blocked = functools.partial(_slots_blocked, setup, x, y, on, phi_on, known)
+        level = setup.pace_rows(level_now, lags, turn, waited, swinging, blocked)
+        wait, waits = a.wait, a.waits
+        starts = (level == 2) & (level_now != 2)
+        if starts.any() or not nav.waits:
+            wait = a.wait.copy()
+            wait[on[starts]] = now
+            waits = tuple(wait.tolist())
+        moved = level != level_now
+        ko = np.where(moved, rows.first[ko] + level * rows.size[ko] + rows.off[ko], ko)
+        k[on] = ko
+        seg_index[:, i] = k
+        out_blocks.append(blocks_)
+        out_known.append(known)
+        out_waits.append(waits)
+        out_frames.append(frames)
+        out_arrays.append(_Arrays(rows, known, mask, frames, phi if gfr else a.phi,
+                                  flip if gfr else a.flip, waits, wait))
+    new_nav = Navigation(nav.setups, tuple(out_blocks), tuple(out_known), tuple(out_waits),
+                         tuple(out_frames), tuple(out_arrays))
     if added:
         model = _with_rows(model, added, counts)
     model = dataclasses.replace(model, nav=new_nav)
@@ -136,11 +328,21 @@ def frame_turns(model: Model, state: State) -> np.ndarray:
     nav: Navigation | None = getattr(model, "nav", None)
     if nav is None or not nav.frames:
         return out
-    for setup, per in zip(nav.setups, nav.frames, strict=True):
-        i = setup.index
-        for r, (phi, _flip) in enumerate(per):
-            out[r, i] = math.remainder(phi - float(state.theta[r, i]), math.tau)
+    for si, (setup, per) in enumerate(zip(nav.setups, nav.frames, strict=True)):
+        if per:
+            i = setup.index
+            out[:, i] = remainders(_headings(nav, si) - state.theta[:, i])
     return out
+
+
+def _headings(nav: Navigation, si: int) -> np.ndarray:
+    """(R,): setup ``si``'s frame headings, from the arrays ``nav`` carries where they are
+    those of its frames."""
+    per = nav.frames[si]
+    d = nav.derived[si] if nav.derived is not None else None
+    if d is not None and d.frames is per:
+        return np.asarray(d.phi, dtype=float)
+    return np.array([phi for phi, _flip in per], dtype=float)
 
 
 def frame_leaders(model: Model) -> tuple[int, ...]:
@@ -163,9 +365,9 @@ def frame_headings(model: Model, out: np.ndarray) -> None:
     if nav is None or not nav.frames:
         return
     col = 0
-    for per in nav.frames:
+    for si, per in enumerate(nav.frames):
         if per:
-            out[:, col] = [phi for phi, _flip in per]
+            out[:, col] = _headings(nav, si)
             col += 1
 
 

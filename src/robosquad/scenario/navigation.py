@@ -26,8 +26,9 @@ from __future__ import annotations
 
 import dataclasses
 import heapq
+import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -536,6 +537,26 @@ class GoalSetup:
         d = shapely.distance(_shapes(self.polygons)[todo][:, None], pts[None, :])
         return frozenset(todo[(d <= self.sight).any(axis=1)].tolist())
 
+    def maybe_seen(self, unknown: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """(R,): for each replica (row), whether :meth:`newly_seen` can find something:
+        some obstacle it does not know (``unknown`` (R, K)) has its bounding box within
+        sight (plus ``BOX_MARGIN``) of a robot at ``x[r], y[r]`` (R, M: the group's robots,
+        the leader first). The same arithmetic as :meth:`newly_seen`'s box step, so a row
+        where this is false has no newly seen obstacle; where true, :meth:`newly_seen`
+        decides (the exact distances)."""
+        out = np.zeros(len(unknown), dtype=bool)
+        cols = np.flatnonzero(unknown.any(axis=0))
+        if not cols.size:
+            return out
+        box = _boxes(self.polygons)[cols]
+        xs = np.asarray(x, dtype=float)[:, None, :]
+        ys = np.asarray(y, dtype=float)[:, None, :]
+        dx = np.maximum(np.maximum(box[None, :, 0, None] - xs, xs - box[None, :, 2, None]), 0.0)
+        dy = np.maximum(np.maximum(box[None, :, 1, None] - ys, ys - box[None, :, 3, None]), 0.0)
+        reach = self.sight + BOX_MARGIN
+        near = (dx * dx + dy * dy <= reach * reach).any(axis=2)
+        return np.asarray((near & unknown[:, cols]).any(axis=1))
+
     def slowed_next(self, slowed: bool, lags: Sequence[float]) -> bool:
         """Hysteresis: slow once a follower lags more than ``distance``; full speed once
         every follower lags at most ``resume``."""
@@ -610,6 +631,47 @@ class GoalSetup:
         out of a dead end (docs/model.md, "The group's frame")."""
         return flip and abs(math.remainder(theta + math.pi - phi, math.tau)) > FRAME_SWING
 
+    def frames_next(self, phi: np.ndarray, flip: np.ndarray, theta: np.ndarray,
+                    speed: np.ndarray, dt: float, x: np.ndarray, y: np.ndarray,
+                    px: np.ndarray, py: np.ndarray, asked: np.ndarray,
+                    turn: np.ndarray) -> np.ndarray:
+        """:meth:`frame_next` of many rows at once (no replan: ``first`` None; a replan
+        sets its row's ``flip`` by :func:`frame_flips` before), each row's leader at
+        ``(x, y)`` and its next waypoint at ``(px, py)``: the new headings, bit for bit
+        the scalar rule's (the same IEEE operations, Python's ``math`` for atan2,
+        remainder and dist)."""
+        phi = np.asarray(phi, dtype=float)
+        flip = np.asarray(flip, dtype=bool)
+        aim = np.array(theta, dtype=float)
+        aimed = np.zeros(len(phi), dtype=bool)
+        fr = np.flatnonzero(flip)
+        if fr.size:
+            far = np.array(list(map(math.dist, zip(x[fr].tolist(), y[fr].tolist(), strict=True),
+                                    zip(px[fr].tolist(), py[fr].tolist(), strict=True))))
+            aimed[fr] = far > FRAME_AIM
+            on = np.flatnonzero(aimed)
+            if on.size:
+                aim[on] = atan2s(py[on] - y[on], px[on] - x[on])
+        target = np.where(flip, aim + math.pi, aim)
+        step = remainders(target - phi)
+        speed = np.asarray(speed, dtype=float)
+        held = aimed & (turn <= WAIT_TURN)  # held up by its own group, ahead of it
+        a = np.abs(speed)
+        speed = np.where(held, np.where(asked > a, asked, a), speed)  # Python's max
+        lim = FRAME_CURVATURE * np.abs(speed) * dt
+        m = np.where(step < lim, step, lim)  # Python's min(lim, step)
+        m = np.where(m > -lim, m, -lim)  # max(-lim, ...)
+        return remainders(phi + m)
+
+    def frames_swinging(self, phi: np.ndarray, flip: np.ndarray,
+                        theta: np.ndarray) -> np.ndarray:
+        """:meth:`frame_swinging` of many rows at once."""
+        out = np.zeros(len(phi), dtype=bool)
+        fr = np.flatnonzero(flip)
+        if fr.size:
+            out[fr] = np.abs(remainders(theta[fr] + math.pi - phi[fr])) > FRAME_SWING
+        return out
+
     def pace(self, level: int, lags: Sequence[float], turn: float, waited: float,
              pose: tuple[float, float, float], known: frozenset[int],
              swinging: bool = False) -> int:
@@ -666,6 +728,60 @@ class GoalSetup:
                 and waited >= 2 * WAIT_MAX):
             return 2
         return int(self.slowed_next(level == 1, lags))
+
+    def level_rows(self, level: np.ndarray, lags: np.ndarray, turn: np.ndarray,
+                   waited: np.ndarray, blocked: np.ndarray,
+                   swinging: np.ndarray) -> np.ndarray:
+        """:meth:`level_next` of many rows at once: ``level`` (R,), ``lags`` (R, F)
+        (:func:`follower_lags`), ``turn``, ``waited``, ``blocked`` and ``swinging`` (R,);
+        row r is ``level_next(level[r], list(lags[r]), ...)`` (the largest lag taken as
+        Python's ``max`` takes it, a NaN first in a row kept, a later one passed over)."""
+        level = np.asarray(level)
+        out = np.zeros(len(level), dtype=np.int64)
+        if self.slow_distance is None:
+            return out
+        sd = self.slow_distance
+        nf = lags.shape[1]
+        worst = _python_max(lags)
+        finite = np.isfinite(lags).all(axis=1)
+        if nf:
+            out[:] = np.where(level == 1, worst > self.slow_resume, worst > sd)
+        wait_now = (worst > WAIT_LAG * sd) & (turn <= WAIT_TURN) & (waited >= 2 * WAIT_MAX)
+        out = np.where(wait_now, 2, out)
+        at2 = np.where(worst <= sd, 0, np.where(waited < WAIT_MAX, 2, 1))
+        out = np.where(level == 2, at2, out)
+        return np.where((blocked | swinging) & finite, 0, out)
+
+    def pace_rows(self, level: np.ndarray, lags: np.ndarray, turn: np.ndarray,
+                  waited: np.ndarray, swinging: np.ndarray,
+                  blocked: Callable[[int], bool]) -> np.ndarray:
+        """:meth:`pace` of many rows at once: :meth:`level_rows`, with ``blocked(r)``
+        (row r's :meth:`slots_blocked`) asked only of the rows where its answer can change
+        the level (where :meth:`pace` asks it and the level without it is not 0)."""
+        out = self.level_rows(level, lags, turn, waited, np.zeros(len(level), dtype=bool),
+                              swinging)
+        if self.slow_distance is None or not lags.shape[1]:
+            return out
+        need = ((out != 0) & ~swinging & (_python_max(lags) > self.slow_resume)
+                & np.isfinite(lags).all(axis=1))
+        for r in np.flatnonzero(need).tolist():
+            if blocked(r):
+                out[r] = 0
+        return out
+
+    def passed_near(self, x: np.ndarray, y: np.ndarray, w: np.ndarray,
+                    nxt: np.ndarray) -> np.ndarray:
+        """(R,): the rows where :meth:`passed` can be true, for a leader at ``(x, y)``,
+        its next waypoint ``w`` (R, 2) and the one after ``nxt`` (R, 2; NaN where there is
+        none of the same goal): within the clearance of the waypoint (a squared distance
+        with a margin far above the rounding of ``math.hypot``) and not before it along
+        the next leg. Where false :meth:`passed` is false; where true it decides."""
+        dx = x - w[:, 0]
+        dy = y - w[:, 1]
+        bound = self.clearance * (1.0 + 1e-6)
+        dot = dx * (nxt[:, 0] - w[:, 0]) + dy * (nxt[:, 1] - w[:, 1])
+        return np.asarray(~np.isnan(nxt[:, 0]) & ~(dx * dx + dy * dy > bound * bound)
+                          & ~(dot <= 0.0))
 
     def passed(self, x: float, y: float, p: Plan, off: int,
                known: frozenset[int] = frozenset()) -> bool:
@@ -730,6 +846,40 @@ def turn_error(x: float, y: float, theta: float, point: Sequence[float]) -> floa
     face ``point``."""
     want = math.atan2(float(point[1]) - y, float(point[0]) - x)
     return abs(math.remainder(want - theta, math.tau))
+
+
+def turn_errors(x: np.ndarray, y: np.ndarray, theta: np.ndarray, px: np.ndarray,
+                py: np.ndarray) -> np.ndarray:
+    """:func:`turn_error` of many rows at once (each leader at ``(x, y)`` heading
+    ``theta``, its point ``(px, py)``), bit for bit: the same IEEE operations, Python's
+    ``math.atan2`` and ``math.remainder``."""
+    want = atan2s(np.asarray(py, dtype=float) - y, np.asarray(px, dtype=float) - x)
+    return np.asarray(np.abs(remainders(want - theta)), dtype=float)
+
+
+def atan2s(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Elementwise ``math.atan2`` (the C library's, as the scalar rules use: numpy's
+    arctan2 may take another implementation and differ in the last bit)."""
+    return np.array(list(map(math.atan2, a.tolist(), b.tolist())), dtype=float)
+
+
+def remainders(a: np.ndarray) -> np.ndarray:
+    """Elementwise ``math.remainder(a, tau)``."""
+    return np.array(list(map(math.remainder, a.tolist(), itertools.repeat(math.tau))),
+                    dtype=float)
+
+
+def _python_max(a: np.ndarray) -> np.ndarray:
+    """(R,): each row's largest value as Python's ``max`` of the row takes it (a value
+    replaces the running one only when greater: a NaN first is kept, a later one passed
+    over); 0 for rows of no columns (:meth:`GoalSetup.level_next`'s empty lags)."""
+    if not a.shape[1]:
+        return np.zeros(len(a))
+    cur = a[:, 0].copy()
+    for c in range(1, a.shape[1]):
+        col = a[:, c]
+        cur = np.where(col > cur, col, cur)
+    return cur
 
 
 #: shapely polygons of the last few obstacle lists and their bounding boxes (id of the
@@ -1069,10 +1219,13 @@ def follower_lags(points: np.ndarray, visible: np.ndarray, follower_of: np.ndarr
     slot = np.array([lookup.get(int(f), -1) for f in follower_of], dtype=np.intp)
     mine = slot >= 0
     if E and mine.any():
-        d3 = np.hypot(points[..., 0], points[..., 1])
-        vals = np.where(visible, d3, -math.inf)[:, mine]
-        rows = np.broadcast_to(np.arange(R)[:, None], vals.shape)
-        np.maximum.at(out, (rows, np.broadcast_to(slot[mine], vals.shape)), vals)
+        # the edges grouped by follower (stable), each group's largest in one reduceat
+        edges = np.flatnonzero(mine)
+        edges = edges[np.argsort(slot[edges], kind="stable")]
+        cols, starts = np.unique(slot[edges], return_index=True)
+        d3 = np.hypot(points[:, edges, 0], points[:, edges, 1])
+        vals = np.where(visible[:, edges], d3, -math.inf)
+        out[:, cols] = np.maximum.reduceat(vals, starts, axis=1)
     out[out == -math.inf] = math.inf  # sees none of its leaders
     return out
 
