@@ -3,12 +3,14 @@
 
     python benchmarks/goal_batch_paired.py BEFORE/src AFTER/src [--replicas 100]
         [--skip 0] [--ticks 50] [--rounds 3] [--examples goal_grid6_field,goal_grid6_explore]
+        [--motion-error E]
 
 For each example and tree, a fresh process builds ``Engine(sc, seeds=range(R))``, runs
 3 warming ticks and ``--skip`` more (a later part of the run: the plans replanned, the
 tables grown), then times ``--ticks`` ticks of ``run(ticks)`` by process CPU time; the
 trees alternate, ``--rounds`` times, and the best of each is printed (us per tick and per
-replica-tick) with the machine's load.
+replica-tick) with the machine's load. ``--motion-error`` sets ``actuator.motion_error``
+(the examples have no noise: without it every replica of a batch is the same run).
 """
 
 from __future__ import annotations
@@ -24,11 +26,15 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 CHILD = r"""
 import json, sys, time
+import yaml
 from robosquad import controllers  # noqa: F401
 from robosquad.engine import Engine
 from robosquad.scenario import load_scenario
 path, R, skip, ticks = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
-eng = Engine(load_scenario(path), seeds=list(range(R)))
+doc = yaml.safe_load(open(path))
+if float(sys.argv[5]) > 0:
+    doc["actuator"] = {"motion_error": float(sys.argv[5])}
+eng = Engine(load_scenario(doc), seeds=list(range(R)))
 eng.run(3 + skip, record=False)
 t = time.process_time()
 eng.run(ticks)
@@ -36,10 +42,11 @@ print(json.dumps({"s": (time.process_time() - t) / ticks}))
 """
 
 
-def once(src: str, path: Path, replicas: int, skip: int, ticks: int) -> float:
+def once(src: str, path: Path, replicas: int, skip: int, ticks: int, noise: float) -> float:
     env = dict(os.environ, PYTHONPATH=src)
     out = subprocess.run([sys.executable, "-c", CHILD, str(path), str(replicas), str(skip),
-                          str(ticks)], env=env, capture_output=True, text=True, check=True)
+                          str(ticks), str(noise)], env=env, capture_output=True, text=True,
+                         check=True)
     return float(json.loads(out.stdout.strip().splitlines()[-1])["s"])
 
 
@@ -51,14 +58,16 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=50)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--examples", default="goal_grid6_field,goal_grid6_explore")
+    ap.add_argument("--motion-error", type=float, default=0.0)
     a = ap.parse_args()
     for name in a.examples.split(","):
         best = {t: float("inf") for t in a.trees}
         for _ in range(a.rounds):
             for t in a.trees:
                 best[t] = min(best[t], once(t, EXAMPLES / f"{name}.yaml", a.replicas, a.skip,
-                                            a.ticks))
+                                            a.ticks, a.motion_error))
         print(json.dumps({"example": name, "replicas": a.replicas, "skip": a.skip,
+                          "motion_error": a.motion_error,
                           "load": os.getloadavg()[0],
                           **{t: {"us_tick": round(s * 1e6, 1),
                                  "us_replica_tick": round(s * 1e6 / a.replicas, 2)}

@@ -24,6 +24,10 @@ def test_quick_benchmark_writes_the_documented_json(tmp_path, capsys):
     assert "robot-steps/s" in capsys.readouterr().out
     batch = data["batch"]
     assert batch["replicas"] == 100 and batch["call_s"] > 0 and 0 <= batch["metrics_share"] < 1
+    goal = data["goal_batch"]
+    assert [(g["example"], g["replicas"]) for g in goal] == [("goal_grid6_field", 100),
+                                                             ("goal_grid6_explore", 100)]
+    assert all(g["us_per_replica_tick"] > 0 for g in goal)
 
 
 def test_the_batch_row_alone(tmp_path, capsys):

@@ -211,3 +211,49 @@ def test_maybe_seen_holds_every_replica_newly_seen_finds_something():
     assert not (seen & ~maybe).any()
     assert seen.any() and not maybe.all()
     assert not maybe[[r for r, kn in enumerate(known) if len(kn) == 3]].any()
+
+
+def test_between_ticks_leaves_its_inputs_as_they_were(monkeypatch):
+    """Every call of an exploring batch's first 150 ticks (obstacles seen, replans,
+    frames turning, replicas apart by their motion error): the state, the model's path
+    tables and the navigation it was given (its fields and the arrays it carries) are
+    as they were after it; calling it twice gives the same."""
+    import dataclasses
+
+    import robosquad as rs
+    import robosquad.engine.simulation as sim
+    from robosquad.engine import Engine
+    from robosquad.examples import example_path
+
+    real = sim.between_ticks
+    seen = {"calls": 0, "replans": 0, "learnt": 0}
+
+    def arrays_of(model, state):
+        out = [state.copy().x, state.seg_index.copy(), state.seg_start.copy(),
+               model.team.seg.copy(), model.team.seg_count.copy()]
+        for d in model.nav.derived or ():
+            out += [d.known_mask.copy(), d.phi.copy(), d.flip.copy(), d.wait.copy(),
+                    d.rows.block.copy(), d.rows.w.copy(), d.rows.asked.copy()]
+        return out
+
+    def checked(model, state, info):
+        before = arrays_of(model, state)
+        nav = model.nav
+        fields = [getattr(nav, f.name) for f in dataclasses.fields(nav)]
+        m1, s1 = real(model, state, info)
+        m2, s2 = real(model, state, info)
+        after = arrays_of(model, state)
+        assert all(a.tobytes() == b.tobytes() for a, b in zip(before, after, strict=True))
+        assert all(getattr(nav, f.name) is v
+                   for f, v in zip(dataclasses.fields(nav), fields, strict=True))
+        assert m1.nav == m2.nav and np.array_equal(s1.seg_index, s2.seg_index)
+        seen["calls"] += 1
+        seen["replans"] += len(m1.nav.blocks[0]) > len(nav.blocks[0])
+        seen["learnt"] += m1.nav.known[0] is not nav.known[0]
+        return m1, s1
+
+    monkeypatch.setattr(sim, "between_ticks", checked)
+    sc = rs.with_overrides(rs.load_scenario(example_path("goal_grid6_explore")),
+                           {"actuator.motion_error": 0.05})
+    Engine(sc, seeds=[0, 1, 2]).run(150, record=False)
+    assert seen["calls"] == 150 and seen["replans"] > 0 and seen["learnt"] > 0

@@ -467,6 +467,38 @@ def batch_row(out: dict, replicas: int = 1000, steps: int = 200, repeats: int = 
     return row
 
 
+def goal_batch_row(out: dict, replicas: tuple[int, ...] = (100, 1000), steps: int = 50,
+                   repeats: int = 3) -> list[dict]:
+    """Batches of the goal-directed examples ``goal_grid6_field`` (a known map) and
+    ``goal_grid6_explore`` (exploring it), one thread: process CPU per replica-tick of
+    ``Engine(sc, seeds=range(R)).run(steps)`` after 3 warming ticks, best of ``repeats``
+    fresh engines; the navigation between ticks (engine.navigation.between_ticks)
+    included, which bound such a batch (docs/benchmarks.md, "Exploring batches")."""
+    from .examples import example_path
+
+    rows = []
+    for name in ("goal_grid6_field", "goal_grid6_explore"):
+        path = example_path(name)
+        assert path is not None
+        sc = load_scenario(path)
+        Engine(sc, seeds=[0, 1]).run(2)  # compiled code loaded
+        for r in replicas:
+            best = math.inf
+            for _ in range(repeats):
+                engine = Engine(sc, seeds=list(range(r)))
+                engine.run(3, record=False)
+                c0 = time.process_time()
+                engine.run(steps)
+                best = min(best, time.process_time() - c0)
+            row = {"example": name, "robots": 6, "replicas": r, "steps": steps,
+                   "threads": 1, "cpu_s": best, "us_per_replica_tick": best / steps / r * 1e6}
+            rows.append(row)
+            print(f"goal batch {name}, {r} replicas, {steps} ticks: "
+                  f"{row['us_per_replica_tick']:.1f} us of CPU a replica-tick", flush=True)
+    out["goal_batch"] = rows
+    return rows
+
+
 def cold_start() -> dict:
     """First tick in a fresh interpreter with an empty JIT cache (compiles everything),
     then again with the cache it left (loads from disk). The CPU figures are of the
@@ -502,6 +534,7 @@ def run(quick: bool = False, repeats: int = 3, large: bool = True) -> dict:
         for th in sorted({1, two if r >= 100 else 1}):
             _row(out, 6, r, 0, steps, _time_engine(grid6(), r, steps, repeats, th), th)
     batch_row(out, 100 if quick else 1000, 20 if quick else 200, repeats)
+    goal_batch_row(out, (100,) if quick else (100, 1000), 20 if quick else 50, repeats)
     # the split tick: a control law written in numpy, and the built-in law beside nothing
     _register_pursuit()
     n = sizes[-1]
