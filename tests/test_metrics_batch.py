@@ -271,3 +271,19 @@ def test_the_compiled_clearance_search_finds_the_exact_minimum():
     bad[3, 40, 2, 0] = np.nan
     got = min_surface_distance(bad, radii)
     assert np.array_equal(got[:3], _brute_gap(walks[:3], radii))
+
+
+def test_the_compiled_pairwise_sum_adds_in_numpys_order_at_any_length():
+    """kernels._pairwise_sum against numpy's own sum of the same values, lengths on both
+    sides of numpy's splits (128, 256, ...), values whose sum depends on the order."""
+    from robosquad.metrics.kernels import _pairwise_sum
+
+    rng = np.random.default_rng(7)
+    a = rng.standard_normal(12_000) * 10.0 ** rng.integers(-9, 9, 12_000)
+    differs = 0
+    for n in (1, 7, 8, 128, 129, 136, 255, 256, 257, 1000, 1001, 1200, 4097, 11_000):
+        for lo in (0, 5, 1000 - n % 17):
+            x = a[lo:lo + n]
+            assert _pairwise_sum(a, lo, n) == np.add.reduce(x), (n, lo)
+            differs += float(np.cumsum(x)[-1]) != np.add.reduce(x)  # one by one
+    assert differs > 10  # the order matters for these values: a wrong one would show

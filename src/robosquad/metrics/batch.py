@@ -158,12 +158,17 @@ def runs_metrics(
     other per-run arrays likewise with the runs in front; ``frame`` (R, T+1, N) the
     headings of the frames groups steer by, at their leaders' columns, or None)."""
     runs, n = pose.shape[0], pose.shape[-2]
-    from .kernels import error_stats, frame_errors, leader_errors, motion_sums, two_frame_errors
+    from .kernels import (
+        error_stats,
+        frame_errors,
+        leader_error_means,
+        motion_sums,
+        two_frame_errors,
+    )
 
     slots = np.asarray(slots, dtype=float)
     phi, c, team = _team_frames_and_steps(pose)
     fol_idx = np.flatnonzero(fol)
-    lead, lag = leader_errors(pose, slots, leader, fol_idx)  # (R, F, T)
     labels = np.zeros(n, dtype=np.intp) if first_leader is None else group_labels(first_leader)
     along: list[dict[str, Any] | None] = [None] * runs
     if frame is not None:  # each run's numbers along the motion first, then in its frames
@@ -199,8 +204,8 @@ def runs_metrics(
         team_step = e.mean(axis=-1) if has else np.zeros(e.shape[:2])
     any_f = bool(fol.any())
     # each run's block robot by robot, as numpy lays out one run's lead[:, followers]
-    lead_ave = lead.reshape(runs, -1).mean(axis=-1) if has and any_f else zeros
-    lag_ave = lag.reshape(runs, -1).mean(axis=-1) if has and any_f else zeros
+    lead_ave, lag_ave = (leader_error_means(pose, slots, leader, fol_idx) if has and any_f
+                         else (zeros, zeros))
     if frame is not None:  # the first leader's group in its own frame: its followers' slots
         lead_ave, lag_ave = _leader_in_frame(pose, slots, leader, fol, frame[..., leader],
                                              lead_ave, lag_ave, along)

@@ -180,41 +180,54 @@ def two_frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slot
 
 
 @jit
-def _leader_errors(pose: Arr, leader: int, rel: Arr, which: Arr, steps_outer: bool, lead: Arr,
-                   lag: Arr) -> None:
-    runs, robots, steps = lead.shape
-    block = _block(steps_outer)
+def _leader_means(pose: Arr, leader: int, rel: Arr, which: Arr, steps_outer: bool,
+                  lead_ave: Arr, lag_ave: Arr) -> None:
+    runs, steps, robots = pose.shape[0], pose.shape[1] - 1, which.shape[0]
+    block = min(_block(steps_outer), runs)
+    m = robots * steps
+    # one block of runs' (robots, steps) rows at a time, each run's row robot by robot
+    lead = np.empty(block * m)
+    lag = np.empty(block * m)
     for r0 in range(0, runs, block):
+        r1 = min(runs, r0 + block)
         for t in range(steps):
-            for r in range(r0, min(runs, r0 + block)):
+            for r in range(r0, r1):
                 lx = pose[r, t + 1, leader, 0]
                 ly = pose[r, t + 1, leader, 1]
                 lt = pose[r, t + 1, leader, 2]
                 cs = math.cos(lt)
                 sn = math.sin(lt)
+                row = (r - r0) * m + t
                 for k in range(robots):
                     i = which[k]
                     px = pose[r, t + 1, i, 0]
                     py = pose[r, t + 1, i, 1]
                     wx = lx + cs * rel[i, 0] - sn * rel[i, 1]
                     wy = ly + sn * rel[i, 0] + cs * rel[i, 1]
-                    lead[r, k, t] = _length(px - wx, py - wy)
-                    lag[r, k, t] = (wx - px) * cs + (wy - py) * sn
+                    lead[row + k * steps] = _length(px - wx, py - wy)
+                    lag[row + k * steps] = (wx - px) * cs + (wy - py) * sn
+        for r in range(r0, r1):
+            lead_ave[r] = _pairwise_sum(lead, (r - r0) * m, m) / m
+            lag_ave[r] = _pairwise_sum(lag, (r - r0) * m, m) / m
 
 
-def leader_errors(pose: np.ndarray, slots: np.ndarray, leader: int,
-                  which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(R, K, T) twice: :func:`.formation.leader_referenced_errors` and
-    :func:`.lag.slot_lags` of the robots ``which`` (K,) in each run of ``pose``
-    (R, T+1, N, 3), the same bits, robot by robot (each run's block in the memory
-    order of ``errors[:, which]`` of one run taken robot by robot)."""
+def leader_error_means(pose: np.ndarray, slots: np.ndarray, leader: int,
+                       which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R,) twice: each run's mean of :func:`.formation.leader_referenced_errors` and of
+    :func:`.lag.slot_lags` over the robots ``which`` (K,) and steps 1..T of ``pose``
+    (R, T+1, N, 3), K and T >= 1: the bits of ``errors[:, which].mean()`` of each run
+    alone, numpy's pairwise sum of its (K, T) block robot by robot
+    (:func:`_pairwise_sum`), with a block of runs' values held at a time rather than
+    (R, K, T) arrays."""
     runs, steps = pose.shape[0], pose.shape[1] - 1
     idx = np.ascontiguousarray(which, dtype=np.int64)
-    lead, lag = np.empty((runs, idx.size, steps)), np.empty((runs, idx.size, steps))
-    if lead.size:
+    if idx.size == 0 or steps < 1:
+        raise ValueError("leader_error_means: no follower or no step")
+    lead, lag = np.empty(runs), np.empty(runs)
+    if runs:
         s = np.asarray(slots, dtype=float)
-        _leader_errors(pose, int(leader), np.ascontiguousarray(s - s[leader]), idx,
-                       _steps_outer(pose), lead, lag)
+        _leader_means(pose, int(leader), np.ascontiguousarray(s - s[leader]), idx,
+                      _steps_outer(pose), lead, lag)
     return lead, lag
 
 
@@ -393,6 +406,55 @@ def _pairwise(a: Arr, lo: int, n: int) -> float:
             total += a[i]
         return total
     return math.nan  # not for n > 128
+
+
+@jit
+def _half(n: int) -> int:
+    """Where numpy's pairwise sum splits a run of ``n`` > 128 values: half, down to a
+    multiple of eight."""
+    h = n // 2
+    return h - h % 8
+
+
+@jit
+def _pairwise_sum(a: Arr, lo: int, n: int) -> float:
+    """numpy's sum of ``a[lo : lo + n]`` (contiguous), any n: :func:`_pairwise` up to 128
+    values, above that the sum of the two halves numpy splits the run into
+    (:func:`_half`), each summed the same way; the recursion walked with a stack of its
+    own (a recursive kernel crashed when numba loaded it back from its cache)."""
+    if n <= 128:
+        return _pairwise(a, lo, n)
+    los = np.empty(64, dtype=np.int64)  # 2**64 values before the stack is full
+    ns = np.empty(64, dtype=np.int64)
+    state = np.zeros(64, dtype=np.int64)  # 0 new, 1 left half pending, 2 right half pending
+    left = np.empty(64)
+    sp = 0
+    los[0] = lo
+    ns[0] = n
+    while True:
+        if ns[sp] > 128:  # split: the left half first
+            h = _half(ns[sp])
+            state[sp] = 1
+            los[sp + 1] = los[sp]
+            ns[sp + 1] = h
+            state[sp + 1] = 0
+            sp += 1
+            continue
+        v = _pairwise(a, los[sp], ns[sp])
+        while True:  # hand v up to the frames it completes
+            sp -= 1
+            if sp < 0:
+                return v
+            if state[sp] == 1:  # its left half: now the right one
+                left[sp] = v
+                state[sp] = 2
+                h = _half(ns[sp])
+                los[sp + 1] = los[sp] + h
+                ns[sp + 1] = ns[sp] - h
+                state[sp + 1] = 0
+                sp += 1
+                break
+            v = left[sp] + v
 
 
 @jit
