@@ -346,6 +346,34 @@ def test_split_neighbor_following_equals_the_fused_tick(law, communication):
     assert (fused.state.x - compile_team(rs.load_scenario(sc)).pose0[:, 0]).min() > 1.5
 
 
+@pytest.mark.parametrize(("blind", "window"), [("hold", 1), ("dead-reckon", 4)])
+def test_law_memory_copied_whole_where_robots_and_edges_are_as_many(law, blind, window):
+    """The fused tick copies the law's memory into the arrays it writes block by block,
+    a robot's rows where an array has N rows and an edge's where it has E; with N == E
+    (robot 2 follows robots 1 and 0: three robots, three edges) a row's owner cannot be
+    told, and those arrays are copied whole first. The split tick copies in numpy: the
+    same memory, tick by tick (the blind rule's and the window's arrays included)."""
+    law("nf-split", NFSplit)
+    sc = column(steps=120, n=3, noise=1e-3)
+    sc["robots"][2]["follow"].append({"robot": 0, "distance": 2.0, "angle": 180.0})
+    sc["controller"] = {**sc["controller"], "blind": blind, "estimation": {"window": window}}
+    sc["sensing"]["odometry"] = {"distance_variance": 1e-6, "angle_variance": 1e-5}
+    sc["world"] = {"obstacles": [{"ngon": {"center": [3.0, 0.3], "radius": 0.2, "sides": 5}}]}
+    fused = Engine(rs.load_scenario(sc), seeds=[2, 9])
+    sc["controller"] = {**sc["controller"], "law": "nf-split"}
+    split = Engine(rs.load_scenario(sc), seeds=[2, 9])
+    assert fused.model.fused and not split.model.fused
+    assert fused.state.x.shape[1] == len(fused.model.arrays.edge_leader) == 3
+    unseen = 0
+    for _ in range(120):
+        ia, ib = fused.step(), split.step()
+        for k, arr in fused.state.memory[NF].items():
+            assert np.array_equal(arr, split.state.memory["nf-split"][k]), k
+        assert np.array_equal(ia.total_force, ib.total_force)
+        unseen += int((~ia.leader_visible).sum())
+    assert unseen > 0  # some leader unseen on some ticks: the blind rule's memory in play
+
+
 def test_far_readings_deferred_on_the_fused_tick_give_the_split_bits(law):
     """The fused tick leaves out the bearing and the draw of an obstacle reading beyond
     the avoid reach (radius + influence, plus the largest distance error); the split

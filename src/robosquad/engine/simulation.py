@@ -205,7 +205,9 @@ def _fused_call(model: Model, s: State,
     name, offer, flags, constants, edges_paths_world = got
     m = s.memory[name]
     memory = tuple(m[k] for k in offer.memory)
-    memory_out = tuple(arr.copy() for arr in memory)
+    # filled by the kernel (a copy of the memory, block by block on the threads that
+    # compute the blocks, before the law writes into it)
+    memory_out = tuple(np.empty(arr.shape, arr.dtype) for arr in memory)
     args = (
         s.step, *flags, s.x, s.y, s.theta, s.v,
         s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start,

@@ -36,7 +36,7 @@ from typing import Any, cast
 import numpy as np
 from numba import prange, types
 from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from ..law import Fused
 from .jit import DIGEST, njit, rebound, variant
@@ -739,6 +739,120 @@ def fill_block(g0, g1, N, estart, edges_out, info):
         g += ib - ia
 
 
+# --------------------------------------------------------------------------- law memory
+# ``memory_out`` starts as a copy of ``memory`` (robosquad.law.Fused): on the fused tick
+# each block copies its own robots' rows (and their edges') before its law stage runs,
+# on the thread that computes it, where Python copied every array before the call
+# (serial on two threads, and a second pass over memory the law then reads again).
+# An array's rows are a robot's when its second axis has N entries, an edge's when it
+# has E (the stage writes only robot i's rows and its edges', the contract); an array
+# of any other shape, or where N == E cannot tell which, is copied whole before the
+# blocks (:func:`memory_whole`).
+@njit(_nrt=False, inner=True, forceinline=True)
+def rows_axis(a, R, N, E):
+    """Which of robots (1) or edges (2) the rows of law memory ``a`` (an array of 2 axes
+    or more, the replicas first) belong to, or 0: copied whole."""
+    if a.shape[0] != R:
+        return 0
+    if a.shape[1] == N and N != E:
+        return 1
+    if a.shape[1] == E and E != N:
+        return 2
+    return 0
+
+
+@intrinsic
+def _copy_span(typingctx, dst, src, start, count):
+    """Elements ``start .. start + count - 1`` of C-contiguous ``src`` into the same
+    elements of ``dst`` (the same dtype), counted in the arrays' flat order: one
+    ``memcpy``."""
+    if dst.dtype != src.dtype or dst.layout != "C" or src.layout != "C":
+        return None
+    sig = types.void(dst, src, types.intp, types.intp)
+
+    def codegen(context, builder, sig, args):
+        d = context.make_array(sig.args[0])(context, builder, args[0])
+        s = context.make_array(sig.args[1])(context, builder, args[1])
+        size = context.get_abi_sizeof(context.get_data_type(sig.args[0].dtype))
+        cgutils.raw_memcpy(builder, builder.gep(d.data, [args[2]]),
+                           builder.gep(s.data, [args[2]]), args[3], size)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+copy_span = cast(Callable[[np.ndarray, np.ndarray, int, int], None], _copy_span)
+
+
+@njit(inner=True)
+def _whole(a, o, R, N, E):
+    """All of law memory ``a`` into ``o`` (one not copied by block)."""
+    o[...] = a
+
+
+def memory_rows(memory, memory_out, r, ia, ib, ea, eb, R, N, E):
+    """Robots ia .. ib - 1 of replica r (their follow edges ea .. eb - 1) of every law
+    memory array into ``memory_out`` (see above; compiled for the tuples' types)."""
+
+
+def memory_whole(memory, memory_out, R, N, E):
+    """Every law memory array not copied by block (see above) whole into ``memory_out``."""
+
+
+def _by_rows(a, o):
+    """Whether law memory ``a`` (and ``o``) can be copied by rows: C-contiguous, 2 axes
+    at least (the replicas, then robots or edges)."""
+    return a.ndim >= 2 and a.layout == "C" and o.layout == "C" and a.dtype == o.dtype
+
+
+def _unrolled(args, lines):
+    """A function of ``args`` running ``lines`` (numba indexes a tuple of mixed types
+    only by a constant, so the arrays' calls are written out one by one)."""
+    src = f"def impl({args}):\n" + "".join(f"    {ln}\n" for ln in lines) + "    return None\n"
+    scope: dict[str, Any] = {"rows_axis": rows_axis, "_whole": _whole, "copy_span": copy_span}
+    exec(compile(src, "<robosquad.engine.tick law memory>", "exec"), scope)  # noqa: S102
+    return scope["impl"]
+
+
+@overload(memory_rows, jit_options={"_nrt": False})  # type: ignore[typeddict-unknown-key]
+def _memory_rows(memory, memory_out, r, ia, ib, ea, eb, R, N, E):
+    lines = []
+    for k, (a, o) in enumerate(zip(memory, memory_out, strict=True)):
+        if _by_rows(a, o):
+            m, w = f"memory[{k}]", "".join(f" * memory[{k}].shape[{d}]" for d in range(2, a.ndim))
+            lines += [f"axis = rows_axis({m}, R, N, E)",
+                      "if axis == 1:",
+                      f"    copy_span(memory_out[{k}], {m}, (r * N + ia){w}, (ib - ia){w})",
+                      "elif axis == 2:",
+                      f"    copy_span(memory_out[{k}], {m}, (r * E + ea){w}, (eb - ea){w})"]
+    return _unrolled("memory, memory_out, r, ia, ib, ea, eb, R, N, E", lines)
+
+
+@overload(memory_whole)
+def _memory_whole(memory, memory_out, R, N, E):
+    lines = []
+    for k, (a, o) in enumerate(zip(memory, memory_out, strict=True)):
+        m, out = f"memory[{k}]", f"memory_out[{k}]"
+        if _by_rows(a, o):
+            lines += [f"if rows_axis({m}, R, N, E) == 0:", f"    _whole({m}, {out}, R, N, E)"]
+        else:
+            lines.append(f"_whole({m}, {out}, R, N, E)")
+    return _unrolled("memory, memory_out, R, N, E", lines)
+
+
+@njit(_nrt=False, inline="always")
+def memory_block(g0, g1, N, estart, memory, memory_out, R, E):
+    """:func:`memory_rows` of robots g0 .. g1 - 1 (g = r N + i), a replica's run at a
+    time."""
+    g = g0
+    while g < g1:
+        r = g // N
+        ia = g - r * N
+        ib = min(N, ia + g1 - g)
+        memory_rows(memory, memory_out, r, ia, ib, estart[ia], estart[ib], R, N, E)
+        g += ib - ia
+
+
 @njit(_nrt=False, inline="always")
 def sense_stage(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid, paths, nbr, pbuf,
                 rk, rd, rb, rin, rv, touch, heads, edges_out, goal_out, i_nread, i_near, de, cs,
@@ -878,6 +992,10 @@ def _fused_block(g0, g1, N, tick, now_t, reach, detect, want_comm, want_heading,
     g_end, need = sense_stage(g0, g1, N, tick, now_t, reach, detect, want_comm, world, grid,
                               paths, nbr, pbuf, rk, rd, rb, rin, rv, touch, heads, edges_out,
                               goal_out, i_nread, i_near, de, cs, rstart)
+    # memory_out starts as a copy (robosquad.law.Fused): these robots' rows, just before
+    # their stages read the same rows of memory
+    memory_block(g0, g_end, N, world[9], memory, memory_out, world[0].shape[0],
+                 static[5].shape[0])
     for g in range(g0, g_end):
         r = g // N
         i = g - r * N
@@ -900,8 +1018,11 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
                 hold, memory, memory_out, old_rr, old_ro, rp, sc, nz, sw, keys, has_leaders, estart,
                 eleader, ed2, egcs, eweight, mode, seg, seg_count, seg_end, pa, pb, nv, plo, phi,
                 gmeta, gshape, gstart, gflat, frame):
-    """Sense, the law's stage, act and contacts of every robot in one compiled call
-    (``memory_out`` starts as a copy of ``memory`` and is written in place)."""
+    """Sense, the law's stage, act and contacts of every robot in one compiled call.
+    ``memory_out``, of ``memory``'s shapes, comes unfilled and is written in place: it
+    starts as a copy of ``memory`` for the law (each block copies its own robots' rows
+    before their stages, :func:`memory_block`; the arrays whose rows are neither a
+    robot's nor an edge's first, whole, :func:`memory_whole`)."""
     R, N = x.shape
     E = ed2.shape[0]
     K = plo.shape[0]
@@ -924,6 +1045,7 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     paths = (mode, seg, seg_count, seg_end, seg_idx, seg_start)
     static = (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight)
     nb_ = (G + BLOCK - 1) // BLOCK
+    memory_whole(memory, memory_out, R, N, E)
     # the compass readings first, when the law or the radio reads them
     nh = N if want_comm or want_heading else 0
     heads = np.empty((R if nh else 0, nh))
