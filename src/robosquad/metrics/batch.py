@@ -164,6 +164,7 @@ def runs_metrics(
         leader_error_means,
         motion_sums,
         two_frame_errors,
+        two_frame_stats,
     )
 
     slots = np.asarray(slots, dtype=float)
@@ -181,12 +182,15 @@ def runs_metrics(
         # one group in the team's own frame, to the bit: the same errors
         e = eg = frame_errors(pose, phi[..., None], c[..., None, :], np.zeros(n, dtype=np.int64),
                               slots)
+    elif pose.shape[1] > 1 and 2 <= n <= 128:  # both frames in one pass, the team's reduced
+        eg, stats = two_frame_stats(pose, phi, c, slots, g_phi, g_centre, group, rel)
+        e = None
     else:  # the team's frame and the groups' in one pass
         e, eg = two_frame_errors(pose, phi, c, slots, g_phi, g_centre, group, rel)
     gs = group_summary(eg, labels)
     if thr is None:
         thr = SETTLE_FRACTION * formation_spacing(slots)
-    has = e.shape[1] > 0 and n > 0
+    has = pose.shape[1] > 1 and n > 0
     zeros = np.zeros(runs)
     group_settle = settling_time(np.swapaxes(gs["per_step"], -1, -2), dt, thr)  # (R, G)
     if n >= 2:  # numpy sums a lone robot's steps pairwise, not one by one
@@ -195,7 +199,9 @@ def runs_metrics(
         lengths = path_lengths(pose)
         effort = None if wheels is None else control_efforts(wheels)
         jerk2 = motion_sums(pose, None, dt, fol_idx)[2]
-    if has and 2 <= n <= 128:  # numpy sums a lone robot's steps pairwise (T inner)
+    if e is None:  # reduced in the frames' pass
+        ave, peak, per_robot, team_step = stats
+    elif has and 2 <= n <= 128:  # numpy sums a lone robot's steps pairwise (T inner)
         ave, peak, per_robot, team_step = error_stats(e)
     else:
         ave = _run_mean(e) if has else zeros

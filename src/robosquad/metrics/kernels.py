@@ -180,6 +180,94 @@ def two_frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slot
 
 
 @jit
+def _two_frame_stats(pose: Arr, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr, g_centre: Arr,
+                     group: Arr, rel: Arr, steps_outer: bool, g_out: Arr, ave: Arr, peak: Arr,
+                     per_robot: Arr, per_step: Arr) -> None:
+    """:func:`_two_frame_errors`, the team's errors of a block of runs held in a scratch
+    array and reduced run by run as :func:`error_stats` reduces them (its ``ave``,
+    ``peak``, ``per_robot``, ``per_step``), rather than written out (R, T, N)."""
+    runs, steps, n = g_out.shape
+    groups = g_phi.shape[2]
+    cs = np.empty(groups)
+    sn = np.empty(groups)
+    block = min(_block(steps_outer), runs)
+    m = steps * n
+    buf = np.empty(block * m)  # each run's (steps, robots) errors step by step
+    for r0 in range(0, runs, block):
+        r1 = min(runs, r0 + block)
+        for t in range(steps):
+            for r in range(r0, r1):
+                a = phi[r, t]
+                c0 = math.cos(a)
+                s0 = math.sin(a)
+                for g in range(groups):
+                    b = g_phi[r, t, g]
+                    if _same_bits(a, b):
+                        cs[g] = c0
+                        sn[g] = s0
+                    else:
+                        cs[g] = math.cos(b)
+                        sn[g] = math.sin(b)
+                cx = centre[r, t, 0]
+                cy = centre[r, t, 1]
+                row = (r - r0) * m + t * n
+                for i in range(n):
+                    px = pose[r, t + 1, i, 0]
+                    py = pose[r, t + 1, i, 1]
+                    wx = cx + c0 * slots[i, 0] - s0 * slots[i, 1]
+                    wy = cy + s0 * slots[i, 0] + c0 * slots[i, 1]
+                    buf[row + i] = _length(px - wx, py - wy)
+                    g = group[i]
+                    wx = g_centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
+                    wy = g_centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
+                    g_out[r, t, i] = _length(px - wx, py - wy)
+        for r in range(r0, r1):  # _error_stats of each run, on its row of buf
+            base = (r - r0) * m
+            ave[r] = _pairwise_sum(buf, base, m) / m
+            top = -math.inf
+            nan = False
+            for i in range(n):
+                per_robot[r, i] = 0.0
+            for t in range(steps):
+                per_step[r, t] = _pairwise(buf, base + t * n, n) / n
+                for i in range(n):
+                    v = buf[base + t * n + i]
+                    per_robot[r, i] += v
+                    if v > top:
+                        top = v
+                    elif v != v:
+                        nan = True
+            peak[r] = math.nan if nan else top
+            for i in range(n):
+                per_robot[r, i] /= steps
+
+
+def two_frame_stats(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slots: np.ndarray,
+                    g_phi: np.ndarray, g_centre: np.ndarray, group: np.ndarray,
+                    rel: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray,
+                                                                np.ndarray, np.ndarray]]:
+    """The groups' errors of :func:`two_frame_errors` and, of the team's, what
+    :func:`error_stats` gives (T >= 1, 2 <= N <= 128), the same bits, in one pass:
+    the team's (R, T, N) errors are never written out, a block of runs at a time held
+    instead."""
+    runs, steps, n = pose.shape[0], pose.shape[1] - 1, pose.shape[2]
+    if steps < 1 or not 2 <= n <= 128:
+        raise ValueError("two_frame_stats: at least one step and 2 to 128 robots")
+    g_out = np.empty((runs, steps, n))
+    ave, peak = np.empty(runs), np.empty(runs)
+    per_robot, per_step = np.empty((runs, n)), np.empty((runs, steps))
+    if runs:
+        _two_frame_stats(pose, np.ascontiguousarray(phi, dtype=float),
+                         np.asarray(centre, dtype=float), np.ascontiguousarray(slots, dtype=float),
+                         np.ascontiguousarray(g_phi, dtype=float),
+                         np.asarray(g_centre, dtype=float),
+                         np.ascontiguousarray(group, dtype=np.int64),
+                         np.ascontiguousarray(rel, dtype=float), _steps_outer(pose), g_out, ave,
+                         peak, per_robot, per_step)
+    return g_out, (ave, peak, per_robot, per_step)
+
+
+@jit
 def _leader_means(pose: Arr, leader: int, rel: Arr, which: Arr, steps_outer: bool,
                   lead_ave: Arr, lag_ave: Arr) -> None:
     runs, steps, robots = pose.shape[0], pose.shape[1] - 1, which.shape[0]
