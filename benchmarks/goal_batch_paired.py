@@ -1,13 +1,16 @@
 """CPU per replica-tick of a goal-directed batch, two source trees in turn
 (docs/benchmarks.md, "Exploring batches").
 
-    python benchmarks/goal_batch_paired.py BEFORE/src AFTER/src [--replicas 100]
+    python benchmarks/goal_batch_paired.py BEFORE/src AFTER/src [MORE/src ...] [--replicas 100]
         [--skip 0] [--ticks 50] [--rounds 3] [--examples goal_grid6_field,goal_grid6_explore]
         [--motion-error E]
 
 For each example and tree, a fresh process builds ``Engine(sc, seeds=range(R))``, runs
-3 warming ticks and ``--skip`` more (a later part of the run: the plans replanned, the
-tables grown), then times ``--ticks`` ticks of ``run(ticks)`` by process CPU time; the
+3 warming ticks recorded and 1 + ``--skip`` unrecorded (``--skip``: a later part of the
+run, the plans replanned, the tables grown), then times ``--ticks`` ticks of
+``run(ticks, record=False)`` by process CPU time (the ticks and the navigation between
+them; the first run of either kind in a process loads its compiled code, which timed
+made one tree look 1.8 times slower than another of the same code); the
 trees alternate, ``--rounds`` times, and the best of each is printed (us per tick and per
 replica-tick) with the machine's load. ``--motion-error`` sets ``actuator.motion_error``
 (the examples have no noise: without it every replica of a batch is the same run).
@@ -20,6 +23,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
@@ -35,24 +39,31 @@ doc = yaml.safe_load(open(path))
 if float(sys.argv[5]) > 0:
     doc["actuator"] = {"motion_error": float(sys.argv[5])}
 eng = Engine(load_scenario(doc), seeds=list(range(R)))
-eng.run(3 + skip, record=False)
+eng.run(3)  # the recorded run's code and arrays touched once
+eng.run(1 + skip, record=False)  # and the unrecorded run's (its kernel loaded)
 t = time.process_time()
-eng.run(ticks)
+eng.run(ticks, record=False)
 print(json.dumps({"s": (time.process_time() - t) / ticks}))
 """
 
 
 def once(src: str, path: Path, replicas: int, skip: int, ticks: int, noise: float) -> float:
     env = dict(os.environ, PYTHONPATH=src)
-    out = subprocess.run([sys.executable, "-c", CHILD, str(path), str(replicas), str(skip),
-                          str(ticks), str(noise)], env=env, capture_output=True, text=True,
-                         check=True)
+    # the child as a script file, not ``python -c``: run by ``-c``, an archived tree in
+    # /tmp measured 1.3-1.8 times slower than the worktree of the same code (as a
+    # script, the two alike); the cause was not found
+    with tempfile.TemporaryDirectory() as d:
+        script = Path(d) / "child.py"
+        script.write_text(CHILD)
+        out = subprocess.run([sys.executable, str(script), str(path), str(replicas),
+                              str(skip), str(ticks), str(noise)], env=env,
+                             capture_output=True, text=True, check=True)
     return float(json.loads(out.stdout.strip().splitlines()[-1])["s"])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("trees", nargs=2)
+    ap.add_argument("trees", nargs="+")
     ap.add_argument("--replicas", type=int, default=100)
     ap.add_argument("--skip", type=int, default=0)
     ap.add_argument("--ticks", type=int, default=50)

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from robosquad.scenario.navigation import (
+    BOX_MARGIN,
     FRAME_AIM,
     WAIT_MAX,
     WAIT_TURN,
@@ -195,6 +196,7 @@ def test_passed_near_holds_every_row_passed_holds():
     assert 0 < near.sum() < len(rows) / 2
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered in distance")  # the NaN robot
 def test_maybe_seen_holds_every_replica_newly_seen_finds_something():
     s = _setup()
     rng = np.random.default_rng(5)
@@ -206,9 +208,24 @@ def test_maybe_seen_holds_every_replica_newly_seen_finds_something():
     choices = [frozenset(), frozenset({0}), frozenset({1}), frozenset({0, 1, 2})]
     known = [choices[j] for j in rng.integers(0, 4, R)]
     unknown = np.array([[k not in kn for k in range(3)] for kn in known])
+    x[1, 0] = np.nan  # a robot lost: the others still see
+    x[2], y[2] = 3.0 + 2.0 + BOX_MARGIN, 0.0  # at sight plus the margin from the box
+    unknown[1:3] = True
     maybe = s.maybe_seen(unknown, x, y)
     seen = np.array([bool(s.newly_seen(kn, x[r], y[r])) for r, kn in enumerate(known)])
     assert not (seen & ~maybe).any()
+    # and exactly newly_seen's box step, robot by robot, obstacle by obstacle
+    reach = s.sight + BOX_MARGIN
+    box = np.array([[p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()]
+                    for p in s.polygons])
+    def sq(d: float) -> float:
+        return d * d
+
+    step = np.array([any(unknown[r, k] and sq(max(box[k, 0] - x[r, m], x[r, m] - box[k, 2], 0.0))
+                         + sq(max(box[k, 1] - y[r, m], y[r, m] - box[k, 3], 0.0)) <= reach * reach
+                         for k in range(3) for m in range(M)) for r in range(R)])
+    assert maybe.tolist() == step.tolist()
+    assert maybe[1] and maybe[2]
     assert seen.any() and not maybe.all()
     assert not maybe[[r for r, kn in enumerate(known) if len(kn) == 3]].any()
 

@@ -471,7 +471,8 @@ def goal_batch_row(out: dict, replicas: tuple[int, ...] = (100, 1000), steps: in
                    repeats: int = 3) -> list[dict]:
     """Batches of the goal-directed examples ``goal_grid6_field`` (a known map) and
     ``goal_grid6_explore`` (exploring it), one thread: process CPU per replica-tick of
-    ``Engine(sc, seeds=range(R)).run(steps)`` after 3 warming ticks, best of ``repeats``
+    ``Engine(sc, seeds=range(R)).run(steps, record=False)`` after 3 warming ticks, best
+    of ``repeats``
     fresh engines; the navigation between ticks (engine.navigation.between_ticks)
     included, which bound such a batch (docs/benchmarks.md, "Exploring batches")."""
     from .examples import example_path
@@ -488,7 +489,7 @@ def goal_batch_row(out: dict, replicas: tuple[int, ...] = (100, 1000), steps: in
                 engine = Engine(sc, seeds=list(range(r)))
                 engine.run(3, record=False)
                 c0 = time.process_time()
-                engine.run(steps)
+                engine.run(steps, record=False)
                 best = min(best, time.process_time() - c0)
             row = {"example": name, "robots": 6, "replicas": r, "steps": steps,
                    "threads": 1, "cpu_s": best, "us_per_replica_tick": best / steps / r * 1e6}

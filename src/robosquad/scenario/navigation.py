@@ -543,19 +543,33 @@ class GoalSetup:
         sight (plus ``BOX_MARGIN``) of a robot at ``x[r], y[r]`` (R, M: the group's robots,
         the leader first). The same arithmetic as :meth:`newly_seen`'s box step, so a row
         where this is false has no newly seen obstacle; where true, :meth:`newly_seen`
-        decides (the exact distances)."""
+        decides (the exact distances). The robots of a replica are first taken together
+        (their bounding box, a hair wider than sight from the obstacle's on each axis: it
+        holds every pair the robot by robot test holds), and only those pairs tested
+        robot by robot."""
         out = np.zeros(len(unknown), dtype=bool)
         cols = np.flatnonzero(unknown.any(axis=0))
         if not cols.size:
             return out
         box = _boxes(self.polygons)[cols]
-        xs = np.asarray(x, dtype=float)[:, None, :]
-        ys = np.asarray(y, dtype=float)[:, None, :]
-        dx = np.maximum(np.maximum(box[None, :, 0, None] - xs, xs - box[None, :, 2, None]), 0.0)
-        dy = np.maximum(np.maximum(box[None, :, 1, None] - ys, ys - box[None, :, 3, None]), 0.0)
+        xs = np.asarray(x, dtype=float)
+        ys = np.asarray(y, dtype=float)
         reach = self.sight + BOX_MARGIN
-        near = (dx * dx + dy * dy <= reach * reach).any(axis=2)
-        return np.asarray((near & unknown[:, cols]).any(axis=1))
+        pad = reach * (1.0 + 1e-6)
+        # fmin and fmax pass over a NaN robot (which sees nothing) to the others
+        gx0, gx1 = np.fmin.reduce(xs, axis=1), np.fmax.reduce(xs, axis=1)
+        gy0, gy1 = np.fmin.reduce(ys, axis=1), np.fmax.reduce(ys, axis=1)
+        pair = ((box[None, :, 0] - gx1[:, None] <= pad) & (gx0[:, None] - box[None, :, 2] <= pad)
+                & (box[None, :, 1] - gy1[:, None] <= pad)
+                & (gy0[:, None] - box[None, :, 3] <= pad) & unknown[:, cols])
+        r, c = np.nonzero(pair)
+        if not r.size:
+            return out
+        b, px, py = box[c], xs[r], ys[r]
+        dx = np.maximum(np.maximum(b[:, 0, None] - px, px - b[:, 2, None]), 0.0)
+        dy = np.maximum(np.maximum(b[:, 1, None] - py, py - b[:, 3, None]), 0.0)
+        out[r[(dx * dx + dy * dy <= reach * reach).any(axis=1)]] = True
+        return out
 
     def slowed_next(self, slowed: bool, lags: Sequence[float]) -> bool:
         """Hysteresis: slow once a follower lags more than ``distance``; full speed once
