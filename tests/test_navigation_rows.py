@@ -274,3 +274,23 @@ def test_between_ticks_leaves_its_inputs_as_they_were(monkeypatch):
                            {"actuator.motion_error": 0.05})
     Engine(sc, seeds=[0, 1, 2]).run(150, record=False)
     assert seen["calls"] == 150 and seen["replans"] > 0 and seen["learnt"] > 0
+
+
+def test_a_replan_in_a_kept_region_is_the_plan_in_a_fresh_one():
+    """GoalSetup.region keeps the last few grown regions, and the planner their index
+    and corners: a route planned twice in the kept region (the offset footprint, which
+    plans in it two or three times) is the route planned in a region grown afresh."""
+    from robosquad.scenario.navigation import grow, plan_route
+
+    s = _setup()
+    known = frozenset({0, 1})
+    kept = s.region(known)
+    assert s.region(frozenset({0, 1})) is kept and s.region(frozenset({0})) is not kept
+    fresh = grow([SQUARE, WALL], s.clearance)
+    assert kept.equals_exact(fresh, 0.0)
+    for start in ((0.0, 0.3), (0.0, -2.0), (4.0, 3.5)):
+        a = plan_route(start, s.goals, [], s.clearance, region=kept)
+        b = plan_route(start, s.goals, [], s.clearance, region=kept)
+        c = plan_route(start, s.goals, [], s.clearance, region=fresh)
+        assert a == b == c
+        assert s.route(start, 0, known, 0.3) == s.route(start, 0, known, 0.3)

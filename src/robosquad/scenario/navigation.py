@@ -215,8 +215,7 @@ def plan_route(start: Sequence[float], goals: Sequence[Sequence[float]],
                region: BaseGeometry | None = None) -> Plan:
     """Shortest legs from ``start`` through each goal in turn."""
     region = grow(polygons, clearance) if region is None else region
-    index = _Index(region)
-    corners = _convex_vertices(region)
+    index, corners = _prepared(region)
     here = np.asarray(start[:2], dtype=float)
     pts = _escape(here, region, index)
     goal_of = [0] * len(pts)
@@ -338,7 +337,25 @@ def blocks(points: Sequence[Sequence[float]], start: Sequence[float],
     if region.is_empty or not points:
         return False
     line = np.array([tuple(start[:2]), *[tuple(p[:2]) for p in points]], dtype=float)
-    return not bool(_Index(region).free(line[:-1], line[1:]).all())
+    return not bool(_prepared(region)[0].free(line[:-1], line[1:]).all())
+
+
+#: the spatial index and the convex corners of the last few grown regions (id -> (the
+#: region, its index, its corners)): a replan plans the offset footprint two or three
+#: times in the same region, and replicas of a batch replan in the regions of the same
+#: obstacles
+_PREPARED: dict[int, tuple[BaseGeometry, _Index, np.ndarray]] = {}
+
+
+def _prepared(region: BaseGeometry) -> tuple[_Index, np.ndarray]:
+    hit = _PREPARED.get(id(region))
+    if hit is not None and hit[0] is region:
+        return hit[1], hit[2]
+    index, corners = _Index(region), _convex_vertices(region)
+    while len(_PREPARED) >= 16:
+        _PREPARED.pop(next(iter(_PREPARED)))
+    _PREPARED[id(region)] = (region, index, corners)
+    return index, corners
 
 
 def footprint(slots: np.ndarray, group: np.ndarray, leader: int,
@@ -474,7 +491,17 @@ class GoalSetup:
         return [self.index, *self.followers]
 
     def region(self, known: frozenset[int]) -> BaseGeometry:
-        return grow([self.polygons[k] for k in sorted(known)], self.clearance)
+        """The obstacles ``known`` grown by the clearance (:func:`grow`; the last few
+        kept, by the polygons, the clearance and the set)."""
+        key = (id(self.polygons), self.clearance, known)
+        hit = _REGIONS.get(key)
+        if hit is not None and hit[0] is self.polygons:
+            return hit[1]
+        out = grow([self.polygons[k] for k in sorted(known)], self.clearance)
+        while len(_REGIONS) >= 64:
+            _REGIONS.pop(next(iter(_REGIONS)))
+        _REGIONS[key] = (self.polygons, out)
+        return out
 
     def route(self, start: Sequence[float], first_goal: int, known: frozenset[int],
               heading: float = 0.0) -> Plan:
@@ -894,6 +921,11 @@ def _python_max(a: np.ndarray) -> np.ndarray:
         col = a[:, c]
         cur = np.where(col > cur, col, cur)
     return cur
+
+
+#: the grown regions of the last few (polygons, clearance, known set): (id of the
+#: polygons, clearance, set) -> (the polygons, the region) (GoalSetup.region)
+_REGIONS: dict[tuple[int, float, frozenset[int]], tuple[tuple[np.ndarray, ...], BaseGeometry]] = {}
 
 
 #: shapely polygons of the last few obstacle lists and their bounding boxes (id of the
