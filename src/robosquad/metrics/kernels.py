@@ -120,43 +120,54 @@ def _same_bits(a: float, b: float) -> bool:
 
 
 @jit
+def _two_frame_row(pose: Arr, r: int, t: int, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr,
+                   g_centre: Arr, group: Arr, rel: Arr, cs: Arr, sn: Arr, dst: Arr, d0: int,
+                   g_out: Arr) -> None:
+    """Run r's step t + 1 of :func:`_two_frame_errors`: the team's errors into ``dst[d0 +
+    i]``, the groups' into ``g_out[r, t, i]`` (``cs``, ``sn``: scratch of one entry a
+    group). A group's cosine and sine are those of the team's direction where the two
+    directions are the same float (the same bits)."""
+    a = phi[r, t]
+    c0 = math.cos(a)
+    s0 = math.sin(a)
+    for g in range(g_phi.shape[2]):
+        b = g_phi[r, t, g]
+        if _same_bits(a, b):
+            cs[g] = c0
+            sn[g] = s0
+        else:
+            cs[g] = math.cos(b)
+            sn[g] = math.sin(b)
+    cx = centre[r, t, 0]
+    cy = centre[r, t, 1]
+    for i in range(pose.shape[2]):
+        px = pose[r, t + 1, i, 0]
+        py = pose[r, t + 1, i, 1]
+        wx = cx + c0 * slots[i, 0] - s0 * slots[i, 1]
+        wy = cy + s0 * slots[i, 0] + c0 * slots[i, 1]
+        dst[d0 + i] = _length(px - wx, py - wy)
+        g = group[i]
+        wx = g_centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
+        wy = g_centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
+        g_out[r, t, i] = _length(px - wx, py - wy)
+
+
+@jit
 def _two_frame_errors(pose: Arr, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr, g_centre: Arr,
                       group: Arr, rel: Arr, steps_outer: bool, out: Arr, g_out: Arr) -> None:
     """:func:`_frame_errors` of the team's frame (``phi`` (R, T), ``centre`` (R, T, 2),
     the slots ``slots``) into ``out`` and of the groups' frames into ``g_out``, in one
-    pass: each robot's position read once, and a group's cosine and sine those of the
-    team's direction where the two directions are the same float (the same bits)."""
+    pass: each robot's position read once."""
     runs, steps, n = out.shape
-    groups = g_phi.shape[2]
-    cs = np.empty(groups)
-    sn = np.empty(groups)
+    cs = np.empty(g_phi.shape[2])
+    sn = np.empty(g_phi.shape[2])
+    flat = out.reshape(runs * steps * n)
     block = _block(steps_outer)
     for r0 in range(0, runs, block):
         for t in range(steps):
             for r in range(r0, min(runs, r0 + block)):
-                a = phi[r, t]
-                c0 = math.cos(a)
-                s0 = math.sin(a)
-                for g in range(groups):
-                    b = g_phi[r, t, g]
-                    if _same_bits(a, b):
-                        cs[g] = c0
-                        sn[g] = s0
-                    else:
-                        cs[g] = math.cos(b)
-                        sn[g] = math.sin(b)
-                cx = centre[r, t, 0]
-                cy = centre[r, t, 1]
-                for i in range(n):
-                    px = pose[r, t + 1, i, 0]
-                    py = pose[r, t + 1, i, 1]
-                    wx = cx + c0 * slots[i, 0] - s0 * slots[i, 1]
-                    wy = cy + s0 * slots[i, 0] + c0 * slots[i, 1]
-                    out[r, t, i] = _length(px - wx, py - wy)
-                    g = group[i]
-                    wx = g_centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
-                    wy = g_centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
-                    g_out[r, t, i] = _length(px - wx, py - wy)
+                _two_frame_row(pose, r, t, phi, centre, slots, g_phi, g_centre, group, rel, cs,
+                               sn, flat, (r * steps + t) * n, g_out)
 
 
 def two_frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slots: np.ndarray,
@@ -187,9 +198,8 @@ def _two_frame_stats(pose: Arr, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr, g
     array and reduced run by run as :func:`error_stats` reduces them (its ``ave``,
     ``peak``, ``per_robot``, ``per_step``), rather than written out (R, T, N)."""
     runs, steps, n = g_out.shape
-    groups = g_phi.shape[2]
-    cs = np.empty(groups)
-    sn = np.empty(groups)
+    cs = np.empty(g_phi.shape[2])
+    sn = np.empty(g_phi.shape[2])
     block = min(_block(steps_outer), runs)
     m = steps * n
     buf = np.empty(block * m)  # each run's (steps, robots) errors step by step
@@ -197,30 +207,8 @@ def _two_frame_stats(pose: Arr, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr, g
         r1 = min(runs, r0 + block)
         for t in range(steps):
             for r in range(r0, r1):
-                a = phi[r, t]
-                c0 = math.cos(a)
-                s0 = math.sin(a)
-                for g in range(groups):
-                    b = g_phi[r, t, g]
-                    if _same_bits(a, b):
-                        cs[g] = c0
-                        sn[g] = s0
-                    else:
-                        cs[g] = math.cos(b)
-                        sn[g] = math.sin(b)
-                cx = centre[r, t, 0]
-                cy = centre[r, t, 1]
-                row = (r - r0) * m + t * n
-                for i in range(n):
-                    px = pose[r, t + 1, i, 0]
-                    py = pose[r, t + 1, i, 1]
-                    wx = cx + c0 * slots[i, 0] - s0 * slots[i, 1]
-                    wy = cy + s0 * slots[i, 0] + c0 * slots[i, 1]
-                    buf[row + i] = _length(px - wx, py - wy)
-                    g = group[i]
-                    wx = g_centre[r, t, g, 0] + cs[g] * rel[i, 0] - sn[g] * rel[i, 1]
-                    wy = g_centre[r, t, g, 1] + sn[g] * rel[i, 0] + cs[g] * rel[i, 1]
-                    g_out[r, t, i] = _length(px - wx, py - wy)
+                _two_frame_row(pose, r, t, phi, centre, slots, g_phi, g_centre, group, rel, cs,
+                               sn, buf, (r - r0) * m + t * n, g_out)
         for r in range(r0, r1):  # _error_stats of each run, on its row of buf
             base = (r - r0) * m
             ave[r] = _pairwise_sum(buf, base, m) / m
