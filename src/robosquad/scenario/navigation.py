@@ -171,6 +171,21 @@ class _Index:
         inner = shapely.buffer(parts, -_EPS) if len(parts) else parts
         self.parts = inner[~shapely.is_empty(inner)] if len(inner) else inner
         self.tree = shapely.STRtree(self.parts)
+        #: the exact visibility graph's pairs among the region's corners (those of
+        #: :func:`_convex_vertices`, row-major as ``np.triu_indices``) that are free, worked
+        #: out once (:meth:`corner_pairs`): every plan in the region tests only its start's
+        #: and its goal's pairs
+        self._corners: np.ndarray | None = None
+        self._corner_ok: np.ndarray | None = None
+
+    def corner_pairs(self, corners: np.ndarray) -> np.ndarray:
+        """Whether each pair ``i < j`` of ``corners`` (``np.triu_indices`` order) sees
+        each other: :meth:`free` of every pair, kept for the last corners asked."""
+        if self._corners is not corners or self._corner_ok is None:
+            i, j = np.triu_indices(len(corners), k=1)
+            self._corner_ok = self.free(corners[i], corners[j])
+            self._corners = corners
+        return self._corner_ok
 
     def free(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """(len(a),) whether each segment a[k] -> b[k] misses the region's interior."""
@@ -295,6 +310,18 @@ def _pull(path: np.ndarray, index: _Index) -> np.ndarray:
     return path[out]
 
 
+def _exact_free(nodes: np.ndarray, corners: np.ndarray, index: _Index) -> np.ndarray:
+    """``index.free`` of every pair ``i < j`` of ``nodes`` (the start, the goal, then
+    ``corners``; ``np.triu_indices`` order), the start-goal pair known blocked: row-major,
+    the start's pairs, the goal's, then the corners' among themselves, which are the same
+    in every plan of the region and tested once (:meth:`_Index.corner_pairs`)."""
+    n = len(nodes)
+    ends = np.concatenate([np.zeros(n - 2, dtype=np.intp), np.ones(n - 2, dtype=np.intp)])
+    others = np.concatenate([np.arange(2, n), np.arange(2, n)])
+    return np.concatenate([[False], index.free(nodes[ends], nodes[others]),
+                           index.corner_pairs(corners)])
+
+
 def _shortest(a: np.ndarray, b: np.ndarray, corners: np.ndarray, index: _Index,
               name: str) -> tuple[list[tuple[float, float]], float]:
     if bool(index.free(a[None], b[None])[0]):
@@ -306,9 +333,10 @@ def _shortest(a: np.ndarray, b: np.ndarray, corners: np.ndarray, index: _Index,
     for _ in range(4):  # a pruned graph may miss a way: more neighbours, a bounded number
         if exact:
             i, j = np.triu_indices(n, k=1)
+            ok = _exact_free(nodes, corners, index)
         else:
             i, j = _near_pairs(nodes, k)
-        ok = index.free(nodes[i], nodes[j])
+            ok = index.free(nodes[i], nodes[j])
         i, j = i[ok], j[ok]
         w = np.hypot(*(nodes[j] - nodes[i]).T)
         dist, prev = _dijkstra(n, i, j, w)
