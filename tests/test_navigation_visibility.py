@@ -67,3 +67,45 @@ def test_a_plan_in_a_region_kept_by_other_plans_is_the_plan_in_a_fresh_one():
         warm = nav.plan(a, b, [], 0.3, region=region)
         fresh = nav.plan(a, b, [], 0.3, region=nav.grow(polys, 0.3))
         assert warm == fresh  # every waypoint as the same floats
+
+
+def _free_by_predicate(index: nav._Index, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The index asked with ``predicate="intersects"`` (it prepares each segment): the
+    planner's test before it prepared the parts instead."""
+    out = np.ones(len(a), dtype=bool)
+    if len(index.parts):
+        # a copy of the parts, not prepared (WKB keeps every coordinate's bits)
+        tree = shapely.STRtree(shapely.from_wkb(shapely.to_wkb(index.parts)))
+        lines = shapely.linestrings(np.stack([a, b], axis=1))
+        out[np.unique(tree.query(lines, predicate="intersects")[0])] = False
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_segments_against_the_prepared_parts_agree_with_the_index_predicate(seed):
+    """Random segments, segments between the parts' own vertices (along their edges,
+    touching at a corner, tangent to a ring) and between grown corners; and points on
+    vertices, on edge midpoints and anywhere: the same answers both ways."""
+    region = nav.grow(_field(seed, 10), 0.3 if seed % 3 else 0.0)
+    index, corners = nav._Index(region), nav._convex_vertices(region)
+    rng = np.random.default_rng(200 + seed)
+    rings = shapely.get_coordinates(index.parts)
+    edges = 0.5 * (rings[:-1] + rings[1:])
+    pts = np.concatenate([corners, rings[rng.integers(len(rings), size=40)],
+                          edges[rng.integers(len(edges), size=20)],
+                          rng.uniform(-1, 11, (40, 2))])
+    i, j = np.triu_indices(len(pts), k=1)
+    # and each ring's own edges, and each edge extended past both its ends
+    a = np.concatenate([pts[i], rings[:-1], 2 * rings[:-1] - rings[1:]])
+    b = np.concatenate([pts[j], rings[1:], 2 * rings[1:] - rings[:-1]])
+    got = index.free(a, b)
+    want = _free_by_predicate(index, a, b)
+    assert not want.all() and want.any()
+    np.testing.assert_array_equal(got, want)
+    tree = shapely.STRtree(shapely.from_wkb(shapely.to_wkb(index.parts)))
+    inside = 0
+    for p in pts:
+        old = len(tree.query(shapely.points(p), predicate="intersects")) > 0
+        assert index.contains(p) == old
+        inside += old
+    assert 0 < inside < len(pts)

@@ -61,8 +61,9 @@ EXACT_NODES = 800
 NEAR = 16
 #: a pruned graph's way is pulled straight over at most this many vertices ahead
 _PULL = 16
-#: segments tested per call of the spatial index (bounds the memory)
-_CHUNK = 100_000
+#: segments tested per call of the spatial index (bounds the memory: each segment
+#: with every part whose box it meets)
+_CHUNK = 10_000
 #: an obstacle whose bounding box lies farther than sight plus this (m) from every robot
 #: of a group is out of its sight without its exact distance (GoalSetup.newly_seen):
 #: far more than the rounding of a box's distance against GEOS's distance to the polygon
@@ -170,6 +171,9 @@ class _Index:
         parts = shapely.get_parts(region) if not region.is_empty else np.array([])
         inner = shapely.buffer(parts, -_EPS) if len(parts) else parts
         self.parts = inner[~shapely.is_empty(inner)] if len(inner) else inner
+        # each part prepared once (its own index of edges), so that the segments are
+        # tested against it, not each segment prepared against the parts
+        shapely.prepare(self.parts)
         self.tree = shapely.STRtree(self.parts)
         #: the exact visibility graph's pairs among the region's corners (those of
         #: :func:`_convex_vertices`, row-major as ``np.triu_indices``) that are free, worked
@@ -194,16 +198,20 @@ class _Index:
             return out
         for lo in range(0, len(a), _CHUNK):
             hi = min(lo + _CHUNK, len(a))
-            lines = shapely.linestrings(np.stack([a[lo:hi], b[lo:hi]], axis=1))
-            hit = self.tree.query(lines, predicate="intersects")[0]
-            out[lo + np.unique(hit)] = False
+            lines = np.asarray(shapely.linestrings(np.stack([a[lo:hi], b[lo:hi]], axis=1)))
+            # the parts whose boxes each segment meets, then the exact test of those
+            # pairs in one call, each part prepared (the same answers as the index's
+            # ``predicate="intersects"``, which prepares every segment:
+            # tests/test_navigation_visibility.py)
+            line, part = self.tree.query(lines)
+            hit = shapely.intersects(self.parts[part], lines[line])
+            out[lo + line[hit]] = False
         return out
 
     def contains(self, pt: np.ndarray) -> bool:
         if len(self.parts) == 0:
             return False
-        return len(self.tree.query(Point(float(pt[0]), float(pt[1])),
-                                   predicate="intersects")) > 0
+        return bool(shapely.intersects_xy(self.parts, float(pt[0]), float(pt[1])).any())
 
 
 def _escape(start: np.ndarray, region: BaseGeometry, index: _Index) -> list[tuple[float, float]]:
@@ -409,6 +417,13 @@ def _left(d: np.ndarray) -> np.ndarray:
     return np.array([-d[1], d[0]])
 
 
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.allclose(a, b, atol=1e-9)`` of two finite points, in Python floats (the same
+    operations: ``|a - b| <= atol + rtol |b|``, rtol 1e-5)."""
+    return all(abs(x - y) <= 1e-9 + 1e-5 * abs(y)
+               for x, y in zip(a.tolist(), b.tolist(), strict=True))
+
+
 def _offset_route(start: Sequence[float], heading: float, goals: Sequence[Sequence[float]],
                   offset: float, clearance: float, fields: Sequence[str],
                   region: BaseGeometry) -> Plan:
@@ -434,7 +449,7 @@ def _offset_route(start: Sequence[float], heading: float, goals: Sequence[Sequen
                 arrive[p.goal_of[k - 1]] = d / n
         moved = [tg[g] + offset * _left(arrive[g]) if g in arrive else tg[g]
                  for g in range(len(tg))]
-        if all(np.allclose(a, b, atol=1e-9) for a, b in zip(moved, shifted, strict=True)):
+        if all(_close(a, b) for a, b in zip(moved, shifted, strict=True)):
             break
         shifted = moved
         p = plan_route(c0, [tuple(q) for q in shifted], [], clearance, fields=fields,
