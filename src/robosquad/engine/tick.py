@@ -786,7 +786,8 @@ copy_span = cast(Callable[[np.ndarray, np.ndarray, int, int], None], _copy_span)
 
 @njit(inner=True)
 def _whole(a, o, R, N, E):
-    """All of law memory ``a`` into ``o`` (one not copied by block)."""
+    """All of law memory ``a`` into ``o`` (one of another layout or dtype than its copy:
+    not copied by rows or by one ``memcpy``)."""
     o[...] = a
 
 
@@ -799,10 +800,16 @@ def memory_whole(memory, memory_out, R, N, E):
     """Every law memory array not copied by block (see above) whole into ``memory_out``."""
 
 
+def _one_span(a, o):
+    """Whether law memory ``a`` can be copied into ``o`` as one span of memory (both
+    C-contiguous, one dtype)."""
+    return a.layout == "C" and o.layout == "C" and a.dtype == o.dtype
+
+
 def _by_rows(a, o):
-    """Whether law memory ``a`` (and ``o``) can be copied by rows: C-contiguous, 2 axes
-    at least (the replicas, then robots or edges)."""
-    return a.ndim >= 2 and a.layout == "C" and o.layout == "C" and a.dtype == o.dtype
+    """Whether law memory ``a`` (and ``o``) can be copied by rows: :func:`_one_span`, 2
+    axes at least (the replicas, then robots or edges)."""
+    return a.ndim >= 2 and _one_span(a, o)
 
 
 def _unrolled(args, lines):
@@ -833,8 +840,14 @@ def _memory_whole(memory, memory_out, R, N, E):
     lines = []
     for k, (a, o) in enumerate(zip(memory, memory_out, strict=True)):
         m, out = f"memory[{k}]", f"memory_out[{k}]"
+        # one memcpy where the layouts allow: an array assignment compiles numpy's
+        # broadcasting and its error messages for each array type (about 9 s of CPU
+        # of a first run for neighbor following's memory)
+        whole = f"copy_span({out}, {m}, 0, {m}.size)"
         if _by_rows(a, o):
-            lines += [f"if rows_axis({m}, R, N, E) == 0:", f"    _whole({m}, {out}, R, N, E)"]
+            lines += [f"if rows_axis({m}, R, N, E) == 0:", f"    {whole}"]
+        elif _one_span(a, o):
+            lines.append(whole)
         else:
             lines.append(f"_whole({m}, {out}, R, N, E)")
     return _unrolled("memory, memory_out, R, N, E", lines)
