@@ -191,6 +191,30 @@ def two_frame_errors(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slot
 
 
 @jit
+def _run_stats(row: Arr, base: int, r: int, steps: int, n: int, peak: Arr, per_robot: Arr,
+               per_step: Arr) -> None:
+    """Run r's largest error, mean per robot and mean per step (:func:`error_stats`) from
+    its (steps, robots) errors laid out step by step in ``row`` from ``base`` (a NaN
+    anywhere makes the largest NaN, as numpy's ``max`` does)."""
+    top = -math.inf
+    nan = False
+    for i in range(n):
+        per_robot[r, i] = 0.0
+    for t in range(steps):
+        per_step[r, t] = _pairwise(row, base + t * n, n) / n
+        for i in range(n):
+            v = row[base + t * n + i]
+            per_robot[r, i] += v
+            if v > top:
+                top = v
+            elif v != v:
+                nan = True
+    peak[r] = math.nan if nan else top
+    for i in range(n):
+        per_robot[r, i] /= steps
+
+
+@jit
 def _two_frame_stats(pose: Arr, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr, g_centre: Arr,
                      group: Arr, rel: Arr, steps_outer: bool, g_out: Arr, ave: Arr, peak: Arr,
                      per_robot: Arr, per_step: Arr) -> None:
@@ -212,22 +236,7 @@ def _two_frame_stats(pose: Arr, phi: Arr, centre: Arr, slots: Arr, g_phi: Arr, g
         for r in range(r0, r1):  # _error_stats of each run, on its row of buf
             base = (r - r0) * m
             ave[r] = _pairwise_sum(buf, base, m) / m
-            top = -math.inf
-            nan = False
-            for i in range(n):
-                per_robot[r, i] = 0.0
-            for t in range(steps):
-                per_step[r, t] = _pairwise(buf, base + t * n, n) / n
-                for i in range(n):
-                    v = buf[base + t * n + i]
-                    per_robot[r, i] += v
-                    if v > top:
-                        top = v
-                    elif v != v:
-                        nan = True
-            peak[r] = math.nan if nan else top
-            for i in range(n):
-                per_robot[r, i] /= steps
+            _run_stats(buf, base, r, steps, n, peak, per_robot, per_step)
 
 
 def two_frame_stats(pose: np.ndarray, phi: np.ndarray, centre: np.ndarray, slots: np.ndarray,
@@ -537,23 +546,7 @@ def _pairwise_sum(a: Arr, lo: int, n: int) -> float:
 def _error_stats(e: Arr, peak: Arr, per_robot: Arr, per_step: Arr) -> None:
     runs, steps, n = e.shape
     for r in range(runs):
-        row = e[r].ravel()
-        top = -math.inf
-        nan = False
-        for i in range(n):
-            per_robot[r, i] = 0.0
-        for t in range(steps):
-            per_step[r, t] = _pairwise(row, t * n, n) / n
-            for i in range(n):
-                v = row[t * n + i]
-                per_robot[r, i] += v
-                if v > top:
-                    top = v
-                elif v != v:
-                    nan = True
-        peak[r] = math.nan if nan else top
-        for i in range(n):
-            per_robot[r, i] /= steps
+        _run_stats(e[r].ravel(), 0, r, steps, n, peak, per_robot, per_step)
 
 
 def error_stats(e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
