@@ -9,7 +9,6 @@ LOCK := requirements/test.lock
 # the build backend pip installs apart for the editable install (pyproject's
 # [build-system]): pinned too, or a new setuptools could break a fresh clone
 BUILD_LOCK := requirements/build.lock
-PIP_LOCKED := -c $(LOCK) --build-constraint $(BUILD_LOCK)
 # after each install, every package it needs must be at the lock's version
 # (requirements/check_pinned.py): -c pins only what the lock lists, so a dependency the
 # lock misses would otherwise come at whatever release is newest
@@ -27,13 +26,13 @@ $(PY):
 # spares every later run that work where Python is told not to write bytecode
 # (PYTHONDONTWRITEBYTECODE), about 0.2 s of a warm `robosquad run`
 $(CORE_STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK) requirements/check_pinned.py | $(PY)
-	$(PY) -m pip install --quiet $(PIP_LOCKED) -e .
+	$(PY) -m pip install --quiet -c $(LOCK) --build-constraint $(BUILD_LOCK) -e .
 	$(PY) requirements/check_pinned.py $(LOCK)
 	$(PY) -m compileall -q src > /dev/null
 	touch $@
 
 $(TEST_STAMP): pyproject.toml $(LOCK) $(BUILD_LOCK) requirements/check_pinned.py | $(PY)
-	$(PY) -m pip install --quiet $(PIP_LOCKED) -e '.[test]'
+	$(PY) -m pip install --quiet -c $(LOCK) --build-constraint $(BUILD_LOCK) -e '.[test]'
 	$(PY) requirements/check_pinned.py $(LOCK) test
 	$(PY) -m compileall -q src > /dev/null
 	touch $@ $(CORE_STAMP)
@@ -63,7 +62,7 @@ test-fast: $(TEST_STAMP)
 # Stable-Baselines3 on the environments: the learn extra brings CPU torch (pinned in
 # pyproject.toml), too large for the test extra, so these run apart
 test-learn: $(TEST_STAMP)
-	$(PY) -m pip install --quiet $(PIP_LOCKED) -e '.[test,learn]'
+	$(PY) -m pip install --quiet -c $(LOCK) --build-constraint $(BUILD_LOCK) -e '.[test,learn]'
 	$(PY) -m pytest -q tests/learn
 
 # ruff, then mypy on the packages [tool.mypy] in pyproject.toml names (strict there)
@@ -75,7 +74,8 @@ bench: $(TEST_STAMP)
 	$(PY) -m robosquad.bench --json bench.json
 
 # Refresh the lock: today's releases of everything the test extra pulls in, resolved
-# in a throw-away venv, written atomically. Run `make test` afterwards and commit the
+# in a throw-away venv, written atomically (the one install not held to the lock: it
+# makes the lock; `make demo` and `make test` install from it). Run `make test` afterwards and commit the
 # lock with the fixes the new releases need.
 lock:
 	rm -rf .lock-venv

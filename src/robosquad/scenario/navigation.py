@@ -376,22 +376,36 @@ def blocks(points: Sequence[Sequence[float]], start: Sequence[float],
     return not bool(_prepared(region)[0].free(line[:-1], line[1:]).all())
 
 
-#: the spatial index and the convex corners of the last few grown regions (id -> (the
-#: region, its index, its corners)): a replan plans the offset footprint two or three
-#: times in the same region, and replicas of a batch replan in the regions of the same
-#: obstacles
-_PREPARED: dict[int, tuple[BaseGeometry, _Index, np.ndarray]] = {}
+class _LastFew:
+    """What was made for the last ``size`` keys, each value beside the object it was
+    made from: a key holds an ``id``, which Python reuses once that object is gone, so a
+    hit counts only where the object is the same one."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._kept: dict[Any, tuple[Any, Any]] = {}
+
+    def get(self, key: Any, owner: Any, make: Callable[[], Any]) -> Any:
+        hit = self._kept.get(key)
+        if hit is not None and hit[0] is owner:
+            return hit[1]
+        value = make()
+        while len(self._kept) >= self.size:
+            self._kept.pop(next(iter(self._kept)))
+        self._kept[key] = (owner, value)
+        return value
+
+
+#: the spatial index and the convex corners of the last few grown regions: a replan
+#: plans the offset footprint two or three times in the same region, and replicas of a
+#: batch replan in the regions of the same obstacles
+_PREPARED = _LastFew(16)
 
 
 def _prepared(region: BaseGeometry) -> tuple[_Index, np.ndarray]:
-    hit = _PREPARED.get(id(region))
-    if hit is not None and hit[0] is region:
-        return hit[1], hit[2]
-    index, corners = _Index(region), _convex_vertices(region)
-    while len(_PREPARED) >= 16:
-        _PREPARED.pop(next(iter(_PREPARED)))
-    _PREPARED[id(region)] = (region, index, corners)
-    return index, corners
+    out: tuple[_Index, np.ndarray] = _PREPARED.get(
+        id(region), region, lambda: (_Index(region), _convex_vertices(region)))
+    return out
 
 
 def footprint(slots: np.ndarray, group: np.ndarray, leader: int,
@@ -536,14 +550,9 @@ class GoalSetup:
     def region(self, known: frozenset[int]) -> BaseGeometry:
         """The obstacles ``known`` grown by the clearance (:func:`grow`; the last few
         kept, by the polygons, the clearance and the set)."""
-        key = (id(self.polygons), self.clearance, known)
-        hit = _REGIONS.get(key)
-        if hit is not None and hit[0] is self.polygons:
-            return hit[1]
-        out = grow([self.polygons[k] for k in sorted(known)], self.clearance)
-        while len(_REGIONS) >= 64:
-            _REGIONS.pop(next(iter(_REGIONS)))
-        _REGIONS[key] = (self.polygons, out)
+        out: BaseGeometry = _REGIONS.get(
+            (id(self.polygons), self.clearance, known), self.polygons,
+            lambda: grow([self.polygons[k] for k in sorted(known)], self.clearance))
         return out
 
     def route(self, start: Sequence[float], first_goal: int, known: frozenset[int],
@@ -966,14 +975,14 @@ def _python_max(a: np.ndarray) -> np.ndarray:
     return cur
 
 
-#: the grown regions of the last few (polygons, clearance, known set): (id of the
-#: polygons, clearance, set) -> (the polygons, the region) (GoalSetup.region)
-_REGIONS: dict[tuple[int, float, frozenset[int]], tuple[tuple[np.ndarray, ...], BaseGeometry]] = {}
+#: the grown regions of the last few (polygons, clearance, known set), by (id of the
+#: polygons, clearance, set) (GoalSetup.region)
+_REGIONS = _LastFew(64)
 
 
-#: shapely polygons of the last few obstacle lists and their bounding boxes (id of the
-#: tuple -> (tuple, shapes, boxes))
-_SHAPES: dict[int, tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]] = {}
+#: shapely polygons of the last few obstacle lists and their bounding boxes, by the
+#: tuple's id
+_SHAPES = _LastFew(8)
 
 
 def _shapes(polygons: tuple[np.ndarray, ...]) -> np.ndarray:
@@ -986,15 +995,12 @@ def _boxes(polygons: tuple[np.ndarray, ...]) -> np.ndarray:
 
 
 def _cached(polygons: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
-    hit = _SHAPES.get(id(polygons))
-    if hit is not None and hit[0] is polygons:
-        return hit[1], hit[2]
-    shapes = np.array([Polygon(p) for p in polygons], dtype=object)
-    boxes = np.array(shapely.bounds(shapes), dtype=float).reshape(len(polygons), 4)
-    while len(_SHAPES) >= 8:
-        _SHAPES.pop(next(iter(_SHAPES)))
-    _SHAPES[id(polygons)] = (polygons, shapes, boxes)
-    return shapes, boxes
+    def make() -> tuple[np.ndarray, np.ndarray]:
+        shapes = np.array([Polygon(p) for p in polygons], dtype=object)
+        return shapes, np.array(shapely.bounds(shapes), dtype=float).reshape(len(polygons), 4)
+
+    out: tuple[np.ndarray, np.ndarray] = _SHAPES.get(id(polygons), polygons, make)
+    return out
 
 
 #: the last few scenarios' setups (finding whether a group must narrow plans once):
