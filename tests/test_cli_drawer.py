@@ -124,3 +124,32 @@ def test_a_killed_command_takes_its_child_with_it(tmp_path) -> None:
     finally:
         if p.poll() is None:
             p.kill()
+
+
+_IMPORT = r"""
+import sys
+from robosquad.cli import drawer
+
+assert "matplotlib" not in sys.modules
+drawer._import_drawing()
+import matplotlib.artist as artist
+from matplotlib.lines import Line2D
+
+# the empty docstrings were only matplotlib's import's: kwdoc is matplotlib's own again
+# and writes the property table, and set() takes the properties as before
+assert artist.kwdoc.__module__ == "matplotlib.artist", artist.kwdoc
+assert "linewidth" in artist.kwdoc(Line2D)
+line = Line2D([0, 1], [0, 1])
+line.set(lw=2.5, color="k")
+assert line.get_linewidth() == 2.5
+assert "matplotlib.backends.backend_agg" in sys.modules
+print("ok")
+"""
+
+
+@pytest.mark.slow
+def test_the_child_imports_matplotlib_whole_but_its_docstrings(tmp_path) -> None:
+    p = subprocess.run([sys.executable, "-c", _IMPORT], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "ok"

@@ -89,9 +89,33 @@ def _read_array(src: Any) -> np.ndarray:
     return np.lib.format.read_array(_Reader(src), allow_pickle=False)
 
 
+def _import_drawing() -> None:
+    """matplotlib's figure and Agg canvas imported without the text of its artists'
+    ``set()`` docstrings.
+
+    Each ``Artist`` subclass matplotlib defines writes its ``set()`` docstring at import,
+    a table of every property it has (``matplotlib.artist.kwdoc``), and the decorated
+    plotting methods paste such tables into theirs: a third of the import's CPU (0.13-
+    0.15 s of 0.39-0.45 s on this VM), for text that nothing in this child reads. The
+    child draws one picture and exits, so here ``kwdoc`` gives an empty text while
+    matplotlib is imported; it is put back after. What a drawing uses of an artist
+    (its properties, their setters, ``set()`` itself) is built as before."""
+    import matplotlib.artist as artist
+
+    kwdoc = getattr(artist, "kwdoc", None)
+    if callable(kwdoc):
+        artist.kwdoc = lambda *_a, **_k: ""
+    try:
+        import matplotlib.backends.backend_agg  # noqa: F401  (what savefig draws with)
+        import matplotlib.figure  # noqa: F401  (the cost this child is for)
+    finally:
+        if callable(kwdoc):
+            artist.kwdoc = kwdoc
+
+
 def _child(sc: Scenario, rfd: int, wfd: int) -> int:
     """The child's work: import, wait for the run, draw, say so."""
-    import matplotlib.figure  # noqa: F401  (the cost this child is for)
+    _import_drawing()
 
     from .plots import save_snapshot
 
