@@ -216,3 +216,41 @@ def test_cli_doc_sample_line_is_what_the_run_prints():
     m = rs.simulate("fig10_column_prediction").metrics
     assert f"E_ave = {m['average_formation_error']:.4f} m" in line
     assert f"collisions {m['collisions']['total']}," in line
+
+
+_ONE_COMMAND = r"""
+import atexit, os, sys
+
+class Freed:  # freed only by the interpreter's own teardown
+    def __del__(self, write=os.write):
+        write(2, b"teardown\n")
+
+kept = Freed()
+atexit.register(lambda: sys.stderr.write("atexit\n"))
+from robosquad.cli import main
+
+sys.argv = ["robosquad", *sys.argv[1:]]
+sys.exit(main())
+"""
+
+
+@pytest.mark.slow
+def test_a_run_as_the_whole_process_ends_without_the_teardown(tmp_path):
+    # stdout block-buffered (a pipe, no PYTHONUNBUFFERED): what it holds is written out
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONUNBUFFERED", "ROBOSQUAD_DEBUG")}
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-c", _ONE_COMMAND, "run", str(SMALL), "--steps", "20",
+                           "--out", str(out)], capture_output=True, text=True, env=env,
+                          timeout=TIMEOUT)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("groupA_line3_L: 3 robots, 20 steps") and len(lines) == 5
+    assert lines[-1].endswith("metrics.json") and (out / "metrics.json").is_file()
+    # the atexit functions ran; the objects were left to the system
+    assert done.stderr.splitlines() == ["atexit"]
+    # a command that failed ends as any Python program does
+    failed = subprocess.run([sys.executable, "-c", _ONE_COMMAND, "run", str(tmp_path / "no.yaml"),
+                             "--out", str(out)], capture_output=True, text=True, env=env,
+                            timeout=TIMEOUT)
+    assert failed.returncode == 2
+    assert failed.stderr.splitlines()[-2:] == ["atexit", "teardown"]
