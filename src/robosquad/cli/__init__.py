@@ -123,9 +123,9 @@ def _loaded_class(module: str, name: str):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``robosquad`` script; returns the exit status (called with
-    ``argv`` None, as the script and ``python -m robosquad.cli`` do, the process is the
-    command: it may end here with that status, :func:`_end_process`)."""
+    """Entry point of the ``robosquad`` script; returns the exit status."""
+    from .common import CliError, err
+
     # the error classes of layers a command may never have loaded: looked up, not
     # imported, so that `robosquad --help` does not load pydantic and numba for them
     scenario_error = _loaded_class("robosquad.scenario.loader", "ScenarioError")
@@ -137,44 +137,6 @@ def main(argv: list[str] | None = None) -> int:
         from . import common
 
         common.ONE_COMMAND = True
-        common.DONE = False
-    rc = _command(args, scenario_error, controller_error, output_error)
-    if argv is None:
-        _end_process(rc)
-    return rc
-
-
-def _end_process(rc: int) -> None:
-    """Ends the process with status ``rc`` without Python's teardown of its modules,
-    where a command said it left nothing behind (:data:`common.DONE`, a ``run`` that
-    wrote its files) and no other thread runs: what the interpreter does at exit that
-    is more than giving its memory back is done here first, in its order (the
-    ``atexit`` functions, then the standard streams' buffers). Freeing the objects of
-    numba, LLVM and pydantic one by one was 0.07 s of CPU of a warm ``robosquad run``.
-    Where a stream cannot be written (a closed pipe) the interpreter's own exit reports
-    it, as before. Returns when it did not end the process."""
-    import threading
-
-    from . import common
-
-    if not common.DONE or threading.active_count() != 1:
-        return
-    import atexit
-
-    atexit._run_exitfuncs()
-    try:
-        for stream in (sys.stdout, sys.stderr):
-            if stream is not None:
-                stream.flush()
-    except Exception:  # noqa: BLE001 - the interpreter's exit reports it, as always
-        return
-    os._exit(rc)
-
-
-def _command(args: list[str], scenario_error, controller_error, output_error) -> int:
-    """The command of ``args`` run; its exit status."""
-    from .common import CliError, err
-
     command = typer.main.get_command(app)
     try:
         rv = command.main(args=args, prog_name="robosquad", standalone_mode=False)

@@ -140,11 +140,6 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
 #: ``main([...])`` is called from Python, as the tests do)
 ONE_COMMAND = False
 
-#: the command has done all it does: its files are written and closed, nothing of it
-#: runs on (set by ``run`` after its last line; the one-command process may then end
-#: without the interpreter's teardown, :func:`robosquad.cli._end_process`)
-DONE = False
-
 
 def load_for_cli(
     scenario: str | os.PathLike[str],

@@ -444,7 +444,6 @@ def run_command(
         )
         for p in written:
             out.print(f"  {p}")
-    common.DONE = True
 
 
 def event_range_warnings(result) -> list[str]:
