@@ -151,11 +151,15 @@ def _no_bigger_than(limit: int):
 def test_an_output_that_does_not_fit_is_exit_2_with_its_path(tmp_path):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     env.pop("ROBOSQUAD_DEBUG", None)
+    args = ["run", str(EXAMPLES / "fig10_column_prediction.yaml"), "--steps", "200",
+            "--no-snapshot"]
+    # the same run once without the limit, so that every kernel it needs is in the JIT
+    # cache: the limit holds for each file the process writes, the cache's files as well
+    # as the run's, and this test is about the run's
+    assert main([*args, "--out", str(tmp_path / "unlimited")]) == 0
     out = tmp_path / "out"
     proc = subprocess.run(
-        [sys.executable, "-m", "robosquad.cli", "run",
-         str(EXAMPLES / "fig10_column_prediction.yaml"), "--out", str(out), "--steps", "200",
-         "--no-snapshot"],
+        [sys.executable, "-m", "robosquad.cli", *args, "--out", str(out)],
         capture_output=True, text=True, timeout=TIMEOUT, preexec_fn=_no_bigger_than(20_000),
         env=env, cwd=ROOT)
     text = clean_failure(proc)
