@@ -17,12 +17,14 @@ from __future__ import annotations
 
 import contextlib
 import os
+import warnings
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeVar, cast
 
 import numba
 from numba.core import registry
+from numba.core.caching import FunctionCache
 from numba.core.compiler_lock import global_compiler_lock
 
 try:
@@ -98,9 +100,29 @@ def alone(dispatcher: Any) -> Iterator[None]:
         os.close(fd)  # closing the file releases its lock
 
 
+class _SavedWherePossible(FunctionCache):
+    """numba's cache of one function, where a save that the file system refuses (a
+    full disk, a file-size limit, a quota) is a warning and not the caller's error:
+    the function is compiled and runs, only the next process compiles it again. numba
+    writes each file under a temporary name and removes it when the write fails, so
+    nothing partial is left."""
+
+    def save_overload(self, sig: Any, data: Any) -> None:
+        try:
+            super().save_overload(sig, data)
+        except OSError as e:
+            name = getattr(self._py_func, "__qualname__", self._name)
+            warnings.warn(f"{name}: compiled, but not saved in numba's cache at "
+                          f"{self.cache_path} ({e.strerror or e}); the next process "
+                          "compiles it again", RuntimeWarning, stacklevel=2)
+
+
 class Dispatcher(registry.CPUDispatcher):
     """numba's CPU dispatcher, compiling a function only after another process that
     compiles it has saved it to the cache (:func:`alone`), which numba then loads."""
+
+    def enable_caching(self) -> None:
+        self._cache = _SavedWherePossible(self.py_func)
 
     def compile(self, sig: Any) -> Any:
         # numba's compile looks in memory, then in the cache, then compiles and saves:
