@@ -1,6 +1,7 @@
 """The engine's compile-time shortcuts (robosquad.engine.jit) change how code is
 compiled, never what it computes: numba's inlining with light scope copies builds the
-same LLVM IR as numba's own, a loop whose callees are linked in after its own
+same LLVM IR as numba's own, and so do the variables' lifetimes left to be computed
+when first read, a loop whose callees are linked in after its own
 optimisation returns what the plain pipeline returns, and a function compiled
 without Python wrappers is refused from Python but called from compiled code."""
 
@@ -12,7 +13,9 @@ import re
 import numba
 import numpy as np
 import pytest
-from numba.core import inline_closurecall
+from numba import literal_unroll
+from numba.core import compiler, inline_closurecall, postproc
+from numba.core.targetconfig import ConfigStack
 
 from robosquad.engine import jit
 
@@ -42,9 +45,9 @@ def _python_outer(a):
     return sum(stage(i) + 2.0 * stage(i) for i in range(a.shape[0]))
 
 
-def _llvm(fn, a) -> str:
+def _llvm(fn, *args) -> str:
     d = numba.njit(fn)
-    d(a)
+    d(*args)
     text = d.inspect_llvm(d.signatures[0])
     # mangled names, block labels and inlined variables carry numba's global counters,
     # which any second compile of the same function advances
@@ -68,6 +71,63 @@ def test_light_scope_copies_build_the_same_code() -> None:
         worker.inline_ir = jit._inline_ir
     assert light == deep
     assert numba.njit(_outer)(a) == pytest.approx(_python_outer(a), abs=0.0)
+
+
+def test_lifetimes_left_unread_build_the_same_code(monkeypatch) -> None:
+    jit.prepare_compiler()
+    pp = postproc.PostProcessor
+    if jit._numba_post_process is None or pp.run is not jit._post_process:
+        pytest.fail("the lazy lifetimes are not installed on the pinned numba")
+    left: list[bool] = []
+    unread = jit._lifetimes_unread
+    monkeypatch.setattr(jit, "_lifetimes_unread", lambda fir: left.append(unread(fir)) or left[-1])
+    a = np.arange(5.0)
+    lazy = _llvm(_outer, a)
+    assert any(left)  # some runs left the lifetimes to their readers
+    monkeypatch.setattr(pp, "run", jit._numba_post_process)  # numba's own, all computed
+    assert lazy == _llvm(_outer, a)
+
+
+def _gen(n):
+    i = 0
+    while i < n:
+        yield i
+        i += 1
+
+
+def _unrolled(t):
+    s = 0.0
+    for x in literal_unroll(t):  # a global, as numba's LiteralUnroll pass looks for it
+        s += x
+    return s
+
+
+def _with_block(a):
+    with numba.objmode(b="float64"):
+        b = float(a)
+    return b
+
+
+def test_lifetimes_are_computed_where_something_reads_them() -> None:
+    jit.prepare_compiler()
+    flags = compiler.Flags()  # nopython, as numba's njit sets them
+    with ConfigStack().enter(flags):
+        assert jit._lifetimes_unread(compiler.run_frontend(_outer))
+        for fn in (_gen, _unrolled, _with_block):  # generator, literal_unroll, with
+            assert not jit._lifetimes_unread(compiler.run_frontend(fn))
+        lazy, eager = compiler.run_frontend(_outer), compiler.run_frontend(_outer)
+        postproc.PostProcessor(lazy).run()
+        jit._numba_post_process(postproc.PostProcessor(eager))
+    assert eager.block_entry_vars and not lazy.block_entry_vars  # not computed
+    # computed when read, they are what numba computed at once
+    for name in ("livemap", "usedefs"):
+        assert getattr(lazy.variable_lifetime, name) == getattr(eager.variable_lifetime, name)
+    assert lazy.variable_lifetime.deadmaps.combined == eager.variable_lifetime.deadmaps.combined
+    objmode = compiler.Flags()
+    objmode.force_pyobject = True
+    with ConfigStack().enter(objmode):
+        assert not jit._lifetimes_unread(compiler.run_frontend(_outer))
+    assert not jit._lifetimes_unread(compiler.run_frontend(_outer))  # no compile under way
 
 
 @jit.njit(inner=True)

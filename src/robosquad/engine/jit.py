@@ -55,6 +55,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
+import numba
 from numba.core import caching, codegen, compiler, compiler_machinery, ir
 from numba.core import types as nbt
 from numba.core.runtime import rtsys
@@ -147,6 +148,78 @@ def prepare_compiler() -> None:
     # only where numba is as this was written for (0.68): its scopes copied by default
     if _numba_inline_ir is not None and not hasattr(_ir.Scope, "__deepcopy__"):
         worker.inline_ir = _inline_ir
+    _install_lifetimes()
+
+
+# --------------------------------------------------------------------------- lifetimes
+# numba's ``PostProcessor.run`` follows most of its passes (954 times for the first tick
+# of fig. 10): it canonicalises the CFG, then computes every variable's lifetime (the
+# blocks' use and def sets, a liveness fix-point over the whole function, the dead maps)
+# and from those the variables live at each block's entry: about a tenth of that
+# compile's CPU, most of it spent on results that nothing reads. Without ``emit_dels``
+# (which inserts ``ir.Del`` from them at once) the entry variables are read only by
+# object-mode lowering and a generator's analysis, and the lifetimes (a
+# ``VariableLifetime``, a class of lazily computed properties, which numba's own
+# CanonicalizeLoopExit and CanonicalizeLoopEntry passes leave uncomputed) only by
+# with-lifting and literal_unroll's unroller; every later run replaces them. So for a
+# nopython compile of a function that is not a generator and has neither a ``with``
+# nor ``literal_unroll`` (numba's own test for the latter, its LiteralUnroll pass), the
+# CFG is canonicalised as before and the lifetimes are computed when first read: no
+# reader sees other values, and the IR is the same. Any other run is numba's own.
+_numba_post_process: Callable[..., Any] | None = None
+#: numba's ``ConfigStack``, ``canonicalize_cfg``, ``VariableLifetime`` and
+#: ``literal_unroll``, bound by :func:`_install_lifetimes`
+_numba: dict[str, Any] = {}
+
+
+def _lifetimes_unread(func_ir: Any) -> bool:
+    """Whether nothing can read what ``PostProcessor.run`` computes for ``func_ir`` (see
+    above): a nopython compile (the compiler's flags in force), not a generator, no
+    ``with`` block and no ``literal_unroll`` in its IR."""
+    flags = _numba["ConfigStack"].top_or_none()
+    if flags is None or flags.enable_pyobject or flags.force_pyobject or func_ir.is_generator:
+        return False
+    enter_with, assign, named = _ir.EnterWith, _ir.Assign, (_ir.Global, _ir.FreeVar)
+    unroll = _numba["literal_unroll"]
+    for block in func_ir.blocks.values():
+        for stmt in block.body:
+            kind = type(stmt)
+            if kind is enter_with:
+                return False
+            if kind is assign and isinstance(stmt.value, named) and stmt.value.value is unroll:
+                return False
+    return True
+
+
+def _post_process(self: Any, emit_dels: bool = False, extend_lifetimes: bool = False) -> None:
+    """numba's ``PostProcessor.run``, the lifetimes left to be computed when first read
+    where nothing reads them (:func:`_lifetimes_unread`)."""
+    fir = self.func_ir
+    if emit_dels or not _lifetimes_unread(fir):
+        assert _numba_post_process is not None
+        _numba_post_process(self, emit_dels, extend_lifetimes)
+        return
+    fir.blocks = _numba["canonicalize_cfg"](fir.blocks)
+    fir.variable_lifetime = _numba["VariableLifetime"](fir.blocks)
+    fir.generator_info = None
+
+
+def _install_lifetimes() -> None:
+    """Installs :func:`_post_process` where numba is the version it was written for
+    (0.68; the other numba versions compile with their own)."""
+    global _numba_post_process
+    from numba.core import postproc, transforms
+    from numba.core.targetconfig import ConfigStack
+    from numba.misc.special import literal_unroll
+
+    pp: Any = postproc.PostProcessor
+    if (_numba_post_process is None and numba.__version__.startswith("0.68.")
+            and callable(getattr(pp, "run", None))
+            and hasattr(postproc, "VariableLifetime")):
+        _numba.update(ConfigStack=ConfigStack, canonicalize_cfg=transforms.canonicalize_cfg,
+                      VariableLifetime=postproc.VariableLifetime, literal_unroll=literal_unroll)
+        _numba_post_process = pp.run
+        pp.run = _post_process
 
 
 # --------------------------------------------------------------------------- loading
