@@ -1,7 +1,8 @@
 """The engine's compile-time shortcuts (robosquad.engine.jit) change how code is
 compiled, never what it computes: numba's inlining with light scope copies builds the
 same LLVM IR as numba's own, and so do the variables' lifetimes left to be computed
-when first read, a loop whose callees are linked in after its own
+when first read and the SSA reconstruction confined to the blocks each variable is
+in, a loop whose callees are linked in after its own
 optimisation returns what the plain pipeline returns, and a function compiled
 without Python wrappers is refused from Python but called from compiled code."""
 
@@ -14,7 +15,7 @@ import numba
 import numpy as np
 import pytest
 from numba import literal_unroll
-from numba.core import compiler, inline_closurecall, postproc
+from numba.core import compiler, inline_closurecall, postproc, ssa
 from numba.core.targetconfig import ConfigStack
 
 from robosquad.engine import jit
@@ -128,6 +129,45 @@ def test_lifetimes_are_computed_where_something_reads_them() -> None:
     with ConfigStack().enter(objmode):
         assert not jit._lifetimes_unread(compiler.run_frontend(_outer))
     assert not jit._lifetimes_unread(compiler.run_frontend(_outer))  # no compile under way
+
+
+def _reassigning(a, n):
+    s = 0.0
+    k = 0
+    for i in range(n):
+        if a[i] > 0.0:
+            s = s + a[i]
+            k += 1
+        else:
+            s = s - 1.0
+        if k > 2:
+            break
+    t = s
+    while t > 1.0:
+        t = t / 2.0
+    return s, k, t
+
+
+def test_the_sparse_ssa_builds_numbas_ir() -> None:
+    jit.prepare_compiler()
+    if jit._numba.get("numba_run_ssa") is None or ssa._run_ssa is not jit._run_ssa:
+        pytest.fail("the sparse SSA is not installed on the pinned numba")
+    for fn in (_reassigning, _outer, _stage.py_func):
+        given, numbas = compiler.run_frontend(fn), compiler.run_frontend(fn)
+        before = dict(given.blocks)
+        assert ssa._find_defs_violators(given.blocks, ssa.compute_cfg_from_blocks(given.blocks))
+        given.blocks = jit._run_ssa(given.blocks)
+        numbas.blocks = jit._numba["numba_run_ssa"](numbas.blocks)
+        assert given.dump_to_string() == numbas.dump_to_string()  # names, phis, order
+        assert given.blocks.keys() == before.keys()
+        assert not {id(b) for b in given.blocks.values()} & {id(b) for b in before.values()}
+    a = np.arange(-2.0, 6.0)
+    sparse = _llvm(_reassigning, a, 8)
+    ssa._run_ssa = jit._numba["numba_run_ssa"]
+    try:
+        assert sparse == _llvm(_reassigning, a, 8)
+    finally:
+        ssa._run_ssa = jit._run_ssa
 
 
 @jit.njit(inner=True)

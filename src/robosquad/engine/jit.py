@@ -149,6 +149,7 @@ def prepare_compiler() -> None:
     if _numba_inline_ir is not None and not hasattr(_ir.Scope, "__deepcopy__"):
         worker.inline_ir = _inline_ir
     _install_lifetimes()
+    _install_ssa()
 
 
 # --------------------------------------------------------------------------- lifetimes
@@ -220,6 +221,116 @@ def _install_lifetimes() -> None:
                       VariableLifetime=postproc.VariableLifetime, literal_unroll=literal_unroll)
         _numba_post_process = pp.run
         pp.run = _post_process
+
+
+# --------------------------------------------------------------------------- SSA
+# numba's SSA reconstruction (``ssa._run_ssa``) rewrites the whole function once per
+# variable assigned more than once: for each it builds every block anew, passing every
+# statement through its handlers twice (a fresh name for each assignment, then each use
+# pointed at its reaching definition), though only the blocks that assign or read that
+# variable change: about a million statement visits for the first tick of fig. 10. Here
+# the blocks that assign a variable, and those that read it, are found once; each
+# variable's two rewrites visit only those, in numba's order and by numba's handlers
+# (so its fresh names and phi nodes come out the same), a block that gains phi nodes
+# elsewhere is copied first, and every block is returned as a new block of the same
+# statements, as numba returns them: the same IR.
+
+
+def _rewrite_block(label: Any, blk: Any, states: dict[str, Any], handler: Any) -> Any:
+    """numba's ``ssa._run_block_rewrite`` for one block."""
+    new = _ir.Block(scope=blk.scope, loc=blk.loc)
+    states["label"] = label
+    states["block"] = blk
+    new.body = list(_numba["ssa"]._run_ssa_block_pass(states, blk, handler))
+    return new
+
+
+def _copy_block(blk: Any) -> Any:
+    new = _ir.Block(scope=blk.scope, loc=blk.loc)
+    new.body = list(blk.body)
+    return new
+
+
+def _run_ssa(blocks: dict[Any, Any]) -> dict[Any, Any]:
+    """numba's ``ssa._run_ssa``, each variable's rewrites confined to the blocks that
+    assign or read it (see above)."""
+    ssa = _numba["ssa"]
+    if not blocks:
+        return {}
+    cfg = ssa.compute_cfg_from_blocks(blocks)
+    df_plus = ssa._iterated_domfronts(cfg)
+    violators = ssa._find_defs_violators(blocks, cfg)
+    cache_list_vars = ssa._CacheListVars()
+    # the labels where each variable is assigned, and where numba's _FixSSAVars reads
+    # it: an assignment's value (an instruction's variables, or the variable itself),
+    # any other statement's variables; the rewrites of one variable leave every other
+    # variable where it was
+    assigned: dict[str, set[Any]] = {}
+    read: dict[str, set[Any]] = {}
+    for label, blk in blocks.items():
+        for stmt in blk.body:
+            if isinstance(stmt, _ir.Assign):
+                assigned.setdefault(stmt.target.name, set()).add(label)
+                rhs = stmt.value
+                if isinstance(rhs, _ir.Inst):
+                    used = cache_list_vars.get(rhs)
+                elif isinstance(rhs, _ir.Var):
+                    used = [rhs]
+                else:
+                    continue
+            else:
+                used = cache_list_vars.get(stmt)
+            for var in used:
+                read.setdefault(var.name, set()).add(label)
+    given = {label: blk for label, blk in blocks.items()}
+    for varname in violators:
+        # numba's _fresh_vars
+        states = ssa._make_states(blocks)
+        states["varname"] = varname
+        states["defmap"] = defmap = ssa.defaultdict(list)
+        where = assigned.get(varname, ())
+        handler = ssa._FreshVarHandler()
+        blocks = {label: _rewrite_block(label, blk, states, handler) if label in where else blk
+                  for label, blk in blocks.items()}
+        # numba's _fix_ssa_vars
+        states = ssa._make_states(blocks)
+        states["varname"] = varname
+        states["defmap"] = defmap
+        states["phimap"] = phimap = ssa.defaultdict(list)
+        states["cfg"] = cfg
+        states["phi_locations"] = ssa._compute_phi_locations(df_plus, defmap)
+        where = read.get(varname, ())
+        handler = ssa._FixSSAVars(cache_list_vars)
+        rewritten = {}
+        for label, blk in blocks.items():
+            rewritten[label] = (_rewrite_block(label, blk, states, handler) if label in where
+                                else blk)
+        for label, philist in phimap.items():
+            if philist:
+                blk = rewritten[label]
+                if label not in where:
+                    blk = rewritten[label] = _copy_block(blk)
+                blk.body = philist + blk.body
+        blocks = rewritten
+    if violators:  # numba returns every block anew
+        blocks = {label: _copy_block(blk) if blk is given.get(label) else blk
+                  for label, blk in blocks.items()}
+    if ssa.compute_cfg_from_blocks(blocks) != cfg:
+        raise ssa.errors.CompilerError("CFG mutated in SSA pass")
+    return blocks
+
+
+def _install_ssa() -> None:
+    """Installs :func:`_run_ssa` where numba is the version it was written for (0.68)."""
+    from numba.core import ssa
+
+    names = ("_run_ssa", "_run_ssa_block_pass", "_make_states", "_FreshVarHandler",
+             "_FixSSAVars", "_CacheListVars", "_compute_phi_locations", "_iterated_domfronts",
+             "_find_defs_violators", "compute_cfg_from_blocks", "defaultdict", "errors")
+    if ("ssa" not in _numba and numba.__version__.startswith("0.68.")
+            and all(hasattr(ssa, n) for n in names)):
+        _numba.update(ssa=ssa, numba_run_ssa=ssa._run_ssa)
+        ssa._run_ssa = _run_ssa
 
 
 # --------------------------------------------------------------------------- loading
