@@ -14,10 +14,13 @@ would otherwise compile the callee once more for every distinct constant argumen
 were two compilations of the same function, five in all for one tick), which
 costs compile time on a first run and gives the same arithmetic.
 
-Two more points cut the compile of a first run and change no instruction of what
-runs: numba's inlining copies less (:func:`_inline_ir`), and a tick's outer loop is
-optimised by LLVM before the stages it calls are linked in (``link_last``,
-:class:`_LinkedLast`), not once more together with them. Both are installed when
+More points cut the compile of a first run and change no instruction of what runs:
+numba's inlining copies less (:func:`_inline_ir`), its post-processing leaves the
+variables' lifetimes to be computed when first read where nothing reads them
+(:func:`_post_process`), its SSA reconstruction visits only the blocks each variable is
+in (:func:`_run_ssa`), and a tick's outer loop is optimised by LLVM before the stages it
+calls are linked in (``link_last``, :class:`_LinkedLast`), not once more together with
+them. numba's three are installed, on the numba version they were written for, when
 something is first compiled (:func:`prepare_compiler`), not when the engine is imported.
 
 A run that compiles nothing (every kernel in the cache) does not load numba's
