@@ -321,8 +321,17 @@ def build_grid(x, y, cell):
 
     Returns (meta (R, 3): origin x, y and cell size; shape (R, 3): columns, rows,
     first cell; start (cells + 1,); order (R * N,): robot indices by cell, each
-    cell in ascending index).
+    cell in ascending index): :func:`grid_frame`, then :func:`grid_fill`.
     """
+    meta, shape, start, order = grid_frame(x, y, cell)
+    grid_fill(x, y, meta, shape, start, order)
+    return meta, shape, start, order
+
+
+@njit(inner=True)
+def grid_frame(x, y, cell):
+    """:func:`build_grid`'s frame: meta and shape, start zero and order not filled (the
+    fused tick fills them beside the compass readings, :func:`grid_fill`)."""
     R, N = x.shape
     if N <= DENSE_MAX:  # small teams search all pairs: no grid needed
         return (np.zeros((R, 3)), np.zeros((R, 3), dtype=np.int64), np.zeros(1, dtype=np.int64),
@@ -355,7 +364,16 @@ def build_grid(x, y, cell):
         shape[r, 1] = ny
         shape[r, 2] = total
         total += nx * ny
-    start = np.zeros(total + 1, dtype=np.int64)
+    return meta, shape, np.zeros(total + 1, dtype=np.int64), np.empty(R * N, dtype=np.int64)
+
+
+@njit(inner=True)
+def grid_fill(x, y, meta, shape, start, order):
+    """The cells of :func:`grid_frame`'s grid: ``start`` (zero before) and ``order``."""
+    R, N = x.shape
+    if N <= DENSE_MAX:
+        return
+    total = start.shape[0] - 1
     cell_of = np.empty(R * N, dtype=np.int64)
     for r in range(R):
         x0, y0, h = meta[r, 0], meta[r, 1], meta[r, 2]
@@ -369,12 +387,10 @@ def build_grid(x, y, cell):
     for c in range(total):
         start[c + 1] += start[c]
     fill = start[:-1].copy()
-    order = np.empty(R * N, dtype=np.int64)
     for g in range(R * N):
         c = cell_of[g]
         order[fill[c]] = g % N if N > 0 else 0
         fill[c] += 1
-    return meta, shape, start, order
 
 
 @inner

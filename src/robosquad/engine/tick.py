@@ -71,6 +71,8 @@ from .kernels import (
     cells_box,
     communicated,
     compass_drawn,
+    grid_fill,
+    grid_frame,
     neighbour_communicated,
     neighbour_reading,
     neighbours,
@@ -1041,7 +1043,8 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     K = plo.shape[0]
     G = R * N
     now_t = tick * sc[DT]
-    meta, shape, start, order = build_grid(x, y, sc[PAIR_RADIUS])
+    # the cell grid's frame here, its cells beside the compass readings (below)
+    meta, shape, start, order = grid_frame(x, y, sc[PAIR_RADIUS])
     (edges_out, goal_out), info = fused_outputs(R, N, E)
     act_out = act_outputs(R, N)
     i_sees = np.empty((R, N), dtype=np.bool_)
@@ -1059,20 +1062,27 @@ def _tick_fused(tick, want_comm, want_heading, x, y, th, v, wl, wr, odo, seg_idx
     static = (rp, sc, sw, has_leaders, estart, ed2, egcs, eweight)
     nb_ = (G + BLOCK - 1) // BLOCK
     memory_whole(memory, memory_out, R, N, E)
-    # the compass readings first, when the law or the radio reads them
+    # the compass readings first, when the law or the radio reads them, and the cell
+    # grid's cells as one more job of that loop (the last from the front, the first from
+    # the back: on two threads the second fills the grid while the first reads compasses)
     nh = N if want_comm or want_heading else 0
     heads = np.empty((R if nh else 0, nh))
     if nh:
-        nw, taken = workers(nb_)
+        nw, taken = workers(nb_ + 1)
         for _w in prange(nw):
-            blk = claim_from(taken, nb_, _w, nw)
-            if blk >= nb_:
+            blk = claim_from(taken, nb_ + 1, _w, nw)
+            if blk > nb_:
                 continue
             dc = np.empty((3, BLOCK))
-            while blk < nb_:
-                compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz,
-                              keys, heads, dc)
-                blk = claim_from(taken, nb_, _w, nw)
+            while blk <= nb_:
+                if blk == nb_:
+                    grid_fill(x, y, meta, shape, start, order)
+                else:
+                    compass_block(blk * BLOCK, min(G, (blk + 1) * BLOCK), N, tick, th, sc, nz,
+                                  keys, heads, dc)
+                blk = claim_from(taken, nb_ + 1, _w, nw)
+    else:
+        grid_fill(x, y, meta, shape, start, order)
     eb = block_edges(G, N, estart)
     nw, taken = workers(nb_)
     for _w in prange(nw):
