@@ -136,22 +136,33 @@ def _use_threads(threads: int) -> bool:
     return False
 
 
-def holding(model: Model, seg_index: np.ndarray) -> np.ndarray:
+def holding(model: Model, seg_index: np.ndarray, *, shared: bool = False) -> np.ndarray:
     """(R, N) the arrival rule's flag (docs/model.md, "Arrival"): the robot's group
     leader is on a row of speed 0 of its position-speed rows (the park row that ends
     every goal plan), so it has reached its last goal and holds. Read from the state at
     the start of the tick: every robot of a replica sees the same (the leader tells its
-    group by local communication, like the slow-down report)."""
+    group by local communication, like the slow-down report).
+
+    ``shared``: for a caller that only reads the flag (the fused tick): where nobody is
+    paced by position, one array of False per model and shape, not a new one each tick
+    (a law's percepts get their own)."""
     a = model.arrays
     seg, count = a.path_segments, a.path_segment_count
     R = seg_index.shape[0]
     got = model.per_model.get("holding")
-    if got is None:  # the group leaders and which are paced by position: once per model
+    if got is None:  # the group leaders, which are paced by position: once per model
         gl = np.asarray(model.team.group_leader, dtype=np.int64)
-        got = model.per_model["holding"] = (gl, a.path_mode[gl] == PATH_POSITION_SPEED)
-    gl, by_position = got
-    if seg.shape[1] == 0 or not by_position.any():  # nobody paced by position: none holds
-        return np.zeros((R, gl.size), dtype=np.bool_)
+        by_position = a.path_mode[gl] == PATH_POSITION_SPEED
+        got = model.per_model["holding"] = (gl, by_position,
+                                            seg.shape[1] == 0 or not by_position.any())
+    gl, by_position, none = got
+    if none:  # nobody paced by position: none holds
+        if not shared:
+            return np.zeros((R, gl.size), dtype=np.bool_)
+        zeros = model.per_model.get("no_hold")
+        if zeros is None or zeros.shape[0] != R:
+            zeros = model.per_model["no_hold"] = np.zeros((R, gl.size), dtype=np.bool_)
+        return zeros
     k = seg_index[:, gl]
     on = by_position[None, :] & (k < count[gl][None, :])
     speed = seg[gl[None, :], np.minimum(k, seg.shape[1] - 1), 2]
@@ -211,7 +222,7 @@ def _fused_call(model: Model, s: State,
     args = (
         s.step, *flags, s.x, s.y, s.theta, s.v,
         s.wheel_left, s.wheel_right, s.odometry, s.seg_index, s.seg_start,
-        holding(model, s.seg_index), memory, memory_out,
+        holding(model, s.seg_index, shared=True), memory, memory_out,
         s.contacts_rr, s.contacts_ro, *constants, s.keys,
         *edges_paths_world, _turns(model, s))
     return fused_kernel(offer, parallel), args, dict(zip(offer.memory, memory_out, strict=True))
