@@ -3,8 +3,8 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 # The versions the suite was last run with, pip itself included (make lock refreshes
-# them); pyproject.toml
-# keeps the library's own dependencies as ranges, so users of the package are not pinned.
+# them); pyproject.toml pins the test extra's own tools exactly and keeps the library's
+# dependencies as ranges, so users of the package are not pinned.
 LOCK := requirements/test.lock
 # the build backend pip installs apart for the editable install (pyproject's
 # [build-system]): pinned too, or a new setuptools could break a fresh clone
@@ -73,7 +73,8 @@ lint: $(TEST_STAMP)
 bench: $(TEST_STAMP)
 	$(PY) -m robosquad.bench --json bench.json
 
-# Refresh the lock: today's releases of everything the test extra pulls in, resolved
+# Refresh the lock: today's releases of everything the test extra pulls in (its tools at
+# their pins in pyproject.toml), resolved
 # in a throw-away venv, written atomically (the one install not held to the lock: it
 # makes the lock; `make demo` and `make test` install from it). Run `make test` afterwards and commit the
 # lock with the fixes the new releases need.

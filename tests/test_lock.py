@@ -37,3 +37,25 @@ def test_a_package_missing_from_the_lock_or_at_another_version_is_named(tmp_path
     # the core alone needs numpy but not mypy
     core = _check(lock)
     assert core.returncode == 1 and "numpy" in core.stderr and "mypy" not in core.stderr
+
+
+def test_every_tool_of_the_test_extra_is_pinned_at_the_locks_version():
+    """Whatever installs the test extra, with the lock or without, gets these tools."""
+    import re
+    import tomllib
+
+    from packaging.requirements import Requirement
+
+    def key(name: str) -> str:
+        return re.sub(r"[-_.]+", "-", name).lower()
+
+    locked = {key(n): v for n, _, v in (ln.partition("==") for ln in
+              LOCK.read_text(encoding="utf-8").splitlines() if ln and not ln.startswith("#"))}
+    extras = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"][
+        "optional-dependencies"]
+    tools = [Requirement(r) for r in extras["test"] if not r.startswith("robosquad")]
+    assert {key(t.name) for t in tools} >= {"pytest", "ruff", "mypy", "playwright"}
+    for req in tools:
+        (spec,) = req.specifier  # one exact pin each
+        assert spec.operator == "==", req
+        assert locked[key(req.name)] == spec.version, req
