@@ -53,7 +53,12 @@ def _llvm(fn, *args) -> str:
     # mangled names, block labels and inlined variables carry numba's global counters,
     # which any second compile of the same function advances
     text = re.sub(r"B\d+v\d+", "", text)
-    return re.sub(r"_v\d+_", "_v_", re.sub(r"\bB\d+", "B", text))
+    text = re.sub(r"_v\d+_", "_v_", re.sub(r"\bB\d+", "B", text))
+    # a counter that gains a digit (v99 -> v100) lengthens the constants that hold a
+    # mangled name and shifts the padding before a label's comment; the text of both
+    # is still compared
+    text = re.sub(r"\[\d+ x i8\] c\"", '[n x i8] c"', text)
+    return re.sub(r" +;", " ;", text)
 
 
 def test_light_scope_copies_build_the_same_code() -> None:
