@@ -4,10 +4,12 @@ same LLVM IR as numba's own, and so do the variables' lifetimes left to be compu
 when first read and the SSA reconstruction confined to the blocks each variable is
 in, a loop whose callees are linked in after its own
 optimisation returns what the plain pipeline returns, and a function compiled
-without Python wrappers is refused from Python but called from compiled code."""
+without Python wrappers is refused from Python but called from compiled code. The IR
+comparison itself holds where numba's function counter gains a digit between compiles."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 
@@ -15,7 +17,7 @@ import numba
 import numpy as np
 import pytest
 from numba import literal_unroll
-from numba.core import compiler, inline_closurecall, postproc, ssa
+from numba.core import bytecode, compiler, inline_closurecall, postproc, ssa
 from numba.core.targetconfig import ConfigStack
 
 from robosquad.engine import jit
@@ -59,6 +61,20 @@ def _llvm(fn, *args) -> str:
     # is still compared
     text = re.sub(r"\[\d+ x i8\] c\"", '[n x i8] c"', text)
     return re.sub(r" +;", " ;", text)
+
+
+def test_the_comparison_holds_where_numbas_counter_gains_a_digit() -> None:
+    # the first compile's functions get ids just below a power of ten and the second's
+    # at or above it; the counter only moves forward, as compiles move it, so no name
+    # of this worker's earlier or later functions can repeat
+    ids = bytecode.FunctionIdentity
+    edge = 10 ** (len(str(next(ids._unique_ids))) + 1)
+    ids._unique_ids = itertools.count(edge - 1)
+    a = np.arange(5.0)
+    below = _llvm(_outer, a)
+    assert next(ids._unique_ids) > edge
+    assert f"v{edge - 1}" not in below  # the id is normalised away
+    assert _llvm(_outer, a) == below
 
 
 def test_light_scope_copies_build_the_same_code() -> None:
